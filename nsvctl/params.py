@@ -1,0 +1,273 @@
+"""Parameters as data: validated, frozen dataclasses for gains, limits and options.
+
+A wrong value fails here, at construction, with a `ValueError` that names the
+parameter, the value and the rule.  Gains may be given as a scalar (the same
+value on every channel) or as one value per channel.
+"""
+
+from dataclasses import dataclass, field, fields, asdict
+import math
+
+import numpy as np
+
+__all__ = [
+    "ObserverGains", "AuxiliaryGains", "LawGains", "LoopGains", "CascadeGains",
+    "SaturationLimits", "CascadeOptions", "GAIN_SETS", "cascade_gains", "DELTA_READINGS",
+]
+
+DELTA_READINGS = ("saturation", "measured")
+
+
+def _check_finite(name, value):
+    try:
+        ok = math.isfinite(float(value))
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r}: must be a real number") from None
+    if not ok:
+        raise ValueError(f"{name}={value!r}: must be finite")
+
+
+def _check_positive(name, value):
+    _check_finite(name, value)
+    if float(value) <= 0.0:
+        raise ValueError(f"{name}={value!r}: must be > 0")
+
+
+def _check_nonnegative(name, value):
+    _check_finite(name, value)
+    if float(value) < 0.0:
+        raise ValueError(f"{name}={value!r}: must be >= 0")
+
+
+def _as_gain(name, value):
+    """A positive gain, scalar or per channel, stored as a tuple of floats."""
+    values = np.atleast_1d(np.asarray(value, dtype=object))
+    if values.ndim != 1 or values.size == 0:
+        raise ValueError(f"{name}={value!r}: must be a scalar or a 1-D sequence")
+    for v in values:
+        _check_positive(name, v)
+    return tuple(float(v) for v in values)
+
+
+def _check_exponent(owner, pname, qname, p, q):
+    for nm, v in ((pname, p), (qname, q)):
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v <= 0 or v % 2 == 0:
+            raise ValueError(f"{owner}.{nm}={v!r}: must be an odd positive integer")
+    if p >= q:
+        raise ValueError(f"{owner}.{pname}={p}, {owner}.{qname}={q}: must satisfy p < q")
+
+
+class _Gains:
+    """Mixin: expand gains to n channels and check the channel count."""
+
+    def vector(self, name, n):
+        """Gain ``name`` as a float array of length ``n``."""
+        value = getattr(self, name)
+        if len(value) == 1:
+            return np.full(n, value[0])
+        if len(value) != n:
+            raise ValueError(f"{type(self).__name__}.{name}={value!r}: has {len(value)} "
+                             f"channels, the loop has n={n}")
+        return np.array(value, dtype=float)
+
+
+@dataclass(frozen=True)
+class ObserverGains(_Gains):
+    """TSMDO gains of (10)-(11): K = diag(k), Λ = diag(lam), Γ = diag(tau), exponent p/q.
+
+    Theorem 1 needs lam_i > |D_i| (Assumption 2).
+    """
+    k: tuple = 20.0
+    lam: tuple = 0.5
+    tau: tuple = 0.5
+    p: int = 5
+    q: int = 9
+
+    def __post_init__(self):
+        for name in ("k", "lam", "tau"):
+            object.__setattr__(self, name, _as_gain(f"ObserverGains.{name}", getattr(self, name)))
+        _check_exponent("ObserverGains", "p", "q", self.p, self.q)
+
+
+@dataclass(frozen=True)
+class AuxiliaryGains(_Gains):
+    """Auxiliary-system gains of (16): M = diag(m), W = diag(w), θ (scalar or per channel), p1/q1."""
+    m: tuple = 150.0
+    w: tuple = 0.5
+    theta: tuple = 0.5
+    p: int = 5
+    q: int = 9
+
+    def __post_init__(self):
+        for name in ("m", "w", "theta"):
+            object.__setattr__(self, name, _as_gain(f"AuxiliaryGains.{name}", getattr(self, name)))
+        _check_exponent("AuxiliaryGains", "p", "q", self.p, self.q)
+
+
+@dataclass(frozen=True)
+class LawGains(_Gains):
+    """TSM-law gains of (21): B = diag(b), L = diag(l), exponent p2/q2."""
+    b: tuple = 2.0
+    l: tuple = 0.5
+    p: int = 5
+    q: int = 9
+
+    def __post_init__(self):
+        for name in ("b", "l"):
+            object.__setattr__(self, name, _as_gain(f"LawGains.{name}", getattr(self, name)))
+        _check_exponent("LawGains", "p", "q", self.p, self.q)
+
+
+@dataclass(frozen=True)
+class LoopGains:
+    """All gains of one TSM loop of §3 (observer, auxiliary system, law)."""
+    observer: ObserverGains = field(default_factory=ObserverGains)
+    auxiliary: AuxiliaryGains = field(default_factory=AuxiliaryGains)
+    law: LawGains = field(default_factory=LawGains)
+
+    def __post_init__(self):
+        for f, cls in (("observer", ObserverGains), ("auxiliary", AuxiliaryGains), ("law", LawGains)):
+            if not isinstance(getattr(self, f), cls):
+                raise ValueError(f"LoopGains.{f}={getattr(self, f)!r}: must be a {cls.__name__}")
+
+    @classmethod
+    def from_values(cls, K, Lambda, Gamma, M, W, theta, B, L, p=5, q=9):
+        """Build from the paper's symbols (one exponent p/q for all three parts)."""
+        return cls(ObserverGains(K, Lambda, Gamma, p, q), AuxiliaryGains(M, W, theta, p, q),
+                   LawGains(B, L, p, q))
+
+
+@dataclass(frozen=True)
+class CascadeGains:
+    """Gains of the NSV cascade of §4: slow (attitude) loop and fast (rate) loop."""
+    slow: LoopGains
+    fast: LoopGains
+    name: str = "custom"
+
+    def __post_init__(self):
+        for f in ("slow", "fast"):
+            if not isinstance(getattr(self, f), LoopGains):
+                raise ValueError(f"CascadeGains.{f}={getattr(self, f)!r}: must be a LoopGains")
+
+
+#: The two named gain sets of ``paper_notes.md`` item 5 (all exponents 5/9).
+#: ``paper``: the legible §5 slow-loop values (K_s 200, Λ_s 50, Γ_s 0.5, M_s 150,
+#: W_s 0.5, θ_s 50); B_s, L_s and the whole fast loop are lost in the print and
+#: taken from ``tuned``.  ``tuned`` (default): the set of paper note 5.
+GAIN_SETS = {
+    "paper": CascadeGains(
+        slow=LoopGains.from_values(K=200, Lambda=50, Gamma=0.5, M=150, W=0.5, theta=50, B=2, L=0.5),
+        fast=LoopGains.from_values(K=200, Lambda=2, Gamma=0.5, M=150, W=0.5, theta=50, B=10, L=0.5),
+        name="paper"),
+    "tuned": CascadeGains(
+        slow=LoopGains.from_values(K=20, Lambda=0.5, Gamma=0.5, M=150, W=0.5, theta=0.5, B=2, L=0.5),
+        fast=LoopGains.from_values(K=200, Lambda=2, Gamma=0.5, M=150, W=0.5, theta=50, B=10, L=0.5),
+        name="tuned"),
+}
+
+
+def cascade_gains(name="tuned"):
+    """A named gain set (``"tuned"`` or ``"paper"``), see :data:`GAIN_SETS`."""
+    if isinstance(name, CascadeGains):
+        return name
+    if name not in GAIN_SETS:
+        raise ValueError(f"gains={name!r}: must be one of {sorted(GAIN_SETS)} or a CascadeGains")
+    return GAIN_SETS[name]
+
+
+@dataclass(frozen=True)
+class SaturationLimits:
+    """Nonsymmetric limits of (3)/(7): lower_i < 0 < upper_i, scalar or per channel."""
+    upper: tuple
+    lower: tuple
+
+    def __post_init__(self):
+        up = np.atleast_1d(np.asarray(self.upper, dtype=object))
+        lo = np.atleast_1d(np.asarray(self.lower, dtype=object))
+        for nm, arr in (("upper", up), ("lower", lo)):
+            if arr.ndim != 1 or arr.size == 0:
+                raise ValueError(f"SaturationLimits.{nm}={getattr(self, nm)!r}: must be a scalar "
+                                 "or a 1-D sequence")
+            for v in arr:
+                _check_finite(f"SaturationLimits.{nm}", v)
+        for v in up:
+            if float(v) <= 0:
+                raise ValueError(f"SaturationLimits.upper={self.upper!r}: every upper limit must be > 0")
+        for v in lo:
+            if float(v) >= 0:
+                raise ValueError(f"SaturationLimits.lower={self.lower!r}: every lower limit must be < 0")
+        if up.size != lo.size and 1 not in (up.size, lo.size):
+            raise ValueError(f"SaturationLimits: upper has {up.size} channels, lower {lo.size}")
+        object.__setattr__(self, "upper", tuple(float(v) for v in up))
+        object.__setattr__(self, "lower", tuple(float(v) for v in lo))
+
+    def arrays(self, n):
+        """(upper, lower) as float arrays of length n."""
+        out = []
+        for nm in ("upper", "lower"):
+            v = getattr(self, nm)
+            if len(v) not in (1, n):
+                raise ValueError(f"SaturationLimits.{nm}={v!r}: has {len(v)} channels, the loop has n={n}")
+            out.append(np.broadcast_to(np.array(v, dtype=float), (n,)).copy())
+        return tuple(out)
+
+
+@dataclass(frozen=True)
+class CascadeOptions:
+    """Switching, filter, saturation and Δ-reading options of the NSV cascade.
+
+    Parameters
+    ----------
+    phi : float
+        Boundary-layer width of every sign() (0 = exact sign).  Default 0.01.
+    tau_d : float
+        Time constant (s) of the low-pass filter on D̂ (Remark 2); 0 = off.
+    tau_c : float
+        Time constant (s) of the command filter that makes ω_d from sat(v_ω)
+        (paper note 3); must be > 0.
+    delta : {"saturation", "measured"}
+        Reading of Δω in (31) (paper note 2): ``sat(v_ω) - v_ω`` or ``ω - v_ω``.
+        The fast loop's ΔM_c = sat(v_M) - v_M in both readings (M_c is the
+        saturated command itself).
+    rate_limit_deg : float or sequence
+        Symmetric body-rate limit (deg/s) on each axis (the paper prints none).
+    moment_upper, moment_lower : float or sequence
+        Moment saturation (N·m), +1.4e6 / -1.5e6 in §5.
+    """
+    phi: float = 0.01
+    tau_d: float = 0.02
+    tau_c: float = 0.02
+    delta: str = "saturation"
+    rate_limit_deg: tuple = 20.0
+    moment_upper: tuple = 1.4e6
+    moment_lower: tuple = -1.5e6
+
+    def __post_init__(self):
+        _check_nonnegative("CascadeOptions.phi", self.phi)
+        _check_nonnegative("CascadeOptions.tau_d", self.tau_d)
+        _check_positive("CascadeOptions.tau_c", self.tau_c)
+        if self.delta not in DELTA_READINGS:
+            raise ValueError(f"CascadeOptions.delta={self.delta!r}: must be one of {DELTA_READINGS}")
+        rl = _as_gain("CascadeOptions.rate_limit_deg", self.rate_limit_deg)
+        object.__setattr__(self, "rate_limit_deg", rl)
+        SaturationLimits(self.moment_upper, self.moment_lower)  # validates
+
+    @property
+    def rate_limits(self):
+        """Body-rate :class:`SaturationLimits` in rad/s."""
+        r = np.radians(self.rate_limit_deg)
+        return SaturationLimits(tuple(r), tuple(-r))
+
+    @property
+    def moment_limits(self):
+        """Control-moment :class:`SaturationLimits` in N·m."""
+        return SaturationLimits(self.moment_upper, self.moment_lower)
+
+    def replace(self, **changes):
+        """A copy with some fields changed (validated again)."""
+        return CascadeOptions(**{**{f.name: getattr(self, f.name) for f in fields(self)}, **changes})
+
+
+def to_dict(obj):
+    """A dataclass (nested) as plain dicts, for saving alongside results."""
+    return asdict(obj)

@@ -1,0 +1,238 @@
+"""The NSV attitude plant, eqs. (1)-(2), pinned in ``shared/design/nsv_model.md``.
+
+State x = [α, β, μ, p, q, r] (rad, rad/s); control moments M_c = [l, m, n]
+(N·m); optional disturbances d_s (rad/s, added to Ω̇) and d_f (N·m, entering
+ω̇ as J⁻¹ d_f).  The slow-loop functions F_s, G_s and the fast-loop functions
+F_f, G_f are plain compiled functions of the state and of the vehicle's
+:class:`AeroConstants`; :func:`nsv_plant` wraps them as a python-control
+`NonlinearIOSystem`.
+"""
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import control
+from numba import njit
+
+from .params import _check_finite, _check_positive
+
+__all__ = [
+    "AeroConstants", "Vehicle", "slow_drift", "slow_gain", "fast_drift",
+    "fast_gain", "plant_derivative", "nsv_plant", "STATE_NAMES",
+    "MOMENT_NAMES", "SLOW_DISTURBANCE_NAMES", "FAST_DISTURBANCE_NAMES",
+]
+
+STATE_NAMES = ("alpha", "beta", "mu", "p", "q", "r")
+MOMENT_NAMES = ("l_ctrl", "m_ctrl", "n_ctrl")
+SLOW_DISTURBANCE_NAMES = ("d_s[0]", "d_s[1]", "d_s[2]")
+FAST_DISTURBANCE_NAMES = ("d_f[0]", "d_f[1]", "d_f[2]")
+
+
+class AeroConstants(NamedTuple):
+    """Numbers the plant kernels need (SI), as a tuple numba can pass around."""
+    m: float        # mass, kg
+    V: float        # airspeed, m/s
+    g: float        # gravity at altitude, m/s^2
+    gamma: float    # flight-path angle, rad
+    qS: float       # dynamic pressure times reference area, N
+    b: float        # span, m
+    cbar: float     # mean chord, m
+    Ixx: float
+    Iyy: float
+    Izz: float
+    CLa: float      # lift slope, 1/rad
+    CYb: float      # side-force slope, 1/rad
+    Clp: float
+    Clr: float
+    Cmq: float
+    Cnp: float
+    Cnr: float
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Winged-cone NSV at a flight condition (defaults: ``nsv_model.md``, §5).
+
+    Parameters
+    ----------
+    eps_F, eps_M : float
+        Relative uncertainty of the force slopes (C_Lα, C_Yβ) and of the five
+        damping derivatives: the simulated ("true") vehicle uses the scaled
+        coefficients, the controller the nominal ones (``eps = 0``).
+        Must be > -1.
+    inertia_scale : float
+        Factor on I_xx, I_yy, I_zz of this vehicle (> 0).
+    Other fields are the physical numbers of ``nsv_model.md``.
+    """
+    eps_F: float = 0.0
+    eps_M: float = 0.0
+    inertia_scale: float = 1.0
+    mass: float = 63500.0
+    airspeed: float = 2500.0
+    altitude: float = 30000.0
+    density: float = 0.018410
+    flight_path_angle: float = 0.0
+    S: float = 334.73
+    b: float = 18.288
+    cbar: float = 24.384
+    Ixx: float = 637234.0
+    Iyy: float = 6101181.0
+    Izz: float = 6101181.0
+    CLa: float = 0.8179
+    CYb: float = -0.466
+    Clp: float = -0.0565
+    Clr: float = 0.0705
+    Cmq: float = -0.2636
+    Cnp: float = 0.0588
+    Cnr: float = -0.5448
+
+    def __post_init__(self):
+        for name in ("eps_F", "eps_M"):
+            value = getattr(self, name)
+            _check_finite(name, value)
+            if value <= -1.0:
+                raise ValueError(f"{name}={value!r}: must be > -1 (a coefficient cannot change sign)")
+        for name in ("inertia_scale", "mass", "airspeed", "density", "S", "b", "cbar",
+                     "Ixx", "Iyy", "Izz"):
+            _check_positive(name, getattr(self, name))
+        for name in ("altitude", "flight_path_angle", "CLa", "CYb", "Clp", "Clr", "Cmq",
+                     "Cnp", "Cnr"):
+            _check_finite(name, getattr(self, name))
+        if abs(self.flight_path_angle) >= np.pi / 2:
+            raise ValueError(f"flight_path_angle={self.flight_path_angle!r}: |γ| must be < π/2 rad")
+
+    @property
+    def gravity(self):
+        """Gravity at the altitude, g0 (r0 / (r0 + h))^2 (m/s^2)."""
+        r0 = 6356766.0
+        return 9.80665 * (r0 / (r0 + self.altitude)) ** 2
+
+    @property
+    def dynamic_pressure(self):
+        """q̄ = ½ ρ V² (Pa)."""
+        return 0.5 * self.density * self.airspeed ** 2
+
+    @property
+    def nominal(self):
+        """The same vehicle with no uncertainty (what the controller knows)."""
+        return Vehicle(**{**self.__dict__, "eps_F": 0.0, "eps_M": 0.0, "inertia_scale": 1.0})
+
+    @property
+    def inertia(self):
+        """Principal inertias (I_xx, I_yy, I_zz) of this vehicle, kg·m²."""
+        return np.array([self.Ixx, self.Iyy, self.Izz]) * self.inertia_scale
+
+    def constants(self):
+        """The :class:`AeroConstants` of this vehicle, uncertainty applied."""
+        kF, kM = 1.0 + self.eps_F, 1.0 + self.eps_M
+        Ixx, Iyy, Izz = self.inertia
+        return AeroConstants(
+            m=self.mass, V=self.airspeed, g=self.gravity, gamma=self.flight_path_angle,
+            qS=self.dynamic_pressure * self.S, b=self.b, cbar=self.cbar,
+            Ixx=Ixx, Iyy=Iyy, Izz=Izz, CLa=kF * self.CLa, CYb=kF * self.CYb,
+            Clp=kM * self.Clp, Clr=kM * self.Clr, Cmq=kM * self.Cmq,
+            Cnp=kM * self.Cnp, Cnr=kM * self.Cnr)
+
+
+@njit(cache=True)
+def slow_drift(Omega, c):
+    """F_s(Ω) of eq. (1) (``nsv_model.md``), rad/s."""
+    alpha, beta, mu = Omega[0], Omega[1], Omega[2]
+    L = c.qS * c.CLa * alpha
+    Y = c.qS * c.CYb * beta
+    mV = c.m * c.V
+    cg, sg, tg = np.cos(c.gamma), np.sin(c.gamma), np.tan(c.gamma)
+    out = np.empty(3)
+    out[0] = (-L + c.m * c.g * cg * np.cos(mu)) / (mV * np.cos(beta))
+    out[1] = (Y * np.cos(beta) + c.m * c.g * cg * np.sin(mu)) / mV
+    out[2] = ((L * (tg * np.sin(mu) + np.tan(beta)) + Y * tg * np.cos(mu) * np.cos(beta)) / mV
+              - (c.g / c.V) * cg * np.cos(mu) * np.tan(beta))
+    return out
+
+
+@njit(cache=True)
+def slow_gain(Omega):
+    """G_s(Ω) of eq. (1); det G_s = -1/cos β."""
+    alpha, beta = Omega[0], Omega[1]
+    sa, ca, tb, cb = np.sin(alpha), np.cos(alpha), np.tan(beta), np.cos(beta)
+    G = np.empty((3, 3))
+    G[0, 0], G[0, 1], G[0, 2] = -tb * ca, 1.0, -tb * sa
+    G[1, 0], G[1, 1], G[1, 2] = sa, 0.0, -ca
+    G[2, 0], G[2, 1], G[2, 2] = ca / cb, 0.0, sa / cb
+    return G
+
+
+@njit(cache=True)
+def fast_drift(omega, c):
+    """F_f(ω) of eq. (2): gyroscopic coupling plus rate damping, rad/s²."""
+    p, q, r = omega[0], omega[1], omega[2]
+    half_V = 2.0 * c.V
+    ph, qh, rh = p * c.b / half_V, q * c.cbar / half_V, r * c.b / half_V
+    la = c.qS * c.b * (c.Clp * ph + c.Clr * rh)
+    ma = c.qS * c.cbar * c.Cmq * qh
+    na = c.qS * c.b * (c.Cnp * ph + c.Cnr * rh)
+    out = np.empty(3)
+    out[0] = ((c.Iyy - c.Izz) * q * r + la) / c.Ixx
+    out[1] = ((c.Izz - c.Ixx) * p * r + ma) / c.Iyy
+    out[2] = ((c.Ixx - c.Iyy) * p * q + na) / c.Izz
+    return out
+
+
+@njit(cache=True)
+def fast_gain(c):
+    """G_f = J⁻¹ = diag(1/I_xx, 1/I_yy, 1/I_zz) of eq. (2)."""
+    G = np.zeros((3, 3))
+    G[0, 0], G[1, 1], G[2, 2] = 1.0 / c.Ixx, 1.0 / c.Iyy, 1.0 / c.Izz
+    return G
+
+
+@njit(cache=True)
+def plant_derivative(x, moments, d_s, d_f, c):
+    """Eqs. (1)-(2): ẋ = [F_s + G_s ω + d_s ; F_f + G_f (M_c + d_f)]."""
+    Omega, omega = x[:3].copy(), x[3:].copy()
+    dx = np.empty(6)
+    dx[:3] = slow_drift(Omega, c) + slow_gain(Omega) @ omega + d_s
+    dx[3:] = fast_drift(omega, c) + fast_gain(c) @ (moments + d_f)
+    return dx
+
+
+def nsv_plant(vehicle=None, name="nsv_plant"):
+    """The NSV attitude dynamics (1)-(2) as a `control.NonlinearIOSystem`.
+
+    Parameters
+    ----------
+    vehicle : Vehicle, optional
+        The simulated vehicle (default: nominal ``Vehicle()``).  Pass e.g.
+        ``Vehicle(eps_F=0.1, eps_M=0.1)`` for the "true" vehicle of §5.
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States and outputs ``alpha, beta, mu, p, q, r``; inputs
+        ``l_ctrl, m_ctrl, n_ctrl`` (N·m), ``d_s[0..2]`` (rad/s) and
+        ``d_f[0..2]`` (N·m).
+
+    Examples
+    --------
+    >>> import numpy as np, nsvctl
+    >>> plant = nsvctl.nsv_plant(nsvctl.Vehicle(eps_F=0.1))
+    >>> dx = plant.dynamics(0, np.radians([2, 1, 0, 0, 0, 0]), np.zeros(9))
+    >>> dx.shape
+    (6,)
+    """
+    vehicle = Vehicle() if vehicle is None else vehicle
+    if not isinstance(vehicle, Vehicle):
+        raise TypeError(f"vehicle={vehicle!r}: must be an nsvctl.Vehicle")
+    c = vehicle.constants()
+
+    def updfcn(t, x, u, params):
+        u = np.asarray(u, dtype=float)
+        return plant_derivative(np.asarray(x, dtype=float), u[0:3], u[3:6], u[6:9], c)
+
+    return control.nlsys(
+        updfcn, lambda t, x, u, params: x, name=name,
+        inputs=list(MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES),
+        states=list(STATE_NAMES), outputs=list(STATE_NAMES))
