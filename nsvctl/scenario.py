@@ -18,6 +18,7 @@ from .kernels import sinusoid_sum
 from .simulate import METHODS, time_grid
 
 __all__ = ["Sinusoids", "Scenario", "scenario_inputs", "true_disturbance", "cascade_metrics",
+           "tracking_metrics", "observer_metrics",
            "PAPER_COMMAND", "PAPER_SLOW_DISTURBANCE", "PAPER_FAST_DISTURBANCE"]
 
 
@@ -223,19 +224,29 @@ def _rms(x, axis=-1):
     return np.sqrt(np.mean(np.square(x), axis=axis))
 
 
-def cascade_metrics(response, scenario, options=None, t_skip=5.0):
-    """Metrics of the paper study for a cascade response.
+def _after(response, t_skip):
+    late = response.time >= t_skip
+    if not late.any():
+        raise ValueError(f"t_skip={t_skip!r}: leaves no samples (the run ends at "
+                         f"t = {response.time[-1]:g} s)")
+    return late
+
+
+def tracking_metrics(response, moment_limits, t_skip=5.0):
+    """Tracking and control-effort metrics of any attitude response.
+
+    Works on every response whose signals include ``alpha, beta, mu``, the
+    commands ``alpha_d, beta_d, mu_d``, the applied moments ``l_ctrl, m_ctrl,
+    n_ctrl`` and the unsaturated commands ``v_M[0..2]`` (TSM cascade or a
+    baseline controller).
 
     Parameters
     ----------
     response : control.TimeResponseData
-        From a run of :func:`nsvctl.nsv_cascade` (any engine).
-    scenario : Scenario
-        The scenario that produced it (for the true disturbance).
-    options : CascadeOptions, optional
-        For the saturation levels (default ``CascadeOptions()``).
+    moment_limits : SaturationLimits
+        Moment saturation levels (N·m).
     t_skip : float
-        Metrics "after the transient" use t >= t_skip (s).
+        Tracking metrics use t >= t_skip (s).
 
     Returns
     -------
@@ -243,27 +254,37 @@ def cascade_metrics(response, scenario, options=None, t_skip=5.0):
         ``{angle}_rms_deg``, ``{angle}_max_deg`` (tracking error after
         t_skip), ``{moment}_peak_pos_Nm`` / ``_peak_neg_Nm``,
         ``{moment}_sat_fraction`` (fraction of samples with v_M outside the
-        limits), ``D_s[i]_rms_err``, ``D_f[i]_rms_err`` (RMS of D - D̂, filtered
-        D̂, after t_skip, SI), ``..._rel_err`` (the same over the peak |D_i|
-        after t_skip), and ``finite``.
+        limits) and ``finite``.
     """
-    options = CascadeOptions() if options is None else options
-    t = response.time
-    late = t >= t_skip
+    late = _after(response, t_skip)
     out = {}
-    angles = _signals(response, ("alpha", "beta", "mu"))
-    cmds = _signals(response, ("alpha_d", "beta_d", "mu_d"))
-    err = np.degrees(angles - cmds)
+    err = np.degrees(_signals(response, ("alpha", "beta", "mu"))
+                     - _signals(response, ("alpha_d", "beta_d", "mu_d")))
     for i, name in enumerate(("alpha", "beta", "mu")):
         out[f"{name}_rms_deg"] = float(_rms(err[i, late]))
         out[f"{name}_max_deg"] = float(np.max(np.abs(err[i, late])))
     moments = _signals(response, ("l_ctrl", "m_ctrl", "n_ctrl"))
     v_M = _signals(response, [f"v_M[{i}]" for i in range(3)])
-    upper, lower = options.moment_limits.arrays(3)
+    upper, lower = moment_limits.arrays(3)
     for i, name in enumerate(("l_ctrl", "m_ctrl", "n_ctrl")):
         out[f"{name}_peak_pos_Nm"] = float(np.max(moments[i]))
         out[f"{name}_peak_neg_Nm"] = float(np.min(moments[i]))
         out[f"{name}_sat_fraction"] = float(np.mean((v_M[i] > upper[i]) | (v_M[i] < lower[i])))
+    out["finite"] = bool(np.all(np.isfinite(response.outputs)))
+    return out
+
+
+def observer_metrics(response, scenario, t_skip=5.0):
+    """Estimation error of both TSMDOs (filtered D̂) against the true D, after t_skip.
+
+    Returns
+    -------
+    dict
+        ``D_s[i]_rms_err``, ``D_f[i]_rms_err`` (RMS of D - D̂, SI units) and
+        ``..._rel_err`` (the same over the peak |D_i| after t_skip).
+    """
+    late = _after(response, t_skip)
+    out = {}
     D_s, D_f = true_disturbance(response, scenario.vehicle)
     for tag, D in (("s", D_s), ("f", D_f)):
         Dhat = _signals(response, [f"Dhat_{tag}[{i}]" for i in range(3)])
@@ -272,5 +293,11 @@ def cascade_metrics(response, scenario, options=None, t_skip=5.0):
             amp = np.max(np.abs(D[i, late]))
             out[f"D_{tag}[{i}]_rms_err"] = float(e)
             out[f"D_{tag}[{i}]_rel_err"] = float(e / amp) if amp > 0 else float("nan")
-    out["finite"] = bool(np.all(np.isfinite(response.outputs)))
     return out
+
+
+def cascade_metrics(response, scenario, options=None, t_skip=5.0):
+    """All metrics of the paper study: :func:`tracking_metrics` and :func:`observer_metrics`."""
+    options = CascadeOptions() if options is None else options
+    return {**tracking_metrics(response, options.moment_limits, t_skip),
+            **observer_metrics(response, scenario, t_skip)}
