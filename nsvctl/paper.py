@@ -1,0 +1,145 @@
+"""The paper's §5 study in one call: every configuration, its figures, files and metrics table.
+
+``nsvctl paper`` on the command line runs :func:`run_paper`.
+"""
+
+import json
+import os
+
+import numpy as np
+
+from .params import CascadeOptions, GAIN_SETS, DELTA_READINGS
+from .scenario import Scenario
+from .simulate import SimulationDiverged
+from .study import run_scenario, ENGINES
+
+__all__ = ["run_paper", "metrics_table", "add_cli"]
+
+_TABLE_COLUMNS = [
+    # (header, function of a metrics dict)
+    ("α rms/max (°)", lambda m: f"{m['alpha_rms_deg']:.4f} / {m['alpha_max_deg']:.4f}"),
+    ("β rms/max (°)", lambda m: f"{m['beta_rms_deg']:.4f} / {m['beta_max_deg']:.4f}"),
+    ("μ rms/max (°)", lambda m: f"{m['mu_rms_deg']:.4f} / {m['mu_max_deg']:.4f}"),
+    ("peak l/m/n (MN·m)", lambda m: " ".join(
+        f"{m[f'{a}_peak_pos_Nm'] / 1e6:+.2f}/{m[f'{a}_peak_neg_Nm'] / 1e6:+.2f}"
+        for a in ("l_ctrl", "m_ctrl", "n_ctrl"))),
+    ("sat. time l/m/n (%)", lambda m: "/".join(
+        f"{100 * m[f'{a}_sat_fraction']:.1f}" for a in ("l_ctrl", "m_ctrl", "n_ctrl"))),
+    ("RMS(D_s−D̂_s)/peak (%)", lambda m: "/".join(
+        f"{100 * m[f'D_s[{i}]_rel_err']:.2f}" for i in range(3))),
+    ("RMS(D_f−D̂_f)/peak (%)", lambda m: "/".join(
+        f"{100 * m[f'D_f[{i}]_rel_err']:.2f}" for i in range(3))),
+]
+
+
+def metrics_table(rows):
+    """Markdown table of the paper metrics.
+
+    Parameters
+    ----------
+    rows : list of (label, metrics dict or None, wall time s, note)
+        ``None`` metrics mark a run that did not finish (the note says why).
+    """
+    header = ["configuration"] + [h for h, _ in _TABLE_COLUMNS] + ["wall (s)"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for label, metrics, wall, note in rows:
+        if metrics is None:
+            cells = [note] + [""] * (len(_TABLE_COLUMNS) - 1)
+        else:
+            cells = [f(metrics) for _, f in _TABLE_COLUMNS]
+        lines.append("| " + " | ".join([label] + cells + [f"{wall:.2f}"]) + " |")
+    return "\n".join(lines)
+
+
+def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READINGS,
+              scenario=None, options=None, engine=None, figures=True, progress=False,
+              verbose=True):
+    """Run the §5 scenario for every (gain set, Δ reading) and write its files.
+
+    Each configuration gets a folder ``{out}/{gains}-{delta}/`` with
+    ``timeseries.csv`` (units in the header), ``metrics.json`` and the two
+    figures ``figure1_attitude.png``, ``figure2_moments.png``; ``{out}`` gets
+    ``metrics.md`` and ``metrics.json`` with the table of all runs.
+
+    Parameters
+    ----------
+    out : str
+        Output folder.
+    gains : sequence of str
+        Gain sets (``"tuned"``, ``"paper"``).
+    deltas : sequence of str
+        Δ readings of the auxiliary system (``"saturation"``, ``"measured"``).
+    scenario : Scenario, optional
+        Default: the paper's §5 case (30 s, dt = 1e-3 s, Euler).
+    options : CascadeOptions, optional
+        Base options (the Δ reading is overridden per run).  The ``"paper"``
+        gain set always runs with exact sign (phi = 0), as paper note 4 asks.
+    engine : str, optional
+        Simulation engine (default: that of :func:`nsvctl.study.run_scenario`).
+    figures, progress, verbose : bool
+        Write PNGs; show progress bars; print the table.
+
+    Returns
+    -------
+    list of ScenarioResult
+        The finished runs (a diverged run is reported in the table instead).
+    """
+    scenario = Scenario() if scenario is None else scenario
+    base = CascadeOptions() if options is None else options
+    for g in gains:
+        if g not in GAIN_SETS:
+            raise ValueError(f"gains={g!r}: must be one of {sorted(GAIN_SETS)}")
+    for d in deltas:
+        if d not in DELTA_READINGS:
+            raise ValueError(f"delta={d!r}: must be one of {DELTA_READINGS}")
+    kwargs = {} if engine is None else {"engine": engine}
+    results, rows = [], []
+    for g in gains:
+        for d in deltas:
+            opts = base.replace(delta=d, **({"phi": 0.0} if g == "paper" else {}))
+            label = f"{g}-{d}"
+            try:
+                res = run_scenario(scenario, g, opts, progress=progress, **kwargs)
+            except SimulationDiverged as exc:
+                rows.append((label, None, float("nan"), f"diverged at t = {exc.t:.3f} s"))
+                if verbose:
+                    print(f"{label}: {exc}")
+                continue
+            res.save(os.path.join(out, label), figures=figures)
+            results.append(res)
+            rows.append((label, res.metrics, res.wall_time, ""))
+    table = metrics_table(rows)
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "metrics.md"), "w") as fh:
+        fh.write(f"Scenario: T = {scenario.T} s, dt = {scenario.dt} s, {scenario.method}; "
+                 f"metrics after 5 s.\n\n{table}\n")
+    with open(os.path.join(out, "metrics.json"), "w") as fh:
+        json.dump({label: m for label, m, _, _ in rows}, fh, indent=2)
+    if verbose:
+        print(table)
+        print(f"\nwrote {os.path.abspath(out)}")
+    return results
+
+
+def add_cli(subparsers):
+    """``nsvctl paper``: run the §5 scenario with its figures."""
+    p = subparsers.add_parser("paper", help="run the paper's §5 scenario and write Figures 1-2")
+    p.add_argument("--out", default="nsvctl-paper", help="output folder (default: %(default)s)")
+    p.add_argument("--gains", nargs="+", default=["tuned", "paper"], choices=sorted(GAIN_SETS))
+    p.add_argument("--delta", nargs="+", default=list(DELTA_READINGS), choices=DELTA_READINGS,
+                   help="Δ readings of the auxiliary system (paper note 2)")
+    p.add_argument("--dt", type=float, default=Scenario().dt, help="fixed step (s)")
+    p.add_argument("--T", type=float, default=Scenario().T, help="horizon (s)")
+    p.add_argument("--method", default=Scenario().method, choices=["euler", "rk4"])
+    p.add_argument("--engine", default=None, choices=ENGINES,
+                   help="simulation engine (default: fast if available)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--progress", action="store_true", help="show progress bars")
+    p.set_defaults(func=_main)
+
+
+def _main(args):
+    scenario = Scenario(dt=args.dt, T=args.T, method=args.method)
+    run_paper(args.out, args.gains, args.delta, scenario, engine=args.engine,
+              figures=not args.no_figures, progress=args.progress)
+    return 0

@@ -1,0 +1,111 @@
+"""Blocks as NonlinearIOSystems: names, kernels, gain binding, validation."""
+
+import numpy as np
+import pytest
+import control
+from hypothesis import given, settings, strategies as st
+
+import nsvctl
+from nsvctl import kernels
+
+F = lambda x: np.array([x[0] * x[1], -np.sin(x[0])])  # noqa: E731
+G = lambda x: np.array([[1.0 + 0.5 * np.cos(x[1]), 0.2], [0.0, 2.0]])  # noqa: E731
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-1e9, 1e9, allow_nan=False), min_size=3, max_size=3))
+def test_saturation_block_never_exceeds_its_limits(v):
+    lim = nsvctl.SaturationLimits((1.4e6, 1.0, 2.0), (-1.5e6, -3.0, -0.5))
+    sat = nsvctl.saturation(3, lim)
+    u = sat.output(0, [], np.array(v))
+    assert np.all(u <= np.array(lim.upper)) and np.all(u >= np.array(lim.lower))
+    inside = (np.array(v) <= lim.upper) & (np.array(v) >= lim.lower)
+    np.testing.assert_array_equal(u[inside], np.array(v)[inside])
+
+
+def test_observer_block_signals_and_kernel():
+    gains = nsvctl.ObserverGains(k=(3.0, 4.0), lam=0.5, tau=1.0)
+    obs = nsvctl.tsm_observer(2, gains, F, G, phi=0.0)
+    assert list(obs.input_labels) == ["x[0]", "x[1]", "u[0]", "u[1]"]
+    assert list(obs.output_labels) == ["Dhat[0]", "Dhat[1]", "z[0]", "z[1]"]
+    x, z, u = np.array([0.3, -0.2]), np.array([0.35, -0.1]), np.array([1.0, -2.0])
+    y = obs.output(0, z, np.concatenate([x, u]))
+    dhat = kernels.observer_estimate(z - x, F(x), np.array([3.0, 4.0]), np.full(2, 0.5),
+                                     np.ones(2), 5, 9, 0.0)
+    np.testing.assert_allclose(y[:2], dhat)
+    np.testing.assert_allclose(y[2:], z)
+    np.testing.assert_allclose(obs.dynamics(0, z, np.concatenate([x, u])), dhat + F(x) + G(x) @ u)
+
+
+def test_each_block_keeps_its_own_gains_inside_one_interconnection():
+    # python-control shares one parameter namespace: blocks must bind their gains themselves
+    fast = nsvctl.tsm_observer(1, nsvctl.ObserverGains(k=100.0), lambda x: np.zeros(1),
+                               lambda x: np.eye(1), x_name="x", u_name="u", z_name="za",
+                               dhat_name="Da", name="obs_a")
+    slow = nsvctl.tsm_observer(1, nsvctl.ObserverGains(k=1.0), lambda x: np.zeros(1),
+                               lambda x: np.eye(1), x_name="x", u_name="u", z_name="zb",
+                               dhat_name="Db", name="obs_b")
+    both = control.interconnect([fast, slow], inplist=["x[0]", "u[0]"],
+                                outlist=["Da[0]", "Db[0]"], inputs=["x", "u"], outputs=["Da", "Db"])
+    y = both.output(0, [1.0, 1.0], [0.0, 0.0])  # σ = 1 for both
+    kernel = lambda k: kernels.observer_estimate(np.ones(1), np.zeros(1), np.array([k]),  # noqa
+                                                 np.full(1, 0.5), np.full(1, 0.5), 5, 9, 0.0)[0]
+    assert y[0] == pytest.approx(kernel(100.0)) and y[1] == pytest.approx(kernel(1.0))
+
+
+def test_auxiliary_readings():
+    lim = nsvctl.SaturationLimits(1.0, -1.0)
+    gains = nsvctl.AuxiliaryGains(m=2.0, w=0.5, theta=0.1)
+    sat = nsvctl.auxiliary_system(2, gains, G, limits=lim)
+    meas = nsvctl.auxiliary_system(2, gains, G, delta="measured")
+    assert sat.ninputs == 4 and meas.ninputs == 6
+    x, xi, v = np.array([0.1, 0.2]), np.array([0.0, 0.0]), np.array([3.0, -0.5])
+    du = np.array([1.0, -0.5]) - v
+    np.testing.assert_allclose(sat.dynamics(0, xi, np.concatenate([x, v])), G(x) @ du)
+    u_meas = np.array([0.2, 0.3])
+    np.testing.assert_allclose(meas.dynamics(0, xi, np.concatenate([x, v, u_meas])),
+                               G(x) @ (u_meas - v))
+    with pytest.raises(ValueError, match="limits"):
+        nsvctl.auxiliary_system(2, gains, G)
+
+
+def test_filter_pass_through_and_rate():
+    off = nsvctl.first_order_filter(2, 0.0)
+    assert off.nstates == 0
+    np.testing.assert_allclose(off.output(0, [], [1.0, 2.0]), [1.0, 2.0])
+    cmd = nsvctl.first_order_filter(1, 0.5, input_name="w_c", output_name="w_d", rate_name="dw_d")
+    np.testing.assert_allclose(cmd.output(0, [0.2], [1.2]), [0.2, 2.0])
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: nsvctl.ObserverGains(p=4), "ObserverGains.p=4: must be an odd"),
+    (lambda: nsvctl.ObserverGains(p=9, q=5), "p < q"),
+    (lambda: nsvctl.ObserverGains(k=0.0), "ObserverGains.k=0.0: must be > 0"),
+    (lambda: nsvctl.AuxiliaryGains(theta=-1), "theta"),
+    (lambda: nsvctl.LawGains(b=(1.0, float("inf"))), "LawGains.b"),
+    (lambda: nsvctl.LawGains(q=10), "LawGains.q=10"),
+    (lambda: nsvctl.SaturationLimits(0.0, -1.0), "upper limit must be > 0"),
+    (lambda: nsvctl.SaturationLimits(1.0, 0.5), "lower limit must be < 0"),
+    (lambda: nsvctl.CascadeOptions(delta="literal"), "delta='literal'"),
+    (lambda: nsvctl.CascadeOptions(phi=-0.1), "phi"),
+    (lambda: nsvctl.CascadeOptions(tau_c=0.0), "tau_c"),
+    (lambda: nsvctl.cascade_gains("best"), "gains='best'"),
+    (lambda: nsvctl.tsm_observer(0, nsvctl.ObserverGains(), F, G), "n=0"),
+    (lambda: nsvctl.tsm_observer(2, nsvctl.LawGains(), F, G), "gains="),
+    (lambda: nsvctl.tsm_observer(2, nsvctl.ObserverGains(), "F", G), "F="),
+    (lambda: nsvctl.first_order_filter(2, -1.0), "tau=-1.0"),
+])
+def test_bad_parameters_raise_naming_the_parameter(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+def test_gain_channel_count_is_checked():
+    with pytest.raises(ValueError, match="3 channels, the loop has n=2"):
+        nsvctl.tsm_observer(2, nsvctl.ObserverGains(k=(1.0, 2.0, 3.0)), F, G)
+
+
+def test_wrong_shape_of_user_F_is_reported():
+    obs = nsvctl.tsm_observer(2, nsvctl.ObserverGains(), lambda x: np.zeros(3), G)
+    with pytest.raises(ValueError, match=r"F\(x\) returned shape \(3,\)"):
+        obs.output(0, np.zeros(2), np.zeros(4))

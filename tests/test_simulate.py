@@ -1,0 +1,91 @@
+"""The fixed-step simulator: agreement with python-control, order of accuracy, divergence."""
+
+import numpy as np
+import pytest
+import control
+
+import nsvctl
+
+
+def pendulum():
+    return control.nlsys(lambda t, x, u, p: [x[1], -np.sin(x[0]) - 0.3 * x[1] + u[0]], None,
+                         inputs=["torque"], states=["theta", "omega"], outputs=["theta", "omega"],
+                         name="pendulum")
+
+
+def exact(T):
+    sys = pendulum()
+    resp = control.input_output_response(sys, [0.0, T], 0.5, [1.0, 0.0],
+                                         solve_ivp_kwargs=dict(rtol=1e-12, atol=1e-12))
+    return resp.states[:, -1]
+
+
+def test_matches_input_output_response_on_a_smooth_system():
+    sys, t = pendulum(), np.linspace(0, 5, 501)
+    ours = nsvctl.simulate(sys, t, 0.5, [1.0, 0.0], method="rk4")
+    ref = control.input_output_response(sys, t, 0.5, [1.0, 0.0],
+                                        solve_ivp_kwargs=dict(rtol=1e-12, atol=1e-12))
+    np.testing.assert_allclose(ours.outputs, ref.outputs, atol=1e-9)
+    assert list(ours.output_labels) == ["theta", "omega"]
+    assert list(ours.state_labels) == ["theta", "omega"]
+
+
+@pytest.mark.parametrize("method, order", [("rk4", 4), ("euler", 1)])
+def test_convergence_order(method, order):
+    ref = exact(2.0)
+    errors = []
+    for n in (50, 100, 200):
+        resp = nsvctl.simulate(pendulum(), np.linspace(0, 2, n + 1), 0.5, [1.0, 0.0], method=method)
+        errors.append(np.max(np.abs(resp.states[:, -1] - ref)))
+    rates = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    np.testing.assert_allclose(rates, order, atol=0.15)
+
+
+@pytest.mark.parametrize("solver", [nsvctl.FixedStepRK4, nsvctl.FixedStepEuler])
+def test_ode_solver_classes_inside_input_output_response(solver):
+    t = np.linspace(0, 2, 201)
+    inside = control.input_output_response(pendulum(), t, 0.5, [1.0, 0.0], solve_ivp_method=solver,
+                                           solve_ivp_kwargs={"first_step": 0.01})
+    ours = nsvctl.simulate(pendulum(), t, 0.5, [1.0, 0.0],
+                           method="rk4" if solver is nsvctl.FixedStepRK4 else "euler")
+    np.testing.assert_allclose(inside.states, ours.states, atol=1e-12)
+    with pytest.raises(ValueError, match="first_step"):
+        control.input_output_response(pendulum(), t, 0.5, [1.0, 0.0], solve_ivp_method=solver)
+
+
+def test_zero_order_hold_of_inputs():
+    # ẋ = u with u a step at t = 0.5: ZOH integrates the held value over each step
+    sys = control.nlsys(lambda t, x, u, p: u, None, inputs=1, states=1, outputs=1)
+    t = np.linspace(0, 1, 11)
+    u = (t >= 0.5).astype(float)
+    resp = nsvctl.simulate(sys, t, u, 0.0, method="rk4")
+    np.testing.assert_allclose(resp.outputs, np.maximum(0, t - 0.5), atol=1e-12)
+
+
+def test_divergence_stops_with_time_and_state():
+    blowup = control.nlsys(lambda t, x, u, p: x ** 2, None, inputs=0, states=["x"], outputs=1,
+                           name="blowup")  # x(t) = 1/(1 - t) from x(0) = 1
+    with pytest.raises(nsvctl.SimulationDiverged, match=r"diverged at t = .*'x'") as info:
+        nsvctl.simulate(blowup, np.linspace(0, 2, 2001), 0.0, 1.0, method="euler")
+    assert 1.0 < info.value.t < 2.0
+    assert np.all(np.isfinite(info.value.state))
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(timepts=[0, 0.1, 0.3]), "uniformly spaced"),
+    (dict(method="rk45"), "method='rk45'"),
+    (dict(initial_state=[1.0]), "initial_state: shape"),
+    (dict(inputs=np.zeros((2, 11))), "inputs: shape"),
+    (dict(initial_state=[np.nan, 0.0]), "must be finite"),
+])
+def test_bad_arguments(kwargs, match):
+    args = dict(timepts=np.linspace(0, 1, 11), inputs=0.0, initial_state=[1.0, 0.0])
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        nsvctl.simulate(pendulum(), **args)
+
+
+def test_time_grid():
+    np.testing.assert_allclose(nsvctl.time_grid(1.0, 0.25), [0, 0.25, 0.5, 0.75, 1.0])
+    with pytest.raises(ValueError, match="dt=0"):
+        nsvctl.time_grid(1.0, 0)
