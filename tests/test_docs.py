@@ -1,0 +1,26 @@
+"""The README's Python examples and the example scripts run as documented."""
+
+import pathlib
+import re
+import runpy
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def test_readme_python_blocks_run(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    assert len(blocks) >= 2
+    namespace = {}
+    for code in blocks:
+        exec(compile(code, "README.md", "exec"), namespace)
+
+
+def test_assemble_by_hand_example_runs():
+    out = subprocess.run([sys.executable, str(ROOT / "examples" / "assemble_by_hand.py")],
+                         capture_output=True, text=True, check=True).stdout
+    assert "max tracking error" in out

@@ -1,0 +1,122 @@
+"""The §5 paper scenario: the claims of the core issue, files, CLI, validation."""
+
+import csv
+import os
+
+import numpy as np
+import pytest
+
+import nsvctl
+from nsvctl.scenario import Scenario, scenario_inputs
+from nsvctl.study import run_scenario, load_result
+from nsvctl.paper import run_paper
+from nsvctl.cli import main
+
+MOMENTS = ("l_ctrl", "m_ctrl", "n_ctrl")
+
+
+@pytest.fixture(scope="module")
+def tuned():
+    return run_scenario(Scenario(), "tuned")
+
+
+@pytest.fixture(scope="module")
+def tuned_half_step():
+    return run_scenario(Scenario(dt=5e-4), "tuned")
+
+
+def test_tuned_tracks_within_a_tenth_of_a_degree_after_5s(tuned):
+    for angle in ("alpha", "beta", "mu"):
+        assert tuned.metrics[f"{angle}_max_deg"] < 0.1
+    late = tuned.response.time >= 5.0
+    err = np.degrees(tuned.signal("alpha") - tuned.signal("alpha_d"))
+    assert np.max(np.abs(err[late])) < 0.1 and np.max(np.abs(err)) > 5  # a real transient
+
+
+def test_moments_never_exceed_the_saturation(tuned):
+    for name in MOMENTS:
+        m = tuned.signal(name)
+        assert m.max() <= 1.4e6 and m.min() >= -1.5e6
+    rates = np.vstack([tuned.signal(f"omega_c[{i}]") for i in range(3)])
+    assert np.all(np.abs(rates) <= np.radians(20.0) + 1e-15)
+    assert tuned.metrics["m_ctrl_sat_fraction"] > 0  # the saturation was really hit
+
+
+def test_observer_estimation_error_under_5_percent(tuned):
+    for tag in ("s", "f"):
+        for i in range(3):
+            assert tuned.metrics[f"D_{tag}[{i}]_rel_err"] < 0.05
+
+
+def test_halving_dt_changes_the_metrics_by_less_than_10_percent(tuned, tuned_half_step):
+    for key, value in tuned.metrics.items():
+        if key == "finite":
+            continue
+        other = tuned_half_step.metrics[key]
+        scale = max(abs(value), abs(other))
+        if key.endswith("sat_fraction"):  # a fraction of a 30 s run: compare in absolute terms
+            assert abs(value - other) < 0.01, key
+        elif scale > 0:
+            assert abs(value - other) / scale < 0.10, (key, value, other)
+
+
+def test_measured_delta_reading_falls_into_a_saturated_limit_cycle():
+    # paper note 2: with Δω = ω - v_ω the auxiliary state feeds the tracking error back
+    res = run_scenario(Scenario(T=12.0), "tuned", nsvctl.CascadeOptions(delta="measured"))
+    assert res.metrics["m_ctrl_sat_fraction"] > 0.5
+    assert res.metrics["alpha_max_deg"] > 1.0
+
+
+def test_scenario_inputs_are_the_paper_signals():
+    sc = Scenario()
+    t = np.array([0.0, 1.0, 7.5])
+    U = scenario_inputs(sc, t)
+    np.testing.assert_allclose(np.degrees(U[0]), 2 * np.sin(0.5 * t) - 10 * np.cos(0.2 * t))
+    np.testing.assert_allclose(np.degrees(U[3]), np.cos(0.5 * t) + 2 * np.sin(0.2 * t))
+    np.testing.assert_allclose(np.degrees(U[1:3]), [[2, 2, 2], [5, 5, 5]])
+    np.testing.assert_allclose(np.degrees(U[7]), 2 * (np.sin(0.2 * t) + 0.2))  # (40), deg/s
+    np.testing.assert_allclose(U[9], 150000 * (np.sin(2 * t) + 0.1))  # (41), N·m
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(initial_state_deg=(2, 90, 0, 0, 0, 0)), "β0=90"),
+    (dict(initial_state_deg=(2, 1, 0)), "6 values"),
+    (dict(dt=0.0), "Scenario.dt=0.0: must be > 0"),
+    (dict(dt=-1e-3), "Scenario.dt"),
+    (dict(T=-1.0), "Scenario.T"),
+    (dict(method="rk45"), "Scenario.method"),
+    (dict(eps_F=-1.5), "eps_F"),
+    (dict(disturbance_scale=-1.0), "disturbance_scale"),
+])
+def test_scenario_rejects_bad_values(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Scenario(**kwargs)
+
+
+def test_paper_run_writes_figures_csv_and_reloads(tmp_path):
+    results = run_paper(str(tmp_path), gains=["tuned"], deltas=["saturation"],
+                        scenario=Scenario(T=6.0), verbose=False)
+    folder = tmp_path / "tuned-saturation"
+    for name in ("timeseries.csv", "metrics.json", "figure1_attitude.png", "figure2_moments.png"):
+        assert (folder / name).stat().st_size > 1000
+    assert (tmp_path / "metrics.md").read_text().count("tuned-saturation") == 1
+    with open(folder / "timeseries.csv") as fh:
+        header = next(csv.reader(fh))
+    for col in ("time_s", "alpha_deg", "alpha_d_deg", "p_degps", "m_ctrl_Nm", "v_M1_Nm",
+                "Dhat_f0_degps2", "D_s2_degps", "d_f0_Nm"):
+        assert col in header
+    series, meta = load_result(str(folder))
+    res = results[0]
+    np.testing.assert_allclose(series["alpha"], res.signal("alpha"), rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(series["m_ctrl"], res.signal("m_ctrl"), rtol=1e-8)
+    assert meta["metrics"]["alpha_max_deg"] == pytest.approx(res.metrics["alpha_max_deg"])
+
+
+def test_cli_paper_and_bad_input(tmp_path, capsys):
+    out = tmp_path / "cli"
+    assert main(["paper", "--out", str(out), "--T", "6", "--gains", "tuned", "--delta",
+                 "saturation", "--no-figures"]) == 0
+    assert "tuned-saturation" in capsys.readouterr().out
+    assert (out / "tuned-saturation" / "timeseries.csv").exists()
+    assert main(["paper", "--out", str(out), "--dt", "-1"]) == 2
+    assert "Scenario.dt=-1.0" in capsys.readouterr().err
