@@ -250,7 +250,9 @@ class CascadeOptions:
             raise ValueError(f"CascadeOptions.delta={self.delta!r}: must be one of {DELTA_READINGS}")
         rl = _as_gain("CascadeOptions.rate_limit_deg", self.rate_limit_deg)
         object.__setattr__(self, "rate_limit_deg", rl)
-        SaturationLimits(self.moment_upper, self.moment_lower)  # validates
+        moments = SaturationLimits(self.moment_upper, self.moment_lower)
+        object.__setattr__(self, "moment_upper", moments.upper)
+        object.__setattr__(self, "moment_lower", moments.lower)
 
     @property
     def rate_limits(self):

@@ -22,6 +22,8 @@ import numpy as np
 import control
 from scipy.integrate import OdeSolver, DenseOutput
 
+from .progress import progress_bar
+
 __all__ = ["simulate", "SimulationDiverged", "FixedStepRK4", "FixedStepEuler",
            "METHODS", "time_grid"]
 
@@ -136,7 +138,7 @@ def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method="rk4", param
     sys._update_params(params)
     X = np.empty((sys.nstates, nt))
     Y = np.empty((sys.noutputs, nt))
-    bar = _progress_bar(nt - 1, progress, sys.name)
+    bar = progress_bar(nt - 1, progress, f"simulate {sys.name}", "step")
     for k in range(nt):
         uk = U[:, k]
         X[:, k] = x
@@ -154,29 +156,13 @@ def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method="rk4", param
         if not np.all(np.isfinite(x)):
             bar.close()
             raise SimulationDiverged(t[k + 1], X[:, k], list(sys.state_labels))
-        if bar is not None and k % 1000 == 999:
+        if k % 1000 == 999:
             bar.update(1000)
-    if bar is not None:
-        bar.close()
+    bar.close()
     return control.TimeResponseData(
         t, Y, X, U, output_labels=sys.output_labels, state_labels=sys.state_labels,
         input_labels=sys.input_labels, sysname=sys.name, plot_inputs=False,
         title=f"{method} fixed step dt={dt:g} s: {sys.name}", params=params)
-
-
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
-
-
-def _progress_bar(nsteps, enabled, name):
-    if not enabled:
-        return _NoBar()
-    from tqdm.auto import tqdm
-    return tqdm(total=nsteps, desc=f"simulate {name}", unit="step", unit_scale=True)
 
 
 class _LinearDenseOutput(DenseOutput):

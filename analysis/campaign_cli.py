@@ -1,0 +1,65 @@
+"""``nsvctl campaign FILE`` and ``nsvctl replay FILE INDEX``."""
+
+import json
+import os
+
+from .campaign import load_campaign, case_parameters, run_case, configure_case
+from .campaign_report import summarize, format_summary, campaign_figures
+from .executors import run_campaign, EXECUTORS
+
+__all__ = ["add_cli", "campaign_main", "replay_main"]
+
+
+def add_cli(subparsers):
+    p = subparsers.add_parser("campaign", help="run a Monte Carlo robustness campaign")
+    p.add_argument("file", help="campaign definition (.toml or .yaml)")
+    p.add_argument("--out", default=None, help="output folder (default: campaign-<name>)")
+    p.add_argument("--executor", default="processes", choices=EXECUTORS)
+    p.add_argument("--workers", type=int, default=None, help="processes/workers (default: cores)")
+    p.add_argument("--scheduler", default=None,
+                   help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--resume", action="store_true", help="run only the cases not yet recorded")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=campaign_main)
+    r = subparsers.add_parser("replay", help="re-run one case of a campaign from its index")
+    r.add_argument("file", help="campaign definition (.toml or .yaml)")
+    r.add_argument("index", type=int)
+    r.add_argument("--out", default=None, help="write the case's figures and CSV here")
+    r.set_defaults(func=replay_main)
+
+
+def campaign_main(args):
+    campaign = load_campaign(args.file)
+    out = args.out or f"campaign-{campaign.name}"
+    rows = run_campaign(campaign, out, executor=args.executor, workers=args.workers,
+                        scheduler=args.scheduler, resume=args.resume,
+                        progress=not args.no_progress)
+    summary = summarize(campaign, rows)
+    text = format_summary(summary)
+    with open(os.path.join(out, f"{campaign.name}_summary.md"), "w") as fh:
+        fh.write(text + "\n")
+    with open(os.path.join(out, f"{campaign.name}_summary.json"), "w") as fh:
+        json.dump(summary, fh, indent=2)
+    campaign_figures(rows, out, campaign.name)
+    print(text)
+    print(f"\nwrote {os.path.abspath(out)}")
+    return 0
+
+
+def replay_main(args):
+    campaign = load_campaign(args.file)
+    parameters, seed = case_parameters(campaign, args.index)
+    print(f"case {args.index} (seed {seed}): {parameters}")
+    if args.out:
+        from nsvctl.study import run_scenario
+        scenario, options, gains, controller = configure_case(campaign, parameters)
+        if controller != "tsm":
+            raise ValueError(f"replay --out: figures are made for the TSM cascade, this case "
+                             f"flies {controller!r}")
+        result = run_scenario(scenario, gains, options, t_skip=campaign.t_skip)
+        result.save(args.out)
+        print(f"wrote {os.path.abspath(args.out)}")
+    metrics = run_case(campaign, parameters, seed)
+    for key, value in metrics.items():
+        print(f"{key:28s} {value}")
+    return 0

@@ -1,0 +1,185 @@
+"""Campaigns: reproducibility across executors, fault tolerance, resume, summary."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from analysis.campaign import (Campaign, Distribution, load_campaign, case_parameters,
+                               evaluate_case, wilson_interval, configure_case)
+from analysis.executors import run_campaign, read_journal, journal_path
+from analysis.campaign_report import summarize, format_summary, campaign_figures
+
+SMALL = dict(name="small", cases=8, seed=11, batch_size=2,
+             scenario={"T": 6.0, "dt": 2e-3},
+             vary={"eps_F": {"dist": "uniform", "low": -0.3, "high": 0.3},
+                   "eps_M": {"dist": "uniform", "low": -0.3, "high": 0.3},
+                   "disturbance_phase": {"dist": "uniform", "low": 0.0, "high": 6.28},
+                   "moment_limit_scale": {"dist": "choice", "values": [0.05, 1.0]}})
+
+
+def small(**changes):
+    return Campaign(**{**SMALL, **changes})
+
+
+def strip(rows):
+    return [{k: v for k, v in r.items()} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def serial_rows(tmp_path_factory):
+    return run_campaign(small(), str(tmp_path_factory.mktemp("serial")), executor="serial",
+                        progress=False)
+
+
+def test_every_case_once_with_its_parameters(serial_rows):
+    assert [r["index"] for r in serial_rows] == list(range(8))
+    for r in serial_rows:
+        params, seed = case_parameters(small(), r["index"])
+        assert r["seed"] == seed
+        assert r["param_eps_F"] == params["eps_F"]
+        assert -0.3 <= r["param_eps_F"] <= 0.3
+
+
+def test_a_case_reproduces_alone_from_its_index(serial_rows):
+    again = evaluate_case(small(), 5)
+    assert json.dumps(again, sort_keys=True) == json.dumps(serial_rows[5], sort_keys=True)
+
+
+def test_seeds_are_the_spawned_children_of_the_master_seed():
+    children = np.random.SeedSequence(11).spawn(8)
+    rng = np.random.default_rng(children[3])
+    drawn = {name: None for name in sorted(SMALL["vary"])}
+    params, _ = case_parameters(small(), 3)
+    # first sorted name is disturbance_phase: uniform(0, 6.28)
+    assert params["disturbance_phase"] == rng.uniform(0.0, 6.28)
+    assert set(params) == set(drawn)
+
+
+def test_weak_saturation_cases_are_recorded_not_lost(serial_rows):
+    weak = [r for r in serial_rows if r["param_moment_limit_scale"] == 0.05]
+    assert weak, "the sample should contain a 5 %-authority case"
+    assert all(not r["passed"] and r["reason"] and not r["error"] for r in weak)
+    assert all(r["error"] == "" for r in serial_rows)
+
+
+def test_processes_and_dask_give_identical_results(serial_rows, tmp_path):
+    procs = run_campaign(small(), str(tmp_path / "p"), executor="processes", workers=2,
+                         progress=False)
+    dask = run_campaign(small(), str(tmp_path / "d"), executor="dask", workers=2,
+                        progress=False)
+    ref = json.dumps(serial_rows, sort_keys=True)
+    assert json.dumps(procs, sort_keys=True) == ref
+    assert json.dumps(dask, sort_keys=True) == ref
+
+
+def test_dask_campaign_survives_a_killed_worker(tmp_path):
+    from distributed import Client, LocalCluster
+    campaign = small(cases=24, batch_size=2, name="killed")
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        pids = list(client.run(os.getpid).values())
+        journal = journal_path(campaign, str(tmp_path))
+
+        def kill_when_started():
+            deadline = time.time() + 120
+            while time.time() < deadline:
+                if os.path.exists(journal) and len(read_journal(journal)) >= 2:
+                    os.kill(pids[0], signal.SIGKILL)
+                    return
+                time.sleep(0.05)
+
+        killer = threading.Thread(target=kill_when_started)
+        killer.start()
+        rows = run_campaign(campaign, str(tmp_path), scheduler=cluster.scheduler_address,
+                            progress=False)
+        killer.join()
+        assert pids[0] not in client.run(os.getpid).values()  # the worker really died
+    assert [r["index"] for r in rows] == list(range(24))
+    with open(journal) as fh:
+        indices = [json.loads(line)["index"] for line in fh]
+    assert sorted(indices) == list(range(24))  # each case exactly once on disk
+
+
+def test_interrupted_campaign_resumes_without_loss_or_duplicates(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(
+        'name = "interrupted"\ncases = 16\nseed = 3\nbatch_size = 1\n'
+        '[scenario]\nT = 6.0\ndt = 2e-3\n'
+        '[vary]\neps_F = { dist = "uniform", low = -0.3, high = 0.3 }\n')
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "nsvctl", "campaign", str(path), "--out", str(out),
+           "--executor", "serial", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    journal = out / "interrupted.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (journal.exists() and len(read_journal(journal)) >= 3):
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    before = read_journal(journal)
+    assert 3 <= len(before) < 16
+    with pytest.raises(ValueError, match="--resume"):
+        run_campaign(load_campaign(str(path)), str(out), executor="serial", progress=False)
+    rows = run_campaign(load_campaign(str(path)), str(out), executor="serial", resume=True,
+                        progress=False)
+    assert [r["index"] for r in rows] == list(range(16))
+    with open(journal) as fh:
+        indices = [json.loads(line)["index"] for line in fh if line.endswith("\n")]
+    assert sorted(indices) == list(range(16))
+    for i, row in before.items():
+        assert rows[i] == row  # what was done before is kept as it was
+
+
+def test_summary_and_figures(serial_rows, tmp_path):
+    s = summarize(small(), serial_rows)
+    assert s["cases"] == 8 and s["passed"] == sum(r["passed"] for r in serial_rows)
+    assert s["worst"][0]["worst_error_deg"] >= s["worst"][-1]["worst_error_deg"]
+    text = format_summary(s)
+    assert "95 % CI" in text and "nsvctl replay" in text
+    paths = campaign_figures(serial_rows, str(tmp_path), "small")
+    assert all(os.path.getsize(p) > 5000 for p in paths) and len(paths) == 2
+
+
+def test_wilson_interval_reference_values():
+    lo, hi = wilson_interval(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-4) and hi == pytest.approx(0.9433, abs=1e-4)
+    assert wilson_interval(0, 20)[0] == 0.0
+
+
+def test_configured_case_applies_the_parameters():
+    scenario, options, gains, controller = configure_case(
+        small(), {"eps_F": 0.2, "disturbance_phase": 1.0, "moment_limit_scale": 0.5,
+                  "eps_M": 0.0})
+    assert scenario.eps_F == 0.2
+    assert scenario.slow_disturbance.phase[0][0] == pytest.approx(1.0)
+    assert options.moment_upper[0] == pytest.approx(0.7e6)
+    assert (gains, controller) == ("tuned", "tsm")
+
+
+@pytest.mark.parametrize("changes, match", [
+    (dict(cases=0), "Campaign.cases=0"),
+    (dict(vary={"mass": 1.0}), "vary.mass: unknown parameter"),
+    (dict(vary={"eps_F": {"dist": "triangle"}}), "Distribution.kind='triangle'"),
+    (dict(vary={"eps_F": {"dist": "uniform", "low": 1.0, "high": 0.0}}), "low <= high"),
+    (dict(scenario={"dtt": 1.0}), "scenario.dtt"),
+    (dict(scenario={"dt": -1.0}), "Scenario.dt"),
+    (dict(gains="best"), "Campaign.gains='best'"),
+    (dict(controller="pid"), "Campaign.controller='pid'"),
+])
+def test_bad_campaign_definitions(changes, match):
+    with pytest.raises(ValueError, match=match):
+        small(**changes)
+
+
+def test_example_campaign_file_loads():
+    here = os.path.dirname(__file__)
+    c = load_campaign(os.path.join(here, "..", "examples", "campaign_paper_eps30.toml"))
+    assert c.cases == 1000 and set(c.vary) == {"eps_F", "eps_M"}
+    assert isinstance(c.vary["eps_F"], Distribution)
