@@ -11,6 +11,7 @@ import sys
 
 COMMAND_MODULES = [
     "nsvctl.paper",
+    "analysis.bounds",
 ]
 
 

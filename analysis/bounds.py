@@ -1,0 +1,1008 @@
+"""Finite-time bounds of Lemma 1, derived again, and checked against simulation.
+
+Lemma 1 (eqs. (4)-(5)) turns a differential inequality V̇ + αV + λV^γ ≤ 0 into
+a settling time.  The proofs of Theorems 1 and 2 ((13)-(14), (17)-(18),
+(22)-(27)) map the gains of the TSM disturbance observer, of the auxiliary
+system and of the TSM law to such (α, λ, γ).  Several printed steps do not
+follow as printed; every constant here is derived again (see the docstrings),
+and the tests check each derivation numerically.
+
+Contents:
+
+* :func:`settling_time`, :func:`envelope`: Lemma 1 with the corrected factor
+  1/(α(1-γ)) (the printed (5) has 1/(α(1+γ))) and its comparison solution.
+* :class:`Lemma1Constants`, :class:`BlockConstants`, :class:`LoopConstants`,
+  :func:`loop_constants`, :func:`whole_loop_constants`: the gain → (α, λ, γ)
+  mapping as data.
+* :class:`LoopSignals`, :func:`cascade_signals`, :func:`tsm_loop_signals`:
+  what a check needs from a simulation (σ, ξ, s, the true D, Δu, G(x), and the
+  term by which ṡ departs from (23)).
+* :func:`check_bounds`, :func:`check_cascade`, :class:`BoundsReport`: per block
+  and channel V(t0), the bound, the measured settling time, whether the
+  assumptions held; a table and a log-scale plot of V(t) against the envelope.
+* :func:`simulate_observer_transient`, :func:`add_cli`: the ``nsvctl bounds``
+  study of the §5 scenario with the observers started off their surface.
+
+Measuring on a fixed-step run
+-----------------------------
+With exact sign() the continuous-time solution reaches x_i = 0 and stays.  On
+the Euler grid, x(t_{k+1}) = x(t_k) + dt ẋ(t_k): the variable crosses zero and
+chatters with |x_i| ≤ dt|ẋ_i| (one step across the surface), and the sampled
+inputs (zero-order hold, y_d(t_{k+1}) - y_d(t_k) ≠ dt ẏ_d(t_k)) leave an O(dt)
+residual in ẋ that holds a continuous variable such as s a little off zero
+without crossing it.  The *band* of a variable is the largest one-step change
+after t0, ``h_i = max_{k ≥ k0} |x_i(t_{k+1}) - x_i(t_k)|`` = dt·max|ẋ_i|:
+proportional to the step, and above both effects (conservatively: the largest
+rate is usually the initial one).  V_i's band is ``h_i²/2`` (sums of these for
+a vector or a whole loop).  The *measured settling time* is the first sample
+after which V stays in its band to the end of the run.
+
+The bound is checked along the whole run, not only at its end: for a V that
+satisfies (4) from t0, the bound recomputed at any later sample,
+t_k + T(V(t_k)) with T the time to zero of :func:`settling_time`, can never
+end after t_s = t0 + T(V(t0)).  The report's *lag* is
+``max_k [t_k + T(V(t_k))] - t_s`` over the samples outside the band (0 when
+V stays under the envelope); a lag above one step dt is a violation.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from scipy.special import exprel
+
+from nsvctl.loops import ATTITUDE, RATES, initial_state, nsv_cascade
+from nsvctl.params import (DELTA_READINGS, GAIN_SETS, AuxiliaryGains, CascadeOptions, LawGains,
+                           LoopGains, ObserverGains, _check_finite, _check_nonnegative,
+                           cascade_gains)
+from nsvctl.plant import MOMENT_NAMES, Vehicle, fast_gain, slow_gain
+from nsvctl.scenario import Scenario, scenario_inputs, true_disturbance
+from nsvctl.simulate import simulate
+from nsvctl.study import cascade_initial_state
+
+__all__ = ["settling_time", "envelope", "Lemma1Constants", "BlockConstants", "LoopConstants",
+           "observer_constants", "auxiliary_constants", "sliding_constants",
+           "loop_constants", "whole_loop_constants", "LoopSignals", "cascade_signals",
+           "tsm_loop_signals", "check_bounds", "check_cascade", "BoundsReport",
+           "simulate_observer_transient", "SIGMA0_DEG", "ENGINES", "add_cli"]
+
+
+# ---------------------------------------------------------------------------
+# Lemma 1
+# ---------------------------------------------------------------------------
+
+def _check_lemma_constants(alpha, lam, gamma):
+    _check_nonnegative("alpha", alpha)
+    _check_nonnegative("lam", lam)
+    _check_finite("gamma", gamma)
+    if not 0.0 < float(gamma) < 1.0:
+        raise ValueError(f"gamma={gamma!r}: must satisfy 0 < gamma < 1")
+
+
+def _time_to_zero(alpha, lam, gamma, V):
+    """T(V) = V^(1-γ)/(λ(1-γ)) · ln(1+x)/x, x = αV^(1-γ)/λ, for arrays V ≥ 0 (no checks)."""
+    W = np.asarray(V, dtype=float) ** (1.0 - gamma)
+    if lam == 0.0:
+        return np.where(W > 0.0, np.inf, 0.0)
+    x = alpha * W / lam
+    safe = np.where(x > 0.0, x, 1.0)
+    ratio = np.where(x > 0.0, np.log1p(safe) / safe, 1.0)
+    return W / (lam * (1.0 - gamma)) * ratio
+
+
+def settling_time(alpha, lam, gamma, V0, t0=0.0):
+    """Settling-time bound of Lemma 1 for V̇ + αV + λV^γ ≤ 0 (eq. (4)).
+
+    .. math:: t_s \\le t_0 + \\frac{1}{\\alpha(1-\\gamma)}
+              \\ln\\frac{\\alpha V_0^{1-\\gamma} + \\lambda}{\\lambda}
+
+    The printed (5) has 1/(α(1+γ)): a misprint (the tests show that the exact
+    comparison system takes longer than the printed value).
+
+    Derivation.  Let W = V^(1-γ).  Where V > 0,
+    Ẇ = (1-γ) V^(-γ) V̇ ≤ (1-γ) V^(-γ) (-αV - λV^γ) = -(1-γ)(αW + λ).
+    The comparison equation Ẇ = -(1-γ)(αW + λ) is linear:
+    αW(t) + λ = (αW0 + λ) e^(-α(1-γ)(t-t0)), which reaches W = 0 when
+    e^(α(1-γ)(t-t0)) = (αW0 + λ)/λ, i.e. at the time above.  By comparison
+    W(t), hence V(t), reaches zero no later; V ≥ 0 with V̇ ≤ 0 at V = 0 then
+    keeps V = 0.  Limits: α → 0 gives the pure power law
+    t_s = t0 + V0^(1-γ)/(λ(1-γ)) (ln(1+x)/x → 1); λ → 0 leaves only
+    V̇ ≤ -αV, exponential decay with no finite time (returns ``inf``).
+
+    Parameters
+    ----------
+    alpha : float
+        α ≥ 0 (0 = the pure power law).
+    lam : float
+        λ ≥ 0 (0 = no finite-time term: ``inf``).
+    gamma : float
+        Exponent, 0 < γ < 1.
+    V0 : float
+        V(t0) ≥ 0.
+    t0 : float
+        Time from which (4) holds.
+
+    Returns
+    -------
+    float
+        The bound t_s (absolute time; t0 when V0 = 0).
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, its value and the rule it breaks.
+
+    Examples
+    --------
+    >>> round(settling_time(alpha=4.0, lam=0.5 * 2 ** (7 / 9), gamma=7 / 9, V0=0.0238), 3)
+    1.248
+    >>> settling_time(alpha=1.0, lam=0.0, gamma=0.5, V0=1.0)
+    inf
+    """
+    _check_lemma_constants(alpha, lam, gamma)
+    _check_nonnegative("V0", V0)
+    _check_finite("t0", t0)
+    return float(t0) + float(_time_to_zero(float(alpha), float(lam), float(gamma), float(V0)))
+
+
+def envelope(t, alpha, lam, gamma, V0, t0=0.0):
+    """The comparison solution of Lemma 1: V̇ = -αV - λV^γ, V(t0) = V0, in closed form.
+
+    With W = V^(1-γ) and a = α(1-γ) (see :func:`settling_time`),
+
+    .. math:: W(t) = W_0 e^{-a\\tau} - \\lambda(1-\\gamma)\\,\\tau\\,
+              \\frac{e^{-a\\tau} - 1}{-a\\tau}, \\qquad \\tau = t - t_0,
+
+    V = max(W, 0)^(1/(1-γ)).  The fraction ((e^x - 1)/x, scipy's ``exprel``)
+    makes the same formula exact at α = 0 (W = W0 - λ(1-γ)τ) and stable for
+    small α.  Any V with V̇ + αV + λV^γ ≤ 0 stays below this curve.
+
+    Parameters
+    ----------
+    t : array_like
+        Times ≥ t0.
+    alpha, lam, gamma, V0, t0 : float
+        As in :func:`settling_time`.
+
+    Returns
+    -------
+    ndarray
+        V̄(t), zero from the settling time on.
+
+    Examples
+    --------
+    >>> round(float(envelope(1.0, alpha=1.0, lam=0.0, gamma=0.5, V0=2.0)), 6)  # 2 e^-1
+    0.735759
+    """
+    _check_lemma_constants(alpha, lam, gamma)
+    _check_nonnegative("V0", V0)
+    _check_finite("t0", t0)
+    t = np.asarray(t, dtype=float)
+    if t.size and not np.all(t >= t0):
+        raise ValueError(f"t: must be >= t0={t0!r} (min t = {np.min(t)!r})")
+    g1 = 1.0 - float(gamma)
+    tau = t - float(t0)
+    decay = -float(alpha) * g1 * tau
+    W = float(V0) ** g1 * np.exp(decay) - float(lam) * g1 * tau * exprel(decay)
+    return np.maximum(W, 0.0) ** (1.0 / g1)
+
+
+@dataclass(frozen=True)
+class Lemma1Constants:
+    """The constants of one inequality V̇ + αV + λV^γ ≤ 0 (Lemma 1, eq. (4)).
+
+    Parameters
+    ----------
+    alpha : float
+        Linear rate α ≥ 0.
+    lam : float
+        Finite-time gain λ ≥ 0.
+    gamma : float
+        Exponent 0 < γ < 1.
+    """
+    alpha: float
+    lam: float
+    gamma: float
+
+    def __post_init__(self):
+        _check_lemma_constants(self.alpha, self.lam, self.gamma)
+        for name in ("alpha", "lam", "gamma"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+
+    def settling_time(self, V0, t0=0.0):
+        """Bound t_s from V(t0) = V0, see :func:`settling_time`."""
+        return settling_time(self.alpha, self.lam, self.gamma, V0, t0)
+
+    def envelope(self, t, V0, t0=0.0):
+        """Comparison solution from V(t0) = V0, see :func:`envelope`."""
+        return envelope(t, self.alpha, self.lam, self.gamma, V0, t0)
+
+    def time_to_zero(self, V):
+        """T(V): the bound's remaining time from the values V (array, ≥ 0)."""
+        return _time_to_zero(self.alpha, self.lam, self.gamma, V)
+
+
+# ---------------------------------------------------------------------------
+# Gains → (α, λ, γ)
+# ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class BlockConstants:
+    """Lemma-1 constants of one block of a TSM loop, per channel and for the vector.
+
+    Every block has the form x_i ẋ_i ≤ -a_i x_i² - b_i |x_i|^((p+q)/q) under its
+    condition.  With V_i = x_i²/2: x_i² = 2V_i and |x_i|^((p+q)/q) = (2V_i)^γ,
+    so V̇_i ≤ -2a_i V_i - 2^γ b_i V_i^γ, γ = (p+q)/(2q) (0 < γ < 1 as p < q):
+    α_i = 2a_i, λ_i = 2^γ b_i.  For the vector V = Σ V_i, with a = min a_i,
+    b = min b_i and Σ V_i^γ ≥ (Σ V_i)^γ (the power 0 < γ < 1 is subadditive):
+    V̇ ≤ -2aV - 2^γ b V^γ.
+
+    Attributes
+    ----------
+    block : str
+        ``"observer"``, ``"auxiliary"`` or ``"sliding"``.
+    variable : str
+        The block variable x: ``"sigma"`` (9), ``"xi"`` (16) or ``"s"`` (19).
+    lyapunov : str
+        The Lyapunov function, with its equation number.
+    condition : str
+        What the inequality needs along the run (and its source).
+    channels : tuple of Lemma1Constants
+        Per channel, V_i = x_i²/2.
+    vector : Lemma1Constants
+        For V = xᵀx/2 (min gains).
+    """
+    block: str
+    variable: str
+    lyapunov: str
+    condition: str
+    channels: tuple
+    vector: Lemma1Constants
+
+
+def _quadratic_block(gains, cls, linear, power, n, block, variable, lyapunov, condition):
+    """α_i = 2 a_i, λ_i = 2^γ b_i, γ = (p+q)/(2q) for the gains named ``linear`` (a) and ``power`` (b)."""
+    if not isinstance(gains, cls):
+        raise ValueError(f"gains={gains!r}: must be a {cls.__name__}")
+    a, b = gains.vector(linear, n), gains.vector(power, n)
+    gamma = (gains.p + gains.q) / (2 * gains.q)
+    channels = tuple(Lemma1Constants(2 * ai, 2 ** gamma * bi, gamma) for ai, bi in zip(a, b))
+    return BlockConstants(block, variable, lyapunov, condition, channels,
+                          Lemma1Constants(2 * min(a), 2 ** gamma * min(b), gamma))
+
+
+def observer_constants(gains, n):
+    """TSMDO (9)-(12), Theorem 1: V_o = σᵀσ/2 (13); α_i = 2k_i, λ_i = 2^γ τ_i, γ = (p0+q0)/(2q0).
+
+    From (12), σ_i σ̇_i = -k_i σ_i² - λ_i|σ_i| - τ_i|σ_i|^((p0+q0)/q0)
+    - |F_i||σ_i| - σ_i F_i - σ_i D_i.  Since -|F_i||σ_i| - σ_i F_i ≤ 0 and,
+    under Assumption 2 (λ_i > |D_i|), -λ_i|σ_i| - σ_i D_i ≤ 0:
+    σ_i σ̇_i ≤ -k_i σ_i² - τ_i|σ_i|^((p0+q0)/q0).  The printed (14) has k_i²:
+    a misprint (the cross term is k_i σ_i², linear in k_i).  The dropped term
+    -(λ_i - |D_i|)|σ_i| makes the bound conservative.
+
+    Parameters
+    ----------
+    gains : ObserverGains
+    n : int
+        Number of channels.
+
+    Returns
+    -------
+    BlockConstants
+    """
+    return _quadratic_block(gains, ObserverGains, "k", "tau", n, "observer", "sigma",
+                            "V_o = σᵀσ/2 (13)", "λ_i > |D_i| (Assumption 2)")
+
+
+def auxiliary_constants(gains, n):
+    """Auxiliary system (16): V_a = ξᵀξ/2 (17); α_i = 2m_i, λ_i = 2^γ w_i, γ = (p1+q1)/(2q1).
+
+    From (16), ξ_i ξ̇_i = -m_i ξ_i² - w_i|ξ_i|^((p1+q1)/q1) - θ_i‖g_i‖|ξ_i|
+    + ξ_i g_i·Δu, g_i the i-th row of G(x).  By Cauchy-Schwarz
+    |g_i·Δu| ≤ ‖g_i‖₂‖Δu‖₂, and g = diag(‖g_i‖₂) uses Euclidean row norms
+    (:func:`nsvctl.kernels.row_norms`), so the norm of Assumption 3 must be the
+    Euclidean one: ‖Δu‖₂ ≤ θ gives θ‖g_i‖|ξ_i| ≥ |ξ_i||g_i·Δu| for every i.
+    (With the ∞-norm, ‖Δu‖_∞ ≤ θ does not suffice: the tests give a
+    counterexample.)  What each channel needs is the weaker
+    |g_i·Δu| ≤ θ_i‖g_i‖₂; then ξ_i ξ̇_i ≤ -m_i ξ_i² - w_i|ξ_i|^((p1+q1)/q1).
+    The printed (18) has m_i²: a misprint.
+
+    Parameters
+    ----------
+    gains : AuxiliaryGains
+    n : int
+        Number of channels.
+
+    Returns
+    -------
+    BlockConstants
+    """
+    return _quadratic_block(gains, AuxiliaryGains, "m", "w", n, "auxiliary", "xi",
+                            "V_a = ξᵀξ/2 (17)",
+                            "|g_i·Δu| ≤ θ_i‖g_i‖₂ (implied by ‖Δu‖₂ ≤ θ, Assumption 3)")
+
+
+def sliding_constants(gains, n):
+    """Sliding variable (19) under the law (21): V_c = sᵀs/2 (24); α_i = 2b_i, λ_i = 2^γ l_i.
+
+    γ = (p2+q2)/(2q2), as in (25).  Derivation of (22)-(23), again: with
+    s = z - y_d - ξ (19), ż = D̂_obs + F + G u_m from (10)-(11) (D̂_obs the
+    observer's own estimate (11), u_m the input the observer is fed) and ξ̇
+    from (16) with its Δu_a,
+
+        ṡ = F + G u_m + D̂_obs - ẏ_d + Mξ + Wξ^(p1/q1) + θ g sign ξ - G Δu_a.
+
+    The law (21) with the estimate D̂_law it is given makes G v = -(F - ẏ_d
+    + D̂_law + Mξ + Wξ^(p1/q1) + θ g sign ξ + Bs + Ls^(p2/q2)), so
+
+        ṡ = -Bs - Ls^(p2/q2) + (D̂_obs - D̂_law) + G (u_m - v - Δu_a).
+
+    The paper's step (22) → (23) (D̃ = -σ̇, (15)) is the case D̂_law = D̂_obs
+    and Δu_a = u_m - v: it is exact, for any σ, only when the law uses the
+    *unfiltered* D̂ and the auxiliary system sees the true u - v.  A D̂ filter
+    (Remark 2) adds D̂_raw - D̂_filtered, which switches with ±(λ_i + |F_i|).
+    In the NSV slow loop u_m = ω (measured) and v = v_ω: the ``"measured"``
+    reading Δω = ω - v_ω makes the last term vanish; the default
+    ``"saturation"`` reading Δω = sat(v_ω) - v_ω leaves
+    ṡ_s = -B_s s_s - L_s s_s^(p/q) + G_s(Ω)(ω - sat(v_ω)) (+ the filter term),
+    so (23), and with it every finite-time bound on s_s, fails: s_s only
+    stays in a neighbourhood set by ω - sat(v_ω).  In the fast loop and in
+    :func:`nsvctl.tsm_loop` the applied u is sat(v) and both readings give
+    Δu = sat(v) - v: only the filter term can remain.
+    Under (23), s_i ṡ_i = -b_i s_i² - l_i|s_i|^((p2+q2)/q2).
+
+    Parameters
+    ----------
+    gains : LawGains
+    n : int
+        Number of channels.
+
+    Returns
+    -------
+    BlockConstants
+    """
+    return _quadratic_block(gains, LawGains, "b", "l", n, "sliding", "s", "V_c = sᵀs/2 (24)",
+                            "(23) exact: unfiltered D̂ and Δu = u - v (22)-(23)")
+
+
+def whole_loop_constants(blocks, V0):
+    """Constants of V = V_o + V_a + V_c (26), re-derived from the blocks' vector constants.
+
+    Each block j gives V̇_j ≤ -α_j V_j - λ_j V_j^γj, so with α = min α_j,
+    V̇ ≤ -αV - Σ λ_j V_j^γj.  What holds for the sum:
+
+    * all γ_j equal (γ): Σ λ_j V_j^γ ≥ min λ_j Σ V_j^γ ≥ min λ_j V^γ, so
+      V̇ ≤ -αV - (min λ_j)V^γ everywhere; this is (27) with
+      δ1 = min(k, m, b) (printed ``r``) and δ2 = min(τ, w, l).
+    * different γ_j: (27) takes the *smallest* exponent, which does not follow
+      (near V = 0, V^γmin ≫ V^γj for the larger γj; the tests give a
+      counterexample).  What holds: take γ = max γ_j.  Since V̇ ≤ 0, every
+      V_j(t) ≤ V(t) ≤ V0 = V(t0), and for V_j ≤ V0,
+      V_j^γj = V_j^γ V_j^(γj-γ) ≥ V0^(γj-γ) V_j^γ, so
+      V̇ ≤ -αV - λV^γ with λ = min_j λ_j V0^(γj-γ) (for V0 ≤ 1 this is at
+      least min λ_j).
+
+    Note that each block obeys its own inequality ((23) does not need σ → 0),
+    so the whole loop settles no later than the slowest block; the combined
+    bound is weaker than that.
+
+    Parameters
+    ----------
+    blocks : sequence of Lemma1Constants
+        One per block (their ``vector`` constants).
+    V0 : float
+        V(t0) of the sum (only used for different exponents).
+
+    Returns
+    -------
+    Lemma1Constants
+    """
+    blocks = list(blocks)
+    if not blocks or not all(isinstance(b, Lemma1Constants) for b in blocks):
+        raise ValueError(f"blocks={blocks!r}: must be a non-empty sequence of Lemma1Constants")
+    _check_nonnegative("V0", V0)
+    alpha = min(b.alpha for b in blocks)
+    gamma = max(b.gamma for b in blocks)
+    if V0 == 0.0 or all(b.gamma == gamma for b in blocks):
+        lam = min(b.lam for b in blocks if b.gamma == gamma)
+    else:
+        lam = min(b.lam * float(V0) ** (b.gamma - gamma) for b in blocks)
+    return Lemma1Constants(alpha, lam, gamma)
+
+
+@dataclass(frozen=True)
+class LoopConstants:
+    """The three blocks of one TSM loop of §3 (Theorems 1-2).
+
+    Attributes
+    ----------
+    observer, auxiliary, sliding : BlockConstants
+        From :func:`observer_constants` (13)-(14), :func:`auxiliary_constants`
+        (17)-(18) and :func:`sliding_constants` (24)-(25).
+    """
+    observer: BlockConstants
+    auxiliary: BlockConstants
+    sliding: BlockConstants
+
+    @property
+    def blocks(self):
+        """(observer, auxiliary, sliding)."""
+        return (self.observer, self.auxiliary, self.sliding)
+
+    def whole(self, V0):
+        """Constants of V_o + V_a + V_c (26)-(27) from V(t0) = V0, see :func:`whole_loop_constants`."""
+        return whole_loop_constants([b.vector for b in self.blocks], V0)
+
+
+def loop_constants(gains, n):
+    """Lemma-1 constants of every block of a TSM loop with ``gains`` and ``n`` channels.
+
+    Parameters
+    ----------
+    gains : LoopGains
+    n : int
+
+    Returns
+    -------
+    LoopConstants
+
+    Examples
+    --------
+    >>> import nsvctl
+    >>> c = loop_constants(nsvctl.LoopGains(), 3)
+    >>> c.observer.vector.alpha, round(c.sliding.channels[0].gamma, 4)
+    (40.0, 0.7778)
+    """
+    if not isinstance(gains, LoopGains):
+        raise ValueError(f"gains={gains!r}: must be a LoopGains")
+    return LoopConstants(observer_constants(gains.observer, n),
+                         auxiliary_constants(gains.auxiliary, n),
+                         sliding_constants(gains.law, n))
+
+
+# ---------------------------------------------------------------------------
+# Signals of a run
+# ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class LoopSignals:
+    """What :func:`check_bounds` needs from one TSM loop along a run (SI units).
+
+    Arrays are (n, N) over the N samples of ``time`` unless stated.
+
+    Attributes
+    ----------
+    name : str
+        Loop name in the report (``"slow"``, ``"fast"``, ``"loop"``).
+    gains : LoopGains
+    time : ndarray (N,)
+        Uniform grid.
+    sigma, xi, s : ndarray
+        σ = z - x (9), the auxiliary state ξ (16) and s (19).
+    D : ndarray
+        The true compound disturbance D of (6).
+    deficit : ndarray
+        The Δu the auxiliary system was fed.
+    G : ndarray (N, n, n)
+        The controller's G(x) along the run.
+    s_extra : ndarray
+        ṡ - (-Bs - Ls^(p2/q2)) computed from the signals (see
+        :func:`sliding_constants`); zero when (23) is exact.
+    s_extra_terms : str
+        What ``s_extra`` is made of.
+    """
+    name: str
+    gains: LoopGains
+    time: np.ndarray
+    sigma: np.ndarray
+    xi: np.ndarray
+    s: np.ndarray
+    D: np.ndarray
+    deficit: np.ndarray
+    G: np.ndarray
+    s_extra: np.ndarray
+    s_extra_terms: str
+
+    def __post_init__(self):
+        if not isinstance(self.gains, LoopGains):
+            raise ValueError(f"LoopSignals.gains={self.gains!r}: must be a LoopGains")
+        t = np.asarray(self.time, dtype=float)
+        if t.ndim != 1 or t.size < 2 or not np.all(np.diff(t) > 0):
+            raise ValueError("LoopSignals.time: must be an increasing 1-D grid of >= 2 samples")
+        n = np.shape(self.sigma)[0]
+        for name in ("sigma", "xi", "s", "D", "deficit", "s_extra"):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != (n, t.size):
+                raise ValueError(f"LoopSignals.{name}: shape {value.shape}, must be ({n}, {t.size})")
+            object.__setattr__(self, name, value)
+        G = np.asarray(self.G, dtype=float)
+        if G.shape != (t.size, n, n):
+            raise ValueError(f"LoopSignals.G: shape {G.shape}, must be ({t.size}, {n}, {n})")
+        object.__setattr__(self, "G", G)
+        object.__setattr__(self, "time", t)
+
+    @property
+    def n(self):
+        """Number of channels."""
+        return self.sigma.shape[0]
+
+
+def _rows(response, names):
+    """Signals of a `TimeResponseData` by output or input name, as an (len(names), N) array."""
+    labels = list(response.output_labels) + list(response.input_labels)
+    data = np.vstack([np.atleast_2d(np.asarray(response.outputs, dtype=float)),
+                      np.atleast_2d(np.asarray(response.inputs, dtype=float))])
+    missing = [name for name in names if name not in labels]
+    if missing:
+        raise ValueError(f"response: has no signal {missing} (signals: {labels})")
+    return data[[labels.index(name) for name in names]]
+
+
+def _indexed(base, n=3):
+    return [f"{base}[{i}]" for i in range(n)]
+
+
+def cascade_signals(response, gains="tuned", options=None, vehicle=None):
+    """The slow and fast loops of an NSV cascade run as :class:`LoopSignals`.
+
+    Parameters
+    ----------
+    response : control.TimeResponseData
+        From :func:`nsvctl.study.simulate_cascade`, or any simulation of
+        :func:`nsvctl.nsv_cascade` (outputs and inputs by their names).
+    gains : str or CascadeGains
+        The gains of the run.
+    options : CascadeOptions, optional
+        The options of the run (its Δ reading decides the slow loop's Δω and
+        whether (23) is exact).
+    vehicle : Vehicle, optional
+        The simulated vehicle, for the true D (default: the §5 vehicle,
+        ``Scenario().vehicle``).
+
+    Returns
+    -------
+    (LoopSignals, LoopSignals)
+        Slow (attitude) loop, fast (rate) loop.
+    """
+    gains = cascade_gains(gains)
+    options = CascadeOptions() if options is None else options
+    if not isinstance(options, CascadeOptions):
+        raise ValueError(f"options={options!r}: must be a CascadeOptions")
+    vehicle = Scenario().vehicle if vehicle is None else vehicle
+    if not isinstance(vehicle, Vehicle):
+        raise ValueError(f"vehicle={vehicle!r}: must be a Vehicle")
+    t = np.asarray(response.time, dtype=float)
+    Omega, omega = _rows(response, ATTITUDE), _rows(response, RATES)
+    D_s, D_f = true_disturbance(response, vehicle)
+    G_s = np.array([slow_gain(Omega[:, k]) for k in range(t.size)])
+    G_f = np.broadcast_to(fast_gain(vehicle.nominal.constants()), (t.size, 3, 3))
+    v_omega, omega_c = _rows(response, _indexed("v_omega")), _rows(response, _indexed("omega_c"))
+    filt = {tag: _rows(response, _indexed(f"Dhat_raw_{tag}")) - _rows(response, _indexed(f"Dhat_{tag}"))
+            for tag in ("s", "f")}
+    if options.delta == "measured":
+        slow_deficit, slow_extra, slow_terms = omega - v_omega, filt["s"], "D̂_raw - D̂"
+    else:
+        slow_deficit = omega_c - v_omega
+        slow_extra = filt["s"] + np.einsum("kij,jk->ik", G_s, omega - omega_c)
+        slow_terms = "D̂_raw - D̂ + G_s(ω - sat(v_ω))"
+    M_c = _rows(response, list(MOMENT_NAMES))
+    slow = LoopSignals("slow", gains.slow, t, _rows(response, _indexed("z_s")) - Omega,
+                       _rows(response, _indexed("xi_s")), _rows(response, _indexed("s_s")),
+                       D_s, slow_deficit, G_s, slow_extra, slow_terms)
+    fast = LoopSignals("fast", gains.fast, t, _rows(response, _indexed("z_f")) - omega,
+                       _rows(response, _indexed("xi_f")), _rows(response, _indexed("s_f")),
+                       D_f, M_c - _rows(response, _indexed("v_M")), G_f, filt["f"], "D̂_raw - D̂")
+    return slow, fast
+
+
+def tsm_loop_signals(response, gains, F, G, n, *, plant_F=None, plant_G=None, name="loop"):
+    """A run of :func:`nsvctl.tsm_loop` as :class:`LoopSignals`.
+
+    The true disturbance is D = plant_F(x) - F(x) + (plant_G(x) - G(x)) u + d
+    (the loop's definition), with d the input ``d[i]``; Δu = u - v.
+
+    Parameters
+    ----------
+    response : control.TimeResponseData
+        Outputs ``x, z, Dhat, Dhat_raw, xi, s, u, v`` and input ``d``.
+    gains : LoopGains
+        The loop's gains.
+    F, G : callable
+        The controller's model (as given to :func:`nsvctl.tsm_loop`).
+    n : int
+        Order.
+    plant_F, plant_G : callable, optional
+        The simulated plant (default F, G).
+    name : str
+        Loop name in the report.
+
+    Returns
+    -------
+    LoopSignals
+    """
+    for label, fn in (("F", F), ("G", G), ("plant_F", plant_F), ("plant_G", plant_G)):
+        if fn is not None and not callable(fn):
+            raise ValueError(f"{label}={fn!r}: must be a callable of the state x")
+    plant_F = F if plant_F is None else plant_F
+    plant_G = G if plant_G is None else plant_G
+    t = np.asarray(response.time, dtype=float)
+    x, u, v = (_rows(response, _indexed(b, n)) for b in ("x", "u", "v"))
+    Gx = np.array([G(x[:, k]) for k in range(t.size)], dtype=float)
+    D = np.array([plant_F(x[:, k]) - F(x[:, k]) + (plant_G(x[:, k]) - Gx[k]) @ u[:, k]
+                  for k in range(t.size)]).T + _rows(response, _indexed("d", n))
+    return LoopSignals(name, gains, t, _rows(response, _indexed("z", n)) - x,
+                       _rows(response, _indexed("xi", n)), _rows(response, _indexed("s", n)),
+                       D, u - v, Gx,
+                       _rows(response, _indexed("Dhat_raw", n)) - _rows(response, _indexed("Dhat", n)),
+                       "D̂_raw - D̂")
+
+
+# ---------------------------------------------------------------------------
+# The check
+# ---------------------------------------------------------------------------
+
+def _band(x, k0):
+    """Largest one-step change of each row of x after sample k0 (the fixed-step band)."""
+    return np.max(np.abs(np.diff(x[:, k0:], axis=1)), axis=1, initial=0.0)
+
+
+def _assumption(block, sig):
+    """(holds (n, N) bool, measure (n, N), text) of a block's condition along the run."""
+    n = sig.n
+    if block == "observer":
+        lam = sig.gains.observer.vector("lam", n)
+        ratio = np.abs(sig.D) / lam[:, None]
+        return ratio < 1.0, ratio, "max|D_i|/λ_i"
+    if block == "auxiliary":
+        theta = sig.gains.auxiliary.vector("theta", n)
+        gdu = np.abs(np.einsum("kij,jk->ik", sig.G, sig.deficit))
+        limit = theta[:, None] * np.linalg.norm(sig.G, axis=2).T
+        ratio = np.divide(gdu, limit, out=np.where(gdu > 0, np.inf, 0.0), where=limit > 0)
+        return ratio <= 1.0, ratio, "max|g_i·Δu|/(θ_i‖g_i‖)"
+    extra = np.abs(sig.s_extra)
+    return extra <= 1e-12, extra, f"max|{sig.s_extra_terms}|"
+
+
+def _start(holds, time, t0):
+    """Sample k0 where the check starts, and whether the condition held from there on."""
+    if t0 is not None:
+        k0 = min(int(np.searchsorted(time, t0 - 1e-9 * (time[1] - time[0]))), time.size - 1)
+        return k0, bool(holds[k0:].all())
+    bad = np.flatnonzero(~holds)
+    if bad.size == 0:
+        return 0, True
+    if bad[-1] == time.size - 1:
+        return 0, False
+    return int(bad[-1]) + 1, True
+
+
+def _evaluate(time, x, holds, constants, t0):
+    """One row: V = Σ x_i²/2 over the rows of x; start, bound, band, measured settling, lag."""
+    dt = time[1] - time[0]
+    k0, held = _start(holds, time, t0)
+    V = 0.5 * np.sum(x ** 2, axis=0)
+    V_band = 0.5 * float(np.sum(_band(x, k0) ** 2))
+    t_start, V0 = float(time[k0]), float(V[k0])
+    const = constants(V0)
+    t_bound = const.settling_time(V0, t_start)
+    tail, V_tail = time[k0:], V[k0:]
+    inside = V_tail <= V_band
+    out = np.flatnonzero(~inside)
+    if inside[-1]:
+        t_settle = float(tail[out[-1] + 1]) if out.size else t_start
+    else:
+        t_settle = math.nan
+    lag = float(np.max(tail[out] + const.time_to_zero(V_tail[out])) - t_bound) if out.size else 0.0
+    lag = max(lag, 0.0)
+    if not held:
+        verdict = "assumption failed"
+    elif lag > dt:
+        verdict = "VIOLATED"
+    else:
+        verdict = "ok" if t_bound <= time[-1] else "ok (run ends before t_s)"
+    t_bound_band = t_bound - float(const.time_to_zero(min(V_band, V0)))
+    row = dict(t0=t_start, V0=V0, V_band=V_band, band=math.sqrt(2 * V_band), alpha=const.alpha,
+               lam=const.lam, gamma=const.gamma, t_bound=t_bound, t_bound_band=t_bound_band,
+               t_settle=t_settle, lag=lag,
+               inside_bound=bool(lag <= dt), held=held, verdict=verdict)
+    series = dict(time=tail, V=V_tail, envelope=const.envelope(tail, V0, t_start),
+                  V_band=V_band, t_bound=t_bound, held=held)
+    return row, series, k0
+
+
+_CHANNEL_NAMES = {"sigma": "σ", "xi": "ξ", "s": "s"}
+
+
+def _loop_rows(sig, t0):
+    """All rows of one loop: each block per channel and as a vector, then the whole loop."""
+    const = loop_constants(sig.gains, sig.n)
+    rows, series = [], []
+    for block in const.blocks:
+        x = getattr(sig, block.variable)
+        holds, measure, text = _assumption(block.block, sig)
+        parts = [(str(i), [i], holds[i], measure[i], c) for i, c in enumerate(block.channels)]
+        parts.append(("all", list(range(sig.n)), holds.all(axis=0), measure.max(axis=0),
+                      block.vector))
+        for label, index, holds_i, measure_i, c in parts:
+            row, ser, k0 = _evaluate(sig.time, x[index], holds_i, lambda V0, c=c: c, t0)
+            key = dict(loop=sig.name, block=block.block, channel=label)
+            rows.append(dict(key, variable=_CHANNEL_NAMES[block.variable],
+                             condition=block.condition,
+                             check=f"{text} = {np.max(measure_i[k0:]):.3g}", **row))
+            series.append(dict(key, **ser))
+    x_all = np.vstack([getattr(sig, b.variable) for b in const.blocks])
+    holds_all = np.all([_assumption(b.block, sig)[0].all(axis=0) for b in const.blocks], axis=0)
+    row, ser, _ = _evaluate(sig.time, x_all, holds_all, const.whole, t0)
+    key = dict(loop=sig.name, block="whole (26)", channel="all")
+    rows.append(dict(key, variable="σ, ξ, s", condition="the three block conditions",
+                     check="all block conditions", **row))
+    series.append(dict(key, **ser))
+    return rows, series
+
+
+_TEXT_COLUMNS = [  # (header, row key, format)
+    ("loop", "loop", "{}"), ("block", "block", "{}"), ("ch", "channel", "{}"),
+    ("t0 [s]", "t0", "{:.3f}"), ("V(t0)", "V0", "{:.3g}"), ("band", "band", "{:.2g}"),
+    ("t_s bound [s]", "t_bound", "{:.4f}"), ("bound in band [s]", "t_bound_band", "{:.4f}"),
+    ("t settle [s]", "t_settle", "{:.4f}"),
+    ("lag [s]", "lag", "{:.2g}"), ("assumption check", "check", "{}"),
+    ("held", "held", "{}"), ("verdict", "verdict", "{}"),
+]
+
+
+class BoundsReport:
+    """Result of :func:`check_bounds`: one row per loop, block and channel.
+
+    Attributes
+    ----------
+    rows : list of dict
+        Keys: ``loop, block, channel`` (``"0".."n-1"``, ``"all"`` for the
+        vector V), ``variable``, ``t0`` (start of the check, s), ``V0`` (V(t0)),
+        ``V_band`` and ``band`` (V's band and the matching amplitude √(2 V_band)
+        of the variable), ``alpha, lam, gamma``, ``t_bound`` (Lemma-1 bound,
+        absolute s), ``t_bound_band`` (when the envelope enters the band: the
+        bound on ``t_settle``), ``t_settle`` (measured: first sample after which V stays
+        in the band; NaN if it does not), ``lag`` (s, see the module notes),
+        ``inside_bound`` (lag ≤ dt), ``condition``, ``check`` (the worst value
+        of the condition's measure after t0), ``held`` and ``verdict``
+        (``"ok"``, ``"VIOLATED"`` or ``"assumption failed"``).
+    series : list of dict
+        Per row, the time series plotted by :meth:`plot`.
+    dt : float
+        The step of the run.
+    """
+
+    def __init__(self, rows, series, dt):
+        self.rows, self.series, self.dt = rows, series, dt
+
+    @property
+    def violations(self):
+        """Rows whose assumptions held and whose V went above the bound."""
+        return [r for r in self.rows if r["verdict"] == "VIOLATED"]
+
+    def _cells(self):
+        return [[fmt.format(r[key]) for _, key, fmt in _TEXT_COLUMNS] for r in self.rows]
+
+    def to_markdown(self):
+        """The table as Markdown."""
+        head = [h for h, _, _ in _TEXT_COLUMNS]
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+                  for cells in self._cells()]
+        return "\n".join(lines)
+
+    def to_text(self):
+        """The table as aligned plain text."""
+        table = [[h for h, _, _ in _TEXT_COLUMNS]] + self._cells()
+        widths = [max(len(row[j]) for row in table) for j in range(len(table[0]))]
+        return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in table)
+
+    def _panel(self, ax, loop, block, floor):
+        shown = [s for s in self.series if (s["loop"], s["block"]) == (loop, block)
+                 and (s["channel"] != "all" or block.startswith("whole"))]
+        for color, s in zip(("C0", "C1", "C2", "C3", "C4", "C5"), shown):
+            faint = 1.0 if s["held"] else 0.35
+            label = f"ch {s['channel']}" + ("" if s["held"] else " (assumption failed)")
+            ax.semilogy(s["time"], np.maximum(s["V"], floor), color=color, alpha=faint, lw=1.0,
+                        label=label)
+            ax.semilogy(s["time"], np.maximum(s["envelope"], floor), color=color, alpha=faint,
+                        lw=1.0, ls="--")
+            if s["V_band"] > 0:
+                ax.axhline(s["V_band"], color=color, alpha=faint, lw=0.8, ls=":")
+            if np.isfinite(s["t_bound"]) and s["t_bound"] <= s["time"][-1]:
+                ax.axvline(s["t_bound"], color=color, alpha=0.5 * faint, lw=0.8)
+        ax.set_title(f"{loop} loop: {block}", fontsize=9)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("V")
+        ax.set_ylim(bottom=floor)
+        ax.legend(fontsize=7, loc="upper right")
+
+    def plot(self, path=None, dpi=110):
+        """V(t) (solid) against the Lemma-1 envelope (dashed) and the band (dotted), log scale.
+
+        One panel per loop and block (the channels, plus the whole loop (26)).
+        Channels whose assumptions failed are drawn faint and marked in the
+        legend.
+
+        Parameters
+        ----------
+        path : str, optional
+            Write a PNG there.
+        dpi : int
+            Resolution of the PNG.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        import matplotlib
+        if path is not None:
+            matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        layout = {}
+        for s in self.series:
+            blocks = layout.setdefault(s["loop"], [])
+            if s["block"] not in blocks:
+                blocks.append(s["block"])
+        ncols = max(len(blocks) for blocks in layout.values())
+        fig, axes = plt.subplots(len(layout), ncols, figsize=(4.2 * ncols, 3.4 * len(layout)),
+                                 squeeze=False)
+        positive = [s["V_band"] for s in self.series if s["V_band"] > 0]
+        floor = 1e-3 * min(positive) if positive else 1e-30
+        for r, (loop, blocks) in enumerate(layout.items()):
+            for j, block in enumerate(blocks):
+                self._panel(axes[r][j], loop, block, floor)
+            for ax in axes[r][len(blocks):]:
+                ax.set_visible(False)
+        fig.suptitle("V(t) (solid), Lemma-1 envelope (dashed), fixed-step band (dotted), "
+                     "bound t_s (vertical)", fontsize=9)
+        fig.tight_layout()
+        if path is not None:
+            fig.savefig(path, dpi=dpi)
+        return fig
+
+
+def check_bounds(*loops, t0=None):
+    """Check the Lemma-1 bounds of every block and channel of one or more loops along a run.
+
+    Parameters
+    ----------
+    *loops : LoopSignals
+        From :func:`cascade_signals` or :func:`tsm_loop_signals`.
+    t0 : float, optional
+        Start of the check (s).  ``None`` (default): per row, the first sample
+        after which that row's condition holds to the end of the run (the
+        bound of Lemma 1 needs (4) only for t > t0, so this is the earliest
+        start the lemma allows; the start of the run when the condition never
+        fails, and the start of the run, flagged, when it still fails at the
+        end).  A number: the same start for every row, and a condition that
+        fails anywhere after it flags the row.
+
+    Returns
+    -------
+    BoundsReport
+    """
+    if not loops or not all(isinstance(sig, LoopSignals) for sig in loops):
+        raise ValueError(f"loops={loops!r}: must be one or more LoopSignals")
+    if t0 is not None:
+        _check_finite("t0", t0)
+        for sig in loops:
+            if not sig.time[0] <= t0 <= sig.time[-1]:
+                raise ValueError(f"t0={t0!r}: must lie in the run [{sig.time[0]}, {sig.time[-1]}] s")
+    rows, series = [], []
+    for sig in loops:
+        r, s = _loop_rows(sig, t0)
+        rows += r
+        series += s
+    return BoundsReport(rows, series, float(loops[0].time[1] - loops[0].time[0]))
+
+
+def check_cascade(response, gains="tuned", options=None, vehicle=None, t0=None):
+    """:func:`check_bounds` on an NSV cascade run (see :func:`cascade_signals` for the arguments)."""
+    return check_bounds(*cascade_signals(response, gains, options, vehicle), t0=t0)
+
+
+# ---------------------------------------------------------------------------
+# The paper study
+# ---------------------------------------------------------------------------
+
+#: Observer start offsets σ(0) = z(0) - x(0) of the study: ±0.5° on the
+#: attitude observer, ±2 °/s on the rate observer (alternating signs).
+SIGMA0_DEG = (0.5, -0.5, 0.5, 2.0, -2.0, 2.0)
+
+
+#: Simulation engines of :func:`simulate_observer_transient`.
+ENGINES = ("blocks", "fast")
+
+
+def simulate_observer_transient(scenario=None, gains="tuned", options=None, sigma0_deg=SIGMA0_DEG,
+                                *, engine="blocks"):
+    """The §4 cascade on a scenario with both TSMDOs started off their surfaces.
+
+    :func:`nsvctl.study.simulate_cascade` starts the observers at z(0) = x(0),
+    σ(0) = 0, where Theorem 1's bound is trivially 0; starting them at
+    z(0) = x(0) + σ0 shows their finite-time transient.  s(0) = z(0) - y_d(0)
+    changes by σ0 too.  Simulated with the scenario's method and step.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        Default: the §5 case.
+    gains : str or CascadeGains
+    options : CascadeOptions, optional
+    sigma0_deg : sequence of 6 float
+        σ_s(0) in deg, then σ_f(0) in deg/s.
+    engine : {"blocks", "fast"}
+        ``"blocks"``: the python-control interconnection with
+        :func:`nsvctl.simulate`; ``"fast"``: the compiled engine
+        :func:`nsvctl.engine.simulate_nsv_cascade` (same loop, same result;
+        compiled once, then cached on disk).
+
+    Returns
+    -------
+    control.TimeResponseData
+    """
+    scenario = Scenario() if scenario is None else scenario
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario={scenario!r}: must be an nsvctl Scenario")
+    offset = np.radians(np.asarray(sigma0_deg, dtype=float))
+    if offset.shape != (6,) or not np.all(np.isfinite(offset)):
+        raise ValueError(f"sigma0_deg={sigma0_deg!r}: must be 6 finite values (deg, deg/s)")
+    if engine not in ENGINES:
+        raise ValueError(f"engine={engine!r}: must be one of {ENGINES}")
+    loop = nsv_cascade(gains, options, scenario.vehicle)
+    shift = {f"z_{tag}[{i}]": offset[3 * j + i] for j, tag in enumerate("sf") for i in range(3)}
+    x0 = cascade_initial_state(loop, scenario.initial_state) + initial_state(loop, shift)
+    t = scenario.timepts
+    if engine == "fast":
+        from nsvctl.engine import simulate_nsv_cascade
+        return simulate_nsv_cascade(t, scenario_inputs(scenario, t), x0, gains=gains,
+                                    options=options, vehicle=scenario.vehicle,
+                                    method=scenario.method)
+    return simulate(loop, t, scenario_inputs(scenario, t), x0, method=scenario.method)
+
+
+def _cli(args):
+    options = CascadeOptions(phi=args.phi, tau_d=args.tau_d, delta=args.delta)
+    scenario = Scenario(T=args.T, dt=args.dt)
+    response = simulate_observer_transient(scenario, args.gains, options, args.sigma0,
+                                           engine=args.engine)
+    t0 = None if args.t0 == "auto" else float(args.t0)
+    report = check_cascade(response, args.gains, options, scenario.vehicle, t0=t0)
+    print(f"Lemma-1 bounds, §5 scenario: gains {args.gains}, Δ reading {args.delta}, "
+          f"phi = {args.phi:g}, tau_d = {args.tau_d:g} s, T = {args.T:g} s, dt = {args.dt:g} s, "
+          f"σ(0) = {tuple(args.sigma0)} (deg, deg/s)")
+    print(report.to_markdown() if args.markdown else report.to_text())
+    if args.plot:
+        report.plot(args.plot)
+        print(f"wrote {args.plot}")
+    return 1 if report.violations else 0
+
+
+def add_cli(subparsers):
+    """Add ``nsvctl bounds``: the Lemma-1 check of the §5 scenario (exit code 1 on a violation)."""
+    p = subparsers.add_parser(
+        "bounds", help="check the finite-time bounds of Lemma 1 on the §5 scenario",
+        description="Simulate the §5 cascade with both observers started off their surface "
+        "and check, per block and channel, V(t) against the Lemma-1 bound (analysis.bounds).")
+    p.add_argument("--gains", default="tuned", choices=sorted(GAIN_SETS))
+    p.add_argument("--delta", default="saturation", choices=DELTA_READINGS,
+                   help="Δω reading of (31); (23) is exact only with 'measured' (default: %(default)s)")
+    p.add_argument("--phi", type=float, default=0.0,
+                   help="boundary layer of sign() (default: %(default)s, exact sign)")
+    p.add_argument("--tau-d", type=float, default=0.0,
+                   help="D̂ filter time constant; (23) needs 0 (default: %(default)s s)")
+    p.add_argument("--T", type=float, default=2.0, help="horizon (default: %(default)s s)")
+    p.add_argument("--dt", type=float, default=1e-3, help="fixed step (default: %(default)s s)")
+    p.add_argument("--sigma0", type=float, nargs=6, default=SIGMA0_DEG, metavar="X",
+                   help="observer offsets σ_s(0) (deg) and σ_f(0) (deg/s) (default: %(default)s)")
+    p.add_argument("--t0", default="auto",
+                   help="start of the check (s), or 'auto': per row, after its condition "
+                   "last fails (default: %(default)s)")
+    p.add_argument("--engine", default="blocks", choices=ENGINES,
+                   help="'blocks' (python-control) or 'fast' (compiled; default: %(default)s)")
+    p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+    p.add_argument("--plot", metavar="PNG", help="write the plot of V(t) against the envelopes")
+    p.set_defaults(func=_cli)
+    return p
