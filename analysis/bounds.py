@@ -474,7 +474,7 @@ class LoopSignals:
     Attributes
     ----------
     name : str
-        Loop name in the report (``"slow"``, ``"fast"``, ``"loop"``).
+        Loop name in the report (``"slow"``, ``"fast"``, ``"generic"``).
     gains : LoopGains
     time : ndarray (N,)
         Uniform grid.
@@ -596,7 +596,7 @@ def cascade_signals(response, gains="tuned", options=None, vehicle=None):
     return slow, fast
 
 
-def tsm_loop_signals(response, gains, F, G, n, *, plant_F=None, plant_G=None, name="loop"):
+def tsm_loop_signals(response, gains, F, G, n, *, plant_F=None, plant_G=None, name="generic"):
     """A run of :func:`nsvctl.tsm_loop` as :class:`LoopSignals`.
 
     The true disturbance is D = plant_F(x) - F(x) + (plant_G(x) - G(x)) u + d

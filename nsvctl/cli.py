@@ -12,6 +12,7 @@ import sys
 COMMAND_MODULES = [
     "nsvctl.paper",
     "analysis.bounds",
+    "analysis.campaign_cli",
 ]
 
 

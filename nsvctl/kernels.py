@@ -19,7 +19,7 @@ __all__ = [
     "observer_state_derivative", "observer_estimate", "row_norms",
     "auxiliary_damping", "auxiliary_derivative", "sliding_variable",
     "tsm_control", "first_order_filter_derivative", "sinusoid_sum",
-    "affine_derivative",
+    "affine_derivative", "model_residual",
 ]
 
 
@@ -27,6 +27,16 @@ __all__ = [
 def affine_derivative(F, G, u, D):
     """The plant of §3, eq. (6): ẋ = F(x) + G(x) u + D(x, t)."""
     return F + G @ u + D
+
+
+@njit(cache=True)
+def model_residual(dx, F, G, u):
+    """The compound disturbance of (6) along a trajectory: D = ẋ - F(x) - G(x) u.
+
+    What the TSMDO (9)-(11) estimates (its D̂ → D); with ``dx`` from the true
+    plant and F, G of the controller's model.
+    """
+    return dx - F - G @ u
 
 
 @njit(cache=True)

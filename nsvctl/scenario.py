@@ -14,7 +14,7 @@ import numpy as np
 
 from .params import _check_finite, _check_nonnegative, _check_positive, CascadeOptions
 from .plant import Vehicle, plant_derivative, slow_drift, slow_gain, fast_drift, fast_gain
-from .kernels import sinusoid_sum
+from .kernels import sinusoid_sum, model_residual
 from .simulate import METHODS, time_grid
 
 __all__ = ["Sinusoids", "Scenario", "scenario_inputs", "true_disturbance", "cascade_metrics",
@@ -215,8 +215,8 @@ def true_disturbance(response, vehicle):
     for k in range(x.shape[1]):
         dx = plant_derivative(x[:, k], moments[:, k], d_s[:, k], d_f[:, k], true_c)
         Om, om = x[:3, k], x[3:, k]
-        D[:3, k] = dx[:3] - slow_drift(Om, nom_c) - slow_gain(Om) @ om
-        D[3:, k] = dx[3:] - fast_drift(om, nom_c) - G_f @ moments[:, k]
+        D[:3, k] = model_residual(dx[:3], slow_drift(Om, nom_c), slow_gain(Om), om)
+        D[3:, k] = model_residual(dx[3:], fast_drift(om, nom_c), G_f, moments[:, k])
     return D[:3], D[3:]
 
 

@@ -12,11 +12,12 @@ from .params import CascadeOptions, cascade_gains
 from .loops import nsv_cascade, initial_state, ATTITUDE, RATES
 from .scenario import Scenario, scenario_inputs, cascade_metrics, true_disturbance
 from .simulate import simulate
+from .engine import simulate_nsv_cascade
 
 __all__ = ["ENGINES", "cascade_initial_state", "simulate_cascade", "run_scenario",
            "ScenarioResult", "load_result", "signal_unit"]
 
-ENGINES = ("blocks",)
+ENGINES = ("fast", "blocks")
 
 
 def cascade_initial_state(loop, x0):
@@ -29,7 +30,7 @@ def cascade_initial_state(loop, x0):
     return initial_state(loop, values)
 
 
-def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="blocks",
+def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="fast",
                      progress=False):
     """Simulate the §4 cascade on a scenario; returns `control.TimeResponseData`.
 
@@ -43,11 +44,13 @@ def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="bloc
     gains : str or CascadeGains
         ``"tuned"`` (default) or ``"paper"``.
     options : CascadeOptions, optional
-    engine : {"blocks"}
-        ``"blocks"``: the python-control interconnection with the fixed-step
-        simulator.
+    engine : {"fast", "blocks"}
+        ``"fast"`` (default): the compiled engine
+        :func:`nsvctl.engine.simulate_nsv_cascade`; ``"blocks"``: the
+        python-control interconnection with the fixed-step simulator.  Both
+        give the same response (``docs/engine.md``).
     progress : bool
-        Show a progress bar.
+        Show a progress bar (block engine only).
     """
     scenario = Scenario() if scenario is None else scenario
     if not isinstance(scenario, Scenario):
@@ -57,9 +60,11 @@ def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="bloc
         raise ValueError(f"engine={engine!r}: must be one of {ENGINES}")
     loop = nsv_cascade(gains, options, scenario.vehicle)
     t = scenario.timepts
-    return simulate(loop, t, scenario_inputs(scenario, t),
-                    cascade_initial_state(loop, scenario.initial_state),
-                    method=scenario.method, progress=progress)
+    run = (t, scenario_inputs(scenario, t), cascade_initial_state(loop, scenario.initial_state))
+    if engine == "fast":
+        return simulate_nsv_cascade(*run, gains=gains, options=options, vehicle=scenario.vehicle,
+                                    method=scenario.method)
+    return simulate(loop, *run, method=scenario.method, progress=progress)
 
 
 _UNITS = [  # (signal-name prefix, unit suffix, factor from SI)
@@ -179,7 +184,7 @@ def load_result(folder):
     return series, meta
 
 
-def run_scenario(scenario=None, gains="tuned", options=None, *, engine="blocks", t_skip=5.0,
+def run_scenario(scenario=None, gains="tuned", options=None, *, engine="fast", t_skip=5.0,
                  progress=False):
     """Run the cascade on a scenario and compute its metrics.
 
