@@ -11,6 +11,7 @@ metrics of the paper study.  Running it lives in :mod:`nsvctl.study`.
 from dataclasses import dataclass, field, fields
 
 import numpy as np
+from numba import njit
 
 from .params import _check_finite, _check_nonnegative, _check_positive, CascadeOptions
 from .plant import Vehicle, plant_derivative, slow_drift, slow_gain, fast_drift, fast_gain
@@ -67,12 +68,16 @@ class Sinusoids:
 
     def evaluate(self, t, scale=1.0):
         """Value and rate at the times ``t`` (array): two arrays (channels, len(t))."""
-        off, amp, freq, ph = self.arrays(scale)
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        value, rate = np.empty((off.size, t.size)), np.empty((off.size, t.size))
-        for k, tk in enumerate(t):
-            value[:, k], rate[:, k] = sinusoid_sum(tk, off, amp, freq, ph)
-        return value, rate
+        return _sinusoid_series(t, *self.arrays(scale))
+
+
+@njit(cache=True)
+def _sinusoid_series(t, offset, amplitude, frequency, phase):
+    value, rate = np.empty((offset.size, t.size)), np.empty((offset.size, t.size))
+    for k in range(t.size):
+        value[:, k], rate[:, k] = sinusoid_sum(t[k], offset, amplitude, frequency, phase)
+    return value, rate
 
 
 #: §5 commands (deg): α_d = 2 sin 0.5t - 10 cos 0.2t, β_d = 2, μ_d = 5.
@@ -209,15 +214,22 @@ def true_disturbance(response, vehicle):
     moments = _signals(response, ("l_ctrl", "m_ctrl", "n_ctrl"))
     d_s = _signals(response, [f"d_s[{i}]" for i in range(3)])
     d_f = _signals(response, [f"d_f[{i}]" for i in range(3)])
-    true_c, nom_c = vehicle.constants(), vehicle.nominal.constants()
-    G_f = fast_gain(nom_c)
-    D = np.empty((6, x.shape[1]))
-    for k in range(x.shape[1]):
-        dx = plant_derivative(x[:, k], moments[:, k], d_s[:, k], d_f[:, k], true_c)
-        Om, om = x[:3, k], x[3:, k]
-        D[:3, k] = model_residual(dx[:3], slow_drift(Om, nom_c), slow_gain(Om), om)
-        D[3:, k] = model_residual(dx[3:], fast_drift(om, nom_c), G_f, moments[:, k])
+    rows = [np.ascontiguousarray(a.T) for a in (x, moments, d_s, d_f)]
+    D = _compound_disturbance_series(*rows, vehicle.constants(), vehicle.nominal.constants())
     return D[:3], D[3:]
+
+
+@njit(cache=True)
+def _compound_disturbance_series(x, moments, d_s, d_f, true_c, nom_c):
+    """D = ẋ(true) - F(x; nominal) - G(x; nominal) u at every sample (rows of x)."""
+    G_f = fast_gain(nom_c)
+    D = np.empty((6, x.shape[0]))
+    for k in range(x.shape[0]):
+        dx = plant_derivative(x[k], moments[k], d_s[k], d_f[k], true_c)
+        Om, om = x[k, :3].copy(), x[k, 3:].copy()
+        D[:3, k] = model_residual(dx[:3].copy(), slow_drift(Om, nom_c), slow_gain(Om), om)
+        D[3:, k] = model_residual(dx[3:].copy(), fast_drift(om, nom_c), G_f, moments[k])
+    return D
 
 
 def _rms(x, axis=-1):
