@@ -19,6 +19,7 @@ import nsvctl
 from nsvctl import kernels
 from nsvctl.cli import COMMAND_MODULES, main
 from nsvctl.plant import Vehicle, slow_drift, slow_gain
+from nsvctl.scenario import Scenario
 from analysis import bounds
 from analysis.bounds import Lemma1Constants, settling_time, envelope
 
@@ -339,7 +340,7 @@ PAPER_T = 1.5  # s: the slowest bound of the paper run (s_s[0], ≈ 1.25 s) fall
 @pytest.fixture(scope="module", params=["measured", "saturation"])
 def paper_run(request):
     options = nsvctl.CascadeOptions(phi=0.0, tau_d=0.0, delta=request.param)
-    scenario = bounds.Scenario(T=PAPER_T)
+    scenario = Scenario(T=PAPER_T)
     response = bounds.simulate_observer_transient(scenario, "tuned", options)
     loops = bounds.cascade_signals(response, "tuned", options, scenario.vehicle)
     return request.param, response, loops, bounds.check_bounds(*loops)
