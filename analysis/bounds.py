@@ -58,7 +58,7 @@ from nsvctl.params import (DELTA_READINGS, GAIN_SETS, AuxiliaryGains, CascadeOpt
 from nsvctl.plant import MOMENT_NAMES, Vehicle, fast_gain, slow_gain
 from nsvctl.scenario import Scenario, scenario_inputs, true_disturbance
 from nsvctl.simulate import simulate
-from nsvctl.study import cascade_initial_state
+from nsvctl.study import ScenarioResult, cascade_initial_state
 
 __all__ = ["settling_time", "envelope", "Lemma1Constants", "BlockConstants", "LoopConstants",
            "observer_constants", "auxiliary_constants", "sliding_constants",
@@ -543,16 +543,18 @@ def _indexed(base, n=3):
     return [f"{base}[{i}]" for i in range(n)]
 
 
-def cascade_signals(response, gains="tuned", options=None, vehicle=None):
+def cascade_signals(response, gains=None, options=None, vehicle=None):
     """The slow and fast loops of an NSV cascade run as :class:`LoopSignals`.
 
     Parameters
     ----------
-    response : control.TimeResponseData
-        From :func:`nsvctl.study.simulate_cascade`, or any simulation of
-        :func:`nsvctl.nsv_cascade` (outputs and inputs by their names).
-    gains : str or CascadeGains
-        The gains of the run.
+    response : control.TimeResponseData or ScenarioResult
+        From :func:`nsvctl.study.simulate_cascade`, any simulation of
+        :func:`nsvctl.nsv_cascade` (outputs and inputs by their names), or the
+        :class:`nsvctl.study.ScenarioResult` of :func:`nsvctl.study.run_scenario`
+        (whose gain-set name, options and vehicle are then the defaults).
+    gains : str or CascadeGains, optional
+        The gains of the run (default ``"tuned"``).
     options : CascadeOptions, optional
         The options of the run (its Δ reading decides the slow loop's Δω and
         whether (23) is exact).
@@ -565,7 +567,12 @@ def cascade_signals(response, gains="tuned", options=None, vehicle=None):
     (LoopSignals, LoopSignals)
         Slow (attitude) loop, fast (rate) loop.
     """
-    gains = cascade_gains(gains)
+    if isinstance(response, ScenarioResult):
+        gains = response.gains if gains is None else gains
+        options = response.options if options is None else options
+        vehicle = response.scenario.vehicle if vehicle is None else vehicle
+        response = response.response
+    gains = cascade_gains("tuned" if gains is None else gains)
     options = CascadeOptions() if options is None else options
     if not isinstance(options, CascadeOptions):
         raise ValueError(f"options={options!r}: must be a CascadeOptions")
@@ -898,7 +905,7 @@ def check_bounds(*loops, t0=None):
     return BoundsReport(rows, series, float(loops[0].time[1] - loops[0].time[0]))
 
 
-def check_cascade(response, gains="tuned", options=None, vehicle=None, t0=None):
+def check_cascade(response, gains=None, options=None, vehicle=None, t0=None):
     """:func:`check_bounds` on an NSV cascade run (see :func:`cascade_signals` for the arguments)."""
     return check_bounds(*cascade_signals(response, gains, options, vehicle), t0=t0)
 

@@ -20,6 +20,7 @@ from nsvctl import kernels
 from nsvctl.cli import COMMAND_MODULES, main
 from nsvctl.plant import Vehicle, slow_drift, slow_gain
 from nsvctl.scenario import Scenario
+from nsvctl.study import run_scenario
 from analysis import bounds
 from analysis.bounds import Lemma1Constants, settling_time, envelope
 
@@ -518,3 +519,15 @@ def test_cli_bounds_runs_and_reports(capsys):
 def test_cli_bounds_bad_input_is_one_clear_line(capsys):
     assert main(["bounds", "--T", "0.2", "--dt", "-1"]) == 2
     assert "Scenario.dt=-1.0: must be > 0" in capsys.readouterr().err
+
+
+def test_check_cascade_takes_a_run_scenario_result():
+    # run_scenario starts the observers on their surface: σ(0) = 0, so the observer bound is t0.
+    options = nsvctl.CascadeOptions(phi=0.0, tau_d=0.0, delta="measured")
+    result = run_scenario(Scenario(T=0.3), "tuned", options, engine="blocks", t_skip=0.0)
+    report = bounds.check_cascade(result)
+    for r in _rows(report, block="observer"):
+        assert r["V0"] == 0.0 and r["t_bound"] == r["t0"] and r["verdict"].startswith("ok")
+    assert [r["verdict"] for r in report.rows] == [
+        r["verdict"] for r in bounds.check_cascade(result.response, "tuned", options,
+                                                   result.scenario.vehicle).rows]
