@@ -39,7 +39,7 @@ def _check_n(n):
 
 def _check_type(name, value, cls):
     if not isinstance(value, cls):
-        raise ValueError(f"{name}={value!r}: must be a {cls.__name__}")
+        raise ValueError(f"{name}={value!r}: must be an instance of {cls.__name__}")
 
 
 def _check_callable(name, value):
@@ -159,7 +159,9 @@ def tsm_observer(n, gains, F, G, *, phi=0.0, x_name="x", u_name="u", z_name="z",
 
     Notes
     -----
-    D - D̂ = -σ̇ (15): once σ is held at zero the estimate is exact.
+    D - D̂ = -σ̇ (15): once σ is held at zero, D̂ equals D in the equivalent-control
+    sense (its average); with exact sign() the raw D̂ keeps switching by about
+    ±(λ_i + |F_i|) each step, hence the low-pass filter of Remark 2.
     Start the observer at z(0) = x(0) (σ(0) = 0) unless you study its transient.
     """
     n = _check_n(n)

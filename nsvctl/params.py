@@ -128,7 +128,7 @@ class LoopGains:
     def __post_init__(self):
         for f, cls in (("observer", ObserverGains), ("auxiliary", AuxiliaryGains), ("law", LawGains)):
             if not isinstance(getattr(self, f), cls):
-                raise ValueError(f"LoopGains.{f}={getattr(self, f)!r}: must be a {cls.__name__}")
+                raise ValueError(f"LoopGains.{f}={getattr(self, f)!r}: must be an instance of {cls.__name__}")
 
     @classmethod
     def from_values(cls, K, Lambda, Gamma, M, W, theta, B, L, p=5, q=9):
