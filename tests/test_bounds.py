@@ -21,8 +21,8 @@ from nsvctl.cli import COMMAND_MODULES, main
 from nsvctl.plant import Vehicle, slow_drift, slow_gain
 from nsvctl.scenario import Scenario
 from nsvctl.study import run_scenario
-from analysis import bounds
-from analysis.bounds import Lemma1Constants, settling_time, envelope
+from analysis import bounds, lemma1
+from analysis.lemma1 import Lemma1Constants, settling_time, envelope
 
 EXPONENTS = [(1, 3), (3, 5), (5, 9), (7, 9), (1, 7), (5, 7)]
 
@@ -133,9 +133,9 @@ def test_envelope_and_constants_reject_bad_input():
     with pytest.raises(ValueError, match=r"gamma=2: must satisfy"):
         Lemma1Constants(1.0, 1.0, 2)
     with pytest.raises(ValueError, match="must be a ObserverGains"):
-        bounds.observer_constants(nsvctl.LawGains(), 3)
+        lemma1.observer_constants(nsvctl.LawGains(), 3)
     with pytest.raises(ValueError, match="must be a LoopGains"):
-        bounds.loop_constants("tuned", 3)
+        lemma1.loop_constants("tuned", 3)
 
 
 # --- gains → (α, λ, γ) ----------------------------------------------------------------------------
@@ -162,7 +162,7 @@ def test_observer_lyapunov_derivative_obeys_the_derived_inequality(seed, n):
     F = rng.normal(0.0, 10.0, n)
     D = lam * rng.uniform(-0.999, 0.999, n)
     sigma_dot = kernels.observer_injection(sigma, F, k, lam, tau, p, q, 0.0) - F - D
-    const = bounds.observer_constants(nsvctl.ObserverGains(k, lam, tau, p, q), n)
+    const = lemma1.observer_constants(nsvctl.ObserverGains(k, lam, tau, p, q), n)
     V, Vdot = sigma ** 2 / 2, sigma * sigma_dot
     scale = np.abs(sigma) * (k * np.abs(sigma) + lam + tau * np.abs(sigma) ** (p / q)
                              + 2 * np.abs(F) + np.abs(D))
@@ -176,7 +176,7 @@ def test_observer_inequality_needs_assumption_2():
     gains = nsvctl.ObserverGains(k=5.0, lam=1.0, tau=0.5)
     sigma, F, D = np.array([1e-6]), np.zeros(1), np.array([-2.0])
     Vdot = sigma * (kernels.observer_injection(sigma, F, 5.0, 1.0, 0.5, 5, 9, 0.0) - F - D)
-    c = bounds.observer_constants(gains, 1).channels[0]
+    c = lemma1.observer_constants(gains, 1).channels[0]
     assert Vdot[0] > 0 > -c.alpha * sigma[0] ** 2 / 2
 
 
@@ -208,7 +208,7 @@ def test_auxiliary_lyapunov_derivative_obeys_the_derived_inequality(seed, n):
     direction = rng.normal(size=n)
     delta_u = theta * rng.uniform(0.0, 1.0) * direction / np.linalg.norm(direction)
     xi_dot = kernels.auxiliary_derivative(xi, G, delta_u, m, w, theta, p, q, 0.0)
-    const = bounds.auxiliary_constants(nsvctl.AuxiliaryGains(m, w, theta, p, q), n)
+    const = lemma1.auxiliary_constants(nsvctl.AuxiliaryGains(m, w, theta, p, q), n)
     V, Vdot = xi ** 2 / 2, xi * xi_dot
     scale = np.abs(xi) * (m * np.abs(xi) + w * np.abs(xi) ** (p / q)
                           + 2 * theta * np.linalg.norm(G, axis=1))
@@ -280,7 +280,7 @@ def test_sliding_variable_follows_23_exactly_when_the_law_uses_the_observers_d_h
     if not filtered:  # then V_c = sᵀs/2 obeys (25) with the derived constants
         law = gains.law
         s_dot = departure - law.b[0] * s - law.l[0] * kernels.odd_power(s, law.p, law.q)
-        const = bounds.sliding_constants(law, 2)
+        const = lemma1.sliding_constants(law, 2)
         scale = float(np.abs(s) @ (law.b[0] * np.abs(s) + law.l[0] * np.abs(s) ** (5 / 9) + 1))
         assert _holds(float(s @ s_dot), float(s @ s) / 2, const.vector, scale)
 
@@ -301,7 +301,7 @@ def test_nsv_slow_loop_saturation_reading_adds_G_s_times_omega_minus_sat_v(seed,
 
 
 def test_loop_constants_of_the_tuned_slow_loop():
-    c = bounds.loop_constants(nsvctl.cascade_gains("tuned").slow, 3)
+    c = lemma1.loop_constants(nsvctl.cascade_gains("tuned").slow, 3)
     gamma = 14 / 18  # (5 + 9)/(2·9)
     assert (c.observer.vector.alpha, c.auxiliary.vector.alpha, c.sliding.vector.alpha) == (40, 300, 4)
     assert c.observer.vector.lam == pytest.approx(0.5 * 2 ** gamma)
@@ -324,7 +324,7 @@ def test_whole_loop_with_different_exponents(blocks, V0):
     printed_27 = settling_time(alpha, lam, min(b.gamma for b in blocks), sum(V0))
     uncorrected = settling_time(alpha, lam, max(b.gamma for b in blocks), sum(V0))
     assert min(printed_27, uncorrected) < actual
-    whole = bounds.whole_loop_constants(blocks, sum(V0))
+    whole = lemma1.whole_loop_constants(blocks, sum(V0))
     assert whole.gamma == 0.9 and whole.settling_time(sum(V0)) >= actual
     t = np.linspace(0.0, 0.99 * actual, 40)
     total = sum(solve_ivp(lambda _, V, b=b: -b.alpha * V - b.lam * np.maximum(V, 0) ** b.gamma,
