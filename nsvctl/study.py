@@ -12,7 +12,7 @@ from .params import CascadeOptions, cascade_gains
 from .loops import nsv_cascade, initial_state, ATTITUDE, RATES
 from .scenario import Scenario, scenario_inputs, cascade_metrics, true_disturbance
 from .simulate import simulate
-from .engine import simulate_nsv_cascade
+from .engine import simulate_scenario
 
 __all__ = ["ENGINES", "cascade_initial_state", "simulate_cascade", "run_scenario",
            "ScenarioResult", "load_result", "signal_unit"]
@@ -46,7 +46,7 @@ def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="fast
     options : CascadeOptions, optional
     engine : {"fast", "blocks"}
         ``"fast"`` (default): the compiled engine
-        :func:`nsvctl.engine.simulate_nsv_cascade`; ``"blocks"``: the
+        (:func:`nsvctl.engine.simulate_scenario`); ``"blocks"``: the
         python-control interconnection with the fixed-step simulator.  Both
         give the same response (``docs/engine.md``).
     progress : bool
@@ -58,13 +58,13 @@ def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="fast
     options = CascadeOptions() if options is None else options
     if engine not in ENGINES:
         raise ValueError(f"engine={engine!r}: must be one of {ENGINES}")
+    if engine == "fast":
+        return simulate_scenario(scenario, gains, options)
     loop = nsv_cascade(gains, options, scenario.vehicle)
     t = scenario.timepts
-    run = (t, scenario_inputs(scenario, t), cascade_initial_state(loop, scenario.initial_state))
-    if engine == "fast":
-        return simulate_nsv_cascade(*run, gains=gains, options=options, vehicle=scenario.vehicle,
-                                    method=scenario.method)
-    return simulate(loop, *run, method=scenario.method, progress=progress)
+    return simulate(loop, t, scenario_inputs(scenario, t),
+                    cascade_initial_state(loop, scenario.initial_state),
+                    method=scenario.method, progress=progress)
 
 
 _UNITS = [  # (signal-name prefix, unit suffix, factor from SI)
