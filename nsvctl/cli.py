@@ -13,6 +13,7 @@ COMMAND_MODULES = [
     "nsvctl.paper",
     "analysis.bounds",
     "analysis.campaign_cli",
+    "analysis.compare",
 ]
 
 

@@ -1,0 +1,404 @@
+"""TSM against the LQR baselines on the same scenarios: metrics, tables, plots, CLI.
+
+:func:`compare` runs every controller of :data:`CONTROLLERS` (the TSM cascade
+with the ``tuned`` gains, and the baselines of :data:`analysis.lqr.BASELINES`)
+on every scenario of :func:`comparison_scenarios`, and collects
+:func:`run_metrics` per run.  ``nsvctl compare`` on the command line writes
+the table (CSV and Markdown) and one overlay figure per scenario.
+"""
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from nsvctl import CascadeOptions, SimulationDiverged
+from nsvctl.scenario import Scenario, tracking_metrics
+from nsvctl.study import ENGINES, simulate_cascade
+
+from .executors import write_csv
+from .lqr import BASELINES, LQRBaseline, simulate_lqr
+from .trim import resolve
+
+__all__ = ["CONTROLLERS", "comparison_scenarios", "simulate_controller", "run_metrics",
+           "Comparison", "compare", "format_table", "overlay_figure", "save_comparison",
+           "add_cli"]
+
+#: Controllers of the comparison: the TSM cascade (``tuned`` gains) and the LQR baselines.
+CONTROLLERS = ("tsm",) + tuple(BASELINES)
+_ANGLES = ("alpha", "beta", "mu")
+_MOMENTS = ("l_ctrl", "m_ctrl", "n_ctrl")
+
+
+def comparison_scenarios(T=30.0, dt=None):
+    """The scenarios of the comparison, all built from the paper's §5 case.
+
+    ``paper`` (§5: ε = +10 %, disturbances (40)-(41)); ``nominal`` (ε = 0, no
+    disturbance); ``eps_minus10`` (ε_F = ε_M = -10 %); ``disturbance_x2``
+    (both disturbances doubled); ``large_error`` (α0, β0, μ0 = 12°, -6°, -20°
+    against the commands -10°, 2°, 5° at t = 0).
+
+    Parameters
+    ----------
+    T : float
+        Horizon (s).
+    dt : float, optional
+        Fixed step (s); default that of :class:`nsvctl.scenario.Scenario`.
+
+    Returns
+    -------
+    dict of str to Scenario
+    """
+    base = Scenario().replace(T=T, **({} if dt is None else {"dt": dt}))
+    return {
+        "paper": base,
+        "nominal": base.replace(eps_F=0.0, eps_M=0.0, disturbance_scale=0.0),
+        "eps_minus10": base.replace(eps_F=-0.1, eps_M=-0.1),
+        "disturbance_x2": base.replace(disturbance_scale=2.0),
+        "large_error": base.replace(initial_state_deg=(12.0, -6.0, -20.0, 0.0, 0.0, 0.0)),
+    }
+
+
+def _default_engine():
+    return "fast" if "fast" in ENGINES else ENGINES[0]
+
+
+def _controller_name(controller):
+    if isinstance(controller, LQRBaseline):
+        return controller.name
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller={controller!r}: must be one of {CONTROLLERS} "
+                         "or an analysis.lqr.LQRBaseline")
+    return controller
+
+
+def simulate_controller(controller, scenario, options=None, *, engine=None):
+    """Simulate one controller on a scenario.
+
+    Parameters
+    ----------
+    controller : str or analysis.lqr.LQRBaseline
+        ``"tsm"`` (:func:`nsvctl.study.simulate_cascade`, ``tuned`` gains), a
+        key of :data:`analysis.lqr.BASELINES`, or any LQR baseline
+        (:func:`analysis.lqr.simulate_lqr`).
+    scenario : nsvctl.scenario.Scenario
+    options : nsvctl.CascadeOptions, optional
+    engine : str, optional
+        TSM engine (default ``"fast"`` when available, else ``"blocks"``).
+
+    Returns
+    -------
+    control.TimeResponseData
+    """
+    if isinstance(controller, LQRBaseline) or _controller_name(controller) != "tsm":
+        return simulate_lqr(scenario, controller, options)
+    return simulate_cascade(scenario, "tuned", options,
+                            engine=_default_engine() if engine is None else engine)
+
+
+def _signals(response, names):
+    labels, inputs = list(response.output_labels), list(response.input_labels)
+    return np.vstack([response.outputs[labels.index(n)] if n in labels
+                      else response.inputs[inputs.index(n)] for n in names])
+
+
+def run_metrics(response, moment_limits, *, t_skip=5.0, band_deg=0.2):
+    """Metrics of one attitude response: :func:`nsvctl.scenario.tracking_metrics` and more.
+
+    Parameters
+    ----------
+    response : control.TimeResponseData
+        Needs ``alpha, beta, mu``, ``alpha_d, beta_d, mu_d``, ``l_ctrl,
+        m_ctrl, n_ctrl`` and ``v_M[0..2]``.
+    moment_limits : nsvctl.SaturationLimits
+    t_skip : float
+        Start (s) of the "after the transient" window.
+    band_deg : float
+        Settling band (deg, > 0).
+
+    Returns
+    -------
+    dict
+        The keys of ``tracking_metrics`` (errors after ``t_skip``), plus per
+        angle ``{a}_rms_all_deg``, ``{a}_max_all_deg`` (whole run),
+        ``{a}_overshoot_deg`` (the largest error of the sign opposite to the
+        initial error; the largest |error| if the run starts on the command)
+        and ``{a}_settle_s`` (first time after which |error| stays <=
+        band_deg; ``inf`` if it never does); per moment ``{m}_rms_Nm`` (whole run),
+        ``{m}_sat_time_s`` (time with v_M outside the limits) and
+        ``{m}_chatter_Nmps`` (RMS of dM/dt after ``t_skip``, N·m/s).
+    """
+    if not (np.isfinite(band_deg) and band_deg > 0):
+        raise ValueError(f"band_deg={band_deg!r}: must be > 0 and finite")
+    out = tracking_metrics(response, moment_limits, t_skip)
+    overall = tracking_metrics(response, moment_limits, 0.0)
+    t = response.time
+    err = np.degrees(_signals(response, _ANGLES) - _signals(response, [f"{a}_d" for a in _ANGLES]))
+    for i, a in enumerate(_ANGLES):
+        out[f"{a}_rms_all_deg"] = overall[f"{a}_rms_deg"]
+        out[f"{a}_max_all_deg"] = overall[f"{a}_max_deg"]
+        start = np.sign(err[i, 0])
+        out[f"{a}_overshoot_deg"] = (float(max(0.0, np.max(-start * err[i]))) if start
+                                     else overall[f"{a}_max_deg"])
+        outside = np.flatnonzero(np.abs(err[i]) > band_deg)
+        out[f"{a}_settle_s"] = (0.0 if outside.size == 0 else
+                                float("inf") if outside[-1] == t.size - 1 else
+                                float(t[outside[-1] + 1]))
+    moments = _signals(response, _MOMENTS)
+    rate = np.diff(moments, axis=1) / np.diff(t)
+    late = t[1:] >= t_skip
+    for i, m in enumerate(_MOMENTS):
+        out[f"{m}_rms_Nm"] = float(np.sqrt(np.mean(moments[i] ** 2)))
+        out[f"{m}_sat_time_s"] = out[f"{m}_sat_fraction"] * float(t[-1] - t[0])
+        out[f"{m}_chatter_Nmps"] = float(np.sqrt(np.mean(rate[i, late] ** 2)))
+    return out
+
+
+@dataclass
+class Comparison:
+    """The runs of :func:`compare`.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One per (scenario, controller): ``scenario``, ``controller``,
+        ``finite``, ``t_diverged`` (s, NaN if it finished) and the
+        :func:`run_metrics` (absent for a diverged run).
+    responses : dict
+        ``{(scenario, controller): control.TimeResponseData}`` of the runs that
+        finished.
+    scenarios : dict of str to Scenario
+    engine : str
+        The TSM engine used.
+    t_skip, band_deg : float
+        Start (s) of the "late" window and settling band (deg) of the metrics.
+    """
+    rows: list
+    responses: dict = field(repr=False)
+    scenarios: dict
+    engine: str
+    t_skip: float
+    band_deg: float
+
+
+def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=None,
+            t_skip=5.0, band_deg=0.2, verbose=False):
+    """Run each controller on each scenario and collect the metrics.
+
+    Parameters
+    ----------
+    scenarios : dict of str to Scenario, optional
+        Default :func:`comparison_scenarios` (30 s).
+    controllers : sequence of (str or analysis.lqr.LQRBaseline)
+        Names from :data:`CONTROLLERS`, or LQR baselines to try (their
+        ``name`` labels the rows).
+    options : nsvctl.CascadeOptions, optional
+        Saturation levels (and TSM options); the same for every controller.
+    engine : str, optional
+        TSM engine (default ``"fast"`` when available).
+    t_skip, band_deg : float
+        See :func:`run_metrics`.
+    verbose : bool
+        Print one line per finished run.
+
+    Returns
+    -------
+    Comparison
+        A run that diverges (:class:`nsvctl.SimulationDiverged`) is recorded
+        with ``finite=False`` and the time it diverged.
+    """
+    scenarios = comparison_scenarios() if scenarios is None else scenarios
+    options = resolve("options", options, CascadeOptions)
+    engine = _default_engine() if engine is None else engine
+    names = [_controller_name(c) for c in controllers]
+    rows, responses = [], {}
+    for sname, scenario in scenarios.items():
+        resolve(f"scenarios[{sname!r}]", scenario, Scenario)
+        for c, name in zip(controllers, names):
+            row = {"scenario": sname, "controller": name}
+            try:
+                response = simulate_controller(c, scenario, options, engine=engine)
+            except SimulationDiverged as exc:
+                rows.append({**row, "finite": False, "t_diverged": exc.t})
+            else:
+                responses[sname, name] = response
+                metrics = run_metrics(response, options.moment_limits, t_skip=t_skip,
+                                      band_deg=band_deg)
+                rows.append({**row, "t_diverged": float("nan"), **metrics})
+            if verbose:
+                print(f"compare: {sname} / {name}: "
+                      f"{'finite' if rows[-1]['finite'] else 'diverged'}")
+    return Comparison(rows, responses, scenarios, engine, t_skip, band_deg)
+
+
+def _triple(fmt, scale=1.0):
+    return lambda row, keys: " / ".join(format(row[k] * scale, fmt) for k in keys)
+
+
+_TABLE = [  # (header, metric keys, cell formatter); {t}: t_skip, {b}: band_deg
+    ("RMS err after {t:g} s α/β/μ (°)", [f"{a}_rms_deg" for a in _ANGLES], _triple(".4f")),
+    ("max err after {t:g} s α/β/μ (°)", [f"{a}_max_deg" for a in _ANGLES], _triple(".4f")),
+    ("overshoot α/β/μ (°)", [f"{a}_overshoot_deg" for a in _ANGLES], _triple(".2f")),
+    ("settle to ±{b:g}° α/β/μ (s)", [f"{a}_settle_s" for a in _ANGLES], _triple(".2f")),
+    ("RMS M l/m/n (kN·m)", [f"{m}_rms_Nm" for m in _MOMENTS], _triple(".0f", 1e-3)),
+    ("sat. time l/m/n (s)", [f"{m}_sat_time_s" for m in _MOMENTS], _triple(".2f")),
+    ("chatter after {t:g} s l/m/n (MN·m/s)", [f"{m}_chatter_Nmps" for m in _MOMENTS], _triple(".3f", 1e-6)),
+]
+
+
+def format_table(comparison, markdown=True):
+    """The comparison as a Markdown table, or as aligned plain text.
+
+    Columns: scenario, controller, then errors after ``t_skip`` and overall,
+    settling time, RMS moment, time in saturation and chattering index (per
+    angle or axis); a diverged run shows the time it diverged.
+
+    Parameters
+    ----------
+    comparison : Comparison
+    markdown : bool
+        Markdown (default) or plain text with aligned columns.
+    """
+    header = ["scenario", "controller"] + [h.format(t=comparison.t_skip, b=comparison.band_deg)
+                                           for h, _, _ in _TABLE]
+    lines = []
+    for row in comparison.rows:
+        cells = [row["scenario"], row["controller"]]
+        if row["finite"]:
+            cells += [f(row, keys) for _, keys, f in _TABLE]
+        else:
+            cells += [f"diverged at t = {row['t_diverged']:.3f} s"] + [""] * (len(_TABLE) - 1)
+        lines.append(cells)
+    if markdown:
+        return "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+                         + ["| " + " | ".join(c) + " |" for c in lines])
+    widths = [max(len(r[j]) for r in [header] + lines) for j in range(len(header))]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip()
+                     for r in [header] + lines)
+
+
+_COLORS = {"tsm": "tab:blue", "lqr": "tab:red", "lqr_aw": "tab:green"}
+
+
+def overlay_figure(comparison, scenario):
+    """Figure of one scenario: attitudes, tracking errors and moments of every controller.
+
+    Parameters
+    ----------
+    comparison : Comparison
+    scenario : str
+        A key of ``comparison.scenarios``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        3 × 3 axes: angle (with the command), error (symlog, deg), moment
+        (MN·m, with the saturation levels) for α/l, β/m, μ/n.
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if scenario not in comparison.scenarios:
+        raise ValueError(f"scenario={scenario!r}: must be one of {sorted(comparison.scenarios)}")
+    fig, axes = plt.subplots(3, 3, figsize=(14, 8.5), sharex=True)
+    runs = [(c, r) for (s, c), r in comparison.responses.items() if s == scenario]
+    for c, response in runs:
+        t = response.time
+        att = np.degrees(_signals(response, _ANGLES))
+        cmd = np.degrees(_signals(response, [f"{a}_d" for a in _ANGLES]))
+        moments = _signals(response, _MOMENTS) / 1e6
+        style = dict(color=_COLORS.get(c), lw=0.9, label=c)
+        for i in range(3):
+            axes[i, 0].plot(t, att[i], **style)
+            axes[i, 1].plot(t, att[i] - cmd[i], **style)
+            axes[i, 2].plot(t, moments[i], alpha=0.8, **style)
+    if runs:
+        response = runs[0][1]
+        cmd = np.degrees(_signals(response, [f"{a}_d" for a in _ANGLES]))
+        for i in range(3):
+            axes[i, 0].plot(response.time, cmd[i], "k--", lw=0.8, label="command")
+    diverged = [r for r in comparison.rows if r["scenario"] == scenario and not r["finite"]]
+    limits = CascadeOptions().moment_limits.arrays(3)
+    for i, (a, m) in enumerate(zip(("α", "β", "μ"), ("l", "m", "n"))):
+        axes[i, 0].set_ylabel(f"{a} (°)")
+        axes[i, 1].set_ylabel(f"{a} − {a}_d (°)")
+        axes[i, 1].set_yscale("symlog", linthresh=0.01)
+        axes[i, 2].set_ylabel(f"{m} (MN·m)")
+        for level in limits:
+            axes[i, 2].axhline(level[i] / 1e6, color="gray", lw=0.6, ls=":")
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    axes[0, 0].legend(loc="best", fontsize=8)
+    note = "; ".join(f"{r['controller']} diverged at t = {r['t_diverged']:.2f} s" for r in diverged)
+    fig.suptitle(f"scenario {scenario}" + (f" ({note})" if note else ""))
+    fig.tight_layout()
+    return fig
+
+
+def add_cli(subparsers):
+    """``nsvctl compare``: TSM against the LQR baselines on the comparison scenarios."""
+    names = list(comparison_scenarios())
+    p = subparsers.add_parser("compare", help="compare TSM with the LQR baselines",
+                              description="Run the TSM cascade and the LQR baselines on the "
+                              "same scenarios; print the table, write CSV, Markdown and PNGs.")
+    p.add_argument("--out", default="nsvctl-compare", help="output folder (default: %(default)s)")
+    p.add_argument("--scenarios", nargs="+", default=names, choices=names)
+    p.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
+    p.add_argument("--T", type=float, default=Scenario().T, help="horizon (s)")
+    p.add_argument("--dt", type=float, default=Scenario().dt, help="fixed step (s)")
+    p.add_argument("--t-skip", type=float, default=5.0,
+                   help="start of the late-error window (s, default: %(default)s)")
+    p.add_argument("--engine", default=None, choices=ENGINES,
+                   help="TSM simulation engine (default: fast if available)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.set_defaults(func=_main)
+
+
+def save_comparison(result, folder, *, figures=True):
+    """Write ``comparison.csv``, ``comparison.md`` and (optionally) ``compare_{scenario}.png``.
+
+    The CSV holds every metric of every run (one row per run, SI units, blank
+    where a diverged run has no value); the Markdown file the
+    :func:`format_table` of the runs.
+
+    Parameters
+    ----------
+    result : Comparison
+    folder : str
+        Output folder (created if needed).
+    figures : bool
+        Also write one :func:`overlay_figure` per scenario.
+
+    Returns
+    -------
+    list of str
+        The paths written.
+    """
+    os.makedirs(folder, exist_ok=True)
+    paths = [write_csv(result.rows, os.path.join(folder, "comparison.csv")),
+             os.path.join(folder, "comparison.md")]
+    first = next(iter(result.scenarios.values()))
+    with open(paths[1], "w") as fh:
+        fh.write(f"T = {first.T:g} s, dt = {first.dt:g} s ({first.method}); TSM engine "
+                 f"{result.engine}; chattering index = RMS of dM/dt.\n\n"
+                 f"{format_table(result)}\n")
+    if figures:
+        import matplotlib.pyplot as plt
+        for name in result.scenarios:
+            fig = overlay_figure(result, name)
+            paths.append(os.path.join(folder, f"compare_{name}.png"))
+            fig.savefig(paths[-1], dpi=90)
+            plt.close(fig)
+    return paths
+
+
+def _main(args):
+    scenarios = {k: v for k, v in comparison_scenarios(args.T, args.dt).items()
+                 if k in args.scenarios}
+    result = compare(scenarios, args.controllers, engine=args.engine, t_skip=args.t_skip,
+                     verbose=True)
+    print(format_table(result, markdown=False))
+    save_comparison(result, args.out, figures=not args.no_figures)
+    print(f"\nwrote {os.path.abspath(args.out)}")
+    return 0

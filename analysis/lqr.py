@@ -1,0 +1,421 @@
+"""LQR baselines for the NSV attitude loop, designed on the linearized plant.
+
+The design (:func:`design_lqr`) is python-control's servo pattern
+(``create_statefbk_iosystem`` with ``feedfwd_pattern='trajgen'`` and
+``integral_action``)::
+
+    v = u_d - K_x (x - x_d) - K_i e,    ė = Ω - Ω_d  (+ anti-windup term)
+
+with K = [K_x, K_i] from `control.lqr` on the nominal linear model augmented
+with the integrals e of the attitude errors, and Q, R by Bryson's rule
+(:class:`BrysonWeights`).  The reference (x_d, u_d) comes from the same linear
+model: the rates that make the linear attitude dynamics follow (Ω_d, Ω̇_d),
+and the moments that hold those rates (:func:`lqr_reference`).
+
+The controller is one `NonlinearIOSystem` (:func:`lqr_controller`; without
+anti-windup it equals ``create_statefbk_iosystem``'s controller, which has no
+place for the saturation deficit in its integrator) that writes
+the unsaturated command ``v_M[0..2]``; :func:`lqr_loop` closes it around the
+*nonlinear* plant through :func:`nsvctl.saturation`, with the same twelve
+inputs as :func:`nsvctl.nsv_cascade`.  The anti-windup variant adds
+back-calculation, ė = Ω - Ω_d - K_i⁻¹ (sat(v) - v) / T_t: the integrators
+are pulled back so that v returns to the saturation level with time constant
+T_t instead of winding up.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import control
+
+from nsvctl import CascadeOptions, Vehicle, nsv_plant, saturation
+from nsvctl.kernels import saturate
+from nsvctl.loops import COMMAND_NAMES, COMMAND_RATE_NAMES
+from nsvctl.params import _check_positive
+from nsvctl.plant import (STATE_NAMES, MOMENT_NAMES, SLOW_DISTURBANCE_NAMES,
+                          FAST_DISTURBANCE_NAMES)
+from nsvctl.scenario import Scenario, scenario_inputs, tracking_metrics
+from nsvctl.simulate import simulate, SimulationDiverged
+
+from .linear import LinearModel, linear_models
+from .trim import resolve
+
+__all__ = ["BrysonWeights", "LQRDesign", "LQRBaseline", "BASELINES", "design_lqr",
+           "lqr_reference", "lqr_command", "lqr_integrator_derivative", "lqr_controller",
+           "lqr_loop", "simulate_lqr", "tune_lqr", "INTEGRAL_NAMES"]
+
+INTEGRAL_NAMES = [f"e_int[{i}]" for i in range(3)]
+_LOOP_INPUTS = (COMMAND_NAMES + COMMAND_RATE_NAMES + list(SLOW_DISTURBANCE_NAMES)
+                + list(FAST_DISTURBANCE_NAMES))
+
+
+@dataclass(frozen=True)
+class BrysonWeights:
+    """Q and R by Bryson's rule: each weight is 1 / (largest acceptable value)².
+
+    Parameters
+    ----------
+    attitude_deg : float
+        Acceptable attitude tracking error (deg), the same on α, β, μ.
+    rate_deg : float
+        Acceptable body-rate deviation from the reference (deg/s).
+    integral_time : float
+        Acceptable integral of the attitude error, as a time (s): the integral
+        states are weighted by 1 / (attitude_deg · integral_time)².  A shorter
+        time means a stronger integral action.
+
+    Notes
+    -----
+    The moments are weighted by 1 / M_max², M_max the smaller saturation level
+    of each axis (1.4e6 N·m in §5): full authority costs as much as the
+    acceptable errors.
+    """
+    attitude_deg: float = 0.1
+    rate_deg: float = 20.0
+    integral_time: float = 1.0
+
+    def __post_init__(self):
+        for name in ("attitude_deg", "rate_deg", "integral_time"):
+            _check_positive(f"BrysonWeights.{name}", getattr(self, name))
+
+    def sizes(self, moment_limits):
+        """Bryson sizes in SI: (9,) for [α, β, μ, p, q, r, e_int] and (3,) for the moments."""
+        att, rate = np.radians(self.attitude_deg), np.radians(self.rate_deg)
+        upper, lower = moment_limits.arrays(3)
+        return (np.array([att] * 3 + [rate] * 3 + [att * self.integral_time] * 3),
+                np.minimum(upper, -lower))
+
+    def matrices(self, moment_limits):
+        """(Q, R): Q (9, 9) on [α, β, μ, p, q, r, e_int], R (3, 3) on the moments (SI)."""
+        state_sizes, moment_sizes = self.sizes(moment_limits)
+        return np.diag(1.0 / np.square(state_sizes)), np.diag(1.0 / np.square(moment_sizes))
+
+
+@dataclass(frozen=True)
+class LQRDesign:
+    """An LQR servo designed on a linear model.
+
+    Attributes
+    ----------
+    model : analysis.linear.LinearModel
+        The nominal linear model (trim and A, B).
+    weights : BrysonWeights
+    Q, R : ndarray
+        The weights used, SI units.
+    K : ndarray, shape (3, 9)
+        Gain on [x - x_d, e_int]: ``K[:, :6]`` = K_x, ``K[:, 6:]`` = K_i.
+    closed_loop_eigenvalues : ndarray
+        Eigenvalues of the augmented linear loop (1/s).
+    N_x, N_u : ndarray, shapes (6, 6) and (3, 6)
+        Feedforward of :func:`lqr_reference`: x_d - x* = N_x [Ω_d - Ω*; Ω̇_d],
+        u_d - u* = N_u [Ω_d - Ω*; Ω̇_d].
+    """
+    model: LinearModel
+    weights: BrysonWeights
+    Q: np.ndarray
+    R: np.ndarray
+    K: np.ndarray
+    closed_loop_eigenvalues: np.ndarray
+    N_x: np.ndarray
+    N_u: np.ndarray
+
+
+def design_lqr(weights=None, model=None, options=None):
+    """LQR with integral action on the attitude errors (`control.lqr`).
+
+    Parameters
+    ----------
+    weights : BrysonWeights, optional
+        Default ``BrysonWeights()``.
+    model : analysis.linear.LinearModel, optional
+        Default: the nominal vehicle trimmed at the §5 commands' means
+        (α = 0, β = 2°, μ = 5°); the controller knows only the nominal model.
+    options : nsvctl.CascadeOptions, optional
+        Moment saturation levels (for R).
+
+    Returns
+    -------
+    LQRDesign
+    """
+    weights = BrysonWeights() if weights is None else weights
+    if not isinstance(weights, BrysonWeights):
+        raise ValueError(f"weights={weights!r}: must be a BrysonWeights")
+    options = resolve("options", options, CascadeOptions)
+    model = linear_models(vehicles={"nominal": Vehicle()}, options=options)["nominal"] \
+        if model is None else model
+    if not isinstance(model, LinearModel):
+        raise ValueError(f"model={model!r}: must be an analysis.linear.LinearModel")
+    # Solve the Riccati equation in Bryson units (x = S x̃, u = M ũ: Q̃ = I, R̃ = I); in
+    # SI, B ~ 1e-7 and R ~ 1e-12 make scipy's CARE solver fail as ill-conditioned.
+    S, M = weights.sizes(options.moment_limits)
+    A, B = model.system.A, model.system.B[:, :3]
+    A_s = A * S[:6] / S[:6, None]
+    B_s = B * M / S[:6, None]
+    integral = np.hstack([np.eye(3), np.zeros((3, 3))]) * S[:6] / S[6:, None]
+    K_s, _, eigenvalues = control.lqr(control.ss(A_s, B_s, np.eye(6), 0), np.eye(9), np.eye(3),
+                                      integral_action=integral)
+    Q, R = weights.matrices(options.moment_limits)
+    K = np.asarray(K_s) * M[:, None] / S
+    G = np.linalg.inv(A[:3, 3:])  # the linearized G_s: rates from attitude rates
+    N_x = np.block([[np.eye(3), np.zeros((3, 3))], [-G @ A[:3, :3], G]])
+    N_u = -np.linalg.solve(B[3:], A[3:] @ N_x)
+    return LQRDesign(model, weights, Q, R, K, np.asarray(eigenvalues), N_x, N_u)
+
+
+def lqr_reference(design, command, command_rate):
+    """Reference state and moment (x_d, u_d) from the linear model.
+
+    With the trim (x*, u*) and the blocks of A = [[A_ΩΩ, A_Ωω], [A_ωΩ, A_ωω]],
+    B = [0; B_ω]:  δΩ_d = Ω_d - Ω*,  δω_d = A_Ωω⁻¹ (Ω̇_d - A_ΩΩ δΩ_d),
+    u_d = u* - B_ω⁻¹ (A_ωΩ δΩ_d + A_ωω δω_d)  (ω̇_d is not fed forward), i.e.
+    the linear model follows Ω̇_d with the rates held (``design.N_x``,
+    ``design.N_u``).
+
+    Parameters
+    ----------
+    design : LQRDesign
+    command, command_rate : array_like, shape (3,)
+        Ω_d (rad) and Ω̇_d (rad/s).
+
+    Returns
+    -------
+    x_d : ndarray, shape (6,)
+    u_d : ndarray, shape (3,)
+    """
+    point = design.model.point
+    r = np.concatenate([np.asarray(command, dtype=float) - point.state[:3],
+                        np.asarray(command_rate, dtype=float)])
+    return point.state + design.N_x @ r, point.moments + design.N_u @ r
+
+
+def lqr_command(K, x, x_d, u_d, e_int):
+    """The servo law v = u_d - K_x (x - x_d) - K_i e_int (unsaturated moments, N·m)."""
+    return u_d - K[:, :6] @ (x - x_d) - K[:, 6:] @ e_int
+
+
+def lqr_integrator_derivative(x, x_d, deficit, aw_gain):
+    """ė = Ω - Ω_d + aw_gain (sat(v) - v): integral action with back-calculation
+    (``aw_gain`` = -K_i⁻¹ / T_t, or zeros for no anti-windup)."""
+    return x[:3] - x_d[:3] + aw_gain @ deficit
+
+
+def lqr_controller(design, *, tracking_time=None, options=None, name="lqr_controller"):
+    """The LQR servo as a `NonlinearIOSystem`.
+
+    Parameters
+    ----------
+    design : LQRDesign
+    tracking_time : float or None
+        Back-calculation time constant T_t (s) of the anti-windup; ``None``
+        for plain integral action (the integrators wind up in saturation).
+    options : nsvctl.CascadeOptions, optional
+        Moment saturation levels the anti-windup compares v with.
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs ``alpha_d, beta_d, mu_d`` (rad), ``dalpha_d, dbeta_d, dmu_d``
+        (rad/s) and the measured state ``alpha .. r``; states
+        ``e_int[0..2]`` (rad·s); outputs ``v_M[0..2]`` (N·m, before the
+        saturation) and ``e_int[0..2]``.
+    """
+    if not isinstance(design, LQRDesign):
+        raise ValueError(f"design={design!r}: must be an LQRDesign")
+    options = resolve("options", options, CascadeOptions)
+    upper, lower = options.moment_limits.arrays(3)
+    K = design.K
+    if tracking_time is None:
+        aw_gain = np.zeros((3, 3))
+    else:
+        _check_positive("tracking_time", tracking_time)
+        aw_gain = -np.linalg.inv(K[:, 6:]) / tracking_time
+
+    def split(u):
+        u = np.asarray(u, dtype=float)
+        return lqr_reference(design, u[0:3], u[3:6]), u[6:12]
+
+    def updfcn(t, e_int, u, params):
+        (x_d, u_d), x = split(u)
+        v = lqr_command(K, x, x_d, u_d, e_int)
+        return lqr_integrator_derivative(x, x_d, saturate(v, upper, lower) - v, aw_gain)
+
+    def outfcn(t, e_int, u, params):
+        (x_d, u_d), x = split(u)
+        e_int = np.asarray(e_int, dtype=float)
+        return np.concatenate([lqr_command(K, x, x_d, u_d, e_int), e_int])
+
+    return control.nlsys(updfcn, outfcn, name=name, states=INTEGRAL_NAMES,
+                         inputs=COMMAND_NAMES + COMMAND_RATE_NAMES + list(STATE_NAMES),
+                         outputs=[f"v_M[{i}]" for i in range(3)] + INTEGRAL_NAMES)
+
+
+def lqr_loop(design, vehicle=None, *, tracking_time=None, options=None, name="lqr_loop"):
+    """The LQR servo around the nonlinear plant through the moment saturation.
+
+    Parameters
+    ----------
+    design : LQRDesign
+    vehicle : nsvctl.Vehicle, optional
+        Simulated vehicle (default nominal).
+    tracking_time : float or None
+        Anti-windup time constant (see :func:`lqr_controller`).
+    options : nsvctl.CascadeOptions, optional
+        Moment saturation levels.
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        Inputs as :func:`nsvctl.nsv_cascade` (``alpha_d .. dmu_d``,
+        ``d_s[0..2]``, ``d_f[0..2]``, same order); outputs ``alpha .. r``,
+        ``l_ctrl, m_ctrl, n_ctrl``, ``v_M[0..2]``, ``e_int[0..2]``.  States:
+        the plant's, then ``e_int``.
+    """
+    options = resolve("options", options, CascadeOptions)
+    vehicle = resolve("vehicle", vehicle, Vehicle)
+    syslist = [nsv_plant(vehicle, name="nsv_plant"),
+               lqr_controller(design, tracking_time=tracking_time, options=options),
+               saturation(3, options.moment_limits, input_name="v_M",
+                          output_name=list(MOMENT_NAMES), name="moment_saturation")]
+    outputs = (list(STATE_NAMES) + list(MOMENT_NAMES) + [f"v_M[{i}]" for i in range(3)]
+               + INTEGRAL_NAMES)
+    return control.interconnect(syslist, inplist=_LOOP_INPUTS, inputs=_LOOP_INPUTS,
+                                outlist=outputs, outputs=outputs, name=name)
+
+
+@dataclass(frozen=True)
+class LQRBaseline:
+    """A named LQR baseline: Bryson weights and the anti-windup setting.
+
+    Parameters
+    ----------
+    name : str
+        Label, also the loop's system name (non-empty, no ``"."``).
+    weights : BrysonWeights
+    tracking_time : float or None
+        Back-calculation time constant (s); ``None`` = no anti-windup.
+    """
+    name: str
+    weights: BrysonWeights
+    tracking_time: float = None
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name or "." in self.name:
+            raise ValueError(f"LQRBaseline.name={self.name!r}: must be a non-empty string "
+                             "without '.' (it names a python-control system)")
+        if not isinstance(self.weights, BrysonWeights):
+            raise ValueError(f"LQRBaseline.weights={self.weights!r}: must be a BrysonWeights")
+        if self.tracking_time is not None:
+            _check_positive("LQRBaseline.tracking_time", self.tracking_time)
+
+    def loop(self, vehicle=None, options=None):
+        """The closed loop (:func:`lqr_loop`) of this baseline around ``vehicle``."""
+        design = design_lqr(self.weights, options=options)
+        return lqr_loop(design, vehicle, tracking_time=self.tracking_time, options=options,
+                        name=self.name)
+
+
+#: The two baselines of the comparison, tuned by :func:`tune_lqr` on the §5 case and
+#: checked on the other comparison scenarios (``docs/comparison.md``, "Tuning").
+BASELINES = {
+    "lqr": LQRBaseline("lqr", BrysonWeights(attitude_deg=0.1, rate_deg=20.0,
+                                            integral_time=300.0)),
+    "lqr_aw": LQRBaseline("lqr_aw", BrysonWeights(attitude_deg=0.1, rate_deg=20.0,
+                                                  integral_time=0.1), tracking_time=0.03),
+}
+
+
+def simulate_lqr(scenario=None, baseline="lqr", options=None, *, progress=False):
+    """Simulate an LQR baseline on a scenario with :func:`nsvctl.simulate` (fixed step).
+
+    Parameters
+    ----------
+    scenario : nsvctl.scenario.Scenario, optional
+        Default: the paper's §5 case.  Its step and method are used.
+    baseline : str or LQRBaseline
+        A key of :data:`BASELINES` or an :class:`LQRBaseline`.
+    options : nsvctl.CascadeOptions, optional
+        Moment saturation levels.
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    control.TimeResponseData
+        Signals of :func:`lqr_loop`; plant at the scenario's initial state,
+        integrators at zero.
+    """
+    scenario = resolve("scenario", scenario, Scenario)
+    if isinstance(baseline, str):
+        if baseline not in BASELINES:
+            raise ValueError(f"baseline={baseline!r}: must be one of {sorted(BASELINES)} "
+                             "or an LQRBaseline")
+        baseline = BASELINES[baseline]
+    if not isinstance(baseline, LQRBaseline):
+        raise ValueError(f"baseline={baseline!r}: must be an LQRBaseline")
+    loop = baseline.loop(scenario.vehicle, options)
+    t = scenario.timepts
+    x0 = np.concatenate([scenario.initial_state, np.zeros(3)])
+    return simulate(loop, t, scenario_inputs(scenario, t), x0, method=scenario.method,
+                    progress=progress)
+
+
+def tune_lqr(scenario=None, *, attitude_deg=(0.05, 0.1, 0.3, 1.0), rate_deg=(20.0,),
+             integral_time=(0.3, 1.0, 10.0, 100.0), tracking_time=(None,), max_pole=50.0,
+             options=None, t_skip=5.0):
+    """Grid search of the Bryson sizes (and anti-windup time) on one scenario.
+
+    Each combination whose fastest closed-loop linear pole is within
+    ``max_pole`` is simulated on the *nonlinear* loop and scored by the sum of
+    the α, β, μ RMS tracking errors after ``t_skip`` (deg).
+
+    Parameters
+    ----------
+    scenario : nsvctl.scenario.Scenario, optional
+        Default: the paper's §5 case (the one the TSM gains were tuned on).
+    attitude_deg, rate_deg, integral_time : sequence of float
+        Values of the :class:`BrysonWeights` fields to combine.
+    tracking_time : sequence of (float or None)
+        Anti-windup time constants (``None``: no anti-windup).
+    max_pole : float
+        Bandwidth bound (rad/s, > 0): designs with a closed-loop eigenvalue
+        |λ| > max_pole are not simulated (status ``"too fast"``).
+    options : nsvctl.CascadeOptions, optional
+    t_skip : float
+        Start of the scored window (s).
+
+    Returns
+    -------
+    list of dict
+        One per combination, best first: the four settings, ``fastest_pole``
+        (rad/s), ``status`` (``"ok"``, ``"diverged"`` or ``"too fast"``),
+        ``score`` (``inf`` unless ok) and the
+        :func:`nsvctl.scenario.tracking_metrics` of the runs that finished.
+    """
+    scenario = Scenario() if scenario is None else scenario
+    options = resolve("options", options, CascadeOptions)
+    _check_positive("max_pole", max_pole)
+    model = linear_models(vehicles={"nominal": Vehicle()}, options=options)["nominal"]
+    rows = []
+    for weights in (BrysonWeights(a, r, i) for a in attitude_deg for r in rate_deg
+                    for i in integral_time):
+        fastest = float(np.abs(design_lqr(weights, model, options).closed_loop_eigenvalues).max())
+        for tt in tracking_time:
+            row = {"attitude_deg": weights.attitude_deg, "rate_deg": weights.rate_deg,
+                   "integral_time": weights.integral_time, "tracking_time": tt,
+                   "fastest_pole": fastest, "status": "too fast", "score": float("inf")}
+            rows.append(row)
+            if fastest > max_pole:
+                continue
+            try:
+                response = simulate_lqr(scenario, LQRBaseline("tuning", weights, tt), options)
+            except SimulationDiverged:
+                row["status"] = "diverged"
+                continue
+            metrics = tracking_metrics(response, options.moment_limits, t_skip)
+            row.update(status="ok", score=sum(metrics[f"{a}_rms_deg"] for a in ("alpha", "beta", "mu")),
+                       **metrics)
+    return sorted(rows, key=lambda r: r["score"])
