@@ -18,20 +18,17 @@ from nsvctl.params import CascadeOptions, GAIN_SETS, _check_positive, _check_fin
 from nsvctl.scenario import Scenario, cascade_metrics, tracking_metrics
 from nsvctl.simulate import SimulationDiverged
 
+from .lqr import BASELINES, simulate_lqr
+
 __all__ = ["Distribution", "Criteria", "Campaign", "load_campaign", "case_seed",
-           "case_parameters", "configure_case", "run_case", "evaluate_case", "evaluate_batch",
+           "case_parameters", "configure_case", "run_case", "run_cases", "evaluate_case",
+           "evaluate_batch",
            "wilson_interval", "PARAMETERS", "CONTROLLERS"]
 
-#: Controllers a campaign can fly: name -> function(scenario, gains, options) -> response.
-CONTROLLERS = {}
-
-
-def _tsm(scenario, gains, options):
-    from nsvctl.study import simulate_cascade
-    return simulate_cascade(scenario, gains, options)
-
-
-CONTROLLERS["tsm"] = _tsm
+#: Controllers a campaign can fly.  ``"tsm"`` runs on the compiled batch engine
+#: (:func:`nsvctl.engine.simulate_batch`, metrics accumulated in the loop); the
+#: LQR baselines of :mod:`analysis.lqr` on the block path.
+CONTROLLERS = ("tsm",) + tuple(BASELINES)
 
 
 @dataclass(frozen=True)
@@ -124,8 +121,8 @@ def _shifted_phase(sig, phase):
 
 def _moment_limit_scale(case, value):
     base = CascadeOptions(**case["options"])
-    case["options"]["moment_upper"] = tuple(np.array(base.moment_upper) * float(value))
-    case["options"]["moment_lower"] = tuple(np.array(base.moment_lower) * float(value))
+    case["options"]["moment_upper"] = tuple(float(v) * float(value) for v in base.moment_upper)
+    case["options"]["moment_lower"] = tuple(float(v) * float(value) for v in base.moment_lower)
 
 
 def _option(name):
@@ -329,57 +326,104 @@ def configure_case(campaign, parameters):
             case["controller"])
 
 
-def run_case(campaign, parameters, seed=None):
-    """Metrics of one case: a pure function of the campaign base and the case's parameters.
+def _tsm_metrics(campaign, configured):
+    """Metrics of TSM cases sharing their switching and filter options, in one compiled batch."""
+    from nsvctl.engine import CaseBatch, simulate_batch
+    scenarios, options, gains = ([c[k] for c in configured] for k in range(3))
+    result = simulate_batch(CaseBatch.from_scenarios(scenarios, gains, options),
+                            metrics_only=True, t_skip=campaign.t_skip, threads=1)
+    rows = []
+    for j in range(len(configured)):
+        row = {k: v[j].item() for k, v in result.metrics.items()}
+        row["diverged_at"] = float(result.diverged_at[j])
+        row["error"] = "" if result.completed[j] else \
+            f"SimulationDiverged at t = {row['diverged_at']:.6g} s"
+        rows.append(row)
+    return rows
+
+
+def _baseline_metrics(campaign, scenario, options, controller):
+    try:
+        response = simulate_lqr(scenario, controller, options)
+        return {**tracking_metrics(response, options.moment_limits, campaign.t_skip),
+                "diverged_at": float("nan"), "error": ""}
+    except SimulationDiverged as exc:
+        return {"finite": False, "diverged_at": exc.t,
+                "error": f"SimulationDiverged at t = {exc.t:.6g} s"}
+
+
+def run_cases(campaign, cases):
+    """Metrics of several cases: a pure function of the campaign base and the parameters.
 
     Parameters
     ----------
     campaign : Campaign
         Base configuration and criteria.
-    parameters : dict
-        Values of the varied parameters (from :func:`case_parameters`).
-    seed : int, optional
-        Recorded with the result (the simulation itself is deterministic).
+    cases : sequence of (parameters, seed)
+        The varied parameters' values (from :func:`case_parameters`) and the
+        seed, recorded with the result (the simulation is deterministic).
 
     Returns
     -------
-    dict
-        The metrics of :func:`nsvctl.scenario.cascade_metrics` (TSM) or
-        :func:`nsvctl.scenario.tracking_metrics` (baselines), plus ``passed``,
-        ``reason``, ``seed``, and ``error`` (empty unless the run raised; a
-        diverged run gets ``finite = False`` and its time in ``diverged_at``).
+    list of dict
+        Per case, the metrics of :func:`nsvctl.scenario.cascade_metrics` (TSM,
+        computed in the compiled loop) or :func:`nsvctl.scenario.tracking_metrics`
+        (baselines), plus ``passed``, ``reason``, ``seed``, ``diverged_at`` and
+        ``error`` (a diverged run has ``finite = False``; a case that raised is
+        recorded with its error, never lost).  A case's result does not depend
+        on the other cases.
     """
-    scenario, options, gains, controller = configure_case(campaign, parameters)
-    out = {"seed": seed, "error": "", "diverged_at": float("nan")}
-    try:
-        response = CONTROLLERS[controller](scenario, gains, options)
-        if controller == "tsm":
-            metrics = cascade_metrics(response, scenario, options, campaign.t_skip)
+    results = [None] * len(cases)
+    configured, groups = {}, {}
+    for j, (parameters, seed) in enumerate(cases):
+        try:
+            configured[j] = configure_case(campaign, parameters)
+            scenario, options, gains, controller = configured[j]
+            if controller == "tsm":
+                key = (options.phi, options.tau_d, options.tau_c, options.delta)
+                groups.setdefault(key, []).append(j)
+            else:
+                results[j] = _baseline_metrics(campaign, scenario, options, controller)
+        except Exception as exc:  # an invalid sampled value is a failed case, not a crash
+            results[j] = _raised(exc)
+    for members in groups.values():
+        try:
+            metrics = _tsm_metrics(campaign, [configured[j] for j in members])
+        except Exception as exc:
+            metrics = [_raised(exc)] * len(members)
+        for j, m in zip(members, metrics):
+            results[j] = m
+    rows = []
+    for j, (parameters, seed) in enumerate(cases):
+        metrics = results[j]
+        if "reason" in metrics:
+            passed, reason = False, metrics.pop("reason")
         else:
-            metrics = tracking_metrics(response, options.moment_limits, campaign.t_skip)
-    except SimulationDiverged as exc:
-        metrics = {"finite": False}
-        out["diverged_at"] = exc.t
-        out["error"] = f"SimulationDiverged: {str(exc).splitlines()[0][:200]}"
-    passed, reason = campaign.criteria.check(metrics, options)
-    return {**metrics, **out, "passed": bool(passed), "reason": reason}
+            passed, reason = campaign.criteria.check(metrics, configured[j][1])
+        rows.append({**metrics, "seed": seed, "passed": bool(passed), "reason": reason})
+    return rows
 
 
-def evaluate_case(campaign, index):
-    """One result row: index, seed, parameters and metrics (errors recorded, not raised)."""
-    parameters, seed = case_parameters(campaign, index)
-    row = {"index": index, **{f"param_{k}": v for k, v in parameters.items()}}
-    try:
-        row.update(run_case(campaign, parameters, seed))
-    except Exception as exc:  # a failing case is recorded with its error, never lost
-        row.update({"seed": seed, "finite": False, "passed": False, "reason": "error",
-                    "error": f"{type(exc).__name__}: {exc}"[:300]})
-    return row
+def _raised(exc):
+    return {"finite": False, "error": f"{type(exc).__name__}: {exc}"[:300], "reason": "error"}
+
+
+def run_case(campaign, parameters, seed=None):
+    """Metrics of one case (see :func:`run_cases`)."""
+    return run_cases(campaign, [(parameters, seed)])[0]
 
 
 def evaluate_batch(campaign, indices):
-    """Rows of several cases (one executor task)."""
-    return [evaluate_case(campaign, i) for i in indices]
+    """Result rows of several cases (one executor task): index, parameters, metrics."""
+    cases = [case_parameters(campaign, i) for i in indices]
+    rows = run_cases(campaign, cases)
+    return [{"index": i, **{f"param_{k}": v for k, v in params.items()}, **row}
+            for i, (params, _), row in zip(indices, cases, rows)]
+
+
+def evaluate_case(campaign, index):
+    """The result row of case ``index`` alone (what the campaign records for it)."""
+    return evaluate_batch(campaign, [index])[0]
 
 
 def wilson_interval(passed, total, z=1.96):

@@ -83,8 +83,8 @@ def _dask(campaign, batches, workers, scheduler):
         client = Client(scheduler)
     try:
         futures = client.map(evaluate_batch, [campaign] * len(batches), batches, pure=False)
-        for fut in as_completed(futures):
-            yield fut.result()
+        for _, rows in as_completed(futures, with_results=True):
+            yield rows
     finally:
         client.close()
         if cluster is not None:

@@ -225,7 +225,7 @@ def nsv_plant(vehicle=None, name="nsv_plant"):
     """
     vehicle = Vehicle() if vehicle is None else vehicle
     if not isinstance(vehicle, Vehicle):
-        raise TypeError(f"vehicle={vehicle!r}: must be an nsvctl.Vehicle")
+        raise ValueError(f"vehicle={vehicle!r}: must be an nsvctl.Vehicle")
     c = vehicle.constants()
 
     def updfcn(t, x, u, params):

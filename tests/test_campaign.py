@@ -81,37 +81,42 @@ def test_processes_and_dask_give_identical_results(serial_rows, tmp_path):
 
 def test_dask_campaign_survives_a_killed_worker(tmp_path):
     from distributed import Client, LocalCluster
-    campaign = small(cases=24, batch_size=2, name="killed")
+    campaign = small(cases=40, batch_size=2, name="killed", scenario={"T": 30.0, "dt": 1e-3})
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
-        pids = list(client.run(os.getpid).values())
+                      dashboard_address=None) as cluster:
+        with Client(cluster) as client:
+            pids = list(client.run(os.getpid).values())
         journal = journal_path(campaign, str(tmp_path))
+        killed = []
 
         def kill_when_started():
             deadline = time.time() + 120
             while time.time() < deadline:
                 if os.path.exists(journal) and len(read_journal(journal)) >= 2:
                     os.kill(pids[0], signal.SIGKILL)
+                    killed.append(len(read_journal(journal)))
                     return
-                time.sleep(0.05)
+                time.sleep(0.01)
 
         killer = threading.Thread(target=kill_when_started)
         killer.start()
         rows = run_campaign(campaign, str(tmp_path), scheduler=cluster.scheduler_address,
                             progress=False)
         killer.join()
-        assert pids[0] not in client.run(os.getpid).values()  # the worker really died
-    assert [r["index"] for r in rows] == list(range(24))
+        assert killed and killed[0] < campaign.cases, "the worker died mid-campaign"
+        with Client(cluster) as client:
+            assert pids[0] not in client.run(os.getpid).values()  # it really died
+    assert [r["index"] for r in rows] == list(range(40))
     with open(journal) as fh:
         indices = [json.loads(line)["index"] for line in fh]
-    assert sorted(indices) == list(range(24))  # each case exactly once on disk
+    assert sorted(indices) == list(range(40))  # each case exactly once on disk
 
 
 def test_interrupted_campaign_resumes_without_loss_or_duplicates(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text(
         'name = "interrupted"\ncases = 16\nseed = 3\nbatch_size = 1\n'
-        '[scenario]\nT = 6.0\ndt = 2e-3\n'
+        '[scenario]\nT = 30.0\ndt = 1e-3\n'
         '[vary]\neps_F = { dist = "uniform", low = -0.3, high = 0.3 }\n')
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "nsvctl", "campaign", str(path), "--out", str(out),
@@ -120,7 +125,7 @@ def test_interrupted_campaign_resumes_without_loss_or_duplicates(tmp_path):
     journal = out / "interrupted.jsonl"
     deadline = time.time() + 120
     while time.time() < deadline and not (journal.exists() and len(read_journal(journal)) >= 3):
-        time.sleep(0.05)
+        time.sleep(0.01)
     proc.kill()
     proc.wait()
     before = read_journal(journal)
