@@ -2,7 +2,7 @@
 
 The python-control interconnections of :mod:`nsvctl.loops` are the reference;
 this module runs the same loops as one numba-compiled right-hand side inside a
-compiled Euler/RK4 loop, about two orders of magnitude faster per step
+compiled Euler/RK4 loop, 60-90 times faster per step on the §5 cascade
 (``docs/engine.md``).  Nothing here re-types an equation: the right-hand sides
 call the kernels of :mod:`nsvctl.kernels` and :mod:`nsvctl.plant`, the
 functions the blocks call.
@@ -54,10 +54,11 @@ from .plant import (AeroConstants, Vehicle, plant_derivative, slow_drift, slow_g
                     fast_gain, MOMENT_NAMES)
 from .params import LoopGains, CascadeGains, CascadeOptions, cascade_gains, _check_finite
 from .loops import nsv_cascade, tsm_loop
+from .scenario import Scenario
 from .simulate import SimulationDiverged, METHODS, _uniform_step, _input_array, time_grid
 
-__all__ = ["simulate_nsv_cascade", "simulate_scenario", "simulate_tsm_loop", "loop_array", "LOOP_ROWS",
-           "CaseBatch", "BatchResult", "simulate_batch", "batch_memory", "DISTURBANCE_LABELS"]
+__all__ = ["simulate_nsv_cascade", "simulate_scenario", "simulate_tsm_loop", "loop_array",
+           "LOOP_ROWS", "CaseBatch", "BatchResult", "simulate_batch", "batch_memory", "DISTURBANCE_LABELS"]
 
 #: Rows of the parameter array of one TSM loop (:func:`loop_array`), one column per channel:
 #: observer (10)-(11) K, Λ, Γ; auxiliary system (16) M, W, θ; law (21) B, L; saturation
@@ -150,7 +151,7 @@ def _tsm_controller(x, c, yd, dyd, F, G, u_measured, measured, P, phi, tau_d, dc
                     P[_B], P[_L], P[_P2, 0], P[_Q2, 0], phi)                    # (21)
     sat_v = saturate(v, P[_UPPER], P[_LOWER])                                   # (3)/(7)
     u = sat_v if u_measured is None else u_measured
-    delta_u = (u if measured else sat_v) - v
+    delta_u = (u if measured else sat_v) - v                                    # paper note 2
     dc[:n] = observer_state_derivative(sigma, F, G @ u, P[_K], P[_LAM], P[_TAU],
                                        P[_P0, 0], P[_Q0, 0], phi)               # (10)
     if tau_d > 0.0:
@@ -169,8 +170,9 @@ def _cascade_rhs(x, u, params, dx, y, full):
 
     ``params = (vehicle, nominal, slow, fast, phi, tau_d, tau_c, measured)``:
     true and nominal :class:`AeroConstants`, :func:`loop_array` of both loops
-    (rate and moment limits), options.  Writes ``dx`` and, if ``full``, the 54
-    outputs of :func:`nsvctl.loops.nsv_cascade` followed by the true D_s, D_f.
+    (rate and moment limits), options.  Writes ``dx`` (the state order of the
+    interconnection) and, if ``full``, the 54 outputs of
+    :func:`nsvctl.loops.nsv_cascade` in its order, followed by the true D_s, D_f.
     """
     vehicle, nominal, slow, fast, phi, tau_d, tau_c, measured = params
     i_wd = 6 + (9 if tau_d > 0.0 else 6)      # ω_d: after the plant and the slow controller
@@ -221,7 +223,7 @@ def _integrate(x, U, k0, k_last, dt, rk4, params, every, sel, rec, acc, mp, nmod
     on disk); :func:`_rebound` compiles a copy bound to another loop.
 
     At each point k (input ``U[k - k0]``): outputs and f(x_k, u_k) from one
-    ``_rhs`` call, the metrics hook, the record ``rec[k // every] = w[sel]`` if
+    ``_rhs`` call, the metrics hook, the record ``rec[:, k // every] = w[sel]`` if
     ``k % every == 0`` (w = [model outputs | u | x], ``nmodel`` outputs), then
     a step unless ``k == k_last``.  ``x`` is updated in place.
 
@@ -251,7 +253,7 @@ def _integrate(x, U, k0, k_last, dt, rk4, params, every, sel, rec, acc, mp, nmod
         if every > 0 and k % every == 0:
             r = k // every
             for i in range(sel.size):
-                rec[r, i] = w[sel[i]]
+                rec[i, r] = w[sel[i]]
         if k == k_last:
             return j + 1, False
         if rk4:
@@ -373,22 +375,25 @@ def _initial_vector(loop, initial_state):
     return x0
 
 
-def _run(integrate, loop, params, timepts, inputs, initial_state, method, nmodel):
-    """One run of a compiled loop with the labels of ``loop``: `control.TimeResponseData`."""
+def _check_method(method):
     if method not in METHODS:
         raise ValueError(f"method={method!r}: must be one of {METHODS}")
+
+
+def _run(integrate, loop, params, timepts, inputs, initial_state, method, nmodel):
+    """One run of a compiled loop with the labels of ``loop``: `control.TimeResponseData`."""
     t, dt = _uniform_step(timepts)
     U = _input_array(loop, inputs, t.size)
     x = _initial_vector(loop, initial_state)
     ny, nx = loop.noutputs, loop.nstates
     sel = np.concatenate([np.arange(ny), nmodel + loop.ninputs + np.arange(nx)])
-    rec = np.empty((t.size, sel.size))
+    rec = np.empty((sel.size, t.size))
     no_metrics = (np.zeros(0, dtype=np.int64), 0.0)
     done, diverged = integrate(x, np.ascontiguousarray(U.T), 0, t.size - 1, dt, method == "rk4",
                                params, 1, sel, rec, np.zeros(0), no_metrics, nmodel)
     if diverged:
         raise SimulationDiverged(t[min(done, t.size - 1)], x, list(loop.state_labels))
-    return _response(loop, t, rec[:, :ny].T, rec[:, ny:].T, U, method)
+    return _response(loop, t, rec[:ny], rec[ny:], U, method)
 
 
 def _response(loop, t, Y, X, U, method):
@@ -446,6 +451,7 @@ def simulate_nsv_cascade(timepts, inputs=0.0, initial_state=0.0, *, gains="tuned
     SimulationDiverged
         When the state becomes non-finite (time and last finite state).
     """
+    _check_method(method)
     options = CascadeOptions() if options is None else options
     vehicle = Vehicle() if vehicle is None else vehicle
     loop = nsv_cascade(gains, options, vehicle)
@@ -504,6 +510,7 @@ def simulate_tsm_loop(F, G, n, gains, limits, timepts, inputs=0.0, initial_state
     The compiled loop is built once per process for each (F, G, plant_F,
     plant_G); the first call pays its compilation (seconds), later calls not.
     """
+    _check_method(method)
     plant_F = F if plant_F is None else plant_F
     plant_G = G if plant_G is None else plant_G
     loop = tsm_loop(F, G, n, gains, limits, plant_F=plant_F, plant_G=plant_G, phi=phi,
@@ -724,7 +731,6 @@ class CaseBatch:
             (``rate_limit_deg``, ``moment_upper``, ``moment_lower``) may
             differ.
         """
-        from .scenario import Scenario
         from .study import cascade_initial_state  # (study imports this module)
         scenarios = list(scenarios)
         if not scenarios or not all(isinstance(s, Scenario) for s in scenarios):
@@ -771,8 +777,10 @@ class BatchResult:
         Recorded times, every ``record_every``-th grid point (empty if
         ``metrics_only``).
     signals : dict of str to ndarray (N, nrec)
-        One array per recorded signal, cases × time (views into one block;
+        One array per recorded signal, cases × time (views into ``records``;
         NaN after a divergence).
+    records : ndarray (N, len(signals), nrec)
+        All records in one block, signals in the order of ``signals``.
     metrics : dict of str to ndarray (N,)
         The keys and definitions of :func:`nsvctl.scenario.cascade_metrics`,
         accumulated over every step (not only the recorded ones); NaN and
@@ -794,6 +802,7 @@ class BatchResult:
     """
     time: np.ndarray
     signals: dict
+    records: np.ndarray
     metrics: dict
     completed: np.ndarray
     diverged_at: np.ndarray
@@ -924,7 +933,7 @@ def simulate_batch(batch, *, record_every=1, signals=None, metrics_only=False, t
                          "metrics_only=True")
     threads = _check_threads(threads)
     times = t[::record_every] if selected else t[:0]
-    rec = np.full((len(batch), times.size, len(selected)), np.nan)
+    rec = np.full((len(batch), len(selected), times.size), np.nan)
     acc = np.zeros((len(batch), _NACC))
     acc[:, _FINITE] = 1.0
     acc[:, _PEAKPOS:_PEAKPOS + 3], acc[:, _PEAKNEG:_PEAKNEG + 3] = -np.inf, np.inf
@@ -950,7 +959,7 @@ def simulate_batch(batch, *, record_every=1, signals=None, metrics_only=False, t
     wall = time.perf_counter() - start
     return BatchResult(
         time=times,
-        signals={name: rec[:, :, i] for i, name in enumerate(selected)},
+        signals={name: rec[:, i] for i, name in enumerate(selected)}, records=rec,
         metrics=_batch_metrics(acc, diverged), completed=~diverged,
         diverged_at=np.where(diverged, t[np.minimum(done, t.size - 1)], np.nan), final_state=x,
         state_labels=tuple(loop.state_labels), bytes_per_case=per_case, wall_time=wall,
@@ -977,6 +986,8 @@ def simulate_scenario(scenario, gains="tuned", options=None):
     SimulationDiverged
         When the state becomes non-finite (time and last finite state).
     """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario={scenario!r}: must be an nsvctl Scenario")
     options = CascadeOptions() if options is None else options
     loop = nsv_cascade(gains, options, scenario.vehicle)
     labels = [list(loop.output_labels), list(loop.input_labels), list(loop.state_labels)]
@@ -984,5 +995,6 @@ def simulate_scenario(scenario, gains="tuned", options=None):
                             signals=sum(labels, []), threads=1, max_bytes=np.inf)
     if not result.completed[0]:
         raise SimulationDiverged(result.diverged_at[0], result.final_state[0], labels[2])
-    Y, U, X = (np.vstack([result.signals[name][0] for name in group]) for group in labels)
-    return _response(loop, result.time, Y, X, U, scenario.method)
+    block, ny, nu = result.records[0], len(labels[0]), len(labels[1])
+    return _response(loop, result.time, block[:ny], block[ny + nu:], block[ny:ny + nu],
+                     scenario.method)

@@ -248,14 +248,14 @@ def test_generic_loop_rejects_uncompiled_or_misshapen_functions():
 def varied_cases():
     """Three cases that differ in everything a batch may vary."""
     base = Scenario(T=1.0)
-    cases = [
-        base,
-        base.replace(eps_F=-0.2, eps_M=0.25, inertia_scale=0.9, initial_state_deg=(1, -1, 2, 0, 1, 0),
-                     slow_disturbance=Sinusoids((0.1, 0.2, 0.3), ((0.5,), (1.0,), (2.0,)),
-                                                ((0.3,), (0.7,), (1.1,)), ((0.1,), (0.5,), (1.0,)))),
-        base.replace(disturbance_scale=1.5, fast_disturbance=Sinusoids(
-            (1e4, 2e4, 3e4), ((1e5,), (2e5,), (3e5,)), ((1.0,), (2.5,), (4.0,)), ((0.3,), (0.0,), (2.0,)))),
-    ]
+    slow = Sinusoids((0.1, 0.2, 0.3), ((0.5,), (1.0,), (2.0,)), ((0.3,), (0.7,), (1.1,)),
+                     ((0.1,), (0.5,), (1.0,)))
+    fast = Sinusoids((1e4, 2e4, 3e4), ((1e5,), (2e5,), (3e5,)), ((1.0,), (2.5,), (4.0,)),
+                     ((0.3,), (0.0,), (2.0,)))
+    cases = [base,
+             base.replace(eps_F=-0.2, eps_M=0.25, inertia_scale=0.9, slow_disturbance=slow,
+                          initial_state_deg=(1, -1, 2, 0, 1, 0)),
+             base.replace(disturbance_scale=1.5, fast_disturbance=fast)]
     gains = ["tuned", "paper", CONFIGS["per-channel gains, inertia, limits"][1]]
     options = [CascadeOptions(), CascadeOptions(moment_upper=1.0e6),
                CascadeOptions(rate_limit_deg=(15.0, 20.0, 25.0))]
