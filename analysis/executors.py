@@ -24,7 +24,8 @@ from nsvctl.progress import progress_bar
 
 from .campaign import evaluate_batch
 
-__all__ = ["EXECUTORS", "run_campaign", "read_journal", "journal_path", "pending_batches"]
+__all__ = ["EXECUTORS", "run_campaign", "read_journal", "journal_path", "pending_batches",
+           "write_csv"]
 
 EXECUTORS = ("serial", "processes", "dask")
 
