@@ -1,11 +1,8 @@
-"""Finite-time bounds of Lemma 1 (:mod:`analysis.lemma1`) checked against simulation.
+"""Finite-time bounds of Lemma 1 checked against simulation.
 
-Lemma 1 (eqs. (4)-(5)) turns a differential inequality V̇ + αV + λV^γ ≤ 0 into
-a settling time.  The proofs of Theorems 1 and 2 ((13)-(14), (17)-(18),
-(22)-(27)) map the gains of the TSM disturbance observer, of the auxiliary
-system and of the TSM law to such (α, λ, γ).  Several printed steps do not
-follow as printed; every constant here is derived again (see the docstrings),
-and the tests check each derivation numerically.
+The constants (α, λ, γ) of each block come from :mod:`analysis.lemma1` (the
+paper's proofs derived again); this module takes a simulation, measures each
+block's Lyapunov function per channel, and compares it with the bound.
 
 Contents:
 
