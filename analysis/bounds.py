@@ -42,13 +42,12 @@ import math
 
 import numpy as np
 
-from nsvctl.loops import ATTITUDE, RATES, initial_state, nsv_cascade
+from nsvctl.loops import ATTITUDE, RATES
 from nsvctl.params import DELTA_READINGS, GAIN_SETS, CascadeOptions, LoopGains, _check_finite, \
     cascade_gains
 from nsvctl.plant import MOMENT_NAMES, Vehicle, fast_gain, slow_gain
-from nsvctl.scenario import Scenario, scenario_inputs, true_disturbance
-from nsvctl.simulate import simulate
-from nsvctl.study import ScenarioResult, cascade_initial_state
+from nsvctl.scenario import Scenario, true_disturbance
+from nsvctl.study import ENGINES, ScenarioResult, simulate_cascade
 
 from .lemma1 import loop_constants
 
@@ -515,18 +514,15 @@ def check_cascade(response, gains=None, options=None, vehicle=None, t0=None):
 SIGMA0_DEG = (0.5, -0.5, 0.5, 2.0, -2.0, 2.0)
 
 
-#: Simulation engines of :func:`simulate_observer_transient`.
-ENGINES = ("blocks", "fast")
-
-
 def simulate_observer_transient(scenario=None, gains="tuned", options=None, sigma0_deg=SIGMA0_DEG,
-                                *, engine="blocks"):
+                                *, engine="fast"):
     """The §4 cascade on a scenario with both TSMDOs started off their surfaces.
 
-    :func:`nsvctl.study.simulate_cascade` starts the observers at z(0) = x(0),
-    σ(0) = 0, where Theorem 1's bound is trivially 0; starting them at
-    z(0) = x(0) + σ0 shows their finite-time transient.  s(0) = z(0) - y_d(0)
-    changes by σ0 too.  Simulated with the scenario's method and step.
+    By default :func:`nsvctl.study.simulate_cascade` starts the observers at
+    z(0) = x(0), σ(0) = 0, where Theorem 1's bound is trivially 0; this runs it
+    with z(0) = x(0) + σ0 (its ``sigma0``, given here in degrees) to show their
+    finite-time transient.  s(0) = z(0) - y_d(0) changes by σ0 too.  Simulated
+    with the scenario's method and step.
 
     Parameters
     ----------
@@ -536,34 +532,18 @@ def simulate_observer_transient(scenario=None, gains="tuned", options=None, sigm
     options : CascadeOptions, optional
     sigma0_deg : sequence of 6 float
         σ_s(0) in deg, then σ_f(0) in deg/s.
-    engine : {"blocks", "fast"}
-        ``"blocks"``: the python-control interconnection with
-        :func:`nsvctl.simulate`; ``"fast"``: the compiled engine
-        :func:`nsvctl.engine.simulate_nsv_cascade` (same loop, same result;
-        compiled once, then cached on disk).
+    engine : {"fast", "blocks"}
+        ``"fast"``: the compiled engine; ``"blocks"``: the python-control
+        interconnection with :func:`nsvctl.simulate` (same loop, same result).
 
     Returns
     -------
     control.TimeResponseData
     """
-    scenario = Scenario() if scenario is None else scenario
-    if not isinstance(scenario, Scenario):
-        raise ValueError(f"scenario={scenario!r}: must be an nsvctl Scenario")
     offset = np.radians(np.asarray(sigma0_deg, dtype=float))
     if offset.shape != (6,) or not np.all(np.isfinite(offset)):
         raise ValueError(f"sigma0_deg={sigma0_deg!r}: must be 6 finite values (deg, deg/s)")
-    if engine not in ENGINES:
-        raise ValueError(f"engine={engine!r}: must be one of {ENGINES}")
-    loop = nsv_cascade(gains, options, scenario.vehicle)
-    shift = {f"z_{tag}[{i}]": offset[3 * j + i] for j, tag in enumerate("sf") for i in range(3)}
-    x0 = cascade_initial_state(loop, scenario.initial_state) + initial_state(loop, shift)
-    t = scenario.timepts
-    if engine == "fast":
-        from nsvctl.engine import simulate_nsv_cascade
-        return simulate_nsv_cascade(t, scenario_inputs(scenario, t), x0, gains=gains,
-                                    options=options, vehicle=scenario.vehicle,
-                                    method=scenario.method)
-    return simulate(loop, t, scenario_inputs(scenario, t), x0, method=scenario.method)
+    return simulate_cascade(scenario, gains, options, engine=engine, sigma0=offset)
 
 
 def _cli(args):
@@ -603,7 +583,7 @@ def add_cli(subparsers):
     p.add_argument("--t0", default="auto",
                    help="start of the check (s), or 'auto': per row, after its condition "
                    "last fails (default: %(default)s)")
-    p.add_argument("--engine", default="blocks", choices=ENGINES,
+    p.add_argument("--engine", default="fast", choices=ENGINES,
                    help="'blocks' (python-control) or 'fast' (compiled; default: %(default)s)")
     p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     p.add_argument("--plot", metavar="PNG", help="write the plot of V(t) against the envelopes")

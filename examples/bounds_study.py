@@ -56,7 +56,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="bounds-study", help="folder for the PNGs")
     parser.add_argument("--T", type=float, default=3.0, help="horizon (s)")
-    parser.add_argument("--engine", default="blocks", choices=bounds.ENGINES)
+    parser.add_argument("--engine", default="fast", choices=bounds.ENGINES)
     args = parser.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     scenario = Scenario(T=args.T)

@@ -12,7 +12,7 @@ from .params import CascadeOptions, cascade_gains
 from .loops import nsv_cascade, initial_state, ATTITUDE, RATES
 from .scenario import Scenario, scenario_inputs, cascade_metrics, true_disturbance
 from .simulate import simulate
-from .engine import simulate_scenario
+from .engine import simulate_scenario, simulate_nsv_cascade
 
 __all__ = ["ENGINES", "cascade_initial_state", "simulate_cascade", "run_scenario",
            "ScenarioResult", "load_result", "signal_unit"]
@@ -20,18 +20,33 @@ __all__ = ["ENGINES", "cascade_initial_state", "simulate_cascade", "run_scenario
 ENGINES = ("fast", "blocks")
 
 
-def cascade_initial_state(loop, x0):
+def cascade_initial_state(loop, x0, sigma0=None):
     """Initial state of :func:`nsv_cascade`: plant at ``x0`` (SI), observers at
-    z(0) = x(0) (σ(0) = 0), filters, ω_d and auxiliary states at zero."""
+    z(0) = x(0) + σ0 (default σ0 = 0: on their surface), filters, ω_d and
+    auxiliary states at zero.
+
+    Parameters
+    ----------
+    loop : control.InterconnectedSystem
+        From :func:`nsv_cascade`.
+    x0 : array_like
+        α, β, μ (rad), p, q, r (rad/s).
+    sigma0 : array_like, optional
+        σ_s(0) (rad) then σ_f(0) (rad/s), 6 values: start the TSMDOs off their
+        surfaces, e.g. to see their finite-time transient.
+    """
     x0 = np.asarray(x0, dtype=float)
+    sigma0 = np.zeros(6) if sigma0 is None else np.asarray(sigma0, dtype=float)
+    if sigma0.shape != (6,) or not np.all(np.isfinite(sigma0)):
+        raise ValueError(f"sigma0={sigma0!r}: must be 6 finite values (σ_s in rad, σ_f in rad/s)")
     values = dict(zip(ATTITUDE + RATES, x0))
-    values.update({f"z_s[{i}]": x0[i] for i in range(3)})
-    values.update({f"z_f[{i}]": x0[3 + i] for i in range(3)})
+    values.update({f"z_s[{i}]": x0[i] + sigma0[i] for i in range(3)})
+    values.update({f"z_f[{i}]": x0[3 + i] + sigma0[3 + i] for i in range(3)})
     return initial_state(loop, values)
 
 
 def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="fast",
-                     progress=False):
+                     sigma0=None, progress=False):
     """Simulate the §4 cascade on a scenario; returns `control.TimeResponseData`.
 
     The response's outputs are those of :func:`nsv_cascade` and its inputs the
@@ -49,6 +64,8 @@ def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="fast
         (:func:`nsvctl.engine.simulate_scenario`); ``"blocks"``: the
         python-control interconnection with the fixed-step simulator.  Both
         give the same response (``docs/engine.md``).
+    sigma0 : array_like, optional
+        Start the observers off their surfaces, see :func:`cascade_initial_state`.
     progress : bool
         Show a progress bar (block engine only).
     """
@@ -58,13 +75,16 @@ def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="fast
     options = CascadeOptions() if options is None else options
     if engine not in ENGINES:
         raise ValueError(f"engine={engine!r}: must be one of {ENGINES}")
-    if engine == "fast":
+    if engine == "fast" and sigma0 is None:
         return simulate_scenario(scenario, gains, options)
     loop = nsv_cascade(gains, options, scenario.vehicle)
     t = scenario.timepts
-    return simulate(loop, t, scenario_inputs(scenario, t),
-                    cascade_initial_state(loop, scenario.initial_state),
-                    method=scenario.method, progress=progress)
+    run = (t, scenario_inputs(scenario, t),
+           cascade_initial_state(loop, scenario.initial_state, sigma0))
+    if engine == "fast":
+        return simulate_nsv_cascade(*run, gains=gains, options=options, vehicle=scenario.vehicle,
+                                    method=scenario.method)
+    return simulate(loop, *run, method=scenario.method, progress=progress)
 
 
 _UNITS = [  # (signal-name prefix, unit suffix, factor from SI)

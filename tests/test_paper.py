@@ -120,3 +120,21 @@ def test_cli_paper_and_bad_input(tmp_path, capsys):
     assert (out / "tuned-saturation" / "timeseries.csv").exists()
     assert main(["paper", "--out", str(out), "--dt", "-1"]) == 2
     assert "Scenario.dt=-1.0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("engine", ["fast", "blocks"])
+def test_observers_can_start_off_their_surface(engine):
+    from nsvctl.study import simulate_cascade
+    sigma0 = np.radians([0.5, -0.5, 0.5, 2.0, -2.0, 2.0])
+    resp = simulate_cascade(Scenario(T=0.5), sigma0=sigma0, engine=engine)
+    sig = lambda n: resp.outputs[list(resp.output_labels).index(n)]  # noqa: E731
+    start = [sig(f"z_s[{i}]")[0] - sig(a)[0] for i, a in enumerate(("alpha", "beta", "mu"))]
+    start += [sig(f"z_f[{i}]")[0] - sig(a)[0] for i, a in enumerate(("p", "q", "r"))]
+    np.testing.assert_allclose(start, sigma0, atol=1e-15)
+    # the observer forgets its start: at 0.5 s σ is where the run started on the surface has it
+    base = simulate_cascade(Scenario(T=0.5), engine=engine)
+    ref = lambda n: base.outputs[list(base.output_labels).index(n)]  # noqa: E731
+    np.testing.assert_allclose(sig("z_s[0]")[-1] - sig("alpha")[-1],
+                               ref("z_s[0]")[-1] - ref("alpha")[-1], atol=1e-3 * abs(sigma0[0]))
+    with pytest.raises(ValueError, match="sigma0"):
+        simulate_cascade(Scenario(T=0.5), sigma0=[0.1], engine=engine)
