@@ -42,11 +42,12 @@ import math
 
 import numpy as np
 
+from nsvctl.blocks import signal_names
 from nsvctl.loops import ATTITUDE, RATES
 from nsvctl.params import DELTA_READINGS, GAIN_SETS, CascadeOptions, LoopGains, _check_finite, \
     cascade_gains
 from nsvctl.plant import MOMENT_NAMES, Vehicle, fast_gain, slow_gain
-from nsvctl.scenario import Scenario, true_disturbance
+from nsvctl.scenario import Scenario, response_signals, true_disturbance
 from nsvctl.study import ENGINES, ScenarioResult, simulate_cascade
 
 from .lemma1 import loop_constants
@@ -123,21 +124,6 @@ class LoopSignals:
         return self.sigma.shape[0]
 
 
-def _rows(response, names):
-    """Signals of a `TimeResponseData` by output or input name, as an (len(names), N) array."""
-    labels = list(response.output_labels) + list(response.input_labels)
-    data = np.vstack([np.atleast_2d(np.asarray(response.outputs, dtype=float)),
-                      np.atleast_2d(np.asarray(response.inputs, dtype=float))])
-    missing = [name for name in names if name not in labels]
-    if missing:
-        raise ValueError(f"response: has no signal {missing} (signals: {labels})")
-    return data[[labels.index(name) for name in names]]
-
-
-def _indexed(base, n=3):
-    return [f"{base}[{i}]" for i in range(n)]
-
-
 def cascade_signals(response, gains=None, options=None, vehicle=None):
     """The slow and fast loops of an NSV cascade run as :class:`LoopSignals`.
 
@@ -175,12 +161,13 @@ def cascade_signals(response, gains=None, options=None, vehicle=None):
     if not isinstance(vehicle, Vehicle):
         raise ValueError(f"vehicle={vehicle!r}: must be a Vehicle")
     t = np.asarray(response.time, dtype=float)
-    Omega, omega = _rows(response, ATTITUDE), _rows(response, RATES)
+    sig = lambda base: response_signals(response, signal_names(base, 3))  # noqa: E731
+    Omega, omega = response_signals(response, ATTITUDE), response_signals(response, RATES)
     D_s, D_f = true_disturbance(response, vehicle)
     G_s = np.array([slow_gain(Omega[:, k]) for k in range(t.size)])
     G_f = np.broadcast_to(fast_gain(vehicle.nominal.constants()), (t.size, 3, 3))
-    v_omega, omega_c = _rows(response, _indexed("v_omega")), _rows(response, _indexed("omega_c"))
-    filt = {tag: _rows(response, _indexed(f"Dhat_raw_{tag}")) - _rows(response, _indexed(f"Dhat_{tag}"))
+    v_omega, omega_c = sig("v_omega"), sig("omega_c")
+    filt = {tag: sig(f"Dhat_raw_{tag}") - sig(f"Dhat_{tag}")
             for tag in ("s", "f")}
     if options.delta == "measured":
         slow_deficit, slow_extra, slow_terms = omega - v_omega, filt["s"], "D̂_raw - D̂"
@@ -188,13 +175,13 @@ def cascade_signals(response, gains=None, options=None, vehicle=None):
         slow_deficit = omega_c - v_omega
         slow_extra = filt["s"] + np.einsum("kij,jk->ik", G_s, omega - omega_c)
         slow_terms = "D̂_raw - D̂ + G_s(ω - sat(v_ω))"
-    M_c = _rows(response, list(MOMENT_NAMES))
-    slow = LoopSignals("slow", gains.slow, t, _rows(response, _indexed("z_s")) - Omega,
-                       _rows(response, _indexed("xi_s")), _rows(response, _indexed("s_s")),
+    M_c = response_signals(response, list(MOMENT_NAMES))
+    slow = LoopSignals("slow", gains.slow, t, sig("z_s") - Omega,
+                       sig("xi_s"), sig("s_s"),
                        D_s, slow_deficit, G_s, slow_extra, slow_terms)
-    fast = LoopSignals("fast", gains.fast, t, _rows(response, _indexed("z_f")) - omega,
-                       _rows(response, _indexed("xi_f")), _rows(response, _indexed("s_f")),
-                       D_f, M_c - _rows(response, _indexed("v_M")), G_f, filt["f"], "D̂_raw - D̂")
+    fast = LoopSignals("fast", gains.fast, t, sig("z_f") - omega,
+                       sig("xi_f"), sig("s_f"),
+                       D_f, M_c - sig("v_M"), G_f, filt["f"], "D̂_raw - D̂")
     return slow, fast
 
 
@@ -229,14 +216,15 @@ def tsm_loop_signals(response, gains, F, G, n, *, plant_F=None, plant_G=None, na
     plant_F = F if plant_F is None else plant_F
     plant_G = G if plant_G is None else plant_G
     t = np.asarray(response.time, dtype=float)
-    x, u, v = (_rows(response, _indexed(b, n)) for b in ("x", "u", "v"))
+    sig = lambda base: response_signals(response, signal_names(base, n))  # noqa: E731
+    x, u, v = (sig(b) for b in ("x", "u", "v"))
     Gx = np.array([G(x[:, k]) for k in range(t.size)], dtype=float)
     D = np.array([plant_F(x[:, k]) - F(x[:, k]) + (plant_G(x[:, k]) - Gx[k]) @ u[:, k]
-                  for k in range(t.size)]).T + _rows(response, _indexed("d", n))
-    return LoopSignals(name, gains, t, _rows(response, _indexed("z", n)) - x,
-                       _rows(response, _indexed("xi", n)), _rows(response, _indexed("s", n)),
+                  for k in range(t.size)]).T + sig("d")
+    return LoopSignals(name, gains, t, sig("z") - x,
+                       sig("xi"), sig("s"),
                        D, u - v, Gx,
-                       _rows(response, _indexed("Dhat_raw", n)) - _rows(response, _indexed("Dhat", n)),
+                       sig("Dhat_raw") - sig("Dhat"),
                        "D̂_raw - D̂")
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from nsvctl import CascadeOptions, SimulationDiverged
-from nsvctl.scenario import Scenario, tracking_metrics
+from nsvctl.scenario import Scenario, response_signals, tracking_metrics
 from nsvctl.study import ENGINES, simulate_cascade
 
 from .executors import write_csv
@@ -59,10 +59,6 @@ def comparison_scenarios(T=30.0, dt=None):
     }
 
 
-def _default_engine():
-    return "fast" if "fast" in ENGINES else ENGINES[0]
-
-
 def _controller_name(controller):
     if isinstance(controller, LQRBaseline):
         return controller.name
@@ -84,7 +80,7 @@ def simulate_controller(controller, scenario, options=None, *, engine=None):
     scenario : nsvctl.scenario.Scenario
     options : nsvctl.CascadeOptions, optional
     engine : str, optional
-        TSM engine (default ``"fast"`` when available, else ``"blocks"``).
+        TSM engine (default ``"fast"``).
 
     Returns
     -------
@@ -93,13 +89,7 @@ def simulate_controller(controller, scenario, options=None, *, engine=None):
     if isinstance(controller, LQRBaseline) or _controller_name(controller) != "tsm":
         return simulate_lqr(scenario, controller, options)
     return simulate_cascade(scenario, "tuned", options,
-                            engine=_default_engine() if engine is None else engine)
-
-
-def _signals(response, names):
-    labels, inputs = list(response.output_labels), list(response.input_labels)
-    return np.vstack([response.outputs[labels.index(n)] if n in labels
-                      else response.inputs[inputs.index(n)] for n in names])
+                            engine="fast" if engine is None else engine)
 
 
 def run_metrics(response, moment_limits, *, t_skip=5.0, band_deg=0.2):
@@ -133,7 +123,7 @@ def run_metrics(response, moment_limits, *, t_skip=5.0, band_deg=0.2):
     out = tracking_metrics(response, moment_limits, t_skip)
     overall = tracking_metrics(response, moment_limits, 0.0)
     t = response.time
-    err = np.degrees(_signals(response, _ANGLES) - _signals(response, [f"{a}_d" for a in _ANGLES]))
+    err = np.degrees(response_signals(response, _ANGLES) - response_signals(response, [f"{a}_d" for a in _ANGLES]))
     for i, a in enumerate(_ANGLES):
         out[f"{a}_rms_all_deg"] = overall[f"{a}_rms_deg"]
         out[f"{a}_max_all_deg"] = overall[f"{a}_max_deg"]
@@ -144,7 +134,7 @@ def run_metrics(response, moment_limits, *, t_skip=5.0, band_deg=0.2):
         out[f"{a}_settle_s"] = (0.0 if outside.size == 0 else
                                 float("inf") if outside[-1] == t.size - 1 else
                                 float(t[outside[-1] + 1]))
-    moments = _signals(response, _MOMENTS)
+    moments = response_signals(response, _MOMENTS)
     rate = np.diff(moments, axis=1) / np.diff(t)
     late = t[1:] >= t_skip
     for i, m in enumerate(_MOMENTS):
@@ -195,7 +185,7 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
     options : nsvctl.CascadeOptions, optional
         Saturation levels (and TSM options); the same for every controller.
     engine : str, optional
-        TSM engine (default ``"fast"`` when available).
+        TSM engine (default ``"fast"``).
     t_skip, band_deg : float
         See :func:`run_metrics`.
     verbose : bool
@@ -209,7 +199,7 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
     """
     scenarios = comparison_scenarios() if scenarios is None else scenarios
     options = resolve("options", options, CascadeOptions)
-    engine = _default_engine() if engine is None else engine
+    engine = "fast" if engine is None else engine
     names = [_controller_name(c) for c in controllers]
     rows, responses = [], {}
     for sname, scenario in scenarios.items():
@@ -305,9 +295,9 @@ def overlay_figure(comparison, scenario):
     runs = [(c, r) for (s, c), r in comparison.responses.items() if s == scenario]
     for c, response in runs:
         t = response.time
-        att = np.degrees(_signals(response, _ANGLES))
-        cmd = np.degrees(_signals(response, [f"{a}_d" for a in _ANGLES]))
-        moments = _signals(response, _MOMENTS) / 1e6
+        att = np.degrees(response_signals(response, _ANGLES))
+        cmd = np.degrees(response_signals(response, [f"{a}_d" for a in _ANGLES]))
+        moments = response_signals(response, _MOMENTS) / 1e6
         style = dict(color=_COLORS.get(c), lw=0.9, label=c)
         for i in range(3):
             axes[i, 0].plot(t, att[i], **style)
@@ -315,7 +305,7 @@ def overlay_figure(comparison, scenario):
             axes[i, 2].plot(t, moments[i], alpha=0.8, **style)
     if runs:
         response = runs[0][1]
-        cmd = np.degrees(_signals(response, [f"{a}_d" for a in _ANGLES]))
+        cmd = np.degrees(response_signals(response, [f"{a}_d" for a in _ANGLES]))
         for i in range(3):
             axes[i, 0].plot(response.time, cmd[i], "k--", lw=0.8, label="command")
     diverged = [r for r in comparison.rows if r["scenario"] == scenario and not r["finite"]]

@@ -19,7 +19,7 @@ from .kernels import sinusoid_sum, model_residual
 from .simulate import METHODS, time_grid
 
 __all__ = ["Sinusoids", "Scenario", "scenario_inputs", "true_disturbance", "cascade_metrics",
-           "tracking_metrics", "observer_metrics",
+           "tracking_metrics", "observer_metrics", "response_signals",
            "PAPER_COMMAND", "PAPER_SLOW_DISTURBANCE", "PAPER_FAST_DISTURBANCE"]
 
 
@@ -187,15 +187,15 @@ def scenario_inputs(scenario, timepts=None):
     return np.vstack([np.radians(cmd), np.radians(dcmd), np.radians(d_s), d_f])
 
 
-def _signal(response, name):
-    labels = list(response.output_labels)
-    if name in labels:
-        return response.outputs[labels.index(name)]
-    return response.inputs[list(response.input_labels).index(name)]
-
-
-def _signals(response, names):
-    return np.vstack([_signal(response, n) for n in names])
+def response_signals(response, names):
+    """Signals of a `TimeResponseData` by output or input name, as a (len(names), N) array."""
+    labels = list(response.output_labels) + list(response.input_labels)
+    data = np.vstack([np.atleast_2d(np.asarray(response.outputs, dtype=float)),
+                      np.atleast_2d(np.asarray(response.inputs, dtype=float))])
+    missing = [name for name in names if name not in labels]
+    if missing:
+        raise ValueError(f"response: has no signal {missing} (signals: {labels})")
+    return data[[labels.index(name) for name in names]]
 
 
 def true_disturbance(response, vehicle):
@@ -210,10 +210,10 @@ def true_disturbance(response, vehicle):
     D_s, D_f : ndarray
         Arrays (3, len(t)).
     """
-    x = _signals(response, ("alpha", "beta", "mu", "p", "q", "r"))
-    moments = _signals(response, ("l_ctrl", "m_ctrl", "n_ctrl"))
-    d_s = _signals(response, [f"d_s[{i}]" for i in range(3)])
-    d_f = _signals(response, [f"d_f[{i}]" for i in range(3)])
+    x = response_signals(response, ("alpha", "beta", "mu", "p", "q", "r"))
+    moments = response_signals(response, ("l_ctrl", "m_ctrl", "n_ctrl"))
+    d_s = response_signals(response, [f"d_s[{i}]" for i in range(3)])
+    d_f = response_signals(response, [f"d_f[{i}]" for i in range(3)])
     rows = [np.ascontiguousarray(a.T) for a in (x, moments, d_s, d_f)]
     D = _compound_disturbance_series(*rows, vehicle.constants(), vehicle.nominal.constants())
     return D[:3], D[3:]
@@ -270,13 +270,13 @@ def tracking_metrics(response, moment_limits, t_skip=5.0):
     """
     late = _after(response, t_skip)
     out = {}
-    err = np.degrees(_signals(response, ("alpha", "beta", "mu"))
-                     - _signals(response, ("alpha_d", "beta_d", "mu_d")))
+    err = np.degrees(response_signals(response, ("alpha", "beta", "mu"))
+                     - response_signals(response, ("alpha_d", "beta_d", "mu_d")))
     for i, name in enumerate(("alpha", "beta", "mu")):
         out[f"{name}_rms_deg"] = float(_rms(err[i, late]))
         out[f"{name}_max_deg"] = float(np.max(np.abs(err[i, late])))
-    moments = _signals(response, ("l_ctrl", "m_ctrl", "n_ctrl"))
-    v_M = _signals(response, [f"v_M[{i}]" for i in range(3)])
+    moments = response_signals(response, ("l_ctrl", "m_ctrl", "n_ctrl"))
+    v_M = response_signals(response, [f"v_M[{i}]" for i in range(3)])
     upper, lower = moment_limits.arrays(3)
     for i, name in enumerate(("l_ctrl", "m_ctrl", "n_ctrl")):
         out[f"{name}_peak_pos_Nm"] = float(np.max(moments[i]))
@@ -299,7 +299,7 @@ def observer_metrics(response, scenario, t_skip=5.0):
     out = {}
     D_s, D_f = true_disturbance(response, scenario.vehicle)
     for tag, D in (("s", D_s), ("f", D_f)):
-        Dhat = _signals(response, [f"Dhat_{tag}[{i}]" for i in range(3)])
+        Dhat = response_signals(response, [f"Dhat_{tag}[{i}]" for i in range(3)])
         for i in range(3):
             e = _rms(D[i, late] - Dhat[i, late])
             amp = np.max(np.abs(D[i, late]))

@@ -10,7 +10,8 @@ import control
 
 from .params import CascadeOptions, cascade_gains
 from .loops import nsv_cascade, initial_state, ATTITUDE, RATES
-from .scenario import Scenario, scenario_inputs, cascade_metrics, true_disturbance
+from .scenario import (Scenario, scenario_inputs, cascade_metrics, true_disturbance,
+                       response_signals)
 from .simulate import simulate
 from .engine import simulate_scenario, simulate_nsv_cascade
 
@@ -133,10 +134,7 @@ class ScenarioResult:
         if name.startswith(("D_s[", "D_f[")):
             row = int(name[4]) + (3 if name.startswith("D_f") else 0)
             return self.D_true[row]
-        labels = list(self.response.output_labels)
-        if name in labels:
-            return self.response.outputs[labels.index(name)]
-        return self.response.inputs[list(self.response.input_labels).index(name)]
+        return response_signals(self.response, [name])[0]
 
     def table(self):
         """The time series as (header, array) with units in the column names."""
