@@ -93,7 +93,7 @@ def affine_plant(n, F, G, *, x_name="x", u_name="u", d_name="d", name="plant"):
 
     def updfcn(t, x, u, params):
         x = _vec(x)
-        return kernels.affine_derivative(F(x), G(x), _vec(u[:n]), _vec(u[n:]))
+        return kernels.affine_derivative(F(x), kernels.matvec(G(x), _vec(u[:n])), _vec(u[n:]))
 
     xn = signal_names(x_name, n, "x_name")
     return control.nlsys(updfcn, lambda t, x, u, params: x, name=name, states=xn, outputs=xn,
@@ -171,15 +171,18 @@ def tsm_observer(n, gains, F, G, *, phi=0.0, x_name="x", u_name="u", z_name="z",
     k, lam, tau = gains.vector("k", n), gains.vector("lam", n), gains.vector("tau", n)
     p, q, phi = gains.p, gains.q, float(phi)
 
+    def injection(z, x, Fx):
+        return kernels.observer_injection(_vec(z) - x, Fx, k, lam, tau, p, q, phi)  # (9)
+
     def updfcn(t, z, u, params):
         x, uu = _vec(u[:n]), _vec(u[n:])
-        return kernels.observer_state_derivative(_vec(z) - x, F(x), G(x) @ uu,
-                                                 k, lam, tau, p, q, phi)
+        return kernels.observer_state_derivative(injection(z, x, F(x)),
+                                                 kernels.matvec(G(x), uu))
 
     def outfcn(t, z, u, params):
         x = _vec(u[:n])
-        dhat = kernels.observer_estimate(_vec(z) - x, F(x), k, lam, tau, p, q, phi)
-        return np.concatenate([dhat, z])
+        Fx = F(x)
+        return np.concatenate([kernels.observer_estimate(injection(z, x, Fx), Fx), z])
 
     zn = signal_names(z_name, n, "z_name")
     return control.nlsys(
@@ -242,8 +245,10 @@ def auxiliary_system(n, gains, G, *, phi=0.0, delta="saturation", limits=None,
             return _vec(u[2 * n:]) - _vec(u[n:2 * n])
 
     def updfcn(t, xi, u, params):
-        return kernels.auxiliary_derivative(_vec(xi), G(_vec(u[:n])), deficit(u),
-                                            m, w, theta, p, q, phi)
+        Gx = G(_vec(u[:n]))
+        damping = kernels.auxiliary_damping(_vec(xi), kernels.row_norms(Gx), m, w, theta, p, q,
+                                            phi)
+        return kernels.auxiliary_derivative(damping, kernels.matvec(Gx, deficit(u)))
 
     xin = signal_names(xi_name, n, "xi_name")
     return control.nlsys(updfcn, lambda t, xi, u, params: xi, name=name,
@@ -287,9 +292,11 @@ def tsm_law(n, auxiliary_gains, law_gains, F, G, *, phi=0.0, x_name="x", z_name=
 
     def outfcn(t, _, u, params):
         x, z, dhat, xi, yd, dyd = (_vec(u[i * n:(i + 1) * n]) for i in range(6))
-        s = kernels.sliding_variable(z, yd, xi)
-        v = kernels.tsm_control(F(x), G(x), dyd, dhat, xi, s, m, w, theta, p1, q1,
-                                b, l, p2, q2, phi)
+        Gx = G(x)
+        s = kernels.sliding_variable(z, yd, xi)                                  # (19)
+        damping = kernels.auxiliary_damping(xi, kernels.row_norms(Gx), m, w, theta, p1, q1, phi)
+        v = kernels.tsm_control(Gx, kernels.tsm_law_sum(F(x), dyd, dhat, damping, s, b, l,
+                                                        p2, q2))                  # (21)
         return np.concatenate([v, s])
 
     inputs = []

@@ -29,14 +29,13 @@ Entry points
 
 Compilation is cached on disk (``__pycache__`` or ``NUMBA_CACHE_DIR``) for the
 cascade and the batch; the generic loop is compiled once per process for each
-set of user functions.  numba checks only the source file of a cached function,
-so a cache of this module older than ``kernels.py`` or ``plant.py`` (which its
-code contains) is deleted at import (:func:`_drop_stale_cache`).
+set of user functions.  A cache of this module older than ``kernels.py`` or
+``plant.py`` (whose code it contains) is deleted at import
+(:func:`nsvctl.compiled.drop_stale_cache`).
 """
 
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 import time
 import types
 
@@ -44,14 +43,19 @@ import numpy as np
 import control
 import numba
 from numba import njit, prange
+from numba.core import cgutils, types as nbtypes
+from numba.extending import intrinsic
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from . import kernels, plant
-from .kernels import (observer_estimate, observer_state_derivative, auxiliary_derivative,
-                      sliding_variable, tsm_control, saturate, first_order_filter_derivative,
-                      sinusoid_sum, affine_derivative, model_residual)
-from .plant import (AeroConstants, Vehicle, plant_derivative, slow_drift, slow_gain, fast_drift,
-                    fast_gain, MOMENT_NAMES)
+from .compiled import COMPILE, drop_stale_cache
+from .kernels import (observer_injection, observer_estimate, observer_state_derivative,
+                      auxiliary_damping, auxiliary_derivative, sliding_variable, tsm_law_sum,
+                      tsm_control, saturate, first_order_filter_derivative, sinusoid_value,
+                      sinusoid_rate,
+                      affine_derivative, model_residual, matvec, row_norms)
+from .plant import (AeroConstants, Vehicle, attitude_trig, plant_derivative, slow_drift,
+                    slow_gain, fast_drift, fast_gain, MOMENT_NAMES, PLANT_WORK_ROWS)
 from .params import LoopGains, CascadeGains, CascadeOptions, cascade_gains, _check_finite
 from .loops import nsv_cascade, tsm_loop
 from .scenario import Scenario
@@ -107,9 +111,21 @@ def loop_array(gains, limits, n):
 
 # ---------------------------------------------------------------- compiled right-hand sides
 
-@njit(cache=True)
-def _tsm_controller(x, c, yd, dyd, F, G, u_measured, measured, P, phi, tau_d, dc, y, full):
+#: Rows (of n floats) of the work array of one :func:`_tsm_controller`, before its n × n solve rows.
+_CONTROLLER_ROWS = 9
+
+
+def controller_work_rows(n):
+    """Rows of n floats of scratch that one TSM controller needs (:func:`_tsm_controller`)."""
+    return _CONTROLLER_ROWS + n
+
+
+@njit(**COMPILE, inline="always")
+def _tsm_controller(x, c, yd, dyd, F, G, u_measured, measured, P, phi, tau_d, dc, y, work):
     """One TSM controller of §3 at one evaluation (the blocks of ``tsm_controller_blocks``).
+
+    Channel by channel, on floats, with every intermediate in ``work``: no
+    allocation.
 
     Parameters
     ----------
@@ -133,79 +149,119 @@ def _tsm_controller(x, c, yd, dyd, F, G, u_measured, measured, P, phi, tau_d, dc
     dc : ndarray
         Written: derivative of ``c``.
     y : ndarray (5n,)
-        Written if ``full``: ``z, D̂, D̂_raw, ξ, s``.
+        Written: the outputs ``z, D̂, D̂_raw, ξ, s``.
+    work : ndarray (controller_work_rows(n), n)
+        Scratch.
 
     Returns
     -------
     v, sat_v : ndarray
-        The law's command (21) and its saturation (3)/(7).
+        The law's command (21) and its saturation (3)/(7) (rows of ``work``).
     """
     n = x.size
-    z, xi = c[:n], c[c.size - n:]
-    sigma = z - x                                                               # (9)
-    dhat_raw = observer_estimate(sigma, F, P[_K], P[_LAM], P[_TAU],
-                                 P[_P0, 0], P[_Q0, 0], phi)                     # (11)
-    dhat = c[n:2 * n] if tau_d > 0.0 else dhat_raw
-    s = sliding_variable(z, yd, xi)                                             # (19)
-    v = tsm_control(F, G, dyd, dhat, xi, s, P[_M], P[_W], P[_THETA], P[_P1, 0], P[_Q1, 0],
-                    P[_B], P[_L], P[_P2, 0], P[_Q2, 0], phi)                    # (21)
-    sat_v = saturate(v, P[_UPPER], P[_LOWER])                                   # (3)/(7)
-    u = sat_v if u_measured is None else u_measured
-    delta_u = (u if measured else sat_v) - v                                    # paper note 2
-    dc[:n] = observer_state_derivative(sigma, F, G @ u, P[_K], P[_LAM], P[_TAU],
-                                       P[_P0, 0], P[_Q0, 0], phi)               # (10)
-    if tau_d > 0.0:
-        dc[n:2 * n] = first_order_filter_derivative(dhat_raw, dhat, tau_d)     # Remark 2
-    dc[c.size - n:] = auxiliary_derivative(xi, G, delta_u, P[_M], P[_W], P[_THETA],
-                                           P[_P1, 0], P[_Q1, 0], phi)           # (16)
-    if full:
-        y[:n], y[n:2 * n], y[2 * n:3 * n], y[3 * n:4 * n], y[4 * n:] = z, dhat, dhat_raw, xi, s
+    xi0 = c.size - n                                         # ξ after z (and D̂)
+    injection, gnorm, damping, law_sum, v, sat_v, u, delta_u, Gu = (
+        work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7], work[8])
+    row_norms(G, gnorm)                                      # g of (16), (21)
+    for i in range(n):
+        z, xi = c[i], c[xi0 + i]
+        injection[i] = observer_injection(z - x[i], F[i], P[_K, i], P[_LAM, i], P[_TAU, i],
+                                          P[_P0, 0], P[_Q0, 0], phi)          # (9)-(11)
+        dhat_raw = observer_estimate(injection[i], F[i])                      # (11)
+        dhat = c[n + i] if tau_d > 0.0 else dhat_raw
+        if tau_d > 0.0:
+            dc[n + i] = first_order_filter_derivative(dhat_raw, dhat, tau_d)  # Remark 2
+        s = sliding_variable(z, yd[i], xi)                                    # (19)
+        damping[i] = auxiliary_damping(xi, gnorm[i], P[_M, i], P[_W, i], P[_THETA, i],
+                                       P[_P1, 0], P[_Q1, 0], phi)             # (16), (21)
+        law_sum[i] = tsm_law_sum(F[i], dyd[i], dhat, damping[i], s, P[_B, i], P[_L, i],
+                                 P[_P2, 0], P[_Q2, 0])                        # (21)
+        y[i], y[n + i], y[2 * n + i], y[3 * n + i], y[4 * n + i] = z, dhat, dhat_raw, xi, s
+    tsm_control(G, law_sum, v, work[_CONTROLLER_ROWS:_CONTROLLER_ROWS + n])  # (21)
+    for i in range(n):
+        sat_v[i] = saturate(v[i], P[_UPPER, i], P[_LOWER, i])                # (3)/(7)
+        u[i] = sat_v[i] if u_measured is None else u_measured[i]
+        delta_u[i] = (u[i] if measured else sat_v[i]) - v[i]                 # paper note 2
+    matvec(G, u, Gu)
+    for i in range(n):
+        dc[i] = observer_state_derivative(injection[i], Gu[i])              # (10)
+    matvec(G, delta_u, Gu)
+    for i in range(n):
+        dc[xi0 + i] = auxiliary_derivative(damping[i], Gu[i])               # (16)
     return v, sat_v
 
 
-@njit(cache=True)
-def _cascade_rhs(x, u, params, dx, y, full):
+# Work rows of the cascade (n = 3): the models F_s, G_s, F_f, G_f; both controllers; the plant;
+# one row for the true D.
+_W_FS, _W_GS, _W_FF, _W_GF = 0, 1, 4, 5
+_W_SLOW = 8
+_W_FAST = _W_SLOW + _CONTROLLER_ROWS + 3
+_W_PLANT = _W_FAST + _CONTROLLER_ROWS + 3
+_W_D = _W_PLANT + PLANT_WORK_ROWS
+_CASCADE_WORK_ROWS = _W_D + 1
+
+
+@njit(**COMPILE, inline="always")
+def _cascade_rhs(x, u, params, dx, y, full, work):
     """The §4 cascade: attitude loop (28)-(33), rate saturation, command filter,
     rate loop (34)-(39), moment saturation, plant (1)-(2).
 
     ``params = (vehicle, nominal, slow, fast, phi, tau_d, tau_c, measured)``:
     true and nominal :class:`AeroConstants`, :func:`loop_array` of both loops
     (rate and moment limits), options.  Writes ``dx`` (the state order of the
-    interconnection) and, if ``full``, the 54 outputs of
-    :func:`nsvctl.loops.nsv_cascade` in its order, followed by the true D_s, D_f.
+    interconnection) and ``y``: if ``full``, the 54 outputs of
+    :func:`nsvctl.loops.nsv_cascade` in its order, followed by the true D_s,
+    D_f; otherwise only the controllers' part.  ``work``
+    (``_CASCADE_WORK_ROWS``, 3) is scratch.
     """
     vehicle, nominal, slow, fast, phi, tau_d, tau_c, measured = params
     i_wd = 6 + (9 if tau_d > 0.0 else 6)      # ω_d: after the plant and the slow controller
     i_f = i_wd + 3
-    Omega, omega = x[0:3], x[3:6]
-    F_s, G_s = slow_drift(Omega, nominal), slow_gain(Omega)                     # (1), nominal
+    Omega, omega, omega_d = x[0:3], x[3:6], x[i_wd:i_f]
+    trig = attitude_trig(Omega)                   # shared by the model and the plant
+    F_s = slow_drift(Omega, nominal, work[_W_FS], trig)                        # (1), nominal
+    G_s = slow_gain(Omega, work[_W_GS:_W_GS + 3], trig)
     v_omega, omega_c = _tsm_controller(Omega, x[6:i_wd], u[0:3], u[3:6], F_s, G_s, omega,
-                                       measured, slow, phi, tau_d, dx[6:i_wd], y[24:39], full)
-    omega_d = x[i_wd:i_f]
-    domega_d = first_order_filter_derivative(omega_c, omega_d, tau_c)          # paper note 3
-    dx[i_wd:i_f] = domega_d
-    F_f, G_f = fast_drift(omega, nominal), fast_gain(nominal)                   # (2), nominal
+                                       measured, slow, phi, tau_d, dx[6:i_wd], y[24:39],
+                                       work[_W_SLOW:_W_FAST])
+    domega_d = dx[i_wd:i_f]
+    for i in range(3):
+        domega_d[i] = first_order_filter_derivative(omega_c[i], omega_d[i], tau_c)  # note 3
+    F_f = fast_drift(omega, nominal, work[_W_FF])                              # (2), nominal
+    G_f = fast_gain(nominal, work[_W_GF:_W_GF + 3])
     v_M, moments = _tsm_controller(omega, x[i_f:], omega_d, domega_d, F_f, G_f, None, False,
-                                   fast, phi, tau_d, dx[i_f:], y[39:54], full)
-    dx[0:6] = plant_derivative(x[0:6], moments, u[6:9], u[9:12], vehicle)      # (1)-(2)
+                                   fast, phi, tau_d, dx[i_f:], y[39:54], work[_W_FAST:_W_PLANT])
+    plant_derivative(x[0:6], moments, u[6:9], u[9:12], vehicle, dx[0:6],
+                     work[_W_PLANT:_W_D], trig)                                # (1)-(2)
     if full:
         y[0:6], y[6:9], y[9:12], y[12:15] = x[0:6], moments, v_omega, omega_c
         y[15:18], y[18:21], y[21:24] = omega_d, domega_d, v_M
-        y[54:57] = model_residual(dx[0:3], F_s, G_s, omega)
-        y[57:60] = model_residual(dx[3:6], F_f, G_f, moments)
+        Gu = work[_W_D]
+        matvec(G_s, omega, Gu)
+        for i in range(3):
+            y[54 + i] = model_residual(dx[i], F_s[i], Gu[i])                  # D_s
+        matvec(G_f, moments, Gu)
+        for i in range(3):
+            y[57 + i] = model_residual(dx[3 + i], F_f[i], Gu[i])              # D_f
 
 
 def _tsm_rhs(F, G, plant_F, plant_G):
-    """The §3 loop around plant (6) for the user's compiled F, G (a closure: not cached)."""
+    """The §3 loop around plant (6) for the user's compiled F, G (a closure: not cached).
 
-    @njit
-    def rhs(x, u, params, dx, y, full):
+    ``work`` is (controller_work_rows(n) + 1, n).
+    """
+
+    @njit(error_model=COMPILE["error_model"], inline="always")
+    def rhs(x, u, params, dx, y, full, work):
         P, phi, tau_d, measured = params
         n = P.shape[1]
         xp = x[:n]
         v, u_applied = _tsm_controller(xp, x[n:], u[:n], u[n:2 * n], F(xp), G(xp), None,
-                                       measured, P, phi, tau_d, dx[n:], y[n:6 * n], full)
-        dx[:n] = affine_derivative(plant_F(xp), plant_G(xp), u_applied, u[2 * n:])  # (6)
+                                       measured, P, phi, tau_d, dx[n:], y[n:6 * n], work)
+        true_F, Gu = plant_F(xp), work[work.shape[0] - 1]
+        matvec(plant_G(xp), u_applied, Gu)
+        for i in range(n):
+            dx[i] = affine_derivative(true_F[i], Gu[i], u[2 * n + i])              # (6)
         if full:
             y[:n], y[6 * n:7 * n], y[7 * n:] = xp, u_applied, v
 
@@ -214,18 +270,65 @@ def _tsm_rhs(F, G, plant_F, plant_G):
 
 # ---------------------------------------------------------------- the fixed-step loop
 
-@njit(cache=True)
-def _integrate(x, U, k0, k_last, dt, rk4, params, every, sel, rec, acc, mp, nmodel):
+def _unowned_value(context, builder, typ, value):
+    if isinstance(typ, nbtypes.Array):
+        view = context.make_array(typ)(context, builder, value=value)
+        view.meminfo = cgutils.get_null_value(view.meminfo.type)
+        view.parent = cgutils.get_null_value(view.parent.type)
+        return view._getvalue()
+    if isinstance(typ, nbtypes.BaseTuple):
+        for i, member in enumerate(typ):
+            item = _unowned_value(context, builder, member, builder.extract_value(value, i))
+            value = builder.insert_value(value, item, i)
+    return value
+
+
+@intrinsic
+def _unowned(typingctx, value):
+    """``value`` (an array, or a tuple holding arrays) with arrays that do not own their memory.
+
+    numba counts references to every array view it makes (a slice, an array
+    passed or returned) with atomic instructions, about half of a cascade
+    evaluation's time.  A view of an array without memory owner (meminfo NULL)
+    is not counted.  Only for arrays whose owners outlive the views: the
+    arguments of the function that calls this.
+    """
+    def codegen(context, builder, signature, args):
+        return _unowned_value(context, builder, value, args[0])
+    return value(value), codegen
+
+
+@njit(**COMPILE)
+def _step_buffers(nx, nu, nmodel, work):
+    """Per-run buffers of :func:`_integrate`: w, outputs of RK4 stages, k1-k4, the next state,
+    and the right-hand side's ``work``."""
+    return (np.empty(nmodel + nu + nx), np.empty(nmodel), np.empty(nx), np.empty(nx),
+            np.empty(nx), np.empty(nx), np.empty(nx), work)
+
+
+@njit(**COMPILE)
+def _all_finite(a):
+    for value in a:
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+@njit(**COMPILE)
+def _integrate(x, U, k0, k_last, dt, rk4, params, every, sel, rec, acc, mp, buffers):
     """Fixed-step Euler/RK4 over grid points k0 .. k0 + len(U) - 1, zero-order-hold inputs.
 
-    Calls the globals ``_rhs(x, u, params, dx, y, full)`` and ``_observe(acc, t,
-    w, mp, params)``: bound here to the cascade (so that this copy is cached
-    on disk); :func:`_rebound` compiles a copy bound to another loop.
+    Calls the globals ``_rhs(x, u, params, dx, y, full, work)`` and
+    ``_observe(acc, t, w, mp, params)``: bound here to the cascade (so that
+    this copy is cached on disk); :func:`_rebound` compiles a copy bound to
+    another loop.  ``buffers`` is :func:`_step_buffers` (``work``: the
+    right-hand side's scratch).
 
     At each point k (input ``U[k - k0]``): outputs and f(x_k, u_k) from one
-    ``_rhs`` call, the metrics hook, the record ``rec[:, k // every] = w[sel]`` if
-    ``k % every == 0`` (w = [model outputs | u | x], ``nmodel`` outputs), then
-    a step unless ``k == k_last``.  ``x`` is updated in place.
+    ``_rhs`` call, the metrics hook, the record ``rec[k // every] = w[sel]`` if
+    ``k % every == 0`` (w = [model outputs | u | x]), then a step unless
+    ``k == k_last``.  ``x`` is updated in place; nothing is allocated, and no
+    reference counted (:func:`_unowned`), per step.
 
     Returns
     -------
@@ -233,42 +336,45 @@ def _integrate(x, U, k0, k_last, dt, rk4, params, every, sel, rec, acc, mp, nmod
         Points processed.
     diverged : bool
         The step from the last point processed gave a non-finite state, an
-        RK4 stage state was non-finite, or a kernel raised on an infinite
-        intermediate (numba's solve in (21) refuses inf/NaN): in each case
-        x_k+1 is not finite.  ``x`` then holds the last finite state.
+        RK4 stage state was non-finite, or a kernel raised (a singular G in
+        (21)): in each case x_k+1 is not finite.  ``x`` then holds the last
+        finite state.
     """
-    nx, nu = x.size, U.shape[1]
-    w = np.empty(nmodel + nu + nx)
-    scratch = np.empty(nmodel)
-    k1, k2, k3, k4 = np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx)
+    x, U, params, sel, rec, acc, mp, buffers = _unowned((x, U, params, sel, rec, acc, mp,
+                                                         buffers))
+    w, scratch, k1, k2, k3, k4, x_new, work = buffers
+    nx, nu, nmodel = x.size, U.shape[1], scratch.size
     for j in range(U.shape[0]):
         k = k0 + j
         u = U[j]
         w[nmodel:nmodel + nu], w[nmodel + nu:] = u, x
         try:
-            _rhs(x, u, params, k1, w[:nmodel], True)
+            _rhs(x, u, params, k1, w[:nmodel], True, work)
         except Exception:  # noqa: BLE001 (numba matches no narrower class)
             return j + 1, True
         _observe(acc, k * dt, w, mp, params)
         if every > 0 and k % every == 0:
             r = k // every
             for i in range(sel.size):
-                rec[i, r] = w[sel[i]]
+                rec[r, i] = w[sel[i]]
         if k == k_last:
             return j + 1, False
         if rk4:
             for h, k_in, k_out in ((dt / 2, k1, k2), (dt / 2, k2, k3), (dt, k3, k4)):
-                x_stage = x + h * k_in
-                if not np.all(np.isfinite(x_stage)):
+                for i in range(nx):
+                    x_new[i] = x[i] + h * k_in[i]
+                if not _all_finite(x_new):
                     return j + 1, True
                 try:
-                    _rhs(x_stage, u, params, k_out, scratch, False)
+                    _rhs(x_new, u, params, k_out, scratch, False, work)
                 except Exception:  # noqa: BLE001
                     return j + 1, True
-            x_new = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            for i in range(nx):
+                x_new[i] = x[i] + dt / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
         else:
-            x_new = x + dt * k1
-        if not np.all(np.isfinite(x_new)):
+            for i in range(nx):
+                x_new[i] = x[i] + dt * k1[i]
+        if not _all_finite(x_new):
             return j + 1, True
         x[:] = x_new
     return U.shape[0], False
@@ -283,10 +389,10 @@ def _rebound(rhs, observe):
     py = _integrate.py_func
     clone = types.FunctionType(py.__code__, {**py.__globals__, "_rhs": rhs, "_observe": observe},
                                py.__name__)
-    return njit(clone)
+    return njit(error_model=COMPILE["error_model"])(clone)
 
 
-@njit(cache=True)
+@njit(**COMPILE)
 def _no_metrics(acc, t, w, mp, params):
     """Metrics hook of runs that accumulate none."""
 
@@ -302,7 +408,7 @@ _METRIC_SIGNALS = (("alpha", "beta", "mu", "alpha_d", "beta_d", "mu_d", "l_ctrl"
                    + tuple(f"Dhat_f[{i}]" for i in range(3)))
 
 
-@njit(cache=True)
+@njit(**COMPILE)
 def _cascade_observe(acc, t, w, mp, params):
     """Accumulate the metrics of :func:`nsvctl.scenario.cascade_metrics` at one grid point.
 
@@ -318,7 +424,7 @@ def _cascade_observe(acc, t, w, mp, params):
     idx, t_skip = mp
     fast = params[3]
     acc[_N_ALL] += 1.0
-    if not np.all(np.isfinite(w[:_CASCADE_OUTPUTS])):
+    if not _all_finite(w[:_CASCADE_OUTPUTS]):
         acc[_FINITE] = 0.0
     for i in range(3):
         moment, v_M = w[idx[6 + i]], w[idx[9 + i]]
@@ -342,21 +448,7 @@ def _cascade_observe(acc, t, w, mp, params):
 _rhs, _observe = _cascade_rhs, _cascade_observe      # the bindings of the cached _integrate
 
 
-def _drop_stale_cache():
-    """Delete this module's cached machine code if kernels.py or plant.py is newer.
-
-    numba invalidates a cache entry when the function's own source file
-    changes, not when a function it calls (and compiled in) changes.
-    """
-    cache = Path(_integrate.stats.cache_path)
-    newest = max(Path(m.__file__).stat().st_mtime for m in (kernels, plant))
-    stem = Path(__file__).stem
-    if any(index.stat().st_mtime < newest for index in cache.glob(f"{stem}.*.nbi")):
-        for path in cache.glob(f"{stem}.*.nb[ic]"):
-            path.unlink(missing_ok=True)
-
-
-_drop_stale_cache()
+drop_stale_cache(_integrate, [kernels, plant])
 
 
 @lru_cache(maxsize=None)
@@ -380,20 +472,21 @@ def _check_method(method):
         raise ValueError(f"method={method!r}: must be one of {METHODS}")
 
 
-def _run(integrate, loop, params, timepts, inputs, initial_state, method, nmodel):
+def _run(integrate, loop, params, timepts, inputs, initial_state, method, nmodel, work):
     """One run of a compiled loop with the labels of ``loop``: `control.TimeResponseData`."""
     t, dt = _uniform_step(timepts)
     U = _input_array(loop, inputs, t.size)
     x = _initial_vector(loop, initial_state)
     ny, nx = loop.noutputs, loop.nstates
     sel = np.concatenate([np.arange(ny), nmodel + loop.ninputs + np.arange(nx)])
-    rec = np.empty((sel.size, t.size))
+    rec = np.empty((t.size, sel.size))                  # one row per time: written in order
     no_metrics = (np.zeros(0, dtype=np.int64), 0.0)
+    buffers = _step_buffers(nx, loop.ninputs, nmodel, work)
     done, diverged = integrate(x, np.ascontiguousarray(U.T), 0, t.size - 1, dt, method == "rk4",
-                               params, 1, sel, rec, np.zeros(0), no_metrics, nmodel)
+                               params, 1, sel, rec, np.zeros(0), no_metrics, buffers)
     if diverged:
         raise SimulationDiverged(t[min(done, t.size - 1)], x, list(loop.state_labels))
-    return _response(loop, t, rec[:ny], rec[ny:], U, method)
+    return _response(loop, t, rec[:, :ny].T, rec[:, ny:].T, U, method)
 
 
 def _response(loop, t, Y, X, U, method):
@@ -454,9 +547,10 @@ def simulate_nsv_cascade(timepts, inputs=0.0, initial_state=0.0, *, gains="tuned
     _check_method(method)
     options = CascadeOptions() if options is None else options
     vehicle = Vehicle() if vehicle is None else vehicle
-    loop = nsv_cascade(gains, options, vehicle)
+    loop = _cascade_template(options.tau_d > 0)         # the labels of nsv_cascade(gains, options)
     return _run(_integrate, loop, _cascade_params(cascade_gains(gains), options, vehicle),
-                timepts, inputs, initial_state, method, _CASCADE_MODEL)
+                timepts, inputs, initial_state, method, _CASCADE_MODEL,
+                np.empty((_CASCADE_WORK_ROWS, 3)))
 
 
 def _check_jitted(name, f, x, shape):
@@ -521,7 +615,7 @@ def simulate_tsm_loop(F, G, n, gains, limits, timepts, inputs=0.0, initial_state
         _check_jitted(name, f, x0[:n].copy(), shape)
     params = (loop_array(gains, limits, n), float(phi), float(tau_d), delta == "measured")
     return _run(_tsm_integrator(F, G, plant_F, plant_G), loop, params, timepts, inputs, x0,
-                method, loop.noutputs)
+                method, loop.noutputs, np.empty((controller_work_rows(n) + 1, n)))
 
 
 # ---------------------------------------------------------------- batches of cascade runs
@@ -542,35 +636,43 @@ def _batch_signal_names(loop):
             + tuple(loop.state_labels))
 
 
-@njit(cache=True)
+@njit(**COMPILE)
 def _sinusoid_inputs(U, k0, dt, command, slow_disturbance, fast_disturbance):
     """Rows k0 .. k0 + len(U) - 1 of the cascade inputs, as
     :func:`nsvctl.scenario.scenario_inputs` makes them.
 
     Each signal is ``(offset, amplitude, frequency, phase)`` of
-    :func:`~nsvctl.kernels.sinusoid_sum` in the units of
+    :func:`~nsvctl.kernels.sinusoid_value` in the units of
     :class:`~nsvctl.scenario.Scenario`: commands in deg, d_s (40) in deg/s
     (both converted to SI here, as ``np.radians`` does), d_f (41) in N·m.
     """
+    value, rate = np.empty(3), np.empty(3)
     for j in range(U.shape[0]):
         t = (k0 + j) * dt
-        value, rate = sinusoid_sum(t, *command)
-        U[j, 0:3], U[j, 3:6] = value * _RAD, rate * _RAD
-        U[j, 6:9] = sinusoid_sum(t, *slow_disturbance)[0] * _RAD
-        U[j, 9:12] = sinusoid_sum(t, *fast_disturbance)[0]
+        sinusoid_value(t, command[0], command[1], command[2], command[3], value)
+        sinusoid_rate(t, command[0], command[1], command[2], command[3], rate)
+        for i in range(3):
+            U[j, i], U[j, 3 + i] = value[i] * _RAD, rate[i] * _RAD
+        sinusoid_value(t, slow_disturbance[0], slow_disturbance[1], slow_disturbance[2],
+                       slow_disturbance[3], value)
+        for i in range(3):
+            U[j, 6 + i] = value[i] * _RAD
+        sinusoid_value(t, fast_disturbance[0], fast_disturbance[1], fast_disturbance[2],
+                       fast_disturbance[3], value)
+        U[j, 9:12] = value
 
 
-@njit(cache=True)
+@njit(**COMPILE)
 def _constants(row):
     return AeroConstants(*to_fixed_tuple(row, _AERO_FIELDS))
 
 
-@njit(cache=True)
+@njit(**COMPILE)
 def _case_signal(signal, c):
     return signal[0][c], signal[1][c], signal[2][c], signal[3][c]
 
 
-@njit(cache=True)
+@njit(**COMPILE)
 def _cascade_case(c, x, vehicle, nominal, slow, fast, command, slow_disturbance, fast_disturbance,
                   settings, nt, every, sel, rec, acc, mp, done, diverged):
     """Case ``c`` of a batch from t = 0 to the last of ``nt`` grid points.
@@ -585,24 +687,26 @@ def _cascade_case(c, x, vehicle, nominal, slow, fast, command, slow_disturbance,
     signals = (_case_signal(command, c), _case_signal(slow_disturbance, c),
                _case_signal(fast_disturbance, c))
     U = np.empty((min(_CHUNK, nt), _CASCADE_INPUTS))
+    buffers = _step_buffers(x.shape[1], _CASCADE_INPUTS, _CASCADE_MODEL,
+                            np.empty((_CASCADE_WORK_ROWS, 3)))
     k0, failed = 0, False
     while k0 < nt and not failed:
         chunk = U[:min(_CHUNK, nt - k0)]
         _sinusoid_inputs(chunk, k0, dt, *signals)
         points, failed = _integrate(x[c], chunk, k0, nt - 1, dt, rk4, params, every, sel, rec[c],
-                                    acc[c], mp, _CASCADE_MODEL)
+                                    acc[c], mp, buffers)
         k0 += points
     done[c], diverged[c] = k0, failed
 
 
-@njit(cache=True)
+@njit(**COMPILE)
 def _cascade_cases(args):
     """All cases of a batch, one after the other (no thread pool)."""
     for c in range(args[0].shape[0]):
         _cascade_case(c, *args)
 
 
-@njit(cache=True, parallel=True)
+@njit(**COMPILE, parallel=True)
 def _cascade_cases_parallel(args):
     """All cases of a batch on numba's threads (a parfor takes no nested tuple: unpacked)."""
     (x, vehicle, nominal, slow, fast, command, slow_disturbance, fast_disturbance, settings, nt,
@@ -780,7 +884,8 @@ class BatchResult:
         One array per recorded signal, cases × time (views into ``records``;
         NaN after a divergence).
     records : ndarray (N, len(signals), nrec)
-        All records in one block, signals in the order of ``signals``.
+        All records in one block, signals in the order of ``signals`` (a
+        view of memory laid out case by case, then time by time).
     metrics : dict of str to ndarray (N,)
         The keys and definitions of :func:`nsvctl.scenario.cascade_metrics`,
         accumulated over every step (not only the recorded ones); NaN and
@@ -853,14 +958,14 @@ def _check_threads(threads):
     return int(threads)
 
 
-def simulate_batch(batch, *, record_every=1, signals=None, metrics_only=False, t_skip=5.0,
-                   threads=None, max_bytes=2 ** 30):
+def simulate_batch(batch, *, record_every=1, signals=None, metrics_only=False, metrics=True,
+                   t_skip=5.0, threads=None, max_bytes=2 ** 30):
     """Run every case of a :class:`CaseBatch` in one compiled, parallel call.
 
     Each case is the run ``nsvctl.study.simulate_cascade(scenario, gains,
     options)`` makes (by :func:`simulate_nsv_cascade`), with the inputs
     generated inside the compiled loop by the kernel
-    :func:`~nsvctl.kernels.sinusoid_sum`, to the same bits as
+    :func:`~nsvctl.kernels.sinusoid_value`, to the same bits as
     :func:`~nsvctl.scenario.scenario_inputs`.  With ``threads > 1`` the cases
     run in parallel on numba threads (``prange``): the records land in one
     shared array without
@@ -880,6 +985,10 @@ def simulate_batch(batch, *, record_every=1, signals=None, metrics_only=False, t
         outputs, D and inputs.
     metrics_only : bool
         Record nothing (memory per case: the metric accumulator only).
+    metrics : bool
+        Accumulate the metrics (default); ``False`` saves their cost per step
+        when only the records are wanted (``BatchResult.metrics`` is then
+        empty).
     t_skip : float
         Start of the tracking and observer metrics (s), <= T.
     threads : int, optional
@@ -908,13 +1017,15 @@ def simulate_batch(batch, *, record_every=1, signals=None, metrics_only=False, t
     """
     if not isinstance(batch, CaseBatch):
         raise ValueError(f"batch={batch!r}: must be a CaseBatch (see CaseBatch.from_scenarios)")
+    if metrics_only and not metrics:
+        raise ValueError("metrics_only=True with metrics=False: the run would keep nothing")
     if (not isinstance(record_every, (int, np.integer)) or isinstance(record_every, bool)
             or record_every < 1):
         raise ValueError(f"record_every={record_every!r}: must be an integer >= 1")
     loop = _cascade_template(batch.tau_d > 0)
     t = time_grid(batch.T, batch.dt)
     _check_finite("t_skip", t_skip)
-    if t_skip > t[-1]:
+    if metrics and t_skip > t[-1]:
         raise ValueError(f"t_skip={t_skip!r}: must be <= T={t[-1]:g} s (metrics after t_skip)")
     names = _batch_signal_names(loop)
     if metrics_only:
@@ -933,10 +1044,11 @@ def simulate_batch(batch, *, record_every=1, signals=None, metrics_only=False, t
                          "metrics_only=True")
     threads = _check_threads(threads)
     times = t[::record_every] if selected else t[:0]
-    rec = np.full((len(batch), len(selected), times.size), np.nan)
-    acc = np.zeros((len(batch), _NACC))
-    acc[:, _FINITE] = 1.0
-    acc[:, _PEAKPOS:_PEAKPOS + 3], acc[:, _PEAKNEG:_PEAKNEG + 3] = -np.inf, np.inf
+    rec = np.empty((len(batch), times.size, len(selected)))   # NaN-filled after a divergence
+    acc = np.zeros((len(batch), _NACC if metrics else 0))
+    if metrics:
+        acc[:, _FINITE] = 1.0
+        acc[:, _PEAKPOS:_PEAKPOS + 3], acc[:, _PEAKNEG:_PEAKNEG + 3] = -np.inf, np.inf
     x = np.array(batch.initial_state, dtype=float)
     done, diverged = np.zeros(len(batch), dtype=np.int64), np.zeros(len(batch), dtype=bool)
     settings = (batch.phi, batch.tau_d, batch.tau_c, batch.delta == "measured", batch.dt,
@@ -957,10 +1069,13 @@ def simulate_batch(batch, *, record_every=1, signals=None, metrics_only=False, t
         finally:
             numba.set_num_threads(previous)
     wall = time.perf_counter() - start
+    for c in np.flatnonzero(diverged):
+        rec[c, -(-done[c] // record_every):] = np.nan          # the records not reached
     return BatchResult(
         time=times,
-        signals={name: rec[:, i] for i, name in enumerate(selected)}, records=rec,
-        metrics=_batch_metrics(acc, diverged), completed=~diverged,
+        signals={name: rec[:, :, i] for i, name in enumerate(selected)},
+        records=rec.transpose(0, 2, 1),
+        metrics=_batch_metrics(acc, diverged) if metrics else {}, completed=~diverged,
         diverged_at=np.where(diverged, t[np.minimum(done, t.size - 1)], np.nan), final_state=x,
         state_labels=tuple(loop.state_labels), bytes_per_case=per_case, wall_time=wall,
         threads=threads)
@@ -989,9 +1104,9 @@ def simulate_scenario(scenario, gains="tuned", options=None):
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario={scenario!r}: must be an nsvctl Scenario")
     options = CascadeOptions() if options is None else options
-    loop = nsv_cascade(gains, options, scenario.vehicle)
+    loop = _cascade_template(options.tau_d > 0)         # the labels of nsv_cascade(gains, options)
     labels = [list(loop.output_labels), list(loop.input_labels), list(loop.state_labels)]
-    result = simulate_batch(CaseBatch.from_scenarios([scenario], gains, options), t_skip=0.0,
+    result = simulate_batch(CaseBatch.from_scenarios([scenario], gains, options), metrics=False,
                             signals=sum(labels, []), threads=1, max_bytes=np.inf)
     if not result.completed[0]:
         raise SimulationDiverged(result.diverged_at[0], result.final_state[0], labels[2])

@@ -16,11 +16,14 @@ import control
 from numba import njit
 
 from .params import _check_finite, _check_positive
+from . import kernels
+from .compiled import COMPILE, drop_stale_cache
+from .kernels import affine_derivative, matvec
 
 __all__ = [
-    "AeroConstants", "Vehicle", "slow_drift", "slow_gain", "fast_drift",
+    "AeroConstants", "Vehicle", "attitude_trig", "slow_drift", "slow_gain", "fast_drift",
     "fast_gain", "plant_derivative", "nsv_plant", "STATE_NAMES",
-    "MOMENT_NAMES", "SLOW_DISTURBANCE_NAMES", "FAST_DISTURBANCE_NAMES",
+    "MOMENT_NAMES", "SLOW_DISTURBANCE_NAMES", "FAST_DISTURBANCE_NAMES", "PLANT_WORK_ROWS",
 ]
 
 STATE_NAMES = ("alpha", "beta", "mu", "p", "q", "r")
@@ -135,66 +138,108 @@ class Vehicle:
             Cnp=kM * self.Cnp, Cnr=kM * self.Cnr)
 
 
-@njit(cache=True)
-def slow_drift(Omega, c):
-    """F_s(Ω) of eq. (1) (``nsv_model.md``), rad/s."""
+@njit(**COMPILE, inline="always")
+def attitude_trig(Omega):
+    """The trigonometry of F_s and G_s in (1): sin α, cos α, cos β, tan β, sin μ, cos μ.
+
+    Computed once, it can be passed (``trig=``) to :func:`slow_drift`,
+    :func:`slow_gain` and :func:`plant_derivative` at the same Ω.
+    """
     alpha, beta, mu = Omega[0], Omega[1], Omega[2]
+    return np.sin(alpha), np.cos(alpha), np.cos(beta), np.tan(beta), np.sin(mu), np.cos(mu)
+
+
+@njit(**COMPILE, inline="always")
+def slow_drift(Omega, c, out=None, trig=None):
+    """F_s(Ω) of eq. (1) (``nsv_model.md``), rad/s; written into ``out`` (3,) if given;
+    ``trig``: :func:`attitude_trig` of Ω, if the caller has it."""
+    if trig is None:
+        trig = attitude_trig(Omega)
+    _, _, cb, tb, sm, cm = trig
+    alpha, beta = Omega[0], Omega[1]
     L = c.qS * c.CLa * alpha
     Y = c.qS * c.CYb * beta
     mV = c.m * c.V
-    cg, sg, tg = np.cos(c.gamma), np.sin(c.gamma), np.tan(c.gamma)
-    out = np.empty(3)
-    out[0] = (-L + c.m * c.g * cg * np.cos(mu)) / (mV * np.cos(beta))
-    out[1] = (Y * np.cos(beta) + c.m * c.g * cg * np.sin(mu)) / mV
-    out[2] = ((L * (tg * np.sin(mu) + np.tan(beta)) + Y * tg * np.cos(mu) * np.cos(beta)) / mV
-              - (c.g / c.V) * cg * np.cos(mu) * np.tan(beta))
+    cg, tg = np.cos(c.gamma), np.tan(c.gamma)
+    if out is None:
+        out = np.empty(3)
+    out[0] = (-L + c.m * c.g * cg * cm) / (mV * cb)
+    out[1] = (Y * cb + c.m * c.g * cg * sm) / mV
+    out[2] = (L * (tg * sm + tb) + Y * tg * cm * cb) / mV - (c.g / c.V) * cg * cm * tb
     return out
 
 
-@njit(cache=True)
-def slow_gain(Omega):
-    """G_s(Ω) of eq. (1); det G_s = -1/cos β."""
-    alpha, beta = Omega[0], Omega[1]
-    sa, ca, tb, cb = np.sin(alpha), np.cos(alpha), np.tan(beta), np.cos(beta)
-    G = np.empty((3, 3))
+@njit(**COMPILE, inline="always")
+def slow_gain(Omega, out=None, trig=None):
+    """G_s(Ω) of eq. (1); det G_s = -1/cos β.  Written into ``out`` (3, 3) if given;
+    ``trig`` as in :func:`slow_drift`."""
+    if trig is None:
+        trig = attitude_trig(Omega)
+    sa, ca, cb, tb, _, _ = trig
+    G = np.empty((3, 3)) if out is None else out
     G[0, 0], G[0, 1], G[0, 2] = -tb * ca, 1.0, -tb * sa
     G[1, 0], G[1, 1], G[1, 2] = sa, 0.0, -ca
     G[2, 0], G[2, 1], G[2, 2] = ca / cb, 0.0, sa / cb
     return G
 
 
-@njit(cache=True)
-def fast_drift(omega, c):
-    """F_f(ω) of eq. (2): gyroscopic coupling plus rate damping, rad/s²."""
+@njit(**COMPILE, inline="always")
+def fast_drift(omega, c, out=None):
+    """F_f(ω) of eq. (2): gyroscopic coupling plus rate damping, rad/s²; written
+    into ``out`` (3,) if given."""
     p, q, r = omega[0], omega[1], omega[2]
     half_V = 2.0 * c.V
     ph, qh, rh = p * c.b / half_V, q * c.cbar / half_V, r * c.b / half_V
     la = c.qS * c.b * (c.Clp * ph + c.Clr * rh)
     ma = c.qS * c.cbar * c.Cmq * qh
     na = c.qS * c.b * (c.Cnp * ph + c.Cnr * rh)
-    out = np.empty(3)
+    if out is None:
+        out = np.empty(3)
     out[0] = ((c.Iyy - c.Izz) * q * r + la) / c.Ixx
     out[1] = ((c.Izz - c.Ixx) * p * r + ma) / c.Iyy
     out[2] = ((c.Ixx - c.Iyy) * p * q + na) / c.Izz
     return out
 
 
-@njit(cache=True)
-def fast_gain(c):
-    """G_f = J⁻¹ = diag(1/I_xx, 1/I_yy, 1/I_zz) of eq. (2)."""
-    G = np.zeros((3, 3))
+@njit(**COMPILE, inline="always")
+def fast_gain(c, out=None):
+    """G_f = J⁻¹ = diag(1/I_xx, 1/I_yy, 1/I_zz) of eq. (2); written into ``out`` (3, 3) if given."""
+    G = np.empty((3, 3)) if out is None else out
+    G[:, :] = 0.0
     G[0, 0], G[1, 1], G[2, 2] = 1.0 / c.Ixx, 1.0 / c.Iyy, 1.0 / c.Izz
     return G
 
 
-@njit(cache=True)
-def plant_derivative(x, moments, d_s, d_f, c):
-    """Eqs. (1)-(2): ẋ = [F_s + G_s ω + d_s ; F_f + G_f (M_c + d_f)]."""
-    Omega, omega = x[:3].copy(), x[3:].copy()
-    dx = np.empty(6)
-    dx[:3] = slow_drift(Omega, c) + slow_gain(Omega) @ omega + d_s
-    dx[3:] = fast_drift(omega, c) + fast_gain(c) @ (moments + d_f)
-    return dx
+#: Rows of 3 floats that :func:`plant_derivative` needs as ``work``.
+PLANT_WORK_ROWS = 10
+
+
+@njit(**COMPILE, inline="always")
+def plant_derivative(x, moments, d_s, d_f, c, out=None, work=None, trig=None):
+    """Eqs. (1)-(2): ẋ = [F_s + G_s ω + d_s ; F_f + G_f (M_c + d_f)].
+
+    Each loop is the affine plant (6).  ``out`` (6,) and ``work``
+    (:data:`PLANT_WORK_ROWS`, 3) let a compiled caller run it without
+    allocating; ``trig`` is :func:`attitude_trig` of x[0:3], if the caller has it.
+    """
+    if out is None:
+        out = np.empty(6)
+    if work is None:
+        work = np.empty((PLANT_WORK_ROWS, 3))
+    Omega, omega = x[0:3], x[3:6]
+    if trig is None:
+        trig = attitude_trig(Omega)
+    F_s, G_s = slow_drift(Omega, c, work[0], trig), slow_gain(Omega, work[1:4], trig)
+    F_f, G_f = fast_drift(omega, c, work[4]), fast_gain(c, work[5:8])
+    Gu, load = work[8], work[9]
+    matvec(G_s, omega, Gu)
+    for i in range(3):
+        out[i] = affine_derivative(F_s[i], Gu[i], d_s[i])                 # (1)
+        load[i] = moments[i] + d_f[i]
+    matvec(G_f, load, Gu)
+    for i in range(3):
+        out[3 + i] = affine_derivative(F_f[i], Gu[i], 0.0)                # (2)
+    return out
 
 
 def nsv_plant(vehicle=None, name="nsv_plant"):
@@ -236,3 +281,6 @@ def nsv_plant(vehicle=None, name="nsv_plant"):
         updfcn, lambda t, x, u, params: x, name=name,
         inputs=list(MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES),
         states=list(STATE_NAMES), outputs=list(STATE_NAMES))
+
+
+drop_stale_cache(plant_derivative, [kernels])

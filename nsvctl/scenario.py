@@ -15,7 +15,9 @@ from numba import njit
 
 from .params import _check_finite, _check_nonnegative, _check_positive, CascadeOptions
 from .plant import Vehicle, plant_derivative, slow_drift, slow_gain, fast_drift, fast_gain
-from .kernels import sinusoid_sum, model_residual
+from . import kernels, plant
+from .compiled import COMPILE, drop_stale_cache
+from .kernels import sinusoid_value, sinusoid_rate, model_residual, matvec
 from .simulate import METHODS, time_grid
 
 __all__ = ["Sinusoids", "Scenario", "scenario_inputs", "true_disturbance", "cascade_metrics",
@@ -72,12 +74,13 @@ class Sinusoids:
         return _sinusoid_series(t, *self.arrays(scale))
 
 
-@njit(cache=True)
+@njit(**COMPILE)
 def _sinusoid_series(t, offset, amplitude, frequency, phase):
-    value, rate = np.empty((offset.size, t.size)), np.empty((offset.size, t.size))
+    value, rate = np.empty((t.size, offset.size)), np.empty((t.size, offset.size))
     for k in range(t.size):
-        value[:, k], rate[:, k] = sinusoid_sum(t[k], offset, amplitude, frequency, phase)
-    return value, rate
+        sinusoid_value(t[k], offset, amplitude, frequency, phase, value[k])
+        sinusoid_rate(t[k], offset, amplitude, frequency, phase, rate[k])
+    return value.T, rate.T
 
 
 #: §5 commands (deg): α_d = 2 sin 0.5t - 10 cos 0.2t, β_d = 2, μ_d = 5.
@@ -219,16 +222,16 @@ def true_disturbance(response, vehicle):
     return D[:3], D[3:]
 
 
-@njit(cache=True)
+@njit(**COMPILE)
 def _compound_disturbance_series(x, moments, d_s, d_f, true_c, nom_c):
     """D = ẋ(true) - F(x; nominal) - G(x; nominal) u at every sample (rows of x)."""
     G_f = fast_gain(nom_c)
     D = np.empty((6, x.shape[0]))
     for k in range(x.shape[0]):
         dx = plant_derivative(x[k], moments[k], d_s[k], d_f[k], true_c)
-        Om, om = x[k, :3].copy(), x[k, 3:].copy()
-        D[:3, k] = model_residual(dx[:3].copy(), slow_drift(Om, nom_c), slow_gain(Om), om)
-        D[3:, k] = model_residual(dx[3:].copy(), fast_drift(om, nom_c), G_f, moments[k])
+        Om, om = x[k, :3], x[k, 3:]
+        D[:3, k] = model_residual(dx[:3], slow_drift(Om, nom_c), matvec(slow_gain(Om), om))
+        D[3:, k] = model_residual(dx[3:], fast_drift(om, nom_c), matvec(G_f, moments[k]))
     return D
 
 
@@ -313,3 +316,6 @@ def cascade_metrics(response, scenario, options=None, t_skip=5.0):
     options = CascadeOptions() if options is None else options
     return {**tracking_metrics(response, options.moment_limits, t_skip),
             **observer_metrics(response, scenario, t_skip)}
+
+
+drop_stale_cache(_compound_disturbance_series, [kernels, plant])

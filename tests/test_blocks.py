@@ -30,8 +30,9 @@ def test_observer_block_signals_and_kernel():
     assert list(obs.output_labels) == ["Dhat[0]", "Dhat[1]", "z[0]", "z[1]"]
     x, z, u = np.array([0.3, -0.2]), np.array([0.35, -0.1]), np.array([1.0, -2.0])
     y = obs.output(0, z, np.concatenate([x, u]))
-    dhat = kernels.observer_estimate(z - x, F(x), np.array([3.0, 4.0]), np.full(2, 0.5),
-                                     np.ones(2), 5, 9, 0.0)
+    injection = kernels.observer_injection(z - x, F(x), np.array([3.0, 4.0]), np.full(2, 0.5),
+                                           np.ones(2), 5, 9, 0.0)
+    dhat = kernels.observer_estimate(injection, F(x))
     np.testing.assert_allclose(y[:2], dhat)
     np.testing.assert_allclose(y[2:], z)
     np.testing.assert_allclose(obs.dynamics(0, z, np.concatenate([x, u])), dhat + F(x) + G(x) @ u)
@@ -48,8 +49,8 @@ def test_each_block_keeps_its_own_gains_inside_one_interconnection():
     both = control.interconnect([fast, slow], inplist=["x[0]", "u[0]"],
                                 outlist=["Da[0]", "Db[0]"], inputs=["x", "u"], outputs=["Da", "Db"])
     y = both.output(0, [1.0, 1.0], [0.0, 0.0])  # σ = 1 for both
-    kernel = lambda k: kernels.observer_estimate(np.ones(1), np.zeros(1), np.array([k]),  # noqa
-                                                 np.full(1, 0.5), np.full(1, 0.5), 5, 9, 0.0)[0]
+    kernel = lambda k: kernels.observer_injection(np.ones(1), np.zeros(1), np.array([k]),  # noqa
+                                                  np.full(1, 0.5), np.full(1, 0.5), 5, 9, 0.0)[0]
     assert y[0] == pytest.approx(kernel(100.0)) and y[1] == pytest.approx(kernel(1.0))
 
 

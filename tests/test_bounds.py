@@ -153,6 +153,12 @@ def _holds(Vdot, V, const, scale):
     return Vdot <= -const.alpha * V - const.lam * V ** const.gamma + 1e-12 * scale
 
 
+def _auxiliary_rate(xi, G, delta_u, m, w, theta, p, q):
+    """ξ̇ of (16) from the kernels, exact sign."""
+    damping = kernels.auxiliary_damping(xi, kernels.row_norms(G), m, w, theta, p, q, 0.0)
+    return kernels.auxiliary_derivative(damping, kernels.matvec(G, delta_u))
+
+
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2 ** 32 - 1), n=st.integers(1, 4))
 def test_observer_lyapunov_derivative_obeys_the_derived_inequality(seed, n):
@@ -189,7 +195,7 @@ def test_printed_squared_gains_in_14_and_18_are_misprints(block):
         rate = kernels.observer_injection(x, np.zeros(1), gain, 1.0, power, p, q, 0.0) + 0.999999
     else:
         G, theta = np.array([[2.0]]), 0.7
-        rate = kernels.auxiliary_derivative(x, G, np.array([theta]), gain, power, theta, p, q, 0.0)
+        rate = _auxiliary_rate(x, G, np.array([theta]), gain, power, theta, p, q)
     Vdot = float(x[0] * rate[0])
     printed = -gain ** 2 * x[0] ** 2 - power * abs(x[0]) ** ((p + q) / q)
     assert Vdot > printed
@@ -207,7 +213,7 @@ def test_auxiliary_lyapunov_derivative_obeys_the_derived_inequality(seed, n):
     G = rng.normal(0.0, 3.0, (n, n))
     direction = rng.normal(size=n)
     delta_u = theta * rng.uniform(0.0, 1.0) * direction / np.linalg.norm(direction)
-    xi_dot = kernels.auxiliary_derivative(xi, G, delta_u, m, w, theta, p, q, 0.0)
+    xi_dot = _auxiliary_rate(xi, G, delta_u, m, w, theta, p, q)
     const = lemma1.auxiliary_constants(nsvctl.AuxiliaryGains(m, w, theta, p, q), n)
     V, Vdot = xi ** 2 / 2, xi * xi_dot
     scale = np.abs(xi) * (m * np.abs(xi) + w * np.abs(xi) ** (p / q)
@@ -222,7 +228,7 @@ def test_auxiliary_inequality_needs_the_euclidean_norm_of_delta_u():
     G, theta, xi = np.array([[1.0, 1.0], [0.0, 1.0]]), 1.0, np.array([1e-6, 0.0])
     delta_u = np.array([1.0, 1.0])
     assert np.max(np.abs(delta_u)) <= theta < np.linalg.norm(delta_u)
-    xi_dot = kernels.auxiliary_derivative(xi, G, delta_u, 5.0, 0.5, theta, 5, 9, 0.0)
+    xi_dot = _auxiliary_rate(xi, G, delta_u, 5.0, 0.5, theta, 5, 9)
     assert xi[0] * xi_dot[0] > 0
 
 
@@ -242,20 +248,20 @@ def _sliding_rate(rng, F, G, n, u_measured=None, delta="saturation", filter_offs
     yd, dyd = rng.normal(0.0, 0.3, n), rng.normal(0.0, 1.0, n)
     Fx, Gx = F(x), G(x)
     upper, lower = np.full(n, 0.5), np.full(n, -0.4)
-    dhat_obs = kernels.observer_estimate(z - x, Fx, *(o.vector(k, n) for k in ("k", "lam", "tau")),
-                                         o.p, o.q, 0.0)
-    dhat_law = dhat_obs + filter_offset
+    injection = kernels.observer_injection(z - x, Fx,
+                                           *(o.vector(k, n) for k in ("k", "lam", "tau")),
+                                           o.p, o.q, 0.0)
+    dhat_law = kernels.observer_estimate(injection, Fx) + filter_offset
     s = kernels.sliding_variable(z, yd, xi)
     m, w, theta = (a.vector(k, n) for k in ("m", "w", "theta"))
     b, l = law.vector("b", n), law.vector("l", n)
-    v = kernels.tsm_control(Fx, Gx, dyd, dhat_law, xi, s, m, w, theta, a.p, a.q, b, l, law.p,
-                            law.q, 0.0)
+    damping = kernels.auxiliary_damping(xi, kernels.row_norms(Gx), m, w, theta, a.p, a.q, 0.0)
+    v = kernels.tsm_control(Gx, kernels.tsm_law_sum(Fx, dyd, dhat_law, damping, s, b, l, law.p,
+                                                    law.q))
     u = kernels.saturate(v, upper, lower) if u_measured is None else u_measured
     delta_u = kernels.saturate(v, upper, lower) - v if delta == "saturation" else u - v
-    z_dot = kernels.observer_state_derivative(z - x, Fx, Gx @ u,
-                                              *(o.vector(k, n) for k in ("k", "lam", "tau")),
-                                              o.p, o.q, 0.0)
-    xi_dot = kernels.auxiliary_derivative(xi, Gx, delta_u, m, w, theta, a.p, a.q, 0.0)
+    z_dot = kernels.observer_state_derivative(injection, Gx @ u)
+    xi_dot = kernels.auxiliary_derivative(damping, Gx @ delta_u)
     s_dot = z_dot - dyd - xi_dot
     predicted = -filter_offset + Gx @ (u - v - delta_u)
     return s, s_dot - (-b * s - l * kernels.odd_power(s, law.p, law.q)), predicted, gains

@@ -23,6 +23,7 @@ from nsvctl.engine import (simulate_nsv_cascade, simulate_tsm_loop, CaseBatch, s
 from nsvctl.loops import nsv_cascade
 from nsvctl.scenario import Scenario, Sinusoids, cascade_metrics, scenario_inputs
 from nsvctl.simulate import SimulationDiverged
+from nsvctl.compiled import drop_stale_cache
 from nsvctl.study import ENGINES, cascade_initial_state, run_scenario, simulate_cascade
 
 RTOL = 1e-9
@@ -347,3 +348,24 @@ def test_second_process_loads_the_compiled_cascade_from_cache():
                          env={**os.environ, "PYTHONWARNINGS": "ignore"})
     hits_batch, misses_batch, hits_single, misses_single = map(int, out.stdout.split())
     assert (hits_batch, misses_batch, hits_single, misses_single) == (1, 0, 1, 0)
+
+
+def test_a_cache_older_than_a_module_it_compiles_in_is_dropped(tmp_path, monkeypatch):
+    """numba checks only a function's own file; nsvctl.compiled.drop_stale_cache the rest."""
+    (tmp_path / "dependency.py").write_text("import numba\n\n@numba.njit\ndef f(x):\n"
+                                            "    return 2.0 * x\n")
+    (tmp_path / "user.py").write_text("import numba\nfrom dependency import f\n\n"
+                                      "@numba.njit(cache=True)\ndef g(x):\n    return f(x) + 1.0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import dependency
+    import user
+    assert user.g(1.0) == 3.0
+    cache = tmp_path / "__pycache__"
+    index = sorted(cache.glob("user.*.nbi"))
+    assert index, "numba wrote no cache for the test module"
+    drop_stale_cache(user.g, [dependency])                  # the cache is newer: kept
+    assert sorted(cache.glob("user.*.nbi")) == index
+    later = index[0].stat().st_mtime + 10
+    os.utime(tmp_path / "dependency.py", (later, later))    # the dependency is edited
+    drop_stale_cache(user.g, [dependency])
+    assert not list(cache.glob("user.*.nb[ic]"))

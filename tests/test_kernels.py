@@ -42,8 +42,10 @@ def _hand_injection(sigma, F, phi):
 def test_observer_state_and_estimate_eqs_10_11(phi):
     Gu = np.array([0.3, 0.9])
     inj = _hand_injection(SIGMA, F, phi)
-    zdot = kernels.observer_state_derivative(SIGMA, F, Gu, K, LAM, TAU, 5, 9, phi)
-    dhat = kernels.observer_estimate(SIGMA, F, K, LAM, TAU, 5, 9, phi)
+    injection = kernels.observer_injection(SIGMA, F, K, LAM, TAU, 5, 9, phi)
+    np.testing.assert_allclose(injection, inj, rtol=1e-14)
+    zdot = kernels.observer_state_derivative(injection, Gu)
+    dhat = kernels.observer_estimate(injection, F)
     np.testing.assert_allclose(zdot, inj + Gu, rtol=1e-14)
     np.testing.assert_allclose(dhat, inj - F, rtol=1e-14)
 
@@ -54,10 +56,11 @@ def test_sigma_dot_eq_12_and_estimate_identity_eq_15():
     G = np.array([[1.0, 0.2], [0.0, 2.0]])
     u = np.array([0.4, -0.1])
     xdot = F + G @ u + D
-    zdot = kernels.observer_state_derivative(SIGMA, F, G @ u, K, LAM, TAU, 5, 9, 0.0)
+    injection = kernels.observer_injection(SIGMA, F, K, LAM, TAU, 5, 9, 0.0)
+    zdot = kernels.observer_state_derivative(injection, kernels.matvec(G, u))
     sigma_dot = zdot - xdot
     np.testing.assert_allclose(sigma_dot, _hand_injection(SIGMA, F, 0.0) - F - D, rtol=1e-14)
-    dhat = kernels.observer_estimate(SIGMA, F, K, LAM, TAU, 5, 9, 0.0)
+    dhat = kernels.observer_estimate(injection, F)
     np.testing.assert_allclose(D - dhat, -sigma_dot, rtol=1e-13, atol=1e-15)
 
 
@@ -68,7 +71,8 @@ def test_observer_lyapunov_decreases_when_lambda_exceeds_disturbance():
         sigma = rng.normal(size=2)
         Fx = rng.normal(size=2) * 3
         D = rng.uniform(-1, 1, size=2) * LAM * 0.99
-        sigma_dot = kernels.observer_estimate(sigma, Fx, K, LAM, TAU, 5, 9, 0.0) - D
+        injection = kernels.observer_injection(sigma, Fx, K, LAM, TAU, 5, 9, 0.0)
+        sigma_dot = kernels.observer_estimate(injection, Fx) - D
         assert sigma @ sigma_dot < 0
 
 
@@ -80,11 +84,12 @@ def test_row_norms_and_auxiliary_eq_16():
     m, w, theta = np.array([2.0, 3.0]), np.array([1.0, 0.5]), np.array([0.7, 0.7])
     hand = (-m * xi - w * np.sign(xi) * np.abs(xi) ** (5 / 9)
             - theta * np.array([5.0, 2.0]) * np.sign(xi) + G @ du)
-    np.testing.assert_allclose(kernels.auxiliary_derivative(xi, G, du, m, w, theta, 5, 9, 0.0),
+    damping = kernels.auxiliary_damping(xi, kernels.row_norms(G), m, w, theta, 5, 9, 0.0)
+    np.testing.assert_allclose(kernels.auxiliary_derivative(damping, kernels.matvec(G, du)),
                                hand, rtol=1e-14)
     # nothing saturates and ξ = 0: the auxiliary state stays at rest
-    np.testing.assert_array_equal(
-        kernels.auxiliary_derivative(np.zeros(2), G, np.zeros(2), m, w, theta, 5, 9, 0.0), 0.0)
+    rest = kernels.auxiliary_damping(np.zeros(2), kernels.row_norms(G), m, w, theta, 5, 9, 0.0)
+    np.testing.assert_array_equal(kernels.auxiliary_derivative(rest, np.zeros(2)), 0.0)
 
 
 def test_tsm_law_eq_21_gives_the_closed_sliding_dynamics_eq_23():
@@ -95,7 +100,8 @@ def test_tsm_law_eq_21_gives_the_closed_sliding_dynamics_eq_23():
     xi = np.zeros(2)
     m = w = theta = np.ones(2)
     b, l = np.array([2.0, 3.0]), np.array([0.5, 0.4])
-    v = kernels.tsm_control(Fx, G, dyd, D, xi, s, m, w, theta, 5, 9, b, l, 7, 9, 0.0)
+    damping = kernels.auxiliary_damping(xi, kernels.row_norms(G), m, w, theta, 5, 9, 0.0)
+    v = kernels.tsm_control(G, kernels.tsm_law_sum(Fx, dyd, D, damping, s, b, l, 7, 9))
     s_dot = Fx + G @ v + D - dyd  # σ̇ = 0 once the estimate is exact (15)
     np.testing.assert_allclose(s_dot, -b * s - l * np.sign(s) * np.abs(s) ** (7 / 9), rtol=1e-12)
     np.testing.assert_allclose(kernels.sliding_variable(np.array([1.0, 2.0]), np.array([0.5, 0.5]),
@@ -110,10 +116,74 @@ def test_first_order_filter_and_sinusoids():
     freq = np.array([[0.5, 0.2], [3.0, 0.0]])
     ph = np.array([[0.0, np.pi / 2], [0.1, 0.0]])
     t = 1.7
-    value, rate = kernels.sinusoid_sum(t, off, amp, freq, ph)
+    value = kernels.sinusoid_value(t, off, amp, freq, ph)
+    rate = kernels.sinusoid_rate(t, off, amp, freq, ph)
     np.testing.assert_allclose(value, [0.5 + 2 * np.sin(0.85) - 10 * np.cos(0.34),
                                        np.sin(5.1 + 0.1)], rtol=1e-14)
     h = 1e-6
-    fd = (kernels.sinusoid_sum(t + h, off, amp, freq, ph)[0]
-          - kernels.sinusoid_sum(t - h, off, amp, freq, ph)[0]) / (2 * h)
+    fd = (kernels.sinusoid_value(t + h, off, amp, freq, ph)
+          - kernels.sinusoid_value(t - h, off, amp, freq, ph)) / (2 * h)
     np.testing.assert_allclose(rate, fd, rtol=1e-8)
+    out = np.full(2, np.nan)
+    assert kernels.sinusoid_value(t, off, amp, freq, ph, out) is out
+    np.testing.assert_array_equal(out, value)
+    # a term of amplitude 0 adds nothing, whatever its frequency
+    np.testing.assert_array_equal(
+        kernels.sinusoid_value(t, off, amp * [[1, 0], [1, 1]], freq + [[0, 7], [0, 0]], ph),
+        kernels.sinusoid_value(t, off, amp * [[1, 0], [1, 1]], freq, ph))
+
+
+def test_channelwise_kernels_give_the_same_bits_on_floats_and_arrays():
+    # the engine calls them channel by channel on floats, the blocks on arrays
+    rng = np.random.default_rng(3)
+    a, b, c, d, e = rng.normal(size=(5, 4))
+    k, lam, tau = rng.uniform(0.1, 3, size=(3, 4))
+    calls = {
+        "odd_power": (kernels.odd_power, lambda i: (a[i], 5, 9), (a, 5, 9)),
+        "switch": (kernels.switch, lambda i: (a[i], 0.3), (a, 0.3)),
+        "observer_injection": (kernels.observer_injection,
+                               lambda i: (a[i], b[i], k[i], lam[i], tau[i], 5, 9, 0.01),
+                               (a, b, k, lam, tau, 5, 9, 0.01)),
+        "auxiliary_damping": (kernels.auxiliary_damping,
+                              lambda i: (a[i], abs(b[i]), k[i], lam[i], tau[i], 5, 9, 0.0),
+                              (a, np.abs(b), k, lam, tau, 5, 9, 0.0)),
+        "tsm_law_sum": (kernels.tsm_law_sum,
+                        lambda i: (a[i], b[i], c[i], d[i], e[i], k[i], lam[i], 7, 9),
+                        (a, b, c, d, e, k, lam, 7, 9)),
+        "saturate": (kernels.saturate, lambda i: (a[i], 0.5, -0.2), (a, np.full(4, 0.5),
+                                                                    np.full(4, -0.2))),
+    }
+    for name, (kernel, one, every) in calls.items():
+        np.testing.assert_array_equal([kernel(*one(i)) for i in range(4)], kernel(*every),
+                                      err_msg=name)
+
+
+def test_matvec_and_linear_solve_match_numpy():
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 3, 5):
+        for _ in range(20):
+            A, b = rng.normal(size=(n, n)), rng.normal(size=n)
+            np.testing.assert_allclose(kernels.matvec(A, b), A @ b, rtol=1e-13, atol=1e-15)
+            x = kernels.linear_solve(A, b)
+            np.testing.assert_allclose(A @ x, b, rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-8, atol=1e-10)
+    # a zero leading entry needs the row exchange; out and work are written, A is kept
+    A = np.array([[0.0, 2.0, 1.0], [1.0, 1.0, 0.0], [3.0, 0.0, 1.0]])
+    b, A0 = np.array([1.0, 2.0, 3.0]), A.copy()
+    out, work = np.empty(3), np.empty((3, 3))
+    assert kernels.linear_solve(A, b, out, work) is out
+    np.testing.assert_allclose(A @ out, b, rtol=1e-14)
+    np.testing.assert_array_equal(A, A0)
+    # (21) with G of tiny entries, as G_f = J⁻¹
+    G = np.diag([1 / 637234.0, 1 / 6101181.0, 1 / 6101181.0])
+    np.testing.assert_allclose(kernels.tsm_control(G, b), -np.diag(1 / np.diag(G)) @ b,
+                               rtol=1e-14)
+
+
+def test_linear_solve_refuses_a_singular_or_non_finite_system():
+    with pytest.raises(np.linalg.LinAlgError, match="singular"):
+        kernels.linear_solve(np.array([[1.0, 2.0], [2.0, 4.0]]), np.ones(2))
+    with pytest.raises(np.linalg.LinAlgError, match="matrix has a non-finite"):
+        kernels.linear_solve(np.array([[1.0, np.inf], [2.0, 4.0]]), np.ones(2))
+    with pytest.raises(np.linalg.LinAlgError, match="right-hand side has a non-finite"):
+        kernels.tsm_control(np.eye(2), np.array([1.0, np.nan]))
