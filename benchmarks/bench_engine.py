@@ -12,8 +12,11 @@ What it prints, all measured in this one run on this machine:
    ``control.input_output_response`` with ``FixedStepRK4``, and with its
    default RK45 (boundary layer; and exact sign, in a subprocess under a
    timeout).  Short horizons; the per-step cost is extrapolated to 30 s;
-3. the fast engine: full 30 s runs at dt = 1e-3 s and 1e-4 s, and the ratios
-   per step against the fixed-step block path measured here;
+3. the fast engine: full 30 s runs, first on the block path's own input array
+   (``simulate_nsv_cascade``, the same call as ``nsvctl.simulate``) with the
+   ratios per step against the fixed-step block path measured here, then on
+   the scenario (``simulate_cascade``, inputs made in the compiled loop) at
+   dt = 1e-3 s and 1e-4 s;
 4. batch throughput on 1 and 2 threads;
 5. what one evaluation of the cascade's right-hand side costs, and its
    largest parts (kernels called in compiled loops at a state of the run).
@@ -41,8 +44,8 @@ from nsvctl.simulate import simulate, FixedStepRK4
 from nsvctl.study import cascade_initial_state, simulate_cascade
 from nsvctl import kernels
 from nsvctl.plant import plant_derivative, fast_drift, fast_gain
-from nsvctl.engine import (CaseBatch, simulate_batch, _cascade_params, _cascade_rhs,
-                           _tsm_controller)
+from nsvctl.engine import (CaseBatch, simulate_batch, simulate_nsv_cascade, _cascade_params,
+                           _cascade_rhs, _tsm_controller, _unowned, _CASCADE_WORK_ROWS)
 
 COMPILE_PROBE = """
 import json, time
@@ -162,25 +165,39 @@ def block_path(dt=1e-3):
 
 
 def fast_engine(block_costs):
-    line("== fast engine, simulate_cascade(engine='fast'): inputs, run, TimeResponseData "
-         "(dt = 1e-3 s: best of 3) ==")
+    """Full 30 s runs of the fast engine; ratios against the block path measured here."""
+    loop = nsv_cascade("tuned")
     simulate_cascade(Scenario(T=0.01))                     # load the cached code
+    line("== fast engine on the block path's inputs: simulate_nsv_cascade(t, U, x0), the same "
+         "call as nsvctl.simulate (30 s, dt = 1e-3 s, best of 3) ==")
     per_step = {}
+    for method in ("euler", "rk4"):
+        sc = Scenario(T=30.0, method=method)
+        args = (sc.timepts, scenario_inputs(sc), cascade_initial_state(loop, sc.initial_state))
+        wall, cpu = timed(lambda: simulate_nsv_cascade(*args, vehicle=sc.vehicle, method=method),
+                          repeats=3)
+        n = sc.timepts.size - 1
+        per_step[method] = wall / n
+        line(f"{method:5s}: {wall * 1e3:7.1f} ms wall ({cpu * 1e3:7.1f} ms CPU), "
+             f"{wall / n * 1e6:6.3f} us/step wall, {cpu / n * 1e6:6.3f} us/step CPU")
+    line("== ratios per step: block path nsvctl.simulate / fast engine (same method, inputs, "
+         "dt = 1e-3 s; whole calls) ==")
+    for method in ("euler", "rk4"):
+        fast = per_step[method]
+        line(f"{method:5s}: block {block_costs[method] * 1e6:7.0f} us/step, fast {fast * 1e6:6.3f}"
+             f" us/step: {block_costs[method] / fast:6.0f}x")
+    line("== fast engine on the paper scenario: simulate_cascade(Scenario(T=30, dt, method)), "
+         "inputs made in the compiled loop ==")
     for dt in (1e-3, 1e-4):
         for method in ("euler", "rk4"):
             sc = Scenario(T=30.0, dt=dt, method=method)
-            wall, cpu = timed(lambda: simulate_cascade(sc), repeats=3 if dt == 1e-3 else 1)
             n = sc.timepts.size - 1
-            per_step[method, dt] = wall / n
-            line(f"30 s, dt = {dt:g} s, {method:5s}: {wall:6.2f} s wall ({cpu:6.2f} s CPU), "
-                 f"{wall / n * 1e6:6.2f} us/step wall, {cpu / n * 1e6:6.2f} us/step CPU")
-    line("== ratios per step: block path nsvctl.simulate / fast engine "
-         "(same method, dt = 1e-3 s) ==")
-    for method in ("euler", "rk4"):
-        fast = per_step[method, 1e-3]
-        line(f"{method:5s}: block {block_costs[method] * 1e6:7.0f} us/step, fast {fast * 1e6:6.2f}"
-             f" us/step: {block_costs[method] / fast:6.0f}x; the 30 s run at dt = 1e-4 s would take"
-             f" {block_costs[method] * 3e5:7.0f} s on the block path (extrapolated)")
+            first = timed(lambda: simulate_cascade(sc))[0]
+            wall, cpu = timed(lambda: simulate_cascade(sc), repeats=3 if dt == 1e-3 else 2)
+            line(f"30 s, dt = {dt:g} s, {method:5s}: first call {first:6.3f} s, best "
+                 f"{wall:6.3f} s wall ({cpu:6.3f} s CPU), {wall / n * 1e6:6.3f} us/step; "
+                 f"block path (extrapolated) {block_costs[method] * n:7.0f} s")
+    line("(a first call pays the first touch of its result memory: 0.2 GB at dt = 1e-4 s)")
 
 
 def batch_throughput(n_cases=8):
@@ -202,9 +219,11 @@ def batch_throughput(n_cases=8):
 
 
 def _looped(function):
-    """A compiled loop calling ``function(*args)`` n times (it returns an array)."""
-    @numba.njit
+    """A compiled loop calling ``function(*args)`` n times, on views without memory owner
+    (as the engine's integrator passes them)."""
+    @numba.njit(error_model="numpy")
     def run(args, n):
+        args = _unowned(args)
         total = 0.0
         for _ in range(n):
             total += function(*args)[0]
@@ -212,19 +231,26 @@ def _looped(function):
     return run
 
 
-@numba.njit
-def _rhs_dx(x, u, params, dx, y, full):
-    _cascade_rhs(x, u, params, dx, y, full)
+@numba.njit(error_model="numpy")
+def _rhs_dx(x, u, params, dx, y, full, work):
+    _cascade_rhs(x, u, params, dx, y, full, work)
     return dx
 
 
-@numba.njit
-def _controller_v(x, c, yd, dyd, F, G, P, phi, tau_d, dc, y):
-    return _tsm_controller(x, c, yd, dyd, F, G, None, False, P, phi, tau_d, dc, y, False)[0]
+@numba.njit(error_model="numpy")
+def _controller_v(x, c, yd, dyd, F, G, P, phi, tau_d, dc, y, work):
+    return _tsm_controller(x, c, yd, dyd, F, G, None, False, P, phi, tau_d, dc, y, work)[0]
 
 
-def evaluation_cost(n=100_000):
-    line("== one evaluation of the cascade right-hand side and its parts, CPU ns per call ==")
+@numba.njit(error_model="numpy")
+def _odd_power_channels(x, p, q):
+    return kernels.odd_power(x[0], p, q) + kernels.odd_power(x[1], p, q) + kernels.odd_power(
+        x[2], p, q), 0.0
+
+
+def evaluation_cost(n=200_000, repeats=5):
+    line("== one evaluation of the cascade right-hand side and its parts, CPU ns per call "
+         "(best of 5) ==")
     sc = Scenario(T=1.0)
     response = simulate_cascade(sc)                       # a state and input of a real run
     x, u = response.states[:, -1].copy(), response.inputs[:, -1].copy()
@@ -234,30 +260,31 @@ def evaluation_cost(n=100_000):
     first = list(response.state_labels).index("tsm_observer_f_z_f[0]")
     c = x[first:first + 9].copy()                         # rate-loop z, D̂, ξ
     F, G = fast_drift(omega, nominal), fast_gain(nominal)
-    law = (P[3], P[4], P[5], 5, 9, P[6], P[7], 5, 9, phi)
+    work = np.empty((_CASCADE_WORK_ROWS, 3))
     parts = {
         "_cascade_rhs, derivatives only": (_rhs_dx, (x, u, params, np.empty(x.size),
-                                                     np.empty(60), False)),
+                                                     np.empty(60), False, work)),
         "_cascade_rhs, derivatives and outputs": (_rhs_dx, (x, u, params, np.empty(x.size),
-                                                            np.empty(60), True)),
+                                                            np.empty(60), True, work)),
         "one TSM controller (rate loop)": (_controller_v, (omega, c, omega, omega, F, G, P, phi,
-                                                           tau_d, np.empty(9), np.empty(15))),
+                                                           tau_d, np.empty(9), np.empty(15),
+                                                           np.empty((12, 3)))),
         "plant_derivative (1)-(2)": (plant_derivative, (x[:6].copy(), u[:3].copy(),
-                                                        u[6:9].copy(), u[9:12].copy(), vehicle)),
-        "tsm_control (21)": (kernels.tsm_control, (F, G, omega, omega, c[6:], c[:3]) + law),
-        "observer_estimate (11)": (kernels.observer_estimate,
-                                   (c[:3], F, P[0], P[1], P[2], 5, 9, phi)),
-        "auxiliary_derivative (16)": (kernels.auxiliary_derivative,
-                                      (c[6:], G, omega, P[3], P[4], P[5], 5, 9, phi)),
-        "np.linalg.solve, 3x3": (np.linalg.solve, (G, omega)),
-        "odd_power (3 channels)": (kernels.odd_power, (omega, 5, 9)),
+                                                        u[6:9].copy(), u[9:12].copy(), vehicle,
+                                                        np.empty(6), np.empty((10, 3)))),
+        "tsm_control (21), 3x3 solve": (kernels.tsm_control, (G, omega, np.empty(3),
+                                                              np.empty((3, 3)))),
+        "odd_power, 3 channels": (_odd_power_channels, (omega, 5.0, 9.0)),
     }
     for name, (function, args) in parts.items():
         run = _looped(function)
         run(args, 1)
-        start = time.process_time()
-        run(args, n)
-        line(f"{name:40s} {(time.process_time() - start) / n * 1e9:8.0f} ns")
+        best = np.inf
+        for _ in range(repeats):
+            start = time.process_time()
+            run(args, n)
+            best = min(best, time.process_time() - start)
+        line(f"{name:40s} {best / n * 1e9:8.0f} ns")
 
 
 def main():

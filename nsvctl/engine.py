@@ -325,8 +325,10 @@ def _integrate(x, U, k0, k_last, dt, rk4, params, every, sel, rec, acc, mp, buff
     right-hand side's scratch).
 
     At each point k (input ``U[k - k0]``): outputs and f(x_k, u_k) from one
-    ``_rhs`` call, the metrics hook, the record ``rec[k // every] = w[sel]`` if
-    ``k % every == 0`` (w = [model outputs | u | x]), then a step unless
+    ``_rhs`` call, the metrics hook, the record ``rec[r - r0] = w[sel]`` of
+    record r = k // every if ``k % every == 0`` (w = [model outputs | u | x];
+    r0 = the first record at or after k0: ``rec`` holds this call's records,
+    time by time, for :func:`_flush_records`), then a step unless
     ``k == k_last``.  ``x`` is updated in place; nothing is allocated, and no
     reference counted (:func:`_unowned`), per step.
 
@@ -344,6 +346,7 @@ def _integrate(x, U, k0, k_last, dt, rk4, params, every, sel, rec, acc, mp, buff
                                                          buffers))
     w, scratch, k1, k2, k3, k4, x_new, work = buffers
     nx, nu, nmodel = x.size, U.shape[1], scratch.size
+    r0 = (k0 + every - 1) // every if every > 0 else 0
     for j in range(U.shape[0]):
         k = k0 + j
         u = U[j]
@@ -354,7 +357,7 @@ def _integrate(x, U, k0, k_last, dt, rk4, params, every, sel, rec, acc, mp, buff
             return j + 1, True
         _observe(acc, k * dt, w, mp, params)
         if every > 0 and k % every == 0:
-            r = k // every
+            r = k // every - r0
             for i in range(sel.size):
                 rec[r, i] = w[sel[i]]
         if k == k_last:
@@ -472,29 +475,54 @@ def _check_method(method):
         raise ValueError(f"method={method!r}: must be one of {METHODS}")
 
 
+@njit(**COMPILE)
+def _flush_records(chunk, out, k0, k1, every):
+    """Copy the records of grid points k0 <= k < k1 from ``chunk`` (time by time, as
+    :func:`_integrate` writes them) into ``out`` (signal by signal)."""
+    r0, r1 = (k0 + every - 1) // every, (k1 + every - 1) // every
+    for i in range(out.shape[0]):
+        for r in range(r1 - r0):
+            out[i, r0 + r] = chunk[r, i]
+
+
 def _run(integrate, loop, params, timepts, inputs, initial_state, method, nmodel, work):
     """One run of a compiled loop with the labels of ``loop``: `control.TimeResponseData`."""
     t, dt = _uniform_step(timepts)
-    U = _input_array(loop, inputs, t.size)
+    U = np.array(_input_array(loop, inputs, t.size))   # the response's own copy
     x = _initial_vector(loop, initial_state)
     ny, nx = loop.noutputs, loop.nstates
     sel = np.concatenate([np.arange(ny), nmodel + loop.ninputs + np.arange(nx)])
-    rec = np.empty((t.size, sel.size))                  # one row per time: written in order
+    rec, chunk = np.empty((sel.size, t.size)), np.empty((min(_CHUNK, t.size), sel.size))
     no_metrics = (np.zeros(0, dtype=np.int64), 0.0)
     buffers = _step_buffers(nx, loop.ninputs, nmodel, work)
-    done, diverged = integrate(x, np.ascontiguousarray(U.T), 0, t.size - 1, dt, method == "rk4",
-                               params, 1, sel, rec, np.zeros(0), no_metrics, buffers)
+    U_rows = np.ascontiguousarray(U.T)
+    k0, diverged = 0, False
+    while k0 < t.size and not diverged:
+        points, diverged = integrate(x, U_rows[k0:k0 + _CHUNK], k0, t.size - 1, dt,
+                                     method == "rk4", params, 1, sel, chunk, np.zeros(0),
+                                     no_metrics, buffers)
+        _flush_records(chunk, rec, k0, k0 + points, 1)
+        k0 += points
     if diverged:
-        raise SimulationDiverged(t[min(done, t.size - 1)], x, list(loop.state_labels))
-    return _response(loop, t, rec[:, :ny].T, rec[:, ny:].T, U, method)
+        raise SimulationDiverged(t[min(k0, t.size - 1)], x, list(loop.state_labels))
+    return _response(loop, t, rec[:ny], rec[ny:], U, method)
 
 
 def _response(loop, t, Y, X, U, method):
-    """`control.TimeResponseData` with the labels of ``loop``, as nsvctl.simulate makes it."""
-    return control.TimeResponseData(
-        t, Y, X, U, output_labels=loop.output_labels, state_labels=loop.state_labels,
-        input_labels=loop.input_labels, sysname=loop.name, plot_inputs=False,
-        title=f"fast engine, {method} fixed step dt={t[1] - t[0]:g} s: {loop.name}", params={})
+    """`control.TimeResponseData` with the labels of ``loop``, as nsvctl.simulate makes it.
+
+    It takes ``Y``, ``X``, ``U`` as its arrays (the documented attributes ``y``,
+    ``x``, ``u``), without the copy its constructor makes: the engine passes
+    arrays nothing else refers to, and at dt = 1e-4 s a copy of 30 s of the
+    cascade's 93 signals is 220 MB.
+    """
+    response = control.TimeResponseData(
+        t[:1], Y[:, :1], X[:, :1], U[:, :1], output_labels=loop.output_labels,
+        state_labels=loop.state_labels, input_labels=loop.input_labels, sysname=loop.name,
+        plot_inputs=False, params={},
+        title=f"fast engine, {method} fixed step dt={t[1] - t[0]:g} s: {loop.name}")
+    response.t, response.y, response.x, response.u = t, Y, X, U
+    return response
 
 
 def _cascade_params(gains, options, vehicle):
@@ -687,14 +715,17 @@ def _cascade_case(c, x, vehicle, nominal, slow, fast, command, slow_disturbance,
     signals = (_case_signal(command, c), _case_signal(slow_disturbance, c),
                _case_signal(fast_disturbance, c))
     U = np.empty((min(_CHUNK, nt), _CASCADE_INPUTS))
+    records = np.empty((U.shape[0], sel.size))
     buffers = _step_buffers(x.shape[1], _CASCADE_INPUTS, _CASCADE_MODEL,
                             np.empty((_CASCADE_WORK_ROWS, 3)))
     k0, failed = 0, False
     while k0 < nt and not failed:
         chunk = U[:min(_CHUNK, nt - k0)]
         _sinusoid_inputs(chunk, k0, dt, *signals)
-        points, failed = _integrate(x[c], chunk, k0, nt - 1, dt, rk4, params, every, sel, rec[c],
-                                    acc[c], mp, buffers)
+        points, failed = _integrate(x[c], chunk, k0, nt - 1, dt, rk4, params, every, sel,
+                                    records, acc[c], mp, buffers)
+        if every > 0:
+            _flush_records(records, rec[c], k0, k0 + points, every)
         k0 += points
     done[c], diverged[c] = k0, failed
 
@@ -884,8 +915,7 @@ class BatchResult:
         One array per recorded signal, cases × time (views into ``records``;
         NaN after a divergence).
     records : ndarray (N, len(signals), nrec)
-        All records in one block, signals in the order of ``signals`` (a
-        view of memory laid out case by case, then time by time).
+        All records in one block, signals in the order of ``signals``.
     metrics : dict of str to ndarray (N,)
         The keys and definitions of :func:`nsvctl.scenario.cascade_metrics`,
         accumulated over every step (not only the recorded ones); NaN and
@@ -1044,7 +1074,7 @@ def simulate_batch(batch, *, record_every=1, signals=None, metrics_only=False, m
                          "metrics_only=True")
     threads = _check_threads(threads)
     times = t[::record_every] if selected else t[:0]
-    rec = np.empty((len(batch), times.size, len(selected)))   # NaN-filled after a divergence
+    rec = np.empty((len(batch), len(selected), times.size))   # NaN-filled after a divergence
     acc = np.zeros((len(batch), _NACC if metrics else 0))
     if metrics:
         acc[:, _FINITE] = 1.0
@@ -1070,11 +1100,10 @@ def simulate_batch(batch, *, record_every=1, signals=None, metrics_only=False, m
             numba.set_num_threads(previous)
     wall = time.perf_counter() - start
     for c in np.flatnonzero(diverged):
-        rec[c, -(-done[c] // record_every):] = np.nan          # the records not reached
+        rec[c, :, -(-done[c] // record_every):] = np.nan       # the records not reached
     return BatchResult(
         time=times,
-        signals={name: rec[:, :, i] for i, name in enumerate(selected)},
-        records=rec.transpose(0, 2, 1),
+        signals={name: rec[:, i] for i, name in enumerate(selected)}, records=rec,
         metrics=_batch_metrics(acc, diverged) if metrics else {}, completed=~diverged,
         diverged_at=np.where(diverged, t[np.minimum(done, t.size - 1)], np.nan), final_state=x,
         state_labels=tuple(loop.state_labels), bytes_per_case=per_case, wall_time=wall,
