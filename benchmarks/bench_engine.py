@@ -220,7 +220,8 @@ def batch_throughput(n_cases=8):
 
 def _looped(function):
     """A compiled loop calling ``function(*args)`` n times, on views without memory owner
-    (as the engine's integrator passes them)."""
+    (as the engine's integrator passes them).  ``function`` must not be an inlined kernel
+    (numba inlines no call with ``*args``): the parts below wrap them."""
     @numba.njit(error_model="numpy")
     def run(args, n):
         args = _unowned(args)
@@ -240,6 +241,16 @@ def _rhs_dx(x, u, params, dx, y, full, work):
 @numba.njit(error_model="numpy")
 def _controller_v(x, c, yd, dyd, F, G, P, phi, tau_d, dc, y, work):
     return _tsm_controller(x, c, yd, dyd, F, G, None, False, P, phi, tau_d, dc, y, work)[0]
+
+
+@numba.njit(error_model="numpy")
+def _plant(x, moments, d_s, d_f, c, out, work):
+    return plant_derivative(x, moments, d_s, d_f, c, out, work)
+
+
+@numba.njit(error_model="numpy")
+def _law(G, law_sum, out, work):
+    return kernels.tsm_control(G, law_sum, out, work)
 
 
 @numba.njit(error_model="numpy")
@@ -269,11 +280,10 @@ def evaluation_cost(n=200_000, repeats=5):
         "one TSM controller (rate loop)": (_controller_v, (omega, c, omega, omega, F, G, P, phi,
                                                            tau_d, np.empty(9), np.empty(15),
                                                            np.empty((12, 3)))),
-        "plant_derivative (1)-(2)": (plant_derivative, (x[:6].copy(), u[:3].copy(),
+        "plant_derivative (1)-(2)": (_plant, (x[:6].copy(), u[:3].copy(),
                                                         u[6:9].copy(), u[9:12].copy(), vehicle,
                                                         np.empty(6), np.empty((10, 3)))),
-        "tsm_control (21), 3x3 solve": (kernels.tsm_control, (G, omega, np.empty(3),
-                                                              np.empty((3, 3)))),
+        "tsm_control (21), 3x3 solve": (_law, (G, omega, np.empty(3), np.empty((3, 3)))),
         "odd_power, 3 channels": (_odd_power_channels, (omega, 5.0, 9.0)),
     }
     for name, (function, args) in parts.items():

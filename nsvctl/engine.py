@@ -300,10 +300,10 @@ def _unowned(typingctx, value):
 
 @njit(**COMPILE)
 def _step_buffers(nx, nu, nmodel, work):
-    """Per-run buffers of :func:`_integrate`: w, outputs of RK4 stages, k1-k4, the next state,
-    and the right-hand side's ``work``."""
-    return (np.empty(nmodel + nu + nx), np.empty(nmodel), np.empty(nx), np.empty(nx),
-            np.empty(nx), np.empty(nx), np.empty(nx), work)
+    """Per-run buffers of :func:`_integrate`: w, outputs of RK4 stages, the stage derivatives
+    k1-k4, the next state, and the right-hand side's ``work``."""
+    return (np.empty(nmodel + nu + nx), np.empty(nmodel), np.empty((4, nx)), np.empty(nx),
+            work)
 
 
 @njit(**COMPILE)
@@ -344,39 +344,40 @@ def _integrate(x, U, k0, k_last, dt, rk4, params, every, sel, rec, acc, mp, buff
     """
     x, U, params, sel, rec, acc, mp, buffers = _unowned((x, U, params, sel, rec, acc, mp,
                                                          buffers))
-    w, scratch, k1, k2, k3, k4, x_new, work = buffers
+    w, scratch, K, x_new, work = buffers
     nx, nu, nmodel = x.size, U.shape[1], scratch.size
     r0 = (k0 + every - 1) // every if every > 0 else 0
     for j in range(U.shape[0]):
         k = k0 + j
         u = U[j]
         w[nmodel:nmodel + nu], w[nmodel + nu:] = u, x
-        try:
-            _rhs(x, u, params, k1, w[:nmodel], True, work)
-        except Exception:  # noqa: BLE001 (numba matches no narrower class)
-            return j + 1, True
-        _observe(acc, k * dt, w, mp, params)
-        if every > 0 and k % every == 0:
-            r = k // every - r0
-            for i in range(sel.size):
-                rec[r, i] = w[sel[i]]
-        if k == k_last:
-            return j + 1, False
-        if rk4:
-            for h, k_in, k_out in ((dt / 2, k1, k2), (dt / 2, k2, k3), (dt, k3, k4)):
+        for stage in range(4 if rk4 else 1):      # one call site of _rhs: it is inlined once
+            x_in, y = x, w[:nmodel]
+            if stage > 0:                          # RK4: x + h k_(stage) at h = dt/2, dt/2, dt
+                h = dt if stage == 3 else dt / 2
                 for i in range(nx):
-                    x_new[i] = x[i] + h * k_in[i]
+                    x_new[i] = x[i] + h * K[stage - 1, i]
                 if not _all_finite(x_new):
                     return j + 1, True
-                try:
-                    _rhs(x_new, u, params, k_out, scratch, False, work)
-                except Exception:  # noqa: BLE001
-                    return j + 1, True
+                x_in, y = x_new, scratch
+            try:
+                _rhs(x_in, u, params, K[stage], y, stage == 0, work)
+            except Exception:  # noqa: BLE001 (numba matches no narrower class)
+                return j + 1, True
+            if stage == 0:
+                _observe(acc, k * dt, w, mp, params)
+                if every > 0 and k % every == 0:
+                    r = k // every - r0
+                    for i in range(sel.size):
+                        rec[r, i] = w[sel[i]]
+                if k == k_last:
+                    return j + 1, False
+        if rk4:
             for i in range(nx):
-                x_new[i] = x[i] + dt / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
+                x_new[i] = x[i] + dt / 6 * (K[0, i] + 2 * K[1, i] + 2 * K[2, i] + K[3, i])
         else:
             for i in range(nx):
-                x_new[i] = x[i] + dt * k1[i]
+                x_new[i] = x[i] + dt * K[0, i]
         if not _all_finite(x_new):
             return j + 1, True
         x[:] = x_new
@@ -1034,8 +1035,8 @@ def simulate_batch(batch, *, record_every=1, signals=None, metrics_only=False, m
     -------
     BatchResult
         Records take ``bytes_per_case`` = 8 × (records × signals + 30) bytes
-        per case (:func:`batch_memory`); the compiled loop itself needs a few
-        hundred kB per thread (an input chunk of 2048 steps).
+        per case (:func:`batch_memory`); the compiled loop itself needs up to
+        1.7 MB per thread (an input and a record chunk of 2048 steps).
 
     Examples
     --------
