@@ -253,12 +253,6 @@ def _law(G, law_sum, out, work):
     return kernels.tsm_control(G, law_sum, out, work)
 
 
-@numba.njit(error_model="numpy")
-def _odd_power_channels(x, p, q):
-    return kernels.odd_power(x[0], p, q) + kernels.odd_power(x[1], p, q) + kernels.odd_power(
-        x[2], p, q), 0.0
-
-
 def evaluation_cost(n=200_000, repeats=5):
     line("== one evaluation of the cascade right-hand side and its parts, CPU ns per call "
          "(best of 5) ==")
@@ -284,7 +278,6 @@ def evaluation_cost(n=200_000, repeats=5):
                                                         u[6:9].copy(), u[9:12].copy(), vehicle,
                                                         np.empty(6), np.empty((10, 3)))),
         "tsm_control (21), 3x3 solve": (_law, (G, omega, np.empty(3), np.empty((3, 3)))),
-        "odd_power, 3 channels": (_odd_power_channels, (omega, 5.0, 9.0)),
     }
     for name, (function, args) in parts.items():
         run = _looped(function)

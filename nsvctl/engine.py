@@ -2,10 +2,12 @@
 
 The python-control interconnections of :mod:`nsvctl.loops` are the reference;
 this module runs the same loops as one numba-compiled right-hand side inside a
-compiled Euler/RK4 loop, 60-90 times faster per step on the §5 cascade
-(``docs/engine.md``).  Nothing here re-types an equation: the right-hand sides
-call the kernels of :mod:`nsvctl.kernels` and :mod:`nsvctl.plant`, the
-functions the blocks call.
+compiled Euler/RK4 loop, about 1000 times faster per step on the §5 cascade
+(under a microsecond per Euler step, ``docs/engine.md``).  Nothing here
+re-types an equation: the right-hand sides call the kernels of
+:mod:`nsvctl.kernels` and :mod:`nsvctl.plant`, the functions the blocks call,
+channel by channel and without allocating; the integrator passes them views
+that are not reference-counted (:func:`_unowned`).
 
 Semantics are those of :func:`nsvctl.simulate.simulate`: the input u_k at t_k
 is held over [t_k, t_k+1); the outputs y_k are computed from (x_k, u_k) at
