@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from nsvctl.params import CascadeOptions, GAIN_SETS, _check_positive, _check_finite
-from nsvctl.scenario import Scenario, cascade_metrics, tracking_metrics
+from nsvctl.scenario import Scenario, tracking_metrics
 from nsvctl.simulate import SimulationDiverged
 
 from .lqr import BASELINES, simulate_lqr

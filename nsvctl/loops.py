@@ -9,7 +9,7 @@ import control
 
 from . import blocks
 from .blocks import signal_names
-from .params import (LoopGains, CascadeGains, CascadeOptions, SaturationLimits, DELTA_READINGS,
+from .params import (LoopGains, CascadeOptions, SaturationLimits, DELTA_READINGS,
                      cascade_gains, _check_nonnegative)
 from .plant import (Vehicle, nsv_plant, slow_drift, slow_gain, fast_drift, fast_gain,
                     STATE_NAMES, MOMENT_NAMES, SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)

@@ -6,8 +6,6 @@
 import json
 import os
 
-import numpy as np
-
 from .params import CascadeOptions, GAIN_SETS, DELTA_READINGS
 from .scenario import Scenario
 from .simulate import SimulationDiverged

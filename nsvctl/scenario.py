@@ -8,7 +8,7 @@ disturbance D that the observers estimate; :func:`cascade_metrics` computes the
 metrics of the paper study.  Running it lives in :mod:`nsvctl.study`.
 """
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 from numba import njit

@@ -2,11 +2,9 @@
 
 import pathlib
 import re
-import runpy
 import subprocess
 import sys
 
-import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 

@@ -1,7 +1,6 @@
 """The §5 paper scenario: the claims of the core issue, files, CLI, validation."""
 
 import csv
-import os
 
 import numpy as np
 import pytest
