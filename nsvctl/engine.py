@@ -117,7 +117,7 @@ def loop_array(gains, limits, n):
 _CONTROLLER_ROWS = 9
 
 
-def controller_work_rows(n):
+def _controller_work_rows(n):
     """Rows of n floats of scratch that one TSM controller needs (:func:`_tsm_controller`)."""
     return _CONTROLLER_ROWS + n
 
@@ -152,7 +152,7 @@ def _tsm_controller(x, c, yd, dyd, F, G, u_measured, measured, P, phi, tau_d, dc
         Written: derivative of ``c``.
     y : ndarray (5n,)
         Written: the outputs ``z, D̂, D̂_raw, ξ, s``.
-    work : ndarray (controller_work_rows(n), n)
+    work : ndarray (_controller_work_rows(n), n)
         Scratch.
 
     Returns
@@ -250,7 +250,7 @@ def _cascade_rhs(x, u, params, dx, y, full, work):
 def _tsm_rhs(F, G, plant_F, plant_G):
     """The §3 loop around plant (6) for the user's compiled F, G (a closure: not cached).
 
-    ``work`` is (controller_work_rows(n) + 1, n).
+    ``work`` is (_controller_work_rows(n) + 1, n).
     """
 
     @njit(error_model=COMPILE["error_model"], inline="always")
@@ -646,7 +646,7 @@ def simulate_tsm_loop(F, G, n, gains, limits, timepts, inputs=0.0, initial_state
         _check_jitted(name, f, x0[:n].copy(), shape)
     params = (loop_array(gains, limits, n), float(phi), float(tau_d), delta == "measured")
     return _run(_tsm_integrator(F, G, plant_F, plant_G), loop, params, timepts, inputs, x0,
-                method, loop.noutputs, np.empty((controller_work_rows(n) + 1, n)))
+                method, loop.noutputs, np.empty((_controller_work_rows(n) + 1, n)))
 
 
 # ---------------------------------------------------------------- batches of cascade runs
