@@ -54,8 +54,7 @@ from .compiled import COMPILE, drop_stale_cache
 from .kernels import (observer_injection, observer_estimate, observer_state_derivative,
                       auxiliary_damping, auxiliary_derivative, sliding_variable, tsm_law_sum,
                       tsm_control, saturate, first_order_filter_derivative, sinusoid_value,
-                      sinusoid_rate,
-                      affine_derivative, model_residual, matvec, row_norms)
+                      sinusoid_rate, affine_derivative, model_residual, matvec, row_norms)
 from .plant import (AeroConstants, Vehicle, attitude_trig, plant_derivative, slow_drift,
                     slow_gain, fast_drift, fast_gain, MOMENT_NAMES, PLANT_WORK_ROWS)
 from .params import LoopGains, CascadeGains, CascadeOptions, cascade_gains, _check_finite
@@ -113,7 +112,7 @@ def loop_array(gains, limits, n):
 
 # ---------------------------------------------------------------- compiled right-hand sides
 
-#: Rows (of n floats) of the work array of one :func:`_tsm_controller`, before its n × n solve rows.
+#: Rows (of n floats) of one :func:`_tsm_controller`'s work array, before its n × n solve rows.
 _CONTROLLER_ROWS = 9
 
 

@@ -12,15 +12,17 @@ Two kinds of kernel:
   blocks call them) or floats (one channel, as the compiled engine calls them
   in a loop over channels, without allocating anything);
 * **matrix** kernels (:func:`matvec`, :func:`row_norms`, :func:`linear_solve`,
-  :func:`tsm_control`, :func:`sinusoid_value`, :func:`sinusoid_rate`) take an optional ``out`` (and
-  ``work``) array to write into; without them they return new arrays.
+  :func:`tsm_control`, :func:`sinusoid_value`, :func:`sinusoid_rate`) take an
+  optional ``out`` (and ``work``) array to write into; without them they
+  return new arrays.
 
 An equation that needs a product G(x) u takes the product as an argument
 (``Gu``, ``G_delta_u``), so that the caller forms it once with :func:`matvec`.
 
-The kernels are compiled with numba (:data:`nsvctl.compiled.COMPILE`; the small ones are
-inlined into compiled callers).  They take floats and float arrays only.  Set ``NUMBA_DISABLE_JIT=1`` to run them as
-plain Python (e.g. for debugging).
+The kernels are compiled with numba (:data:`nsvctl.compiled.COMPILE`; the
+small ones are inlined into compiled callers).  They take floats and float
+arrays only.  Set ``NUMBA_DISABLE_JIT=1`` to run them as plain Python (e.g. for
+debugging).
 """
 
 import numpy as np
@@ -185,11 +187,15 @@ def linear_solve(A, b, out=None, work=None):
 
     Raises
     ------
+    ValueError
+        If A is not square or b does not fit it.
     numpy.linalg.LinAlgError
         If A or b has a non-finite entry (as numpy's ``solve`` under numba),
         or a pivot is exactly zero (A singular).
     """
     n = A.shape[0]
+    if A.shape[1] != n or b.size != n:
+        raise ValueError("linear_solve: A must be square (n, n) and b of size n")
     if out is None:
         out = np.empty(n)
     if work is None:

@@ -187,3 +187,7 @@ def test_linear_solve_refuses_a_singular_or_non_finite_system():
         kernels.linear_solve(np.array([[1.0, np.inf], [2.0, 4.0]]), np.ones(2))
     with pytest.raises(np.linalg.LinAlgError, match="right-hand side has a non-finite"):
         kernels.tsm_control(np.eye(2), np.array([1.0, np.nan]))
+    with pytest.raises(ValueError, match="square"):
+        kernels.linear_solve(np.ones((2, 3)), np.ones(2))
+    with pytest.raises(ValueError, match="size n"):
+        kernels.linear_solve(np.eye(2), np.ones(3))
