@@ -1,6 +1,6 @@
 """Finite-time bounds of Lemma 1 checked against simulation.
 
-The constants (α, λ, γ) of each block come from :mod:`analysis.lemma1` (the
+The constants (α, λ, γ) of each block come from :mod:`nsvctl.analysis.lemma1` (the
 paper's proofs derived again); this module takes a simulation, measures each
 block's Lyapunov function per channel, and compares it with the bound.
 
@@ -556,7 +556,7 @@ def add_cli(subparsers):
     p = subparsers.add_parser(
         "bounds", help="check the finite-time bounds of Lemma 1 on the §5 scenario",
         description="Simulate the §5 cascade with both observers started off their surface "
-        "and check, per block and channel, V(t) against the Lemma-1 bound (analysis.bounds).")
+        "and check, per block and channel, V(t) against the Lemma-1 bound (nsvctl.analysis.bounds).")
     p.add_argument("--gains", default="tuned", choices=sorted(GAIN_SETS))
     p.add_argument("--delta", default="saturation", choices=DELTA_READINGS,
                    help="Δω reading of (31); (23) is exact only with 'measured' (default: %(default)s)")

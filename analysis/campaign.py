@@ -6,7 +6,7 @@ master seed and the pass/fail criteria; it loads from TOML (or YAML).  Case
 (built directly as ``SeedSequence(seed, spawn_key=(i,))``), so any case
 reproduces alone, in any process, from its index: :func:`case_parameters`
 gives its parameters and :func:`run_case` its metrics.  Executing many cases
-lives in :mod:`analysis.executors`, the summary in :mod:`analysis.campaign_report`.
+lives in :mod:`nsvctl.analysis.executors`, the summary in :mod:`nsvctl.analysis.campaign_report`.
 """
 
 from dataclasses import dataclass, field, fields
@@ -27,7 +27,7 @@ __all__ = ["Distribution", "Criteria", "Campaign", "load_campaign", "case_seed",
 
 #: Controllers a campaign can fly.  ``"tsm"`` runs on the compiled batch engine
 #: (:func:`nsvctl.engine.simulate_batch`, metrics accumulated in the loop); the
-#: LQR baselines of :mod:`analysis.lqr` on the block path.
+#: LQR baselines of :mod:`nsvctl.analysis.lqr` on the block path.
 CONTROLLERS = ("tsm",) + tuple(BASELINES)
 
 

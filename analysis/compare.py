@@ -1,7 +1,7 @@
 """TSM against the LQR baselines on the same scenarios: metrics, tables, plots, CLI.
 
 :func:`compare` runs every controller of :data:`CONTROLLERS` (the TSM cascade
-with the ``tuned`` gains, and the baselines of :data:`analysis.lqr.BASELINES`)
+with the ``tuned`` gains, and the baselines of :data:`nsvctl.analysis.lqr.BASELINES`)
 on every scenario of :func:`comparison_scenarios`, and collects
 :func:`run_metrics` per run.  ``nsvctl compare`` on the command line writes
 the table (CSV and Markdown) and one overlay figure per scenario.
@@ -64,7 +64,7 @@ def _controller_name(controller):
         return controller.name
     if controller not in CONTROLLERS:
         raise ValueError(f"controller={controller!r}: must be one of {CONTROLLERS} "
-                         "or an analysis.lqr.LQRBaseline")
+                         "or an nsvctl.analysis.lqr.LQRBaseline")
     return controller
 
 
@@ -73,10 +73,10 @@ def simulate_controller(controller, scenario, options=None, *, engine=None):
 
     Parameters
     ----------
-    controller : str or analysis.lqr.LQRBaseline
+    controller : str or nsvctl.analysis.lqr.LQRBaseline
         ``"tsm"`` (:func:`nsvctl.study.simulate_cascade`, ``tuned`` gains), a
-        key of :data:`analysis.lqr.BASELINES`, or any LQR baseline
-        (:func:`analysis.lqr.simulate_lqr`).
+        key of :data:`nsvctl.analysis.lqr.BASELINES`, or any LQR baseline
+        (:func:`nsvctl.analysis.lqr.simulate_lqr`).
     scenario : nsvctl.scenario.Scenario
     options : nsvctl.CascadeOptions, optional
     engine : str, optional
@@ -179,7 +179,7 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
     ----------
     scenarios : dict of str to Scenario, optional
         Default :func:`comparison_scenarios` (30 s).
-    controllers : sequence of (str or analysis.lqr.LQRBaseline)
+    controllers : sequence of (str or nsvctl.analysis.lqr.LQRBaseline)
         Names from :data:`CONTROLLERS`, or LQR baselines to try (their
         ``name`` labels the rows).
     options : nsvctl.CascadeOptions, optional

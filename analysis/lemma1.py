@@ -12,7 +12,7 @@ and the tests check each derivation numerically.
 * :class:`Lemma1Constants`, :class:`BlockConstants`, :class:`LoopConstants`,
   :func:`loop_constants`, :func:`whole_loop_constants`: the mapping as data.
 
-Checking simulations against these bounds lives in :mod:`analysis.bounds`.
+Checking simulations against these bounds lives in :mod:`nsvctl.analysis.bounds`.
 """
 
 from dataclasses import dataclass

@@ -60,7 +60,7 @@ def linearize_trim(point, *, step=1e-5, options=None, name="nsv_linear"):
         trim); C = I, D = 0.
     """
     if not isinstance(point, TrimPoint):
-        raise ValueError(f"point={point!r}: must be an analysis.trim.TrimPoint")
+        raise ValueError(f"point={point!r}: must be an nsvctl.analysis.trim.TrimPoint")
     _check_positive("step", step)
     options = resolve("options", options, CascadeOptions)
     plant = nsv_plant(point.vehicle)

@@ -97,7 +97,7 @@ class LQRDesign:
 
     Attributes
     ----------
-    model : analysis.linear.LinearModel
+    model : nsvctl.analysis.linear.LinearModel
         The nominal linear model (trim and A, B).
     weights : BrysonWeights
     Q, R : ndarray
@@ -127,7 +127,7 @@ def design_lqr(weights=None, model=None, options=None):
     ----------
     weights : BrysonWeights, optional
         Default ``BrysonWeights()``.
-    model : analysis.linear.LinearModel, optional
+    model : nsvctl.analysis.linear.LinearModel, optional
         Default: the nominal vehicle trimmed at the §5 commands' means
         (α = 0, β = 2°, μ = 5°); the controller knows only the nominal model.
     options : nsvctl.CascadeOptions, optional
@@ -144,7 +144,7 @@ def design_lqr(weights=None, model=None, options=None):
     model = linear_models(vehicles={"nominal": Vehicle()}, options=options)["nominal"] \
         if model is None else model
     if not isinstance(model, LinearModel):
-        raise ValueError(f"model={model!r}: must be an analysis.linear.LinearModel")
+        raise ValueError(f"model={model!r}: must be an nsvctl.analysis.linear.LinearModel")
     # Solve the Riccati equation in Bryson units (x = S x̃, u = M ũ: Q̃ = I, R̃ = I); in
     # SI, B ~ 1e-7 and R ~ 1e-12 make scipy's CARE solver fail as ill-conditioned.
     S, M = weights.sizes(options.moment_limits)

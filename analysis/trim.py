@@ -136,7 +136,7 @@ def trim(vehicle=None, alpha=None, beta=0.0, mu=0.0, *, options=None):
     Examples
     --------
     >>> import numpy as np
-    >>> from analysis.trim import trim
+    >>> from nsvctl.analysis.trim import trim
     >>> level = trim()
     >>> round(float(np.degrees(level.state[0])), 3), float(np.max(np.abs(level.moments)))
     (2.244, 0.0)

@@ -13,9 +13,9 @@ import os
 import tempfile
 import time
 
-from analysis.campaign import load_campaign
-from analysis.executors import run_campaign
-from analysis.campaign_report import summarize, format_summary
+from nsvctl.analysis.campaign import load_campaign
+from nsvctl.analysis.executors import run_campaign
+from nsvctl.analysis.campaign_report import summarize, format_summary
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

@@ -4,13 +4,13 @@ Runs, with exact sign() (phi = 0) and the unfiltered D̂ (tau_d = 0, the only
 setting in which (22) → (23) holds, see ``docs/bounds.md``):
 
 1. the §5 NSV scenario with both observers started off their surface
-   (``analysis.bounds.simulate_observer_transient``), for the two Δω readings
+   (``nsvctl.analysis.bounds.simulate_observer_transient``), for the two Δω readings
    of (31), and once more with the default D̂ filter (tau_d = 0.02 s) to show
    what the filter does to the s bounds;
 2. :func:`nsvctl.tsm_loop` on a 3-state nonlinear system with a model error,
    an additive disturbance and input saturation.
 
-For each it prints the Markdown table of ``analysis.bounds.check_bounds`` and
+For each it prints the Markdown table of ``nsvctl.analysis.bounds.check_bounds`` and
 writes the plot of V(t) against the envelopes::
 
     python examples/bounds_study.py --out docs/img          # the figures of docs/bounds.md
@@ -27,7 +27,7 @@ import numpy as np
 
 import nsvctl
 from nsvctl.scenario import Scenario
-from analysis import bounds
+from nsvctl.analysis import bounds
 
 # ẋ = F(x) + G(x) u + D with D = ΔF(x) + d(t): three states, cubic and bilinear couplings.
 F = lambda x: np.array([x[1] - x[0] ** 3 / 3, x[2] - np.sin(x[0]), -0.5 * x[2] + x[0] * x[1]])  # noqa: E731

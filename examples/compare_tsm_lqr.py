@@ -1,8 +1,8 @@
 """TSM (tuned gains) against the two LQR baselines on the comparison scenarios.
 
 Prints the linear models and the LQR designs the baselines rest on, runs
-:func:`analysis.compare.compare` on the five scenarios of
-:func:`analysis.compare.comparison_scenarios`, prints the table and writes
+:func:`nsvctl.analysis.compare.compare` on the five scenarios of
+:func:`nsvctl.analysis.compare.comparison_scenarios`, prints the table and writes
 ``comparison.csv``, ``comparison.md`` and one overlay figure per scenario
 (what ``nsvctl compare`` does, plus the design printout).
 
@@ -11,9 +11,9 @@ Run: ``python examples/compare_tsm_lqr.py [--T 30] [--t-skip 5] [--out compare-o
 
 import argparse
 
-from analysis.compare import compare, comparison_scenarios, format_table, save_comparison
-from analysis.linear import linear_models
-from analysis.lqr import BASELINES, design_lqr
+from nsvctl.analysis.compare import compare, comparison_scenarios, format_table, save_comparison
+from nsvctl.analysis.linear import linear_models
+from nsvctl.analysis.lqr import BASELINES, design_lqr
 
 parser = argparse.ArgumentParser(description="TSM against the LQR baselines")
 parser.add_argument("--T", type=float, default=30.0, help="horizon (s)")

@@ -11,9 +11,9 @@ import sys
 
 COMMAND_MODULES = [
     "nsvctl.paper",
-    "analysis.bounds",
-    "analysis.campaign_cli",
-    "analysis.compare",
+    "nsvctl.analysis.bounds",
+    "nsvctl.analysis.campaign_cli",
+    "nsvctl.analysis.compare",
 ]
 
 

@@ -1,4 +1,4 @@
-"""analysis.bounds: Lemma 1, the gain → (α, λ, γ) mapping, and the check against simulations.
+"""nsvctl.analysis.bounds: Lemma 1, the gain → (α, λ, γ) mapping, and the check against simulations.
 
 Expected values come from independent computations: the settling time of the
 comparison system by quadrature of ∫ dV/(αV + λV^γ), trajectories by solve_ivp
@@ -21,8 +21,8 @@ from nsvctl.cli import COMMAND_MODULES, main
 from nsvctl.plant import Vehicle, slow_drift, slow_gain
 from nsvctl.scenario import Scenario
 from nsvctl.study import run_scenario
-from analysis import bounds, lemma1
-from analysis.lemma1 import Lemma1Constants, settling_time, envelope
+from nsvctl.analysis import bounds, lemma1
+from nsvctl.analysis.lemma1 import Lemma1Constants, settling_time, envelope
 
 EXPONENTS = [(1, 3), (3, 5), (5, 9), (7, 9), (1, 7), (5, 7)]
 
@@ -516,7 +516,7 @@ def test_loop_signals_validate_shapes(generic_run):
 # --- command line ---------------------------------------------------------------------------------
 
 def test_cli_bounds_runs_and_reports(capsys):
-    assert "analysis.bounds" in COMMAND_MODULES
+    assert "nsvctl.analysis.bounds" in COMMAND_MODULES
     assert main(["bounds", "--T", "0.2", "--delta", "measured", "--markdown"]) == 0
     out = capsys.readouterr().out
     assert "| slow | observer | 0 |" in out and "| fast | whole (26) | all |" in out

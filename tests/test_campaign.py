@@ -11,10 +11,10 @@ import time
 import numpy as np
 import pytest
 
-from analysis.campaign import (Campaign, Distribution, load_campaign, case_parameters,
+from nsvctl.analysis.campaign import (Campaign, Distribution, load_campaign, case_parameters,
                                evaluate_case, wilson_interval, configure_case)
-from analysis.executors import run_campaign, read_journal, journal_path
-from analysis.campaign_report import summarize, format_summary, campaign_figures
+from nsvctl.analysis.executors import run_campaign, read_journal, journal_path
+from nsvctl.analysis.campaign_report import summarize, format_summary, campaign_figures
 
 SMALL = dict(name="small", cases=8, seed=11, batch_size=2,
              scenario={"T": 6.0, "dt": 2e-3},

@@ -22,3 +22,17 @@ def test_assemble_by_hand_example_runs():
     out = subprocess.run([sys.executable, str(ROOT / "examples" / "assemble_by_hand.py")],
                          capture_output=True, text=True, check=True).stdout
     assert "max tracking error" in out
+
+
+def test_analysis_docstring_examples_run():
+    """The doctests of nsvctl.analysis (installed from the top-level analysis/ folder)."""
+    import doctest
+    import importlib
+    import pkgutil
+
+    import nsvctl.analysis
+    failed = 0
+    for info in pkgutil.iter_modules(nsvctl.analysis.__path__):
+        module = importlib.import_module(f"nsvctl.analysis.{info.name}")
+        failed += doctest.testmod(module, optionflags=doctest.ELLIPSIS).failed
+    assert failed == 0

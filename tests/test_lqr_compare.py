@@ -1,4 +1,4 @@
-"""LQR baselines (analysis.lqr) and the TSM-vs-LQR comparison (analysis.compare)."""
+"""LQR baselines (nsvctl.analysis.lqr) and the TSM-vs-LQR comparison (nsvctl.analysis.compare)."""
 
 import pathlib
 import subprocess
@@ -13,8 +13,8 @@ import nsvctl
 from nsvctl.scenario import Scenario
 from nsvctl.simulate import SimulationDiverged
 
-from analysis import compare as cmp
-from analysis.lqr import (BASELINES, BrysonWeights, LQRBaseline, design_lqr, lqr_controller,
+from nsvctl.analysis import compare as cmp
+from nsvctl.analysis.lqr import (BASELINES, BrysonWeights, LQRBaseline, design_lqr, lqr_controller,
                           lqr_loop, lqr_reference, simulate_lqr)
 
 OPTIONS = nsvctl.CascadeOptions()

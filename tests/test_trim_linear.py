@@ -1,4 +1,4 @@
-"""Trim and linearization of the NSV plant (analysis.trim, analysis.linear)."""
+"""Trim and linearization of the NSV plant (nsvctl.analysis.trim, nsvctl.analysis.linear)."""
 
 import numpy as np
 import pytest
@@ -6,8 +6,8 @@ import pytest
 import nsvctl
 from nsvctl.plant import plant_derivative
 
-from analysis.trim import trim, TrimPoint
-from analysis.linear import linearize_trim, linear_models, controllability, VEHICLE_CASES
+from nsvctl.analysis.trim import trim, TrimPoint
+from nsvctl.analysis.linear import linearize_trim, linear_models, controllability, VEHICLE_CASES
 
 VEHICLES = [nsvctl.Vehicle(), nsvctl.Vehicle(eps_F=-0.1, eps_M=-0.1),
             nsvctl.Vehicle(eps_F=0.1, eps_M=0.1)]
