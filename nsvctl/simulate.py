@@ -2,13 +2,15 @@
 
 Sliding-mode loops switch sign() every step once on the sliding surface; the
 adaptive solvers behind `control.input_output_response` then shrink their step
-to nothing (``shared/design/python_control_notes.md``).  This module offers two
-ways to integrate with a fixed step:
+to nothing.  This module offers two ways to integrate with a fixed step:
 
 * :func:`simulate`: explicit Euler or classical RK4 with zero-order-hold
   inputs (the input at t_k is held over [t_k, t_k+1)), returning
-  `control.TimeResponseData` with the system's signal names.  It stops with
-  :class:`SimulationDiverged` (time and state) if the state becomes non-finite.
+  `control.TimeResponseData` with the system's signal names.  A system whose
+  blocks are all compiled (:mod:`nsvctl.system`) runs as one compiled
+  right-hand side (:mod:`nsvctl.codegen`); any other runs on python-control's
+  own evaluation.  Both stop with :class:`SimulationDiverged` (time, state and
+  the states that left the bound).
 * :class:`FixedStepRK4` and :class:`FixedStepEuler`: `scipy.integrate.OdeSolver`
   classes, to stay inside python-control's own API::
 
@@ -22,23 +24,16 @@ import numpy as np
 import control
 from scipy.integrate import OdeSolver, DenseOutput
 
+from . import codegen
+from .integrate import SimulationDiverged, MAX_STATE, Recording, run, diverged, response
 from .progress import progress_bar
+from .system import CompiledSystem
 
 __all__ = ["simulate", "SimulationDiverged", "FixedStepRK4", "FixedStepEuler",
-           "METHODS", "time_grid"]
+           "METHODS", "ENGINES", "time_grid", "system_params", "MAX_STATE"]
 
 METHODS = ("euler", "rk4")
-
-
-class SimulationDiverged(FloatingPointError):
-    """The state became non-finite: carries the time ``t`` and the last finite ``state``."""
-
-    def __init__(self, t, state, labels=None):
-        self.t, self.state, self.labels = float(t), np.asarray(state), labels
-        bad = np.flatnonzero(~np.isfinite(self.state)) if self.state.size else []
-        names = [labels[i] for i in bad] if labels else list(bad)
-        super().__init__(f"simulation diverged at t = {self.t:.6g} s: non-finite state "
-                         f"{names}; state = {dict(zip(labels or range(len(state)), np.round(self.state, 6)))}")
+ENGINES = ("auto", "compiled", "blocks")
 
 
 def time_grid(T, dt):
@@ -59,27 +54,78 @@ def _uniform_step(timepts):
         raise ValueError(f"timepts: must be a 1-D array of at least 2 times, got shape {t.shape}")
     steps = np.diff(t)
     dt = steps.mean()
-    if dt <= 0 or np.max(np.abs(steps - dt)) > 1e-9 * max(1.0, abs(t[-1])):
-        raise ValueError("timepts: must be uniformly spaced and increasing (a fixed step)")
+    if not np.all(np.isfinite(t)) or dt <= 0 or \
+            np.max(np.abs(steps - dt)) > 1e-9 * max(1.0, abs(t[-1])):
+        raise ValueError("timepts: must be finite, uniformly spaced and increasing (a fixed step)")
     return t, dt
 
 
 def _input_array(sys, inputs, nt):
     U = np.asarray(inputs, dtype=float)
     if U.ndim == 0:
-        return np.full((sys.ninputs, nt), float(U))
-    if U.ndim == 1 and sys.ninputs == 1 and U.size == nt:
-        return U.reshape(1, nt)
-    if U.ndim == 1 and U.size == sys.ninputs:
-        return np.repeat(U.reshape(-1, 1), nt, axis=1)
-    if U.shape != (sys.ninputs, nt):
+        U = np.full((sys.ninputs, nt), float(U))
+    elif U.ndim == 1 and sys.ninputs == 1 and U.size == nt:
+        U = U.reshape(1, nt)
+    elif U.ndim == 1 and U.size == sys.ninputs:
+        U = np.repeat(U.reshape(-1, 1), nt, axis=1)
+    elif U.shape != (sys.ninputs, nt):
         raise ValueError(f"inputs: shape {U.shape} does not fit {sys.ninputs} inputs "
                          f"({', '.join(sys.input_labels)}) at {nt} time points")
+    if not np.all(np.isfinite(U)):
+        raise ValueError("inputs: must be finite (found NaN or inf)")
     return U
 
 
+def _initial_state(sys, initial_state):
+    x = np.asarray(initial_state, dtype=float)
+    x = np.full(sys.nstates, float(x)) if x.ndim == 0 else x.copy()
+    if x.shape != (sys.nstates,):
+        raise ValueError(f"initial_state: shape {x.shape}, the system has {sys.nstates} states "
+                         f"({', '.join(sys.state_labels)})")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"initial_state={x!r}: must be finite")
+    return x
+
+
+def _leaves(sys):
+    if isinstance(sys, control.InterconnectedSystem):
+        return [leaf for sub in sys.syslist for leaf in _leaves(sub)]
+    return [sys]
+
+
+def system_params(sys, params=None):
+    """The parameters a run of ``sys`` uses: the defaults of every block, updated by ``params``.
+
+    Keys are ``"<block>.<param>"`` for compiled blocks (and python-control's
+    own names for other blocks).
+
+    Raises
+    ------
+    ValueError
+        A key that no block has (naming it and the known keys), or a bad value.
+    """
+    params = {} if params is None else params
+    if not isinstance(params, dict):
+        raise ValueError(f"params={params!r}: must be a dict {{'<block>.<param>': value}}")
+    known = {}
+    for leaf in _leaves(sys):
+        known.update(leaf.params)
+    known.update(getattr(sys, "params", {}) if not isinstance(sys, CompiledSystem) else {})
+    unknown = [k for k in params if k not in known]
+    if unknown:
+        raise ValueError(f"params: unknown key(s) {unknown}; the parameters of {sys.name!r} "
+                         f"are {sorted(known)}")
+    for leaf in _leaves(sys):
+        if isinstance(leaf, CompiledSystem):
+            leaf.param_vector(params)                    # shape and value checks
+    used = {**known, **params}
+    return {k: (float(v) if np.ndim(v) == 0 else np.array(v, dtype=float))
+            for k, v in used.items()}
+
+
 def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method="rk4", params=None,
-             progress=False):
+             engine="auto", record_every=1, signals=None, max_bytes=2 ** 31,
+             max_state=MAX_STATE, progress=False):
     """Simulate a `NonlinearIOSystem` (or an interconnection) with a fixed step.
 
     Parameters
@@ -96,19 +142,35 @@ def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method="rk4", param
     method : {"rk4", "euler"}
         Classical 4th-order Runge-Kutta or explicit Euler.
     params : dict, optional
-        Passed to the system's functions (nsvctl blocks bind their own gains).
+        ``{"<block>.<param>": value}``: parameters of compiled blocks by block
+        name (python-control's flat names for other blocks).  An unknown key
+        raises.  The response's ``params`` records every value used.
+    engine : {"auto", "compiled", "blocks"}
+        ``"compiled"``: one fused compiled right-hand side (every block must
+        be compiled; the error names the one that is not); ``"blocks"``:
+        python-control's evaluation of the interconnection; ``"auto"``
+        (default): compiled when every block is.
+    record_every : int
+        Keep every k-th time point (the step is still ``timepts``'s).
+    signals : sequence of str, optional
+        Output, input and state labels to keep (default: all).
+    max_bytes : float
+        Refuse, before running, a run whose records would take more memory.
+    max_state : float
+        A state with ``|x| > max_state`` (or non-finite) is a divergence.
     progress : bool
-        Show a progress bar (tqdm).
+        Show a progress bar (python-control path).
 
     Returns
     -------
     control.TimeResponseData
-        Time, outputs, states and inputs with the system's labels.
+        Time, outputs, states and inputs (those kept) with the system's labels.
 
     Raises
     ------
     SimulationDiverged
-        When the state becomes non-finite (time and state in the message).
+        With the time, the last state inside the bound and the states that
+        left it.
 
     Examples
     --------
@@ -124,45 +186,66 @@ def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method="rk4", param
         raise ValueError(f"sys={sys.name!r}: must be continuous-time (dt=0), got dt={sys.dt}")
     if method not in METHODS:
         raise ValueError(f"method={method!r}: must be one of {METHODS}")
+    if engine not in ENGINES:
+        raise ValueError(f"engine={engine!r}: must be one of {ENGINES}")
+    if not (isinstance(max_state, (int, float, np.number)) and max_state > 0):
+        raise ValueError(f"max_state={max_state!r}: must be a number > 0")
     t, dt = _uniform_step(timepts)
+    U = _input_array(sys, inputs, t.size)
+    x0 = _initial_state(sys, initial_state)
+    used = system_params(sys, params)
+    recording = Recording(record_every, signals, max_bytes)
+    reason = codegen.why_not_compilable(sys)
+    if engine == "compiled" and reason:
+        raise ValueError(f"engine='compiled': {sys.name!r} cannot be compiled: {reason}")
+    if engine != "blocks" and reason is None:
+        loop = codegen.compile_system(sys)
+        return run(loop, t, U, x0, method, loop.param_vector(params), recording, max_state,
+                   used)
+    names, sel = recording.select(sys)
+    recording.check_memory(t.size, len(names))
+    return _simulate_blocks(sys, t, dt, U, x0, method, params, used, recording, names, sel,
+                            max_state, progress)
+
+
+def _simulate_blocks(sys, t, dt, U, x, method, params, used, recording, names, sel, max_state,
+                     progress):
+    """The python-control path of :func:`simulate`."""
     nt = t.size
-    U = _input_array(sys, inputs, nt)
-    x = np.asarray(initial_state, dtype=float)
-    x = np.full(sys.nstates, float(x)) if x.ndim == 0 else x.copy()
-    if x.shape != (sys.nstates,):
-        raise ValueError(f"initial_state: shape {x.shape}, the system has {sys.nstates} states")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"initial_state={x!r}: must be finite")
-    params = {} if params is None else params
     f = lambda tk, xk, uk: np.asarray(sys._rhs(tk, xk, uk), dtype=float)  # noqa: E731
-    sys._update_params(params)
-    X = np.empty((sys.nstates, nt))
-    Y = np.empty((sys.noutputs, nt))
+    sys._update_params(params or {})
+    every = recording.record_every
+    times = t[::every]
+    rec = np.empty((len(names), times.size))
     bar = progress_bar(nt - 1, progress, f"simulate {sys.name}", "step")
+    labels = list(sys.state_labels)
     for k in range(nt):
         uk = U[:, k]
-        X[:, k] = x
-        Y[:, k] = sys._out(t[k], x, uk)
+        if k % every == 0:
+            w = np.concatenate([np.asarray(sys._out(t[k], x, uk), dtype=float), uk, x])
+            rec[:, k // every] = w[sel]
         if k == nt - 1:
             break
-        if method == "euler":
-            x = x + dt * f(t[k], x, uk)
-        else:
-            k1 = f(t[k], x, uk)
-            k2 = f(t[k] + dt / 2, x + dt / 2 * k1, uk)
-            k3 = f(t[k] + dt / 2, x + dt / 2 * k2, uk)
-            k4 = f(t[k] + dt, x + dt * k3, uk)
-            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if not np.all(np.isfinite(x)):
+        try:
+            if method == "euler":
+                x_new = x + dt * f(t[k], x, uk)
+            else:
+                k1 = f(t[k], x, uk)
+                k2 = f(t[k] + dt / 2, x + dt / 2 * k1, uk)
+                k3 = f(t[k] + dt / 2, x + dt / 2 * k2, uk)
+                k4 = f(t[k] + dt, x + dt * k3, uk)
+                x_new = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        except (np.linalg.LinAlgError, FloatingPointError):
             bar.close()
-            raise SimulationDiverged(t[k + 1], X[:, k], list(sys.state_labels))
+            raise diverged(t[k + 1], x, x, labels, 2, max_state) from None
+        if not np.all(np.abs(x_new) <= max_state):
+            bar.close()
+            raise diverged(t[k + 1], x, x_new, labels, 1, max_state)
+        x = x_new
         if k % 1000 == 999:
             bar.update(1000)
     bar.close()
-    return control.TimeResponseData(
-        t, Y, X, U, output_labels=sys.output_labels, state_labels=sys.state_labels,
-        input_labels=sys.input_labels, sysname=sys.name, plot_inputs=False,
-        title=f"{method} fixed step dt={dt:g} s: {sys.name}", params=params)
+    return response(sys, times, sel, rec, f"{method} fixed step dt={dt:g} s: {sys.name}", used)
 
 
 class _LinearDenseOutput(DenseOutput):

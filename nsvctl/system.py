@@ -1,0 +1,234 @@
+"""Compiled blocks: python-control systems that also carry their numba form.
+
+A :class:`CompiledSystem` is a `control.NonlinearIOSystem` whose update and
+output functions are ``numba.njit`` functions writing into their last argument::
+
+    updfcn(t, x, u, p, dx)          outfcn(t, x, u, p, y)
+
+(``updfcn(t, x, u, p, work, dx)`` and ``outfcn(t, x, u, p, work, y)`` for a
+block that asks for ``work`` floats of scratch).  ``p`` is the block's
+parameter vector: the values of its ``params`` dict, flattened in the dict's
+order.  python-control calls the same functions from Python; the compiler of
+:mod:`nsvctl.codegen` calls them from one fused, compiled right-hand side.
+
+Parameters are reachable by ``"<block name>.<param>"``: python-control merges
+the parameters of all blocks of an interconnection into one flat dict, where
+two blocks with a parameter ``K`` would collide.  Each block takes from the
+dict the keys that carry its own name and ignores the rest.
+"""
+
+import numpy as np
+import control
+import numba
+
+__all__ = ["CompiledSystem", "compiled_system", "is_jitted", "as_python"]
+
+
+def is_jitted(f):
+    """True if ``f`` is a numba dispatcher (made with ``numba.njit``)."""
+    return numba.extending.is_jitted(f)
+
+
+def as_python(f):
+    """The Python function of a numba dispatcher (``f`` itself otherwise)."""
+    return f.py_func if is_jitted(f) else f
+
+
+def _param_value(block, key, value):
+    array = np.array(value, dtype=float)
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"params[{block}.{key!r}]={value!r}: must be finite")
+    return array
+
+
+class CompiledSystem(control.NonlinearIOSystem):
+    """A `NonlinearIOSystem` with a compiled form (see the module docstring).
+
+    Parameters
+    ----------
+    updfcn, outfcn : numba dispatcher or callable or None
+        ``updfcn(t, x, u, p, [work,] dx)`` and ``outfcn(t, x, u, p, [work,] y)``,
+        writing into their last argument.  ``updfcn=None``: a static block;
+        ``outfcn=None``: the output is the state.  Plain Python functions run
+        on the python-control path only (``compiled`` is then False and
+        ``why_not_compiled`` says why).
+    inputs, outputs, states : list of str
+        Signal names.
+    params : dict
+        ``{name: default value}`` (float or array); the order fixes the layout
+        of ``p``.
+    name : str
+        System name (also the prefix of its parameter keys).
+    feedthrough : bool
+        True if the output depends on the input (a static block always does);
+        the compiler orders the output evaluations by it.
+    work : int
+        Floats of scratch the functions need (0: none, and no ``work``
+        argument).
+    why_not_compiled : str, optional
+        Set by nsvctl's factories when a user function is plain Python.
+    """
+
+    def __init__(self, updfcn, outfcn, *, inputs, outputs, states=(), params=None,
+                 name=None, feedthrough=True, work=0, why_not_compiled=None):
+        states = list(states)
+        if updfcn is None and states:
+            raise ValueError(f"{name}: states {states} given without an updfcn")
+        if outfcn is None and list(outputs) != states:
+            raise ValueError(f"{name}: outfcn=None (y = x) needs outputs equal to the states")
+        if not isinstance(work, (int, np.integer)) or work < 0:
+            raise ValueError(f"work={work!r}: must be an integer >= 0")
+        self.compiled_update, self.compiled_output = updfcn, outfcn
+        self.feedthrough = bool(feedthrough) or not states
+        self.work = int(work)
+        for role, f in (("updfcn", updfcn), ("outfcn", outfcn)):
+            if f is not None and not is_jitted(f) and why_not_compiled is None:
+                why_not_compiled = f"its {role} {f!r} is not a numba.njit function"
+        self.why_not_compiled = why_not_compiled
+        self._defaults = {}
+        for key, value in (params or {}).items():
+            if not isinstance(key, str) or not key or "." in key:
+                raise ValueError(f"params key {key!r}: must be a non-empty string without '.'")
+            self._defaults[key] = _param_value(name, key, value)
+        super().__init__(self._python_update if updfcn is not None else None,
+                         self._python_output if outfcn is not None else None,
+                         inputs=list(inputs), outputs=list(outputs), name=name,
+                         **({"states": states} if states else {}))
+        self._vector = self.param_vector()
+        self._scratch = np.zeros(self.work)
+
+    # ----------------------------------------------------------------- parameters
+    @property
+    def compiled(self):
+        """True if the compiler can take this block."""
+        return self.why_not_compiled is None
+
+    @property
+    def params(self):
+        """Default parameters, keyed ``"<block name>.<param>"`` (python-control's flat namespace)."""
+        return {f"{self.name}.{k}": v.copy() for k, v in self._defaults.items()}
+
+    @params.setter
+    def params(self, value):      # NonlinearIOSystem.__init__ assigns {}: defaults stay
+        if value:
+            raise ValueError(f"{self.name}: set parameters through the factory or params=")
+
+    @property
+    def param_names(self):
+        """Names of the parameters, in the order of the vector ``p``."""
+        return list(self._defaults)
+
+    def param_layout(self):
+        """``{name: (offset, shape)}`` of each parameter in ``p``."""
+        layout, offset = {}, 0
+        for key, value in self._defaults.items():
+            layout[key] = (offset, value.shape)
+            offset += value.size
+        return layout
+
+    def param_vector(self, params=None):
+        """The vector ``p`` with the defaults, updated by the keys of ``params`` that
+        name this block (``"<name>.<param>"``); other keys are ignored.
+
+        Raises
+        ------
+        ValueError
+            A key ``"<name>.x"`` with ``x`` not a parameter of this block, a value
+            of the wrong shape, or a non-finite value.
+        """
+        values = dict(self._defaults)
+        prefix = f"{self.name}."
+        for key, value in (params or {}).items():
+            if not isinstance(key, str) or not key.startswith(prefix):
+                continue
+            local = key[len(prefix):]
+            if local not in values:
+                raise ValueError(f"params[{key!r}]: block {self.name!r} has no parameter "
+                                 f"{local!r} (it has {self.param_names})")
+            array = _param_value(self.name, local, value)
+            if array.shape != values[local].shape:
+                raise ValueError(f"params[{key!r}]={value!r}: must have shape "
+                                 f"{values[local].shape}, got {array.shape}")
+            values[local] = array
+        if not values:
+            return np.zeros(0)
+        return np.concatenate([v.ravel() for v in values.values()])
+
+    def _update_params(self, params):
+        super()._update_params(params)
+        self._vector = self.param_vector(params)
+
+    # ----------------------------------------------------------------- python path
+    def _call(self, f, t, x, u, out):
+        x = np.ascontiguousarray(x, dtype=float)
+        u = np.ascontiguousarray(u, dtype=float)
+        if self.work:
+            f(float(t), x, u, self._vector, self._scratch, out)
+        else:
+            f(float(t), x, u, self._vector, out)
+        return out
+
+    def _python_update(self, t, x, u, params):
+        return self._call(self.compiled_update, t, x, u, np.empty(self.nstates))
+
+    def _python_output(self, t, x, u, params):
+        return self._call(self.compiled_output, t, x, u, np.empty(self.noutputs))
+
+
+def compiled_system(updfcn, outfcn, *, inputs, outputs, states=(), params=None, name=None,
+                    feedthrough=True, work=0):
+    """A python-control system the nsvctl compiler can fuse into a loop.
+
+    Parameters
+    ----------
+    updfcn : numba dispatcher or None
+        ``updfcn(t, x, u, p, dx)``: writes the state derivative into ``dx``.
+        ``None`` for a static block.
+    outfcn : numba dispatcher or None
+        ``outfcn(t, x, u, p, y)``: writes the outputs into ``y``.  ``None``:
+        the output is the state (``outputs`` must then equal ``states``).
+    inputs, outputs, states : list of str
+        Signal names (``states=()`` for a static block).
+    params : dict, optional
+        ``{name: default}``, floats or arrays; ``p`` holds them flattened in
+        this order.  At run time each is ``"<name>.<param>"`` in ``params=``
+        of :func:`nsvctl.simulate` or `control.input_output_response`.
+    name : str
+        System name (unique in a loop).
+    feedthrough : bool
+        Whether ``outfcn`` reads ``u``.  Say False when it does not: a loop
+        closed through blocks that all feed through is an algebraic loop.
+    work : int
+        Floats of scratch; with ``work > 0`` both functions take a ``work``
+        array before their output: ``f(t, x, u, p, work, out)``.
+
+    Returns
+    -------
+    CompiledSystem
+
+    Examples
+    --------
+    A first-order lag τ ẏ = u - y with τ a parameter:
+
+    >>> import numpy as np, numba, nsvctl
+    >>> @numba.njit
+    ... def lag_update(t, x, u, p, dx):
+    ...     dx[0] = (u[0] - x[0]) / p[0]
+    >>> lag = nsvctl.compiled_system(lag_update, None, inputs=["u"], outputs=["y"],
+    ...                              states=["y"], params={"tau": 0.5}, name="lag",
+    ...                              feedthrough=False)
+    >>> resp = nsvctl.simulate(lag, nsvctl.time_grid(1.0, 1e-3), 1.0, 0.0, method="rk4",
+    ...                        params={"lag.tau": 0.25})
+    >>> round(float(resp.outputs[-1]), 4)      # 1 - exp(-4)
+    0.9817
+    """
+    for role, f in (("updfcn", updfcn), ("outfcn", outfcn)):
+        if f is not None and not is_jitted(f):
+            raise ValueError(f"{role}={f!r}: must be a numba.njit function "
+                             f"{role}(t, x, u, p, out) (or None)")
+    if updfcn is None and outfcn is None:
+        raise ValueError("updfcn and outfcn are both None: the block computes nothing")
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name={name!r}: a compiled block needs a non-empty name")
+    return CompiledSystem(updfcn, outfcn, inputs=inputs, outputs=outputs, states=states,
+                          params=params, name=name, feedthrough=feedthrough, work=work)
