@@ -47,7 +47,8 @@ from nsvctl.loops import ATTITUDE, RATES
 from nsvctl.params import DELTA_READINGS, GAIN_SETS, CascadeOptions, LoopGains, _check_finite, \
     cascade_gains
 from nsvctl.plant import MOMENT_NAMES, Vehicle, fast_gain, slow_gain
-from nsvctl.scenario import Scenario, response_signals, true_disturbance
+from nsvctl.blocks import model_function
+from nsvctl.scenario import Scenario, response_signals, disturbance_signals
 from nsvctl.study import ENGINES, ScenarioResult, simulate_cascade
 
 from .lemma1 import loop_constants
@@ -163,7 +164,8 @@ def cascade_signals(response, gains=None, options=None, vehicle=None):
     t = np.asarray(response.time, dtype=float)
     sig = lambda base: response_signals(response, signal_names(base, 3))  # noqa: E731
     Omega, omega = response_signals(response, ATTITUDE), response_signals(response, RATES)
-    D_s, D_f = true_disturbance(response, vehicle)
+    D = disturbance_signals(response, vehicle)
+    D_s, D_f = D[:3], D[3:]
     G_s = np.array([slow_gain(Omega[:, k]) for k in range(t.size)])
     G_f = np.broadcast_to(fast_gain(vehicle.nominal.constants()), (t.size, 3, 3))
     v_omega, omega_c = sig("v_omega"), sig("omega_c")
@@ -218,8 +220,18 @@ def tsm_loop_signals(response, gains, F, G, n, *, plant_F=None, plant_G=None, na
     t = np.asarray(response.time, dtype=float)
     sig = lambda base: response_signals(response, signal_names(base, n))  # noqa: E731
     x, u, v = (sig(b) for b in ("x", "u", "v"))
-    Gx = np.array([G(x[:, k]) for k in range(t.size)], dtype=float)
-    D = np.array([plant_F(x[:, k]) - F(x[:, k]) + (plant_G(x[:, k]) - Gx[k]) @ u[:, k]
+    models = [model_function(label, f, shape).py for label, f, shape in
+              (("F", F, (n,)), ("G", G, (n, n)), ("plant_F", plant_F, (n,)),
+               ("plant_G", plant_G, (n, n)))]
+
+    def value(f, shape, k):
+        out = np.empty(shape)
+        f(np.ascontiguousarray(x[:, k]), out)
+        return out
+
+    Gx = np.array([value(models[1], (n, n), k) for k in range(t.size)])
+    D = np.array([value(models[2], (n,), k) - value(models[0], (n,), k)
+                  + (value(models[3], (n, n), k) - Gx[k]) @ u[:, k]
                   for k in range(t.size)]).T + sig("d")
     return LoopSignals(name, gains, t, sig("z") - x,
                        sig("xi"), sig("s"),
@@ -503,7 +515,7 @@ SIGMA0_DEG = (0.5, -0.5, 0.5, 2.0, -2.0, 2.0)
 
 
 def simulate_observer_transient(scenario=None, gains="tuned", options=None, sigma0_deg=SIGMA0_DEG,
-                                *, engine="fast"):
+                                *, engine="auto"):
     """The §4 cascade on a scenario with both TSMDOs started off their surfaces.
 
     By default :func:`nsvctl.study.simulate_cascade` starts the observers at
@@ -520,8 +532,8 @@ def simulate_observer_transient(scenario=None, gains="tuned", options=None, sigm
     options : CascadeOptions, optional
     sigma0_deg : sequence of 6 float
         σ_s(0) in deg, then σ_f(0) in deg/s.
-    engine : {"fast", "blocks"}
-        ``"fast"``: the compiled engine; ``"blocks"``: the python-control
+    engine : {"auto", "compiled", "blocks"}
+        ``"auto"``/``"compiled"``: the compiled loop; ``"blocks"``: the python-control
         interconnection with :func:`nsvctl.simulate` (same loop, same result).
 
     Returns
@@ -571,8 +583,8 @@ def add_cli(subparsers):
     p.add_argument("--t0", default="auto",
                    help="start of the check (s), or 'auto': per row, after its condition "
                    "last fails (default: %(default)s)")
-    p.add_argument("--engine", default="fast", choices=ENGINES,
-                   help="'blocks' (python-control) or 'fast' (compiled; default: %(default)s)")
+    p.add_argument("--engine", default="auto", choices=ENGINES,
+                   help="'compiled' or 'auto' (one compiled right-hand side; default: %(default)s) or 'blocks' (python-control)")
     p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     p.add_argument("--plot", metavar="PNG", help="write the plot of V(t) against the envelopes")
     p.set_defaults(func=_cli)

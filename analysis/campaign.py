@@ -26,7 +26,7 @@ __all__ = ["Distribution", "Criteria", "Campaign", "load_campaign", "case_seed",
            "wilson_interval", "PARAMETERS", "CONTROLLERS"]
 
 #: Controllers a campaign can fly.  ``"tsm"`` runs on the compiled batch engine
-#: (:func:`nsvctl.engine.simulate_batch`, metrics accumulated in the loop); the
+#: (:func:`nsvctl.batch.simulate_batch`, metrics accumulated in the loop); the
 #: LQR baselines of :mod:`nsvctl.analysis.lqr` on the block path.
 CONTROLLERS = ("tsm",) + tuple(BASELINES)
 
@@ -328,7 +328,7 @@ def configure_case(campaign, parameters):
 
 def _tsm_metrics(campaign, configured):
     """Metrics of TSM cases sharing their switching and filter options, in one compiled batch."""
-    from nsvctl.engine import CaseBatch, simulate_batch
+    from nsvctl.batch import CaseBatch, simulate_batch
     scenarios, options, gains = ([c[k] for c in configured] for k in range(3))
     result = simulate_batch(CaseBatch.from_scenarios(scenarios, gains, options),
                             metrics_only=True, t_skip=campaign.t_skip, threads=1)

@@ -79,17 +79,17 @@ def simulate_controller(controller, scenario, options=None, *, engine=None):
         (:func:`nsvctl.analysis.lqr.simulate_lqr`).
     scenario : nsvctl.scenario.Scenario
     options : nsvctl.CascadeOptions, optional
-    engine : str, optional
-        TSM engine (default ``"fast"``).
+    engine : {"auto", "compiled", "blocks"}, optional
+        Simulation engine of both controllers (default ``"auto"``: compiled).
 
     Returns
     -------
     control.TimeResponseData
     """
+    engine = "auto" if engine is None else engine
     if isinstance(controller, LQRBaseline) or _controller_name(controller) != "tsm":
-        return simulate_lqr(scenario, controller, options)
-    return simulate_cascade(scenario, "tuned", options,
-                            engine="fast" if engine is None else engine)
+        return simulate_lqr(scenario, controller, options, engine=engine)
+    return simulate_cascade(scenario, "tuned", options, engine=engine)
 
 
 def run_metrics(response, moment_limits, *, t_skip=5.0, band_deg=0.2):
@@ -185,7 +185,7 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
     options : nsvctl.CascadeOptions, optional
         Saturation levels (and TSM options); the same for every controller.
     engine : str, optional
-        TSM engine (default ``"fast"``).
+        Simulation engine (default ``"auto"``: compiled).
     t_skip, band_deg : float
         See :func:`run_metrics`.
     verbose : bool
@@ -199,7 +199,7 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
     """
     scenarios = comparison_scenarios() if scenarios is None else scenarios
     options = resolve("options", options, CascadeOptions)
-    engine = "fast" if engine is None else engine
+    engine = "auto" if engine is None else engine
     names = [_controller_name(c) for c in controllers]
     rows, responses = [], {}
     for sname, scenario in scenarios.items():
@@ -340,7 +340,7 @@ def add_cli(subparsers):
     p.add_argument("--t-skip", type=float, default=5.0,
                    help="start of the late-error window (s, default: %(default)s)")
     p.add_argument("--engine", default=None, choices=ENGINES,
-                   help="TSM simulation engine (default: fast if available)")
+                   help="simulation engine (default: auto, compiled)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=_main)
 

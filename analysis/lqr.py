@@ -28,25 +28,27 @@ from dataclasses import dataclass
 import numpy as np
 import control
 
+from numba import njit
+
 from nsvctl import CascadeOptions, Vehicle, nsv_plant, saturation
-from nsvctl.kernels import saturate
-from nsvctl.loops import COMMAND_NAMES, COMMAND_RATE_NAMES
+from nsvctl.blocks import _block
+from nsvctl.compiled import COMPILE, matrix_view
+from nsvctl.kernels import saturate, matvec
+from nsvctl.loops import COMMAND_NAMES, COMMAND_RATE_NAMES, CASCADE_INPUTS, initial_state
 from nsvctl.params import _check_positive
-from nsvctl.plant import (STATE_NAMES, MOMENT_NAMES, SLOW_DISTURBANCE_NAMES,
-                          FAST_DISTURBANCE_NAMES)
-from nsvctl.scenario import Scenario, scenario_inputs, tracking_metrics
+from nsvctl.plant import STATE_NAMES, MOMENT_NAMES
+from nsvctl.scenario import Scenario, scenario_loop, tracking_metrics
 from nsvctl.simulate import simulate, SimulationDiverged
 
 from .linear import LinearModel, linear_models
 from .trim import resolve
 
 __all__ = ["BrysonWeights", "LQRDesign", "LQRBaseline", "BASELINES", "design_lqr",
-           "lqr_reference", "lqr_command", "lqr_integrator_derivative", "lqr_controller",
-           "lqr_loop", "simulate_lqr", "tune_lqr", "INTEGRAL_NAMES"]
+           "lqr_reference", "reference_kernel", "command_kernel", "integrator_kernel",
+           "lqr_controller", "lqr_blocks", "lqr_loop", "simulate_lqr", "baseline_of", "tune_lqr",
+           "INTEGRAL_NAMES"]
 
 INTEGRAL_NAMES = [f"e_int[{i}]" for i in range(3)]
-_LOOP_INPUTS = (COMMAND_NAMES + COMMAND_RATE_NAMES + list(SLOW_DISTURBANCE_NAMES)
-                + list(FAST_DISTURBANCE_NAMES))
 
 
 @dataclass(frozen=True)
@@ -162,6 +164,43 @@ def design_lqr(weights=None, model=None, options=None):
     return LQRDesign(model, weights, Q, R, K, np.asarray(eigenvalues), N_x, N_u)
 
 
+@njit(**COMPILE, inline="always")
+def reference_kernel(command, command_rate, x_trim, u_trim, N_x, N_u, x_d, u_d, r):
+    """x_d = x* + N_x [Ω_d - Ω*; Ω̇_d], u_d = u* + N_u [Ω_d - Ω*; Ω̇_d], written into
+    ``x_d`` (6,) and ``u_d`` (3,); ``r`` (6,) is scratch."""
+    for i in range(3):
+        r[i], r[3 + i] = command[i] - x_trim[i], command_rate[i]
+    matvec(N_x, r, x_d)
+    matvec(N_u, r, u_d)
+    for i in range(6):
+        x_d[i] += x_trim[i]
+    for i in range(3):
+        u_d[i] += u_trim[i]
+
+
+@njit(**COMPILE, inline="always")
+def command_kernel(K, x, x_d, u_d, e_int, v):
+    """The servo law v = u_d - K_x (x - x_d) - K_i e_int (unsaturated moments, N·m), into ``v``."""
+    for i in range(3):
+        total = u_d[i]
+        for j in range(6):
+            total -= K[i, j] * (x[j] - x_d[j])
+        for j in range(3):
+            total -= K[i, 6 + j] * e_int[j]
+        v[i] = total
+
+
+@njit(**COMPILE, inline="always")
+def integrator_kernel(x, x_d, deficit, aw_gain, de):
+    """ė = Ω - Ω_d + aw_gain (sat(v) - v): integral action with back-calculation
+    (``aw_gain`` = -K_i⁻¹ / T_t, or zeros for no anti-windup), into ``de``."""
+    for i in range(3):
+        total = x[i] - x_d[i]
+        for j in range(3):
+            total += aw_gain[i, j] * deficit[j]
+        de[i] = total
+
+
 def lqr_reference(design, command, command_rate):
     """Reference state and moment (x_d, u_d) from the linear model.
 
@@ -169,7 +208,7 @@ def lqr_reference(design, command, command_rate):
     B = [0; B_ω]:  δΩ_d = Ω_d - Ω*,  δω_d = A_Ωω⁻¹ (Ω̇_d - A_ΩΩ δΩ_d),
     u_d = u* - B_ω⁻¹ (A_ωΩ δΩ_d + A_ωω δω_d)  (ω̇_d is not fed forward), i.e.
     the linear model follows Ω̇_d with the rates held (``design.N_x``,
-    ``design.N_u``).
+    ``design.N_u``; :func:`reference_kernel`).
 
     Parameters
     ----------
@@ -183,24 +222,16 @@ def lqr_reference(design, command, command_rate):
     u_d : ndarray, shape (3,)
     """
     point = design.model.point
-    r = np.concatenate([np.asarray(command, dtype=float) - point.state[:3],
-                        np.asarray(command_rate, dtype=float)])
-    return point.state + design.N_x @ r, point.moments + design.N_u @ r
-
-
-def lqr_command(K, x, x_d, u_d, e_int):
-    """The servo law v = u_d - K_x (x - x_d) - K_i e_int (unsaturated moments, N·m)."""
-    return u_d - K[:, :6] @ (x - x_d) - K[:, 6:] @ e_int
-
-
-def lqr_integrator_derivative(x, x_d, deficit, aw_gain):
-    """ė = Ω - Ω_d + aw_gain (sat(v) - v): integral action with back-calculation
-    (``aw_gain`` = -K_i⁻¹ / T_t, or zeros for no anti-windup)."""
-    return x[:3] - x_d[:3] + aw_gain @ deficit
+    x_d, u_d = np.empty(6), np.empty(3)
+    reference_kernel(np.asarray(command, dtype=float), np.asarray(command_rate, dtype=float),
+                     np.asarray(point.state, dtype=float), np.asarray(point.moments, dtype=float),
+                     np.ascontiguousarray(design.N_x), np.ascontiguousarray(design.N_u), x_d,
+                     u_d, np.empty(6))
+    return x_d, u_d
 
 
 def lqr_controller(design, *, tracking_time=None, options=None, name="lqr_controller"):
-    """The LQR servo as a `NonlinearIOSystem`.
+    """The LQR servo as a compiled `NonlinearIOSystem`.
 
     Parameters
     ----------
@@ -215,40 +246,69 @@ def lqr_controller(design, *, tracking_time=None, options=None, name="lqr_contro
 
     Returns
     -------
-    control.NonlinearIOSystem
+    nsvctl.system.CompiledSystem
         Inputs ``alpha_d, beta_d, mu_d`` (rad), ``dalpha_d, dbeta_d, dmu_d``
         (rad/s) and the measured state ``alpha .. r``; states
         ``e_int[0..2]`` (rad·s); outputs ``v_M[0..2]`` (N·m, before the
-        saturation) and ``e_int[0..2]``.
+        saturation) and ``e_int[0..2]``.  Parameters ``K`` (3, 9), ``N_x``,
+        ``N_u``, ``x_trim``, ``u_trim``, ``aw_gain`` (3, 3), ``upper``,
+        ``lower``.
     """
     if not isinstance(design, LQRDesign):
         raise ValueError(f"design={design!r}: must be an LQRDesign")
     options = resolve("options", options, CascadeOptions)
     upper, lower = options.moment_limits.arrays(3)
-    K = design.K
     if tracking_time is None:
         aw_gain = np.zeros((3, 3))
     else:
         _check_positive("tracking_time", tracking_time)
-        aw_gain = -np.linalg.inv(K[:, 6:]) / tracking_time
+        aw_gain = -np.linalg.inv(design.K[:, 6:]) / tracking_time
+    point = design.model.point
+    params = {"K": design.K, "N_x": design.N_x, "N_u": design.N_u, "x_trim": point.state,
+              "u_trim": point.moments, "aw_gain": aw_gain, "upper": upper, "lower": lower}
+    layout, offset = {}, 0
+    for key, value in params.items():
+        layout[key] = offset
+        offset += np.size(value)
+    iK, iNx, iNu, ixt, iut, iaw, iup, ilo = layout.values()
 
-    def split(u):
-        u = np.asarray(u, dtype=float)
-        return lqr_reference(design, u[0:3], u[3:6]), u[6:12]
+    def make(jit):
+        @jit
+        def reference(u, p, work):
+            x_d, u_d = work[0:6], work[6:9]
+            reference_kernel(u[0:3], u[3:6], p[ixt:ixt + 6], p[iut:iut + 3],
+                             matrix_view(p[iNx:], 6, 6), matrix_view(p[iNu:], 3, 6), x_d, u_d,
+                             work[9:15])
+            return x_d, u_d
 
-    def updfcn(t, e_int, u, params):
-        (x_d, u_d), x = split(u)
-        v = lqr_command(K, x, x_d, u_d, e_int)
-        return lqr_integrator_derivative(x, x_d, saturate(v, upper, lower) - v, aw_gain)
+        def output(t, e_int, u, p, work, y):
+            x_d, u_d = reference(u, p, work)
+            v = work[15:18]
+            command_kernel(matrix_view(p[iK:], 3, 9), u[6:12], x_d, u_d, e_int, v)
+            for i in range(3):
+                y[i], y[3 + i] = v[i], e_int[i]
 
-    def outfcn(t, e_int, u, params):
-        (x_d, u_d), x = split(u)
-        e_int = np.asarray(e_int, dtype=float)
-        return np.concatenate([lqr_command(K, x, x_d, u_d, e_int), e_int])
+        def update(t, e_int, u, p, work, de):          # after output: x_d, v in work
+            x_d, v, deficit = work[0:6], work[15:18], work[18:21]
+            for i in range(3):
+                deficit[i] = saturate(v[i], p[iup + i], p[ilo + i]) - v[i]
+            integrator_kernel(u[6:12], x_d, deficit, matrix_view(p[iaw:], 3, 3), de)
+        return update, output
 
-    return control.nlsys(updfcn, outfcn, name=name, states=INTEGRAL_NAMES,
-                         inputs=COMMAND_NAMES + COMMAND_RATE_NAMES + list(STATE_NAMES),
-                         outputs=[f"v_M[{i}]" for i in range(3)] + INTEGRAL_NAMES)
+    return _block(make, [], name=name, states=INTEGRAL_NAMES,
+                  inputs=COMMAND_NAMES + COMMAND_RATE_NAMES + list(STATE_NAMES),
+                  outputs=[f"v_M[{i}]" for i in range(3)] + INTEGRAL_NAMES, params=params,
+                  work=21, update_after_output=True)
+
+
+def lqr_blocks(design, vehicle=None, *, tracking_time=None, options=None):
+    """The blocks of :func:`lqr_loop`, not yet connected: plant, controller, saturation."""
+    options = resolve("options", options, CascadeOptions)
+    vehicle = resolve("vehicle", vehicle, Vehicle)
+    return [nsv_plant(vehicle, name="nsv_plant"),
+            lqr_controller(design, tracking_time=tracking_time, options=options),
+            saturation(3, options.moment_limits, inputs="v_M", outputs=list(MOMENT_NAMES),
+                       name="moment_saturation")]
 
 
 def lqr_loop(design, vehicle=None, *, tracking_time=None, options=None, name="lqr_loop"):
@@ -272,18 +332,14 @@ def lqr_loop(design, vehicle=None, *, tracking_time=None, options=None, name="lq
         Inputs as :func:`nsvctl.nsv_cascade` (``alpha_d .. dmu_d``,
         ``d_s[0..2]``, ``d_f[0..2]``, same order); outputs ``alpha .. r``,
         ``l_ctrl, m_ctrl, n_ctrl``, ``v_M[0..2]``, ``e_int[0..2]``.  States:
-        the plant's, then ``e_int``.
+        the plant's, then ``e_int``.  Every block is compiled.
     """
-    options = resolve("options", options, CascadeOptions)
-    vehicle = resolve("vehicle", vehicle, Vehicle)
-    syslist = [nsv_plant(vehicle, name="nsv_plant"),
-               lqr_controller(design, tracking_time=tracking_time, options=options),
-               saturation(3, options.moment_limits, input_name="v_M",
-                          output_name=list(MOMENT_NAMES), name="moment_saturation")]
     outputs = (list(STATE_NAMES) + list(MOMENT_NAMES) + [f"v_M[{i}]" for i in range(3)]
                + INTEGRAL_NAMES)
-    return control.interconnect(syslist, inplist=_LOOP_INPUTS, inputs=_LOOP_INPUTS,
-                                outlist=outputs, outputs=outputs, name=name)
+    return control.interconnect(lqr_blocks(design, vehicle, tracking_time=tracking_time,
+                                           options=options),
+                                inplist=CASCADE_INPUTS, inputs=CASCADE_INPUTS, outlist=outputs,
+                                outputs=outputs, name=name)
 
 
 @dataclass(frozen=True)
@@ -328,8 +384,9 @@ BASELINES = {
 }
 
 
-def simulate_lqr(scenario=None, baseline="lqr", options=None, *, progress=False):
-    """Simulate an LQR baseline on a scenario with :func:`nsvctl.simulate` (fixed step).
+def simulate_lqr(scenario=None, baseline="lqr", options=None, *, engine="auto", progress=False,
+                 **recording):
+    """Simulate an LQR baseline on a scenario (the scenario's sources close the loop).
 
     Parameters
     ----------
@@ -339,16 +396,30 @@ def simulate_lqr(scenario=None, baseline="lqr", options=None, *, progress=False)
         A key of :data:`BASELINES` or an :class:`LQRBaseline`.
     options : nsvctl.CascadeOptions, optional
         Moment saturation levels.
+    engine : {"auto", "compiled", "blocks"}
+        As in :func:`nsvctl.simulate` (the loop is compiled by default).
     progress : bool
-        Show a progress bar.
+        Show a progress bar (python-control path).
+    **recording
+        ``record_every``, ``signals``, ``max_bytes`` of :func:`nsvctl.simulate`.
 
     Returns
     -------
     control.TimeResponseData
-        Signals of :func:`lqr_loop`; plant at the scenario's initial state,
-        integrators at zero.
+        Signals of :func:`lqr_loop` and of :func:`nsvctl.scenario.scenario_loop`
+        (commands, disturbances, true D); plant at the scenario's initial
+        state, integrators at zero.
     """
     scenario = resolve("scenario", scenario, Scenario)
+    loop = scenario_loop(baseline_of(baseline).loop(scenario.vehicle, options), scenario)
+    x0 = initial_state(loop, {f"nsv_plant.{n}": v
+                              for n, v in zip(STATE_NAMES, scenario.initial_state)})
+    return simulate(loop, scenario.timepts, 0.0, x0, method=scenario.method, engine=engine,
+                    progress=progress, **recording)
+
+
+def baseline_of(baseline):
+    """The :class:`LQRBaseline` of a key of :data:`BASELINES` (or the baseline itself)."""
     if isinstance(baseline, str):
         if baseline not in BASELINES:
             raise ValueError(f"baseline={baseline!r}: must be one of {sorted(BASELINES)} "
@@ -356,11 +427,7 @@ def simulate_lqr(scenario=None, baseline="lqr", options=None, *, progress=False)
         baseline = BASELINES[baseline]
     if not isinstance(baseline, LQRBaseline):
         raise ValueError(f"baseline={baseline!r}: must be an LQRBaseline")
-    loop = baseline.loop(scenario.vehicle, options)
-    t = scenario.timepts
-    x0 = np.concatenate([scenario.initial_state, np.zeros(3)])
-    return simulate(loop, t, scenario_inputs(scenario, t), x0, method=scenario.method,
-                    progress=progress)
+    return baseline
 
 
 def tune_lqr(scenario=None, *, attitude_deg=(0.05, 0.1, 0.3, 1.0), rate_deg=(20.0,),

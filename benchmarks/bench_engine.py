@@ -1,308 +1,247 @@
-"""Benchmark: the compiled engine against the python-control block path, on the §5 scenario.
+"""Benchmark: the loop compiler against the hand-wired engine it replaced and against
+python-control's own evaluation, on the §5 cascade and on a loop a user assembles.
 
-Run from the repository root (takes a few minutes, most of it the cold compilation)::
+Run from a git checkout of nsvctl (the baseline is checked out from its history)::
 
-    python benchmarks/bench_engine.py            # or --skip-cold to reuse the cache
+    python benchmarks/bench_engine.py [--pairs 7] [--skip-cold] [--baseline 848895b]
 
-What it prints, all measured in this one run on this machine:
+What it prints, all measured in this one run on this machine, CPU time
+(``time.process_time``) and medians over interleaved pairs (the machines are
+shared and noisy):
 
-1. compilation: a fresh numba cache (``NUMBA_CACHE_DIR`` = a new temporary
-   directory, in a subprocess) and then a second subprocess on that cache;
-2. the block path per step: ``nsvctl.simulate.simulate`` (Euler, RK4),
-   ``control.input_output_response`` with ``FixedStepRK4``, and with its
-   default RK45 (boundary layer; and exact sign, in a subprocess under a
-   timeout).  Short horizons; the per-step cost is extrapolated to 30 s;
-3. the fast engine: full 30 s runs, first on the block path's own input array
-   (``simulate_nsv_cascade``, the same call as ``nsvctl.simulate``) with the
-   ratios per step against the fixed-step block path measured here, then on
-   the scenario (``simulate_cascade``, inputs made in the compiled loop) at
-   dt = 1e-3 s and 1e-4 s;
-4. batch throughput on 1 and 2 threads;
-5. what one evaluation of the cascade's right-hand side costs, and its
-   largest parts (kernels called in compiled loops at a state of the run).
-
-Wall time is what a user waits; CPU time (``time.process_time``) is printed for
-the single-threaded runs too, because the machines this runs on are shared.
+1. compilation: a subprocess on empty caches (``NUMBA_CACHE_DIR`` and
+   ``NSVCTL_CACHE_DIR`` new temporary folders) compiles the scenario cascade,
+   the user-assembled loop of ``examples/custom_loop.py`` and a generic §3
+   loop with the user's njit F, G; a second subprocess on the same caches
+   builds them again;
+2. per Euler step, 30 s of the §5 scenario at dt = 1e-3 s, in interleaved
+   pairs of worker processes: the baseline (the hand-wired engine of
+   ``--baseline``, checked out into a temporary worktree) and this tree, with
+   every signal recorded and with metrics only (a one-case batch);
+3. against python-control's evaluation of the same loops (``engine="blocks"``,
+   short horizon, per step): the scenario cascade and the user-assembled loop;
+4. 30 s at dt = 1e-4 s, and batch throughput on 1 and 2 threads.
 """
 
 import argparse
 import json
 import os
+import pathlib
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 
-import numba
-import numpy as np
-import control
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
-from nsvctl.params import CascadeOptions, GAIN_SETS
-from nsvctl.loops import nsv_cascade
-from nsvctl.scenario import Scenario, scenario_inputs
-from nsvctl.simulate import simulate, FixedStepRK4
-from nsvctl.study import cascade_initial_state, simulate_cascade
-from nsvctl import kernels
-from nsvctl.plant import plant_derivative, fast_drift, fast_gain
-from nsvctl.engine import (CaseBatch, simulate_batch, simulate_nsv_cascade, _cascade_params,
-                           _cascade_rhs, _tsm_controller, _unowned, _CASCADE_WORK_ROWS)
-
-COMPILE_PROBE = """
-import json, time
-t0 = time.perf_counter()
-import numpy as np, numba
-from nsvctl import LoopGains, SaturationLimits
-from nsvctl import engine
+WORKER = r"""
+import json, sys, time
 from nsvctl.scenario import Scenario
 from nsvctl.study import simulate_cascade
+try:
+    from nsvctl.batch import CaseBatch, simulate_batch
+    FULL = lambda sc: simulate_cascade(sc, engine="compiled")
+except ImportError:                                     # the baseline's hand-wired engine
+    from nsvctl.engine import CaseBatch, simulate_batch
+    FULL = lambda sc: simulate_cascade(sc, engine="fast")
+sc = Scenario(T=30.0)
+batch = CaseBatch.from_scenarios([sc])
+ONLY = lambda sc: simulate_batch(batch, metrics_only=True, threads=1)
+for f in (FULL, ONLY):
+    f(sc)                                               # compile or load, first touch
+print("ready", flush=True)
+for line in sys.stdin:
+    f = FULL if line.strip() == "full" else ONLY
+    best = float("inf")
+    for _ in range(3):
+        start = time.process_time()
+        f(sc)
+        best = min(best, time.process_time() - start)
+    print(json.dumps(best / 30000 * 1e6), flush=True)
+"""
+
+COMPILE_PROBE = r"""
+import json, sys, time
+sys.path.insert(0, sys.argv[1])
+t0 = time.perf_counter()
+import numba, numpy as np, nsvctl
+from nsvctl import codegen
+from nsvctl.scenario import Scenario
+from nsvctl.study import scenario_system
+import custom_loop
 t1 = time.perf_counter()
-simulate_cascade(Scenario(T=0.01))                      # scenario runs, 1-thread batches
-t2 = time.perf_counter()
-engine.simulate_batch(engine.CaseBatch.from_scenarios([Scenario(T=0.01)] * 2), t_skip=0.0,
-                      threads=2)                        # parallel batches
-t3 = time.perf_counter()
-engine.simulate_nsv_cascade(np.arange(11) * 1e-3)       # runs on input arrays
-t4 = time.perf_counter()
-F = numba.njit(lambda x: -x)
-G = numba.njit(lambda x: np.eye(2))
-engine.simulate_tsm_loop(F, G, 2, LoopGains(), SaturationLimits(1.0, -1.0), np.arange(11) * 1e-3)
-t5 = time.perf_counter()
-compiled = (engine._cascade_cases, engine._cascade_cases_parallel, engine._integrate)
-print(json.dumps({"import": t1 - t0, "scenario": t2 - t1, "parallel": t3 - t2, "array": t4 - t3,
-                  "generic": t5 - t4,
-                  "hits": [sum(f.stats.cache_hits.values()) for f in compiled],
-                  "misses": [sum(f.stats.cache_misses.values()) for f in compiled]}))
-"""
 
-RK45_PROBE = """
-import sys, time, json, control
-from nsvctl.params import CascadeOptions, GAIN_SETS
-from nsvctl.loops import nsv_cascade
-from nsvctl.scenario import Scenario, scenario_inputs
-from nsvctl.study import cascade_initial_state
-sc = Scenario(T=float(sys.argv[1]))
-loop = nsv_cascade("tuned", CascadeOptions(phi=float(sys.argv[2])), sc.vehicle)
-t = sc.timepts
+@numba.njit
+def F(x):
+    return np.array([-x[0] + x[1] ** 2, -np.sin(x[1])])
+
+@numba.njit
+def G(x):
+    return np.array([[1.0 + 0.1 * np.cos(x[0]), 0.0], [0.0, 2.0]])
+
+loops = {"scenario cascade": scenario_system(Scenario(T=0.01)),
+         "user-assembled loop": custom_loop.custom_loop(Scenario(T=0.01)),
+         "generic loop (njit F, G)": nsvctl.tsm_loop(2, F, G, nsvctl.LoopGains(),
+                                                     nsvctl.SaturationLimits(2.0, -2.0))}
+out = {"import": t1 - t0}
+for name, loop in loops.items():
+    start = time.perf_counter()
+    compiled = codegen.compile_system(loop)
+    compiled.ensure_compiled()
+    stats = compiled.module.integrate.stats
+    out[name] = [time.perf_counter() - start, sum(stats.cache_hits.values()),
+                 sum(stats.cache_misses.values())]
 start = time.perf_counter()
-control.input_output_response(loop, t, scenario_inputs(sc, t),
-                              cascade_initial_state(loop, sc.initial_state))
-print(json.dumps({"wall": time.perf_counter() - start}))
+codegen.compile_system(loops["scenario cascade"]).ensure_compiled("serial")
+out["scenario cascade, batch runner"] = [time.perf_counter() - start, 0, 0]
+print(json.dumps(out))
 """
 
 
-def line(text=""):
-    print(text, flush=True)
+class Worker:
+    """A process that measures the per-step CPU time of one nsvctl tree on request."""
+
+    def __init__(self, tree, env):
+        self.proc = subprocess.Popen([sys.executable, "-c", WORKER], cwd=tempfile.gettempdir(),
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                     env={**env, "PYTHONPATH": str(tree)})
+        line = self.proc.stdout.readline()
+        if line.strip() != "ready":
+            raise RuntimeError(f"worker for {tree} failed to start")
+
+    def measure(self, what):
+        self.proc.stdin.write(what + "\n")
+        self.proc.stdin.flush()
+        return json.loads(self.proc.stdout.readline())
+
+    def close(self):
+        self.proc.stdin.close()
+        self.proc.wait()
 
 
-def machine():
-    model = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo")
-                  if ln.startswith("model name")), "unknown CPU")
-    return f"{model}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}"
-
-
-def probe(code, env, args=(), timeout=None):
-    out = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
-                         text=True, env={**os.environ, "PYTHONWARNINGS": "ignore", **env},
-                         timeout=timeout, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
-def compile_times():
-    line("== compilation (subprocesses, fresh cache, then the same cache again) ==")
+def compilation(skip_cold):
+    print("== compilation (subprocesses; seconds, numba cache hits/misses of the integrator) ==")
     with tempfile.TemporaryDirectory() as cache:
-        for label in ("cold (empty cache)", "cached (2nd process)"):
-            r = probe(COMPILE_PROBE, {"NUMBA_CACHE_DIR": cache})
-            line(f"{label:21s} import {r['import']:5.1f} s | first call: scenario (1-thread "
-                 f"batch) {r['scenario']:5.1f} s, parallel batch {r['parallel']:5.1f} s, input "
-                 f"array {r['array']:5.1f} s, generic loop {r['generic']:5.1f} s | cache hits "
-                 f"{r['hits']}, misses {r['misses']}")
-    line("(the generic loop compiles once per process for each user F, G: never cached)")
+        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(cache, "numba"),
+               "NSVCTL_CACHE_DIR": os.path.join(cache, "nsvctl"), "PYTHONWARNINGS": "ignore"}
+        if skip_cold:
+            env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+        runs = ["cached"] if skip_cold else ["cold (empty caches)", "second process"]
+        for label in runs:
+            out = subprocess.run([sys.executable, "-c", COMPILE_PROBE, str(ROOT / "examples")],
+                                 capture_output=True, text=True, check=True, env=env)
+            result = json.loads(out.stdout)
+            parts = ", ".join(f"{k} {v[0]:5.1f} s ({v[1]}/{v[2]})" if isinstance(v, list)
+                              else f"{k} {v:.1f} s" for k, v in result.items())
+            print(f"{label:20s} {parts}")
 
 
-def timed(run, repeats=1):
-    """(wall, CPU) seconds of the fastest of ``repeats`` calls: the machine is shared."""
-    best = (np.inf, np.inf)
+def per_step_against_baseline(baseline, pairs):
+    print(f"\n== per Euler step, 30 s §5 scenario, dt = 1e-3 s: baseline {baseline} (hand-wired "
+          "engine) and this tree, interleaved pairs, CPU us/step (best of 3 per sample) ==")
+    tree = pathlib.Path(tempfile.mkdtemp(prefix="nsvctl-baseline-"))
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-f", str(tree),
+                    baseline], check=True, capture_output=True)
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    try:
+        workers = {"baseline": Worker(tree, env), "compiled": Worker(ROOT, env)}
+        for what in ("full", "metrics"):
+            samples = {k: [] for k in workers}
+            for _ in range(pairs):
+                for name, worker in workers.items():
+                    samples[name].append(worker.measure(what))
+            base, new = (statistics.median(samples[k]) for k in ("baseline", "compiled"))
+            label = "all signals recorded" if what == "full" else "metrics only (batch)"
+            print(f"{label:22s} baseline {base:6.3f} us/step, compiled {new:6.3f} us/step: "
+                  f"compiled / baseline = {new / base:5.2f} "
+                  f"(samples {[round(s, 3) for s in samples['compiled']]})")
+        for worker in workers.values():
+            worker.close()
+    finally:
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)],
+                       capture_output=True)
+
+
+def _cpu(f, repeats=3):
+    best = float("inf")
     for _ in range(repeats):
-        wall, cpu = time.perf_counter(), time.process_time()
-        run()
-        best = min(best, (time.perf_counter() - wall, time.process_time() - cpu))
+        start = time.process_time()
+        f()
+        best = min(best, time.process_time() - start)
     return best
 
 
-def block_path(dt=1e-3):
-    """Per-step cost of the block path (µs/step, wall and CPU) on short horizons."""
-    line(f"== block path, paper scenario, dt = {dt:g} s (short horizons, best of 3, per step) ==")
-    costs = {}
-    for method, T in (("euler", 0.5), ("rk4", 0.25)):
-        sc = Scenario(T=T, dt=dt, method=method)
-        loop = nsv_cascade("tuned", None, sc.vehicle)
-        args = (loop, sc.timepts, scenario_inputs(sc),
-                cascade_initial_state(loop, sc.initial_state))
-        wall, cpu = timed(lambda: simulate(*args, method=method), repeats=3)
-        n = sc.timepts.size - 1
-        costs[method] = wall / n
-        line(f"nsvctl.simulate ({method:5s})                 T = {T:4g} s: {wall:6.2f} s wall, "
-             f"{wall / n * 1e6:8.0f} us/step wall, {cpu / n * 1e6:8.0f} us/step CPU")
-    sc = Scenario(T=0.25, dt=dt)
-    loop = nsv_cascade("tuned", None, sc.vehicle)
-    t = sc.timepts
-    wall, cpu = timed(lambda: control.input_output_response(
-        loop, t, scenario_inputs(sc, t), cascade_initial_state(loop, sc.initial_state),
-        solve_ivp_method=FixedStepRK4, solve_ivp_kwargs={"first_step": dt}), repeats=3)
-    n = t.size - 1
-    line(f"input_output_response + FixedStepRK4       T = 0.25 s: {wall:6.2f} s wall, "
-         f"{wall / n * 1e6:8.0f} us/step wall, {cpu / n * 1e6:8.0f} us/step CPU")
-    for phi, T, timeout in ((0.01, 2.0, 300), (0.0, 0.05, 120)):
-        try:
-            r = probe(RK45_PROBE, {}, (T, phi), timeout=timeout)
-            line(f"input_output_response RK45, phi = {phi:4g}    T = {T:4g} s: {r['wall']:6.2f} s "
-                 f"wall = {r['wall'] / T:7.2f} s per simulated s "
-                 f"(~{r['wall'] / T * 30:7.0f} s for 30 s, extrapolated)")
-        except subprocess.TimeoutExpired:
-            line(f"input_output_response RK45, phi = {phi:4g}    T = {T:4g} s: "
-                 f"not done after {timeout} s (killed)")
-    return costs
+def against_python_control(pairs):
+    sys.path.insert(0, str(ROOT / "examples"))
+    import custom_loop
+    import nsvctl
+    from nsvctl.scenario import Scenario
+    from nsvctl.study import cascade_initial_state, scenario_system
+    print("\n== against python-control's evaluation of the same loop (engine='blocks'), "
+          "Euler, dt = 1e-3 s, CPU us/step, medians of interleaved pairs ==")
+    for label, build in (("scenario cascade", scenario_system),
+                         ("user-assembled loop", custom_loop.custom_loop)):
+        short, long_ = Scenario(T=0.1), Scenario(T=30.0)
+        runs = {}
+        for name, sc, engine in (("blocks", short, "blocks"), ("compiled", long_, "compiled")):
+            loop = build(sc)
+            x0 = cascade_initial_state(loop, sc.initial_state)
+            runs[name] = (lambda loop=loop, sc=sc, x0=x0, engine=engine: nsvctl.simulate(
+                loop, sc.timepts, 0.0, x0, method="euler", engine=engine),
+                sc.timepts.size - 1)
+        runs["compiled"][0]()
+        samples = {k: [] for k in runs}
+        for _ in range(pairs):
+            for name, (run, steps) in runs.items():
+                samples[name].append(_cpu(run, 1) / steps * 1e6)
+        blocks, compiled = (statistics.median(samples[k]) for k in ("blocks", "compiled"))
+        print(f"{label:22s} blocks {blocks:9.1f} us/step, compiled {compiled:6.3f} us/step: "
+              f"{blocks / compiled:7.0f}x")
 
 
-def fast_engine(block_costs):
-    """Full 30 s runs of the fast engine; ratios against the block path measured here."""
-    loop = nsv_cascade("tuned")
-    simulate_cascade(Scenario(T=0.01))                     # load the cached code
-    line("== fast engine on the block path's inputs: simulate_nsv_cascade(t, U, x0), the same "
-         "call as nsvctl.simulate (30 s, dt = 1e-3 s, best of 3) ==")
-    per_step = {}
-    for method in ("euler", "rk4"):
-        sc = Scenario(T=30.0, method=method)
-        args = (sc.timepts, scenario_inputs(sc), cascade_initial_state(loop, sc.initial_state))
-        wall, cpu = timed(lambda: simulate_nsv_cascade(*args, vehicle=sc.vehicle, method=method),
-                          repeats=3)
-        n = sc.timepts.size - 1
-        per_step[method] = wall / n
-        line(f"{method:5s}: {wall * 1e3:7.1f} ms wall ({cpu * 1e3:7.1f} ms CPU), "
-             f"{wall / n * 1e6:6.3f} us/step wall, {cpu / n * 1e6:6.3f} us/step CPU")
-    line("== ratios per step: block path nsvctl.simulate / fast engine (same method, inputs, "
-         "dt = 1e-3 s; whole calls) ==")
-    for method in ("euler", "rk4"):
-        fast = per_step[method]
-        line(f"{method:5s}: block {block_costs[method] * 1e6:7.0f} us/step, fast {fast * 1e6:6.3f}"
-             f" us/step: {block_costs[method] / fast:6.0f}x")
-    line("== fast engine on the paper scenario: simulate_cascade(Scenario(T=30, dt, method)), "
-         "inputs made in the compiled loop ==")
+def long_runs_and_batches():
+    import numpy as np
+    from nsvctl.batch import CaseBatch, simulate_batch
+    from nsvctl.scenario import Scenario
+    from nsvctl.study import simulate_cascade
+    print("\n== long runs and batches (compiled) ==")
     for dt in (1e-3, 1e-4):
-        for method in ("euler", "rk4"):
-            sc = Scenario(T=30.0, dt=dt, method=method)
-            n = sc.timepts.size - 1
-            first = timed(lambda: simulate_cascade(sc))[0]
-            wall, cpu = timed(lambda: simulate_cascade(sc), repeats=3 if dt == 1e-3 else 2)
-            line(f"30 s, dt = {dt:g} s, {method:5s}: first call {first:6.3f} s, best "
-                 f"{wall:6.3f} s wall ({cpu:6.3f} s CPU), {wall / n * 1e6:6.3f} us/step; "
-                 f"block path (extrapolated) {block_costs[method] * n:7.0f} s")
-    line("(a first call pays the first touch of its result memory: 0.2 GB at dt = 1e-4 s)")
-
-
-def batch_throughput(n_cases=8):
-    line(f"== batch: {n_cases} cases of the paper scenario, eps_F, eps_M in [-0.3, 0.3], "
-         "30 s, dt = 1e-3 s, Euler ==")
-    rng = np.random.default_rng(5)
-    cases = [Scenario(eps_F=e, eps_M=m) for e, m in rng.uniform(-0.3, 0.3, (n_cases, 2))]
+        sc = Scenario(T=30.0, dt=dt)
+        simulate_cascade(sc, signals=["alpha"])
+        for label, kw in (("all signals", {}), ("alpha only", {"signals": ["alpha"]})):
+            wall = time.perf_counter()
+            cpu = _cpu(lambda: simulate_cascade(sc, **kw), 1)
+            print(f"30 s, dt = {dt:g} s, {label:12s}: {cpu:6.3f} s CPU "
+                  f"({time.perf_counter() - wall:6.3f} s wall)")
+    rng = np.random.default_rng(0)
+    cases = [Scenario(T=30.0, eps_F=e, eps_M=m) for e, m in rng.uniform(-0.3, 0.3, (8, 2))]
     batch = CaseBatch.from_scenarios(cases)
-    simulate_batch(CaseBatch.from_scenarios(cases[:1]), metrics_only=True)   # load cached code
     for threads in (1, 2):
+        simulate_batch(batch, metrics_only=True, threads=threads)
         result = simulate_batch(batch, metrics_only=True, threads=threads)
-        line(f"metrics only, {threads} thread(s): {result.wall_time:6.2f} s, "
-             f"{n_cases / result.wall_time:6.2f} runs/s, {result.bytes_per_case} bytes/case, "
-             f"all finite: {bool(result.metrics['finite'].all())}")
-    result = simulate_batch(batch, record_every=10, threads=2)
-    line(f"all {len(result.signals)} signals every 10th step, 2 threads: "
-         f"{result.wall_time:6.2f} s, {n_cases / result.wall_time:6.2f} runs/s, "
-         f"{result.bytes_per_case / 2 ** 20:.1f} MiB/case")
-
-
-def _looped(function):
-    """A compiled loop calling ``function(*args)`` n times, on views without memory owner
-    (as the engine's integrator passes them).  ``function`` must not be an inlined kernel
-    (numba inlines no call with ``*args``): the parts below wrap them."""
-    @numba.njit(error_model="numpy")
-    def run(args, n):
-        args = _unowned(args)
-        total = 0.0
-        for _ in range(n):
-            total += function(*args)[0]
-        return total
-    return run
-
-
-@numba.njit(error_model="numpy")
-def _rhs_dx(x, u, params, dx, y, full, work):
-    _cascade_rhs(x, u, params, dx, y, full, work)
-    return dx
-
-
-@numba.njit(error_model="numpy")
-def _controller_v(x, c, yd, dyd, F, G, P, phi, tau_d, dc, y, work):
-    return _tsm_controller(x, c, yd, dyd, F, G, None, False, P, phi, tau_d, dc, y, work)[0]
-
-
-@numba.njit(error_model="numpy")
-def _plant(x, moments, d_s, d_f, c, out, work):
-    return plant_derivative(x, moments, d_s, d_f, c, out, work)
-
-
-@numba.njit(error_model="numpy")
-def _law(G, law_sum, out, work):
-    return kernels.tsm_control(G, law_sum, out, work)
-
-
-def evaluation_cost(n=200_000, repeats=5):
-    line("== one evaluation of the cascade right-hand side and its parts, CPU ns per call "
-         "(best of 5) ==")
-    sc = Scenario(T=1.0)
-    response = simulate_cascade(sc)                       # a state and input of a real run
-    x, u = response.states[:, -1].copy(), response.inputs[:, -1].copy()
-    params = _cascade_params(GAIN_SETS["tuned"], CascadeOptions(), sc.vehicle)
-    vehicle, nominal, _, P, phi, tau_d = params[:6]
-    omega = x[3:6].copy()
-    first = list(response.state_labels).index("tsm_observer_f_z_f[0]")
-    c = x[first:first + 9].copy()                         # rate-loop z, D̂, ξ
-    F, G = fast_drift(omega, nominal), fast_gain(nominal)
-    work = np.empty((_CASCADE_WORK_ROWS, 3))
-    parts = {
-        "_cascade_rhs, derivatives only": (_rhs_dx, (x, u, params, np.empty(x.size),
-                                                     np.empty(60), False, work)),
-        "_cascade_rhs, derivatives and outputs": (_rhs_dx, (x, u, params, np.empty(x.size),
-                                                            np.empty(60), True, work)),
-        "one TSM controller (rate loop)": (_controller_v, (omega, c, omega, omega, F, G, P, phi,
-                                                           tau_d, np.empty(9), np.empty(15),
-                                                           np.empty((12, 3)))),
-        "plant_derivative (1)-(2)": (_plant, (x[:6].copy(), u[:3].copy(),
-                                                        u[6:9].copy(), u[9:12].copy(), vehicle,
-                                                        np.empty(6), np.empty((10, 3)))),
-        "tsm_control (21), 3x3 solve": (_law, (G, omega, np.empty(3), np.empty((3, 3)))),
-    }
-    for name, (function, args) in parts.items():
-        run = _looped(function)
-        run(args, 1)
-        best = np.inf
-        for _ in range(repeats):
-            start = time.process_time()
-            run(args, n)
-            best = min(best, time.process_time() - start)
-        line(f"{name:40s} {best / n * 1e9:8.0f} ns")
+        print(f"batch of 8 x 30 s, metrics only, {threads} thread(s): {result.wall_time:5.2f} s, "
+              f"{len(cases) / result.wall_time:5.1f} runs/s, all finite: "
+              f"{bool(result.metrics['finite'].all())}")
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--skip-cold", action="store_true", help="skip the compilation probes")
+    parser.add_argument("--pairs", type=int, default=7, help="interleaved pairs per figure")
+    parser.add_argument("--skip-cold", action="store_true", help="do not measure a cold compile")
+    parser.add_argument("--baseline", default="848895b",
+                        help="git revision of the hand-wired engine (default: %(default)s)")
     args = parser.parse_args()
-    line(f"machine: {machine()}; numpy {np.__version__}, control {control.__version__}, "
-         f"numba {numba.__version__}")
-    if not args.skip_cold:
-        compile_times()
-    costs = block_path()
-    fast_engine(costs)
-    batch_throughput()
-    evaluation_cost()
-    line(f"load average at the end: {os.getloadavg()[0]:.2f}")
+    import numba
+    import numpy
+    import control
+    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; numpy "
+          f"{numpy.__version__}, control {control.__version__}, numba {numba.__version__}")
+    compilation(args.skip_cold)
+    per_step_against_baseline(args.baseline, args.pairs)
+    against_python_control(args.pairs)
+    long_runs_and_batches()
+    print(f"load at the end: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

@@ -3,11 +3,14 @@ hypersonic near-space vehicle (Chen, Ren, Wu, Jiang), as python-control blocks."
 
 from .params import (ObserverGains, AuxiliaryGains, LawGains, LoopGains, CascadeGains,
                      SaturationLimits, CascadeOptions, GAIN_SETS, cascade_gains)
+from .system import CompiledSystem, compiled_system
 from .plant import (Vehicle, AeroConstants, nsv_plant, slow_drift, slow_gain, fast_drift,
                     fast_gain, STATE_NAMES, MOMENT_NAMES)
 from .blocks import (affine_plant, saturation, tsm_observer, auxiliary_system, tsm_law,
                      first_order_filter, signal_names)
+from .library import (gain, state_feedback, integrator, summing_junction, first_order_actuator,
+                      second_order_actuator, noise_source, sinusoid_source)
 from .loops import tsm_loop, nsv_cascade, tsm_controller_blocks, initial_state
 from .simulate import simulate, SimulationDiverged, FixedStepRK4, FixedStepEuler, time_grid
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

@@ -1,24 +1,47 @@
-"""The paper's blocks as python-control `NonlinearIOSystem` factories.
+"""The paper's blocks as compiled python-control systems.
 
-Each factory binds its own gains and functions when it is called (python-control
-shares one parameter namespace across an interconnection, so nothing here reads
-``params``), names every signal, and calls the kernel of :mod:`nsvctl.kernels`
-that carries the equation.  Blocks know nothing of the NSV: they take ``n``, the
-gains and the user's ``F(x)`` and ``G(x)``.
+Each factory binds its structure (order n, the user's model functions) when it
+is called and returns a :class:`~nsvctl.system.CompiledSystem` whose gains are
+parameters (``"<block name>.<gain>"`` in ``params=``).  Its update and output
+functions call the kernel of :mod:`nsvctl.kernels` that carries the equation,
+channel by channel on floats, with every intermediate in the block's work
+array.  Blocks know nothing of the NSV: they take ``n``, the gains and the
+model functions ``F``, ``G``.
 
-Signal names: every ``*_name`` argument is either a base name (expanded to
-``name[0] ... name[n-1]``) or an explicit list of ``n`` names.
+Model functions: ``F(x) -> (n,)`` and ``G(x) -> (n, n)``, or the in-place forms
+``F(x, out)``, ``G(x, out)``.  When they are ``numba.njit`` functions the
+blocks compile into loops (:mod:`nsvctl.codegen`); plain Python functions run
+on the python-control path only.
+
+Signal names: ``inputs=`` and ``outputs=`` follow python-control: the list of
+every signal name, or (nsvctl's shorthand) a dict ``{group: spec}`` renaming
+some of a block's signal groups (``"x"``, ``"u"``, ...; each factory lists
+them), where a spec is a base name (``"z_s"`` → ``z_s[0] .. z_s[n-1]``) or a
+list of n names.  A block with one group also takes its spec directly.
 """
 
-import numpy as np
-import control
+import inspect
 
-from . import kernels
-from .params import (ObserverGains, AuxiliaryGains, LawGains, SaturationLimits,
+import numpy as np
+from numba import njit
+
+from .compiled import COMPILE, matrix_view
+from .kernels import (observer_injection, observer_estimate, observer_state_derivative,
+                      auxiliary_damping, auxiliary_derivative, sliding_variable, tsm_law_sum,
+                      tsm_control, saturate, first_order_filter_derivative, affine_derivative,
+                      matvec, row_norms)
+from .params import (ObserverGains, AuxiliaryGains, LawGains, SaturationLimits, CascadeOptions,
                      DELTA_READINGS, _check_nonnegative)
+from .system import CompiledSystem, is_jitted
 
 __all__ = ["affine_plant", "saturation", "tsm_observer", "auxiliary_system", "tsm_law",
-           "first_order_filter", "signal_names"]
+           "first_order_filter", "signal_names", "DEFAULT_PHI", "model_function"]
+
+#: Boundary layer of sign() in every block, loop and scenario (0 = exact sign).
+DEFAULT_PHI = CascadeOptions().phi
+
+#: numba options of the block functions: compiled into a loop, never on their own.
+_JIT = {**{k: v for k, v in COMPILE.items() if k != "cache"}, "inline": "always"}
 
 
 def signal_names(spec, n, what="signal"):
@@ -29,6 +52,33 @@ def signal_names(spec, n, what="signal"):
     if len(names) != n or not all(isinstance(s, str) for s in names):
         raise ValueError(f"{what}={spec!r}: must be a base name or a list of n={n} names")
     return names
+
+
+def _signals(kind, given, groups, n):
+    """Signal names of a block: ``groups`` is [(group, default base)], ``given`` the user's
+    ``inputs=``/``outputs=`` (None, a list of every name, a dict {group: spec}, or for one
+    group its spec).  Returns (all names, {group: names})."""
+    specs = dict(groups)
+    if isinstance(given, dict):
+        unknown = [g for g in given if g not in specs]
+        if unknown:
+            raise ValueError(f"{kind}={given!r}: unknown group(s) {unknown}; this block's "
+                             f"{kind} are {list(specs)}")
+        specs.update(given)
+    elif isinstance(given, str) or (given is not None and len(groups) == 1
+                                    and len(list(given)) == n):
+        if len(groups) != 1:
+            raise ValueError(f"{kind}={given!r}: this block has the {kind} groups "
+                             f"{list(specs)}; give a dict {{group: name}} or every name")
+        specs[groups[0][0]] = given
+    elif given is not None:
+        names = list(given)
+        if len(names) != n * len(groups) or not all(isinstance(s, str) for s in names):
+            raise ValueError(f"{kind}={given!r}: must name all {n * len(groups)} signals "
+                             f"({', '.join(specs)}) or be a dict {{group: name}}")
+        specs = {g: names[i * n:(i + 1) * n] for i, (g, _) in enumerate(groups)}
+    named = {g: signal_names(specs[g], n, f"{kind}[{g!r}]") for g, _ in groups}
+    return [s for g, _ in groups for s in named[g]], named
 
 
 def _check_n(n):
@@ -42,36 +92,84 @@ def _check_type(name, value, cls):
         raise ValueError(f"{name}={value!r}: must be an instance of {cls.__name__}")
 
 
-def _check_callable(name, value):
-    if not callable(value):
-        raise ValueError(f"{name}={value!r}: must be a callable of the state x")
+def _positional_count(f):
+    try:
+        return len([p for p in inspect.signature(f).parameters.values()
+                    if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
+                    and p.default is p.empty])
+    except (TypeError, ValueError):
+        return 1
 
 
-def _vec(x):
-    return np.ascontiguousarray(x, dtype=float)
+class _Model:
+    """A model function in the in-place form f(x, out): ``py`` for the python-control
+    path, ``jit`` (or None) for the compiler."""
+
+    def __init__(self, name, f, shape):
+        if not callable(f):
+            raise ValueError(f"{name}={f!r}: must be a callable of the state x")
+        in_place = _positional_count(f.py_func if is_jitted(f) else f) >= 2
+        self.reason = None if is_jitted(f) else f"{name} {f!r} is not a numba.njit function"
+        if in_place:
+            self.py, self.jit = f, (f if is_jitted(f) else None)
+            return
+
+        def checked(x, out):
+            value = np.asarray(f(x), dtype=float)
+            if value.shape != shape:
+                raise ValueError(f"{name}(x) returned shape {value.shape}: must be {shape}")
+            out[...] = value
+
+        self.py = checked
+        self.jit = _wrap_vector(f) if is_jitted(f) and len(shape) == 1 else \
+            _wrap_matrix(f) if is_jitted(f) else None
 
 
-def _checked_functions(n, F, G):
-    """Wrap user F, G so that they return float arrays of shape (n,) and (n, n)."""
-    _check_callable("F", F)
-    _check_callable("G", G)
-
-    def F_checked(x):
-        value = _vec(F(x))
-        if value.shape != (n,):
-            raise ValueError(f"F(x) returned shape {value.shape}: must be ({n},)")
-        return value
-
-    def G_checked(x):
-        value = _vec(G(x))
-        if value.shape != (n, n):
-            raise ValueError(f"G(x) returned shape {value.shape}: must be ({n}, {n})")
-        return value
-
-    return F_checked, G_checked
+def _wrap_vector(f):
+    @njit(**_JIT)
+    def in_place(x, out):
+        out[:] = f(x)
+    return in_place
 
 
-def affine_plant(n, F, G, *, x_name="x", u_name="u", d_name="d", name="plant"):
+def _wrap_matrix(f):
+    @njit(**_JIT)
+    def in_place(x, out):
+        out[:, :] = f(x)
+    return in_place
+
+
+def model_function(name, f, shape):
+    """``f`` (``F`` or ``G``) checked, in the in-place form of the blocks (see the module
+    docstring); its attribute ``jit`` is None if it cannot be compiled."""
+    return _Model(name, f, shape)
+
+
+def _plain(f):
+    return f
+
+
+def _block(make, models, **system):
+    """A CompiledSystem from ``make(*model functions, jit) -> (update, output)``.
+
+    ``make`` returns Python functions and decorates any helper they call with
+    ``jit``: the python-control path runs them as Python (``jit`` the identity,
+    the kernels they call are compiled), the compiler gets them compiled
+    (``jit = numba.njit``) when every model function is a numba function.
+    """
+    reasons = [m.reason for m in models if m.jit is None]
+    python = make(*[m.py for m in models], jit=_plain)
+    if reasons:
+        compiled = python
+    else:
+        jit = njit(**_JIT)
+        compiled = tuple(None if f is None else jit(f)
+                         for f in make(*[m.jit for m in models], jit=jit))
+    return CompiledSystem(*compiled, python=python, why_not_compiled=reasons[0] if reasons
+                          else None, **system)
+
+
+def affine_plant(n, F, G, *, inputs=None, outputs=None, name="plant"):
     """The uncertain MIMO system (6), ẋ = F(x) + G(x) u + d, y = x.
 
     Parameters
@@ -79,28 +177,36 @@ def affine_plant(n, F, G, *, x_name="x", u_name="u", d_name="d", name="plant"):
     n : int
         Order (states = inputs = n).
     F, G : callable
-        The *true* drift ``F(x) -> (n,)`` and gain ``G(x) -> (n, n)``.  A model
-        error ΔF is simulated by giving here a drift that differs from the one
-        the controller blocks get.
-    x_name, u_name, d_name : str or list of str
-        Names of the state/output x, the control input u and the additive
-        disturbance d.
+        The *true* drift ``F(x) -> (n,)`` and gain ``G(x) -> (n, n)`` (or the
+        in-place forms).  A model error ΔF is simulated by giving here a drift
+        that differs from the one the controller blocks get.
+    inputs : dict or list, optional
+        Groups ``u`` (control input) and ``d`` (additive disturbance).
+    outputs : dict, list or str, optional
+        Group ``x`` (the state, also the state names).
     name : str
         System name.
     """
     n = _check_n(n)
-    F, G = _checked_functions(n, F, G)
+    models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
+    input_names, _ = _signals("inputs", inputs, [("u", "u"), ("d", "d")], n)
+    output_names, _ = _signals("outputs", outputs, [("x", "x")], n)
 
-    def updfcn(t, x, u, params):
-        x = _vec(x)
-        return kernels.affine_derivative(F(x), kernels.matvec(G(x), _vec(u[:n])), _vec(u[n:]))
+    def make(F, G, jit):
+        def update(t, x, u, p, work, dx):
+            Fx, Gu, Gx = work[0:n], work[n:2 * n], matrix_view(work[2 * n:], n, n)
+            F(x, Fx)
+            G(x, Gx)
+            matvec(Gx, u[0:n], Gu)
+            for i in range(n):
+                dx[i] = affine_derivative(Fx[i], Gu[i], u[n + i])                  # (6)
+        return update, None
 
-    xn = signal_names(x_name, n, "x_name")
-    return control.nlsys(updfcn, lambda t, x, u, params: x, name=name, states=xn, outputs=xn,
-                         inputs=signal_names(u_name, n, "u_name") + signal_names(d_name, n, "d_name"))
+    return _block(make, models, inputs=input_names, outputs=output_names,
+                  states=output_names, name=name, feedthrough=False, work=2 * n + n * n)
 
 
-def saturation(n, limits, *, input_name="v", output_name="u", name="saturation"):
+def saturation(n, limits, *, inputs="v", outputs="u", name="saturation"):
     """Nonsymmetric saturation (3)/(7) as a static block.
 
     Parameters
@@ -108,15 +214,16 @@ def saturation(n, limits, *, input_name="v", output_name="u", name="saturation")
     n : int
         Number of channels.
     limits : SaturationLimits
-        Per-channel upper (> 0) and lower (< 0) levels.
-    input_name, output_name : str or list of str
+        Per-channel upper (> 0) and lower (< 0) levels: the parameters
+        ``upper``, ``lower``.
+    inputs, outputs : str or list of str
         Signal names of v (input) and sat(v) (output).
     name : str
         System name.
 
     Returns
     -------
-    control.NonlinearIOSystem
+    CompiledSystem
 
     Examples
     --------
@@ -128,14 +235,25 @@ def saturation(n, limits, *, input_name="v", output_name="u", name="saturation")
     n = _check_n(n)
     _check_type("limits", limits, SaturationLimits)
     upper, lower = limits.arrays(n)
-    return control.nlsys(
-        None, lambda t, x, u, params: kernels.saturate(_vec(u), upper, lower),
-        inputs=signal_names(input_name, n, "input_name"),
-        outputs=signal_names(output_name, n, "output_name"), name=name)
+
+    def make(jit):
+        def output(t, x, u, p, y):
+            for i in range(n):
+                y[i] = saturate(u[i], p[i], p[n + i])                               # (3)/(7)
+        return None, output
+
+    input_names, _ = _signals("inputs", inputs, [("v", "v")], n)
+    output_names, _ = _signals("outputs", outputs, [("u", "u")], n)
+    return _block(make, [], inputs=input_names, outputs=output_names,
+                  params={"upper": upper, "lower": lower}, name=name)
 
 
-def tsm_observer(n, gains, F, G, *, phi=0.0, x_name="x", u_name="u", z_name="z",
-                 dhat_name="Dhat", name="tsm_observer"):
+def _gain_params(gains, names, n):
+    return {key: gains.vector(field, n) for key, field in names}
+
+
+def tsm_observer(n, F, G, gains, *, phi=DEFAULT_PHI, inputs=None, outputs=None,
+                 name="tsm_observer"):
     """Terminal-sliding-mode disturbance observer (9)-(11) for n channels.
 
     States z (10); σ = z - x (9); output D̂ (11) and z.
@@ -144,16 +262,17 @@ def tsm_observer(n, gains, F, G, *, phi=0.0, x_name="x", u_name="u", z_name="z",
     ----------
     n : int
         Order of the system ẋ = F(x) + G(x) u + D.
-    gains : ObserverGains
-        K, Λ, Γ and the exponent p0/q0.
     F, G : callable
-        ``F(x) -> (n,)`` and ``G(x) -> (n, n)``, the known model.
+        The known model ``F(x) -> (n,)`` and ``G(x) -> (n, n)``.
+    gains : ObserverGains
+        K, Λ, Γ and the exponent p0/q0: the parameters ``K``, ``Lambda``,
+        ``Gamma`` (n each), ``p``, ``q``.
     phi : float
-        Boundary layer of sign() (0 = exact sign).
-    x_name, u_name : str or list of str
-        Input signals: the measured state x and the applied input u.
-    z_name, dhat_name : str or list of str
-        Names of the state/output z and of the output D̂.
+        Boundary layer of sign() (0 = exact sign): the parameter ``phi``.
+    inputs : dict or list, optional
+        Groups ``x`` (the measured state) and ``u`` (the applied input).
+    outputs : dict or list, optional
+        Groups ``Dhat`` (the estimate) and ``z`` (the state, also its name).
     name : str
         System name.
 
@@ -167,147 +286,170 @@ def tsm_observer(n, gains, F, G, *, phi=0.0, x_name="x", u_name="u", z_name="z",
     n = _check_n(n)
     _check_type("gains", gains, ObserverGains)
     _check_nonnegative("phi", phi)
-    F, G = _checked_functions(n, F, G)
-    k, lam, tau = gains.vector("k", n), gains.vector("lam", n), gains.vector("tau", n)
-    p, q, phi = gains.p, gains.q, float(phi)
+    models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
+    input_names, _ = _signals("inputs", inputs, [("x", "x"), ("u", "u")], n)
+    output_names, groups = _signals("outputs", outputs, [("Dhat", "Dhat"), ("z", "z")], n)
+    params = {**_gain_params(gains, (("K", "k"), ("Lambda", "lam"), ("Gamma", "tau")), n),
+              "p": gains.p, "q": gains.q, "phi": phi}
+    i_p = 3 * n
 
-    def injection(z, x, Fx):
-        return kernels.observer_injection(_vec(z) - x, Fx, k, lam, tau, p, q, phi)  # (9)
+    def make(F, G, jit):
+        def output(t, z, u, p, work, y):
+            x, Fx, injection = u[0:n], work[0:n], work[n:2 * n]
+            F(x, Fx)
+            for i in range(n):
+                injection[i] = observer_injection(z[i] - x[i], Fx[i], p[i], p[n + i],
+                                                  p[2 * n + i], p[i_p], p[i_p + 1],
+                                                  p[i_p + 2])                       # (9)
+                y[i] = observer_estimate(injection[i], Fx[i])                        # (11)
+                y[n + i] = z[i]
 
-    def updfcn(t, z, u, params):
-        x, uu = _vec(u[:n]), _vec(u[n:])
-        return kernels.observer_state_derivative(injection(z, x, F(x)),
-                                                 kernels.matvec(G(x), uu))
+        def update(t, z, u, p, work, dz):             # after output: injection in work
+            injection, Gu, Gx = work[n:2 * n], work[2 * n:3 * n], matrix_view(work[3 * n:], n, n)
+            G(u[0:n], Gx)
+            matvec(Gx, u[n:2 * n], Gu)
+            for i in range(n):
+                dz[i] = observer_state_derivative(injection[i], Gu[i])              # (10)
+        return update, output
 
-    def outfcn(t, z, u, params):
-        x = _vec(u[:n])
-        Fx = F(x)
-        return np.concatenate([kernels.observer_estimate(injection(z, x, Fx), Fx), z])
-
-    zn = signal_names(z_name, n, "z_name")
-    return control.nlsys(
-        updfcn, outfcn, name=name, states=zn,
-        inputs=signal_names(x_name, n, "x_name") + signal_names(u_name, n, "u_name"),
-        outputs=signal_names(dhat_name, n, "dhat_name") + zn)
+    return _block(make, models, inputs=input_names, outputs=output_names, states=groups["z"],
+                  params=params, name=name, feedthrough=input_names[:n], work=3 * n + n * n,
+                  update_after_output=True)
 
 
-def auxiliary_system(n, gains, G, *, phi=0.0, delta="saturation", limits=None,
-                     x_name="x", v_name="v", u_name="u", xi_name="xi",
-                     name="auxiliary_system"):
+def auxiliary_system(n, G, gains, *, phi=DEFAULT_PHI, delta="saturation", limits=None,
+                     inputs=None, outputs=None, name="auxiliary_system"):
     """Auxiliary system (16) that absorbs the saturation deficit Δu.
 
-    ξ̇ = -M ξ - W ξ^(p1/q1) - θ g sign(ξ) + G(x) Δu,  g = diag(‖g_i(x)‖).
+    ξ̇ = -h + G(x) Δu with the damping term h = M ξ + W ξ^(p1/q1) + θ g sign(ξ),
+    g = diag(‖g_i(x)‖).  The TSM law (21) adds the same h: the block outputs it
+    (group ``damping``) so that :func:`tsm_law` takes it instead of computing it
+    again.
 
     Parameters
     ----------
     n : int
         Number of channels.
-    gains : AuxiliaryGains
-        M, W, θ and the exponent p1/q1.
     G : callable
-        ``G(x) -> (n, n)``.
+        ``G(x) -> (n, n)`` (or ``G(x, out)``).
+    gains : AuxiliaryGains
+        M, W, θ and the exponent p1/q1: the parameters ``M``, ``W``, ``theta``
+        (n each), ``p``, ``q``.
     phi : float
-        Boundary layer of sign(ξ) (0 = exact sign).
+        Boundary layer of sign(ξ) (0 = exact sign): the parameter ``phi``.
     delta : {"saturation", "measured"}
-        Reading of Δu (paper note 2).  ``"saturation"``: Δu = sat(v) - v,
-        computed inside from ``limits``; inputs x and v.  ``"measured"``:
-        Δu = u - v with the measured u (the literal (31), Δω = ω - v_ω); inputs
-        x, v and u.
+        Reading of Δu.  ``"saturation"``: Δu = sat(v) - v, computed inside
+        from ``limits`` (the parameters ``upper``, ``lower``); input groups
+        ``x``, ``v``.  ``"measured"``: Δu = u - v with the measured u (the
+        literal (31), Δω = ω - v_ω); input groups ``x``, ``v``, ``u``.
     limits : SaturationLimits
         Required with ``delta="saturation"``.
-    x_name, v_name, u_name, xi_name : str or list of str
-        Signal names.
+    inputs : dict or list, optional
+        Groups ``x``, ``v`` (and ``u``).
+    outputs : dict or list, optional
+        Groups ``xi`` (the state, also its name) and ``damping`` (h).
     name : str
         System name.
     """
     n = _check_n(n)
     _check_type("gains", gains, AuxiliaryGains)
     _check_nonnegative("phi", phi)
-    _check_callable("G", G)
-    _, G = _checked_functions(n, lambda x: np.zeros(n), G)
+    models = [model_function("G", G, (n, n))]
     if delta not in DELTA_READINGS:
         raise ValueError(f"delta={delta!r}: must be one of {DELTA_READINGS}")
-    m, w, theta = gains.vector("m", n), gains.vector("w", n), gains.vector("theta", n)
-    p, q, phi = gains.p, gains.q, float(phi)
-    inputs = signal_names(x_name, n, "x_name") + signal_names(v_name, n, "v_name")
+    groups = [("x", "x"), ("v", "v")] + ([("u", "u")] if delta == "measured" else [])
+    input_names, _ = _signals("inputs", inputs, groups, n)
+    output_names, named = _signals("outputs", outputs, [("xi", "xi"), ("damping", "damping")], n)
+    params = {**_gain_params(gains, (("M", "m"), ("W", "w"), ("theta", "theta")), n),
+              "p": gains.p, "q": gains.q, "phi": phi}
     if delta == "saturation":
         if not isinstance(limits, SaturationLimits):
             raise ValueError(f"limits={limits!r}: delta='saturation' needs the SaturationLimits")
-        upper, lower = limits.arrays(n)
+        params["upper"], params["lower"] = limits.arrays(n)
+    measured, i_p = delta == "measured", 3 * n
 
-        def deficit(u):
-            v = _vec(u[n:2 * n])
-            return kernels.saturate(v, upper, lower) - v
-    else:
-        inputs += signal_names(u_name, n, "u_name")
+    def make(G, jit):
+        def output(t, xi, u, p, work, y):
+            damping, gnorm, Gx = work[0:n], work[n:2 * n], matrix_view(work[4 * n:], n, n)
+            G(u[0:n], Gx)
+            row_norms(Gx, gnorm)
+            for i in range(n):
+                damping[i] = auxiliary_damping(xi[i], gnorm[i], p[i], p[n + i], p[2 * n + i],
+                                               p[i_p], p[i_p + 1], p[i_p + 2])   # (16), (21)
+                y[i], y[n + i] = xi[i], damping[i]
 
-        def deficit(u):
-            return _vec(u[2 * n:]) - _vec(u[n:2 * n])
+        def update(t, xi, u, p, work, dxi):         # after output: h and G(x) in work
+            damping, deficit, Gd = work[0:n], work[2 * n:3 * n], work[3 * n:4 * n]
+            for i in range(n):
+                v = u[n + i]
+                deficit[i] = (u[2 * n + i] if measured else
+                              saturate(v, p[i_p + 3 + i], p[i_p + 3 + n + i])) - v
+            matvec(matrix_view(work[4 * n:], n, n), deficit, Gd)
+            for i in range(n):
+                dxi[i] = auxiliary_derivative(damping[i], Gd[i])                       # (16)
+        return update, output
 
-    def updfcn(t, xi, u, params):
-        Gx = G(_vec(u[:n]))
-        damping = kernels.auxiliary_damping(_vec(xi), kernels.row_norms(Gx), m, w, theta, p, q,
-                                            phi)
-        return kernels.auxiliary_derivative(damping, kernels.matvec(Gx, deficit(u)))
-
-    xin = signal_names(xi_name, n, "xi_name")
-    return control.nlsys(updfcn, lambda t, xi, u, params: xi, name=name,
-                         states=xin, inputs=inputs, outputs=xin)
+    return _block(make, models, inputs=input_names, outputs=output_names,
+                  states=named["xi"], params=params, name=name, feedthrough=input_names[:n],
+                  work=4 * n + n * n, update_after_output=True)
 
 
-def tsm_law(n, auxiliary_gains, law_gains, F, G, *, phi=0.0, x_name="x", z_name="z",
-            dhat_name="Dhat", xi_name="xi", yd_name="yd", dyd_name="dyd", v_name="v",
-            s_name="s", name="tsm_law"):
+def tsm_law(n, F, G, law_gains, *, inputs=None, outputs=None, name="tsm_law"):
     """TSM tracking law (21) with sliding variable (19), as a static block.
+
+    v = -G⁻¹(x) (F(x) - ẏ_d + D̂ + h + B s + L s^(p2/q2)), s = z - y_d - ξ, with
+    the auxiliary system's damping term h (the ``damping`` output of
+    :func:`auxiliary_system`).
 
     Parameters
     ----------
     n : int
         Number of channels.
-    auxiliary_gains : AuxiliaryGains
-        M, W, θ, p1/q1: the law repeats the auxiliary system's damping term.
-    law_gains : LawGains
-        B, L and p2/q2.
     F, G : callable
-        The known model ``F(x) -> (n,)``, ``G(x) -> (n, n)`` (G invertible).
-    phi : float
-        Boundary layer of sign(ξ) (0 = exact sign).
-    x_name, z_name, dhat_name, xi_name, yd_name, dyd_name : str or list of str
-        Inputs: state, observer state, disturbance estimate, auxiliary state,
-        reference and its derivative.
-    v_name, s_name : str or list of str
-        Outputs: the commanded input v (before saturation) and s.
+        The known model ``F(x) -> (n,)``, ``G(x) -> (n, n)`` (G invertible), or
+        their in-place forms.
+    law_gains : LawGains
+        B, L and p2/q2: the parameters ``B``, ``L`` (n each), ``p``, ``q``.
+    inputs : dict or list, optional
+        Groups ``x``, ``z``, ``Dhat``, ``xi``, ``damping``, ``yd``, ``dyd``:
+        state, observer state, disturbance estimate, auxiliary state and its
+        damping term, reference and its rate.
+    outputs : dict or list, optional
+        Groups ``v`` (the command, before saturation) and ``s`` (19).
     name : str
         System name.
     """
     n = _check_n(n)
-    _check_type("auxiliary_gains", auxiliary_gains, AuxiliaryGains)
     _check_type("law_gains", law_gains, LawGains)
-    _check_nonnegative("phi", phi)
-    F, G = _checked_functions(n, F, G)
-    m, w, theta = (auxiliary_gains.vector(k, n) for k in ("m", "w", "theta"))
-    b, l = law_gains.vector("b", n), law_gains.vector("l", n)
-    p1, q1, p2, q2 = auxiliary_gains.p, auxiliary_gains.q, law_gains.p, law_gains.q
-    phi = float(phi)
+    models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
+    input_names, _ = _signals("inputs", inputs, [
+        ("x", "x"), ("z", "z"), ("Dhat", "Dhat"), ("xi", "xi"), ("damping", "damping"),
+        ("yd", "yd"), ("dyd", "dyd")], n)
+    output_names, _ = _signals("outputs", outputs, [("v", "v"), ("s", "s")], n)
+    params = {**_gain_params(law_gains, (("B", "b"), ("L", "l")), n),
+              "p": law_gains.p, "q": law_gains.q}
 
-    def outfcn(t, _, u, params):
-        x, z, dhat, xi, yd, dyd = (_vec(u[i * n:(i + 1) * n]) for i in range(6))
-        Gx = G(x)
-        s = kernels.sliding_variable(z, yd, xi)                                  # (19)
-        damping = kernels.auxiliary_damping(xi, kernels.row_norms(Gx), m, w, theta, p1, q1, phi)
-        v = kernels.tsm_control(Gx, kernels.tsm_law_sum(F(x), dyd, dhat, damping, s, b, l,
-                                                        p2, q2))                  # (21)
-        return np.concatenate([v, s])
+    def make(F, G, jit):
+        def output(t, _, u, p, work, y):
+            x, z, dhat, xi = u[0:n], u[n:2 * n], u[2 * n:3 * n], u[3 * n:4 * n]
+            damping, yd, dyd = u[4 * n:5 * n], u[5 * n:6 * n], u[6 * n:7 * n]
+            Fx, law_sum = work[0:n], work[n:2 * n]
+            Gx = matrix_view(work[2 * n:2 * n + n * n], n, n)
+            F(x, Fx)
+            G(x, Gx)
+            for i in range(n):
+                s = sliding_variable(z[i], yd[i], xi[i])                              # (19)
+                law_sum[i] = tsm_law_sum(Fx[i], dyd[i], dhat[i], damping[i], s, p[i],
+                                         p[n + i], p[2 * n], p[2 * n + 1])            # (21)
+                y[n + i] = s
+            tsm_control(Gx, law_sum, y[0:n], matrix_view(work[2 * n + n * n:], n, n))   # (21)
+        return None, output
 
-    inputs = []
-    for spec, what in ((x_name, "x_name"), (z_name, "z_name"), (dhat_name, "dhat_name"),
-                       (xi_name, "xi_name"), (yd_name, "yd_name"), (dyd_name, "dyd_name")):
-        inputs += signal_names(spec, n, what)
-    return control.nlsys(None, outfcn, name=name, inputs=inputs,
-                         outputs=signal_names(v_name, n, "v_name") + signal_names(s_name, n, "s_name"))
+    return _block(make, models, inputs=input_names, outputs=output_names, params=params,
+                  name=name, feedthrough=True, work=2 * n + 2 * n * n)
 
 
-def first_order_filter(n, tau, *, input_name="u", output_name="y", rate_name=None,
+def first_order_filter(n, tau, *, rate=False, inputs="u", outputs=None,
                        name="first_order_filter"):
     """First-order lag ẏ = (u - y)/τ per channel (Remark 2's D̂ filter, the ω_d command filter).
 
@@ -316,36 +458,46 @@ def first_order_filter(n, tau, *, input_name="u", output_name="y", rate_name=Non
     n : int
         Number of channels.
     tau : float
-        Time constant (s), >= 0.  ``tau = 0`` gives a static pass-through
-        (y = u), the "filter off" setting; it then has no rate output.
-    input_name, output_name : str or list of str
-        Signal names of u and y (y is also the state name).
-    rate_name : str or list of str, optional
-        If given, ẏ is output too under this name (the command filter's ω̇_d).
+        Time constant (s), >= 0: the parameter ``tau``.  ``tau = 0`` gives a
+        static pass-through (y = u), the "filter off" setting; it then has no
+        rate output and no parameter.
+    rate : bool
+        Output ẏ too (the command filter's ω̇_d): output group ``dy``.
+    inputs : str or list of str
+        Names of u.
+    outputs : dict, list or str, optional
+        Groups ``y`` (also the state names; default ``"y"``) and ``dy``
+        (default ``"dy"``, with ``rate=True``).
     name : str
         System name.
     """
     n = _check_n(n)
     _check_nonnegative("tau", tau)
-    tau = float(tau)
-    inputs = signal_names(input_name, n, "input_name")
-    outputs = signal_names(output_name, n, "output_name")
-    if tau == 0.0:
-        if rate_name is not None:
-            raise ValueError(f"tau=0 with rate_name={rate_name!r}: a pass-through has no rate output")
-        return control.nlsys(None, lambda t, x, u, params: _vec(u), name=name,
-                             inputs=inputs, outputs=outputs)
+    input_names, _ = _signals("inputs", inputs, [("u", "u")], n)
+    groups = [("y", "y")] + ([("dy", "dy")] if rate else [])
+    output_names, named = _signals("outputs", outputs, groups, n)
+    if float(tau) == 0.0:
+        if rate:
+            raise ValueError("tau=0 with rate=True: a pass-through has no rate output")
 
-    def updfcn(t, y, u, params):
-        return kernels.first_order_filter_derivative(_vec(u), _vec(y), tau)
+        def make_passthrough(jit):
+            def output(t, x, u, p, y):
+                y[:] = u
+            return None, output
 
-    if rate_name is None:
-        outfcn = lambda t, y, u, params: y  # noqa: E731
-    else:
-        outputs = outputs + signal_names(rate_name, n, "rate_name")
+        return _block(make_passthrough, [], inputs=input_names, outputs=output_names,
+                      name=name)
 
-        def outfcn(t, y, u, params):
-            return np.concatenate([y, kernels.first_order_filter_derivative(_vec(u), _vec(y), tau)])
+    def make(jit):
+        def update(t, y, u, p, dy):
+            for i in range(n):
+                dy[i] = first_order_filter_derivative(u[i], y[i], p[0])
 
-    return control.nlsys(updfcn, outfcn, name=name, states=signal_names(output_name, n),
-                         inputs=inputs, outputs=outputs)
+        def output(t, y, u, p, out):
+            for i in range(n):
+                out[i] = y[i]
+                out[n + i] = first_order_filter_derivative(u[i], y[i], p[0])
+        return update, output if rate else None
+
+    return _block(make, [], inputs=input_names, outputs=output_names, states=named["y"],
+                  params={"tau": tau}, name=name, feedthrough=rate)

@@ -153,8 +153,8 @@ def evaluation_order(flat):
     leaves = flat.leaves
     drivers = []
     for b, leaf in enumerate(leaves):
-        rows = flat.Cin[flat.leaf_input[b]:flat.leaf_input[b + 1]]
-        used = np.flatnonzero(np.any(rows != 0, axis=0)) if leaf.feedthrough else []
+        rows = flat.Cin[flat.leaf_input[b] + np.array(leaf.feedthrough_inputs, dtype=int)]
+        used = np.flatnonzero(np.any(rows != 0, axis=0)) if len(rows) else []
         drivers.append({int(np.searchsorted(flat.leaf_output, j, side="right")) - 1
                         for j in used})
     order, done = [], set()
@@ -183,8 +183,8 @@ def _linear_terms(row, name, skip=()):
     return terms
 
 
-def _gather(flat, b, lines, indent):
-    for i in range(flat.leaf_input[b], flat.leaf_input[b + 1]):
+def _gather(flat, b, lines, indent, which):
+    for i in flat.leaf_input[b] + np.asarray(which, dtype=int):
         terms = _linear_terms(flat.Cin[i], "LY") + _linear_terms(flat.Ein[i], "u")
         lines.append(f"{indent}LU[{i}] = {' + '.join(terms) if terms else '0.0'}")
 
@@ -221,13 +221,10 @@ def generate_source(flat, order, key, observe):
               "@njit(cache=True, error_model='numpy')",
               "def rhs(t, x, u, P, W, dx, y, full):",
               "    LY, LU = W[0:NLY], W[NLY:NLY + NLU]"]
-    gathered = set()
     for b in order:
         leaf = leaves[b]
         lines.append(f"    # {leaf.name}: output")
-        if leaf.feedthrough:
-            _gather(flat, b, lines, "    ")
-            gathered.add(b)
+        _gather(flat, b, lines, "    ", leaf.feedthrough_inputs)
         if leaf.compiled_output is None:
             for i in range(leaf.nstates):
                 lines.append(f"    LY[{flat.leaf_output[b] + i}] = x[{flat.state[b] + i}]")
@@ -236,8 +233,8 @@ def generate_source(flat, order, key, observe):
     for b, leaf in enumerate(leaves):
         if leaf.nstates:
             lines.append(f"    # {leaf.name}: state derivative")
-            if b not in gathered:
-                _gather(flat, b, lines, "    ")
+            _gather(flat, b, lines, "    ", [i for i in range(leaf.ninputs)
+                                             if i not in leaf.feedthrough_inputs])
             lines.append(_call(flat, b, "update", params, work))
     lines.append("    if full:")
     for i in range(flat.Cout.shape[0]):
@@ -258,6 +255,8 @@ def _fingerprint(value, seen):
         if id(value) in seen:
             return f"<recursion {value.__qualname__}>"
         seen.add(id(value))
+        if value.__globals__.get("__name__") not in sys.modules:
+            seen.add("uncacheable")
         parts = [value.__module__ or "", value.__qualname__, _code(value.__code__, seen)]
         for cell in value.__closure__ or ():
             parts.append(_fingerprint(cell.cell_contents, seen))
@@ -365,14 +364,20 @@ class CompiledLoop:
         return {k: (vector[o:o + int(np.prod(s))].reshape(s) if s else float(vector[o]))
                 for k, (o, s) in self.param_keys().items()}
 
-    def ensure_compiled(self, rk4=False):
-        """Compile (or load from the disk cache) the single-run integrator; returns seconds."""
+    def ensure_compiled(self, kind="single"):
+        """Compile (or load from numba's disk cache) the runner ``kind`` (``"single"``,
+        ``"serial"`` or ``"parallel"``) with a one-point run; returns the seconds it took
+        (0 when it was ready), also added to :attr:`compile_seconds`."""
+        runner = {"single": self.module.integrate, "serial": self.module.run_cases,
+                  "parallel": self.module.run_cases_parallel}[kind]
+        if runner.signatures:
+            return 0.0
         start = time.perf_counter()
-        sig_before = len(self.module.integrate.signatures)
-        integrate.warm_up(self, rk4)
-        spent = time.perf_counter() - start if len(self.module.integrate.signatures) > sig_before \
-            else 0.0
+        integrate.warm_up(self, kind)
+        spent = time.perf_counter() - start
         self.compile_seconds += spent
+        if spent > 1.0:
+            log.info("compiled loop %s (%s runner) in %.1f s", self.system.name, kind, spent)
         return spent
 
 
@@ -401,7 +406,12 @@ def _load(key, source):
     return module, path
 
 
-def compile_system(system, observe=("nsvctl.integrate", "no_observation")):
+#: The per-step hook every loop module calls: the streaming metrics of
+#: :mod:`nsvctl.metrics` (a no-op for runs that pass no accumulator).
+OBSERVE = ("nsvctl.metrics", "accumulate")
+
+
+def compile_system(system, observe=OBSERVE):
     """The :class:`CompiledLoop` of a compiled block or an interconnection of them.
 
     Parameters
@@ -439,10 +449,16 @@ def compile_system(system, observe=("nsvctl.integrate", "no_observation")):
     seen = set()
     fingerprint = "|".join([_SOURCES, generate_source(flat, order, "", observe)]
                            + [_fingerprint(f, seen) for f in functions])
-    key = hashlib.sha256(fingerprint.encode()).hexdigest()[:24]
+    cacheable = "uncacheable" not in seen
+    key = hashlib.sha256(f"{fingerprint}|{cacheable}".encode()).hexdigest()[:24]
     if key not in _LOADED:
         _REGISTRY[key] = functions
-        module, path = _load(key, generate_source(flat, order, key, observe))
+        source = generate_source(flat, order, key, observe)
+        if not cacheable:      # a block function from a module numba cannot import again
+            source = source.replace("cache=True", "cache=False")
+            log.info("loop %s: a block function's module is not importable (not in "
+                     "sys.modules); compiled without the disk cache", system.name)
+        module, path = _load(key, source)
         _LOADED[key] = CompiledLoop(system, flat, module, key, path)
         log.debug("loop %s: module %s", system.name, path)
     loop = _LOADED[key]

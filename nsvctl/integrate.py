@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import control
+import numba
 from numba import njit
 from numba.core import cgutils, types as nbtypes
 from numba.extending import intrinsic
@@ -28,10 +29,10 @@ from numba.extending import intrinsic
 from .compiled import COMPILE
 
 __all__ = ["SimulationDiverged", "MAX_STATE", "Recording", "run", "run_batch", "unowned",
-           "bounded", "flush_records", "no_observation", "TEMPLATE", "response"]
+           "bounded", "flush_records", "TEMPLATE", "response"]
 
 #: Default bound on every state's magnitude: a state past it is a divergence.
-MAX_STATE = 1e8
+MAX_STATE = 1e12
 
 #: Grid points integrated per compiled call (records are flushed chunk by chunk).
 CHUNK = 2048
@@ -128,11 +129,6 @@ def flush_records(chunk, out, k0, k1, every):
             out[i, r0 + r] = chunk[r, i]
 
 
-@njit(**COMPILE)
-def no_observation(acc, t, w, mp):
-    """Per-step hook of loops that accumulate nothing."""
-
-
 # ------------------------------------------------------------------ recording
 
 class Recording:
@@ -223,18 +219,23 @@ def _buffers(loop, nx, nu):
             np.zeros(loop.work_size))
 
 
-_NO_METRICS = (np.zeros(0, dtype=np.int64), np.zeros(0))
+_NO_METRICS = (np.zeros(0, dtype=np.int64), np.zeros(1))
 
 
-def warm_up(loop, rk4):
-    """Compile (or load) the single-run integrator of ``loop`` with a one-point run."""
+def warm_up(loop, kind):
+    """Compile (or load) a runner of ``loop`` (``"single"``, ``"serial"``, ``"parallel"``)
+    with a run of one grid point."""
     system = loop.system
-    x = np.zeros(system.nstates)
-    one = np.zeros((1, system.ninputs))
-    loop.module.integrate(x, one, np.zeros(1), 0, 0, 1.0, rk4, loop.param_vector(), 1,
-                          np.zeros(0, dtype=np.int64), np.empty((1, 0)), np.zeros(0),
-                          _NO_METRICS, _buffers(loop, system.nstates, system.ninputs),
-                          MAX_STATE)
+    P = loop.param_vector()
+    if kind == "single":
+        loop.module.integrate(np.zeros(system.nstates), np.zeros((1, system.ninputs)),
+                              np.zeros(1), 0, 0, 1.0, False, P, 1, np.zeros(0, dtype=np.int64),
+                              np.empty((1, 0)), np.zeros(0), _NO_METRICS,
+                              _buffers(loop, system.nstates, system.ninputs), MAX_STATE)
+        return
+    run_batch(loop, np.zeros(2), np.zeros((1, system.nstates)), P[None, :], "euler",
+              Recording(signals=()), threads=min(2, numba.config.NUMBA_NUM_THREADS)
+              if kind == "parallel" else 1)
 
 
 def run(loop, t, U, x0, method, P, recording, max_state=MAX_STATE, params_used=None):
@@ -283,9 +284,10 @@ def run_batch(loop, t, X0, P, method, recording, *, observe=None, threads=1,
         Parameter vectors.
     method : {"euler", "rk4"}
     recording : Recording
-    observe : (int ndarray, float ndarray, int), optional
-        Positions and settings of the per-step hook the loop was compiled
-        with, and the length of its accumulator.
+    observe : (int ndarray, float ndarray, ndarray), optional
+        Positions (in w = [outputs | inputs | states]) and per-case settings
+        (N, ·) of the per-step hook the loop was compiled with, and the
+        initial accumulators (N, ·).
     threads : int
         1: one after the other; more: numba's thread pool.
 
@@ -306,8 +308,10 @@ def run_batch(loop, t, X0, P, method, recording, *, observe=None, threads=1,
     every = recording.record_every
     times = t[::every] if len(names) else t[:0]
     rec = np.empty((n, len(names), times.size))
-    indices, settings, nacc = observe if observe is not None else (*_NO_METRICS, 0)
-    acc = np.zeros((n, nacc))
+    if observe is None:
+        indices, settings, acc = _NO_METRICS[0], np.zeros((n, 1)), np.zeros((n, 0))
+    else:
+        indices, settings, acc = observe
     done, status = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
     last = np.zeros_like(X0)
     args = (X0, np.ascontiguousarray(P), t, float(np.mean(np.diff(t))), method == "rk4",
@@ -316,7 +320,6 @@ def run_batch(loop, t, X0, P, method, recording, *, observe=None, threads=1,
     if threads == 1:
         loop.module.run_cases(*args)
     else:
-        import numba
         previous = numba.get_num_threads()
         numba.set_num_threads(threads)
         try:

@@ -80,6 +80,7 @@ def integrate(x, U, T, k0, k_last, dt, rk4, P, every, sel, rec, acc, mp, buffers
 def run_case(c, X, P, T, dt, rk4, every, sel, rec, acc, mp, done, status, last, bound):
     """Case ``c`` of a batch of a closed loop (no inputs) over the grid ``T``.
 
+    ``mp = (positions, settings)`` of the hook, ``settings`` one row per case.
     Integrates chunk by chunk; writes ``X[c]`` (final or last bounded state),
     ``rec[c]`` (records, signal by signal), ``acc[c]``, ``done[c]`` (points
     done), ``status[c]`` and ``last[c]`` (the state that left the bound).
@@ -88,11 +89,11 @@ def run_case(c, X, P, T, dt, rk4, every, sel, rec, acc, mp, done, status, last, 
     U = np.zeros((n, 0))
     records = np.empty((n, sel.size))
     buffers = (np.empty(NY + nx), np.empty(NY), np.empty((4, nx)), np.empty(nx), np.zeros(NW))
-    k0, st = 0, 0
+    k0, st, mp_c = 0, 0, (mp[0], mp[1][c])
     while k0 < T.size and st == 0:
         m = min(CHUNK, T.size - k0)
         points, st = integrate(X[c], U[:m], T[k0:k0 + m], k0, T.size - 1, dt, rk4, P[c],
-                               every, sel, records, acc[c], mp, buffers, bound)
+                               every, sel, records, acc[c], mp_c, buffers, bound)
         if every > 0:
             flush_records(records, rec[c], k0, k0 + points, every)
         k0 += points

@@ -8,13 +8,14 @@ import numpy as np
 import control
 
 from . import blocks
-from .blocks import signal_names
+from .blocks import signal_names, DEFAULT_PHI
 from .params import (LoopGains, CascadeOptions, SaturationLimits, DELTA_READINGS,
                      cascade_gains, _check_nonnegative)
-from .plant import (Vehicle, nsv_plant, slow_drift, slow_gain, fast_drift, fast_gain,
-                    STATE_NAMES, MOMENT_NAMES, SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)
+from .plant import (Vehicle, nsv_plant, controller_model, STATE_NAMES, MOMENT_NAMES,
+                    SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)
 
-__all__ = ["tsm_controller_blocks", "tsm_loop", "nsv_cascade", "initial_state",
+__all__ = ["tsm_controller_blocks", "tsm_loop", "nsv_cascade", "cascade_blocks", "initial_state",
+           "CASCADE_INPUTS", "CASCADE_OUTPUTS",
            "COMMAND_NAMES", "COMMAND_RATE_NAMES", "ATTITUDE", "RATES"]
 
 ATTITUDE = list(STATE_NAMES[:3])
@@ -23,25 +24,25 @@ COMMAND_NAMES = ["alpha_d", "beta_d", "mu_d"]
 COMMAND_RATE_NAMES = ["dalpha_d", "dbeta_d", "dmu_d"]
 
 
-def tsm_controller_blocks(n, gains, F, G, limits, *, phi=0.0, tau_d=0.0, delta="saturation",
-                          x_name="x", u_name="u", v_name="v", yd_name="yd", dyd_name="dyd",
-                          tag=""):
+def tsm_controller_blocks(n, F, G, gains, limits, *, phi=DEFAULT_PHI, tau_d=0.0,
+                          delta="saturation", x="x", u="u", v="v", yd="yd", dyd="dyd", tag=""):
     """The controller of one TSM loop: TSMDO (9)-(11), D̂ filter, auxiliary system (16), law (21).
 
     Parameters
     ----------
     n : int
         Loop order.
+    F, G : callable
+        The controller's (nominal) model ``F(x)``, ``G(x)`` (or their in-place
+        forms, see :mod:`nsvctl.blocks`).
     gains : LoopGains
         Observer, auxiliary-system and law gains.
-    F, G : callable
-        The controller's (nominal) model ``F(x)``, ``G(x)``.
     limits : SaturationLimits
         Saturation levels on v (used by the ``"saturation"`` Δ reading).
     phi, tau_d, delta
         Boundary layer of every sign(), D̂ filter time constant (0 = off), and
-        the Δ reading of paper note 2.
-    x_name, u_name, v_name, yd_name, dyd_name : str or list of str
+        the Δ reading (``"saturation"``: sat(v) - v; ``"measured"``: u - v).
+    x, u, v, yd, dyd : str or list of str
         Signals the controller reads (state x, applied input u, reference and
         its rate) and the command v it writes.
     tag : str
@@ -51,25 +52,26 @@ def tsm_controller_blocks(n, gains, F, G, limits, *, phi=0.0, tau_d=0.0, delta="
 
     Returns
     -------
-    list of control.NonlinearIOSystem
+    list of nsvctl.system.CompiledSystem
     """
     if not isinstance(gains, LoopGains):
         raise ValueError(f"gains={gains!r}: must be a LoopGains")
     _check_nonnegative("tau_d", tau_d)
-    common = dict(phi=phi)
     return [
-        blocks.tsm_observer(n, gains.observer, F, G, x_name=x_name, u_name=u_name,
-                            z_name=f"z{tag}", dhat_name=f"Dhat_raw{tag}",
-                            name=f"tsm_observer{tag}", **common),
-        blocks.first_order_filter(n, tau_d, input_name=f"Dhat_raw{tag}",
-                                  output_name=f"Dhat{tag}", name=f"dhat_filter{tag}"),
-        blocks.auxiliary_system(n, gains.auxiliary, G, delta=delta, limits=limits,
-                                x_name=x_name, v_name=v_name, u_name=u_name,
-                                xi_name=f"xi{tag}", name=f"auxiliary_system{tag}", **common),
-        blocks.tsm_law(n, gains.auxiliary, gains.law, F, G, x_name=x_name, z_name=f"z{tag}",
-                       dhat_name=f"Dhat{tag}", xi_name=f"xi{tag}", yd_name=yd_name,
-                       dyd_name=dyd_name, v_name=v_name, s_name=f"s{tag}",
-                       name=f"tsm_law{tag}", **common),
+        blocks.tsm_observer(n, F, G, gains.observer, phi=phi, inputs={"x": x, "u": u},
+                            outputs={"Dhat": f"Dhat_raw{tag}", "z": f"z{tag}"},
+                            name=f"tsm_observer{tag}"),
+        blocks.first_order_filter(n, tau_d, inputs=f"Dhat_raw{tag}", outputs=f"Dhat{tag}",
+                                  name=f"dhat_filter{tag}"),
+        blocks.auxiliary_system(n, G, gains.auxiliary, phi=phi, delta=delta, limits=limits,
+                                inputs={"x": x, "v": v, **({"u": u} if delta == "measured"
+                                                           else {})},
+                                outputs={"xi": f"xi{tag}", "damping": f"damping{tag}"},
+                                name=f"auxiliary_system{tag}"),
+        blocks.tsm_law(n, F, G, gains.law,
+                       inputs={"x": x, "z": f"z{tag}", "Dhat": f"Dhat{tag}", "xi": f"xi{tag}",
+                               "damping": f"damping{tag}", "yd": yd, "dyd": dyd},
+                       outputs={"v": v, "s": f"s{tag}"}, name=f"tsm_law{tag}"),
     ]
 
 
@@ -80,19 +82,22 @@ def _loop_signals(n, tag, x_name):
     return names
 
 
-def tsm_loop(F, G, n, gains, limits, *, plant_F=None, plant_G=None, phi=0.0, tau_d=0.0,
+def tsm_loop(n, F, G, gains, limits, *, plant_F=None, plant_G=None, phi=DEFAULT_PHI, tau_d=0.0,
              delta="saturation", name="tsm_loop"):
     """The closed loop of §3 for ẋ = F(x) + G(x) u + D with input saturation (7).
 
     Plant (6) → TSMDO (9)-(11) → [D̂ filter] → TSM law (21) with the auxiliary
-    system (16) → saturation (7) → plant.
+    system (16) → saturation (7) → plant.  With numba-compiled F and G it runs
+    compiled (:func:`nsvctl.simulate`); with plain Python ones on the
+    python-control path.
 
     Parameters
     ----------
-    F, G : callable
-        The known model, ``F(x) -> (n,)`` and ``G(x) -> (n, n)`` (G invertible).
     n : int
         Order.
+    F, G : callable
+        The known model, ``F(x) -> (n,)`` and ``G(x) -> (n, n)`` (G invertible),
+        or their in-place forms ``F(x, out)``, ``G(x, out)``.
     gains : LoopGains
         Gains of observer, auxiliary system and law.
     limits : SaturationLimits
@@ -103,10 +108,10 @@ def tsm_loop(F, G, n, gains, limits, *, plant_F=None, plant_G=None, phi=0.0, tau
     phi : float
         Boundary layer of every sign() (0 = exact sign).
     tau_d : float
-        Time constant of the D̂ low-pass filter (0 = off).
+        Time constant of the D̂ low-pass filter (0 = off, the default).
     delta : {"saturation", "measured"}
-        Δu reading of the auxiliary system (paper note 2); in this loop the
-        applied u is sat(v), so both readings give the same Δu.
+        Δu reading of the auxiliary system; in this loop the applied u is
+        sat(v), so both readings give the same Δu.
     name : str
         System name.
 
@@ -114,7 +119,7 @@ def tsm_loop(F, G, n, gains, limits, *, plant_F=None, plant_G=None, phi=0.0, tau
     -------
     control.InterconnectedSystem
         Inputs ``yd[i]``, ``dyd[i]`` (reference and its rate) and ``d[i]``
-        (additive disturbance); outputs ``x, u, v, z, Dhat, Dhat_raw, xi, s``
+        (additive disturbance); outputs ``x, z, Dhat, Dhat_raw, xi, s, u, v``
         (each ``[0..n-1]``).  Start it with :func:`initial_state`.
 
     Examples
@@ -122,8 +127,8 @@ def tsm_loop(F, G, n, gains, limits, *, plant_F=None, plant_G=None, phi=0.0, tau
     >>> import numpy as np, nsvctl
     >>> F = lambda x: np.array([-x[0] + x[1] ** 2, -x[1]])
     >>> G = lambda x: np.eye(2)
-    >>> loop = nsvctl.tsm_loop(F, G, 2, nsvctl.LoopGains(),
-    ...                        nsvctl.SaturationLimits(5.0, -5.0), phi=0.01)
+    >>> loop = nsvctl.tsm_loop(2, F, G, nsvctl.LoopGains(),
+    ...                        nsvctl.SaturationLimits(5.0, -5.0))
     >>> loop.ninputs, loop.nstates
     (6, 6)
     """
@@ -133,12 +138,59 @@ def tsm_loop(F, G, n, gains, limits, *, plant_F=None, plant_G=None, phi=0.0, tau
         raise ValueError(f"limits={limits!r}: must be a SaturationLimits")
     plant = blocks.affine_plant(n, F if plant_F is None else plant_F,
                                 G if plant_G is None else plant_G, name="plant")
-    syslist = [plant, blocks.saturation(n, limits, input_name="v", output_name="u")]
-    syslist += tsm_controller_blocks(n, gains, F, G, limits, phi=phi, tau_d=tau_d, delta=delta)
+    syslist = [plant, blocks.saturation(n, limits, inputs="v", outputs="u")]
+    syslist += tsm_controller_blocks(n, F, G, gains, limits, phi=phi, tau_d=tau_d, delta=delta)
     inputs = signal_names("yd", n) + signal_names("dyd", n) + signal_names("d", n)
     outputs = _loop_signals(n, "", "x") + signal_names("u", n) + signal_names("v", n)
     return control.interconnect(syslist, inplist=inputs, outlist=outputs, inputs=inputs,
                                 outputs=outputs, name=name, check_unused=False)
+
+
+def cascade_blocks(gains="tuned", options=None, vehicle=None):
+    """The blocks of the §4 cascade (see :func:`nsv_cascade`), not yet connected.
+
+    Their parameters carry the gains, options and vehicle; a batch of cases
+    reads each case's parameter vector from them (:mod:`nsvctl.batch`).
+    """
+    gains = cascade_gains(gains)
+    options = CascadeOptions() if options is None else options
+    if not isinstance(options, CascadeOptions):
+        raise ValueError(f"options={options!r}: must be a CascadeOptions")
+    vehicle = Vehicle() if vehicle is None else vehicle
+    if not isinstance(vehicle, Vehicle):
+        raise ValueError(f"vehicle={vehicle!r}: must be a Vehicle")
+    F_s, G_s, F_f, G_f = controller_model(vehicle.nominal)
+    common = dict(phi=options.phi, tau_d=options.tau_d)
+    rate_limits, moment_limits = options.rate_limits, options.moment_limits
+    moments = list(MOMENT_NAMES)
+    syslist = [nsv_plant(vehicle, name="nsv_plant")]
+    syslist += tsm_controller_blocks(
+        3, F_s, G_s, gains.slow, rate_limits, delta=options.delta, x=ATTITUDE, u=RATES,
+        v="v_omega", yd=COMMAND_NAMES, dyd=COMMAND_RATE_NAMES, tag="_s", **common)
+    syslist += [
+        blocks.saturation(3, rate_limits, inputs="v_omega", outputs="omega_c",
+                          name="rate_saturation"),
+        blocks.first_order_filter(3, options.tau_c, rate=True, inputs="omega_c",
+                                  outputs={"y": "omega_d", "dy": "domega_d"},
+                                  name="command_filter"),
+    ]
+    syslist += tsm_controller_blocks(
+        3, F_f, G_f, gains.fast, moment_limits, delta="saturation", x=RATES, u=moments,
+        v="v_M", yd="omega_d", dyd="domega_d", tag="_f", **common)
+    syslist.append(blocks.saturation(3, moment_limits, inputs="v_M", outputs=moments,
+                                     name="moment_saturation"))
+    return syslist
+
+
+#: Inputs of :func:`nsv_cascade` (and of every loop a scenario drives).
+CASCADE_INPUTS = (COMMAND_NAMES + COMMAND_RATE_NAMES + list(SLOW_DISTURBANCE_NAMES)
+                  + list(FAST_DISTURBANCE_NAMES))
+#: Outputs of :func:`nsv_cascade`.
+CASCADE_OUTPUTS = (list(STATE_NAMES) + list(MOMENT_NAMES)
+                   + [s for base in ("v_omega", "omega_c", "omega_d", "domega_d", "v_M")
+                      for s in signal_names(base, 3)]
+                   + [s for tag in ("_s", "_f") for base in ("z", "Dhat", "Dhat_raw", "xi", "s")
+                      for s in signal_names(f"{base}{tag}", 3)])
 
 
 def nsv_cascade(gains="tuned", options=None, vehicle=None, name="nsv_cascade"):
@@ -146,7 +198,8 @@ def nsv_cascade(gains="tuned", options=None, vehicle=None, name="nsv_cascade"):
 
     attitude loop (28)-(33) → rate saturation → command filter → rate loop
     (34)-(39) → moment saturation → plant.  The controller uses the nominal
-    vehicle; the plant is ``vehicle`` (its ε_F, ε_M, inertia scale).
+    vehicle; the plant is ``vehicle`` (its ε_F, ε_M, inertia scale).  Every
+    block is compiled: the loop runs as one compiled right-hand side.
 
     Parameters
     ----------
@@ -167,47 +220,21 @@ def nsv_cascade(gains="tuned", options=None, vehicle=None, name="nsv_cascade"):
         state ``alpha .. r``, the moments ``l_ctrl, m_ctrl, n_ctrl``, the
         commands ``v_omega[i]``, ``omega_c[i]`` (rate-saturated), ``omega_d[i]``,
         ``domega_d[i]``, ``v_M[i]``, and per loop (tag ``_s``, ``_f``)
-        ``z, Dhat, Dhat_raw, xi, s``.
+        ``z, Dhat, Dhat_raw, xi, s``.  Blocks (:func:`cascade_blocks`)
+        ``nsv_plant``, ``tsm_observer_s``, ``dhat_filter_s``,
+        ``auxiliary_system_s``, ``tsm_law_s``, ``rate_saturation``,
+        ``command_filter``, the same with ``_f``, and ``moment_saturation``.
     """
-    gains = cascade_gains(gains)
-    options = CascadeOptions() if options is None else options
-    if not isinstance(options, CascadeOptions):
-        raise ValueError(f"options={options!r}: must be a CascadeOptions")
-    vehicle = Vehicle() if vehicle is None else vehicle
-    if not isinstance(vehicle, Vehicle):
-        raise ValueError(f"vehicle={vehicle!r}: must be a Vehicle")
-    c = vehicle.nominal.constants()
-    common = dict(phi=options.phi, tau_d=options.tau_d)
-    rate_limits, moment_limits = options.rate_limits, options.moment_limits
-    moments = list(MOMENT_NAMES)
-    syslist = [nsv_plant(vehicle, name="nsv_plant")]
-    syslist += tsm_controller_blocks(
-        3, gains.slow, lambda O: slow_drift(O, c), slow_gain, rate_limits,
-        delta=options.delta, x_name=ATTITUDE, u_name=RATES, v_name="v_omega",
-        yd_name=COMMAND_NAMES, dyd_name=COMMAND_RATE_NAMES, tag="_s", **common)
-    syslist += [
-        blocks.saturation(3, rate_limits, input_name="v_omega", output_name="omega_c",
-                          name="rate_saturation"),
-        blocks.first_order_filter(3, options.tau_c, input_name="omega_c", output_name="omega_d",
-                                  rate_name="domega_d", name="command_filter"),
-    ]
-    G_f = fast_gain(c)
-    syslist += tsm_controller_blocks(
-        3, gains.fast, lambda w: fast_drift(w, c), lambda w: G_f, moment_limits,
-        delta="saturation", x_name=RATES, u_name=moments, v_name="v_M",
-        yd_name="omega_d", dyd_name="domega_d", tag="_f", **common)
-    syslist.append(blocks.saturation(3, moment_limits, input_name="v_M", output_name=moments,
-                                     name="moment_saturation"))
-    inputs = (COMMAND_NAMES + COMMAND_RATE_NAMES + list(SLOW_DISTURBANCE_NAMES)
-              + list(FAST_DISTURBANCE_NAMES))
-    outputs = (list(STATE_NAMES) + moments
-               + [s for base in ("v_omega", "omega_c", "omega_d", "domega_d", "v_M")
-                  for s in signal_names(base, 3)])
-    for tag in ("_s", "_f"):
-        for base in ("z", "Dhat", "Dhat_raw", "xi", "s"):
-            outputs += signal_names(f"{base}{tag}", 3)
-    return control.interconnect(syslist, inplist=inputs, outlist=outputs, inputs=inputs,
-                                outputs=outputs, name=name, check_unused=False)
+    return control.interconnect(cascade_blocks(gains, options, vehicle), inplist=CASCADE_INPUTS,
+                                outlist=CASCADE_OUTPUTS, inputs=CASCADE_INPUTS,
+                                outputs=CASCADE_OUTPUTS, name=name, check_unused=False)
+
+
+def _state_owners(system):
+    """(block name, state name) of every state of ``system``, leaves of nested loops included."""
+    if isinstance(system, control.InterconnectedSystem):
+        return [owner for sub in system.syslist for owner in _state_owners(sub)]
+    return [(system.name, label) for label in system.state_labels]
 
 
 def initial_state(loop, values=None, **named):
@@ -216,10 +243,11 @@ def initial_state(loop, values=None, **named):
     Parameters
     ----------
     loop : control.InterconnectedSystem
-        A loop from :func:`tsm_loop` or :func:`nsv_cascade` (or any).
+        A loop from :func:`tsm_loop` or :func:`nsv_cascade` (or any, nested
+        ones included).
     values : dict, optional
-        ``{state label or its signal name: value}``.  A signal name such as
-        ``"z[0]"`` sets the state of whichever block owns it, e.g.
+        ``{state label, "block.state" or state name: value}``.  A state name
+        such as ``"z[0]"`` sets the state of whichever block owns it, e.g.
         ``"tsm_observer.z[0]"``.
     **named
         More values, for names that are valid Python identifiers.
@@ -231,9 +259,7 @@ def initial_state(loop, values=None, **named):
     """
     values = {**(values or {}), **named}
     labels = list(loop.state_labels)
-    owners = []  # (block name, state name) per state of the interconnection
-    for sys in getattr(loop, "syslist", [loop]):
-        owners += [(sys.name, lab) for lab in sys.state_labels]
+    owners = _state_owners(loop)
     x0 = np.zeros(len(labels))
     for key, value in values.items():
         hits = [i for i, (block, state) in enumerate(owners)

@@ -14,15 +14,19 @@ from typing import NamedTuple
 import numpy as np
 import control
 from numba import njit
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from .params import _check_finite, _check_positive
 from . import kernels
-from .compiled import COMPILE, drop_stale_cache
-from .kernels import affine_derivative, matvec
+from .compiled import COMPILE, drop_stale_cache, matrix_view
+from .kernels import affine_derivative, matvec, model_residual
+from .system import CompiledSystem
 
 __all__ = [
     "AeroConstants", "Vehicle", "attitude_trig", "slow_drift", "slow_gain", "fast_drift",
-    "fast_gain", "plant_derivative", "nsv_plant", "STATE_NAMES",
+    "fast_gain", "plant_derivative", "nsv_plant", "controller_model", "constants_from_vector",
+    "compound_disturbance", "disturbance_monitor", "DISTURBANCE_NAMES", "DISTURBANCE_WORK",
+    "STATE_NAMES",
     "MOMENT_NAMES", "SLOW_DISTURBANCE_NAMES", "FAST_DISTURBANCE_NAMES", "PLANT_WORK_ROWS",
 ]
 
@@ -30,6 +34,8 @@ STATE_NAMES = ("alpha", "beta", "mu", "p", "q", "r")
 MOMENT_NAMES = ("l_ctrl", "m_ctrl", "n_ctrl")
 SLOW_DISTURBANCE_NAMES = ("d_s[0]", "d_s[1]", "d_s[2]")
 FAST_DISTURBANCE_NAMES = ("d_f[0]", "d_f[1]", "d_f[2]")
+#: The compound disturbances the observers estimate (true D of :func:`compound_disturbance`).
+DISTURBANCE_NAMES = tuple(f"D_s[{i}]" for i in range(3)) + tuple(f"D_f[{i}]" for i in range(3))
 
 
 class AeroConstants(NamedTuple):
@@ -242,20 +248,32 @@ def plant_derivative(x, moments, d_s, d_f, c, out=None, work=None, trig=None):
     return out
 
 
+_AERO_FIELDS = len(AeroConstants._fields)
+
+
+@njit(**COMPILE, inline="always")
+def constants_from_vector(p):
+    """The :class:`AeroConstants` held in the first fields of a parameter vector."""
+    return AeroConstants(*to_fixed_tuple(p, _AERO_FIELDS))
+
+
 def nsv_plant(vehicle=None, name="nsv_plant"):
-    """The NSV attitude dynamics (1)-(2) as a `control.NonlinearIOSystem`.
+    """The NSV attitude dynamics (1)-(2) as a compiled `control.NonlinearIOSystem`.
 
     Parameters
     ----------
     vehicle : Vehicle, optional
         The simulated vehicle (default: nominal ``Vehicle()``).  Pass e.g.
         ``Vehicle(eps_F=0.1, eps_M=0.1)`` for the "true" vehicle of §5.
+        Its :class:`AeroConstants` are the block's parameters (``m``, ``V``,
+        ``qS``, ``CLa``, ...; SI), changeable per run with
+        ``params={"nsv_plant.CLa": ...}``.
     name : str
         System name.
 
     Returns
     -------
-    control.NonlinearIOSystem
+    nsvctl.system.CompiledSystem
         States and outputs ``alpha, beta, mu, p, q, r``; inputs
         ``l_ctrl, m_ctrl, n_ctrl`` (N·m), ``d_s[0..2]`` (rad/s) and
         ``d_f[0..2]`` (N·m).
@@ -271,16 +289,107 @@ def nsv_plant(vehicle=None, name="nsv_plant"):
     vehicle = Vehicle() if vehicle is None else vehicle
     if not isinstance(vehicle, Vehicle):
         raise ValueError(f"vehicle={vehicle!r}: must be an nsvctl.Vehicle")
+
+    def python_update(t, x, u, p, work, dx):
+        plant_derivative(x, u[0:3], u[3:6], u[6:9], AeroConstants(*p), dx,
+                         matrix_view(work, PLANT_WORK_ROWS, 3))
+
+    @njit(error_model=COMPILE["error_model"])
+    def update(t, x, u, p, work, dx):
+        plant_derivative(x, u[0:3], u[3:6], u[6:9], constants_from_vector(p), dx,
+                         matrix_view(work, PLANT_WORK_ROWS, 3))                       # (1)-(2)
+
+    return CompiledSystem(
+        update, None, python=(python_update, None), name=name,
+        inputs=list(MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES),
+        states=list(STATE_NAMES), outputs=list(STATE_NAMES),
+        params=vehicle.constants()._asdict(), feedthrough=False, work=3 * PLANT_WORK_ROWS)
+
+
+#: Floats of scratch that :func:`compound_disturbance` needs as ``work``.
+DISTURBANCE_WORK = 21 + 3 * PLANT_WORK_ROWS
+
+
+@njit(**COMPILE, inline="always")
+def compound_disturbance(x, moments, d_s, d_f, true_c, nominal_c, out, work):
+    """The compound disturbances of (1)-(2) at one state: what the TSMDOs estimate.
+
+    D = ẋ(true vehicle) - F(x; nominal) - G(x; nominal) u: D_s = ΔF_s + d_s
+    (rad/s) in ``out[0:3]`` and D_f = ΔF_f + J⁻¹ d_f + ΔG_f M_c (rad/s²) in
+    ``out[3:6]``.  ``work`` holds :data:`DISTURBANCE_WORK` floats.
+    """
+    dx, F, G, Gu = work[0:6], work[6:9], matrix_view(work[9:18], 3, 3), work[18:21]
+    plant_derivative(x, moments, d_s, d_f, true_c, dx, matrix_view(work[21:], PLANT_WORK_ROWS, 3))
+    Omega, omega = x[0:3], x[3:6]
+    slow_drift(Omega, nominal_c, F)
+    matvec(slow_gain(Omega, G), omega, Gu)
+    for i in range(3):
+        out[i] = model_residual(dx[i], F[i], Gu[i])                               # D_s
+    fast_drift(omega, nominal_c, F)
+    matvec(fast_gain(nominal_c, G), moments, Gu)
+    for i in range(3):
+        out[3 + i] = model_residual(dx[3 + i], F[i], Gu[i])                       # D_f
+    return out
+
+
+def disturbance_monitor(vehicle, name="disturbance"):
+    """The true compound disturbances D_s, D_f along a run, as a static compiled block.
+
+    Inputs the plant's state, moments and disturbances (the names of
+    :func:`nsv_plant`); outputs ``D_s[0..2]`` (rad/s) and ``D_f[0..2]``
+    (rad/s²), by :func:`compound_disturbance`.  Parameters: the true
+    vehicle's :class:`AeroConstants` (``<field>``) then the nominal ones
+    (``nominal_<field>``).
+    """
+    vehicle = Vehicle() if vehicle is None else vehicle
+    true_c, nominal_c = vehicle.constants(), vehicle.nominal.constants()
+    nf = _AERO_FIELDS
+
+    def python_output(t, x, u, p, work, y):
+        compound_disturbance(u[0:6], u[6:9], u[9:12], u[12:15], AeroConstants(*p[:nf]),
+                             AeroConstants(*p[nf:]), y, work)
+
+    @njit(error_model=COMPILE["error_model"])
+    def output(t, x, u, p, work, y):
+        compound_disturbance(u[0:6], u[6:9], u[9:12], u[12:15], constants_from_vector(p),
+                             constants_from_vector(p[nf:]), y, work)
+
+    params = {**true_c._asdict(), **{f"nominal_{k}": v for k, v in nominal_c._asdict().items()}}
+    return CompiledSystem(
+        None, output, python=(None, python_output), name=name,
+        inputs=list(STATE_NAMES + MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES),
+        outputs=list(DISTURBANCE_NAMES), params=params, work=DISTURBANCE_WORK)
+
+
+def controller_model(vehicle):
+    """The controller's model of the cascade in the blocks' in-place form.
+
+    Returns
+    -------
+    (F_s, G_s, F_f, G_f) : numba dispatchers
+        ``F_s(Ω, out)``, ``G_s(Ω, out)`` of (1) and ``F_f(ω, out)``,
+        ``G_f(ω, out)`` of (2) for the constants of ``vehicle`` (use the
+        nominal vehicle: what the controller knows).
+    """
     c = vehicle.constants()
 
-    def updfcn(t, x, u, params):
-        u = np.asarray(u, dtype=float)
-        return plant_derivative(np.asarray(x, dtype=float), u[0:3], u[3:6], u[6:9], c)
+    @njit(error_model=COMPILE["error_model"])
+    def F_s(Omega, out):
+        slow_drift(Omega, c, out)
 
-    return control.nlsys(
-        updfcn, lambda t, x, u, params: x, name=name,
-        inputs=list(MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES),
-        states=list(STATE_NAMES), outputs=list(STATE_NAMES))
+    @njit(error_model=COMPILE["error_model"])
+    def G_s(Omega, out):
+        slow_gain(Omega, out)
+
+    @njit(error_model=COMPILE["error_model"])
+    def F_f(omega, out):
+        fast_drift(omega, c, out)
+
+    @njit(error_model=COMPILE["error_model"])
+    def G_f(omega, out):
+        fast_gain(c, out)
+
+    return F_s, G_s, F_f, G_f
 
 
 drop_stale_cache(plant_derivative, [kernels])

@@ -1,11 +1,12 @@
-"""The §5 simulation scenario: data, inputs, true disturbance and metrics.
+"""The §5 simulation scenario: data, sources, true disturbance and metrics.
 
 :class:`Scenario` holds the flight case of the paper's §5 as validated data
 (initial state, commands, disturbances (40)-(41), uncertainty, horizon, step).
-:func:`scenario_inputs` turns it into the input array of
-:func:`nsvctl.nsv_cascade`; :func:`true_disturbance` recovers the compound
-disturbance D that the observers estimate; :func:`cascade_metrics` computes the
-metrics of the paper study.  Running it lives in :mod:`nsvctl.study`.
+:func:`scenario_loop` closes a loop with the scenario's source blocks and the
+monitor of the true compound disturbance D that the observers estimate;
+:func:`scenario_inputs` makes the same signals as an input array.
+:func:`cascade_metrics` and :func:`tracking_metrics` compute the metrics of
+:mod:`nsvctl.metrics`.  Running it lives in :mod:`nsvctl.study`.
 """
 
 from dataclasses import dataclass, fields
@@ -13,15 +14,22 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit
 
+import control
+
 from .params import _check_finite, _check_nonnegative, _check_positive, CascadeOptions
-from .plant import Vehicle, plant_derivative, slow_drift, slow_gain, fast_drift, fast_gain
+from .plant import (Vehicle, compound_disturbance, disturbance_monitor, DISTURBANCE_NAMES,
+                    DISTURBANCE_WORK, SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)
 from . import kernels, plant
 from .compiled import COMPILE, drop_stale_cache
-from .kernels import sinusoid_value, sinusoid_rate, model_residual, matvec
+from .kernels import sinusoid_value, sinusoid_rate
+from .library import sinusoid_source
+from .loops import COMMAND_NAMES, COMMAND_RATE_NAMES, CASCADE_INPUTS
+from .metrics import response_metrics
 from .simulate import METHODS, time_grid
 
-__all__ = ["Sinusoids", "Scenario", "scenario_inputs", "true_disturbance", "cascade_metrics",
-           "tracking_metrics", "observer_metrics", "response_signals",
+__all__ = ["Sinusoids", "Scenario", "scenario_inputs", "scenario_sources", "scenario_blocks",
+           "scenario_loop", "true_disturbance", "disturbance_signals", "cascade_metrics", "tracking_metrics",
+           "response_signals",
            "PAPER_COMMAND", "PAPER_SLOW_DISTURBANCE", "PAPER_FAST_DISTURBANCE"]
 
 
@@ -182,6 +190,8 @@ def scenario_inputs(scenario, timepts=None):
     """Input array of :func:`nsvctl.nsv_cascade` (12, len(t)) in SI units.
 
     Rows: α_d, β_d, μ_d (rad); their rates (rad/s); d_s (rad/s); d_f (N·m).
+    For running a loop with external inputs; :func:`scenario_loop` makes the
+    same signals with source blocks inside the loop.
     """
     t = scenario.timepts if timepts is None else np.asarray(timepts, dtype=float)
     cmd, dcmd = scenario.command.evaluate(t)
@@ -190,14 +200,91 @@ def scenario_inputs(scenario, timepts=None):
     return np.vstack([np.radians(cmd), np.radians(dcmd), np.radians(d_s), d_f])
 
 
+def scenario_sources(scenario):
+    """The compiled source blocks of a scenario's commands and disturbances (SI).
+
+    ``commands`` (α_d, β_d, μ_d in rad and their rates), ``slow_disturbance``
+    (d_s of (40) in rad/s) and ``fast_disturbance`` (d_f of (41) in N·m): the
+    signals of :func:`scenario_inputs`, their sinusoids as parameters
+    (``"commands.amplitude"``, ...; ``scale`` carries the unit and the
+    disturbance scale).
+    """
+    rad = np.radians(1.0)
+    off, amp, freq, phase = scenario.command.arrays()
+    blocks = [sinusoid_source(off, amp, freq, phase, scale=rad, outputs=list(COMMAND_NAMES),
+                              rates=list(COMMAND_RATE_NAMES), name="commands")]
+    for name, signal, names, unit in (
+            ("slow_disturbance", scenario.slow_disturbance, SLOW_DISTURBANCE_NAMES, rad),
+            ("fast_disturbance", scenario.fast_disturbance, FAST_DISTURBANCE_NAMES, 1.0)):
+        off, amp, freq, phase = signal.arrays()
+        blocks.append(sinusoid_source(off, amp, freq, phase,
+                                      scale=unit * scenario.disturbance_scale,
+                                      outputs=list(names), name=name))
+    return blocks
+
+
+def scenario_blocks(scenario):
+    """:func:`scenario_sources` and the :func:`~nsvctl.plant.disturbance_monitor` of the
+    scenario's vehicle: what :func:`scenario_loop` adds to a loop."""
+    return scenario_sources(scenario) + [disturbance_monitor(scenario.vehicle)]
+
+
+def scenario_loop(loop, scenario, name=None, flat=True):
+    """A loop with the 12 inputs of :func:`nsvctl.nsv_cascade`, closed by a scenario.
+
+    The commands and disturbances come from :func:`scenario_sources`; the true
+    compound disturbance D (what the observers estimate) from a
+    :func:`~nsvctl.plant.disturbance_monitor`.
+
+    Parameters
+    ----------
+    loop : control.InterconnectedSystem
+        :func:`nsvctl.nsv_cascade`, an LQR loop, or any loop with those inputs
+        and the plant's signals among its outputs.
+    scenario : Scenario
+    name : str, optional
+        Default ``"<loop name>_scenario"``.
+    flat : bool
+        Join the scenario's blocks with the blocks of ``loop`` in one
+        interconnection (right for loops wired by signal name, as nsvctl's
+        are; python-control evaluates a flat loop several times faster), or
+        (False) nest ``loop`` as it is.
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        No inputs; outputs those of ``loop``, then the commands and their
+        rates, d_s, d_f and ``D_s[i]``, ``D_f[i]``.  States: ``loop``'s
+        (with ``flat=False`` prefixed by its name); the sources are static.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario={scenario!r}: must be an nsvctl Scenario")
+    inputs = list(CASCADE_INPUTS)
+    if list(loop.input_labels) != inputs:
+        raise ValueError(f"loop {loop.name!r}: inputs {list(loop.input_labels)}; a scenario "
+                         f"drives {inputs}")
+    outputs = list(loop.output_labels) + inputs + list(DISTURBANCE_NAMES)
+    syslist = list(loop.syslist) if flat and isinstance(loop, control.InterconnectedSystem) \
+        else [loop]
+    return control.interconnect(syslist + scenario_blocks(scenario), inplist=[], outlist=outputs,
+                                outputs=outputs, name=name or f"{loop.name}_scenario",
+                                check_unused=False)
+
+
 def response_signals(response, names):
-    """Signals of a `TimeResponseData` by output or input name, as a (len(names), N) array."""
-    labels = list(response.output_labels) + list(response.input_labels)
-    data = np.vstack([np.atleast_2d(np.asarray(response.outputs, dtype=float)),
-                      np.atleast_2d(np.asarray(response.inputs, dtype=float))])
+    """Signals of a `TimeResponseData` by output, input or state name, as a (len(names), N) array."""
+    labels, rows = [], []
+    for kind, attr in (("output", "y"), ("input", "u"), ("state", "x")):
+        kind_labels = list(getattr(response, f"{kind}_labels") or [])
+        data = getattr(response, attr, None)
+        if kind_labels and data is not None:
+            labels += kind_labels
+            rows.append(np.atleast_2d(np.asarray(data, dtype=float)).reshape(len(kind_labels),
+                                                                             -1))
     missing = [name for name in names if name not in labels]
     if missing:
         raise ValueError(f"response: has no signal {missing} (signals: {labels})")
+    data = np.vstack(rows)
     return data[[labels.index(name) for name in names]]
 
 
@@ -205,8 +292,9 @@ def true_disturbance(response, vehicle):
     """The compound disturbances D_s, D_f of (1)-(2) along a cascade response.
 
     D = ẋ(true vehicle) - F(x; nominal) - G(x; nominal) u, i.e. what the
-    observers (28)-(30) and (34)-(36) estimate: D_s = ΔF_s + d_s (rad/s) and
-    D_f = ΔF_f + J⁻¹ d_f + ΔG_f M_c (rad/s²).
+    observers (28)-(30) and (34)-(36) estimate (the kernel of
+    :func:`~nsvctl.plant.disturbance_monitor`).  Runs of a
+    :func:`scenario_loop` carry D already (``D_s[i]``, ``D_f[i]``).
 
     Returns
     -------
@@ -224,27 +312,10 @@ def true_disturbance(response, vehicle):
 
 @njit(**COMPILE)
 def _compound_disturbance_series(x, moments, d_s, d_f, true_c, nom_c):
-    """D = ẋ(true) - F(x; nominal) - G(x; nominal) u at every sample (rows of x)."""
-    G_f = fast_gain(nom_c)
-    D = np.empty((6, x.shape[0]))
+    D, work = np.empty((x.shape[0], 6)), np.empty(DISTURBANCE_WORK)
     for k in range(x.shape[0]):
-        dx = plant_derivative(x[k], moments[k], d_s[k], d_f[k], true_c)
-        Om, om = x[k, :3], x[k, 3:]
-        D[:3, k] = model_residual(dx[:3], slow_drift(Om, nom_c), matvec(slow_gain(Om), om))
-        D[3:, k] = model_residual(dx[3:], fast_drift(om, nom_c), matvec(G_f, moments[k]))
-    return D
-
-
-def _rms(x, axis=-1):
-    return np.sqrt(np.mean(np.square(x), axis=axis))
-
-
-def _after(response, t_skip):
-    late = response.time >= t_skip
-    if not late.any():
-        raise ValueError(f"t_skip={t_skip!r}: leaves no samples (the run ends at "
-                         f"t = {response.time[-1]:g} s)")
-    return late
+        compound_disturbance(x[k], moments[k], d_s[k], d_f[k], true_c, nom_c, D[k], work)
+    return D.T
 
 
 def tracking_metrics(response, moment_limits, t_skip=5.0):
@@ -253,7 +324,7 @@ def tracking_metrics(response, moment_limits, t_skip=5.0):
     Works on every response whose signals include ``alpha, beta, mu``, the
     commands ``alpha_d, beta_d, mu_d``, the applied moments ``l_ctrl, m_ctrl,
     n_ctrl`` and the unsaturated commands ``v_M[0..2]`` (TSM cascade or a
-    baseline controller).
+    baseline controller).  Definitions: :mod:`nsvctl.metrics`.
 
     Parameters
     ----------
@@ -266,56 +337,27 @@ def tracking_metrics(response, moment_limits, t_skip=5.0):
     Returns
     -------
     dict
-        ``{angle}_rms_deg``, ``{angle}_max_deg`` (tracking error after
-        t_skip), ``{moment}_peak_pos_Nm`` / ``_peak_neg_Nm``,
-        ``{moment}_sat_fraction`` (fraction of samples with v_M outside the
-        limits) and ``finite``.
+        :data:`nsvctl.metrics.TRACKING_KEYS`.
     """
-    late = _after(response, t_skip)
-    out = {}
-    err = np.degrees(response_signals(response, ("alpha", "beta", "mu"))
-                     - response_signals(response, ("alpha_d", "beta_d", "mu_d")))
-    for i, name in enumerate(("alpha", "beta", "mu")):
-        out[f"{name}_rms_deg"] = float(_rms(err[i, late]))
-        out[f"{name}_max_deg"] = float(np.max(np.abs(err[i, late])))
-    moments = response_signals(response, ("l_ctrl", "m_ctrl", "n_ctrl"))
-    v_M = response_signals(response, [f"v_M[{i}]" for i in range(3)])
-    upper, lower = moment_limits.arrays(3)
-    for i, name in enumerate(("l_ctrl", "m_ctrl", "n_ctrl")):
-        out[f"{name}_peak_pos_Nm"] = float(np.max(moments[i]))
-        out[f"{name}_peak_neg_Nm"] = float(np.min(moments[i]))
-        out[f"{name}_sat_fraction"] = float(np.mean((v_M[i] > upper[i]) | (v_M[i] < lower[i])))
-    out["finite"] = bool(np.all(np.isfinite(response.outputs)))
-    return out
+    return response_metrics(response, moment_limits, t_skip, observer=False)
 
 
-def observer_metrics(response, scenario, t_skip=5.0):
-    """Estimation error of both TSMDOs (filtered D̂) against the true D, after t_skip.
-
-    Returns
-    -------
-    dict
-        ``D_s[i]_rms_err``, ``D_f[i]_rms_err`` (RMS of D - D̂, SI units) and
-        ``..._rel_err`` (the same over the peak |D_i| after t_skip).
-    """
-    late = _after(response, t_skip)
-    out = {}
-    D_s, D_f = true_disturbance(response, scenario.vehicle)
-    for tag, D in (("s", D_s), ("f", D_f)):
-        Dhat = response_signals(response, [f"Dhat_{tag}[{i}]" for i in range(3)])
-        for i in range(3):
-            e = _rms(D[i, late] - Dhat[i, late])
-            amp = np.max(np.abs(D[i, late]))
-            out[f"D_{tag}[{i}]_rms_err"] = float(e)
-            out[f"D_{tag}[{i}]_rel_err"] = float(e / amp) if amp > 0 else float("nan")
-    return out
+def disturbance_signals(response, vehicle):
+    """The true D_s, D_f (6, len(t)) of a cascade run: the response's own ``D_s[i]``,
+    ``D_f[i]`` (a :func:`scenario_loop` run computes them as it runs), else
+    :func:`true_disturbance` of its signals."""
+    try:
+        return response_signals(response, DISTURBANCE_NAMES)
+    except ValueError:
+        return np.vstack(true_disturbance(response, vehicle))
 
 
 def cascade_metrics(response, scenario, options=None, t_skip=5.0):
-    """All metrics of the paper study: :func:`tracking_metrics` and :func:`observer_metrics`."""
+    """All metrics of the paper study (:data:`nsvctl.metrics.KEYS`): tracking, effort and
+    the observers' estimation error against the true D (:func:`disturbance_signals`)."""
     options = CascadeOptions() if options is None else options
-    return {**tracking_metrics(response, options.moment_limits, t_skip),
-            **observer_metrics(response, scenario, t_skip)}
+    extra = dict(zip(DISTURBANCE_NAMES, disturbance_signals(response, scenario.vehicle)))
+    return response_metrics(response, options.moment_limits, t_skip, observer=True, extra=extra)
 
 
 drop_stale_cache(_compound_disturbance_series, [kernels, plant])

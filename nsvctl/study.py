@@ -1,6 +1,6 @@
 """Running the paper scenario: one call from scenario to metrics, figures and files."""
 
-from dataclasses import dataclass, asdict, field
+from dataclasses import dataclass, asdict
 import json
 import os
 import time
@@ -8,28 +8,25 @@ import time
 import numpy as np
 import control
 
+from . import codegen
 from .params import CascadeOptions, cascade_gains
 from .loops import nsv_cascade, initial_state, ATTITUDE, RATES
-from .scenario import (Scenario, scenario_inputs, cascade_metrics, true_disturbance,
-                       response_signals)
-from .simulate import simulate
-from .engine import simulate_scenario, simulate_nsv_cascade
+from .scenario import Scenario, scenario_loop, cascade_metrics, response_signals
+from .simulate import simulate, ENGINES
 
-__all__ = ["ENGINES", "cascade_initial_state", "simulate_cascade", "run_scenario",
-           "ScenarioResult", "load_result", "signal_unit"]
-
-ENGINES = ("fast", "blocks")
+__all__ = ["ENGINES", "cascade_initial_state", "scenario_system", "simulate_cascade",
+           "run_scenario", "ScenarioResult", "load_result", "signal_unit"]
 
 
 def cascade_initial_state(loop, x0, sigma0=None):
-    """Initial state of :func:`nsv_cascade`: plant at ``x0`` (SI), observers at
-    z(0) = x(0) + σ0 (default σ0 = 0: on their surface), filters, ω_d and
-    auxiliary states at zero.
+    """Initial state of :func:`nsv_cascade` (or of its :func:`scenario_loop`): plant at
+    ``x0`` (SI), observers at z(0) = x(0) + σ0 (default σ0 = 0: on their surface),
+    filters, ω_d and auxiliary states at zero.
 
     Parameters
     ----------
     loop : control.InterconnectedSystem
-        From :func:`nsv_cascade`.
+        From :func:`nsv_cascade` or :func:`scenario_system`.
     x0 : array_like
         α, β, μ (rad), p, q, r (rad/s).
     sigma0 : array_like, optional
@@ -40,18 +37,27 @@ def cascade_initial_state(loop, x0, sigma0=None):
     sigma0 = np.zeros(6) if sigma0 is None else np.asarray(sigma0, dtype=float)
     if sigma0.shape != (6,) or not np.all(np.isfinite(sigma0)):
         raise ValueError(f"sigma0={sigma0!r}: must be 6 finite values (σ_s in rad, σ_f in rad/s)")
-    values = dict(zip(ATTITUDE + RATES, x0))
+    values = {f"nsv_plant.{name}": value for name, value in zip(ATTITUDE + RATES, x0)}
     values.update({f"z_s[{i}]": x0[i] + sigma0[i] for i in range(3)})
     values.update({f"z_f[{i}]": x0[3 + i] + sigma0[3 + i] for i in range(3)})
     return initial_state(loop, values)
 
 
-def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="fast",
-                     sigma0=None, progress=False):
+def scenario_system(scenario=None, gains="tuned", options=None):
+    """The §4 cascade closed by a scenario (:func:`scenario_loop`): no inputs."""
+    scenario = Scenario() if scenario is None else scenario
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario={scenario!r}: must be an nsvctl Scenario")
+    return scenario_loop(nsv_cascade(gains, options, scenario.vehicle), scenario)
+
+
+def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="auto",
+                     sigma0=None, progress=False, **recording):
     """Simulate the §4 cascade on a scenario; returns `control.TimeResponseData`.
 
-    The response's outputs are those of :func:`nsv_cascade` and its inputs the
-    commands and disturbances (SI).
+    The response's outputs are those of :func:`nsv_cascade`, then the commands,
+    their rates and the disturbances (SI), and the true compound disturbances
+    ``D_s[i]``, ``D_f[i]`` (:func:`scenario_loop`).
 
     Parameters
     ----------
@@ -60,32 +66,29 @@ def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="fast
     gains : str or CascadeGains
         ``"tuned"`` (default) or ``"paper"``.
     options : CascadeOptions, optional
-    engine : {"fast", "blocks"}
-        ``"fast"`` (default): the compiled engine
-        (:func:`nsvctl.engine.simulate_scenario`); ``"blocks"``: the
-        python-control interconnection with the fixed-step simulator.  Both
-        give the same response (``docs/engine.md``).
+    engine : {"auto", "compiled", "blocks"}
+        ``"auto"``/``"compiled"``: one compiled right-hand side; ``"blocks"``:
+        python-control's evaluation with the fixed-step simulator.  Both give
+        the same response (``docs/engine.md``).
     sigma0 : array_like, optional
         Start the observers off their surfaces, see :func:`cascade_initial_state`.
     progress : bool
-        Show a progress bar (block engine only).
+        Show a progress bar (python-control path).
+    **recording
+        ``record_every``, ``signals``, ``max_bytes``, ``max_state`` of
+        :func:`nsvctl.simulate`.
     """
     scenario = Scenario() if scenario is None else scenario
-    if not isinstance(scenario, Scenario):
-        raise ValueError(f"scenario={scenario!r}: must be an nsvctl Scenario")
-    options = CascadeOptions() if options is None else options
+    loop = scenario_system(scenario, gains, options)
+    return _simulate(loop, scenario, engine, sigma0, progress, recording)
+
+
+def _simulate(loop, scenario, engine, sigma0, progress, recording):
     if engine not in ENGINES:
         raise ValueError(f"engine={engine!r}: must be one of {ENGINES}")
-    if engine == "fast" and sigma0 is None:
-        return simulate_scenario(scenario, gains, options)
-    loop = nsv_cascade(gains, options, scenario.vehicle)
-    t = scenario.timepts
-    run = (t, scenario_inputs(scenario, t),
-           cascade_initial_state(loop, scenario.initial_state, sigma0))
-    if engine == "fast":
-        return simulate_nsv_cascade(*run, gains=gains, options=options, vehicle=scenario.vehicle,
-                                    method=scenario.method)
-    return simulate(loop, *run, method=scenario.method, progress=progress)
+    return simulate(loop, scenario.timepts, 0.0,
+                    cascade_initial_state(loop, scenario.initial_state, sigma0),
+                    method=scenario.method, engine=engine, progress=progress, **recording)
 
 
 _UNITS = [  # (signal-name prefix, unit suffix, factor from SI)
@@ -121,8 +124,7 @@ class ScenarioResult:
     options: CascadeOptions
     metrics: dict
     wall_time: float
-    engine: str = "blocks"
-    D_true: np.ndarray = field(default=None, repr=False)
+    engine: str = "auto"
 
     @property
     def label(self):
@@ -130,16 +132,12 @@ class ScenarioResult:
         return f"{self.gains}/{self.options.delta}"
 
     def signal(self, name):
-        """One signal (SI) by output or input name, or ``D_s[i]``/``D_f[i]`` (true D)."""
-        if name.startswith(("D_s[", "D_f[")):
-            row = int(name[4]) + (3 if name.startswith("D_f") else 0)
-            return self.D_true[row]
+        """One signal (SI) by output or input name (``D_s[i]``/``D_f[i]``: the true D)."""
         return response_signals(self.response, [name])[0]
 
     def table(self):
         """The time series as (header, array) with units in the column names."""
-        names = (list(self.response.output_labels) + list(self.response.input_labels)
-                 + [f"D_s[{i}]" for i in range(3)] + [f"D_f[{i}]" for i in range(3)])
+        names = list(self.response.output_labels) + list(self.response.input_labels or [])
         header, cols = ["time_s"], [self.response.time]
         for n in names:
             unit, factor = signal_unit(n)
@@ -202,9 +200,13 @@ def load_result(folder):
     return series, meta
 
 
-def run_scenario(scenario=None, gains="tuned", options=None, *, engine="fast", t_skip=5.0,
-                 progress=False):
+def run_scenario(scenario=None, gains="tuned", options=None, *, engine="auto", t_skip=5.0,
+                 progress=False, **recording):
     """Run the cascade on a scenario and compute its metrics.
+
+    ``wall_time`` is the time of the run alone: the loop is compiled (or
+    loaded from the disk cache) before it starts.  ``**recording`` as in
+    :func:`simulate_cascade`.
 
     Returns
     -------
@@ -213,10 +215,11 @@ def run_scenario(scenario=None, gains="tuned", options=None, *, engine="fast", t
     scenario = Scenario() if scenario is None else scenario
     options = CascadeOptions() if options is None else options
     gains_name = cascade_gains(gains).name
+    loop = scenario_system(scenario, gains, options)
+    if engine != "blocks" and codegen.why_not_compilable(loop) is None:
+        codegen.compile_system(loop).ensure_compiled()
     start = time.perf_counter()
-    response = simulate_cascade(scenario, gains, options, engine=engine, progress=progress)
+    response = _simulate(loop, scenario, engine, None, progress, recording)
     wall = time.perf_counter() - start
     metrics = cascade_metrics(response, scenario, options, t_skip=t_skip)
-    D_s, D_f = true_disturbance(response, scenario.vehicle)
-    return ScenarioResult(response, scenario, gains_name, options, metrics, wall, engine,
-                          np.vstack([D_s, D_f]))
+    return ScenarioResult(response, scenario, gains_name, options, metrics, wall, engine)

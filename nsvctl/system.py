@@ -59,18 +59,30 @@ class CompiledSystem(control.NonlinearIOSystem):
         of ``p``.
     name : str
         System name (also the prefix of its parameter keys).
-    feedthrough : bool
-        True if the output depends on the input (a static block always does);
-        the compiler orders the output evaluations by it.
+    feedthrough : bool or list of str
+        Whether the output reads the input: True (all of it), False (none: the
+        output is a function of the state), or the names of the inputs it
+        reads.  The compiler orders the output evaluations by it.
     work : int
         Floats of scratch the functions need (0: none, and no ``work``
         argument).
     why_not_compiled : str, optional
         Set by nsvctl's factories when a user function is plain Python.
+    update_after_output : bool
+        The update reads what the output function left in ``work`` at the same
+        (t, x, u) (a term both need, computed once).  The compiler always
+        evaluates every output before any update; on the python-control path
+        the update then calls the output first.
+    python : (callable or None, callable or None), optional
+        Python functions of the same signatures that the python-control path
+        calls instead of ``updfcn``, ``outfcn`` (nsvctl's factories pass the
+        Python source of their compiled closures, which then compile only as
+        part of a loop).
     """
 
     def __init__(self, updfcn, outfcn, *, inputs, outputs, states=(), params=None,
-                 name=None, feedthrough=True, work=0, why_not_compiled=None):
+                 name=None, feedthrough=True, work=0, why_not_compiled=None, python=None,
+                 update_after_output=False):
         states = list(states)
         if updfcn is None and states:
             raise ValueError(f"{name}: states {states} given without an updfcn")
@@ -79,8 +91,23 @@ class CompiledSystem(control.NonlinearIOSystem):
         if not isinstance(work, (int, np.integer)) or work < 0:
             raise ValueError(f"work={work!r}: must be an integer >= 0")
         self.compiled_update, self.compiled_output = updfcn, outfcn
-        self.feedthrough = bool(feedthrough) or not states
+        self.python_update, self.python_output = python or (updfcn, outfcn)
+        inputs = list(inputs)
+        if isinstance(feedthrough, (bool, np.bool_)):
+            reads = inputs if feedthrough or not states else []
+        else:
+            reads = list(feedthrough)
+            unknown = [s for s in reads if s not in inputs]
+            if unknown:
+                raise ValueError(f"feedthrough={feedthrough!r}: {unknown} are not inputs of "
+                                 f"{name!r} ({inputs})")
+        #: Positions of the inputs the output reads.
+        self.feedthrough_inputs = [i for i, s in enumerate(inputs) if s in set(reads)]
+        self.feedthrough = bool(self.feedthrough_inputs)
         self.work = int(work)
+        self.update_after_output = bool(update_after_output)
+        if self.update_after_output and not (self.work and updfcn and outfcn):
+            raise ValueError(f"{name}: update_after_output needs work, an updfcn and an outfcn")
         for role, f in (("updfcn", updfcn), ("outfcn", outfcn)):
             if f is not None and not is_jitted(f) and why_not_compiled is None:
                 why_not_compiled = f"its {role} {f!r} is not a numba.njit function"
@@ -92,7 +119,7 @@ class CompiledSystem(control.NonlinearIOSystem):
             self._defaults[key] = _param_value(name, key, value)
         super().__init__(self._python_update if updfcn is not None else None,
                          self._python_output if outfcn is not None else None,
-                         inputs=list(inputs), outputs=list(outputs), name=name,
+                         inputs=inputs, outputs=list(outputs), name=name,
                          **({"states": states} if states else {}))
         self._vector = self.param_vector()
         self._scratch = np.zeros(self.work)
@@ -128,7 +155,8 @@ class CompiledSystem(control.NonlinearIOSystem):
 
     def param_vector(self, params=None):
         """The vector ``p`` with the defaults, updated by the keys of ``params`` that
-        name this block (``"<name>.<param>"``); other keys are ignored.
+        name this block (``"<name>.<param>"``; a scalar sets every entry of an array
+        parameter); other keys are ignored.
 
         Raises
         ------
@@ -146,8 +174,10 @@ class CompiledSystem(control.NonlinearIOSystem):
                 raise ValueError(f"params[{key!r}]: block {self.name!r} has no parameter "
                                  f"{local!r} (it has {self.param_names})")
             array = _param_value(self.name, local, value)
+            if array.ndim == 0:                      # a scalar sets every entry
+                array = np.full(values[local].shape, float(array))
             if array.shape != values[local].shape:
-                raise ValueError(f"params[{key!r}]={value!r}: must have shape "
+                raise ValueError(f"params[{key!r}]={value!r}: must be a scalar or have shape "
                                  f"{values[local].shape}, got {array.shape}")
             values[local] = array
         if not values:
@@ -169,10 +199,12 @@ class CompiledSystem(control.NonlinearIOSystem):
         return out
 
     def _python_update(self, t, x, u, params):
-        return self._call(self.compiled_update, t, x, u, np.empty(self.nstates))
+        if self.update_after_output:
+            self._call(self.python_output, t, x, u, np.empty(self.noutputs))
+        return self._call(self.python_update, t, x, u, np.empty(self.nstates))
 
     def _python_output(self, t, x, u, params):
-        return self._call(self.compiled_output, t, x, u, np.empty(self.noutputs))
+        return self._call(self.python_output, t, x, u, np.empty(self.noutputs))
 
 
 def compiled_system(updfcn, outfcn, *, inputs, outputs, states=(), params=None, name=None,
@@ -195,9 +227,10 @@ def compiled_system(updfcn, outfcn, *, inputs, outputs, states=(), params=None, 
         of :func:`nsvctl.simulate` or `control.input_output_response`.
     name : str
         System name (unique in a loop).
-    feedthrough : bool
-        Whether ``outfcn`` reads ``u``.  Say False when it does not: a loop
-        closed through blocks that all feed through is an algebraic loop.
+    feedthrough : bool or list of str
+        Whether ``outfcn`` reads ``u``: True, False, or the names of the inputs
+        it reads.  Say so when it does not: a loop closed through blocks whose
+        outputs all read their inputs is an algebraic loop.
     work : int
         Floats of scratch; with ``work > 0`` both functions take a ``work``
         array before their output: ``f(t, x, u, p, work, out)``.

@@ -25,7 +25,7 @@ def test_saturation_block_never_exceeds_its_limits(v):
 
 def test_observer_block_signals_and_kernel():
     gains = nsvctl.ObserverGains(k=(3.0, 4.0), lam=0.5, tau=1.0)
-    obs = nsvctl.tsm_observer(2, gains, F, G, phi=0.0)
+    obs = nsvctl.tsm_observer(2, F, G, gains, phi=0.0)
     assert list(obs.input_labels) == ["x[0]", "x[1]", "u[0]", "u[1]"]
     assert list(obs.output_labels) == ["Dhat[0]", "Dhat[1]", "z[0]", "z[1]"]
     x, z, u = np.array([0.3, -0.2]), np.array([0.35, -0.1]), np.array([1.0, -2.0])
@@ -40,12 +40,12 @@ def test_observer_block_signals_and_kernel():
 
 def test_each_block_keeps_its_own_gains_inside_one_interconnection():
     # python-control shares one parameter namespace: blocks must bind their gains themselves
-    fast = nsvctl.tsm_observer(1, nsvctl.ObserverGains(k=100.0), lambda x: np.zeros(1),
-                               lambda x: np.eye(1), x_name="x", u_name="u", z_name="za",
-                               dhat_name="Da", name="obs_a")
-    slow = nsvctl.tsm_observer(1, nsvctl.ObserverGains(k=1.0), lambda x: np.zeros(1),
-                               lambda x: np.eye(1), x_name="x", u_name="u", z_name="zb",
-                               dhat_name="Db", name="obs_b")
+    fast = nsvctl.tsm_observer(1, lambda x: np.zeros(1), lambda x: np.eye(1),
+                               nsvctl.ObserverGains(k=100.0), phi=0.0,
+                               outputs={"z": "za", "Dhat": "Da"}, name="obs_a")
+    slow = nsvctl.tsm_observer(1, lambda x: np.zeros(1), lambda x: np.eye(1),
+                               nsvctl.ObserverGains(k=1.0), phi=0.0,
+                               outputs={"z": "zb", "Dhat": "Db"}, name="obs_b")
     both = control.interconnect([fast, slow], inplist=["x[0]", "u[0]"],
                                 outlist=["Da[0]", "Db[0]"], inputs=["x", "u"], outputs=["Da", "Db"])
     y = both.output(0, [1.0, 1.0], [0.0, 0.0])  # σ = 1 for both
@@ -57,8 +57,8 @@ def test_each_block_keeps_its_own_gains_inside_one_interconnection():
 def test_auxiliary_readings():
     lim = nsvctl.SaturationLimits(1.0, -1.0)
     gains = nsvctl.AuxiliaryGains(m=2.0, w=0.5, theta=0.1)
-    sat = nsvctl.auxiliary_system(2, gains, G, limits=lim)
-    meas = nsvctl.auxiliary_system(2, gains, G, delta="measured")
+    sat = nsvctl.auxiliary_system(2, G, gains, limits=lim)
+    meas = nsvctl.auxiliary_system(2, G, gains, delta="measured")
     assert sat.ninputs == 4 and meas.ninputs == 6
     x, xi, v = np.array([0.1, 0.2]), np.array([0.0, 0.0]), np.array([3.0, -0.5])
     du = np.array([1.0, -0.5]) - v
@@ -66,15 +66,37 @@ def test_auxiliary_readings():
     u_meas = np.array([0.2, 0.3])
     np.testing.assert_allclose(meas.dynamics(0, xi, np.concatenate([x, v, u_meas])),
                                G(x) @ (u_meas - v))
+    # the damping term h of (16), which the law (21) takes as an input
+    xi = np.array([0.3, -0.2])
+    h = sat.output(0, xi, np.concatenate([x, v]))[2:]
+    expected = kernels.auxiliary_damping(xi, np.linalg.norm(G(x), axis=1), np.full(2, 2.0),
+                                         np.full(2, 0.5), np.full(2, 0.1), 5, 9,
+                                         nsvctl.blocks.DEFAULT_PHI)
+    np.testing.assert_allclose(h, expected, rtol=1e-14)
+    np.testing.assert_allclose(sat.dynamics(0, xi, np.concatenate([x, v])), -h + G(x) @ du)
     with pytest.raises(ValueError, match="limits"):
-        nsvctl.auxiliary_system(2, gains, G)
+        nsvctl.auxiliary_system(2, G, gains)
+
+
+def test_law_is_equation_21():
+    gains = nsvctl.LawGains(b=(2.0, 3.0), l=0.5)
+    law = nsvctl.tsm_law(2, F, G, gains)
+    x, z, dhat, xi, h = (np.array(v) for v in ([0.1, 0.2], [0.15, 0.1], [0.3, -0.1],
+                                               [0.02, -0.01], [0.5, 0.2]))
+    yd, dyd = np.array([0.05, 0.0]), np.array([0.1, -0.2])
+    y = law.output(0, [], np.concatenate([x, z, dhat, xi, h, yd, dyd]))
+    s = z - yd - xi
+    total = F(x) - dyd + dhat + h + np.array([2.0, 3.0]) * s + 0.5 * kernels.odd_power(s, 5, 9)
+    np.testing.assert_allclose(y[2:], s)
+    np.testing.assert_allclose(y[:2], -np.linalg.solve(G(x), total), rtol=1e-13)
 
 
 def test_filter_pass_through_and_rate():
     off = nsvctl.first_order_filter(2, 0.0)
     assert off.nstates == 0
     np.testing.assert_allclose(off.output(0, [], [1.0, 2.0]), [1.0, 2.0])
-    cmd = nsvctl.first_order_filter(1, 0.5, input_name="w_c", output_name="w_d", rate_name="dw_d")
+    cmd = nsvctl.first_order_filter(1, 0.5, rate=True, inputs="w_c",
+                                    outputs={"y": "w_d", "dy": "dw_d"})
     np.testing.assert_allclose(cmd.output(0, [0.2], [1.2]), [0.2, 2.0])
 
 
@@ -91,9 +113,13 @@ def test_filter_pass_through_and_rate():
     (lambda: nsvctl.CascadeOptions(phi=-0.1), "phi"),
     (lambda: nsvctl.CascadeOptions(tau_c=0.0), "tau_c"),
     (lambda: nsvctl.cascade_gains("best"), "gains='best'"),
-    (lambda: nsvctl.tsm_observer(0, nsvctl.ObserverGains(), F, G), "n=0"),
-    (lambda: nsvctl.tsm_observer(2, nsvctl.LawGains(), F, G), "gains="),
-    (lambda: nsvctl.tsm_observer(2, nsvctl.ObserverGains(), "F", G), "F="),
+    (lambda: nsvctl.tsm_observer(0, F, G, nsvctl.ObserverGains()), "n=0"),
+    (lambda: nsvctl.tsm_observer(2, F, G, nsvctl.LawGains()), "gains="),
+    (lambda: nsvctl.tsm_observer(2, "F", G, nsvctl.ObserverGains()), "F="),
+    (lambda: nsvctl.tsm_observer(2, F, G, nsvctl.ObserverGains(), outputs={"zz": "a"}),
+     r"unknown group\(s\) \['zz'\]"),
+    (lambda: nsvctl.saturation(2, nsvctl.SaturationLimits(1.0, -1.0), inputs=["a"]),
+     "inputs="),
     (lambda: nsvctl.first_order_filter(2, -1.0), "tau=-1.0"),
 ])
 def test_bad_parameters_raise_naming_the_parameter(make, match):
@@ -103,10 +129,10 @@ def test_bad_parameters_raise_naming_the_parameter(make, match):
 
 def test_gain_channel_count_is_checked():
     with pytest.raises(ValueError, match="3 channels, the loop has n=2"):
-        nsvctl.tsm_observer(2, nsvctl.ObserverGains(k=(1.0, 2.0, 3.0)), F, G)
+        nsvctl.tsm_observer(2, F, G, nsvctl.ObserverGains(k=(1.0, 2.0, 3.0)))
 
 
 def test_wrong_shape_of_user_F_is_reported():
-    obs = nsvctl.tsm_observer(2, nsvctl.ObserverGains(), lambda x: np.zeros(3), G)
+    obs = nsvctl.tsm_observer(2, lambda x: np.zeros(3), G, nsvctl.ObserverGains())
     with pytest.raises(ValueError, match=r"F\(x\) returned shape \(3,\)"):
         obs.output(0, np.zeros(2), np.zeros(4))

@@ -469,7 +469,7 @@ GENERIC_GAINS = nsvctl.LoopGains.from_values(K=10, Lambda=1.0, Gamma=1.0, M=5, W
 @pytest.fixture(scope="module", params=[0.0, 0.02])
 def generic_run(request):
     limits = nsvctl.SaturationLimits((2.0, 1.5), (-2.0, -1.5))
-    loop = nsvctl.tsm_loop(GENERIC_F, GENERIC_G, 2, GENERIC_GAINS, limits, plant_F=GENERIC_PLANT_F,
+    loop = nsvctl.tsm_loop(2, GENERIC_F, GENERIC_G, GENERIC_GAINS, limits, plant_F=GENERIC_PLANT_F,
                            phi=0.0, tau_d=request.param)
     t = nsvctl.time_grid(2.0, 1e-3)
     inputs = np.vstack([0.5 * np.sin(t), 0.3 * np.cos(0.5 * t), 0.5 * np.cos(t),

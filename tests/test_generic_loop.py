@@ -17,7 +17,7 @@ DT, T = 1e-3, 12.0
 
 
 def run(phi, tau_d, sigma0=0.0):
-    loop = nsvctl.tsm_loop(F, G, 2, GAINS, LIMITS, plant_F=PLANT_F, phi=phi, tau_d=tau_d)
+    loop = nsvctl.tsm_loop(2, F, G, GAINS, LIMITS, plant_F=PLANT_F, phi=phi, tau_d=tau_d)
     t = nsvctl.time_grid(T, DT)
     yd = np.vstack([np.sin(0.5 * t), 0.5 * np.cos(t)])
     dyd = np.vstack([0.5 * np.cos(0.5 * t), -0.5 * np.sin(t)])

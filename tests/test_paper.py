@@ -121,7 +121,7 @@ def test_cli_paper_and_bad_input(tmp_path, capsys):
     assert "Scenario.dt=-1.0" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("engine", ["fast", "blocks"])
+@pytest.mark.parametrize("engine", ["compiled", "blocks"])
 def test_observers_can_start_off_their_surface(engine):
     from nsvctl.study import simulate_cascade
     sigma0 = np.radians([0.5, -0.5, 0.5, 2.0, -2.0, 2.0])

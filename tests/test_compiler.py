@@ -1,0 +1,507 @@
+"""The loop compiler against python-control's own evaluation, parameters, caching, batches.
+
+Both paths run the same interconnection with the same grid, initial state and method.
+Where every sign() is smooth (boundary layer) or before the first switching event
+(exact sign) each signal must agree to 1e-12 of its scale.  A switching event is a
+grid step over which an argument of a discontinuous sign() -- σ of (10)-(11), ξ of
+(16) and (21) -- reverses sign.
+"""
+
+import importlib.util
+import os
+import pathlib
+import subprocess
+import sys
+import time
+
+import control
+import numba
+import numpy as np
+import pytest
+
+import nsvctl
+from nsvctl import (LoopGains, ObserverGains, AuxiliaryGains, LawGains, CascadeGains,
+                    SaturationLimits, CascadeOptions, GAIN_SETS, initial_state, simulate, tsm_loop)
+from nsvctl import codegen
+from nsvctl.batch import CaseBatch, simulate_batch, batch_memory
+from nsvctl.compiled import drop_stale_cache
+from nsvctl.analysis.lqr import simulate_lqr
+from nsvctl.scenario import Scenario, Sinusoids, cascade_metrics
+from nsvctl.simulate import SimulationDiverged, MAX_STATE
+from nsvctl.study import cascade_initial_state, run_scenario, scenario_system, simulate_cascade
+
+RTOL = 1e-12
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def assert_agree(compiled, blocks, upto=None):
+    """Same labels; every output and state within RTOL of its scale over points [0, upto)."""
+    for attr in ("output_labels", "state_labels"):
+        assert list(getattr(compiled, attr)) == list(getattr(blocks, attr))
+    np.testing.assert_array_equal(compiled.time, blocks.time)
+    for which, labels in (("outputs", compiled.output_labels), ("states", compiled.state_labels)):
+        a, b = getattr(compiled, which)[:, :upto], getattr(blocks, which)[:, :upto]
+        scale = np.max(np.abs(b), axis=1, keepdims=True) + 1e-300
+        bad = np.abs(a - b) > RTOL * scale
+        assert not bad.any(), f"{which} {[labels[i] for i in np.flatnonzero(bad.any(axis=1))]}"
+
+
+def first_switch(signals):
+    """First grid index at which any of the signals has reversed sign (None if never)."""
+    S = np.sign(np.vstack(list(signals.values())))
+    reversed_ = np.any(S[:, 1:] * S[:, :-1] < 0, axis=0)
+    return int(np.argmax(reversed_)) + 1 if reversed_.any() else None
+
+
+def cascade_switching_arguments(response):
+    o = dict(zip(response.output_labels, response.outputs))
+    args = {f"sigma_s[{i}]": o[f"z_s[{i}]"] - o[n] for i, n in enumerate(("alpha", "beta", "mu"))}
+    args.update({f"sigma_f[{i}]": o[f"z_f[{i}]"] - o[n] for i, n in enumerate("pqr")})
+    args.update({n: o[n] for n in [f"xi_{t}[{i}]" for t in "sf" for i in range(3)]})
+    return args
+
+
+def both(scenario, gains="tuned", options=None, sigma0=None):
+    return tuple(simulate_cascade(scenario, gains, options, engine=e, sigma0=sigma0)
+                 for e in ("compiled", "blocks"))
+
+
+# ------------------------------------------------------------------ the NSV cascade
+
+CONFIGS = {
+    "euler, defaults": (Scenario(T=0.2), "tuned", CascadeOptions()),
+    "rk4": (Scenario(T=0.1, method="rk4"), "tuned", CascadeOptions()),
+    "tau_d=0": (Scenario(T=0.2), "tuned", CascadeOptions(tau_d=0.0)),
+    "delta=measured": (Scenario(T=0.2), "tuned", CascadeOptions(delta="measured")),
+    "paper gains": (Scenario(T=0.2), "paper", CascadeOptions()),
+    "per-channel gains, inertia, limits": (
+        Scenario(T=0.2, eps_F=-0.2, eps_M=0.3, inertia_scale=1.2),
+        CascadeGains(slow=LoopGains(ObserverGains(k=(20, 30, 25)), AuxiliaryGains(),
+                                    LawGains(b=(2.0, 3.0, 2.5))),
+                     fast=GAIN_SETS["tuned"].fast),
+        CascadeOptions(rate_limit_deg=(15.0, 20.0, 25.0), moment_upper=(1.2e6, 1.4e6, 1.6e6))),
+}
+
+
+@pytest.mark.parametrize("config", CONFIGS)
+def test_cascade_agrees_with_boundary_layer(config):
+    """phi > 0 makes every sign() continuous: the whole run agrees."""
+    assert_agree(*both(*CONFIGS[config]))
+
+
+def test_cascade_agrees_before_first_switch_exact_sign():
+    """Exact sign, observers started off the state: identical until a switch."""
+    compiled, blocks = both(Scenario(T=0.02, dt=2e-4), options=CascadeOptions(phi=0.0),
+                            sigma0=[0.05] * 3 + [0.5] * 3)
+    k = first_switch(cascade_switching_arguments(blocks))
+    assert k is not None and k >= 10, k
+    assert_agree(compiled, blocks, upto=k)
+
+
+@pytest.mark.parametrize("baseline", ["lqr", "lqr_aw"])
+def test_lqr_baselines_agree(baseline):
+    scenario = Scenario(T=0.3)
+    assert_agree(*(simulate_lqr(scenario, baseline, engine=e) for e in ("compiled", "blocks")))
+
+
+def test_cascade_metrics_agree_over_exact_sign_run():
+    scenario, options = Scenario(T=1.5), CascadeOptions(phi=0.0)
+    compiled, blocks = both(scenario, options=options)
+    mc = cascade_metrics(compiled, scenario, options, t_skip=0.5)
+    mb = cascade_metrics(blocks, scenario, options, t_skip=0.5)
+    assert list(mc) == list(mb)
+    for key in mb:
+        np.testing.assert_allclose(mc[key], mb[key], rtol=0.01, atol=1e-12, err_msg=key)
+
+
+def test_divergence_stops_with_time_state_and_offending_states():
+    scenario = Scenario(T=3.0, disturbance_scale=1000.0)     # (40)-(41) a thousand times over
+    with pytest.raises(SimulationDiverged) as info:
+        simulate_cascade(scenario)
+    err = info.value
+    assert 0.0 < err.t <= scenario.T and np.all(np.abs(err.state) <= MAX_STATE)
+    assert err.labels == list(scenario_system(scenario).state_labels)
+    assert err.offending and set(err.offending) <= set(err.labels)
+    assert str(err.t)[:4] in str(err) or f"{err.t:.6g}" in str(err)
+    # the batch reports the same case the same way, without raising
+    result = simulate_batch(CaseBatch.from_scenarios([scenario, scenario.replace(
+        disturbance_scale=1.0)]), metrics_only=True, t_skip=0.5)
+    np.testing.assert_array_equal(result.completed, [False, True])
+    np.testing.assert_array_equal(result.metrics["finite"], [False, True])
+    assert result.diverged_at[0] == err.t and np.isnan(result.diverged_at[1])
+    np.testing.assert_array_equal(result.final_state[0], err.state)
+    assert np.isnan(result.metrics["alpha_rms_deg"][0])
+    assert np.isfinite(result.metrics["alpha_rms_deg"][1])
+
+
+@pytest.mark.parametrize("engine", ["compiled", "blocks"])
+def test_state_bound_stops_both_paths_at_the_same_step(engine):
+    grow = nsvctl.compiled_system(_grow, None, inputs=[], outputs=["x"], states=["x"],
+                                  name="grow", feedthrough=False)
+    t = np.arange(2001) * 1e-2
+    with pytest.raises(SimulationDiverged) as info:
+        simulate(grow, t, 0.0, 1.0, method="euler", engine=engine, max_state=1e3)
+    err = info.value
+    assert list(err.offending) == ["x"] and err.offending["x"] > 1e3 >= err.state[0]
+    assert err.t == pytest.approx(np.log(1e3) / np.log1p(1e-2) * 1e-2, abs=1.1e-2)
+
+
+@numba.njit
+def _grow(t, x, u, p, dx):
+    dx[0] = x[0]
+
+
+# ------------------------------------------------------------------ the generic loop of §3
+
+@numba.njit(cache=True)
+def toy_F(x):
+    return np.array([x[1] - 0.3 * x[0] ** 3, -np.sin(x[0]) - 0.5 * x[1]])
+
+
+@numba.njit(cache=True)
+def toy_G(x, out):
+    out[0, 0], out[0, 1] = 1.0 + 0.2 * np.cos(x[1]), 0.1
+    out[1, 0], out[1, 1] = 0.0, 1.5
+
+
+@numba.njit(cache=True)
+def toy_true_F(x):
+    return 1.2 * toy_F(x) + np.array([0.1 * x[1], 0.0])
+
+
+TOY = dict(gains=LoopGains(), limits=SaturationLimits((3.0, 2.0), (-2.0, -3.0)))
+
+
+def toy_inputs(t):
+    yd = np.vstack([0.5 * np.sin(t), 0.2 * np.cos(2 * t)])
+    dyd = np.vstack([0.5 * np.cos(t), -0.4 * np.sin(2 * t)])
+    d = np.vstack([0.2 * np.sin(3 * t), 0.1 + 0.0 * t])
+    return np.vstack([yd, dyd, d])
+
+
+def toy_both(T, dt, method, sigma0=0.0, **options):
+    loop = tsm_loop(2, toy_F, toy_G, TOY["gains"], TOY["limits"], plant_F=toy_true_F, **options)
+    x0 = initial_state(loop, {"x[0]": 0.4, "x[1]": -0.3, "z[0]": 0.4 + sigma0,
+                              "z[1]": -0.3 + sigma0})
+    t = np.arange(int(round(T / dt)) + 1) * dt
+    return tuple(simulate(loop, t, toy_inputs(t), x0, method=method, engine=e)
+                 for e in ("compiled", "blocks"))
+
+
+def test_generic_loop_agrees_before_first_switch_exact_sign():
+    compiled, blocks = toy_both(0.5, 1e-3, "euler", sigma0=0.3, phi=0.0)
+    o = dict(zip(blocks.output_labels, blocks.outputs))
+    args = {f"sigma[{i}]": o[f"z[{i}]"] - o[f"x[{i}]"] for i in range(2)}
+    args.update({f"xi[{i}]": o[f"xi[{i}]"] for i in range(2)})
+    k = first_switch(args)
+    assert k is not None and k >= 10, k
+    assert_agree(compiled, blocks, upto=k)
+
+
+@pytest.mark.parametrize("method, options", [
+    ("rk4", dict(phi=0.05, tau_d=0.02)),
+    ("euler", dict(phi=0.05, tau_d=0.0, delta="measured")),
+])
+def test_generic_loop_agrees_with_boundary_layer(method, options):
+    assert_agree(*toy_both(1.0, 1e-3, method, **options))
+
+
+def test_python_model_functions_run_on_the_python_control_path():
+    F = lambda x: np.array([-x[0]])          # noqa: E731  (plain Python)
+    G = lambda x: np.array([[2.0]])           # noqa: E731
+    loop = tsm_loop(1, F, G, LoopGains(), SaturationLimits(5.0, -5.0))
+    t = np.arange(101) * 1e-3
+    resp = simulate(loop, t, 0.0, 0.0)                                   # auto: blocks
+    assert "fixed step" in resp.title and "compiled" not in resp.title
+    with pytest.raises(ValueError, match=r"cannot be compiled: block 'plant': F .* numba"):
+        simulate(loop, t, 0.0, 0.0, engine="compiled")
+
+
+def test_algebraic_loop_is_refused_with_the_blocks_on_it():
+    a, b = nsvctl.gain(2.0, inputs="ea", outputs="ya", name="a"), \
+        nsvctl.gain(0.5, inputs="eb", outputs="yb", name="b")
+    loop = control.interconnect([a, b], connections=[["a.ea[0]", "b.yb[0]"],
+                                                     ["b.eb[0]", "a.ya[0]"]],
+                                outlist=["a.ya[0]"], outputs=1)
+    with pytest.raises(ValueError, match=r"algebraic loop.*\['a', 'b'\]"):
+        simulate(loop, np.arange(3) * 1e-3, engine="compiled")
+
+
+# ------------------------------------------------------------------ a loop the user assembles
+
+def load_example(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module              # importable by name, as numba's cache needs
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_user_assembled_loop_agrees_and_respects_actuator_limits():
+    """Cascade + 2nd-order actuator + sensor noise + a state-dependent disturbance block."""
+    example = load_example("custom_loop")
+    scenario = Scenario(T=0.25)
+    loop = example.custom_loop(scenario)
+    x0 = cascade_initial_state(loop, scenario.initial_state)
+    compiled, blocks = (simulate(loop, scenario.timepts, 0.0, x0, method="euler", engine=e)
+                        for e in ("compiled", "blocks"))
+    assert_agree(compiled, blocks)
+    o = dict(zip(compiled.output_labels, compiled.outputs))
+    limits = CascadeOptions().moment_limits
+    upper, lower = limits.arrays(3)
+    for i, m in enumerate(("l_ctrl", "m_ctrl", "n_ctrl")):
+        assert np.all(o[m] <= upper[i]) and np.all(o[m] >= lower[i])
+    noise = np.degrees(o["alpha_m"] - o["alpha"])
+    assert 0.003 < np.std(noise) < 0.03 and len(np.unique(noise)) > 100     # 0.01 deg, seeded
+    assert np.any(o["D_f[1]"] != 0.0)
+
+
+def test_actuator_position_and_rate_never_exceed_their_limits():
+    act = nsvctl.second_order_actuator(1, 40.0, 0.5, (-0.3, 0.2), 1.5, inputs="u",
+                                       outputs={"y": "y", "rate": "r"})
+    src = nsvctl.sinusoid_source([0.0], [[1.0]], [[6.0]], outputs="u", name="cmd")
+    lag = nsvctl.first_order_actuator(1, 0.05, (-0.1, 0.1), 0.5, inputs="u", outputs="y1",
+                                      name="lag")
+    loop = control.interconnect([src, act, lag], inplist=[], outlist=["y[0]", "r[0]", "y1[0]"])
+    t = np.arange(3001) * 1e-3
+    for engine in ("compiled", "blocks"):
+        y, r, y1 = simulate(loop, t, method="euler", engine=engine).outputs
+        assert y.max() <= 0.2 and y.min() >= -0.3 and np.abs(r).max() <= 1.5
+        assert y.max() > 0.199 and np.abs(r).max() > 1.49               # the limits are reached
+        assert np.abs(y1).max() <= 0.1 + 1e-12 and np.abs(np.diff(y1)).max() <= 0.5e-3 + 1e-15
+
+
+def test_noise_source_is_seeded_and_the_same_on_both_paths():
+    noise = nsvctl.noise_source(2, (0.5, 2.0), 1e-3, 7)
+    t = np.arange(20001) * 1e-3
+    a = simulate(noise, t, engine="compiled").outputs
+    np.testing.assert_array_equal(a[:, :500], simulate(noise, t[:500], engine="blocks").outputs)
+    np.testing.assert_allclose(np.std(a, axis=1), (0.5, 2.0), rtol=0.03)
+    assert abs(np.mean(a[0])) < 0.02 and abs(np.corrcoef(a[0, 1:], a[0, :-1])[0, 1]) < 0.03
+    other = simulate(noise, t, engine="compiled", params={"noise.seed": 8.0}).outputs
+    assert not np.allclose(a, other)
+
+
+# ------------------------------------------------------------------ parameters at run time
+
+def test_params_change_a_gain_identically_on_both_paths_without_recompiling():
+    scenario = Scenario(T=0.2)
+    loop = scenario_system(scenario)
+    x0 = cascade_initial_state(loop, scenario.initial_state)
+    run = lambda engine, params=None: simulate(loop, scenario.timepts, 0.0, x0,  # noqa: E731
+                                               method="euler", engine=engine, params=params)
+    default = run("compiled")
+    compiled_loop = codegen.compile_system(loop)
+    signatures = len(compiled_loop.module.integrate.signatures)
+    start = time.process_time()
+    changed = {"tsm_law_f.B": [30.0, 30.0, 30.0], "tsm_observer_s.K": [50.0, 40.0, 30.0]}
+    compiled = run("compiled", changed)
+    assert time.process_time() - start < 1.0
+    assert len(compiled_loop.module.integrate.signatures) == signatures      # nothing compiled
+    assert_agree(compiled, run("blocks", changed))
+    assert not np.allclose(compiled.outputs, default.outputs)
+    np.testing.assert_array_equal(compiled.params["tsm_law_f.B"], [30.0, 30.0, 30.0])
+    assert compiled.params["tsm_law_s.B"].tolist() == [2.0, 2.0, 2.0]        # defaults recorded
+    # the same change through the factory gives the same run
+    gains = GAIN_SETS["tuned"]
+    by_factory = CascadeGains(
+        slow=LoopGains(ObserverGains(k=(50.0, 40.0, 30.0), lam=0.5), gains.slow.auxiliary,
+                       gains.slow.law),
+        fast=LoopGains(gains.fast.observer, gains.fast.auxiliary, LawGains(b=30.0, l=0.5)))
+    np.testing.assert_array_equal(simulate_cascade(scenario, by_factory).outputs,
+                                  compiled.outputs)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "blocks"])
+@pytest.mark.parametrize("params, message", [
+    ({"tsm_law_f.Q": 1.0}, r"unknown key\(s\) \['tsm_law_f.Q'\]"),
+    ({"K": 1.0}, r"unknown key\(s\) \['K'\]"),
+    ({"tsm_law_f.B": [1.0, 2.0]}, r"shape \(3,\)"),
+    ({"tsm_law_f.B": [np.nan] * 3}, "finite"),
+])
+def test_bad_params_are_refused_before_running(engine, params, message):
+    scenario = Scenario(T=0.01)
+    loop = scenario_system(scenario)
+    with pytest.raises(ValueError, match=message):
+        simulate(loop, scenario.timepts, 0.0, cascade_initial_state(loop, scenario.initial_state),
+                 engine=engine, params=params)
+
+
+def test_input_output_response_honours_params_of_compiled_blocks():
+    lag = nsvctl.first_order_filter(1, 0.5, name="lag")
+    t = np.linspace(0, 1, 101)
+    fast = control.input_output_response(lag, t, 1.0, 0.0, params={"lag.tau": 0.1})
+    slow = control.input_output_response(lag, t, 1.0, 0.0)
+    assert fast.outputs[-1] == pytest.approx(1 - np.exp(-10), rel=1e-4)
+    assert slow.outputs[-1] == pytest.approx(1 - np.exp(-2), rel=1e-4)
+
+
+# ------------------------------------------------------------------ recording
+
+def test_recording_options_keep_what_was_asked():
+    scenario = Scenario(T=0.5)
+    full = simulate_cascade(scenario)
+    sparse = simulate_cascade(scenario, record_every=7, signals=["alpha", "v_M[1]", "D_f[2]"])
+    np.testing.assert_array_equal(sparse.time, full.time[::7])
+    assert list(sparse.output_labels) == ["alpha", "v_M[1]", "D_f[2]"]
+    for name, row in zip(sparse.output_labels, sparse.outputs):
+        np.testing.assert_array_equal(row, full.outputs[list(full.output_labels).index(name), ::7])
+    with pytest.raises(ValueError, match=r"GB > max_bytes"):
+        simulate_cascade(Scenario(T=100.0, dt=1e-5))
+    with pytest.raises(ValueError, match="signals: unknown"):
+        simulate_cascade(scenario, signals=["alpha", "nope"])
+
+
+# ------------------------------------------------------------------ batches
+
+def varied_cases():
+    """Three cases that differ in everything a batch may vary."""
+    base = Scenario(T=1.0)
+    slow = Sinusoids((0.1, 0.2, 0.3), ((0.5,), (1.0,), (2.0,)), ((0.3,), (0.7,), (1.1,)),
+                     ((0.1,), (0.5,), (1.0,)))
+    fast = Sinusoids((1e4, 2e4, 3e4), ((1e5,), (2e5,), (3e5,)), ((1.0,), (2.5,), (4.0,)),
+                     ((0.3,), (0.0,), (2.0,)))
+    cases = [base,
+             base.replace(eps_F=-0.2, eps_M=0.25, inertia_scale=0.9, slow_disturbance=slow,
+                          initial_state_deg=(1, -1, 2, 0, 1, 0)),
+             base.replace(disturbance_scale=1.5, fast_disturbance=fast)]
+    gains = ["tuned", "paper", CONFIGS["per-channel gains, inertia, limits"][1]]
+    options = [CascadeOptions(), CascadeOptions(moment_upper=1.0e6, phi=0.0),
+               CascadeOptions(rate_limit_deg=(15.0, 20.0, 25.0), tau_c=0.05)]
+    return cases, gains, options
+
+
+def test_batch_equals_single_runs_and_streaming_metrics_equal_post_hoc_ones():
+    cases, gains, options = varied_cases()
+    batch = CaseBatch.from_scenarios(cases, gains, options)
+    result = simulate_batch(batch, t_skip=0.5, threads=2)
+    assert result.completed.all()
+    for i, (scenario, g, o) in enumerate(zip(cases, gains, options)):
+        single = run_scenario(scenario, g, o, t_skip=0.5)
+        for name, row in zip(single.response.output_labels, single.response.outputs):
+            np.testing.assert_allclose(result.signals[name][i], row, rtol=RTOL,
+                                       atol=RTOL * np.max(np.abs(row)), err_msg=name)
+        assert list(result.metrics) == list(single.metrics)
+        for key, value in single.metrics.items():
+            np.testing.assert_allclose(result.metrics[key][i], value, rtol=1e-12, err_msg=key)
+
+
+def test_batch_recording_options_and_threads():
+    cases, gains, options = varied_cases()
+    batch = CaseBatch.from_scenarios(cases, gains, options)
+    full = simulate_batch(batch, t_skip=0.5, threads=1)
+    sparse = simulate_batch(batch, t_skip=0.5, threads=2, record_every=7,
+                            signals=["alpha", "v_M[1]", "D_f[2]"])
+    bare = simulate_batch(batch, t_skip=0.5, metrics_only=True)
+    np.testing.assert_array_equal(sparse.time, full.time[::7])
+    for name in sparse.signals:
+        assert sparse.signals[name].shape == (len(cases), full.time[::7].size)
+        np.testing.assert_array_equal(sparse.signals[name], full.signals[name][:, ::7])
+    for other in (sparse, bare):
+        for key in full.metrics:
+            np.testing.assert_array_equal(other.metrics[key], full.metrics[key])
+    assert bare.signals == {} and bare.bytes_per_case < 1024
+    assert full.bytes_per_case == batch_memory(full.time.size, len(full.signals))
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(record_every=0), "record_every"),
+    (dict(threads=0), "threads"),
+    (dict(signals=["alpha", "nope"]), "unknown"),
+    (dict(t_skip=2.0), "t_skip"),
+    (dict(max_bytes=1000), "max_bytes"),
+])
+def test_batch_rejects_bad_arguments(change, message):
+    batch = CaseBatch.from_scenarios([Scenario(T=1.0)])
+    with pytest.raises(ValueError, match=message):
+        simulate_batch(batch, **{"t_skip": 0.5, **change})
+
+
+@pytest.mark.parametrize("scenarios, kwargs, message", [
+    ([Scenario(T=1.0), Scenario(T=2.0)], {}, "T must be the same"),
+    ([Scenario(), Scenario()], dict(options=[CascadeOptions(), CascadeOptions(tau_d=0.0)]),
+     "differs in structure"),
+    ([Scenario(), Scenario()], dict(gains=["tuned"]), "sequence of 2"),
+    ([Scenario(), Scenario(command=Sinusoids((0, 0, 0), ((1,), (1,), (1,)), ((1,), (1,), (1,))))],
+     {}, "differs in structure"),
+    ([], {}, "non-empty"),
+])
+def test_case_batch_rejects_inconsistent_cases(scenarios, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        CaseBatch.from_scenarios(scenarios, **kwargs)
+
+
+# ------------------------------------------------------------------ compilation is cached
+
+PROBE = """
+import time, numpy as np, numba, nsvctl
+from nsvctl import codegen
+from nsvctl.scenario import Scenario
+from nsvctl.study import scenario_system
+
+@numba.njit
+def F(x):
+    return -x
+
+@numba.njit
+def G(x):
+    return np.eye(1)
+
+loops = [scenario_system(Scenario(T=0.01)),
+         nsvctl.tsm_loop(1, F, G, nsvctl.LoopGains(), nsvctl.SaturationLimits(1.0, -1.0))]
+start = time.perf_counter()
+stats = []
+for loop in loops:
+    compiled = codegen.compile_system(loop)
+    compiled.ensure_compiled()
+    s = compiled.module.integrate.stats
+    stats += [sum(s.cache_hits.values()), sum(s.cache_misses.values())]
+print(time.perf_counter() - start, *stats)
+"""
+
+
+def test_second_process_compiles_nothing_user_loops_included():
+    """The stock cascade and a user's loop (njit F, G defined in the script) come from the
+    disk cache in a new process, in under a second."""
+    for _ in range(2):                  # the first run may compile; the second must not
+        out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True,
+                             check=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    seconds, hits_a, misses_a, hits_b, misses_b = out.stdout.split()
+    assert (int(hits_a), int(misses_a), int(hits_b), int(misses_b)) == (1, 0, 1, 0)
+    assert float(seconds) < 1.0
+
+
+def test_a_changed_user_function_gets_its_own_compiled_loop():
+    @numba.njit
+    def F1(x):
+        return -x
+
+    @numba.njit
+    def F2(x):
+        return -2.0 * x
+
+    G = numba.njit(lambda x: np.eye(1))
+    keys = {codegen.compile_system(tsm_loop(1, F, G, LoopGains(),
+                                            SaturationLimits(1.0, -1.0))).key for F in (F1, F2)}
+    assert len(keys) == 2
+
+
+def test_a_cache_older_than_a_module_it_compiles_in_is_dropped(tmp_path, monkeypatch):
+    """numba checks only a function's own file; nsvctl.compiled.drop_stale_cache the rest."""
+    (tmp_path / "dependency.py").write_text("import numba\n\n@numba.njit\ndef f(x):\n"
+                                            "    return 2.0 * x\n")
+    (tmp_path / "user.py").write_text("import numba\nfrom dependency import f\n\n"
+                                      "@numba.njit(cache=True)\ndef g(x):\n    return f(x) + 1.0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import dependency
+    import user
+    assert user.g(1.0) == 3.0
+    cache = tmp_path / "__pycache__"
+    index = sorted(cache.glob("user.*.nbi"))
+    assert index, "numba wrote no cache for the test module"
+    drop_stale_cache(user.g, [dependency])                  # the cache is newer: kept
+    assert sorted(cache.glob("user.*.nbi")) == index
+    later = index[0].stat().st_mtime + 10
+    os.utime(tmp_path / "dependency.py", (later, later))    # the dependency is edited
+    drop_stale_cache(user.g, [dependency])
+    assert not list(cache.glob("user.*.nb[ic]"))
