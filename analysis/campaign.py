@@ -14,9 +14,10 @@ import math
 
 import numpy as np
 
-from nsvctl.params import CascadeOptions, GAIN_SETS, _check_positive, _check_finite
+from nsvctl.params import CascadeOptions, GAIN_SETS
 from nsvctl.scenario import Scenario, tracking_metrics
 from nsvctl.simulate import SimulationDiverged
+from nsvctl.validate import check_finite, check_positive
 
 from .lqr import BASELINES, simulate_lqr
 
@@ -52,13 +53,13 @@ class Distribution:
             if getattr(self, name) is None:
                 raise ValueError(f"Distribution({self.kind}): needs {name!r}")
         if self.kind == "uniform":
-            _check_finite("low", self.low)
-            _check_finite("high", self.high)
+            check_finite("low", self.low)
+            check_finite("high", self.high)
             if not self.low <= self.high:
                 raise ValueError(f"uniform low={self.low!r}, high={self.high!r}: need low <= high")
         if self.kind == "normal":
-            _check_finite("mean", self.mean)
-            _check_positive("std", self.std)
+            check_finite("mean", self.mean)
+            check_positive("std", self.std)
         if self.kind == "choice":
             object.__setattr__(self, "values", tuple(self.values))
             if not self.values:
@@ -179,7 +180,7 @@ class Criteria:
 
     def __post_init__(self):
         if self.max_error_deg is not None:
-            _check_positive("criteria.max_error_deg", self.max_error_deg)
+            check_positive("criteria.max_error_deg", self.max_error_deg)
 
     def check(self, metrics, options):
         """(passed, reason) for a metrics dict."""
@@ -265,7 +266,7 @@ class Campaign:
         CascadeOptions(**self.options)
         if not isinstance(self.criteria, Criteria):
             object.__setattr__(self, "criteria", Criteria(**dict(self.criteria)))
-        _check_finite("Campaign.t_skip", self.t_skip)
+        check_finite("Campaign.t_skip", self.t_skip)
 
     @classmethod
     def from_dict(cls, data):

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import exprel
 
-from nsvctl.params import (AuxiliaryGains, LawGains, LoopGains, ObserverGains, _check_finite,
-                           _check_nonnegative)
+from nsvctl.params import AuxiliaryGains, LawGains, LoopGains, ObserverGains
+from nsvctl.validate import check_finite, check_nonnegative
 
 __all__ = ["settling_time", "envelope", "Lemma1Constants", "BlockConstants", "LoopConstants",
            "observer_constants", "auxiliary_constants", "sliding_constants",
@@ -33,9 +33,9 @@ __all__ = ["settling_time", "envelope", "Lemma1Constants", "BlockConstants", "Lo
 # ---------------------------------------------------------------------------
 
 def _check_lemma_constants(alpha, lam, gamma):
-    _check_nonnegative("alpha", alpha)
-    _check_nonnegative("lam", lam)
-    _check_finite("gamma", gamma)
+    check_nonnegative("alpha", alpha)
+    check_nonnegative("lam", lam)
+    check_finite("gamma", gamma)
     if not 0.0 < float(gamma) < 1.0:
         raise ValueError(f"gamma={gamma!r}: must satisfy 0 < gamma < 1")
 
@@ -101,8 +101,8 @@ def settling_time(alpha, lam, gamma, V0, t0=0.0):
     inf
     """
     _check_lemma_constants(alpha, lam, gamma)
-    _check_nonnegative("V0", V0)
-    _check_finite("t0", t0)
+    check_nonnegative("V0", V0)
+    check_finite("t0", t0)
     return float(t0) + float(_time_to_zero(float(alpha), float(lam), float(gamma), float(V0)))
 
 
@@ -136,8 +136,8 @@ def envelope(t, alpha, lam, gamma, V0, t0=0.0):
     0.735759
     """
     _check_lemma_constants(alpha, lam, gamma)
-    _check_nonnegative("V0", V0)
-    _check_finite("t0", t0)
+    check_nonnegative("V0", V0)
+    check_finite("t0", t0)
     t = np.asarray(t, dtype=float)
     if t.size and not np.all(t >= t0):
         raise ValueError(f"t: must be >= t0={t0!r} (min t = {np.min(t)!r})")
@@ -362,7 +362,7 @@ def whole_loop_constants(blocks, V0):
     blocks = list(blocks)
     if not blocks or not all(isinstance(b, Lemma1Constants) for b in blocks):
         raise ValueError(f"blocks={blocks!r}: must be a non-empty sequence of Lemma1Constants")
-    _check_nonnegative("V0", V0)
+    check_nonnegative("V0", V0)
     alpha = min(b.alpha for b in blocks)
     gamma = max(b.gamma for b in blocks)
     if V0 == 0.0 or all(b.gamma == gamma for b in blocks):

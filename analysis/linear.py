@@ -16,9 +16,9 @@ import numpy as np
 import control
 
 from nsvctl import CascadeOptions, Vehicle, nsv_plant
-from nsvctl.params import _check_positive
 from nsvctl.plant import (STATE_NAMES, MOMENT_NAMES, SLOW_DISTURBANCE_NAMES,
                           FAST_DISTURBANCE_NAMES)
+from nsvctl.validate import check_positive
 
 from .trim import TrimPoint, resolve, trim
 
@@ -61,7 +61,7 @@ def linearize_trim(point, *, step=1e-5, options=None, name="nsv_linear"):
     """
     if not isinstance(point, TrimPoint):
         raise ValueError(f"point={point!r}: must be an nsvctl.analysis.trim.TrimPoint")
-    _check_positive("step", step)
+    check_positive("step", step)
     options = resolve("options", options, CascadeOptions)
     plant = nsv_plant(point.vehicle)
     moment = _moment_scale(options)

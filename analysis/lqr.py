@@ -31,11 +31,11 @@ import control
 from nsvctl import CascadeOptions, Vehicle, nsv_plant, saturation
 from nsvctl.kernels import saturate
 from nsvctl.loops import COMMAND_NAMES, COMMAND_RATE_NAMES
-from nsvctl.params import _check_positive
 from nsvctl.plant import (STATE_NAMES, MOMENT_NAMES, SLOW_DISTURBANCE_NAMES,
                           FAST_DISTURBANCE_NAMES)
 from nsvctl.scenario import Scenario, scenario_inputs, tracking_metrics
 from nsvctl.simulate import simulate, SimulationDiverged
+from nsvctl.validate import check_positive
 
 from .linear import LinearModel, linear_models
 from .trim import resolve
@@ -76,7 +76,7 @@ class BrysonWeights:
 
     def __post_init__(self):
         for name in ("attitude_deg", "rate_deg", "integral_time"):
-            _check_positive(f"BrysonWeights.{name}", getattr(self, name))
+            check_positive(f"BrysonWeights.{name}", getattr(self, name))
 
     def sizes(self, moment_limits):
         """Bryson sizes in SI: (9,) for [α, β, μ, p, q, r, e_int] and (3,) for the moments."""
@@ -229,7 +229,7 @@ def lqr_controller(design, *, tracking_time=None, options=None, name="lqr_contro
     if tracking_time is None:
         aw_gain = np.zeros((3, 3))
     else:
-        _check_positive("tracking_time", tracking_time)
+        check_positive("tracking_time", tracking_time)
         aw_gain = -np.linalg.inv(K[:, 6:]) / tracking_time
 
     def split(u):
@@ -309,7 +309,7 @@ class LQRBaseline:
         if not isinstance(self.weights, BrysonWeights):
             raise ValueError(f"LQRBaseline.weights={self.weights!r}: must be a BrysonWeights")
         if self.tracking_time is not None:
-            _check_positive("LQRBaseline.tracking_time", self.tracking_time)
+            check_positive("LQRBaseline.tracking_time", self.tracking_time)
 
     def loop(self, vehicle=None, options=None):
         """The closed loop (:func:`lqr_loop`) of this baseline around ``vehicle``."""
@@ -397,7 +397,7 @@ def tune_lqr(scenario=None, *, attitude_deg=(0.05, 0.1, 0.3, 1.0), rate_deg=(20.
     """
     scenario = Scenario() if scenario is None else scenario
     options = resolve("options", options, CascadeOptions)
-    _check_positive("max_pole", max_pole)
+    check_positive("max_pole", max_pole)
     model = linear_models(vehicles={"nominal": Vehicle()}, options=options)["nominal"]
     rows = []
     for weights in (BrysonWeights(a, r, i) for a in attitude_deg for r in rate_deg

@@ -20,8 +20,8 @@ import numpy as np
 import control
 
 from nsvctl import CascadeOptions, Vehicle, nsv_plant
-from nsvctl.params import _check_finite
 from nsvctl.plant import STATE_NAMES, MOMENT_NAMES
+from nsvctl.validate import check_finite
 
 __all__ = ["TrimPoint", "trim", "resolve", "RESIDUAL_TOLERANCE"]
 
@@ -145,7 +145,7 @@ def trim(vehicle=None, alpha=None, beta=0.0, mu=0.0, *, options=None):
     options = resolve("options", options, CascadeOptions)
     for name, value in (("alpha", alpha), ("beta", beta), ("mu", mu)):
         if value is not None:
-            _check_finite(name, value)
+            check_finite(name, value)
     if abs(beta) >= np.pi / 2:
         raise ValueError(f"beta={beta!r} rad ({np.degrees(beta):.4g}°): |β| must be < 90°, "
                          "G_s is singular at |β| = 90°: constraint 'unreachable attitude'")

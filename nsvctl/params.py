@@ -6,9 +6,9 @@ value on every channel) or as one value per channel.
 """
 
 from dataclasses import dataclass, field, fields, asdict
-import math
-
 import numpy as np
+
+from .validate import check_finite, check_positive, check_nonnegative, check_choice
 
 __all__ = [
     "ObserverGains", "AuxiliaryGains", "LawGains", "LoopGains", "CascadeGains",
@@ -18,25 +18,11 @@ __all__ = [
 DELTA_READINGS = ("saturation", "measured")
 
 
-def _check_finite(name, value):
-    try:
-        ok = math.isfinite(float(value))
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}={value!r}: must be a real number") from None
-    if not ok:
-        raise ValueError(f"{name}={value!r}: must be finite")
-
-
-def _check_positive(name, value):
-    _check_finite(name, value)
-    if float(value) <= 0.0:
-        raise ValueError(f"{name}={value!r}: must be > 0")
-
-
-def _check_nonnegative(name, value):
-    _check_finite(name, value)
-    if float(value) < 0.0:
-        raise ValueError(f"{name}={value!r}: must be >= 0")
+# Kept until the engine rewrite lands: nsvctl/plant.py, engine.py, scenario.py and
+# loops.py import these private names from here.
+_check_finite = check_finite
+_check_positive = check_positive
+_check_nonnegative = check_nonnegative
 
 
 def _as_gain(name, value):
@@ -45,7 +31,7 @@ def _as_gain(name, value):
     if values.ndim != 1 or values.size == 0:
         raise ValueError(f"{name}={value!r}: must be a scalar or a 1-D sequence")
     for v in values:
-        _check_positive(name, v)
+        check_positive(name, v)
     return tuple(float(v) for v in values)
 
 
@@ -189,7 +175,7 @@ class SaturationLimits:
                 raise ValueError(f"SaturationLimits.{nm}={getattr(self, nm)!r}: must be a scalar "
                                  "or a 1-D sequence")
             for v in arr:
-                _check_finite(f"SaturationLimits.{nm}", v)
+                check_finite(f"SaturationLimits.{nm}", v)
         for v in up:
             if float(v) <= 0:
                 raise ValueError(f"SaturationLimits.upper={self.upper!r}: every upper limit must be > 0")
@@ -243,11 +229,10 @@ class CascadeOptions:
     moment_lower: tuple = -1.5e6
 
     def __post_init__(self):
-        _check_nonnegative("CascadeOptions.phi", self.phi)
-        _check_nonnegative("CascadeOptions.tau_d", self.tau_d)
-        _check_positive("CascadeOptions.tau_c", self.tau_c)
-        if self.delta not in DELTA_READINGS:
-            raise ValueError(f"CascadeOptions.delta={self.delta!r}: must be one of {DELTA_READINGS}")
+        check_nonnegative("CascadeOptions.phi", self.phi)
+        check_nonnegative("CascadeOptions.tau_d", self.tau_d)
+        check_positive("CascadeOptions.tau_c", self.tau_c)
+        check_choice("CascadeOptions.delta", self.delta, DELTA_READINGS)
         rl = _as_gain("CascadeOptions.rate_limit_deg", self.rate_limit_deg)
         object.__setattr__(self, "rate_limit_deg", rl)
         moments = SaturationLimits(self.moment_upper, self.moment_lower)
