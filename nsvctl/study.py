@@ -14,6 +14,7 @@ from .scenario import (Scenario, scenario_inputs, cascade_metrics, true_disturba
                        response_signals)
 from .simulate import simulate
 from .engine import simulate_scenario, simulate_nsv_cascade
+from .jsonio import write_json
 
 __all__ = ["ENGINES", "cascade_initial_state", "simulate_cascade", "run_scenario",
            "ScenarioResult", "load_result", "signal_unit"]
@@ -156,11 +157,10 @@ class ScenarioResult:
         header, data = self.table()
         csv = os.path.join(folder, "timeseries.csv")
         np.savetxt(csv, data, delimiter=",", header=",".join(header), comments="", fmt="%.9g")
-        meta = os.path.join(folder, "metrics.json")
-        with open(meta, "w") as fh:
-            json.dump({"gains": self.gains, "options": asdict(self.options),
-                       "scenario": _jsonable(asdict(self.scenario)), "engine": self.engine,
-                       "wall_time_s": self.wall_time, "metrics": self.metrics}, fh, indent=2)
+        meta = write_json(os.path.join(folder, "metrics.json"),
+                          {"gains": self.gains, "options": asdict(self.options),
+                           "scenario": asdict(self.scenario), "engine": self.engine,
+                           "wall_time_s": self.wall_time, "metrics": self.metrics})
         paths = [csv, meta]
         if figures:
             from .figures import attitude_figure, moment_figure
@@ -175,30 +175,45 @@ class ScenarioResult:
         return paths
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    return obj
+_UNIT_FACTORS = {"deg": np.degrees(1.0), "degps": np.degrees(1.0), "degps2": np.degrees(1.0),
+                 "Nm": 1.0}
 
 
 def load_result(folder):
     """Read back what :meth:`ScenarioResult.save` wrote: (time series dict in SI, metadata).
 
     The time series is ``{signal name: array}`` with the units removed.
+
+    Raises
+    ------
+    ValueError
+        A file is missing or malformed: the message names the file, and a CSV
+        whose rows do not have one value per header column is refused.
     """
-    with open(os.path.join(folder, "timeseries.csv")) as fh:
-        header = fh.readline().strip().split(",")
-    data = np.loadtxt(os.path.join(folder, "timeseries.csv"), delimiter=",", skiprows=1, ndmin=2)
-    with open(os.path.join(folder, "metrics.json")) as fh:
-        meta = json.load(fh)
+    csv = os.path.join(folder, "timeseries.csv")
+    meta_path = os.path.join(folder, "metrics.json")
+    try:
+        with open(csv) as fh:
+            header = fh.readline().strip().split(",")
+        data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+        with open(meta_path) as fh:
+            meta = json.load(fh)
+    except OSError as exc:
+        raise ValueError(f"{exc.filename}: cannot be read ({exc.strerror})") from None
+    except ValueError as exc:  # numpy's ragged rows, json's syntax errors
+        name = meta_path if isinstance(exc, json.JSONDecodeError) else csv
+        raise ValueError(f"{name}: malformed ({exc})") from None
+    if data.shape[1] != len(header) or header[0] != "time_s":
+        raise ValueError(f"{csv}: {len(header)} header columns starting {header[0]!r}, "
+                         f"rows of {data.shape[1]} values: need one value per column, "
+                         "time_s first")
     series = {"time": data[:, 0]}
     for j, col in enumerate(header[1:], start=1):
-        name, unit = col.rsplit("_", 1)
-        factor = {"deg": np.degrees(1.0), "degps": np.degrees(1.0), "degps2": np.degrees(1.0),
-                  "Nm": 1.0}[unit]
-        series[name] = data[:, j] / factor
+        name, _, unit = col.rpartition("_")
+        if unit not in _UNIT_FACTORS:
+            raise ValueError(f"{csv}: column {col!r}: unit {unit!r} is not one of "
+                             f"{sorted(_UNIT_FACTORS)}")
+        series[name] = data[:, j] / _UNIT_FACTORS[unit]
     return series, meta
 
 
