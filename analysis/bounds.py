@@ -39,16 +39,18 @@ V stays under the envelope); a lag above one step dt is a violation.
 
 from dataclasses import dataclass
 import math
+import os
 
 import numpy as np
 
 from nsvctl.blocks import signal_names
 from nsvctl.loops import ATTITUDE, RATES
-from nsvctl.params import DELTA_READINGS, GAIN_SETS, CascadeOptions, LoopGains, _check_finite, \
-    cascade_gains
+from nsvctl.params import DELTA_READINGS, GAIN_SETS, CascadeOptions, LoopGains, cascade_gains
 from nsvctl.plant import MOMENT_NAMES, Vehicle, fast_gain, slow_gain
 from nsvctl.scenario import Scenario, response_signals, true_disturbance
 from nsvctl.study import ENGINES, ScenarioResult, simulate_cascade
+from nsvctl.cli import add_time_options, option_type
+from nsvctl.validate import check_finite, check_nonnegative, check_output_folder
 
 from .lemma1 import loop_constants
 
@@ -476,7 +478,7 @@ def check_bounds(*loops, t0=None):
     if not loops or not all(isinstance(sig, LoopSignals) for sig in loops):
         raise ValueError(f"loops={loops!r}: must be one or more LoopSignals")
     if t0 is not None:
-        _check_finite("t0", t0)
+        check_finite("t0", t0)
         for sig in loops:
             if not sig.time[0] <= t0 <= sig.time[-1]:
                 raise ValueError(f"t0={t0!r}: must lie in the run [{sig.time[0]}, {sig.time[-1]}] s")
@@ -534,12 +536,21 @@ def simulate_observer_transient(scenario=None, gains="tuned", options=None, sigm
     return simulate_cascade(scenario, gains, options, engine=engine, sigma0=offset)
 
 
+def _t0_option(text):
+    """``--t0``: ``auto`` or a finite time (s)."""
+    return text if text == "auto" else option_type(check_finite)(text)
+
+
 def _cli(args):
     options = CascadeOptions(phi=args.phi, tau_d=args.tau_d, delta=args.delta)
     scenario = Scenario(T=args.T, dt=args.dt)
+    if args.t0 != "auto" and not 0.0 <= args.t0 <= args.T:
+        raise ValueError(f"--t0={args.t0!r}: must lie in the run [0, T={args.T!r}] s")
+    if args.plot:
+        check_output_folder("--plot", os.path.dirname(args.plot) or ".")
     response = simulate_observer_transient(scenario, args.gains, options, args.sigma0,
                                            engine=args.engine)
-    t0 = None if args.t0 == "auto" else float(args.t0)
+    t0 = None if args.t0 == "auto" else args.t0
     report = check_cascade(response, args.gains, options, scenario.vehicle, t0=t0)
     print(f"Lemma-1 bounds, §5 scenario: gains {args.gains}, Δ reading {args.delta}, "
           f"phi = {args.phi:g}, tau_d = {args.tau_d:g} s, T = {args.T:g} s, dt = {args.dt:g} s, "
@@ -560,15 +571,15 @@ def add_cli(subparsers):
     p.add_argument("--gains", default="tuned", choices=sorted(GAIN_SETS))
     p.add_argument("--delta", default="saturation", choices=DELTA_READINGS,
                    help="Δω reading of (31); (23) is exact only with 'measured' (default: %(default)s)")
-    p.add_argument("--phi", type=float, default=0.0,
+    p.add_argument("--phi", type=option_type(check_nonnegative), default=0.0,
                    help="boundary layer of sign() (default: %(default)s, exact sign)")
-    p.add_argument("--tau-d", type=float, default=0.0,
+    p.add_argument("--tau-d", type=option_type(check_nonnegative), default=0.0,
                    help="D̂ filter time constant; (23) needs 0 (default: %(default)s s)")
-    p.add_argument("--T", type=float, default=2.0, help="horizon (default: %(default)s s)")
-    p.add_argument("--dt", type=float, default=1e-3, help="fixed step (default: %(default)s s)")
-    p.add_argument("--sigma0", type=float, nargs=6, default=SIGMA0_DEG, metavar="X",
+    add_time_options(p, 2.0, 1e-3)
+    p.add_argument("--sigma0", type=option_type(check_finite), nargs=6, default=SIGMA0_DEG,
+                   metavar="X",
                    help="observer offsets σ_s(0) (deg) and σ_f(0) (deg/s) (default: %(default)s)")
-    p.add_argument("--t0", default="auto",
+    p.add_argument("--t0", type=_t0_option, default="auto",
                    help="start of the check (s), or 'auto': per row, after its condition "
                    "last fails (default: %(default)s)")
     p.add_argument("--engine", default="fast", choices=ENGINES,

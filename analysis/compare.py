@@ -15,6 +15,8 @@ import numpy as np
 from nsvctl import CascadeOptions, SimulationDiverged
 from nsvctl.scenario import Scenario, response_signals, tracking_metrics
 from nsvctl.study import ENGINES, simulate_cascade
+from nsvctl.cli import add_time_options
+from nsvctl.validate import check_output_folder
 
 from .executors import write_csv
 from .lqr import BASELINES, LQRBaseline, simulate_lqr
@@ -335,10 +337,7 @@ def add_cli(subparsers):
     p.add_argument("--out", default="nsvctl-compare", help="output folder (default: %(default)s)")
     p.add_argument("--scenarios", nargs="+", default=names, choices=names)
     p.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
-    p.add_argument("--T", type=float, default=Scenario().T, help="horizon (s)")
-    p.add_argument("--dt", type=float, default=Scenario().dt, help="fixed step (s)")
-    p.add_argument("--t-skip", type=float, default=5.0,
-                   help="start of the late-error window (s, default: %(default)s)")
+    add_time_options(p, Scenario().T, Scenario().dt, t_skip=5.0)
     p.add_argument("--engine", default=None, choices=ENGINES,
                    help="TSM simulation engine (default: fast if available)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -384,6 +383,10 @@ def save_comparison(result, folder, *, figures=True):
 
 
 def _main(args):
+    if args.t_skip >= args.T:
+        raise ValueError(f"--t-skip={args.t_skip!r}: must be < --T={args.T!r} (the late-error "
+                         "window starts at t_skip)")
+    check_output_folder("--out", args.out)
     scenarios = {k: v for k, v in comparison_scenarios(args.T, args.dt).items()
                  if k in args.scenarios}
     result = compare(scenarios, args.controllers, engine=args.engine, t_skip=args.t_skip,

@@ -3,11 +3,23 @@
 Each subcommand lives next to the code it runs: a module listed in
 :data:`COMMAND_MODULES` defines ``add_cli(subparsers)``, which adds its parser
 and sets ``func`` (called with the parsed arguments; returns an exit code).
+
+A user error never shows a traceback: a bad option, value, file, folder or
+network address ends in one line ``nsvctl <command>: error: ...`` on stderr
+and exit code 2; Ctrl-C ends with exit code 130.  Options are checked where
+they enter, by the ``type=`` functions of :func:`option_type`, before anything
+runs.
 """
 
 import argparse
 import importlib
+import re
 import sys
+
+from .validate import InvalidValue, check_nonnegative, check_positive
+
+__all__ = ["COMMAND_MODULES", "build_parser", "main", "option_type", "add_time_options",
+           "USAGE_ERROR", "INTERRUPTED"]
 
 COMMAND_MODULES = [
     "nsvctl.paper",
@@ -16,9 +28,85 @@ COMMAND_MODULES = [
     "nsvctl.analysis.compare",
 ]
 
+#: Exit code of a user error (bad option, value, file, folder, address).
+USAGE_ERROR = 2
+#: Exit code after Ctrl-C (128 + SIGINT).
+INTERRUPTED = 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, and that reads ``-1e-3`` as a value.
+
+    argparse takes an argument that starts with ``-`` for an option unless it
+    looks like a negative number, and its test misses exponents (``-1e-3``):
+    the value is then refused by its rule instead of being misread.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(
+            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+    def error(self, message):
+        self.exit(USAGE_ERROR, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def option_type(check, convert=float):
+    """An argparse ``type=`` function: ``convert`` the text, then apply a check.
+
+    Parameters
+    ----------
+    check : callable
+        ``check(name, value)`` from :mod:`nsvctl.validate` (or ``None``):
+        returns the value or raises :class:`nsvctl.validate.InvalidValue`.
+    convert : callable
+        Text to value, e.g. ``float`` or ``int``.
+
+    Returns
+    -------
+    callable
+        For ``parser.add_argument(..., type=...)``: a refused value gives
+        ``argument --dt: '-1e-3': must be > 0``.
+    """
+    def parse(text):
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: must be {'an integer' if convert is int else 'a number'}") from None
+        if check is None:
+            return value
+        try:
+            return check("value", value)
+        except InvalidValue as exc:
+            raise argparse.ArgumentTypeError(f"{text!r}: {exc.rule}") from None
+    return parse
+
+
+def add_time_options(parser, T, dt, t_skip=None):
+    """Add ``--T``, ``--dt`` (both > 0) and, if ``t_skip`` is given, ``--t-skip`` (>= 0).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+    T, dt : float
+        Default horizon and fixed step (s).
+    t_skip : float, optional
+        Default start (s) of the window of the late metrics; the command
+        checks ``t_skip < T`` before it runs.
+    """
+    parser.add_argument("--T", type=option_type(check_positive), default=T,
+                        help="horizon (s, default: %(default)s)")
+    parser.add_argument("--dt", type=option_type(check_positive), default=dt,
+                        help="fixed step (s, default: %(default)s)")
+    if t_skip is not None:
+        parser.add_argument("--t-skip", type=option_type(check_nonnegative), default=t_skip,
+                            help="metrics after this time (s, < T; default: %(default)s)")
+
 
 def build_parser():
-    parser = argparse.ArgumentParser(
+    """The ``nsvctl`` parser with every subcommand of :data:`COMMAND_MODULES`."""
+    parser = _Parser(
         prog="nsvctl", description="TSM disturbance-observer attitude control of a near-space "
         "vehicle (Chen, Ren, Wu, Jiang): paper scenario and analyses.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -27,13 +115,30 @@ def build_parser():
     return parser
 
 
+def _one_line(exc):
+    """The message of a user error (`ValueError` or `OSError`) on one line."""
+    if isinstance(exc, OSError) and exc.filename:
+        return f"{exc.filename}: {exc.strerror or exc}"
+    return " ".join(str(exc).split())
+
+
 def main(argv=None):
-    args = build_parser().parse_args(argv)
+    """Run ``nsvctl`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code.
+
+    A refused option returns 2 (argparse's exit is caught), ``--help`` 0.
+    """
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:
+        return exc.code
     try:
         return int(args.func(args) or 0)
-    except ValueError as exc:  # bad user input: one clear line, no traceback
-        print(f"nsvctl {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except KeyboardInterrupt:
+        print(f"nsvctl {args.command}: interrupted", file=sys.stderr)
+        return INTERRUPTED
+    except (ValueError, OSError) as exc:
+        print(f"nsvctl {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return USAGE_ERROR
 
 
 if __name__ == "__main__":

@@ -3,15 +3,21 @@
 ``nsvctl paper`` on the command line runs :func:`run_paper`.
 """
 
-import json
 import os
 
+from .cli import add_time_options
+from .jsonio import write_json
+from .loops import nsv_cascade
 from .params import CascadeOptions, GAIN_SETS, DELTA_READINGS
 from .scenario import Scenario
 from .simulate import SimulationDiverged
 from .study import run_scenario, ENGINES
+from .validate import check_choice, check_nonnegative, check_output_folder, check_positive
 
-__all__ = ["run_paper", "metrics_table", "add_cli"]
+__all__ = ["run_paper", "metrics_table", "stored_bytes", "MEMORY_LIMIT_BYTES", "add_cli"]
+
+#: Default cap (bytes) on the results :func:`run_paper` keeps in memory (4 GiB).
+MEMORY_LIMIT_BYTES = 4 * 2**30
 
 _TABLE_COLUMNS = [
     # (header, function of a metrics dict)
@@ -49,9 +55,21 @@ def metrics_table(rows):
     return "\n".join(lines)
 
 
+def stored_bytes(scenario, runs=1):
+    """Bytes the results of ``runs`` runs of ``scenario`` keep: signals × steps × 8 × runs.
+
+    The signals of one run are the cascade's outputs, inputs and states, the
+    six true-disturbance channels and the time.
+    """
+    loop = nsv_cascade()
+    signals = loop.noutputs + loop.ninputs + loop.nstates + 6 + 1
+    steps = int(round(scenario.T / scenario.dt)) + 1
+    return signals * steps * 8 * runs, signals, steps
+
+
 def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READINGS,
               scenario=None, options=None, engine=None, figures=True, progress=False,
-              verbose=True):
+              verbose=True, t_skip=5.0, memory_limit=MEMORY_LIMIT_BYTES):
     """Run the §5 scenario for every (gain set, Δ reading) and write its files.
 
     Each configuration gets a folder ``{out}/{gains}-{delta}/`` with
@@ -76,20 +94,40 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
         Simulation engine (default: that of :func:`nsvctl.study.run_scenario`).
     figures, progress, verbose : bool
         Write PNGs; show progress bars; print the table.
+    t_skip : float
+        Metrics "after the transient" use t >= t_skip (s); must be < T.
+    memory_limit : int
+        Largest size (bytes) of the kept results (:func:`stored_bytes`); a
+        longer or finer run is refused before it starts.
 
     Returns
     -------
     list of ScenarioResult
         The finished runs (a diverged run is reported in the table instead).
+
+    Raises
+    ------
+    ValueError
+        A bad value, ``t_skip >= T``, results larger than ``memory_limit``,
+        or an output folder that cannot be written: all before any simulation.
     """
     scenario = Scenario() if scenario is None else scenario
     base = CascadeOptions() if options is None else options
     for g in gains:
-        if g not in GAIN_SETS:
-            raise ValueError(f"gains={g!r}: must be one of {sorted(GAIN_SETS)}")
+        check_choice("gains", g, sorted(GAIN_SETS))
     for d in deltas:
-        if d not in DELTA_READINGS:
-            raise ValueError(f"delta={d!r}: must be one of {DELTA_READINGS}")
+        check_choice("delta", d, DELTA_READINGS)
+    if check_nonnegative("t_skip", t_skip) >= scenario.T:
+        raise ValueError(f"t_skip={t_skip!r}: must be < T={scenario.T!r} (the metrics use "
+                         "t >= t_skip)")
+    need, signals, steps = stored_bytes(scenario, len(gains) * len(deltas))
+    if need > check_positive("memory_limit", memory_limit):
+        raise ValueError(f"T={scenario.T!r}, dt={scenario.dt!r}: the results would need "
+                         f"{need / 2**30:.3g} GiB ({signals} signals × {steps} steps × 8 bytes "
+                         f"× {len(gains) * len(deltas)} runs), above the limit of "
+                         f"{memory_limit / 2**30:.3g} GiB: shorten T or enlarge dt")
+    for folder in [out] + [os.path.join(out, f"{g}-{d}") for g in gains for d in deltas]:
+        check_output_folder("out", folder)
     kwargs = {} if engine is None else {"engine": engine}
     results, rows = [], []
     for g in gains:
@@ -97,7 +135,8 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
             opts = base.replace(delta=d, **({"phi": 0.0} if g == "paper" else {}))
             label = f"{g}-{d}"
             try:
-                res = run_scenario(scenario, g, opts, progress=progress, **kwargs)
+                res = run_scenario(scenario, g, opts, progress=progress, t_skip=t_skip,
+                                   **kwargs)
             except SimulationDiverged as exc:
                 rows.append((label, None, float("nan"), f"diverged at t = {exc.t:.3f} s"))
                 if verbose:
@@ -107,12 +146,10 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
             results.append(res)
             rows.append((label, res.metrics, res.wall_time, ""))
     table = metrics_table(rows)
-    os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, "metrics.md"), "w") as fh:
         fh.write(f"Scenario: T = {scenario.T} s, dt = {scenario.dt} s, {scenario.method}; "
-                 f"metrics after 5 s.\n\n{table}\n")
-    with open(os.path.join(out, "metrics.json"), "w") as fh:
-        json.dump({label: m for label, m, _, _ in rows}, fh, indent=2)
+                 f"metrics after {t_skip:g} s.\n\n{table}\n")
+    write_json(os.path.join(out, "metrics.json"), {label: m for label, m, _, _ in rows})
     if verbose:
         print(table)
         print(f"\nwrote {os.path.abspath(out)}")
@@ -126,8 +163,7 @@ def add_cli(subparsers):
     p.add_argument("--gains", nargs="+", default=["tuned", "paper"], choices=sorted(GAIN_SETS))
     p.add_argument("--delta", nargs="+", default=list(DELTA_READINGS), choices=DELTA_READINGS,
                    help="Δ readings of the auxiliary system (paper note 2)")
-    p.add_argument("--dt", type=float, default=Scenario().dt, help="fixed step (s)")
-    p.add_argument("--T", type=float, default=Scenario().T, help="horizon (s)")
+    add_time_options(p, Scenario().T, Scenario().dt, t_skip=5.0)
     p.add_argument("--method", default=Scenario().method, choices=["euler", "rk4"])
     p.add_argument("--engine", default=None, choices=ENGINES,
                    help="simulation engine (default: fast if available)")
@@ -139,5 +175,5 @@ def add_cli(subparsers):
 def _main(args):
     scenario = Scenario(dt=args.dt, T=args.T, method=args.method)
     run_paper(args.out, args.gains, args.delta, scenario, engine=args.engine,
-              figures=not args.no_figures, progress=args.progress)
+              figures=not args.no_figures, progress=args.progress, t_skip=args.t_skip)
     return 0

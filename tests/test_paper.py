@@ -117,8 +117,8 @@ def test_cli_paper_and_bad_input(tmp_path, capsys):
                  "saturation", "--no-figures"]) == 0
     assert "tuned-saturation" in capsys.readouterr().out
     assert (out / "tuned-saturation" / "timeseries.csv").exists()
-    assert main(["paper", "--out", str(out), "--dt", "-1"]) == 2
-    assert "Scenario.dt=-1.0" in capsys.readouterr().err
+    assert main(["paper", "--out", str(out), "--dt", "-1", "--T", "6"]) == 2
+    assert "argument --dt: '-1': must be > 0" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("engine", ["fast", "blocks"])
