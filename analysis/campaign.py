@@ -9,27 +9,36 @@ gives its parameters and :func:`run_case` its metrics.  Executing many cases
 lives in :mod:`nsvctl.analysis.executors`, the summary in :mod:`nsvctl.analysis.campaign_report`.
 """
 
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, is_dataclass
 import math
+import numbers
 
 import numpy as np
 
+from nsvctl.jsonio import json_ready
 from nsvctl.params import CascadeOptions, GAIN_SETS
 from nsvctl.scenario import Scenario, tracking_metrics
 from nsvctl.simulate import SimulationDiverged
-from nsvctl.validate import check_finite, check_positive
+from nsvctl.validate import (check_choice, check_file_name, check_finite,
+                             check_input_file, check_integer, check_nonnegative, check_positive,
+                             check_type)
 
 from .lqr import BASELINES, simulate_lqr
 
 __all__ = ["Distribution", "Criteria", "Campaign", "load_campaign", "case_seed",
            "case_parameters", "configure_case", "run_case", "run_cases", "evaluate_case",
            "evaluate_batch",
-           "wilson_interval", "PARAMETERS", "CONTROLLERS"]
+           "wilson_interval", "PARAMETERS", "CONTROLLERS", "DISTRIBUTIONS"]
 
 #: Controllers a campaign can fly.  ``"tsm"`` runs on the compiled batch engine
 #: (:func:`nsvctl.engine.simulate_batch`, metrics accumulated in the loop); the
 #: LQR baselines of :mod:`nsvctl.analysis.lqr` on the block path.
 CONTROLLERS = ("tsm",) + tuple(BASELINES)
+
+
+#: The distributions and the keys each takes in a campaign file (besides ``dist``).
+DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",),
+                 "fixed": ("value",)}
 
 
 @dataclass(frozen=True)
@@ -45,39 +54,55 @@ class Distribution:
     value: object = None
 
     def __post_init__(self):
-        need = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",),
-                "fixed": ("value",)}
-        if self.kind not in need:
-            raise ValueError(f"Distribution.kind={self.kind!r}: must be one of {sorted(need)}")
-        for name in need[self.kind]:
+        check_choice("kind", self.kind, DISTRIBUTIONS)
+        for name in DISTRIBUTIONS[self.kind]:
             if getattr(self, name) is None:
-                raise ValueError(f"Distribution({self.kind}): needs {name!r}")
+                raise ValueError(f"{name}: required by a {self.kind} distribution")
         if self.kind == "uniform":
             check_finite("low", self.low)
             check_finite("high", self.high)
             if not self.low <= self.high:
-                raise ValueError(f"uniform low={self.low!r}, high={self.high!r}: need low <= high")
+                raise ValueError(f"low={self.low!r}, high={self.high!r}: need low <= high")
         if self.kind == "normal":
             check_finite("mean", self.mean)
             check_positive("std", self.std)
         if self.kind == "choice":
+            check_type("values", self.values, (list, tuple), "a list")
             object.__setattr__(self, "values", tuple(self.values))
             if not self.values:
-                raise ValueError("choice values=(): must hold at least one value")
+                raise ValueError("values=(): must hold at least one value")
 
     @classmethod
     def from_spec(cls, name, spec):
-        """From a file entry: a number/string (fixed) or a table ``{dist = "uniform", ...}``."""
+        """From a file entry: a number/string (fixed) or a table ``{dist = "uniform", ...}``.
+
+        Errors name the entry, e.g. ``vary.eps_F.low='a': must be a real number``.
+        """
         if not isinstance(spec, dict):
             return cls("fixed", value=spec)
         spec = dict(spec)
         kind = spec.pop("dist", "choice" if "values" in spec else None)
         if kind is None:
-            raise ValueError(f"vary.{name}={spec!r}: needs dist = uniform | normal | choice | fixed")
+            raise ValueError(f"vary.{name}={spec!r}: needs dist = {' | '.join(DISTRIBUTIONS)}")
+        check_choice(f"vary.{name}.dist", kind, DISTRIBUTIONS)
+        unknown = sorted(map(str, set(spec) - set(DISTRIBUTIONS[kind])))
+        if unknown:
+            raise ValueError(f"vary.{name}: unknown keys {unknown} for dist = {kind!r} "
+                             f"(it takes {list(DISTRIBUTIONS[kind])})")
         try:
             return cls(kind, **spec)
-        except TypeError as exc:
-            raise ValueError(f"vary.{name}: {exc}") from None
+        except ValueError as exc:
+            raise ValueError(f"vary.{name}.{exc}") from None
+
+    def support(self):
+        """The values checked at load time: both ends (uniform), every value
+        (choice), the value (fixed), the mean (normal: its tails are unbounded)."""
+        return {"uniform": (self.low, self.high), "normal": (self.mean,),
+                "choice": self.values, "fixed": (self.value,)}[self.kind]
+
+    def to_dict(self):
+        """The distribution as a campaign-file entry (``dist`` and its keys)."""
+        return {"dist": self.kind, **{k: getattr(self, k) for k in DISTRIBUTIONS[self.kind]}}
 
     def draw(self, rng):
         """One sample from ``rng`` (a numpy Generator)."""
@@ -92,23 +117,23 @@ class Distribution:
 
 def _scenario_field(name):
     def apply(case, value):
-        case["scenario"][name] = float(value)
+        case["scenario"][name] = check_finite(name, value)
     return apply
 
 
-def _initial_state(index):
+def _initial_state(name, index):
     def apply(case, value):
         x0 = list(case["scenario"].get("initial_state_deg", Scenario().initial_state_deg))
-        x0[index] = float(value)
+        x0[index] = check_finite(name, value)
         case["scenario"]["initial_state_deg"] = tuple(x0)
     return apply
 
 
-def _disturbance(transform):
+def _disturbance(name, transform):
     def apply(case, value):
         base = Scenario(**case["scenario"])
-        for name in ("slow_disturbance", "fast_disturbance"):
-            case["scenario"][name] = transform(getattr(base, name), float(value))
+        for signal in ("slow_disturbance", "fast_disturbance"):
+            case["scenario"][signal] = transform(getattr(base, signal), check_finite(name, value))
     return apply
 
 
@@ -122,8 +147,9 @@ def _shifted_phase(sig, phase):
 
 def _moment_limit_scale(case, value):
     base = CascadeOptions(**case["options"])
-    case["options"]["moment_upper"] = tuple(float(v) * float(value) for v in base.moment_upper)
-    case["options"]["moment_lower"] = tuple(float(v) * float(value) for v in base.moment_lower)
+    scale = check_positive("moment_limit_scale", value)
+    case["options"]["moment_upper"] = tuple(v * scale for v in base.moment_upper)
+    case["options"]["moment_lower"] = tuple(v * scale for v in base.moment_lower)
 
 
 def _option(name):
@@ -132,9 +158,9 @@ def _option(name):
     return apply
 
 
-def _top(name):
+def _top(name, choices):
     def apply(case, value):
-        case[name] = value
+        case[name] = check_choice(name, value, choices)
     return apply
 
 
@@ -146,18 +172,19 @@ PARAMETERS = {
                       _scenario_field("inertia_scale")),
     "disturbance_scale": ("factor on the amplitudes of (40)-(41)",
                           _scenario_field("disturbance_scale")),
-    "disturbance_frequency_scale": ("factor on the frequencies of (40)-(41)",
-                                    _disturbance(_scaled_frequency)),
+    "disturbance_frequency_scale": (
+        "factor on the frequencies of (40)-(41)",
+        _disturbance("disturbance_frequency_scale", _scaled_frequency)),
     "disturbance_phase": ("phase (rad) added to every term of (40)-(41)",
-                          _disturbance(_shifted_phase)),
-    "alpha0_deg": ("initial angle of attack (deg)", _initial_state(0)),
-    "beta0_deg": ("initial sideslip (deg)", _initial_state(1)),
-    "mu0_deg": ("initial bank angle (deg)", _initial_state(2)),
+                          _disturbance("disturbance_phase", _shifted_phase)),
+    "alpha0_deg": ("initial angle of attack (deg)", _initial_state("alpha0_deg", 0)),
+    "beta0_deg": ("initial sideslip (deg)", _initial_state("beta0_deg", 1)),
+    "mu0_deg": ("initial bank angle (deg)", _initial_state("mu0_deg", 2)),
     "moment_limit_scale": ("factor on both moment saturation levels", _moment_limit_scale),
     "rate_limit_deg": ("body-rate limit (deg/s)", _option("rate_limit_deg")),
     "phi": ("boundary layer of sign()", _option("phi")),
-    "gains": ("gain set name", _top("gains")),
-    "controller": ("controller (tsm or a baseline)", _top("controller")),
+    "gains": ("gain set name", _top("gains", sorted(GAIN_SETS))),
+    "controller": ("controller (tsm or a baseline)", _top("controller", CONTROLLERS)),
 }
 
 
@@ -181,6 +208,8 @@ class Criteria:
     def __post_init__(self):
         if self.max_error_deg is not None:
             check_positive("criteria.max_error_deg", self.max_error_deg)
+        for name in ("require_finite", "moments_within_limits"):
+            check_type(f"criteria.{name}", getattr(self, name), bool, "true or false")
 
     def check(self, metrics, options):
         """(passed, reason) for a metrics dict."""
@@ -198,18 +227,55 @@ class Criteria:
         return True, ""
 
 
-@dataclass(frozen=True)
+def _check_override(section, key, value, default):
+    """A ``[scenario]``/``[options]`` value of the type of the field's default.
+
+    Numbers must be numbers (``T = "1.0"`` is refused), strings strings, and a
+    per-channel field a number or a list of numbers; the domain is checked by
+    the dataclass itself.
+    """
+    name = f"{section}.{key}"
+    if isinstance(default, str):
+        check_type(name, value, str, "a string")
+    elif isinstance(default, numbers.Real):
+        check_finite(name, value)
+    elif isinstance(default, tuple):
+        for v in (value if isinstance(value, (list, tuple)) else [value]):
+            check_finite(name, v)
+
+
+def _checked_section(section, values, cls):
+    """A ``[scenario]``/``[options]`` table: known fields of ``cls``, of the right types."""
+    check_type(section, values, dict, "a table of field = value")
+    defaults = {f.name: getattr(cls(), f.name) for f in fields(cls)}
+    unknown = sorted(map(str, set(values) - set(defaults)))
+    if unknown:
+        raise ValueError(f"{section}: unknown keys {unknown}: not {cls.__name__} fields; "
+                         f"known: {sorted(defaults)}")
+    for key, value in values.items():
+        _check_override(section, key, value, defaults[key])
+    cls(**values)
+    return dict(values)
+
+
+@dataclass(frozen=True, kw_only=True)
 class Campaign:
     """A robustness campaign as data.
+
+    Everything is checked at construction (so at load time for a file): types,
+    unknown keys, ``t_skip < T``, and every varied parameter at the ends of its
+    range (:meth:`Distribution.support`) on the base configuration, so a value
+    that cannot work stops here rather than failing in every case.
 
     Parameters
     ----------
     name : str
-        Used for the output file names.
+        Used for the output file names: a bare file name (no path separator,
+        no ``..``).
     cases : int
-        Number of cases (>= 1).
+        Number of cases (>= 1); required.
     seed : int
-        Master seed (>= 0).
+        Master seed (>= 0); required.
     vary : dict
         ``{parameter: Distribution}``, parameters from :data:`PARAMETERS`.
     scenario, options : dict
@@ -222,11 +288,11 @@ class Campaign:
     batch_size : int
         Cases per executor task (scheduling overhead stays small).
     t_skip : float
-        Metrics "after the transient" use t >= t_skip.
+        Metrics "after the transient" use t >= t_skip; must be < T.
     """
     name: str = "campaign"
-    cases: int = 100
-    seed: int = 0
+    cases: int
+    seed: int
     vary: dict = field(default_factory=dict)
     scenario: dict = field(default_factory=dict)
     options: dict = field(default_factory=dict)
@@ -237,66 +303,108 @@ class Campaign:
     t_skip: float = 5.0
 
     def __post_init__(self):
-        for name in ("cases", "batch_size"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"Campaign.{name}={v!r}: must be an integer >= 1")
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"Campaign.seed={self.seed!r}: must be an integer >= 0")
+        check_file_name("Campaign.name", self.name)
+        check_integer("Campaign.cases", self.cases, 1)
+        check_integer("Campaign.batch_size", self.batch_size, 1)
+        check_integer("Campaign.seed", self.seed, 0)
+        check_choice("Campaign.gains", self.gains, sorted(GAIN_SETS))
+        check_choice("Campaign.controller", self.controller, CONTROLLERS)
+        object.__setattr__(self, "scenario", _checked_section("scenario", self.scenario, Scenario))
+        object.__setattr__(self, "options",
+                           _checked_section("options", self.options, CascadeOptions))
+        if not isinstance(self.criteria, Criteria):
+            object.__setattr__(self, "criteria", _criteria(self.criteria))
+        T = Scenario(**self.scenario).T
+        if check_nonnegative("Campaign.t_skip", self.t_skip) >= T:
+            raise ValueError(f"Campaign.t_skip={self.t_skip!r}: must be < scenario.T={T!r} "
+                             "(the metrics use t >= t_skip)")
+        check_type("vary", self.vary, dict, "a table of parameter = distribution")
         vary = {}
         for key, dist in self.vary.items():
             if key not in PARAMETERS:
                 raise ValueError(f"vary.{key}: unknown parameter; known: {sorted(PARAMETERS)}")
             vary[key] = dist if isinstance(dist, Distribution) else Distribution.from_spec(key, dist)
+            for value in vary[key].support():
+                try:
+                    configure_case(self, {key: value})
+                except ValueError as exc:
+                    raise ValueError(f"vary.{key}: the value {value!r} in its range cannot be "
+                                     f"run: {exc}") from None
         object.__setattr__(self, "vary", vary)
-        if self.gains not in GAIN_SETS:
-            raise ValueError(f"Campaign.gains={self.gains!r}: must be one of {sorted(GAIN_SETS)}")
-        if self.controller not in CONTROLLERS:
-            raise ValueError(f"Campaign.controller={self.controller!r}: must be one of "
-                             f"{sorted(CONTROLLERS)}")
-        known = {f.name for f in fields(Scenario)}
-        for key in self.scenario:
-            if key not in known:
-                raise ValueError(f"scenario.{key}: not a Scenario field; known: {sorted(known)}")
-        Scenario(**self.scenario)
-        known = {f.name for f in fields(CascadeOptions)}
-        for key in self.options:
-            if key not in known:
-                raise ValueError(f"options.{key}: not a CascadeOptions field; known: {sorted(known)}")
-        CascadeOptions(**self.options)
-        if not isinstance(self.criteria, Criteria):
-            object.__setattr__(self, "criteria", Criteria(**dict(self.criteria)))
-        check_finite("Campaign.t_skip", self.t_skip)
 
     @classmethod
     def from_dict(cls, data):
-        """From the parsed content of a campaign file."""
-        data = dict(data)
-        unknown = set(data) - {f.name for f in fields(cls)}
+        """From the parsed content of a campaign file (``cases`` and ``seed`` required)."""
+        check_type("campaign file", data, dict, "a table of keys")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(map(str, set(data) - known))
         if unknown:
-            raise ValueError(f"campaign file: unknown keys {sorted(unknown)}")
-        if "criteria" in data:
-            data["criteria"] = Criteria(**data["criteria"])
+            raise ValueError(f"campaign file: unknown keys {unknown}; known: {sorted(known)}")
+        missing = [k for k in ("cases", "seed") if k not in data]
+        if missing:
+            raise ValueError(f"campaign file: missing required keys {missing}")
         return cls(**data)
 
+    def to_dict(self):
+        """The definition as plain data (what a campaign file holds), e.g. for a fingerprint."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["vary"] = {k: d.to_dict() for k, d in sorted(self.vary.items())}
+        out["criteria"] = asdict(self.criteria)
+        for section in ("scenario", "options"):
+            out[section] = {k: asdict(v) if is_dataclass(v) else v
+                            for k, v in sorted(out[section].items())}
+        return out
 
-def load_campaign(path):
-    """Read a :class:`Campaign` from a ``.toml`` or ``.yaml``/``.yml`` file."""
-    path = str(path)
+
+def _criteria(values):
+    check_type("criteria", values, dict, "a table of rule = value")
+    known = {f.name for f in fields(Criteria)}
+    unknown = sorted(map(str, set(values) - known))
+    if unknown:
+        raise ValueError(f"criteria: unknown keys {unknown}; known: {sorted(known)}")
+    return Criteria(**values)
+
+
+def _parse(path):
+    """The content of a TOML or YAML file (errors name the file)."""
     if path.endswith(".toml"):
         try:
             import tomllib
         except ModuleNotFoundError:  # Python 3.10
             import tomli as tomllib
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    elif path.endswith((".yaml", ".yml")):
+            try:
+                return tomllib.load(fh)
+            except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+                raise ValueError(f"{path}: not valid TOML ({exc})") from None
+    if path.endswith((".yaml", ".yml")):
         import yaml
-        with open(path) as fh:
-            data = yaml.safe_load(fh)
-    else:
-        raise ValueError(f"path={path!r}: a campaign file must end in .toml, .yaml or .yml")
-    return Campaign.from_dict(data)
+        with open(path, "rb") as fh:
+            try:
+                return yaml.safe_load(fh)
+            except yaml.YAMLError as exc:
+                raise ValueError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") \
+                    from None
+    raise ValueError(f"path={path!r}: a campaign file must end in .toml, .yaml or .yml")
+
+
+def load_campaign(path):
+    """Read a :class:`Campaign` from a ``.toml`` or ``.yaml``/``.yml`` file.
+
+    Raises
+    ------
+    ValueError
+        The file is missing, unreadable, malformed or empty, or its definition
+        is refused (:class:`Campaign`): one line that starts with the path.
+    """
+    path = check_input_file("campaign file", path)
+    data = _parse(path)
+    if not data:
+        raise ValueError(f"{path}: the campaign file is empty")
+    try:
+        return Campaign.from_dict(data)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
 
 
 def case_seed(campaign, index):
@@ -339,6 +447,7 @@ def _tsm_metrics(campaign, configured):
         row["diverged_at"] = float(result.diverged_at[j])
         row["error"] = "" if result.completed[j] else \
             f"SimulationDiverged at t = {row['diverged_at']:.6g} s"
+        row["status"] = "completed" if result.completed[j] else "diverged"
         rows.append(row)
     return rows
 
@@ -347,9 +456,9 @@ def _baseline_metrics(campaign, scenario, options, controller):
     try:
         response = simulate_lqr(scenario, controller, options)
         return {**tracking_metrics(response, options.moment_limits, campaign.t_skip),
-                "diverged_at": float("nan"), "error": ""}
+                "diverged_at": float("nan"), "error": "", "status": "completed"}
     except SimulationDiverged as exc:
-        return {"finite": False, "diverged_at": exc.t,
+        return {"finite": False, "diverged_at": exc.t, "status": "diverged",
                 "error": f"SimulationDiverged at t = {exc.t:.6g} s"}
 
 
@@ -369,10 +478,10 @@ def run_cases(campaign, cases):
     list of dict
         Per case, the metrics of :func:`nsvctl.scenario.cascade_metrics` (TSM,
         computed in the compiled loop) or :func:`nsvctl.scenario.tracking_metrics`
-        (baselines), plus ``passed``, ``reason``, ``seed``, ``diverged_at`` and
-        ``error`` (a diverged run has ``finite = False``; a case that raised is
-        recorded with its error, never lost).  A case's result does not depend
-        on the other cases.
+        (baselines), plus ``passed``, ``reason``, ``seed``, ``diverged_at``,
+        ``error`` and ``status``: ``"completed"``, ``"diverged"`` (``finite =
+        False``) or ``"raised"`` (the case raised, recorded with its error,
+        never lost).  A case's result does not depend on the other cases.
     """
     results = [None] * len(cases)
     configured, groups = {}, {}
@@ -391,7 +500,7 @@ def run_cases(campaign, cases):
         try:
             metrics = _tsm_metrics(campaign, [configured[j] for j in members])
         except Exception as exc:
-            metrics = [_raised(exc)] * len(members)
+            metrics = [_raised(exc) for _ in members]  # one row of its own per case
         for j, m in zip(members, metrics):
             results[j] = m
     rows = []
@@ -406,7 +515,8 @@ def run_cases(campaign, cases):
 
 
 def _raised(exc):
-    return {"finite": False, "error": f"{type(exc).__name__}: {exc}"[:300], "reason": "error"}
+    return {"finite": False, "error": f"{type(exc).__name__}: {exc}"[:300], "status": "raised",
+            "reason": "error"}
 
 
 def run_case(campaign, parameters, seed=None):
@@ -415,10 +525,14 @@ def run_case(campaign, parameters, seed=None):
 
 
 def evaluate_batch(campaign, indices):
-    """Result rows of several cases (one executor task): index, parameters, metrics."""
+    """Result rows of several cases (one executor task): index, parameters, metrics.
+
+    The rows are as the journal records them: plain JSON values, a non-finite
+    number as ``None`` (:func:`nsvctl.jsonio.json_ready`).
+    """
     cases = [case_parameters(campaign, i) for i in indices]
     rows = run_cases(campaign, cases)
-    return [{"index": i, **{f"param_{k}": v for k, v in params.items()}, **row}
+    return [json_ready({"index": i, **{f"param_{k}": v for k, v in params.items()}, **row})
             for i, (params, _), row in zip(indices, cases, rows)]
 
 

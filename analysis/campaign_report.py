@@ -29,8 +29,9 @@ def summarize(campaign, rows, worst=5):
     Returns
     -------
     dict
-        ``cases``, ``passed``, ``pass_rate``, ``ci95`` (Wilson), ``diverged``,
-        ``errors``, ``worst`` (rows of the ``worst`` largest tracking errors,
+        ``cases``, ``passed``, ``pass_rate``, ``ci95`` (Wilson), ``diverged``
+        (runs that diverged), ``raised`` (cases that raised an error, counted
+        apart), ``worst`` (rows of the ``worst`` largest tracking errors,
         each with index, seed, parameters and reason) and per key metric its
         median, 95th percentile and max.
     """
@@ -40,8 +41,8 @@ def summarize(campaign, rows, worst=5):
     out = {"campaign": campaign.name, "cases": len(rows), "passed": passed,
            "pass_rate": passed / len(rows) if rows else math.nan,
            "ci95": wilson_interval(passed, len(rows)),
-           "diverged": sum(not r.get("finite", False) for r in rows),
-           "errors": sum(bool(r.get("error")) for r in rows),
+           "diverged": sum(r.get("status") == "diverged" for r in rows),
+           "raised": sum(r.get("status") == "raised" for r in rows),
            "worst": [{"index": r["index"], "seed": r.get("seed"),
                       "worst_error_deg": _worst_error(r), "reason": r.get("reason", ""),
                       **{k: r.get(k) for k in params}} for r in ranked],
@@ -60,7 +61,7 @@ def format_summary(summary):
     lines = [f"## Campaign {summary['campaign']}", "",
              f"- cases: {summary['cases']}, passed: {summary['passed']} "
              f"({100 * summary['pass_rate']:.1f} %, 95 % CI {100 * lo:.1f}–{100 * hi:.1f} %)",
-             f"- diverged: {summary['diverged']}, raised: {summary['errors']}", "",
+             f"- diverged: {summary['diverged']}, raised: {summary['raised']}", "",
              "| metric | median | 95th pct | max |", "|---|---|---|---|"]
     for name, s in summary["metrics"].items():
         lines.append(f"| {name} | {s['median']:.4g} | {s['p95']:.4g} | {s['max']:.4g} |")
