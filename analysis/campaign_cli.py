@@ -1,7 +1,10 @@
 """``nsvctl campaign FILE`` and ``nsvctl replay FILE INDEX``."""
 
-import json
 import os
+
+from nsvctl.cli import option_type
+from nsvctl.jsonio import write_json
+from nsvctl.validate import check_integer, check_output_folder
 
 from .campaign import load_campaign, case_parameters, run_case, configure_case
 from .campaign_report import summarize, format_summary, campaign_figures
@@ -15,7 +18,8 @@ def add_cli(subparsers):
     p.add_argument("file", help="campaign definition (.toml or .yaml)")
     p.add_argument("--out", default=None, help="output folder (default: campaign-<name>)")
     p.add_argument("--executor", default="processes", choices=EXECUTORS)
-    p.add_argument("--workers", type=int, default=None, help="processes/workers (default: cores)")
+    p.add_argument("--workers", type=option_type(check_integer, int, minimum=1), default=None,
+                   help="processes/workers (default: cores)")
     p.add_argument("--scheduler", default=None,
                    help="address of an existing Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--resume", action="store_true", help="run only the cases not yet recorded")
@@ -23,7 +27,7 @@ def add_cli(subparsers):
     p.set_defaults(func=campaign_main)
     r = subparsers.add_parser("replay", help="re-run one case of a campaign from its index")
     r.add_argument("file", help="campaign definition (.toml or .yaml)")
-    r.add_argument("index", type=int)
+    r.add_argument("index", type=option_type(check_integer, int, minimum=0))
     r.add_argument("--out", default=None, help="write the case's figures and CSV here")
     r.set_defaults(func=replay_main)
 
@@ -38,8 +42,7 @@ def campaign_main(args):
     text = format_summary(summary)
     with open(os.path.join(out, f"{campaign.name}_summary.md"), "w") as fh:
         fh.write(text + "\n")
-    with open(os.path.join(out, f"{campaign.name}_summary.json"), "w") as fh:
-        json.dump(summary, fh, indent=2)
+    write_json(os.path.join(out, f"{campaign.name}_summary.json"), summary)
     campaign_figures(rows, out, campaign.name)
     print(text)
     print(f"\nwrote {os.path.abspath(out)}")
@@ -56,6 +59,7 @@ def replay_main(args):
         if controller != "tsm":
             raise ValueError(f"replay --out: figures are made for the TSM cascade, this case "
                              f"flies {controller!r}")
+        check_output_folder("--out", args.out)
         result = run_scenario(scenario, gains, options, t_skip=campaign.t_skip)
         result.save(args.out)
         print(f"wrote {os.path.abspath(args.out)}")

@@ -1,56 +1,49 @@
 """Running a campaign's cases: serially, on local processes, or on Dask.
 
 Results stream to a JSON Lines journal (``<out>/<name>.jsonl``, one case per
-line, flushed as each task finishes), so an interrupted campaign loses nothing
-already done and ``resume=True`` runs only the missing cases; at the end the
-journal is also written as a CSV table (``<out>/<name>.csv``).  JSON Lines is
-the journal because a case that failed has fewer columns than one that ran:
-each line carries its own keys, and a line cut by a crash is simply dropped.
+line, flushed and fsynced as each task finishes), so an interrupted campaign
+loses nothing already done and ``resume=True`` runs only the missing cases;
+at the end the journal is also written as a CSV table (``<out>/<name>.csv``).
+JSON Lines is the journal because a case that failed has fewer columns than
+one that ran: each line carries its own keys.  The journal's rules (definition
+fingerprint, folder lock, torn lines) live in :mod:`nsvctl.analysis.journal`.
 
 Cases are grouped into tasks of ``campaign.batch_size`` so scheduling overhead
-stays small.  The Dask executor uses ``dask.distributed``: a ``LocalCluster``
-when no scheduler address is given, else the existing cluster at that
-address; a task lost with a dead worker is recomputed by the scheduler and its
-rows are written once, when its result arrives.
+stays small.  The process executor survives the loss of a worker: when one
+dies (``BrokenProcessPool``), the tasks it took down run again on a fresh pool,
+so every case ends in the journal exactly once; its workers die with the main
+process (``PR_SET_PDEATHSIG`` on Linux) and leave Ctrl-C to it.  The Dask
+executor uses ``dask.distributed``: a ``LocalCluster`` when no scheduler
+address is given, else the existing cluster at that address (refused after
+:data:`CONNECT_TIMEOUT_S` when unreachable, before any file is written); a
+task lost with a dead worker is recomputed by the scheduler and its rows are
+written once, when its result arrives.
 """
 
+from contextlib import closing, contextmanager
 import csv
-import json
 import math
 import os
+import signal
+import sys
 import time
 
+from nsvctl.jsonio import to_json
 from nsvctl.progress import progress_bar
+from nsvctl.validate import check_choice, check_integer
 
 from .campaign import evaluate_batch
+from .journal import folder_lock, open_journal
 
-__all__ = ["EXECUTORS", "run_campaign", "read_journal", "journal_path", "pending_batches",
+__all__ = ["EXECUTORS", "CONNECT_TIMEOUT_S", "MAX_POOL_LOSSES", "run_campaign", "pending_batches",
            "write_csv"]
 
 EXECUTORS = ("serial", "processes", "dask")
-
-
-def journal_path(campaign, out):
-    """Path of the campaign's JSON Lines journal in folder ``out``."""
-    return os.path.join(out, f"{campaign.name}.jsonl")
-
-
-def read_journal(path):
-    """Rows already in a journal (a last line cut by an interruption is ignored).
-
-    A case found twice (never written so by nsvctl) keeps its first row.
-    """
-    rows = {}
-    if not os.path.exists(path):
-        return rows
-    with open(path) as fh:
-        for line in fh:
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            rows.setdefault(row["index"], row)
-    return rows
+#: Seconds to reach an existing Dask scheduler before the run is refused.
+CONNECT_TIMEOUT_S = 5
+#: Worker losses after which the process executor gives up (the journal keeps
+#: every finished case; ``--resume`` continues once the cause is fixed).
+MAX_POOL_LOSSES = 5
 
 
 def pending_batches(campaign, done):
@@ -60,20 +53,57 @@ def pending_batches(campaign, done):
     return [todo[k:k + size] for k in range(0, len(todo), size)]
 
 
-def _serial(campaign, batches, workers, scheduler):
-    for batch in batches:
-        yield evaluate_batch(campaign, batch)
+@contextmanager
+def _serial(campaign, workers, scheduler):
+    yield lambda batches: (evaluate_batch(campaign, b) for b in batches)
 
 
-def _processes(campaign, batches, workers, scheduler):
+def _worker_start(parent):
+    """Process-pool initializer: die with the main process, leave Ctrl-C to it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:  # the main process died before the prctl
+        os._exit(1)
+
+
+def _pool_batches(campaign, batches, workers):
+    """Rows of every batch from a process pool, resubmitting what a dead worker took down."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(evaluate_batch, campaign, b) for b in batches]
-        for fut in as_completed(futures):
-            yield fut.result()
+    from concurrent.futures.process import BrokenProcessPool
+    pending, losses = [tuple(b) for b in batches], 0
+    while pending:
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_start,
+                                   initargs=(os.getpid(),))
+        futures = {pool.submit(evaluate_batch, campaign, list(b)): b for b in pending}
+        try:
+            for fut in as_completed(futures):
+                if isinstance(fut.exception(), BrokenProcessPool):
+                    break
+                pending.remove(futures[fut])
+                yield fut.result()
+        finally:  # wait for the workers only after a clean finish
+            pool.shutdown(wait=not pending, cancel_futures=True)
+        for fut, batch in futures.items():  # finished before the pool broke
+            if batch in pending and fut.done() and not fut.cancelled() and not fut.exception():
+                pending.remove(batch)
+                yield fut.result()
+        if pending:
+            losses += 1
+            if losses >= MAX_POOL_LOSSES:
+                raise RuntimeError(f"process executor: workers died {losses} times; the "
+                                   "journal keeps every finished case, --resume continues")
 
 
-def _dask(campaign, batches, workers, scheduler):
+@contextmanager
+def _processes(campaign, workers, scheduler):
+    yield lambda batches: _pool_batches(campaign, batches, workers)
+
+
+@contextmanager
+def _dask(campaign, workers, scheduler):
     from distributed import Client, LocalCluster, as_completed
     cluster = None
     if scheduler is None:
@@ -81,11 +111,18 @@ def _dask(campaign, batches, workers, scheduler):
                                dashboard_address=None)
         client = Client(cluster)
     else:
-        client = Client(scheduler)
-    try:
+        try:
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+        except (OSError, ValueError, TypeError) as exc:
+            raise ValueError(f"--scheduler={scheduler!r}: cannot reach a Dask scheduler within "
+                             f"{CONNECT_TIMEOUT_S} s ({' '.join(str(exc).split())})") from None
+
+    def run(batches):
         futures = client.map(evaluate_batch, [campaign] * len(batches), batches, pure=False)
         for _, rows in as_completed(futures, with_results=True):
             yield rows
+    try:
+        yield run
     finally:
         client.close()
         if cluster is not None:
@@ -99,11 +136,15 @@ def run_campaign(campaign, out, *, executor="processes", workers=None, scheduler
                  resume=False, progress=True):
     """Run every case of a campaign (or, with ``resume``, every missing one).
 
+    The output folder is locked for the run, and its files are checked
+    against the campaign (:func:`nsvctl.analysis.journal.open_journal`) only
+    once the executor is ready, so an unreachable scheduler leaves no file.
+
     Parameters
     ----------
     campaign : Campaign
     out : str
-        Output folder (journal, CSV).
+        Output folder (definition, journal, CSV).
     executor : {"processes", "serial", "dask"}
         Where the tasks run; ``scheduler`` implies ``"dask"``.
     workers : int, optional
@@ -111,57 +152,42 @@ def run_campaign(campaign, out, *, executor="processes", workers=None, scheduler
     scheduler : str, optional
         Address of an existing Dask scheduler, e.g. ``"tcp://host:8786"``.
     resume : bool
-        Keep the journal's rows and run only the missing cases.  Without it an
-        existing journal is an error (nothing is overwritten by accident).
+        Keep the journal's rows and run only the missing cases; refused if the
+        journal was written for another definition.  Without it an existing
+        journal is an error (nothing is overwritten or appended by accident).
     progress : bool
         Progress bar with rate and ETA.
 
     Returns
     -------
     list of dict
-        All rows, sorted by case index.
+        All rows, sorted by case index, as they are in the journal (a
+        non-finite number is ``None``, written ``null``).
     """
     if scheduler is not None:
         executor = "dask"
-    if executor not in EXECUTORS:
-        raise ValueError(f"executor={executor!r}: must be one of {EXECUTORS}")
-    workers = os.cpu_count() if workers is None else workers
-    if not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers={workers!r}: must be an integer >= 1")
-    os.makedirs(out, exist_ok=True)
-    path = journal_path(campaign, out)
-    if os.path.exists(path) and not resume:
-        raise ValueError(f"{path} exists: pass resume=True (--resume) to continue it, or "
-                         "choose another output folder")
-    done = read_journal(path)
-    batches = pending_batches(campaign, done)
-    bar = progress_bar(sum(map(len, batches)), progress, f"campaign {campaign.name}", "case")
-    start = time.perf_counter()
-    with open(path, "a") as journal:
-        for rows in _RUNNERS[executor](campaign, batches, workers, scheduler):
-            for row in rows:
-                if row["index"] in done:
-                    continue
-                done[row["index"]] = row
-                journal.write(json.dumps(row, default=_json_default) + "\n")
-            journal.flush()
-            os.fsync(journal.fileno())
-            bar.update(len(rows))
-    bar.close()
-    rows = [done[i] for i in sorted(done)]
-    write_csv(rows, os.path.join(out, f"{campaign.name}.csv"))
+    check_choice("executor", executor, EXECUTORS)
+    workers = os.cpu_count() if workers is None else check_integer("workers", workers, 1)
+    with folder_lock(out), _RUNNERS[executor](campaign, workers, scheduler) as run:
+        done, journal = open_journal(campaign, out, resume)
+        batches = pending_batches(campaign, done)
+        bar = progress_bar(sum(map(len, batches)), progress, f"campaign {campaign.name}", "case")
+        start = time.perf_counter()
+        with journal, closing(run(batches)) as results:
+            for rows in results:
+                for row in rows:
+                    done[row["index"]] = row
+                    journal.write(to_json(row) + "\n")
+                journal.flush()
+                os.fsync(journal.fileno())
+                bar.update(len(rows))
+        bar.close()
+        rows = [done[i] for i in sorted(done)]
+        write_csv(rows, os.path.join(out, f"{campaign.name}.csv"))
     if progress:
         elapsed = time.perf_counter() - start
         print(f"{len(batches)} tasks on {executor} in {elapsed:.1f} s")
     return rows
-
-
-def _json_default(value):
-    if hasattr(value, "item"):
-        return value.item()
-    if isinstance(value, tuple):
-        return list(value)
-    raise TypeError(f"cannot store {value!r} in the journal")
 
 
 def write_csv(rows, path):

@@ -13,7 +13,8 @@ import pytest
 
 from nsvctl.analysis.campaign import (Campaign, Distribution, load_campaign, case_parameters,
                                evaluate_case, wilson_interval, configure_case)
-from nsvctl.analysis.executors import run_campaign, read_journal, journal_path
+from nsvctl.analysis.executors import run_campaign
+from nsvctl.analysis.journal import read_journal, journal_path
 from nsvctl.analysis.campaign_report import summarize, format_summary, campaign_figures
 
 SMALL = dict(name="small", cases=8, seed=11, batch_size=2,
@@ -171,9 +172,9 @@ def test_configured_case_applies_the_parameters():
 @pytest.mark.parametrize("changes, match", [
     (dict(cases=0), "Campaign.cases=0"),
     (dict(vary={"mass": 1.0}), "vary.mass: unknown parameter"),
-    (dict(vary={"eps_F": {"dist": "triangle"}}), "Distribution.kind='triangle'"),
+    (dict(vary={"eps_F": {"dist": "triangle"}}), "vary.eps_F.dist='triangle'"),
     (dict(vary={"eps_F": {"dist": "uniform", "low": 1.0, "high": 0.0}}), "low <= high"),
-    (dict(scenario={"dtt": 1.0}), "scenario.dtt"),
+    (dict(scenario={"dtt": 1.0}), r"scenario: unknown keys \['dtt'\]"),
     (dict(scenario={"dt": -1.0}), "Scenario.dt"),
     (dict(gains="best"), "Campaign.gains='best'"),
     (dict(controller="pid"), "Campaign.controller='pid'"),

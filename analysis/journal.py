@@ -1,0 +1,203 @@
+"""A campaign's files in its output folder: the definition, the journal and the lock.
+
+Three rules keep campaign data from being mixed, overwritten or written
+outside the output folder ``out``:
+
+* ``<out>/<name>.definition.json`` holds the campaign's definition
+  (:meth:`Campaign.to_dict`) and its fingerprint (SHA-256 of that JSON),
+  written before the first row.  ``resume`` with a different definition is
+  refused, naming what differs (``seed: 11 -> 12``, ``cases: 8 -> 6``...);
+  without ``resume`` an existing journal or definition is refused, never
+  appended to or overwritten.
+* ``<out>/<name>.jsonl`` is the journal, one JSON row per case.  A last line
+  cut by a crash (no final newline) is truncated away before appending, and
+  that case runs again; a row with a missing, duplicated or out-of-range
+  ``index``, or a complete line that is not a JSON object, is refused with
+  its line number.
+* ``<out>/.nsvctl-campaign.lock`` is held (``fcntl.flock``) for the whole
+  run: a second run on the same folder is refused at once.  The file itself
+  stays (removing a lock file races with the next run taking it).
+"""
+
+from contextlib import contextmanager
+import fcntl
+import hashlib
+import json
+import os
+
+from nsvctl.jsonio import json_ready, to_json
+from nsvctl.validate import check_output_folder
+
+__all__ = ["LOCK_NAME", "journal_path", "definition_path", "fingerprint", "folder_lock",
+           "read_journal", "repair_journal", "open_journal", "definition_changes"]
+
+LOCK_NAME = ".nsvctl-campaign.lock"
+
+
+def journal_path(campaign, out):
+    """Path of the campaign's JSON Lines journal in folder ``out``."""
+    return os.path.join(out, f"{campaign.name}.jsonl")
+
+
+def definition_path(campaign, out):
+    """Path of the campaign's definition file (with its fingerprint) in folder ``out``."""
+    return os.path.join(out, f"{campaign.name}.definition.json")
+
+
+def fingerprint(definition):
+    """SHA-256 (hex) of a definition dict, from its sorted-key JSON."""
+    return hashlib.sha256(to_json(definition, sort_keys=True).encode()).hexdigest()
+
+
+@contextmanager
+def folder_lock(out):
+    """Hold the output folder's lock for the duration of the ``with`` block.
+
+    The folder is created if needed (and proven writable) first.
+
+    Raises
+    ------
+    ValueError
+        Another run holds the lock: refused at once, never waited for.
+    """
+    check_output_folder("out", out)
+    path = os.path.join(out, LOCK_NAME)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ValueError(f"out={out!r}: another campaign run is using this folder (it "
+                             f"holds {path}); wait for it to end or choose another --out") \
+                from None
+        yield path
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _flatten(value, prefix=""):
+    if isinstance(value, dict):
+        out = {}
+        for k, v in value.items():
+            out.update(_flatten(v, f"{prefix}.{k}" if prefix else str(k)))
+        return out
+    return {prefix: value}
+
+
+def definition_changes(old, new):
+    """What differs between two definition dicts, as ``["seed: 11 -> 12", ...]``."""
+    a, b = _flatten(json_ready(old)), _flatten(json_ready(new))
+    return [f"{k}: {a.get(k, '(absent)')!r} -> {b.get(k, '(absent)')!r}"
+            for k in sorted(set(a) | set(b)) if a.get(k, object()) != b.get(k, object())]
+
+
+def read_journal(path, cases=None):
+    """Rows of a journal, ``{index: row}`` (a torn last line is left out).
+
+    Parameters
+    ----------
+    path : str
+    cases : int, optional
+        The campaign's case count: an index outside ``[0, cases)`` is refused.
+
+    Raises
+    ------
+    ValueError
+        A complete line that is not a JSON object, or whose ``index`` is
+        missing, not an integer, out of range or already seen; the message
+        gives the file and line number.
+    """
+    rows = {}
+    if not os.path.exists(path):
+        return rows
+    with open(path) as fh:
+        for number, line in enumerate(fh, start=1):
+            if not line.endswith("\n"):
+                break  # torn by a crash: the case runs again
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"{path}:{number}: not a JSON row ({exc})") from None
+            index = row.get("index") if isinstance(row, dict) else None
+            if not isinstance(index, int) or isinstance(index, bool):
+                raise ValueError(f"{path}:{number}: row without an integer 'index'")
+            if cases is not None and not 0 <= index < cases:
+                raise ValueError(f"{path}:{number}: index={index}: must be in [0, {cases})")
+            if index in rows:
+                raise ValueError(f"{path}:{number}: index={index}: already recorded")
+            rows[index] = row
+    return rows
+
+
+def repair_journal(path):
+    """Truncate a torn last line (one without its newline); returns the bytes removed."""
+    with open(path, "rb+") as fh:
+        data = fh.read()
+        if not data or data.endswith(b"\n"):
+            return 0
+        keep = data.rfind(b"\n") + 1
+        fh.truncate(keep)
+        return len(data) - keep
+
+
+def _write_definition(path, definition):
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as fh:
+        fh.write(to_json({"fingerprint": fingerprint(definition), "definition": definition},
+                         indent=2, sort_keys=True) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def open_journal(campaign, out, resume):
+    """Check ``out`` against the campaign and open its journal for appending.
+
+    Call it holding :func:`folder_lock` (``out``).
+
+    Parameters
+    ----------
+    campaign : Campaign
+    out : str
+        Output folder.
+    resume : bool
+        Continue the journal of the same definition.
+
+    Returns
+    -------
+    (dict, file)
+        The rows already recorded ``{index: row}`` and the journal open for
+        appending (a torn last line removed).
+
+    Raises
+    ------
+    ValueError
+        Without ``resume``, an existing journal or definition file; with it, a
+        journal whose definition differs (what differs is listed) or is missing,
+        or a malformed journal (:func:`read_journal`).
+    """
+    journal, sidecar = journal_path(campaign, out), definition_path(campaign, out)
+    definition = json_ready(campaign.to_dict())
+    existing = [p for p in (journal, sidecar) if os.path.exists(p)]
+    if existing and not resume:
+        raise ValueError(f"{existing[0]} exists: pass --resume (resume=True) to continue that "
+                         "campaign, or choose another --out; nothing was changed")
+    if not existing:
+        _write_definition(sidecar, definition)
+        return {}, open(journal, "a")
+    if not os.path.exists(sidecar):
+        raise ValueError(f"{journal}: has no definition file {os.path.basename(sidecar)}, so "
+                         "it cannot be checked to be this campaign; choose another --out")
+    with open(sidecar) as fh:
+        try:
+            stored = json.load(fh)
+            stored_print, stored_definition = stored["fingerprint"], stored["definition"]
+        except (json.JSONDecodeError, KeyError, TypeError):
+            raise ValueError(f"{sidecar}: not a campaign definition file") from None
+    if stored_print != fingerprint(definition):
+        changes = definition_changes(stored_definition, definition) or ["the fingerprint"]
+        raise ValueError(f"{sidecar}: --resume with a different definition is refused (it "
+                         f"would mix two campaigns): {'; '.join(changes)}; choose another --out")
+    if os.path.exists(journal):
+        repair_journal(journal)
+    return read_journal(journal, campaign.cases), open(journal, "a")
