@@ -136,9 +136,9 @@ def run_campaign(campaign, out, *, executor="processes", workers=None, scheduler
                  resume=False, progress=True):
     """Run every case of a campaign (or, with ``resume``, every missing one).
 
-    The output folder is locked for the run, and its files are checked
-    against the campaign (:func:`nsvctl.analysis.journal.open_journal`) only
-    once the executor is ready, so an unreachable scheduler leaves no file.
+    The executor is made ready first (so an unreachable scheduler leaves no
+    file behind), then the output folder is locked for the run and its files
+    are checked against the campaign (:func:`nsvctl.analysis.journal.open_journal`).
 
     Parameters
     ----------
@@ -168,7 +168,7 @@ def run_campaign(campaign, out, *, executor="processes", workers=None, scheduler
         executor = "dask"
     check_choice("executor", executor, EXECUTORS)
     workers = os.cpu_count() if workers is None else check_integer("workers", workers, 1)
-    with folder_lock(out), _RUNNERS[executor](campaign, workers, scheduler) as run:
+    with _RUNNERS[executor](campaign, workers, scheduler) as run, folder_lock(out):
         done, journal = open_journal(campaign, out, resume)
         batches = pending_batches(campaign, done)
         bar = progress_bar(sum(map(len, batches)), progress, f"campaign {campaign.name}", "case")

@@ -51,16 +51,18 @@ class _Parser(argparse.ArgumentParser):
         self.exit(USAGE_ERROR, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def option_type(check, convert=float):
+def option_type(check, convert=float, **rule):
     """An argparse ``type=`` function: ``convert`` the text, then apply a check.
 
     Parameters
     ----------
     check : callable
-        ``check(name, value)`` from :mod:`nsvctl.validate` (or ``None``):
-        returns the value or raises :class:`nsvctl.validate.InvalidValue`.
+        ``check(name, value, **rule)`` from :mod:`nsvctl.validate`: returns
+        the value or raises :class:`nsvctl.validate.InvalidValue`.
     convert : callable
         Text to value, e.g. ``float`` or ``int``.
+    **rule
+        More arguments of ``check``, e.g. ``minimum=1`` for ``check_integer``.
 
     Returns
     -------
@@ -74,10 +76,8 @@ def option_type(check, convert=float):
         except ValueError:
             raise argparse.ArgumentTypeError(
                 f"{text!r}: must be {'an integer' if convert is int else 'a number'}") from None
-        if check is None:
-            return value
         try:
-            return check("value", value)
+            return check("value", value, **rule)
         except InvalidValue as exc:
             raise argparse.ArgumentTypeError(f"{text!r}: {exc.rule}") from None
     return parse
@@ -128,9 +128,13 @@ def main(argv=None):
     A refused option returns 2 (argparse's exit is caught), ``--help`` 0.
     """
     try:
-        args = build_parser().parse_args(argv)
+        args, unknown = build_parser().parse_known_args(argv)
     except SystemExit as exc:
         return exc.code
+    if unknown:
+        print(f"nsvctl {args.command}: error: unrecognized arguments: {' '.join(unknown)} "
+              f"(see nsvctl {args.command} --help)", file=sys.stderr)
+        return USAGE_ERROR
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
