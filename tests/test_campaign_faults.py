@@ -43,6 +43,16 @@ def write_toml(path, cases, **changes):
     return path
 
 
+def start_campaign(tmp_path, cases, *options, stderr=subprocess.DEVNULL):
+    """``nsvctl campaign`` of ``cases`` cases in a subprocess: (process, output folder)."""
+    path = write_toml(tmp_path / "c.toml", cases=cases)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "nsvctl", "campaign", str(path), "--out",
+                             str(out), "--no-progress", *options],
+                            stdout=subprocess.DEVNULL, stderr=stderr, text=True)
+    return proc, out
+
+
 def journal_indices(path):
     with open(path) as fh:
         return [json.loads(line)["index"] for line in fh]
@@ -106,11 +116,7 @@ def _gone(procs, timeout=15):
 
 
 def test_a_killed_main_process_takes_its_workers_with_it(tmp_path):
-    path = write_toml(tmp_path / "c.toml", cases=2000)
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "nsvctl", "campaign", str(path), "--out",
-                             str(out), "--workers", "2", "--no-progress"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc, out = start_campaign(tmp_path, 2000, "--workers", "2")
     wait_for_rows(out / "faults.jsonl", 2, proc)
     workers = _children(proc.pid)
     assert len(workers) >= 2
@@ -120,11 +126,7 @@ def test_a_killed_main_process_takes_its_workers_with_it(tmp_path):
 
 
 def test_ctrl_c_then_resume_loses_and_duplicates_nothing(reference, tmp_path):
-    path = write_toml(tmp_path / "c.toml", cases=120)
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "nsvctl", "campaign", str(path), "--out",
-                             str(out), "--workers", "2", "--no-progress"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc, out = start_campaign(tmp_path, 120, "--workers", "2", stderr=subprocess.PIPE)
     journal = out / "faults.jsonl"
     wait_for_rows(journal, 3, proc)
     proc.send_signal(signal.SIGINT)
@@ -189,11 +191,8 @@ def test_an_existing_journal_is_never_appended_to_without_resume(tmp_path, capsy
 
 
 def test_a_second_run_on_a_locked_folder_is_refused_at_once(tmp_path, capsys):
-    path = write_toml(tmp_path / "c.toml", cases=600)
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "nsvctl", "campaign", str(path), "--out",
-                             str(out), "--executor", "serial", "--no-progress"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc, out = start_campaign(tmp_path, 600, "--executor", "serial")
+    path = tmp_path / "c.toml"
     wait_for_rows(out / "faults.jsonl", 1, proc)
     start = time.perf_counter()
     assert main(["campaign", str(path), "--out", str(out), "--resume", "--executor",
