@@ -6,9 +6,11 @@ value on every channel) or as one value per channel.
 """
 
 from dataclasses import dataclass, field, fields, asdict
+
 import numpy as np
 
-from .validate import check_finite, check_positive, check_nonnegative, check_choice
+from .validate import (check_finite, check_positive, check_nonnegative, check_choice,
+                       check_odd_exponent)
 
 __all__ = [
     "ObserverGains", "AuxiliaryGains", "LawGains", "LoopGains", "CascadeGains",
@@ -33,14 +35,6 @@ def _as_gain(name, value):
     for v in values:
         check_positive(name, v)
     return tuple(float(v) for v in values)
-
-
-def _check_exponent(owner, pname, qname, p, q):
-    for nm, v in ((pname, p), (qname, q)):
-        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v <= 0 or v % 2 == 0:
-            raise ValueError(f"{owner}.{nm}={v!r}: must be an odd positive integer")
-    if p >= q:
-        raise ValueError(f"{owner}.{pname}={p}, {owner}.{qname}={q}: must satisfy p < q")
 
 
 class _Gains:
@@ -72,7 +66,7 @@ class ObserverGains(_Gains):
     def __post_init__(self):
         for name in ("k", "lam", "tau"):
             object.__setattr__(self, name, _as_gain(f"ObserverGains.{name}", getattr(self, name)))
-        _check_exponent("ObserverGains", "p", "q", self.p, self.q)
+        check_odd_exponent("ObserverGains", self.p, self.q)
 
 
 @dataclass(frozen=True)
@@ -87,7 +81,7 @@ class AuxiliaryGains(_Gains):
     def __post_init__(self):
         for name in ("m", "w", "theta"):
             object.__setattr__(self, name, _as_gain(f"AuxiliaryGains.{name}", getattr(self, name)))
-        _check_exponent("AuxiliaryGains", "p", "q", self.p, self.q)
+        check_odd_exponent("AuxiliaryGains", self.p, self.q)
 
 
 @dataclass(frozen=True)
@@ -101,7 +95,7 @@ class LawGains(_Gains):
     def __post_init__(self):
         for name in ("b", "l"):
             object.__setattr__(self, name, _as_gain(f"LawGains.{name}", getattr(self, name)))
-        _check_exponent("LawGains", "p", "q", self.p, self.q)
+        check_odd_exponent("LawGains", self.p, self.q)
 
 
 @dataclass(frozen=True)

@@ -20,8 +20,8 @@ import tempfile
 import numpy as np
 
 __all__ = ["InvalidValue", "check_finite", "check_positive", "check_nonnegative",
-           "check_integer", "check_choice", "check_type", "check_file_name", "check_input_file",
-           "check_output_folder"]
+           "check_integer", "check_odd_exponent", "check_choice", "check_type", "check_file_name",
+           "check_input_file", "check_output_folder"]
 
 
 class InvalidValue(ValueError):
@@ -121,6 +121,33 @@ def check_integer(name, value, minimum=None):
     if minimum is not None and value < minimum:
         raise InvalidValue(name, value, f"must be an integer >= {minimum}")
     return int(value)
+
+
+def check_odd_exponent(owner, p, q):
+    """The exponent p/q of a terminal sliding term: p, q odd positive integers, p < q.
+
+    Parameters
+    ----------
+    owner : str
+        Prefix of the names in the message, e.g. ``"ObserverGains"`` gives
+        ``ObserverGains.p``.
+    p, q : int
+
+    Returns
+    -------
+    (int, int)
+
+    Raises
+    ------
+    InvalidValue
+        ``p`` or ``q`` not an odd positive integer, or ``p >= q``.
+    """
+    for name, value in (("p", p), ("q", q)):
+        if check_integer(f"{owner}.{name}", value, 1) % 2 == 0:
+            raise InvalidValue(f"{owner}.{name}", value, "must be an odd positive integer")
+    if p >= q:
+        raise InvalidValue(f"{owner}.p", p, f"must satisfy p < q ({owner}.q={q!r})")
+    return int(p), int(q)
 
 
 def check_choice(name, value, choices):

@@ -524,7 +524,7 @@ def test_cli_bounds_runs_and_reports(capsys):
 
 def test_cli_bounds_bad_input_is_one_clear_line(capsys):
     assert main(["bounds", "--T", "0.2", "--dt", "-1"]) == 2
-    assert "Scenario.dt=-1.0: must be > 0" in capsys.readouterr().err
+    assert "argument --dt: '-1': must be > 0" in capsys.readouterr().err
 
 
 def test_check_cascade_takes_a_run_scenario_result():
