@@ -58,14 +58,17 @@ def _serial(campaign, workers, scheduler):
     yield lambda batches: (evaluate_batch(campaign, b) for b in batches)
 
 
-def _worker_start(parent):
-    """Process-pool initializer: die with the main process, leave Ctrl-C to it."""
+def _worker_start(main_pid):
+    """Process-pool initializer: die with the process that started the worker, leave Ctrl-C
+    to the main process (pid ``main_pid``)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         import ctypes
         PR_SET_PDEATHSIG = 1
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    if os.getppid() != parent:  # the main process died before the prctl
+    try:
+        os.kill(main_pid, 0)
+    except ProcessLookupError:  # the main process died before the prctl
         os._exit(1)
 
 
