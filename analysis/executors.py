@@ -80,13 +80,17 @@ def _pool_batches(campaign, batches, workers):
     while pending:
         pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_start,
                                    initargs=(os.getpid(),))
-        futures = {pool.submit(evaluate_batch, campaign, list(b)): b for b in pending}
+        futures = {}
         try:
+            for batch in pending:
+                futures[pool.submit(evaluate_batch, campaign, list(batch))] = batch
             for fut in as_completed(futures):
                 if isinstance(fut.exception(), BrokenProcessPool):
                     break
                 pending.remove(futures[fut])
                 yield fut.result()
+        except BrokenProcessPool:  # it broke while the tasks were being submitted
+            pass
         finally:  # wait for the workers only after a clean finish
             pool.shutdown(wait=not pending, cancel_futures=True)
         for fut, batch in futures.items():  # finished before the pool broke
@@ -96,8 +100,8 @@ def _pool_batches(campaign, batches, workers):
         if pending:
             losses += 1
             if losses >= MAX_POOL_LOSSES:
-                raise RuntimeError(f"process executor: workers died {losses} times; the "
-                                   "journal keeps every finished case, --resume continues")
+                raise ChildProcessError(f"process executor: workers died {losses} times; the "
+                                        "journal keeps every finished case, --resume continues")
 
 
 @contextmanager

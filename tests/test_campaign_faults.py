@@ -16,7 +16,7 @@ import pytest
 
 from nsvctl.analysis.campaign import Campaign, run_cases, case_parameters
 from nsvctl.analysis.campaign_report import summarize
-from nsvctl.analysis.executors import run_campaign
+from nsvctl.analysis.executors import MAX_POOL_LOSSES, run_campaign
 from nsvctl.analysis.journal import (LOCK_NAME, definition_path, folder_lock, journal_path,
                                      read_journal)
 from nsvctl.cli import main
@@ -98,6 +98,33 @@ def test_a_killed_process_worker_is_replaced_and_every_case_ends_once(reference,
     assert killed and killed[0] < c.cases, "the worker was killed mid-campaign"
     assert sorted(journal_indices(journal)) == list(range(c.cases))  # each case once on disk
     same_rows(rows, reference)  # identical to the serial run of the same seed
+
+
+def test_workers_that_keep_dying_stop_the_run_with_one_clear_error(tmp_path):
+    c = campaign(120)
+    before = set(multiprocessing.active_children())
+    running = threading.Event()
+    running.set()
+
+    def kill_every_worker():
+        while running.is_set():
+            for p in set(multiprocessing.active_children()) - before:
+                try:
+                    os.kill(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            time.sleep(0.001)
+
+    killer = threading.Thread(target=kill_every_worker)
+    killer.start()
+    try:
+        with pytest.raises(ChildProcessError, match=f"workers died {MAX_POOL_LOSSES} times"):
+            run_campaign(c, str(tmp_path), executor="processes", workers=2, progress=False)
+    finally:
+        running.clear()
+        killer.join()
+    rows = read_journal(journal_path(c, str(tmp_path)), c.cases)  # what finished is intact
+    assert len(rows) < c.cases
 
 
 def _children(pid):
