@@ -175,8 +175,7 @@ class ScenarioResult:
         return paths
 
 
-_UNIT_FACTORS = {"deg": np.degrees(1.0), "degps": np.degrees(1.0), "degps2": np.degrees(1.0),
-                 "Nm": 1.0}
+_UNIT_FACTORS = {unit: factor for _, unit, factor in _UNITS}
 
 
 def load_result(folder):

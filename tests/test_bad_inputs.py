@@ -208,6 +208,7 @@ def test_bad_campaign_file(capsys, tmp_path, changes, names):
     refused(capsys, ["campaign", path, "--out", tmp_path / "out", "--executor", "serial"],
             str(path), *names)
     assert not (tmp_path / "out").exists()  # refused at load time, before any file
+    assert not (tmp_path / "x.jsonl").exists()  # name = "../x" wrote nothing outside --out
 
 
 @pytest.mark.parametrize("key", ["cases", "seed"])
