@@ -19,7 +19,7 @@ from nsvctl.jsonio import json_ready
 from nsvctl.params import CascadeOptions, GAIN_SETS
 from nsvctl.scenario import Scenario, tracking_metrics
 from nsvctl.simulate import SimulationDiverged
-from nsvctl.validate import (check_choice, check_file_name, check_finite,
+from nsvctl.validate import (check_choice, check_file_name, check_finite, check_keys,
                              check_input_file, check_integer, check_nonnegative, check_positive,
                              check_type)
 
@@ -85,10 +85,7 @@ class Distribution:
         if kind is None:
             raise ValueError(f"vary.{name}={spec!r}: needs dist = {' | '.join(DISTRIBUTIONS)}")
         check_choice(f"vary.{name}.dist", kind, DISTRIBUTIONS)
-        unknown = sorted(map(str, set(spec) - set(DISTRIBUTIONS[kind])))
-        if unknown:
-            raise ValueError(f"vary.{name}: unknown keys {unknown} for dist = {kind!r} "
-                             f"(it takes {list(DISTRIBUTIONS[kind])})")
+        check_keys(f"vary.{name}", spec, DISTRIBUTIONS[kind])
         try:
             return cls(kind, **spec)
         except ValueError as exc:
@@ -248,10 +245,7 @@ def _checked_section(section, values, cls):
     """A ``[scenario]``/``[options]`` table: known fields of ``cls``, of the right types."""
     check_type(section, values, dict, "a table of field = value")
     defaults = {f.name: getattr(cls(), f.name) for f in fields(cls)}
-    unknown = sorted(map(str, set(values) - set(defaults)))
-    if unknown:
-        raise ValueError(f"{section}: unknown keys {unknown}: not {cls.__name__} fields; "
-                         f"known: {sorted(defaults)}")
+    check_keys(section, values, defaults)
     for key, value in values.items():
         _check_override(section, key, value, defaults[key])
     cls(**values)
@@ -336,10 +330,7 @@ class Campaign:
     def from_dict(cls, data):
         """From the parsed content of a campaign file (``cases`` and ``seed`` required)."""
         check_type("campaign file", data, dict, "a table of keys")
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(map(str, set(data) - known))
-        if unknown:
-            raise ValueError(f"campaign file: unknown keys {unknown}; known: {sorted(known)}")
+        check_keys("campaign file", data, [f.name for f in fields(cls)])
         missing = [k for k in ("cases", "seed") if k not in data]
         if missing:
             raise ValueError(f"campaign file: missing required keys {missing}")
@@ -358,10 +349,7 @@ class Campaign:
 
 def _criteria(values):
     check_type("criteria", values, dict, "a table of rule = value")
-    known = {f.name for f in fields(Criteria)}
-    unknown = sorted(map(str, set(values) - known))
-    if unknown:
-        raise ValueError(f"criteria: unknown keys {unknown}; known: {sorted(known)}")
+    check_keys("criteria", values, [f.name for f in fields(Criteria)])
     return Criteria(**values)
 
 

@@ -20,8 +20,8 @@ import tempfile
 import numpy as np
 
 __all__ = ["InvalidValue", "check_finite", "check_positive", "check_nonnegative",
-           "check_integer", "check_odd_exponent", "check_choice", "check_type", "check_file_name",
-           "check_input_file", "check_output_folder"]
+           "check_integer", "check_odd_exponent", "check_choice", "check_type", "check_keys",
+           "check_file_name", "check_input_file", "check_output_folder"]
 
 
 class InvalidValue(ValueError):
@@ -185,6 +185,27 @@ def check_type(name, value, types, what):
     if not isinstance(value, types) or (is_bool and bool not in types):
         raise InvalidValue(name, value, f"must be {what} (not a {type(value).__name__})")
     return value
+
+
+def check_keys(name, table, known):
+    """Refuse the keys of a table (dict) that are not in ``known``; returns ``table``.
+
+    Raises
+    ------
+    ValueError
+        ``{name}: unknown keys [...]; known: [...]``, naming every unknown key.
+
+    Examples
+    --------
+    >>> check_keys("criteria", {"max_error": 1}, ["max_error_deg", "require_finite"])
+    Traceback (most recent call last):
+    ...
+    ValueError: criteria: unknown keys ['max_error']; known: ['max_error_deg', 'require_finite']
+    """
+    unknown = sorted(map(str, set(table) - set(known)))
+    if unknown:
+        raise ValueError(f"{name}: unknown keys {unknown}; known: {sorted(known)}")
+    return table
 
 
 def check_file_name(name, value):
