@@ -89,7 +89,7 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
         Default: the paper's §5 case (30 s, dt = 1e-3 s, Euler).
     options : CascadeOptions, optional
         Base options (the Δ reading is overridden per run).  The ``"paper"``
-        gain set always runs with exact sign (phi = 0), as paper note 4 asks.
+        gain set always runs with exact sign (phi = 0), see ``docs/decisions.md``.
     engine : str, optional
         Simulation engine (default: that of :func:`nsvctl.study.run_scenario`).
     figures, progress, verbose : bool
@@ -162,7 +162,7 @@ def add_cli(subparsers):
     p.add_argument("--out", default="nsvctl-paper", help="output folder (default: %(default)s)")
     p.add_argument("--gains", nargs="+", default=["tuned", "paper"], choices=sorted(GAIN_SETS))
     p.add_argument("--delta", nargs="+", default=list(DELTA_READINGS), choices=DELTA_READINGS,
-                   help="Δ readings of the auxiliary system (paper note 2)")
+                   help="Δ readings of the auxiliary system (docs/decisions.md)")
     add_time_options(p, Scenario().T, Scenario().dt, t_skip=5.0)
     p.add_argument("--method", default=Scenario().method, choices=["euler", "rk4"])
     p.add_argument("--engine", default=None, choices=ENGINES,

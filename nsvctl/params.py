@@ -130,10 +130,10 @@ class CascadeGains:
                 raise ValueError(f"CascadeGains.{f}={getattr(self, f)!r}: must be a LoopGains")
 
 
-#: The two named gain sets of ``paper_notes.md`` item 5 (all exponents 5/9).
+#: The two named gain sets (all exponents 5/9; README "How the paper was read").
 #: ``paper``: the legible §5 slow-loop values (K_s 200, Λ_s 50, Γ_s 0.5, M_s 150,
 #: W_s 0.5, θ_s 50); B_s, L_s and the whole fast loop are lost in the print and
-#: taken from ``tuned``.  ``tuned`` (default): the set of paper note 5.
+#: taken from ``tuned``.  ``tuned`` (default): the set nsvctl was tuned with.
 GAIN_SETS = {
     "paper": CascadeGains(
         slow=LoopGains.from_values(K=200, Lambda=50, Gamma=0.5, M=150, W=0.5, theta=50, B=2, L=0.5),
@@ -204,9 +204,9 @@ class CascadeOptions:
         Time constant (s) of the low-pass filter on D̂ (Remark 2); 0 = off.
     tau_c : float
         Time constant (s) of the command filter that makes ω_d from sat(v_ω)
-        (paper note 3); must be > 0.
+        (``docs/decisions.md``); must be > 0.
     delta : {"saturation", "measured"}
-        Reading of Δω in (31) (paper note 2): ``sat(v_ω) - v_ω`` or ``ω - v_ω``.
+        Reading of Δω in (31) (``docs/decisions.md``): ``sat(v_ω) - v_ω`` or ``ω - v_ω``.
         The fast loop's ΔM_c = sat(v_M) - v_M in both readings (M_c is the
         saturated command itself).
     rate_limit_deg : float or sequence
