@@ -9,6 +9,7 @@ from nsvctl.validate import check_integer, check_output_folder
 from .campaign import load_campaign, case_parameters, run_case, configure_case
 from .campaign_report import summarize, format_summary, campaign_figures
 from .executors import run_campaign, EXECUTORS
+from .journal import output_path
 
 __all__ = ["add_cli", "campaign_main", "replay_main"]
 
@@ -40,9 +41,9 @@ def campaign_main(args):
                         progress=not args.no_progress)
     summary = summarize(campaign, rows)
     text = format_summary(summary)
-    with open(os.path.join(out, f"{campaign.name}_summary.md"), "w") as fh:
+    with open(output_path(campaign, out, "_summary.md"), "w") as fh:
         fh.write(text + "\n")
-    write_json(os.path.join(out, f"{campaign.name}_summary.json"), summary)
+    write_json(output_path(campaign, out, "_summary.json"), summary)
     campaign_figures(rows, out, campaign.name)
     print(text)
     print(f"\nwrote {os.path.abspath(out)}")

@@ -33,7 +33,7 @@ from nsvctl.progress import progress_bar
 from nsvctl.validate import check_choice, check_integer
 
 from .campaign import evaluate_batch
-from .journal import folder_lock, open_journal
+from .journal import folder_lock, open_journal, output_path
 
 __all__ = ["EXECUTORS", "CONNECT_TIMEOUT_S", "MAX_POOL_LOSSES", "run_campaign", "pending_batches",
            "write_csv"]
@@ -190,7 +190,7 @@ def run_campaign(campaign, out, *, executor="processes", workers=None, scheduler
                 bar.update(len(rows))
         bar.close()
         rows = [done[i] for i in sorted(done)]
-        write_csv(rows, os.path.join(out, f"{campaign.name}.csv"))
+        write_csv(rows, output_path(campaign, out, ".csv"))
     if progress:
         elapsed = time.perf_counter() - start
         print(f"{len(batches)} tasks on {executor} in {elapsed:.1f} s")

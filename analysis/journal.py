@@ -7,8 +7,8 @@ outside the output folder ``out``:
   (:meth:`Campaign.to_dict`) and its fingerprint (SHA-256 of that JSON),
   written before the first row.  ``resume`` with a different definition is
   refused, naming what differs (``seed: 11 -> 12``, ``cases: 8 -> 6``...);
-  without ``resume`` an existing journal or definition is refused, never
-  appended to or overwritten.
+  without ``resume`` any existing file of the campaign (:data:`OUTPUT_SUFFIXES`)
+  is refused: nothing is appended to or overwritten.
 * ``<out>/<name>.jsonl`` is the journal, one JSON row per case.  A last line
   cut by a crash (no final newline) is truncated away before appending, and
   that case runs again; a row with a missing, duplicated or out-of-range
@@ -28,20 +28,29 @@ import os
 from nsvctl.jsonio import json_ready, to_json
 from nsvctl.validate import check_output_folder
 
-__all__ = ["LOCK_NAME", "journal_path", "definition_path", "fingerprint", "folder_lock",
-           "read_journal", "repair_journal", "open_journal", "definition_changes"]
+__all__ = ["LOCK_NAME", "OUTPUT_SUFFIXES", "output_path", "journal_path", "definition_path",
+           "fingerprint", "folder_lock", "read_journal", "repair_journal", "open_journal",
+           "definition_changes"]
 
 LOCK_NAME = ".nsvctl-campaign.lock"
+#: The files a campaign writes in its output folder: ``<name><suffix>``.
+OUTPUT_SUFFIXES = (".jsonl", ".definition.json", ".csv", "_summary.md", "_summary.json",
+                   "_histograms.png", "_scatter.png")
+
+
+def output_path(campaign, out, suffix):
+    """Path of the campaign's file ``<name><suffix>`` in folder ``out``."""
+    return os.path.join(out, campaign.name + suffix)
 
 
 def journal_path(campaign, out):
     """Path of the campaign's JSON Lines journal in folder ``out``."""
-    return os.path.join(out, f"{campaign.name}.jsonl")
+    return output_path(campaign, out, ".jsonl")
 
 
 def definition_path(campaign, out):
     """Path of the campaign's definition file (with its fingerprint) in folder ``out``."""
-    return os.path.join(out, f"{campaign.name}.definition.json")
+    return output_path(campaign, out, ".definition.json")
 
 
 def fingerprint(definition):
@@ -172,16 +181,18 @@ def open_journal(campaign, out, resume):
     Raises
     ------
     ValueError
-        Without ``resume``, an existing journal or definition file; with it, a
+        Without ``resume``, an existing file of the campaign; with it, a
         journal whose definition differs (what differs is listed) or is missing,
         or a malformed journal (:func:`read_journal`).
     """
     journal, sidecar = journal_path(campaign, out), definition_path(campaign, out)
     definition = json_ready(campaign.to_dict())
+    if not resume:
+        for path in (output_path(campaign, out, suffix) for suffix in OUTPUT_SUFFIXES):
+            if os.path.exists(path):
+                raise ValueError(f"{path} exists: pass --resume (resume=True) to continue "
+                                 "that campaign, or choose another --out; nothing was changed")
     existing = [p for p in (journal, sidecar) if os.path.exists(p)]
-    if existing and not resume:
-        raise ValueError(f"{existing[0]} exists: pass --resume (resume=True) to continue that "
-                         "campaign, or choose another --out; nothing was changed")
     if not existing:
         _write_definition(sidecar, definition)
         return {}, open(journal, "a")

@@ -217,6 +217,16 @@ def test_an_existing_journal_is_never_appended_to_without_resume(tmp_path, capsy
     assert (out / "faults.jsonl").read_bytes() == stored
 
 
+@pytest.mark.parametrize("suffix", [".csv", "_summary.md", "_scatter.png"])
+def test_a_users_file_with_a_campaign_output_name_is_never_overwritten(tmp_path, suffix):
+    user = tmp_path / f"faults{suffix}"
+    user.write_text("user data\n")
+    with pytest.raises(ValueError, match=f"faults{suffix} exists"):
+        run_campaign(campaign(2), str(tmp_path), executor="serial", progress=False)
+    assert user.read_text() == "user data\n"
+    assert not os.path.exists(journal_path(campaign(2), str(tmp_path)))
+
+
 def test_a_second_run_on_a_locked_folder_is_refused_at_once(tmp_path, capsys):
     proc, out = start_campaign(tmp_path, 600, "--executor", "serial")
     path = tmp_path / "c.toml"
