@@ -1,7 +1,7 @@
 """Linearization of the NSV plant around a trim, with `control.linearize`.
 
 `control.linearize` takes one-sided differences with one absolute step for
-every variable (``python_control_notes.md``).  The NSV's variables differ by
+every variable (its ``eps`` argument).  The NSV's variables differ by
 six orders of magnitude (rad against N·m): a 1e-6 N·m step on a moment moves
 ẋ by 1e-13, at the level of round-off.  :func:`linearize_trim` therefore
 linearizes a *scaled* copy of the plant, whose state and input are the
@@ -16,9 +16,9 @@ import numpy as np
 import control
 
 from nsvctl import CascadeOptions, Vehicle, nsv_plant
-from nsvctl.params import _check_positive
 from nsvctl.plant import (STATE_NAMES, MOMENT_NAMES, SLOW_DISTURBANCE_NAMES,
                           FAST_DISTURBANCE_NAMES)
+from nsvctl.validate import check_positive
 
 from .trim import TrimPoint, resolve, trim
 
@@ -61,7 +61,7 @@ def linearize_trim(point, *, step=1e-5, options=None, name="nsv_linear"):
     """
     if not isinstance(point, TrimPoint):
         raise ValueError(f"point={point!r}: must be an nsvctl.analysis.trim.TrimPoint")
-    _check_positive("step", step)
+    check_positive("step", step)
     options = resolve("options", options, CascadeOptions)
     plant = nsv_plant(point.vehicle)
     moment = _moment_scale(options)

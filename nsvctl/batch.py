@@ -20,9 +20,10 @@ from .integrate import Recording, run_batch, MAX_STATE
 from .metrics import (NACC, TRACKING_SIGNALS, OBSERVER_SIGNALS, metric_settings,
                       new_accumulators, finalize)
 from .loops import cascade_blocks, nsv_cascade
-from .params import CascadeGains, CascadeOptions, cascade_gains, _check_finite
+from .params import CascadeGains, CascadeOptions, cascade_gains
 from .scenario import Scenario, scenario_blocks, scenario_loop
 from .simulate import time_grid
+from .validate import check_finite
 
 __all__ = ["CaseBatch", "BatchResult", "simulate_batch", "batch_memory", "case_vector"]
 
@@ -230,7 +231,7 @@ def simulate_batch(batch, *, record_every=1, signals=None, metrics_only=False, m
     if metrics_only and not metrics:
         raise ValueError("metrics_only=True with metrics=False: the run would keep nothing")
     t = time_grid(batch.T, batch.dt)
-    _check_finite("t_skip", t_skip)
+    check_finite("t_skip", t_skip)
     if metrics and t_skip > t[-1]:
         raise ValueError(f"t_skip={t_skip!r}: must be <= T={t[-1]:g} s (metrics after t_skip)")
     system = batch.system

@@ -31,8 +31,9 @@ from .kernels import (observer_injection, observer_estimate, observer_state_deri
                       tsm_control, saturate, first_order_filter_derivative, affine_derivative,
                       matvec, row_norms)
 from .params import (ObserverGains, AuxiliaryGains, LawGains, SaturationLimits, CascadeOptions,
-                     DELTA_READINGS, _check_nonnegative)
+                     DELTA_READINGS)
 from .system import CompiledSystem, is_jitted
+from .validate import check_integer, check_nonnegative, check_type
 
 __all__ = ["affine_plant", "saturation", "tsm_observer", "auxiliary_system", "tsm_law",
            "first_order_filter", "signal_names", "DEFAULT_PHI", "model_function"]
@@ -82,14 +83,11 @@ def _signals(kind, given, groups, n):
 
 
 def _check_n(n):
-    if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
-        raise ValueError(f"n={n!r}: must be a positive integer")
-    return int(n)
+    return check_integer("n", n, 1)
 
 
 def _check_type(name, value, cls):
-    if not isinstance(value, cls):
-        raise ValueError(f"{name}={value!r}: must be an instance of {cls.__name__}")
+    check_type(name, value, cls, f"an instance of {cls.__name__}")
 
 
 def _positional_count(f):
@@ -285,7 +283,7 @@ def tsm_observer(n, F, G, gains, *, phi=DEFAULT_PHI, inputs=None, outputs=None,
     """
     n = _check_n(n)
     _check_type("gains", gains, ObserverGains)
-    _check_nonnegative("phi", phi)
+    check_nonnegative("phi", phi)
     models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
     input_names, _ = _signals("inputs", inputs, [("x", "x"), ("u", "u")], n)
     output_names, groups = _signals("outputs", outputs, [("Dhat", "Dhat"), ("z", "z")], n)
@@ -353,7 +351,7 @@ def auxiliary_system(n, G, gains, *, phi=DEFAULT_PHI, delta="saturation", limits
     """
     n = _check_n(n)
     _check_type("gains", gains, AuxiliaryGains)
-    _check_nonnegative("phi", phi)
+    check_nonnegative("phi", phi)
     models = [model_function("G", G, (n, n))]
     if delta not in DELTA_READINGS:
         raise ValueError(f"delta={delta!r}: must be one of {DELTA_READINGS}")
@@ -472,7 +470,7 @@ def first_order_filter(n, tau, *, rate=False, inputs="u", outputs=None,
         System name.
     """
     n = _check_n(n)
-    _check_nonnegative("tau", tau)
+    check_nonnegative("tau", tau)
     input_names, _ = _signals("inputs", inputs, [("u", "u")], n)
     groups = [("y", "y")] + ([("dy", "dy")] if rate else [])
     output_names, named = _signals("outputs", outputs, groups, n)

@@ -20,7 +20,8 @@ from numba import njit
 from .blocks import _block, _check_n, _signals, signal_names
 from .compiled import COMPILE, matrix_view
 from .kernels import saturate, first_order_filter_derivative, sinusoid_value, sinusoid_rate
-from .params import SaturationLimits, _check_positive, _check_finite
+from .params import SaturationLimits
+from .validate import check_finite, check_positive
 
 __all__ = ["gain", "state_feedback", "integrator", "summing_junction",
            "first_order_actuator", "second_order_actuator", "noise_source",
@@ -315,7 +316,7 @@ def noise_source(n, std, sample_time, seed, *, outputs="noise", name="noise"):
     std = np.broadcast_to(np.asarray(std, dtype=float), (n,)).copy()
     if not np.all(np.isfinite(std)) or np.any(std < 0):
         raise ValueError(f"std={std!r}: must be >= 0 and finite")
-    _check_positive("sample_time", sample_time)
+    check_positive("sample_time", sample_time)
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= seed < 2 ** 53:
         raise ValueError(f"seed={seed!r}: must be an integer in [0, 2**53)")
     output_names = signal_names(outputs, n, "outputs")
@@ -364,7 +365,7 @@ def sinusoid_source(offset, amplitude, frequency, phase=None, *, scale=1.0, outp
                      ("phase", phase)):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{label}={a!r}: must be finite")
-    _check_finite("scale", scale)
+    check_finite("scale", scale)
     output_names = signal_names(outputs, n, "outputs")
     with_rate = rates is not None
     if with_rate:

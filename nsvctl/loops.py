@@ -9,10 +9,10 @@ import control
 
 from . import blocks
 from .blocks import signal_names, DEFAULT_PHI
-from .params import (LoopGains, CascadeOptions, SaturationLimits, DELTA_READINGS,
-                     cascade_gains, _check_nonnegative)
+from .params import LoopGains, CascadeOptions, SaturationLimits, DELTA_READINGS, cascade_gains
 from .plant import (Vehicle, nsv_plant, controller_model, STATE_NAMES, MOMENT_NAMES,
                     SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)
+from .validate import check_nonnegative
 
 __all__ = ["tsm_controller_blocks", "tsm_loop", "nsv_cascade", "cascade_blocks", "initial_state",
            "CASCADE_INPUTS", "CASCADE_OUTPUTS",
@@ -56,7 +56,7 @@ def tsm_controller_blocks(n, F, G, gains, limits, *, phi=DEFAULT_PHI, tau_d=0.0,
     """
     if not isinstance(gains, LoopGains):
         raise ValueError(f"gains={gains!r}: must be a LoopGains")
-    _check_nonnegative("tau_d", tau_d)
+    check_nonnegative("tau_d", tau_d)
     return [
         blocks.tsm_observer(n, F, G, gains.observer, phi=phi, inputs={"x": x, "u": u},
                             outputs={"Dhat": f"Dhat_raw{tag}", "z": f"z{tag}"},

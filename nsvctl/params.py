@@ -6,9 +6,11 @@ value on every channel) or as one value per channel.
 """
 
 from dataclasses import dataclass, field, fields, asdict
-import math
 
 import numpy as np
+
+from .validate import (check_finite, check_positive, check_nonnegative, check_choice,
+                       check_odd_exponent)
 
 __all__ = [
     "ObserverGains", "AuxiliaryGains", "LawGains", "LoopGains", "CascadeGains",
@@ -18,43 +20,14 @@ __all__ = [
 DELTA_READINGS = ("saturation", "measured")
 
 
-def _check_finite(name, value):
-    try:
-        ok = math.isfinite(float(value))
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}={value!r}: must be a real number") from None
-    if not ok:
-        raise ValueError(f"{name}={value!r}: must be finite")
-
-
-def _check_positive(name, value):
-    _check_finite(name, value)
-    if float(value) <= 0.0:
-        raise ValueError(f"{name}={value!r}: must be > 0")
-
-
-def _check_nonnegative(name, value):
-    _check_finite(name, value)
-    if float(value) < 0.0:
-        raise ValueError(f"{name}={value!r}: must be >= 0")
-
-
 def _as_gain(name, value):
     """A positive gain, scalar or per channel, stored as a tuple of floats."""
     values = np.atleast_1d(np.asarray(value, dtype=object))
     if values.ndim != 1 or values.size == 0:
         raise ValueError(f"{name}={value!r}: must be a scalar or a 1-D sequence")
     for v in values:
-        _check_positive(name, v)
+        check_positive(name, v)
     return tuple(float(v) for v in values)
-
-
-def _check_exponent(owner, pname, qname, p, q):
-    for nm, v in ((pname, p), (qname, q)):
-        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v <= 0 or v % 2 == 0:
-            raise ValueError(f"{owner}.{nm}={v!r}: must be an odd positive integer")
-    if p >= q:
-        raise ValueError(f"{owner}.{pname}={p}, {owner}.{qname}={q}: must satisfy p < q")
 
 
 class _Gains:
@@ -86,7 +59,7 @@ class ObserverGains(_Gains):
     def __post_init__(self):
         for name in ("k", "lam", "tau"):
             object.__setattr__(self, name, _as_gain(f"ObserverGains.{name}", getattr(self, name)))
-        _check_exponent("ObserverGains", "p", "q", self.p, self.q)
+        check_odd_exponent("ObserverGains", self.p, self.q)
 
 
 @dataclass(frozen=True)
@@ -101,7 +74,7 @@ class AuxiliaryGains(_Gains):
     def __post_init__(self):
         for name in ("m", "w", "theta"):
             object.__setattr__(self, name, _as_gain(f"AuxiliaryGains.{name}", getattr(self, name)))
-        _check_exponent("AuxiliaryGains", "p", "q", self.p, self.q)
+        check_odd_exponent("AuxiliaryGains", self.p, self.q)
 
 
 @dataclass(frozen=True)
@@ -115,7 +88,7 @@ class LawGains(_Gains):
     def __post_init__(self):
         for name in ("b", "l"):
             object.__setattr__(self, name, _as_gain(f"LawGains.{name}", getattr(self, name)))
-        _check_exponent("LawGains", "p", "q", self.p, self.q)
+        check_odd_exponent("LawGains", self.p, self.q)
 
 
 @dataclass(frozen=True)
@@ -150,10 +123,10 @@ class CascadeGains:
                 raise ValueError(f"CascadeGains.{f}={getattr(self, f)!r}: must be a LoopGains")
 
 
-#: The two named gain sets of ``paper_notes.md`` item 5 (all exponents 5/9).
+#: The two named gain sets (all exponents 5/9; README "How the paper was read").
 #: ``paper``: the legible §5 slow-loop values (K_s 200, Λ_s 50, Γ_s 0.5, M_s 150,
 #: W_s 0.5, θ_s 50); B_s, L_s and the whole fast loop are lost in the print and
-#: taken from ``tuned``.  ``tuned`` (default): the set of paper note 5.
+#: taken from ``tuned``.  ``tuned`` (default): the set nsvctl was tuned with.
 GAIN_SETS = {
     "paper": CascadeGains(
         slow=LoopGains.from_values(K=200, Lambda=50, Gamma=0.5, M=150, W=0.5, theta=50, B=2, L=0.5),
@@ -189,7 +162,7 @@ class SaturationLimits:
                 raise ValueError(f"SaturationLimits.{nm}={getattr(self, nm)!r}: must be a scalar "
                                  "or a 1-D sequence")
             for v in arr:
-                _check_finite(f"SaturationLimits.{nm}", v)
+                check_finite(f"SaturationLimits.{nm}", v)
         for v in up:
             if float(v) <= 0:
                 raise ValueError(f"SaturationLimits.upper={self.upper!r}: every upper limit must be > 0")
@@ -224,9 +197,9 @@ class CascadeOptions:
         Time constant (s) of the low-pass filter on D̂ (Remark 2); 0 = off.
     tau_c : float
         Time constant (s) of the command filter that makes ω_d from sat(v_ω)
-        (paper note 3); must be > 0.
+        (``docs/decisions.md``); must be > 0.
     delta : {"saturation", "measured"}
-        Reading of Δω in (31) (paper note 2): ``sat(v_ω) - v_ω`` or ``ω - v_ω``.
+        Reading of Δω in (31) (``docs/decisions.md``): ``sat(v_ω) - v_ω`` or ``ω - v_ω``.
         The fast loop's ΔM_c = sat(v_M) - v_M in both readings (M_c is the
         saturated command itself).
     rate_limit_deg : float or sequence
@@ -243,11 +216,10 @@ class CascadeOptions:
     moment_lower: tuple = -1.5e6
 
     def __post_init__(self):
-        _check_nonnegative("CascadeOptions.phi", self.phi)
-        _check_nonnegative("CascadeOptions.tau_d", self.tau_d)
-        _check_positive("CascadeOptions.tau_c", self.tau_c)
-        if self.delta not in DELTA_READINGS:
-            raise ValueError(f"CascadeOptions.delta={self.delta!r}: must be one of {DELTA_READINGS}")
+        check_nonnegative("CascadeOptions.phi", self.phi)
+        check_nonnegative("CascadeOptions.tau_d", self.tau_d)
+        check_positive("CascadeOptions.tau_c", self.tau_c)
+        check_choice("CascadeOptions.delta", self.delta, DELTA_READINGS)
         rl = _as_gain("CascadeOptions.rate_limit_deg", self.rate_limit_deg)
         object.__setattr__(self, "rate_limit_deg", rl)
         moments = SaturationLimits(self.moment_upper, self.moment_lower)

@@ -16,11 +16,11 @@ import control
 from numba import njit
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from .params import _check_finite, _check_positive
 from . import kernels
 from .compiled import COMPILE, drop_stale_cache, matrix_view
 from .kernels import affine_derivative, matvec, model_residual
 from .system import CompiledSystem
+from .validate import check_finite, check_positive
 
 __all__ = [
     "AeroConstants", "Vehicle", "attitude_trig", "slow_drift", "slow_gain", "fast_drift",
@@ -99,15 +99,15 @@ class Vehicle:
     def __post_init__(self):
         for name in ("eps_F", "eps_M"):
             value = getattr(self, name)
-            _check_finite(name, value)
+            check_finite(name, value)
             if value <= -1.0:
                 raise ValueError(f"{name}={value!r}: must be > -1 (a coefficient cannot change sign)")
         for name in ("inertia_scale", "mass", "airspeed", "density", "S", "b", "cbar",
                      "Ixx", "Iyy", "Izz"):
-            _check_positive(name, getattr(self, name))
+            check_positive(name, getattr(self, name))
         for name in ("altitude", "flight_path_angle", "CLa", "CYb", "Clp", "Clr", "Cmq",
                      "Cnp", "Cnr"):
-            _check_finite(name, getattr(self, name))
+            check_finite(name, getattr(self, name))
         if abs(self.flight_path_angle) >= np.pi / 2:
             raise ValueError(f"flight_path_angle={self.flight_path_angle!r}: |γ| must be < π/2 rad")
 

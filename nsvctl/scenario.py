@@ -16,7 +16,7 @@ from numba import njit
 
 import control
 
-from .params import _check_finite, _check_nonnegative, _check_positive, CascadeOptions
+from .params import CascadeOptions
 from .plant import (Vehicle, compound_disturbance, disturbance_monitor, DISTURBANCE_NAMES,
                     DISTURBANCE_WORK, SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)
 from . import kernels, plant
@@ -26,6 +26,7 @@ from .library import sinusoid_source
 from .loops import COMMAND_NAMES, COMMAND_RATE_NAMES, CASCADE_INPUTS
 from .metrics import response_metrics
 from .simulate import METHODS, time_grid
+from .validate import check_finite, check_nonnegative, check_positive
 
 __all__ = ["Sinusoids", "Scenario", "scenario_inputs", "scenario_sources", "scenario_blocks",
            "scenario_loop", "true_disturbance", "disturbance_signals", "cascade_metrics", "tracking_metrics",
@@ -148,7 +149,7 @@ class Scenario:
             raise ValueError(f"Scenario.initial_state_deg={self.initial_state_deg!r}: "
                              "must hold 6 values (α, β, μ in deg; p, q, r in deg/s)")
         for v in x0:
-            _check_finite("Scenario.initial_state_deg", v)
+            check_finite("Scenario.initial_state_deg", v)
         if abs(x0[1]) >= 90.0:
             raise ValueError(f"Scenario.initial_state_deg: β0={x0[1]!r}°: |β0| must be < 90° "
                              "(G_s is singular at |β| = 90°)")
@@ -158,9 +159,9 @@ class Scenario:
             value = getattr(self, name)
             if not isinstance(value, Sinusoids) or len(value.offset) != 3:
                 raise ValueError(f"Scenario.{name}={value!r}: must be a 3-channel Sinusoids")
-        _check_nonnegative("Scenario.disturbance_scale", self.disturbance_scale)
-        _check_positive("Scenario.T", self.T)
-        _check_positive("Scenario.dt", self.dt)
+        check_nonnegative("Scenario.disturbance_scale", self.disturbance_scale)
+        check_positive("Scenario.T", self.T)
+        check_positive("Scenario.dt", self.dt)
         if self.dt > self.T:
             raise ValueError(f"Scenario.dt={self.dt!r}: must be <= T={self.T!r}")
         if self.method not in METHODS:
