@@ -9,5 +9,6 @@ from .blocks import (affine_plant, saturation, tsm_observer, auxiliary_system, t
                      first_order_filter, signal_names)
 from .loops import tsm_loop, nsv_cascade, tsm_controller_blocks, initial_state
 from .simulate import simulate, SimulationDiverged, FixedStepRK4, FixedStepEuler, time_grid
+from .signals import signals, list_signals, select
 
 __version__ = "0.1.0"
