@@ -1,55 +1,183 @@
-"""The paper's Figures 1 and 2 for a :class:`nsvctl.study.ScenarioResult`."""
+"""The paper-style figures of a §5 run: attitude (Figure 1), moments (Figure 2) and
+disturbance estimates (Figure 3).
 
-import matplotlib
+Each function takes a :class:`nsvctl.study.ScenarioResult` or any
+`control.TimeResponseData` carrying the signals it draws, returns a
+`matplotlib.figure.Figure` and draws into ``ax`` when given (see
+:mod:`nsvctl.plotting`: no pyplot state, decimated long series,
+Okabe–Ito colours, panel letters).
+"""
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+import control
 
-__all__ = ["attitude_figure", "moment_figure"]
+from .params import CascadeOptions
+from .plotting import OKABE_ITO, COLORS, figure_axes, label_panels, plot_signals, save_figure
 
-_ANGLES = (("alpha", "alpha_d", r"$\alpha$"), ("beta", "beta_d", r"$\beta$"),
-           ("mu", "mu_d", r"$\mu$"))
-_RATES = (("p", "omega_d[0]", "$p$"), ("q", "omega_d[1]", "$q$"), ("r", "omega_d[2]", "$r$"))
+__all__ = ["attitude_figure", "moment_figure", "disturbance_figure", "FIGURES", "save_figures"]
+
+_DEG = float(np.degrees(1.0))
+# Per panel: (signal drawn first, signal drawn over it, axis label)
+_ANGLES = (("alpha_d", "alpha", r"$\alpha$ (°)"), ("beta_d", "beta", r"$\beta$ (°)"),
+           ("mu_d", "mu", r"$\mu$ (°)"))
+_RATES = (("omega_d[0]", "p", r"$p$ (°/s)"), ("omega_d[1]", "q", r"$q$ (°/s)"),
+          ("omega_d[2]", "r", r"$r$ (°/s)"))
+_MOMENTS = (("v_M[0]", "l_ctrl", r"$l$ (MN·m)"), ("v_M[1]", "m_ctrl", r"$m$ (MN·m)"),
+            ("v_M[2]", "n_ctrl", r"$n$ (MN·m)"))
+_SLOW_D = tuple((f"D_s[{i}]", f"Dhat_s[{i}]", rf"$D_{{s,{i + 1}}}$ (°/s)") for i in range(3))
+_FAST_D = tuple((f"D_f[{i}]", f"Dhat_f[{i}]", rf"$D_{{f,{i + 1}}}$ (°/s²)") for i in range(3))
 
 
-def attitude_figure(result):
-    """Figure 1: α, β, μ (deg) and p, q, r (deg/s) against their commands.
+def _response(source):
+    """(response, moment limits, title) of a ScenarioResult or a TimeResponseData."""
+    if isinstance(source, control.TimeResponseData):
+        return source, CascadeOptions().moment_limits, None
+    return source.full_response(), source.options.moment_limits, source.label
 
-    The rate commands are the filtered ω_d the rate loop tracks.
-    """
-    t = result.response.time
-    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
-    for col, (group, unit) in enumerate(((_ANGLES, "deg"), (_RATES, "deg/s"))):
-        for row, (name, cmd, label) in enumerate(group):
-            ax = axes[row, col]
-            ax.plot(t, np.degrees(result.signal(cmd)), "k--", lw=1.2, label="command")
-            ax.plot(t, np.degrees(result.signal(name)), "C0", lw=1.0, label=label)
-            ax.set_ylabel(f"{label} ({unit})")
-            ax.grid(alpha=0.3)
-            ax.legend(loc="best", fontsize=8)
+
+def _pairs(axes, response, groups, scale, first, second):
+    """Per column of axes (one group of panels each): two signals per panel, in two styles."""
+    for col, (rows, factor) in enumerate(zip(groups, scale)):
+        for k, style in enumerate((first, second)):
+            plot_signals(axes[:, col], response, [r[k] for r in rows], scale=factor, **style)
+        for ax, row in zip(axes[:, col], rows):
+            ax.set_ylabel(row[2])
+
+
+def _finish(fig, axes, made, title):
+    """Time labels, grids, panel letters and one legend (below the panels of a new figure)."""
+    for ax in axes.reshape(-1):
+        ax.grid(alpha=0.3, lw=0.5)
+        ax.set_xlabel("")
     for ax in axes[-1]:
-        ax.set_xlabel("time (s)")
-    fig.suptitle(f"Figure 1: attitude tracking ({result.label}, {result.engine} engine)")
-    fig.tight_layout()
+        ax.set_xlabel(r"$t$ (s)")
+    label_panels(axes)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    if made:
+        fig.legend(handles, labels, loc="lower center", ncols=len(labels), frameon=False,
+                   fontsize=9)
+        if title:
+            fig.suptitle(title, fontsize=9, y=0.995)
+    else:
+        axes[0, 0].legend(handles, labels, loc="upper right", fontsize=8)
     return fig
 
 
-def moment_figure(result):
-    """Figure 2: the three control moments (N·m) with the saturation levels."""
-    t = result.response.time
-    upper, lower = result.options.moment_limits.arrays(3)
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    for i, (name, label) in enumerate((("l_ctrl", "roll"), ("m_ctrl", "pitch"),
-                                       ("n_ctrl", "yaw"))):
-        ax = axes[i]
-        ax.plot(t, result.signal(name), "C1", lw=0.8, label=f"{label} moment")
-        ax.axhline(upper[i], color="r", ls="--", lw=1, label="saturation")
-        ax.axhline(lower[i], color="r", ls="--", lw=1)
-        ax.set_ylabel(f"{name} (N·m)")
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
-    axes[-1].set_xlabel("time (s)")
-    fig.suptitle(f"Figure 2: control moments ({result.label}, {result.engine} engine)")
-    fig.tight_layout()
-    return fig
+def _two_columns(source, ax, title, groups, first, second):
+    """A 3 × 2 figure of angle-like signals (shown in degrees)."""
+    response, _, label = _response(source)
+    fig, axes = figure_axes(ax, (3, 2), (10, 7), sharex=True)
+    _pairs(axes, response, groups, (_DEG, _DEG), first, second)
+    return _finish(fig, axes, ax is None, title or label)
+
+
+def attitude_figure(source, *, ax=None, title=None):
+    """Figure 1: α, β, μ (°) and p, q, r (°/s), each against its command (dashed).
+
+    The rate commands are the filtered ω_d that the rate loop tracks.
+
+    Parameters
+    ----------
+    source : ScenarioResult or control.TimeResponseData
+        Needs ``alpha, beta, mu, alpha_d, beta_d, mu_d, p, q, r`` and
+        ``omega_d[0..2]`` (SI).
+    ax : array_like of 6 matplotlib.axes.Axes, optional
+        Draw there (3 rows × 2 columns) instead of a new figure.
+    title : str, optional
+        Figure title (default: the configuration of a ScenarioResult).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    return _two_columns(source, ax, title, (_ANGLES, _RATES),
+                        dict(color=OKABE_ITO["black"], linestyle="--", linewidth=1.1,
+                             label="command"),
+                        dict(color=COLORS[0], linewidth=0.9, label="response"))
+
+
+def moment_figure(source, *, ax=None, moment_limits=None, title=None):
+    """Figure 2: the applied moments l, m, n (MN·m), the unsaturated command v_M
+    (dashed) and the saturation levels (dotted).
+
+    The vertical range is that of the saturation levels (with a margin): where
+    the command v_M leaves it the saturation is active.
+
+    Parameters
+    ----------
+    source : ScenarioResult or control.TimeResponseData
+        Needs ``l_ctrl, m_ctrl, n_ctrl`` and ``v_M[0..2]`` (N·m).
+    ax : array_like of 3 matplotlib.axes.Axes, optional
+    moment_limits : nsvctl.SaturationLimits, optional
+        Default: those of the ScenarioResult, else of ``CascadeOptions()``.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    response, limits, label = _response(source)
+    upper, lower = (moment_limits or limits).arrays(3)
+    fig, axes = figure_axes(ax, (3, 1), (8, 6.5), sharex=True)
+    _pairs(axes, response, (_MOMENTS,), (1e-6,),
+           dict(color=COLORS[1], linestyle="--", linewidth=0.8, label="command $v_M$"),
+           dict(color=COLORS[0], linewidth=0.9, label="applied moment"))
+    for i, ax_i in enumerate(axes[:, 0]):
+        for level in (upper[i], lower[i]):
+            ax_i.axhline(level / 1e6, color=OKABE_ITO["black"], ls=":", lw=0.9,
+                         label="saturation" if level == upper[i] else None)
+        span = (upper[i] - lower[i]) / 1e6
+        ax_i.set_ylim(lower[i] / 1e6 - 0.15 * span, upper[i] / 1e6 + 0.15 * span)
+    return _finish(fig, axes, ax is None, title or label)
+
+
+def disturbance_figure(source, *, ax=None, title=None):
+    """Figure 3: the compound disturbances D_s (°/s), D_f (°/s²) and their estimates D̂ (dashed).
+
+    Parameters
+    ----------
+    source : ScenarioResult or control.TimeResponseData
+        Needs ``D_s[i], D_f[i]`` (the true disturbance, see
+        :meth:`nsvctl.study.ScenarioResult.full_response`) and
+        ``Dhat_s[i], Dhat_f[i]``, i = 0, 1, 2 (SI).
+    ax : array_like of 6 matplotlib.axes.Axes, optional
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    return _two_columns(source, ax, title, (_SLOW_D, _FAST_D),
+                        dict(color=OKABE_ITO["black"], linewidth=1.1, label="true $D$"),
+                        dict(color=COLORS[3], linestyle="--", linewidth=0.9,
+                             label=r"estimate $\hat D$"))
+
+
+#: The figures :func:`save_figures` writes, by file name.
+FIGURES = {"figure1_attitude": attitude_figure, "figure2_moments": moment_figure,
+           "figure3_disturbance": disturbance_figure}
+
+
+def save_figures(source, folder, formats=("png",), dpi=100):
+    """Write every figure of :data:`FIGURES` into ``folder``, in each format.
+
+    Parameters
+    ----------
+    source : ScenarioResult or control.TimeResponseData
+    folder : str
+    formats : sequence of {"png", "pdf", "svg"}
+    dpi : int
+        Resolution of the PNGs.
+
+    Returns
+    -------
+    list of str
+        The paths written.
+    """
+    response, limits, label = _response(source)
+    paths = []
+    for name, make in FIGURES.items():
+        extra = {"moment_limits": limits} if make is moment_figure else {}
+        fig = make(response, title=label, **extra)
+        paths += save_figure(fig, f"{folder}/{name}", formats, dpi)
+    return paths

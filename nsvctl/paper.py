@@ -5,11 +5,14 @@
 
 import json
 import os
+import sys
 
 from .params import CascadeOptions, GAIN_SETS, DELTA_READINGS
 from .scenario import Scenario
 from .simulate import SimulationDiverged
 from .study import run_scenario, ENGINES
+from .plotting import FORMATS, check_formats
+from .progress import progress_bar
 
 __all__ = ["run_paper", "metrics_table", "add_cli"]
 
@@ -51,13 +54,14 @@ def metrics_table(rows):
 
 def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READINGS,
               scenario=None, options=None, engine=None, figures=True, progress=False,
-              verbose=True):
+              verbose=True, *, formats=("png",), csv=False):
     """Run the §5 scenario for every (gain set, Δ reading) and write its files.
 
-    Each configuration gets a folder ``{out}/{gains}-{delta}/`` with
-    ``timeseries.csv`` (units in the header), ``metrics.json`` and the two
-    figures ``figure1_attitude.png``, ``figure2_moments.png``; ``{out}`` gets
-    ``metrics.md`` and ``metrics.json`` with the table of all runs.
+    Each configuration gets a folder ``{out}/{gains}-{delta}/`` with what
+    :meth:`nsvctl.study.ScenarioResult.save` writes (``timeseries.parquet``,
+    ``metrics.json``, the figures ``figure1_attitude``, ``figure2_moments``,
+    ``figure3_disturbance`` and, on request, ``timeseries.csv``); ``{out}``
+    gets ``metrics.md`` and ``metrics.json`` with the table of all runs.
 
     Parameters
     ----------
@@ -71,11 +75,17 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
         Default: the paper's §5 case (30 s, dt = 1e-3 s, Euler).
     options : CascadeOptions, optional
         Base options (the Δ reading is overridden per run).  The ``"paper"``
-        gain set always runs with exact sign (phi = 0), as paper note 4 asks.
+        gain set always runs with exact sign (phi = 0), the paper's own
+        sign() (``docs/reading.md``).
     engine : str, optional
         Simulation engine (default: that of :func:`nsvctl.study.run_scenario`).
     figures, progress, verbose : bool
-        Write PNGs; show progress bars; print the table.
+        Write the figures; show a progress bar over the configurations;
+        print the table.
+    formats : sequence of {"png", "pdf", "svg"}
+        Figure formats.
+    csv : bool
+        Also write ``timeseries.csv`` per configuration.
 
     Returns
     -------
@@ -90,22 +100,27 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
     for d in deltas:
         if d not in DELTA_READINGS:
             raise ValueError(f"delta={d!r}: must be one of {DELTA_READINGS}")
+    if figures:
+        check_formats(formats)
     kwargs = {} if engine is None else {"engine": engine}
     results, rows = [], []
+    bar = progress_bar(len(gains) * len(deltas), progress, "paper", "run")
     for g in gains:
         for d in deltas:
             opts = base.replace(delta=d, **({"phi": 0.0} if g == "paper" else {}))
             label = f"{g}-{d}"
             try:
-                res = run_scenario(scenario, g, opts, progress=progress, **kwargs)
+                res = run_scenario(scenario, g, opts, **kwargs)
             except SimulationDiverged as exc:
                 rows.append((label, None, float("nan"), f"diverged at t = {exc.t:.3f} s"))
                 if verbose:
                     print(f"{label}: {exc}")
-                continue
-            res.save(os.path.join(out, label), figures=figures)
-            results.append(res)
-            rows.append((label, res.metrics, res.wall_time, ""))
+            else:
+                res.save(os.path.join(out, label), figures=figures, csv=csv, formats=formats)
+                results.append(res)
+                rows.append((label, res.metrics, res.wall_time, ""))
+            bar.update(1)
+    bar.close()
     table = metrics_table(rows)
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, "metrics.md"), "w") as fh:
@@ -123,21 +138,31 @@ def add_cli(subparsers):
     """``nsvctl paper``: run the §5 scenario with its figures."""
     p = subparsers.add_parser("paper", help="run the paper's §5 scenario and write Figures 1-2")
     p.add_argument("--out", default="nsvctl-paper", help="output folder (default: %(default)s)")
-    p.add_argument("--gains", nargs="+", default=["tuned", "paper"], choices=sorted(GAIN_SETS))
+    p.add_argument("--gains", nargs="+", default=["tuned", "paper"], choices=sorted(GAIN_SETS),
+                   help="gain sets to run (default: %(default)s)")
     p.add_argument("--delta", nargs="+", default=list(DELTA_READINGS), choices=DELTA_READINGS,
-                   help="Δ readings of the auxiliary system (paper note 2)")
-    p.add_argument("--dt", type=float, default=Scenario().dt, help="fixed step (s)")
-    p.add_argument("--T", type=float, default=Scenario().T, help="horizon (s)")
-    p.add_argument("--method", default=Scenario().method, choices=["euler", "rk4"])
+                   help="readings of Δ in the auxiliary system, docs/reading.md "
+                   "(default: %(default)s)")
+    p.add_argument("--dt", type=float, default=Scenario().dt,
+                   help="fixed step (s, default: %(default)s)")
+    p.add_argument("--T", type=float, default=Scenario().T, help="horizon (s, default: %(default)s)")
+    p.add_argument("--method", default=Scenario().method, choices=["euler", "rk4"],
+                   help="fixed-step integrator (default: %(default)s)")
     p.add_argument("--engine", default=None, choices=ENGINES,
-                   help="simulation engine (default: fast if available)")
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--progress", action="store_true", help="show progress bars")
+                   help="simulation engine (default: fast)")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--format", nargs="+", default=["png"], choices=FORMATS, dest="formats",
+                   help="figure formats (default: %(default)s)")
+    p.add_argument("--csv", action="store_true",
+                   help="also write timeseries.csv per configuration (for spreadsheets)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (default: shown when stderr is a terminal)")
     p.set_defaults(func=_main)
 
 
 def _main(args):
     scenario = Scenario(dt=args.dt, T=args.T, method=args.method)
     run_paper(args.out, args.gains, args.delta, scenario, engine=args.engine,
-              figures=not args.no_figures, progress=args.progress)
+              figures=not args.no_figures, progress=not args.no_progress and sys.stderr.isatty(),
+              formats=args.formats, csv=args.csv)
     return 0

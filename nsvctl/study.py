@@ -10,15 +10,18 @@ import control
 
 from .params import CascadeOptions, cascade_gains
 from .loops import nsv_cascade, initial_state, ATTITUDE, RATES
-from .scenario import (Scenario, scenario_inputs, cascade_metrics, true_disturbance,
-                       response_signals)
+from .scenario import (Scenario, Sinusoids, scenario_inputs, cascade_metrics,
+                       true_disturbance, response_signals)
 from .simulate import simulate
 from .engine import simulate_scenario, simulate_nsv_cascade
+from .columnar import write_response, read_response
 
 __all__ = ["ENGINES", "cascade_initial_state", "simulate_cascade", "run_scenario",
-           "ScenarioResult", "load_result", "signal_unit"]
+           "ScenarioResult", "load_result", "signal_unit", "si_unit"]
 
 ENGINES = ("fast", "blocks")
+#: Names of the true compound disturbances of a run (:attr:`ScenarioResult.D_true` rows).
+TRUTH_NAMES = tuple(f"D_s[{i}]" for i in range(3)) + tuple(f"D_f[{i}]" for i in range(3))
 
 
 def cascade_initial_state(loop, x0, sigma0=None):
@@ -88,24 +91,44 @@ def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="fast
     return simulate(loop, *run, method=scenario.method, progress=progress)
 
 
-_UNITS = [  # (signal-name prefix, unit suffix, factor from SI)
-    (("alpha", "beta", "mu", "z_s", "xi_s", "s_s"), "deg", np.degrees(1.0)),
+_UNITS = [  # (signal-name prefix, CSV unit suffix, factor from SI, SI unit)
+    (("alpha", "beta", "mu", "z_s", "xi_s", "s_s"), "deg", np.degrees(1.0), "rad"),
     (("p", "q", "r", "v_omega", "omega_c", "omega_d", "z_f", "xi_f", "s_f", "Dhat_s",
-      "Dhat_raw_s", "D_s", "d_s", "dalpha_d", "dbeta_d", "dmu_d"), "degps", np.degrees(1.0)),
-    (("domega_d", "Dhat_f", "Dhat_raw_f", "D_f"), "degps2", np.degrees(1.0)),
-    (("l_ctrl", "m_ctrl", "n_ctrl", "v_M", "d_f"), "Nm", 1.0),
+      "Dhat_raw_s", "D_s", "d_s", "dalpha_d", "dbeta_d", "dmu_d"), "degps", np.degrees(1.0),
+     "rad/s"),
+    (("domega_d", "Dhat_f", "Dhat_raw_f", "D_f"), "degps2", np.degrees(1.0), "rad/s^2"),
+    (("l_ctrl", "m_ctrl", "n_ctrl", "v_M", "d_f"), "Nm", 1.0, "N*m"),
 ]
 
 
-def signal_unit(name):
-    """(unit suffix, factor from SI) of a cascade signal, e.g. ``alpha -> ("deg", 57.3)``."""
+def _unit_row(name):
     base = name.split("[")[0]
     if base in ("alpha_d", "beta_d", "mu_d"):
         base = "alpha"
-    for prefixes, unit, factor in _UNITS:
-        if base in prefixes:
-            return unit, factor
+    for row in _UNITS:
+        if base in row[0]:
+            return row
     raise KeyError(f"no unit known for signal {name!r}")
+
+
+def signal_unit(name):
+    """(CSV unit suffix, factor from SI) of a cascade signal, e.g. ``alpha -> ("deg", 57.3)``."""
+    return _unit_row(name)[1:3]
+
+
+def si_unit(name):
+    """SI unit of a cascade signal (``"rad"``, ``"rad/s"``, ``"rad/s^2"``, ``"N*m"``).
+
+    States are named after their block (``nsv_plant_alpha``,
+    ``tsm_observer_s_z_s[0]``): the unit is that of the signal they end with.
+    ``""`` when the name is not a cascade signal.
+    """
+    for candidate in (name,) + tuple(name[i + 1:] for i, c in enumerate(name) if c == "_"):
+        try:
+            return _unit_row(candidate)[3]
+        except KeyError:
+            continue
+    return ""
 
 
 def _column(name, unit):
@@ -136,10 +159,26 @@ class ScenarioResult:
             return self.D_true[row]
         return response_signals(self.response, [name])[0]
 
+    def full_response(self):
+        """The response with the true disturbances ``D_s[i]``, ``D_f[i]`` added as outputs.
+
+        Returns
+        -------
+        control.TimeResponseData
+            What :func:`nsvctl.figures.disturbance_figure` and the other
+            figures need, in one response.
+        """
+        r = self.response
+        return control.TimeResponseData(
+            r.time, np.vstack([r.y, self.D_true]), r.x, r.u,
+            output_labels=list(r.output_labels) + list(TRUTH_NAMES),
+            input_labels=r.input_labels, state_labels=r.state_labels, title=r.title,
+            sysname=r.sysname, issiso=False)
+
     def table(self):
         """The time series as (header, array) with units in the column names."""
         names = (list(self.response.output_labels) + list(self.response.input_labels)
-                 + [f"D_s[{i}]" for i in range(3)] + [f"D_f[{i}]" for i in range(3)])
+                 + list(TRUTH_NAMES))
         header, cols = ["time_s"], [self.response.time]
         for n in names:
             unit, factor = signal_unit(n)
@@ -147,31 +186,56 @@ class ScenarioResult:
             cols.append(self.signal(n) * factor)
         return header, np.column_stack(cols)
 
-    def save(self, folder, figures=True):
-        """Write ``timeseries.csv``, ``metrics.json`` and (optionally) the two figures.
+    def metadata(self):
+        """What produced the run, as JSON-ready data (gains, options, scenario, engine,
+        wall time, metrics)."""
+        return {"gains": self.gains, "options": asdict(self.options),
+                "scenario": _jsonable(asdict(self.scenario)), "engine": self.engine,
+                "wall_time_s": self.wall_time, "metrics": self.metrics}
 
-        Returns the list of paths written.
+    def save(self, folder, figures=True, *, csv=False, formats=("png",)):
+        """Write the run into ``folder``.
+
+        Files: ``timeseries.parquet`` (every signal under its own name, SI,
+        float64 as computed, units in the column metadata; reload with
+        :func:`load_result`), ``metrics.json``, optionally ``timeseries.csv``
+        (units in the column names, for spreadsheets) and the figures of
+        :data:`nsvctl.figures.FIGURES`.
+
+        Parameters
+        ----------
+        folder : str
+            Created if needed.
+        figures : bool
+            Write the figures.
+        csv : bool
+            Also write ``timeseries.csv`` (slow and large for long runs).
+        formats : sequence of {"png", "pdf", "svg"}
+            Figure formats.
+
+        Returns
+        -------
+        list of str
+            The paths written.
         """
         os.makedirs(folder, exist_ok=True)
-        header, data = self.table()
-        csv = os.path.join(folder, "timeseries.csv")
-        np.savetxt(csv, data, delimiter=",", header=",".join(header), comments="", fmt="%.9g")
+        series = os.path.join(folder, "timeseries.parquet")
+        columns = (list(self.response.output_labels) + list(self.response.input_labels)
+                   + list(self.response.state_labels or []) + list(TRUTH_NAMES))
+        write_response(series, self.response, extra=dict(zip(TRUTH_NAMES, self.D_true)),
+                       units={n: si_unit(n) for n in columns}, metadata=self.metadata())
         meta = os.path.join(folder, "metrics.json")
         with open(meta, "w") as fh:
-            json.dump({"gains": self.gains, "options": asdict(self.options),
-                       "scenario": _jsonable(asdict(self.scenario)), "engine": self.engine,
-                       "wall_time_s": self.wall_time, "metrics": self.metrics}, fh, indent=2)
-        paths = [csv, meta]
+            json.dump(self.metadata(), fh, indent=2)
+        paths = [series, meta]
+        if csv:
+            header, data = self.table()
+            paths.append(os.path.join(folder, "timeseries.csv"))
+            np.savetxt(paths[-1], data, delimiter=",", header=",".join(header), comments="",
+                       fmt="%.9g")
         if figures:
-            from .figures import attitude_figure, moment_figure
-            for fname, make in (("figure1_attitude.png", attitude_figure),
-                                ("figure2_moments.png", moment_figure)):
-                fig = make(self)
-                path = os.path.join(folder, fname)
-                fig.savefig(path, dpi=120)
-                paths.append(path)
-                import matplotlib.pyplot as plt
-                plt.close(fig)
+            from .figures import save_figures
+            paths += save_figures(self, folder, formats)
         return paths
 
 
@@ -183,23 +247,30 @@ def _jsonable(obj):
     return obj
 
 
-def load_result(folder):
-    """Read back what :meth:`ScenarioResult.save` wrote: (time series dict in SI, metadata).
+def _scenario(data):
+    return Scenario(**{k: Sinusoids(**v) if isinstance(v, dict) else v for k, v in data.items()})
 
-    The time series is ``{signal name: array}`` with the units removed.
+
+def load_result(folder):
+    """Read back what :meth:`ScenarioResult.save` wrote.
+
+    Parameters
+    ----------
+    folder : str
+
+    Returns
+    -------
+    ScenarioResult
+        Its ``response`` equals the saved one to the last bit (time, outputs,
+        inputs, states, labels, title); scenario, options, gains, metrics,
+        engine and wall time are those of the saved run.
     """
-    with open(os.path.join(folder, "timeseries.csv")) as fh:
-        header = fh.readline().strip().split(",")
-    data = np.loadtxt(os.path.join(folder, "timeseries.csv"), delimiter=",", skiprows=1, ndmin=2)
-    with open(os.path.join(folder, "metrics.json")) as fh:
-        meta = json.load(fh)
-    series = {"time": data[:, 0]}
-    for j, col in enumerate(header[1:], start=1):
-        name, unit = col.rsplit("_", 1)
-        factor = {"deg": np.degrees(1.0), "degps": np.degrees(1.0), "degps2": np.degrees(1.0),
-                  "Nm": 1.0}[unit]
-        series[name] = data[:, j] / factor
-    return series, meta
+    stored = read_response(os.path.join(folder, "timeseries.parquet"))
+    meta = stored.metadata
+    return ScenarioResult(stored.response, _scenario(meta["scenario"]), meta["gains"],
+                          CascadeOptions(**meta["options"]), meta["metrics"],
+                          meta["wall_time_s"], meta["engine"],
+                          np.vstack([stored.extra[n] for n in TRUTH_NAMES]))
 
 
 def run_scenario(scenario=None, gains="tuned", options=None, *, engine="fast", t_skip=5.0,

@@ -94,9 +94,11 @@ def test_scenario_rejects_bad_values(kwargs, match):
 
 def test_paper_run_writes_figures_csv_and_reloads(tmp_path):
     results = run_paper(str(tmp_path), gains=["tuned"], deltas=["saturation"],
-                        scenario=Scenario(T=6.0), verbose=False)
+                        scenario=Scenario(T=6.0), verbose=False, csv=True,
+                        formats=("png", "svg"))
     folder = tmp_path / "tuned-saturation"
-    for name in ("timeseries.csv", "metrics.json", "figure1_attitude.png", "figure2_moments.png"):
+    for name in ("timeseries.parquet", "timeseries.csv", "metrics.json", "figure1_attitude.png",
+                 "figure2_moments.png", "figure3_disturbance.png", "figure3_disturbance.svg"):
         assert (folder / name).stat().st_size > 1000
     assert (tmp_path / "metrics.md").read_text().count("tuned-saturation") == 1
     with open(folder / "timeseries.csv") as fh:
@@ -104,11 +106,30 @@ def test_paper_run_writes_figures_csv_and_reloads(tmp_path):
     for col in ("time_s", "alpha_deg", "alpha_d_deg", "p_degps", "m_ctrl_Nm", "v_M1_Nm",
                 "Dhat_f0_degps2", "D_s2_degps", "d_f0_Nm"):
         assert col in header
-    series, meta = load_result(str(folder))
-    res = results[0]
-    np.testing.assert_allclose(series["alpha"], res.signal("alpha"), rtol=1e-8, atol=1e-12)
-    np.testing.assert_allclose(series["m_ctrl"], res.signal("m_ctrl"), rtol=1e-8)
-    assert meta["metrics"]["alpha_max_deg"] == pytest.approx(res.metrics["alpha_max_deg"])
+    res, back = results[0], load_result(str(folder))
+    a, b = res.response, back.response
+    assert isinstance(b, type(a))
+    for attr in ("time", "outputs", "inputs", "states"):  # to the last bit
+        assert np.array_equal(getattr(a, attr), getattr(b, attr)), attr
+    for attr in ("output_labels", "input_labels", "state_labels", "title", "sysname"):
+        assert getattr(a, attr) == getattr(b, attr), attr
+    assert np.array_equal(back.D_true, res.D_true)
+    assert back.metrics == res.metrics and back.label == res.label
+    assert back.options == res.options and back.scenario.T == res.scenario.T
+    df = b.to_pandas()
+    assert df.shape == (a.time.size, 1 + 54 + 12 + 27) and "Dhat_s[0]" in df.columns
+
+
+def test_saved_columns_carry_si_units(tmp_path):
+    import pyarrow.parquet as pq
+    res = run_scenario(Scenario(T=6.0))
+    res.save(str(tmp_path), figures=False)
+    assert not (tmp_path / "timeseries.csv").exists()  # CSV only on request
+    schema = pq.read_schema(tmp_path / "timeseries.parquet")
+    unit = {f.name: f.metadata[b"unit"].decode() for f in schema}
+    assert unit["alpha"] == "rad" and unit["p"] == "rad/s" and unit["Dhat_f[1]"] == "rad/s^2"
+    assert unit["l_ctrl"] == "N*m" and unit["D_f[2]"] == "rad/s^2"
+    assert unit["tsm_observer_s_z_s[0]"] == "rad" and unit["nsv_plant_q"] == "rad/s"
 
 
 def test_cli_paper_and_bad_input(tmp_path, capsys):
@@ -116,7 +137,7 @@ def test_cli_paper_and_bad_input(tmp_path, capsys):
     assert main(["paper", "--out", str(out), "--T", "6", "--gains", "tuned", "--delta",
                  "saturation", "--no-figures"]) == 0
     assert "tuned-saturation" in capsys.readouterr().out
-    assert (out / "tuned-saturation" / "timeseries.csv").exists()
+    assert (out / "tuned-saturation" / "timeseries.parquet").exists()
     assert main(["paper", "--out", str(out), "--dt", "-1"]) == 2
     assert "Scenario.dt=-1.0" in capsys.readouterr().err
 
