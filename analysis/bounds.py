@@ -39,16 +39,20 @@ V stays under the envelope); a lag above one step dt is a violation.
 
 from dataclasses import dataclass
 import math
+import os
 
 import numpy as np
 
 from nsvctl.blocks import signal_names
+from nsvctl.cli_options import add_figure_options
 from nsvctl.loops import ATTITUDE, RATES
 from nsvctl.params import DELTA_READINGS, GAIN_SETS, CascadeOptions, LoopGains, _check_finite, \
     cascade_gains
 from nsvctl.plant import MOMENT_NAMES, Vehicle, fast_gain, slow_gain
 from nsvctl.scenario import Scenario, response_signals, true_disturbance
+from nsvctl.plotting import COLORS, figure_axes, label_panels, save_figure
 from nsvctl.study import ENGINES, ScenarioResult, simulate_cascade
+from nsvctl.tables import write_table
 
 from .lemma1 import loop_constants
 
@@ -391,9 +395,9 @@ class BoundsReport:
     def _panel(self, ax, loop, block, floor):
         shown = [s for s in self.series if (s["loop"], s["block"]) == (loop, block)
                  and (s["channel"] != "all" or block.startswith("whole"))]
-        for color, s in zip(("C0", "C1", "C2", "C3", "C4", "C5"), shown):
+        for color, s in zip(COLORS, shown):
             faint = 1.0 if s["held"] else 0.35
-            label = f"ch {s['channel']}" + ("" if s["held"] else " (assumption failed)")
+            label = f"channel {s['channel']}" + ("" if s["held"] else " (assumption failed)")
             ax.semilogy(s["time"], np.maximum(s["V"], floor), color=color, alpha=faint, lw=1.0,
                         label=label)
             ax.semilogy(s["time"], np.maximum(s["envelope"], floor), color=color, alpha=faint,
@@ -403,51 +407,53 @@ class BoundsReport:
             if np.isfinite(s["t_bound"]) and s["t_bound"] <= s["time"][-1]:
                 ax.axvline(s["t_bound"], color=color, alpha=0.5 * faint, lw=0.8)
         ax.set_title(f"{loop} loop: {block}", fontsize=9)
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("V")
+        ax.set_xlabel("$t$ (s)")
+        ax.set_ylabel("$V$")
         ax.set_ylim(bottom=floor)
+        ax.grid(alpha=0.3, lw=0.5)
         ax.legend(fontsize=7, loc="upper right")
 
-    def plot(self, path=None, dpi=110):
+    def plot(self, path=None, dpi=110, *, ax=None):
         """V(t) (solid) against the Lemma-1 envelope (dashed) and the band (dotted), log scale.
 
-        One panel per loop and block (the channels, plus the whole loop (26)).
-        Channels whose assumptions failed are drawn faint and marked in the
-        legend.
+        One panel per loop and block (the channels, plus the whole loop (26)),
+        lettered (a), (b), ...; the bound t_s of each channel is a vertical
+        line.  Channels whose assumptions failed are drawn faint and marked in
+        the legend.
 
         Parameters
         ----------
         path : str, optional
-            Write a PNG there.
+            Also write the figure there (the format follows the extension).
         dpi : int
-            Resolution of the PNG.
+            Resolution of a PNG.
+        ax : array_like of matplotlib.axes.Axes, optional
+            Draw there (loops × the largest number of blocks of a loop)
+            instead of a new figure.
 
         Returns
         -------
         matplotlib.figure.Figure
         """
-        import matplotlib
-        if path is not None:
-            matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
         layout = {}
         for s in self.series:
             blocks = layout.setdefault(s["loop"], [])
             if s["block"] not in blocks:
                 blocks.append(s["block"])
         ncols = max(len(blocks) for blocks in layout.values())
-        fig, axes = plt.subplots(len(layout), ncols, figsize=(4.2 * ncols, 3.4 * len(layout)),
-                                 squeeze=False)
+        fig, axes = figure_axes(ax, (len(layout), ncols), (4.2 * ncols, 3.4 * len(layout)),
+                                dict(bottom=0.1, top=0.88, hspace=0.5, wspace=0.3))
         positive = [s["V_band"] for s in self.series if s["V_band"] > 0]
         floor = 1e-3 * min(positive) if positive else 1e-30
         for r, (loop, blocks) in enumerate(layout.items()):
             for j, block in enumerate(blocks):
                 self._panel(axes[r][j], loop, block, floor)
-            for ax in axes[r][len(blocks):]:
-                ax.set_visible(False)
-        fig.suptitle("V(t) (solid), Lemma-1 envelope (dashed), fixed-step band (dotted), "
-                     "bound t_s (vertical)", fontsize=9)
-        fig.tight_layout()
+            for a in axes[r][len(blocks):]:
+                a.set_visible(False)
+        label_panels([a for a in axes.reshape(-1) if a.get_visible()])
+        if ax is None:
+            fig.suptitle("$V(t)$ (solid), Lemma-1 envelope (dashed), fixed-step band (dotted), "
+                         "bound $t_s$ (vertical)", fontsize=9)
         if path is not None:
             fig.savefig(path, dpi=dpi)
         return fig
@@ -545,9 +551,14 @@ def _cli(args):
           f"phi = {args.phi:g}, tau_d = {args.tau_d:g} s, T = {args.T:g} s, dt = {args.dt:g} s, "
           f"σ(0) = {tuple(args.sigma0)} (deg, deg/s)")
     print(report.to_markdown() if args.markdown else report.to_text())
-    if args.plot:
-        report.plot(args.plot)
-        print(f"wrote {args.plot}")
+    os.makedirs(args.out, exist_ok=True)
+    stem = os.path.join(args.out, "bounds")
+    write_table(report.rows, stem)
+    with open(f"{stem}.md", "w") as fh:
+        fh.write(report.to_markdown() + "\n")
+    if not args.no_figures:
+        save_figure(report.plot(), stem, args.formats)
+    print(f"wrote {os.path.abspath(args.out)}")
     return 1 if report.violations else 0
 
 
@@ -557,7 +568,11 @@ def add_cli(subparsers):
         "bounds", help="check the finite-time bounds of Lemma 1 on the §5 scenario",
         description="Simulate the §5 cascade with both observers started off their surface "
         "and check, per block and channel, V(t) against the Lemma-1 bound (nsvctl.analysis.bounds).")
-    p.add_argument("--gains", default="tuned", choices=sorted(GAIN_SETS))
+    p.add_argument("--out", default="nsvctl-bounds",
+                   help="output folder: bounds.csv, .json, .md and the figure "
+                   "(default: %(default)s)")
+    p.add_argument("--gains", default="tuned", choices=sorted(GAIN_SETS),
+                   help="gain set (default: %(default)s)")
     p.add_argument("--delta", default="saturation", choices=DELTA_READINGS,
                    help="Δω reading of (31); (23) is exact only with 'measured' (default: %(default)s)")
     p.add_argument("--phi", type=float, default=0.0,
@@ -574,6 +589,6 @@ def add_cli(subparsers):
     p.add_argument("--engine", default="fast", choices=ENGINES,
                    help="'blocks' (python-control) or 'fast' (compiled; default: %(default)s)")
     p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
-    p.add_argument("--plot", metavar="PNG", help="write the plot of V(t) against the envelopes")
+    add_figure_options(p)
     p.set_defaults(func=_cli)
     return p

@@ -6,9 +6,12 @@ import os
 
 import numpy as np
 
+from nsvctl.plotting import COLORS, OKABE_ITO, figure_axes, label_panels, save_figure
+
 from .campaign import wilson_interval
 
-__all__ = ["summarize", "format_summary", "campaign_figures"]
+__all__ = ["summarize", "format_summary", "histogram_figure", "scatter_figure",
+           "campaign_figures"]
 
 #: Metrics shown in the summary and the figures (name, label).
 KEY_METRICS = (("alpha_max_deg", "max |α error| after t_skip (deg)"),
@@ -74,46 +77,86 @@ def format_summary(summary):
     return "\n".join(lines)
 
 
-def campaign_figures(rows, out, name):
-    """Histograms of the key metrics and scatters of each against every varied parameter.
+def histogram_figure(rows, name, *, ax=None):
+    """Histograms of the key metrics over the finite cases, one panel per metric.
 
-    Returns the list of PNG paths written.
+    Parameters
+    ----------
+    rows : list of dict
+        Campaign rows.
+    name : str
+        Campaign name (title).
+    ax : array_like of matplotlib.axes.Axes, optional
+        One per metric of :data:`KEY_METRICS`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    ok = [r for r in rows if r.get("finite")]
+    fig, axes = figure_axes(ax, (1, len(KEY_METRICS)), (4 * len(KEY_METRICS), 3.4),
+                            dict(left=0.05, bottom=0.2, top=0.82, wspace=0.3))
+    for a, (metric, label) in zip(axes[0], KEY_METRICS):
+        a.hist([r[metric] for r in ok if metric in r], bins=30, color=COLORS[0])
+        a.set_xlabel(label, fontsize=8)
+        a.set_ylabel("cases")
+    label_panels(axes)
+    if ax is None:
+        fig.suptitle(f"{name}: metric distributions ({len(ok)} finite of {len(rows)} cases)",
+                     fontsize=10)
+    return fig
 
+
+def scatter_figure(rows, name, *, ax=None):
+    """Each key metric against every varied numeric parameter; passed cases in
+    bluish green, failed ones in vermillion (Okabe–Ito).
+
+    Parameters
+    ----------
+    rows : list of dict
+    name : str
+    ax : array_like of matplotlib.axes.Axes, optional
+        Metrics × parameters.
+
+    Returns
+    -------
+    matplotlib.figure.Figure or None
+        None when no parameter was varied.
+    """
     ok = [r for r in rows if r.get("finite")]
     params = [k for k in (rows[0] if rows else {}) if k.startswith("param_")
               and all(isinstance(r.get(k), (int, float)) for r in rows)]
-    paths = []
-    fig, axes = plt.subplots(1, len(KEY_METRICS), figsize=(4 * len(KEY_METRICS), 3.2))
-    for ax, (metric, label) in zip(np.atleast_1d(axes), KEY_METRICS):
-        v = [r[metric] for r in ok if metric in r]
-        ax.hist(v, bins=30, color="C0")
-        ax.set_xlabel(label, fontsize=8)
-        ax.set_ylabel("cases")
-    fig.suptitle(f"{name}: metric distributions ({len(ok)} finite of {len(rows)} cases)")
-    fig.tight_layout()
-    paths.append(os.path.join(out, f"{name}_histograms.png"))
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-    if params:
-        fig, axes = plt.subplots(len(KEY_METRICS), len(params), squeeze=False,
-                                 figsize=(3.2 * len(params), 2.6 * len(KEY_METRICS)))
-        for i, (metric, label) in enumerate(KEY_METRICS):
-            for j, p in enumerate(params):
-                ax = axes[i, j]
-                colors = ["C2" if r.get("passed") else "C3" for r in ok]
-                ax.scatter([r[p] for r in ok], [r.get(metric, np.nan) for r in ok], s=6,
-                           c=colors)
-                if i == len(KEY_METRICS) - 1:
-                    ax.set_xlabel(p[6:])
-                if j == 0:
-                    ax.set_ylabel(metric, fontsize=8)
-        fig.suptitle(f"{name}: metrics against the varied parameters (green passed, red failed)")
-        fig.tight_layout()
-        paths.append(os.path.join(out, f"{name}_scatter.png"))
-        fig.savefig(paths[-1], dpi=110)
-        plt.close(fig)
+    if not params:
+        return None
+    fig, axes = figure_axes(ax, (len(KEY_METRICS), len(params)),
+                            (3.2 * len(params) + 0.8, 2.6 * len(KEY_METRICS)),
+                            dict(left=0.12, bottom=0.08, top=0.92, hspace=0.4, wspace=0.35))
+    colors = [OKABE_ITO["bluish green"] if r.get("passed") else OKABE_ITO["vermillion"]
+              for r in ok]
+    for i, (metric, label) in enumerate(KEY_METRICS):
+        for j, p in enumerate(params):
+            a = axes[i, j]
+            a.scatter([r[p] for r in ok], [r.get(metric, np.nan) for r in ok], s=6, c=colors)
+            if i == len(KEY_METRICS) - 1:
+                a.set_xlabel(p[6:])
+            if j == 0:
+                a.set_ylabel(metric, fontsize=8)
+    label_panels(axes)
+    if ax is None:
+        fig.suptitle(f"{name}: metrics against the varied parameters (green passed, "
+                     "vermillion failed)", fontsize=10)
+    return fig
+
+
+def campaign_figures(rows, out, name, formats=("png",)):
+    """Write :func:`histogram_figure` and :func:`scatter_figure` into ``out``.
+
+    Returns the list of paths written (``{name}_histograms.*``,
+    ``{name}_scatter.*``).
+    """
+    paths = save_figure(histogram_figure(rows, name), os.path.join(out, f"{name}_histograms"),
+                        formats, dpi=110)
+    scatter = scatter_figure(rows, name)
+    if scatter is not None:
+        paths += save_figure(scatter, os.path.join(out, f"{name}_scatter"), formats, dpi=110)
     return paths

@@ -12,11 +12,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from nsvctl import CascadeOptions, SimulationDiverged
-from nsvctl.scenario import Scenario, response_signals, tracking_metrics
-from nsvctl.study import ENGINES, simulate_cascade
+import control
 
-from .executors import write_csv
+from nsvctl import CascadeOptions, SimulationDiverged
+from nsvctl.plotting import (COLORS, OKABE_ITO, figure_axes, label_panels, envelope_indices,
+                             plot_signals, save_figure)
+from nsvctl.cli_options import add_figure_options, add_progress_option, show_progress
+from nsvctl.progress import progress_bar
+from nsvctl.scenario import Scenario, response_signals, tracking_metrics
+from nsvctl.signals import signals
+from nsvctl.study import ENGINES, simulate_cascade
+from nsvctl.tables import write_table
+
 from .lqr import BASELINES, LQRBaseline, simulate_lqr
 from .trim import resolve
 
@@ -162,6 +169,8 @@ class Comparison:
         The TSM engine used.
     t_skip, band_deg : float
         Start (s) of the "late" window and settling band (deg) of the metrics.
+    options : nsvctl.CascadeOptions, optional
+        The options every controller flew with (saturation levels).
     """
     rows: list
     responses: dict = field(repr=False)
@@ -169,10 +178,11 @@ class Comparison:
     engine: str
     t_skip: float
     band_deg: float
+    options: CascadeOptions = None
 
 
 def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=None,
-            t_skip=5.0, band_deg=0.2, verbose=False):
+            t_skip=5.0, band_deg=0.2, verbose=False, progress=False):
     """Run each controller on each scenario and collect the metrics.
 
     Parameters
@@ -190,6 +200,8 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
         See :func:`run_metrics`.
     verbose : bool
         Print one line per finished run.
+    progress : bool
+        Show a progress bar over the runs (:func:`nsvctl.progress.progress_bar`).
 
     Returns
     -------
@@ -202,6 +214,7 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
     engine = "fast" if engine is None else engine
     names = [_controller_name(c) for c in controllers]
     rows, responses = [], {}
+    bar = progress_bar(len(scenarios) * len(names), progress, "compare", "run")
     for sname, scenario in scenarios.items():
         resolve(f"scenarios[{sname!r}]", scenario, Scenario)
         for c, name in zip(controllers, names):
@@ -215,10 +228,12 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
                 metrics = run_metrics(response, options.moment_limits, t_skip=t_skip,
                                       band_deg=band_deg)
                 rows.append({**row, "t_diverged": float("nan"), **metrics})
+            bar.update(1)
             if verbose:
                 print(f"compare: {sname} / {name}: "
                       f"{'finite' if rows[-1]['finite'] else 'diverged'}")
-    return Comparison(rows, responses, scenarios, engine, t_skip, band_deg)
+    bar.close()
+    return Comparison(rows, responses, scenarios, engine, t_skip, band_deg, options)
 
 
 def _triple(fmt, scale=1.0):
@@ -267,62 +282,81 @@ def format_table(comparison, markdown=True):
                      for r in [header] + lines)
 
 
-_COLORS = {"tsm": "tab:blue", "lqr": "tab:red", "lqr_aw": "tab:green"}
+def _overlay(runs, transform, labels, columns):
+    """One multi-trace response (a trace per controller) of transformed signals."""
+    time = runs[0][1].time
+    data = [transform(response) for _, response in runs]
+    keep = envelope_indices(time, np.vstack(data), columns)
+    return control.combine_time_responses(
+        [control.TimeResponseData(time[keep], d[:, keep], output_labels=labels, issiso=False)
+         for d in data], trace_labels=[c for c, _ in runs])
 
 
-def overlay_figure(comparison, scenario):
+def overlay_figure(comparison, scenario, *, ax=None):
     """Figure of one scenario: attitudes, tracking errors and moments of every controller.
+
+    The controllers' responses are overlaid with `control.combine_time_responses`
+    and `control.time_response_plot` (one trace per controller, Okabe–Ito
+    colours), decimated to the width of the axes.
 
     Parameters
     ----------
     comparison : Comparison
     scenario : str
         A key of ``comparison.scenarios``.
+    ax : array_like of 9 matplotlib.axes.Axes, optional
+        Draw there (3 × 3) instead of a new figure.
 
     Returns
     -------
     matplotlib.figure.Figure
-        3 × 3 axes: angle (with the command), error (symlog, deg), moment
-        (MN·m, with the saturation levels) for α/l, β/m, μ/n.
+        3 × 3 axes: angle (with the command, dashed), error (symlog, °),
+        moment (MN·m, with the saturation levels dotted) for α/l, β/m, μ/n.
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     if scenario not in comparison.scenarios:
         raise ValueError(f"scenario={scenario!r}: must be one of {sorted(comparison.scenarios)}")
-    fig, axes = plt.subplots(3, 3, figsize=(14, 8.5), sharex=True)
+    fig, axes = figure_axes(ax, (3, 3), (13, 8), dict(left=0.06, wspace=0.32), sharex=True)
     runs = [(c, r) for (s, c), r in comparison.responses.items() if s == scenario]
-    for c, response in runs:
-        t = response.time
-        att = np.degrees(response_signals(response, _ANGLES))
-        cmd = np.degrees(response_signals(response, [f"{a}_d" for a in _ANGLES]))
-        moments = response_signals(response, _MOMENTS) / 1e6
-        style = dict(color=_COLORS.get(c), lw=0.9, label=c)
-        for i in range(3):
-            axes[i, 0].plot(t, att[i], **style)
-            axes[i, 1].plot(t, att[i] - cmd[i], **style)
-            axes[i, 2].plot(t, moments[i], alpha=0.8, **style)
+    commands = [f"{a}_d" for a in _ANGLES]
     if runs:
-        response = runs[0][1]
-        cmd = np.degrees(response_signals(response, [f"{a}_d" for a in _ANGLES]))
-        for i in range(3):
-            axes[i, 0].plot(response.time, cmd[i], "k--", lw=0.8, label="command")
-    diverged = [r for r in comparison.rows if r["scenario"] == scenario and not r["finite"]]
-    limits = CascadeOptions().moment_limits.arrays(3)
-    for i, (a, m) in enumerate(zip(("α", "β", "μ"), ("l", "m", "n"))):
-        axes[i, 0].set_ylabel(f"{a} (°)")
-        axes[i, 1].set_ylabel(f"{a} − {a}_d (°)")
+        columns = max(1, int(fig.get_figwidth() * fig.dpi / 3))
+        props = [{"color": COLORS[CONTROLLERS.index(c) if c in CONTROLLERS else 3 + k],
+                  "linewidth": 0.9} for k, (c, _) in enumerate(runs)]
+        panels = [
+            (lambda r: np.degrees(signals(r, *_ANGLES)), _ANGLES),
+            (lambda r: np.degrees(signals(r, *_ANGLES) - signals(r, *commands)),
+             [f"{a}_err" for a in _ANGLES]),
+            (lambda r: signals(r, *_MOMENTS) / 1e6, _MOMENTS)]
+        for col, (transform, labels) in enumerate(panels):
+            control.time_response_plot(_overlay(runs, transform, labels, columns),
+                                       ax=axes[:, [col]], overlay_traces=True,
+                                       plot_inputs=False, show_legend=False, trace_props=props)
+        plot_signals(axes[:, 0], runs[0][1], commands, scale=np.degrees(1.0),
+                     color=OKABE_ITO["black"], linestyle="--", linewidth=0.8, label="command")
+    limits = (comparison.options or CascadeOptions()).moment_limits.arrays(3)
+    for i, (a, m) in enumerate(zip((r"\alpha", r"\beta", r"\mu"), ("l", "m", "n"))):
+        axes[i, 0].set_ylabel(f"${a}$ (°)")
+        axes[i, 1].set_ylabel(f"${a} - {a}_d$ (°)")
         axes[i, 1].set_yscale("symlog", linthresh=0.01)
-        axes[i, 2].set_ylabel(f"{m} (MN·m)")
+        axes[i, 2].set_ylabel(f"${m}$ (MN·m)")
         for level in limits:
-            axes[i, 2].axhline(level[i] / 1e6, color="gray", lw=0.6, ls=":")
-    for ax in axes[-1]:
-        ax.set_xlabel("t (s)")
-    axes[0, 0].legend(loc="best", fontsize=8)
+            axes[i, 2].axhline(level[i] / 1e6, color=OKABE_ITO["black"], lw=0.7, ls=":")
+    for a in axes.reshape(-1):
+        a.grid(alpha=0.3, lw=0.5)
+        a.set_xlabel("")
+    for a in axes[-1]:
+        a.set_xlabel("$t$ (s)")
+    label_panels(axes)
+    lines = axes[0, 0].get_lines()
+    handles = list(lines[:len(runs)]) + list(lines[-1:]) if runs else []
+    labels = [c for c, _ in runs] + ["command"] if runs else []
+    diverged = [r for r in comparison.rows if r["scenario"] == scenario and not r["finite"]]
     note = "; ".join(f"{r['controller']} diverged at t = {r['t_diverged']:.2f} s" for r in diverged)
-    fig.suptitle(f"scenario {scenario}" + (f" ({note})" if note else ""))
-    fig.tight_layout()
+    if ax is None:
+        fig.legend(handles, labels, loc="lower center", ncols=len(labels), frameon=False)
+        fig.suptitle(f"scenario {scenario}" + (f" ({note})" if note else ""), fontsize=10)
+    else:
+        axes[0, 0].legend(handles, labels, loc="upper right", fontsize=8)
     return fig
 
 
@@ -331,26 +365,32 @@ def add_cli(subparsers):
     names = list(comparison_scenarios())
     p = subparsers.add_parser("compare", help="compare TSM with the LQR baselines",
                               description="Run the TSM cascade and the LQR baselines on the "
-                              "same scenarios; print the table, write CSV, Markdown and PNGs.")
+                              "same scenarios; print the table, write CSV, JSON, Markdown "
+                              "and one figure per scenario.")
     p.add_argument("--out", default="nsvctl-compare", help="output folder (default: %(default)s)")
-    p.add_argument("--scenarios", nargs="+", default=names, choices=names)
-    p.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
-    p.add_argument("--T", type=float, default=Scenario().T, help="horizon (s)")
-    p.add_argument("--dt", type=float, default=Scenario().dt, help="fixed step (s)")
+    p.add_argument("--scenarios", nargs="+", default=names, choices=names,
+                   help="scenarios to run (default: all)")
+    p.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS,
+                   help="controllers to run (default: all)")
+    p.add_argument("--T", type=float, default=Scenario().T, help="horizon (s, default: %(default)s)")
+    p.add_argument("--dt", type=float, default=Scenario().dt,
+                   help="fixed step (s, default: %(default)s)")
     p.add_argument("--t-skip", type=float, default=5.0,
                    help="start of the late-error window (s, default: %(default)s)")
     p.add_argument("--engine", default=None, choices=ENGINES,
-                   help="TSM simulation engine (default: fast if available)")
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+                   help="TSM simulation engine (default: fast)")
+    add_figure_options(p)
+    add_progress_option(p)
     p.set_defaults(func=_main)
 
 
-def save_comparison(result, folder, *, figures=True):
-    """Write ``comparison.csv``, ``comparison.md`` and (optionally) ``compare_{scenario}.png``.
+def save_comparison(result, folder, *, figures=True, formats=("png",)):
+    """Write the table as ``comparison.csv``, ``comparison.json`` and ``comparison.md``,
+    and (optionally) one ``compare_{scenario}`` figure per scenario.
 
-    The CSV holds every metric of every run (one row per run, SI units, blank
-    where a diverged run has no value); the Markdown file the
-    :func:`format_table` of the runs.
+    The CSV and JSON hold every metric of every run (one row per run, SI
+    units, empty / null where a diverged run has no value); the Markdown file
+    the :func:`format_table` of the runs.
 
     Parameters
     ----------
@@ -359,6 +399,8 @@ def save_comparison(result, folder, *, figures=True):
         Output folder (created if needed).
     figures : bool
         Also write one :func:`overlay_figure` per scenario.
+    formats : sequence of {"png", "pdf", "svg"}
+        Figure formats.
 
     Returns
     -------
@@ -366,20 +408,17 @@ def save_comparison(result, folder, *, figures=True):
         The paths written.
     """
     os.makedirs(folder, exist_ok=True)
-    paths = [write_csv(result.rows, os.path.join(folder, "comparison.csv")),
-             os.path.join(folder, "comparison.md")]
+    paths = write_table(result.rows, os.path.join(folder, "comparison"))
+    paths.append(os.path.join(folder, "comparison.md"))
     first = next(iter(result.scenarios.values()))
-    with open(paths[1], "w") as fh:
+    with open(paths[-1], "w") as fh:
         fh.write(f"T = {first.T:g} s, dt = {first.dt:g} s ({first.method}); TSM engine "
                  f"{result.engine}; chattering index = RMS of dM/dt.\n\n"
                  f"{format_table(result)}\n")
     if figures:
-        import matplotlib.pyplot as plt
         for name in result.scenarios:
-            fig = overlay_figure(result, name)
-            paths.append(os.path.join(folder, f"compare_{name}.png"))
-            fig.savefig(paths[-1], dpi=90)
-            plt.close(fig)
+            paths += save_figure(overlay_figure(result, name),
+                                 os.path.join(folder, f"compare_{name}"), formats, dpi=90)
     return paths
 
 
@@ -387,8 +426,8 @@ def _main(args):
     scenarios = {k: v for k, v in comparison_scenarios(args.T, args.dt).items()
                  if k in args.scenarios}
     result = compare(scenarios, args.controllers, engine=args.engine, t_skip=args.t_skip,
-                     verbose=True)
+                     progress=show_progress(args))
     print(format_table(result, markdown=False))
-    save_comparison(result, args.out, figures=not args.no_figures)
+    save_comparison(result, args.out, figures=not args.no_figures, formats=args.formats)
     print(f"\nwrote {os.path.abspath(args.out)}")
     return 0

@@ -3,16 +3,16 @@
 ``nsvctl paper`` on the command line runs :func:`run_paper`.
 """
 
-import json
 import os
-import sys
 
 from .params import CascadeOptions, GAIN_SETS, DELTA_READINGS
 from .scenario import Scenario
 from .simulate import SimulationDiverged
 from .study import run_scenario, ENGINES
-from .plotting import FORMATS, check_formats
+from .cli_options import add_figure_options, add_progress_option, show_progress
+from .plotting import check_formats
 from .progress import progress_bar
+from .tables import write_table
 
 __all__ = ["run_paper", "metrics_table", "add_cli"]
 
@@ -61,7 +61,8 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
     :meth:`nsvctl.study.ScenarioResult.save` writes (``timeseries.parquet``,
     ``metrics.json``, the figures ``figure1_attitude``, ``figure2_moments``,
     ``figure3_disturbance`` and, on request, ``timeseries.csv``); ``{out}``
-    gets ``metrics.md`` and ``metrics.json`` with the table of all runs.
+    gets the table of all runs as ``metrics.md``, ``metrics.csv`` and
+    ``metrics.json`` (one row per configuration).
 
     Parameters
     ----------
@@ -126,8 +127,8 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
     with open(os.path.join(out, "metrics.md"), "w") as fh:
         fh.write(f"Scenario: T = {scenario.T} s, dt = {scenario.dt} s, {scenario.method}; "
                  f"metrics after 5 s.\n\n{table}\n")
-    with open(os.path.join(out, "metrics.json"), "w") as fh:
-        json.dump({label: m for label, m, _, _ in rows}, fh, indent=2)
+    write_table([{"configuration": label, "wall_s": wall, "note": note, **(m or {})}
+                 for label, m, wall, note in rows], os.path.join(out, "metrics"))
     if verbose:
         print(table)
         print(f"\nwrote {os.path.abspath(out)}")
@@ -150,19 +151,16 @@ def add_cli(subparsers):
                    help="fixed-step integrator (default: %(default)s)")
     p.add_argument("--engine", default=None, choices=ENGINES,
                    help="simulation engine (default: fast)")
-    p.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p.add_argument("--format", nargs="+", default=["png"], choices=FORMATS, dest="formats",
-                   help="figure formats (default: %(default)s)")
+    add_figure_options(p)
     p.add_argument("--csv", action="store_true",
                    help="also write timeseries.csv per configuration (for spreadsheets)")
-    p.add_argument("--no-progress", action="store_true",
-                   help="no progress bar (default: shown when stderr is a terminal)")
+    add_progress_option(p)
     p.set_defaults(func=_main)
 
 
 def _main(args):
     scenario = Scenario(dt=args.dt, T=args.T, method=args.method)
     run_paper(args.out, args.gains, args.delta, scenario, engine=args.engine,
-              figures=not args.no_figures, progress=not args.no_progress and sys.stderr.isatty(),
+              figures=not args.no_figures, progress=show_progress(args),
               formats=args.formats, csv=args.csv)
     return 0

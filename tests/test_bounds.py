@@ -7,6 +7,7 @@ which assumptions hold from the structure of the derivation (which Δ reading,
 which filter), never from the checker's own output.
 """
 
+import json
 import dataclasses
 import math
 
@@ -515,15 +516,23 @@ def test_loop_signals_validate_shapes(generic_run):
 
 # --- command line ---------------------------------------------------------------------------------
 
-def test_cli_bounds_runs_and_reports(capsys):
+def test_cli_bounds_runs_and_reports(capsys, tmp_path):
     assert "nsvctl.analysis.bounds" in COMMAND_MODULES
-    assert main(["bounds", "--T", "0.2", "--delta", "measured", "--markdown"]) == 0
+    assert main(["bounds", "--T", "0.2", "--delta", "measured", "--markdown",
+                 "--out", str(tmp_path), "--format", "png", "svg"]) == 0
     out = capsys.readouterr().out
     assert "| slow | observer | 0 |" in out and "| fast | whole (26) | all |" in out
+    rows = json.loads((tmp_path / "bounds.json").read_text())
+    csv_lines = (tmp_path / "bounds.csv").read_text().splitlines()
+    assert len(rows) == len(csv_lines) - 1 > 10
+    assert {"loop", "block", "channel", "t_bound", "verdict"} <= set(rows[0])
+    assert "| fast | whole (26) | all |" in (tmp_path / "bounds.md").read_text()
+    for ext in ("png", "svg"):
+        assert (tmp_path / f"bounds.{ext}").stat().st_size > 10_000
 
 
-def test_cli_bounds_bad_input_is_one_clear_line(capsys):
-    assert main(["bounds", "--T", "0.2", "--dt", "-1"]) == 2
+def test_cli_bounds_bad_input_is_one_clear_line(capsys, tmp_path):
+    assert main(["bounds", "--T", "0.2", "--dt", "-1", "--out", str(tmp_path)]) == 2
     assert "Scenario.dt=-1.0: must be > 0" in capsys.readouterr().err
 
 

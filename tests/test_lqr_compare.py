@@ -1,5 +1,6 @@
 """LQR baselines (nsvctl.analysis.lqr) and the TSM-vs-LQR comparison (nsvctl.analysis.compare)."""
 
+import json
 import pathlib
 import subprocess
 import sys
@@ -220,9 +221,12 @@ def test_comparison_end_to_end(tmp_path, monkeypatch):
     text = cmp.format_table(result, markdown=False)
     assert "large_error" in text and "lqr_aw" in text
     paths = cmp.save_comparison(result, str(tmp_path))
-    assert len(paths) == 2 + len(scenarios)
+    assert len(paths) == 3 + len(scenarios)
     csv_text = (tmp_path / "comparison.csv").read_text()
     assert csv_text.count("\n") == 1 + len(result.rows) and "alpha_settle_s" in csv_text
+    rows = json.loads((tmp_path / "comparison.json").read_text())
+    assert [r["controller"] for r in rows] == [r["controller"] for r in result.rows]
+    assert rows[0]["t_diverged"] is None  # NaN is null in JSON
     assert md in (tmp_path / "comparison.md").read_text()
     assert (tmp_path / "compare_large_error.png").stat().st_size > 10_000
     with pytest.raises(ValueError, match="scenario"):
@@ -243,7 +247,7 @@ def test_compare_cli(tmp_path, capsys):
                  "--controllers", "tsm", "lqr_aw", "--out", str(tmp_path)])
     assert code == 0
     assert "lqr_aw" in capsys.readouterr().out
-    for name in ("comparison.csv", "comparison.md", "compare_nominal.png"):
+    for name in ("comparison.csv", "comparison.json", "comparison.md", "compare_nominal.png"):
         assert (tmp_path / name).exists()
 
 

@@ -1,0 +1,138 @@
+"""Figures: the user's matplotlib state is left alone, every figure returns a Figure
+and draws into given axes, long series are decimated without losing their extremes."""
+
+import pathlib
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import control
+from matplotlib.figure import Figure
+
+from nsvctl import figures, plotting
+from nsvctl.scenario import Scenario
+from nsvctl.study import run_scenario
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+# Imports every nsvctl module and makes every figure of the package, then
+# reports the backend, pyplot's open figures and the rcParams that changed.
+_EVERY_FIGURE = textwrap.dedent("""
+    import importlib, pkgutil, sys, tempfile
+    import matplotlib
+    before_backend = matplotlib.get_backend()
+    before_rc = dict(matplotlib.rcParams)
+    import nsvctl, nsvctl.analysis
+    for pkg in (nsvctl, nsvctl.analysis):
+        for info in pkgutil.iter_modules(pkg.__path__):
+            if info.name != "__main__":
+                importlib.import_module(f"{pkg.__name__}.{info.name}")
+    from nsvctl import figures
+    from nsvctl.scenario import Scenario
+    from nsvctl.study import run_scenario
+    from nsvctl.analysis import bounds, compare, campaign_report
+    out = tempfile.mkdtemp()
+    result = run_scenario(Scenario(T=6.0))
+    result.save(out, formats=("png", "pdf", "svg"))
+    for make in figures.FIGURES.values():
+        make(result.full_response())
+    scenarios = compare.comparison_scenarios(T=0.3)
+    comparison = compare.compare({"nominal": scenarios["nominal"]}, t_skip=0.1)
+    compare.save_comparison(comparison, out)
+    response = bounds.simulate_observer_transient(Scenario(T=0.3))
+    bounds.check_cascade(response).plot(f"{out}/bounds.png")
+    rows = [{"index": i, "finite": True, "passed": i % 2 == 0, "param_eps_F": 0.01 * i,
+             "alpha_max_deg": 0.1 * i, "beta_max_deg": 0.1, "mu_max_deg": 0.2,
+             "m_ctrl_sat_fraction": 0.1} for i in range(8)]
+    campaign_report.campaign_figures(rows, out, "c")
+    import matplotlib.pyplot as plt
+    changed = sorted(k for k, v in matplotlib.rcParams.items()
+                     if str(v) != str(before_rc.get(k)))
+    print(before_backend, matplotlib.get_backend(), len(plt.get_fignums()), changed, sep="|")
+""")
+
+
+@pytest.mark.parametrize("backend", ["pdf", "svg"])
+def test_importing_and_plotting_leave_the_backend_and_pyplot_alone(backend):
+    env = {**__import__("os").environ, "MPLBACKEND": backend}
+    out = subprocess.run([sys.executable, "-c", _EVERY_FIGURE], capture_output=True, text=True,
+                         env=env, cwd=ROOT, check=True).stdout.strip().splitlines()[-1]
+    before, after, open_figures, changed = out.split("|")
+    assert before == after == backend
+    assert open_figures == "0"  # nothing went through pyplot
+    assert changed == "[]"
+
+
+@pytest.fixture(scope="module")
+def result():
+    return run_scenario(Scenario(T=6.0))
+
+
+@pytest.mark.parametrize("make, shape", [(figures.attitude_figure, (3, 2)),
+                                         (figures.moment_figure, (3, 1)),
+                                         (figures.disturbance_figure, (3, 2))])
+def test_figures_return_figures_and_draw_into_given_axes(result, make, shape):
+    fig = make(result)
+    assert isinstance(fig, Figure) and len(fig.axes) == shape[0] * shape[1]
+    letters = [t.get_text() for ax in fig.axes for t in ax.texts]
+    assert letters == [f"({c})" for c in "abcdef"[:len(fig.axes)]]
+    host = Figure()
+    axes = host.subplots(*shape)
+    assert make(result.full_response(), ax=axes) is host
+    assert all(ax.lines for ax in axes.reshape(-1))
+
+
+def test_moment_figure_is_in_MNm_with_the_unsaturated_command_dashed(result):
+    fig = figures.moment_figure(result)
+    ax = fig.axes[0]
+    assert "MN·m" in ax.get_ylabel() and "N·m)" not in ax.get_ylabel().replace("MN·m", "")
+    dashed = [ln for ln in ax.lines if ln.get_linestyle() == "--"]
+    solid = [ln for ln in ax.lines if ln.get_linestyle() == "-"]
+    assert len(dashed) == 1 and len(solid) == 1
+    v_M = result.signal("v_M[0]") / 1e6
+    assert np.max(dashed[0].get_ydata()) == pytest.approx(v_M.max())  # extremes kept
+    assert ax.get_yaxis().get_offset_text().get_text() == ""
+
+
+def test_disturbance_figure_needs_the_true_disturbance(result):
+    with pytest.raises(ValueError, match=r"no signal \['D_s\[0\]'"):
+        figures.disturbance_figure(result.response)
+    fig = figures.disturbance_figure(result.full_response())
+    true = fig.axes[0].lines[0].get_ydata()
+    assert np.max(true) == pytest.approx(np.degrees(result.signal("D_s[0]")).max())
+
+
+def test_envelope_keeps_every_extreme_per_column():
+    rng = np.random.default_rng(1)
+    t = np.arange(100_001) * 1e-3
+    data = np.vstack([np.sin(t) + 0.3 * rng.standard_normal(t.size), np.sign(np.sin(50 * t))])
+    keep = plotting.envelope_indices(t, data, 500)
+    assert keep.size <= 2 * 2 * 500 + 2 and keep[0] == 0 and keep[-1] == t.size - 1
+    assert np.all(np.diff(keep) > 0)
+    size = -(-t.size // 500)  # the equal runs of samples, one per column
+    for row in data:
+        for start in range(0, t.size, size):
+            run = slice(start, start + size)
+            inside = keep[(keep >= start) & (keep < start + size)]
+            assert row[inside].max() == row[run].max() and row[inside].min() == row[run].min()
+    assert np.array_equal(plotting.envelope_indices(t[:10], data[:, :10], 500), np.arange(10))
+    with pytest.raises(ValueError, match="columns"):
+        plotting.envelope_indices(t, data, 0)
+
+
+def test_save_figure_rejects_unknown_formats(tmp_path):
+    with pytest.raises(ValueError, match="formats"):
+        plotting.save_figure(Figure(), str(tmp_path / "x"), ("png", "jpeg"))
+    with pytest.raises(ValueError, match="formats"):
+        plotting.save_figure(Figure(), str(tmp_path / "x"), "png")
+
+
+def test_any_time_response_with_the_signals_works(result):
+    r = result.response
+    renamed = control.TimeResponseData(r.time, r.y, output_labels=r.output_labels,
+                                       issiso=False)  # no inputs: the commands are missing
+    with pytest.raises(ValueError, match="alpha_d"):
+        figures.attitude_figure(renamed)
+    assert isinstance(figures.moment_figure(renamed), Figure)
