@@ -9,6 +9,8 @@ import argparse
 import importlib
 import sys
 
+from . import __version__
+
 COMMAND_MODULES = [
     "nsvctl.paper",
     "nsvctl.analysis.bounds",
@@ -21,6 +23,7 @@ def build_parser():
     parser = argparse.ArgumentParser(
         prog="nsvctl", description="TSM disturbance-observer attitude control of a near-space "
         "vehicle (Chen, Ren, Wu, Jiang): paper scenario and analyses.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for module in COMMAND_MODULES:
         importlib.import_module(module).add_cli(sub)
