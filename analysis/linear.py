@@ -1,7 +1,7 @@
 """Linearization of the NSV plant around a trim, with `control.linearize`.
 
 `control.linearize` takes one-sided differences with one absolute step for
-every variable (``python_control_notes.md``).  The NSV's variables differ by
+every variable (``eps``, default 1e-6).  The NSV's variables differ by
 six orders of magnitude (rad against N·m): a 1e-6 N·m step on a moment moves
 ẋ by 1e-13, at the level of round-off.  :func:`linearize_trim` therefore
 linearizes a *scaled* copy of the plant, whose state and input are the

@@ -66,7 +66,7 @@ def _finish(fig, axes, made, title):
 def _two_columns(source, ax, title, groups, first, second):
     """A 3 × 2 figure of angle-like signals (shown in degrees)."""
     response, _, label = _response(source)
-    fig, axes = figure_axes(ax, (3, 2), (10, 7), sharex=True)
+    fig, axes = figure_axes(ax, (3, 2), (8.5, 6.2), sharex=True)
     _pairs(axes, response, groups, (_DEG, _DEG), first, second)
     return _finish(fig, axes, ax is None, title or label)
 
@@ -118,7 +118,7 @@ def moment_figure(source, *, ax=None, moment_limits=None, title=None):
     """
     response, limits, label = _response(source)
     upper, lower = (moment_limits or limits).arrays(3)
-    fig, axes = figure_axes(ax, (3, 1), (8, 6.5), sharex=True)
+    fig, axes = figure_axes(ax, (3, 1), (7, 5.6), sharex=True)
     _pairs(axes, response, (_MOMENTS,), (1e-6,),
            dict(color=COLORS[1], linestyle="--", linewidth=0.8, label="command $v_M$"),
            dict(color=COLORS[0], linewidth=0.9, label="applied moment"))

@@ -1,0 +1,117 @@
+"""Warm ``nsvctl paper`` (all four configurations, with figures) and the cost of saving a
+dt = 1e-4 s run: this tree against an earlier commit, in interleaved pairs.
+
+The earlier commit (default :data:`BEFORE`, the last one before results were
+saved as Parquet and figures decimated) is exported with ``git archive`` into
+a work folder and run from there (``PYTHONPATH``), this tree from its install.
+Each side runs once first to warm its numba cache (the old tree compiles in
+its own folder the first time: about a minute, kept for later runs).  Then
+the two alternate, ``--pairs`` times, and the medians of each are printed
+with their ratio.  Times are CPU seconds (user + system) of the child
+process, so the other work on a shared machine counts less than in wall time;
+the wall time is printed too.
+
+Usage::
+
+    python benchmarks/bench_paper.py [--pairs 3] [--before REV] [--save-dt 1e-4]
+"""
+
+import argparse
+import os
+import pathlib
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+#: The commit measured as "before" (the start of the figure and file-format work).
+BEFORE = "e212b97"
+
+# Simulates one dt = 1e-4 s run and prints the CPU seconds that save() takes
+# (the defaults of the tree it runs in: files and figures).
+_SAVE = """
+import sys, tempfile, time
+from nsvctl.scenario import Scenario
+from nsvctl.study import run_scenario
+result = run_scenario(Scenario(dt=float(sys.argv[1])))
+start = time.process_time()
+result.save(tempfile.mkdtemp())
+print(time.process_time() - start)
+"""
+
+
+def export(rev, folder):
+    """The nsvctl package of commit ``rev`` in ``folder`` (analysis/ as nsvctl/analysis)."""
+    if not (folder / "nsvctl").exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "nsvctl", "analysis"],
+                                 check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
+        (folder / "analysis").rename(folder / "nsvctl" / "analysis")
+    return folder
+
+
+def run(args, env, cwd):
+    """(CPU s, wall s, stdout) of one child process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    out = subprocess.run(args, env=env, cwd=cwd, check=True, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return cpu, wall, out.stdout
+
+
+def compare(label, sides, pairs, measure):
+    """Run ``measure(side)`` once per side to warm up, then ``pairs`` interleaved pairs."""
+    for env in sides.values():
+        measure(env)
+    samples = {name: [] for name in sides}
+    for _ in range(pairs):
+        for name, env in sides.items():
+            samples[name].append(measure(env))
+    print(f"\n{label}")
+    medians = {}
+    for name, values in samples.items():
+        medians[name] = [statistics.median(v[k] for v in values) for k in range(len(values[0]))]
+        cells = ", ".join(f"{m:.2f}" for m in medians[name])
+        print(f"  {name:7s} median {cells}   (samples: {[tuple(round(x, 2) for x in v) for v in values]})")
+    ratio = medians["before"][0] / medians["after"][0]
+    print(f"  before / after: {ratio:.2f}x")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--pairs", type=int, default=3, help="interleaved pairs (default: 3)")
+    parser.add_argument("--before", default=BEFORE, help=f"earlier commit (default: {BEFORE})")
+    parser.add_argument("--save-dt", type=float, default=1e-4,
+                        help="step of the saving benchmark (s, default: 1e-4; 0 = skip it)")
+    parser.add_argument("--workdir", default=os.path.join(tempfile.gettempdir(),
+                                                          "nsvctl-bench-paper"),
+                        help="where the earlier commit is exported (kept for later runs)")
+    args = parser.parse_args(argv)
+    old = export(args.before, pathlib.Path(args.workdir) / args.before)
+    base = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    sides = {"before": {**base, "PYTHONPATH": str(old)}, "after": base}
+    out = tempfile.mkdtemp(prefix="bench-paper-")
+    print(f"before: {args.before} (from {old}); after: this tree ({ROOT})")
+
+    def paper(env):
+        cpu, wall, _ = run([sys.executable, "-m", "nsvctl", "paper", "--out", out], env, out)
+        return cpu, wall
+
+    compare("warm `nsvctl paper` (4 configurations, figures): CPU s, wall s", sides, args.pairs,
+            paper)
+    if args.save_dt > 0:
+        def save(env):
+            return (float(run([sys.executable, "-c", _SAVE, str(args.save_dt)], env, out)[2]),)
+
+        compare(f"ScenarioResult.save() of one dt = {args.save_dt:g} s run (defaults of each "
+                "tree): CPU s", sides, args.pairs, save)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,47 @@
+# The documentation site: the pages of docs/ and an API reference generated from
+# the numpydoc docstrings (mkdocstrings, read statically by griffe: nothing is
+# imported or compiled).  Build: pip install -e ".[docs]" && mkdocs build --strict
+site_name: nsvctl
+site_description: Disturbance-observer-based terminal sliding mode attitude control of a near-space vehicle, as python-control blocks
+docs_dir: docs
+site_dir: site
+strict: true
+nav:
+  - Home: index.md
+  - Guide:
+      - The plant: model.md
+      - Reading the paper: reading.md
+      - Decisions and the paper scenario: decisions.md
+      - The compiled engine: engine.md
+      - TSM against LQR: comparison.md
+      - Lemma 1 bounds: bounds.md
+      - Robustness campaigns: campaigns.md
+      - A tour (notebook): tour.md
+  - API reference:
+      - Blocks and loops: api/core.md
+      - Simulation and scenario: api/simulation.md
+      - Results, signals and figures: api/results.md
+      - Analysis: api/analysis.md
+hooks:
+  - docs/hooks/roles.py
+exclude_docs: |
+  hooks/
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            filters: ["!^_"]
+            show_if_no_docstring: false
+            heading_level: 2
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn

@@ -1,0 +1,56 @@
+"""The documentation stands alone: the API site builds in strict mode, and no page, nor the
+README, nor the command line's help points outside the repository."""
+
+import argparse
+import pathlib
+import re
+import subprocess
+import sys
+
+import pytest
+
+from nsvctl.cli import build_parser
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+PAGES = sorted((ROOT / "docs").rglob("*.md")) + [ROOT / "README.md"]
+#: Words that name material kept outside the repository.
+OUTSIDE = re.compile(r"shared/|design notes?\b|paper notes?\b|nsv_model|paper_notes|"
+                     r"python_control_notes|winged_cone_polynomials", re.I)
+_LINK = re.compile(r"\]\(([^)\s]+)\)")
+
+
+def test_docs_site_builds_in_strict_mode(tmp_path):
+    subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--quiet",
+                    "--config-file", str(ROOT / "mkdocs.yml"), "--site-dir", str(tmp_path)],
+                   check=True, cwd=ROOT)
+    api = (tmp_path / "api" / "results" / "index.html").read_text()
+    assert 'id="nsvctl.signals.signals"' in api and "Parameters:" in api
+    assert ":func:" not in api  # the Sphinx roles are dropped
+    assert (tmp_path / "tour" / "index.html").exists()
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_pages_refer_only_to_the_repository(page):
+    text = page.read_text()
+    assert not OUTSIDE.findall(text)
+    for target in _LINK.findall(text):
+        if re.match(r"[a-z]+:", target) or target.startswith("#"):
+            continue  # a web address or an anchor
+        path = (page.parent / target.split("#")[0]).resolve()
+        assert path.is_relative_to(ROOT) and path.exists(), target
+
+
+def _help_texts(parser):
+    yield parser.description or ""
+    for action in parser._actions:
+        yield action.help or ""
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                yield from _help_texts(sub)
+            yield from (a.help or "" for a in action._choices_actions)
+
+
+def test_cli_help_refers_only_to_the_repository():
+    texts = list(_help_texts(build_parser()))
+    assert len(texts) > 40
+    assert not [t for t in texts if OUTSIDE.search(t)]
