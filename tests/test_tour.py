@@ -1,0 +1,22 @@
+"""The tour notebook (docs/tour.md, jupytext Markdown) executes from top to bottom."""
+
+import pathlib
+
+import jupytext
+import nbclient
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def test_tour_notebook_executes(tmp_path):
+    notebook = jupytext.read(ROOT / "docs" / "tour.md")
+    assert sum(c.cell_type == "code" for c in notebook.cells) >= 6
+    nbclient.NotebookClient(notebook, timeout=600, kernel_name="python3",
+                            resources={"metadata": {"path": str(tmp_path)}}).execute()
+    outputs = [o for c in notebook.cells if c.cell_type == "code" for o in c.outputs]
+    text = "".join(o.get("text", "") for o in outputs)
+    images = [o for o in outputs if "image/png" in o.get("data", {})]
+    assert len(images) >= 3  # the attitude figure, python-control's plot, the overlay
+    assert "fastest closed-loop pole" in text
+    table = text[text.index("scenario  controller"):]
+    assert "tsm" in table and "lqr" in table
