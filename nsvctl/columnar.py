@@ -52,6 +52,16 @@ def _groups(response):
             yield group, list(labels), np.asarray(data).reshape(len(labels), -1)
 
 
+def _arrow(values):
+    """A zero-copy Arrow array of a 1-D numpy array (`pyarrow.array` would import pandas
+    first, a quarter of a second per process)."""
+    import pyarrow as pa
+
+    values = np.ascontiguousarray(values)
+    return pa.Array.from_buffers(pa.from_numpy_dtype(values.dtype), values.size,
+                                 [None, pa.py_buffer(values)])
+
+
 def write_response(path, response, *, extra=None, units=None, metadata=None):
     """Write a single-trace response (and extra columns) as a Parquet file.
 
@@ -91,7 +101,7 @@ def write_response(path, response, *, extra=None, units=None, metadata=None):
     schema = pa.schema(fields, metadata={
         "title": response.title or "", "sysname": response.sysname or "",
         "metadata": json.dumps(metadata or {})})
-    table = pa.Table.from_arrays([pa.array(c[2]) for c in columns], schema=schema)
+    table = pa.Table.from_arrays([_arrow(c[2]) for c in columns], schema=schema)
     pq.write_table(table, path, compression="zstd", compression_level=1,
                    use_dictionary=False, write_statistics=False,
                    column_encoding="BYTE_STREAM_SPLIT")
