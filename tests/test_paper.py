@@ -60,7 +60,7 @@ def test_halving_dt_changes_the_metrics_by_less_than_10_percent(tuned, tuned_hal
 
 
 def test_measured_delta_reading_falls_into_a_saturated_limit_cycle():
-    # paper note 2: with Δω = ω - v_ω the auxiliary state feeds the tracking error back
+    # docs/reading.md item 2: with Δω = ω - v_ω the auxiliary state feeds the tracking error back
     res = run_scenario(Scenario(T=12.0), "tuned", nsvctl.CascadeOptions(delta="measured"))
     assert res.metrics["m_ctrl_sat_fraction"] > 0.5
     assert res.metrics["alpha_max_deg"] > 1.0

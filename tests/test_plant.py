@@ -1,4 +1,4 @@
-"""The NSV plant of nsv_model.md: formulas, check values, uncertainty."""
+"""The NSV plant of docs/model.md: formulas, check values, uncertainty."""
 
 import numpy as np
 import pytest
@@ -15,7 +15,7 @@ def test_atmosphere_and_gravity_check_values():
 
 def test_lift_trim_close_to_the_paper_alpha0():
     # F_s1 = 0 at β = μ = 0 when L = m g: α = m g / (q̄ S C_Lα).  With the pinned linear fit
-    # this is 616 886 N / (1.9257e7 N · 0.8179) = 2.24°; nsv_model.md quotes "≈ 2.6°", which
+    # this is 616 886 N / (1.9257e7 N · 0.8179) = 2.24°; the winged-cone sources quote "≈ 2.6°", which
     # the linear fit does not give (docs/decisions.md).  Either way it is near α0 = 2°.
     c = nsvctl.Vehicle().constants()
     alpha = c.m * c.g / (c.qS * c.CLa)

@@ -27,7 +27,7 @@ def test_trim_is_an_equilibrium_at_the_requested_attitude(vehicle, attitude_deg)
     assert np.max(np.abs(_xdot(point))) < 1e-9
     assert point.residual < 1e-9
     np.testing.assert_allclose(point.state[:3], [alpha, beta, mu], atol=1e-12)
-    # The trim is unique: ω = -G_s⁻¹ F_s and M = -J F_f(ω) (nsv_model.md).
+    # The trim is unique: ω = -G_s⁻¹ F_s and M = -J F_f(ω) (docs/model.md).
     c = vehicle.constants()
     omega = -np.linalg.solve(nsvctl.slow_gain(point.state[:3]),
                              nsvctl.slow_drift(point.state[:3], c))
