@@ -441,8 +441,10 @@ class BoundsReport:
             if s["block"] not in blocks:
                 blocks.append(s["block"])
         ncols = max(len(blocks) for blocks in layout.values())
-        fig, axes = figure_axes(ax, (len(layout), ncols), (4.2 * ncols, 3.4 * len(layout)),
-                                dict(bottom=0.1, top=0.88, hspace=0.5, wspace=0.3))
+        height = 3.4 * len(layout)  # margins in inches: 0.5 below, 0.65 above the panels
+        fig, axes = figure_axes(ax, (len(layout), ncols), (4.2 * ncols, height),
+                                dict(bottom=0.5 / height, top=1 - 0.65 / height, hspace=0.5,
+                                     wspace=0.3))
         positive = [s["V_band"] for s in self.series if s["V_band"] > 0]
         floor = 1e-3 * min(positive) if positive else 1e-30
         for r, (loop, blocks) in enumerate(layout.items()):
