@@ -222,11 +222,12 @@ class ScenarioResult:
         series = os.path.join(folder, "timeseries.parquet")
         columns = (list(self.response.output_labels) + list(self.response.input_labels)
                    + list(self.response.state_labels or []) + list(TRUTH_NAMES))
+        info = self.metadata()
         write_response(series, self.response, extra=dict(zip(TRUTH_NAMES, self.D_true)),
-                       units={n: si_unit(n) for n in columns}, metadata=self.metadata())
+                       units={n: si_unit(n) for n in columns}, metadata=info)
         meta = os.path.join(folder, "metrics.json")
         with open(meta, "w") as fh:
-            json.dump(self.metadata(), fh, indent=2)
+            json.dump(info, fh, indent=2)
         paths = [series, meta]
         if csv:
             header, data = self.table()

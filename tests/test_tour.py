@@ -1,6 +1,8 @@
 """The tour notebook (docs/tour.md, jupytext Markdown) executes from top to bottom."""
 
+import json
 import pathlib
+import sys
 
 import jupytext
 import nbclient
@@ -8,10 +10,17 @@ import nbclient
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-def test_tour_notebook_executes(tmp_path):
+def test_tour_notebook_executes(tmp_path, monkeypatch):
+    # A kernel of this very interpreter, whatever other "python3" kernels the machine has.
+    spec = tmp_path / "jupyter" / "kernels" / "nsvctl-tests"
+    spec.mkdir(parents=True)
+    (spec / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "nsvctl tests", "language": "python"}))
+    monkeypatch.setenv("JUPYTER_PATH", str(tmp_path / "jupyter"))
     notebook = jupytext.read(ROOT / "docs" / "tour.md")
     assert sum(c.cell_type == "code" for c in notebook.cells) >= 6
-    nbclient.NotebookClient(notebook, timeout=600, kernel_name="python3",
+    nbclient.NotebookClient(notebook, timeout=600, kernel_name="nsvctl-tests",
                             resources={"metadata": {"path": str(tmp_path)}}).execute()
     outputs = [o for c in notebook.cells if c.cell_type == "code" for o in c.outputs]
     text = "".join(o.get("text", "") for o in outputs)
