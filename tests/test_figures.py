@@ -18,12 +18,14 @@ from nsvctl.study import run_scenario
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 # Imports every nsvctl module and makes every figure of the package, then
-# reports the backend, pyplot's open figures and the rcParams that changed.
+# reports the backend, pyplot's open figures, the rcParams that changed and
+# whether other global state (python-control, warnings, numpy) stayed the same.
 _EVERY_FIGURE = textwrap.dedent("""
-    import importlib, pkgutil, sys, tempfile
-    import matplotlib
+    import importlib, pkgutil, sys, tempfile, warnings
+    import numpy, control, matplotlib
     before_backend = matplotlib.get_backend()
     before_rc = dict(matplotlib.rcParams)
+    before_other = (dict(control.config.defaults), list(warnings.filters), numpy.geterr())
     import nsvctl, nsvctl.analysis
     for pkg in (nsvctl, nsvctl.analysis):
         for info in pkgutil.iter_modules(pkg.__path__):
@@ -50,7 +52,10 @@ _EVERY_FIGURE = textwrap.dedent("""
     import matplotlib.pyplot as plt
     changed = sorted(k for k, v in matplotlib.rcParams.items()
                      if str(v) != str(before_rc.get(k)))
-    print(before_backend, matplotlib.get_backend(), len(plt.get_fignums()), changed, sep="|")
+    same = before_other == (dict(control.config.defaults), list(warnings.filters),
+                            numpy.geterr())
+    print(before_backend, matplotlib.get_backend(), len(plt.get_fignums()), changed, same,
+          sep="|")
 """)
 
 
@@ -59,10 +64,11 @@ def test_importing_and_plotting_leave_the_backend_and_pyplot_alone(backend):
     env = {**__import__("os").environ, "MPLBACKEND": backend}
     out = subprocess.run([sys.executable, "-c", _EVERY_FIGURE], capture_output=True, text=True,
                          env=env, cwd=ROOT, check=True).stdout.strip().splitlines()[-1]
-    before, after, open_figures, changed = out.split("|")
+    before, after, open_figures, changed, same = out.split("|")
     assert before == after == backend
     assert open_figures == "0"  # nothing went through pyplot
-    assert changed == "[]"
+    assert changed == "[]"  # matplotlib.rcParams
+    assert same == "True"  # python-control's defaults, warning filters, numpy error state
 
 
 @pytest.fixture(scope="module")
