@@ -3,7 +3,7 @@
 Prints the linear models and the LQR designs the baselines rest on, runs
 :func:`nsvctl.analysis.compare.compare` on the five scenarios of
 :func:`nsvctl.analysis.compare.comparison_scenarios`, prints the table and writes
-``comparison.csv``, ``comparison.md`` and one overlay figure per scenario
+``comparison.csv``, ``comparison.json``, ``comparison.md`` and one overlay figure per scenario
 (what ``nsvctl compare`` does, plus the design printout).
 
 Run: ``python examples/compare_tsm_lqr.py [--T 30] [--t-skip 5] [--out compare-out]``.

@@ -137,7 +137,7 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
 
 def add_cli(subparsers):
     """``nsvctl paper``: run the §5 scenario with its figures."""
-    p = subparsers.add_parser("paper", help="run the paper's §5 scenario and write Figures 1-2")
+    p = subparsers.add_parser("paper", help="run the paper's §5 scenario and write its Figures 1-3")
     p.add_argument("--out", default="nsvctl-paper", help="output folder (default: %(default)s)")
     p.add_argument("--gains", nargs="+", default=["tuned", "paper"], choices=sorted(GAIN_SETS),
                    help="gain sets to run (default: %(default)s)")
