@@ -118,7 +118,7 @@ def moment_figure(source, *, ax=None, moment_limits=None, title=None):
     """
     response, limits, label = _response(source)
     upper, lower = (moment_limits or limits).arrays(3)
-    fig, axes = figure_axes(ax, (3, 1), (7, 5.6), sharex=True)
+    fig, axes = figure_axes(ax, (3, 1), (7, 5.6), dict(bottom=0.15, top=0.94), sharex=True)
     _pairs(axes, response, (_MOMENTS,), (1e-6,),
            dict(color=COLORS[1], linestyle="--", linewidth=0.8, label="command $v_M$"),
            dict(color=COLORS[0], linewidth=0.9, label="applied moment"))
