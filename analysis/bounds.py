@@ -44,12 +44,16 @@ import os
 import numpy as np
 
 from nsvctl.blocks import signal_names
+from nsvctl.cli_options import add_figure_options
 from nsvctl.loops import ATTITUDE, RATES
 from nsvctl.params import DELTA_READINGS, GAIN_SETS, CascadeOptions, LoopGains, cascade_gains
 from nsvctl.plant import MOMENT_NAMES, Vehicle, fast_gain, slow_gain
 from nsvctl.blocks import model_function
-from nsvctl.scenario import Scenario, response_signals, disturbance_signals
+from nsvctl.scenario import Scenario, disturbance_signals
+from nsvctl.signals import signals
+from nsvctl.plotting import COLORS, figure_axes, label_panels, save_figure
 from nsvctl.study import ENGINES, ScenarioResult, simulate_cascade
+from nsvctl.tables import write_table
 from nsvctl.cli import add_time_options, option_type
 from nsvctl.validate import check_finite, check_nonnegative, check_output_folder
 
@@ -164,8 +168,8 @@ def cascade_signals(response, gains=None, options=None, vehicle=None):
     if not isinstance(vehicle, Vehicle):
         raise ValueError(f"vehicle={vehicle!r}: must be a Vehicle")
     t = np.asarray(response.time, dtype=float)
-    sig = lambda base: response_signals(response, signal_names(base, 3))  # noqa: E731
-    Omega, omega = response_signals(response, ATTITUDE), response_signals(response, RATES)
+    sig = lambda base: signals(response, *signal_names(base, 3))  # noqa: E731
+    Omega, omega = signals(response, *ATTITUDE), signals(response, *RATES)
     D = disturbance_signals(response, vehicle)
     D_s, D_f = D[:3], D[3:]
     G_s = np.array([slow_gain(Omega[:, k]) for k in range(t.size)])
@@ -179,7 +183,7 @@ def cascade_signals(response, gains=None, options=None, vehicle=None):
         slow_deficit = omega_c - v_omega
         slow_extra = filt["s"] + np.einsum("kij,jk->ik", G_s, omega - omega_c)
         slow_terms = "D̂_raw - D̂ + G_s(ω - sat(v_ω))"
-    M_c = response_signals(response, list(MOMENT_NAMES))
+    M_c = signals(response, *MOMENT_NAMES)
     slow = LoopSignals("slow", gains.slow, t, sig("z_s") - Omega,
                        sig("xi_s"), sig("s_s"),
                        D_s, slow_deficit, G_s, slow_extra, slow_terms)
@@ -220,7 +224,7 @@ def tsm_loop_signals(response, gains, F, G, n, *, plant_F=None, plant_G=None, na
     plant_F = F if plant_F is None else plant_F
     plant_G = G if plant_G is None else plant_G
     t = np.asarray(response.time, dtype=float)
-    sig = lambda base: response_signals(response, signal_names(base, n))  # noqa: E731
+    sig = lambda base: signals(response, *signal_names(base, n))  # noqa: E731
     x, u, v = (sig(b) for b in ("x", "u", "v"))
     models = [model_function(label, f, shape).py for label, f, shape in
               (("F", F, (n,)), ("G", G, (n, n)), ("plant_F", plant_F, (n,)),
@@ -255,7 +259,7 @@ def _assumption(block, sig):
     """(holds (n, N) bool, measure (n, N), text) of a block's condition along the run."""
     n = sig.n
     if block == "observer":
-        lam = sig.gains.observer.vector("lam", n)
+        lam = sig.gains.observer.vector("Lambda", n)
         ratio = np.abs(sig.D) / lam[:, None]
         return ratio < 1.0, ratio, "max|D_i|/λ_i"
     if block == "auxiliary":
@@ -405,9 +409,9 @@ class BoundsReport:
     def _panel(self, ax, loop, block, floor):
         shown = [s for s in self.series if (s["loop"], s["block"]) == (loop, block)
                  and (s["channel"] != "all" or block.startswith("whole"))]
-        for color, s in zip(("C0", "C1", "C2", "C3", "C4", "C5"), shown):
+        for color, s in zip(COLORS, shown):
             faint = 1.0 if s["held"] else 0.35
-            label = f"ch {s['channel']}" + ("" if s["held"] else " (assumption failed)")
+            label = f"channel {s['channel']}" + ("" if s["held"] else " (assumption failed)")
             ax.semilogy(s["time"], np.maximum(s["V"], floor), color=color, alpha=faint, lw=1.0,
                         label=label)
             ax.semilogy(s["time"], np.maximum(s["envelope"], floor), color=color, alpha=faint,
@@ -417,51 +421,55 @@ class BoundsReport:
             if np.isfinite(s["t_bound"]) and s["t_bound"] <= s["time"][-1]:
                 ax.axvline(s["t_bound"], color=color, alpha=0.5 * faint, lw=0.8)
         ax.set_title(f"{loop} loop: {block}", fontsize=9)
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("V")
+        ax.set_xlabel("$t$ (s)")
+        ax.set_ylabel("$V$")
         ax.set_ylim(bottom=floor)
+        ax.grid(alpha=0.3, lw=0.5)
         ax.legend(fontsize=7, loc="upper right")
 
-    def plot(self, path=None, dpi=110):
+    def plot(self, path=None, dpi=110, *, ax=None):
         """V(t) (solid) against the Lemma-1 envelope (dashed) and the band (dotted), log scale.
 
-        One panel per loop and block (the channels, plus the whole loop (26)).
-        Channels whose assumptions failed are drawn faint and marked in the
-        legend.
+        One panel per loop and block (the channels, plus the whole loop (26)),
+        lettered (a), (b), ...; the bound t_s of each channel is a vertical
+        line.  Channels whose assumptions failed are drawn faint and marked in
+        the legend.
 
         Parameters
         ----------
         path : str, optional
-            Write a PNG there.
+            Also write the figure there (the format follows the extension).
         dpi : int
-            Resolution of the PNG.
+            Resolution of a PNG.
+        ax : array_like of matplotlib.axes.Axes, optional
+            Draw there (loops × the largest number of blocks of a loop)
+            instead of a new figure.
 
         Returns
         -------
         matplotlib.figure.Figure
         """
-        import matplotlib
-        if path is not None:
-            matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
         layout = {}
         for s in self.series:
             blocks = layout.setdefault(s["loop"], [])
             if s["block"] not in blocks:
                 blocks.append(s["block"])
         ncols = max(len(blocks) for blocks in layout.values())
-        fig, axes = plt.subplots(len(layout), ncols, figsize=(4.2 * ncols, 3.4 * len(layout)),
-                                 squeeze=False)
+        height = 3.4 * len(layout)  # margins in inches: 0.5 below, 0.65 above the panels
+        fig, axes = figure_axes(ax, (len(layout), ncols), (4.2 * ncols, height),
+                                dict(bottom=0.5 / height, top=1 - 0.65 / height, hspace=0.5,
+                                     wspace=0.3))
         positive = [s["V_band"] for s in self.series if s["V_band"] > 0]
         floor = 1e-3 * min(positive) if positive else 1e-30
         for r, (loop, blocks) in enumerate(layout.items()):
             for j, block in enumerate(blocks):
                 self._panel(axes[r][j], loop, block, floor)
-            for ax in axes[r][len(blocks):]:
-                ax.set_visible(False)
-        fig.suptitle("V(t) (solid), Lemma-1 envelope (dashed), fixed-step band (dotted), "
-                     "bound t_s (vertical)", fontsize=9)
-        fig.tight_layout()
+            for a in axes[r][len(blocks):]:
+                a.set_visible(False)
+        label_panels([a for a in axes.reshape(-1) if a.get_visible()])
+        if ax is None:
+            fig.suptitle("$V(t)$ (solid), Lemma-1 envelope (dashed), fixed-step band (dotted), "
+                         "bound $t_s$ (vertical)", fontsize=9)
         if path is not None:
             fig.savefig(path, dpi=dpi)
         return fig
@@ -558,8 +566,7 @@ def _cli(args):
     scenario = Scenario(T=args.T, dt=args.dt)
     if args.t0 != "auto" and not 0.0 <= args.t0 <= args.T:
         raise ValueError(f"--t0={args.t0!r}: must lie in the run [0, T={args.T!r}] s")
-    if args.plot:
-        check_output_folder("--plot", os.path.dirname(args.plot) or ".")
+    check_output_folder("--out", args.out)
     response = simulate_observer_transient(scenario, args.gains, options, args.sigma0,
                                            engine=args.engine)
     t0 = None if args.t0 == "auto" else args.t0
@@ -568,9 +575,14 @@ def _cli(args):
           f"phi = {args.phi:g}, tau_d = {args.tau_d:g} s, T = {args.T:g} s, dt = {args.dt:g} s, "
           f"σ(0) = {tuple(args.sigma0)} (deg, deg/s)")
     print(report.to_markdown() if args.markdown else report.to_text())
-    if args.plot:
-        report.plot(args.plot)
-        print(f"wrote {args.plot}")
+    os.makedirs(args.out, exist_ok=True)
+    stem = os.path.join(args.out, "bounds")
+    write_table(report.rows, stem)
+    with open(f"{stem}.md", "w") as fh:
+        fh.write(report.to_markdown() + "\n")
+    if not args.no_figures:
+        save_figure(report.plot(), stem, args.formats)
+    print(f"wrote {os.path.abspath(args.out)}")
     return 1 if report.violations else 0
 
 
@@ -580,7 +592,11 @@ def add_cli(subparsers):
         "bounds", help="check the finite-time bounds of Lemma 1 on the §5 scenario",
         description="Simulate the §5 cascade with both observers started off their surface "
         "and check, per block and channel, V(t) against the Lemma-1 bound (nsvctl.analysis.bounds).")
-    p.add_argument("--gains", default="tuned", choices=sorted(GAIN_SETS))
+    p.add_argument("--out", default="nsvctl-bounds",
+                   help="output folder: bounds.csv, .json, .md and the figure "
+                   "(default: %(default)s)")
+    p.add_argument("--gains", default="tuned", choices=sorted(GAIN_SETS),
+                   help="gain set (default: %(default)s)")
     p.add_argument("--delta", default="saturation", choices=DELTA_READINGS,
                    help="Δω reading of (31); (23) is exact only with 'measured' (default: %(default)s)")
     p.add_argument("--phi", type=option_type(check_nonnegative), default=0.0,
@@ -597,6 +613,6 @@ def add_cli(subparsers):
     p.add_argument("--engine", default="auto", choices=ENGINES,
                    help="'compiled' or 'auto' (one compiled right-hand side; default: %(default)s) or 'blocks' (python-control)")
     p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
-    p.add_argument("--plot", metavar="PNG", help="write the plot of V(t) against the envelopes")
+    add_figure_options(p)
     p.set_defaults(func=_cli)
     return p

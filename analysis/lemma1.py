@@ -252,7 +252,7 @@ def observer_constants(gains, n):
     -------
     BlockConstants
     """
-    return _quadratic_block(gains, ObserverGains, "k", "tau", n, "observer", "sigma",
+    return _quadratic_block(gains, ObserverGains, "K", "Gamma", n, "observer", "sigma",
                             "V_o = σᵀσ/2 (13)", "λ_i > |D_i| (Assumption 2)")
 
 
@@ -279,7 +279,7 @@ def auxiliary_constants(gains, n):
     -------
     BlockConstants
     """
-    return _quadratic_block(gains, AuxiliaryGains, "m", "w", n, "auxiliary", "xi",
+    return _quadratic_block(gains, AuxiliaryGains, "M", "W", n, "auxiliary", "xi",
                             "V_a = ξᵀξ/2 (17)",
                             "|g_i·Δu| ≤ θ_i‖g_i‖₂ (implied by ‖Δu‖₂ ≤ θ, Assumption 3)")
 
@@ -323,7 +323,7 @@ def sliding_constants(gains, n):
     -------
     BlockConstants
     """
-    return _quadratic_block(gains, LawGains, "b", "l", n, "sliding", "s", "V_c = sᵀs/2 (24)",
+    return _quadratic_block(gains, LawGains, "B", "L", n, "sliding", "s", "V_c = sᵀs/2 (24)",
                             "(23) exact: unfiltered D̂ and Δu = u - v (22)-(23)")
 
 

@@ -14,10 +14,11 @@ For each it prints the Markdown table of ``nsvctl.analysis.bounds.check_bounds``
 writes the plot of V(t) against the envelopes::
 
     python examples/bounds_study.py --out docs/img          # the figures of docs/bounds.md
-    python examples/bounds_study.py --T 1.0 --engine fast   # quick, compiled engine
+    python examples/bounds_study.py --T 1.0                 # quick
 
-The first run of ``--engine fast`` compiles the engine (tens of seconds, then
-cached on disk); ``blocks`` costs about 3 ms per step.
+The §5 loops run compiled (the first run compiles them, tens of seconds, then
+they are cached on disk); ``--engine blocks`` runs python-control's evaluation,
+a few ms per step.
 """
 
 import argparse
@@ -40,7 +41,7 @@ LIMITS = nsvctl.SaturationLimits((3.0, 2.0, 2.0), (-3.0, -2.0, -2.0))
 
 def generic_loop_report(T, dt=1e-3):
     """Simulate the 3-state loop from x(0) = (0.8, -0.4, 0.3), σ(0) = ±0.3, and check it."""
-    loop = nsvctl.tsm_loop(F, G, 3, GAINS, LIMITS, plant_F=PLANT_F, phi=0.0, tau_d=0.0)
+    loop = nsvctl.tsm_loop(3, F, G, GAINS, LIMITS, plant_F=PLANT_F, phi=0.0, tau_d=0.0)
     t = nsvctl.time_grid(T, dt)
     yd = np.vstack([0.5 * np.sin(t), np.zeros_like(t), 0.3 * np.cos(0.5 * t)])
     dyd = np.vstack([0.5 * np.cos(t), np.zeros_like(t), -0.15 * np.sin(0.5 * t)])
@@ -56,7 +57,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="bounds-study", help="folder for the PNGs")
     parser.add_argument("--T", type=float, default=3.0, help="horizon (s)")
-    parser.add_argument("--engine", default="fast", choices=bounds.ENGINES)
+    parser.add_argument("--engine", default="auto", choices=bounds.ENGINES)
     args = parser.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     scenario = Scenario(T=args.T)

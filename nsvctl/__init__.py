@@ -12,5 +12,6 @@ from .library import (gain, state_feedback, integrator, summing_junction, first_
                       second_order_actuator, noise_source, sinusoid_source)
 from .loops import tsm_loop, nsv_cascade, tsm_controller_blocks, initial_state
 from .simulate import simulate, SimulationDiverged, FixedStepRK4, FixedStepEuler, time_grid
+from .signals import signals, list_signals, select
 
 __version__ = "0.2.0"

@@ -247,7 +247,7 @@ def saturation(n, limits, *, inputs="v", outputs="u", name="saturation"):
 
 
 def _gain_params(gains, names, n):
-    return {key: gains.vector(field, n) for key, field in names}
+    return {name: gains.vector(name, n) for name in names}
 
 
 def tsm_observer(n, F, G, gains, *, phi=DEFAULT_PHI, inputs=None, outputs=None,
@@ -287,7 +287,7 @@ def tsm_observer(n, F, G, gains, *, phi=DEFAULT_PHI, inputs=None, outputs=None,
     models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
     input_names, _ = _signals("inputs", inputs, [("x", "x"), ("u", "u")], n)
     output_names, groups = _signals("outputs", outputs, [("Dhat", "Dhat"), ("z", "z")], n)
-    params = {**_gain_params(gains, (("K", "k"), ("Lambda", "lam"), ("Gamma", "tau")), n),
+    params = {**_gain_params(gains, ("K", "Lambda", "Gamma"), n),
               "p": gains.p, "q": gains.q, "phi": phi}
     i_p = 3 * n
 
@@ -358,7 +358,7 @@ def auxiliary_system(n, G, gains, *, phi=DEFAULT_PHI, delta="saturation", limits
     groups = [("x", "x"), ("v", "v")] + ([("u", "u")] if delta == "measured" else [])
     input_names, _ = _signals("inputs", inputs, groups, n)
     output_names, named = _signals("outputs", outputs, [("xi", "xi"), ("damping", "damping")], n)
-    params = {**_gain_params(gains, (("M", "m"), ("W", "w"), ("theta", "theta")), n),
+    params = {**_gain_params(gains, ("M", "W", "theta"), n),
               "p": gains.p, "q": gains.q, "phi": phi}
     if delta == "saturation":
         if not isinstance(limits, SaturationLimits):
@@ -424,7 +424,7 @@ def tsm_law(n, F, G, law_gains, *, inputs=None, outputs=None, name="tsm_law"):
         ("x", "x"), ("z", "z"), ("Dhat", "Dhat"), ("xi", "xi"), ("damping", "damping"),
         ("yd", "yd"), ("dyd", "dyd")], n)
     output_names, _ = _signals("outputs", outputs, [("v", "v"), ("s", "s")], n)
-    params = {**_gain_params(law_gains, (("B", "b"), ("L", "l")), n),
+    params = {**_gain_params(law_gains, ("B", "L"), n),
               "p": law_gains.p, "q": law_gains.q}
 
     def make(F, G, jit):

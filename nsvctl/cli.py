@@ -12,10 +12,12 @@ runs.
 """
 
 import argparse
+import logging
 import importlib
 import re
 import sys
 
+from . import __version__
 from .validate import InvalidValue, check_nonnegative, check_positive
 
 __all__ = ["COMMAND_MODULES", "build_parser", "main", "option_type", "add_time_options",
@@ -109,6 +111,7 @@ def build_parser():
     parser = _Parser(
         prog="nsvctl", description="TSM disturbance-observer attitude control of a near-space "
         "vehicle (Chen, Ren, Wu, Jiang): paper scenario and analyses.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for module in COMMAND_MODULES:
         importlib.import_module(module).add_cli(sub)
@@ -135,6 +138,7 @@ def main(argv=None):
         print(f"nsvctl {args.command}: error: unrecognized arguments: {' '.join(unknown)} "
               f"(see nsvctl {args.command} --help)", file=sys.stderr)
         return USAGE_ERROR
+    notes, level = _notes(args.command)
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
@@ -143,6 +147,23 @@ def main(argv=None):
     except (ValueError, OSError) as exc:
         print(f"nsvctl {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return USAGE_ERROR
+    finally:
+        logging.getLogger("nsvctl").removeHandler(notes)
+        logging.getLogger("nsvctl").setLevel(level)
+
+
+def _notes(command):
+    """Show nsvctl's informational log lines (the first compilation of a loop) on stderr
+    while the command runs; returns the handler and the logger's level to restore."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"nsvctl {command}: %(message)s"))
+    handler.setLevel(logging.INFO)
+    logger = logging.getLogger("nsvctl")
+    level = logger.level
+    logger.addHandler(handler)
+    if logger.getEffectiveLevel() > logging.INFO:
+        logger.setLevel(logging.INFO)
+    return handler, level
 
 
 if __name__ == "__main__":

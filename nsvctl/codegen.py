@@ -372,12 +372,16 @@ class CompiledLoop:
                   "parallel": self.module.run_cases_parallel}[kind]
         if runner.signatures:
             return 0.0
+        cache = Path(runner.stats.cache_path)
+        if not list(cache.glob(f"{self.path.stem}.{runner.py_func.__name__}-*.nbi")):
+            log.info("compiling loop %r for the first time (about %d s; cached after that in "
+                     "%s)", self.system.name, 5 + 1.2 * len(self.flat.leaves), cache_dir())
         start = time.perf_counter()
         integrate.warm_up(self, kind)
         spent = time.perf_counter() - start
         self.compile_seconds += spent
         if spent > 1.0:
-            log.info("compiled loop %s (%s runner) in %.1f s", self.system.name, kind, spent)
+            log.info("compiled loop %r (%s runs) in %.1f s", self.system.name, kind, spent)
         return spent
 
 

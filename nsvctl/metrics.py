@@ -162,14 +162,14 @@ def response_metrics(response, moment_limits, t_skip=5.0, observer=True, extra=N
     dict
         :data:`KEYS` (or :data:`TRACKING_KEYS`) to floats (``finite`` a bool).
     """
-    from .scenario import response_signals
+    from .signals import signals
     if not response.time[-1] >= t_skip:
         raise ValueError(f"t_skip={t_skip!r}: leaves no samples (the run ends at "
                          f"t = {response.time[-1]:g} s)")
     names = TRACKING_SIGNALS + (OBSERVER_SIGNALS if observer else ())
     extra = extra or {}
     stored = [n for n in names if n not in extra]
-    found = dict(zip(stored, response_signals(response, stored)))
+    found = dict(zip(stored, signals(response, *stored)))
     W = np.ascontiguousarray(np.array([found[n] if n in found else extra[n] for n in names]).T)
     acc = new_accumulators(1)
     _accumulate_series(acc[0], np.asarray(response.time, dtype=float), W,

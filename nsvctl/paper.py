@@ -6,12 +6,15 @@
 import os
 
 from .cli import add_time_options
-from .jsonio import write_json
 from .params import CascadeOptions, GAIN_SETS, DELTA_READINGS
 from .scenario import Scenario
 from .simulate import SimulationDiverged
 from .study import run_scenario, scenario_system, ENGINES
 from .validate import check_choice, check_nonnegative, check_output_folder, check_positive
+from .cli_options import add_figure_options, add_progress_option, show_progress
+from .plotting import check_formats
+from .progress import progress_bar
+from .tables import write_table
 
 __all__ = ["run_paper", "metrics_table", "stored_bytes", "MEMORY_LIMIT_BYTES", "add_cli"]
 
@@ -69,13 +72,16 @@ def stored_bytes(scenario, runs=1):
 
 def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READINGS,
               scenario=None, options=None, engine=None, figures=True, progress=False,
-              verbose=True, t_skip=5.0, memory_limit=MEMORY_LIMIT_BYTES):
+              verbose=True, t_skip=5.0, memory_limit=MEMORY_LIMIT_BYTES, *, formats=("png",),
+              csv=False):
     """Run the §5 scenario for every (gain set, Δ reading) and write its files.
 
-    Each configuration gets a folder ``{out}/{gains}-{delta}/`` with
-    ``timeseries.csv`` (units in the header), ``metrics.json`` and the two
-    figures ``figure1_attitude.png``, ``figure2_moments.png``; ``{out}`` gets
-    ``metrics.md`` and ``metrics.json`` with the table of all runs.
+    Each configuration gets a folder ``{out}/{gains}-{delta}/`` with what
+    :meth:`nsvctl.study.ScenarioResult.save` writes (``timeseries.parquet``,
+    ``metrics.json``, the figures ``figure1_attitude``, ``figure2_moments``,
+    ``figure3_disturbance`` and, on request, ``timeseries.csv``); ``{out}``
+    gets the table of all runs as ``metrics.md``, ``metrics.csv`` and
+    ``metrics.json`` (one row per configuration).
 
     Parameters
     ----------
@@ -89,11 +95,17 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
         Default: the paper's §5 case (30 s, dt = 1e-3 s, Euler).
     options : CascadeOptions, optional
         Base options (the Δ reading is overridden per run).  The ``"paper"``
-        gain set always runs with exact sign (phi = 0), see ``docs/decisions.md``.
+        gain set always runs with exact sign (phi = 0), the paper's own
+        sign() (``docs/reading.md``).
     engine : str, optional
         Simulation engine (default: that of :func:`nsvctl.study.run_scenario`).
     figures, progress, verbose : bool
-        Write PNGs; show progress bars; print the table.
+        Write the figures; show a progress bar over the configurations;
+        print the table.
+    formats : sequence of {"png", "pdf", "svg"}
+        Figure formats.
+    csv : bool
+        Also write ``timeseries.csv`` per configuration.
     t_skip : float
         Metrics "after the transient" use t >= t_skip (s); must be < T.
     memory_limit : int
@@ -128,28 +140,33 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
                          f"{memory_limit / 2**30:.3g} GiB: shorten T or enlarge dt")
     for folder in [out] + [os.path.join(out, f"{g}-{d}") for g in gains for d in deltas]:
         check_output_folder("out", folder)
+    if figures:
+        check_formats(formats)
     kwargs = {} if engine is None else {"engine": engine}
     results, rows = [], []
+    bar = progress_bar(len(gains) * len(deltas), progress, "paper", "run")
     for g in gains:
         for d in deltas:
             opts = base.replace(delta=d, **({"phi": 0.0} if g == "paper" else {}))
             label = f"{g}-{d}"
             try:
-                res = run_scenario(scenario, g, opts, progress=progress, t_skip=t_skip,
-                                   **kwargs)
+                res = run_scenario(scenario, g, opts, t_skip=t_skip, **kwargs)
             except SimulationDiverged as exc:
                 rows.append((label, None, float("nan"), f"diverged at t = {exc.t:.3f} s"))
                 if verbose:
                     print(f"{label}: {exc}")
-                continue
-            res.save(os.path.join(out, label), figures=figures)
-            results.append(res)
-            rows.append((label, res.metrics, res.wall_time, ""))
+            else:
+                res.save(os.path.join(out, label), figures=figures, csv=csv, formats=formats)
+                results.append(res)
+                rows.append((label, res.metrics, res.wall_time, ""))
+            bar.update(1)
+    bar.close()
     table = metrics_table(rows)
     with open(os.path.join(out, "metrics.md"), "w") as fh:
         fh.write(f"Scenario: T = {scenario.T} s, dt = {scenario.dt} s, {scenario.method}; "
                  f"metrics after {t_skip:g} s.\n\n{table}\n")
-    write_json(os.path.join(out, "metrics.json"), {label: m for label, m, _, _ in rows})
+    write_table([{"configuration": label, "wall_s": wall, "note": note, **(m or {})}
+                 for label, m, wall, note in rows], os.path.join(out, "metrics"))
     if verbose:
         print(table)
         print(f"\nwrote {os.path.abspath(out)}")
@@ -158,22 +175,28 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
 
 def add_cli(subparsers):
     """``nsvctl paper``: run the §5 scenario with its figures."""
-    p = subparsers.add_parser("paper", help="run the paper's §5 scenario and write Figures 1-2")
+    p = subparsers.add_parser("paper", help="run the paper's §5 scenario and write its Figures 1-3")
     p.add_argument("--out", default="nsvctl-paper", help="output folder (default: %(default)s)")
-    p.add_argument("--gains", nargs="+", default=["tuned", "paper"], choices=sorted(GAIN_SETS))
+    p.add_argument("--gains", nargs="+", default=["tuned", "paper"], choices=sorted(GAIN_SETS),
+                   help="gain sets to run (default: %(default)s)")
     p.add_argument("--delta", nargs="+", default=list(DELTA_READINGS), choices=DELTA_READINGS,
-                   help="Δ readings of the auxiliary system (docs/decisions.md)")
+                   help="readings of Δ in the auxiliary system, docs/reading.md "
+                   "(default: %(default)s)")
     add_time_options(p, Scenario().T, Scenario().dt, t_skip=5.0)
-    p.add_argument("--method", default=Scenario().method, choices=["euler", "rk4"])
+    p.add_argument("--method", default=Scenario().method, choices=["euler", "rk4"],
+                   help="fixed-step integrator (default: %(default)s)")
     p.add_argument("--engine", default=None, choices=ENGINES,
-                   help="simulation engine (default: fast if available)")
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--progress", action="store_true", help="show progress bars")
+                   help="simulation engine (default: fast)")
+    add_figure_options(p)
+    p.add_argument("--csv", action="store_true",
+                   help="also write timeseries.csv per configuration (for spreadsheets)")
+    add_progress_option(p)
     p.set_defaults(func=_main)
 
 
 def _main(args):
     scenario = Scenario(dt=args.dt, T=args.T, method=args.method)
     run_paper(args.out, args.gains, args.delta, scenario, engine=args.engine,
-              figures=not args.no_figures, progress=args.progress, t_skip=args.t_skip)
+              figures=not args.no_figures, progress=show_progress(args), t_skip=args.t_skip,
+              formats=args.formats, csv=args.csv)
     return 0

@@ -46,47 +46,49 @@ class _Gains:
 
 @dataclass(frozen=True)
 class ObserverGains(_Gains):
-    """TSMDO gains of (10)-(11): K = diag(k), Λ = diag(lam), Γ = diag(tau), exponent p/q.
+    """TSMDO gains of (10)-(11): K, Λ (``Lambda``), Γ (``Gamma``), diagonal (scalar or per
+    channel), exponent p/q.
 
-    Theorem 1 needs lam_i > |D_i| (Assumption 2).
+    Theorem 1 needs Λ_i > |D_i| (Assumption 2).
     """
-    k: tuple = 20.0
-    lam: tuple = 0.5
-    tau: tuple = 0.5
+    K: tuple = 20.0
+    Lambda: tuple = 0.5
+    Gamma: tuple = 0.5
     p: int = 5
     q: int = 9
 
     def __post_init__(self):
-        for name in ("k", "lam", "tau"):
+        for name in ("K", "Lambda", "Gamma"):
             object.__setattr__(self, name, _as_gain(f"ObserverGains.{name}", getattr(self, name)))
         check_odd_exponent("ObserverGains", self.p, self.q)
 
 
 @dataclass(frozen=True)
 class AuxiliaryGains(_Gains):
-    """Auxiliary-system gains of (16): M = diag(m), W = diag(w), θ (scalar or per channel), p1/q1."""
-    m: tuple = 150.0
-    w: tuple = 0.5
+    """Auxiliary-system gains of (16): M, W, θ (``theta``), diagonal (scalar or per channel),
+    exponent p1/q1."""
+    M: tuple = 150.0
+    W: tuple = 0.5
     theta: tuple = 0.5
     p: int = 5
     q: int = 9
 
     def __post_init__(self):
-        for name in ("m", "w", "theta"):
+        for name in ("M", "W", "theta"):
             object.__setattr__(self, name, _as_gain(f"AuxiliaryGains.{name}", getattr(self, name)))
         check_odd_exponent("AuxiliaryGains", self.p, self.q)
 
 
 @dataclass(frozen=True)
 class LawGains(_Gains):
-    """TSM-law gains of (21): B = diag(b), L = diag(l), exponent p2/q2."""
-    b: tuple = 2.0
-    l: tuple = 0.5
+    """TSM-law gains of (21): B, L, diagonal (scalar or per channel), exponent p2/q2."""
+    B: tuple = 2.0
+    L: tuple = 0.5
     p: int = 5
     q: int = 9
 
     def __post_init__(self):
-        for name in ("b", "l"):
+        for name in ("B", "L"):
             object.__setattr__(self, name, _as_gain(f"LawGains.{name}", getattr(self, name)))
         check_odd_exponent("LawGains", self.p, self.q)
 

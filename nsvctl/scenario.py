@@ -25,12 +25,13 @@ from .kernels import sinusoid_value, sinusoid_rate
 from .library import sinusoid_source
 from .loops import COMMAND_NAMES, COMMAND_RATE_NAMES, CASCADE_INPUTS
 from .metrics import response_metrics
-from .simulate import METHODS, time_grid
+from .signals import signals
+from .simulate import METHODS, DEFAULT_METHOD, time_grid
 from .validate import check_finite, check_nonnegative, check_positive
 
 __all__ = ["Sinusoids", "Scenario", "scenario_inputs", "scenario_sources", "scenario_blocks",
            "scenario_loop", "true_disturbance", "disturbance_signals", "cascade_metrics", "tracking_metrics",
-           "response_signals",
+
            "PAPER_COMMAND", "PAPER_SLOW_DISTURBANCE", "PAPER_FAST_DISTURBANCE"]
 
 
@@ -128,8 +129,9 @@ class Scenario:
     T, dt : float
         Horizon (s, paper note 7: 30 s) and fixed step (s).
     method : {"euler", "rk4"}
-        Integrator.  Euler by default: with sign() switching a higher order
-        buys no accuracy, and the tuned gains were chosen with it.
+        Integrator (default :data:`nsvctl.simulate.DEFAULT_METHOD`, Euler: with
+        sign() switching a higher order buys no accuracy, and the tuned gains
+        were chosen with it).
     """
     initial_state_deg: tuple = (2.0, 1.0, 0.0, 0.0, 0.0, 0.0)
     eps_F: float = 0.1
@@ -141,7 +143,7 @@ class Scenario:
     disturbance_scale: float = 1.0
     T: float = 30.0
     dt: float = 1e-3
-    method: str = "euler"
+    method: str = DEFAULT_METHOD
 
     def __post_init__(self):
         x0 = tuple(float(v) for v in np.asarray(self.initial_state_deg, dtype=float).ravel())
@@ -272,23 +274,6 @@ def scenario_loop(loop, scenario, name=None, flat=True):
                                 check_unused=False)
 
 
-def response_signals(response, names):
-    """Signals of a `TimeResponseData` by output, input or state name, as a (len(names), N) array."""
-    labels, rows = [], []
-    for kind, attr in (("output", "y"), ("input", "u"), ("state", "x")):
-        kind_labels = list(getattr(response, f"{kind}_labels") or [])
-        data = getattr(response, attr, None)
-        if kind_labels and data is not None:
-            labels += kind_labels
-            rows.append(np.atleast_2d(np.asarray(data, dtype=float)).reshape(len(kind_labels),
-                                                                             -1))
-    missing = [name for name in names if name not in labels]
-    if missing:
-        raise ValueError(f"response: has no signal {missing} (signals: {labels})")
-    data = np.vstack(rows)
-    return data[[labels.index(name) for name in names]]
-
-
 def true_disturbance(response, vehicle):
     """The compound disturbances D_s, D_f of (1)-(2) along a cascade response.
 
@@ -302,10 +287,10 @@ def true_disturbance(response, vehicle):
     D_s, D_f : ndarray
         Arrays (3, len(t)).
     """
-    x = response_signals(response, ("alpha", "beta", "mu", "p", "q", "r"))
-    moments = response_signals(response, ("l_ctrl", "m_ctrl", "n_ctrl"))
-    d_s = response_signals(response, [f"d_s[{i}]" for i in range(3)])
-    d_f = response_signals(response, [f"d_f[{i}]" for i in range(3)])
+    x = signals(response, *("alpha", "beta", "mu", "p", "q", "r"))
+    moments = signals(response, *("l_ctrl", "m_ctrl", "n_ctrl"))
+    d_s = signals(response, *SLOW_DISTURBANCE_NAMES)
+    d_f = signals(response, *FAST_DISTURBANCE_NAMES)
     rows = [np.ascontiguousarray(a.T) for a in (x, moments, d_s, d_f)]
     D = _compound_disturbance_series(*rows, vehicle.constants(), vehicle.nominal.constants())
     return D[:3], D[3:]
@@ -348,7 +333,7 @@ def disturbance_signals(response, vehicle):
     ``D_f[i]`` (a :func:`scenario_loop` run computes them as it runs), else
     :func:`true_disturbance` of its signals."""
     try:
-        return response_signals(response, DISTURBANCE_NAMES)
+        return signals(response, *DISTURBANCE_NAMES)
     except ValueError:
         return np.vstack(true_disturbance(response, vehicle))
 

@@ -30,9 +30,13 @@ from .progress import progress_bar
 from .system import CompiledSystem
 
 __all__ = ["simulate", "SimulationDiverged", "FixedStepRK4", "FixedStepEuler",
-           "METHODS", "ENGINES", "time_grid", "system_params", "MAX_STATE"]
+           "METHODS", "DEFAULT_METHOD", "ENGINES", "time_grid", "system_params", "MAX_STATE"]
 
 METHODS = ("euler", "rk4")
+#: The integrator of every simulation unless told otherwise (nsvctl.simulate, Scenario, the CLI):
+#: explicit Euler, because with sign() switching a higher order buys no accuracy and the tuned
+#: gains were chosen with it.  Pass ``method="rk4"`` for smooth systems.
+DEFAULT_METHOD = "euler"
 ENGINES = ("auto", "compiled", "blocks")
 
 
@@ -123,7 +127,7 @@ def system_params(sys, params=None):
             for k, v in used.items()}
 
 
-def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method="rk4", params=None,
+def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method=DEFAULT_METHOD, params=None,
              engine="auto", record_every=1, signals=None, max_bytes=2 ** 31,
              max_state=MAX_STATE, progress=False):
     """Simulate a `NonlinearIOSystem` (or an interconnection) with a fixed step.
@@ -139,8 +143,9 @@ def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method="rk4", param
         held constant over each step (zero-order hold).
     initial_state : array_like
         Scalar or one value per state.
-    method : {"rk4", "euler"}
-        Classical 4th-order Runge-Kutta or explicit Euler.
+    method : {"euler", "rk4"}
+        Explicit Euler (default, :data:`DEFAULT_METHOD`) or classical 4th-order
+        Runge-Kutta.
     params : dict, optional
         ``{"<block>.<param>": value}``: parameters of compiled blocks by block
         name (python-control's flat names for other blocks).  An unknown key
@@ -176,7 +181,7 @@ def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method="rk4", param
     --------
     >>> import numpy as np, control, nsvctl
     >>> sys = control.nlsys(lambda t, x, u, p: -x + u, None, inputs=1, states=1, outputs=1)
-    >>> resp = nsvctl.simulate(sys, np.linspace(0, 1, 101), 1.0, 0.0)
+    >>> resp = nsvctl.simulate(sys, np.linspace(0, 1, 101), 1.0, 0.0, method="rk4")
     >>> round(float(resp.outputs[-1]), 4)
     0.6321
     """

@@ -1,7 +1,6 @@
 """Running the paper scenario: one call from scenario to metrics, figures and files."""
 
 from dataclasses import dataclass, asdict
-import json
 import os
 import time
 
@@ -11,12 +10,14 @@ import control
 from . import codegen
 from .params import CascadeOptions, cascade_gains
 from .loops import nsv_cascade, initial_state, ATTITUDE, RATES
-from .scenario import Scenario, scenario_loop, cascade_metrics, response_signals
+from .scenario import Scenario, Sinusoids, scenario_loop, cascade_metrics
+from .signals import signals
 from .simulate import simulate, ENGINES
+from .columnar import write_response, read_response
 from .jsonio import write_json
 
 __all__ = ["ENGINES", "cascade_initial_state", "scenario_system", "simulate_cascade",
-           "run_scenario", "ScenarioResult", "load_result", "signal_unit"]
+           "run_scenario", "ScenarioResult", "load_result", "signal_unit", "si_unit"]
 
 
 def cascade_initial_state(loop, x0, sigma0=None):
@@ -92,24 +93,44 @@ def _simulate(loop, scenario, engine, sigma0, progress, recording):
                     method=scenario.method, engine=engine, progress=progress, **recording)
 
 
-_UNITS = [  # (signal-name prefix, unit suffix, factor from SI)
-    (("alpha", "beta", "mu", "z_s", "xi_s", "s_s"), "deg", np.degrees(1.0)),
+_UNITS = [  # (signal-name prefix, CSV unit suffix, factor from SI, SI unit)
+    (("alpha", "beta", "mu", "z_s", "xi_s", "s_s"), "deg", np.degrees(1.0), "rad"),
     (("p", "q", "r", "v_omega", "omega_c", "omega_d", "z_f", "xi_f", "s_f", "Dhat_s",
-      "Dhat_raw_s", "D_s", "d_s", "dalpha_d", "dbeta_d", "dmu_d"), "degps", np.degrees(1.0)),
-    (("domega_d", "Dhat_f", "Dhat_raw_f", "D_f"), "degps2", np.degrees(1.0)),
-    (("l_ctrl", "m_ctrl", "n_ctrl", "v_M", "d_f"), "Nm", 1.0),
+      "Dhat_raw_s", "D_s", "d_s", "dalpha_d", "dbeta_d", "dmu_d"), "degps", np.degrees(1.0),
+     "rad/s"),
+    (("domega_d", "Dhat_f", "Dhat_raw_f", "D_f"), "degps2", np.degrees(1.0), "rad/s^2"),
+    (("l_ctrl", "m_ctrl", "n_ctrl", "v_M", "d_f"), "Nm", 1.0, "N*m"),
 ]
 
 
-def signal_unit(name):
-    """(unit suffix, factor from SI) of a cascade signal, e.g. ``alpha -> ("deg", 57.3)``."""
+def _unit_row(name):
     base = name.split("[")[0]
     if base in ("alpha_d", "beta_d", "mu_d"):
         base = "alpha"
-    for prefixes, unit, factor in _UNITS:
-        if base in prefixes:
-            return unit, factor
+    for row in _UNITS:
+        if base in row[0]:
+            return row
     raise KeyError(f"no unit known for signal {name!r}")
+
+
+def signal_unit(name):
+    """(CSV unit suffix, factor from SI) of a cascade signal, e.g. ``alpha -> ("deg", 57.3)``."""
+    return _unit_row(name)[1:3]
+
+
+def si_unit(name):
+    """SI unit of a cascade signal (``"rad"``, ``"rad/s"``, ``"rad/s^2"``, ``"N*m"``).
+
+    States are named after their block (``nsv_plant_alpha``,
+    ``tsm_observer_s_z_s[0]``): the unit is that of the signal they end with.
+    ``""`` when the name is not a cascade signal.
+    """
+    for candidate in (name,) + tuple(name[i + 1:] for i, c in enumerate(name) if c == "_"):
+        try:
+            return _unit_row(candidate)[3]
+        except KeyError:
+            continue
+    return ""
 
 
 def _column(name, unit):
@@ -134,7 +155,7 @@ class ScenarioResult:
 
     def signal(self, name):
         """One signal (SI) by output or input name (``D_s[i]``/``D_f[i]``: the true D)."""
-        return response_signals(self.response, [name])[0]
+        return signals(self.response, name)[0]
 
     def table(self):
         """The time series as (header, array) with units in the column names."""
@@ -146,72 +167,83 @@ class ScenarioResult:
             cols.append(self.signal(n) * factor)
         return header, np.column_stack(cols)
 
-    def save(self, folder, figures=True):
-        """Write ``timeseries.csv``, ``metrics.json`` and (optionally) the two figures.
+    def metadata(self):
+        """What produced the run, as JSON-ready data (gains, options, scenario, engine,
+        wall time, metrics)."""
+        return {"gains": self.gains, "options": asdict(self.options),
+                "scenario": asdict(self.scenario), "engine": self.engine,
+                "wall_time_s": self.wall_time, "metrics": self.metrics}
 
-        Returns the list of paths written.
+    def save(self, folder, figures=True, *, csv=False, formats=("png",)):
+        """Write the run into ``folder``.
+
+        Files: ``timeseries.parquet`` (every signal under its own name, SI,
+        float64 as computed, units in the column metadata; reload with
+        :func:`load_result`), ``metrics.json``, optionally ``timeseries.csv``
+        (units in the column names, for spreadsheets) and the figures of
+        :data:`nsvctl.figures.FIGURES`.
+
+        Parameters
+        ----------
+        folder : str
+            Created if needed.
+        figures : bool
+            Write the figures.
+        csv : bool
+            Also write ``timeseries.csv`` (slow and large for long runs).
+        formats : sequence of {"png", "pdf", "svg"}
+            Figure formats.
+
+        Returns
+        -------
+        list of str
+            The paths written.
         """
         os.makedirs(folder, exist_ok=True)
-        header, data = self.table()
-        csv = os.path.join(folder, "timeseries.csv")
-        np.savetxt(csv, data, delimiter=",", header=",".join(header), comments="", fmt="%.9g")
-        meta = write_json(os.path.join(folder, "metrics.json"),
-                          {"gains": self.gains, "options": asdict(self.options),
-                           "scenario": asdict(self.scenario), "engine": self.engine,
-                           "wall_time_s": self.wall_time, "metrics": self.metrics})
-        paths = [csv, meta]
+        series = os.path.join(folder, "timeseries.parquet")
+        columns = (list(self.response.output_labels) + list(self.response.input_labels or [])
+                   + list(self.response.state_labels or []))
+        info = self.metadata()
+        write_response(series, self.response, units={n: si_unit(n) for n in columns},
+                       metadata=info)
+        meta = write_json(os.path.join(folder, "metrics.json"), info)
+        paths = [series, meta]
+        if csv:
+            header, data = self.table()
+            paths.append(os.path.join(folder, "timeseries.csv"))
+            np.savetxt(paths[-1], data, delimiter=",", header=",".join(header), comments="",
+                       fmt="%.9g")
         if figures:
-            from .figures import attitude_figure, moment_figure
-            for fname, make in (("figure1_attitude.png", attitude_figure),
-                                ("figure2_moments.png", moment_figure)):
-                fig = make(self)
-                path = os.path.join(folder, fname)
-                fig.savefig(path, dpi=120)
-                paths.append(path)
-                import matplotlib.pyplot as plt
-                plt.close(fig)
+            from .figures import save_figures
+            paths += save_figures(self, folder, formats)
         return paths
 
 
-_UNIT_FACTORS = {unit: factor for _, unit, factor in _UNITS}
+
+
+def _scenario(data):
+    return Scenario(**{k: Sinusoids(**v) if isinstance(v, dict) else v for k, v in data.items()})
 
 
 def load_result(folder):
-    """Read back what :meth:`ScenarioResult.save` wrote: (time series dict in SI, metadata).
+    """Read back what :meth:`ScenarioResult.save` wrote.
 
-    The time series is ``{signal name: array}`` with the units removed.
+    Parameters
+    ----------
+    folder : str
 
-    Raises
-    ------
-    ValueError
-        A file is missing or malformed: the message names the file, and a CSV
-        whose rows do not have one value per header column is refused.
+    Returns
+    -------
+    ScenarioResult
+        Its ``response`` equals the saved one to the last bit (time, outputs,
+        inputs, states, labels, title); scenario, options, gains, metrics,
+        engine and wall time are those of the saved run.
     """
-    csv = os.path.join(folder, "timeseries.csv")
-    meta_path = os.path.join(folder, "metrics.json")
-    try:
-        with open(csv) as fh:
-            header = fh.readline().strip().split(",")
-        data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
-        with open(meta_path) as fh:
-            meta = json.load(fh)
-    except OSError as exc:
-        raise ValueError(f"{exc.filename}: cannot be read ({exc.strerror})") from None
-    except ValueError as exc:  # numpy's ragged rows, json's syntax errors
-        name = meta_path if isinstance(exc, json.JSONDecodeError) else csv
-        raise ValueError(f"{name}: malformed ({exc})") from None
-    if data.shape[1] != len(header) or header[0] != "time_s":
-        raise ValueError(f"{csv}: {len(header)} header columns starting {header[0]!r}, "
-                         f"rows of {data.shape[1]} values: need one value per column, "
-                         "time_s first")
-    series = {"time": data[:, 0]}
-    for j, col in enumerate(header[1:], start=1):
-        name, _, unit = col.rpartition("_")
-        if unit not in _UNIT_FACTORS:
-            raise ValueError(f"{csv}: column {col!r}: unit {unit!r} is not one of "
-                             f"{sorted(_UNIT_FACTORS)}")
-        series[name] = data[:, j] / _UNIT_FACTORS[unit]
-    return series, meta
+    stored = read_response(os.path.join(folder, "timeseries.parquet"))
+    meta = stored.metadata
+    return ScenarioResult(stored.response, _scenario(meta["scenario"]), meta["gains"],
+                          CascadeOptions(**meta["options"]), meta["metrics"],
+                          meta["wall_time_s"], meta["engine"])
 
 
 def run_scenario(scenario=None, gains="tuned", options=None, *, engine="auto", t_skip=5.0,

@@ -102,8 +102,8 @@ def test_bounds_options(capsys, extra, names):
     refused(capsys, ["bounds", "--T", "0.5"] + extra, *names)
 
 
-def test_bounds_plot_in_a_folder_that_cannot_exist(capsys, plain_file):
-    refused(capsys, ["bounds", "--T", "0.5", "--plot", plain_file / "v.png"], "--plot",
+def test_bounds_out_in_a_folder_that_cannot_exist(capsys, plain_file):
+    refused(capsys, ["bounds", "--T", "0.5", "--out", plain_file], "--out",
             str(plain_file), "is a file")
 
 
@@ -321,7 +321,7 @@ def test_no_traceback_from_the_command(tmp_path, argv):
     (lambda: CascadeOptions(rate_limit_deg=[20, "x"]), ["CascadeOptions.rate_limit_deg='x'"]),
     (lambda: SaturationLimits(upper="1", lower=-1), ["SaturationLimits.upper='1'"]),
     (lambda: LoopGains.from_values(K=-1, Lambda=1, Gamma=1, M=1, W=1, theta=1, B=1, L=1),
-     ["ObserverGains.k=-1", "must be > 0"]),
+     ["ObserverGains.K=-1", "must be > 0"]),
     (lambda: Campaign(name="a/b", cases=1, seed=0), ["Campaign.name='a/b'"]),
     (lambda: Campaign(cases=1, seed=0, criteria={"require_finite": "no"}),
      ["criteria.require_finite='no'"]),
@@ -371,26 +371,13 @@ def test_run_paper_refuses_before_simulating(tmp_path, kwargs, names):
 
 
 def test_load_result_names_the_file(tmp_path):
-    with pytest.raises(ValueError, match="timeseries.csv: cannot be read"):
+    with pytest.raises(ValueError, match="timeseries.parquet: cannot be read"):
         load_result(str(tmp_path))
 
 
-def test_load_result_refuses_rows_that_do_not_match_the_header(tmp_path):
-    (tmp_path / "timeseries.csv").write_text("time_s,alpha_deg\n0,1,2\n0.1,1,2\n")
-    (tmp_path / "metrics.json").write_text("{}")
-    with pytest.raises(ValueError) as info:
+def test_load_result_refuses_a_file_that_is_not_parquet(tmp_path):
+    (tmp_path / "timeseries.parquet").write_text("time_s,alpha_deg\n0,1,2\n")
+    with pytest.raises(ValueError, match="timeseries.parquet: not a Parquet file"):
         load_result(str(tmp_path))
-    assert "timeseries.csv" in str(info.value) and "2 header columns" in str(info.value)
 
-
-def test_load_result_refuses_ragged_rows_and_bad_json(tmp_path):
-    csv_path = tmp_path / "timeseries.csv"
-    csv_path.write_text("time_s,alpha_deg\n0,1\n0.1\n")
-    (tmp_path / "metrics.json").write_text("{}")
-    with pytest.raises(ValueError, match="timeseries.csv: malformed"):
-        load_result(str(tmp_path))
-    csv_path.write_text("time_s,alpha_deg\n0,1\n0.1,2\n")
-    (tmp_path / "metrics.json").write_text("{NaN")
-    with pytest.raises(ValueError, match="metrics.json: malformed"):
-        load_result(str(tmp_path))
 

@@ -24,7 +24,7 @@ def test_saturation_block_never_exceeds_its_limits(v):
 
 
 def test_observer_block_signals_and_kernel():
-    gains = nsvctl.ObserverGains(k=(3.0, 4.0), lam=0.5, tau=1.0)
+    gains = nsvctl.ObserverGains(K=(3.0, 4.0), Lambda=0.5, Gamma=1.0)
     obs = nsvctl.tsm_observer(2, F, G, gains, phi=0.0)
     assert list(obs.input_labels) == ["x[0]", "x[1]", "u[0]", "u[1]"]
     assert list(obs.output_labels) == ["Dhat[0]", "Dhat[1]", "z[0]", "z[1]"]
@@ -41,10 +41,10 @@ def test_observer_block_signals_and_kernel():
 def test_each_block_keeps_its_own_gains_inside_one_interconnection():
     # python-control shares one parameter namespace: blocks must bind their gains themselves
     fast = nsvctl.tsm_observer(1, lambda x: np.zeros(1), lambda x: np.eye(1),
-                               nsvctl.ObserverGains(k=100.0), phi=0.0,
+                               nsvctl.ObserverGains(K=100.0), phi=0.0,
                                outputs={"z": "za", "Dhat": "Da"}, name="obs_a")
     slow = nsvctl.tsm_observer(1, lambda x: np.zeros(1), lambda x: np.eye(1),
-                               nsvctl.ObserverGains(k=1.0), phi=0.0,
+                               nsvctl.ObserverGains(K=1.0), phi=0.0,
                                outputs={"z": "zb", "Dhat": "Db"}, name="obs_b")
     both = control.interconnect([fast, slow], inplist=["x[0]", "u[0]"],
                                 outlist=["Da[0]", "Db[0]"], inputs=["x", "u"], outputs=["Da", "Db"])
@@ -56,7 +56,7 @@ def test_each_block_keeps_its_own_gains_inside_one_interconnection():
 
 def test_auxiliary_readings():
     lim = nsvctl.SaturationLimits(1.0, -1.0)
-    gains = nsvctl.AuxiliaryGains(m=2.0, w=0.5, theta=0.1)
+    gains = nsvctl.AuxiliaryGains(M=2.0, W=0.5, theta=0.1)
     sat = nsvctl.auxiliary_system(2, G, gains, limits=lim)
     meas = nsvctl.auxiliary_system(2, G, gains, delta="measured")
     assert sat.ninputs == 4 and meas.ninputs == 6
@@ -79,7 +79,7 @@ def test_auxiliary_readings():
 
 
 def test_law_is_equation_21():
-    gains = nsvctl.LawGains(b=(2.0, 3.0), l=0.5)
+    gains = nsvctl.LawGains(B=(2.0, 3.0), L=0.5)
     law = nsvctl.tsm_law(2, F, G, gains)
     x, z, dhat, xi, h = (np.array(v) for v in ([0.1, 0.2], [0.15, 0.1], [0.3, -0.1],
                                                [0.02, -0.01], [0.5, 0.2]))
@@ -103,9 +103,9 @@ def test_filter_pass_through_and_rate():
 @pytest.mark.parametrize("make, match", [
     (lambda: nsvctl.ObserverGains(p=4), "ObserverGains.p=4: must be an odd"),
     (lambda: nsvctl.ObserverGains(p=9, q=5), "p < q"),
-    (lambda: nsvctl.ObserverGains(k=0.0), "ObserverGains.k=0.0: must be > 0"),
+    (lambda: nsvctl.ObserverGains(K=0.0), "ObserverGains.K=0.0: must be > 0"),
     (lambda: nsvctl.AuxiliaryGains(theta=-1), "theta"),
-    (lambda: nsvctl.LawGains(b=(1.0, float("inf"))), "LawGains.b"),
+    (lambda: nsvctl.LawGains(B=(1.0, float("inf"))), "LawGains.B"),
     (lambda: nsvctl.LawGains(q=10), "LawGains.q=10"),
     (lambda: nsvctl.SaturationLimits(0.0, -1.0), "upper limit must be > 0"),
     (lambda: nsvctl.SaturationLimits(1.0, 0.5), "lower limit must be < 0"),
@@ -129,7 +129,7 @@ def test_bad_parameters_raise_naming_the_parameter(make, match):
 
 def test_gain_channel_count_is_checked():
     with pytest.raises(ValueError, match="3 channels, the loop has n=2"):
-        nsvctl.tsm_observer(2, F, G, nsvctl.ObserverGains(k=(1.0, 2.0, 3.0)))
+        nsvctl.tsm_observer(2, F, G, nsvctl.ObserverGains(K=(1.0, 2.0, 3.0)))
 
 
 def test_wrong_shape_of_user_F_is_reported():

@@ -7,6 +7,7 @@ which assumptions hold from the structure of the derivation (which Δ reading,
 which filter), never from the checker's own output.
 """
 
+import json
 import dataclasses
 import math
 
@@ -179,7 +180,7 @@ def test_observer_lyapunov_derivative_obeys_the_derived_inequality(seed, n):
 
 def test_observer_inequality_needs_assumption_2():
     # |D| > λ: on a small σ the disturbance pushes σ away from zero, V̇ > 0.
-    gains = nsvctl.ObserverGains(k=5.0, lam=1.0, tau=0.5)
+    gains = nsvctl.ObserverGains(K=5.0, Lambda=1.0, Gamma=0.5)
     sigma, F, D = np.array([1e-6]), np.zeros(1), np.array([-2.0])
     Vdot = sigma * (kernels.observer_injection(sigma, F, 5.0, 1.0, 0.5, 5, 9, 0.0) - F - D)
     c = lemma1.observer_constants(gains, 1).channels[0]
@@ -249,12 +250,12 @@ def _sliding_rate(rng, F, G, n, u_measured=None, delta="saturation", filter_offs
     Fx, Gx = F(x), G(x)
     upper, lower = np.full(n, 0.5), np.full(n, -0.4)
     injection = kernels.observer_injection(z - x, Fx,
-                                           *(o.vector(k, n) for k in ("k", "lam", "tau")),
+                                           *(o.vector(k, n) for k in ("K", "Lambda", "Gamma")),
                                            o.p, o.q, 0.0)
     dhat_law = kernels.observer_estimate(injection, Fx) + filter_offset
     s = kernels.sliding_variable(z, yd, xi)
-    m, w, theta = (a.vector(k, n) for k in ("m", "w", "theta"))
-    b, l = law.vector("b", n), law.vector("l", n)
+    m, w, theta = (a.vector(k, n) for k in ("M", "W", "theta"))
+    b, l = law.vector("B", n), law.vector("L", n)
     damping = kernels.auxiliary_damping(xi, kernels.row_norms(Gx), m, w, theta, a.p, a.q, 0.0)
     v = kernels.tsm_control(Gx, kernels.tsm_law_sum(Fx, dyd, dhat_law, damping, s, b, l, law.p,
                                                     law.q))
@@ -285,9 +286,9 @@ def test_sliding_variable_follows_23_exactly_when_the_law_uses_the_observers_d_h
     np.testing.assert_allclose(departure, -offset * np.ones(2), atol=1e-9)
     if not filtered:  # then V_c = sᵀs/2 obeys (25) with the derived constants
         law = gains.law
-        s_dot = departure - law.b[0] * s - law.l[0] * kernels.odd_power(s, law.p, law.q)
+        s_dot = departure - law.B[0] * s - law.L[0] * kernels.odd_power(s, law.p, law.q)
         const = lemma1.sliding_constants(law, 2)
-        scale = float(np.abs(s) @ (law.b[0] * np.abs(s) + law.l[0] * np.abs(s) ** (5 / 9) + 1))
+        scale = float(np.abs(s) @ (law.B[0] * np.abs(s) + law.L[0] * np.abs(s) ** (5 / 9) + 1))
         assert _holds(float(s @ s_dot), float(s @ s) / 2, const.vector, scale)
 
 
@@ -395,8 +396,8 @@ def test_s_extra_is_the_measured_departure_from_23(paper_run):
     for sig in loops:
         law = sig.gains.law
         s, dt = sig.s, sig.time[1] - sig.time[0]
-        measured = (np.diff(s, axis=1) / dt + law.b[0] * s[:, :-1]
-                    + law.l[0] * kernels.odd_power(s[:, :-1], law.p, law.q))
+        measured = (np.diff(s, axis=1) / dt + law.B[0] * s[:, :-1]
+                    + law.L[0] * kernels.odd_power(s[:, :-1], law.p, law.q))
         # the rest is the sampling of y_d: |Δy_d/dt - ẏ_d| ≤ dt max|ÿ_d|/2 ≪ 1e-4
         np.testing.assert_allclose(measured, sig.s_extra[:, :-1], atol=1e-4)
     slow_extra = np.max(np.abs(loops[0].s_extra))
@@ -408,7 +409,7 @@ def test_observer_rows_are_flagged_where_lambda_is_below_the_true_disturbance(pa
     slow = loops[0]
     lam = 0.5 * np.max(np.abs(slow.D), axis=1)  # below max|D_i|: Assumption 2 fails somewhere
     weak = dataclasses.replace(slow.gains, observer=nsvctl.ObserverGains(
-        k=slow.gains.observer.k, lam=tuple(lam), tau=slow.gains.observer.tau))
+        K=slow.gains.observer.K, Lambda=tuple(lam), Gamma=slow.gains.observer.Gamma))
     weak_slow = dataclasses.replace(slow, gains=weak)
     from_zero = bounds.check_bounds(weak_slow, t0=0.0)
     auto = bounds.check_bounds(weak_slow)
@@ -426,8 +427,8 @@ def test_observer_rows_are_flagged_where_lambda_is_below_the_true_disturbance(pa
 def test_a_bound_that_claims_too_much_is_reported_as_violated(paper_run):
     delta, response, loops, report = paper_run
     fast = loops[1]
-    boasting = dataclasses.replace(fast.gains, law=nsvctl.LawGains(b=20 * fast.gains.law.b[0],
-                                                                     l=fast.gains.law.l[0]))
+    boasting = dataclasses.replace(fast.gains, law=nsvctl.LawGains(B=20 * fast.gains.law.B[0],
+                                                                     L=fast.gains.law.L[0]))
     claimed = bounds.check_bounds(dataclasses.replace(fast, gains=boasting))
     assert {r["channel"] for r in claimed.violations if r["block"] == "sliding"} == {"0", "1", "2",
                                                                                       "all"}
@@ -515,15 +516,23 @@ def test_loop_signals_validate_shapes(generic_run):
 
 # --- command line ---------------------------------------------------------------------------------
 
-def test_cli_bounds_runs_and_reports(capsys):
+def test_cli_bounds_runs_and_reports(capsys, tmp_path):
     assert "nsvctl.analysis.bounds" in COMMAND_MODULES
-    assert main(["bounds", "--T", "0.2", "--delta", "measured", "--markdown"]) == 0
+    assert main(["bounds", "--T", "0.2", "--delta", "measured", "--markdown",
+                 "--out", str(tmp_path), "--format", "png", "svg"]) == 0
     out = capsys.readouterr().out
     assert "| slow | observer | 0 |" in out and "| fast | whole (26) | all |" in out
+    rows = json.loads((tmp_path / "bounds.json").read_text())
+    csv_lines = (tmp_path / "bounds.csv").read_text().splitlines()
+    assert len(rows) == len(csv_lines) - 1 > 10
+    assert {"loop", "block", "channel", "t_bound", "verdict"} <= set(rows[0])
+    assert "| fast | whole (26) | all |" in (tmp_path / "bounds.md").read_text()
+    for ext in ("png", "svg"):
+        assert (tmp_path / f"bounds.{ext}").stat().st_size > 10_000
 
 
-def test_cli_bounds_bad_input_is_one_clear_line(capsys):
-    assert main(["bounds", "--T", "0.2", "--dt", "-1"]) == 2
+def test_cli_bounds_bad_input_is_one_clear_line(capsys, tmp_path):
+    assert main(["bounds", "--T", "0.2", "--dt", "-1", "--out", str(tmp_path)]) == 2
     assert "argument --dt: '-1': must be > 0" in capsys.readouterr().err
 
 

@@ -76,8 +76,8 @@ CONFIGS = {
     "paper gains": (Scenario(T=0.2), "paper", CascadeOptions()),
     "per-channel gains, inertia, limits": (
         Scenario(T=0.2, eps_F=-0.2, eps_M=0.3, inertia_scale=1.2),
-        CascadeGains(slow=LoopGains(ObserverGains(k=(20, 30, 25)), AuxiliaryGains(),
-                                    LawGains(b=(2.0, 3.0, 2.5))),
+        CascadeGains(slow=LoopGains(ObserverGains(K=(20, 30, 25)), AuxiliaryGains(),
+                                    LawGains(B=(2.0, 3.0, 2.5))),
                      fast=GAIN_SETS["tuned"].fast),
         CascadeOptions(rate_limit_deg=(15.0, 20.0, 25.0), moment_upper=(1.2e6, 1.4e6, 1.6e6))),
 }
@@ -305,9 +305,9 @@ def test_params_change_a_gain_identically_on_both_paths_without_recompiling():
     # the same change through the factory gives the same run
     gains = GAIN_SETS["tuned"]
     by_factory = CascadeGains(
-        slow=LoopGains(ObserverGains(k=(50.0, 40.0, 30.0), lam=0.5), gains.slow.auxiliary,
+        slow=LoopGains(ObserverGains(K=(50.0, 40.0, 30.0), Lambda=0.5), gains.slow.auxiliary,
                        gains.slow.law),
-        fast=LoopGains(gains.fast.observer, gains.fast.auxiliary, LawGains(b=30.0, l=0.5)))
+        fast=LoopGains(gains.fast.observer, gains.fast.auxiliary, LawGains(B=30.0, L=0.5)))
     np.testing.assert_array_equal(simulate_cascade(scenario, by_factory).outputs,
                                   compiled.outputs)
 

@@ -67,7 +67,7 @@ def test_exact_sign_observer_reaches_the_surface_within_the_lemma_1_time():
     sigma0 = 0.5
     t, resp, sig, x, yd, D = run(phi=0.0, tau_d=0.02, sigma0=sigma0)
     sigma = sig("z") - x
-    k, tau, lam = GAINS.observer.k[0], GAINS.observer.tau[0], GAINS.observer.lam[0]
+    k, tau, lam = GAINS.observer.K[0], GAINS.observer.Gamma[0], GAINS.observer.Lambda[0]
     gamma = (GAINS.observer.p + GAINS.observer.q) / (2 * GAINS.observer.q)
     a, b, V0 = 2 * k, tau * 2 ** gamma, sigma0 ** 2 / 2
     t_s = np.log((a * V0 ** (1 - gamma) + b) / b) / (a * (1 - gamma))
