@@ -22,7 +22,7 @@ from .metrics import (NACC, TRACKING_SIGNALS, OBSERVER_SIGNALS, metric_settings,
 from .loops import cascade_blocks, nsv_cascade
 from .params import CascadeGains, CascadeOptions, cascade_gains
 from .scenario import Scenario, scenario_blocks, scenario_loop
-from .simulate import time_grid
+from .simulate import check_step, time_grid
 from .validate import check_finite
 
 __all__ = ["CaseBatch", "BatchResult", "simulate_batch", "batch_memory", "case_vector"]
@@ -119,8 +119,12 @@ class CaseBatch:
         s0 = scenarios[0]
         system = scenario_loop(nsv_cascade(gains[0], options[0], s0.vehicle), s0)
         loop = codegen.compile_system(system)
-        params = np.array([case_vector(loop, cascade_blocks(g, o, s.vehicle) + scenario_blocks(s))
-                           for s, g, o in zip(scenarios, gains, options)])
+        vectors = []
+        for s, g, o in zip(scenarios, gains, options):
+            blocks = cascade_blocks(g, o, s.vehicle) + scenario_blocks(s)
+            check_step(blocks, s.dt, s.method)
+            vectors.append(case_vector(loop, blocks))
+        params = np.array(vectors)
         x0 = np.array([cascade_initial_state(system, s.initial_state) for s in scenarios])
         return cls(system, x0, params, [o.moment_limits for o in options], s0.T, s0.dt,
                    s0.method)

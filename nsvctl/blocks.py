@@ -36,7 +36,7 @@ from .system import CompiledSystem, is_jitted
 from .validate import check_integer, check_nonnegative, check_type
 
 __all__ = ["affine_plant", "saturation", "tsm_observer", "auxiliary_system", "tsm_law",
-           "first_order_filter", "signal_names", "DEFAULT_PHI", "model_function"]
+           "first_order_filter", "signal_names", "DEFAULT_PHI", "model_function", "lag_max_step"]
 
 #: Boundary layer of sign() in every block, loop and scenario (0 = exact sign).
 DEFAULT_PHI = CascadeOptions().phi
@@ -498,4 +498,16 @@ def first_order_filter(n, tau, *, rate=False, inputs="u", outputs=None,
         return update, output if rate else None
 
     return _block(make, [], inputs=input_names, outputs=output_names, states=named["y"],
-                  params={"tau": tau}, name=name, feedthrough=rate)
+                  params={"tau": tau}, name=name, feedthrough=rate,
+                  max_step=lambda method, p: lag_max_step(method, p["tau"]))
+
+
+#: Largest step times |λ| at which explicit Euler and classical RK4 are stable for a
+#: real eigenvalue λ < 0 (the stability regions' reach on the negative real axis).
+_REAL_AXIS_REACH = {"euler": 2.0, "rk4": 2.785}
+
+
+def lag_max_step(method, tau):
+    """The largest stable fixed step of ``method`` for first-order lags with time
+    constants ``tau`` (s): ``reach · min(tau)``, reach 2 for Euler, 2.785 for RK4."""
+    return _REAL_AXIS_REACH[method] * float(np.min(tau))

@@ -182,6 +182,16 @@ class Recording:
         return need
 
 
+def _rows(block, rows, n):
+    """``block[rows]``, as a view when the rows are consecutive (a 30 s run of the
+    scenario cascade: 24 MB not copied)."""
+    if not rows:
+        return np.zeros((0, n))
+    if rows == list(range(rows[0], rows[-1] + 1)):
+        return block[rows[0]:rows[-1] + 1]
+    return block[rows]
+
+
 def response(system, t, sel, block, title, params):
     """`control.TimeResponseData` of recorded signals.
 
@@ -197,7 +207,7 @@ def response(system, t, sel, block, title, params):
         rows = [i for i, j in enumerate(sel) if lo <= j < hi]
         kinds.append((rows, [labels[sel[i]] for i in rows]))
     (yr, yl), (ur, ul), (xr, xl) = kinds
-    Y, U, X = (block[r] if r else np.zeros((0, t.size)) for r in (yr, ur, xr))
+    Y, U, X = (_rows(block, r, t.size) for r in (yr, ur, xr))
     resp = control.TimeResponseData(
         t[:1], Y[:, :1], X[:, :1] if xr else None, U[:, :1] if ur else None,
         output_labels=yl, state_labels=xl or None, input_labels=ul or None,

@@ -14,10 +14,12 @@ rate=r, inputs="M_cmd", outputs={"y": moments, "rate": "M_rate"})`` (see
 ``examples/custom_loop.py``).
 """
 
+import math
+
 import numpy as np
 from numba import njit
 
-from .blocks import _block, _check_n, _signals, signal_names
+from .blocks import _block, _check_n, _signals, signal_names, lag_max_step
 from .compiled import COMPILE, matrix_view
 from .kernels import saturate, first_order_filter_derivative, sinusoid_value, sinusoid_rate
 from .params import SaturationLimits
@@ -25,7 +27,7 @@ from .validate import check_finite, check_positive
 
 __all__ = ["gain", "state_feedback", "integrator", "summing_junction",
            "first_order_actuator", "second_order_actuator", "noise_source",
-           "sinusoid_source", "gaussian_sample"]
+           "sinusoid_source", "gaussian_sample", "servo_max_step"]
 
 
 def _limits(name, value, n):
@@ -210,7 +212,8 @@ def first_order_actuator(n, tau, position, rate, *, inputs="u_cmd", outputs="y",
 
     return _block(make, [], inputs=input_names, outputs=output_names, states=output_names,
                   params={"tau": tau, "rate": rate, "lower": lower, "upper": upper},
-                  name=name, feedthrough=False)
+                  name=name, feedthrough=False,
+                  max_step=lambda method, p: lag_max_step(method, p["tau"]))
 
 
 def second_order_actuator(n, wn, zeta, position, rate, *, inputs="u_cmd", outputs=None,
@@ -271,7 +274,31 @@ def second_order_actuator(n, wn, zeta, position, rate, *, inputs="u_cmd", output
 
     return _block(make, [], inputs=input_names, outputs=output_names, states=states,
                   params={"wn": wn, "zeta": zeta, "rate": rate, "lower": lower, "upper": upper},
-                  name=name, feedthrough=False)
+                  name=name, feedthrough=False,
+                  max_step=lambda method, p: servo_max_step(method, p["wn"], p["zeta"]))
+
+
+def servo_max_step(method, wn, zeta):
+    """The largest stable fixed step of ``method`` for the linear part of
+    :func:`second_order_actuator`: eigenvalues λ = ω_n (-ζ ± √(ζ² - 1)).
+
+    Euler is stable while |1 + λ dt| < 1 for both λ; RK4 while |R(λ dt)| < 1 with
+    R(z) = 1 + z + z²/2 + z³/6 + z⁴/24 (bisection on the step).
+    """
+    steps = []
+    for w, z in zip(np.atleast_1d(wn), np.atleast_1d(zeta)):
+        lam = w * (-z + np.sqrt(complex(z * z - 1.0)) * np.array([1.0, -1.0]))
+        if method == "euler":
+            growth = lambda dt: np.max(np.abs(1.0 + lam * dt))                  # noqa: E731
+        else:
+            growth = lambda dt: np.max(np.abs(sum((lam * dt) ** k / math.factorial(k)  # noqa
+                                                  for k in range(5))))
+        lo, hi = 0.0, 10.0 / w
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if growth(mid) < 1.0 else (lo, mid)
+        steps.append(lo)
+    return float(min(steps))
 
 
 @njit(**COMPILE)

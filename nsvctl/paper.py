@@ -5,12 +5,13 @@
 
 import os
 
-from .cli import add_time_options
+from .cli import add_time_options, option_type
 from .params import CascadeOptions, GAIN_SETS, DELTA_READINGS
 from .scenario import Scenario
 from .simulate import SimulationDiverged
 from .study import run_scenario, scenario_system, ENGINES
-from .validate import check_choice, check_nonnegative, check_output_folder, check_positive
+from .validate import (check_choice, check_integer, check_nonnegative, check_output_folder,
+                       check_positive)
 from .cli_options import add_figure_options, add_progress_option, show_progress
 from .plotting import check_formats
 from .progress import progress_bar
@@ -57,8 +58,9 @@ def metrics_table(rows):
     return "\n".join(lines)
 
 
-def stored_bytes(scenario, runs=1):
-    """Bytes the results of ``runs`` runs of ``scenario`` keep: signals × steps × 8 × runs.
+def stored_bytes(scenario, runs=1, record_every=1):
+    """Bytes the results of ``runs`` runs of ``scenario`` keep: signals × records × 8 × runs,
+    a record every ``record_every``-th step.
 
     The signals of one run are the outputs and states of the scenario loop
     (:func:`nsvctl.study.scenario_system`: the cascade's, the commands, the
@@ -66,14 +68,14 @@ def stored_bytes(scenario, runs=1):
     """
     loop = scenario_system(scenario)
     signals = loop.noutputs + loop.ninputs + loop.nstates + 1
-    steps = int(round(scenario.T / scenario.dt)) + 1
+    steps = len(range(0, int(round(scenario.T / scenario.dt)) + 1, record_every))
     return signals * steps * 8 * runs, signals, steps
 
 
 def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READINGS,
               scenario=None, options=None, engine=None, figures=True, progress=False,
               verbose=True, t_skip=5.0, memory_limit=MEMORY_LIMIT_BYTES, *, formats=("png",),
-              csv=False):
+              csv=False, record_every=1):
     """Run the §5 scenario for every (gain set, Δ reading) and write its files.
 
     Each configuration gets a folder ``{out}/{gains}-{delta}/`` with what
@@ -106,6 +108,8 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
         Figure formats.
     csv : bool
         Also write ``timeseries.csv`` per configuration.
+    record_every : int
+        Keep every k-th time point (the metrics use every step).
     t_skip : float
         Metrics "after the transient" use t >= t_skip (s); must be < T.
     memory_limit : int
@@ -132,12 +136,14 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
     if check_nonnegative("t_skip", t_skip) >= scenario.T:
         raise ValueError(f"t_skip={t_skip!r}: must be < T={scenario.T!r} (the metrics use "
                          "t >= t_skip)")
-    need, signals, steps = stored_bytes(scenario, len(gains) * len(deltas))
+    need, signals, steps = stored_bytes(scenario, len(gains) * len(deltas),
+                                        check_integer("record_every", record_every, 1))
     if need > check_positive("memory_limit", memory_limit):
         raise ValueError(f"T={scenario.T!r}, dt={scenario.dt!r}: the results would need "
                          f"{need / 2**30:.3g} GiB ({signals} signals × {steps} steps × 8 bytes "
                          f"× {len(gains) * len(deltas)} runs), above the limit of "
-                         f"{memory_limit / 2**30:.3g} GiB: shorten T or enlarge dt")
+                         f"{memory_limit / 2**30:.3g} GiB: shorten T, enlarge dt or record "
+                         "every n-th step (--record-every)")
     for folder in [out] + [os.path.join(out, f"{g}-{d}") for g in gains for d in deltas]:
         check_output_folder("out", folder)
     if figures:
@@ -150,7 +156,8 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
             opts = base.replace(delta=d, **({"phi": 0.0} if g == "paper" else {}))
             label = f"{g}-{d}"
             try:
-                res = run_scenario(scenario, g, opts, t_skip=t_skip, **kwargs)
+                res = run_scenario(scenario, g, opts, t_skip=t_skip, record_every=record_every,
+                                   **kwargs)
             except SimulationDiverged as exc:
                 rows.append((label, None, float("nan"), f"diverged at t = {exc.t:.3f} s"))
                 if verbose:
@@ -186,7 +193,11 @@ def add_cli(subparsers):
     p.add_argument("--method", default=Scenario().method, choices=["euler", "rk4"],
                    help="fixed-step integrator (default: %(default)s)")
     p.add_argument("--engine", default=None, choices=ENGINES,
-                   help="simulation engine (default: fast)")
+                   help="simulation engine (default: auto, the compiled loop)")
+    p.add_argument("--record-every", type=option_type(check_integer, int, minimum=1),
+                   default=1, metavar="N",
+                   help="keep every N-th time point of the results (default: %(default)s; "
+                        "the metrics use every step)")
     add_figure_options(p)
     p.add_argument("--csv", action="store_true",
                    help="also write timeseries.csv per configuration (for spreadsheets)")
@@ -198,5 +209,5 @@ def _main(args):
     scenario = Scenario(dt=args.dt, T=args.T, method=args.method)
     run_paper(args.out, args.gains, args.delta, scenario, engine=args.engine,
               figures=not args.no_figures, progress=show_progress(args), t_skip=args.t_skip,
-              formats=args.formats, csv=args.csv)
+              formats=args.formats, csv=args.csv, record_every=args.record_every)
     return 0

@@ -14,7 +14,6 @@ from typing import NamedTuple
 import numpy as np
 import control
 from numba import njit
-from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from . import kernels
 from .compiled import COMPILE, drop_stale_cache, matrix_view
@@ -253,8 +252,13 @@ _AERO_FIELDS = len(AeroConstants._fields)
 
 @njit(**COMPILE, inline="always")
 def constants_from_vector(p):
-    """The :class:`AeroConstants` held in the first fields of a parameter vector."""
-    return AeroConstants(*to_fixed_tuple(p, _AERO_FIELDS))
+    """The :class:`AeroConstants` held in the first fields of a parameter vector.
+
+    Field by field: numba's generic array-to-tuple conversion costs about 50 ns
+    per call, this about 1 ns.
+    """
+    return AeroConstants(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10],
+                         p[11], p[12], p[13], p[14], p[15], p[16])
 
 
 def nsv_plant(vehicle=None, name="nsv_plant"):
@@ -319,10 +323,12 @@ def compound_disturbance(x, moments, d_s, d_f, true_c, nominal_c, out, work):
     ``out[3:6]``.  ``work`` holds :data:`DISTURBANCE_WORK` floats.
     """
     dx, F, G, Gu = work[0:6], work[6:9], matrix_view(work[9:18], 3, 3), work[18:21]
-    plant_derivative(x, moments, d_s, d_f, true_c, dx, matrix_view(work[21:], PLANT_WORK_ROWS, 3))
     Omega, omega = x[0:3], x[3:6]
-    slow_drift(Omega, nominal_c, F)
-    matvec(slow_gain(Omega, G), omega, Gu)
+    trig = attitude_trig(Omega)                  # shared by the true plant and the model
+    plant_derivative(x, moments, d_s, d_f, true_c, dx, matrix_view(work[21:], PLANT_WORK_ROWS, 3),
+                     trig)
+    slow_drift(Omega, nominal_c, F, trig)
+    matvec(slow_gain(Omega, G, trig), omega, Gu)
     for i in range(3):
         out[i] = model_residual(dx[i], F[i], Gu[i])                               # D_s
     fast_drift(omega, nominal_c, F)
@@ -373,19 +379,19 @@ def controller_model(vehicle):
     """
     c = vehicle.constants()
 
-    @njit(error_model=COMPILE["error_model"])
+    @njit(error_model=COMPILE["error_model"], inline="always")
     def F_s(Omega, out):
         slow_drift(Omega, c, out)
 
-    @njit(error_model=COMPILE["error_model"])
+    @njit(error_model=COMPILE["error_model"], inline="always")
     def G_s(Omega, out):
         slow_gain(Omega, out)
 
-    @njit(error_model=COMPILE["error_model"])
+    @njit(error_model=COMPILE["error_model"], inline="always")
     def F_f(omega, out):
         fast_drift(omega, c, out)
 
-    @njit(error_model=COMPILE["error_model"])
+    @njit(error_model=COMPILE["error_model"], inline="always")
     def G_f(omega, out):
         fast_gain(c, out)
 

@@ -30,7 +30,7 @@ from .progress import progress_bar
 from .system import CompiledSystem
 
 __all__ = ["simulate", "SimulationDiverged", "FixedStepRK4", "FixedStepEuler",
-           "METHODS", "DEFAULT_METHOD", "ENGINES", "time_grid", "system_params", "MAX_STATE"]
+           "METHODS", "DEFAULT_METHOD", "ENGINES", "time_grid", "check_step", "system_params", "MAX_STATE"]
 
 METHODS = ("euler", "rk4")
 #: The integrator of every simulation unless told otherwise (nsvctl.simulate, Scenario, the CLI):
@@ -127,6 +127,30 @@ def system_params(sys, params=None):
             for k, v in used.items()}
 
 
+def check_step(sys, dt, method, params=None):
+    """Refuse a fixed step that is unstable for a block's own linear dynamics.
+
+    Each compiled block that knows its stable step (``max_step``: filters,
+    actuators) is asked with its parameters of this run.  ``sys`` may also be
+    a list of blocks.
+
+    Raises
+    ------
+    ValueError
+        Naming the block, the step and the largest stable one.
+    """
+    leaves = [b for s in sys for b in _leaves(s)] if isinstance(sys, list) else _leaves(sys)
+    for leaf in leaves:
+        limit = getattr(leaf, "max_step", None)
+        if limit is None:
+            continue
+        largest = limit(method, leaf.param_values(params))
+        if dt >= largest:
+            raise ValueError(f"dt={dt:g} s: {method} is unstable for block {leaf.name!r} "
+                             f"(its parameters {leaf.param_values(params)}); the step must be "
+                             f"< {largest:.4g} s")
+
+
 def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method=DEFAULT_METHOD, params=None,
              engine="auto", record_every=1, signals=None, max_bytes=2 ** 31,
              max_state=MAX_STATE, progress=False):
@@ -199,6 +223,7 @@ def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method=DEFAULT_METH
     U = _input_array(sys, inputs, t.size)
     x0 = _initial_state(sys, initial_state)
     used = system_params(sys, params)
+    check_step(sys, dt, method, params)
     recording = Recording(record_every, signals, max_bytes)
     reason = codegen.why_not_compilable(sys)
     if engine == "compiled" and reason:

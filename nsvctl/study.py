@@ -1,6 +1,7 @@
 """Running the paper scenario: one call from scenario to metrics, figures and files."""
 
 from dataclasses import dataclass, asdict
+from functools import lru_cache
 import os
 import time
 
@@ -12,7 +13,7 @@ from .params import CascadeOptions, cascade_gains
 from .loops import nsv_cascade, initial_state, ATTITUDE, RATES
 from .scenario import Scenario, Sinusoids, scenario_loop, cascade_metrics
 from .signals import signals
-from .simulate import simulate, ENGINES
+from .simulate import simulate, check_step, ENGINES
 from .columnar import write_response, read_response
 from .jsonio import write_json
 
@@ -46,10 +47,20 @@ def cascade_initial_state(loop, x0, sigma0=None):
 
 
 def scenario_system(scenario=None, gains="tuned", options=None):
-    """The §4 cascade closed by a scenario (:func:`scenario_loop`): no inputs."""
+    """The §4 cascade closed by a scenario (:func:`scenario_loop`): no inputs.
+
+    Built once per (scenario, gains, options) and process: python-control takes
+    about 10 ms to build the interconnection, a third of a 30 s compiled run.
+    The system is shared by the calls that ask for the same configuration.
+    """
     scenario = Scenario() if scenario is None else scenario
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario={scenario!r}: must be an nsvctl Scenario")
+    return _scenario_system(scenario, gains, options)
+
+
+@lru_cache(maxsize=32)
+def _scenario_system(scenario, gains, options):
     return scenario_loop(nsv_cascade(gains, options, scenario.vehicle), scenario)
 
 
@@ -262,6 +273,7 @@ def run_scenario(scenario=None, gains="tuned", options=None, *, engine="auto", t
     options = CascadeOptions() if options is None else options
     gains_name = cascade_gains(gains).name
     loop = scenario_system(scenario, gains, options)
+    check_step(loop, scenario.dt, scenario.method)          # before anything compiles
     if engine != "blocks" and codegen.why_not_compilable(loop) is None:
         codegen.compile_system(loop).ensure_compiled()
     start = time.perf_counter()

@@ -73,6 +73,11 @@ class CompiledSystem(control.NonlinearIOSystem):
         (t, x, u) (a term both need, computed once).  The compiler always
         evaluates every output before any update; on the python-control path
         the update then calls the output first.
+    max_step : callable, optional
+        ``max_step(method, params) -> float``: the largest fixed step (s) with
+        which ``method`` (``"euler"``, ``"rk4"``) integrates the block's own
+        linear dynamics stably, from its parameter dict; the simulator
+        refuses a longer step before it runs.  None: no limit known.
     python : (callable or None, callable or None), optional
         Python functions of the same signatures that the python-control path
         calls instead of ``updfcn``, ``outfcn`` (nsvctl's factories pass the
@@ -82,7 +87,7 @@ class CompiledSystem(control.NonlinearIOSystem):
 
     def __init__(self, updfcn, outfcn, *, inputs, outputs, states=(), params=None,
                  name=None, feedthrough=True, work=0, why_not_compiled=None, python=None,
-                 update_after_output=False):
+                 update_after_output=False, max_step=None):
         states = list(states)
         if updfcn is None and states:
             raise ValueError(f"{name}: states {states} given without an updfcn")
@@ -106,6 +111,7 @@ class CompiledSystem(control.NonlinearIOSystem):
         self.feedthrough = bool(self.feedthrough_inputs)
         self.work = int(work)
         self.update_after_output = bool(update_after_output)
+        self.max_step = max_step
         if self.update_after_output and not (self.work and updfcn and outfcn):
             raise ValueError(f"{name}: update_after_output needs work, an updfcn and an outfcn")
         for role, f in (("updfcn", updfcn), ("outfcn", outfcn)):
@@ -183,6 +189,15 @@ class CompiledSystem(control.NonlinearIOSystem):
         if not values:
             return np.zeros(0)
         return np.concatenate([v.ravel() for v in values.values()])
+
+    def param_values(self, params=None):
+        """``{param: value}`` of this block, defaults updated by ``params``."""
+        vector, values = self.param_vector(params), {}
+        for key, (offset, shape) in self.param_layout().items():
+            size = int(np.prod(shape))
+            values[key] = vector[offset:offset + size].reshape(shape) if shape else \
+                float(vector[offset])
+        return values
 
     def _update_params(self, params):
         super()._update_params(params)

@@ -505,3 +505,34 @@ def test_a_cache_older_than_a_module_it_compiles_in_is_dropped(tmp_path, monkeyp
     os.utime(tmp_path / "dependency.py", (later, later))    # the dependency is edited
     drop_stale_cache(user.g, [dependency])
     assert not list(cache.glob("user.*.nb[ic]"))
+
+
+# ------------------------------------------------------------------ unstable explicit steps
+
+@pytest.mark.parametrize("method, dt, ok", [("euler", 0.05, False), ("euler", 0.035, True),
+                                            ("rk4", 0.05, True), ("rk4", 0.06, False)])
+def test_a_step_unstable_for_the_filters_is_refused_before_running(method, dt, ok):
+    """The D̂ and command filters (τ = 0.02 s) bound the step: 2τ for Euler, 2.785τ for RK4."""
+    scenario = Scenario(T=10 * dt, dt=dt, method=method)
+    if ok:
+        simulate_batch(CaseBatch.from_scenarios([scenario]), metrics_only=True, t_skip=0.0)
+        return
+    for run in (lambda: simulate_cascade(scenario), lambda: run_scenario(scenario),
+                lambda: CaseBatch.from_scenarios([scenario])):
+        with pytest.raises(ValueError, match=rf"dt={dt:g} s: {method} is unstable for block "
+                                             r"'(dhat|command)_filter"):
+            run()
+
+
+def test_the_servo_step_limit_is_where_the_linear_step_stops_being_stable():
+    from nsvctl.library import servo_max_step
+    wn, zeta = 40.0, 0.5
+    assert servo_max_step("euler", [wn], [zeta]) == pytest.approx(2 * zeta / wn, rel=1e-9)
+    act = nsvctl.second_order_actuator(1, wn, zeta, (-10.0, 10.0), 1e6, inputs="u",
+                                       outputs={"y": "y", "rate": "r"})
+    limit = servo_max_step("rk4", [wn], [zeta])
+    t = lambda dt: np.arange(int(2.0 / dt) + 1) * dt            # noqa: E731
+    with pytest.raises(ValueError, match="unstable for block 'actuator'"):
+        simulate(act, t(limit * 1.01), 0.0, [1.0, 0.0], method="rk4")
+    y = simulate(act, t(limit * 0.99), 0.0, [1.0, 0.0], method="rk4").outputs[0]
+    assert abs(y[-1]) < abs(y[0])                                  # decays: stable

@@ -92,3 +92,9 @@ def test_plant_block_matches_kernels_and_disturbance_units():
 def test_vehicle_rejects_bad_values(kwargs, match):
     with pytest.raises(ValueError, match=match):
         nsvctl.Vehicle(**kwargs)
+
+
+def test_constants_from_vector_reads_every_field_in_order():
+    from nsvctl.plant import AeroConstants, constants_from_vector
+    values = np.arange(len(AeroConstants._fields), dtype=float) + 0.5
+    assert constants_from_vector(values) == AeroConstants(*values)
