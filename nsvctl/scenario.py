@@ -18,6 +18,7 @@ import control
 
 from .params import CascadeOptions
 from .plant import (Vehicle, compound_disturbance, disturbance_monitor, DISTURBANCE_NAMES,
+                    STATE_NAMES, MOMENT_NAMES,
                     DISTURBANCE_WORK, SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)
 from . import kernels, plant
 from .compiled import COMPILE, drop_stale_cache
@@ -30,7 +31,7 @@ from .simulate import METHODS, DEFAULT_METHOD, time_grid
 from .validate import check_finite, check_nonnegative, check_positive
 
 __all__ = ["Sinusoids", "Scenario", "scenario_inputs", "scenario_sources", "scenario_blocks",
-           "scenario_loop", "true_disturbance", "disturbance_signals", "cascade_metrics", "tracking_metrics",
+           "scenario_loop", "COMMON_OUTPUTS", "true_disturbance", "disturbance_signals", "cascade_metrics", "tracking_metrics",
 
            "PAPER_COMMAND", "PAPER_SLOW_DISTURBANCE", "PAPER_FAST_DISTURBANCE"]
 
@@ -201,6 +202,15 @@ def scenario_inputs(scenario, timepts=None):
     d_s, _ = scenario.slow_disturbance.evaluate(t, scenario.disturbance_scale)
     d_f, _ = scenario.fast_disturbance.evaluate(t, scenario.disturbance_scale)
     return np.vstack([np.radians(cmd), np.radians(dcmd), np.radians(d_s), d_f])
+
+
+#: The outputs every controller's scenario loop has (:func:`scenario_loop` of the TSM cascade
+#: or of an LQR baseline), in one order: the plant state, the applied and the commanded
+#: moments, the commands and their rates, the disturbances and the true D.  Recording these
+#: (``signals=COMMON_OUTPUTS``) gives responses that python-control's overlay tools
+#: (``combine_time_responses``) take together.
+COMMON_OUTPUTS = (STATE_NAMES + MOMENT_NAMES + tuple(f"v_M[{i}]" for i in range(3))
+                  + tuple(CASCADE_INPUTS) + DISTURBANCE_NAMES)
 
 
 def scenario_sources(scenario):

@@ -536,3 +536,13 @@ def test_the_servo_step_limit_is_where_the_linear_step_stops_being_stable():
         simulate(act, t(limit * 1.01), 0.0, [1.0, 0.0], method="rk4")
     y = simulate(act, t(limit * 0.99), 0.0, [1.0, 0.0], method="rk4").outputs[0]
     assert abs(y[-1]) < abs(y[0])                                  # decays: stable
+
+
+def test_tsm_and_lqr_runs_share_the_common_outputs_python_control_overlays():
+    from nsvctl.scenario import COMMON_OUTPUTS
+    scenario = Scenario(T=0.2)
+    runs = [simulate_cascade(scenario, signals=COMMON_OUTPUTS),
+            simulate_lqr(scenario, "lqr_aw", signals=COMMON_OUTPUTS)]
+    both_runs = control.combine_time_responses(runs, trace_labels=["tsm", "lqr_aw"])
+    assert list(both_runs.output_labels) == list(COMMON_OUTPUTS) and both_runs.ntraces == 2
+    np.testing.assert_array_equal(both_runs.outputs[0, 0], runs[0].outputs[0])   # alpha, tsm
