@@ -153,14 +153,16 @@ def test_a_killed_main_process_takes_its_workers_with_it(tmp_path):
 
 
 def test_ctrl_c_then_resume_loses_and_duplicates_nothing(reference, tmp_path):
-    proc, out = start_campaign(tmp_path, 120, "--workers", "2", stderr=subprocess.PIPE)
+    # one worker and the first row: the other 119 cases take most of a second, time for the
+    # signal to land mid-run even when the compiled loops are already cached
+    proc, out = start_campaign(tmp_path, 120, "--workers", "1", stderr=subprocess.PIPE)
     journal = out / "faults.jsonl"
-    wait_for_rows(journal, 3, proc)
+    wait_for_rows(journal, 1, proc)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and err.strip() == "nsvctl campaign: interrupted", err
     before = read_journal(str(journal))
-    assert 3 <= len(before) < 120
+    assert 1 <= len(before) < 120
     rows = run_campaign(campaign(120), str(out), executor="serial", resume=True, progress=False)
     assert sorted(journal_indices(journal)) == list(range(120))
     same_rows(rows, reference)
