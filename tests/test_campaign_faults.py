@@ -49,8 +49,15 @@ def start_campaign(tmp_path, cases, *options, stderr=subprocess.DEVNULL):
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "nsvctl", "campaign", str(path), "--out",
                              str(out), "--no-progress", *options],
-                            stdout=subprocess.DEVNULL, stderr=stderr, text=True)
+                            stdout=subprocess.DEVNULL, stderr=stderr, text=True,
+                            preexec_fn=_default_sigint)
     return proc, out
+
+
+def _default_sigint():
+    """Give the campaign process the default Ctrl-C: a test run started in the background
+    of a non-interactive shell inherits SIGINT ignored, and Python then keeps ignoring it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def journal_indices(path):
