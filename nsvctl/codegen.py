@@ -172,11 +172,9 @@ def evaluation_order(flat):
 
 # ------------------------------------------------------------------ code generation
 
-def _linear_terms(row, name, skip=()):
+def _linear_terms(row, name):
     terms = []
     for j in np.flatnonzero(row):
-        if j in skip:
-            continue
         c = float(row[j])
         terms.append(f"{name}[{j}]" if c == 1.0 else f"-{name}[{j}]" if c == -1.0
                      else f"{c!r} * {name}[{j}]")
@@ -322,47 +320,16 @@ class CompiledLoop:
     def __init__(self, system, flat, module, key, path):
         self.system, self.flat, self.module, self.key, self.path = system, flat, module, key, path
         self.compile_seconds = 0.0
-        self._param_keys = None
 
     @property
     def work_size(self):
         return self.module.NW
 
-    def param_keys(self):
-        """``{"<block>.<param>": (offset, shape)}`` over the whole parameter vector."""
-        if self._param_keys is None:
-            keys, offset = {}, 0
-            for leaf in self.flat.leaves:
-                for name, (off, shape) in leaf.param_layout().items():
-                    keys[f"{leaf.name}.{name}"] = (offset + off, shape)
-                offset += len(leaf.param_vector())
-            self._param_keys = keys
-        return self._param_keys
-
     def param_vector(self, params=None):
-        """The loop's parameter vector, defaults updated by ``params``.
-
-        Raises
-        ------
-        ValueError
-            An unknown key (naming it and the known ones), a wrong shape or a
-            non-finite value.
-        """
-        params = {} if params is None else params
-        if not isinstance(params, dict):
-            raise ValueError(f"params={params!r}: must be a dict {{'<block>.<param>': value}}")
-        known = self.param_keys()
-        unknown = [k for k in params if k not in known]
-        if unknown:
-            raise ValueError(f"params: unknown key(s) {unknown}; the parameters of "
-                             f"{self.system.name!r} are {sorted(known)}")
+        """The loop's parameter vector: every leaf's defaults, updated by the keys of
+        ``params`` that name it (checked by :func:`nsvctl.simulate.system_params`)."""
         return np.concatenate([leaf.param_vector(params) for leaf in self.flat.leaves]
                               or [np.zeros(0)])
-
-    def resolved_params(self, vector):
-        """``{"<block>.<param>": value}`` of a parameter vector (what a run used)."""
-        return {k: (vector[o:o + int(np.prod(s))].reshape(s) if s else float(vector[o]))
-                for k, (o, s) in self.param_keys().items()}
 
     def ensure_compiled(self, kind="single"):
         """Compile (or load from numba's disk cache) the runner ``kind`` (``"single"``,

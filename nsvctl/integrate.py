@@ -171,14 +171,17 @@ class Recording:
         return len(range(0, npoints, self.record_every))
 
     def check_memory(self, npoints, nsignals, cases=1):
-        """Bytes the records need; ValueError naming the size if over ``max_bytes``."""
-        need = 8 * self.records(npoints) * nsignals * cases
+        """Bytes the records need (8 per signal and recorded point, per case); ValueError
+        naming the size if over ``max_bytes``."""
+        records = self.records(npoints)
+        need = 8 * records * nsignals * cases
         if need > self.max_bytes:
+            runs = f" × {cases} runs" if cases > 1 else ""
             raise ValueError(
-                f"the run would record {nsignals} signals at {self.records(npoints)} time "
-                f"points{f' for {cases} cases' if cases > 1 else ''}: {need / 1e9:.3g} GB > "
-                f"max_bytes = {self.max_bytes / 1e9:.3g} GB; record every n-th step "
-                "(record_every), fewer signals (signals=[...]) or raise max_bytes")
+                f"the results would need {need / 2**30:.3g} GiB ({nsignals} signals × {records} "
+                f"steps × 8 bytes{runs}), above the limit max_bytes = "
+                f"{self.max_bytes / 2**30:.3g} GiB; record every n-th step (record_every), "
+                "fewer signals (signals=[...]) or raise the limit")
         return need
 
 

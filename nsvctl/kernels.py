@@ -59,7 +59,7 @@ def model_residual(dx, F, Gu):
 
 @njit(**COMPILE, inline="always")
 def odd_power(x, p, q):
-    """Real odd root x^(p/q) = sign(x)|x|^(p/q) for odd p, q (paper note 1).
+    """Real odd root x^(p/q) = sign(x)|x|^(p/q) for odd p, q (``docs/reading.md``, item 1).
 
     Parameters
     ----------
@@ -137,7 +137,7 @@ def tsm_law_sum(F, dyd, dhat, damping, s, b, l, p, q):
 @njit(**COMPILE, inline="always")
 def first_order_filter_derivative(u, y, tau):
     """First-order lag ẏ = (u - y)/τ: the D̂ low-pass filter of Remark 2 and the
-    command filter for ω_d (paper note 3)."""
+    command filter for ω_d (``docs/reading.md``, item 3)."""
     return (u - y) / tau
 
 

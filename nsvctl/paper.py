@@ -8,6 +8,7 @@ import os
 from .cli import add_time_options, option_type
 from .params import CascadeOptions, GAIN_SETS, DELTA_READINGS
 from .scenario import Scenario
+from .integrate import Recording
 from .simulate import SimulationDiverged
 from .study import run_scenario, scenario_system, ENGINES
 from .validate import (check_choice, check_integer, check_nonnegative, check_output_folder,
@@ -17,7 +18,7 @@ from .plotting import check_formats
 from .progress import progress_bar
 from .tables import write_table
 
-__all__ = ["run_paper", "metrics_table", "stored_bytes", "MEMORY_LIMIT_BYTES", "add_cli"]
+__all__ = ["run_paper", "metrics_table", "MEMORY_LIMIT_BYTES", "add_cli"]
 
 #: Default cap (bytes) on the results :func:`run_paper` keeps in memory (4 GiB).
 MEMORY_LIMIT_BYTES = 4 * 2**30
@@ -56,20 +57,6 @@ def metrics_table(rows):
             cells = [f(metrics) for _, f in _TABLE_COLUMNS]
         lines.append("| " + " | ".join([label] + cells + [f"{wall:.2f}"]) + " |")
     return "\n".join(lines)
-
-
-def stored_bytes(scenario, runs=1, record_every=1):
-    """Bytes the results of ``runs`` runs of ``scenario`` keep: signals × records × 8 × runs,
-    a record every ``record_every``-th step.
-
-    The signals of one run are the outputs and states of the scenario loop
-    (:func:`nsvctl.study.scenario_system`: the cascade's, the commands, the
-    disturbances and the true D) and the time.
-    """
-    loop = scenario_system(scenario)
-    signals = loop.noutputs + loop.ninputs + loop.nstates + 1
-    steps = len(range(0, int(round(scenario.T / scenario.dt)) + 1, record_every))
-    return signals * steps * 8 * runs, signals, steps
 
 
 def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READINGS,
@@ -113,7 +100,8 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
     t_skip : float
         Metrics "after the transient" use t >= t_skip (s); must be < T.
     memory_limit : int
-        Largest size (bytes) of the kept results (:func:`stored_bytes`); a
+        Largest size (bytes) of the kept results (8 bytes per signal and step,
+        :class:`nsvctl.integrate.Recording`); a
         longer or finer run is refused before it starts.
 
     Returns
@@ -136,14 +124,14 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
     if check_nonnegative("t_skip", t_skip) >= scenario.T:
         raise ValueError(f"t_skip={t_skip!r}: must be < T={scenario.T!r} (the metrics use "
                          "t >= t_skip)")
-    need, signals, steps = stored_bytes(scenario, len(gains) * len(deltas),
-                                        check_integer("record_every", record_every, 1))
-    if need > check_positive("memory_limit", memory_limit):
-        raise ValueError(f"T={scenario.T!r}, dt={scenario.dt!r}: the results would need "
-                         f"{need / 2**30:.3g} GiB ({signals} signals × {steps} steps × 8 bytes "
-                         f"× {len(gains) * len(deltas)} runs), above the limit of "
-                         f"{memory_limit / 2**30:.3g} GiB: shorten T, enlarge dt or record "
-                         "every n-th step (--record-every)")
+    loop = scenario_system(scenario)       # what each run records: its outputs and states
+    recording = Recording(check_integer("record_every", record_every, 1),
+                          max_bytes=check_positive("memory_limit", memory_limit))
+    try:
+        recording.check_memory(int(round(scenario.T / scenario.dt)) + 1,
+                               loop.noutputs + loop.nstates, len(gains) * len(deltas))
+    except ValueError as exc:
+        raise ValueError(f"T={scenario.T!r}, dt={scenario.dt!r}: {exc} (--record-every)") from None
     for folder in [out] + [os.path.join(out, f"{g}-{d}") for g in gains for d in deltas]:
         check_output_folder("out", folder)
     if figures:

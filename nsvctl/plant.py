@@ -1,4 +1,4 @@
-"""The NSV attitude plant, eqs. (1)-(2), pinned in ``shared/design/nsv_model.md``.
+"""The NSV attitude plant, eqs. (1)-(2), as ``docs/model.md`` gives it.
 
 State x = [α, β, μ, p, q, r] (rad, rad/s); control moments M_c = [l, m, n]
 (N·m); optional disturbances d_s (rad/s, added to Ω̇) and d_f (N·m, entering
@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-import control
 from numba import njit
 
 from . import kernels
@@ -60,7 +59,7 @@ class AeroConstants(NamedTuple):
 
 @dataclass(frozen=True)
 class Vehicle:
-    """Winged-cone NSV at a flight condition (defaults: ``nsv_model.md``, §5).
+    """Winged-cone NSV at a flight condition (defaults: ``docs/model.md``, §5).
 
     Parameters
     ----------
@@ -71,7 +70,7 @@ class Vehicle:
         Must be > -1.
     inertia_scale : float
         Factor on I_xx, I_yy, I_zz of this vehicle (> 0).
-    Other fields are the physical numbers of ``nsv_model.md``.
+    Other fields are the physical numbers of ``docs/model.md``.
     """
     eps_F: float = 0.0
     eps_M: float = 0.0
@@ -156,7 +155,7 @@ def attitude_trig(Omega):
 
 @njit(**COMPILE, inline="always")
 def slow_drift(Omega, c, out=None, trig=None):
-    """F_s(Ω) of eq. (1) (``nsv_model.md``), rad/s; written into ``out`` (3,) if given;
+    """F_s(Ω) of eq. (1) (``docs/model.md``), rad/s; written into ``out`` (3,) if given;
     ``trig``: :func:`attitude_trig` of Ω, if the caller has it."""
     if trig is None:
         trig = attitude_trig(Omega)

@@ -99,7 +99,7 @@ PAPER_COMMAND = Sinusoids(offset=(0.0, 2.0, 5.0),
                           amplitude=((2.0, -10.0), (0.0, 0.0), (0.0, 0.0)),
                           frequency=((0.5, 0.2), (0.0, 0.0), (0.0, 0.0)),
                           phase=((0.0, np.pi / 2), (0.0, 0.0), (0.0, 0.0)))
-#: Eq. (40), read in deg/s (``nsv_model.md``).
+#: Eq. (40), read in deg/s (``docs/model.md``).
 PAPER_SLOW_DISTURBANCE = Sinusoids(offset=(0.25, 0.4, 0.15), amplitude=((1.0,), (2.0,), (1.5,)),
                                    frequency=((0.5,), (0.2,), (0.5,)))
 #: Eq. (41), N·m.
@@ -117,7 +117,7 @@ class Scenario:
     initial_state_deg : sequence of 6 float
         α0, β0, μ0 (deg) and p0, q0, r0 (deg/s); |β0| < 90°.
     eps_F, eps_M, inertia_scale : float
-        Uncertainty of the simulated vehicle (``nsv_model.md``); the paper's
+        Uncertainty of the simulated vehicle (``docs/model.md``); the paper's
         case is ε_F = ε_M = +0.10.
     command : Sinusoids
         α_d, β_d, μ_d in degrees.
@@ -128,7 +128,7 @@ class Scenario:
     disturbance_scale : float
         Factor (>= 0) on both disturbances (0 = none).
     T, dt : float
-        Horizon (s, paper note 7: 30 s) and fixed step (s).
+        Horizon (s, ``docs/reading.md`` item 7: 30 s) and fixed step (s).
     method : {"euler", "rk4"}
         Integrator (default :data:`nsvctl.simulate.DEFAULT_METHOD`, Euler: with
         sign() switching a higher order buys no accuracy, and the tuned gains

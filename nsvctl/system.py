@@ -21,17 +21,12 @@ import numpy as np
 import control
 import numba
 
-__all__ = ["CompiledSystem", "compiled_system", "is_jitted", "as_python"]
+__all__ = ["CompiledSystem", "compiled_system", "is_jitted"]
 
 
 def is_jitted(f):
     """True if ``f`` is a numba dispatcher (made with ``numba.njit``)."""
     return numba.extending.is_jitted(f)
-
-
-def as_python(f):
-    """The Python function of a numba dispatcher (``f`` itself otherwise)."""
-    return f.py_func if is_jitted(f) else f
 
 
 def _param_value(block, key, value):
@@ -270,10 +265,15 @@ def compiled_system(updfcn, outfcn, *, inputs, outputs, states=(), params=None, 
     >>> round(float(resp.outputs[-1]), 4)      # 1 - exp(-4)
     0.9817
     """
+    arguments = "t, x, u, p, work, out" if work else "t, x, u, p, out"
     for role, f in (("updfcn", updfcn), ("outfcn", outfcn)):
         if f is not None and not is_jitted(f):
             raise ValueError(f"{role}={f!r}: must be a numba.njit function "
-                             f"{role}(t, x, u, p, out) (or None)")
+                             f"{role}({arguments}) (or None)")
+        if f is not None and f.py_func.__code__.co_argcount != arguments.count(",") + 1:
+            raise ValueError(f"{role}={f.py_func.__name__}: takes "
+                             f"{f.py_func.__code__.co_argcount} arguments, must take "
+                             f"({arguments}) with work={work}")
     if updfcn is None and outfcn is None:
         raise ValueError("updfcn and outfcn are both None: the block computes nothing")
     if not isinstance(name, str) or not name:

@@ -346,7 +346,7 @@ def test_recording_options_keep_what_was_asked():
     assert list(sparse.output_labels) == ["alpha", "v_M[1]", "D_f[2]"]
     for name, row in zip(sparse.output_labels, sparse.outputs):
         np.testing.assert_array_equal(row, full.outputs[list(full.output_labels).index(name), ::7])
-    with pytest.raises(ValueError, match=r"GB > max_bytes"):
+    with pytest.raises(ValueError, match=r"GiB .*signals × \d+ steps × 8 bytes\), above the limit"):
         simulate_cascade(Scenario(T=100.0, dt=1e-5))
     with pytest.raises(ValueError, match="signals: unknown"):
         simulate_cascade(scenario, signals=["alpha", "nope"])
@@ -546,3 +546,23 @@ def test_tsm_and_lqr_runs_share_the_common_outputs_python_control_overlays():
     both_runs = control.combine_time_responses(runs, trace_labels=["tsm", "lqr_aw"])
     assert list(both_runs.output_labels) == list(COMMON_OUTPUTS) and both_runs.ntraces == 2
     np.testing.assert_array_equal(both_runs.outputs[0, 0], runs[0].outputs[0])   # alpha, tsm
+
+
+@numba.njit
+def _four_arguments(t, x, u, dx):
+    dx[0] = u[0]
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(updfcn=_four_arguments), r"updfcn=_four_arguments: takes 4 arguments, must take "
+                                   r"\(t, x, u, p, out\)"),
+    (dict(updfcn=lambda t, x, u, p, dx: None), "must be a numba.njit function"),
+    (dict(updfcn=_grow, work=3), r"takes 5 arguments, must take \(t, x, u, p, work, out\)"),
+    (dict(updfcn=_grow, params={"a.b": 1.0}), "without '.'"),
+    (dict(updfcn=_grow, name=""), "non-empty name"),
+])
+def test_compiled_system_refuses_bad_functions_and_names(kwargs, message):
+    args = dict(updfcn=None, outfcn=None, inputs=["u"], outputs=["x"], states=["x"], name="blk",
+                feedthrough=False)
+    with pytest.raises(ValueError, match=message):
+        nsvctl.compiled_system(**{**args, **kwargs})

@@ -54,3 +54,12 @@ def test_cli_help_refers_only_to_the_repository():
     texts = list(_help_texts(build_parser()))
     assert len(texts) > 40
     assert not [t for t in texts if OUTSIDE.search(t)]
+
+
+@pytest.mark.parametrize("source", sorted((ROOT / "nsvctl").glob("*.py"))
+                         + sorted((ROOT / "analysis").glob("*.py")), ids=lambda p: p.name)
+def test_docstrings_refer_only_to_the_repository(source):
+    """The API pages are made from the docstrings: they must stand alone too."""
+    hits = [f"{source.name}:{i}: {line.strip()}"
+            for i, line in enumerate(source.read_text().splitlines(), 1) if OUTSIDE.search(line)]
+    assert not hits
