@@ -25,11 +25,14 @@ import time
 
 import numpy as np
 from llvmlite import ir
+from numba import njit
 from numba.core import types as nbtypes
 from numba.extending import intrinsic
 
-__all__ = ["call_block", "block_key", "is_ready", "block_addresses", "program",
-           "interpreter_source", "CALL_COLUMNS", "INTERPRETER"]
+from .compiled import COMPILE
+
+__all__ = ["call_block", "block_key", "is_ready", "block_addresses", "program", "rhs",
+           "sizes", "CALL_COLUMNS"]
 
 #: Columns of the call table of a linked loop: what the interpreter does, in order.
 #: ``kind`` 0: a block's output (into the links), 1: its state derivative (into dx),
@@ -195,14 +198,16 @@ def program(flat, order, addresses):
             np.array(sources, dtype=np.int64), np.array(coefs, dtype=float))
 
 
-#: The interpreter: the right-hand side of every linked loop.
-INTERPRETER = '''
-@njit(cache=True, error_model='numpy', inline='always')
+# ------------------------------------------------------------------ the interpreter
+# The right-hand side of every linked loop: ``nsvctl.loop_template`` binds the
+# integrators to it, and numba caches them with nsvctl's own modules (compiled once
+# per install, not once per loop).
+@njit(**COMPILE, inline='always')
 def sizes(prog):
     return prog[0][0], prog[0][3]
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@njit(**COMPILE, inline='always')
 def _linear(row, u, W, nly, gather, sources, coefs):
     """sum of coefs * [LY | u][sources] over the gather row ``row``, left to right."""
     s0, s1 = gather[row, 1], gather[row, 2]
@@ -220,8 +225,10 @@ def _linear(row, u, W, nly, gather, sources, coefs):
     return total
 
 
-@njit(cache=True, error_model='numpy')
+@njit(**COMPILE)
 def rhs(t, x, u, P, W, dx, y, full, prog):
+    """The right-hand side of a linked loop: the calls of ``prog`` (:func:`program`) in
+    order, each after gathering its inputs; the system outputs into ``y`` if ``full``."""
     head, calls, gather, sources, coefs = prog
     nly = head[1]
     for c in range(calls.shape[0]):
@@ -244,10 +251,3 @@ def rhs(t, x, u, P, W, dx, y, full, prog):
         first = gather.shape[0] - y.size
         for i in range(y.size):
             y[i] = _linear(first + i, u, W, nly, gather, sources, coefs)
-'''
-
-
-def interpreter_source(header, template):
-    """The text of the interpreter module: ``header`` (imports, constants), the
-    interpreter and the integrators ``template``."""
-    return "\n".join([header, "from nsvctl.linking import call_block", INTERPRETER, template])

@@ -1,19 +1,23 @@
-# The integrators of every compiled loop.  nsvctl.codegen appends this text to each
-# generated loop module, after its right-hand side ``rhs(t, x, u, P, W, dx, y, full, prog)``,
-# ``sizes(prog) -> (NY, NW)`` (system outputs, work floats) and the constant CHUNK; it is not
-# imported by itself.  ``prog`` is what the right-hand side needs besides the parameters: an
-# unused placeholder for a fused loop, the wiring tables for a linked one.
+# The integrators of every compiled loop.  Imported, this module is the runner of every
+# linked loop: its integrators call the interpreter ``nsvctl.linking.rhs``, and numba caches
+# them with nsvctl's own modules.  nsvctl.codegen also appends the text after the import of
+# ``nsvctl.integrate``'s helpers to each generated fused loop module, after that loop's own
+# right-hand side ``rhs(t, x, u, P, W, dx, y, full, prog)``, ``sizes(prog) -> (NY, NW)``
+# (system outputs, work floats), the hook ``_observe`` and the constant CHUNK.  ``prog`` is
+# what the right-hand side needs besides the parameters: an unused placeholder for a fused
+# loop, the wiring tables for a linked one.
 #
 # Semantics (those of nsvctl.simulate on the python-control path): the input u_k at
 # t_k is held over [t_k, t_k+1); the outputs y_k are computed from (x_k, u_k) at
 # every grid time; Euler is x + dt f(t_k, x_k, u_k), RK4 the classical scheme with
 # stages at t_k, t_k + dt/2, t_k + dt/2, t_k + dt and u_k in all four.
-#
-# Imported by itself (as the doctests do) it defines functions that are never called.
 
 import numpy as np
 from numba import njit, prange
 
+from nsvctl.integrate import CHUNK
+from nsvctl.linking import rhs, sizes
+from nsvctl.metrics import accumulate as _observe
 from nsvctl.integrate import bounded, flush_records, unowned
 
 
@@ -46,8 +50,10 @@ def integrate(x, U, T, k0, k_last, dt, rk4, P, every, sel, rec, acc, mp, buffers
     for j in range(U.shape[0]):
         k = k0 + j
         u = U[j]
-        w[NY:NY + nu] = u
-        w[NY + nu:] = x
+        for i in range(nu):
+            w[NY + i] = u[i]
+        for i in range(nx):
+            w[NY + nu + i] = x[i]
         for stage in range(4 if rk4 else 1):      # one call site of rhs
             x_in, y, t = x, w[:NY], T[j]
             if stage > 0:                          # RK4: x + h k_(stage), h = dt/2, dt/2, dt
@@ -77,7 +83,8 @@ def integrate(x, U, T, k0, k_last, dt, rk4, P, every, sel, rec, acc, mp, buffers
                 x_new[i] = x[i] + dt * K[0, i]
         if not bounded(x_new, bound):
             return j + 1, 1
-        x[:] = x_new
+        for i in range(nx):
+            x[i] = x_new[i]
     return U.shape[0], 0
 
 
@@ -105,7 +112,8 @@ def run_case(c, X, P, T, dt, rk4, every, sel, rec, acc, mp, done, status, last, 
             flush_records(records, rec[c], k0, k0 + points, every)
         k0 += points
     done[c], status[c] = k0, st
-    last[c, :] = buffers[3]
+    for i in range(nx):
+        last[c, i] = buffers[3][i]
 
 
 @njit(cache=True, error_model='numpy')
