@@ -6,6 +6,8 @@ Everything is measured in this one run on this machine, as a user meets it, in C
 (``time.process_time`` inside a process, ``RUSAGE_CHILDREN`` for whole subprocesses) with
 medians over interleaved pairs (the machines are shared and noisy):
 
+0. **once per install**: nsvctl's own compiled parts (the runner of linked loops, the
+   paper's and the NSV's block functions), each in a subprocess with empty caches;
 1. **first result of a new structure**: one subprocess per loop with an empty loop cache
    (a new ``NSVCTL_CACHE_DIR``; nsvctl's own numba caches warm, as after any first use),
    CPU seconds from after the imports to the first result, on the linked tier (the
@@ -13,7 +15,8 @@ medians over interleaved pairs (the machines are shared and noisy):
    then the same in a second process (the cache serves).  Loops: the README's §3 loop
    (F, G written in place), the same with F, G returning arrays, the §5 scenario cascade,
    the winged cone flown by its surfaces;
-2. **whole commands** on an empty loop cache: ``nsvctl paper`` and ``nsvctl compare``;
+2. **whole commands** on an empty loop cache, and with every cache empty (as right after
+   install): ``nsvctl paper`` and ``nsvctl compare``;
 3. **per Euler step**, the README's §3 loop against a minimal hand-written numba loop of
    the same equations written here from nsvctl's kernels (recording the three outputs,
    and recording nothing), the linked and fused tiers, F, G returning arrays, and
@@ -202,17 +205,52 @@ def first_results(results):
 
 
 def whole_commands(results):
-    print("== whole commands, empty loop cache, CPU s of the process (and wall) ==")
+    print("== whole commands, CPU s of the process (and wall): empty loop cache; every cache "
+          "empty (as right after install: numba's cache of nsvctl's modules too) ==")
     for name, args in (("nsvctl paper", ["paper", "--no-progress"]),
                        ("nsvctl compare", ["compare", "--no-progress"])):
-        with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
-            env = {**os.environ, "NSVCTL_CACHE_DIR": cache}
-            start = time.perf_counter()
-            cpu, _ = child_cpu([sys.executable, "-m", "nsvctl", *args, "--out",
-                                os.path.join(out, "o")], env)
-            wall = time.perf_counter() - start
-        results[name] = wall
-        print(f"{name:16s}: {cpu:6.1f} s CPU, {wall:6.1f} s wall", flush=True)
+        for caches in ("empty loop cache", "every cache empty"):
+            with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out, \
+                    tempfile.TemporaryDirectory() as numba_cache:
+                env = {**os.environ, "NSVCTL_CACHE_DIR": cache}
+                if caches == "every cache empty":
+                    env["NUMBA_CACHE_DIR"] = numba_cache
+                start = time.perf_counter()
+                cpu, _ = child_cpu([sys.executable, "-m", "nsvctl", *args, "--out",
+                                    os.path.join(out, "o")], env)
+                wall = time.perf_counter() - start
+            results[f"{name}, {caches}"] = cpu
+            print(f"{name:16s} {caches:18s}: {cpu:6.1f} s CPU, {wall:6.1f} s wall", flush=True)
+
+
+ONCE = r"""
+import sys, time, nsvctl
+from nsvctl import block_functions, plant, codegen
+which = sys.argv[1]
+start = time.process_time()
+if which == "runner":
+    loop = codegen.compile_system(nsvctl.saturation(1, nsvctl.SaturationLimits(1.0, -1.0)))
+    loop.ensure_compiled("single")
+else:
+    {"paper blocks": block_functions.PAPER_BLOCKS, "NSV blocks": plant.NSV_BLOCKS}[which].address()
+print(time.process_time() - start)
+"""
+
+
+def once_per_install(results):
+    print("== nsvctl's own compiled parts, once per install (empty NUMBA_CACHE_DIR), CPU s; "
+          "the estimate nsvctl uses ==")
+    from nsvctl import block_functions, codegen, plant
+    estimates = {"runner": codegen.COMPILE_MODEL["interpreter"],
+                 "paper blocks": block_functions.PAPER_BLOCKS.seconds,
+                 "NSV blocks": plant.NSV_BLOCKS.seconds}
+    for which, estimate in estimates.items():
+        with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as numba:
+            env = {**os.environ, "NSVCTL_CACHE_DIR": cache, "NUMBA_CACHE_DIR": numba,
+                   "NSVCTL_NOTICES": "0"}
+            _, out = child_cpu([sys.executable, "-c", ONCE, which], env)
+        results[f"once per install: {which}"] = float(out)
+        print(f"{which:14s}: {float(out):5.1f} s (estimate {estimate:4.1f} s)", flush=True)
 
 
 def per_step(pairs, results):
@@ -260,6 +298,7 @@ def main():
           f"control {control.__version__}, numba {numba.__version__}")
     results = {}
     if not args.skip_cold:
+        once_per_install(results)
         first_results(results)
     if not args.skip_commands:
         whole_commands(results)

@@ -1,12 +1,15 @@
 """The paper's blocks as compiled python-control systems.
 
-Each factory binds its structure (order n, the user's model functions) when it
-is called and returns a :class:`~nsvctl.system.CompiledSystem` whose gains are
+Each factory returns a :class:`~nsvctl.system.CompiledSystem` whose gains are
 parameters (``"<block name>.<gain>"`` in ``params=``).  Its update and output
-functions call the kernel of :mod:`nsvctl.kernels` that carries the equation,
-channel by channel on floats, with every intermediate in the block's work
-array.  Blocks know nothing of the NSV: they take ``n``, the gains and the
-model functions ``F``, ``G``.
+functions are those of :mod:`nsvctl.block_functions`, the same for every order
+and model: they call the kernel of :mod:`nsvctl.kernels` that carries the
+equation, channel by channel on floats, with every intermediate in the block's
+work array.  What a factory binds, the user's model functions ``F``, ``G``, it
+binds in the block's model stage (:class:`~nsvctl.system.ModelStage`), which
+writes F(x), G(x) into the work array before the functions run; so a new model
+compiles only its stages.  Blocks know nothing of the NSV: they take ``n``, the
+gains and the model functions.
 
 Model functions: ``F(x) -> (n,)`` and ``G(x) -> (n, n)``, or the in-place forms
 ``F(x, out)``, ``G(x, out)``.  When they are ``numba.njit`` functions the
@@ -25,14 +28,11 @@ import inspect
 import numpy as np
 from numba import njit
 
+from . import block_functions
 from .compiled import COMPILE, matrix_view
-from .kernels import (observer_injection, observer_estimate, observer_state_derivative,
-                      auxiliary_damping, auxiliary_derivative, sliding_variable, tsm_law_sum,
-                      tsm_control, saturate, first_order_filter_derivative, affine_derivative,
-                      matvec, row_norms)
 from .params import (ObserverGains, AuxiliaryGains, LawGains, SaturationLimits, CascadeOptions,
                      DELTA_READINGS)
-from .system import CompiledSystem, is_jitted
+from .system import CompiledSystem, ModelStage, is_jitted
 from .validate import check_integer, check_nonnegative, check_type
 
 __all__ = ["affine_plant", "saturation", "tsm_observer", "auxiliary_system", "tsm_law",
@@ -167,6 +167,34 @@ def _block(make, models, **system):
                           else None, **system)
 
 
+def _generic(update, output, **system):
+    """A CompiledSystem of functions of :mod:`nsvctl.block_functions` (their Python
+    source on the python-control path)."""
+    python = tuple(None if f is None else f.py_func for f in (update, output))
+    return CompiledSystem(update, output, python=python, **system)
+
+
+def _model_stage(n, reads, F, G):
+    """The :class:`~nsvctl.system.ModelStage` writing F(a) (n floats; unless ``F`` is
+    None) then G(a) (n × n) at the front of the work array."""
+    def make(F, G):
+        if F is None:
+            def stage(a, work):
+                G(a, matrix_view(work, n, n))
+        else:
+            def stage(a, work):
+                F(a, work[0:n])
+                G(a, matrix_view(work[n:], n, n))
+        return stage
+
+    models = [m for m in (F, G) if m is not None]
+    reasons = [m.reason for m in models if m.jit is None]
+    python = make(F and F.py, G.py)
+    compiled = None if reasons else njit(**_JIT)(make(F and F.jit, G.jit))
+    return ModelStage(compiled, python, n, reads, n * n + (0 if F is None else n),
+                      reasons[0] if reasons else None)
+
+
 def affine_plant(n, F, G, *, inputs=None, outputs=None, name="plant"):
     """The uncertain MIMO system (6), ẋ = F(x) + G(x) u + d, y = x.
 
@@ -190,18 +218,9 @@ def affine_plant(n, F, G, *, inputs=None, outputs=None, name="plant"):
     input_names, _ = _signals("inputs", inputs, [("u", "u"), ("d", "d")], n)
     output_names, _ = _signals("outputs", outputs, [("x", "x")], n)
 
-    def make(F, G, jit):
-        def update(t, x, u, p, work, dx):
-            Fx, Gu, Gx = work[0:n], work[n:2 * n], matrix_view(work[2 * n:], n, n)
-            F(x, Fx)
-            G(x, Gx)
-            matvec(Gx, u[0:n], Gu)
-            for i in range(n):
-                dx[i] = affine_derivative(Fx[i], Gu[i], u[n + i])                  # (6)
-        return update, None
-
-    return _block(make, models, inputs=input_names, outputs=output_names,
-                  states=output_names, name=name, feedthrough=False, work=2 * n + n * n)
+    return _generic(block_functions.plant_update, None, inputs=input_names,
+                    outputs=output_names, states=output_names, name=name, feedthrough=False,
+                    work=2 * n + n * n, model=_model_stage(n, "state", *models))
 
 
 def saturation(n, limits, *, inputs="v", outputs="u", name="saturation"):
@@ -234,16 +253,10 @@ def saturation(n, limits, *, inputs="v", outputs="u", name="saturation"):
     _check_type("limits", limits, SaturationLimits)
     upper, lower = limits.arrays(n)
 
-    def make(jit):
-        def output(t, x, u, p, y):
-            for i in range(n):
-                y[i] = saturate(u[i], p[i], p[n + i])                               # (3)/(7)
-        return None, output
-
     input_names, _ = _signals("inputs", inputs, [("v", "v")], n)
     output_names, _ = _signals("outputs", outputs, [("u", "u")], n)
-    return _block(make, [], inputs=input_names, outputs=output_names,
-                  params={"upper": upper, "lower": lower}, name=name)
+    return _generic(None, block_functions.saturation_output, inputs=input_names,
+                    outputs=output_names, params={"upper": upper, "lower": lower}, name=name)
 
 
 def _gain_params(gains, names, n):
@@ -289,30 +302,11 @@ def tsm_observer(n, F, G, gains, *, phi=DEFAULT_PHI, inputs=None, outputs=None,
     output_names, groups = _signals("outputs", outputs, [("Dhat", "Dhat"), ("z", "z")], n)
     params = {**_gain_params(gains, ("K", "Lambda", "Gamma"), n),
               "p": gains.p, "q": gains.q, "phi": phi}
-    i_p = 3 * n
-
-    def make(F, G, jit):
-        def output(t, z, u, p, work, y):
-            x, Fx, injection = u[0:n], work[0:n], work[n:2 * n]
-            F(x, Fx)
-            for i in range(n):
-                injection[i] = observer_injection(z[i] - x[i], Fx[i], p[i], p[n + i],
-                                                  p[2 * n + i], p[i_p], p[i_p + 1],
-                                                  p[i_p + 2])                       # (9)
-                y[i] = observer_estimate(injection[i], Fx[i])                        # (11)
-                y[n + i] = z[i]
-
-        def update(t, z, u, p, work, dz):             # after output: injection in work
-            injection, Gu, Gx = work[n:2 * n], work[2 * n:3 * n], matrix_view(work[3 * n:], n, n)
-            G(u[0:n], Gx)
-            matvec(Gx, u[n:2 * n], Gu)
-            for i in range(n):
-                dz[i] = observer_state_derivative(injection[i], Gu[i])              # (10)
-        return update, output
-
-    return _block(make, models, inputs=input_names, outputs=output_names, states=groups["z"],
-                  params=params, name=name, feedthrough=input_names[:n], work=3 * n + n * n,
-                  update_after_output=True)
+    return _generic(block_functions.observer_update, block_functions.observer_output,
+                    inputs=input_names, outputs=output_names, states=groups["z"],
+                    params=params, name=name, feedthrough=input_names[:n],
+                    work=3 * n + n * n, update_after_output=True,
+                    model=_model_stage(n, "inputs", *models))
 
 
 def auxiliary_system(n, G, gains, *, phi=DEFAULT_PHI, delta="saturation", limits=None,
@@ -373,35 +367,11 @@ def auxiliary_system(n, G, gains, *, phi=DEFAULT_PHI, delta="saturation", limits
         params["upper"], params["lower"] = limits.arrays(n)
     if delta_parameter:
         params["measured"] = float(delta == "measured")
-    i_p = 3 * n
-    fixed = 0 if delta_parameter else (1 if delta == "measured" else -1)   # -1: saturation
-    i_measured = i_p + 3 + 2 * n
-
-    def make(G, jit):
-        def output(t, xi, u, p, work, y):
-            damping, gnorm, Gx = work[0:n], work[n:2 * n], matrix_view(work[4 * n:], n, n)
-            G(u[0:n], Gx)
-            row_norms(Gx, gnorm)
-            for i in range(n):
-                damping[i] = auxiliary_damping(xi[i], gnorm[i], p[i], p[n + i], p[2 * n + i],
-                                               p[i_p], p[i_p + 1], p[i_p + 2])   # (16), (21)
-                y[i], y[n + i] = xi[i], damping[i]
-
-        def update(t, xi, u, p, work, dxi):         # after output: h and G(x) in work
-            damping, deficit, Gd = work[0:n], work[2 * n:3 * n], work[3 * n:4 * n]
-            measured = fixed == 1 or (fixed == 0 and p[i_measured] > 0.5)
-            for i in range(n):
-                v = u[n + i]
-                deficit[i] = (u[2 * n + i] if measured else
-                              saturate(v, p[i_p + 3 + i], p[i_p + 3 + n + i])) - v
-            matvec(matrix_view(work[4 * n:], n, n), deficit, Gd)
-            for i in range(n):
-                dxi[i] = auxiliary_derivative(damping[i], Gd[i])                       # (16)
-        return update, output
-
-    return _block(make, models, inputs=input_names, outputs=output_names,
-                  states=named["xi"], params=params, name=name, feedthrough=input_names[:n],
-                  work=4 * n + n * n, update_after_output=True)
+    return _generic(block_functions.auxiliary_update, block_functions.auxiliary_output,
+                    inputs=input_names, outputs=output_names, states=named["xi"],
+                    params=params, name=name, feedthrough=input_names[:n],
+                    work=4 * n + n * n, update_after_output=True,
+                    model=_model_stage(n, "inputs", None, *models))
 
 
 def tsm_law(n, F, G, law_gains, *, inputs=None, outputs=None, name="tsm_law"):
@@ -439,24 +409,9 @@ def tsm_law(n, F, G, law_gains, *, inputs=None, outputs=None, name="tsm_law"):
     params = {**_gain_params(law_gains, ("B", "L"), n),
               "p": law_gains.p, "q": law_gains.q}
 
-    def make(F, G, jit):
-        def output(t, _, u, p, work, y):
-            x, z, dhat, xi = u[0:n], u[n:2 * n], u[2 * n:3 * n], u[3 * n:4 * n]
-            damping, yd, dyd = u[4 * n:5 * n], u[5 * n:6 * n], u[6 * n:7 * n]
-            Fx, law_sum = work[0:n], work[n:2 * n]
-            Gx = matrix_view(work[2 * n:2 * n + n * n], n, n)
-            F(x, Fx)
-            G(x, Gx)
-            for i in range(n):
-                s = sliding_variable(z[i], yd[i], xi[i])                              # (19)
-                law_sum[i] = tsm_law_sum(Fx[i], dyd[i], dhat[i], damping[i], s, p[i],
-                                         p[n + i], p[2 * n], p[2 * n + 1])            # (21)
-                y[n + i] = s
-            tsm_control(Gx, law_sum, y[0:n], matrix_view(work[2 * n + n * n:], n, n))   # (21)
-        return None, output
-
-    return _block(make, models, inputs=input_names, outputs=output_names, params=params,
-                  name=name, feedthrough=True, work=2 * n + 2 * n * n)
+    return _generic(None, block_functions.law_output, inputs=input_names,
+                    outputs=output_names, params=params, name=name, feedthrough=True,
+                    work=2 * n + 2 * n * n, model=_model_stage(n, "inputs", *models))
 
 
 def first_order_filter(n, tau, *, rate=False, inputs="u", outputs=None,
@@ -490,28 +445,13 @@ def first_order_filter(n, tau, *, rate=False, inputs="u", outputs=None,
         if rate:
             raise ValueError("tau=0 with rate=True: a pass-through has no rate output")
 
-        def make_passthrough(jit):
-            def output(t, x, u, p, y):
-                y[:] = u
-            return None, output
+        return _generic(None, block_functions.passthrough_output, inputs=input_names,
+                        outputs=output_names, name=name)
 
-        return _block(make_passthrough, [], inputs=input_names, outputs=output_names,
-                      name=name)
-
-    def make(jit):
-        def update(t, y, u, p, dy):
-            for i in range(n):
-                dy[i] = first_order_filter_derivative(u[i], y[i], p[0])
-
-        def output(t, y, u, p, out):
-            for i in range(n):
-                out[i] = y[i]
-                out[n + i] = first_order_filter_derivative(u[i], y[i], p[0])
-        return update, output if rate else None
-
-    return _block(make, [], inputs=input_names, outputs=output_names, states=named["y"],
-                  params={"tau": tau}, name=name, feedthrough=rate,
-                  max_step=lambda method, p: lag_max_step(method, p["tau"]))
+    return _generic(block_functions.lag_update, block_functions.lag_output if rate else None,
+                    inputs=input_names, outputs=output_names, states=named["y"],
+                    params={"tau": tau}, name=name, feedthrough=rate,
+                    max_step=lambda method, p: lag_max_step(method, p["tau"]))
 
 
 #: Largest step times |λ| at which explicit Euler and classical RK4 are stable for a

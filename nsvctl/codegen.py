@@ -47,7 +47,7 @@ from .notices import notice
 __all__ = ["Flat", "flatten", "evaluation_order", "compile_system", "CompiledLoop", "TIERS",
            "choose_tier", "fused_ready", "cache_dir", "registered_functions",
            "why_not_compilable", "with_compiled_leaves", "fingerprint", "load_module",
-           "block_estimate"]
+           "functions_estimate"]
 
 log = logging.getLogger("nsvctl")
 
@@ -282,6 +282,14 @@ def _gather(flat, b, lines, indent, which):
         lines.append(f"{indent}LU[{i}] = {_linear(flat, flat.input_terms(i))}")
 
 
+def _model_call(flat, b):
+    """The fused loop's call of leaf ``b``'s model stage (see :class:`ModelStage`)."""
+    leaf = flat.leaves[b]
+    a = (f"x[{flat.state[b]}:{flat.state[b + 1]}]" if leaf.model.reads == "state" else
+         f"LU[{flat.leaf_input[b]}:{flat.leaf_input[b] + leaf.model.size}]")
+    return f"    b{b}_model({a}, W[{flat.work[b]}:{flat.work[b + 1]}])"
+
+
 def _call(flat, b, role):
     leaf = flat.leaves[b]
     x = f"x[{flat.state[b]}:{flat.state[b + 1]}]"
@@ -309,8 +317,8 @@ def generate_source(flat, order, key, observe):
     leaves = flat.leaves
     lines = [module_header(key, observe), f"_f = registered_functions({key!r})"]
     for b, leaf in enumerate(leaves):
-        lines.append(f"b{b}_update, b{b}_output = _f[{2 * b}], _f[{2 * b + 1}]   "
-                     f"# {leaf.name}")
+        lines.append(f"b{b}_update, b{b}_output, b{b}_model = _f[{3 * b}], _f[{3 * b + 1}], "
+                     f"_f[{3 * b + 2}]   # {leaf.name}")
     lines += ["", f"NY, NLY, NLU, NW = {flat.Cout.shape[0]}, {flat.nly}, {flat.nlu}, "
               f"{int(flat.work[-1])}", "",
               "@njit(cache=True, error_model='numpy', inline='always')",
@@ -323,6 +331,8 @@ def generate_source(flat, order, key, observe):
         leaf = leaves[b]
         lines.append(f"    # {leaf.name}: output")
         _gather(flat, b, lines, "    ", leaf.feedthrough_inputs)
+        if leaf.model is not None and leaf.compiled_output is not None:
+            lines.append(_model_call(flat, b))
         if leaf.compiled_output is None:
             for i in range(leaf.nstates):
                 lines.append(f"    LY[{flat.leaf_output[b] + i}] = x[{flat.state[b] + i}]")
@@ -333,6 +343,8 @@ def generate_source(flat, order, key, observe):
             lines.append(f"    # {leaf.name}: state derivative")
             _gather(flat, b, lines, "    ", [i for i in range(leaf.ninputs)
                                              if i not in leaf.feedthrough_inputs])
+            if leaf.model is not None and leaf.compiled_output is None:
+                lines.append(_model_call(flat, b))
             lines.append(_call(flat, b, "update"))
     lines.append("    if full:")
     for i in range(flat.Cout.shape[0]):
@@ -416,25 +428,32 @@ def cached_on_disk(stem):
 # ------------------------------------------------------------------ compile-time estimates
 
 #: The model of a compile's CPU time, fitted by ``benchmarks/bench_compile.py`` on this
-#: project's blocks: a block function costs ``BASE + PER_KB`` × its size (the length of its
+#: project's blocks: a compiled function costs ``BASE + PER_KB`` × its size (the length of its
 #: fingerprint, which holds the bytecode of the function, of what it closes over and of
 #: every function it calls, in kB); a fused loop costs ``FUSED_FACTOR`` × the sum over its
-#: blocks; the interpreter of the linked loops a fixed time per runner.
-COMPILE_MODEL = {"base": 0.9, "per_kb": 0.07, "fused_factor": 1.9, "interpreter": 12.0}
+#: blocks' functions; the runner of the linked loops, compiled once per install, a fixed
+#: time (nsvctl's own block functions carry theirs: ``FunctionTable.seconds``).
+COMPILE_MODEL = {"base": 0.9, "per_kb": 0.07, "fused_factor": 1.9, "interpreter": 6.0}
 
 
-def block_estimate(leaf):
-    """Estimated CPU seconds to compile ``leaf``'s functions (see :data:`COMPILE_MODEL`)."""
-    functions = [f for f in (leaf.compiled_update, leaf.compiled_output) if f is not None]
+def functions_estimate(functions):
+    """Estimated CPU seconds to compile ``functions`` (None entries skipped) on their own."""
+    functions = [f for f in functions if f is not None]
     size = sum(len(fingerprint([f])[0]) - len(_SOURCES) for f in functions) / 1000
     return len(functions) * COMPILE_MODEL["base"] + COMPILE_MODEL["per_kb"] * size
+
+
+def _pending_estimate(pending):
+    """Estimated CPU seconds to compile the parts ``pending`` (:func:`linking.pending`)."""
+    return sum(linking.table(key).seconds if linking.table(key) is not None else
+               functions_estimate(functions) for _, _, key, functions in pending)
 
 
 def compile_estimate(flat, tier, kind):
     """Estimated CPU seconds to compile the runner ``kind`` of a loop of tier ``tier``."""
     if tier == "linked":
         return COMPILE_MODEL["interpreter"]
-    return COMPILE_MODEL["fused_factor"] * sum(block_estimate(leaf) for leaf in flat.leaves)
+    return COMPILE_MODEL["fused_factor"] * functions_estimate(_loop_functions(flat))
 
 
 # ------------------------------------------------------------------ compiled loops
@@ -627,20 +646,21 @@ def _interpreter(observe):
 
 def _link(system, flat, order, observe):
     """The linked :class:`CompiledLoop`: each block's functions compiled (or loaded)."""
-    uncached = [leaf for leaf in flat.leaves
-                if not linking.is_ready(leaf, fingerprint, cached_on_disk)]
-    estimate = sum(block_estimate(leaf) for leaf in uncached)
+    pending = linking.pending(flat.leaves, fingerprint, cached_on_disk)
+    estimate = _pending_estimate(pending)
     if estimate > 1.0:
-        notice(f"compiling {len(uncached)} new block(s) of loop {system.name!r} "
-               f"({', '.join(leaf.name for leaf in uncached)}): about {estimate:.0f} s "
-               f"(cached in {cache_dir()})")
+        names = [f"{kind} of {name}" if linking.table(key) is None else
+                 f"nsvctl's block functions {key} (once per install)"
+                 for name, kind, key, _ in pending]
+        notice(f"compiling {len(pending)} new part(s) of loop {system.name!r} "
+               f"({', '.join(names)}): about {estimate:.0f} s (cached in {cache_dir()})")
     spent, addresses = 0.0, []
     for leaf in flat.leaves:
         address, seconds = linking.block_addresses(leaf, load_module, fingerprint)
         addresses.append(address)
         spent += seconds
     program = linking.program(flat, order, addresses)
-    blocks = [linking.block_key(leaf, fingerprint)[0] for leaf in flat.leaves]
+    blocks = [[key for _, key, _, _ in linking.parts(leaf, fingerprint)] for leaf in flat.leaves]
     wiring = ([array.tobytes().hex() for array in program[2:]]
               + [np.delete(program[1], 1, axis=1).tobytes().hex()])     # not the addresses
     loop = CompiledLoop(system, flat, order, "linked", _interpreter(observe), program,
@@ -649,9 +669,15 @@ def _link(system, flat, order, observe):
     return loop
 
 
+def _loop_functions(flat):
+    """Every function a fused loop calls: each leaf's update, output and model stage."""
+    return [f for leaf in flat.leaves for f in (leaf.compiled_update, leaf.compiled_output,
+                                                 leaf.model and leaf.model.compiled)]
+
+
 def _fuse(system, flat, order, observe):
     """The fused :class:`CompiledLoop` (its module written and imported, not yet compiled)."""
-    functions = [f for leaf in flat.leaves for f in (leaf.compiled_update, leaf.compiled_output)]
+    functions = _loop_functions(flat)
     text, cacheable = fingerprint(functions)
     key = _key(text, generate_source(flat, order, "", observe), cacheable)
     if key not in _LOADED:
@@ -675,8 +701,7 @@ def fused_ready(system, observe=OBSERVE):
         return False
     flat = flatten(system)
     order = evaluation_order(flat)
-    functions = [f for leaf in flat.leaves for f in (leaf.compiled_update, leaf.compiled_output)]
-    text, cacheable = fingerprint(functions)
+    text, cacheable = fingerprint(_loop_functions(flat))
     key = _key(text, generate_source(flat, order, "", observe), cacheable)
     return cacheable and cached_on_disk(f"nsvctl_loop_{key}")
 
@@ -696,9 +721,7 @@ def choose_tier(system, observe=OBSERVE, work=0):
     if fused_ready(system, observe):
         return "fused"
     flat = flatten(system)
-    new = [leaf for leaf in flat.leaves
-           if not linking.is_ready(leaf, fingerprint, cached_on_disk)]
-    linked = (sum(block_estimate(leaf) for leaf in new)
+    linked = (_pending_estimate(linking.pending(flat.leaves, fingerprint, cached_on_disk))
               + (0.0 if _runner_ready(_interpreter(observe).integrate)
                  else COMPILE_MODEL["interpreter"])
               + work * LINKED_EXTRA_PER_POINT)

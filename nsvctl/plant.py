@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from .block_functions import FunctionTable, block_arrays
 from .compiled import COMPILE, matrix_view
 from .kernels import affine_derivative, matvec, model_residual
 from .system import CompiledSystem
@@ -289,6 +290,13 @@ def constants_from_vector(p):
                          p[11], p[12], p[13], p[14], p[15], p[16])
 
 
+@njit(error_model=COMPILE["error_model"])
+def nsv_plant_update(t, x, u, p, work, dx):
+    """The update function of :func:`nsv_plant` (its parameters the :class:`AeroConstants`)."""
+    plant_derivative(x, u[0:3], u[3:6], u[6:9], constants_from_vector(p), dx,
+                     matrix_view(work, PLANT_WORK_ROWS, 3))                           # (1)-(2)
+
+
 def nsv_plant(vehicle=None, name="nsv_plant"):
     """The NSV attitude dynamics (1)-(2) as a compiled `control.NonlinearIOSystem`.
 
@@ -326,13 +334,8 @@ def nsv_plant(vehicle=None, name="nsv_plant"):
         plant_derivative(x, u[0:3], u[3:6], u[6:9], AeroConstants(*p), dx,
                          matrix_view(work, PLANT_WORK_ROWS, 3))
 
-    @njit(error_model=COMPILE["error_model"])
-    def update(t, x, u, p, work, dx):
-        plant_derivative(x, u[0:3], u[3:6], u[6:9], constants_from_vector(p), dx,
-                         matrix_view(work, PLANT_WORK_ROWS, 3))                       # (1)-(2)
-
     return CompiledSystem(
-        update, None, python=(python_update, None), name=name,
+        nsv_plant_update, None, python=(python_update, None), name=name,
         inputs=list(MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES),
         states=list(STATE_NAMES), outputs=list(STATE_NAMES),
         params=vehicle.constants()._asdict(), feedthrough=False, work=3 * PLANT_WORK_ROWS)
@@ -375,6 +378,31 @@ def compound_disturbance(x, moments, d_s, d_f, true_c, nominal_c, out, work):
     return model_residuals(dx, x, moments, nominal_c, out, work[6:21], trig)
 
 
+@njit(error_model=COMPILE["error_model"])
+def disturbance_output(t, x, u, p, work, y):
+    """The output function of :func:`disturbance_monitor` (parameters: the true then the
+    nominal :class:`AeroConstants`)."""
+    compound_disturbance(u[0:6], u[6:9], u[9:12], u[12:15], constants_from_vector(p),
+                         constants_from_vector(p[_AERO_FIELDS:]), y, work)
+
+
+def dispatch(t, x, u, p, w, out, dims):
+    """The C-callable form of :data:`NSV_BLOCKS` (see :class:`FunctionTable`)."""
+    X, U, P, W, O, which = block_arrays(x, u, p, w, out, dims)
+    try:
+        if which == 0:
+            nsv_plant_update(t, X, U, P, W, O)
+        else:
+            disturbance_output(t, X, U, P, W, O)
+    except Exception:  # noqa: BLE001 (numba matches no narrower class)
+        return 1
+    return 0
+
+
+#: The NSV's block functions, numbered as :func:`dispatch` calls them.
+NSV_BLOCKS = FunctionTable((nsv_plant_update, disturbance_output), dispatch, 13.5)
+
+
 def disturbance_monitor(vehicle, name="disturbance"):
     """The true compound disturbances D_s, D_f along a run, as a static compiled block.
 
@@ -392,14 +420,9 @@ def disturbance_monitor(vehicle, name="disturbance"):
         compound_disturbance(u[0:6], u[6:9], u[9:12], u[12:15], AeroConstants(*p[:nf]),
                              AeroConstants(*p[nf:]), y, work)
 
-    @njit(error_model=COMPILE["error_model"])
-    def output(t, x, u, p, work, y):
-        compound_disturbance(u[0:6], u[6:9], u[9:12], u[12:15], constants_from_vector(p),
-                             constants_from_vector(p[nf:]), y, work)
-
     params = {**true_c._asdict(), **{f"nominal_{k}": v for k, v in nominal_c._asdict().items()}}
     return CompiledSystem(
-        None, output, python=(None, python_output), name=name,
+        None, disturbance_output, python=(None, python_output), name=name,
         inputs=list(STATE_NAMES + MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES),
         outputs=list(DISTURBANCE_NAMES), params=params, work=DISTURBANCE_WORK)
 

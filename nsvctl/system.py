@@ -21,7 +21,7 @@ import numpy as np
 import control
 import numba
 
-__all__ = ["CompiledSystem", "compiled_system", "is_jitted"]
+__all__ = ["CompiledSystem", "ModelStage", "compiled_system", "is_jitted"]
 
 
 def is_jitted(f):
@@ -46,6 +46,44 @@ def _param_value(block, key, value):
     if not np.all(np.isfinite(array)):
         raise ValueError(f"params[{block}.{key!r}]={value!r}: must be finite")
     return array
+
+
+class ModelStage:
+    """The model values a block's functions read, computed just before them.
+
+    ``stage(a, work)`` writes them at the front of the block's ``work`` array from
+    ``a``: the block's state (``reads="state"``) or its first ``size`` inputs
+    (``reads="inputs"``, which its output function must read).  The compiler
+    calls the stage once per evaluation, before the block's first function; the
+    python-control path before each.  A block's functions can so be the same
+    for every model (:mod:`nsvctl.block_functions`) and only the stage, which
+    binds the user's functions, compiles for a new model.
+
+    Parameters
+    ----------
+    compiled : numba dispatcher or None
+        ``stage(a, work)`` compiled; None when a model function is plain Python.
+    python : callable
+        The same in Python (the python-control path).
+    size : int
+        Length of ``a``.
+    reads : {"state", "inputs"}
+    writes : int
+        Floats it writes (the front of ``work``).
+    why_not_compiled : str, optional
+        Why ``compiled`` is None.
+    """
+
+    def __init__(self, compiled, python, size, reads, writes, why_not_compiled=None):
+        if reads not in ("state", "inputs"):
+            raise ValueError(f"reads={reads!r}: must be 'state' or 'inputs'")
+        self.compiled, self.python, self.size, self.reads = compiled, python, int(size), reads
+        self.writes = int(writes)
+        self.why_not_compiled = why_not_compiled
+
+    def argument(self, x, u):
+        """What the stage reads of the state ``x`` and the inputs ``u``."""
+        return x if self.reads == "state" else u[:self.size]
 
 
 class CompiledSystem(control.NonlinearIOSystem):
@@ -85,6 +123,8 @@ class CompiledSystem(control.NonlinearIOSystem):
         which ``method`` (``"euler"``, ``"rk4"``) integrates the block's own
         linear dynamics stably, from its parameter dict; the simulator
         refuses a longer step before it runs.  None: no limit known.
+    model : ModelStage, optional
+        Model values the functions read at the front of ``work``.
     python : (callable or None, callable or None), optional
         Python functions of the same signatures that the python-control path
         calls instead of ``updfcn``, ``outfcn`` (nsvctl's factories pass the
@@ -94,7 +134,7 @@ class CompiledSystem(control.NonlinearIOSystem):
 
     def __init__(self, updfcn, outfcn, *, inputs, outputs, states=(), params=None,
                  name=None, feedthrough=True, work=0, why_not_compiled=None, python=None,
-                 update_after_output=False, max_step=None, user_block=False):
+                 update_after_output=False, max_step=None, user_block=False, model=None):
         for role, names in (("inputs", inputs), ("outputs", outputs), ("states", states)):
             if isinstance(names, str) or names is None or not all(
                     isinstance(s, str) and s for s in names):
@@ -131,6 +171,18 @@ class CompiledSystem(control.NonlinearIOSystem):
         self.work = int(work)
         self.update_after_output = bool(update_after_output)
         self.max_step = max_step
+        self.model = model
+        if model is not None:
+            reads_state = model.reads == "state"
+            if (model.size > (len(states) if reads_state else len(inputs))
+                    or model.writes > self.work
+                    or not reads_state and outfcn is not None
+                    and not set(range(model.size)) <= set(self.feedthrough_inputs)):
+                raise ValueError(f"{name}: its model stage reads {model.size} "
+                                 f"{model.reads} the block does not have at hand (it needs "
+                                 "work, and an output function that reads those inputs)")
+            if model.compiled is None and why_not_compiled is None:
+                why_not_compiled = model.why_not_compiled
         if self.update_after_output and not (self.work and updfcn and outfcn):
             raise ValueError(f"{name}: update_after_output needs work, an updfcn and an outfcn")
         for role, f in (("updfcn", updfcn), ("outfcn", outfcn)):
@@ -229,6 +281,8 @@ class CompiledSystem(control.NonlinearIOSystem):
     def _call(self, f, t, x, u, out):
         x = np.ascontiguousarray(x, dtype=float)
         u = np.ascontiguousarray(u, dtype=float)
+        if self.model is not None:
+            self.model.python(self.model.argument(x, u), self._scratch)
         if self.work:
             f(float(t), x, u, self._vector, self._scratch, out)
         else:
