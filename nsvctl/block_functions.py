@@ -26,7 +26,7 @@ from pathlib import Path
 
 from numba import carray, cfunc, njit, types
 
-from .compiled import COMPILE, matrix_view, numba_cache_folder
+from .compiled import BLOCK_JIT, matrix_view, numba_cache_folder
 from .kernels import (observer_injection, observer_estimate, observer_state_derivative,
                       auxiliary_damping, auxiliary_derivative, sliding_variable, tsm_law_sum,
                       tsm_control, saturate, first_order_filter_derivative, affine_derivative,
@@ -36,11 +36,9 @@ __all__ = ["plant_update", "saturation_output", "observer_output", "observer_upd
            "auxiliary_output", "auxiliary_update", "law_output", "lag_update", "lag_output",
            "passthrough_output", "SIGNATURE", "FunctionTable", "PAPER_BLOCKS", "block_arrays"]
 
-#: numba options of the block functions: compiled into a loop or :func:`dispatch`.
-_JIT = {**{k: v for k, v in COMPILE.items() if k != "cache"}, "inline": "always"}
 
 
-@njit(**_JIT)
+@njit(**BLOCK_JIT)
 def plant_update(t, x, u, p, work, dx):
     """(6): ẋ = F(x) + G(x) u + d; inputs [u | d]."""
     n = x.size
@@ -50,7 +48,7 @@ def plant_update(t, x, u, p, work, dx):
         dx[i] = affine_derivative(Fx[i], Gu[i], u[n + i])                          # (6)
 
 
-@njit(**_JIT)
+@njit(**BLOCK_JIT)
 def saturation_output(t, x, u, p, y):
     """(3)/(7): sat(v) per channel; parameters [upper | lower]."""
     n = y.size
@@ -58,7 +56,7 @@ def saturation_output(t, x, u, p, y):
         y[i] = saturate(u[i], p[i], p[n + i])                                       # (3)/(7)
 
 
-@njit(**_JIT)
+@njit(**BLOCK_JIT)
 def observer_output(t, z, u, p, work, y):
     """(9), (11): σ = z - x, the injection, D̂; outputs [D̂ | z]; inputs [x | u];
     parameters [K | Λ | Γ | p | q | φ]."""
@@ -72,7 +70,7 @@ def observer_output(t, z, u, p, work, y):
         y[n + i] = z[i]
 
 
-@njit(**_JIT)
+@njit(**BLOCK_JIT)
 def observer_update(t, z, u, p, work, dz):
     """(10): ż from the injection :func:`observer_output` left in ``work``."""
     n = z.size
@@ -83,7 +81,7 @@ def observer_update(t, z, u, p, work, dz):
         dz[i] = observer_state_derivative(injection[i], Gu[i])                      # (10)
 
 
-@njit(**_JIT)
+@njit(**BLOCK_JIT)
 def auxiliary_output(t, xi, u, p, work, y):
     """(16), (21): the damping h = M ξ + W ξ^(p1/q1) + θ ‖g_i‖ sign(ξ); outputs [ξ | h];
     parameters [M | W | θ | p | q | φ | (upper | lower) | (measured)]."""
@@ -97,7 +95,7 @@ def auxiliary_output(t, xi, u, p, work, y):
         y[i], y[n + i] = xi[i], damping[i]
 
 
-@njit(**_JIT)
+@njit(**BLOCK_JIT)
 def auxiliary_update(t, xi, u, p, work, dxi):
     """(16): ξ̇ = -h + G(x) Δu.  Δu = sat(v) - v from the limits in ``p`` (inputs
     [x | v]), or u - v with the measured u (inputs [x | v | u]: always, when ``p`` has
@@ -116,7 +114,7 @@ def auxiliary_update(t, xi, u, p, work, dxi):
         dxi[i] = auxiliary_derivative(damping[i], Gd[i])                            # (16)
 
 
-@njit(**_JIT)
+@njit(**BLOCK_JIT)
 def law_output(t, _, u, p, work, y):
     """(19), (21): s = z - y_d - ξ and v = -G⁻¹(x)(F - ẏ_d + D̂ + h + B s + L s^(p2/q2));
     inputs [x | z | D̂ | ξ | h | y_d | ẏ_d]; outputs [v | s]; parameters [B | L | p | q]."""
@@ -133,14 +131,14 @@ def law_output(t, _, u, p, work, y):
                 matrix_view(work[2 * n + n * n:], n, n))                            # (21)
 
 
-@njit(**_JIT)
+@njit(**BLOCK_JIT)
 def lag_update(t, y, u, p, dy):
     """First-order lag ẏ = (u - y)/τ per channel; parameter [τ]."""
     for i in range(y.size):
         dy[i] = first_order_filter_derivative(u[i], y[i], p[0])
 
 
-@njit(**_JIT)
+@njit(**BLOCK_JIT)
 def lag_output(t, y, u, p, out):
     """The lag's outputs [y | ẏ]."""
     n = y.size
@@ -149,7 +147,7 @@ def lag_output(t, y, u, p, out):
         out[n + i] = first_order_filter_derivative(u[i], y[i], p[0])
 
 
-@njit(**_JIT)
+@njit(**BLOCK_JIT)
 def passthrough_output(t, x, u, p, y):
     """y = u."""
     for i in range(y.size):
@@ -163,7 +161,7 @@ SIGNATURE = types.int32(types.float64, *([types.CPointer(types.float64)] * 5),
                         types.CPointer(types.int64))
 
 
-@njit(**_JIT)
+@njit(**BLOCK_JIT)
 def block_arrays(x, u, p, w, out, dims):
     """The arrays a C-callable block function gets (see :data:`SIGNATURE`), and ``which``."""
     d = carray(dims, (6,))
@@ -238,4 +236,4 @@ def dispatch(t, x, u, p, w, out, dims):
 #: The paper's block functions above, numbered as :func:`dispatch` calls them.
 PAPER_BLOCKS = FunctionTable((plant_update, saturation_output, observer_output,
                               observer_update, auxiliary_output, auxiliary_update, law_output,
-                              lag_update, lag_output, passthrough_output), dispatch, 10.5)
+                              lag_update, lag_output, passthrough_output), dispatch, 9.5)

@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from . import block_functions
-from .compiled import COMPILE, matrix_view
+from .compiled import BLOCK_JIT, matrix_view
 from .params import (ObserverGains, AuxiliaryGains, LawGains, SaturationLimits, CascadeOptions,
                      DELTA_READINGS)
 from .system import CompiledSystem, ModelStage, is_jitted
@@ -41,8 +41,6 @@ __all__ = ["affine_plant", "saturation", "tsm_observer", "auxiliary_system", "ts
 #: Boundary layer of sign() in every block, loop and scenario (0 = exact sign).
 DEFAULT_PHI = CascadeOptions().phi
 
-#: numba options of the block functions: compiled into a loop, never on their own.
-_JIT = {**{k: v for k, v in COMPILE.items() if k != "cache"}, "inline": "always"}
 
 
 def signal_names(spec, n, what="signal"):
@@ -124,14 +122,14 @@ class _Model:
 
 
 def _wrap_vector(f):
-    @njit(**_JIT)
+    @njit(**BLOCK_JIT)
     def in_place(x, out):
         out[:] = f(x)
     return in_place
 
 
 def _wrap_matrix(f):
-    @njit(**_JIT)
+    @njit(**BLOCK_JIT)
     def in_place(x, out):
         out[:, :] = f(x)
     return in_place
@@ -160,7 +158,7 @@ def _block(make, models, **system):
     if reasons:
         compiled = python
     else:
-        jit = njit(**_JIT)
+        jit = njit(**BLOCK_JIT)
         compiled = tuple(None if f is None else jit(f)
                          for f in make(*[m.jit for m in models], jit=jit))
     return CompiledSystem(*compiled, python=python, why_not_compiled=reasons[0] if reasons
@@ -190,7 +188,7 @@ def _model_stage(n, reads, F, G):
     models = [m for m in (F, G) if m is not None]
     reasons = [m.reason for m in models if m.jit is None]
     python = make(F and F.py, G.py)
-    compiled = None if reasons else njit(**_JIT)(make(F and F.jit, G.jit))
+    compiled = None if reasons else njit(**BLOCK_JIT)(make(F and F.jit, G.jit))
     return ModelStage(compiled, python, n, reads, n * n + (0 if F is None else n),
                       reasons[0] if reasons else None)
 

@@ -21,13 +21,17 @@ from numba.core import cgutils, config, types as nbtypes
 from numba.extending import intrinsic, overload
 from numba.np.arrayobj import populate_array
 
-__all__ = ["COMPILE", "sources_hash", "drop_stale_caches", "numba_cache_folder", "matrix_view"]
+__all__ = ["COMPILE", "BLOCK_JIT", "sources_hash", "drop_stale_caches", "numba_cache_folder", "matrix_view"]
 
 #: Options of every compiled function of nsvctl: machine code cached on disk, and
 #: IEEE arithmetic (``error_model="numpy"``): x/0 gives ±inf or NaN, which the
 #: simulators report as a divergence, instead of a ZeroDivisionError check at
 #: every division.
 COMPILE = dict(cache=True, error_model="numpy")
+
+#: Options of block functions: compiled into a loop or a dispatcher, inlined, never on
+#: their own (so not cached by themselves).
+BLOCK_JIT = {**{k: v for k, v in COMPILE.items() if k != "cache"}, "inline": "always"}
 
 #: The folders of nsvctl's sources: the package and its ``analysis`` subpackage.
 SOURCE_FOLDERS = (Path(__file__).resolve().parent,

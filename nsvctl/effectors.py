@@ -28,6 +28,7 @@ saturated surfaces at their limits.
 import numpy as np
 from numba import njit
 
+from .block_functions import FunctionTable, block_arrays
 from .blocks import saturation
 from .compiled import COMPILE
 from .kernels import linear_solve, saturate
@@ -38,7 +39,8 @@ from .system import CompiledSystem
 from .validate import InvalidValue, check_type
 from .winged_cone_vehicle import (WingedCone, winged_cone_plant, SURFACE_NAMES,
                                   SURFACE_COMMAND_NAMES, SURFACE_RATE_NAMES, CONDITION_NAMES,
-                                  DIRECT_MOMENT_NAMES)
+                                  DIRECT_MOMENT_NAMES, winged_cone_update, winged_cone_output,
+                                  monitor_output_direct, monitor_output_surfaces)
 from .wingedcone import surface_increments, surface_moment_slopes
 
 __all__ = ["box_least_squares", "allocate", "control_allocation", "surface_moment",
@@ -244,6 +246,13 @@ def _geometry(vehicle):
     return np.array([nominal.S, nominal.b, nominal.cbar])
 
 
+@njit(error_model=COMPILE["error_model"])
+def allocation_output(t, x, u, p, work, y):
+    """The output function of :func:`control_allocation`."""
+    allocate(u[0:3], u[3:6], u[6], u[7], u[8], p[0:3], p[3:6], p[6:9], p[9:12], p[12:15], y,
+             work)
+
+
 def control_allocation(vehicle, limits, weights=(1.0, 1.0, 1.0), *, command="v_M",
                        name="allocation"):
     """The control allocation (:func:`allocate`) as a static compiled block.
@@ -278,12 +287,8 @@ def control_allocation(vehicle, limits, weights=(1.0, 1.0, 1.0), *, command="v_M
     params = {"geometry": _geometry(vehicle), "weights": w,
               "scale": np.maximum(m_upper, -m_lower), "lower": lower, "upper": upper}
 
-    def output(t, x, u, p, work, y):
-        allocate(u[0:3], u[3:6], u[6], u[7], u[8], p[0:3], p[3:6], p[6:9], p[9:12], p[12:15], y,
-                 work)
-
-    return CompiledSystem(None, njit(error_model=COMPILE["error_model"])(output),
-                          python=(None, output), name=name,
+    return CompiledSystem(None, allocation_output, python=(None, allocation_output.py_func),
+                          name=name,
                           inputs=[f"{command}[{i}]" for i in range(3)] + list(SURFACE_NAMES)
                           + ["alpha"] + list(CONDITION_NAMES),
                           outputs=list(SURFACE_COMMAND_NAMES), params=params, work=90)
@@ -310,6 +315,40 @@ def surface_moment(vehicle, surfaces, alpha):
                             np.empty(6))
 
 
+@njit(error_model=COMPILE["error_model"])
+def effectiveness_output(t, x, u, p, work, y):
+    """The output function of :func:`surface_moments`."""
+    produced_moments(u[0:3], u[3], u[4], u[5], p, y, work)
+
+
+def dispatch(t, x, u, p, w, out, dims):
+    """The C-callable form of :data:`WINGED_CONE_BLOCKS` (see
+    :class:`~nsvctl.block_functions.FunctionTable`)."""
+    X, U, P, W, O, which = block_arrays(x, u, p, w, out, dims)
+    try:
+        if which == 0:
+            winged_cone_update(t, X, U, P, W, O)
+        elif which == 1:
+            winged_cone_output(t, X, U, P, W, O)
+        elif which == 2:
+            monitor_output_direct(t, X, U, P, W, O)
+        elif which == 3:
+            monitor_output_surfaces(t, X, U, P, W, O)
+        elif which == 4:
+            allocation_output(t, X, U, P, W, O)
+        else:
+            effectiveness_output(t, X, U, P, W, O)
+    except Exception:  # noqa: BLE001 (numba matches no narrower class)
+        return 1
+    return 0
+
+
+#: The winged cone's block functions, numbered as :func:`dispatch` calls them.
+WINGED_CONE_BLOCKS = FunctionTable((winged_cone_update, winged_cone_output,
+                                    monitor_output_direct, monitor_output_surfaces,
+                                    allocation_output, effectiveness_output), dispatch, 28.0)
+
+
 def surface_moments(vehicle, *, name="effectiveness"):
     """The moment produced by the surfaces, by the controller's effectiveness model.
 
@@ -319,11 +358,8 @@ def surface_moments(vehicle, *, name="effectiveness"):
     """
     check_type("vehicle", vehicle, WingedCone, "an nsvctl.WingedCone")
 
-    def output(t, x, u, p, work, y):
-        produced_moments(u[0:3], u[3], u[4], u[5], p, y, work)
-
-    return CompiledSystem(None, njit(error_model=COMPILE["error_model"])(output),
-                          python=(None, output), name=name,
+    return CompiledSystem(None, effectiveness_output,
+                          python=(None, effectiveness_output.py_func), name=name,
                           inputs=list(SURFACE_NAMES) + ["alpha"] + list(CONDITION_NAMES),
                           outputs=list(MOMENT_NAMES), params={"geometry": _geometry(vehicle)},
                           work=6)

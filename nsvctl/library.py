@@ -19,8 +19,9 @@ import math
 import numpy as np
 from numba import njit
 
-from .blocks import _block, _check_n, _signals, signal_names, lag_max_step
-from .compiled import COMPILE, matrix_view
+from .block_functions import FunctionTable, block_arrays
+from .blocks import _check_n, _generic, _signals, signal_names, lag_max_step
+from .compiled import BLOCK_JIT, COMPILE, matrix_view
 from .kernels import saturate, first_order_filter_derivative, sinusoid_value, sinusoid_rate
 from .params import SaturationLimits
 from .validate import check_finite, check_positive
@@ -71,17 +72,8 @@ def gain(K, *, inputs="u", outputs="y", name="gain"):
     input_names = signal_names(inputs, n, "inputs")
     output_names = signal_names(outputs, m, "outputs")
 
-    def make(jit):
-        def output(t, x, u, p, y):
-            for i in range(m):
-                total = 0.0
-                for j in range(n):
-                    total += p[i * n + j] * u[j]
-                y[i] = total
-        return None, output
-
-    return _block(make, [], inputs=input_names, outputs=output_names, params={"K": K},
-                  name=name)
+    return _generic(None, gain_output, inputs=input_names, outputs=output_names,
+                    params={"K": K}, name=name)
 
 
 def state_feedback(K, *, x0=None, u0=None, inputs="x", outputs="u", name="state_feedback"):
@@ -105,19 +97,8 @@ def state_feedback(K, *, x0=None, u0=None, inputs="x", outputs="u", name="state_
         raise ValueError(f"x0 {x0.shape}, u0 {u0.shape}: must be ({n},) and ({m},) for K {K.shape}")
     input_names = signal_names(inputs, n, "inputs")
     output_names = signal_names(outputs, m, "outputs")
-    i_x0, i_u0 = m * n, m * n + n
-
-    def make(jit):
-        def output(t, x, u, p, y):
-            for i in range(m):
-                total = p[i_u0 + i]
-                for j in range(n):
-                    total -= p[i * n + j] * (u[j] - p[i_x0 + j])
-                y[i] = total
-        return None, output
-
-    return _block(make, [], inputs=input_names, outputs=output_names,
-                  params={"K": K, "x0": x0, "u0": u0}, name=name)
+    return _generic(None, state_feedback_output, inputs=input_names, outputs=output_names,
+                    params={"K": K, "x0": x0, "u0": u0}, name=name)
 
 
 def integrator(n, *, inputs="u", outputs="y", name="integrator"):
@@ -126,14 +107,8 @@ def integrator(n, *, inputs="u", outputs="y", name="integrator"):
     input_names = signal_names(inputs, n, "inputs")
     output_names = signal_names(outputs, n, "outputs")
 
-    def make(jit):
-        def update(t, x, u, p, dx):
-            for i in range(n):
-                dx[i] = u[i]
-        return update, None
-
-    return _block(make, [], inputs=input_names, outputs=output_names, states=output_names,
-                  name=name, feedthrough=False)
+    return _generic(integrator_update, None, inputs=input_names, outputs=output_names,
+                    states=output_names, name=name, feedthrough=False)
 
 
 def summing_junction(n, signs, *, inputs=None, outputs="y", name="sum"):
@@ -161,17 +136,8 @@ def summing_junction(n, signs, *, inputs=None, outputs="y", name="sum"):
     input_names = [s for j, spec in enumerate(specs) for s in signal_names(spec, n, f"inputs[{j}]")]
     output_names = signal_names(outputs, n, "outputs")
 
-    def make(jit):
-        def output(t, x, u, p, y):
-            for i in range(n):
-                total = 0.0
-                for j in range(k):
-                    total += p[j] * u[j * n + i]
-                y[i] = total
-        return None, output
-
-    return _block(make, [], inputs=input_names, outputs=output_names, params={"signs": signs},
-                  name=name)
+    return _generic(None, sum_output, inputs=input_names, outputs=output_names,
+                    params={"signs": signs}, name=name)
 
 
 def first_order_actuator(n, tau, position, rate, *, inputs="u_cmd", outputs="y",
@@ -202,18 +168,11 @@ def first_order_actuator(n, tau, position, rate, *, inputs="u_cmd", outputs="y",
     input_names = signal_names(inputs, n, "inputs")
     output_names = signal_names(outputs, n, "outputs")
 
-    def make(jit):
-        def update(t, x, u, p, dx):
-            for i in range(n):
-                command = saturate(u[i], p[3 * n + i], p[2 * n + i])
-                slew = first_order_filter_derivative(command, x[i], p[i])
-                dx[i] = saturate(slew, p[n + i], -p[n + i])
-        return update, None
-
-    return _block(make, [], inputs=input_names, outputs=output_names, states=output_names,
-                  params={"tau": tau, "rate": rate, "lower": lower, "upper": upper},
-                  name=name, feedthrough=False,
-                  max_step=lambda method, p: lag_max_step(method, p["tau"]))
+    return _generic(lag_actuator_update, None, inputs=input_names, outputs=output_names,
+                    states=output_names,
+                    params={"tau": tau, "rate": rate, "lower": lower, "upper": upper},
+                    name=name, feedthrough=False,
+                    max_step=lambda method, p: lag_max_step(method, p["tau"]))
 
 
 def second_order_actuator(n, wn, zeta, position, rate, *, inputs="u_cmd", outputs=None,
@@ -248,34 +207,11 @@ def second_order_actuator(n, wn, zeta, position, rate, *, inputs="u_cmd", output
     input_names = signal_names(inputs, n, "inputs")
     output_names, named = _signals("outputs", outputs, [("y", "y"), ("rate", "y_rate")], n)
     states = named["y"] + [f"{s}_dot" for s in named["y"]]
-    i_r, i_lo, i_up = 2 * n, 3 * n, 4 * n
-
-    def make(jit):
-        @jit
-        def slew(x, p, i):
-            """The rate the position moves with: δ̇ clipped, zero at a limit moving out."""
-            v = saturate(x[n + i], p[i_r + i], -p[i_r + i])
-            if (x[i] >= p[i_up + i] and v > 0.0) or (x[i] <= p[i_lo + i] and v < 0.0):
-                return 0.0
-            return v
-
-        def update(t, x, u, p, dx):
-            for i in range(n):
-                command = saturate(u[i], p[i_up + i], p[i_lo + i])
-                w = p[i]
-                dx[i] = slew(x, p, i)
-                dx[n + i] = w * w * (command - x[i]) - 2.0 * p[n + i] * w * x[n + i]
-
-        def output(t, x, u, p, y):
-            for i in range(n):
-                y[i] = saturate(x[i], p[i_up + i], p[i_lo + i])
-                y[n + i] = slew(x, p, i)
-        return update, output
-
-    return _block(make, [], inputs=input_names, outputs=output_names, states=states,
-                  params={"wn": wn, "zeta": zeta, "rate": rate, "lower": lower, "upper": upper},
-                  name=name, feedthrough=False,
-                  max_step=lambda method, p: servo_max_step(method, p["wn"], p["zeta"]))
+    return _generic(servo_update, servo_output, inputs=input_names, outputs=output_names,
+                    states=states,
+                    params={"wn": wn, "zeta": zeta, "rate": rate, "lower": lower, "upper": upper},
+                    name=name, feedthrough=False,
+                    max_step=lambda method, p: servo_max_step(method, p["wn"], p["zeta"]))
 
 
 def servo_max_step(method, wn, zeta):
@@ -348,16 +284,9 @@ def noise_source(n, std, sample_time, seed, *, outputs="noise", name="noise"):
         raise ValueError(f"seed={seed!r}: must be an integer in [0, 2**53)")
     output_names = signal_names(outputs, n, "outputs")
 
-    def make(jit):
-        def output(t, x, u, p, y):
-            k = np.int64(np.floor(t / p[n] + 1e-9))
-            for i in range(n):
-                y[i] = p[i] * gaussian_sample(np.int64(p[n + 1]), i, k)
-        return None, output
-
-    return _block(make, [], inputs=[], outputs=output_names,
-                  params={"std": std, "sample_time": float(sample_time), "seed": float(seed)},
-                  name=name)
+    return _generic(None, noise_output, inputs=[], outputs=output_names,
+                    params={"std": std, "sample_time": float(sample_time), "seed": float(seed)},
+                    name=name)
 
 
 def sinusoid_source(offset, amplitude, frequency, phase=None, *, scale=1.0, outputs="y",
@@ -397,22 +326,152 @@ def sinusoid_source(offset, amplitude, frequency, phase=None, *, scale=1.0, outp
     with_rate = rates is not None
     if with_rate:
         output_names += signal_names(rates, n, "rates")
+    return _generic(None, sinusoid_output, inputs=[], outputs=output_names, work=n,
+                    params={"offset": offset, "amplitude": amplitude, "frequency": frequency,
+                            "phase": phase, "scale": float(scale)}, name=name)
+
+
+# ------------------------------------------------------------------ block functions
+# Each binds nothing: sizes from its arrays, numbers from p (see nsvctl.block_functions).
+
+
+@njit(**BLOCK_JIT)
+def gain_output(t, x, u, p, y):
+    """y = K u, K (m × n) row by row in p."""
+    m, n = y.size, u.size
+    for i in range(m):
+        total = 0.0
+        for j in range(n):
+            total += p[i * n + j] * u[j]
+        y[i] = total
+
+
+@njit(**BLOCK_JIT)
+def state_feedback_output(t, x, u, p, y):
+    """u = u0 - K (x - x0); p = [K | x0 | u0]."""
+    m, n = y.size, u.size
+    i_x0, i_u0 = m * n, m * n + n
+    for i in range(m):
+        total = p[i_u0 + i]
+        for j in range(n):
+            total -= p[i * n + j] * (u[j] - p[i_x0 + j])
+        y[i] = total
+
+
+@njit(**BLOCK_JIT)
+def integrator_update(t, x, u, p, dx):
+    """ẏ = u."""
+    for i in range(x.size):
+        dx[i] = u[i]
+
+
+@njit(**BLOCK_JIT)
+def sum_output(t, x, u, p, y):
+    """y = Σ_k sign_k u_k; p = the signs."""
+    n, k = y.size, p.size
+    for i in range(n):
+        total = 0.0
+        for j in range(k):
+            total += p[j] * u[j * n + i]
+        y[i] = total
+
+
+@njit(**BLOCK_JIT)
+def lag_actuator_update(t, x, u, p, dx):
+    """ẏ = clip((clip(u, lower, upper) - y)/τ, ±rate); p = [τ | rate | lower | upper]."""
+    n = x.size
+    for i in range(n):
+        command = saturate(u[i], p[3 * n + i], p[2 * n + i])
+        slew = first_order_filter_derivative(command, x[i], p[i])
+        dx[i] = saturate(slew, p[n + i], -p[n + i])
+
+
+@njit(**BLOCK_JIT)
+def _servo_slew(x, p, i, n):
+    """The rate the position moves with: δ̇ clipped, zero at a limit moving out."""
+    v = saturate(x[n + i], p[2 * n + i], -p[2 * n + i])
+    if (x[i] >= p[4 * n + i] and v > 0.0) or (x[i] <= p[3 * n + i] and v < 0.0):
+        return 0.0
+    return v
+
+
+@njit(**BLOCK_JIT)
+def servo_update(t, x, u, p, dx):
+    """The servo's δ̇ and δ̈; states [δ | δ̇]; p = [ω_n | ζ | rate | lower | upper]."""
+    n = x.size // 2
+    for i in range(n):
+        command = saturate(u[i], p[4 * n + i], p[3 * n + i])
+        w = p[i]
+        dx[i] = _servo_slew(x, p, i, n)
+        dx[n + i] = w * w * (command - x[i]) - 2.0 * p[n + i] * w * x[n + i]
+
+
+@njit(**BLOCK_JIT)
+def servo_output(t, x, u, p, y):
+    """The servo's position, clipped, and the rate it moves with."""
+    n = x.size // 2
+    for i in range(n):
+        y[i] = saturate(x[i], p[4 * n + i], p[3 * n + i])
+        y[n + i] = _servo_slew(x, p, i, n)
+
+
+@njit(**BLOCK_JIT)
+def noise_output(t, x, u, p, y):
+    """y_i = σ_i N(seed, i, ⌊t / T_s⌋); p = [σ | T_s | seed]."""
+    n = y.size
+    k = np.int64(np.floor(t / p[n] + 1e-9))
+    for i in range(n):
+        y[i] = p[i] * gaussian_sample(np.int64(p[n + 1]), i, k)
+
+
+@njit(**BLOCK_JIT)
+def sinusoid_output(t, x, u, p, work, y):
+    """y = scale (offset + Σ_j A sin(w t + φ)) (and ẏ when y has 2n entries);
+    p = [offset (n) | A | w | φ (n × m each) | scale]; work n floats."""
+    n = work.size
+    m = (p.size - n - 1) // (3 * n)
     i_a, i_w, i_p, i_s = n, n + n * m, n + 2 * n * m, n + 3 * n * m
+    A = matrix_view(p[i_a:], n, m)
+    w = matrix_view(p[i_w:], n, m)
+    ph = matrix_view(p[i_p:], n, m)
+    sinusoid_value(t, p[0:n], A, w, ph, work)
+    for i in range(n):
+        y[i] = p[i_s] * work[i]
+    if y.size == 2 * n:
+        sinusoid_rate(t, p[0:n], A, w, ph, work)
+        for i in range(n):
+            y[n + i] = p[i_s] * work[i]
 
-    def make(jit):
-        def output(t, x, u, p, work, y):
-            A = matrix_view(p[i_a:], n, m)
-            w = matrix_view(p[i_w:], n, m)
-            ph = matrix_view(p[i_p:], n, m)
-            sinusoid_value(t, p[0:n], A, w, ph, work)
-            for i in range(n):
-                y[i] = p[i_s] * work[i]
-            if with_rate:
-                sinusoid_rate(t, p[0:n], A, w, ph, work)
-                for i in range(n):
-                    y[n + i] = p[i_s] * work[i]
-        return None, output
 
-    return _block(make, [], inputs=[], outputs=output_names, work=n,
-                  params={"offset": offset, "amplitude": amplitude, "frequency": frequency,
-                          "phase": phase, "scale": float(scale)}, name=name)
+def dispatch(t, x, u, p, w, out, dims):
+    """The C-callable form of :data:`LIBRARY_BLOCKS` (see
+    :class:`~nsvctl.block_functions.FunctionTable`)."""
+    X, U, P, W, O, which = block_arrays(x, u, p, w, out, dims)
+    try:
+        if which == 0:
+            gain_output(t, X, U, P, O)
+        elif which == 1:
+            state_feedback_output(t, X, U, P, O)
+        elif which == 2:
+            integrator_update(t, X, U, P, O)
+        elif which == 3:
+            sum_output(t, X, U, P, O)
+        elif which == 4:
+            lag_actuator_update(t, X, U, P, O)
+        elif which == 5:
+            servo_update(t, X, U, P, O)
+        elif which == 6:
+            servo_output(t, X, U, P, O)
+        elif which == 7:
+            noise_output(t, X, U, P, O)
+        else:
+            sinusoid_output(t, X, U, P, W, O)
+    except Exception:  # noqa: BLE001 (numba matches no narrower class)
+        return 1
+    return 0
+
+
+#: The library's block functions, numbered as :func:`dispatch` calls them.
+LIBRARY_BLOCKS = FunctionTable((gain_output, state_feedback_output, integrator_update,
+                                sum_output, lag_actuator_update, servo_update, servo_output,
+                                noise_output, sinusoid_output), dispatch, 5.5)

@@ -29,7 +29,7 @@ from numba import njit
 from numba.core import types as nbtypes
 from numba.extending import intrinsic
 
-from . import block_functions, plant
+from . import block_functions, effectors, library, plant
 from .compiled import COMPILE
 
 __all__ = ["call_block", "parts", "pending", "own_table", "table", "block_addresses",
@@ -78,7 +78,8 @@ def call_block(typingctx, address, t, x, xo, u, uo, p, po, w, wo, out, oo, dims,
 _ADDRESSES = {}         # key of a compiled part -> its addresses, this process
 
 #: nsvctl's own block functions, compiled once per install (:class:`FunctionTable`).
-TABLES = (block_functions.PAPER_BLOCKS, plant.NSV_BLOCKS)
+TABLES = (block_functions.PAPER_BLOCKS, library.LIBRARY_BLOCKS, plant.NSV_BLOCKS,
+          effectors.WINGED_CONE_BLOCKS)
 
 _HEADER = ["from numba import cfunc, carray",
            "from nsvctl.block_functions import SIGNATURE",

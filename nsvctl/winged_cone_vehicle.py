@@ -33,7 +33,7 @@ from .atmosphere import (ALTITUDE_RANGE, atmosphere_at, standard_atmosphere, TAB
                          TABLE_LOG_RHO, TABLE_SOUND_SPEED)
 from .compiled import COMPILE, matrix_view
 from .kernels import matvec
-from .plant import (Vehicle, AeroConstants, attitude_trig, wind_axis_drift, rigid_body_drift,
+from .plant import (Vehicle, attitude_trig, wind_axis_drift, rigid_body_drift,
                     slow_gain, gravity_at, model_residuals, STATE_NAMES, MOMENT_NAMES,
                     SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES, DISTURBANCE_NAMES,
                     constants_from_vector)
@@ -408,7 +408,7 @@ def cg_moment_transfer(cg_aft, alpha, beta, L, D, Y):
     return -cg_aft * normal, cg_aft * side
 
 
-@njit(**COMPILE, inline="always")
+@njit(**COMPILE)           # not inlined: compiled once for the plant and the monitors
 def winged_cone_derivative(x, moments, d_s, d_f, surfaces, c, translational, out, work):
     """ẋ of the winged-cone vehicle: eqs. (1)-(2) with the fits' forces and moments.
 
@@ -462,6 +462,23 @@ def _plant_inputs(moment_inputs):
                                       + SURFACE_NAMES)
 
 
+@njit(error_model=COMPILE["error_model"])
+def winged_cone_update(t, x, u, p, work, dx):
+    """The update function of :func:`winged_cone_plant` (translational: 9 states)."""
+    winged_cone_derivative(x, u[0:3], u[3:6], u[6:9], u[9:12], wc_constants_from_vector(p),
+                           x.size == 9, dx, work)
+
+
+@njit(error_model=COMPILE["error_model"])
+def winged_cone_output(t, x, u, p, work, y):
+    """The output function of :func:`winged_cone_plant`: the states, Mach and q̄."""
+    n = x.size
+    V, _, _, rho, a = flight_condition(x, wc_constants_from_vector(p), n == 9)
+    for i in range(n):
+        y[i] = x[i]
+    y[n], y[n + 1] = V / a, 0.5 * rho * V * V
+
+
 def winged_cone_plant(vehicle=None, *, moment_inputs=MOMENT_NAMES, name="nsv_plant"):
     """The winged-cone vehicle as a compiled `control.NonlinearIOSystem`.
 
@@ -493,28 +510,11 @@ def winged_cone_plant(vehicle=None, *, moment_inputs=MOMENT_NAMES, name="nsv_pla
     """
     vehicle = WingedCone() if vehicle is None else vehicle
     check_type("vehicle", vehicle, WingedCone, "an nsvctl.WingedCone")
-    translational = vehicle.translational
-    states = list(STATE_NAMES) + (list(TRANSLATIONAL_NAMES) if translational else [])
-    n = len(states)
-
-    def make(constants_of):
-        def update(t, x, u, p, work, dx):
-            winged_cone_derivative(x, u[0:3], u[3:6], u[6:9], u[9:12], constants_of(p),
-                                   translational, dx, work)
-
-        def output(t, x, u, p, work, y):
-            c = constants_of(p)
-            V, _, _, rho, a = flight_condition(x, c, translational)
-            for i in range(n):
-                y[i] = x[i]
-            y[n], y[n + 1] = V / a, 0.5 * rho * V * V
-        return update, output
-
-    update, output = make(wc_constants_from_vector)
-    jit = njit(error_model=COMPILE["error_model"])
+    states = list(STATE_NAMES) + (list(TRANSLATIONAL_NAMES) if vehicle.translational else [])
     return CompiledSystem(
-        jit(update), jit(output), python=make(lambda p: WingedConeConstants(*p)), name=name,
-        inputs=_plant_inputs(moment_inputs), states=states,
+        winged_cone_update, winged_cone_output, python=(winged_cone_update.py_func,
+                                                        winged_cone_output.py_func),
+        name=name, inputs=_plant_inputs(moment_inputs), states=states,
         outputs=states + list(CONDITION_NAMES), params=vehicle.constants()._asdict(),
         feedthrough=False, work=WC_WORK)
 
@@ -523,6 +523,39 @@ def winged_cone_plant(vehicle=None, *, moment_inputs=MOMENT_NAMES, name="nsv_pla
 _MONITOR_WORK = 9 + WC_WORK + 15
 #: Names of the winged cone's direct moment inputs when the surfaces fly it (nothing drives them).
 DIRECT_MOMENT_NAMES = tuple(f"{m}_direct" for m in MOMENT_NAMES)
+
+
+_NT = len(WingedConeConstants._fields)
+
+
+@njit(**COMPILE)           # not inlined: compiled once for both monitors
+def _monitor(u, p, work, y, ns, i_direct):
+    """D of :func:`winged_cone_disturbance_monitor` for ``ns`` states, direct moments at
+    ``u[i_direct:]`` and the surface positions last."""
+    state, applied = u[0:ns], u[ns:ns + 3]
+    i_surf = u.size - 3
+    dx = work[0:9]
+    winged_cone_derivative(state, u[i_direct:i_direct + 3], u[ns + 3:ns + 6], u[ns + 6:ns + 9],
+                           u[i_surf:i_surf + 3], wc_constants_from_vector(p), ns == 9, dx,
+                           work[9:9 + WC_WORK])
+    model_residuals(dx, state, applied, constants_from_vector(p[_NT:]), y,
+                    work[9 + WC_WORK:], attitude_trig(state[0:3]))
+
+
+@njit(error_model=COMPILE["error_model"])
+def monitor_output_direct(t, x, u, p, work, y):
+    """The monitor's output when the plant's direct moments are M_c (inputs: states, M_c,
+    d_s, d_f, surfaces)."""
+    ns = u.size - 12
+    _monitor(u, p, work, y, ns, ns)
+
+
+@njit(error_model=COMPILE["error_model"])
+def monitor_output_surfaces(t, x, u, p, work, y):
+    """The monitor's output when the surfaces fly the plant (inputs: states, M_c, d_s, d_f,
+    the undriven direct moments, surfaces)."""
+    ns = u.size - 15
+    _monitor(u, p, work, y, ns, ns + 9)
 
 
 def winged_cone_disturbance_monitor(vehicle, design_vehicle, *, surfaces=False,
@@ -554,32 +587,12 @@ def winged_cone_disturbance_monitor(vehicle, design_vehicle, *, surfaces=False,
     """
     check_type("vehicle", vehicle, WingedCone, "an nsvctl.WingedCone")
     check_type("design_vehicle", design_vehicle, Vehicle, "an nsvctl.Vehicle")
-    translational = vehicle.translational
-    ns = vehicle.n_states
-    nt = len(WingedConeConstants._fields)
-    i_direct = ns + 9 if surfaces else ns
-    i_surf = ns + 12 if surfaces else ns + 9
-
-    def make(wc_of, light_of):
-        def output(t, x, u, p, work, y):
-            c, light = wc_of(p), light_of(p[nt:])
-            state, applied = u[0:ns], u[ns:ns + 3]
-            dx = work[0:9]
-            winged_cone_derivative(state, u[i_direct:i_direct + 3], u[ns + 3:ns + 6],
-                                   u[ns + 6:ns + 9], u[i_surf:i_surf + 3], c, translational, dx,
-                                   work[9:9 + WC_WORK])
-            model_residuals(dx, state, applied, light, y, work[9 + WC_WORK:],
-                            attitude_trig(state[0:3]))
-        return output
-
-    states = list(STATE_NAMES) + (list(TRANSLATIONAL_NAMES) if translational else [])
+    states = list(STATE_NAMES) + (list(TRANSLATIONAL_NAMES) if vehicle.translational else [])
     params = {**vehicle.constants()._asdict(),
               **{f"nominal_{k}": v for k, v in design_vehicle.constants()._asdict().items()}}
-    jit = njit(error_model=COMPILE["error_model"])
+    output = monitor_output_surfaces if surfaces else monitor_output_direct
     return CompiledSystem(
-        None, jit(make(wc_constants_from_vector, constants_from_vector)),
-        python=(None, make(lambda p: WingedConeConstants(*p[:nt]),
-                           lambda p: AeroConstants(*p))), name=name,
+        None, output, python=(None, output.py_func), name=name,
         inputs=states + list(MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES)
         + (list(DIRECT_MOMENT_NAMES) if surfaces else []) + list(SURFACE_NAMES),
         outputs=list(DISTURBANCE_NAMES), params=params, work=_MONITOR_WORK)

@@ -288,7 +288,7 @@ def _cn_r(M, A):
 
 # --- public kernels -------------------------------------------------------------
 
-@njit(**COMPILE, inline="always")
+@njit(**COMPILE)           # not inlined: compiled once, called by every block that flies
 def aero_coefficients(mach, alpha_deg, beta, d_re, d_le, d_r, p_hat, q_hat, r_hat, out):
     """The six aerodynamic coefficients of the winged cone, Mach >= 4 fits.
 
@@ -336,7 +336,7 @@ def aero_coefficients(mach, alpha_deg, beta, d_re, d_le, d_r, p_hat, q_hat, r_ha
     return out
 
 
-@njit(**COMPILE, inline="always")
+@njit(**COMPILE)           # not inlined: compiled once, called by every block that flies
 def surface_increments(mach, alpha_deg, d_re, d_le, d_r, out):
     """The part of the six coefficients due to the control surfaces.
 
