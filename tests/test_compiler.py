@@ -7,11 +7,14 @@ grid step over which an argument of a discontinuous sign() -- σ of (10)-(11), �
 (16) and (21) -- reverses sign.
 """
 
+import ast
 import importlib.util
+import inspect
 import os
 import pathlib
 import subprocess
 import sys
+import textwrap
 
 import control
 import numba
@@ -21,7 +24,7 @@ import pytest
 import nsvctl
 from nsvctl import (LoopGains, ObserverGains, AuxiliaryGains, LawGains, CascadeGains,
                     SaturationLimits, CascadeOptions, GAIN_SETS, initial_state, simulate, tsm_loop)
-from nsvctl import codegen
+from nsvctl import codegen, linking
 from nsvctl.batch import CaseBatch, simulate_batch, batch_memory
 from nsvctl.analysis.lqr import simulate_lqr
 from nsvctl.scenario import Scenario, Sinusoids, cascade_metrics
@@ -648,3 +651,48 @@ def test_a_compile_is_announced_with_an_estimate_and_can_be_silenced(tmp_path, m
     with caplog.at_level("WARNING", logger="nsvctl.notices"):
         codegen.compile_system(tsm_loop(1, F2, G, LoopGains(), SaturationLimits(1.0, -1.0)))
     assert not [r for r in caplog.records if r.name == "nsvctl.notices"]
+
+
+def test_a_loop_on_a_new_model_compiles_only_its_model_stages():
+    """nsvctl's block functions bind nothing (their tables are compiled once per install):
+    a §3 loop on a model no loop used before compiles two model stages, F and G (shared by
+    the plant, the observer and the law) and G (the auxiliary system), and nothing else."""
+    @numba.njit
+    def F(x, out):
+        out[0] = -2.5 * x[0]
+
+    @numba.njit
+    def G(x, out):
+        out[0, 0] = 1.5
+
+    flat = codegen.flatten(tsm_loop(1, F, G, LoopGains(), SaturationLimits(1.0, -1.0)))
+    assert all(linking.own_table(leaf) is not None for leaf in flat.leaves)
+    pending = linking.pending(flat.leaves, codegen.fingerprint, codegen.cached_on_disk)
+    own = [(name, kind) for name, kind, key, _ in pending if linking.table(key) is None]
+    assert own == [("plant", "model"), ("auxiliary_system", "model")], own
+
+
+@pytest.mark.parametrize("table", linking.TABLES, ids=lambda table: table.key)
+def test_each_dispatcher_calls_the_function_of_its_number(table):
+    """A dispatcher's branch ``which == k`` calls function k of its table (the last one in
+    the final ``else``): a mismatch would run the wrong block."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(table.dispatch)))
+    chain = next(node for node in ast.walk(tree) if isinstance(node, ast.If))
+    called = []
+    while True:
+        test = chain.test
+        assert isinstance(test, ast.Compare) and test.left.id == "which"
+        assert test.comparators[0].value == len(called)
+        called.append(chain.body[0].value.func.id)
+        if not (len(chain.orelse) == 1 and isinstance(chain.orelse[0], ast.If)):
+            break
+        chain = chain.orelse[0]
+    called.append(chain.orelse[0].value.func.id)
+    assert called == [f.__name__ for f in table.functions]
+
+
+def test_a_model_stage_must_read_what_the_block_has_at_hand():
+    stage = nsvctl.system.ModelStage(None, lambda a, work: None, 2, "inputs", 6)
+    with pytest.raises(ValueError, match="model stage reads 2 inputs"):
+        nsvctl.CompiledSystem(None, nsvctl.block_functions.law_output, inputs=["a", "b"],
+                              outputs=["y"], feedthrough=["b"], work=6, model=stage)
