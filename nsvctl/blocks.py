@@ -44,7 +44,13 @@ DEFAULT_PHI = CascadeOptions().phi
 
 
 def signal_names(spec, n, what="signal"):
-    """Expand a base name to ``[base[0], ..., base[n-1]]``, or check a list of n names."""
+    """Expand a base name to ``[base[0], ..., base[n-1]]``, or check a list of n names.
+
+    Returns
+    -------
+    list of str
+        The n names.
+    """
     if isinstance(spec, str):
         return [f"{spec}[{i}]" for i in range(n)]
     names = list(spec)
@@ -210,6 +216,11 @@ def affine_plant(n, F, G, *, inputs=None, outputs=None, name="plant"):
         Group ``x`` (the state, also the state names).
     name : str
         System name.
+
+    Returns
+    -------
+    CompiledSystem
+        States and outputs ``x``; inputs ``u`` then ``d``.
     """
     n = _check_n(n)
     models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
@@ -285,6 +296,11 @@ def tsm_observer(n, F, G, gains, *, phi=DEFAULT_PHI, inputs=None, outputs=None,
     name : str
         System name.
 
+    Returns
+    -------
+    CompiledSystem
+        State z; outputs ``Dhat`` then ``z``.
+
     Notes
     -----
     D - D̂ = -σ̇ (15): once σ is held at zero, D̂ equals D in the equivalent-control
@@ -345,6 +361,11 @@ def auxiliary_system(n, G, gains, *, phi=DEFAULT_PHI, delta="saturation", limits
         Groups ``xi`` (the state, also its name) and ``damping`` (h).
     name : str
         System name.
+
+    Returns
+    -------
+    CompiledSystem
+        State ξ; outputs ``xi`` then ``damping``.
     """
     n = _check_n(n)
     _check_type("gains", gains, AuxiliaryGains)
@@ -396,6 +417,11 @@ def tsm_law(n, F, G, law_gains, *, inputs=None, outputs=None, name="tsm_law"):
         Groups ``v`` (the command, before saturation) and ``s`` (19).
     name : str
         System name.
+
+    Returns
+    -------
+    CompiledSystem
+        Static; outputs ``v`` then ``s``.
     """
     n = _check_n(n)
     _check_type("law_gains", law_gains, LawGains)
@@ -433,6 +459,11 @@ def first_order_filter(n, tau, *, rate=False, inputs="u", outputs=None,
         (default ``"dy"``, with ``rate=True``).
     name : str
         System name.
+
+    Returns
+    -------
+    CompiledSystem
+        States and outputs ``y`` (and outputs ``dy``); static for ``tau = 0``.
     """
     n = _check_n(n)
     check_nonnegative("tau", tau)

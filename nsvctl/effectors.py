@@ -355,6 +355,11 @@ def surface_moments(vehicle, *, name="effectiveness"):
     Inputs the surface positions (rad), ``alpha``, ``mach``, ``qbar``; outputs
     ``l_ctrl, m_ctrl, n_ctrl`` (N·m): the applied moment M_c the controller's
     observers and auxiliary system take.  Parameter ``geometry`` (S, b, c̄).
+
+    Returns
+    -------
+    CompiledSystem
+        Static.
     """
     check_type("vehicle", vehicle, WingedCone, "an nsvctl.WingedCone")
 
@@ -368,7 +373,12 @@ def surface_moments(vehicle, *, name="effectiveness"):
 def surface_actuators(vehicle, *, name="surface_actuators"):
     """The three servos (:func:`nsvctl.library.second_order_actuator`) of ``vehicle.actuators``:
     inputs ``delta_*_cmd``, outputs the positions ``delta_RE, delta_LE, delta_R`` and rates
-    ``delta_*_rate`` (rad, rad/s), never beyond their limits."""
+    ``delta_*_rate`` (rad, rad/s), never beyond their limits.
+
+    Returns
+    -------
+    CompiledSystem
+    """
     act = vehicle.actuators
     return second_order_actuator(
         3, act.wn, act.zeta, act.position_limits, act.rate_limits,

@@ -64,6 +64,11 @@ def gain(K, *, inputs="u", outputs="y", name="gain"):
     inputs, outputs : str or list of str
         Names of u (n) and y (m).
     name : str
+
+    Returns
+    -------
+    CompiledSystem
+        Static.
     """
     K = np.atleast_2d(np.asarray(K, dtype=float))
     if K.ndim != 2 or not np.all(np.isfinite(K)):
@@ -88,6 +93,11 @@ def state_feedback(K, *, x0=None, u0=None, inputs="x", outputs="u", name="state_
     inputs, outputs : str or list of str
         Names of x (n) and u (m).
     name : str
+
+    Returns
+    -------
+    CompiledSystem
+        Static.
     """
     K = np.atleast_2d(np.asarray(K, dtype=float))
     m, n = K.shape
@@ -102,7 +112,13 @@ def state_feedback(K, *, x0=None, u0=None, inputs="x", outputs="u", name="state_
 
 
 def integrator(n, *, inputs="u", outputs="y", name="integrator"):
-    """Integrator ẏ = u per channel (states and outputs y)."""
+    """Integrator ẏ = u per channel (states and outputs y).
+
+    Returns
+    -------
+    CompiledSystem
+        States and outputs y.
+    """
     n = _check_n(n)
     input_names = signal_names(inputs, n, "inputs")
     output_names = signal_names(outputs, n, "outputs")
@@ -124,6 +140,11 @@ def summing_junction(n, signs, *, inputs=None, outputs="y", name="sum"):
         One spec per input vector (default ``u0``, ``u1``, ...).
     outputs : str or list of str
     name : str
+
+    Returns
+    -------
+    CompiledSystem
+        Static.
     """
     n = _check_n(n)
     signs = np.asarray(signs, dtype=float)
@@ -160,6 +181,11 @@ def first_order_actuator(n, tau, position, rate, *, inputs="u_cmd", outputs="y",
     inputs, outputs : str or list of str
         Names of the command and of the position (also the state).
     name : str
+
+    Returns
+    -------
+    CompiledSystem
+        States and outputs the positions.
     """
     n = _check_n(n)
     tau = _rate("tau", tau, n)
@@ -200,6 +226,11 @@ def second_order_actuator(n, wn, zeta, position, rate, *, inputs="u_cmd", output
         Groups ``y`` (position, default ``"y"``) and ``rate`` (default
         ``"y_rate"``); states ``<y>`` and ``<y>_dot``.
     name : str
+
+    Returns
+    -------
+    CompiledSystem
+        States δ, δ̇; outputs the clipped position then the rate it moves with.
     """
     n = _check_n(n)
     wn, zeta, rate = _rate("wn", wn, n), _rate("zeta", zeta, n), _rate("rate", rate, n)
@@ -274,6 +305,11 @@ def noise_source(n, std, sample_time, seed, *, outputs="noise", name="noise"):
         other noise per case.
     outputs : str or list of str
     name : str
+
+    Returns
+    -------
+    CompiledSystem
+        Static, no inputs.
     """
     n = _check_n(n)
     std = np.broadcast_to(np.asarray(std, dtype=float), (n,)).copy()
@@ -307,6 +343,11 @@ def sinusoid_source(offset, amplitude, frequency, phase=None, *, scale=1.0, outp
     rates : str or list of str, optional
         Names of ẏ (no rate outputs if None).
     name : str
+
+    Returns
+    -------
+    CompiledSystem
+        Static, no inputs; outputs y (then ẏ with ``rates``).
     """
     offset = np.atleast_1d(np.asarray(offset, dtype=float))
     amplitude = np.atleast_2d(np.asarray(amplitude, dtype=float))

@@ -275,7 +275,12 @@ GAIN_SETS = {
 
 
 def cascade_gains(name="tuned"):
-    """A named gain set (``"tuned"`` or ``"paper"``), see :data:`GAIN_SETS`."""
+    """A named gain set (``"tuned"`` or ``"paper"``), see :data:`GAIN_SETS`.
+
+    Returns
+    -------
+    CascadeGains
+    """
     if isinstance(name, CascadeGains):
         return name
     if name not in GAIN_SETS:

@@ -186,7 +186,13 @@ def wind_axis_drift(Omega, L, Y, m, V, g, gamma, out, trig):
 def slow_drift(Omega, c, out=None, trig=None):
     """F_s(Ω) of eq. (1) with the linear lift and side force L = q̄S C_Lα α,
     Y = q̄S C_Yβ β of the constants ``c``; rad/s, written into ``out`` (3,) if
-    given; ``trig``: :func:`attitude_trig` of Ω, if the caller has it."""
+    given; ``trig``: :func:`attitude_trig` of Ω, if the caller has it.
+
+    Returns
+    -------
+    ndarray (3,)
+        ``out`` if given, else a new array.
+    """
     if trig is None:
         trig = attitude_trig(Omega)
     if out is None:
@@ -198,7 +204,13 @@ def slow_drift(Omega, c, out=None, trig=None):
 @njit(**COMPILE, inline="always")
 def slow_gain(Omega, out=None, trig=None):
     """G_s(Ω) of eq. (1); det G_s = -1/cos β.  Written into ``out`` (3, 3) if given;
-    ``trig`` as in :func:`slow_drift`."""
+    ``trig`` as in :func:`slow_drift`.
+
+    Returns
+    -------
+    ndarray (3, 3)
+        ``out`` if given, else a new array.
+    """
     if trig is None:
         trig = attitude_trig(Omega)
     sa, ca, cb, tb, _, _ = trig
@@ -223,7 +235,13 @@ def rigid_body_drift(omega, la, ma, na, Ixx, Iyy, Izz, out):
 @njit(**COMPILE, inline="always")
 def fast_drift(omega, c, out=None):
     """F_f(ω) of eq. (2) with the rate-damping moments of the constants ``c``,
-    rad/s²; written into ``out`` (3,) if given."""
+    rad/s²; written into ``out`` (3,) if given.
+
+    Returns
+    -------
+    ndarray (3,)
+        ``out`` if given, else a new array.
+    """
     p, q, r = omega[0], omega[1], omega[2]
     half_V = 2.0 * c.V
     ph, qh, rh = p * c.b / half_V, q * c.cbar / half_V, r * c.b / half_V
@@ -237,7 +255,13 @@ def fast_drift(omega, c, out=None):
 
 @njit(**COMPILE, inline="always")
 def fast_gain(c, out=None):
-    """G_f = J⁻¹ = diag(1/I_xx, 1/I_yy, 1/I_zz) of eq. (2); written into ``out`` (3, 3) if given."""
+    """G_f = J⁻¹ = diag(1/I_xx, 1/I_yy, 1/I_zz) of eq. (2); written into ``out`` (3, 3) if given.
+
+    Returns
+    -------
+    ndarray (3, 3)
+        ``out`` if given, else a new array.
+    """
     G = np.empty((3, 3)) if out is None else out
     G[:, :] = 0.0
     G[0, 0], G[1, 1], G[2, 2] = 1.0 / c.Ixx, 1.0 / c.Iyy, 1.0 / c.Izz

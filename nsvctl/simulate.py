@@ -84,7 +84,13 @@ def compiled_loop(sys, engine, observe=codegen.OBSERVE, work=0):
 
 
 def time_grid(T, dt):
-    """Uniform grid 0, dt, ..., T (T rounded to a whole number of steps)."""
+    """Uniform grid 0, dt, ..., T (T rounded to a whole number of steps).
+
+    Returns
+    -------
+    ndarray
+        The grid times (s).
+    """
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt={dt!r}: must be > 0 and finite")
     if not (np.isfinite(T) and T > 0):
