@@ -146,34 +146,72 @@ def _leaves(sys):
     return [sys]
 
 
+def _block_params(leaf):
+    """``{"<block>.<param>": default}`` of one block, compiled or python-control's."""
+    if isinstance(leaf, CompiledSystem):
+        return leaf.params
+    return {f"{leaf.name}.{k}": v for k, v in (leaf.params or {}).items()}
+
+
 def system_params(sys, params=None):
     """The parameters a run of ``sys`` uses: the defaults of every block, updated by ``params``.
 
-    Keys are ``"<block>.<param>"`` for compiled blocks (and python-control's
-    own names for other blocks).
+    One rule for every block of a loop, nsvctl's and python-control's alike: a
+    block's parameter is ``"<block>.<param>"`` (``{"pid.kp": 8}``), and each
+    block gets its own values only (python-control's flat dict would give a
+    ``kp`` to every block that has one).
+
+    Returns
+    -------
+    dict
+        ``{key: value}`` of every parameter of the run.
 
     Raises
     ------
     ValueError
-        A key that no block has (naming it and the known keys), or a bad value.
+        A key that no block has (naming it and the known keys; a block's
+        parameter given by its plain name is told its full name), or a bad value.
     """
     params = {} if params is None else params
     if not isinstance(params, dict):
         raise ValueError(f"params={params!r}: must be a dict {{'<block>.<param>': value}}")
     known = {}
     for leaf in _leaves(sys):
-        known.update(leaf.params)
-    known.update(getattr(sys, "params", {}) if not isinstance(sys, CompiledSystem) else {})
+        known.update(_block_params(leaf))
     unknown = [k for k in params if k not in known]
     if unknown:
+        plain = {}
+        for k in known:
+            plain.setdefault(k.split(".", 1)[-1], []).append(repr(k))
+        hints = [f"{k!r} is {' or '.join(plain[k])}" for k in unknown if k in plain]
         raise ValueError(f"params: unknown key(s) {unknown}; the parameters of {sys.name!r} "
-                         f"are {sorted(known)}")
+                         f"are {sorted(known)}" + (f" (every block's parameter is "
+                                                   f"'<block>.<param>': {', '.join(hints)})"
+                                                   if hints else ""))
     for leaf in _leaves(sys):
         if isinstance(leaf, CompiledSystem):
             leaf.param_vector(params)                    # shape and value checks
     used = {**known, **params}
     return {k: (float(v) if np.ndim(v) == 0 else np.array(v, dtype=float))
             for k, v in used.items()}
+
+
+def _deliver_params(sys, params):
+    """Set the parameters of a run on python-control's path: compiled blocks take their
+    ``"<block>.<param>"`` keys from the merged dict, every python-control block gets
+    exactly its own defaults and values (by its plain names, as its functions read
+    them)."""
+    ours = {k: v for k, v in params.items() if not k.startswith(_plain_prefixes(sys))}
+    sys._update_params(ours)
+    for leaf in _leaves(sys):
+        if not isinstance(leaf, CompiledSystem):
+            prefix = f"{leaf.name}."
+            leaf._current_params = {**(leaf.params or {}), **{
+                k[len(prefix):]: v for k, v in params.items() if k.startswith(prefix)}}
+
+
+def _plain_prefixes(sys):
+    return tuple(f"{leaf.name}." for leaf in _leaves(sys) if not isinstance(leaf, CompiledSystem))
 
 
 def check_step(sys, dt, method, params=None):
@@ -220,9 +258,10 @@ def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method=DEFAULT_METH
         Explicit Euler (default, :data:`DEFAULT_METHOD`) or classical 4th-order
         Runge-Kutta.
     params : dict, optional
-        ``{"<block>.<param>": value}``: parameters of compiled blocks by block
-        name (python-control's flat names for other blocks).  An unknown key
-        raises.  The response's ``params`` records every value used.
+        ``{"<block>.<param>": value}``: the parameters of every block by its
+        name, nsvctl's and python-control's alike (``{"pid.kp": 8}``); an
+        interconnection's own parameters by their plain names.  An unknown
+        key raises.  The response's ``params`` records every value used.
     engine : {"auto", "compiled", "linked", "fused", "blocks"}
         ``"auto"`` (default): compiled when every block is, else
         python-control's evaluation with a :class:`SlowPathWarning` naming
@@ -292,7 +331,7 @@ def _simulate_blocks(sys, t, dt, U, x, method, params, used, recording, names, s
     """The python-control path of :func:`simulate`."""
     nt = t.size
     f = lambda tk, xk, uk: np.asarray(sys._rhs(tk, xk, uk), dtype=float)  # noqa: E731
-    sys._update_params(params or {})
+    _deliver_params(sys, params or {})
     every = recording.record_every
     times = t[::every]
     rec = np.empty((len(names), times.size))

@@ -89,3 +89,40 @@ def test_time_grid():
     np.testing.assert_allclose(nsvctl.time_grid(1.0, 0.25), [0, 0.25, 0.5, 0.75, 1.0])
     with pytest.raises(ValueError, match="dt=0"):
         nsvctl.time_grid(1.0, 0)
+
+
+def _pid_and_lag(kp=2.0):
+    """A python-control loop whose two blocks both have a parameter ``kp``."""
+    pid = control.nlsys(lambda t, x, u, p: u, lambda t, x, u, p: -p["kp"] * u - x,
+                        inputs=["e"], outputs=["u"], states=["i"], name="pid", params={"kp": kp})
+    lag = control.nlsys(lambda t, x, u, p: -p["kp"] * x + u, lambda t, x, u, p: x,
+                        inputs=["u"], outputs=["y"], states=["y"], name="lag",
+                        params={"kp": 1.0})
+    return control.interconnect([pid, lag], connections=[["lag.u", "pid.u"], ["pid.e", "-lag.y"]],
+                                inplist=["pid.e"], outlist=["lag.y"])
+
+
+def test_every_block_takes_its_parameters_by_block_name_python_control_blocks_too():
+    """One rule for every block of a loop: "<block>.<param>", and each block gets its own
+    value only, where python-control's flat dict gives ``kp`` to both blocks."""
+    t = np.linspace(0.0, 1.0, 101)
+    run = nsvctl.simulate(_pid_and_lag(2.0), t, 1.0, 0.0, method="rk4", params={"pid.kp": 8.0})
+    built = nsvctl.simulate(_pid_and_lag(8.0), t, 1.0, 0.0, method="rk4")
+    np.testing.assert_array_equal(run.outputs, built.outputs)
+    assert run.params == {"pid.kp": 8.0, "lag.kp": 1.0}
+    with pytest.raises(ValueError, match=r"'kp' is 'pid.kp' or 'lag.kp'"):
+        nsvctl.simulate(_pid_and_lag(), t, 1.0, 0.0, params={"kp": 8.0})
+
+
+def test_a_python_control_block_parameter_agrees_with_input_output_response():
+    """Without a name shared by two blocks, python-control's flat key and nsvctl's
+    "<block>.<param>" run the same system (python-control integrating with the same
+    fixed-step RK4)."""
+    lag = control.nlsys(lambda t, x, u, p: -p["a"] * x + u, None, inputs=["u"], outputs=["y"],
+                        states=["y"], name="lag", params={"a": 1.0})
+    t = np.linspace(0.0, 2.0, 201)
+    ours = nsvctl.simulate(lag, t, 1.0, 0.0, method="rk4", params={"lag.a": 3.0})
+    theirs = control.input_output_response(lag, t, 1.0, 0.0, params={"a": 3.0},
+                                           solve_ivp_method=nsvctl.FixedStepRK4,
+                                           solve_ivp_kwargs={"first_step": 0.01})
+    np.testing.assert_allclose(ours.outputs, theirs.outputs, rtol=0, atol=1e-12)
