@@ -238,9 +238,10 @@ def check_step(sys, dt, method, params=None):
                              f"< {largest:.4g} s")
 
 
-def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method=DEFAULT_METHOD, params=None,
+def simulate(sys, timepts, inputs=0.0, initial_state=0.0, params=None, *, method=DEFAULT_METHOD,
              engine="auto", record_every=1, signals=None, max_bytes=2 ** 31,
-             max_state=MAX_STATE, progress=False):
+             max_state=MAX_STATE, progress=False, transpose=False, return_states=False,
+             squeeze=None):
     """Simulate a `NonlinearIOSystem` (or an interconnection) with a fixed step.
 
     Parameters
@@ -279,11 +280,35 @@ def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method=DEFAULT_METH
         A state with ``|x| > max_state`` (or non-finite) is a divergence.
     progress : bool
         Show a progress bar (python-control path).
+    transpose, return_states, squeeze
+        As in `control.input_output_response`: the shapes of the response's
+        arrays and what unpacking it gives (``t, y, x`` with
+        ``return_states=True``).
 
     Returns
     -------
     control.TimeResponseData
         Time, outputs, states and inputs (those kept) with the system's labels.
+
+    Notes
+    -----
+    The signature is `control.input_output_response`'s where the two agree
+    (``sys, timepts, inputs, initial_state, params``, ``transpose``,
+    ``return_states``, ``squeeze``).  The differences, each deliberate:
+
+    * a fixed step (the spacing of ``timepts``, which must be uniform) and
+      ``method`` instead of ``solve_ivp_method``/``solve_ivp_kwargs``; for
+      python-control's own call with nsvctl's fixed steps pass
+      ``solve_ivp_method=nsvctl.FixedStepRK4`` (or ``FixedStepEuler``);
+    * ``record_every`` and ``signals`` instead of ``evaluation_times``
+      (``t_eval``): the grid is the step, records a subset of it;
+    * ``params`` follow one rule for every block, ``"<block>.<param>"``, and
+      an unknown key raises (python-control ignores it);
+    * an ``initial_state`` or ``inputs`` of the wrong length raises, naming
+      the expected length (python-control pads a short initial state with
+      zeros and warns);
+    * a diverging run raises :class:`SimulationDiverged` (there is no
+      ``ignore_errors``): nsvctl never returns NaN.
 
     Raises
     ------
@@ -318,12 +343,15 @@ def simulate(sys, timepts, inputs=0.0, initial_state=0.0, *, method=DEFAULT_METH
     recording = Recording(record_every, signals, max_bytes)
     loop = compiled_loop(sys, engine, work=t.size)
     if loop is not None:
-        return run(loop, t, U, x0, method, loop.param_vector(params), recording, max_state,
+        resp = run(loop, t, U, x0, method, loop.param_vector(params), recording, max_state,
                    used)
-    names, sel = recording.select(sys)
-    recording.check_memory(t.size, len(names))
-    return _simulate_blocks(sys, t, dt, U, x0, method, params, used, recording, names, sel,
-                            max_state, progress)
+    else:
+        names, sel = recording.select(sys)
+        recording.check_memory(t.size, len(names))
+        resp = _simulate_blocks(sys, t, dt, U, x0, method, params, used, recording, names, sel,
+                                max_state, progress)
+    resp.transpose, resp.return_x, resp.squeeze = bool(transpose), bool(return_states), squeeze
+    return resp
 
 
 def _simulate_blocks(sys, t, dt, U, x, method, params, used, recording, names, sel, max_state,

@@ -126,3 +126,19 @@ def test_a_python_control_block_parameter_agrees_with_input_output_response():
                                            solve_ivp_method=nsvctl.FixedStepRK4,
                                            solve_ivp_kwargs={"first_step": 0.01})
     np.testing.assert_allclose(ours.outputs, theirs.outputs, rtol=0, atol=1e-12)
+
+
+def test_simulate_takes_input_output_responses_arguments_with_the_same_shapes():
+    """params positionally, return_states, squeeze and transpose as in python-control: the
+    same arrays with the same shapes (python-control integrating with nsvctl's RK4)."""
+    lag = control.nlsys(lambda t, x, u, p: -p["a"] * x + u, None, inputs=["u"], outputs=["y"],
+                        states=["y"], name="lag", params={"a": 1.0})
+    t = np.linspace(0.0, 1.0, 11)
+    fixed = {"solve_ivp_method": nsvctl.FixedStepRK4, "solve_ivp_kwargs": {"first_step": 0.1}}
+    for options in ({"return_states": True, "squeeze": False}, {"transpose": True},
+                    {"squeeze": True}):
+        ours = nsvctl.simulate(lag, t, 1.0, 0.0, {"lag.a": 2.0}, method="rk4", **options)
+        theirs = control.input_output_response(lag, t, 1.0, 0.0, {"a": 2.0}, **options, **fixed)
+        for a, b in zip(ours, theirs):
+            assert np.shape(a) == np.shape(b), options
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
