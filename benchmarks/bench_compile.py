@@ -228,8 +228,15 @@ import sys, time, nsvctl
 from nsvctl import block_functions, plant, codegen
 which = sys.argv[1]
 start = time.process_time()
-if which == "runner":
-    loop = codegen.compile_system(nsvctl.saturation(1, nsvctl.SaturationLimits(1.0, -1.0)))
+if which == "runner":                   # a block of the user's: no table of nsvctl's
+    import numba
+    @numba.njit
+    def lag(t, x, u, p, dx):
+        dx[0] = u[0] - x[0]
+    block = nsvctl.compiled_system(lag, None, inputs=["u"], outputs=["y"], states=["y"],
+                                   name="lag", feedthrough=False)
+    loop = codegen.compile_system(block)
+    start = time.process_time()          # the runner alone, not the block
     loop.ensure_compiled("single")
 else:
     {"paper blocks": block_functions.PAPER_BLOCKS, "NSV blocks": plant.NSV_BLOCKS}[which].address()

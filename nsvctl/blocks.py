@@ -129,15 +129,24 @@ class _Model:
 
 def _wrap_vector(f):
     @njit(**BLOCK_JIT)
-    def in_place(x, out):
-        out[:] = f(x)
+    def in_place(x, out):           # element by element: no slice-assignment machinery to
+        value = f(x)                # compile; a wrong shape raises (the Python path names it)
+        if value.shape != out.shape:
+            raise ValueError("F(x) returned an array of the wrong shape")
+        for i in range(out.shape[0]):
+            out[i] = value[i]
     return in_place
 
 
 def _wrap_matrix(f):
     @njit(**BLOCK_JIT)
     def in_place(x, out):
-        out[:, :] = f(x)
+        value = f(x)
+        if value.shape != out.shape:
+            raise ValueError("G(x) returned an array of the wrong shape")
+        for i in range(out.shape[0]):
+            for j in range(out.shape[1]):
+                out[i, j] = value[i, j]
     return in_place
 
 

@@ -1,5 +1,6 @@
 """Blocks as NonlinearIOSystems: names, kernels, gain binding, validation."""
 
+import numba
 import numpy as np
 import pytest
 import control
@@ -136,3 +137,23 @@ def test_wrong_shape_of_user_F_is_reported():
     obs = nsvctl.tsm_observer(2, lambda x: np.zeros(3), G, nsvctl.ObserverGains())
     with pytest.raises(ValueError, match=r"F\(x\) returned shape \(3,\)"):
         obs.output(0, np.zeros(2), np.zeros(4))
+
+
+@pytest.mark.parametrize("engine", ["linked", "fused"])
+def test_a_compiled_F_of_the_wrong_shape_stops_the_run_naming_the_block(engine):
+    """F, G returning arrays are copied element by element into the block's work: a wrong
+    shape raises in compiled code, and the run stops naming the block and the shape."""
+    @numba.njit
+    def F_wrong(x):
+        return np.zeros(3)
+
+    @numba.njit
+    def G_array(x):
+        return np.eye(2)
+
+    loop = nsvctl.tsm_loop(2, F_wrong, G_array, nsvctl.LoopGains(),
+                           nsvctl.SaturationLimits(1.0, -1.0))
+    t = nsvctl.time_grid(0.01, 1e-3)
+    with pytest.raises(nsvctl.SimulationDiverged, match=r"F\(x\) returned shape \(3,\)") as info:
+        nsvctl.simulate(loop, t, 0.0, 0.0, engine=engine)
+    assert info.value.block in ("plant", "tsm_observer", "tsm_law")
