@@ -19,10 +19,13 @@ medians over interleaved pairs (the machines are shared and noisy):
    install): ``nsvctl paper`` and ``nsvctl compare``;
 3. **per Euler step**, the README's §3 loop against a minimal hand-written numba loop of
    the same equations written here from nsvctl's kernels (recording the three outputs,
-   and recording nothing), the linked and fused tiers, F, G returning arrays, and
-   python-control's evaluation; the §5 cascade on both tiers;
-4. the winged cone flown by its surfaces against flown by its moments, per step;
-5. cases per second of 1000 cases of the paper campaign, serial and on 2 processes.
+   and recording nothing), the linked and fused tiers, F, G returning arrays; the §5
+   cascade on both tiers.
+
+The winged cone flown by its surfaces against flown by its moments per step is
+``benchmarks/bench_winged_cone.py``; cases per second of the paper campaign, serial and on
+2 processes, ``benchmarks/bench_campaign.py``; python-control's evaluation against the
+compiled loops, ``benchmarks/bench_engine.py``.
 """
 
 import argparse

@@ -236,4 +236,4 @@ def dispatch(t, x, u, p, w, out, dims):
 #: The paper's block functions above, numbered as :func:`dispatch` calls them.
 PAPER_BLOCKS = FunctionTable((plant_update, saturation_output, observer_output,
                               observer_update, auxiliary_output, auxiliary_update, law_output,
-                              lag_update, lag_output, passthrough_output), dispatch, 9.5)
+                              lag_update, lag_output, passthrough_output), dispatch, 9.0)

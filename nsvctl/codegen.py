@@ -285,19 +285,24 @@ def _gather(flat, b, lines, indent, which):
 def _model_call(flat, b):
     """The fused loop's call of leaf ``b``'s model stage (see :class:`ModelStage`)."""
     leaf = flat.leaves[b]
-    a = (f"x[{flat.state[b]}:{flat.state[b + 1]}]" if leaf.model.reads == "state" else
-         f"LU[{flat.leaf_input[b]}:{flat.leaf_input[b] + leaf.model.size}]")
-    return f"    b{b}_model({a}, W[{flat.work[b]}:{flat.work[b + 1]}])"
+    a = (_view("x", flat.state[b], flat.state[b + 1]) if leaf.model.reads == "state" else
+         _view("W", flat.nly + flat.leaf_input[b], flat.nly + flat.leaf_input[b] + leaf.model.size))
+    return f"    b{b}_model({a}, {_view('W', flat.work[b], flat.work[b + 1])})"
+
+
+def _view(array, start, stop):
+    """The text of the view ``array[start:stop]`` with a length the compiler sees."""
+    return f"vector_view({array}, {int(start)}, {int(stop) - int(start)})"
 
 
 def _call(flat, b, role):
     leaf = flat.leaves[b]
-    x = f"x[{flat.state[b]}:{flat.state[b + 1]}]"
-    u = f"LU[{flat.leaf_input[b]}:{flat.leaf_input[b + 1]}]"
-    p = f"P[{flat.params[b]}:{flat.params[b + 1]}]"
-    w = f"W[{flat.work[b]}:{flat.work[b + 1]}], " if leaf.work else ""
-    out = (f"dx[{flat.state[b]}:{flat.state[b + 1]}]" if role == "update"
-           else f"LY[{flat.leaf_output[b]}:{flat.leaf_output[b + 1]}]")
+    x = _view("x", flat.state[b], flat.state[b + 1])
+    u = _view("W", flat.nly + flat.leaf_input[b], flat.nly + flat.leaf_input[b + 1])
+    p = _view("P", flat.params[b], flat.params[b + 1])
+    w = _view("W", flat.work[b], flat.work[b + 1]) + ", " if leaf.work else ""
+    out = (_view("dx", flat.state[b], flat.state[b + 1]) if role == "update"
+           else _view("W", flat.leaf_output[b], flat.leaf_output[b + 1]))
     return f"    b{b}_{role}(t, {x}, {u}, {p}, {w}{out})"
 
 
@@ -308,6 +313,7 @@ def module_header(key, observe):
                       "from numba import njit, prange",
                       "from nsvctl.codegen import registered_functions",
                       "from nsvctl.integrate import bounded, flush_records, unowned",
+                      "from nsvctl.compiled import vector_view",
                       f"from {observe[0]} import {observe[1]} as _observe",
                       f"CHUNK = {integrate.CHUNK}"])
 
@@ -433,7 +439,7 @@ def cached_on_disk(stem):
 #: every function it calls, in kB); a fused loop costs ``FUSED_FACTOR`` × the sum over its
 #: blocks' functions; the runner of the linked loops, compiled once per install, a fixed
 #: time (nsvctl's own block functions carry theirs: ``FunctionTable.seconds``).
-COMPILE_MODEL = {"base": 0.9, "per_kb": 0.07, "fused_factor": 1.9, "interpreter": 6.0}
+COMPILE_MODEL = {"base": 0.65, "per_kb": 0.02, "fused_factor": 1.75, "interpreter": 4.0}
 
 
 def functions_estimate(functions):

@@ -21,7 +21,8 @@ from numba.core import cgutils, config, types as nbtypes
 from numba.extending import intrinsic, overload
 from numba.np.arrayobj import populate_array
 
-__all__ = ["COMPILE", "BLOCK_JIT", "sources_hash", "drop_stale_caches", "numba_cache_folder", "matrix_view"]
+__all__ = ["COMPILE", "BLOCK_JIT", "sources_hash", "drop_stale_caches", "numba_cache_folder",
+           "matrix_view", "vector_view"]
 
 #: Options of every compiled function of nsvctl: machine code cached on disk, and
 #: IEEE arithmetic (``error_model="numpy"``): x/0 gives ±inf or NaN, which the
@@ -126,3 +127,41 @@ def _matrix_view(typingctx, a, rows, cols):
 def _matrix_view_overload(a, rows, cols):
     if isinstance(a, nbtypes.Array) and a.ndim == 1 and a.dtype == nbtypes.float64:
         return lambda a, rows, cols: _matrix_view(a, rows, cols)
+
+
+def vector_view(a, start, size):
+    """``a[start:start + size]`` of the contiguous 1-D array ``a``, sharing its memory.
+
+    In compiled code a view built in place, whose length is ``size`` itself: with
+    constant ``start`` and ``size`` (a fused loop's calls) the length is a constant
+    the compiler sees through an inlined block function (no clamping against the
+    length of ``a``, no reference count), so the block's loops over its channels
+    unroll.  ``a`` must be long enough, which the loop's layout guarantees.
+    """
+    return a[start:start + size]
+
+
+@intrinsic
+def _vector_view(typingctx, a, start, size):
+    vector = nbtypes.Array(nbtypes.float64, 1, "C")
+
+    def codegen(context, builder, signature, args):
+        source = context.make_array(signature.args[0])(context, builder, value=args[0])
+        view = context.make_array(vector)(context, builder)
+        intp = context.get_value_type(nbtypes.intp)
+        first = builder.sext(args[1], intp) if args[1].type != intp else args[1]
+        length = builder.sext(args[2], intp) if args[2].type != intp else args[2]
+        itemsize = context.get_constant(nbtypes.intp, 8)
+        populate_array(view, data=builder.gep(source.data, [first]),
+                       shape=cgutils.pack_array(builder, [length]),
+                       strides=cgutils.pack_array(builder, [itemsize]),
+                       itemsize=itemsize, meminfo=None)
+        return view._getvalue()
+
+    return vector(a, start, size), codegen
+
+
+@overload(vector_view, inline="always")
+def _vector_view_overload(a, start, size):
+    if isinstance(a, nbtypes.Array) and a.ndim == 1 and a.dtype == nbtypes.float64:
+        return lambda a, start, size: _vector_view(a, start, size)
