@@ -26,7 +26,7 @@ from pathlib import Path
 
 from numba import carray, cfunc, njit, types
 
-from .compiled import BLOCK_JIT, matrix_view, numba_cache_folder
+from .compiled import BLOCK_JIT, checked_entry, matrix_view, numba_cache_folder
 from .kernels import (observer_injection, observer_estimate, observer_state_derivative,
                       auxiliary_damping, auxiliary_derivative, sliding_variable, tsm_law_sum,
                       tsm_control, saturate, first_order_filter_derivative, affine_derivative,
@@ -193,8 +193,9 @@ class FunctionTable:
 
     def address(self):
         """The dispatcher's address, compiling it or loading it from numba's cache."""
-        if self._compiled is None:
-            self._compiled = cfunc(SIGNATURE, cache=True, error_model="numpy")(self.dispatch)
+        if self._compiled is None:                   # numba's cache files checksummed
+            self._compiled = checked_entry(self.dispatch, lambda: cfunc(
+                SIGNATURE, cache=True, error_model="numpy")(self.dispatch))
         return self._compiled.address
 
     def is_compiled(self):

@@ -26,7 +26,6 @@ in ``$NSVCTL_CACHE_DIR`` (default ``$XDG_CACHE_HOME/nsvctl`` or
 import copy
 import hashlib
 import importlib.util
-import json
 import logging
 import os
 from pathlib import Path
@@ -40,8 +39,8 @@ import control
 
 from .system import CompiledSystem, is_jitted
 from . import integrate, linear, linking
-from .compiled import numba_cache_folder, sources_hash
-from .integrity import content_hash
+from .compiled import (cache_entry_files, checked_entry, numba_cache_folder, record_entry,
+                       sources_hash, verify_entry)
 from .notices import notice
 
 __all__ = ["Flat", "flatten", "evaluation_order", "compile_system", "CompiledLoop", "TIERS",
@@ -528,10 +527,12 @@ class CompiledLoop:
                 notice(f"compiling {what}: about {estimate:.0f} s (cached in "
                        f"{Path(runner.stats.cache_path)})")
         start = time.process_time()
-        integrate.warm_up(self, kind)
-        spent = time.process_time() - start
         if self.tier == "fused":
+            integrate.warm_up(self, kind)
             record_cache(stem)               # what the warm-up compiled is on disk now
+        else:                                # nsvctl's runner: numba's files checksummed
+            checked_entry(runner.py_func, lambda: integrate.warm_up(self, kind))
+        spent = time.process_time() - start
         self.compile_seconds += spent
         log.debug("loop %r: %s runner (%s) ready in %.2f s", self.system.name, self.tier, kind,
                   spent)
@@ -554,52 +555,24 @@ def _unique_names(flat, system):
 
 
 def _cache_files(stem):
-    return sorted(_numba_cache_folder().glob(f"{stem}.*.nb[ic]"))
+    return cache_entry_files(_numba_cache_folder(), stem)
 
 
 def _manifest(stem):
     return prepared_cache_dir() / f"{stem}.sha256"
 
 
-def _digest(path):
-    return content_hash([path.read_bytes()])
-
-
 def record_cache(stem):
-    """Write the checksums of numba's cache files of the module ``stem`` beside them, so
-    that a damaged file is found before numba loads it (:func:`verify_cache`)."""
-    entries = {path.name: _digest(path) for path in _cache_files(stem)}
-    path = _manifest(stem)
-    try:
-        if json.loads(path.read_text()) == entries:
-            return                             # unchanged: a process that compiled nothing
-    except (OSError, ValueError):               # writes nothing
-        pass
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        json.dump(entries, fh)
-    os.replace(tmp, path)
+    """Write the checksums of numba's cache files of the generated module ``stem`` beside
+    them (:func:`nsvctl.compiled.record_entry`)."""
+    record_entry(_numba_cache_folder(), stem, _manifest(stem))
 
 
 def verify_cache(stem):
-    """Discard numba's cache files of module ``stem`` (with a notice) unless every one of
-    them has the checksum :func:`record_cache` wrote; True if it discarded them."""
-    files = _cache_files(stem)
-    if not files:
-        return False
-    try:
-        recorded = json.loads(_manifest(stem).read_text())
-        damaged = [path.name for path in files if recorded.get(path.name) != _digest(path)]
-    except (OSError, ValueError, AttributeError):
-        damaged = ["its checksums"]
-    if not damaged:
-        return False
-    notice(f"compile cache: discarded the damaged or unverified entry of {stem} "
-           f"({', '.join(damaged)}) in {_numba_cache_folder()}; it is compiled again")
-    for path in files:
-        path.unlink(missing_ok=True)
-    _manifest(stem).unlink(missing_ok=True)
-    return True
+    """Discard numba's cache files of the generated module ``stem`` unless they have the
+    checksums :func:`record_cache` wrote (:func:`nsvctl.compiled.verify_entry`); True if
+    it discarded them."""
+    return verify_entry(_numba_cache_folder(), stem, _manifest(stem))
 
 
 def load_module(name, source, functions=None, key=None):

@@ -14,15 +14,21 @@ modules of :mod:`nsvctl.codegen` carry the same hash in their keys.
 """
 
 import hashlib
+import json
 import os
 from pathlib import Path
+import tempfile
 
 from numba.core import cgutils, config, types as nbtypes
 from numba.extending import intrinsic, overload
 from numba.np.arrayobj import populate_array
 
+from .integrity import content_hash
+from .notices import notice
+
 __all__ = ["COMPILE", "BLOCK_JIT", "sources_hash", "drop_stale_caches", "numba_cache_folder",
-           "matrix_view", "vector_view"]
+           "cache_entry_files", "record_entry", "verify_entry", "checked_entry", "matrix_view",
+           "vector_view"]
 
 #: Options of every compiled function of nsvctl: machine code cached on disk, and
 #: IEEE arithmetic (``error_model="numpy"``): x/0 gives ±inf or NaN, which the
@@ -49,18 +55,20 @@ def sources_hash():
 
 
 def numba_cache_folder(source_folder):
-    """Where numba caches the machine code of the modules in ``source_folder`` (numba's
-    own rule: ``NUMBA_CACHE_DIR`` mirrors the source path, else ``__pycache__`` beside
-    the sources when it is writable, else numba's user-wide cache)."""
+    """Where numba caches the machine code of the modules in ``source_folder``, by numba's
+    own rule: ``NUMBA_CACHE_DIR`` if set, else ``__pycache__`` beside the sources when it is
+    writable, else numba's user-wide cache; in the first and the last, a folder named after
+    the source folder and a hash of its path (numba's ``get_suitable_cache_subpath``)."""
+    from numba.core.caching import UserProvidedCacheLocator
+    from numba.misc.appdirs import AppDirs
     source_folder = Path(source_folder).resolve()
+    subpath = UserProvidedCacheLocator.get_suitable_cache_subpath(str(source_folder / "m.py"))
     if config.CACHE_DIR:
-        return Path(config.CACHE_DIR) / Path(*source_folder.parts[1:])
+        return Path(config.CACHE_DIR) / subpath
     in_tree = source_folder / "__pycache__"
     if os.access(source_folder, os.W_OK) or in_tree.is_dir() and os.access(in_tree, os.W_OK):
         return in_tree
-    from numba.misc.appdirs import AppDirs
-    user = Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
-    return user / Path(*source_folder.parts[1:])
+    return Path(AppDirs(appname="numba", appauthor=False).user_cache_dir) / subpath
 
 
 _MARKER = "nsvctl-sources.sha256"
@@ -89,6 +97,71 @@ def drop_stale_caches(current=None):
             continue
         cleaned.append(cache)
     return cleaned
+
+
+def cache_entry_files(folder, stem):
+    """numba's cache files in ``folder`` of ``stem``: a generated module's functions
+    (``<module>.<function>-…``) or one function of a module (``<module>.<function>``)."""
+    return sorted(Path(folder).glob(f"{stem}[.-]*.nb[ic]"))
+
+
+def _digest(path):
+    return content_hash([path.read_bytes()])
+
+
+def record_entry(folder, stem, manifest):
+    """Write the checksums of numba's cache files of ``stem`` into ``manifest`` (JSON), so
+    that a damaged file is found before numba loads it (:func:`verify_entry`); nothing is
+    written when they are unchanged (a process that compiled nothing writes nothing)."""
+    entries = {path.name: _digest(path) for path in cache_entry_files(folder, stem)}
+    manifest = Path(manifest)
+    try:
+        if json.loads(manifest.read_text()) == entries:
+            return
+    except (OSError, ValueError):
+        pass
+    try:
+        fd, tmp = tempfile.mkstemp(dir=manifest.parent, suffix=".tmp")
+    except OSError:          # a read-only install: numba cannot cache there either
+        return
+    with os.fdopen(fd, "w") as fh:
+        json.dump(entries, fh)
+    os.replace(tmp, manifest)
+
+
+def verify_entry(folder, stem, manifest):
+    """Discard numba's cache files of ``stem`` (with a notice) unless every one of them has
+    the checksum :func:`record_entry` wrote into ``manifest``; True if it discarded them."""
+    files = cache_entry_files(folder, stem)
+    if not files:
+        return False
+    try:
+        recorded = json.loads(Path(manifest).read_text())
+        damaged = [path.name for path in files if recorded.get(path.name) != _digest(path)]
+    except (OSError, ValueError, AttributeError):
+        damaged = ["its checksums"]
+    if not damaged:
+        return False
+    notice(f"compile cache: discarded the damaged or unverified entry of {stem} "
+           f"({', '.join(damaged)}) in {folder}; it is compiled again")
+    for path in files:
+        path.unlink(missing_ok=True)
+    Path(manifest).unlink(missing_ok=True)
+    return True
+
+
+def checked_entry(function, load):
+    """``load()`` (which compiles ``function``, a module-level function of nsvctl, or loads
+    it from numba's cache of nsvctl's modules) between :func:`verify_entry` and
+    :func:`record_entry` of its cache files, their checksums kept beside them."""
+    source = Path(function.__code__.co_filename)
+    folder = numba_cache_folder(source.parent)
+    stem = f"{source.stem}.{function.__name__}"
+    manifest = folder / f"{stem}.sha256"
+    verify_entry(folder, stem, manifest)
+    result = load()
+    record_entry(folder, stem, manifest)
+    return result
 
 
 def matrix_view(a, rows, cols):

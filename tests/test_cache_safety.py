@@ -128,3 +128,41 @@ def test_an_edit_of_a_module_that_machine_code_calls_into_gives_new_machine_code
     after, _ = run(tmp_path, PLANT.replace("sys.argv[1]", repr(str(copy))), **env)
     assert float(after) == pytest.approx(2.0 * float(before), rel=1e-12)
     assert float(before) != 0.0
+
+
+TABLE_RUN = """
+import numpy as np, nsvctl
+lag = nsvctl.first_order_actuator(1, 0.25, (-2.0, 2.0), 10.0, inputs="u", outputs="y")
+resp = nsvctl.simulate(lag, nsvctl.time_grid(1.0, 1e-3), 1.0, 0.0, engine="linked")
+print(repr(float(resp.outputs[-1])))
+"""
+
+
+@pytest.mark.parametrize("entry", ["library.dispatch", "loop_template.integrate"])
+def test_a_damaged_entry_of_nsvctls_own_code_is_discarded_and_compiled_again(tmp_path, entry):
+    """nsvctl's block functions and the runner of linked loops live in numba's cache of
+    nsvctl's modules (compiled once per install): their files are checksummed too."""
+    numba_cache = tmp_path / "numba"
+    env = {"NUMBA_CACHE_DIR": str(numba_cache)}
+    expected, _ = run(tmp_path / "nsvctl", TABLE_RUN, **env)
+    data = next(numba_cache.rglob(f"{entry}-*.nbc"))
+    raw = bytearray(data.read_bytes())
+    raw[len(raw) // 2:len(raw) // 2 + 64] = bytes(64)
+    data.write_bytes(bytes(raw))
+    result, notes = run(tmp_path / "nsvctl", TABLE_RUN, **env)
+    assert result == expected
+    assert "compile cache:" in notes and entry in notes, notes
+    again, notes = run(tmp_path / "nsvctl", TABLE_RUN, **env)
+    assert again == expected and "compile cache:" not in notes
+
+
+@pytest.mark.parametrize("numba_cache_dir", [None, "numba"])
+def test_nsvctl_looks_for_numba_cache_files_where_numba_keeps_them(tmp_path, numba_cache_dir):
+    """The checksums, the staleness check and the compile estimates read numba's cache
+    folder: it must be numba's own (with NUMBA_CACHE_DIR, a hashed sub-folder)."""
+    code = ("from nsvctl.compiled import numba_cache_folder; from nsvctl import kernels; "
+            "import pathlib; print(numba_cache_folder(pathlib.Path(kernels.__file__).parent) "
+            "== pathlib.Path(kernels.saturate.stats.cache_path))")
+    env = {"NUMBA_CACHE_DIR": str(tmp_path / numba_cache_dir)} if numba_cache_dir else {}
+    out, _ = run(tmp_path / "nsvctl", code, **env)
+    assert out == "True"
