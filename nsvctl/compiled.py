@@ -175,25 +175,33 @@ def matrix_view(a, rows, cols):
     return a[:rows * cols].reshape(rows, cols)
 
 
+def _view(context, builder, signature, args, ndim, first, dims):
+    """An array view of ``ndim`` dimensions into ``args[0]`` (float64, contiguous) from
+    element ``args[first]`` (0 if None) with the dimensions ``args[dims]``: no meminfo (not
+    reference counted), the shape exactly as given."""
+    source = context.make_array(signature.args[0])(context, builder, value=args[0])
+    view = context.make_array(nbtypes.Array(nbtypes.float64, ndim, "C"))(context, builder)
+    intp = context.get_value_type(nbtypes.intp)
+
+    def wide(value):
+        return builder.sext(value, intp) if value.type != intp else value
+
+    shape = [wide(args[i]) for i in dims]
+    itemsize = context.get_constant(nbtypes.intp, 8)
+    strides = [itemsize] if ndim == 1 else [builder.mul(shape[1], itemsize), itemsize]
+    data = source.data if first is None else builder.gep(source.data, [wide(args[first])])
+    populate_array(view, data=data, shape=cgutils.pack_array(builder, shape),
+                   strides=cgutils.pack_array(builder, strides), itemsize=itemsize,
+                   meminfo=None)
+    return view._getvalue()
+
+
 @intrinsic
 def _matrix_view(typingctx, a, rows, cols):
-    matrix = nbtypes.Array(nbtypes.float64, 2, "C")
-
     def codegen(context, builder, signature, args):
-        source = context.make_array(signature.args[0])(context, builder, value=args[0])
-        view = context.make_array(matrix)(context, builder)
-        intp = context.get_value_type(nbtypes.intp)
-        nrows = builder.sext(args[1], intp) if args[1].type != intp else args[1]
-        ncols = builder.sext(args[2], intp) if args[2].type != intp else args[2]
-        itemsize = context.get_constant(nbtypes.intp, 8)
-        populate_array(view, data=source.data,
-                       shape=cgutils.pack_array(builder, [nrows, ncols]),
-                       strides=cgutils.pack_array(builder, [builder.mul(ncols, itemsize),
-                                                            itemsize]),
-                       itemsize=itemsize, meminfo=None)
-        return view._getvalue()
+        return _view(context, builder, signature, args, 2, None, (1, 2))
 
-    return matrix(a, rows, cols), codegen
+    return nbtypes.Array(nbtypes.float64, 2, "C")(a, rows, cols), codegen
 
 
 @overload(matrix_view, inline="always")
@@ -216,22 +224,10 @@ def vector_view(a, start, size):
 
 @intrinsic
 def _vector_view(typingctx, a, start, size):
-    vector = nbtypes.Array(nbtypes.float64, 1, "C")
-
     def codegen(context, builder, signature, args):
-        source = context.make_array(signature.args[0])(context, builder, value=args[0])
-        view = context.make_array(vector)(context, builder)
-        intp = context.get_value_type(nbtypes.intp)
-        first = builder.sext(args[1], intp) if args[1].type != intp else args[1]
-        length = builder.sext(args[2], intp) if args[2].type != intp else args[2]
-        itemsize = context.get_constant(nbtypes.intp, 8)
-        populate_array(view, data=builder.gep(source.data, [first]),
-                       shape=cgutils.pack_array(builder, [length]),
-                       strides=cgutils.pack_array(builder, [itemsize]),
-                       itemsize=itemsize, meminfo=None)
-        return view._getvalue()
+        return _view(context, builder, signature, args, 1, 1, (2,))
 
-    return vector(a, start, size), codegen
+    return nbtypes.Array(nbtypes.float64, 1, "C")(a, start, size), codegen
 
 
 @overload(vector_view, inline="always")
