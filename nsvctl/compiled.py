@@ -13,6 +13,7 @@ hash differs from the one recorded beside it.  The generated loop and block
 modules of :mod:`nsvctl.codegen` carry the same hash in their keys.
 """
 
+import atexit
 import hashlib
 import json
 import os
@@ -109,10 +110,18 @@ def _digest(path):
     return content_hash([path.read_bytes()])
 
 
+_RECORDED = {}          # (folder, stem) -> manifest of every entry recorded in this process
+
+
 def record_entry(folder, stem, manifest):
     """Write the checksums of numba's cache files of ``stem`` into ``manifest`` (JSON), so
     that a damaged file is found before numba loads it (:func:`verify_entry`); nothing is
-    written when they are unchanged (a process that compiled nothing writes nothing)."""
+    written when they are unchanged (a process that compiled nothing writes nothing).
+
+    Recorded again when the process exits: numba adds a file and rewrites the index when
+    a function of the entry compiles for new argument types later in the run (a batch
+    after a single run)."""
+    _RECORDED[(str(folder), stem)] = manifest
     entries = {path.name: _digest(path) for path in cache_entry_files(folder, stem)}
     manifest = Path(manifest)
     try:
@@ -127,6 +136,15 @@ def record_entry(folder, stem, manifest):
     with os.fdopen(fd, "w") as fh:
         json.dump(entries, fh)
     os.replace(tmp, manifest)
+
+
+@atexit.register
+def _record_again():
+    for (folder, stem), manifest in list(_RECORDED.items()):
+        try:
+            record_entry(folder, stem, manifest)
+        except OSError:                          # a cache gone or read-only by now
+            pass
 
 
 def verify_entry(folder, stem, manifest):

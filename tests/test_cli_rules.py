@@ -146,10 +146,12 @@ def _limit_file_size():
 
 
 def test_a_write_the_system_refuses_names_the_file_on_the_command_line(tmp_path):
-    out = tmp_path / "p"
-    proc = subprocess.run([sys.executable, "-m", "nsvctl", "paper", "--T", "1", "--t-skip",
-                           "0.5", "--gains", "tuned", "--delta", "saturation", "--no-figures",
-                           "--out", str(out)], capture_output=True, text=True,
+    command = [sys.executable, "-m", "nsvctl", "paper", "--T", "1", "--t-skip", "0.5",
+               "--gains", "tuned", "--delta", "saturation", "--no-figures", "--out"]
+    warm = subprocess.run(command + [str(tmp_path / "warm")], capture_output=True, text=True)
+    assert warm.returncode == 0, warm.stderr        # what it compiles is cached: the limited
+    out = tmp_path / "p"                            # run below writes only its results
+    proc = subprocess.run(command + [str(out)], capture_output=True, text=True,
                           preexec_fn=_limit_file_size)
     err = [line for line in proc.stderr.splitlines() if "error" in line]
     assert proc.returncode == 2 and len(err) == 1 and "Traceback" not in proc.stderr
