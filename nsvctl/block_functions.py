@@ -22,11 +22,9 @@ law (19), (21)       F (n) | G (n²) | law sum (n) | solver scratch (n²)
 ===================  ==========================================================
 """
 
-from pathlib import Path
-
 from numba import carray, cfunc, njit, types
 
-from .compiled import BLOCK_JIT, checked_entry, matrix_view, numba_cache_folder
+from .compiled import BLOCK_JIT, checked_entry, has_cache_entry, matrix_view
 from .kernels import (observer_injection, observer_estimate, observer_state_derivative,
                       auxiliary_damping, auxiliary_derivative, sliding_variable, tsm_law_sum,
                       tsm_control, saturate, first_order_filter_derivative, affine_derivative,
@@ -200,9 +198,7 @@ class FunctionTable:
 
     def is_compiled(self):
         """True if the dispatcher is compiled in this process or cached on disk."""
-        source = Path(self.dispatch.__code__.co_filename)
-        return self._compiled is not None or any(numba_cache_folder(source.parent).glob(
-            f"{source.stem}.{self.dispatch.__name__}-*.nbi"))
+        return self._compiled is not None or has_cache_entry(self.dispatch)
 
 
 def dispatch(t, x, u, p, w, out, dims):

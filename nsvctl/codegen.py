@@ -39,8 +39,8 @@ import control
 
 from .system import CompiledSystem, is_jitted
 from . import integrate, linear, linking
-from .compiled import (cache_entry_files, checked_entry, numba_cache_folder, record_entry,
-                       sources_hash, verify_entry)
+from .compiled import (cache_entry_files, checked_entry, has_cache_entry, hash_key,
+                       numba_cache_folder, record_entry, sources_hash, verify_entry)
 from .notices import notice
 
 __all__ = ["Flat", "flatten", "evaluation_order", "compile_system", "CompiledLoop", "TIERS",
@@ -416,10 +416,6 @@ def fingerprint(functions):
     return text, "uncacheable" not in seen
 
 
-def _key(*parts):
-    return hashlib.sha256("|".join(map(str, parts)).encode()).hexdigest()[:24]
-
-
 def _numba_cache_folder():
     """Where numba keeps the machine code of the generated modules."""
     return numba_cache_folder(cache_dir())
@@ -541,9 +537,7 @@ class CompiledLoop:
 
 def _runner_ready(runner):
     """True if the runner ``runner`` is compiled in this process or has machine code on disk."""
-    stem = Path(runner.py_func.__code__.co_filename).stem
-    return bool(runner.signatures) or bool(list(Path(runner.stats.cache_path).glob(
-        f"{stem}.{runner.py_func.__name__}-*.nbi")))
+    return bool(runner.signatures) or has_cache_entry(runner.py_func)
 
 
 def _unique_names(flat, system):
@@ -643,7 +637,7 @@ def _link(system, flat, order, observe):
     wiring = ([array.tobytes().hex() for array in program[2:]]
               + [np.delete(program[1], 1, axis=1).tobytes().hex()])     # not the addresses
     loop = CompiledLoop(system, flat, order, "linked", _interpreter(observe), program,
-                        _key(blocks, wiring, observe))
+                        hash_key(blocks, wiring, observe))
     loop.compile_seconds = spent
     return loop
 
@@ -658,7 +652,7 @@ def _fuse(system, flat, order, observe):
     """The fused :class:`CompiledLoop` (its module written and imported, not yet compiled)."""
     functions = _loop_functions(flat)
     text, cacheable = fingerprint(functions)
-    key = _key(text, generate_source(flat, order, "", observe), cacheable)
+    key = hash_key(text, generate_source(flat, order, "", observe), cacheable)
     if key not in _LOADED:
         source = generate_source(flat, order, key, observe)
         if not cacheable:      # a block function from a module numba cannot import again
@@ -681,7 +675,7 @@ def fused_ready(system, observe=OBSERVE):
     flat = flatten(system)
     order = evaluation_order(flat)
     text, cacheable = fingerprint(_loop_functions(flat))
-    key = _key(text, generate_source(flat, order, "", observe), cacheable)
+    key = hash_key(text, generate_source(flat, order, "", observe), cacheable)
     return cacheable and cached_on_disk(f"nsvctl_loop_{key}")
 
 
@@ -697,7 +691,7 @@ def choose_tier(system, observe=OBSERVE, work=0):
     blocks no loop compiled before, the interpreter if it is not compiled) plus its
     extra cost per point (:data:`LINKED_EXTRA_PER_POINT`)."""
     system = with_compiled_leaves(system)
-    if fused_ready(system, observe):
+    if observe != OBSERVE or fused_ready(system, observe):   # the linked tier runs OBSERVE only
         return "fused"
     flat = flatten(system)
     linked = (_pending_estimate(linking.pending(flat.leaves, fingerprint, cached_on_disk))

@@ -28,7 +28,8 @@ from .integrity import content_hash
 from .notices import notice
 
 __all__ = ["COMPILE", "BLOCK_JIT", "sources_hash", "drop_stale_caches", "numba_cache_folder",
-           "cache_entry_files", "record_entry", "verify_entry", "checked_entry", "matrix_view",
+           "cache_entry_files", "record_entry", "verify_entry", "checked_entry", "has_cache_entry",
+           "hash_key", "matrix_view",
            "vector_view"]
 
 #: Options of every compiled function of nsvctl: machine code cached on disk, and
@@ -44,6 +45,11 @@ BLOCK_JIT = {**{k: v for k, v in COMPILE.items() if k != "cache"}, "inline": "al
 #: The folders of nsvctl's sources: the package and its ``analysis`` subpackage.
 SOURCE_FOLDERS = (Path(__file__).resolve().parent,
                   Path(__file__).resolve().parent.parent / "analysis")
+
+
+def hash_key(*parts):
+    """A short hash of ``parts`` (their ``str`` joined): the keys of compiled parts."""
+    return hashlib.sha256("|".join(map(str, parts)).encode()).hexdigest()[:24]
 
 
 def sources_hash():
@@ -168,13 +174,23 @@ def verify_entry(folder, stem, manifest):
     return True
 
 
+def _entry(function):
+    """(numba's cache folder, entry stem) of the module-level Python ``function``."""
+    source = Path(function.__code__.co_filename)
+    return numba_cache_folder(source.parent), f"{source.stem}.{function.__name__}"
+
+
+def has_cache_entry(function):
+    """True if numba has machine code on disk for the module-level Python ``function``."""
+    folder, stem = _entry(function)
+    return any(folder.glob(f"{stem}-*.nbi"))
+
+
 def checked_entry(function, load):
     """``load()`` (which compiles ``function``, a module-level function of nsvctl, or loads
     it from numba's cache of nsvctl's modules) between :func:`verify_entry` and
     :func:`record_entry` of its cache files, their checksums kept beside them."""
-    source = Path(function.__code__.co_filename)
-    folder = numba_cache_folder(source.parent)
-    stem = f"{source.stem}.{function.__name__}"
+    folder, stem = _entry(function)
     manifest = folder / f"{stem}.sha256"
     verify_entry(folder, stem, manifest)
     result = load()

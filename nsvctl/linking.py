@@ -20,7 +20,6 @@ fused tier is faster per step (everything inlined) and pays for it with a
 longer compile.  :func:`nsvctl.codegen.compile_system` picks the tier.
 """
 
-import hashlib
 import time
 
 import numpy as np
@@ -30,7 +29,7 @@ from numba.core import types as nbtypes
 from numba.extending import intrinsic
 
 from . import block_functions, effectors, library, plant
-from .compiled import COMPILE
+from .compiled import COMPILE, hash_key
 
 __all__ = ["call_block", "parts", "pending", "own_table", "table", "block_addresses",
            "program", "rhs", "sizes", "CALL_COLUMNS", "TABLES"]
@@ -132,10 +131,6 @@ def own_table(leaf):
                  if all(f is None or f in table for f in _own_functions(leaf))), None)
 
 
-def _hash(*parts):
-    return hashlib.sha256("|".join(map(str, parts)).encode()).hexdigest()[:24]
-
-
 def parts(leaf, fingerprint):
     """What ``leaf`` needs compiled, as ``[(kind, key, cacheable, functions)]``: ``kind``
     ``"block"`` (its own functions; for nsvctl's, the key of their table in :data:`TABLES`
@@ -147,12 +142,12 @@ def parts(leaf, fingerprint):
         out.append(("block", table.key, True, []))
     else:
         text, cacheable = fingerprint(_own_functions(leaf))
-        out.append(("block", _hash("block", text, leaf.nstates, leaf.ninputs, leaf.noutputs,
+        out.append(("block", hash_key("block", text, leaf.nstates, leaf.ninputs, leaf.noutputs,
                                    len(leaf.param_vector()), leaf.work, cacheable),
                     cacheable, _own_functions(leaf)))
     if leaf.model is not None:
         text, cacheable = fingerprint([leaf.model.compiled])
-        out.append(("model", _hash("model", text, leaf.model.size, leaf.model.writes,
+        out.append(("model", hash_key("model", text, leaf.model.size, leaf.model.writes,
                                    cacheable),
                     cacheable, [leaf.model.compiled]))
     return out
