@@ -204,8 +204,9 @@ def _model_stage(n, reads, F, G):
     reasons = [m.reason for m in models if m.jit is None]
     python = make(F and F.py, G.py)
     compiled = None if reasons else njit(**BLOCK_JIT)(make(F and F.jit, G.jit))
+    parts = ((G.jit, 0, n * n),) if F is None else ((F.jit, 0, n), (G.jit, n, n * n))
     return ModelStage(compiled, python, n, reads, n * n + (0 if F is None else n),
-                      reasons[0] if reasons else None)
+                      reasons[0] if reasons else None, () if reasons else parts)
 
 
 def affine_plant(n, F, G, *, inputs=None, outputs=None, name="plant"):

@@ -281,12 +281,73 @@ def _gather(flat, b, lines, indent, which):
         lines.append(f"{indent}LU[{i}] = {_linear(flat, flat.input_terms(i))}")
 
 
-def _model_call(flat, b):
-    """The fused loop's call of leaf ``b``'s model stage (see :class:`ModelStage`)."""
+def _model_signals(flat, b):
+    """What leaf ``b``'s model stage reads, as one tuple per value: its terms over the
+    states (``"x"``), the links (``"y"``) and the system inputs (``"u"``), a link that
+    is a block's state read as that state."""
+    leaf = flat.leaves[b]
+    if leaf.model.reads == "state":
+        return tuple((("x", int(flat.state[b]) + k, 1.0),) for k in range(leaf.model.size))
+    signals = []
+    for i in flat.leaf_input[b] + np.arange(leaf.model.size):
+        terms = []
+        for j, c in flat.input_terms(i):
+            if j >= flat.nly:
+                terms.append(("u", j - flat.nly, c))
+                continue
+            source = int(np.searchsorted(flat.leaf_output, j, side="right")) - 1
+            terms.append(("x", int(flat.state[source] + j - flat.leaf_output[source]), c)
+                         if flat.leaves[source].compiled_output is None else ("y", j, c))
+        signals.append(tuple(terms))
+    return tuple(signals)
+
+
+def model_sequence(flat, order):
+    """The leaves whose model stage runs in one evaluation, in the order both tiers run
+    them: before a block's first function (its output if it has one, else its update)."""
+    return ([b for b in order if flat.leaves[b].model is not None
+             and flat.leaves[b].compiled_output is not None]
+            + [b for b, leaf in enumerate(flat.leaves) if leaf.model is not None
+               and leaf.compiled_output is None and leaf.nstates])
+
+
+def model_plan(flat, order):
+    """Which model stages a compiled loop need not run: ``{b: [(source, target, count)]}``,
+    the copies within the work array W that give leaf ``b`` every part
+    (:attr:`ModelStage.parts`) of its model values, because an earlier stage of the same
+    evaluation computed the same function of the same signals.  A stage missing from
+    the result runs (the one that computes a part first, or one with a part no earlier
+    stage has)."""
+    known, plan, texts = {}, {}, {}
+
+    def text(f):
+        if id(f) not in texts:
+            texts[id(f)] = fingerprint([f])[0]
+        return texts[id(f)]
+
+    for b in model_sequence(flat, order):
+        stage, start = flat.leaves[b].model, int(flat.work[b])
+        signals = _model_signals(flat, b)
+        keys = [(text(f), count, signals) for f, _, count in stage.parts]
+        if stage.parts and all(key in known for key in keys):
+            plan[b] = [(known[key], start + offset, count)
+                       for key, (_, offset, count) in zip(keys, stage.parts)]
+            continue
+        for key, (_, offset, _) in zip(keys, stage.parts):
+            known.setdefault(key, start + offset)
+    return plan
+
+
+def _model_call(flat, b, plan):
+    """The fused loop's call of leaf ``b``'s model stage (see :class:`ModelStage`), or the
+    copies of its values from an earlier stage (:func:`model_plan`)."""
+    if b in plan:
+        return [f"    for i in range({count}):\n        W[{target} + i] = W[{source} + i]"
+                for source, target, count in plan[b]]
     leaf = flat.leaves[b]
     a = (_view("x", flat.state[b], flat.state[b + 1]) if leaf.model.reads == "state" else
          _view("W", flat.nly + flat.leaf_input[b], flat.nly + flat.leaf_input[b] + leaf.model.size))
-    return f"    b{b}_model({a}, {_view('W', flat.work[b], flat.work[b + 1])})"
+    return [f"    b{b}_model({a}, {_view('W', flat.work[b], flat.work[b + 1])})"]
 
 
 def _view(array, start, stop):
@@ -319,7 +380,7 @@ def module_header(key, observe):
 
 def generate_source(flat, order, key, observe):
     """The text of a fused loop module (see the module docstring)."""
-    leaves = flat.leaves
+    leaves, plan = flat.leaves, model_plan(flat, order)
     lines = [module_header(key, observe), f"_f = registered_functions({key!r})"]
     for b, leaf in enumerate(leaves):
         lines.append(f"b{b}_update, b{b}_output, b{b}_model = _f[{3 * b}], _f[{3 * b + 1}], "
@@ -337,7 +398,7 @@ def generate_source(flat, order, key, observe):
         lines.append(f"    # {leaf.name}: output")
         _gather(flat, b, lines, "    ", leaf.feedthrough_inputs)
         if leaf.model is not None and leaf.compiled_output is not None:
-            lines.append(_model_call(flat, b))
+            lines += _model_call(flat, b, plan)
         if leaf.compiled_output is None:
             for i in range(leaf.nstates):
                 lines.append(f"    LY[{flat.leaf_output[b] + i}] = x[{flat.state[b] + i}]")
@@ -349,7 +410,7 @@ def generate_source(flat, order, key, observe):
             _gather(flat, b, lines, "    ", [i for i in range(leaf.ninputs)
                                              if i not in leaf.feedthrough_inputs])
             if leaf.model is not None and leaf.compiled_output is None:
-                lines.append(_model_call(flat, b))
+                lines += _model_call(flat, b, plan)
             lines.append(_call(flat, b, "update"))
     lines.append("    if full:")
     for i in range(flat.Cout.shape[0]):
@@ -520,8 +581,10 @@ class CompiledLoop:
                 what = (f"the fused runner ({kind}) of loop {self.system.name!r}"
                         if self.tier == "fused" else f"nsvctl's runner ({kind}) of linked "
                         f"loops, once per install, for loop {self.system.name!r}")
-                notice(f"compiling {what}: about {estimate:.0f} s (cached in "
-                       f"{Path(runner.stats.cache_path)})")
+                where = runner.stats.cache_path     # None: compiled without the disk cache
+                notice(f"compiling {what}: about {estimate:.0f} s " +
+                       (f"(cached in {Path(where)})" if where else "(not cached: a block "
+                        "function's module cannot be imported again)"))
         start = time.process_time()
         if self.tier == "fused":
             integrate.warm_up(self, kind)
@@ -632,7 +695,7 @@ def _link(system, flat, order, observe):
         address, seconds = linking.block_addresses(leaf, load_module, fingerprint)
         addresses.append(address)
         spent += seconds
-    program = linking.program(flat, order, addresses)
+    program = linking.program(flat, order, addresses, model_plan(flat, order))
     blocks = [[key for _, key, _, _ in linking.parts(leaf, fingerprint)] for leaf in flat.leaves]
     wiring = ([array.tobytes().hex() for array in program[2:]]
               + [np.delete(program[1], 1, axis=1).tobytes().hex()])     # not the addresses

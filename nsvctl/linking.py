@@ -37,7 +37,9 @@ __all__ = ["call_block", "parts", "pending", "own_table", "table", "block_addres
 #: Columns of the call table of a linked loop: what the interpreter does, in order.
 #: ``kind`` 0: a block's output (into the links), 1: its state derivative (into dx),
 #: 2: copy its state into the links (a block whose output is its state), 3 and 4: its
-#: model stage (into its work) from its state (3) or its inputs (4).  The last six
+#: model stage (into its work) from its state (3) or its inputs (4), 5: copy ``count``
+#: floats of W from ``work`` to ``out`` (model values an earlier stage computed,
+#: :func:`nsvctl.codegen.model_plan`).  The last six
 #: columns are the ``dims`` the C function gets (:data:`nsvctl.block_functions.SIGNATURE`).
 CALL_COLUMNS = ("kind", "address", "x", "u", "p", "work", "out", "gather_start", "gather_end",
                 "count", "nx", "nu", "np", "nw", "nout", "which")
@@ -227,7 +229,7 @@ def block_addresses(leaf, load, fingerprint):
 
 # ------------------------------------------------------------------ wiring
 
-def program(flat, order, addresses):
+def program(flat, order, addresses, plan):
     """The wiring tables of a linked loop (what its ``prog`` argument holds).
 
     Parameters
@@ -237,6 +239,8 @@ def program(flat, order, addresses):
         Output evaluation order (:func:`nsvctl.codegen.evaluation_order`).
     addresses : list of dict
         Each leaf's addresses (:func:`block_addresses`).
+    plan : dict
+        The model stages replaced by copies (:func:`nsvctl.codegen.model_plan`).
 
     Returns
     -------
@@ -270,9 +274,14 @@ def program(flat, order, addresses):
         leaf, found = leaves[b], addresses[b]
         if leaf.model is not None and b not in staged:     # before the block's first call
             staged.add(b)
-            row(3 if leaf.model.reads == "state" else 4, b, found["model"], flat.work[b],
-                start, leaf.work, -1)
-            start = len(gather)
+            if b in plan:                # copies, then the block's gather and call
+                for source, target, count in plan[b]:
+                    calls.append((5, 0, 0, 0, 0, source, target, start, start, count)
+                                 + (0,) * (len(CALL_COLUMNS) - DIMS))
+            else:
+                row(3 if leaf.model.reads == "state" else 4, b, found["model"], flat.work[b],
+                    start, leaf.work, -1)
+                start = len(gather)
         role = "output" if kind == 0 else "update"
         row(kind, b, found.get(role, 0), out, start, nout, found.get(f"which_{role}", -1))
 
@@ -337,6 +346,10 @@ def rhs(t, x, u, P, W, dx, y, full, prog):
         if kind == 2:
             for i in range(calls[c, 9]):
                 W[calls[c, 6] + i] = x[calls[c, 2] + i]
+            continue
+        if kind == 5:
+            for i in range(calls[c, 9]):
+                W[calls[c, 6] + i] = W[calls[c, 5] + i]
             continue
         if kind == 0:
             status = call_block(calls[c, 1], t, x, calls[c, 2], W, nly + calls[c, 3], P,

@@ -72,14 +72,28 @@ class ModelStage:
         Floats it writes (the front of ``work``).
     why_not_compiled : str, optional
         Why ``compiled`` is None.
+    parts : sequence of (function, int, int), optional
+        The model functions the stage evaluates, each with the offset and the
+        number of floats it writes (e.g. F at 0, n floats; G at n, n²).  A
+        compiled loop evaluates a part once per evaluation: a later stage whose
+        part is the same function (by :func:`nsvctl.codegen.fingerprint`) of
+        the same signals copies the values instead
+        (:func:`nsvctl.codegen.model_plan`).  Empty (the default): the stage
+        always runs.
     """
 
-    def __init__(self, compiled, python, size, reads, writes, why_not_compiled=None):
+    def __init__(self, compiled, python, size, reads, writes, why_not_compiled=None,
+                 parts=()):
         if reads not in ("state", "inputs"):
             raise ValueError(f"reads={reads!r}: must be 'state' or 'inputs'")
         self.compiled, self.python, self.size, self.reads = compiled, python, int(size), reads
         self.writes = int(writes)
         self.why_not_compiled = why_not_compiled
+        self.parts = tuple((f, int(offset), int(count)) for f, offset, count in parts)
+        for f, offset, count in self.parts:
+            if offset < 0 or count < 1 or offset + count > self.writes:
+                raise ValueError(f"parts: {f!r} at {offset} writing {count} floats: must "
+                                 f"lie within the {self.writes} floats the stage writes")
 
     def argument(self, x, u):
         """What the stage reads of the state ``x`` and the inputs ``u``."""

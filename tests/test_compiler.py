@@ -696,3 +696,84 @@ def test_a_model_stage_must_read_what_the_block_has_at_hand():
     with pytest.raises(ValueError, match="model stage reads 2 inputs"):
         nsvctl.CompiledSystem(None, nsvctl.block_functions.law_output, inputs=["a", "b"],
                               outputs=["y"], feedthrough=["b"], work=6, model=stage)
+
+
+def _model_calls(loop):
+    """Per leaf with a model: 'runs' or the leaves whose values it copies."""
+    flat = codegen.flatten(codegen.with_compiled_leaves(loop))
+    plan = codegen.model_plan(flat, codegen.evaluation_order(flat))
+    owner = {int(flat.work[b]) + offset: flat.leaves[b].name
+             for b, leaf in enumerate(flat.leaves) if leaf.model
+             for _, offset, _ in leaf.model.parts}
+    return {leaf.name: sorted({owner[s] for s, _, _ in plan[b]}) if b in plan else "runs"
+            for b, leaf in enumerate(flat.leaves) if leaf.model}
+
+
+@numba.njit
+def _F3(x, out):
+    for i in range(3):
+        out[i] = -np.sin(x[i]) + 0.1 * x[(i + 1) % 3]
+
+
+@numba.njit
+def _G3(x, out):
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = (2.0 + np.cos(x[i])) if i == j else 0.1 * x[j]
+
+
+@numba.njit
+def _F3_true(x, out):
+    for i in range(3):
+        out[i] = -1.2 * np.sin(x[i])
+
+
+def test_each_model_value_is_computed_once_per_evaluation():
+    """A model function of the same signals runs once per evaluation; the other blocks
+    that read it copy it: on the §3 loop the observer's (the first to run) serves the
+    auxiliary system, the law and the plant (its state is the signal the controller
+    reads), but not a plant whose F differs; on the §5 cascade the slow and fast loops'
+    auxiliary systems and laws copy their observers'."""
+    gains, limits = LoopGains(), SaturationLimits(1.5, -1.0)
+    same = tsm_loop(3, _F3, _G3, gains, limits)
+    shared = {"tsm_observer": "runs", "auxiliary_system": ["tsm_observer"],
+              "tsm_law": ["tsm_observer"]}
+    assert _model_calls(same) == {"plant": ["tsm_observer"], **shared}
+    other = tsm_loop(3, _F3, _G3, gains, limits, plant_F=_F3_true)
+    assert _model_calls(other) == {"plant": "runs", **shared}
+    cascade = _model_calls(scenario_system(Scenario(T=0.1)))
+    for loop in ("s", "f"):
+        assert cascade[f"tsm_observer_{loop}"] == "runs"
+        assert cascade[f"auxiliary_system_{loop}"] == cascade[f"tsm_law_{loop}"] == \
+            [f"tsm_observer_{loop}"]
+    t = nsvctl.time_grid(0.5, 1e-3)
+    U = np.vstack([np.tile(0.3 * np.sin(t), (3, 1)), np.tile(0.3 * np.cos(t), (3, 1)),
+                   np.tile(0.2 + 0.1 * np.sin(2 * t), (3, 1))])
+    x0 = initial_state(other, {f"x[{i}]": 0.5 for i in range(3)})
+    linked, fused, blocks = (simulate(other, t, U, x0, engine=e)
+                             for e in ("linked", "fused", "blocks"))
+    np.testing.assert_array_equal(linked.outputs, fused.outputs)
+    np.testing.assert_allclose(fused.outputs, blocks.outputs, rtol=1e-9, atol=1e-9)
+
+
+def test_block_functions_leave_the_model_values_unchanged():
+    """The sharing above relies on it: no block function writes the front of its work
+    array, where its model stage put F(x) and G(x)."""
+    rng = np.random.default_rng(3)
+    loop = codegen.with_compiled_leaves(
+        tsm_loop(3, _F3, _G3, LoopGains(), SaturationLimits(1.5, -1.0)))
+    checked = 0
+    for leaf in codegen.flatten(loop).leaves:
+        if leaf.model is None:
+            continue
+        x, u = rng.normal(size=leaf.nstates), rng.normal(size=leaf.ninputs)
+        work = rng.normal(size=leaf.work)
+        front = work[:leaf.model.writes].copy()
+        p = leaf.param_vector()
+        if leaf.compiled_output is not None:
+            leaf.compiled_output(0.0, x, u, p, work, np.empty(leaf.noutputs))
+        if leaf.compiled_update is not None:
+            leaf.compiled_update(0.0, x, u, p, work, np.empty(leaf.nstates))
+        np.testing.assert_array_equal(work[:leaf.model.writes], front, err_msg=leaf.name)
+        checked += 1
+    assert checked == 4
