@@ -494,8 +494,11 @@ def cached_on_disk(stem):
 #: fingerprint, which holds the bytecode of the function, of what it closes over and of
 #: every function it calls, in kB); a fused loop costs ``FUSED_FACTOR`` × the sum over its
 #: blocks' functions; the runner of the linked loops, compiled once per install, a fixed
-#: time (nsvctl's own block functions carry theirs: ``FunctionTable.seconds``).
-COMPILE_MODEL = {"base": 0.65, "per_kb": 0.02, "fused_factor": 1.75, "interpreter": 4.0}
+#: time (nsvctl's own block functions carry theirs: ``FunctionTable.seconds``); a second
+#: Python process, which compiles a share of those tables (:func:`linking.compile_tables`),
+#: ``PROCESS`` seconds to start and import nsvctl.
+COMPILE_MODEL = {"base": 0.65, "per_kb": 0.02, "fused_factor": 1.75, "interpreter": 4.0,
+                 "process": 3.0}
 
 
 def functions_estimate(functions):
@@ -506,9 +509,14 @@ def functions_estimate(functions):
 
 
 def _pending_estimate(pending):
-    """Estimated CPU seconds to compile the parts ``pending`` (:func:`linking.pending`)."""
-    return sum(linking.table(key).seconds if linking.table(key) is not None else
-               functions_estimate(functions) for _, _, key, functions in pending)
+    """Estimated seconds to wait for the parts ``pending`` (:func:`linking.pending`): nsvctl's
+    tables as :func:`linking.compile_tables` shares them between two processes."""
+    here, there = linking.table_shares([key for _, _, key, _ in pending
+                                        if linking.table(key) is not None])
+    tables = max(sum(t.seconds for t in here),
+                 sum(t.seconds for t in there) + COMPILE_MODEL["process"] if there else 0.0)
+    return tables + sum(functions_estimate(functions) for _, _, key, functions in pending
+                        if linking.table(key) is None)
 
 
 def compile_estimate(flat, tier, kind):
@@ -690,7 +698,8 @@ def _link(system, flat, order, observe):
                  for name, kind, key, _ in pending]
         notice(f"compiling {len(pending)} new part(s) of loop {system.name!r} "
                f"({', '.join(names)}): about {estimate:.0f} s (cached in {cache_dir()})")
-    spent, addresses = 0.0, []
+    spent, addresses = linking.compile_tables(
+        [key for _, _, key, _ in pending if linking.table(key) is not None]), []
     for leaf in flat.leaves:
         address, seconds = linking.block_addresses(leaf, load_module, fingerprint)
         addresses.append(address)

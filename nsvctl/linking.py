@@ -20,7 +20,12 @@ fused tier is faster per step (everything inlined) and pays for it with a
 longer compile.  :func:`nsvctl.codegen.compile_system` picks the tier.
 """
 
+import logging
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from llvmlite import ir
@@ -31,7 +36,9 @@ from numba.extending import intrinsic
 from . import block_functions, effectors, library, plant
 from .compiled import COMPILE, hash_key
 
-__all__ = ["call_block", "parts", "pending", "own_table", "table", "block_addresses",
+log = logging.getLogger("nsvctl")
+
+__all__ = ["compile_tables", "table_shares", "call_block", "parts", "pending", "own_table", "table", "block_addresses",
            "program", "rhs", "sizes", "CALL_COLUMNS", "TABLES"]
 
 #: Columns of the call table of a linked loop: what the interpreter does, in order.
@@ -176,6 +183,60 @@ def pending(leaves, fingerprint, cached_on_disk):
                 out.append((leaf.name, kind, key, functions))
             seen.add(key)
     return out
+
+
+def table_shares(keys):
+    """How :func:`compile_tables` splits the tables ``keys``: ``(here, there)``, the
+    tables compiled in this process and in a second one (none on a single core)."""
+    tables = sorted((table(key) for key in keys), key=lambda t: -t.seconds)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    if len(tables) < 2 or (cores or 1) < 2:
+        return tables, []
+    here, there = [], []
+    for t in tables:          # the larger share there: it also pays for importing nsvctl
+        (there if sum(x.seconds for x in there) <= sum(x.seconds for x in here) else
+         here).append(t)
+    return here, there
+
+
+def compile_tables(keys):
+    """Compile the dispatchers of the tables ``keys`` (:data:`TABLES`), split by
+    :func:`table_shares`: on two cores or more, a share compiles in a second Python
+    process at the same time as the rest here, so that the first loop after an install
+    waits for about half of their compile.  numba's cache of nsvctl's modules passes
+    them on: this process then loads them (checked) as any later one would.  If the
+    second process fails, this one compiles its share too.
+
+    Returns
+    -------
+    float
+        The CPU seconds this process spent (the other process's are its own).
+    """
+    start = time.process_time()
+    here, there = table_shares(keys)
+    child = None
+    if there:
+        package = str(Path(__file__).resolve().parents[1])
+        path = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+        child = subprocess.Popen(
+            [sys.executable, "-c", "import sys\nfrom nsvctl import linking\n"
+             "for key in sys.argv[1:]:\n    linking.table(key).address()",
+             *[t.key for t in there]],
+            env={**os.environ, "PYTHONPATH": os.pathsep.join([package] + path)},
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        for t in here:
+            t.address()
+    finally:
+        if child is not None:
+            _, errors = child.communicate()
+            if child.returncode != 0:
+                log.debug("compiling %s in a second process failed (%s): compiling "
+                          "them here", [t.key for t in there],
+                          errors.decode(errors="replace").strip()[-500:])
+    for t in there:
+        t.address()
+    return time.process_time() - start
 
 
 def block_addresses(leaf, load, fingerprint):

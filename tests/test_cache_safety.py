@@ -166,3 +166,33 @@ def test_nsvctl_looks_for_numba_cache_files_where_numba_keeps_them(tmp_path, num
     env = {"NUMBA_CACHE_DIR": str(tmp_path / numba_cache_dir)} if numba_cache_dir else {}
     out, _ = run(tmp_path / "nsvctl", code, **env)
     assert out == "True"
+
+
+SHARED_COMPILE = """
+import logging
+from nsvctl import block_functions, library, linking
+notes = []
+class Keep(logging.Handler):
+    def emit(self, record):
+        notes.append(record.getMessage())
+logger = logging.getLogger("nsvctl")
+logger.addHandler(Keep())
+logger.setLevel(logging.DEBUG)
+keys = [library.LIBRARY_BLOCKS.key, block_functions.PAPER_BLOCKS.key]
+here, there = linking.table_shares(keys)
+linking.compile_tables(keys)
+print(len(here), len(there), all(linking.table(key).is_compiled() for key in keys),
+      [note for note in notes if "second process" in note])
+"""
+
+
+def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp_path):
+    """On two cores the first loop after an install compiles half of nsvctl's tables in a
+    second process: it must succeed (no fallback), and this process must load its share
+    from numba's cache without a damaged-file notice."""
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one core: the tables compile in this process only")
+    out, notes = run(tmp_path / "nsvctl", SHARED_COMPILE,
+                     NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    assert out == "1 1 True []", (out, notes)
+    assert "compile cache:" not in notes

@@ -777,3 +777,21 @@ def test_block_functions_leave_the_model_values_unchanged():
         np.testing.assert_array_equal(work[:leaf.model.writes], front, err_msg=leaf.name)
         checked += 1
     assert checked == 4
+
+
+def test_a_loop_numba_cannot_cache_is_announced_as_not_cached(tmp_path, monkeypatch, caplog):
+    """Functions defined where numba cannot import them again (here: code run by exec, as
+    some tools do) compile without the disk cache; the compile notice says so."""
+    monkeypatch.setenv("NSVCTL_CACHE_DIR", str(tmp_path))
+    namespace = {"__name__": "not_importable", "numba": numba}
+    exec("@numba.njit\ndef F(x, out):\n    out[0] = -3.5 * x[0]\n\n"
+         "@numba.njit\ndef G(x, out):\n    out[0, 0] = 1.25\n", namespace)
+    loop = tsm_loop(1, namespace["F"], namespace["G"], LoopGains(), SaturationLimits(1.0, -1.0),
+                    name="uncached")
+    t = nsvctl.time_grid(0.01, 1e-3)
+    with caplog.at_level("WARNING", logger="nsvctl.notices"):
+        run = simulate(loop, t, np.zeros((3, t.size)), initial_state(loop, {"x[0]": 0.1}),
+                       engine="fused")
+    lines = [r.getMessage() for r in caplog.records if r.name == "nsvctl.notices"]
+    assert any("'uncached'" in line and "not cached" in line for line in lines), lines
+    assert np.all(np.isfinite(run.outputs))
