@@ -31,8 +31,9 @@ COMMANDED = [f"{m}_cmd" for m in MOMENT_NAMES]
 
 @numba.njit
 def pitch_coupling_output(t, x, u, p, y):
-    """d_f = [0, p0 sin(p1 t) α, 0]: a disturbance moment that grows with α (N·m)."""
-    y[0], y[1], y[2] = 0.0, p[0] * np.sin(p[1] * t) * u[0], 0.0
+    """d_f = [0, gain sin(ω t) α, 0]: a disturbance moment that grows with α (N·m); the
+    parameters read by name (``named_params=True``)."""
+    y[0], y[1], y[2] = 0.0, p["gain"] * np.sin(p["omega"] * t) * u[0], 0.0
 
 
 def custom_blocks(scenario, gains="tuned", options=None, *, noise_deg=0.01, seed=1,
@@ -68,7 +69,8 @@ def custom_blocks(scenario, gains="tuned", options=None, *, noise_deg=0.01, seed
                                      name="fin_actuator"),
         nsvctl.compiled_system(None, pitch_coupling_output, inputs=["alpha"],
                                outputs=["d_f_user[0]", "d_f_user[1]", "d_f_user[2]"],
-                               params={"gain": 3e5, "omega": 2.0}, name="pitch_coupling"),
+                               params={"gain": 3e5, "omega": 2.0}, name="pitch_coupling",
+                               named_params=True),
         nsvctl.summing_junction(3, (1.0, 1.0), inputs=["d_f_scenario", "d_f_user"],
                                 outputs="d_f", name="fast_disturbance_sum"),
     ]

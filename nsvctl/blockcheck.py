@@ -47,15 +47,16 @@ def _python(f):
 
 def _call(leaf, f, t, x, u, out, role):
     """Run ``f`` (a block function) in Python into ``out``; BlockError naming ``leaf``."""
+    vector = leaf.param_vector()
     args = (float(t), np.array(x, dtype=float), np.array(u, dtype=float),
-            leaf.param_vector())
+            leaf.param_argument(vector))
     if leaf.work:
         args += (np.zeros(leaf.work),)
     try:
         _python(f)(*args, out)
     except IndexError as exc:
         raise BlockError(f"block {leaf.name!r}: its {role} writes or reads outside its arrays "
-                         f"(x: {leaf.nstates}, u: {leaf.ninputs}, p: {args[3].size}, "
+                         f"(x: {leaf.nstates}, u: {leaf.ninputs}, p: {vector.size}, "
                          f"out: {out.size} entries): {exc}") from None
     except Exception as exc:  # noqa: BLE001 - any failure of user code is reported as its own
         raise BlockError(f"block {leaf.name!r}: its {role} raised {type(exc).__name__}: "

@@ -359,7 +359,8 @@ def _call(flat, b, role):
     leaf = flat.leaves[b]
     x = _view("x", flat.state[b], flat.state[b + 1])
     u = _view("W", flat.nly + flat.leaf_input[b], flat.nly + flat.leaf_input[b + 1])
-    p = _view("P", flat.params[b], flat.params[b + 1])
+    p = (f"param_record(P, {int(flat.params[b])}, _R{b})" if leaf.named_params else
+         _view("P", flat.params[b], flat.params[b + 1]))
     w = _view("W", flat.work[b], flat.work[b + 1]) + ", " if leaf.work else ""
     out = (_view("dx", flat.state[b], flat.state[b + 1]) if role == "update"
            else _view("W", flat.leaf_output[b], flat.leaf_output[b + 1]))
@@ -373,7 +374,7 @@ def module_header(key, observe):
                       "from numba import njit, prange",
                       "from nsvctl.codegen import registered_functions",
                       "from nsvctl.integrate import bounded, flush_records, unowned",
-                      "from nsvctl.compiled import vector_view",
+                      "from nsvctl.compiled import param_record, vector_view",
                       f"from {observe[0]} import {observe[1]} as _observe",
                       f"CHUNK = {integrate.CHUNK}"])
 
@@ -385,6 +386,8 @@ def generate_source(flat, order, key, observe):
     for b, leaf in enumerate(leaves):
         lines.append(f"b{b}_update, b{b}_output, b{b}_model = _f[{3 * b}], _f[{3 * b + 1}], "
                      f"_f[{3 * b + 2}]   # {leaf.name}")
+        if leaf.named_params:
+            lines.append(f"_R{b} = {linking.record_like(leaf)}")
     lines += ["", f"NY, NLY, NLU, NW = {flat.Cout.shape[0]}, {flat.nly}, {flat.nlu}, "
               f"{int(flat.work[-1])}", "",
               "@njit(cache=True, error_model='numpy', inline='always')",

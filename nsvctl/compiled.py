@@ -20,6 +20,7 @@ import os
 from pathlib import Path
 import tempfile
 
+import numpy as np
 from numba.core import cgutils, config, types as nbtypes
 from numba.extending import intrinsic, overload
 from numba.np.arrayobj import populate_array
@@ -242,6 +243,36 @@ def _matrix_view(typingctx, a, rows, cols):
 def _matrix_view_overload(a, rows, cols):
     if isinstance(a, nbtypes.Array) and a.ndim == 1 and a.dtype == nbtypes.float64:
         return lambda a, rows, cols: _matrix_view(a, rows, cols)
+
+
+def param_record(a, start, like):
+    """The floats of ``a`` from ``start`` as one record of the structured dtype of ``like``
+    (an empty array of it), sharing their memory: a block's parameters by name,
+    ``p["tau"]`` or ``p.tau`` (:attr:`CompiledSystem.param_dtype`).
+
+    In compiled code a pointer into ``a`` typed as the record (no copy); ``a`` must
+    hold the record's floats from ``start``, which the loop's layout guarantees.
+    """
+    size = like.dtype.itemsize // 8
+    return a[start:start + size].view(dtype=like.dtype, type=np.recarray)[0]
+
+
+@intrinsic
+def _param_record(typingctx, a, start, like):
+    record = like.dtype
+
+    def codegen(context, builder, signature, args):
+        data = context.make_array(signature.args[0])(context, builder, value=args[0]).data
+        return builder.bitcast(builder.gep(data, [args[1]]), context.get_value_type(record))
+
+    return record(a, start, like), codegen
+
+
+@overload(param_record, inline="always")
+def _param_record_overload(a, start, like):
+    if (isinstance(a, nbtypes.Array) and a.ndim == 1 and a.dtype == nbtypes.float64
+            and isinstance(like, nbtypes.Array) and isinstance(like.dtype, nbtypes.Record)):
+        return lambda a, start, like: _param_record(a, start, like)
 
 
 def vector_view(a, start, size):

@@ -21,6 +21,8 @@ import numpy as np
 import control
 import numba
 
+from .compiled import param_record
+
 __all__ = ["CompiledSystem", "ModelStage", "compiled_system", "is_jitted"]
 
 
@@ -144,11 +146,16 @@ class CompiledSystem(control.NonlinearIOSystem):
         calls instead of ``updfcn``, ``outfcn`` (nsvctl's factories pass the
         Python source of their compiled closures, which then compile only as
         part of a loop).
+    named_params : bool
+        The functions get ``p`` as one record of :attr:`param_dtype` (read
+        ``p["tau"]`` or ``p.tau``, an array parameter as an array) instead of
+        the flat vector.
     """
 
     def __init__(self, updfcn, outfcn, *, inputs, outputs, states=(), params=None,
                  name=None, feedthrough=True, work=0, why_not_compiled=None, python=None,
-                 update_after_output=False, max_step=None, user_block=False, model=None):
+                 update_after_output=False, max_step=None, user_block=False, model=None,
+                 named_params=False):
         for role, names in (("inputs", inputs), ("outputs", outputs), ("states", states)):
             if isinstance(names, str) or names is None or not all(
                     isinstance(s, str) and s for s in names):
@@ -211,11 +218,18 @@ class CompiledSystem(control.NonlinearIOSystem):
             if not isinstance(key, str) or not key or "." in key:
                 raise ValueError(f"params key {key!r}: must be a non-empty string without '.'")
             self._defaults[key] = _param_value(name, key, value)
+        if not isinstance(named_params, (bool, np.bool_)):
+            raise ValueError(f"block {name!r}: named_params={named_params!r}: must be True or "
+                             "False")
+        if named_params and not self._defaults:
+            raise ValueError(f"block {name!r}: named_params=True needs params (it has none)")
+        self.named_params = bool(named_params)
         super().__init__(self._python_update if updfcn is not None else None,
                          self._python_output if outfcn is not None else None,
                          inputs=inputs, outputs=list(outputs), name=name,
                          **({"states": states} if states else {}))
         self._vector = self.param_vector()
+        self._p = self.param_argument(self._vector)
         self._scratch = np.zeros(self.work)
 
     # ----------------------------------------------------------------- parameters
@@ -246,6 +260,20 @@ class CompiledSystem(control.NonlinearIOSystem):
             layout[key] = (offset, value.shape)
             offset += value.size
         return layout
+
+    @property
+    def param_dtype(self):
+        """The structured dtype of the record ``p`` with ``named_params``: one float64 field
+        per parameter, of its shape, in the order of the vector ``p``."""
+        return np.dtype([(key, np.float64, value.shape) for key, value in self._defaults.items()])
+
+    def param_argument(self, vector):
+        """What the block's functions get as ``p`` for the parameter vector ``vector``:
+        the vector, or with ``named_params`` a record of :attr:`param_dtype` over it
+        (sharing its memory)."""
+        if not self.named_params:
+            return vector
+        return param_record(vector, 0, np.zeros(0, dtype=self.param_dtype))
 
     def param_vector(self, params=None):
         """The vector ``p`` with the defaults, updated by the keys of ``params`` that
@@ -290,6 +318,7 @@ class CompiledSystem(control.NonlinearIOSystem):
     def _update_params(self, params):
         super()._update_params(params)
         self._vector = self.param_vector(params)
+        self._p = self.param_argument(self._vector)
 
     # ----------------------------------------------------------------- python path
     def _call(self, f, t, x, u, out):
@@ -298,9 +327,9 @@ class CompiledSystem(control.NonlinearIOSystem):
         if self.model is not None:
             self.model.python(self.model.argument(x, u), self._scratch)
         if self.work:
-            f(float(t), x, u, self._vector, self._scratch, out)
+            f(float(t), x, u, self._p, self._scratch, out)
         else:
-            f(float(t), x, u, self._vector, out)
+            f(float(t), x, u, self._p, out)
         return out
 
     def _python_update(self, t, x, u, params):
@@ -313,7 +342,7 @@ class CompiledSystem(control.NonlinearIOSystem):
 
 
 def compiled_system(updfcn, outfcn, *, inputs, outputs, states=(), params=None, name=None,
-                    feedthrough=True, work=0):
+                    feedthrough=True, work=0, named_params=False):
     """A python-control system the nsvctl compiler can fuse into a loop.
 
     Parameters
@@ -339,6 +368,12 @@ def compiled_system(updfcn, outfcn, *, inputs, outputs, states=(), params=None, 
     work : int
         Floats of scratch; with ``work > 0`` both functions take a ``work``
         array before their output: ``f(t, x, u, p, work, out)``.
+    named_params : bool
+        False (the default): ``p`` is the vector of the parameters, flattened
+        in the order of ``params``.  True: ``p`` is one record with a field per
+        parameter, read by name as ``p["tau"]`` (python-control's
+        ``params["tau"]``) or ``p.tau``, an array parameter as an array; the
+        same in compiled code (no copy) and on the python-control path.
 
     Returns
     -------
@@ -359,6 +394,19 @@ def compiled_system(updfcn, outfcn, *, inputs, outputs, states=(), params=None, 
     ...                        params={"lag.tau": 0.25})
     >>> round(float(resp.outputs[-1]), 4)      # 1 - exp(-4)
     0.9817
+
+    The same block reading its parameters by name:
+
+    >>> @numba.njit
+    ... def lag_update(t, x, u, p, dx):
+    ...     dx[0] = (p["gain"] * u[0] - x[0]) / p["tau"]
+    >>> lag = nsvctl.compiled_system(lag_update, None, inputs=["u"], outputs=["y"],
+    ...                              states=["y"], params={"tau": 0.5, "gain": 2.0},
+    ...                              name="lag", feedthrough=False, named_params=True)
+    >>> resp = nsvctl.simulate(lag, nsvctl.time_grid(1.0, 1e-3), 1.0, 0.0, method="rk4",
+    ...                        params={"lag.tau": 0.25})
+    >>> round(float(resp.outputs[-1]), 4)      # 2 (1 - exp(-4))
+    1.9634
     """
     arguments = "t, x, u, p, work, out" if work else "t, x, u, p, out"
     for role, f in (("updfcn", updfcn), ("outfcn", outfcn)):
@@ -375,4 +423,4 @@ def compiled_system(updfcn, outfcn, *, inputs, outputs, states=(), params=None, 
         raise ValueError(f"name={name!r}: a compiled block needs a non-empty name")
     return CompiledSystem(updfcn, outfcn, inputs=inputs, outputs=outputs, states=states,
                           params=params, name=name, feedthrough=feedthrough, work=work,
-                          user_block=True)
+                          user_block=True, named_params=named_params)

@@ -103,6 +103,8 @@ def test_a_singular_gain_on_python_controls_path_is_a_divergence_naming_the_bloc
     (dict(inputs=["u", "u"]), r"inputs \['u'\] appear more than once"),
     (dict(params={"tau": "fast"}), r"params\[user_lag.'tau'\]='fast': must be a real number"),
     (dict(params={"tau": 1 + 2j}), r"params\[user_lag.'tau'\]=\(1\+2j\): must be real numbers"),
+    (dict(named_params="yes"), r"named_params='yes': must be True or False"),
+    (dict(params=None, named_params=True), r"named_params=True needs params \(it has none\)"),
 ])
 def test_compiled_system_refuses_what_would_misbehave(kwargs, message):
     args = dict(inputs=["u"], outputs=["y"], states=["y"], params={"tau": 0.1}, name="user_lag",
@@ -122,3 +124,48 @@ def test_simulate_names_an_argument_that_is_not_real_numbers(argument, value, me
     call[argument] = value
     with pytest.raises(ValueError, match=message):
         simulate(lag(), **call)
+
+
+@numba.njit
+def lag_by_name(t, x, u, p, dx):
+    dx[0] = (p["gain"][1] * u[0] - x[0]) / p.tau
+
+
+@numba.njit
+def lag_by_index(t, x, u, p, dx):
+    dx[0] = (p[2] * u[0] - x[0]) / p[0]
+
+
+@numba.njit
+def reads_a_missing_name(t, x, u, p, y):
+    y[0] = p["tua"] * x[0]
+
+
+def test_parameters_read_by_name_are_the_vector_s_entries_on_every_path():
+    """``named_params=True``: ``p["gain"]`` (an array) and ``p.tau`` read the entries that
+    ``p[1:3]`` and ``p[0]`` read in the vector form, in both tiers and on python-control's
+    path, with run-time ``params=`` changing them."""
+    common = dict(inputs=["u"], outputs=["y"], states=["y"], feedthrough=False,
+                  params={"tau": 0.5, "gain": [1.0, 2.0]})
+    named = compiled_system(lag_by_name, None, name="named", named_params=True, **common)
+    plain = compiled_system(lag_by_index, None, name="plain", **common)
+    assert named.param_dtype.names == ("tau", "gain")
+    runs = {}
+    for engine in ("linked", "fused", "blocks"):
+        for block in (named, plain):
+            runs[engine, block.name] = simulate(
+                block, T, 1.0, 0.0, method="rk4", engine=engine,
+                params={f"{block.name}.tau": 0.25, f"{block.name}.gain": [0.0, 3.0]}).outputs
+    first = runs["linked", "plain"]
+    assert abs(first[..., -1] - 3.0 * (1.0 - np.exp(-0.5 / 0.25))) < 1e-6
+    for key, outputs in runs.items():
+        np.testing.assert_array_equal(outputs, first, err_msg=str(key))
+
+
+@pytest.mark.parametrize("engine", ["linked", "fused"])
+def test_a_parameter_name_the_block_does_not_have_is_named_before_it_compiles(engine):
+    block = compiled_system(None, reads_a_missing_name, inputs=["u"], outputs=["y"],
+                            params={"tau": 0.5}, name="misspelt", named_params=True)
+    with pytest.raises(BlockError, match=r"block 'misspelt': its outfcn raised ValueError: "
+                                         r".*tua"):
+        simulate(block, T, 1.0, engine=engine)
