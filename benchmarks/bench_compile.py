@@ -20,7 +20,10 @@ medians over interleaved pairs (the machines are shared and noisy):
 3. **per Euler step**, the README's §3 loop against a minimal hand-written numba loop of
    the same equations written here from nsvctl's kernels (recording the three outputs,
    and recording nothing), the linked and fused tiers, F, G returning arrays; the §5
-   cascade on both tiers.
+   cascade against the hand loop of ``benchmarks/hand_cascade.py`` (nsvctl's kernels, its
+   numbers from the scenario's objects), recording every signal (``simulate_cascade``) and
+   metrics only (the one-case batch), on both tiers; the hand loop must agree with the
+   fused tier to 1e-9.
 
 The winged cone flown by its surfaces against flown by its moments per step is
 ``benchmarks/bench_winged_cone.py``; cases per second of the paper campaign, serial and on
@@ -158,14 +161,53 @@ cases = {
     "fused, nothing recorded": lambda: readme_run(loops["in place"], "fused", 30.0, ()),
     "fused, F and G return arrays": lambda: readme_run(loops["arrays"], "fused", 30.0),
     "linked, F and G return arrays": lambda: readme_run(loops["arrays"], "linked", 30.0),
-    "cascade, linked": lambda: simulate_cascade(Scenario(T=30.0), engine="linked"),
-    "cascade, fused": lambda: simulate_cascade(Scenario(T=30.0), engine="fused"),
 }
+
+# The §5 cascade: the hand loop of benchmarks/hand_cascade.py, the tiers recording all
+# signals (simulate_cascade) and metrics only (the one-case batch, on the tier asked).
+from dataclasses import dataclass, fields
+from nsvctl import codegen
+from nsvctl.batch import CaseBatch, simulate_batch
+sys.path.insert(0, sys.argv[1])
+from hand_cascade import run_hand_cascade
+
+@dataclass(frozen=True, eq=False)
+class OnTier(CaseBatch):
+    tier: str = "fused"
+
+    @property
+    def loop(self):
+        return codegen.compile_system(self.system, tier=self.tier)
+
+scenario = Scenario(T=30.0)
+one_case = CaseBatch.from_scenarios([scenario])
+on_tier = {tier: OnTier(**{f.name: getattr(one_case, f.name) for f in fields(CaseBatch)},
+                        tier=tier) for tier in ("linked", "fused")}
+for tier in ("linked", "fused"):
+    cases[f"cascade {tier}, recording"] = (
+        lambda tier=tier: simulate_cascade(scenario, engine=tier))
+    cases[f"cascade {tier}, metrics only"] = (
+        lambda tier=tier: simulate_batch(on_tier[tier], metrics_only=True, threads=1))
+cases["cascade hand loop, recording"] = lambda: run_hand_cascade(scenario)
+cases["cascade hand loop, metrics only"] = (
+    lambda: run_hand_cascade(scenario, record=False, metrics=True))
 for f in cases.values():
     f()
 compiled = readme_run(loops["in place"], "fused", 30.0)
 hand_loop(t, U, 1.0, 1.0, 0.0, True, rec)
-print(json.dumps({"agree": float(np.max(np.abs(compiled.outputs - rec)))}), flush=True)
+fused = simulate_cascade(scenario, engine="fused")
+reference = np.vstack([fused.outputs, fused.states])
+hand_records, _ = run_hand_cascade(scenario)
+size = np.max(np.abs(reference), axis=1)
+signal_difference = np.max(np.abs(hand_records - reference), axis=1) / np.where(size > 0, size, 1)
+_, hand_metrics = run_hand_cascade(scenario, record=False, metrics=True)
+batch_metrics = simulate_batch(on_tier["fused"], metrics_only=True, threads=1).metrics
+metric_difference = max(abs(v - float(batch_metrics[k][0])) / max(abs(float(batch_metrics[k][0])),
+                                                                  1e-300)
+                        for k, v in hand_metrics.items() if k != "finite")
+print(json.dumps({"agree": float(np.max(np.abs(compiled.outputs - rec))),
+                  "cascade signals": float(np.max(signal_difference)),
+                  "cascade metrics": float(metric_difference)}), flush=True)
 for line in sys.stdin:
     f = cases[line.strip()]
     best = float("inf")
@@ -263,17 +305,21 @@ def once_per_install(results):
         print(f"{which:14s}: {float(out):5.1f} s (estimate {estimate:4.1f} s)", flush=True)
 
 
+#: The §5 cascade's rows of :func:`per_step`: the hand loop and the two tiers.
+CASCADE_ROWS = [f"cascade {who}, {what}" for who in ("hand loop", "fused", "linked")
+                for what in ("recording", "metrics only")]
+
+
 def per_step(pairs, results):
     print("== per Euler step, 30 s at dt = 1e-3 s, CPU us/step (best of 3 per sample), "
           "medians of interleaved samples ==")
-    worker = subprocess.Popen([sys.executable, "-c", STEPS], stdin=subprocess.PIPE,
-                              stdout=subprocess.PIPE, text=True,
+    worker = subprocess.Popen([sys.executable, "-c", STEPS, str(ROOT / "benchmarks")],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                               env={**os.environ, "PYTHONWARNINGS": "ignore"})
-    agree = json.loads(worker.stdout.readline())["agree"]
+    agree = json.loads(worker.stdout.readline())
     names = ["hand loop, recording", "hand loop, nothing recorded", "linked, recording",
              "linked, nothing recorded", "fused, recording", "fused, nothing recorded",
-             "fused, F and G return arrays", "linked, F and G return arrays",
-             "cascade, linked", "cascade, fused"]
+             "fused, F and G return arrays", "linked, F and G return arrays"] + CASCADE_ROWS
     samples = {n: [] for n in names}
     for _ in range(pairs):
         for n in names:
@@ -284,7 +330,12 @@ def per_step(pairs, results):
     worker.wait()
     med = {n: statistics.median(v) for n, v in samples.items()}
     results.update({f"step: {n}": v for n, v in med.items()})
-    print(f"README loop, hand loop vs fused outputs: largest difference {agree:.3g}")
+    print(f"README loop, hand loop vs fused outputs: largest difference {agree['agree']:.3g}")
+    print(f"§5 cascade, hand loop vs fused: largest difference of a recorded signal "
+          f"{agree['cascade signals']:.3g} (of its largest |value|), of a metric "
+          f"{agree['cascade metrics']:.3g} (relative)")
+    if not max(agree["cascade signals"], agree["cascade metrics"]) <= 1e-9:
+        raise AssertionError("the §5 hand loop and the fused tier disagree beyond 1e-9")
     for n in names:
         print(f"{n:32s} {med[n]:7.3f} us/step")
     print(f"fused / hand loop:  recording {med['fused, recording'] / med['hand loop, recording']:.2f}, "
@@ -293,7 +344,15 @@ def per_step(pairs, results):
           f"nothing recorded {med['linked, nothing recorded'] / med['hand loop, nothing recorded']:.2f}")
     print(f"F, G returning arrays / in place (fused): "
           f"{med['fused, F and G return arrays'] / med['fused, recording']:.2f}")
-    print(f"cascade linked / fused: {med['cascade, linked'] / med['cascade, fused']:.2f}")
+    for tier in ("fused", "linked"):
+        ratios = [med[f"cascade {tier}, {what}"] / med[f"cascade hand loop, {what}"]
+                  for what in ("recording", "metrics only")]
+        print(f"cascade {tier} / hand loop: recording {ratios[0]:.2f}, metrics only "
+              f"{ratios[1]:.2f}")
+    print(f"cascade linked / fused: recording "
+          f"{med['cascade linked, recording'] / med['cascade fused, recording']:.2f}, "
+          f"metrics only "
+          f"{med['cascade linked, metrics only'] / med['cascade fused, metrics only']:.2f}")
 
 
 def main():
