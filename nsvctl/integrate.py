@@ -280,8 +280,7 @@ def run(loop, t, U, x0, method, P, recording, max_state=MAX_STATE, params_used=N
     loop.ensure_compiled("single")
     every, dt = recording.record_every, float(np.mean(np.diff(t)))
     times = t[::every]
-    rec = np.empty((len(names), times.size))
-    chunk = np.empty((min(CHUNK, t.size), len(names)))
+    records = np.empty((times.size, len(names)))     # time by time, as the runner writes
     x = np.array(x0, dtype=float)
     rows = np.ascontiguousarray(U.T)
     buffers = _buffers(loop, x.size, system.ninputs)
@@ -289,10 +288,10 @@ def run(loop, t, U, x0, method, P, recording, max_state=MAX_STATE, params_used=N
     while k0 < t.size and status == 0:
         points, status = loop.module.integrate(
             x, rows[k0:k0 + CHUNK], t[k0:k0 + CHUNK], k0, t.size - 1, dt, method == "rk4",
-            P, every, sel, chunk, np.zeros(0), _NO_METRICS, buffers, float(max_state),
-            loop.program)
-        flush_records(chunk, rec, k0, k0 + points, every)
+            P, every, sel, records[(k0 + every - 1) // every:], np.zeros(0), _NO_METRICS,
+            buffers, float(max_state), loop.program)
         k0 += points
+    rec = records.T                                  # signal by signal, without a copy
     if status:
         k, j = min(k0, t.size - 1), k0 - 1            # j: the point whose evaluation failed
         failure = None

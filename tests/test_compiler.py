@@ -338,7 +338,10 @@ def test_input_output_response_honours_params_of_compiled_blocks():
 # ------------------------------------------------------------------ recording
 
 def test_recording_options_keep_what_was_asked():
-    scenario = Scenario(T=0.5)
+    """Every 7th point of every chosen signal, across the runner's chunks of
+    ``integrate.CHUNK`` points (not multiples of 7)."""
+    scenario = Scenario(T=5.0)
+    assert scenario.timepts.size > 2 * nsvctl.integrate.CHUNK
     full = simulate_cascade(scenario)
     sparse = simulate_cascade(scenario, record_every=7, signals=["alpha", "v_M[1]", "D_f[2]"])
     np.testing.assert_array_equal(sparse.time, full.time[::7])
