@@ -44,42 +44,133 @@ from .winged_cone_vehicle import (WingedCone, winged_cone_plant, SURFACE_NAMES,
 from .wingedcone import surface_increments, surface_moment_slopes
 
 __all__ = ["box_least_squares", "allocate", "control_allocation", "surface_moment",
-           "surface_moments",
-           "surface_actuators", "plant_side", "NEWTON_STEPS", "check_actuation"]
+           "surface_moments", "surface_actuators", "plant_side", "NEWTON_STEPS",
+           "ACTIVE_SET_FACES", "KKT_TOLERANCE", "check_actuation"]
 
 #: Largest number of Gauss-Newton steps of one allocation (it stops when a step moves
 #: no surface by more than 1e-10 deg).
 NEWTON_STEPS = 12
 _CONVERGED_DEG = 1e-10
+#: Most faces :func:`box_least_squares` tries by active-set moves (the unconstrained one
+#: included) before it enumerates all 27.
+ACTIVE_SET_FACES = 6
+#: Relative tolerance of the Karush-Kuhn-Tucker certificate of :func:`box_least_squares`.
+KKT_TOLERANCE = 1e-10
+
+
+@njit(**COMPILE, inline="always")
+def _outside(x, lower, upper):
+    """-1 if x is below ``lower``, +1 if above ``upper``, 0 if inside (to 1e-12 relative):
+    the feasibility test of a face's minimiser."""
+    if x < lower - 1e-12 * (1.0 + abs(lower)):
+        return -1
+    if x > upper + 1e-12 * (1.0 + abs(upper)):
+        return 1
+    return 0
+
+
+@njit(**COMPILE, inline="always")
+def _face_minimiser(code, A, r, x0, lower, upper, work):
+    """The minimiser of ½ dᵀ (H + ρ I) d + gᵀ d (H = AᵀA, g = Aᵀr, ρ the ridge, all in
+    ``work`` as :func:`box_least_squares` lays them out) on face ``code`` of the box of
+    d = x - x0: variable i is free, at its lower or at its upper bound as the base-3 digit
+    i of ``code`` is 0, 1 or 2; one linear solve, into ``work[24:27]``.  Returns
+    ½‖A d + r‖², or inf if x0 + d leaves the box (:func:`_outside`)."""
+    H, M = work[0:9].reshape((3, 3)), work[9:18].reshape((3, 3))
+    g, rhs, d, ridge = work[18:21], work[21:24], work[24:27], work[31]
+    status = code
+    for i in range(3):
+        s = status % 3
+        status //= 3
+        for j in range(3):
+            M[i, j] = (H[i, j] + (ridge if i == j else 0.0)) if s == 0 else \
+                (1.0 if i == j else 0.0)
+        rhs[i] = -g[i] if s == 0 else (lower[i] - x0[i] if s == 1 else upper[i] - x0[i])
+    linear_solve(M, rhs, d, M)
+    for i in range(3):
+        if _outside(x0[i] + d[i], lower[i], upper[i]) != 0:
+            return np.inf
+    cost = 0.0
+    for k in range(3):
+        e = r[k]
+        for j in range(3):
+            e += A[k, j] * d[j]
+        cost += 0.5 * e * e
+    return cost
+
+
+@njit(**COMPILE, inline="always")
+def _write_minimiser(x0, lower, upper, d, out):
+    """x0 + d, clipped to the box (it may be outside by the feasibility test's 1e-12)."""
+    for i in range(3):
+        out[i] = saturate(x0[i] + d[i], upper[i], lower[i])
 
 
 @njit(**COMPILE)
-def box_least_squares(A, r, x0, lower, upper, out, work):
-    """min ½‖A (x - x0) + r‖² over lower <= x <= upper, for 3 variables, exactly.
+def _enumerate_faces(A, r, x0, lower, upper, out, work):
+    """The best of the 27 faces' minimisers (:func:`_face_minimiser`) that are feasible,
+    into ``out``; returns its cost.  The unconstrained one first: when it is feasible it
+    is the answer."""
+    best = np.inf
+    for code in range(27):
+        cost = _face_minimiser(code, A, r, x0, lower, upper, work)
+        if cost < best:
+            best = cost
+            _write_minimiser(x0, lower, upper, work[24:27], out)
+            if code == 0:
+                break                      # the unconstrained minimiser is feasible
+    return best
 
-    The minimum of a convex quadratic over a box lies on one face; on each of
-    the 27 faces (each variable free, at its lower or at its upper bound) the
-    face's minimiser is one linear solve, and the answer is the best of those
-    that are feasible.  The unconstrained minimiser is tried first (most calls
-    end there).  A is 3 × 3; a 1e-12 relative ridge keeps a singular A solvable.
 
-    Parameters
-    ----------
-    A : ndarray (3, 3)
-    r, x0, lower, upper : ndarray (3,)
-    out : ndarray (3,)
-        Written with the minimiser.
-    work : ndarray (36,)
-        Scratch.
+@njit(**COMPILE)
+def _certified_face(A, r, x0, lower, upper, out, work):
+    """The face whose minimiser satisfies the Karush-Kuhn-Tucker conditions, found by
+    primal-dual active-set moves from the unconstrained face, at most
+    :data:`ACTIVE_SET_FACES` faces; its minimiser into ``out`` and its cost, or -1.0 (and
+    ``out`` untouched) if none of them is certified (see :func:`box_least_squares`)."""
+    H, g, d = work[0:9].reshape((3, 3)), work[18:21], work[24:27]
+    norms, residual_norm = work[27:30], work[30]
+    code = 0
+    for _ in range(ACTIVE_SET_FACES):
+        cost = _face_minimiser(code, A, r, x0, lower, upper, work)
+        if code == 0 and cost < np.inf:
+            _write_minimiser(x0, lower, upper, d, out)
+            return cost                    # as the enumeration: the unconstrained minimiser
+        size = residual_norm
+        for j in range(3):
+            size += norms[j] * abs(d[j])
+        following, status, place, certain = 0, code, 1, cost < np.inf
+        for i in range(3):
+            s = status % 3
+            status //= 3
+            gradient = g[i]
+            for j in range(3):
+                gradient += H[i, j] * d[j]
+            tolerance = KKT_TOLERANCE * norms[i] * size
+            if s == 0:
+                side = _outside(x0[i] + d[i], lower[i], upper[i])
+                following += place * (1 if side < 0 else (2 if side > 0 else 0))
+                certain = certain and abs(gradient) <= tolerance
+            elif not (lower[i] < upper[i] and
+                      (gradient < -tolerance if s == 1 else gradient > tolerance)):
+                following += place * s     # else its multiplier has the wrong sign: free it
+            place *= 3
+        if following == code:
+            if not certain:
+                return -1.0                # a free gradient above the tolerance, or a held
+                                           # variable the solve's rounding put outside
+            _write_minimiser(x0, lower, upper, d, out)
+            return cost
+        code = following
+    return -1.0
 
-    Returns
-    -------
-    float
-        The minimum ½‖A (x - x0) + r‖².
-    """
-    H, M = work[0:9].reshape((3, 3)), work[9:18].reshape((3, 3))
-    g, rhs, d = work[18:21], work[21:24], work[24:27]
-    ridge = 0.0
+
+@njit(**COMPILE, inline="always")
+def _normal_equations(A, r, work):
+    """AᵀA, Aᵀr, the column norms of A, ‖r‖ and the ridge ρ = 1e-12 trace(AᵀA)/3 into
+    ``work`` as :func:`box_least_squares` lays them out."""
+    H, g = work[0:9].reshape((3, 3)), work[18:21]
+    ridge, residual = 0.0, 0.0
     for i in range(3):
         g[i] = 0.0
         for k in range(3):
@@ -89,39 +180,77 @@ def box_least_squares(A, r, x0, lower, upper, out, work):
             for k in range(3):
                 H[i, j] += A[k, i] * A[k, j]
         ridge += H[i, i]
-    ridge *= 1e-12 / 3.0
-    best = np.inf
-    for code in range(27):
-        status = code
-        for i in range(3):
-            s = status % 3
-            status //= 3
-            for j in range(3):
-                M[i, j] = (H[i, j] + (ridge if i == j else 0.0)) if s == 0 else \
-                    (1.0 if i == j else 0.0)
-            rhs[i] = -g[i] if s == 0 else (lower[i] - x0[i] if s == 1 else upper[i] - x0[i])
-        linear_solve(M, rhs, d, work[27:36].reshape((3, 3)))
-        feasible = True
-        for i in range(3):
-            x = x0[i] + d[i]
-            if x < lower[i] - 1e-12 * (1.0 + abs(lower[i])) or \
-                    x > upper[i] + 1e-12 * (1.0 + abs(upper[i])):
-                feasible = False
-        if not feasible:
-            continue
-        cost = 0.0
-        for k in range(3):
-            e = r[k]
-            for j in range(3):
-                e += A[k, j] * d[j]
-            cost += 0.5 * e * e
-        if cost < best:
-            best = cost
-            for i in range(3):
-                out[i] = saturate(x0[i] + d[i], upper[i], lower[i])
-            if code == 0:
-                break                      # the unconstrained minimiser is feasible
-    return best
+        work[27 + i] = np.sqrt(H[i, i])
+        residual += r[i] * r[i]
+    work[30], work[31] = np.sqrt(residual), ridge * (1e-12 / 3.0)
+
+
+@njit(**COMPILE)
+def box_least_squares(A, r, x0, lower, upper, out, work):
+    """min ½‖A (x - x0) + r‖² over lower <= x <= upper, for 3 variables, exactly.
+
+    The minimum of a convex quadratic over a box lies on one face; on each of
+    the 27 faces (each variable free, at its lower or at its upper bound) the
+    face's minimiser is one linear solve (:func:`_face_minimiser`), of the
+    normal equations with a ridge ρ = 1e-12 trace(AᵀA)/3 that keeps a singular
+    A solvable.
+
+    Fast path (:func:`_certified_face`): the unconstrained face first (when its
+    minimiser is feasible it is the answer, as in the enumeration); then
+    primal-dual active-set moves, each to the face that clamps the free
+    variables whose minimiser left the box and frees the held ones whose
+    multiplier has the wrong sign, at most :data:`ACTIVE_SET_FACES` faces in
+    all.  A face is accepted only with a Karush-Kuhn-Tucker certificate: its
+    minimiser x = x0 + d is feasible (the enumeration's test, :func:`_outside`)
+    and the gradient G = AᵀA d + Aᵀr of the objective has
+
+        G_i >= -tol_i at a lower bound,  G_i <= tol_i at an upper bound,
+        |G_i| <= tol_i free,
+        tol_i = τ ‖a_i‖ (‖r‖ + Σ_j ‖a_j‖ |d_j|),  τ = :data:`KKT_TOLERANCE`
+
+    (a_i the columns of A; no sign is asked of a variable whose bounds are
+    equal).  G_i = a_iᵀ (A d + r), so the bracket bounds |G_i| (Cauchy-Schwarz);
+    its rounding errors (forming AᵀA and Aᵀr, the solve's residual) are a few
+    ε = 2.2e-16 times it, and τ = 1e-10 is 10⁴-10⁵ times that, so a face that
+    meets the conditions is not refused for rounding.  The ridge leaves
+    G_i = -ρ d_i on a free variable, at most 1e-12 (trace(AᵀA)/3) / ‖a_i‖² of the
+    bracket: a face where it dominates (a column 100 times weaker in ‖a_i‖² than
+    the mean) is refused and falls back, as is one whose held variable the
+    solve's rounding puts outside the box.  The objective is
+    convex, so f(x*) >= f(x) + G·(x* - x) bounds a certified x's excess over the
+    minimum by Σ_i tol_i (upper_i - lower_i), a relative τ of the problem's
+    scale (‖r‖ + Σ_j ‖a_j‖ |d_j|) Σ_i ‖a_i‖ (upper_i - lower_i): its cost is at most
+    the enumeration's plus that.  The face solve is the enumeration's own, so
+    a certified face gives the bits the enumeration gives when it picks that
+    face.  If no face is certified within the cap, the 27-face enumeration
+    (:func:`_enumerate_faces`) gives the answer: the best feasible face, the
+    unconstrained one first.
+
+    Parameters
+    ----------
+    A : ndarray (3, 3)
+        Not zero (a zero A makes every face's system singular:
+        ``numpy.linalg.LinAlgError``).
+    r, x0, lower, upper : ndarray (3,)
+        lower <= upper.
+    out : ndarray (3,)
+        Written with the minimiser.
+    work : ndarray (36,)
+        Scratch: AᵀA in ``work[0:9]``, a face's system in ``[9:18]``, Aᵀr in
+        ``[18:21]``, its right-hand side in ``[21:24]``, its minimiser d in
+        ``[24:27]``, the column norms ‖a_i‖ in ``[27:30]``, ‖r‖ in ``[30]``, ρ
+        in ``[31]``.
+
+    Returns
+    -------
+    float
+        The minimum ½‖A (x - x0) + r‖².
+    """
+    _normal_equations(A, r, work)
+    cost = _certified_face(A, r, x0, lower, upper, out, work)
+    if cost < 0.0:
+        cost = _enumerate_faces(A, r, x0, lower, upper, out, work)
+    return cost
 
 
 @njit(**COMPILE, inline="always")
