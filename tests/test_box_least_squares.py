@@ -110,17 +110,30 @@ _HELD_OUTSIDE = (np.array([[1.19060459e-03, -1.90575208e+05, 4.39447260e-02],
                  np.array([1.0, 0.47008089, 0.77191771]))
 
 
+# A problem whose minimum the enumeration misses (found by the test above): on the optimal face
+# (x0 held at 0, x1 free, x2 held at 1) the solve, pivoting on the row 1e13 times larger, puts
+# the held x0 at -7.5e-10, outside the feasibility test's 1e-12, so the face counts as
+# infeasible and the enumeration returns x1 = 0, where the gradient is -6.25e6 (the minimum
+# has x1 = 1.6e-7, a cost 0.5 lower out of 7.8e11).  No face is certified, so box_least_squares
+# returns that same answer.
+_ENUMERATION_MISSES = (np.array([[0.25, -5.0, -2.5e6], [0.0, 6.25e6, 0.0], [0.0, 0.0, 0.0]]),
+                       np.zeros(3), np.array([0.0, 0.0, 1.5]), np.zeros(3), np.ones(3))
+
+
 @settings(max_examples=600, deadline=None)
 @given(_box_problems())
 @example(_BVLS_COUNTEREXAMPLE)
 @example(_WEAK_COLUMN)
 @example(_HELD_OUTSIDE)
+@example(_ENUMERATION_MISSES)
 def test_box_least_squares_is_never_worse_than_the_enumeration(problem):
-    """Inside the box, at a Karush-Kuhn-Tucker point (the optimality gap of the convex
-    problem is a rounding error of its scale), with a cost at most the 27-face
-    enumeration's by the certificate's bound (a relative KKT_TOLERANCE of the scale; the
-    test allows 1e-9); an A whose normal equations are singular even with the ridge (zero,
-    or entries so small that AᵀA underflows) is refused as the enumeration refuses it."""
+    """Inside the box, with a cost at most the 27-face enumeration's by the certificate's
+    bound (a relative KKT_TOLERANCE of the scale; the test allows 1e-9); a certified answer
+    at a Karush-Kuhn-Tucker point (its optimality gap a rounding error of the scale), an
+    uncertified one the enumeration's, bit for bit (the enumeration is not always at a KKT
+    point: see _ENUMERATION_MISSES); an A whose normal equations are singular even with the
+    ridge (zero, or entries so small that AᵀA underflows) is refused as the enumeration
+    refuses it."""
     A, r, x0, lower, upper = problem
     try:
         reference, reference_cost = _enumeration(A, r, x0, lower, upper)
@@ -134,7 +147,10 @@ def test_box_least_squares_is_never_worse_than_the_enumeration(problem):
     assert cost == pytest.approx(0.5 * np.sum((A @ (x - x0) + r) ** 2), rel=1e-9,
                                  abs=1e-12 * size)
     assert cost <= reference_cost + 1e-9 * size
-    assert _optimality_gap(A, r, x0, lower, upper, x) <= 1e-9 * size
+    if _certified(A, r, x0, lower, upper)[1] >= 0.0:
+        assert _optimality_gap(A, r, x0, lower, upper, x) <= 1e-9 * size
+    else:
+        assert np.array_equal(x, reference) and cost == reference_cost
 
 
 def test_the_bvls_counterexample_is_solved_by_a_certified_face():
@@ -173,9 +189,10 @@ def _random_problem(rng):
 def test_box_least_squares_gives_the_enumerations_bits_on_well_conditioned_problems():
     """On random problems with cond(A) < 1e3 (one minimum, on one face), the answer and its
     cost are the enumeration's, bit for bit: the certified face is the one the enumeration
-    picks, solved by the same function.  Measured: 2000 of 2000 (and 200 000 of 200 000 when
-    this was written); the floor allows ties between faces that rounding may break either
-    way."""
+    picks, solved by the same function.  Measured: 2000 of 2000 here, and when this was
+    written 100 000 of 100 000 such random problems (any condition number; 129 of them
+    through the fallback); the floor allows ties between faces that rounding may break
+    either way."""
     rng = np.random.default_rng(11)
     same = tested = 0
     while tested < 2000:
@@ -191,7 +208,7 @@ def test_box_least_squares_gives_the_enumerations_bits_on_well_conditioned_probl
 
 def test_box_least_squares_falls_back_to_the_enumeration_at_the_cap():
     """A problem where the active-set moves cycle past ACTIVE_SET_FACES faces without a
-    certificate (about 1 in 1000 random problems): box_least_squares then gives the
+    certificate (129 in 100 000 of these random problems): box_least_squares then gives the
     enumeration's answer, bit for bit, and it is a KKT point."""
     rng = np.random.default_rng(2)
     for _ in range(20000):
