@@ -7,9 +7,15 @@ All measured in this run, CPU time (``time.process_time``), medians over interle
 
 1. per Euler step, 30 s of the §5 case at dt = 1e-3 s, TSM cascade, every signal recorded:
    the paper's plant (baseline) against the winged cone flown by its moments and by its
-   surfaces (allocation, servos, effectiveness);
+   surfaces (allocation, servos, effectiveness), run one after the other in each sample, and
+   the ratio surfaces / moments of each sample;
 2. the pieces: one control allocation (feasible command, infeasible command), one evaluation
-   of the winged cone's right-hand side against the paper plant's.
+   of the winged cone's right-hand side against the paper plant's;
+3. one box-constrained least squares (``effectors.box_least_squares``), over problems built as
+   the allocation's first Gauss-Newton step builds them (random α, surface positions and
+   commands, half of the commands beyond what the surfaces give), called from compiled code;
+   and how many of them the active-set path certifies (the rest fall back to the 27-face
+   enumeration).
 """
 
 import argparse
@@ -17,13 +23,16 @@ import statistics
 import time
 
 import numpy as np
+from numba import njit
 
 import nsvctl
 from nsvctl import CascadeOptions, WingedCone
-from nsvctl.effectors import allocate, produced_moments
+from nsvctl.effectors import (allocate, box_least_squares, produced_moments, _certified_face,
+                              _normal_equations)
 from nsvctl.params import VEHICLE_OPTIONS
 from nsvctl.scenario import Scenario, winged_cone_scenario
 from nsvctl.study import simulate_cascade
+from nsvctl.wingedcone import surface_increments, surface_moment_slopes
 
 STEPS = 30000
 
@@ -59,6 +68,10 @@ def per_step_runs(pairs):
         m = statistics.median(values)
         print(f"{name:24s} {m:7.3f} us/step   ratio to the paper plant {m / base:5.2f}   "
               f"(samples {[round(v, 3) for v in values]})")
+    ratios = [s / m for s, m in zip(samples["winged cone, surfaces"],
+                                    samples["winged cone, moments"])]
+    print(f"winged cone, surfaces / moments, per sample: median {statistics.median(ratios):5.2f}"
+          f"   (samples {[round(r, 2) for r in ratios]})")
 
 
 def pieces(pairs):
@@ -109,12 +122,58 @@ def pieces(pairs):
         print(f"{name:36s} {statistics.median(values):9.0f} ns")
 
 
+def box_problems(count):
+    """``count`` box problems (A, r, x0, lower, upper stacked) as the allocation's first
+    Gauss-Newton step builds them (in degrees, errors relative to the command limits)."""
+    wc = WingedCone()
+    qS, arms = wc.dynamic_pressure * wc.S, np.array([wc.b, wc.cbar, wc.b])
+    scale = np.array([1.5e6, 5e6, 2e6])
+    lower, upper = np.degrees(wc.actuators.position_limits)
+    rng = np.random.default_rng(5)
+    A, r = np.empty((count, 3, 3)), np.empty((count, 3))
+    x0 = rng.uniform(lower, upper, (count, 3))
+    slopes, increments = np.empty((3, 3)), np.empty(6)
+    for n in range(count):
+        alpha = rng.uniform(1.0, 11.0)
+        command = rng.normal(size=3) * np.array([4e6, 1e7, 5e6]) * rng.choice([0.2, 1.0])
+        W = qS * arms / scale
+        surface_moment_slopes(wc.mach, alpha, *x0[n], slopes)
+        surface_increments(wc.mach, alpha, *x0[n], increments)
+        A[n] = W[:, None] * slopes
+        r[n] = W * (increments[3:] - command / (qS * arms))
+    return A, r, x0, np.tile(lower, (count, 1)), np.tile(upper, (count, 1))
+
+
+@njit
+def _solve_all(A, r, x0, lower, upper, out, work):
+    total = 0.0
+    for n in range(A.shape[0]):
+        total += box_least_squares(A[n], r[n], x0[n], lower[n], upper[n], out, work)
+    return total
+
+
+def box_least_squares_cost(pairs):
+    problems, out, work = box_problems(20000), np.empty(3), np.zeros(36)
+    _solve_all(*problems, out, work)                                # compile
+    samples = [cpu(lambda: _solve_all(*problems, out, work)) / 20000 * 1e9
+               for _ in range(pairs)]
+    certified = 0
+    for n in range(20000):
+        _normal_equations(problems[0][n], problems[1][n], work)
+        certified += _certified_face(*(p[n] for p in problems), out, work) >= 0.0
+    print(f"\n== box least squares, 20000 problems of the allocation's first step ==\n"
+          f"{statistics.median(samples):9.0f} ns per call (median of {pairs}, samples "
+          f"{[round(v) for v in samples]}); certified by the active-set path: {certified}, "
+          f"the enumeration for the other {20000 - certified}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pairs", type=int, default=5)
     args = parser.parse_args()
     per_step_runs(args.pairs)
     pieces(args.pairs)
+    box_least_squares_cost(args.pairs)
 
 
 if __name__ == "__main__":
