@@ -125,7 +125,8 @@ def _enumerate_faces(A, r, x0, lower, upper, out, work):
 @njit(**COMPILE)
 def _certified_face(A, r, x0, lower, upper, out, work):
     """The face whose minimiser satisfies the Karush-Kuhn-Tucker conditions, found by
-    primal-dual active-set moves from the unconstrained face, at most
+    primal-dual active-set moves from the unconstrained face (whose feasible minimiser is
+    the answer without a check, as in :func:`_enumerate_faces`), at most
     :data:`ACTIVE_SET_FACES` faces; its minimiser into ``out`` and its cost, or -1.0 (and
     ``out`` untouched) if none of them is certified (see :func:`box_least_squares`)."""
     H, g, d = work[0:9].reshape((3, 3)), work[18:21], work[24:27]
