@@ -328,13 +328,14 @@ def model_plan(flat, order):
     for b in model_sequence(flat, order):
         stage, start = flat.leaves[b].model, int(flat.work[b])
         signals = _model_signals(flat, b)
-        keys = [(text(f), count, signals) for f, _, count in stage.parts]
+        keys = [(text(f), count, signals[first:first + size])
+                for f, _, count, first, size in stage.parts]
         if stage.parts and all(key in known for key in keys):
-            plan[b] = [(known[key], start + offset, count)
-                       for key, (_, offset, count) in zip(keys, stage.parts)]
+            plan[b] = [(known[key], start + part[1], part[2])
+                       for key, part in zip(keys, stage.parts)]
             continue
-        for key, (_, offset, _) in zip(keys, stage.parts):
-            known.setdefault(key, start + offset)
+        for key, part in zip(keys, stage.parts):
+            known.setdefault(key, start + part[1])
     return plan
 
 

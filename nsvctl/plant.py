@@ -15,17 +15,17 @@ import numpy as np
 from numba import njit
 
 from .block_functions import FunctionTable, block_arrays
-from .compiled import COMPILE, matrix_view
+from .compiled import BLOCK_JIT, COMPILE, matrix_view
 from .kernels import affine_derivative, matvec, model_residual
-from .system import CompiledSystem
+from .system import CompiledSystem, ModelStage
 from .validate import check_finite, check_positive
 
 __all__ = [
     "AeroConstants", "Vehicle", "gravity_at", "attitude_trig", "wind_axis_drift", "slow_drift",
     "rigid_body_drift", "slow_gain", "fast_drift",
     "fast_gain", "plant_derivative", "nsv_plant", "controller_model", "constants_from_vector",
-    "compound_disturbance", "model_residuals", "disturbance_monitor", "DISTURBANCE_NAMES",
-    "DISTURBANCE_WORK",
+    "compound_disturbance", "model_residuals", "residuals_of_model", "disturbance_monitor",
+    "DISTURBANCE_NAMES", "DISTURBANCE_WORK", "RESIDUAL_WORK", "MONITOR_MODEL",
     "STATE_NAMES",
     "MOMENT_NAMES", "SLOW_DISTURBANCE_NAMES", "FAST_DISTURBANCE_NAMES", "PLANT_WORK_ROWS",
 ]
@@ -365,26 +365,42 @@ def nsv_plant(vehicle=None, name="nsv_plant"):
         params=vehicle.constants()._asdict(), feedthrough=False, work=3 * PLANT_WORK_ROWS)
 
 
+#: Floats of scratch that :func:`model_residuals` needs as ``work``.
+RESIDUAL_WORK = 27
 #: Floats of scratch that :func:`compound_disturbance` needs as ``work``.
-DISTURBANCE_WORK = 21 + 3 * PLANT_WORK_ROWS
+DISTURBANCE_WORK = 6 + RESIDUAL_WORK + 3 * PLANT_WORK_ROWS
+
+#: The floats of the controller's model F_s, G_s, F_f, G_f at the front of the work of
+#: :func:`disturbance_monitor` (its model stage writes them), then its own scratch.
+MONITOR_MODEL = 24
+_MONITOR_WORK = MONITOR_MODEL + 9 + 3 * PLANT_WORK_ROWS
+
+
+@njit(**COMPILE, inline="always")
+def residuals_of_model(dx, x, moments, F_s, G_s, F_f, G_f, out, Gu):
+    """D = ẋ - F(x) - G(x) u of (1)-(2) from the true ẋ ``dx`` and the model's values
+    F_s, G_s (of Ω) and F_f, G_f (of ω): D_s (rad/s) in ``out[0:3]``, D_f (rad/s²) in
+    ``out[3:6]``; ``Gu`` 3 floats of scratch."""
+    matvec(G_s, x[3:6], Gu)
+    for i in range(3):
+        out[i] = model_residual(dx[i], F_s[i], Gu[i])                                   # D_s
+    matvec(G_f, moments, Gu)
+    for i in range(3):
+        out[3 + i] = model_residual(dx[3 + i], F_f[i], Gu[i])                           # D_f
+    return out
 
 
 @njit(**COMPILE, inline="always")
 def model_residuals(dx, x, moments, nominal_c, out, work, trig):
     """D = ẋ - F(x; nominal) - G(x; nominal) M_c of (1)-(2), given the true ẋ ``dx``:
-    D_s (rad/s) in ``out[0:3]``, D_f (rad/s²) in ``out[3:6]``.  ``work`` holds 15
-    floats; ``trig`` is :func:`attitude_trig` of x[0:3]."""
-    F, G, Gu = work[0:3], matrix_view(work[3:12], 3, 3), work[12:15]
+    D_s (rad/s) in ``out[0:3]``, D_f (rad/s²) in ``out[3:6]``.  ``work`` holds
+    :data:`RESIDUAL_WORK` floats; ``trig`` is :func:`attitude_trig` of x[0:3]."""
     Omega, omega = x[0:3], x[3:6]
-    slow_drift(Omega, nominal_c, F, trig)
-    matvec(slow_gain(Omega, G, trig), omega, Gu)
-    for i in range(3):
-        out[i] = model_residual(dx[i], F[i], Gu[i])                               # D_s
-    fast_drift(omega, nominal_c, F)
-    matvec(fast_gain(nominal_c, G), moments, Gu)
-    for i in range(3):
-        out[3 + i] = model_residual(dx[3 + i], F[i], Gu[i])                       # D_f
-    return out
+    F_s, G_s = slow_drift(Omega, nominal_c, work[0:3], trig), \
+        slow_gain(Omega, matrix_view(work[3:12], 3, 3), trig)
+    F_f, G_f = fast_drift(omega, nominal_c, work[12:15]), \
+        fast_gain(nominal_c, matrix_view(work[15:24], 3, 3))
+    return residuals_of_model(dx, x, moments, F_s, G_s, F_f, G_f, out, work[24:27])
 
 
 @njit(**COMPILE, inline="always")
@@ -397,17 +413,22 @@ def compound_disturbance(x, moments, d_s, d_f, true_c, nominal_c, out, work):
     """
     dx = work[0:6]
     trig = attitude_trig(x[0:3])                 # shared by the true plant and the model
-    plant_derivative(x, moments, d_s, d_f, true_c, dx, matrix_view(work[21:], PLANT_WORK_ROWS, 3),
+    r = 6 + RESIDUAL_WORK
+    plant_derivative(x, moments, d_s, d_f, true_c, dx, matrix_view(work[r:], PLANT_WORK_ROWS, 3),
                      trig)
-    return model_residuals(dx, x, moments, nominal_c, out, work[6:21], trig)
+    return model_residuals(dx, x, moments, nominal_c, out, work[6:r], trig)
 
 
 @njit(error_model=COMPILE["error_model"])
 def disturbance_output(t, x, u, p, work, y):
-    """The output function of :func:`disturbance_monitor` (parameters: the true then the
-    nominal :class:`AeroConstants`)."""
-    compound_disturbance(u[0:6], u[6:9], u[9:12], u[12:15], constants_from_vector(p),
-                         constants_from_vector(p[_AERO_FIELDS:]), y, work)
+    """The output function of :func:`disturbance_monitor`: D = ẋ(true) - F - G u with the
+    true ẋ of (1)-(2) from the :class:`AeroConstants` in ``p`` and the controller's model
+    F_s, G_s, F_f, G_f from the front of ``work`` (:data:`MONITOR_MODEL` floats)."""
+    m, dx = MONITOR_MODEL, work[MONITOR_MODEL:MONITOR_MODEL + 6]
+    plant_derivative(u[0:6], u[6:9], u[9:12], u[12:15], constants_from_vector(p), dx,
+                     matrix_view(work[m + 9:], PLANT_WORK_ROWS, 3))                   # (1)-(2)
+    residuals_of_model(dx, u[0:6], u[6:9], work[0:3], matrix_view(work[3:12], 3, 3),
+                       work[12:15], matrix_view(work[15:24], 3, 3), y, work[m + 6:m + 9])
 
 
 def dispatch(t, x, u, p, w, out, dims):
@@ -432,23 +453,41 @@ def disturbance_monitor(vehicle, name="disturbance"):
 
     Inputs the plant's state, moments and disturbances (the names of
     :func:`nsv_plant`); outputs ``D_s[0..2]`` (rad/s) and ``D_f[0..2]``
-    (rad/s²), by :func:`compound_disturbance`.  Parameters: the true
-    vehicle's :class:`AeroConstants` (``<field>``) then the nominal ones
-    (``nominal_<field>``).
+    (rad/s²): D = ẋ(true vehicle) - F(x) - G(x) u with the controller's model
+    F, G (:func:`controller_model` of the nominal vehicle), what the observers
+    estimate.  Parameters: the true vehicle's :class:`AeroConstants`
+    (``<field>``).  The model values come from the block's model stage, so in a
+    loop whose observers evaluate the same model of the same states the
+    compiler copies theirs (:func:`nsvctl.codegen.model_plan`).
     """
     vehicle = Vehicle() if vehicle is None else vehicle
-    true_c, nominal_c = vehicle.constants(), vehicle.nominal.constants()
-    nf = _AERO_FIELDS
+    F_s, G_s, F_f, G_f = controller_model(vehicle.nominal)
+
+    def make(F_s, G_s, F_f, G_f):
+        def stage(a, work):
+            F_s(a[0:3], work[0:3])
+            G_s(a[0:3], matrix_view(work[3:12], 3, 3))
+            F_f(a[3:6], work[12:15])
+            G_f(a[3:6], matrix_view(work[15:24], 3, 3))
+        return stage
+
+    stage = ModelStage(njit(**BLOCK_JIT)(make(F_s, G_s, F_f, G_f)),
+                       make(F_s.py_func, G_s.py_func, F_f.py_func, G_f.py_func), 6, "inputs",
+                       MONITOR_MODEL, parts=((F_s, 0, 3, 0, 3), (G_s, 3, 9, 0, 3),
+                                             (F_f, 12, 3, 3, 3), (G_f, 15, 9, 3, 3)))
 
     def python_output(t, x, u, p, work, y):
-        compound_disturbance(u[0:6], u[6:9], u[9:12], u[12:15], AeroConstants(*p[:nf]),
-                             AeroConstants(*p[nf:]), y, work)
+        m, dx = MONITOR_MODEL, work[MONITOR_MODEL:MONITOR_MODEL + 6]
+        plant_derivative(u[0:6], u[6:9], u[9:12], u[12:15], AeroConstants(*p), dx,
+                         matrix_view(work[m + 9:], PLANT_WORK_ROWS, 3))
+        residuals_of_model(dx, u[0:6], u[6:9], work[0:3], matrix_view(work[3:12], 3, 3),
+                           work[12:15], matrix_view(work[15:24], 3, 3), y, work[m + 6:m + 9])
 
-    params = {**true_c._asdict(), **{f"nominal_{k}": v for k, v in nominal_c._asdict().items()}}
     return CompiledSystem(
         None, disturbance_output, python=(None, python_output), name=name,
         inputs=list(STATE_NAMES + MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES),
-        outputs=list(DISTURBANCE_NAMES), params=params, work=DISTURBANCE_WORK)
+        outputs=list(DISTURBANCE_NAMES), params=vehicle.constants()._asdict(),
+        work=_MONITOR_WORK, model=stage)
 
 
 def controller_model(vehicle):

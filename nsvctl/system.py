@@ -74,14 +74,15 @@ class ModelStage:
         Floats it writes (the front of ``work``).
     why_not_compiled : str, optional
         Why ``compiled`` is None.
-    parts : sequence of (function, int, int), optional
-        The model functions the stage evaluates, each with the offset and the
-        number of floats it writes (e.g. F at 0, n floats; G at n, n²).  A
-        compiled loop evaluates a part once per evaluation: a later stage whose
-        part is the same function (by :func:`nsvctl.codegen.fingerprint`) of
-        the same signals copies the values instead
-        (:func:`nsvctl.codegen.model_plan`).  Empty (the default): the stage
-        always runs.
+    parts : sequence of tuples, optional
+        The model functions the stage evaluates, each as ``(function, offset,
+        count)``, the offset and the number of floats it writes (e.g. F at 0, n
+        floats; G at n, n²), reading all of ``a``, or ``(function, offset, count,
+        start, size)``, reading ``a[start:start + size]``.  A compiled loop
+        evaluates a part once per evaluation: a later stage whose part is the
+        same function (by :func:`nsvctl.codegen.fingerprint`) of the same
+        signals copies the values instead (:func:`nsvctl.codegen.model_plan`).
+        Empty (the default): the stage always runs.
     """
 
     def __init__(self, compiled, python, size, reads, writes, why_not_compiled=None,
@@ -91,11 +92,16 @@ class ModelStage:
         self.compiled, self.python, self.size, self.reads = compiled, python, int(size), reads
         self.writes = int(writes)
         self.why_not_compiled = why_not_compiled
-        self.parts = tuple((f, int(offset), int(count)) for f, offset, count in parts)
-        for f, offset, count in self.parts:
+        self.parts = tuple((part[0],) + tuple(int(v) for v in part[1:3])
+                           + (tuple(int(v) for v in part[3:5]) or (0, self.size))
+                           for part in parts)
+        for f, offset, count, start, size in self.parts:
             if offset < 0 or count < 1 or offset + count > self.writes:
                 raise ValueError(f"parts: {f!r} at {offset} writing {count} floats: must "
                                  f"lie within the {self.writes} floats the stage writes")
+            if start < 0 or size < 1 or start + size > self.size:
+                raise ValueError(f"parts: {f!r} reading {size} values from {start}: must "
+                                 f"lie within the {self.size} values the stage reads")
 
     def argument(self, x, u):
         """What the stage reads of the state ``x`` and the inputs ``u``."""

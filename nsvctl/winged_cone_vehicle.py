@@ -34,8 +34,8 @@ from .atmosphere import (ALTITUDE_RANGE, atmosphere_at, standard_atmosphere, TAB
 from .compiled import COMPILE, matrix_view
 from .kernels import matvec
 from .plant import (Vehicle, attitude_trig, wind_axis_drift, rigid_body_drift,
-                    slow_gain, gravity_at, model_residuals, STATE_NAMES, MOMENT_NAMES,
-                    SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES, DISTURBANCE_NAMES,
+                    slow_gain, gravity_at, model_residuals, RESIDUAL_WORK, STATE_NAMES,
+                    MOMENT_NAMES, SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES, DISTURBANCE_NAMES,
                     constants_from_vector)
 from .system import CompiledSystem
 from .validate import InvalidValue, check_finite, check_positive, check_type
@@ -520,7 +520,7 @@ def winged_cone_plant(vehicle=None, *, moment_inputs=MOMENT_NAMES, name="nsv_pla
 
 
 #: Floats of scratch the disturbance monitor needs.
-_MONITOR_WORK = 9 + WC_WORK + 15
+_MONITOR_WORK = 9 + WC_WORK + RESIDUAL_WORK
 #: Names of the winged cone's direct moment inputs when the surfaces fly it (nothing drives them).
 DIRECT_MOMENT_NAMES = tuple(f"{m}_direct" for m in MOMENT_NAMES)
 

@@ -702,9 +702,8 @@ def _model_calls(loop):
     """Per leaf with a model: 'runs' or the leaves whose values it copies."""
     flat = codegen.flatten(codegen.with_compiled_leaves(loop))
     plan = codegen.model_plan(flat, codegen.evaluation_order(flat))
-    owner = {int(flat.work[b]) + offset: flat.leaves[b].name
-             for b, leaf in enumerate(flat.leaves) if leaf.model
-             for _, offset, _ in leaf.model.parts}
+    owner = {int(flat.work[b]) + part[1]: flat.leaves[b].name
+             for b, leaf in enumerate(flat.leaves) if leaf.model for part in leaf.model.parts}
     return {leaf.name: sorted({owner[s] for s, _, _ in plan[b]}) if b in plan else "runs"
             for b, leaf in enumerate(flat.leaves) if leaf.model}
 
@@ -733,7 +732,8 @@ def test_each_model_value_is_computed_once_per_evaluation():
     that read it copy it: on the §3 loop the observer's (the first to run) serves the
     auxiliary system, the law and the plant (its state is the signal the controller
     reads), but not a plant whose F differs; on the §5 cascade the slow and fast loops'
-    auxiliary systems and laws copy their observers'."""
+    auxiliary systems and laws copy their observers', and the true-disturbance monitor
+    both observers' (its model of the six states is theirs)."""
     gains, limits = LoopGains(), SaturationLimits(1.5, -1.0)
     same = tsm_loop(3, _F3, _G3, gains, limits)
     shared = {"tsm_observer": "runs", "auxiliary_system": ["tsm_observer"],
@@ -746,6 +746,7 @@ def test_each_model_value_is_computed_once_per_evaluation():
         assert cascade[f"tsm_observer_{loop}"] == "runs"
         assert cascade[f"auxiliary_system_{loop}"] == cascade[f"tsm_law_{loop}"] == \
             [f"tsm_observer_{loop}"]
+    assert cascade["disturbance"] == ["tsm_observer_f", "tsm_observer_s"]
     t = nsvctl.time_grid(0.5, 1e-3)
     U = np.vstack([np.tile(0.3 * np.sin(t), (3, 1)), np.tile(0.3 * np.cos(t), (3, 1)),
                    np.tile(0.2 + 0.1 * np.sin(2 * t), (3, 1))])
