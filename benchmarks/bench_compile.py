@@ -28,8 +28,7 @@ medians over interleaved pairs (the machines are shared and noisy):
 The winged cone flown by its surfaces against flown by its moments per step is
 ``benchmarks/bench_winged_cone.py``; cases per second of the paper campaign, serial and on
 2 processes, ``benchmarks/bench_campaign.py``; python-control's evaluation against the
-compiled loops, ``benchmarks/bench_engine.py``; where the fused tier's §5 cascade step spends
-the time the hand loop does not, ``benchmarks/bench_cascade_parts.py``.
+compiled loops, ``benchmarks/bench_engine.py``.
 """
 
 import argparse
