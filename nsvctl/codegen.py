@@ -39,7 +39,7 @@ import control
 
 from .system import CompiledSystem, is_jitted
 from . import integrate, linear, linking
-from .compiled import (cache_entry_files, checked_entry, has_cache_entry, hash_key,
+from .compiled import (cache_entry_files, checked_entry, entry_lock, has_cache_entry, hash_key,
                        numba_cache_folder, record_entry, sources_hash, verify_entry)
 from .notices import notice
 
@@ -599,8 +599,10 @@ class CompiledLoop:
                         "function's module cannot be imported again)"))
         start = time.process_time()
         if self.tier == "fused":
-            integrate.warm_up(self, kind)
-            record_cache(stem)               # what the warm-up compiled is on disk now
+            with entry_lock(_numba_cache_folder(), stem):
+                verify_cache(stem)           # whole, unless another process was writing it
+                integrate.warm_up(self, kind)
+                record_cache(stem)           # what the warm-up compiled is on disk now
         else:                                # nsvctl's runner: numba's files checksummed
             checked_entry(runner.py_func, lambda: integrate.warm_up(self, kind))
         spent = time.process_time() - start
@@ -668,12 +670,13 @@ def load_module(name, source, functions=None, key=None):
         with os.fdopen(fd, "w") as fh:
             fh.write(source)
         os.replace(tmp, path)                 # atomic: concurrent processes write the same text
-    verify_cache(path.stem)
-    spec = importlib.util.spec_from_file_location(path.stem, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[path.stem] = module
-    spec.loader.exec_module(module)
-    record_cache(path.stem)
+    with entry_lock(_numba_cache_folder(), path.stem):     # not while another writes it
+        verify_cache(path.stem)
+        spec = importlib.util.spec_from_file_location(path.stem, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[path.stem] = module
+        spec.loader.exec_module(module)
+        record_cache(path.stem)
     return module
 
 

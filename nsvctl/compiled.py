@@ -14,12 +14,14 @@ modules of :mod:`nsvctl.codegen` carry the same hash in their keys.
 """
 
 import atexit
+from contextlib import contextmanager
 import hashlib
 import json
 import os
 from pathlib import Path
 import tempfile
 
+from filelock import FileLock
 import numpy as np
 from numba.core import cgutils, config, types as nbtypes
 from numba.extending import intrinsic, overload
@@ -29,7 +31,8 @@ from .integrity import content_hash
 from .notices import notice
 
 __all__ = ["COMPILE", "BLOCK_JIT", "sources_hash", "drop_stale_caches", "numba_cache_folder",
-           "cache_entry_files", "record_entry", "verify_entry", "checked_entry", "has_cache_entry",
+           "cache_entry_files", "entry_lock", "record_entry", "verify_entry", "checked_entry",
+           "has_cache_entry",
            "hash_key", "matrix_view",
            "vector_view"]
 
@@ -120,6 +123,30 @@ def _digest(path):
 _RECORDED = {}          # (folder, stem) -> manifest of every entry recorded in this process
 
 
+_LOCKS = {}
+
+
+@contextmanager
+def entry_lock(folder, stem):
+    """An OS lock on numba's cache entry ``stem`` in ``folder`` (the file ``<stem>.lock``
+    there), held while a process checks, compiles and records the entry: a second process
+    that needs it waits, then finds it whole and loads it, instead of finding files whose
+    checksums are not recorded yet and discarding them.  Re-entrant in a process; no
+    lock where the folder cannot be written (numba cannot cache there either)."""
+    path = str(Path(folder) / f"{stem}.lock")
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        lock = _LOCKS.setdefault(path, FileLock(path))
+        lock.acquire()
+    except OSError:
+        yield
+        return
+    try:
+        yield
+    finally:
+        lock.release()
+
+
 def record_entry(folder, stem, manifest):
     """Write the checksums of numba's cache files of ``stem`` into ``manifest`` (JSON), so
     that a damaged file is found before numba loads it (:func:`verify_entry`); nothing is
@@ -149,7 +176,8 @@ def record_entry(folder, stem, manifest):
 def _record_again():
     for (folder, stem), manifest in list(_RECORDED.items()):
         try:
-            record_entry(folder, stem, manifest)
+            with entry_lock(folder, stem):
+                record_entry(folder, stem, manifest)
         except OSError:                          # a cache gone or read-only by now
             pass
 
@@ -193,9 +221,10 @@ def checked_entry(function, load):
     :func:`record_entry` of its cache files, their checksums kept beside them."""
     folder, stem = _entry(function)
     manifest = folder / f"{stem}.sha256"
-    verify_entry(folder, stem, manifest)
-    result = load()
-    record_entry(folder, stem, manifest)
+    with entry_lock(folder, stem):
+        verify_entry(folder, stem, manifest)
+        result = load()
+        record_entry(folder, stem, manifest)
     return result
 
 

@@ -5,6 +5,7 @@ pickles): a damaged entry is found, discarded with a notice and compiled again; 
 to any of nsvctl's sources gives new machine code; a folder others can write is refused.
 """
 
+import math
 import os
 import shutil
 import subprocess
@@ -196,3 +197,34 @@ def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp
                      NUMBA_CACHE_DIR=str(tmp_path / "numba"))
     assert out == "1 1 True []", (out, notes)
     assert "compile cache:" not in notes
+
+
+HOLD_ENTRY = """
+import sys, time
+from nsvctl import compiled, library
+folder, stem = compiled._entry(library.dispatch)
+with compiled.entry_lock(folder, stem):
+    half = folder / f"{stem}-0.py311.nbi"   # an entry another process is still writing
+    half.write_bytes(b"not yet")
+    print("held", flush=True)
+    time.sleep(float(sys.argv[1]))
+    half.unlink()
+"""
+
+
+def test_a_process_waits_for_an_entry_another_is_writing_instead_of_discarding_it(tmp_path):
+    """Two workers of a campaign start on empty caches together: while one writes an entry
+    of nsvctl's cache (its checksums not recorded yet) the other waits on the entry's OS
+    lock, then compiles or loads it; it never takes the half-written files for damaged
+    ones and discards them."""
+    env = {**os.environ, "NSVCTL_CACHE_DIR": str(tmp_path / "nsvctl"),
+           "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_ENTRY, "20"], env=env, text=True,
+                              stdout=subprocess.PIPE)
+    assert holder.stdout.readline().strip() == "held"
+    out = subprocess.run([sys.executable, "-c", TABLE_RUN], env=env, text=True,
+                         capture_output=True)
+    holder.wait()
+    assert out.returncode == 0, out.stderr
+    assert "compile cache:" not in out.stderr, out.stderr
+    assert abs(float(out.stdout) - (1.0 - math.exp(-4.0))) < 2e-3    # the lag's response
