@@ -13,7 +13,7 @@ from .plant import (Vehicle, AeroConstants, nsv_plant, slow_drift, slow_gain, fa
 from .winged_cone_vehicle import WingedCone, SurfaceActuators, winged_cone_plant
 from .effectors import control_allocation, surface_moments, surface_actuators
 from .blocks import (affine_plant, saturation, tsm_observer, auxiliary_system, tsm_law,
-                     first_order_filter, signal_names)
+                     super_twisting_law, first_order_filter, signal_names)
 from .library import (gain, state_feedback, integrator, summing_junction, first_order_actuator,
                       second_order_actuator, noise_source, sinusoid_source)
 from .linear import linear_block, as_compiled

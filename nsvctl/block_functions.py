@@ -19,6 +19,7 @@ plant (6)            F (n) | G (n²) | G u (n)
 observer (9)-(11)    F (n) | G (n²) | injection (n) | G u (n)
 auxiliary (16)       G (n²) | h (n) | ‖g_i‖ (n) | Δu (n) | G Δu (n)
 law (19), (21)       F (n) | G (n²) | law sum (n) | solver scratch (n²)
+super-twisting law   F (n) | G (n²) | law sum (n) | solver scratch (n²)
 ===================  ==========================================================
 """
 
@@ -27,12 +28,12 @@ from numba import carray, cfunc, njit, types
 from .compiled import BLOCK_JIT, checked_entry, has_cache_entry, matrix_view
 from .kernels import (observer_injection, observer_estimate, observer_state_derivative,
                       auxiliary_damping, auxiliary_derivative, sliding_variable, tsm_law_sum,
-                      tsm_control, saturate, first_order_filter_derivative, affine_derivative,
+                      super_twisting_law_sum, super_twisting_integral_derivative, tsm_control, saturate, first_order_filter_derivative, affine_derivative,
                       matvec, row_norms)
 
 __all__ = ["plant_update", "saturation_output", "observer_output", "observer_update",
-           "auxiliary_output", "auxiliary_update", "law_output", "lag_update", "lag_output",
-           "passthrough_output", "SIGNATURE", "FunctionTable", "PAPER_BLOCKS", "block_arrays"]
+           "auxiliary_output", "auxiliary_update", "law_output", "super_twisting_output",
+           "super_twisting_update", "lag_update", "lag_output", "passthrough_output", "SIGNATURE", "FunctionTable", "PAPER_BLOCKS", "block_arrays"]
 
 
 
@@ -130,6 +131,34 @@ def law_output(t, _, u, p, work, y):
 
 
 @njit(**BLOCK_JIT)
+def super_twisting_output(t, w, u, p, work, y):
+    """(19) and the super-twisting variant of (21): s = z - y_d - ξ and
+    v = -G⁻¹(x)(F - ẏ_d + D̂ + h + B s + k₁ |s|^(1/2) sign(s) - w) with the state w;
+    inputs [x | z | D̂ | ξ | h | y_d | ẏ_d]; outputs [v | s]; parameters [B | k₁ | k₂ | φ]."""
+    n = w.size
+    z, dhat, xi = u[n:2 * n], u[2 * n:3 * n], u[3 * n:4 * n]
+    damping, yd, dyd = u[4 * n:5 * n], u[5 * n:6 * n], u[6 * n:7 * n]
+    Fx, law_sum = work[0:n], work[n + n * n:2 * n + n * n]
+    for i in range(n):
+        s = sliding_variable(z[i], yd[i], xi[i])                                    # (19)
+        law_sum[i] = super_twisting_law_sum(Fx[i], dyd[i], dhat[i], damping[i], s, w[i],
+                                            p[i], p[n + i], p[3 * n])
+        y[n + i] = s
+    tsm_control(matrix_view(work[n:], n, n), law_sum, y[0:n],
+                matrix_view(work[2 * n + n * n:], n, n))                            # (21)
+
+
+@njit(**BLOCK_JIT)
+def super_twisting_update(t, w, u, p, work, dw):
+    """The super-twisting law's integral state: ẇ = -k₂ sign(s), s (19) from the inputs."""
+    n = w.size
+    z, xi, yd = u[n:2 * n], u[3 * n:4 * n], u[5 * n:6 * n]
+    for i in range(n):
+        dw[i] = super_twisting_integral_derivative(sliding_variable(z[i], yd[i], xi[i]),
+                                                   p[2 * n + i], p[3 * n])
+
+
+@njit(**BLOCK_JIT)
 def lag_update(t, y, u, p, dy):
     """First-order lag ẏ = (u - y)/τ per channel; parameter [τ]."""
     for i in range(y.size):
@@ -223,8 +252,12 @@ def dispatch(t, x, u, p, w, out, dims):
             lag_update(t, X, U, P, O)
         elif which == 8:
             lag_output(t, X, U, P, O)
-        else:
+        elif which == 9:
             passthrough_output(t, X, U, P, O)
+        elif which == 10:
+            super_twisting_output(t, X, U, P, W, O)
+        else:
+            super_twisting_update(t, X, U, P, W, O)
     except Exception:  # noqa: BLE001 (numba matches no narrower class)
         return 1
     return 0
@@ -233,4 +266,5 @@ def dispatch(t, x, u, p, w, out, dims):
 #: The paper's block functions above, numbered as :func:`dispatch` calls them.
 PAPER_BLOCKS = FunctionTable((plant_update, saturation_output, observer_output,
                               observer_update, auxiliary_output, auxiliary_update, law_output,
-                              lag_update, lag_output, passthrough_output), dispatch, 9.0)
+                              lag_update, lag_output, passthrough_output, super_twisting_output,
+                              super_twisting_update), dispatch, 9.0)

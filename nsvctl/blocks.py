@@ -36,6 +36,7 @@ from .system import CompiledSystem, ModelStage, is_jitted
 from .validate import check_integer, check_nonnegative, check_type
 
 __all__ = ["affine_plant", "saturation", "tsm_observer", "auxiliary_system", "tsm_law",
+           "super_twisting_law",
            "first_order_filter", "signal_names", "DEFAULT_PHI", "model_function", "lag_max_step"]
 
 #: Boundary layer of sign() in every block, loop and scenario (0 = exact sign).
@@ -434,17 +435,75 @@ def tsm_law(n, F, G, law_gains, *, inputs=None, outputs=None, name="tsm_law"):
     """
     n = _check_n(n)
     _check_type("law_gains", law_gains, LawGains)
-    models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
-    input_names, _ = _signals("inputs", inputs, [
-        ("x", "x"), ("z", "z"), ("Dhat", "Dhat"), ("xi", "xi"), ("damping", "damping"),
-        ("yd", "yd"), ("dyd", "dyd")], n)
-    output_names, _ = _signals("outputs", outputs, [("v", "v"), ("s", "s")], n)
+    models, input_names, output_names = _law_signals(n, F, G, inputs, outputs)
     params = {**_gain_params(law_gains, ("B", "L"), n),
               "p": law_gains.p, "q": law_gains.q}
 
     return _generic(None, block_functions.law_output, inputs=input_names,
                     outputs=output_names, params=params, name=name, feedthrough=True,
                     work=2 * n + 2 * n * n, model=_model_stage(n, "inputs", *models))
+
+
+def _law_signals(n, F, G, inputs, outputs):
+    """The model functions and signal names every law block has (:func:`tsm_law`)."""
+    models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
+    input_names, _ = _signals("inputs", inputs, [
+        ("x", "x"), ("z", "z"), ("Dhat", "Dhat"), ("xi", "xi"), ("damping", "damping"),
+        ("yd", "yd"), ("dyd", "dyd")], n)
+    output_names, _ = _signals("outputs", outputs, [("v", "v"), ("s", "s")], n)
+    return models, input_names, output_names
+
+
+def super_twisting_law(n, F, G, law_gains, *, phi=DEFAULT_PHI, inputs=None, outputs=None,
+                       states="w", name="super_twisting_law"):
+    """The super-twisting variant of the TSM law (21): continuous in s.
+
+    v = -G⁻¹(x) (F(x) - ẏ_d + D̂ + h + B s + k₁ |s|^(1/2) sign(s) - w), ẇ = -k₂ sign(s),
+    with s = z - y_d - ξ (19): the equivalent part of (21) and Levant's super-twisting
+    algorithm in place of L s^(p2/q2), so that the closed sliding dynamics are
+    ṡ = -B s - k₁ |s|^(1/2) sign(s) + w + ρ, ẇ = -k₂ sign(s) (ρ: what D̂ leaves of the
+    disturbance; :func:`nsvctl.kernels.super_twisting_law_sum`).  The switching is in ẇ:
+    v is continuous in s (its jumps per step vanish with the step), where (21)'s terminal
+    term has an unbounded slope at s = 0.
+
+    Parameters
+    ----------
+    n : int
+        Number of channels.
+    F, G : callable
+        As in :func:`tsm_law`.
+    law_gains : LawGains
+        B, k₁, k₂: the parameters ``B``, ``k1``, ``k2`` (n each); L and p2/q2 unused.
+    phi : float
+        Boundary layer of sign(s) (0 = exact sign): the parameter ``phi``.
+    inputs, outputs : dict or list, optional
+        As in :func:`tsm_law`.
+    states : str or list of str
+        Names of the integral state w (n).
+    name : str
+        System name.
+
+    Returns
+    -------
+    CompiledSystem
+        State w; outputs ``v`` then ``s``.  Start w at 0 unless you study its transient.
+
+    Notes
+    -----
+    A perturbation ρ of the sliding dynamics with |ρ̇| <= C is rejected (s → 0 in finite
+    time, without B) for k₂ > C and k₁² >= 4 C (k₂ + C) / (k₂ - C) (Levant 1993); w then
+    tends to -ρ.
+    """
+    n = _check_n(n)
+    _check_type("law_gains", law_gains, LawGains)
+    check_nonnegative("phi", phi)
+    models, input_names, output_names = _law_signals(n, F, G, inputs, outputs)
+    params = {**_gain_params(law_gains, ("B", "k1", "k2"), n), "phi": phi}
+    return _generic(block_functions.super_twisting_update,
+                    block_functions.super_twisting_output, inputs=input_names,
+                    outputs=output_names, states=signal_names(states, n, "states"),
+                    params=params, name=name, feedthrough=True, work=2 * n + 2 * n * n,
+                    model=_model_stage(n, "inputs", *models))
 
 
 def first_order_filter(n, tau, *, rate=False, inputs="u", outputs=None,

@@ -34,7 +34,9 @@ __all__ = [
     "odd_power", "switch", "saturate", "observer_injection",
     "observer_state_derivative", "observer_estimate", "matvec", "row_norms",
     "auxiliary_damping", "auxiliary_derivative", "sliding_variable",
-    "tsm_law_sum", "linear_solve", "tsm_control", "first_order_filter_derivative",
+    "equivalent_law_sum", "tsm_law_sum", "super_twisting_law_sum",
+    "super_twisting_integral_derivative", "linear_solve", "tsm_control",
+    "first_order_filter_derivative",
     "sinusoid_value", "sinusoid_rate", "affine_derivative", "model_residual",
 ]
 
@@ -128,10 +130,43 @@ def sliding_variable(z, yd, xi):
 
 
 @njit(**COMPILE, inline="always")
+def equivalent_law_sum(F, dyd, dhat, damping, s, b):
+    """The part of the sum in the TSM law (21) that every law of nsvctl shares:
+    F(x) - ẏ_d + D̂ + (M ξ + W ξ^(p1/q1) + θ g sign(ξ)) + B s."""
+    return F - dyd + dhat + damping + b * s
+
+
+@njit(**COMPILE, inline="always")
 def tsm_law_sum(F, dyd, dhat, damping, s, b, l, p, q):
     """The sum that G⁻¹(x) multiplies in the TSM law (21):
-    F(x) - ẏ_d + D̂ + (M ξ + W ξ^(p1/q1) + θ g sign(ξ)) + B s + L s^(p2/q2)."""
-    return F - dyd + dhat + damping + b * s + l * odd_power(s, p, q)
+    :func:`equivalent_law_sum` + L s^(p2/q2)."""
+    return equivalent_law_sum(F, dyd, dhat, damping, s, b) + l * odd_power(s, p, q)
+
+
+@njit(**COMPILE, inline="always")
+def super_twisting_law_sum(F, dyd, dhat, damping, s, w, b, k1, phi):
+    """The sum that G⁻¹(x) multiplies in the super-twisting variant of the TSM law (21):
+    :func:`equivalent_law_sum` + k₁ |s|^(1/2) sign(s) - w.
+
+    v = -G⁻¹(x) (this sum) makes the sliding dynamics ṡ = -B s - k₁ |s|^(1/2) sign(s) + w
+    + ρ, with ẇ = -k₂ sign(s) (:func:`super_twisting_integral_derivative`) and ρ what the
+    observer's D̂ leaves of D: the super-twisting algorithm u = -λ |s|^(1/2) sign(s) + u₁,
+    u̇₁ = -α sign(s) of Levant ("Sliding order and sliding accuracy in sliding mode
+    control", Int. J. Control 58(6), 1993), λ = k₁, α = k₂, with the linear term B s of
+    (21) added (the super-twisting algorithm with linear terms of Moreno and Osorio, "A
+    Lyapunov approach to second-order sliding mode controllers and observers", IEEE CDC
+    2008).  The discontinuity sits in ẇ, so v
+    is continuous in s.  sign() is :func:`switch` (boundary layer ``phi``).
+    """
+    return (equivalent_law_sum(F, dyd, dhat, damping, s, b)
+            + k1 * np.sqrt(np.abs(s)) * switch(s, phi) - w)
+
+
+@njit(**COMPILE, inline="always")
+def super_twisting_integral_derivative(s, k2, phi):
+    """The integral state of the super-twisting law (Levant 1993): ẇ = -k₂ sign(s),
+    sign() being :func:`switch` (boundary layer ``phi``)."""
+    return -k2 * switch(s, phi)
 
 
 @njit(**COMPILE, inline="always")

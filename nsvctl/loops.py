@@ -9,12 +9,13 @@ import control
 
 from . import blocks
 from .blocks import signal_names, DEFAULT_PHI
-from .params import LoopGains, CascadeOptions, SaturationLimits, DELTA_READINGS, cascade_gains
+from .params import (LoopGains, CascadeOptions, SaturationLimits, DELTA_READINGS, LAWS,
+                     cascade_gains)
 from .effectors import plant_side
 from .plant import (Vehicle, controller_model, STATE_NAMES, MOMENT_NAMES,
                     SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)
 from .winged_cone_vehicle import WingedCone, SURFACE_COMMAND_NAMES
-from .validate import check_nonnegative
+from .validate import check_choice, check_nonnegative
 
 __all__ = ["tsm_controller_blocks", "tsm_loop", "nsv_cascade", "cascade_blocks", "initial_state",
            "CASCADE_INPUTS", "CASCADE_OUTPUTS", "vehicle_outputs", "plant_block",
@@ -28,9 +29,10 @@ COMMAND_RATE_NAMES = ["dalpha_d", "dbeta_d", "dmu_d"]
 
 
 def tsm_controller_blocks(n, F, G, gains, limits, *, phi=DEFAULT_PHI, tau_d=0.0,
-                          delta="saturation", delta_parameter=False, x="x", u="u", v="v",
-                          yd="yd", dyd="dyd", tag=""):
-    """The controller of one TSM loop: TSMDO (9)-(11), D̂ filter, auxiliary system (16), law (21).
+                          delta="saturation", delta_parameter=False, law="tsm", x="x", u="u",
+                          v="v", yd="yd", dyd="dyd", tag=""):
+    """The controller of one TSM loop: TSMDO (9)-(11), D̂ filter, auxiliary system (16), law (21)
+    (or its super-twisting variant).
 
     Parameters
     ----------
@@ -49,6 +51,10 @@ def tsm_controller_blocks(n, F, G, gains, limits, *, phi=DEFAULT_PHI, tau_d=0.0,
     delta_parameter : bool
         The reading as a parameter of the auxiliary system (one compiled loop
         for both; it then reads ``u`` too), see :func:`nsvctl.blocks.auxiliary_system`.
+    law : {"tsm", "super_twisting"}
+        The law block: :func:`nsvctl.blocks.tsm_law` (21), named ``tsm_law{tag}``, or
+        :func:`nsvctl.blocks.super_twisting_law`, named ``super_twisting_law{tag}``
+        (state ``w{tag}``).
     x, u, v, yd, dyd : str or list of str
         Signals the controller reads (state x, applied input u, reference and
         its rate) and the command v it writes.
@@ -64,6 +70,15 @@ def tsm_controller_blocks(n, F, G, gains, limits, *, phi=DEFAULT_PHI, tau_d=0.0,
     if not isinstance(gains, LoopGains):
         raise ValueError(f"gains={gains!r}: must be a LoopGains")
     check_nonnegative("tau_d", tau_d)
+    check_choice("law", law, LAWS)
+    law_signals = dict(inputs={"x": x, "z": f"z{tag}", "Dhat": f"Dhat{tag}", "xi": f"xi{tag}",
+                               "damping": f"damping{tag}", "yd": yd, "dyd": dyd},
+                       outputs={"v": v, "s": f"s{tag}"})
+    if law == "tsm":
+        law_block = blocks.tsm_law(n, F, G, gains.law, name=f"tsm_law{tag}", **law_signals)
+    else:
+        law_block = blocks.super_twisting_law(n, F, G, gains.law, phi=phi, states=f"w{tag}",
+                                              name=f"super_twisting_law{tag}", **law_signals)
     return [
         blocks.tsm_observer(n, F, G, gains.observer, phi=phi, inputs={"x": x, "u": u},
                             outputs={"Dhat": f"Dhat_raw{tag}", "z": f"z{tag}"},
@@ -76,10 +91,7 @@ def tsm_controller_blocks(n, F, G, gains, limits, *, phi=DEFAULT_PHI, tau_d=0.0,
                                                            or delta_parameter else {})},
                                 outputs={"xi": f"xi{tag}", "damping": f"damping{tag}"},
                                 name=f"auxiliary_system{tag}"),
-        blocks.tsm_law(n, F, G, gains.law,
-                       inputs={"x": x, "z": f"z{tag}", "Dhat": f"Dhat{tag}", "xi": f"xi{tag}",
-                               "damping": f"damping{tag}", "yd": yd, "dyd": dyd},
-                       outputs={"v": v, "s": f"s{tag}"}, name=f"tsm_law{tag}"),
+        law_block,
     ]
 
 
@@ -91,7 +103,7 @@ def _loop_signals(n, tag, x_name):
 
 
 def tsm_loop(n, F, G, gains, limits, *, plant_F=None, plant_G=None, phi=DEFAULT_PHI, tau_d=0.0,
-             delta="saturation", name="tsm_loop"):
+             delta="saturation", law="tsm", name="tsm_loop"):
     """The closed loop of §3 for ẋ = F(x) + G(x) u + D with input saturation (7).
 
     Plant (6) → TSMDO (9)-(11) → [D̂ filter] → TSM law (21) with the auxiliary
@@ -120,6 +132,8 @@ def tsm_loop(n, F, G, gains, limits, *, plant_F=None, plant_G=None, phi=DEFAULT_
     delta : {"saturation", "measured"}
         Δu reading of the auxiliary system; in this loop the applied u is
         sat(v), so both readings give the same Δu.
+    law : {"tsm", "super_twisting"}
+        The law (21) or its super-twisting variant (:func:`tsm_controller_blocks`).
     name : str
         System name.
 
@@ -147,7 +161,8 @@ def tsm_loop(n, F, G, gains, limits, *, plant_F=None, plant_G=None, phi=DEFAULT_
     plant = blocks.affine_plant(n, F if plant_F is None else plant_F,
                                 G if plant_G is None else plant_G, name="plant")
     syslist = [plant, blocks.saturation(n, limits, inputs="v", outputs="u")]
-    syslist += tsm_controller_blocks(n, F, G, gains, limits, phi=phi, tau_d=tau_d, delta=delta)
+    syslist += tsm_controller_blocks(n, F, G, gains, limits, phi=phi, tau_d=tau_d, delta=delta,
+                                     law=law)
     inputs = signal_names("yd", n) + signal_names("dyd", n) + signal_names("d", n)
     outputs = _loop_signals(n, "", "x") + signal_names("u", n) + signal_names("v", n)
     return control.interconnect(syslist, inplist=inputs, outlist=outputs, inputs=inputs,
@@ -168,7 +183,7 @@ def cascade_blocks(gains="tuned", options=None, vehicle=None):
     if not isinstance(vehicle, (Vehicle, WingedCone)):
         raise ValueError(f"vehicle={vehicle!r}: must be a Vehicle or a WingedCone")
     F_s, G_s, F_f, G_f = controller_model(vehicle.design_model())
-    common = dict(phi=options.phi, tau_d=options.tau_d)
+    common = dict(phi=options.phi, tau_d=options.tau_d, law=options.law)
     rate_limits, moment_limits = options.rate_limits, options.moment_limits
     syslist, fast_delta = plant_side(vehicle, options, command="v_M")
     syslist += tsm_controller_blocks(
@@ -229,7 +244,8 @@ def nsv_cascade(gains="tuned", options=None, vehicle=None, name="nsv_cascade"):
         ``domega_d[i]``, ``v_M[i]``, and per loop (tag ``_s``, ``_f``)
         ``z, Dhat, Dhat_raw, xi, s``; then :func:`vehicle_outputs`.  Blocks (:func:`cascade_blocks`)
         ``nsv_plant``, ``tsm_observer_s``, ``dhat_filter_s``,
-        ``auxiliary_system_s``, ``tsm_law_s``, ``rate_saturation``,
+        ``auxiliary_system_s``, ``tsm_law_s`` (``super_twisting_law_s`` with
+        ``options.law="super_twisting"``), ``rate_saturation``,
         ``command_filter``, the same with ``_f``, and ``moment_saturation``.
     """
     syslist = cascade_blocks(gains, options, vehicle)

@@ -14,11 +14,15 @@ from .validate import (check_finite, check_positive, check_nonnegative, check_ch
 
 __all__ = [
     "ObserverGains", "AuxiliaryGains", "LawGains", "LoopGains", "CascadeGains",
-    "SaturationLimits", "CascadeOptions", "GAIN_SETS", "GAIN_PARTS", "cascade_gains",
-    "DELTA_READINGS", "ACTUATIONS", "VEHICLE_OPTIONS",
+    "SaturationLimits", "CascadeOptions", "GAIN_SETS", "GAIN_PARTS", "OPTIONAL_GAINS",
+    "cascade_gains",
+    "DELTA_READINGS", "LAWS", "ACTUATIONS", "VEHICLE_OPTIONS",
 ]
 
 DELTA_READINGS = ("saturation", "measured")
+#: The sliding-mode laws a loop can use (:class:`CascadeOptions`): the paper's TSM law (21)
+#: and its super-twisting variant (:func:`nsvctl.blocks.super_twisting_law`).
+LAWS = ("tsm", "super_twisting")
 #: How commanded moments reach the vehicle (:class:`CascadeOptions`).
 ACTUATIONS = ("moments", "surfaces")
 
@@ -109,25 +113,40 @@ class AuxiliaryGains(_Gains):
 
 @dataclass(frozen=True)
 class LawGains(_Gains):
-    """TSM-law gains of (21): B, L, diagonal (scalar or per channel), exponent p2/q2.
+    """Law gains: B, L and the exponent p2/q2 of the TSM law (21); k₁, k₂ of its
+    super-twisting variant (``CascadeOptions(law="super_twisting")``); diagonal (scalar or
+    per channel).
 
     Parameters
     ----------
     B : float or sequence of float
         Gain B of the linear term B s of (21), s = z - y_d - ξ (> 0): one
-        value for every channel or one per channel.
+        value for every channel or one per channel.  Both laws.
     L : float or sequence of float
-        Gain L of the terminal term L s^(p2/q2) (> 0).
+        Gain L of the terminal term L s^(p2/q2) (> 0).  TSM law.
     p, q : int
-        Odd positive integers with p < q: the exponent p2/q2.
+        Odd positive integers with p < q: the exponent p2/q2.  TSM law.
+    k1 : float or sequence of float
+        Gain k₁ of the super-twisting term k₁ |s|^(1/2) sign(s) (> 0).
+    k2 : float or sequence of float
+        Gain k₂ of the integral state ẇ = -k₂ sign(s) (> 0).
+
+    Notes
+    -----
+    The defaults k₁ = 1.5, k₂ = 1.1 are Levant's choice λ = 1.5 √C, α = 1.1 C for a
+    perturbation of the sliding dynamics whose rate is bounded by C = 1 ("Higher-order
+    sliding modes, differentiation and output-feedback control", Int. J. Control 76(9-10),
+    2003).
     """
     B: tuple = 2.0
     L: tuple = 0.5
     p: int = 5
     q: int = 9
+    k1: tuple = 1.5
+    k2: tuple = 1.1
 
     def __post_init__(self):
-        for name in ("B", "L"):
+        for name in ("B", "L", "k1", "k2"):
             object.__setattr__(self, name, _as_gain(f"LawGains.{name}", getattr(self, name)))
         check_odd_exponent("LawGains", self.p, self.q)
 
@@ -220,7 +239,9 @@ class CascadeGains:
 
     @classmethod
     def from_dict(cls, data, name="custom"):
-        """The inverse of :meth:`to_dict`; every part and key must be given.
+        """The inverse of :meth:`to_dict`; every part and key must be given, but the
+        super-twisting gains (:data:`OPTIONAL_GAINS`: files written before that law
+        have none; their defaults are taken).
 
         Errors name the entry, e.g. ``slow.law.B=-1.0: must be > 0``.
         """
@@ -238,7 +259,8 @@ class CascadeGains:
                 check_type(where, values, dict, "a table of gain = value")
                 known = [f.name for f in fields(part_cls)]
                 check_keys(where, values, known)
-                missing = [k for k in known if k not in values]
+                missing = [k for k in known if k not in values
+                           and k not in OPTIONAL_GAINS.get(part, ())]
                 if missing:
                     raise ValueError(f"{where}: missing keys {missing}")
                 for key, value in values.items():
@@ -257,6 +279,8 @@ class CascadeGains:
 
 #: The three parts of a loop's gains (:class:`LoopGains` fields) and their classes.
 GAIN_PARTS = {"observer": ObserverGains, "auxiliary": AuxiliaryGains, "law": LawGains}
+#: Gains a gains file may leave out (their defaults taken), by part: the super-twisting law's.
+OPTIONAL_GAINS = {"law": ("k1", "k2")}
 
 #: The two named gain sets (all exponents 5/9; README "How the paper was read").
 #: ``paper``: the legible §5 slow-loop values (K_s 200, Λ_s 50, Γ_s 0.5, M_s 150,
@@ -364,6 +388,11 @@ class CascadeOptions:
         Weights (> 0) of the roll, pitch, yaw moment errors (each relative to
         its command limit) the allocation trades when a command is not
         feasible.
+    law : {"tsm", "super_twisting"}
+        The sliding-mode law of both loops: the paper's TSM law (21)
+        (:func:`nsvctl.blocks.tsm_law`) or its super-twisting variant, continuous
+        in s (:func:`nsvctl.blocks.super_twisting_law`; gains ``B``, ``k1``, ``k2`` of
+        :class:`LawGains`).
     """
     phi: float = 0.01
     tau_d: float = 0.02
@@ -374,6 +403,7 @@ class CascadeOptions:
     moment_lower: tuple = -1.5e6
     actuation: str = "moments"
     allocation_weights: tuple = (1.0, 1.0, 1.0)
+    law: str = "tsm"
 
     def __post_init__(self):
         check_nonnegative("CascadeOptions.phi", self.phi)
@@ -381,6 +411,7 @@ class CascadeOptions:
         check_positive("CascadeOptions.tau_c", self.tau_c)
         check_choice("CascadeOptions.delta", self.delta, DELTA_READINGS)
         check_choice("CascadeOptions.actuation", self.actuation, ACTUATIONS)
+        check_choice("CascadeOptions.law", self.law, LAWS)
         weights = _as_gain("CascadeOptions.allocation_weights", self.allocation_weights)
         if len(weights) != 3:
             raise ValueError(f"CascadeOptions.allocation_weights={self.allocation_weights!r}: "

@@ -29,7 +29,7 @@ from .signals import signals
 from .simulate import METHODS, DEFAULT_METHOD, time_grid
 from .validate import (InvalidValue, check_choice, check_finite, check_nonnegative,
                        check_positive, check_type)
-from .winged_cone_vehicle import (WingedCone, DEFAULT_MACH, DIRECT_MOMENT_NAMES,
+from .winged_cone_vehicle import (WingedCone, SurfaceActuators, DEFAULT_MACH, DIRECT_MOMENT_NAMES,
                                   winged_cone_disturbance_monitor)
 from .wingedcone import ALPHA_RANGE_DEG
 
@@ -133,7 +133,10 @@ _VEHICLE_FIELDS = {"WingedCone.mach": ("mach", 1.0), "WingedCone.altitude": ("al
                    "WingedCone.eps_F": ("eps_F", 1.0), "WingedCone.eps_M": ("eps_M", 1.0),
                    "WingedCone.eps_S": ("eps_S", 1.0),
                    "WingedCone.inertia_scale": ("inertia_scale", 1.0),
-                   "WingedCone.translational": ("translational", 1.0)}
+                   "WingedCone.translational": ("translational", 1.0),
+                   "SurfaceActuators.wn": ("servo_wn", 1.0),
+                   "SurfaceActuators.zeta": ("servo_zeta", 1.0),
+                   "SurfaceActuators.elevon_rate_degps": ("servo_rate_degps", 1.0)}
 
 
 @dataclass(frozen=True)
@@ -181,6 +184,10 @@ class Scenario:
         moment reference point (:attr:`nsvctl.WingedCone.cg_aft`; 0: none,
         :data:`~nsvctl.winged_cone_vehicle.SOURCE_CG_AFT` = 4.4668 m: the public
         simulations' statically unstable airframe).
+    servo_wn, servo_zeta, servo_rate_degps : float, optional
+        Winged cone only: natural frequency (rad/s), damping ratio and rate limit
+        (deg/s, elevons and rudder) of the surface servos (default those of
+        :class:`nsvctl.SurfaceActuators`: the public source's).
 
     Notes
     -----
@@ -207,6 +214,9 @@ class Scenario:
     design_mach: float = None
     design_altitude_km: float = None
     cg_aft: float = 0.0
+    servo_wn: float = None
+    servo_zeta: float = None
+    servo_rate_degps: float = None
 
     def __post_init__(self):
         x0 = tuple(float(v) for v in np.asarray(self.initial_state_deg, dtype=float).ravel())
@@ -229,7 +239,8 @@ class Scenario:
         check_choice("Scenario.vehicle_model", self.vehicle_model, VEHICLE_MODELS)
         if self.vehicle_model == "paper":
             for name in ("mach", "altitude_km", "translational", "eps_S", "design_mach",
-                         "design_altitude_km", "cg_aft"):
+                         "design_altitude_km", "cg_aft", "servo_wn", "servo_zeta",
+                         "servo_rate_degps"):
                 if getattr(self, name) not in (None, False, 0.0):
                     raise ValueError(f"Scenario.{name}={getattr(self, name)!r}: only for "
                                      "vehicle_model='winged-cone' (the paper's model is pinned "
@@ -286,7 +297,17 @@ class Scenario:
             inertia_scale=self.inertia_scale, translational=self.translational,
             cg_aft=self.cg_aft, design_mach=self.design_mach,
             design_altitude=None if self.design_altitude_km is None
-            else 1e3 * self.design_altitude_km)
+            else 1e3 * self.design_altitude_km, actuators=self.actuators)
+
+    @property
+    def actuators(self):
+        """The winged cone's :class:`~nsvctl.SurfaceActuators`: the defaults with the
+        ``servo_*`` fields given."""
+        changes = {name: value for name, value in (
+            ("wn", self.servo_wn), ("zeta", self.servo_zeta),
+            ("elevon_rate_degps", self.servo_rate_degps),
+            ("rudder_rate_degps", self.servo_rate_degps)) if value is not None}
+        return SurfaceActuators(**changes)
 
     @property
     def timepts(self):
