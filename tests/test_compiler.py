@@ -180,13 +180,13 @@ def toy_inputs(t):
     return np.vstack([yd, dyd, d])
 
 
-def toy_both(T, dt, method, sigma0=0.0, **options):
+def toy_both(T, dt, method, sigma0=0.0, engines=("compiled", "blocks"), **options):
     loop = tsm_loop(2, toy_F, toy_G, TOY["gains"], TOY["limits"], plant_F=toy_true_F, **options)
     x0 = initial_state(loop, {"x[0]": 0.4, "x[1]": -0.3, "z[0]": 0.4 + sigma0,
                               "z[1]": -0.3 + sigma0})
     t = np.arange(int(round(T / dt)) + 1) * dt
     return tuple(simulate(loop, t, toy_inputs(t), x0, method=method, engine=e)
-                 for e in ("compiled", "blocks"))
+                 for e in engines)
 
 
 def test_generic_loop_agrees_before_first_switch_exact_sign():
@@ -205,6 +205,31 @@ def test_generic_loop_agrees_before_first_switch_exact_sign():
 ])
 def test_generic_loop_agrees_with_boundary_layer(method, options):
     assert_agree(*toy_both(1.0, 1e-3, method, **options))
+
+
+@pytest.mark.parametrize("method", ["euler", "rk4"])
+def test_super_twisting_loop_agrees_on_every_tier(method):
+    """The super-twisting law (a block with a state, w) on python-control's evaluation and
+    on both compiled tiers; its switching is smooth (boundary layer), its w moves."""
+    linked, fused, blocks = toy_both(1.0, 1e-3, method, engines=("linked", "fused", "blocks"),
+                                     phi=0.05, tau_d=0.02, law="super_twisting")
+    assert [s for s in blocks.state_labels if "w[" in s] == [
+        "super_twisting_law_w[0]", "super_twisting_law_w[1]"]
+    assert np.max(np.abs(blocks.states[[list(blocks.state_labels).index(
+        "super_twisting_law_w[0]")]])) > 1e-3
+    for which in ("outputs", "states"):
+        np.testing.assert_array_equal(getattr(linked, which), getattr(fused, which))
+    assert_agree(linked, blocks)
+
+
+def test_super_twisting_cascade_agrees_on_every_tier():
+    scenario, options = Scenario(T=0.2), CascadeOptions(law="super_twisting")
+    linked, fused, blocks = (simulate_cascade(scenario, "tuned", options, engine=e)
+                             for e in ("linked", "fused", "blocks"))
+    assert "super_twisting_law_f_w_f[0]" in blocks.state_labels
+    for which in ("outputs", "states"):
+        np.testing.assert_array_equal(getattr(linked, which), getattr(fused, which))
+    assert_agree(linked, blocks)
 
 
 def test_python_model_functions_run_on_the_python_control_path():

@@ -108,6 +108,23 @@ def test_tsm_law_eq_21_gives_the_closed_sliding_dynamics_eq_23():
                                                         np.array([0.1, -0.1])), [0.4, 1.6])
 
 
+@pytest.mark.parametrize("phi", [0.0, 0.05])
+def test_super_twisting_law_gives_the_super_twisting_sliding_dynamics(phi):
+    # With u = v (no saturation, ξ = 0) and D̂ = D: ṡ = -B s - k₁ |s|^(1/2) sign(s) + w, and
+    # ẇ = -k₂ sign(s) (Levant's algorithm with the linear term of (21)); sign() is sat(s/φ).
+    G = np.array([[2.0, 0.5], [-0.3, 1.0]])
+    Fx, D, dyd = np.array([0.4, -1.2]), np.array([0.2, 0.1]), np.array([0.05, -0.3])
+    s, w = np.array([0.3, -0.02]), np.array([-0.4, 0.25])
+    b, k1, k2 = np.array([2.0, 3.0]), np.array([1.5, 0.7]), np.array([1.1, 2.0])
+    sign = np.sign(s) if phi == 0 else np.clip(s / phi, -1, 1)
+    v = kernels.tsm_control(G, kernels.super_twisting_law_sum(Fx, dyd, D, np.zeros(2), s, w, b,
+                                                              k1, phi))
+    s_dot = Fx + G @ v + D - dyd
+    np.testing.assert_allclose(s_dot, -b * s - k1 * np.sqrt(np.abs(s)) * sign + w, rtol=1e-12)
+    np.testing.assert_allclose(kernels.super_twisting_integral_derivative(s, k2, phi), -k2 * sign,
+                               rtol=1e-15)
+
+
 def test_first_order_filter_and_sinusoids():
     np.testing.assert_allclose(kernels.first_order_filter_derivative(
         np.array([1.0]), np.array([0.2]), 0.02), [40.0])
@@ -150,6 +167,12 @@ def test_channelwise_kernels_give_the_same_bits_on_floats_and_arrays():
         "tsm_law_sum": (kernels.tsm_law_sum,
                         lambda i: (a[i], b[i], c[i], d[i], e[i], k[i], lam[i], 7, 9),
                         (a, b, c, d, e, k, lam, 7, 9)),
+        "super_twisting_law_sum": (kernels.super_twisting_law_sum,
+                                   lambda i: (a[i], b[i], c[i], d[i], e[i], tau[i], k[i],
+                                              lam[i], 0.01),
+                                   (a, b, c, d, e, tau, k, lam, 0.01)),
+        "super_twisting_integral_derivative": (kernels.super_twisting_integral_derivative,
+                                               lambda i: (e[i], k[i], 0.0), (e, k, 0.0)),
         "saturate": (kernels.saturate, lambda i: (a[i], 0.5, -0.2), (a, np.full(4, 0.5),
                                                                     np.full(4, -0.2))),
     }
