@@ -133,17 +133,18 @@ class LawGains(_Gains):
 
     Notes
     -----
-    The defaults k₁ = 1.5, k₂ = 1.1 are Levant's choice λ = 1.5 √C, α = 1.1 C for a
-    perturbation of the sliding dynamics whose rate is bounded by C = 1 ("Higher-order
-    sliding modes, differentiation and output-feedback control", Int. J. Control 76(9-10),
-    2003).
+    The defaults k₁ = 0.15, k₂ = 0.011 are Levant's choice λ = 1.5 √C, α = 1.1 C
+    ("Higher-order sliding modes, differentiation and output-feedback control", Int. J.
+    Control 76(9-10), 2003) for a perturbation of the sliding dynamics whose rate is bounded
+    by C = 0.01 (units of s̈); with C = 1 (k₁ = 1.5, k₂ = 1.1) the winged cone's attitude loop
+    flown with the `tuned` gains loses the vehicle in roll (``docs/winged_cone.md``).
     """
     B: tuple = 2.0
     L: tuple = 0.5
     p: int = 5
     q: int = 9
-    k1: tuple = 1.5
-    k2: tuple = 1.1
+    k1: tuple = 0.15
+    k2: tuple = 0.011
 
     def __post_init__(self):
         for name in ("B", "L", "k1", "k2"):
