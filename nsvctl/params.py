@@ -136,8 +136,9 @@ class LawGains(_Gains):
     The defaults k₁ = 0.15, k₂ = 0.011 are Levant's choice λ = 1.5 √C, α = 1.1 C
     ("Higher-order sliding modes, differentiation and output-feedback control", Int. J.
     Control 76(9-10), 2003) for a perturbation of the sliding dynamics whose rate is bounded
-    by C = 0.01 (units of s̈); with C = 1 (k₁ = 1.5, k₂ = 1.1) the winged cone's attitude loop
-    flown with the `tuned` gains loses the vehicle in roll (``docs/winged_cone.md``).
+    by C = 0.01 (units of s̈): with C = 1 (k₁ = 1.5, k₂ = 1.1) in the attitude loop and the
+    `tuned` gains otherwise, the winged cone flown by its surfaces loses its bank angle on the
+    §5 case (μ error over 170° RMS).
     """
     B: tuple = 2.0
     L: tuple = 0.5
