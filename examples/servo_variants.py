@@ -10,10 +10,12 @@ surface rate after 5 s, and the chattering index of the produced moments
 
     python examples/servo_variants.py --tsm tune-wc-tsm/best_gains.json \\
         --st tune-wc-st/best_gains.json --tsm tune-wc-tsm-servo60/best_gains.json \\
-        --st tune-wc-st-servo60/best_gains.json
+        --st tune-wc-st-servo60/best_gains.json \
+        --lqr-aw tune-wc-lqr-aw-servo60/best_gains.json
 
 (the gains files of ``nsvctl tune examples/tune_wc_{tsm,st}.toml`` and
-``examples/tune_wc_{tsm,st}_servo60.toml``); without files it flies the `tuned` gains only.
+``examples/tune_wc_{tsm,st,lqr_aw}_servo60.toml``); without files it flies the `tuned` gains
+and the hand-set LQR-AW only.
 """
 
 import argparse
@@ -38,11 +40,14 @@ def main(argv=None):
                         help="a gains file of the TSM law (repeatable)")
     parser.add_argument("--st", action="append", default=[],
                         help="a gains file of the super-twisting law (repeatable)")
+    parser.add_argument("--lqr-aw", action="append", default=[],
+                        help="a gains file of LQR-AW weights (repeatable)")
     parser.add_argument("--T", type=float, default=30.0, help="horizon (s)")
     args = parser.parse_args(argv)
     scenarios = {name: winged_cone_scenario(T=args.T, **servos)
                  for name, servos in SERVOS.items()}
-    runs = [("tsm", ["tsm"] + [load_gains(f) for f in args.tsm] + ["lqr_aw"]),
+    runs = [("tsm", ["tsm"] + [load_gains(f) for f in args.tsm] + ["lqr_aw"]
+             + [load_gains(f) for f in args.lqr_aw]),
             ("super_twisting", ["tsm"] + [load_gains(f) for f in args.st])]
     print("| servos | law | gains | RMS error α / β / μ (°) | at rate limit "
           "| surface rate RMS (°/s) | chattering l / m / n (MN·m/s) |")
@@ -54,9 +59,9 @@ def main(argv=None):
             rows.append((list(SERVOS).index(row["scenario"]), law, row))
     for _, law, row in sorted(rows, key=lambda r: r[0]):
         name = row["controller"]
-        label = ("LQR-AW (hand-set)" if name == "lqr_aw" else
-                 f"{'TSM (21)' if law == 'tsm' else 'super-twisting'}")
-        gains = {"lqr_aw": "", "tsm": "`tuned`"}.get(name, name.removeprefix("tsm_"))
+        lqr = not name.startswith("tsm")
+        label = "LQR-AW" if lqr else "TSM (21)" if law == "tsm" else "super-twisting"
+        gains = {"lqr_aw": "hand-set", "tsm": "`tuned`"}.get(name, name.removeprefix("tsm_"))
         if not row["finite"]:
             print(f"| {row['scenario']} | {label} | {gains} | diverged at "
                   f"{row['t_diverged']:.1f} s | | | |")
