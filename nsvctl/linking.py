@@ -31,9 +31,11 @@ import numpy as np
 from llvmlite import ir
 from numba import njit
 from numba.core import types as nbtypes
+from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
 from . import block_functions, effectors, library, plant
+from .blockcheck import BlockError
 from .compiled import COMPILE, hash_key
 
 log = logging.getLogger("nsvctl")
@@ -251,6 +253,21 @@ def compile_tables(keys):
     return time.process_time() - start
 
 
+def _compiled(leaf, load, name, source, functions, key):
+    """``load(name, source, functions, key)``: the module of a user's block or model stage,
+    its C functions compiled as it loads; numba's refusal to type them (a misspelt
+    parameter name, a call numba does not support) becomes a :class:`BlockError` naming
+    the block."""
+    try:
+        return load(name, source, functions, key)
+    except TypingError as exc:
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+        reason = next((line for line in lines if "not found" in line or "Unknown" in line
+                       or "has no attribute" in line), lines[-1] if lines else "")
+        raise BlockError(f"block {leaf.name!r}: its functions do not compile with numba: "
+                         f"{reason}") from None
+
+
 def block_addresses(leaf, load, fingerprint):
     """The addresses of ``leaf``'s functions, compiling them or loading them from the
     disk cache.
@@ -279,13 +296,13 @@ def block_addresses(leaf, load, fingerprint):
             if table(key) is not None:
                 _ADDRESSES[key] = (table(key).address(),) * 2
             elif kind == "block":
-                module = load(f"block_{key}", _block_source(key, leaf, cacheable), functions,
-                              key)
+                module = _compiled(leaf, load, f"block_{key}",
+                                   _block_source(key, leaf, cacheable), functions, key)
                 _ADDRESSES[key] = tuple(getattr(module, role).address if f is not None else 0
                                         for role, f in zip(("update", "output"), functions))
             else:
-                module = load(f"model_{key}", _model_source(key, leaf, cacheable), functions,
-                              key)
+                module = _compiled(leaf, load, f"model_{key}",
+                                   _model_source(key, leaf, cacheable), functions, key)
                 _ADDRESSES[key] = (module.model.address,)
             spent += time.process_time() - start
         if kind == "block":

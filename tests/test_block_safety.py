@@ -162,10 +162,14 @@ def test_parameters_read_by_name_are_the_vector_s_entries_on_every_path():
         np.testing.assert_array_equal(outputs, first, err_msg=str(key))
 
 
-@pytest.mark.parametrize("engine", ["linked", "fused"])
-def test_a_parameter_name_the_block_does_not_have_is_named_before_it_compiles(engine):
+@pytest.mark.parametrize("engine, message", [
+    ("linked", r"block 'misspelt': its functions do not compile with numba: .*'tua'"),
+    ("fused", r"block 'misspelt': its outfcn raised ValueError: .*tua"),
+])
+def test_a_parameter_name_the_block_does_not_have_is_named_before_it_runs(engine, message):
+    """The linked tier compiles a user's block as it links it (numba names the field); the
+    fused tier checks the block in Python first (numpy names it)."""
     block = compiled_system(None, reads_a_missing_name, inputs=["u"], outputs=["y"],
                             params={"tau": 0.5}, name="misspelt", named_params=True)
-    with pytest.raises(BlockError, match=r"block 'misspelt': its outfcn raised ValueError: "
-                                         r".*tua"):
+    with pytest.raises(BlockError, match=message):
         simulate(block, T, 1.0, engine=engine)
