@@ -226,6 +226,8 @@ def compile_tables(keys):
     float
         The CPU seconds this process spent (the other process's are its own).
     """
+    if not keys:
+        return 0.0
     start = time.process_time()
     here, there = table_shares(keys)
     child = None
