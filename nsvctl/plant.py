@@ -476,15 +476,8 @@ def disturbance_monitor(vehicle, name="disturbance"):
                        MONITOR_MODEL, parts=((F_s, 0, 3, 0, 3), (G_s, 3, 9, 0, 3),
                                              (F_f, 12, 3, 3, 3), (G_f, 15, 9, 3, 3)))
 
-    def python_output(t, x, u, p, work, y):
-        m, dx = MONITOR_MODEL, work[MONITOR_MODEL:MONITOR_MODEL + 6]
-        plant_derivative(u[0:6], u[6:9], u[9:12], u[12:15], AeroConstants(*p), dx,
-                         matrix_view(work[m + 9:], PLANT_WORK_ROWS, 3))
-        residuals_of_model(dx, u[0:6], u[6:9], work[0:3], matrix_view(work[3:12], 3, 3),
-                           work[12:15], matrix_view(work[15:24], 3, 3), y, work[m + 6:m + 9])
-
     return CompiledSystem(
-        None, disturbance_output, python=(None, python_output), name=name,
+        None, disturbance_output, name=name,
         inputs=list(STATE_NAMES + MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES),
         outputs=list(DISTURBANCE_NAMES), params=vehicle.constants()._asdict(),
         work=_MONITOR_WORK, model=stage)

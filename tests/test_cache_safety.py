@@ -190,12 +190,11 @@ print(len(here), len(there), all(linking.table(key).is_compiled() for key in key
 def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp_path):
     """On two cores the first loop after an install compiles half of nsvctl's tables in a
     second process: it must succeed (no fallback), and this process must load its share
-    from numba's cache without a damaged-file notice."""
-    if len(os.sched_getaffinity(0)) < 2:
-        pytest.skip("one core: the tables compile in this process only")
+    from numba's cache without a damaged-file notice; on one core it compiles both."""
     out, notes = run(tmp_path / "nsvctl", SHARED_COMPILE,
                      NUMBA_CACHE_DIR=str(tmp_path / "numba"))
-    assert out == "1 1 True []", (out, notes)
+    split = "1 1" if len(os.sched_getaffinity(0)) >= 2 else "2 0"
+    assert out == f"{split} True []", (out, notes)
     assert "compile cache:" not in notes
 
 
