@@ -270,7 +270,7 @@ def whole_commands(results):
 
 ONCE = r"""
 import sys, time, nsvctl
-from nsvctl import block_functions, plant, codegen
+from nsvctl import codegen, linking
 which = sys.argv[1]
 start = time.process_time()
 if which == "runner":                   # a block of the user's: no table of nsvctl's
@@ -284,7 +284,7 @@ if which == "runner":                   # a block of the user's: no table of nsv
     start = time.process_time()          # the runner alone, not the block
     loop.ensure_compiled("single")
 else:
-    {"paper blocks": block_functions.PAPER_BLOCKS, "NSV blocks": plant.NSV_BLOCKS}[which].address()
+    linking.table(which).address()     # a table of nsvctl's block functions, by key
 print(time.process_time() - start)
 """
 
@@ -292,17 +292,16 @@ print(time.process_time() - start)
 def once_per_install(results):
     print("== nsvctl's own compiled parts, once per install (empty NUMBA_CACHE_DIR), CPU s; "
           "the estimate nsvctl uses ==")
-    from nsvctl import block_functions, codegen, plant
+    from nsvctl import codegen, linking
     estimates = {"runner": codegen.COMPILE_MODEL["interpreter"],
-                 "paper blocks": block_functions.PAPER_BLOCKS.seconds,
-                 "NSV blocks": plant.NSV_BLOCKS.seconds}
+                 **{table.key: table.seconds for table in linking.TABLES}}
     for which, estimate in estimates.items():
         with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as numba:
             env = {**os.environ, "NSVCTL_CACHE_DIR": cache, "NUMBA_CACHE_DIR": numba,
                    "NSVCTL_NOTICES": "0"}
             _, out = child_cpu([sys.executable, "-c", ONCE, which], env)
         results[f"once per install: {which}"] = float(out)
-        print(f"{which:14s}: {float(out):5.1f} s (estimate {estimate:4.1f} s)", flush=True)
+        print(f"{which:32s}: {float(out):5.1f} s (estimate {estimate:4.1f} s)", flush=True)
 
 
 #: The §5 cascade's rows of :func:`per_step`: the hand loop and the two tiers.

@@ -267,4 +267,4 @@ def dispatch(t, x, u, p, w, out, dims):
 PAPER_BLOCKS = FunctionTable((plant_update, saturation_output, observer_output,
                               observer_update, auxiliary_output, auxiliary_update, law_output,
                               lag_update, lag_output, passthrough_output, super_twisting_output,
-                              super_twisting_update), dispatch, 9.0)
+                              super_twisting_update), dispatch, 7.7)

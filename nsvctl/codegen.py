@@ -501,8 +501,13 @@ def cached_on_disk(stem):
 #: time (nsvctl's own block functions carry theirs: ``FunctionTable.seconds``); a second
 #: Python process, which compiles a share of those tables (:func:`linking.compile_tables`),
 #: ``PROCESS`` seconds to start and import nsvctl.
-COMPILE_MODEL = {"base": 0.65, "per_kb": 0.02, "fused_factor": 1.75, "interpreter": 4.0,
+COMPILE_MODEL = {"base": 0.45, "per_kb": 0.10, "fused_factor": 0.8, "interpreter": 3.5,
                  "process": 3.0}
+
+
+def seconds_text(estimate):
+    """An estimate as a notice states it: one decimal below 10 s, whole seconds above."""
+    return f"{estimate:.1f} s" if estimate < 10 else f"{estimate:.0f} s"
 
 
 def functions_estimate(functions):
@@ -594,7 +599,7 @@ class CompiledLoop:
                         if self.tier == "fused" else f"nsvctl's runner ({kind}) of linked "
                         f"loops, once per install, for loop {self.system.name!r}")
                 where = runner.stats.cache_path     # None: compiled without the disk cache
-                notice(f"compiling {what}: about {estimate:.0f} s " +
+                notice(f"compiling {what}: about {seconds_text(estimate)} " +
                        (f"(cached in {Path(where)})" if where else "(not cached: a block "
                         "function's module cannot be imported again)"))
         start = time.process_time()
@@ -704,7 +709,7 @@ def _link(system, flat, order, observe):
                  f"nsvctl's block functions {key} (once per install)"
                  for name, kind, key, _ in pending]
         notice(f"compiling {len(pending)} new part(s) of loop {system.name!r} "
-               f"({', '.join(names)}): about {estimate:.0f} s (cached in {cache_dir()})")
+               f"({', '.join(names)}): about {seconds_text(estimate)} (cached in {cache_dir()})")
     spent, addresses = linking.compile_tables(
         [key for _, _, key, _ in pending if linking.table(key) is not None]), []
     for leaf in flat.leaves:

@@ -476,7 +476,7 @@ def dispatch(t, x, u, p, w, out, dims):
 #: The winged cone's block functions, numbered as :func:`dispatch` calls them.
 WINGED_CONE_BLOCKS = FunctionTable((winged_cone_update, winged_cone_output,
                                     monitor_output_direct, monitor_output_surfaces,
-                                    allocation_output, effectiveness_output), dispatch, 28.0)
+                                    allocation_output, effectiveness_output), dispatch, 21.0)
 
 
 def surface_moments(vehicle, *, name="effectiveness"):

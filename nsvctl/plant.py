@@ -445,7 +445,7 @@ def dispatch(t, x, u, p, w, out, dims):
 
 
 #: The NSV's block functions, numbered as :func:`dispatch` calls them.
-NSV_BLOCKS = FunctionTable((nsv_plant_update, disturbance_output), dispatch, 10.0)
+NSV_BLOCKS = FunctionTable((nsv_plant_update, disturbance_output), dispatch, 4.8)
 
 
 def disturbance_monitor(vehicle, name="disturbance"):
