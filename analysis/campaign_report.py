@@ -5,10 +5,11 @@ import math
 import os
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from nsvctl.plotting import COLORS, OKABE_ITO, figure_axes, label_panels, save_figure
 
-from .campaign import wilson_interval
+from .campaign import PARAMETERS, wilson_interval
 
 __all__ = ["summarize", "format_summary", "histogram_figure", "scatter_figure",
            "campaign_figures"]
@@ -99,6 +100,7 @@ def histogram_figure(rows, name, *, ax=None):
                             dict(left=0.05, bottom=0.2, top=0.82, wspace=0.3))
     for a, (metric, label) in zip(axes[0], KEY_METRICS):
         a.hist([r[metric] for r in ok if metric in r], bins=30, color=COLORS[0])
+        a.xaxis.set_major_locator(MaxNLocator(5))      # five-digit ticks must not overlap
         a.set_xlabel(label, fontsize=8)
         a.set_ylabel("cases")
     label_panels(axes)
@@ -138,15 +140,24 @@ def scatter_figure(rows, name, *, ax=None):
         for j, p in enumerate(params):
             a = axes[i, j]
             a.scatter([r[p] for r in ok], [r.get(metric, np.nan) for r in ok], s=6, c=colors)
+            a.xaxis.set_major_locator(MaxNLocator(5))
             if i == len(KEY_METRICS) - 1:
-                a.set_xlabel(p[6:])
+                a.set_xlabel(_parameter_label(p[6:]), fontsize=8)
             if j == 0:
-                a.set_ylabel(metric, fontsize=8)
+                a.set_ylabel(label, fontsize=8)
     label_panels(axes)
     if ax is None:
         fig.suptitle(f"{name}: metrics against the varied parameters (green passed, "
                      "vermillion failed)", fontsize=10)
     return fig
+
+
+def _parameter_label(name):
+    """A varied parameter as a figure labels it: what it is (:data:`campaign.PARAMETERS`)
+    and its name, e.g. ``"Mach number of the flight condition (mach)"``."""
+    if name not in PARAMETERS:
+        return name
+    return f"{PARAMETERS[name][0].removeprefix('winged cone: ')} ({name})"
 
 
 def campaign_figures(rows, out, name, formats=("png",)):

@@ -411,7 +411,8 @@ def overlay_figure(comparison, scenario, *, ax=None):
         moment (MN·m, with the saturation levels dotted) for α/l, β/m, μ/n.
     """
     runs = _scenario_runs(comparison, scenario)
-    fig, axes = figure_axes(ax, (3, 3), (13, 8), dict(left=0.06, wspace=0.32), sharex=True)
+    fig, axes = figure_axes(ax, (3, 3), (13, 8), dict(left=0.06, top=0.92, wspace=0.32),
+                            sharex=True)
     commands = [f"{a}_d" for a in _ANGLES]
     _plot_overlays(fig, axes, runs, [
         (lambda r: np.degrees(signals(r, *_ANGLES)), _ANGLES),
@@ -458,7 +459,8 @@ def surface_overlay_figure(comparison, scenario, *, ax=None):
     matplotlib.figure.Figure
     """
     runs = _scenario_runs(comparison, scenario)
-    fig, axes = figure_axes(ax, (3, 2), (10, 6.5), dict(left=0.08, wspace=0.28), sharex=True)
+    fig, axes = figure_axes(ax, (3, 2), (10, 6.5), dict(left=0.08, top=0.92, wspace=0.28),
+                            sharex=True)
     _plot_overlays(fig, axes, runs, [
         (lambda r, n=names: np.degrees(signals(r, *n)), names)
         for names in (list(SURFACE_NAMES), list(SURFACE_RATE_NAMES))], linewidth=0.8)

@@ -15,7 +15,8 @@ from nsvctl.analysis.campaign import (Campaign, Distribution, load_campaign, cas
                                evaluate_case, wilson_interval, configure_case)
 from nsvctl.analysis.executors import run_campaign
 from nsvctl.analysis.journal import read_journal, journal_path
-from nsvctl.analysis.campaign_report import summarize, format_summary, campaign_figures
+from nsvctl.analysis.campaign_report import (summarize, format_summary, campaign_figures,
+                                             scatter_figure, KEY_METRICS)
 
 SMALL = dict(name="small", cases=8, seed=11, batch_size=2,
              scenario={"T": 6.0, "dt": 2e-3},
@@ -151,6 +152,15 @@ def test_summary_and_figures(serial_rows, tmp_path):
     assert "95 % CI" in text and "nsvctl replay" in text
     paths = campaign_figures(serial_rows, str(tmp_path), "small")
     assert all(os.path.getsize(p) > 5000 for p in paths) and len(paths) == 2
+
+
+def test_the_scatter_names_its_axes_by_what_they_are(serial_rows):
+    """Labels say what a parameter and a metric are (with the parameter's name), not ids."""
+    fig = scatter_figure(serial_rows, "small")
+    axes = np.asarray(fig.axes).reshape(len(KEY_METRICS), -1)
+    assert [a.get_ylabel() for a in axes[:, 0]] == [label for _, label in KEY_METRICS]
+    xlabels = [a.get_xlabel() for a in axes[-1]]
+    assert any("ε_F" in x and x.endswith("(eps_F)") for x in xlabels), xlabels
 
 
 def test_wilson_interval_reference_values():
