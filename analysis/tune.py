@@ -1196,6 +1196,11 @@ def seed_table(summaries):
 
     def num(v):
         return "–" if v is None or not math.isfinite(v) else f"{v:.4g}"
+
+    def interval(lo, hi):       # an end that does not exist (too few cases) is left out
+        ends = [v is not None and math.isfinite(v) for v in (lo, hi)]
+        return {(True, True): f"{num(lo)}–{num(hi)}", (True, False): f"≥ {num(lo)}",
+                (False, True): f"≤ {num(hi)}", (False, False): "–"}[tuple(ends)]
     level = round(100 * summaries[0]["level"])
     lines = [f"Held-out objective of the best trial per tuning seed (in parentheses its "
              f"{level} % interval over the held-out cases; * = a constraint missed there); "
@@ -1203,11 +1208,11 @@ def seed_table(summaries):
              "| controller | seeds | per seed | mean | std | interval over seeds | mean / best "
              "mean |", "|---|---|---|---|---|---|---|"]
     for s in summaries:
-        per_seed = "; ".join(f"{seed}: {num(v)} ({num(lo)}–{num(hi)}){'' if ok else '*'}"
+        per_seed = "; ".join(f"{seed}: {num(v)} ({interval(lo, hi)}){'' if ok else '*'}"
                              for seed, v, (lo, hi), ok in zip(s["seeds"], s["heldout"],
                                                               s["case_ci"], s["feasible"]))
         lines.append(f"| {s['controller']} | {len(s['seeds'])} | {per_seed} | {num(s['mean'])} "
-                     f"| {num(s['std'])} | {num(s['ci'][0])}–{num(s['ci'][1])} | "
+                     f"| {num(s['std'])} | {interval(*s['ci'])} | "
                      f"{s['mean'] / best:.2f} |")
     return "\n".join(lines)
 

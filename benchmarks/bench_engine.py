@@ -12,14 +12,17 @@ shared and noisy):
 1. compilation: a subprocess on empty caches (``NUMBA_CACHE_DIR`` and
    ``NSVCTL_CACHE_DIR`` new temporary folders) compiles the scenario cascade,
    the user-assembled loop of ``examples/custom_loop.py`` and a generic §3
-   loop with the user's njit F, G; a second subprocess on the same caches
-   builds them again;
+   loop with the user's njit F, G, on the linked tier (the first of them pays
+   for nsvctl's tables, once per install) and then the fused one; a second
+   subprocess on the same caches builds them again;
 2. per Euler step, 30 s of the §5 scenario at dt = 1e-3 s, in interleaved
-   pairs of worker processes: the baseline (the hand-wired engine of
-   ``--baseline``, checked out into a temporary worktree) and this tree, with
-   every signal recorded and with metrics only (a one-case batch);
+   triples of worker processes: the baseline (the hand-wired engine of
+   ``--baseline``, checked out into a temporary worktree) and this tree's fused
+   and linked tiers, with every signal recorded and with metrics only (a
+   one-case batch);
 3. against python-control's evaluation of the same loops (``engine="blocks"``,
-   short horizon, per step): the scenario cascade and the user-assembled loop;
+   short horizon, per step), both tiers: the scenario cascade and the
+   user-assembled loop;
 4. 30 s at dt = 1e-4 s, and batch throughput on 1 and 2 threads.
 """
 
@@ -37,16 +40,28 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 WORKER = r"""
 import json, sys, time
+from dataclasses import dataclass, fields
 from nsvctl.scenario import Scenario
 from nsvctl.study import simulate_cascade
+sc = Scenario(T=30.0)
 try:
+    from nsvctl import codegen
     from nsvctl.batch import CaseBatch, simulate_batch
-    FULL = lambda sc: simulate_cascade(sc, engine="compiled")
+    tier = sys.argv[1]                                  # this tree: the tier asked for
+
+    @dataclass(frozen=True, eq=False)
+    class OnTier(CaseBatch):                            # a one-case batch on that tier
+        @property
+        def loop(self):
+            return codegen.compile_system(self.system, tier=tier)
+
+    one = CaseBatch.from_scenarios([sc])
+    batch = OnTier(**{f.name: getattr(one, f.name) for f in fields(CaseBatch)})
+    FULL = lambda sc: simulate_cascade(sc, engine=tier)
 except ImportError:                                     # the baseline's hand-wired engine
     from nsvctl.engine import CaseBatch, simulate_batch
+    batch = CaseBatch.from_scenarios([sc])
     FULL = lambda sc: simulate_cascade(sc, engine="fast")
-sc = Scenario(T=30.0)
-batch = CaseBatch.from_scenarios([sc])
 ONLY = lambda sc: simulate_batch(batch, metrics_only=True, threads=1)
 for f in (FULL, ONLY):
     f(sc)                                               # compile or load, first touch
@@ -85,16 +100,17 @@ loops = {"scenario cascade": scenario_system(Scenario(T=0.01)),
          "generic loop (njit F, G)": nsvctl.tsm_loop(2, F, G, nsvctl.LoopGains(),
                                                      nsvctl.SaturationLimits(2.0, -2.0))}
 out = {"import": t1 - t0}
-for name, loop in loops.items():
-    start = time.perf_counter()
-    compiled = codegen.compile_system(loop)
-    compiled.ensure_compiled()
-    stats = compiled.module.integrate.stats
-    out[name] = [time.perf_counter() - start, sum(stats.cache_hits.values()),
-                 sum(stats.cache_misses.values())]
+for tier in ("linked", "fused"):       # linked first: it compiles nsvctl's tables, once
+    for name, loop in loops.items():
+        start = time.perf_counter()
+        compiled = codegen.compile_system(loop, tier=tier)
+        compiled.ensure_compiled()
+        stats = compiled.module.integrate.stats
+        out[f"{name} ({tier})"] = [time.perf_counter() - start, sum(stats.cache_hits.values()),
+                                   sum(stats.cache_misses.values())]
 start = time.perf_counter()
-codegen.compile_system(loops["scenario cascade"]).ensure_compiled("serial")
-out["scenario cascade, batch runner"] = [time.perf_counter() - start, 0, 0]
+codegen.compile_system(loops["scenario cascade"], tier="fused").ensure_compiled("serial")
+out["scenario cascade, fused batch runner"] = [time.perf_counter() - start, 0, 0]
 print(json.dumps(out))
 """
 
@@ -102,8 +118,9 @@ print(json.dumps(out))
 class Worker:
     """A process that measures the per-step CPU time of one nsvctl tree on request."""
 
-    def __init__(self, tree, env):
-        self.proc = subprocess.Popen([sys.executable, "-c", WORKER], cwd=tempfile.gettempdir(),
+    def __init__(self, tree, env, tier="fused"):
+        self.proc = subprocess.Popen([sys.executable, "-c", WORKER, tier],
+                                     cwd=tempfile.gettempdir(),
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                      env={**env, "PYTHONPATH": str(tree)})
         line = self.proc.stdout.readline()
@@ -132,9 +149,10 @@ def compilation(skip_cold):
             out = subprocess.run([sys.executable, "-c", COMPILE_PROBE, str(ROOT / "examples")],
                                  capture_output=True, text=True, check=True, env=env)
             result = json.loads(out.stdout)
-            parts = ", ".join(f"{k} {v[0]:5.1f} s ({v[1]}/{v[2]})" if isinstance(v, list)
-                              else f"{k} {v:.1f} s" for k, v in result.items())
-            print(f"{label:20s} {parts}")
+            print(label + ":")
+            for k, v in result.items():
+                print(f"  {k:36s} {v[0]:5.1f} s ({v[1]}/{v[2]})" if isinstance(v, list)
+                      else f"  {k:36s} {v:5.1f} s")
 
 
 def per_step_against_baseline(baseline, pairs):
@@ -145,17 +163,18 @@ def per_step_against_baseline(baseline, pairs):
                     baseline], check=True, capture_output=True)
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     try:
-        workers = {"baseline": Worker(tree, env), "compiled": Worker(ROOT, env)}
+        workers = {"baseline": Worker(tree, env), "fused": Worker(ROOT, env, "fused"),
+                   "linked": Worker(ROOT, env, "linked")}
         for what in ("full", "metrics"):
             samples = {k: [] for k in workers}
             for _ in range(pairs):
                 for name, worker in workers.items():
                     samples[name].append(worker.measure(what))
-            base, new = (statistics.median(samples[k]) for k in ("baseline", "compiled"))
+            med = {k: statistics.median(v) for k, v in samples.items()}
             label = "all signals recorded" if what == "full" else "metrics only (batch)"
-            print(f"{label:22s} baseline {base:6.3f} us/step, compiled {new:6.3f} us/step: "
-                  f"compiled / baseline = {new / base:5.2f} "
-                  f"(samples {[round(s, 3) for s in samples['compiled']]})")
+            print(f"{label:22s} baseline {med['baseline']:6.3f} us/step, fused "
+                  f"{med['fused']:6.3f} ({med['fused'] / med['baseline']:4.2f}x), linked "
+                  f"{med['linked']:6.3f} ({med['linked'] / med['baseline']:4.2f}x)")
         for worker in workers.values():
             worker.close()
     finally:
@@ -184,20 +203,23 @@ def against_python_control(pairs):
                          ("user-assembled loop", custom_loop.custom_loop)):
         short, long_ = Scenario(T=0.1), Scenario(T=30.0)
         runs = {}
-        for name, sc, engine in (("blocks", short, "blocks"), ("compiled", long_, "compiled")):
+        for name, sc, engine in (("blocks", short, "blocks"), ("fused", long_, "fused"),
+                                 ("linked", long_, "linked")):
             loop = build(sc)
             x0 = cascade_initial_state(loop, sc.initial_state)
             runs[name] = (lambda loop=loop, sc=sc, x0=x0, engine=engine: nsvctl.simulate(
                 loop, sc.timepts, 0.0, x0, method="euler", engine=engine),
                 sc.timepts.size - 1)
-        runs["compiled"][0]()
+        runs["fused"][0]()
+        runs["linked"][0]()
         samples = {k: [] for k in runs}
         for _ in range(pairs):
             for name, (run, steps) in runs.items():
                 samples[name].append(_cpu(run, 1) / steps * 1e6)
-        blocks, compiled = (statistics.median(samples[k]) for k in ("blocks", "compiled"))
-        print(f"{label:22s} blocks {blocks:9.1f} us/step, compiled {compiled:6.3f} us/step: "
-              f"{blocks / compiled:7.0f}x")
+        med = {k: statistics.median(v) for k, v in samples.items()}
+        print(f"{label:22s} blocks {med['blocks']:9.1f} us/step, fused {med['fused']:6.3f} "
+              f"({med['blocks'] / med['fused']:5.0f}x), linked {med['linked']:6.3f} "
+              f"({med['blocks'] / med['linked']:5.0f}x)")
 
 
 def long_runs_and_batches():
@@ -205,7 +227,7 @@ def long_runs_and_batches():
     from nsvctl.batch import CaseBatch, simulate_batch
     from nsvctl.scenario import Scenario
     from nsvctl.study import simulate_cascade
-    print("\n== long runs and batches (compiled) ==")
+    print("\n== long runs and batches (compiled, on the tier nsvctl picks) ==")
     for dt in (1e-3, 1e-4):
         sc = Scenario(T=30.0, dt=dt)
         simulate_cascade(sc, signals=["alpha"])

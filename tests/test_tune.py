@@ -18,6 +18,7 @@ from nsvctl.analysis.lqr import BASELINES, BrysonWeights, LQRBaseline, design_lq
 from nsvctl.analysis.tune import (OUTPUT_FILES, ParameterRange, TuningDefinition, TuningResult,
                                   bound_hits, controller_of, load_tuning, pareto_front,
                                   start_parameters, tune, _storage)
+from nsvctl.analysis.tune import seed_table
 
 #: A tuning that runs in seconds: 6 s runs, 2 training cases, small budgets.
 CAMPAIGN = {"name": "t", "cases": 2, "seed": 5, "batch_size": 1, "t_skip": 5.0,
@@ -478,6 +479,15 @@ def test_tuning_seeds_run_one_tuning_each_and_report_their_spread(capsys, tmp_pa
     assert main(["tune", str(path), "--out", str(out), "--executor", "serial", "--no-figures",
                  "--no-progress"]) == 0                           # continued: nothing re-run
     assert capsys.readouterr().out.count("(0 run now)") == 2
+
+
+def test_the_seed_table_leaves_out_an_interval_end_that_does_not_exist():
+    """A 95th percentile over fewer than 72 cases has no upper end: the table says ≥ lower."""
+    summary = {"controller": "tsm", "level": 0.95, "seeds": [0, 1], "heldout": [1.35, 1.34],
+               "case_ci": [(0.99, float("nan")), (0.98, 1.5)], "feasible": [True, False],
+               "mean": 1.345, "std": 0.007, "ci": (1.28, 1.41)}
+    row = seed_table([summary]).splitlines()[-1]
+    assert "0: 1.35 (≥ 0.99); 1: 1.34 (0.98–1.5)*" in row and "| 1.28–1.41 |" in row
 
 
 def test_controller_of_replaces_only_the_tuned_gains():
