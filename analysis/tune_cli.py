@@ -1,5 +1,6 @@
 """``nsvctl tune FILE``: tune a controller's gains or weights (:mod:`nsvctl.analysis.tune`)."""
 
+from dataclasses import replace
 import os
 import sys
 
@@ -30,6 +31,8 @@ def add_cli(subparsers):
                    help="processes/workers (default: cores)")
     p.add_argument("--scheduler", default=None,
                    help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
+                   help="sampler seeds, one tuning per seed (instead of the file's tune.seeds)")
     p.add_argument("--no-figures", action="store_true", help="skip convergence.png, pareto.png")
     add_progress_option(p)
     p.set_defaults(func=tune_main)
@@ -39,6 +42,8 @@ def tune_main(args):
     optuna = require("optuna", "nsvctl tune")
     optuna.logging.set_verbosity(optuna.logging.WARNING)   # one line per trial otherwise
     definition = load_tuning(args.file)
+    if args.seeds is not None:          # checked as the file's tune.seeds would be
+        definition = replace(definition, seeds=tuple(args.seeds))
     out = args.out or f"tune-{definition.campaign.name}"
     options = dict(executor=args.executor, workers=args.workers, scheduler=args.scheduler,
                    progress=show_progress(args), figures=not args.no_figures)

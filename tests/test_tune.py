@@ -481,6 +481,18 @@ def test_tuning_seeds_run_one_tuning_each_and_report_their_spread(capsys, tmp_pa
     assert capsys.readouterr().out.count("(0 run now)") == 2
 
 
+def test_seeds_on_the_command_line_replace_the_files_and_are_checked_alike(capsys, tmp_path):
+    path = tuning_file(tmp_path, trials=2)
+    out = tmp_path / "out"
+    common = ["--executor", "serial", "--no-figures", "--no-progress"]
+    assert main(["tune", str(path), "--out", str(out), "--seeds", "1", "1", *common]) == 2
+    assert "tune.seeds=[1, 1]: must list distinct" in capsys.readouterr().err
+    assert not out.exists()                                      # refused before anything ran
+    assert main(["tune", str(path), "--out", str(out), "--seeds", "3", "4", *common]) == 0
+    assert json.loads((out / "seeds.json").read_text())["seeds"] == [3, 4]
+    assert (out / "seed-3").is_dir() and (out / "seed-4").is_dir()
+
+
 def test_the_seed_table_leaves_out_an_interval_end_that_does_not_exist():
     """A 95th percentile over fewer than 72 cases has no upper end: the table says ≥ lower."""
     summary = {"controller": "tsm", "level": 0.95, "seeds": [0, 1], "heldout": [1.35, 1.34],
