@@ -56,7 +56,7 @@ from .lqr import (BASELINES, TRACKING_AXES, WEIGHT_AXES, BrysonWeights, LQRBasel
 
 __all__ = ["ParameterRange", "Objective", "TuningDefinition", "TuningResult", "load_tuning",
            "tune", "controller_of", "start_parameters", "evaluate_controller", "trial_score",
-           "pareto_front", "heldout_table", "parameter_table", "bound_hits", "bound_notes",
+           "heldout_table", "parameter_table", "bound_hits", "bound_notes",
            "BOUND_TOLERANCE", "row_parameters", "tune_seeds", "seed_summary", "seed_table", "OUTPUT_FILES",
            "TUNABLE_CONTROLLERS", "STATISTICS", "CASE_METRICS", "tunable_parameters"]
 
@@ -931,19 +931,6 @@ def row_parameters(row):
 def _rank(row):
     return (0 if row["feasible"] else 1, row["violation"] if not row["feasible"] else 0.0,
             row["value"])
-
-
-def pareto_front(points):
-    """Indices of the non-dominated points (all coordinates minimized)."""
-    points = np.asarray(points, dtype=float)
-    keep = []
-    for i, p in enumerate(points):
-        if not np.all(np.isfinite(p)):
-            continue
-        dominated = np.any(np.all(points <= p, axis=1) & np.any(points < p, axis=1))
-        if not dominated:
-            keep.append(i)
-    return keep
 
 
 def bound_hits(ranges, parameters, tolerance=None):

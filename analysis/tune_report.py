@@ -1,4 +1,5 @@
-"""Figures of a tuning: the convergence history and the Pareto plot.
+"""Figures of a tuning: the convergence history and the Pareto plot (and the
+Pareto front it marks, :func:`pareto_front`).
 
 Both take a :class:`nsvctl.analysis.tune.TuningResult`, return a
 `matplotlib.figure.Figure` (no pyplot state, no backend change) and draw into
@@ -10,7 +11,31 @@ import numpy as np
 from nsvctl.metrics import metric_unit
 from nsvctl.plotting import COLORS, OKABE_ITO, figure_axes, label_panels
 
-__all__ = ["objective_label", "convergence_figure", "pareto_figure"]
+__all__ = ["pareto_front", "objective_label", "convergence_figure", "pareto_figure"]
+
+
+def pareto_front(points):
+    """Indices of the non-dominated points (all coordinates minimized).
+
+    Parameters
+    ----------
+    points : array_like, shape (n, k)
+        One row per point; a row with a non-finite coordinate is never on the front.
+
+    Returns
+    -------
+    list of int
+        The rows no other row dominates (no worse in every coordinate, better in one).
+    """
+    points = np.asarray(points, dtype=float)
+    keep = []
+    for i, p in enumerate(points):
+        if not np.all(np.isfinite(p)):
+            continue
+        dominated = np.any(np.all(points <= p, axis=1) & np.any(points < p, axis=1))
+        if not dominated:
+            keep.append(i)
+    return keep
 
 
 def objective_label(definition):
@@ -112,7 +137,6 @@ def pareto_figure(result, ax=None):
     -------
     matplotlib.figure.Figure
     """
-    from .tune import pareto_front
     fig, axes = figure_axes(ax, (1, 2), figsize=(9.6, 3.8), sharey=True)
     h = result.history
     tracking = np.array([r["tracking"] for r in h], dtype=float)

@@ -16,9 +16,10 @@ from nsvctl.analysis.campaign import Campaign, evaluate_batch, load_campaign
 from nsvctl import CascadeOptions
 from nsvctl.analysis.lqr import BASELINES, BrysonWeights, LQRBaseline, design_lqr
 from nsvctl.analysis.tune import (OUTPUT_FILES, ParameterRange, TuningDefinition, TuningResult,
-                                  bound_hits, controller_of, load_tuning, pareto_front,
+                                  bound_hits, controller_of, load_tuning,
                                   start_parameters, tune, _storage)
 from nsvctl.analysis.tune import seed_table
+from nsvctl.analysis.tune_report import pareto_front
 
 #: A tuning that runs in seconds: 6 s runs, 2 training cases, small budgets.
 CAMPAIGN = {"name": "t", "cases": 2, "seed": 5, "batch_size": 1, "t_skip": 5.0,

@@ -3,8 +3,8 @@ and a Pareto front of feasible trials only."""
 
 import numpy as np
 
-from nsvctl.analysis.tune import Objective, TuningResult, pareto_front
-from nsvctl.analysis.tune_report import convergence_figure, objective_label, pareto_figure
+from nsvctl.analysis.tune import Objective, TuningResult
+from nsvctl.analysis.tune_report import convergence_figure, objective_label, pareto_figure, pareto_front
 
 
 def _result():
