@@ -43,19 +43,19 @@ import os
 
 import numpy as np
 
-from nsvctl.blocks import signal_names
+from nsvctl.blocks.paper import signal_names
 from nsvctl.cli_options import add_figure_options, add_overwrite_option, existing_outputs
-from nsvctl.outputs import output_folder
-from nsvctl.loops import ATTITUDE, RATES
-from nsvctl.params import DELTA_READINGS, GAIN_SETS, CascadeOptions, LoopGains, cascade_gains
-from nsvctl.plant import MOMENT_NAMES, Vehicle, fast_gain, slow_gain
-from nsvctl.blocks import model_function
-from nsvctl.scenario import Scenario, disturbance_signals
-from nsvctl.signals import signals
-from nsvctl.plotting import COLORS, DPI, figure_axes, label_panels, save_figure
-from nsvctl.study import (ENGINES, MEMORY_LIMIT_BYTES, ScenarioResult, check_results_memory,
+from nsvctl.files.outputs import output_folder
+from nsvctl.blocks.loops import ATTITUDE, RATES
+from nsvctl.blocks.params import DELTA_READINGS, GAIN_SETS, CascadeOptions, LoopGains, cascade_gains
+from nsvctl.vehicles.nsv import MOMENT_NAMES, Vehicle, fast_gain, slow_gain
+from nsvctl.blocks.paper import model_function
+from nsvctl.studies.scenario import Scenario, disturbance_signals
+from nsvctl.engine.signals import signals
+from nsvctl.studies.plotting import COLORS, DPI, figure_axes, label_panels, save_figure
+from nsvctl.studies.study import (ENGINES, MEMORY_LIMIT_BYTES, ScenarioResult, check_results_memory,
                           scenario_system, simulate_cascade)
-from nsvctl.tables import write_table
+from nsvctl.files.tables import write_table
 from nsvctl.cli import RESULT_FAILED, add_time_options, option_type
 from nsvctl.validate import check_finite, check_nonnegative
 
@@ -149,9 +149,9 @@ def cascade_signals(response, gains=None, options=None, vehicle=None):
     Parameters
     ----------
     response : control.TimeResponseData or ScenarioResult
-        From :func:`nsvctl.study.simulate_cascade`, any simulation of
+        From :func:`nsvctl.studies.study.simulate_cascade`, any simulation of
         :func:`nsvctl.nsv_cascade` (outputs and inputs by their names), or the
-        :class:`nsvctl.study.ScenarioResult` of :func:`nsvctl.study.run_scenario`
+        :class:`nsvctl.studies.study.ScenarioResult` of :func:`nsvctl.studies.study.run_scenario`
         (whose gain-set name, options and vehicle are then the defaults).
     gains : str or CascadeGains, optional
         The gains of the run (default ``"tuned"``).
@@ -557,7 +557,7 @@ def simulate_observer_transient(scenario=None, gains="tuned", options=None, sigm
                                 *, engine="auto", memory_limit=MEMORY_LIMIT_BYTES):
     """The §4 cascade on a scenario with both TSMDOs started off their surfaces.
 
-    By default :func:`nsvctl.study.simulate_cascade` starts the observers at
+    By default :func:`nsvctl.studies.study.simulate_cascade` starts the observers at
     z(0) = x(0), σ(0) = 0, where Theorem 1's bound is trivially 0; this runs it
     with z(0) = x(0) + σ0 (its ``sigma0``, given here in degrees) to show their
     finite-time transient.  s(0) = z(0) - y_d(0) changes by σ0 too.  Simulated
@@ -575,7 +575,7 @@ def simulate_observer_transient(scenario=None, gains="tuned", options=None, sigm
         ``"auto"``/``"compiled"``: the compiled loop; ``"blocks"``: the python-control
         interconnection with :func:`nsvctl.simulate` (same loop, same result).
     memory_limit : float
-        Largest size (bytes) of the response (:func:`nsvctl.study.check_results_memory`).
+        Largest size (bytes) of the response (:func:`nsvctl.studies.study.check_results_memory`).
 
     Returns
     -------

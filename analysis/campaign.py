@@ -16,13 +16,13 @@ import numbers
 
 import numpy as np
 
-from nsvctl.gains_file import gains_document, is_gains_file, resolve_gains
+from nsvctl.files.gains_file import gains_document, is_gains_file, resolve_gains
 from nsvctl import WingedCone
-from nsvctl.jsonio import json_ready
-from nsvctl.params import CascadeGains, CascadeOptions, GAIN_SETS, VEHICLE_OPTIONS
-from nsvctl.scenario import Scenario, VEHICLE_MODELS, tracking_metrics
-from nsvctl.simulate import SimulationDiverged
-from nsvctl.effectors import check_actuation
+from nsvctl.files.jsonio import json_ready
+from nsvctl.blocks.params import CascadeGains, CascadeOptions, GAIN_SETS, VEHICLE_OPTIONS
+from nsvctl.studies.scenario import Scenario, VEHICLE_MODELS, tracking_metrics
+from nsvctl.engine.simulate import SimulationDiverged
+from nsvctl.vehicles.effectors import check_actuation
 from nsvctl.validate import (InvalidValue, check_choice, check_file_name, check_finite,
                              check_keys, check_input_file, check_integer, check_nonnegative,
                              check_positive, check_type)
@@ -36,7 +36,7 @@ __all__ = ["Distribution", "Criteria", "Campaign", "load_campaign", "case_seed",
            "DISTRIBUTIONS", "OPTIONAL_KEYS", "NORMAL_REACH_STD"]
 
 #: Controllers a campaign can fly.  ``"tsm"`` runs on the compiled batch engine
-#: (:func:`nsvctl.batch.simulate_batch`, metrics accumulated in the loop); the
+#: (:func:`nsvctl.engine.batch.simulate_batch`, metrics accumulated in the loop); the
 #: LQR baselines of :mod:`nsvctl.analysis.lqr` on the block path.
 CONTROLLERS = ("tsm",) + tuple(BASELINES)
 
@@ -165,7 +165,7 @@ def _initial_state(name, index):
 def _sources(name, transform, signals=("slow_disturbance", "fast_disturbance")):
     """Apply ``transform(Sinusoids, value)`` to the scenario's source ``signals``: their
     numbers change, their shape (channels, terms) does not, so one compiled loop flies every
-    case (the sources' sinusoids are block parameters, :func:`nsvctl.scenario.scenario_sources`)."""
+    case (the sources' sinusoids are block parameters, :func:`nsvctl.studies.scenario.scenario_sources`)."""
     def apply(case, value):
         base = Scenario(**case["scenario"])
         for signal in signals:
@@ -374,7 +374,7 @@ def _campaign_keys():
 
 def _vehicle_base(vehicle):
     """The scenario and options fields a campaign's ``vehicle`` starts from: the vehicle
-    model and its options (:data:`nsvctl.params.VEHICLE_OPTIONS`)."""
+    model and its options (:data:`nsvctl.blocks.params.VEHICLE_OPTIONS`)."""
     preset = VEHICLE_OPTIONS[vehicle]
     return ({"vehicle_model": vehicle},
             {f.name: getattr(preset, f.name) for f in fields(CascadeOptions)})
@@ -402,17 +402,17 @@ class Campaign:
         ``{parameter: Distribution}``, parameters from :data:`PARAMETERS`.
     vehicle : {"paper", "winged-cone"}
         The vehicle model every case flies, with its options
-        (:data:`nsvctl.params.VEHICLE_OPTIONS`) as the base of ``options``.  On
+        (:data:`nsvctl.blocks.params.VEHICLE_OPTIONS`) as the base of ``options``.  On
         the winged cone the controllers are designed at the base scenario's
         flight condition (``scenario.design_mach``, ``design_altitude_km``
         default to it), so that one design flies cases that vary ``mach`` or
         ``altitude_km``.
     scenario, options : dict
-        Base overrides of :class:`nsvctl.scenario.Scenario` and
+        Base overrides of :class:`nsvctl.studies.scenario.Scenario` and
         :class:`nsvctl.CascadeOptions` fields (numbers, strings).
     gains : str
         Base gain set (a key of :data:`nsvctl.GAIN_SETS`) or a gains file
-        (``.json``, written by ``nsvctl tune``; :mod:`nsvctl.gains_file`), read
+        (``.json``, written by ``nsvctl tune``; :mod:`nsvctl.files.gains_file`), read
         and checked here; its content is part of :meth:`to_dict` (so of the
         fingerprint).  A file of LQR weights replaces the baseline of
         ``controller``, which must then be the file's (``lqr`` or ``lqr_aw``).
@@ -613,7 +613,7 @@ def configure_case(campaign, parameters, controller=None):
 
 def _tsm_metrics(campaign, configured):
     """Metrics of TSM cases sharing their switching and filter options, in one compiled batch."""
-    from nsvctl.batch import CaseBatch, simulate_batch
+    from nsvctl.engine.batch import CaseBatch, simulate_batch
     scenarios, options, gains = ([c[k] for c in configured] for k in range(3))
     result = simulate_batch(CaseBatch.from_scenarios(scenarios, gains, options),
                             metrics_only=True, t_skip=campaign.t_skip, threads=1)
@@ -664,8 +664,8 @@ def run_cases(campaign, cases, controller=None):
     Returns
     -------
     list of dict
-        Per case, the metrics of :func:`nsvctl.scenario.cascade_metrics` (TSM,
-        computed in the compiled loop) or :func:`nsvctl.scenario.tracking_metrics`
+        Per case, the metrics of :func:`nsvctl.studies.scenario.cascade_metrics` (TSM,
+        computed in the compiled loop) or :func:`nsvctl.studies.scenario.tracking_metrics`
         (baselines), plus ``passed``, ``reason``, ``seed``, ``diverged_at``,
         ``error`` and ``status``: ``"completed"``, ``"diverged"`` (``finite =
         False``) or ``"raised"`` (the case raised, recorded with its error,
@@ -717,7 +717,7 @@ def evaluate_batch(campaign, indices, controller=None):
     """Result rows of several cases (one executor task): index, parameters, metrics.
 
     The rows are as the journal records them: plain JSON values, a non-finite
-    number as ``None`` (:func:`nsvctl.jsonio.json_ready`).  ``controller``:
+    number as ``None`` (:func:`nsvctl.files.jsonio.json_ready`).  ``controller``:
     see :func:`run_cases`.
     """
     cases = [case_parameters(campaign, i) for i in indices]

@@ -6,8 +6,8 @@ import sys
 from nsvctl.cli import RESULT_FAILED, option_type
 from nsvctl.cli_options import add_overwrite_option, existing_outputs
 from nsvctl.extras import require
-from nsvctl.jsonio import write_json
-from nsvctl.outputs import naming_path, output_folder
+from nsvctl.files.jsonio import write_json
+from nsvctl.files.outputs import naming_path, output_folder
 from nsvctl.validate import check_integer
 
 from .campaign import load_campaign, case_parameters, run_case, configure_case
@@ -68,7 +68,7 @@ def replay_main(args):
     parameters, seed = case_parameters(campaign, args.index)
     print(f"case {args.index} (seed {seed}): {parameters}")
     if args.out:
-        from nsvctl.study import run_scenario
+        from nsvctl.studies.study import run_scenario
         scenario, options, gains, controller = configure_case(campaign, parameters)
         if controller != "tsm":
             raise ValueError(f"replay --out: figures are made for the TSM cascade, this case "

@@ -7,7 +7,7 @@ import os
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
-from nsvctl.plotting import COLORS, OKABE_ITO, figure_axes, label_panels, save_figure
+from nsvctl.studies.plotting import COLORS, OKABE_ITO, figure_axes, label_panels, save_figure
 
 from .campaign import PARAMETERS, wilson_interval
 

@@ -15,24 +15,24 @@ import numpy as np
 import control
 
 from nsvctl import CascadeGains, CascadeOptions, SimulationDiverged
-from nsvctl.figures import ERROR_LINTHRESH
-from nsvctl.gains_file import display_name, load_gains
-from nsvctl.plotting import (COLORS, OKABE_ITO, figure_axes, label_panels, envelope_indices,
+from nsvctl.studies.figures import ERROR_LINTHRESH
+from nsvctl.files.gains_file import display_name, load_gains
+from nsvctl.studies.plotting import (COLORS, OKABE_ITO, figure_axes, label_panels, envelope_indices,
                              plot_signals, save_figure, symlog_axis)
 from nsvctl.cli_options import (add_cg_option, add_figure_options, add_overwrite_option,
                                 add_progress_option, existing_outputs, show_progress)
-from nsvctl.outputs import output_folder
-from nsvctl.progress import progress_bar
-from nsvctl.metrics import envelope_fraction, surface_metrics
-from nsvctl.params import VEHICLE_OPTIONS
-from nsvctl.scenario import Scenario, VEHICLE_MODELS, tracking_metrics
-from nsvctl.signals import signals
-from nsvctl.study import (ENGINES, MEMORY_LIMIT_BYTES, check_results_memory, scenario_system,
+from nsvctl.files.outputs import output_folder
+from nsvctl.engine.progress import progress_bar
+from nsvctl.studies.metrics import envelope_fraction, surface_metrics
+from nsvctl.blocks.params import VEHICLE_OPTIONS
+from nsvctl.studies.scenario import Scenario, VEHICLE_MODELS, tracking_metrics
+from nsvctl.engine.signals import signals
+from nsvctl.studies.study import (ENGINES, MEMORY_LIMIT_BYTES, check_results_memory, scenario_system,
                           simulate_cascade)
-from nsvctl.tables import write_table
+from nsvctl.files.tables import write_table
 from nsvctl.cli import add_time_options
 from nsvctl.validate import check_choice
-from nsvctl.winged_cone_vehicle import SURFACE_NAMES, SURFACE_RATE_NAMES
+from nsvctl.vehicles.winged_cone import SURFACE_NAMES, SURFACE_RATE_NAMES
 
 from .lqr import BASELINES, LQRBaseline, simulate_lqr
 from .trim import resolve
@@ -61,14 +61,14 @@ def comparison_scenarios(T=30.0, dt=None, vehicle="paper", cg_aft=0.0):
     T : float
         Horizon (s).
     dt : float, optional
-        Fixed step (s); default that of :class:`nsvctl.scenario.Scenario`.
+        Fixed step (s); default that of :class:`nsvctl.studies.scenario.Scenario`.
     vehicle : {"paper", "winged-cone"}
-        The vehicle model (:attr:`nsvctl.scenario.Scenario.vehicle_model`): the
+        The vehicle model (:attr:`nsvctl.studies.scenario.Scenario.vehicle_model`): the
         winged cone's §5 case has its own α command (inside the fits'
         validity), the large-error case then starts 10° from it.
     cg_aft : float
         Winged cone only: the c.g. this far (m) behind the moment reference
-        point (:attr:`nsvctl.scenario.Scenario.cg_aft`; 4.4668: the statically
+        point (:attr:`nsvctl.studies.scenario.Scenario.cg_aft`; 4.4668: the statically
         unstable airframe).
 
     Returns
@@ -104,12 +104,12 @@ def simulate_controller(controller, scenario, options=None, *, engine=None, **re
     Parameters
     ----------
     controller : str, nsvctl.CascadeGains or nsvctl.analysis.lqr.LQRBaseline
-        ``"tsm"`` (:func:`nsvctl.study.simulate_cascade`, ``tuned`` gains), the
+        ``"tsm"`` (:func:`nsvctl.studies.study.simulate_cascade`, ``tuned`` gains), the
         TSM cascade with other gains (e.g. from a gains file,
-        :func:`nsvctl.gains_file.load_gains`), a key of
+        :func:`nsvctl.files.gains_file.load_gains`), a key of
         :data:`nsvctl.analysis.lqr.BASELINES`, or any LQR baseline
         (:func:`nsvctl.analysis.lqr.simulate_lqr`).
-    scenario : nsvctl.scenario.Scenario
+    scenario : nsvctl.studies.scenario.Scenario
     options : nsvctl.CascadeOptions, optional
     engine : {"auto", "compiled", "blocks"}, optional
         Simulation engine of both controllers (default ``"auto"``: compiled).
@@ -129,7 +129,7 @@ def simulate_controller(controller, scenario, options=None, *, engine=None, **re
 
 
 def run_metrics(response, moment_limits, *, t_skip=5.0, band_deg=0.2, actuators=None):
-    """Metrics of one attitude response: :func:`nsvctl.scenario.tracking_metrics` and more.
+    """Metrics of one attitude response: :func:`nsvctl.studies.scenario.tracking_metrics` and more.
 
     Parameters
     ----------
@@ -143,8 +143,8 @@ def run_metrics(response, moment_limits, *, t_skip=5.0, band_deg=0.2, actuators=
         Settling band (deg, > 0).
     actuators : nsvctl.SurfaceActuators, optional
         For a run flown by the winged cone's surfaces: add
-        :func:`nsvctl.metrics.surface_metrics` and
-        :func:`nsvctl.metrics.envelope_fraction`.
+        :func:`nsvctl.studies.metrics.surface_metrics` and
+        :func:`nsvctl.studies.metrics.envelope_fraction`.
 
     Returns
     -------
@@ -157,7 +157,7 @@ def run_metrics(response, moment_limits, *, t_skip=5.0, band_deg=0.2, actuators=
         band_deg; ``inf`` if it never does); per moment ``{m}_sat_time_s`` (time
         with v_M outside the limits).  The effort ``{m}_rms_Nm`` and the
         chattering index ``{m}_chatter_Nmps`` come with ``tracking_metrics``
-        (:mod:`nsvctl.metrics`).
+        (:mod:`nsvctl.studies.metrics`).
     """
     if not (np.isfinite(band_deg) and band_deg > 0):
         raise ValueError(f"band_deg={band_deg!r}: must be > 0 and finite")
@@ -228,7 +228,7 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
     options : nsvctl.CascadeOptions, optional
         Saturation levels, actuation (and TSM options); the same for every
         controller.  Default the options of the scenarios' vehicle
-        (:data:`nsvctl.params.VEHICLE_OPTIONS`).
+        (:data:`nsvctl.blocks.params.VEHICLE_OPTIONS`).
     engine : str, optional
         Simulation engine (default ``"auto"``: compiled).
     t_skip, band_deg : float
@@ -236,11 +236,11 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
     verbose : bool
         Print one line per finished run.
     progress : bool
-        Show a progress bar over the runs (:func:`nsvctl.progress.progress_bar`).
+        Show a progress bar over the runs (:func:`nsvctl.engine.progress.progress_bar`).
     memory_limit : float
         Largest size (bytes) of the responses kept, every run counted at the
         size of the TSM cascade on the longest scenario
-        (:func:`nsvctl.study.check_results_memory`).
+        (:func:`nsvctl.studies.study.check_results_memory`).
 
     Returns
     -------
@@ -392,8 +392,8 @@ def overlay_figure(comparison, scenario, *, ax=None):
 
     The controllers' responses are overlaid with `control.combine_time_responses`
     and `control.time_response_plot` (one trace per controller, in the colours of
-    :data:`nsvctl.plotting.COLORS`, named in the legend by
-    :func:`nsvctl.gains_file.display_name`), decimated to the width of the axes.
+    :data:`nsvctl.studies.plotting.COLORS`, named in the legend by
+    :func:`nsvctl.files.gains_file.display_name`), decimated to the width of the axes.
 
     Parameters
     ----------
@@ -407,7 +407,7 @@ def overlay_figure(comparison, scenario, *, ax=None):
     -------
     matplotlib.figure.Figure
         3 × 3 axes: angle (with the command, dashed), error (°, symlog: linear
-        within ±:data:`nsvctl.figures.ERROR_LINTHRESH`),
+        within ±:data:`nsvctl.studies.figures.ERROR_LINTHRESH`),
         moment (MN·m, with the saturation levels dotted) for α/l, β/m, μ/n.
     """
     runs = _scenario_runs(comparison, scenario)

@@ -15,10 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from nsvctl import SimulationDiverged
-from nsvctl.params import VEHICLE_OPTIONS
-from nsvctl.progress import progress_bar
-from nsvctl.scenario import Scenario, winged_cone_scenario
-from nsvctl.winged_cone_vehicle import DEFAULT_MACH
+from nsvctl.blocks.params import VEHICLE_OPTIONS
+from nsvctl.engine.progress import progress_bar
+from nsvctl.studies.scenario import Scenario, winged_cone_scenario
+from nsvctl.vehicles.winged_cone import DEFAULT_MACH
 
 from .linear import LinearModel, controllability, linearize_trim
 from .lqr import BASELINES, design_lqr
@@ -73,7 +73,7 @@ def envelope_designs(machs=GRID_MACHS, altitudes_km=GRID_ALTITUDES_KM, *, vehicl
     vehicle : nsvctl.WingedCone, optional
         Everything but the flight condition (default ``WingedCone()``).
     options : nsvctl.CascadeOptions, optional
-        Default the winged cone's (:data:`nsvctl.params.VEHICLE_OPTIONS`).
+        Default the winged cone's (:data:`nsvctl.blocks.params.VEHICLE_OPTIONS`).
 
     Returns
     -------
@@ -109,8 +109,8 @@ def fly_envelope(machs=GRID_MACHS, altitudes_km=GRID_ALTITUDES_KM, *, scenario=N
     Parameters
     ----------
     machs, altitudes_km : sequence of float
-    scenario : nsvctl.scenario.Scenario, optional
-        A winged-cone scenario (default :func:`nsvctl.scenario.winged_cone_scenario`);
+    scenario : nsvctl.studies.scenario.Scenario, optional
+        A winged-cone scenario (default :func:`nsvctl.studies.scenario.winged_cone_scenario`);
         its flight condition is replaced by each grid point.
     options : nsvctl.CascadeOptions, optional
         Default the winged cone's; its moment limits are those of the reference

@@ -29,7 +29,7 @@ import sys
 import time
 
 from nsvctl.extras import require
-from nsvctl.progress import progress_bar
+from nsvctl.engine.progress import progress_bar
 from nsvctl.validate import check_choice, check_integer
 
 from .campaign import evaluate_batch

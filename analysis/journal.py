@@ -11,12 +11,12 @@ outside the output folder ``out``:
   is refused: nothing is appended to or overwritten.
 * ``<out>/<name>.jsonl`` is the journal, one JSON row per case
   (:func:`journal_line`), each with the SHA-256 of its content
-  (``row_sha256``, :func:`nsvctl.integrity.document_hash`).  A last line cut
+  (``row_sha256``, :func:`nsvctl.files.integrity.document_hash`).  A last line cut
   by a crash (no final newline) is truncated away before appending, and that
   case runs again; a complete line that is not UTF-8 JSON, not an object,
   without its checksum or whose content no longer matches it, or whose
   ``index`` is missing, duplicated or out of range, is refused as damaged
-  (:class:`nsvctl.integrity.DamagedFile`) with its line number: no row is
+  (:class:`nsvctl.files.integrity.DamagedFile`) with its line number: no row is
   ever taken for what it is not.
 * ``<out>/.nsvctl-campaign.lock`` is held for the whole run (``filelock``:
   ``flock`` on POSIX, ``msvcrt.locking`` on Windows; the system releases it
@@ -31,8 +31,8 @@ import os
 
 from filelock import FileLock, Timeout
 
-from nsvctl.integrity import DamagedFile, document_hash
-from nsvctl.jsonio import json_ready, to_json
+from nsvctl.files.integrity import DamagedFile, document_hash
+from nsvctl.files.jsonio import json_ready, to_json
 from nsvctl.validate import check_output_folder
 
 __all__ = ["LOCK_NAME", "OUTPUT_SUFFIXES", "output_path", "journal_path", "definition_path",
@@ -64,7 +64,7 @@ def definition_path(campaign, out):
 
 def fingerprint(definition):
     """SHA-256 (hex) of a definition dict, from its sorted-key JSON
-    (:func:`nsvctl.integrity.document_hash`)."""
+    (:func:`nsvctl.files.integrity.document_hash`)."""
     return document_hash(definition)
 
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import exprel
 
-from nsvctl.params import AuxiliaryGains, LawGains, LoopGains, ObserverGains
+from nsvctl.blocks.params import AuxiliaryGains, LawGains, LoopGains, ObserverGains
 from nsvctl.validate import check_finite, check_nonnegative
 
 __all__ = ["settling_time", "envelope", "Lemma1Constants", "BlockConstants", "LoopConstants",
@@ -262,7 +262,7 @@ def auxiliary_constants(gains, n):
     From (16), ξ_i ξ̇_i = -m_i ξ_i² - w_i|ξ_i|^((p1+q1)/q1) - θ_i‖g_i‖|ξ_i|
     + ξ_i g_i·Δu, g_i the i-th row of G(x).  By Cauchy-Schwarz
     |g_i·Δu| ≤ ‖g_i‖₂‖Δu‖₂, and g = diag(‖g_i‖₂) uses Euclidean row norms
-    (:func:`nsvctl.kernels.row_norms`), so the norm of Assumption 3 must be the
+    (:func:`nsvctl.blocks.kernels.row_norms`), so the norm of Assumption 3 must be the
     Euclidean one: ‖Δu‖₂ ≤ θ gives θ‖g_i‖|ξ_i| ≥ |ξ_i||g_i·Δu| for every i.
     (With the ∞-norm, ‖Δu‖_∞ ≤ θ does not suffice: the tests give a
     counterexample.)  What each channel needs is the weaker

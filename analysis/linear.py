@@ -16,7 +16,7 @@ import numpy as np
 import control
 
 from nsvctl import CascadeOptions, Vehicle
-from nsvctl.plant import (STATE_NAMES, MOMENT_NAMES, SLOW_DISTURBANCE_NAMES,
+from nsvctl.vehicles.nsv import (STATE_NAMES, MOMENT_NAMES, SLOW_DISTURBANCE_NAMES,
                           FAST_DISTURBANCE_NAMES)
 from nsvctl.validate import check_positive
 

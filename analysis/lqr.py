@@ -31,15 +31,15 @@ import control
 from numba import njit
 
 from nsvctl import CascadeOptions, Vehicle, WingedCone
-from nsvctl.blocks import _block
-from nsvctl.compiled import COMPILE, matrix_view
-from nsvctl.kernels import saturate, matvec
-from nsvctl.effectors import plant_side
-from nsvctl.loops import (COMMAND_NAMES, COMMAND_RATE_NAMES, CASCADE_INPUTS, initial_state,
+from nsvctl.blocks.paper import _block
+from nsvctl.engine.compiled import COMPILE, matrix_view
+from nsvctl.blocks.kernels import saturate, matvec
+from nsvctl.vehicles.effectors import plant_side
+from nsvctl.blocks.loops import (COMMAND_NAMES, COMMAND_RATE_NAMES, CASCADE_INPUTS, initial_state,
                           vehicle_outputs, plant_state_values)
-from nsvctl.plant import STATE_NAMES, MOMENT_NAMES
-from nsvctl.scenario import Scenario, scenario_loop, tracking_metrics
-from nsvctl.simulate import simulate, SimulationDiverged
+from nsvctl.vehicles.nsv import STATE_NAMES, MOMENT_NAMES
+from nsvctl.studies.scenario import Scenario, scenario_loop, tracking_metrics
+from nsvctl.engine.simulate import simulate, SimulationDiverged
 from nsvctl.validate import check_positive
 
 from .linear import LinearModel, controllability, linear_models, linearize_trim
@@ -296,7 +296,7 @@ def lqr_controller(design, *, tracking_time=None, options=None, measured=False,
 
     Returns
     -------
-    nsvctl.system.CompiledSystem
+    nsvctl.engine.system.CompiledSystem
         Inputs ``alpha_d, beta_d, mu_d`` (rad), ``dalpha_d, dbeta_d, dmu_d``
         (rad/s), the measured state ``alpha .. r`` (and with ``measured`` the
         applied moments); states
@@ -356,7 +356,7 @@ def lqr_controller(design, *, tracking_time=None, options=None, measured=False,
 
 def lqr_blocks(design, vehicle=None, *, tracking_time=None, options=None):
     """The blocks of :func:`lqr_loop`, not yet connected: the plant side of
-    :func:`nsvctl.effectors.plant_side` (plant and moment saturation, or allocation and
+    :func:`nsvctl.vehicles.effectors.plant_side` (plant and moment saturation, or allocation and
     surfaces) and the controller."""
     options = resolve("options", options, CascadeOptions)
     vehicle = Vehicle() if vehicle is None else vehicle
@@ -457,7 +457,7 @@ def simulate_lqr(scenario=None, baseline="lqr", options=None, *, engine="auto", 
 
     Parameters
     ----------
-    scenario : nsvctl.scenario.Scenario, optional
+    scenario : nsvctl.studies.scenario.Scenario, optional
         Default: the paper's §5 case.  Its step and method are used.
     baseline : str or LQRBaseline
         A key of :data:`BASELINES` or an :class:`LQRBaseline`.
@@ -476,7 +476,7 @@ def simulate_lqr(scenario=None, baseline="lqr", options=None, *, engine="auto", 
     Returns
     -------
     control.TimeResponseData
-        Signals of :func:`lqr_loop` and of :func:`nsvctl.scenario.scenario_loop`
+        Signals of :func:`lqr_loop` and of :func:`nsvctl.studies.scenario.scenario_loop`
         (commands, disturbances, true D); plant at the scenario's initial
         state, integrators at zero.
     """
@@ -521,7 +521,7 @@ def tune_lqr(scenario=None, *, attitude_deg=(0.05, 0.1, 0.3, 1.0), rate_deg=(20.
 
     Parameters
     ----------
-    scenario : nsvctl.scenario.Scenario, optional
+    scenario : nsvctl.studies.scenario.Scenario, optional
         Default: the paper's §5 case (the one the TSM gains were tuned on).
     attitude_deg, rate_deg, integral_time : sequence of float
         Values of the :class:`BrysonWeights` fields to combine.
@@ -540,7 +540,7 @@ def tune_lqr(scenario=None, *, attitude_deg=(0.05, 0.1, 0.3, 1.0), rate_deg=(20.
         One per combination, best first: the four settings, ``fastest_pole``
         (rad/s), ``status`` (``"ok"``, ``"diverged"`` or ``"too fast"``),
         ``score`` (``inf`` unless ok) and the
-        :func:`nsvctl.scenario.tracking_metrics` of the runs that finished.
+        :func:`nsvctl.studies.scenario.tracking_metrics` of the runs that finished.
     """
     scenario = Scenario() if scenario is None else scenario
     options = resolve("options", options, CascadeOptions)

@@ -22,11 +22,11 @@ import control
 from scipy.optimize import root
 
 from nsvctl import CascadeOptions, Vehicle, WingedCone, nsv_plant, winged_cone_plant
-from nsvctl.effectors import surface_moment
-from nsvctl.wingedcone import ALPHA_RANGE_DEG, in_envelope
-from nsvctl.plant import STATE_NAMES, MOMENT_NAMES
+from nsvctl.vehicles.effectors import surface_moment
+from nsvctl.vehicles.winged_cone_aero import ALPHA_RANGE_DEG, in_envelope
+from nsvctl.vehicles.nsv import STATE_NAMES, MOMENT_NAMES
 from nsvctl.validate import check_choice, check_finite
-from nsvctl.winged_cone_vehicle import SURFACE_NAMES
+from nsvctl.vehicles.winged_cone import SURFACE_NAMES
 
 __all__ = ["TrimPoint", "trim", "trim_winged_cone", "trim_grid", "plant_of", "resolve",
            "RESIDUAL_TOLERANCE", "GRID_TOLERANCE"]

@@ -41,11 +41,11 @@ import numpy as np
 from filelock import FileLock
 
 from nsvctl.extras import require
-from nsvctl.gains_file import write_gains
-from nsvctl.jsonio import to_json, write_json
-from nsvctl.metrics import TRACKING_KEYS
-from nsvctl.params import GAIN_PARTS, CascadeGains, LoopGains, cascade_gains
-from nsvctl.progress import progress_bar
+from nsvctl.files.gains_file import write_gains
+from nsvctl.files.jsonio import to_json, write_json
+from nsvctl.studies.metrics import TRACKING_KEYS
+from nsvctl.blocks.params import GAIN_PARTS, CascadeGains, LoopGains, cascade_gains
+from nsvctl.engine.progress import progress_bar
 from nsvctl.validate import (check_choice, check_finite, check_input_file, check_integer,
                              check_keys, check_odd_exponent, check_positive, check_type)
 
@@ -70,7 +70,7 @@ STATISTICS = ("mean", "quantile", "max")
 OUTPUT_FILES = ("definition.json", "study.journal", "history.csv", "best_gains.json",
                 "convergence.png", "pareto.png", "heldout.json", "heldout.md", "summary.json")
 #: Case metrics a tuning can use (objective, constraints): the tracking and effort
-#: metrics every controller has (:data:`nsvctl.metrics.TRACKING_KEYS`).
+#: metrics every controller has (:data:`nsvctl.studies.metrics.TRACKING_KEYS`).
 CASE_METRICS = tuple(k for k in TRACKING_KEYS if k != "finite")
 _EFFORT = ("l_ctrl_rms_Nm", "m_ctrl_rms_Nm", "n_ctrl_rms_Nm")
 _CHATTER = ("l_ctrl_chatter_Nmps", "m_ctrl_chatter_Nmps", "n_ctrl_chatter_Nmps")
@@ -1248,7 +1248,7 @@ def _finish(definition, folder, run, history, best, figures, ranges, widened):
     result.save(folder)
     if figures:
         from .tune_report import convergence_figure, pareto_figure
-        from nsvctl.plotting import save_figure
+        from nsvctl.studies.plotting import save_figure
         save_figure(convergence_figure(result), os.path.join(folder, "convergence"))
         save_figure(pareto_figure(result), os.path.join(folder, "pareto"))
     return result

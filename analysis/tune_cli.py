@@ -7,7 +7,7 @@ import sys
 from nsvctl.cli import RESULT_FAILED, option_type
 from nsvctl.cli_options import add_progress_option, show_progress
 from nsvctl.extras import require
-from nsvctl.outputs import output_folder
+from nsvctl.files.outputs import output_folder
 from nsvctl.validate import check_integer
 
 from .executors import EXECUTORS

@@ -8,8 +8,8 @@ Both take a :class:`nsvctl.analysis.tune.TuningResult`, return a
 
 import numpy as np
 
-from nsvctl.metrics import metric_unit
-from nsvctl.plotting import COLORS, OKABE_ITO, figure_axes, label_panels
+from nsvctl.studies.metrics import metric_unit
+from nsvctl.studies.plotting import COLORS, OKABE_ITO, figure_axes, label_panels
 
 __all__ = ["pareto_front", "objective_label", "convergence_figure", "pareto_figure"]
 

@@ -102,13 +102,13 @@ if which == "readme":
 elif which == "readme, F and G return arrays":
     readme_run(readme_loop(F_array, G_array), engine)
 elif which == "scenario cascade":
-    from nsvctl.study import simulate_cascade
-    from nsvctl.scenario import Scenario
+    from nsvctl.studies.study import simulate_cascade
+    from nsvctl.studies.scenario import Scenario
     simulate_cascade(Scenario(T=1.0), engine=engine)
 elif which == "winged cone, surfaces":
-    from nsvctl.params import VEHICLE_OPTIONS
-    from nsvctl.scenario import winged_cone_scenario
-    from nsvctl.study import simulate_cascade
+    from nsvctl.blocks.params import VEHICLE_OPTIONS
+    from nsvctl.studies.scenario import winged_cone_scenario
+    from nsvctl.studies.study import simulate_cascade
     simulate_cascade(winged_cone_scenario(T=1.0), "tuned", VEHICLE_OPTIONS["winged-cone"],
                      engine=engine)
 import re
@@ -120,7 +120,7 @@ STEPS = LOOP + r"""
 import sys, time, json, warnings
 warnings.simplefilter("ignore", UserWarning)
 from numba import njit
-from nsvctl.kernels import (observer_injection, observer_estimate, observer_state_derivative,
+from nsvctl.blocks.kernels import (observer_injection, observer_estimate, observer_state_derivative,
                             auxiliary_damping, auxiliary_derivative, sliding_variable,
                             tsm_law_sum, saturate)
 
@@ -146,8 +146,8 @@ def hand_loop(T, U, x, z, xi, record, rec):
                     xi + dt * auxiliary_derivative(damping, Gx * (u - v)))
     return x
 
-from nsvctl.study import simulate_cascade
-from nsvctl.scenario import Scenario
+from nsvctl.studies.study import simulate_cascade
+from nsvctl.studies.scenario import Scenario
 t = nsvctl.time_grid(30.0, 1e-3)
 U = np.vstack([0.5 * np.sin(t), 0.5 * np.cos(t), 0.3 + 0.2 * np.sin(2 * t)])
 rec = np.empty((3, t.size))
@@ -166,8 +166,8 @@ cases = {
 # The §5 cascade: the hand loop of benchmarks/hand_cascade.py, the tiers recording all
 # signals (simulate_cascade) and metrics only (the one-case batch, on the tier asked).
 from dataclasses import dataclass, fields
-from nsvctl import codegen
-from nsvctl.batch import CaseBatch, simulate_batch
+from nsvctl.engine import codegen
+from nsvctl.engine.batch import CaseBatch, simulate_batch
 sys.path.insert(0, sys.argv[1])
 from hand_cascade import run_hand_cascade
 
@@ -270,7 +270,7 @@ def whole_commands(results):
 
 ONCE = r"""
 import sys, time, nsvctl
-from nsvctl import codegen, linking
+from nsvctl.engine import codegen, linking
 which = sys.argv[1]
 start = time.process_time()
 if which == "runner":                   # a block of the user's: no table of nsvctl's
@@ -292,7 +292,7 @@ print(time.process_time() - start)
 def once_per_install(results):
     print("== nsvctl's own compiled parts, once per install (empty NUMBA_CACHE_DIR), CPU s; "
           "the estimate nsvctl uses ==")
-    from nsvctl import codegen, linking
+    from nsvctl.engine import codegen, linking
     estimates = {"runner": codegen.COMPILE_MODEL["interpreter"],
                  **{table.key: table.seconds for table in linking.TABLES}}
     for which, estimate in estimates.items():

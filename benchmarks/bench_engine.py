@@ -41,12 +41,16 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 WORKER = r"""
 import json, sys, time
 from dataclasses import dataclass, fields
-from nsvctl.scenario import Scenario
-from nsvctl.study import simulate_cascade
+try:
+    from nsvctl.studies.scenario import Scenario
+    from nsvctl.studies.study import simulate_cascade
+except ImportError:                                     # a baseline's flat modules
+    from nsvctl.scenario import Scenario
+    from nsvctl.study import simulate_cascade
 sc = Scenario(T=30.0)
 try:
-    from nsvctl import codegen
-    from nsvctl.batch import CaseBatch, simulate_batch
+    from nsvctl.engine import codegen
+    from nsvctl.engine.batch import CaseBatch, simulate_batch
     tier = sys.argv[1]                                  # this tree: the tier asked for
 
     @dataclass(frozen=True, eq=False)
@@ -81,9 +85,9 @@ import json, sys, time
 sys.path.insert(0, sys.argv[1])
 t0 = time.perf_counter()
 import numba, numpy as np, nsvctl
-from nsvctl import codegen
-from nsvctl.scenario import Scenario
-from nsvctl.study import scenario_system
+from nsvctl.engine import codegen
+from nsvctl.studies.scenario import Scenario
+from nsvctl.studies.study import scenario_system
 import custom_loop
 t1 = time.perf_counter()
 
@@ -195,8 +199,8 @@ def against_python_control(pairs):
     sys.path.insert(0, str(ROOT / "examples"))
     import custom_loop
     import nsvctl
-    from nsvctl.scenario import Scenario
-    from nsvctl.study import cascade_initial_state, scenario_system
+    from nsvctl.studies.scenario import Scenario
+    from nsvctl.studies.study import cascade_initial_state, scenario_system
     print("\n== against python-control's evaluation of the same loop (engine='blocks'), "
           "Euler, dt = 1e-3 s, CPU us/step, medians of interleaved pairs ==")
     for label, build in (("scenario cascade", scenario_system),
@@ -224,9 +228,9 @@ def against_python_control(pairs):
 
 def long_runs_and_batches():
     import numpy as np
-    from nsvctl.batch import CaseBatch, simulate_batch
-    from nsvctl.scenario import Scenario
-    from nsvctl.study import simulate_cascade
+    from nsvctl.engine.batch import CaseBatch, simulate_batch
+    from nsvctl.studies.scenario import Scenario
+    from nsvctl.studies.study import simulate_cascade
     print("\n== long runs and batches (compiled, on the tier nsvctl picks) ==")
     for dt in (1e-3, 1e-4):
         sc = Scenario(T=30.0, dt=dt)

@@ -34,8 +34,8 @@ BEFORE = "e212b97"
 # (the defaults of the tree it runs in: files and figures).
 _SAVE = """
 import sys, tempfile, time
-from nsvctl.scenario import Scenario
-from nsvctl.study import run_scenario
+from nsvctl.studies.scenario import Scenario
+from nsvctl.studies.study import run_scenario
 result = run_scenario(Scenario(dt=float(sys.argv[1])))
 start = time.process_time()
 result.save(tempfile.mkdtemp())

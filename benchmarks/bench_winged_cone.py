@@ -27,12 +27,12 @@ from numba import njit
 
 import nsvctl
 from nsvctl import CascadeOptions, WingedCone
-from nsvctl.effectors import (allocate, box_least_squares, produced_moments, _certified_face,
+from nsvctl.vehicles.effectors import (allocate, box_least_squares, produced_moments, _certified_face,
                               _normal_equations)
-from nsvctl.params import VEHICLE_OPTIONS
-from nsvctl.scenario import Scenario, winged_cone_scenario
-from nsvctl.study import simulate_cascade
-from nsvctl.wingedcone import surface_increments, surface_moment_slopes
+from nsvctl.blocks.params import VEHICLE_OPTIONS
+from nsvctl.studies.scenario import Scenario, winged_cone_scenario
+from nsvctl.studies.study import simulate_cascade
+from nsvctl.vehicles.winged_cone_aero import surface_increments, surface_moment_slopes
 
 STEPS = 30000
 

@@ -1,10 +1,10 @@
 """The §5 scenario cascade as a minimal hand-written numba loop, the limit of the compiled tiers.
 
-:func:`hand_cascade` runs the loop that ``nsvctl.study.simulate_cascade(Scenario(...))``
-runs (tuned gains, default :class:`~nsvctl.params.CascadeOptions`, the paper's vehicle
+:func:`hand_cascade` runs the loop that ``nsvctl.studies.study.simulate_cascade(Scenario(...))``
+runs (tuned gains, default :class:`~nsvctl.blocks.params.CascadeOptions`, the paper's vehicle
 flown by its moments, forward Euler) with nsvctl's own kernels for every equation
-(:mod:`nsvctl.kernels`, the plant's functions of :mod:`nsvctl.plant`, the metric
-accumulator :func:`nsvctl.metrics.accumulate`); only the wiring, the evaluation order
+(:mod:`nsvctl.blocks.kernels`, the plant's functions of :mod:`nsvctl.vehicles.nsv`, the metric
+accumulator :func:`nsvctl.studies.metrics.accumulate`); only the wiring, the evaluation order
 and the integrator are written here, on plain local arrays.  Its numbers come from the
 scenario, gain and option objects (:func:`cascade_numbers`).
 
@@ -14,7 +14,7 @@ What it does once per step that the compiled loops' blocks do more often:
   F_f are evaluated once per step and shared by the observers, auxiliary systems and
   laws; G_f = J⁻¹ and its row norms, constant, once per run;
 * the true plant (1)-(2) is evaluated once: its ẋ integrates the plant and gives the
-  true compound disturbance D = ẋ - F - G u (:func:`~nsvctl.kernels.model_residual`)
+  true compound disturbance D = ẋ - F - G u (:func:`~nsvctl.blocks.kernels.model_residual`)
   with the controller's F, G and the products G_s ω, G_f M_c the observers use.
 
 ``benchmarks/bench_compile.py`` times it against the fused and linked tiers;
@@ -24,15 +24,15 @@ What it does once per step that the compiled loops' blocks do more often:
 import numpy as np
 from numba import njit
 
-from nsvctl.kernels import (observer_injection, observer_estimate, observer_state_derivative,
+from nsvctl.blocks.kernels import (observer_injection, observer_estimate, observer_state_derivative,
                             auxiliary_damping, auxiliary_derivative, sliding_variable,
                             tsm_law_sum, tsm_control, saturate, first_order_filter_derivative,
                             matvec, row_norms, model_residual, sinusoid_value, sinusoid_rate)
-from nsvctl.metrics import (TRACKING_SIGNALS, OBSERVER_SIGNALS, metric_settings,
+from nsvctl.studies.metrics import (TRACKING_SIGNALS, OBSERVER_SIGNALS, metric_settings,
                             new_accumulators, finalize)
-from nsvctl.metrics import accumulate
-from nsvctl.params import CascadeOptions, cascade_gains
-from nsvctl.plant import (PLANT_WORK_ROWS, Vehicle, attitude_trig, slow_drift, slow_gain,
+from nsvctl.studies.metrics import accumulate
+from nsvctl.blocks.params import CascadeOptions, cascade_gains
+from nsvctl.vehicles.nsv import (PLANT_WORK_ROWS, Vehicle, attitude_trig, slow_drift, slow_gain,
                           fast_drift, fast_gain, plant_derivative)
 
 __all__ = ["cascade_numbers", "hand_cascade", "run_hand_cascade", "NSTATES", "NRECORDED",
@@ -63,7 +63,7 @@ def cascade_numbers(scenario, gains="tuned", options=None):
 
     Parameters
     ----------
-    scenario : nsvctl.scenario.Scenario
+    scenario : nsvctl.studies.scenario.Scenario
         The paper's vehicle, forward Euler.
     gains : str or CascadeGains
     options : CascadeOptions, optional
@@ -136,7 +136,7 @@ def hand_cascade(T, dt, x, numbers, rec, acc, mp):
 
     ``numbers``: :func:`cascade_numbers`.  ``rec`` (len(T), :data:`NRECORDED`) gets
     the signals of every step when it has rows; the metrics of every step are added
-    to ``acc`` by :func:`nsvctl.metrics.accumulate` (``mp``: the positions in its row
+    to ``acc`` by :func:`nsvctl.studies.metrics.accumulate` (``mp``: the positions in its row
     of :data:`METRIC_SIGNALS` and its settings) when it is not empty.
     """
     dx, v, matrices = np.zeros(x.size), np.empty(_NSIGNALS), np.empty((3, 3, 3))
@@ -229,14 +229,14 @@ def hand_cascade(T, dt, x, numbers, rec, acc, mp):
 def run_hand_cascade(scenario, gains="tuned", options=None, *, record=True, metrics=False,
                      t_skip=5.0):
     """One run of :func:`hand_cascade` on ``scenario`` (from z(0) = x(0), everything
-    else at zero, as :func:`nsvctl.study.cascade_initial_state`).
+    else at zero, as :func:`nsvctl.studies.study.cascade_initial_state`).
 
     Returns
     -------
     rec : ndarray (:data:`NRECORDED`, len(t))
         The recorded signals (no columns unless ``record``).
     metrics : dict
-        :data:`nsvctl.metrics.KEYS` of the run (empty unless ``metrics``).
+        :data:`nsvctl.studies.metrics.KEYS` of the run (empty unless ``metrics``).
     """
     options = CascadeOptions() if options is None else options
     numbers = cascade_numbers(scenario, gains, options)

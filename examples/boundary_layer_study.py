@@ -6,8 +6,8 @@ loop and the pitch-moment saturation time.  Run: ``python examples/boundary_laye
 """
 
 import nsvctl
-from nsvctl.scenario import Scenario
-from nsvctl.study import run_scenario
+from nsvctl.studies.scenario import Scenario
+from nsvctl.studies.study import run_scenario
 
 print("| φ | dt (s) | max α/β/μ error (°) | max RMS(D_s−D̂_s)/peak | max RMS(D_f−D̂_f)/peak "
       "| m_ctrl saturated |")

@@ -27,7 +27,7 @@ import os
 import numpy as np
 
 import nsvctl
-from nsvctl.scenario import Scenario
+from nsvctl.studies.scenario import Scenario
 from nsvctl.analysis import bounds
 
 # ẋ = F(x) + G(x) u + D with D = ΔF(x) + d(t): three states, cubic and bilinear couplings.

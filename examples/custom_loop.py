@@ -19,11 +19,11 @@ import numba
 import numpy as np
 
 import nsvctl
-from nsvctl.loops import (ATTITUDE, RATES, COMMAND_NAMES, COMMAND_RATE_NAMES,
+from nsvctl.blocks.loops import (ATTITUDE, RATES, COMMAND_NAMES, COMMAND_RATE_NAMES,
                           tsm_controller_blocks)
-from nsvctl.plant import MOMENT_NAMES, controller_model
-from nsvctl.scenario import Scenario, scenario_blocks
-from nsvctl.study import cascade_initial_state, simulate_cascade
+from nsvctl.vehicles.nsv import MOMENT_NAMES, controller_model
+from nsvctl.studies.scenario import Scenario, scenario_blocks
+from nsvctl.studies.study import cascade_initial_state, simulate_cascade
 
 MEASURED = [f"{a}_m" for a in ATTITUDE]
 COMMANDED = [f"{m}_cmd" for m in MOMENT_NAMES]

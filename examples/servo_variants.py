@@ -21,9 +21,9 @@ and the hand-set LQR-AW only.
 import argparse
 
 from nsvctl.analysis.compare import compare
-from nsvctl.gains_file import load_gains
-from nsvctl.params import VEHICLE_OPTIONS
-from nsvctl.scenario import winged_cone_scenario
+from nsvctl.files.gains_file import load_gains
+from nsvctl.blocks.params import VEHICLE_OPTIONS
+from nsvctl.studies.scenario import winged_cone_scenario
 
 #: The servo sets, as fields of the scenario: the public source's and the slow ones.
 SERVOS = {"source (573 °/s, ω_n 183)": {},

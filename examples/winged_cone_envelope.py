@@ -20,7 +20,7 @@ from nsvctl import WingedCone
 from nsvctl.analysis.envelope import GRID_ALTITUDES_KM, GRID_MACHS, envelope_designs, fly_envelope
 from nsvctl.analysis.linear import linearize_trim
 from nsvctl.analysis.trim import trim_winged_cone
-from nsvctl.scenario import winged_cone_scenario
+from nsvctl.studies.scenario import winged_cone_scenario
 
 
 def trim_table(designs):

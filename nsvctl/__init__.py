@@ -1,25 +1,25 @@
 """nsvctl: disturbance-observer-based terminal sliding mode attitude control of a
 hypersonic near-space vehicle (Chen, Ren, Wu, Jiang), as python-control blocks."""
 
-from .compiled import drop_stale_caches as _drop_stale_caches
+from .engine.compiled import drop_stale_caches as _drop_stale_caches
 
 _drop_stale_caches()          # before any cached compiled function of nsvctl is loaded
 
-from .params import (ObserverGains, AuxiliaryGains, LawGains, LoopGains, CascadeGains,
+from .blocks.params import (ObserverGains, AuxiliaryGains, LawGains, LoopGains, CascadeGains,
                      SaturationLimits, CascadeOptions, GAIN_SETS, cascade_gains)
-from .system import CompiledSystem, compiled_system
-from .plant import (Vehicle, AeroConstants, nsv_plant, slow_drift, slow_gain, fast_drift,
+from .engine.system import CompiledSystem, compiled_system
+from .vehicles.nsv import (Vehicle, AeroConstants, nsv_plant, slow_drift, slow_gain, fast_drift,
                     fast_gain, STATE_NAMES, MOMENT_NAMES)
-from .winged_cone_vehicle import WingedCone, SurfaceActuators, winged_cone_plant
-from .effectors import control_allocation, surface_moments, surface_actuators
-from .blocks import (affine_plant, saturation, tsm_observer, auxiliary_system, tsm_law,
+from .vehicles.winged_cone import WingedCone, SurfaceActuators, winged_cone_plant
+from .vehicles.effectors import control_allocation, surface_moments, surface_actuators
+from .blocks.paper import (affine_plant, saturation, tsm_observer, auxiliary_system, tsm_law,
                      super_twisting_law, first_order_filter, signal_names)
-from .library import (gain, state_feedback, integrator, summing_junction, first_order_actuator,
+from .blocks.library import (gain, state_feedback, integrator, summing_junction, first_order_actuator,
                       second_order_actuator, noise_source, sinusoid_source)
-from .linear import linear_block, as_compiled
-from .loops import tsm_loop, nsv_cascade, tsm_controller_blocks, initial_state
-from .simulate import (simulate, SimulationDiverged, SlowPathWarning, FixedStepRK4, FixedStepEuler,
+from .blocks.linear import linear_block, as_compiled
+from .blocks.loops import tsm_loop, nsv_cascade, tsm_controller_blocks, initial_state
+from .engine.simulate import (simulate, SimulationDiverged, SlowPathWarning, FixedStepRK4, FixedStepEuler,
                        time_grid)
-from .signals import signals, list_signals, select
+from .engine.signals import signals, list_signals, select
 
 __version__ = "0.2.0"

@@ -29,12 +29,12 @@ __all__ = ["COMMAND_MODULES", "build_parser", "main", "option_type", "add_time_o
            "USAGE_ERROR", "INTERRUPTED", "RESULT_FAILED"]
 
 COMMAND_MODULES = [
-    "nsvctl.paper",
+    "nsvctl.studies.paper",
     "nsvctl.analysis.bounds",
     "nsvctl.analysis.campaign_cli",
     "nsvctl.analysis.compare",
     "nsvctl.analysis.tune_cli",
-    "nsvctl.example_files",
+    "nsvctl.files.example_files",
 ]
 
 #: Exit code of a command that ran but whose result fails: ``bounds`` found a violation,

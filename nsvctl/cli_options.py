@@ -3,7 +3,7 @@
 import sys
 
 from .cli import option_type
-from .plotting import FORMATS
+from .studies.plotting import FORMATS
 from .validate import check_finite
 
 __all__ = ["add_figure_options", "add_progress_option", "show_progress", "add_cg_option",
@@ -41,12 +41,12 @@ def add_cg_option(parser):
 
 def add_overwrite_option(parser):
     """``--overwrite``: replace this command's earlier outputs in ``--out``
-    (:func:`nsvctl.outputs.output_folder`); read it with :func:`existing_outputs`."""
+    (:func:`nsvctl.files.outputs.output_folder`); read it with :func:`existing_outputs`."""
     parser.add_argument("--overwrite", action="store_true",
                         help="replace this command's earlier outputs in --out (default: refuse "
                         "them; a folder holding anything else is always refused)")
 
 
 def existing_outputs(args):
-    """``existing`` of :func:`nsvctl.outputs.output_folder` for ``--overwrite``."""
+    """``existing`` of :func:`nsvctl.files.outputs.output_folder` for ``--overwrite``."""
     return "replace" if args.overwrite else "refuse"

@@ -3,7 +3,7 @@
 Every check raises :class:`InvalidValue` (a `ValueError`) whose message is
 ``name=value: rule``, e.g. ``Scenario.dt=-0.001: must be > 0``, and returns
 the value as the caller should keep it (a float, an int, a path).  The
-constructors of :mod:`nsvctl.params`, the campaign files of
+constructors of :mod:`nsvctl.blocks.params`, the campaign files of
 :mod:`nsvctl.analysis.campaign` and the command-line options
 (:func:`nsvctl.cli.option_type`) all use these, so a rule is written once.
 

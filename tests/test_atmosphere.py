@@ -1,10 +1,10 @@
-"""The standard atmosphere (nsvctl.atmosphere) against the ambiance library."""
+"""The standard atmosphere (nsvctl.vehicles.atmosphere) against the ambiance library."""
 
 import numpy as np
 import pytest
 from ambiance import Atmosphere
 
-from nsvctl.atmosphere import (ALTITUDE_RANGE, TABLE_DH, TABLE_H0, TABLE_LOG_RHO,
+from nsvctl.vehicles.atmosphere import (ALTITUDE_RANGE, TABLE_DH, TABLE_H0, TABLE_LOG_RHO,
                                TABLE_SOUND_SPEED, atmosphere_at, standard_atmosphere)
 
 TABLE = (TABLE_H0, TABLE_DH, TABLE_LOG_RHO, TABLE_SOUND_SPEED)

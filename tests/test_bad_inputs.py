@@ -14,12 +14,12 @@ import pytest
 import yaml
 
 from nsvctl.cli import main
-from nsvctl.params import CascadeOptions, LoopGains, SaturationLimits
-from nsvctl.scenario import Scenario
-from nsvctl.study import load_result
+from nsvctl.blocks.params import CascadeOptions, LoopGains, SaturationLimits
+from nsvctl.studies.scenario import Scenario
+from nsvctl.studies.study import load_result
 from nsvctl.analysis.campaign import Campaign, load_campaign
 from nsvctl.analysis.executors import run_campaign
-from nsvctl.paper import run_paper
+from nsvctl.studies.paper import run_paper
 import nsvctl
 from nsvctl import validate
 

@@ -11,8 +11,8 @@ import pytest
 
 import nsvctl
 from nsvctl import LoopGains, SaturationLimits, compiled_system, simulate, tsm_loop
-from nsvctl.blockcheck import BlockError
-from nsvctl.simulate import SimulationDiverged
+from nsvctl.engine.blockcheck import BlockError
+from nsvctl.engine.simulate import SimulationDiverged
 
 T = nsvctl.time_grid(0.5, 1e-3)
 

@@ -7,7 +7,7 @@ import control
 from hypothesis import given, settings, strategies as st
 
 import nsvctl
-from nsvctl import kernels
+from nsvctl.blocks import kernels
 
 F = lambda x: np.array([x[0] * x[1], -np.sin(x[0])])  # noqa: E731
 G = lambda x: np.array([[1.0 + 0.5 * np.cos(x[1]), 0.2], [0.0, 2.0]])  # noqa: E731
@@ -72,7 +72,7 @@ def test_auxiliary_readings():
     h = sat.output(0, xi, np.concatenate([x, v]))[2:]
     expected = kernels.auxiliary_damping(xi, np.linalg.norm(G(x), axis=1), np.full(2, 2.0),
                                          np.full(2, 0.5), np.full(2, 0.1), 5, 9,
-                                         nsvctl.blocks.DEFAULT_PHI)
+                                         nsvctl.blocks.paper.DEFAULT_PHI)
     np.testing.assert_allclose(h, expected, rtol=1e-14)
     np.testing.assert_allclose(sat.dynamics(0, xi, np.concatenate([x, v])), -h + G(x) @ du)
     with pytest.raises(ValueError, match="limits"):

@@ -17,11 +17,11 @@ from hypothesis import given, settings, strategies as st
 from scipy.integrate import quad, solve_ivp
 
 import nsvctl
-from nsvctl import kernels
+from nsvctl.blocks import kernels
 from nsvctl.cli import COMMAND_MODULES, main
-from nsvctl.plant import Vehicle, slow_drift, slow_gain
-from nsvctl.scenario import Scenario
-from nsvctl.study import run_scenario
+from nsvctl.vehicles.nsv import Vehicle, slow_drift, slow_gain
+from nsvctl.studies.scenario import Scenario
+from nsvctl.studies.study import run_scenario
 from nsvctl.analysis import bounds, lemma1
 from nsvctl.analysis.lemma1 import Lemma1Constants, settling_time, envelope
 

@@ -1,12 +1,12 @@
 """The allocation's box-constrained least squares: the certified active-set answer against the
-27-face enumeration it falls back to (nsvctl.effectors.box_least_squares)."""
+27-face enumeration it falls back to (nsvctl.vehicles.effectors.box_least_squares)."""
 
 import numpy as np
 import pytest
 from hypothesis import example, given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from nsvctl.effectors import (ACTIVE_SET_FACES, box_least_squares, _certified_face,
+from nsvctl.vehicles.effectors import (ACTIVE_SET_FACES, box_least_squares, _certified_face,
                               _enumerate_faces, _normal_equations)
 
 _ENTRY = st.floats(-3.0, 3.0, allow_subnormal=False)

@@ -104,7 +104,7 @@ import sys
 sys.path.insert(0, sys.argv[1])
 import numpy as np, nsvctl
 assert nsvctl.__file__.startswith(sys.argv[1])
-from nsvctl.plant import Vehicle, plant_derivative
+from nsvctl.vehicles.nsv import Vehicle, plant_derivative
 x = np.array([0.05, 0.01, 0.02, 0.1, 0.2, 0.3])
 print(repr(float(plant_derivative(x, np.zeros(3), np.zeros(3), np.zeros(3),
                                   Vehicle().constants())[5])))
@@ -112,8 +112,8 @@ print(repr(float(plant_derivative(x, np.zeros(3), np.zeros(3), np.zeros(3),
 
 
 def test_an_edit_of_a_module_that_machine_code_calls_into_gives_new_machine_code(tmp_path):
-    """plant_derivative (plant.py) is cached by numba and inlines the kernels of
-    kernels.py: an edit of kernels.py alone must change what it computes."""
+    """plant_derivative (vehicles/nsv.py) is cached by numba and inlines the kernels of
+    blocks/kernels.py: an edit of blocks/kernels.py alone must change what it computes."""
     copy = tmp_path / "src"
     shutil.copytree(ROOT / "nsvctl", copy / "nsvctl",
                     ignore=shutil.ignore_patterns("__pycache__"))
@@ -122,7 +122,7 @@ def test_an_edit_of_a_module_that_machine_code_calls_into_gives_new_machine_code
     (copy / "nsvctl" / "analysis").symlink_to(copy / "analysis")
     env = {"NSVCTL_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(copy)}
     before, _ = run(tmp_path, PLANT.replace("sys.argv[1]", repr(str(copy))), **env)
-    kernels = copy / "nsvctl" / "kernels.py"
+    kernels = copy / "nsvctl" / "blocks" / "kernels.py"
     text = kernels.read_text()
     assert "    return F + Gu + D\n" in text
     kernels.write_text(text.replace("    return F + Gu + D\n", "    return 2.0 * (F + Gu + D)\n"))
@@ -161,7 +161,7 @@ def test_a_damaged_entry_of_nsvctls_own_code_is_discarded_and_compiled_again(tmp
 def test_nsvctl_looks_for_numba_cache_files_where_numba_keeps_them(tmp_path, numba_cache_dir):
     """The checksums, the staleness check and the compile estimates read numba's cache
     folder: it must be numba's own (with NUMBA_CACHE_DIR, a hashed sub-folder)."""
-    code = ("from nsvctl.compiled import numba_cache_folder; from nsvctl import kernels; "
+    code = ("from nsvctl.engine.compiled import numba_cache_folder; from nsvctl.blocks import kernels; "
             "import pathlib; print(numba_cache_folder(pathlib.Path(kernels.__file__).parent) "
             "== pathlib.Path(kernels.saturate.stats.cache_path))")
     env = {"NUMBA_CACHE_DIR": str(tmp_path / numba_cache_dir)} if numba_cache_dir else {}
@@ -171,7 +171,8 @@ def test_nsvctl_looks_for_numba_cache_files_where_numba_keeps_them(tmp_path, num
 
 SHARED_COMPILE = """
 import logging
-from nsvctl import block_functions, library, linking
+from nsvctl.blocks import functions as block_functions, library
+from nsvctl.engine import linking
 notes = []
 class Keep(logging.Handler):
     def emit(self, record):
@@ -200,7 +201,8 @@ def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp
 
 HOLD_ENTRY = """
 import sys, time
-from nsvctl import compiled, library
+from nsvctl.engine import compiled
+from nsvctl.blocks import library
 folder, stem = compiled._entry(library.dispatch)
 with compiled.entry_lock(folder, stem):
     half = folder / f"{stem}-0.py311.nbi"   # an entry another process is still writing

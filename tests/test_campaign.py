@@ -205,7 +205,7 @@ def test_what_a_flight_would_vary_reaches_the_scenarios_sources():
     """Command size, frequency, phase and offsets, each disturbance's phase and size on its
     own, the initial rates and the winged cone's c.g.: each parameter changes the scenario it
     says and nothing else, and the sources keep their shape (one compiled loop for all)."""
-    from nsvctl.scenario import PAPER_COMMAND, PAPER_SLOW_DISTURBANCE, PAPER_FAST_DISTURBANCE
+    from nsvctl.studies.scenario import PAPER_COMMAND, PAPER_SLOW_DISTURBANCE, PAPER_FAST_DISTURBANCE
     base = small()
     scenario = configure_case(base, {"command_amplitude_scale": 0.5, "command_frequency_scale": 2.0,
                                      "command_phase": 0.3, "beta_d_deg": -1.0, "mu_d_deg": 8.0,

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from nsvctl.cli import main
-from nsvctl.jsonio import write_json
-from nsvctl.outputs import MARKER, output_folder
+from nsvctl.files.jsonio import write_json
+from nsvctl.files.outputs import MARKER, output_folder
 
 
 def _error(capsys):

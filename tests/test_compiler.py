@@ -24,12 +24,12 @@ import pytest
 import nsvctl
 from nsvctl import (LoopGains, ObserverGains, AuxiliaryGains, LawGains, CascadeGains,
                     SaturationLimits, CascadeOptions, GAIN_SETS, initial_state, simulate, tsm_loop)
-from nsvctl import codegen, linking
-from nsvctl.batch import CaseBatch, simulate_batch, batch_memory
+from nsvctl.engine import codegen, linking
+from nsvctl.engine.batch import CaseBatch, simulate_batch, batch_memory
 from nsvctl.analysis.lqr import simulate_lqr
-from nsvctl.scenario import Scenario, Sinusoids, cascade_metrics
-from nsvctl.simulate import SimulationDiverged, MAX_STATE
-from nsvctl.study import cascade_initial_state, run_scenario, scenario_system, simulate_cascade
+from nsvctl.studies.scenario import Scenario, Sinusoids, cascade_metrics
+from nsvctl.engine.simulate import SimulationDiverged, MAX_STATE
+from nsvctl.studies.study import cascade_initial_state, run_scenario, scenario_system, simulate_cascade
 
 RTOL = 1e-12
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -366,7 +366,7 @@ def test_recording_options_keep_what_was_asked():
     """Every 7th point of every chosen signal, across the runner's chunks of
     ``integrate.CHUNK`` points (not multiples of 7)."""
     scenario = Scenario(T=5.0)
-    assert scenario.timepts.size > 2 * nsvctl.integrate.CHUNK
+    assert scenario.timepts.size > 2 * nsvctl.engine.integrate.CHUNK
     full = simulate_cascade(scenario)
     sparse = simulate_cascade(scenario, record_every=7, signals=["alpha", "v_M[1]", "D_f[2]"])
     np.testing.assert_array_equal(sparse.time, full.time[::7])
@@ -462,9 +462,9 @@ def test_case_batch_rejects_inconsistent_cases(scenarios, kwargs, message):
 
 PROBE = """
 import numpy as np, numba, nsvctl
-from nsvctl import codegen
-from nsvctl.scenario import Scenario
-from nsvctl.study import scenario_system
+from nsvctl.engine import codegen
+from nsvctl.studies.scenario import Scenario
+from nsvctl.studies.study import scenario_system
 
 @numba.njit
 def F(x):
@@ -526,7 +526,7 @@ def test_a_step_unstable_for_the_filters_is_refused_before_running(method, dt, o
 
 
 def test_the_servo_step_limit_is_where_the_linear_step_stops_being_stable():
-    from nsvctl.library import servo_max_step
+    from nsvctl.blocks.library import servo_max_step
     wn, zeta = 40.0, 0.5
     assert servo_max_step("euler", [wn], [zeta]) == pytest.approx(2 * zeta / wn, rel=1e-9)
     act = nsvctl.second_order_actuator(1, wn, zeta, (-10.0, 10.0), 1e6, inputs="u",
@@ -540,7 +540,7 @@ def test_the_servo_step_limit_is_where_the_linear_step_stops_being_stable():
 
 
 def test_tsm_and_lqr_runs_share_the_common_outputs_python_control_overlays():
-    from nsvctl.scenario import COMMON_OUTPUTS
+    from nsvctl.studies.scenario import COMMON_OUTPUTS
     scenario = Scenario(T=0.2)
     runs = [simulate_cascade(scenario, signals=COMMON_OUTPUTS),
             simulate_lqr(scenario, "lqr_aw", signals=COMMON_OUTPUTS)]
@@ -720,9 +720,9 @@ def test_each_dispatcher_calls_the_function_of_its_number(table):
 
 
 def test_a_model_stage_must_read_what_the_block_has_at_hand():
-    stage = nsvctl.system.ModelStage(None, lambda a, work: None, 2, "inputs", 6)
+    stage = nsvctl.engine.system.ModelStage(None, lambda a, work: None, 2, "inputs", 6)
     with pytest.raises(ValueError, match="model stage reads 2 inputs"):
-        nsvctl.CompiledSystem(None, nsvctl.block_functions.law_output, inputs=["a", "b"],
+        nsvctl.CompiledSystem(None, nsvctl.blocks.functions.law_output, inputs=["a", "b"],
                               outputs=["y"], feedthrough=["b"], work=6, model=stage)
 
 

@@ -27,8 +27,8 @@ from nsvctl.analysis.campaign import load_campaign
 from nsvctl.analysis.lqr import BASELINES
 from nsvctl.analysis.tune import load_tuning
 from nsvctl.cli import build_parser, main
-from nsvctl.gains_file import write_gains
-from nsvctl.params import GAIN_SETS
+from nsvctl.files.gains_file import write_gains
+from nsvctl.blocks.params import GAIN_SETS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))

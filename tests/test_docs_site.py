@@ -51,25 +51,36 @@ def test_docs_site_builds_as_documented_without_a_warning(site):
     log, site = site
     assert "WARNING" not in log, log
     api = (site / "api" / "simulation" / "index.html").read_text()
-    assert 'id="nsvctl.signals.signals"' in api and "Parameters:" in api
+    assert 'id="nsvctl.engine.signals.signals"' in api and "Parameters:" in api
     assert ":func:" not in api  # the Sphinx roles are dropped
     tour = (site / "tour" / "index.html").read_text()   # executed: text and figures
     assert "fastest closed-loop pole:" in tour and tour.count("data:image/png;base64,") >= 2
 
 
 #: Modules of the command line and of the compiler's inside, left out of the API pages.
-INTERNAL = {"nsvctl.__main__", "nsvctl.cli", "nsvctl.cli_options", "nsvctl.progress",
-            "nsvctl.compiled", "nsvctl.loop_template", "nsvctl.example_files",
+INTERNAL = {"nsvctl.__main__", "nsvctl.cli", "nsvctl.cli_options", "nsvctl.engine.progress",
+            "nsvctl.engine.compiled", "nsvctl.engine.loop_template", "nsvctl.files.example_files",
             "analysis.campaign_cli", "analysis.tune_cli", "analysis.__init__",
             "nsvctl.__init__"}
+
+
+def _module_files():
+    """Every source of nsvctl and analysis, the subpackages' included."""
+    return sorted((ROOT / "nsvctl").rglob("*.py")) + sorted((ROOT / "analysis").glob("*.py"))
+
+
+def _module_name(path):
+    """``nsvctl.engine.system`` of nsvctl/engine/system.py (``analysis.tune`` of analysis/)."""
+    return ".".join(path.relative_to(ROOT).with_suffix("").parts)
 
 
 def test_every_public_module_has_an_api_page():
     shown = set(re.findall(r"^::: (\S+)$", "\n".join(
         p.read_text() for p in (ROOT / "docs" / "api").glob("*.md")), re.M))
-    modules = {f"{folder}.{path.stem}" for folder in ("nsvctl", "analysis")
-               for path in (ROOT / folder).glob("*.py")}
-    assert modules - INTERNAL - shown == set()
+    modules = {_module_name(path) for path in _module_files()}
+    packages = {m for m in modules if m.endswith(".__init__")}   # docstrings only, no API
+    assert len(modules) > 40
+    assert modules - INTERNAL - packages - shown == set()
     assert shown <= modules
 
 
@@ -77,12 +88,12 @@ def test_the_gain_dataclasses_show_their_fields(site):
     import dataclasses
     import html
 
-    from nsvctl import params
+    from nsvctl.blocks import params
     page = html.unescape((site[1] / "api" / "core" / "index.html").read_text())
     for cls in (params.ObserverGains, params.AuxiliaryGains, params.LawGains,
                 params.LoopGains, params.CascadeGains, params.SaturationLimits):
-        start = page.index(f'id="nsvctl.params.{cls.__name__}"')
-        section = page[start:page.index('id="nsvctl.params.', start + 30)]
+        start = page.index(f'id="nsvctl.blocks.params.{cls.__name__}"')
+        section = page[start:page.index('id="nsvctl.blocks.params.', start + 30)]
         table = section[section.index("Parameters:"):]
         for f in dataclasses.fields(cls):
             assert f"<code>{f.name}</code>" in table, (cls.__name__, f.name)
@@ -115,10 +126,10 @@ def test_cli_help_refers_only_to_the_repository():
     assert not [t for t in texts if OUTSIDE.search(t)]
 
 
-@pytest.mark.parametrize("source", sorted((ROOT / "nsvctl").glob("*.py"))
-                         + sorted((ROOT / "analysis").glob("*.py")), ids=lambda p: p.name)
+@pytest.mark.parametrize("source", _module_files(),
+                         ids=lambda p: str(p.relative_to(ROOT)))
 def test_docstrings_refer_only_to_the_repository(source):
     """The API pages are made from the docstrings: they must stand alone too."""
-    hits = [f"{source.name}:{i}: {line.strip()}"
+    hits = [f"{source.relative_to(ROOT)}:{i}: {line.strip()}"
             for i, line in enumerate(source.read_text().splitlines(), 1) if OUTSIDE.search(line)]
     assert not hits

@@ -23,6 +23,9 @@ def test_the_wheel_holds_every_example_file(tmp_path):
     assert shipped == EXAMPLES
     assert len(EXAMPLES) >= 10 and "campaign_paper_eps30.toml" in shipped
     assert "nsvctl/analysis/campaign.py" in names
+    subpackages = {n.split("/")[1] for n in names if n.count("/") == 2 and n.startswith("nsvctl/")}
+    tree = {p.parent.name for p in (ROOT / "nsvctl").glob("*/__init__.py")}
+    assert tree <= subpackages and {"engine", "blocks", "vehicles", "studies", "files"} <= tree
 
 
 def test_examples_writes_the_files_as_they_are(tmp_path, capsys):

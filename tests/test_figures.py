@@ -14,9 +14,9 @@ import pytest
 import control
 from matplotlib.figure import Figure
 
-from nsvctl import figures, plotting
-from nsvctl.scenario import Scenario
-from nsvctl.study import run_scenario
+from nsvctl.studies import figures, plotting
+from nsvctl.studies.scenario import Scenario
+from nsvctl.studies.study import run_scenario
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -31,12 +31,12 @@ _EVERY_FIGURE = textwrap.dedent("""
     before_other = (dict(control.config.defaults), list(warnings.filters), numpy.geterr())
     import nsvctl, nsvctl.analysis
     for pkg in (nsvctl, nsvctl.analysis):
-        for info in pkgutil.iter_modules(pkg.__path__):
-            if info.name != "__main__":
-                importlib.import_module(f"{pkg.__name__}.{info.name}")
-    from nsvctl import figures
-    from nsvctl.scenario import Scenario
-    from nsvctl.study import run_scenario
+        for info in pkgutil.walk_packages(pkg.__path__, f"{pkg.__name__}."):
+            if info.name != "nsvctl.__main__":
+                importlib.import_module(info.name)
+    from nsvctl.studies import figures
+    from nsvctl.studies.scenario import Scenario
+    from nsvctl.studies.study import run_scenario
     from nsvctl.analysis import bounds, compare, campaign_report
     out = tempfile.mkdtemp()
     result = run_scenario(Scenario(T=6.0))

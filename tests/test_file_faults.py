@@ -11,10 +11,10 @@ import pytest
 import control
 
 from nsvctl.cli import main
-from nsvctl.integrity import DamagedFile
-from nsvctl.params import CascadeOptions
-from nsvctl.scenario import Scenario
-from nsvctl.study import ScenarioResult, load_result
+from nsvctl.files.integrity import DamagedFile
+from nsvctl.blocks.params import CascadeOptions
+from nsvctl.studies.scenario import Scenario
+from nsvctl.studies.study import ScenarioResult, load_result
 
 
 def _flip(path, offset, count=64):
@@ -120,8 +120,8 @@ def test_rewritten_parquet_is_refused(saved_result, change, problem):
 
 @pytest.fixture
 def gains_file(tmp_path):
-    from nsvctl.gains_file import write_gains
-    from nsvctl.params import GAIN_SETS
+    from nsvctl.files.gains_file import write_gains
+    from nsvctl.blocks.params import GAIN_SETS
     return write_gains(str(tmp_path / "mine.json"), GAIN_SETS["tuned"], "mine")
 
 
@@ -169,7 +169,7 @@ def _set_gain(value, *, version=None):
         "2 values for 3 channels", "gain a string", "gain a table", "nested lists 100000 deep",
         "nested objects 100000 deep"])
 def test_damaged_gains_files_are_refused_naming_the_file(gains_file, damage, error, message):
-    from nsvctl.gains_file import load_gains
+    from nsvctl.files.gains_file import load_gains
     damage(gains_file)
     with pytest.raises(error) as info:
         load_gains(gains_file)
@@ -178,7 +178,7 @@ def test_damaged_gains_files_are_refused_naming_the_file(gains_file, damage, err
 
 
 def test_a_hand_written_gains_file_is_read_as_version_1(gains_file):
-    from nsvctl.gains_file import load_gains
+    from nsvctl.files.gains_file import load_gains
     _edit(gains_file, _set_gain([20.0, 30.0, 40.0], version=1))
     assert load_gains(gains_file).slow.observer.K == (20.0, 30.0, 40.0)
 

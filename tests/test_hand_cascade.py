@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from nsvctl.batch import CaseBatch, simulate_batch
-from nsvctl.scenario import Scenario, Sinusoids
-from nsvctl.study import simulate_cascade
+from nsvctl.engine.batch import CaseBatch, simulate_batch
+from nsvctl.studies.scenario import Scenario, Sinusoids
+from nsvctl.studies.study import simulate_cascade
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks"))
 from hand_cascade import NRECORDED, run_hand_cascade  # noqa: E402

@@ -50,8 +50,8 @@ def run_cli_hidden(names, argv, cwd):
 
 def _modules():
     for package in (nsvctl, nsvctl.analysis):
-        for info in pkgutil.iter_modules(package.__path__):
-            yield f"{package.__name__}.{info.name}"
+        for info in pkgutil.walk_packages(package.__path__, f"{package.__name__}."):
+            yield info.name
 
 
 def test_every_module_imports_without_the_extras_and_without_fcntl(tmp_path):
@@ -116,7 +116,7 @@ def test_a_missing_extra_is_one_line_naming_it_before_anything_runs(tmp_path, hi
 def test_reading_a_result_without_pyarrow_names_the_extra(tmp_path):
     done = run_hidden(["pyarrow"], """
         from nsvctl.extras import MissingExtra
-        from nsvctl.study import load_result
+        from nsvctl.studies.study import load_result
         try:
             load_result("somewhere")
         except MissingExtra as exc:

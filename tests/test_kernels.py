@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from nsvctl import kernels
+from nsvctl.blocks import kernels
 
 
 def test_odd_power_is_the_real_odd_root():

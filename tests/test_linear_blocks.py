@@ -1,4 +1,4 @@
-"""python-control linear systems as compiled blocks (nsvctl.linear).
+"""python-control linear systems as compiled blocks (nsvctl.blocks.linear).
 
 Each kind of continuous-time LTI system python-control makes (state space, transfer function,
 the results of series, parallel, feedback, interconnect and linearize, a static gain from lqr,
@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import nsvctl
-from nsvctl import codegen
-from nsvctl.linear import as_compiled, linear_block
-from nsvctl.system import CompiledSystem
+from nsvctl.engine import codegen
+from nsvctl.blocks.linear import as_compiled, linear_block
+from nsvctl.engine.system import CompiledSystem
 from nsvctl.validate import InvalidValue
 
 RTOL = 1e-12

@@ -11,8 +11,8 @@ import control
 from scipy.linalg import solve_continuous_are
 
 import nsvctl
-from nsvctl.scenario import Scenario
-from nsvctl.simulate import SimulationDiverged
+from nsvctl.studies.scenario import Scenario
+from nsvctl.engine.simulate import SimulationDiverged
 
 from nsvctl.analysis import compare as cmp
 from nsvctl.analysis.lqr import (BASELINES, BrysonWeights, LQRBaseline, design_lqr, lqr_controller,
@@ -263,9 +263,9 @@ def test_example_script_runs(tmp_path):
 
 def test_overlay_figure_names_controllers_and_states_its_symlog_threshold():
     from matplotlib.colors import to_hex
-    from nsvctl.figures import ERROR_LINTHRESH
-    from nsvctl.gains_file import CONTROLLER_NAMES
-    from nsvctl.plotting import COLORS
+    from nsvctl.studies.figures import ERROR_LINTHRESH
+    from nsvctl.files.gains_file import CONTROLLER_NAMES
+    from nsvctl.studies.plotting import COLORS
     result = cmp.compare({"nominal": cmp.comparison_scenarios(T=0.3)["nominal"]}, t_skip=0.1)
     fig = cmp.overlay_figure(result, "nominal")
     (legend,) = fig.legends

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import nsvctl
-from nsvctl.scenario import Scenario, scenario_inputs
-from nsvctl.study import run_scenario, load_result
-from nsvctl.paper import run_paper
+from nsvctl.studies.scenario import Scenario, scenario_inputs
+from nsvctl.studies.study import run_scenario, load_result
+from nsvctl.studies.paper import run_paper
 from nsvctl.cli import main
 
 MOMENTS = ("l_ctrl", "m_ctrl", "n_ctrl")
@@ -146,7 +146,7 @@ def test_cli_paper_and_bad_input(tmp_path, capsys):
 
 @pytest.mark.parametrize("engine", ["compiled", "blocks"])
 def test_observers_can_start_off_their_surface(engine):
-    from nsvctl.study import simulate_cascade
+    from nsvctl.studies.study import simulate_cascade
     sigma0 = np.radians([0.5, -0.5, 0.5, 2.0, -2.0, 2.0])
     resp = simulate_cascade(Scenario(T=0.5), sigma0=sigma0, engine=engine)
     sig = lambda n: resp.outputs[list(resp.output_labels).index(n)]  # noqa: E731

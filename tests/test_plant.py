@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import nsvctl
-from nsvctl.plant import slow_drift, slow_gain, fast_drift, fast_gain, plant_derivative
+from nsvctl.vehicles.nsv import slow_drift, slow_gain, fast_drift, fast_gain, plant_derivative
 
 
 def test_atmosphere_and_gravity_check_values():
@@ -95,6 +95,6 @@ def test_vehicle_rejects_bad_values(kwargs, match):
 
 
 def test_constants_from_vector_reads_every_field_in_order():
-    from nsvctl.plant import AeroConstants, constants_from_vector
+    from nsvctl.vehicles.nsv import AeroConstants, constants_from_vector
     values = np.arange(len(AeroConstants._fields), dtype=float) + 0.5
     assert constants_from_vector(values) == AeroConstants(*values)

@@ -8,8 +8,8 @@ import pytest
 
 from nsvctl import (CascadeGains, CascadeOptions, LawGains, LoopGains, SaturationLimits,
                     initial_state, simulate, time_grid, tsm_loop, tsm_controller_blocks)
-from nsvctl.params import GAIN_SETS
-from nsvctl.scenario import Scenario, winged_cone_scenario
+from nsvctl.blocks.params import GAIN_SETS
+from nsvctl.studies.scenario import Scenario, winged_cone_scenario
 
 
 @numba.njit(cache=True)

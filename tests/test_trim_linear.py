@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import nsvctl
-from nsvctl.plant import plant_derivative
+from nsvctl.vehicles.nsv import plant_derivative
 
 from nsvctl.analysis.trim import trim, TrimPoint
 from nsvctl.analysis.linear import linearize_trim, linear_models, controllability, VEHICLE_CASES

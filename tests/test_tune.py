@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from nsvctl.cli import main
-from nsvctl.gains_file import load_gains, write_gains
-from nsvctl.params import CascadeGains, GAIN_SETS
+from nsvctl.files.gains_file import load_gains, write_gains
+from nsvctl.blocks.params import CascadeGains, GAIN_SETS
 from nsvctl.analysis.campaign import Campaign, evaluate_batch, load_campaign
 from nsvctl import CascadeOptions
 from nsvctl.analysis.lqr import BASELINES, BrysonWeights, LQRBaseline, design_lqr
@@ -179,7 +179,7 @@ def killed_run(d, folder, executor, moment):
     """Run the tuning ``d`` in a subprocess killed at ``moment`` (see :data:`KILLER`)."""
     import subprocess
     import sys
-    from nsvctl.jsonio import to_json
+    from nsvctl.files.jsonio import to_json
     proc = subprocess.Popen([sys.executable, "-c", KILLER, to_json(d.to_dict()), str(folder),
                              executor, moment], stderr=subprocess.PIPE, text=True,
                             start_new_session=True)

@@ -6,13 +6,13 @@ from scipy.optimize import least_squares, lsq_linear
 
 import nsvctl
 from nsvctl import CascadeOptions, WingedCone
-from nsvctl.effectors import allocate, box_least_squares, plant_side, surface_moment
-from nsvctl.params import VEHICLE_OPTIONS
-from nsvctl.plant import Vehicle
-from nsvctl.scenario import Scenario, winged_cone_scenario
-from nsvctl.signals import signals
-from nsvctl.winged_cone_vehicle import SURFACE_NAMES, SURFACE_RATE_NAMES
-from nsvctl.wingedcone import aero_coefficients
+from nsvctl.vehicles.effectors import allocate, box_least_squares, plant_side, surface_moment
+from nsvctl.blocks.params import VEHICLE_OPTIONS
+from nsvctl.vehicles.nsv import Vehicle
+from nsvctl.studies.scenario import Scenario, winged_cone_scenario
+from nsvctl.engine.signals import signals
+from nsvctl.vehicles.winged_cone import SURFACE_NAMES, SURFACE_RATE_NAMES
+from nsvctl.vehicles.winged_cone_aero import aero_coefficients
 from nsvctl.analysis.trim import GRID_TOLERANCE, trim_grid, trim_winged_cone
 
 WC = WingedCone()
@@ -239,7 +239,7 @@ def test_a_campaign_over_the_envelope_flies_one_design(tmp_path):
 def test_with_translational_states_the_flight_condition_drifts():
     """An unpowered glide: V falls at the drag deceleration, Mach and q̄ with it, the
     altitude follows the flight-path angle; the controller still flies the manoeuvre."""
-    from nsvctl.study import simulate_cascade
+    from nsvctl.studies.study import simulate_cascade
     scenario = winged_cone_scenario(T=4.0, translational=True)
     response = simulate_cascade(scenario, "tuned", VEHICLE_OPTIONS["winged-cone"])
     V, h, gamma, mach, qbar = signals(response, "V", "h", "gamma", "mach", "qbar")
@@ -340,11 +340,11 @@ def test_the_unstable_airframe_trims_and_its_pitch_diverges_open_loop():
     elevons move trailing edge down; the linearization has a divergent pitch mode (an
     eigenvector in α and q), and the LQR designed there stabilises it."""
     from nsvctl.analysis.lqr import BASELINES, winged_cone_model, design_lqr
-    from nsvctl.winged_cone_vehicle import SOURCE_CG_AFT
+    from nsvctl.vehicles.winged_cone import SOURCE_CG_AFT
     stable = trim_winged_cone(WC)
     unstable = WC.replace(cg_aft=SOURCE_CG_AFT)
     dx = nsvctl.winged_cone_plant(unstable).dynamics(0.0, stable.plant_state, stable.inputs)
-    lift = WC.mass * nsvctl.plant.gravity_at(WC.altitude)          # level flight: L ≈ m g
+    lift = WC.mass * nsvctl.vehicles.nsv.gravity_at(WC.altitude)          # level flight: L ≈ m g
     assert dx[4] * WC.Iyy == pytest.approx(SOURCE_CG_AFT * lift, rel=0.02)
     assert 2.7e6 < dx[4] * WC.Iyy < 2.9e6
     point = trim_winged_cone(unstable)

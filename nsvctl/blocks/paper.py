@@ -1,0 +1,563 @@
+"""The paper's blocks as compiled python-control systems.
+
+Each factory returns a :class:`~nsvctl.engine.system.CompiledSystem` whose gains are
+parameters (``"<block name>.<gain>"`` in ``params=``).  Its update and output
+functions are those of :mod:`nsvctl.blocks.functions`, the same for every order
+and model: they call the kernel of :mod:`nsvctl.blocks.kernels` that carries the
+equation, channel by channel on floats, with every intermediate in the block's
+work array.  What a factory binds, the user's model functions ``F``, ``G``, it
+binds in the block's model stage (:class:`~nsvctl.engine.system.ModelStage`), which
+writes F(x), G(x) into the work array before the functions run; so a new model
+compiles only its stages.  Blocks know nothing of the NSV: they take ``n``, the
+gains and the model functions.
+
+Model functions: ``F(x) -> (n,)`` and ``G(x) -> (n, n)``, or the in-place forms
+``F(x, out)``, ``G(x, out)``.  When they are ``numba.njit`` functions the
+blocks compile into loops (:mod:`nsvctl.engine.codegen`); plain Python functions run
+on the python-control path only.
+
+Signal names: ``inputs=`` and ``outputs=`` follow python-control: the list of
+every signal name, or (nsvctl's shorthand) a dict ``{group: spec}`` renaming
+some of a block's signal groups (``"x"``, ``"u"``, ...; each factory lists
+them), where a spec is a base name (``"z_s"`` → ``z_s[0] .. z_s[n-1]``) or a
+list of n names.  A block with one group also takes its spec directly.
+"""
+
+import inspect
+
+import numpy as np
+from numba import njit
+
+from . import functions as block_functions
+from ..engine.compiled import BLOCK_JIT, matrix_view
+from .params import (ObserverGains, AuxiliaryGains, LawGains, SaturationLimits, CascadeOptions,
+                     DELTA_READINGS)
+from ..engine.system import CompiledSystem, ModelStage, is_jitted
+from ..validate import check_integer, check_nonnegative, check_type
+
+__all__ = ["affine_plant", "saturation", "tsm_observer", "auxiliary_system", "tsm_law",
+           "super_twisting_law",
+           "first_order_filter", "signal_names", "DEFAULT_PHI", "model_function", "lag_max_step"]
+
+#: Boundary layer of sign() in every block, loop and scenario (0 = exact sign).
+DEFAULT_PHI = CascadeOptions().phi
+
+
+
+def signal_names(spec, n, what="signal"):
+    """Expand a base name to ``[base[0], ..., base[n-1]]``, or check a list of n names.
+
+    Returns
+    -------
+    list of str
+        The n names.
+    """
+    if isinstance(spec, str):
+        return [f"{spec}[{i}]" for i in range(n)]
+    names = list(spec)
+    if len(names) != n or not all(isinstance(s, str) for s in names):
+        raise ValueError(f"{what}={spec!r}: must be a base name or a list of n={n} names")
+    return names
+
+
+def _signals(kind, given, groups, n):
+    """Signal names of a block: ``groups`` is [(group, default base)], ``given`` the user's
+    ``inputs=``/``outputs=`` (None, a list of every name, a dict {group: spec}, or for one
+    group its spec).  Returns (all names, {group: names})."""
+    specs = dict(groups)
+    if isinstance(given, dict):
+        unknown = [g for g in given if g not in specs]
+        if unknown:
+            raise ValueError(f"{kind}={given!r}: unknown group(s) {unknown}; this block's "
+                             f"{kind} are {list(specs)}")
+        specs.update(given)
+    elif isinstance(given, str) or (given is not None and len(groups) == 1
+                                    and len(list(given)) == n):
+        if len(groups) != 1:
+            raise ValueError(f"{kind}={given!r}: this block has the {kind} groups "
+                             f"{list(specs)}; give a dict {{group: name}} or every name")
+        specs[groups[0][0]] = given
+    elif given is not None:
+        names = list(given)
+        if len(names) != n * len(groups) or not all(isinstance(s, str) for s in names):
+            raise ValueError(f"{kind}={given!r}: must name all {n * len(groups)} signals "
+                             f"({', '.join(specs)}) or be a dict {{group: name}}")
+        specs = {g: names[i * n:(i + 1) * n] for i, (g, _) in enumerate(groups)}
+    named = {g: signal_names(specs[g], n, f"{kind}[{g!r}]") for g, _ in groups}
+    return [s for g, _ in groups for s in named[g]], named
+
+
+def _check_n(n):
+    return check_integer("n", n, 1)
+
+
+def _check_type(name, value, cls):
+    check_type(name, value, cls, f"an instance of {cls.__name__}")
+
+
+def _positional_count(f):
+    try:
+        return len([p for p in inspect.signature(f).parameters.values()
+                    if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
+                    and p.default is p.empty])
+    except (TypeError, ValueError):
+        return 1
+
+
+class _Model:
+    """A model function in the in-place form f(x, out): ``py`` for the python-control
+    path, ``jit`` (or None) for the compiler."""
+
+    def __init__(self, name, f, shape):
+        if not callable(f):
+            raise ValueError(f"{name}={f!r}: must be a callable of the state x")
+        in_place = _positional_count(f.py_func if is_jitted(f) else f) >= 2
+        self.reason = None if is_jitted(f) else f"{name} {f!r} is not a numba.njit function"
+        if in_place:
+            self.py, self.jit = f, (f if is_jitted(f) else None)
+            return
+
+        def checked(x, out):
+            value = np.asarray(f(x), dtype=float)
+            if value.shape != shape:
+                raise ValueError(f"{name}(x) returned shape {value.shape}: must be {shape}")
+            out[...] = value
+
+        self.py = checked
+        self.jit = _wrap_vector(f) if is_jitted(f) and len(shape) == 1 else \
+            _wrap_matrix(f) if is_jitted(f) else None
+
+
+def _wrap_vector(f):
+    @njit(**BLOCK_JIT)
+    def in_place(x, out):           # element by element: no slice-assignment machinery to
+        value = f(x)                # compile; a wrong shape raises (the Python path names it)
+        if value.shape != out.shape:
+            raise ValueError("F(x) returned an array of the wrong shape")
+        for i in range(out.shape[0]):
+            out[i] = value[i]
+    return in_place
+
+
+def _wrap_matrix(f):
+    @njit(**BLOCK_JIT)
+    def in_place(x, out):
+        value = f(x)
+        if value.shape != out.shape:
+            raise ValueError("G(x) returned an array of the wrong shape")
+        for i in range(out.shape[0]):
+            for j in range(out.shape[1]):
+                out[i, j] = value[i, j]
+    return in_place
+
+
+def model_function(name, f, shape):
+    """``f`` (``F`` or ``G``) checked, in the in-place form of the blocks (see the module
+    docstring); its attribute ``jit`` is None if it cannot be compiled."""
+    return _Model(name, f, shape)
+
+
+def _plain(f):
+    return f
+
+
+def _block(make, models, **system):
+    """A CompiledSystem from ``make(*model functions, jit) -> (update, output)``.
+
+    ``make`` returns Python functions and decorates any helper they call with
+    ``jit``: the python-control path runs them as Python (``jit`` the identity,
+    the kernels they call are compiled), the compiler gets them compiled
+    (``jit = numba.njit``) when every model function is a numba function.
+    """
+    reasons = [m.reason for m in models if m.jit is None]
+    python = make(*[m.py for m in models], jit=_plain)
+    if reasons:
+        compiled = python
+    else:
+        jit = njit(**BLOCK_JIT)
+        compiled = tuple(None if f is None else jit(f)
+                         for f in make(*[m.jit for m in models], jit=jit))
+    return CompiledSystem(*compiled, python=python, why_not_compiled=reasons[0] if reasons
+                          else None, **system)
+
+
+def _generic(update, output, **system):
+    """A CompiledSystem of functions of :mod:`nsvctl.blocks.functions` (their Python
+    source on the python-control path)."""
+    python = tuple(None if f is None else f.py_func for f in (update, output))
+    return CompiledSystem(update, output, python=python, **system)
+
+
+def _model_stage(n, reads, F, G):
+    """The :class:`~nsvctl.engine.system.ModelStage` writing F(a) (n floats; unless ``F`` is
+    None) then G(a) (n × n) at the front of the work array."""
+    def make(F, G):
+        if F is None:
+            def stage(a, work):
+                G(a, matrix_view(work, n, n))
+        else:
+            def stage(a, work):
+                F(a, work[0:n])
+                G(a, matrix_view(work[n:], n, n))
+        return stage
+
+    models = [m for m in (F, G) if m is not None]
+    reasons = [m.reason for m in models if m.jit is None]
+    python = make(F and F.py, G.py)
+    compiled = None if reasons else njit(**BLOCK_JIT)(make(F and F.jit, G.jit))
+    parts = ((G.jit, 0, n * n),) if F is None else ((F.jit, 0, n), (G.jit, n, n * n))
+    return ModelStage(compiled, python, n, reads, n * n + (0 if F is None else n),
+                      reasons[0] if reasons else None, () if reasons else parts)
+
+
+def affine_plant(n, F, G, *, inputs=None, outputs=None, name="plant"):
+    """The uncertain MIMO system (6), ẋ = F(x) + G(x) u + d, y = x.
+
+    Parameters
+    ----------
+    n : int
+        Order (states = inputs = n).
+    F, G : callable
+        The *true* drift ``F(x) -> (n,)`` and gain ``G(x) -> (n, n)`` (or the
+        in-place forms).  A model error ΔF is simulated by giving here a drift
+        that differs from the one the controller blocks get.
+    inputs : dict or list, optional
+        Groups ``u`` (control input) and ``d`` (additive disturbance).
+    outputs : dict, list or str, optional
+        Group ``x`` (the state, also the state names).
+    name : str
+        System name.
+
+    Returns
+    -------
+    CompiledSystem
+        States and outputs ``x``; inputs ``u`` then ``d``.
+    """
+    n = _check_n(n)
+    models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
+    input_names, _ = _signals("inputs", inputs, [("u", "u"), ("d", "d")], n)
+    output_names, _ = _signals("outputs", outputs, [("x", "x")], n)
+
+    return _generic(block_functions.plant_update, None, inputs=input_names,
+                    outputs=output_names, states=output_names, name=name, feedthrough=False,
+                    work=2 * n + n * n, model=_model_stage(n, "state", *models))
+
+
+def saturation(n, limits, *, inputs="v", outputs="u", name="saturation"):
+    """Nonsymmetric saturation (3)/(7) as a static block.
+
+    Parameters
+    ----------
+    n : int
+        Number of channels.
+    limits : SaturationLimits
+        Per-channel upper (> 0) and lower (< 0) levels: the parameters
+        ``upper``, ``lower``.
+    inputs, outputs : str or list of str
+        Signal names of v (input) and sat(v) (output).
+    name : str
+        System name.
+
+    Returns
+    -------
+    CompiledSystem
+
+    Examples
+    --------
+    >>> import nsvctl
+    >>> sat = nsvctl.saturation(2, nsvctl.SaturationLimits(1.0, -2.0))
+    >>> sat.output(0, [], [5.0, -5.0])
+    array([ 1., -2.])
+    """
+    n = _check_n(n)
+    _check_type("limits", limits, SaturationLimits)
+    upper, lower = limits.arrays(n)
+
+    input_names, _ = _signals("inputs", inputs, [("v", "v")], n)
+    output_names, _ = _signals("outputs", outputs, [("u", "u")], n)
+    return _generic(None, block_functions.saturation_output, inputs=input_names,
+                    outputs=output_names, params={"upper": upper, "lower": lower}, name=name)
+
+
+def _gain_params(gains, names, n):
+    return {name: gains.vector(name, n) for name in names}
+
+
+def tsm_observer(n, F, G, gains, *, phi=DEFAULT_PHI, inputs=None, outputs=None,
+                 name="tsm_observer"):
+    """Terminal-sliding-mode disturbance observer (9)-(11) for n channels.
+
+    States z (10); σ = z - x (9); output D̂ (11) and z.
+
+    Parameters
+    ----------
+    n : int
+        Order of the system ẋ = F(x) + G(x) u + D.
+    F, G : callable
+        The known model ``F(x) -> (n,)`` and ``G(x) -> (n, n)``.
+    gains : ObserverGains
+        K, Λ, Γ and the exponent p0/q0: the parameters ``K``, ``Lambda``,
+        ``Gamma`` (n each), ``p``, ``q``.
+    phi : float
+        Boundary layer of sign() (0 = exact sign): the parameter ``phi``.
+    inputs : dict or list, optional
+        Groups ``x`` (the measured state) and ``u`` (the applied input).
+    outputs : dict or list, optional
+        Groups ``Dhat`` (the estimate) and ``z`` (the state, also its name).
+    name : str
+        System name.
+
+    Returns
+    -------
+    CompiledSystem
+        State z; outputs ``Dhat`` then ``z``.
+
+    Notes
+    -----
+    D - D̂ = -σ̇ (15): once σ is held at zero, D̂ equals D in the equivalent-control
+    sense (its average); with exact sign() the raw D̂ keeps switching by about
+    ±(λ_i + |F_i|) each step, hence the low-pass filter of Remark 2.
+    Start the observer at z(0) = x(0) (σ(0) = 0) unless you study its transient.
+    """
+    n = _check_n(n)
+    _check_type("gains", gains, ObserverGains)
+    check_nonnegative("phi", phi)
+    models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
+    input_names, _ = _signals("inputs", inputs, [("x", "x"), ("u", "u")], n)
+    output_names, groups = _signals("outputs", outputs, [("Dhat", "Dhat"), ("z", "z")], n)
+    params = {**_gain_params(gains, ("K", "Lambda", "Gamma"), n),
+              "p": gains.p, "q": gains.q, "phi": phi}
+    return _generic(block_functions.observer_update, block_functions.observer_output,
+                    inputs=input_names, outputs=output_names, states=groups["z"],
+                    params=params, name=name, feedthrough=input_names[:n],
+                    work=3 * n + n * n, update_after_output=True,
+                    model=_model_stage(n, "inputs", *models))
+
+
+def auxiliary_system(n, G, gains, *, phi=DEFAULT_PHI, delta="saturation", limits=None,
+                     delta_parameter=False, inputs=None, outputs=None, name="auxiliary_system"):
+    """Auxiliary system (16) that absorbs the saturation deficit Δu.
+
+    ξ̇ = -h + G(x) Δu with the damping term h = M ξ + W ξ^(p1/q1) + θ g sign(ξ),
+    g = diag(‖g_i(x)‖).  The TSM law (21) adds the same h: the block outputs it
+    (group ``damping``) so that :func:`tsm_law` takes it instead of computing it
+    again.
+
+    Parameters
+    ----------
+    n : int
+        Number of channels.
+    G : callable
+        ``G(x) -> (n, n)`` (or ``G(x, out)``).
+    gains : AuxiliaryGains
+        M, W, θ and the exponent p1/q1: the parameters ``M``, ``W``, ``theta``
+        (n each), ``p``, ``q``.
+    phi : float
+        Boundary layer of sign(ξ) (0 = exact sign): the parameter ``phi``.
+    delta : {"saturation", "measured"}
+        Reading of Δu.  ``"saturation"``: Δu = sat(v) - v, computed inside
+        from ``limits`` (the parameters ``upper``, ``lower``); input groups
+        ``x``, ``v``.  ``"measured"``: Δu = u - v with the measured u (the
+        literal (31), Δω = ω - v_ω); input groups ``x``, ``v``, ``u``.
+    limits : SaturationLimits
+        Required with ``delta="saturation"`` and with ``delta_parameter``.
+    delta_parameter : bool
+        Make the reading a parameter, ``measured`` (1: ``"measured"``, 0:
+        ``"saturation"``; default from ``delta``), so that one compiled loop
+        serves both readings: the block then has the input groups ``x``,
+        ``v``, ``u`` and needs ``limits``.
+    inputs : dict or list, optional
+        Groups ``x``, ``v`` (and ``u``).
+    outputs : dict or list, optional
+        Groups ``xi`` (the state, also its name) and ``damping`` (h).
+    name : str
+        System name.
+
+    Returns
+    -------
+    CompiledSystem
+        State ξ; outputs ``xi`` then ``damping``.
+    """
+    n = _check_n(n)
+    _check_type("gains", gains, AuxiliaryGains)
+    check_nonnegative("phi", phi)
+    models = [model_function("G", G, (n, n))]
+    if delta not in DELTA_READINGS:
+        raise ValueError(f"delta={delta!r}: must be one of {DELTA_READINGS}")
+    reads_u = delta == "measured" or bool(delta_parameter)
+    groups = [("x", "x"), ("v", "v")] + ([("u", "u")] if reads_u else [])
+    input_names, _ = _signals("inputs", inputs, groups, n)
+    output_names, named = _signals("outputs", outputs, [("xi", "xi"), ("damping", "damping")], n)
+    params = {**_gain_params(gains, ("M", "W", "theta"), n),
+              "p": gains.p, "q": gains.q, "phi": phi}
+    if delta == "saturation" or delta_parameter:
+        if not isinstance(limits, SaturationLimits):
+            raise ValueError(f"limits={limits!r}: delta='saturation' and delta_parameter need "
+                             "the SaturationLimits")
+        params["upper"], params["lower"] = limits.arrays(n)
+    if delta_parameter:
+        params["measured"] = float(delta == "measured")
+    return _generic(block_functions.auxiliary_update, block_functions.auxiliary_output,
+                    inputs=input_names, outputs=output_names, states=named["xi"],
+                    params=params, name=name, feedthrough=input_names[:n],
+                    work=4 * n + n * n, update_after_output=True,
+                    model=_model_stage(n, "inputs", None, *models))
+
+
+def tsm_law(n, F, G, law_gains, *, inputs=None, outputs=None, name="tsm_law"):
+    """TSM tracking law (21) with sliding variable (19), as a static block.
+
+    v = -G⁻¹(x) (F(x) - ẏ_d + D̂ + h + B s + L s^(p2/q2)), s = z - y_d - ξ, with
+    the auxiliary system's damping term h (the ``damping`` output of
+    :func:`auxiliary_system`).
+
+    Parameters
+    ----------
+    n : int
+        Number of channels.
+    F, G : callable
+        The known model ``F(x) -> (n,)``, ``G(x) -> (n, n)`` (G invertible), or
+        their in-place forms.
+    law_gains : LawGains
+        B, L and p2/q2: the parameters ``B``, ``L`` (n each), ``p``, ``q``.
+    inputs : dict or list, optional
+        Groups ``x``, ``z``, ``Dhat``, ``xi``, ``damping``, ``yd``, ``dyd``:
+        state, observer state, disturbance estimate, auxiliary state and its
+        damping term, reference and its rate.
+    outputs : dict or list, optional
+        Groups ``v`` (the command, before saturation) and ``s`` (19).
+    name : str
+        System name.
+
+    Returns
+    -------
+    CompiledSystem
+        Static; outputs ``v`` then ``s``.
+    """
+    n = _check_n(n)
+    _check_type("law_gains", law_gains, LawGains)
+    models, input_names, output_names = _law_signals(n, F, G, inputs, outputs)
+    params = {**_gain_params(law_gains, ("B", "L"), n),
+              "p": law_gains.p, "q": law_gains.q}
+
+    return _generic(None, block_functions.law_output, inputs=input_names,
+                    outputs=output_names, params=params, name=name, feedthrough=True,
+                    work=2 * n + 2 * n * n, model=_model_stage(n, "inputs", *models))
+
+
+def _law_signals(n, F, G, inputs, outputs):
+    """The model functions and signal names every law block has (:func:`tsm_law`)."""
+    models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
+    input_names, _ = _signals("inputs", inputs, [
+        ("x", "x"), ("z", "z"), ("Dhat", "Dhat"), ("xi", "xi"), ("damping", "damping"),
+        ("yd", "yd"), ("dyd", "dyd")], n)
+    output_names, _ = _signals("outputs", outputs, [("v", "v"), ("s", "s")], n)
+    return models, input_names, output_names
+
+
+def super_twisting_law(n, F, G, law_gains, *, phi=DEFAULT_PHI, inputs=None, outputs=None,
+                       states="w", name="super_twisting_law"):
+    """The super-twisting variant of the TSM law (21): continuous in s.
+
+    v = -G⁻¹(x) (F(x) - ẏ_d + D̂ + h + B s + k₁ |s|^(1/2) sign(s) - w), ẇ = -k₂ sign(s),
+    with s = z - y_d - ξ (19): the equivalent part of (21) and Levant's super-twisting
+    algorithm in place of L s^(p2/q2), so that the closed sliding dynamics are
+    ṡ = -B s - k₁ |s|^(1/2) sign(s) + w + ρ, ẇ = -k₂ sign(s) (ρ: what D̂ leaves of the
+    disturbance; :func:`nsvctl.blocks.kernels.super_twisting_law_sum`).  The switching is in ẇ:
+    v is continuous in s (its jumps per step vanish with the step), where (21)'s terminal
+    term has an unbounded slope at s = 0.
+
+    Parameters
+    ----------
+    n : int
+        Number of channels.
+    F, G : callable
+        As in :func:`tsm_law`.
+    law_gains : LawGains
+        B, k₁, k₂: the parameters ``B``, ``k1``, ``k2`` (n each); L and p2/q2 unused.
+    phi : float
+        Boundary layer of sign(s) (0 = exact sign): the parameter ``phi``.
+    inputs, outputs : dict or list, optional
+        As in :func:`tsm_law`.
+    states : str or list of str
+        Names of the integral state w (n).
+    name : str
+        System name.
+
+    Returns
+    -------
+    CompiledSystem
+        State w; outputs ``v`` then ``s``.  Start w at 0 unless you study its transient.
+
+    Notes
+    -----
+    A perturbation ρ of the sliding dynamics with |ρ̇| <= C is rejected (s → 0 in finite
+    time, without B) for k₂ > C and k₁² >= 4 C (k₂ + C) / (k₂ - C) (Levant 1993); w then
+    tends to -ρ.
+    """
+    n = _check_n(n)
+    _check_type("law_gains", law_gains, LawGains)
+    check_nonnegative("phi", phi)
+    models, input_names, output_names = _law_signals(n, F, G, inputs, outputs)
+    params = {**_gain_params(law_gains, ("B", "k1", "k2"), n), "phi": phi}
+    return _generic(block_functions.super_twisting_update,
+                    block_functions.super_twisting_output, inputs=input_names,
+                    outputs=output_names, states=signal_names(states, n, "states"),
+                    params=params, name=name, feedthrough=True, work=2 * n + 2 * n * n,
+                    model=_model_stage(n, "inputs", *models))
+
+
+def first_order_filter(n, tau, *, rate=False, inputs="u", outputs=None,
+                       name="first_order_filter"):
+    """First-order lag ẏ = (u - y)/τ per channel (Remark 2's D̂ filter, the ω_d command filter).
+
+    Parameters
+    ----------
+    n : int
+        Number of channels.
+    tau : float
+        Time constant (s), >= 0: the parameter ``tau``.  ``tau = 0`` gives a
+        static pass-through (y = u), the "filter off" setting; it then has no
+        rate output and no parameter.
+    rate : bool
+        Output ẏ too (the command filter's ω̇_d): output group ``dy``.
+    inputs : str or list of str
+        Names of u.
+    outputs : dict, list or str, optional
+        Groups ``y`` (also the state names; default ``"y"``) and ``dy``
+        (default ``"dy"``, with ``rate=True``).
+    name : str
+        System name.
+
+    Returns
+    -------
+    CompiledSystem
+        States and outputs ``y`` (and outputs ``dy``); static for ``tau = 0``.
+    """
+    n = _check_n(n)
+    check_nonnegative("tau", tau)
+    input_names, _ = _signals("inputs", inputs, [("u", "u")], n)
+    groups = [("y", "y")] + ([("dy", "dy")] if rate else [])
+    output_names, named = _signals("outputs", outputs, groups, n)
+    if float(tau) == 0.0:
+        if rate:
+            raise ValueError("tau=0 with rate=True: a pass-through has no rate output")
+
+        return _generic(None, block_functions.passthrough_output, inputs=input_names,
+                        outputs=output_names, name=name)
+
+    return _generic(block_functions.lag_update, block_functions.lag_output if rate else None,
+                    inputs=input_names, outputs=output_names, states=named["y"],
+                    params={"tau": tau}, name=name, feedthrough=rate,
+                    max_step=lambda method, p: lag_max_step(method, p["tau"]))
+
+
+#: Largest step times |λ| at which explicit Euler and classical RK4 are stable for a
+#: real eigenvalue λ < 0 (the stability regions' reach on the negative real axis).
+_REAL_AXIS_REACH = {"euler": 2.0, "rk4": 2.785}
+
+
+def lag_max_step(method, tau):
+    """The largest stable fixed step of ``method`` for first-order lags with time
+    constants ``tau`` (s): ``reach · min(tau)``, reach 2 for Euler, 2.785 for RK4."""
+    return _REAL_AXIS_REACH[method] * float(np.min(tau))

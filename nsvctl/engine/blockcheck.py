@@ -1,0 +1,187 @@
+"""Checks of a loop's blocks in Python: before a user's block first runs compiled, and when a run fails.
+
+Compiled code has no bounds checks: a block function that writes fewer
+entries than its output has would leave memory no block wrote in the results,
+and one that writes past its array would corrupt the process.  Before a loop
+with blocks the user wrote (:func:`nsvctl.compiled_system`) first runs
+compiled, :func:`check_loop` evaluates the loop once at the run's initial
+point in Python, calling those blocks' functions as Python (``py_func``: numpy
+checks every index) on output arrays filled with a sentinel, and refuses,
+naming the block, a function that raises, writes out of bounds, or leaves an
+entry unwritten.
+
+When a run stops because a block raised (a singular matrix in the TSM law, a
+NaN reaching a linear solve), :func:`failing_block` evaluates the loop again
+at that point to name the block and give its message.  Both walk the loop as
+the compiler does (the flat form and the evaluation order of
+:mod:`nsvctl.engine.codegen`); for a loop with blocks that do not compile
+(python-control's path) :func:`failing_subsystem` walks python-control's own
+interconnection.
+"""
+
+import numpy as np
+import control
+
+__all__ = ["check_loop", "failing_block", "failing_subsystem", "BlockError"]
+
+#: A NaN with a payload no arithmetic produces: an entry that still holds it was not written.
+_SENTINEL = np.array([0x7FF4DEADBEEF0001], dtype=np.uint64).view(np.float64)[0]
+
+
+class BlockError(ValueError):
+    """A block failed its check; the message names the block and what is wrong."""
+
+
+def _sentinel(n):
+    return np.full(n, _SENTINEL)
+
+
+def _unwritten(out):
+    return np.flatnonzero(out.view(np.uint64) == _SENTINEL.view(np.uint64))
+
+
+def _python(f):
+    """The Python function of a numba dispatcher (bounds checked by numpy), else ``f``."""
+    return getattr(f, "py_func", f)
+
+
+def _call(leaf, f, t, x, u, out, role):
+    """Run ``f`` (a block function) in Python into ``out``; BlockError naming ``leaf``."""
+    vector = leaf.param_vector()
+    args = (float(t), np.array(x, dtype=float), np.array(u, dtype=float),
+            leaf.param_argument(vector))
+    if leaf.work:
+        args += (np.zeros(leaf.work),)
+    try:
+        _python(f)(*args, out)
+    except IndexError as exc:
+        raise BlockError(f"block {leaf.name!r}: its {role} writes or reads outside its arrays "
+                         f"(x: {leaf.nstates}, u: {leaf.ninputs}, p: {vector.size}, "
+                         f"out: {out.size} entries): {exc}") from None
+    except Exception as exc:  # noqa: BLE001 - any failure of user code is reported as its own
+        raise BlockError(f"block {leaf.name!r}: its {role} raised {type(exc).__name__}: "
+                         f"{exc}") from None
+    missing = _unwritten(out)
+    if missing.size:
+        raise BlockError(f"block {leaf.name!r}: its {role} left entries {missing.tolist()} of "
+                         f"its {out.size} unwritten (it must write every "
+                         f"{'state derivative' if role == 'updfcn' else 'output'})")
+
+
+def _walk(flat, order, t, x, u, visit):
+    """Evaluate the loop's outputs in order, then every update; ``visit(leaf, role, f, xb,
+    ub, out)`` evaluates one function into ``out``."""
+    LY = np.zeros(flat.nly)
+    LU = np.zeros(flat.nlu)
+    source = lambda: np.concatenate([LY, u])        # noqa: E731
+    for b in order:
+        leaf = flat.leaves[b]
+        xb = x[flat.state[b]:flat.state[b + 1]]
+        for i in range(flat.leaf_input[b], flat.leaf_input[b + 1]):
+            LU[i] = sum(c * source()[j] for j, c in flat.input_terms(i))
+        ub = LU[flat.leaf_input[b]:flat.leaf_input[b + 1]]
+        out = _sentinel(leaf.noutputs)
+        if leaf.compiled_output is None:
+            out[:] = xb
+        else:
+            visit(leaf, "outfcn", leaf, t, xb, ub, out)
+        LY[flat.leaf_output[b]:flat.leaf_output[b + 1]] = out
+    for b, leaf in enumerate(flat.leaves):
+        if leaf.nstates:
+            for i in range(flat.leaf_input[b], flat.leaf_input[b + 1]):
+                LU[i] = sum(c * source()[j] for j, c in flat.input_terms(i))
+            visit(leaf, "updfcn", leaf, t, x[flat.state[b]:flat.state[b + 1]],
+                  LU[flat.leaf_input[b]:flat.leaf_input[b + 1]], _sentinel(leaf.nstates))
+
+
+def check_loop(flat, order, t, x, u):
+    """Check every user block of a loop at (t, x, u) (see the module docstring).
+
+    Nothing is checked twice: a block that passed is marked ``checked``.
+
+    Raises
+    ------
+    BlockError
+        Naming the block, the function and what is wrong.
+    """
+    if all(not leaf.user_block or leaf.checked for leaf in flat.leaves):
+        return
+
+    def visit(leaf, role, _, t, xb, ub, out):
+        if leaf.user_block and not leaf.checked:
+            if role == "updfcn" and leaf.update_after_output:
+                _call(leaf, leaf.compiled_output, t, xb, ub, _sentinel(leaf.noutputs), "outfcn")
+            f = leaf.compiled_update if role == "updfcn" else leaf.compiled_output
+            _call(leaf, f, t, xb, ub, out, role)
+        else:
+            f = leaf._python_update if role == "updfcn" else leaf._python_output
+            out[:] = f(t, xb, ub, None)
+
+    _walk(flat, order, t, np.asarray(x, dtype=float), np.asarray(u, dtype=float), visit)
+    for leaf in flat.leaves:
+        leaf.checked = True
+
+
+def failing_block(flat, order, t, x, u):
+    """``(block name, message)`` of the first block that raises at (t, x, u), or None."""
+    def visit(leaf, role, _, t, xb, ub, out):
+        f = leaf._python_update if role == "updfcn" else leaf._python_output
+        out[:] = f(t, xb, ub, None)
+
+    try:
+        _walk(flat, order, t, np.asarray(x, dtype=float), np.asarray(u, dtype=float),
+              _named(visit))
+    except _Named as failure:
+        return failure.args
+    return None
+
+
+class _Named(Exception):
+    pass
+
+
+def _named(visit):
+    def named(leaf, role, *args):
+        try:
+            visit(leaf, role, *args)
+        except Exception as exc:  # noqa: BLE001 - reported with the block's name
+            raise _Named(leaf.name, f"{type(exc).__name__}: {exc}") from None
+    return named
+
+
+def _leaves(system):
+    if isinstance(system, control.InterconnectedSystem):
+        return [leaf for sub in system.syslist for leaf in _leaves(sub)]
+    return [system]
+
+
+def failing_subsystem(system, t, x, u):
+    """``(block name, message)`` of the first block of a python-control system that
+    raises when ``system`` is evaluated at (t, x, u), or None (python-control's path,
+    any blocks).  Each block's evaluation is wrapped for this one call, to catch what
+    it raises with its name."""
+    leaves = _leaves(system)
+
+    def tagged(leaf, f):
+        def call(*args, **kwargs):
+            try:
+                return f(*args, **kwargs)
+            except _Named:
+                raise
+            except Exception as exc:  # noqa: BLE001 - reported with the block's name
+                raise _Named(leaf.name, f"{type(exc).__name__}: {exc}") from None
+        return call
+
+    for leaf in leaves:
+        leaf._rhs, leaf._out = tagged(leaf, leaf._rhs), tagged(leaf, leaf._out)
+    try:
+        system._out(t, x, u)
+        system._rhs(t, x, u)
+    except _Named as failure:
+        return failure.args
+    except Exception as exc:  # noqa: BLE001 - raised outside any block
+        return system.name, f"{type(exc).__name__}: {exc}"
+    finally:
+        for leaf in leaves:
+            del leaf._rhs, leaf._out
+    return None

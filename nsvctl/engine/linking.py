@@ -1,0 +1,464 @@
+"""The linked tier of the loop compiler: a new loop runs at once from blocks compiled one by one.
+
+A fused loop (:mod:`nsvctl.engine.codegen`) compiles the whole interconnection as one
+function, which numba must type and optimise again for every new structure.
+The linked tier compiles each *block* once instead, as a C-callable function
+(a numba ``cfunc`` of the signature ``int32(t, x*, u*, p*, work*, out*)``)
+cached on disk under a hash of the block's own functions and sizes, and runs
+every loop with one interpreter compiled once for all loops: it calls the
+blocks through their addresses in the order :func:`nsvctl.engine.codegen.evaluation_order`
+gives, gathering each block's inputs by wiring tables read from the same
+connection maps (:func:`nsvctl.engine.codegen.flatten`) the fused loop is written
+from.  A loop made of blocks that some earlier loop already used compiles
+nothing; a new block costs its own compilation (a fraction of a second to a
+second or two), not the loop's.
+
+Both tiers run the same block functions in the same order on the same
+memory layout (links, work, parameters) with the same integrators
+(``loop_template.py``), so they give the same numbers to the last bit; the
+fused tier is faster per step (everything inlined) and pays for it with a
+longer compile.  :func:`nsvctl.engine.codegen.compile_system` picks the tier.
+"""
+
+import logging
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from llvmlite import ir
+from numba import njit
+from numba.core import types as nbtypes
+from numba.core.errors import TypingError
+from numba.extending import intrinsic
+
+from ..blocks import functions as block_functions, library
+from ..vehicles import effectors, nsv as plant
+from .blockcheck import BlockError
+from .compiled import COMPILE, hash_key
+
+log = logging.getLogger("nsvctl")
+
+__all__ = ["compile_tables", "table_shares", "record_like", "call_block", "parts", "pending", "own_table", "table", "block_addresses",
+           "program", "rhs", "sizes", "CALL_COLUMNS", "TABLES"]
+
+#: Columns of the call table of a linked loop: what the interpreter does, in order.
+#: ``kind`` 0: a block's output (into the links), 1: its state derivative (into dx),
+#: 2: copy its state into the links (a block whose output is its state), 3 and 4: its
+#: model stage (into its work) from its state (3) or its inputs (4), 5: copy ``count``
+#: floats of W from ``work`` to ``out`` (model values an earlier stage computed,
+#: :func:`nsvctl.engine.codegen.model_plan`).  The last six
+#: columns are the ``dims`` the C function gets (:data:`nsvctl.blocks.functions.SIGNATURE`).
+CALL_COLUMNS = ("kind", "address", "x", "u", "p", "work", "out", "gather_start", "gather_end",
+                "count", "nx", "nu", "np", "nw", "nout", "which")
+DIMS = CALL_COLUMNS.index("nx")
+
+
+@intrinsic
+def call_block(typingctx, address, t, x, xo, u, uo, p, po, w, wo, out, oo, dims, do):
+    """Call the C function at ``address`` as ``f(t, &x[xo], &u[uo], &p[po], &w[wo],
+    &out[oo], &dims.flat[do])``.
+
+    The arrays are contiguous float64 arrays (``dims`` an int64 array), the offsets
+    integers; the function returns an int32 status (0: it ran, 1: the block raised).
+    """
+    def codegen(context, builder, signature, args):
+        double_ptr = ir.DoubleType().as_pointer()
+        fnty = ir.FunctionType(ir.IntType(32), [ir.DoubleType()] + [double_ptr] * 5
+                               + [ir.IntType(64).as_pointer()])
+        target = builder.inttoptr(args[0], fnty.as_pointer())
+        pointers = []
+        for k in range(6):
+            typ, array, offset = signature.args[2 + 2 * k], args[2 + 2 * k], args[3 + 2 * k]
+            data = context.make_array(typ)(context, builder, value=array).data
+            pointers.append(builder.gep(data, [offset]))
+        return builder.call(target, [args[1]] + pointers)
+
+    arrays = (x, u, p, w, out)
+    if not all(isinstance(a, nbtypes.Array) and a.dtype == nbtypes.float64 for a in arrays):
+        return None
+    if not (isinstance(dims, nbtypes.Array) and dims.dtype == nbtypes.int64):
+        return None
+    return nbtypes.int32(address, t, x, xo, u, uo, p, po, w, wo, out, oo, dims, do), codegen
+
+
+# ------------------------------------------------------------------ blocks
+
+_ADDRESSES = {}         # key of a compiled part -> its addresses, this process
+
+#: nsvctl's own block functions, compiled once per install (:class:`FunctionTable`).
+TABLES = (block_functions.PAPER_BLOCKS, library.LIBRARY_BLOCKS, plant.NSV_BLOCKS,
+          effectors.WINGED_CONE_BLOCKS)
+
+_HEADER = ["import numpy as np",
+           "from numba import cfunc, carray",
+           "from nsvctl.blocks.functions import SIGNATURE",
+           "from nsvctl.engine.codegen import registered_functions",
+           "from nsvctl.engine.compiled import param_record"]
+
+
+def _cfunc(role, call, cacheable):
+    return ["", f"@cfunc(SIGNATURE, cache={cacheable}, error_model='numpy')",
+            f"def {role}(t, x, u, p, w, out, dims):",
+            "    try:",
+            f"        {call}",
+            "    except Exception:  # noqa: BLE001 (numba matches no narrower class)",
+            "        return 1",
+            "    return 0"]
+
+
+def record_like(leaf):
+    """The text of an empty array of the dtype of ``leaf``'s parameter record, the last
+    argument of :func:`nsvctl.engine.compiled.param_record` in a generated module."""
+    return f"np.zeros(0, dtype=np.dtype({leaf.param_dtype.descr!r}))"
+
+
+def _block_source(key, leaf, cacheable):
+    """The text of the module that makes ``leaf``'s own functions C-callable."""
+    sizes = {"x": leaf.nstates, "u": leaf.ninputs, "p": len(leaf.param_vector())}
+    work = f"carray(w, ({leaf.work},)), " if leaf.work else ""
+    lines = [f"# nsvctl block module {key} ({leaf.name}): generated by nsvctl.engine.linking, do not "
+             "edit.", *_HEADER, f"_update, _output = registered_functions({key!r})"]
+    p = f"carray(p, ({sizes['p']},))"
+    if leaf.named_params:
+        lines.append(f"_R = {record_like(leaf)}")
+        p = f"param_record({p}, 0, _R)"
+    for role, f, nout in (("update", leaf.compiled_update, leaf.nstates),
+                          ("output", leaf.compiled_output, leaf.noutputs)):
+        if f is not None:
+            lines += _cfunc(role, f"_{role}(t, carray(x, ({sizes['x']},)), carray(u, "
+                            f"({sizes['u']},)), {p}, {work}carray(out, ({nout},)))", cacheable)
+    return "\n".join(lines) + "\n"
+
+
+def _model_source(key, leaf, cacheable):
+    """The text of the module that makes ``leaf``'s model stage C-callable: it reads
+    its argument from ``x`` and writes into ``out`` (the front of the block's work).
+    Blocks with the same model functions share it."""
+    lines = [f"# nsvctl model stage module {key} ({leaf.name}): generated by nsvctl.engine.linking, "
+             "do not edit.", *_HEADER, f"(_stage,) = registered_functions({key!r})"]
+    lines += _cfunc("model", f"_stage(carray(x, ({leaf.model.size},)), carray(out, "
+                    f"({leaf.model.writes},)))", cacheable)
+    return "\n".join(lines) + "\n"
+
+
+def _own_functions(leaf):
+    return [leaf.compiled_update, leaf.compiled_output]
+
+
+def own_table(leaf):
+    """The table of :data:`TABLES` that holds ``leaf``'s functions, or None."""
+    return next((table for table in TABLES
+                 if all(f is None or f in table for f in _own_functions(leaf))), None)
+
+
+def parts(leaf, fingerprint):
+    """What ``leaf`` needs compiled, as ``[(kind, key, cacheable, functions)]``: ``kind``
+    ``"block"`` (its own functions; for nsvctl's, the key of their table in :data:`TABLES`
+    and no functions) or ``"model"`` (its model stage); ``key`` a hash of what their
+    machine code depends on."""
+    out = []
+    table = own_table(leaf)
+    if table is not None:
+        out.append(("block", table.key, True, []))
+    else:
+        text, cacheable = fingerprint(_own_functions(leaf))
+        out.append(("block", hash_key("block", text, leaf.nstates, leaf.ninputs, leaf.noutputs,
+                                   len(leaf.param_vector()), leaf.work, cacheable,
+                                   leaf.named_params and leaf.param_dtype.descr),
+                    cacheable, _own_functions(leaf)))
+    if leaf.model is not None:
+        text, cacheable = fingerprint([leaf.model.compiled])
+        out.append(("model", hash_key("model", text, leaf.model.size, leaf.model.writes,
+                                   cacheable),
+                    cacheable, [leaf.model.compiled]))
+    return out
+
+
+def table(key):
+    """The table of :data:`TABLES` with the key ``key``, or None."""
+    return next((table for table in TABLES if table.key == key), None)
+
+
+def _ready(kind, key, cached_on_disk):
+    if table(key) is not None:
+        return table(key).is_compiled()
+    return key in _ADDRESSES or cached_on_disk(f"nsvctl_{kind}_{key}")
+
+
+def pending(leaves, fingerprint, cached_on_disk):
+    """The parts (:func:`parts`) of ``leaves`` that are neither loaded in this process
+    nor compiled on disk, each once: ``[(block name, kind, key, functions)]``."""
+    seen, out = set(), []
+    for leaf in leaves:
+        for kind, key, _, functions in parts(leaf, fingerprint):
+            if key not in seen and not _ready(kind, key, cached_on_disk):
+                out.append((leaf.name, kind, key, functions))
+            seen.add(key)
+    return out
+
+
+def table_shares(keys):
+    """How :func:`compile_tables` splits the tables ``keys``: ``(here, there)``, the
+    tables compiled in this process and in a second one (none on a single core)."""
+    tables = sorted((table(key) for key in keys), key=lambda t: -t.seconds)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    if len(tables) < 2 or (cores or 1) < 2:
+        return tables, []
+    here, there = [], []
+    for t in tables:          # the larger share there: it also pays for importing nsvctl
+        (there if sum(x.seconds for x in there) <= sum(x.seconds for x in here) else
+         here).append(t)
+    return here, there
+
+
+def compile_tables(keys):
+    """Compile the dispatchers of the tables ``keys`` (:data:`TABLES`), split by
+    :func:`table_shares`: on two cores or more, a share compiles in a second Python
+    process at the same time as the rest here, so that the first loop after an install
+    waits for about half of their compile.  numba's cache of nsvctl's modules passes
+    them on: this process then loads them (checked) as any later one would.  If the
+    second process fails, this one compiles its share too.
+
+    Returns
+    -------
+    float
+        The CPU seconds this process spent (the other process's are its own).
+    """
+    if not keys:
+        return 0.0
+    start = time.process_time()
+    here, there = table_shares(keys)
+    child = None
+    if there:
+        package = str(Path(__file__).resolve().parents[2])
+        path = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+        child = subprocess.Popen(
+            [sys.executable, "-c", "import sys\nfrom nsvctl.engine import linking\n"
+             "for key in sys.argv[1:]:\n    linking.table(key).address()",
+             *[t.key for t in there]],
+            env={**os.environ, "PYTHONPATH": os.pathsep.join([package] + path)},
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        for t in here:
+            t.address()
+    finally:
+        if child is not None:
+            _, errors = child.communicate()
+            if child.returncode != 0:
+                log.debug("compiling %s in a second process failed (%s): compiling "
+                          "them here", [t.key for t in there],
+                          errors.decode(errors="replace").strip()[-500:])
+    for t in there:
+        t.address()
+    return time.process_time() - start
+
+
+def _compiled(leaf, load, name, source, functions, key):
+    """``load(name, source, functions, key)``: the module of a user's block or model stage,
+    its C functions compiled as it loads; numba's refusal to type them (a misspelt
+    parameter name, a call numba does not support) becomes a :class:`BlockError` naming
+    the block."""
+    try:
+        return load(name, source, functions, key)
+    except TypingError as exc:
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+        reason = next((line for line in lines if "not found" in line or "Unknown" in line
+                       or "has no attribute" in line), lines[-1] if lines else "")
+        raise BlockError(f"block {leaf.name!r}: its functions do not compile with numba: "
+                         f"{reason}") from None
+
+
+def block_addresses(leaf, load, fingerprint):
+    """The addresses of ``leaf``'s functions, compiling them or loading them from the
+    disk cache.
+
+    Parameters
+    ----------
+    leaf : nsvctl.engine.system.CompiledSystem
+    load : callable
+        ``load(name, source, functions, key) -> module``: writes (once) and
+        imports a generated module (:func:`nsvctl.engine.codegen.load_module`).
+    fingerprint : callable
+        ``fingerprint(functions) -> (text, cacheable)`` (:func:`nsvctl.engine.codegen.fingerprint`).
+
+    Returns
+    -------
+    dict, float
+        ``{"update", "output", "model"}`` addresses (0 where it has none) and
+        ``{"which_update", "which_output"}`` (the numbers of nsvctl's own
+        functions in their table's dispatcher, -1 for others);
+        and the CPU seconds it took.
+    """
+    found, spent = {"model": 0}, 0.0
+    for kind, key, cacheable, functions in parts(leaf, fingerprint):
+        if key not in _ADDRESSES:
+            start = time.process_time()
+            if table(key) is not None:
+                _ADDRESSES[key] = (table(key).address(),) * 2
+            elif kind == "block":
+                module = _compiled(leaf, load, f"block_{key}",
+                                   _block_source(key, leaf, cacheable), functions, key)
+                _ADDRESSES[key] = tuple(getattr(module, role).address if f is not None else 0
+                                        for role, f in zip(("update", "output"), functions))
+            else:
+                module = _compiled(leaf, load, f"model_{key}",
+                                   _model_source(key, leaf, cacheable), functions, key)
+                _ADDRESSES[key] = (module.model.address,)
+            spent += time.process_time() - start
+        if kind == "block":
+            found["update"], found["output"] = _ADDRESSES[key]
+        else:
+            found["model"] = _ADDRESSES[key][0]
+    own = own_table(leaf)
+    for role, f in zip(("update", "output"), _own_functions(leaf)):
+        if f is None:
+            found[role] = 0
+        found[f"which_{role}"] = own.number(f) if own is not None and f is not None else -1
+    return found, spent
+
+
+# ------------------------------------------------------------------ wiring
+
+def program(flat, order, addresses, plan):
+    """The wiring tables of a linked loop (what its ``prog`` argument holds).
+
+    Parameters
+    ----------
+    flat : nsvctl.engine.codegen.Flat
+    order : list of int
+        Output evaluation order (:func:`nsvctl.engine.codegen.evaluation_order`).
+    addresses : list of dict
+        Each leaf's addresses (:func:`block_addresses`).
+    plan : dict
+        The model stages replaced by copies (:func:`nsvctl.engine.codegen.model_plan`).
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(head, calls, gather, sources, coefs)``: ``head`` = [NY, NLY, NLU,
+        NW]; ``calls`` one row per call (:data:`CALL_COLUMNS`); ``gather``
+        one row (link input, start, end) per gathered input, then one row
+        (-1, start, end) per system output, over the terms ``sources``
+        (indices into [LY | u]) and ``coefs``.
+    """
+    leaves = flat.leaves
+    gather, sources, coefs, calls = [], [], [], []
+    staged = set()
+
+    def add_row(target, terms):
+        gather.append((target, len(sources), len(sources) + len(terms)))
+        sources.extend(j for j, _ in terms)
+        coefs.extend(c for _, c in terms)
+
+    def row(kind, b, address, out, start, nout, which):
+        leaf = leaves[b]
+        calls.append((kind, address, flat.state[b], flat.leaf_input[b], flat.params[b],
+                      flat.work[b], out, start, len(gather), leaf.nstates, leaf.nstates,
+                      leaf.ninputs, flat.params[b + 1] - flat.params[b], leaf.work, nout,
+                      which))
+
+    def call(kind, b, out, which_inputs, nout):
+        start = len(gather)
+        for i in flat.leaf_input[b] + np.asarray(which_inputs, dtype=int):
+            add_row(i, flat.input_terms(i))
+        leaf, found = leaves[b], addresses[b]
+        if leaf.model is not None and b not in staged:     # before the block's first call
+            staged.add(b)
+            if b in plan:                # copies, then the block's gather and call
+                for source, target, count in plan[b]:
+                    calls.append((5, 0, 0, 0, 0, source, target, start, start, count)
+                                 + (0,) * (len(CALL_COLUMNS) - DIMS))
+            else:
+                row(3 if leaf.model.reads == "state" else 4, b, found["model"], flat.work[b],
+                    start, leaf.work, -1)
+                start = len(gather)
+        role = "output" if kind == 0 else "update"
+        row(kind, b, found.get(role, 0), out, start, nout, found.get(f"which_{role}", -1))
+
+    for b in order:
+        leaf = leaves[b]
+        if leaf.compiled_output is None:
+            start = len(gather)
+            row(2, b, 0, flat.leaf_output[b], start, leaf.nstates, -1)
+        else:
+            call(0, b, flat.leaf_output[b], leaf.feedthrough_inputs, leaf.noutputs)
+    for b, leaf in enumerate(leaves):
+        if leaf.nstates:
+            call(1, b, flat.state[b],
+                 [i for i in range(leaf.ninputs) if i not in leaf.feedthrough_inputs],
+                 leaf.nstates)
+    for i in range(flat.Cout.shape[0]):
+        add_row(-1, flat.output_terms(i))
+    head = np.array([flat.Cout.shape[0], flat.nly, flat.nlu, int(flat.work[-1])],
+                    dtype=np.int64)
+    return (head, np.array(calls, dtype=np.int64).reshape(-1, len(CALL_COLUMNS)),
+            np.array(gather, dtype=np.int64).reshape(-1, 3),
+            np.array(sources, dtype=np.int64), np.array(coefs, dtype=float))
+
+
+# ------------------------------------------------------------------ the interpreter
+# The right-hand side of every linked loop: ``nsvctl.engine.loop_template`` binds the
+# integrators to it, and numba caches them with nsvctl's own modules (compiled once
+# per install, not once per loop).
+@njit(**COMPILE, inline='always')
+def sizes(prog):
+    return prog[0][0], prog[0][3]
+
+
+@njit(**COMPILE, inline='always')
+def _linear(row, u, W, nly, gather, sources, coefs):
+    """sum of coefs * [LY | u][sources] over the gather row ``row``, left to right."""
+    s0, s1 = gather[row, 1], gather[row, 2]
+    if s0 == s1:
+        return 0.0
+    j = sources[s0]
+    c = coefs[s0]
+    v = W[j] if j < nly else u[j - nly]
+    total = v if c == 1.0 else -v if c == -1.0 else c * v
+    for k in range(s0 + 1, s1):
+        j = sources[k]
+        c = coefs[k]
+        v = W[j] if j < nly else u[j - nly]
+        total = total + (v if c == 1.0 else -v if c == -1.0 else c * v)
+    return total
+
+
+@njit(**COMPILE)
+def rhs(t, x, u, P, W, dx, y, full, prog):
+    """The right-hand side of a linked loop: the calls of ``prog`` (:func:`program`) in
+    order, each after gathering its inputs; the system outputs into ``y`` if ``full``."""
+    head, calls, gather, sources, coefs = prog
+    nly, width = head[1], calls.shape[1]
+    for c in range(calls.shape[0]):
+        for row in range(calls[c, 7], calls[c, 8]):
+            W[nly + gather[row, 0]] = _linear(row, u, W, nly, gather, sources, coefs)
+        kind, dims = calls[c, 0], c * width + DIMS
+        if kind == 2:
+            for i in range(calls[c, 9]):
+                W[calls[c, 6] + i] = x[calls[c, 2] + i]
+            continue
+        if kind == 5:
+            for i in range(calls[c, 9]):
+                W[calls[c, 6] + i] = W[calls[c, 5] + i]
+            continue
+        if kind == 0:
+            status = call_block(calls[c, 1], t, x, calls[c, 2], W, nly + calls[c, 3], P,
+                                calls[c, 4], W, calls[c, 5], W, calls[c, 6], calls, dims)
+        elif kind == 1:
+            status = call_block(calls[c, 1], t, x, calls[c, 2], W, nly + calls[c, 3], P,
+                                calls[c, 4], W, calls[c, 5], dx, calls[c, 6], calls, dims)
+        elif kind == 3:                 # a model stage of the state, into the block's work
+            status = call_block(calls[c, 1], t, x, calls[c, 2], W, nly + calls[c, 3], P,
+                                calls[c, 4], W, calls[c, 5], W, calls[c, 5], calls, dims)
+        else:                           # a model stage of the inputs
+            status = call_block(calls[c, 1], t, W, nly + calls[c, 3], W, nly + calls[c, 3],
+                                P, calls[c, 4], W, calls[c, 5], W, calls[c, 5], calls, dims)
+        if status != 0:
+            raise FloatingPointError("a block raised")
+    if full:
+        first = gather.shape[0] - y.size
+        for i in range(y.size):
+            y[i] = _linear(first + i, u, W, nly, gather, sources, coefs)

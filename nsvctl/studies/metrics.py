@@ -1,0 +1,272 @@
+"""The metrics of an attitude run, defined once.
+
+One compiled accumulator (:func:`accumulate`) takes the signals of one time
+point; the compiled loops call it at every grid point while they run (the
+``observe`` hook of :mod:`nsvctl.engine.codegen`, so a batch can keep nothing but the
+metrics), and :func:`response_metrics` feeds it the samples of a stored
+response.  :func:`finalize` turns accumulators into the dict of :data:`KEYS`.
+
+Definitions (errors in deg, moments in N·m):
+
+* ``{angle}_rms_deg``, ``{angle}_max_deg``: RMS and maximum of the tracking
+  error α - α_d (β, μ) over t >= t_skip;
+* ``{moment}_peak_pos_Nm``, ``_peak_neg_Nm``: largest and smallest applied
+  moment over the whole run;
+* ``{moment}_sat_fraction``: fraction of the grid points at which the command
+  v_M is outside the moment limits;
+* ``{moment}_rms_Nm``: RMS of the applied moment over the whole run (control
+  effort);
+* ``{moment}_chatter_Nmps``: the chattering index, RMS of the applied moment's
+  rate dM/dt (finite differences between grid points) over the steps that end
+  at t >= t_skip (N·m/s);
+* ``finite``: every signal finite;
+* with the observer signals, ``D_s[i]_rms_err`` and ``D_f[i]_rms_err``: RMS of
+  D - D̂ (filtered estimate, SI units) over t >= t_skip, and ``..._rel_err``:
+  that over the peak |D_i| after t_skip.
+"""
+
+import numpy as np
+from numba import njit
+
+from ..engine.compiled import COMPILE
+from ..vehicles.nsv import MOMENT_NAMES, DISTURBANCE_NAMES
+
+__all__ = ["TRACKING_SIGNALS", "OBSERVER_SIGNALS", "KEYS", "TRACKING_KEYS", "NACC",
+           "accumulate", "finalize", "metric_unit", "metric_settings", "response_metrics",
+           "surface_metrics", "envelope_fraction"]
+
+ANGLES = ("alpha", "beta", "mu")
+#: Signals of the tracking metrics, in the order the accumulator reads them.
+TRACKING_SIGNALS = (ANGLES + ("alpha_d", "beta_d", "mu_d") + MOMENT_NAMES
+                    + tuple(f"v_M[{i}]" for i in range(3)))
+#: Signals of the observer metrics: the true D, then the estimates D̂.
+OBSERVER_SIGNALS = (DISTURBANCE_NAMES + tuple(f"Dhat_s[{i}]" for i in range(3))
+                    + tuple(f"Dhat_f[{i}]" for i in range(3)))
+
+# Layout of one accumulator.
+_N_ALL, _N_LATE, _FINITE = 0, 1, 2
+_ERR2, _ERRMAX, _PEAKPOS, _PEAKNEG, _NSAT, _DERR2, _DMAX = 3, 6, 9, 12, 15, 18, 24
+_M2, _DM2, _PREVM, _PREVT, _N_RATE = 30, 33, 36, 39, 40
+#: Length of one accumulator.
+NACC = 41
+
+TRACKING_KEYS = tuple(
+    [f"{a}_{m}" for a in ANGLES for m in ("rms_deg", "max_deg")]
+    + [f"{n}_{m}" for n in MOMENT_NAMES
+       for m in ("peak_pos_Nm", "peak_neg_Nm", "sat_fraction", "rms_Nm", "chatter_Nmps")]
+    + ["finite"])
+#: Keys of :func:`finalize`, in order.
+KEYS = TRACKING_KEYS + tuple(f"{label}_{m}" for label in DISTURBANCE_NAMES
+                             for m in ("rms_err", "rel_err"))
+
+
+#: Units of the metrics, by the ending of their names.
+_UNITS = (("_deg", "°"), ("_Nmps", "N·m/s"), ("_Nm", "N·m"), ("_fraction", ""))
+
+
+def metric_unit(key):
+    """The unit of a metric of :data:`KEYS` (``"°"``, ``"N·m"``, ``"N·m/s"``; ``""``
+    for a fraction or an SI estimation error).
+
+    Parameters
+    ----------
+    key : str
+
+    Returns
+    -------
+    str
+    """
+    return next((unit for end, unit in _UNITS if key.endswith(end)), "")
+
+
+def metric_settings(moment_limits, t_skip, observer=True):
+    """The settings vector of :func:`accumulate`: t_skip, moment limits, observer flag."""
+    upper, lower = moment_limits.arrays(3)
+    return np.concatenate([[float(t_skip)], upper, lower, [1.0 if observer else 0.0]])
+
+
+def new_accumulators(n):
+    """``n`` accumulators, ready for :func:`accumulate`."""
+    acc = np.zeros((n, NACC))
+    acc[:, _FINITE] = 1.0
+    acc[:, _PEAKPOS:_PEAKPOS + 3], acc[:, _PEAKNEG:_PEAKNEG + 3] = -np.inf, np.inf
+    return acc
+
+
+@njit(**COMPILE)
+def accumulate(acc, t, w, mp):
+    """Add the time point (t, w) to the accumulator ``acc``.
+
+    ``mp = (positions, settings)``: the positions in ``w`` of
+    :data:`TRACKING_SIGNALS` then (if the settings' observer flag is set)
+    :data:`OBSERVER_SIGNALS`, and :func:`metric_settings`.  Nothing is done
+    if ``acc`` is empty.
+    """
+    if acc.size == 0:
+        return
+    idx, settings = mp
+    t_skip, observer = settings[0], settings[7] > 0.0
+    acc[_N_ALL] += 1.0
+    for j in range(idx.size):
+        if not np.isfinite(w[idx[j]]):
+            acc[_FINITE] = 0.0
+    for i in range(3):
+        moment, v_M = w[idx[6 + i]], w[idx[9 + i]]
+        acc[_PEAKPOS + i] = max(acc[_PEAKPOS + i], moment)
+        acc[_PEAKNEG + i] = min(acc[_PEAKNEG + i], moment)
+        if v_M > settings[1 + i] or v_M < settings[4 + i]:
+            acc[_NSAT + i] += 1.0
+        acc[_M2 + i] += moment * moment
+    if acc[_N_ALL] > 1.0 and t >= t_skip:          # the step that ends at t
+        h = t - acc[_PREVT]
+        acc[_N_RATE] += 1.0
+        for i in range(3):
+            rate = (w[idx[6 + i]] - acc[_PREVM + i]) / h
+            acc[_DM2 + i] += rate * rate
+    acc[_PREVT] = t
+    for i in range(3):
+        acc[_PREVM + i] = w[idx[6 + i]]
+    if t >= t_skip:
+        acc[_N_LATE] += 1.0
+        for i in range(3):
+            e = w[idx[i]] - w[idx[3 + i]]
+            acc[_ERR2 + i] += e * e
+            acc[_ERRMAX + i] = max(acc[_ERRMAX + i], abs(e))
+        if observer:
+            for i in range(6):
+                D = w[idx[12 + i]]
+                e = D - w[idx[18 + i]]
+                acc[_DERR2 + i] += e * e
+                acc[_DMAX + i] = max(acc[_DMAX + i], abs(D))
+
+
+@njit(**COMPILE)
+def _accumulate_series(acc, t, W, mp):
+    for k in range(t.size):
+        accumulate(acc, t[k], W[k], mp)
+
+
+def finalize(acc, failed=None, observer=True):
+    """The metrics of accumulators ``acc`` (N, :data:`NACC`): dict of arrays (N,).
+
+    ``failed`` (bool (N,)) marks runs that diverged: their metrics are NaN and
+    ``finite`` False.
+    """
+    failed = np.zeros(acc.shape[0], dtype=bool) if failed is None else failed
+    late, total = acc[:, _N_LATE], acc[:, _N_ALL]
+    finite = (acc[:, _FINITE] > 0) & ~failed
+    out = {}
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for i, name in enumerate(ANGLES):
+            out[f"{name}_rms_deg"] = np.degrees(np.sqrt(acc[:, _ERR2 + i] / late))
+            out[f"{name}_max_deg"] = np.degrees(acc[:, _ERRMAX + i])
+        for i, name in enumerate(MOMENT_NAMES):
+            out[f"{name}_peak_pos_Nm"] = acc[:, _PEAKPOS + i].copy()
+            out[f"{name}_peak_neg_Nm"] = acc[:, _PEAKNEG + i].copy()
+            out[f"{name}_sat_fraction"] = acc[:, _NSAT + i] / total
+            out[f"{name}_rms_Nm"] = np.sqrt(acc[:, _M2 + i] / total)
+            out[f"{name}_chatter_Nmps"] = np.sqrt(acc[:, _DM2 + i] / acc[:, _N_RATE])
+        out["finite"] = finite
+        if observer:
+            for i, label in enumerate(DISTURBANCE_NAMES):
+                err, amp = np.sqrt(acc[:, _DERR2 + i] / late), acc[:, _DMAX + i]
+                out[f"{label}_rms_err"] = err
+                out[f"{label}_rel_err"] = np.divide(err, amp, out=np.full_like(err, np.nan),
+                                                    where=amp > 0)
+    for key, value in out.items():
+        if key != "finite":
+            value[~finite] = np.nan
+    return out
+
+
+def response_metrics(response, moment_limits, t_skip=5.0, observer=True, extra=None):
+    """The metrics of a stored response (the same accumulator as the compiled loops).
+
+    Parameters
+    ----------
+    response : control.TimeResponseData
+        With the signals of :data:`TRACKING_SIGNALS` (and of
+        :data:`OBSERVER_SIGNALS` if ``observer``), as outputs or inputs.
+    moment_limits : SaturationLimits
+    t_skip : float
+        Start of the tracking and observer metrics (s).
+    observer : bool
+        Include the observer metrics.
+    extra : dict, optional
+        ``{name: array}`` of signals the response lacks (e.g. the true D of a
+        run that did not carry it).
+
+    Returns
+    -------
+    dict
+        :data:`KEYS` (or :data:`TRACKING_KEYS`) to floats (``finite`` a bool).
+    """
+    from ..engine.signals import signals
+    if not response.time[-1] >= t_skip:
+        raise ValueError(f"t_skip={t_skip!r}: leaves no samples (the run ends at "
+                         f"t = {response.time[-1]:g} s)")
+    names = TRACKING_SIGNALS + (OBSERVER_SIGNALS if observer else ())
+    extra = extra or {}
+    stored = [n for n in names if n not in extra]
+    found = dict(zip(stored, signals(response, *stored)))
+    W = np.ascontiguousarray(np.array([found[n] if n in found else extra[n] for n in names]).T)
+    acc = new_accumulators(1)
+    _accumulate_series(acc[0], np.asarray(response.time, dtype=float), W,
+                       (np.arange(len(names), dtype=np.int64),
+                        metric_settings(moment_limits, t_skip, observer)))
+    return {k: (bool(v[0]) if k == "finite" else float(v[0]))
+            for k, v in finalize(acc, observer=observer).items()}
+
+
+def surface_metrics(response, actuators, t_skip=5.0):
+    """Surface usage of a run flown by the winged cone's surfaces (post hoc, from a response).
+
+    Definitions (over the three surfaces):
+
+    * ``surface_max_deg``: largest |δ| of the run;
+    * ``surface_rms_deg``: RMS of δ over the whole run;
+    * ``position_limit_fraction``, ``rate_limit_fraction``: fraction of the
+      grid points at which some surface is at its position limit (within
+      1e-9 rad), or moves at its rate limit (within 1e-6 of it);
+    * ``surface_rate_rms_degps``: RMS of the surface rates over t >= t_skip,
+      the surfaces' chattering index.
+
+    Parameters
+    ----------
+    response : control.TimeResponseData
+        With the positions ``delta_RE, delta_LE, delta_R`` (rad) and rates
+        ``delta_*_rate`` (rad/s).
+    actuators : nsvctl.SurfaceActuators
+    t_skip : float
+
+    Returns
+    -------
+    dict
+    """
+    from ..engine.signals import signals
+    from ..vehicles.winged_cone import SURFACE_NAMES, SURFACE_RATE_NAMES
+    positions = signals(response, *SURFACE_NAMES)
+    rates = signals(response, *SURFACE_RATE_NAMES)
+    lower, upper = actuators.position_limits
+    limit = actuators.rate_limits[:, None]
+    at_position = np.any((positions >= upper[:, None] - 1e-9)
+                         | (positions <= lower[:, None] + 1e-9), axis=0)
+    at_rate = np.any(np.abs(rates) >= limit * (1 - 1e-6), axis=0)
+    late = np.asarray(response.time) >= t_skip
+    return {"surface_max_deg": float(np.degrees(np.max(np.abs(positions)))),
+            "surface_rms_deg": float(np.degrees(np.sqrt(np.mean(positions ** 2)))),
+            "position_limit_fraction": float(np.mean(at_position)),
+            "rate_limit_fraction": float(np.mean(at_rate)),
+            "surface_rate_rms_degps": float(np.degrees(np.sqrt(np.mean(rates[:, late] ** 2))))}
+
+
+def envelope_fraction(response):
+    """Fraction of the grid points of a winged-cone run outside the fits' validity
+    (α outside 0-12° or Mach outside 4-24): the run is flagged when it is not 0."""
+    from ..engine.signals import signals
+    from ..vehicles.winged_cone_aero import ALPHA_RANGE_DEG, MACH_RANGE
+    alpha, mach = signals(response, "alpha", "mach")
+    alpha = np.degrees(alpha)
+    outside = ((alpha < ALPHA_RANGE_DEG[0]) | (alpha > ALPHA_RANGE_DEG[1])
+               | (mach < MACH_RANGE[0]) | (mach > MACH_RANGE[1]))
+    return float(np.mean(outside))

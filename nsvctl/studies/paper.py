@@ -1,0 +1,226 @@
+"""The paper's §5 study in one call: every configuration, its figures, files and metrics table.
+
+``nsvctl paper`` on the command line runs :func:`run_paper`.
+"""
+
+import os
+
+from ..cli import add_time_options, option_type
+from ..files.gains_file import is_gains_file, resolve_gains
+from ..blocks.params import GAIN_SETS, DELTA_READINGS, VEHICLE_OPTIONS
+from .scenario import Scenario, VEHICLE_MODELS
+from ..engine.simulate import SimulationDiverged
+from .study import (run_scenario, scenario_system, check_results_memory, ENGINES,
+                    MEMORY_LIMIT_BYTES)
+from ..validate import check_choice, check_integer, check_nonnegative, check_output_folder
+from ..extras import require
+from ..cli_options import (add_cg_option, add_figure_options, add_overwrite_option,
+                          add_progress_option, existing_outputs, show_progress)
+from ..files.outputs import output_folder
+from .plotting import check_formats
+from ..engine.progress import progress_bar
+from ..files.tables import write_table
+
+__all__ = ["run_paper", "metrics_table", "MEMORY_LIMIT_BYTES", "add_cli"]
+
+_TABLE_COLUMNS = [
+    # (header, function of a metrics dict)
+    ("α rms/max (°)", lambda m: f"{m['alpha_rms_deg']:.4f} / {m['alpha_max_deg']:.4f}"),
+    ("β rms/max (°)", lambda m: f"{m['beta_rms_deg']:.4f} / {m['beta_max_deg']:.4f}"),
+    ("μ rms/max (°)", lambda m: f"{m['mu_rms_deg']:.4f} / {m['mu_max_deg']:.4f}"),
+    ("peak l/m/n (MN·m)", lambda m: " ".join(
+        f"{m[f'{a}_peak_pos_Nm'] / 1e6:+.2f}/{m[f'{a}_peak_neg_Nm'] / 1e6:+.2f}"
+        for a in ("l_ctrl", "m_ctrl", "n_ctrl"))),
+    ("sat. time l/m/n (%)", lambda m: "/".join(
+        f"{100 * m[f'{a}_sat_fraction']:.1f}" for a in ("l_ctrl", "m_ctrl", "n_ctrl"))),
+    ("RMS(D_s−D̂_s)/peak (%)", lambda m: "/".join(
+        f"{100 * m[f'D_s[{i}]_rel_err']:.2f}" for i in range(3))),
+    ("RMS(D_f−D̂_f)/peak (%)", lambda m: "/".join(
+        f"{100 * m[f'D_f[{i}]_rel_err']:.2f}" for i in range(3))),
+]
+
+
+def metrics_table(rows):
+    """Markdown table of the paper metrics.
+
+    Parameters
+    ----------
+    rows : list of (label, metrics dict or None, wall time s, note)
+        ``None`` metrics mark a run that did not finish (the note says why).
+    """
+    header = ["configuration"] + [h for h, _ in _TABLE_COLUMNS] + ["wall (s)"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for label, metrics, wall, note in rows:
+        if metrics is None:
+            cells = [note] + [""] * (len(_TABLE_COLUMNS) - 1)
+        else:
+            cells = [f(metrics) for _, f in _TABLE_COLUMNS]
+        lines.append("| " + " | ".join([label] + cells + [f"{wall:.2f}"]) + " |")
+    return "\n".join(lines)
+
+
+def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READINGS,
+              scenario=None, options=None, engine=None, figures=True, progress=False,
+              verbose=True, t_skip=5.0, memory_limit=MEMORY_LIMIT_BYTES, *, formats=("png",),
+              csv=False, record_every=1):
+    """Run the §5 scenario for every (gain set, Δ reading) and write its files.
+
+    Each configuration gets a folder ``{out}/{gains}-{delta}/`` with what
+    :meth:`nsvctl.studies.study.ScenarioResult.save` writes (``timeseries.parquet``,
+    ``metrics.json``, the figures ``figure1_attitude``, ``figure2_moments``,
+    ``figure3_disturbance`` and, on request, ``timeseries.csv``); ``{out}``
+    gets the table of all runs as ``metrics.md``, ``metrics.csv`` and
+    ``metrics.json`` (one row per configuration).
+
+    Parameters
+    ----------
+    out : str
+        Output folder.
+    gains : sequence of str
+        Gain sets (``"tuned"``, ``"paper"``) or gains files written by ``nsvctl
+        tune`` (:mod:`nsvctl.files.gains_file`; a file's configurations are named
+        by its file name without ``.json``).
+    deltas : sequence of str
+        Δ readings of the auxiliary system (``"saturation"``, ``"measured"``).
+    scenario : Scenario, optional
+        Default: the paper's §5 case (30 s, dt = 1e-3 s, Euler).
+    options : CascadeOptions, optional
+        Base options (the Δ reading is overridden per run); default those of
+        the scenario's vehicle (:data:`nsvctl.blocks.params.VEHICLE_OPTIONS`).  The ``"paper"``
+        gain set always runs with exact sign (phi = 0), the paper's own
+        sign() (``docs/reading.md``).
+    engine : str, optional
+        Simulation engine (default: that of :func:`nsvctl.studies.study.run_scenario`).
+    figures, progress, verbose : bool
+        Write the figures; show a progress bar over the configurations;
+        print the table.
+    formats : sequence of {"png", "pdf", "svg"}
+        Figure formats.
+    csv : bool
+        Also write ``timeseries.csv`` per configuration.
+    record_every : int
+        Keep every k-th time point (the metrics use every step).
+    t_skip : float
+        Metrics "after the transient" use t >= t_skip (s); must be < T.
+    memory_limit : int
+        Largest size (bytes) of the kept results
+        (:func:`nsvctl.studies.study.check_results_memory`); a longer or finer run is
+        refused before it starts.
+
+    Returns
+    -------
+    list of ScenarioResult
+        The finished runs (a diverged run is reported in the table instead).
+
+    Raises
+    ------
+    ValueError
+        A bad value, ``t_skip >= T``, results larger than ``memory_limit``,
+        or an output folder that cannot be written: all before any simulation.
+    MissingExtra
+        pyarrow (the "results" extra) is not installed: before any simulation.
+    """
+    scenario = Scenario() if scenario is None else scenario
+    base = VEHICLE_OPTIONS[scenario.vehicle_model] if options is None else options
+    resolved = {}
+    for g in gains:
+        label = os.path.splitext(os.path.basename(g))[0] if is_gains_file(g) else g
+        if label in resolved:
+            raise ValueError(f"gains={g!r}: a second configuration named {label!r}")
+        resolved[label] = resolve_gains(g, "tsm")
+    gains = list(resolved)
+    for d in deltas:
+        check_choice("delta", d, DELTA_READINGS)
+    if check_nonnegative("t_skip", t_skip) >= scenario.T:
+        raise ValueError(f"t_skip={t_skip!r}: must be < T={scenario.T!r} (the metrics use "
+                         "t >= t_skip)")
+    check_results_memory(scenario_system(scenario, options=base), scenario,
+                         len(gains) * len(deltas), record_every=record_every,
+                         memory_limit=memory_limit)
+    for folder in [out] + [os.path.join(out, f"{g}-{d}") for g in gains for d in deltas]:
+        check_output_folder("out", folder)
+    if figures:
+        check_formats(formats)
+    require("pyarrow.parquet", "writing timeseries.parquet")   # before any simulation
+    kwargs = {} if engine is None else {"engine": engine}
+    results, rows = [], []
+    bar = progress_bar(len(gains) * len(deltas), progress, "paper", "run")
+    for g in gains:
+        for d in deltas:
+            opts = base.replace(delta=d, **({"phi": 0.0} if resolved[g] == "paper" else {}))
+            label = f"{g}-{d}"
+            try:
+                res = run_scenario(scenario, resolved[g], opts, t_skip=t_skip,
+                                   record_every=record_every, **kwargs)
+            except SimulationDiverged as exc:
+                rows.append((label, None, float("nan"), f"diverged at t = {exc.t:.3f} s"))
+                if verbose:
+                    print(f"{label}: {exc}")
+            else:
+                res.save(os.path.join(out, label), figures=figures, csv=csv, formats=formats)
+                results.append(res)
+                rows.append((label, res.metrics, res.wall_time, ""))
+            bar.update(1)
+    bar.close()
+    table = metrics_table(rows)
+    with open(os.path.join(out, "metrics.md"), "w") as fh:
+        fh.write(f"Scenario: T = {scenario.T} s, dt = {scenario.dt} s, {scenario.method}; "
+                 f"metrics after {t_skip:g} s.\n\n{table}\n")
+    write_table([{"configuration": label, "wall_s": wall, "note": note, **(m or {})}
+                 for label, m, wall, note in rows], os.path.join(out, "metrics"))
+    if verbose:
+        print(table)
+        print(f"\nwrote {os.path.abspath(out)}")
+    return results
+
+
+def add_cli(subparsers):
+    """``nsvctl paper``: run the §5 scenario with its figures."""
+    p = subparsers.add_parser("paper", help="run the paper's §5 scenario and write its Figures 1-3")
+    p.add_argument("--out", default="nsvctl-paper", help="output folder (default: %(default)s)")
+    p.add_argument("--gains", nargs="+", default=["tuned", "paper"], type=_gains_option,
+                   metavar="GAINS", help=f"gain sets {sorted(GAIN_SETS)} or gains files "
+                   "(.json, written by nsvctl tune) to run (default: %(default)s)")
+    p.add_argument("--delta", nargs="+", default=list(DELTA_READINGS), choices=DELTA_READINGS,
+                   help="readings of Δ in the auxiliary system, docs/reading.md "
+                   "(default: %(default)s)")
+    p.add_argument("--vehicle", default="paper", choices=VEHICLE_MODELS,
+                   help="vehicle model: the paper's light model, or the winged cone flown by "
+                   "its surfaces, docs/winged_cone.md (default: %(default)s)")
+    add_cg_option(p)
+    add_time_options(p, Scenario().T, Scenario().dt, t_skip=5.0)
+    p.add_argument("--method", default=Scenario().method, choices=["euler", "rk4"],
+                   help="fixed-step integrator (default: %(default)s)")
+    p.add_argument("--engine", default=None, choices=ENGINES,
+                   help="simulation engine (default: auto, the compiled loop)")
+    p.add_argument("--record-every", type=option_type(check_integer, int, minimum=1),
+                   default=1, metavar="N",
+                   help="keep every N-th time point of the results (default: %(default)s; "
+                        "the metrics use every step)")
+    add_figure_options(p)
+    p.add_argument("--csv", action="store_true",
+                   help="also write timeseries.csv per configuration (for spreadsheets)")
+    add_progress_option(p)
+    add_overwrite_option(p)
+    p.set_defaults(func=_main)
+
+
+def _gains_option(text):
+    """``--gains``: a gain-set name, or a gains file (read and checked here)."""
+    import argparse
+    try:
+        resolve_gains(text, "tsm")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(" ".join(str(exc).split())) from None
+    return text
+
+
+def _main(args):
+    scenario = Scenario(vehicle_model=args.vehicle, dt=args.dt, T=args.T, method=args.method,
+                        cg_aft=args.cg_aft)
+    require("pyarrow.parquet", "writing timeseries.parquet")   # before the folder is claimed
+    with output_folder(args.out, "nsvctl paper", existing=existing_outputs(args)):
+        run_paper(args.out, args.gains, args.delta, scenario, engine=args.engine,
+                  figures=not args.no_figures, progress=show_progress(args), t_skip=args.t_skip,
+                  formats=args.formats, csv=args.csv, record_every=args.record_every)
+    return 0

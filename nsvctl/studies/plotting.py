@@ -1,0 +1,282 @@
+"""Plotting helpers shared by every nsvctl figure, without touching pyplot's state.
+
+Figures are `matplotlib.figure.Figure` objects made directly (not through
+`matplotlib.pyplot`), so making and saving them neither opens windows, nor
+changes the current figure, nor needs a backend switch: the user's backend,
+inline plotting in Jupyter and interactive sessions stay as they were.  A
+caller who wants the figure in its own layout passes ``ax``.
+
+Long series are drawn through :func:`envelope_indices`: per pixel column the
+samples with the smallest and largest value are kept, so a 30 001-sample run
+draws about two points per column and chattering stays visible as a band.
+"""
+
+import io
+import os
+
+import numpy as np
+import control
+from matplotlib.figure import Figure
+
+from ..files.outputs import naming_path
+from ..engine.signals import signals
+
+__all__ = ["OKABE_ITO", "COLORS", "FORMATS", "DPI", "MARGINS", "InlineFigure", "figure_axes",
+           "label_panels", "symlog_axis", "mark_clipping", "envelope_indices", "plot_signals",
+           "check_formats", "save_figure"]
+
+#: The Okabe–Ito colour-blind-safe palette.
+OKABE_ITO = {"black": "#000000", "orange": "#E69F00", "sky blue": "#56B4E9",
+             "bluish green": "#009E73", "yellow": "#F0E442", "blue": "#0072B2",
+             "vermillion": "#D55E00", "reddish purple": "#CC79A7"}
+#: Line colours in order of use (Okabe–Ito, the low-contrast yellow last).  The first
+#: three (blue, orange, bluish green) are the three controllers of a comparison:
+#: orange rather than vermillion, which protanopes confuse with the bluish green.
+COLORS = tuple(OKABE_ITO[c] for c in ("blue", "orange", "bluish green", "reddish purple",
+                                      "vermillion", "sky blue", "black", "yellow"))
+#: File formats :func:`save_figure` writes.
+FORMATS = ("png", "pdf", "svg")
+#: Resolution (dots per inch) of every PNG nsvctl writes or displays.
+DPI = 150
+
+
+#: Margins of a new figure (fractions of its size), room for a legend below the panels.
+MARGINS = dict(left=0.08, right=0.985, bottom=0.13, top=0.95, hspace=0.32, wspace=0.2)
+
+
+class InlineFigure(Figure):
+    """A `matplotlib.figure.Figure` that displays itself in Jupyter.
+
+    nsvctl makes its figures without pyplot, so IPython's inline backend,
+    which registers its PNG printer for `Figure` only once pyplot has made a
+    figure, may not know them yet; IPython then falls back to the object's
+    ``_repr_png_``, defined here.  Once the inline backend is active its own
+    printer takes precedence (the figure still shows once): pyplot shows
+    only the figures it manages, and these are not.
+    """
+
+    def _repr_png_(self):
+        """The figure as PNG bytes at :data:`DPI` (what IPython displays)."""
+        buffer = io.BytesIO()
+        self.savefig(buffer, format="png", dpi=DPI)
+        return buffer.getvalue()
+
+
+def figure_axes(ax=None, shape=(1, 1), figsize=None, margins=None, **subplots):
+    """The figure and a 2-D array of axes to draw on.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes or array_like of Axes, optional
+        Draw here (``prod(shape)`` axes, any nesting); default a new
+        `matplotlib.figure.Figure` with ``fig.subplots(*shape, **subplots)``.
+    shape : tuple of int
+        Rows, columns.
+    figsize : tuple of float, optional
+        Size (in) of a new figure (an :class:`InlineFigure`).
+    margins : dict, optional
+        `Figure.subplots_adjust` keywords of a new figure, default
+        :data:`MARGINS` (fixed margins: a layout engine would double the
+        time to save).
+    **subplots
+        Passed to `Figure.subplots` for a new figure (e.g. ``sharex=True``).
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    axes : ndarray of Axes, shape ``shape``
+
+    Raises
+    ------
+    ValueError
+        If ``ax`` does not hold ``prod(shape)`` axes.
+    """
+    if ax is None:
+        fig = InlineFigure(figsize=figsize)
+        fig.subplots_adjust(**{**MARGINS, **(margins or {})})
+        return fig, fig.subplots(*shape, squeeze=False, **subplots)
+    axes = np.asarray(ax, dtype=object).reshape(-1)
+    if axes.size != int(np.prod(shape)):
+        raise ValueError(f"ax: needs {int(np.prod(shape))} axes (shape {shape}), got {axes.size}")
+    return axes[0].figure, axes.reshape(shape)
+
+
+def label_panels(axes):
+    """Letter the panels (a), (b), ... row by row, just above each top-left corner.
+
+    (Text, not axes titles: titles make matplotlib measure every tick label
+    to place them, which doubles the time to save a figure.)
+    """
+    for k, ax in enumerate(np.asarray(axes, dtype=object).reshape(-1)):
+        ax.text(0.0, 1.015, f"({chr(ord('a') + k)})", transform=ax.transAxes, ha="left",
+                va="bottom", fontweight="bold", fontsize=9)
+
+
+def symlog_axis(ax, linthresh, label):
+    """A symmetric-log y axis whose linear range is stated in its label.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    linthresh : float
+        Half-width of the linear range (> 0), in the axis' units.
+    label : str
+        The axis label.  The scale is stated above the panel's upper right
+        corner: ``symlog: linear within ±linthresh``.
+    """
+    ax.set_yscale("symlog", linthresh=linthresh)
+    ax.set_ylabel(label)
+    ax.text(1.0, 1.015, f"symlog: linear within ±{linthresh:g}", transform=ax.transAxes,
+            ha="right", va="bottom", fontsize=7)
+
+
+_CLIPPING_NOTE = "nsvctl-clipping-note"
+
+
+def mark_clipping(ax, time, values, name, unit, color):
+    """Mark where a series leaves the vertical range of its axes.
+
+    Triangles on the upper (lower) edge of the panel at the times the series
+    is above (below) it, and a note of its true range in the upper left
+    corner (below the notes of series marked before).  Call it after the
+    axes' limits are set.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    time, values : array_like, shape (N,)
+        The series, in the axes' units.
+    name, unit : str
+        For the note, e.g. ``"$v_M$"`` and ``"MN·m"``.
+    color : str
+        Colour of the marks (that of the series).
+
+    Returns
+    -------
+    bool
+        Whether the series left the range (and was marked).
+    """
+    time, values = np.asarray(time, dtype=float), np.asarray(values, dtype=float)
+    low, high = ax.get_ylim()
+    edges = np.linspace(time[0], time[-1], 61)  # at most one mark per 1/60 of the run
+    marked = False
+    for outside, edge, marker in ((values > high, high, "^"), (values < low, low, "v")):
+        if outside.any():
+            bins = np.unique(np.clip(np.searchsorted(edges, time[outside]) - 1, 0, 59))
+            centres = 0.5 * (edges[bins] + edges[bins + 1])
+            ax.plot(centres, np.full(centres.size, edge), marker, color=color, ms=4,
+                    linestyle="none", clip_on=False)
+            marked = True
+    if marked:
+        finite = values[np.isfinite(values)]
+        notes = sum(t.get_gid() == _CLIPPING_NOTE for t in ax.texts)
+        ax.text(0.01, 0.96 - 0.11 * notes,
+                f"{name} off scale: {finite.min():.3g} to {finite.max():.3g} {unit}",
+                transform=ax.transAxes, ha="left", va="top", fontsize=7, color=color,
+                bbox=dict(facecolor="white", edgecolor="none", alpha=0.85, pad=1),
+                gid=_CLIPPING_NOTE)
+    return marked
+
+
+def envelope_indices(time, data, columns):
+    """Indices of the samples that draw ``data`` at ``columns`` pixel columns.
+
+    The samples are split into ``columns`` equal runs; in each run the
+    indices of the smallest and largest value of every row are kept, with the
+    first and last sample.  Drawn through these indices a line looks the same
+    as through all samples at that width (each column spans the same values).
+
+    Parameters
+    ----------
+    time : array_like, shape (N,)
+    data : array_like, shape (rows, N) or (N,)
+    columns : int
+        Pixel columns (> 0).
+
+    Returns
+    -------
+    ndarray of int
+        Sorted, unique; all of ``range(N)`` when N <= 2 * columns.
+    """
+    n = np.asarray(time).size
+    if columns < 1:
+        raise ValueError(f"columns={columns!r}: must be >= 1")
+    if n <= 2 * columns:
+        return np.arange(n)
+    data = np.atleast_2d(np.asarray(data, dtype=float))
+    run = -(-n // columns)
+    padded = np.pad(data, ((0, 0), (0, run * columns - n)), mode="edge")
+    blocks = np.where(np.isfinite(padded), padded, 0.0).reshape(data.shape[0], columns, run)
+    start = np.arange(columns) * run
+    keep = [start + blocks.argmin(axis=2), start + blocks.argmax(axis=2), [0, n - 1]]
+    return np.unique(np.minimum(np.concatenate([np.ravel(k) for k in keep]), n - 1))
+
+
+def _columns(ax):
+    fig = ax.figure
+    return max(1, int(fig.get_figwidth() * fig.dpi * ax.get_position().width))
+
+
+def plot_signals(axes, response, names, *, scale=1.0, **line):
+    """Draw named signals of a response, one per axes, with `control.time_response_plot`.
+
+    The signals are decimated by :func:`envelope_indices` to the width of the
+    axes first.
+
+    Parameters
+    ----------
+    axes : array_like of matplotlib.axes.Axes
+        One axes per name.
+    response : control.TimeResponseData
+        Any response carrying the names (outputs, inputs or states).
+    names : sequence of str
+    scale : float
+        Factor applied to the values (e.g. rad to deg).
+    **line
+        Line properties (``color``, ``linestyle``, ``linewidth``, ``label``, ...; the full names, as `control.time_response_plot` sets its own ``linestyle``).
+
+    Returns
+    -------
+    control.ControlPlot
+    """
+    axes = np.asarray(axes, dtype=object).reshape(-1, 1)
+    data = signals(response, *names) * scale
+    keep = envelope_indices(response.time, data, _columns(axes[0, 0]))
+    sub = control.TimeResponseData(np.asarray(response.time)[keep], data[:, keep],
+                                   output_labels=list(names), issiso=False)
+    return control.time_response_plot(sub, ax=axes, plot_inputs=False, show_legend=False,
+                                      **line)
+
+
+# zlib level 1 instead of 6: PNGs about 5 % larger, 0.01 s less per figure (measured)
+_FAST_PNG = {"pil_kwargs": {"compress_level": 1}}
+
+
+def check_formats(formats):
+    """Raise `ValueError` unless ``formats`` is a non-empty sequence of :data:`FORMATS`."""
+    if isinstance(formats, str) or not formats or any(f not in FORMATS for f in formats):
+        raise ValueError(f"formats={formats!r}: must be a sequence of one or more of {FORMATS}")
+
+
+def save_figure(fig, stem, formats=("png",), dpi=DPI):
+    """Write a figure as ``stem.<format>`` for each format; returns the paths.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    stem : str
+        Path without extension.
+    formats : sequence of {"png", "pdf", "svg"}
+    dpi : int
+        Resolution of the PNG.
+    """
+    check_formats(formats)
+    folder = os.path.dirname(stem)
+    if folder:
+        os.makedirs(folder, exist_ok=True)
+    paths = []
+    for fmt in formats:
+        paths.append(f"{stem}.{fmt}")
+        with naming_path(paths[-1]):
+            fig.savefig(paths[-1], dpi=dpi, **_FAST_PNG if fmt == "png" else {})
+    return paths
