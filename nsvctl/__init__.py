@@ -22,4 +22,4 @@ from .engine.simulate import (simulate, SimulationDiverged, SlowPathWarning, Fix
                        time_grid)
 from .engine.signals import signals, list_signals, select
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
