@@ -84,6 +84,8 @@ def test_law_options_refuse_bad_values_by_name():
     with pytest.raises(ValueError, match=r"Scenario.servo_rate_degps=60.0: only for "
                                          r"vehicle_model='winged-cone'"):
         Scenario(servo_rate_degps=60.0)
+    with pytest.raises(ValueError, match=r"Scenario.servo_rate_degps=0.0: only for "):
+        Scenario(servo_rate_degps=0.0)          # a falsy value is a value too
     with pytest.raises(ValueError, match=r"Scenario.servo_wn=-50.0.*> 0"):
         winged_cone_scenario(servo_wn=-50.0)
 

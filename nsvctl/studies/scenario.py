@@ -238,10 +238,11 @@ class Scenario:
                 raise ValueError(f"Scenario.{name}={value!r}: must be a 3-channel Sinusoids")
         check_choice("Scenario.vehicle_model", self.vehicle_model, VEHICLE_MODELS)
         if self.vehicle_model == "paper":
+            defaults = {f.name: f.default for f in fields(self)}
             for name in ("mach", "altitude_km", "translational", "eps_S", "design_mach",
                          "design_altitude_km", "cg_aft", "servo_wn", "servo_zeta",
                          "servo_rate_degps"):
-                if getattr(self, name) not in (None, False, 0.0):
+                if getattr(self, name) != defaults[name]:
                     raise ValueError(f"Scenario.{name}={getattr(self, name)!r}: only for "
                                      "vehicle_model='winged-cone' (the paper's model is pinned "
                                      "at 2500 m/s, 30 km)")
