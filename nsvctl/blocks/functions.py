@@ -28,13 +28,14 @@ from numba import carray, cfunc, njit, types
 from ..engine.compiled import BLOCK_JIT, checked_entry, has_cache_entry, matrix_view
 from .kernels import (observer_injection, observer_estimate, observer_state_derivative,
                       auxiliary_damping, auxiliary_derivative, sliding_variable, tsm_law_sum,
-                      super_twisting_law_sum, super_twisting_integral_derivative, tsm_control, saturate, first_order_filter_derivative, affine_derivative,
-                      matvec, row_norms)
+                      super_twisting_law_sum, super_twisting_integral_derivative, tsm_control,
+                      saturate, first_order_filter_derivative, affine_derivative, matvec,
+                      row_norms)
 
 __all__ = ["plant_update", "saturation_output", "observer_output", "observer_update",
            "auxiliary_output", "auxiliary_update", "law_output", "super_twisting_output",
-           "super_twisting_update", "lag_update", "lag_output", "passthrough_output", "SIGNATURE", "FunctionTable", "PAPER_BLOCKS", "block_arrays"]
-
+           "super_twisting_update", "lag_update", "lag_output", "passthrough_output",
+           "SIGNATURE", "FunctionTable", "PAPER_BLOCKS", "block_arrays"]
 
 
 @njit(**BLOCK_JIT)
