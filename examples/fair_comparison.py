@@ -1,14 +1,18 @@
 """The fair comparison of docs/tuning.md: TSM, LQR and LQR with anti-windup, each tuned
 with the same objective and the same budget (examples/tune_*.toml), then compared on
 the same held-out cases, on the paper's plant (examples/tune_{tsm,lqr,lqr_aw}.toml) or on
-the winged cone flown by its surfaces (examples/tune_wc_{tsm,lqr,lqr_aw}.toml).
+the winged cone flown by its surfaces (examples/tune_wc_{tsm,lqr,lqr_aw,st}.toml).
 
     python examples/fair_comparison.py [--vehicle {paper,winged-cone}] [--out fair] [--workers 2]
-                                       [--seeds 0 1 2 3]
+                                       [--seeds 0 1 2 3] [--controllers tsm lqr lqr_aw st]
+                                       [--servo60] [--cg-aft 2.0]
 
-Rerunning on the same --out continues (or just reloads) the three tunings.  With --seeds,
+Rerunning on the same --out continues (or just reloads) the tunings.  With --seeds,
 each controller is tuned once per sampler seed (the same training and held-out cases) and
 the controllers are compared over the seeds (mean, spread, confidence intervals).
+--servo60 flies the winged cone's 60 °/s servos (examples/tune_wc_*_servo60.toml: tsm, st,
+lqr_aw); --cg-aft moves the winged cone's centre of gravity that far behind the moment
+reference point in every tuning (the statically unstable airframe of docs/winged_cone.md).
 """
 
 import argparse
@@ -22,21 +26,45 @@ from nsvctl.analysis.tune import (heldout_table, load_tuning, parameter_table, s
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 FILES = {"paper": "tune_{}.toml", "winged-cone": "tune_wc_{}.toml"}   # by --vehicle
+SERVO60_FILES = "tune_wc_{}_servo60.toml"
+
+
+def tuning_file(controller, vehicle, servo60):
+    """The tuning file of ``controller`` (a file name's key: tsm, lqr, lqr_aw, st)."""
+    path = os.path.join(HERE, (SERVO60_FILES if servo60 else FILES[vehicle]).format(controller))
+    if not os.path.exists(path):
+        raise SystemExit(f"fair_comparison.py: error: --controllers {controller}: there is no "
+                         f"{os.path.basename(path)} in {HERE}")
+    return path
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--vehicle", choices=tuple(FILES), default="paper",
-                        help="the plant the three tunings fly (default: paper)")
+                        help="the plant the tunings fly (default: paper)")
     parser.add_argument("--out", default="fair")
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--seeds", type=int, nargs="+", default=None,
                         help="sampler seeds: one tuning per seed and controller")
+    parser.add_argument("--controllers", nargs="+", default=("tsm", "lqr", "lqr_aw"),
+                        help="the tuning files' keys (default: tsm lqr lqr_aw; st is the "
+                             "super-twisting law, winged cone only)")
+    parser.add_argument("--servo60", action="store_true",
+                        help="the winged cone's 60 °/s servos (tune_wc_*_servo60.toml)")
+    parser.add_argument("--cg-aft", type=float, default=None, metavar="M",
+                        help="the winged cone's centre of gravity M metres behind the moment "
+                             "reference point")
     args = parser.parse_args()
+    if (args.servo60 or args.cg_aft is not None) and args.vehicle != "winged-cone":
+        parser.error("--servo60 and --cg-aft need --vehicle winged-cone")
     optuna.logging.set_verbosity(optuna.logging.WARNING)   # one line per trial otherwise
     results = []
-    for controller in ("tsm", "lqr", "lqr_aw"):
-        definition = load_tuning(os.path.join(HERE, FILES[args.vehicle].format(controller)))
+    for controller in args.controllers:
+        definition = load_tuning(tuning_file(controller, args.vehicle, args.servo60))
+        if args.cg_aft is not None:      # the campaign checks the value (Scenario's rule)
+            campaign = definition.campaign
+            definition = replace(definition, campaign=replace(
+                campaign, scenario={**campaign.scenario, "cg_aft": args.cg_aft}))
         folder = os.path.join(args.out, controller)
         if args.seeds:
             results.append(tune_seeds(replace(definition, seeds=tuple(args.seeds)), folder,
