@@ -414,7 +414,8 @@ class Campaign:
         Base gain set (a key of :data:`nsvctl.GAIN_SETS`) or a gains file
         (``.json``, written by ``nsvctl tune``; :mod:`nsvctl.files.gains_file`), read
         and checked here; its content is part of :meth:`to_dict` (so of the
-        fingerprint).  A file of LQR weights replaces the baseline of
+        fingerprint).  A TSM file's law (:attr:`nsvctl.CascadeGains.law`) is flown:
+        it sets ``options.law``, and options of another law are refused.  A file of LQR weights replaces the baseline of
         ``controller``, which must then be the file's (``lqr`` or ``lqr_aw``).
     controller : str
         Controller (``"tsm"``, or a baseline registered in :data:`CONTROLLERS`).
@@ -450,6 +451,12 @@ class Campaign:
         else:
             resolved = check_choice("Campaign.gains", self.gains, sorted(GAIN_SETS))
         object.__setattr__(self, "resolved_gains", resolved)
+        law = getattr(resolved, "law", None)          # a TSM gains file's law is flown
+        if law is not None and isinstance(self.options, dict):
+            if self.options.get("law", law) != law:
+                raise ValueError(f"Campaign.options.law={self.options['law']!r}: the gains "
+                                 f"file {self.gains} was made for law {law!r}")
+            object.__setattr__(self, "options", {**self.options, "law": law})
         check_choice("Campaign.vehicle", self.vehicle, VEHICLE_MODELS)
         if isinstance(self.scenario, dict) and "vehicle_model" in self.scenario:
             raise ValueError("scenario.vehicle_model: set the campaign's vehicle instead "
@@ -495,6 +502,11 @@ class Campaign:
         if missing:
             raise ValueError(f"campaign file: missing required keys {missing}")
         return cls(**data)
+
+    @property
+    def law(self):
+        """The sliding-mode law the TSM cases fly (``options.law``, or the vehicle's)."""
+        return self.options.get("law", VEHICLE_OPTIONS[self.vehicle].law)
 
     def to_dict(self):
         """The definition as plain data (what a campaign file holds), e.g. for a fingerprint."""

@@ -57,7 +57,8 @@ from .lqr import (BASELINES, TRACKING_AXES, WEIGHT_AXES, BrysonWeights, LQRBasel
 __all__ = ["ParameterRange", "Objective", "TuningDefinition", "TuningResult", "load_tuning",
            "tune", "controller_of", "start_parameters", "evaluate_controller", "trial_score",
            "heldout_table", "parameter_table", "bound_hits", "bound_notes",
-           "BOUND_TOLERANCE", "row_parameters", "tune_seeds", "seed_summary", "seed_table", "OUTPUT_FILES",
+           "BOUND_TOLERANCE", "row_parameters", "tune_seeds", "seed_summary", "seed_table",
+           "controller_label", "OUTPUT_FILES",
            "TUNABLE_CONTROLLERS", "STATISTICS", "CASE_METRICS", "tunable_parameters"]
 
 _log = logging.getLogger(__name__)
@@ -551,7 +552,8 @@ def controller_of(definition, parameters, name="tuned"):
                         values[gain] = float(value)
                 parts[part] = cls(**values)
             loops[loop] = LoopGains(**parts)
-        return CascadeGains(loops["slow"], loops["fast"], name=name)
+        return CascadeGains(loops["slow"], loops["fast"], name=name,
+                            law=definition.campaign.law)
     sizes = {k: list(v) for k, v in _lqr_sizes(start).items()}
     for key, value in parameters.items():
         size, _, axis = key.partition(".")
@@ -1141,6 +1143,20 @@ def tune_seeds(definition, folder, **options):
     return results
 
 
+def controller_label(definition):
+    """A tuning's controller as its tables name it: ``definition["controller"]``, with
+    the law when it is not the paper's (``tsm (super_twisting)``).
+
+    Parameters
+    ----------
+    definition : dict
+        A tuning's definition as stored (:attr:`TuningResult.definition`).
+    """
+    law = definition.get("options", {}).get("law", "tsm")
+    controller = definition["controller"]
+    return controller if controller != "tsm" or law == "tsm" else f"{controller} ({law})"
+
+
 def seed_summary(results, level=0.95):
     """The held-out objective of the best trial over the tunings of several seeds.
 
@@ -1163,7 +1179,7 @@ def seed_summary(results, level=0.95):
     results = list(results)
     values = np.array([r.heldout["best"]["value"] for r in results], dtype=float)
     objective = _objective(results[0].definition["tune"]["objective"])
-    return {"controller": results[0].definition["controller"],
+    return {"controller": controller_label(results[0].definition),
             "seeds": [r.definition["tune"].get("sampler_seed", r.definition["seed"])
                       for r in results],
             "heldout": values.tolist(),
@@ -1279,7 +1295,7 @@ def heldout_table(results):
                              for m in ("l_ctrl", "m_ctrl", "n_ctrl"))
             cht = " / ".join(f"{r[f'mean_{m}_chatter_Nmps'] / 1e6:.3f}"
                              for m in ("l_ctrl", "m_ctrl", "n_ctrl"))
-            lines.append(f"| {result.definition['controller']} | {label} | {r['trial']} | "
+            lines.append(f"| {controller_label(result.definition)} | {label} | {r['trial']} | "
                          f"{r['training_value']:.4g} | {r['value']:.4g} | "
                          f"{'yes' if r['feasible'] else 'no'} | {r['failed']} | {err} | {eff} "
                          f"| {cht} |")

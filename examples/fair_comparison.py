@@ -21,8 +21,8 @@ import os
 
 import optuna
 
-from nsvctl.analysis.tune import (heldout_table, load_tuning, parameter_table, seed_summary,
-                                  seed_table, tune, tune_seeds)
+from nsvctl.analysis.tune import (controller_label, heldout_table, load_tuning, parameter_table,
+                                  seed_summary, seed_table, tune, tune_seeds)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 FILES = {"paper": "tune_{}.toml", "winged-cone": "tune_wc_{}.toml"}   # by --vehicle
@@ -76,7 +76,7 @@ def main():
         return
     print(heldout_table(results))
     for result in results:
-        print(f"\n{result.definition['controller']}:\n{parameter_table(result)}")
+        print(f"\n{controller_label(result.definition)}:\n{parameter_table(result)}")
 
 
 if __name__ == "__main__":

@@ -34,6 +34,14 @@ def _cell(row, keys, scale=1.0, digits=3):
     return " / ".join(f"{scale * row[k]:.{digits}g}" for k in keys)
 
 
+def gains_of(path, law, parser):
+    """A TSM gains file, refused when it records another law than ``law``."""
+    gains = load_gains(path)
+    if getattr(gains, "law", law) not in (law, None):
+        parser.error(f"{path}: its gains were tuned for law {gains.law!r}, not {law!r}")
+    return gains
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--tsm", action="append", default=[],
@@ -46,9 +54,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
     scenarios = {name: winged_cone_scenario(T=args.T, **servos)
                  for name, servos in SERVOS.items()}
-    runs = [("tsm", ["tsm"] + [load_gains(f) for f in args.tsm] + ["lqr_aw"]
+    runs = [("tsm", ["tsm"] + [gains_of(f, "tsm", parser) for f in args.tsm] + ["lqr_aw"]
              + [load_gains(f) for f in args.lqr_aw]),
-            ("super_twisting", ["tsm"] + [load_gains(f) for f in args.st])]
+            ("super_twisting", ["tsm"] + [gains_of(f, "super_twisting", parser)
+                                          for f in args.st])]
     print("| servos | law | gains | RMS error α / β / μ (°) | at rate limit "
           "| surface rate RMS (°/s) | chattering l / m / n (MN·m/s) |")
     print("|---|---|---|---|---|---|---|")

@@ -149,8 +149,8 @@ def _set_gain(value, *, version=None):
     (lambda p: _edit(p, lambda d: d.update(sha256="0" * 64)), DamagedFile,
      "differs from the 'sha256' checksum"),
     (lambda p: _edit(p, _set_gain([21.0])), DamagedFile, "differs from the 'sha256' checksum"),
-    (lambda p: _edit(p, lambda d: d.update(version=3)), ValueError,
-     "version=3: must be one of [1, 2]"),
+    (lambda p: _edit(p, lambda d: d.update(version=4)), ValueError,
+     "version=4: must be one of [1, 2, 3]"),
     (lambda p: _edit(p, lambda d: d.pop("version")), ValueError, "version=None: must be an "
      "integer"),
     (lambda p: _edit(p, lambda d: d.update(version="2")), ValueError, "version='2': must be an "

@@ -179,6 +179,7 @@ def cascade_blocks(gains="tuned", options=None, vehicle=None):
     options = CascadeOptions() if options is None else options
     if not isinstance(options, CascadeOptions):
         raise ValueError(f"options={options!r}: must be a CascadeOptions")
+    gains.check_law(options)
     vehicle = Vehicle() if vehicle is None else vehicle
     if not isinstance(vehicle, (Vehicle, WingedCone)):
         raise ValueError(f"vehicle={vehicle!r}: must be a Vehicle or a WingedCone")

@@ -194,15 +194,32 @@ class CascadeGains:
         The rate loop (34)-(39): p, q, r.
     name : str
         Label of the set (``"tuned"``, ``"paper"``, a gains file's name).
+    law : {None, "tsm", "super_twisting"}
+        The sliding-mode law (:data:`LAWS`) the gains were made for, or None: any
+        (the loop flies ``CascadeOptions.law``).  A gains file records it
+        (:mod:`nsvctl.files.gains_file`); a cascade refuses options of another law
+        (:meth:`check_law`), and the commands that read a file fly its law.
     """
     slow: LoopGains
     fast: LoopGains
     name: str = "custom"
+    law: str = None
 
     def __post_init__(self):
         for f in ("slow", "fast"):
             if not isinstance(getattr(self, f), LoopGains):
                 raise ValueError(f"CascadeGains.{f}={getattr(self, f)!r}: must be a LoopGains")
+        if self.law is not None:
+            check_choice("CascadeGains.law", self.law, LAWS)
+
+    def check_law(self, options):
+        """Refuse ``options`` (a :class:`CascadeOptions`) of another law than the gains';
+        returns ``self``."""
+        if self.law is not None and options.law != self.law:
+            raise ValueError(f"CascadeOptions.law={options.law!r}: the gains {self.name!r} "
+                             f"were made for law {self.law!r} (fly them with "
+                             f"options.replace(law={self.law!r}))")
+        return self
 
     def check_channels(self, n):
         """Refuse a per-channel gain of neither 1 nor ``n`` values; returns ``self``.
@@ -439,6 +456,12 @@ class CascadeOptions:
     def replace(self, **changes):
         """A copy with some fields changed (validated again)."""
         return CascadeOptions(**{**{f.name: getattr(self, f.name) for f in fields(self)}, **changes})
+
+    def flying(self, gains):
+        """These options with the law of ``gains`` when the gains record one
+        (:attr:`CascadeGains.law`, e.g. read from a gains file); otherwise ``self``."""
+        law = getattr(gains, "law", None)
+        return self if law is None or law == self.law else self.replace(law=law)
 
 
 #: The options each vehicle model is flown with (``--vehicle`` of the command line, ``vehicle``

@@ -5,38 +5,46 @@
 file's ``gains = "FILE"`` read it back.  The file says which controller it
 configures::
 
-    {"format": "nsvctl-gains", "version": 2, "controller": "tsm", "name": "...",
-     "gains": {"slow": {"observer": {"K": [20.0], ...}, ...}, "fast": {...}},
+    {"format": "nsvctl-gains", "version": 3, "controller": "tsm", "law": "super_twisting",
+     "name": "...", "gains": {"slow": {"observer": {"K": [20.0], ...}, ...}, "fast": {...}},
      "sha256": "..."}
 
-    {"format": "nsvctl-gains", "version": 2, "controller": "lqr_aw", "name": "...",
+    {"format": "nsvctl-gains", "version": 3, "controller": "lqr_aw", "name": "...",
      "weights": {"attitude_deg": 0.1, "rate_deg": 20.0, "integral_time": 0.1},
      "tracking_time": 0.03, "sha256": "..."}
 
 A TSM file holds every gain of :class:`nsvctl.CascadeGains`
 (:meth:`~nsvctl.CascadeGains.to_dict`), each with 1 value (every channel) or
-3 (one per channel of the cascade's loops); an LQR file the
+3 (one per channel of the cascade's loops), and ``law``, the sliding-mode law
+they were made for (:attr:`nsvctl.CascadeGains.law`: ``"tsm"``, ``"super_twisting"``,
+or ``null``: any), which ``nsvctl paper``, ``nsvctl compare`` and campaigns fly; an LQR
+file the
 :class:`nsvctl.analysis.lqr.BrysonWeights` and the anti-windup time constant
 (``null`` for plain LQR), each one number or three (per axis, as
 :class:`~nsvctl.analysis.lqr.BrysonWeights` takes them).  ``sha256`` is the
 :func:`nsvctl.files.integrity.document_hash` of the rest of the document: a file
-whose content no longer matches it, or a version-2 file without it, is
+whose content no longer matches it, or a version-2 or 3 file without it, is
 refused as damaged (:class:`nsvctl.files.integrity.DamagedFile`).  Version 1 (the
 same without ``sha256``, as written before checksums, or by hand) is still
-read; it cannot be verified, only checked.  The file is checked whole when it
+read; it cannot be verified, only checked.  Versions 1 and 2 may leave out
+``law`` (version 2 was written before files recorded it): a TSM file without it
+is read as made for law ``"tsm"``, unless its super-twisting gains k₁, k₂ are not
+their defaults: then it is refused, since it may be a super-twisting tuning
+(add ``"law"``, and make it version 1 without ``sha256``).  The file is checked whole when it
 is read: format, version, checksum, every key, type and value, the channel
 counts; one-line errors that start with the path and name the key, the value
 and the rule.  JSON nested deeper than Python's reader can follow is refused
 the same way.
 """
 
+from dataclasses import replace
 import json
 import os
 
 from .integrity import DamagedFile, document_hash
 from .jsonio import write_json
 from ..blocks.loops import ATTITUDE
-from ..blocks.params import CascadeGains, GAIN_SETS
+from ..blocks.params import CascadeGains, GAIN_SETS, LAWS, LawGains
 from ..validate import check_choice, check_input_file, check_integer, check_keys, check_type
 
 __all__ = ["GAINS_FORMAT", "GAINS_VERSION", "GAINS_CONTROLLERS", "CONTROLLER_NAMES",
@@ -45,8 +53,8 @@ __all__ = ["GAINS_FORMAT", "GAINS_VERSION", "GAINS_CONTROLLERS", "CONTROLLER_NAM
 
 GAINS_FORMAT = "nsvctl-gains"
 #: The version written; :data:`GAINS_VERSIONS` are those read (1: without a checksum).
-GAINS_VERSION = 2
-GAINS_VERSIONS = (1, 2)
+GAINS_VERSION = 3
+GAINS_VERSIONS = (1, 2, 3)
 #: The controllers a gains file can configure.
 GAINS_CONTROLLERS = ("tsm", "lqr", "lqr_aw")
 #: The controllers' names in figures and legends, by id.
@@ -75,7 +83,8 @@ def gains_document(controller, name="custom"):
     head = {"format": GAINS_FORMAT, "version": GAINS_VERSION}
     from nsvctl.analysis.lqr import LQRBaseline
     if isinstance(controller, CascadeGains):
-        body = {**head, "controller": "tsm", "name": name, "gains": controller.to_dict()}
+        body = {**head, "controller": "tsm", "law": controller.law, "name": name,
+                "gains": controller.to_dict()}
     elif isinstance(controller, LQRBaseline):
         kind = "lqr" if controller.tracking_time is None else "lqr_aw"
         w = controller.weights
@@ -110,7 +119,7 @@ def _verified(path, data):
                               "when it was written (edited or corrupted; write it with "
                               "nsvctl.files.gains_file.write_gains, or as version 1 without a checksum)")
     elif "sha256" in data:
-        raise ValueError("sha256: version 1 has no checksum (a checksummed file is version 2)")
+        raise ValueError("sha256: version 1 has no checksum (a checksummed file is version 2 or 3)")
     return body
 
 
@@ -119,12 +128,14 @@ def _from_document(data, default_name):
     name = data.get("name", default_name)
     check_type("name", name, str, "a string")
     if kind == "tsm":
-        check_keys("gains file", data, ("format", "version", "controller", "name", "gains"))
+        check_keys("gains file", data, ("format", "version", "controller", "law", "name",
+                                        "gains"))
         gains = CascadeGains.from_dict(data.get("gains"), name=name)
         try:
-            return gains.check_channels(len(ATTITUDE))
+            gains.check_channels(len(ATTITUDE))
         except ValueError as exc:
             raise ValueError(f"gains.{exc}") from None
+        return replace(gains, law=_law(data, gains))
     from nsvctl.analysis.lqr import BrysonWeights, LQRBaseline
     check_keys("gains file", data, ("format", "version", "controller", "name", "weights",
                                     "tracking_time"))
@@ -142,6 +153,25 @@ def _from_document(data, default_name):
                    "a number or three (per moment l, m, n)")
     label = name.replace(".", "_") or kind
     return LQRBaseline(label, BrysonWeights(**weights), tracking_time)
+
+
+def _law(data, gains):
+    """The ``law`` of a TSM document (:data:`nsvctl.blocks.params.LAWS` or None)."""
+    if "law" in data:
+        law = data["law"]
+        return law if law is None else check_choice("law", law, LAWS)
+    if data["version"] >= 3:
+        raise ValueError(f"law: missing (required in version {data['version']}: "
+                         f"one of {LAWS} or null)")
+    default = LawGains()
+    changed = [f"{loop}.law.{k}" for loop in ("slow", "fast") for k in ("k1", "k2")
+               if getattr(getattr(gains, loop).law, k) != getattr(default, k)]
+    if changed:
+        raise ValueError(f"law: not recorded (version {data['version']}), and "
+                         f"{', '.join(changed)} are not their defaults: the gains may be made "
+                         f"for law 'super_twisting'; add \"law\": one of {LAWS} (a hand-edited "
+                         "file is version 1, without sha256)")
+    return "tsm"
 
 
 def load_gains(path):

@@ -148,6 +148,7 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
     for g in gains:
         for d in deltas:
             opts = base.replace(delta=d, **({"phi": 0.0} if resolved[g] == "paper" else {}))
+            opts = opts.flying(resolved[g])      # a gains file's law
             label = f"{g}-{d}"
             try:
                 res = run_scenario(scenario, resolved[g], opts, t_skip=t_skip,
