@@ -182,9 +182,13 @@ logger.addHandler(Keep())
 logger.setLevel(logging.DEBUG)
 keys = [library.LIBRARY_BLOCKS.key, block_functions.PAPER_BLOCKS.key]
 here, there = linking.table_shares(keys)
-linking.compile_tables(keys)
+h2, t2 = linking.table_shares(keys, here_extra=100.0)    # this process is busy: all there
+assert (not h2 and len(t2) == 2) if there else (len(h2) == 2 and not t2)
+seen = []
+meanwhile = lambda: seen.append([linking.table(k.key).is_compiled() for k in here + there])
+linking.compile_tables(keys, meanwhile)
 print(len(here), len(there), all(linking.table(key).is_compiled() for key in keys),
-      [note for note in notes if "second process" in note])
+      [note for note in notes if "second process" in note], seen)
 """
 
 
@@ -194,8 +198,10 @@ def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp
     from numba's cache without a damaged-file notice; on one core it compiles both."""
     out, notes = run(tmp_path / "nsvctl", SHARED_COMPILE,
                      NUMBA_CACHE_DIR=str(tmp_path / "numba"))
-    split = "1 1" if len(os.sched_getaffinity(0)) >= 2 else "2 0"
-    assert out == f"{split} True []", (out, notes)
+    two = len(os.sched_getaffinity(0)) >= 2
+    # what this process compiles meanwhile runs after its own share, before it loads the other
+    assert out == ("1 1 True [] [[True, False]]" if two else "2 0 True [] [[True, True]]"), \
+        (out, notes)
     assert "compile cache:" not in notes
 
 

@@ -520,13 +520,20 @@ def functions_estimate(functions):
 
 def _pending_estimate(pending):
     """Estimated seconds to wait for the parts ``pending`` (:func:`linking.pending`): nsvctl's
-    tables as :func:`linking.compile_tables` shares them between two processes."""
-    here, there = linking.table_shares([key for _, _, key, _ in pending
-                                        if linking.table(key) is not None])
-    tables = max(sum(t.seconds for t in here),
-                 sum(t.seconds for t in there) + COMPILE_MODEL["process"] if there else 0.0)
-    return tables + sum(functions_estimate(functions) for _, _, key, functions in pending
-                        if linking.table(key) is None)
+    tables as :func:`linking.compile_tables` shares them between two processes, the
+    other parts compiled here meanwhile."""
+    keys, rest = _pending_split(pending)
+    here, there = linking.table_shares(keys, rest, COMPILE_MODEL["process"])
+    return max(rest + sum(t.seconds for t in here),
+               sum(t.seconds for t in there) + COMPILE_MODEL["process"] if there else 0.0)
+
+
+def _pending_split(pending):
+    """The keys of nsvctl's tables among ``pending``, and the estimated seconds of the
+    other parts."""
+    return ([key for _, _, key, _ in pending if linking.table(key) is not None],
+            sum(functions_estimate(functions) for _, _, key, functions in pending
+                if linking.table(key) is None))
 
 
 def compile_estimate(flat, tier, kind):
@@ -711,8 +718,13 @@ def _link(system, flat, order, observe):
                  for name, kind, key, _ in pending]
         notice(f"compiling {len(pending)} new part(s) of loop {system.name!r} "
                f"({', '.join(names)}): about {seconds_text(estimate)} (cached in {cache_dir()})")
-    spent, addresses = linking.compile_tables(
-        [key for _, _, key, _ in pending if linking.table(key) is not None]), []
+    keys, rest = _pending_split(pending)
+
+    def own_parts():        # while a second process compiles its share of the tables
+        return sum(linking.block_addresses(leaf, load_module, fingerprint, tables=False)[1]
+                   for leaf in flat.leaves)
+    spent, addresses = linking.compile_tables(keys, own_parts, rest,
+                                              COMPILE_MODEL["process"]), []
     for leaf in flat.leaves:
         address, seconds = linking.block_addresses(leaf, load_module, fingerprint)
         addresses.append(address)

@@ -200,21 +200,27 @@ def pending(leaves, fingerprint, cached_on_disk):
     return out
 
 
-def table_shares(keys):
+def table_shares(keys, here_extra=0.0, there_extra=0.0):
     """How :func:`compile_tables` splits the tables ``keys``: ``(here, there)``, the
-    tables compiled in this process and in a second one (none on a single core)."""
+    tables compiled in this process and in a second one (none on a single core).
+
+    The split balances the two processes' seconds (each table's ``seconds``), this one
+    starting from ``here_extra`` (what it compiles meanwhile: a loop's own blocks and
+    model stages) and the other from ``there_extra`` (starting Python and importing
+    nsvctl).
+    """
     tables = sorted((table(key) for key in keys), key=lambda t: -t.seconds)
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     if len(tables) < 2 or (cores or 1) < 2:
         return tables, []
     here, there = [], []
-    for t in tables:          # the larger share there: it also pays for importing nsvctl
-        (there if sum(x.seconds for x in there) <= sum(x.seconds for x in here) else
-         here).append(t)
+    for t in tables:          # each to the process that is done sooner so far
+        (there if there_extra + sum(x.seconds for x in there)
+         <= here_extra + sum(x.seconds for x in here) else here).append(t)
     return here, there
 
 
-def compile_tables(keys):
+def compile_tables(keys, meanwhile=None, here_extra=0.0, there_extra=0.0):
     """Compile the dispatchers of the tables ``keys`` (:data:`TABLES`), split by
     :func:`table_shares`: on two cores or more, a share compiles in a second Python
     process at the same time as the rest here, so that the first loop after an install
@@ -222,15 +228,27 @@ def compile_tables(keys):
     them on: this process then loads them (checked) as any later one would.  If the
     second process fails, this one compiles its share too.
 
+    Parameters
+    ----------
+    keys : sequence of str
+        Keys of :data:`TABLES`.
+    meanwhile : callable, optional
+        What else this process compiles (a loop's own blocks and model stages), run here
+        while the second process compiles its share, even when no table is due;
+        ``meanwhile()`` returns the CPU seconds it spent.
+    here_extra, there_extra : float
+        Estimated seconds of ``meanwhile`` and of starting the second process
+        (:func:`table_shares`).
+
     Returns
     -------
     float
         The CPU seconds this process spent (the other process's are its own).
     """
     if not keys:
-        return 0.0
+        return 0.0 if meanwhile is None else meanwhile()
     start = time.process_time()
-    here, there = table_shares(keys)
+    here, there = table_shares(keys, here_extra, there_extra)
     child = None
     if there:
         package = str(Path(__file__).resolve().parents[2])
@@ -244,6 +262,8 @@ def compile_tables(keys):
     try:
         for t in here:
             t.address()
+        if meanwhile is not None:
+            meanwhile()
     finally:
         if child is not None:
             _, errors = child.communicate()
@@ -271,7 +291,7 @@ def _compiled(leaf, load, name, source, functions, key):
                          f"{reason}") from None
 
 
-def block_addresses(leaf, load, fingerprint):
+def block_addresses(leaf, load, fingerprint, tables=True):
     """The addresses of ``leaf``'s functions, compiling them or loading them from the
     disk cache.
 
@@ -283,6 +303,9 @@ def block_addresses(leaf, load, fingerprint):
         imports a generated module (:func:`nsvctl.engine.codegen.load_module`).
     fingerprint : callable
         ``fingerprint(functions) -> (text, cacheable)`` (:func:`nsvctl.engine.codegen.fingerprint`).
+    tables : bool
+        False: compile only the parts that are not nsvctl's tables (what
+        :func:`compile_tables` runs meanwhile); their addresses are then left out.
 
     Returns
     -------
@@ -294,6 +317,8 @@ def block_addresses(leaf, load, fingerprint):
     """
     found, spent = {"model": 0}, 0.0
     for kind, key, cacheable, functions in parts(leaf, fingerprint):
+        if not tables and table(key) is not None:
+            continue
         if key not in _ADDRESSES:
             start = time.process_time()
             if table(key) is not None:
