@@ -205,6 +205,38 @@ def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp
     assert "compile cache:" not in notes
 
 
+FIRST_RUN = """
+import numba, numpy as np, nsvctl
+from nsvctl.engine import codegen, loop_template
+
+@numba.njit
+def F(x, out):
+    out[0] = -x[0]
+
+@numba.njit
+def G(x, out):
+    out[0, 0] = 1.0
+
+loop = nsvctl.tsm_loop(1, F, G, nsvctl.LoopGains(), nsvctl.SaturationLimits(1.0, -1.0))
+t = nsvctl.time_grid(0.5, 1e-3)
+U = np.vstack([np.sin(t), np.cos(t), 0.1 * np.ones_like(t)])
+x0 = nsvctl.initial_state(loop, {"x[0]": 0.2, "z[0]": 0.2})
+linked = nsvctl.simulate(loop, t, U, x0, method="euler", engine="linked")
+ready = len(loop_template.integrate.signatures)
+fused = nsvctl.simulate(loop, t, U, x0, method="euler", engine="fused")
+print(ready, len(loop_template.integrate.signatures), np.array_equal(linked.outputs, fused.outputs))
+"""
+
+
+def test_the_first_run_compiles_its_runner_while_the_tables_compile_and_only_once(tmp_path):
+    """After an install the linked runner of the first run compiles while nsvctl's tables
+    compile in a second process, without running (its addresses are placeholders then):
+    the run that follows uses that compile, and equals the fused tier's."""
+    out, notes = run(tmp_path / "nsvctl", FIRST_RUN, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    assert out == "1 1 True", (out, notes)
+    assert "runner (single) of linked loops" in notes and "compile cache:" not in notes
+
+
 HOLD_ENTRY = """
 import sys, time
 from nsvctl.engine import compiled

@@ -89,7 +89,7 @@ class CaseBatch:
         pays for this many cases (:func:`nsvctl.engine.codegen.choose_tier`)."""
         steps = int(round(self.T / self.dt)) + 1
         return codegen.compile_system(self.system, tier=codegen.choose_tier(
-            self.system, work=len(self) * steps))
+            self.system, work=len(self) * steps), runner="serial")
 
     @classmethod
     def from_scenarios(cls, scenarios, gains="tuned", options=None):

@@ -44,7 +44,7 @@ from .compiled import (cache_entry_files, checked_entry, entry_lock, has_cache_e
                        numba_cache_folder, record_entry, sources_hash, verify_entry)
 from .notices import notice
 
-__all__ = ["Flat", "flatten", "evaluation_order", "compile_system", "CompiledLoop", "TIERS",
+__all__ = ["Flat", "flatten", "evaluation_order", "compile_system", "CompiledLoop", "TIERS", "RUNNERS",
            "choose_tier", "fused_ready", "cache_dir", "registered_functions",
            "why_not_compilable", "with_compiled_leaves", "fingerprint", "load_module",
            "functions_estimate"]
@@ -552,6 +552,11 @@ def compile_estimate(flat, tier, kind):
 TIERS = ("linked", "fused")
 
 
+#: The runners of a loop module, by kind: one run, cases one after the other, cases in
+#: threads.
+RUNNERS = {"single": "integrate", "serial": "run_cases", "parallel": "run_cases_parallel"}
+
+
 class CompiledLoop:
     """A compiled interconnection: its runners and what runs need to know.
 
@@ -595,8 +600,7 @@ class CompiledLoop:
         """Compile (or load from numba's disk cache) the runner ``kind`` (``"single"``,
         ``"serial"`` or ``"parallel"``) with a one-point run; returns the CPU seconds it
         took (0 when it was ready), also added to :attr:`compile_seconds`."""
-        runner = {"single": self.module.integrate, "serial": self.module.run_cases,
-                  "parallel": self.module.run_cases_parallel}[kind]
+        runner = _runner(self.module, kind)
         if runner.signatures:
             return 0.0
         stem = Path(runner.py_func.__code__.co_filename).stem
@@ -623,6 +627,11 @@ class CompiledLoop:
         log.debug("loop %r: %s runner (%s) ready in %.2f s", self.system.name, self.tier, kind,
                   spent)
         return spent
+
+
+def _runner(module, kind):
+    """The runner ``kind`` (:data:`RUNNERS`) of a loop module."""
+    return getattr(module, RUNNERS[kind])
 
 
 def _runner_ready(runner):
@@ -708,8 +717,10 @@ def _interpreter(observe):
     return importlib.import_module("nsvctl.engine.loop_template")
 
 
-def _link(system, flat, order, observe):
-    """The linked :class:`CompiledLoop`: each block's functions compiled (or loaded)."""
+def _link(system, flat, order, observe, runner=None):
+    """The linked :class:`CompiledLoop`: each block's functions compiled (or loaded), and
+    the interpreter's ``runner`` (a kind of :data:`RUNNERS`) while nsvctl's tables compile
+    in a second process."""
     pending = linking.pending(flat.leaves, fingerprint, cached_on_disk)
     estimate = _pending_estimate(pending)
     if estimate > 1.0:
@@ -719,11 +730,22 @@ def _link(system, flat, order, observe):
         notice(f"compiling {len(pending)} new part(s) of loop {system.name!r} "
                f"({', '.join(names)}): about {seconds_text(estimate)} (cached in {cache_dir()})")
     keys, rest = _pending_split(pending)
+    interpreter = _interpreter(observe)
+    if runner is not None and keys and not _runner_ready(_runner(interpreter, runner)):
+        rest += COMPILE_MODEL["interpreter"]           # it compiles meanwhile too
+    else:
+        runner = None
 
-    def own_parts():        # while a second process compiles its share of the tables
-        return sum(linking.block_addresses(leaf, load_module, fingerprint, tables=False)[1]
-                   for leaf in flat.leaves)
-    spent, addresses = linking.compile_tables(keys, own_parts, rest,
+    def meanwhile():        # while a second process compiles its share of the tables
+        spent = sum(linking.block_addresses(leaf, load_module, fingerprint, tables=False)[1]
+                    for leaf in flat.leaves)
+        if runner is not None:   # its types are every linked loop's: addresses not needed
+            stand_in = linking.program(flat, order, [{"model": 0}] * len(flat.leaves),
+                                       model_plan(flat, order))
+            spent += CompiledLoop(system, flat, order, "linked", interpreter, stand_in,
+                                  "").ensure_compiled(runner)
+        return spent
+    spent, addresses = linking.compile_tables(keys, meanwhile, rest,
                                               COMPILE_MODEL["process"]), []
     for leaf in flat.leaves:
         address, seconds = linking.block_addresses(leaf, load_module, fingerprint)
@@ -733,7 +755,7 @@ def _link(system, flat, order, observe):
     blocks = [[key for _, key, _, _ in linking.parts(leaf, fingerprint)] for leaf in flat.leaves]
     wiring = ([array.tobytes().hex() for array in program[2:]]
               + [np.delete(program[1], 1, axis=1).tobytes().hex()])     # not the addresses
-    loop = CompiledLoop(system, flat, order, "linked", _interpreter(observe), program,
+    loop = CompiledLoop(system, flat, order, "linked", interpreter, program,
                         hash_key(blocks, wiring, observe))
     loop.compile_seconds = spent
     return loop
@@ -799,7 +821,7 @@ def choose_tier(system, observe=OBSERVE, work=0):
     return "fused" if fused < linked else "linked"
 
 
-def compile_system(system, observe=OBSERVE, tier="linked"):
+def compile_system(system, observe=OBSERVE, tier="linked", runner=None):
     """The :class:`CompiledLoop` of a compiled block or an interconnection of them.
 
     Parameters
@@ -811,6 +833,10 @@ def compile_system(system, observe=OBSERVE, tier="linked"):
         (e.g. the streaming metrics of :mod:`nsvctl.studies.metrics`).
     tier : {"linked", "fused"}
         See :data:`TIERS`.
+    runner : {None, "single", "serial", "parallel"}
+        The runner (:data:`RUNNERS`) the caller runs first: a linked loop whose blocks
+        wait for nsvctl's tables compiles it meanwhile (otherwise
+        :meth:`CompiledLoop.ensure_compiled` does, as for any other).
 
     Returns
     -------
@@ -837,6 +863,7 @@ def compile_system(system, observe=OBSERVE, tier="linked"):
     flat = flatten(system)
     _unique_names(flat, system)
     order = evaluation_order(flat)
-    loop = (_link if tier == "linked" else _fuse)(system, flat, order, observe)
+    loop = (_link(system, flat, order, observe, runner) if tier == "linked" else
+            _fuse(system, flat, order, observe))
     system._nsvctl_compiled = {**getattr(system, "_nsvctl_compiled", {}), (observe, tier): loop}
     return loop

@@ -244,26 +244,24 @@ _NO_METRICS = (np.zeros(0, dtype=np.int64), np.zeros(1))
 
 def warm_up(loop, kind):
     """Compile (or load) a runner of ``loop`` (``"single"``, ``"serial"``, ``"parallel"``)
-    with a run of one grid point (:meth:`nsvctl.engine.codegen.CompiledLoop.ensure_compiled`)."""
+    for the argument types of its runs, without running it
+    (:meth:`nsvctl.engine.codegen.CompiledLoop.ensure_compiled`): the loop's addresses
+    may be placeholders."""
     system = loop.system
     P = loop.param_vector()
     nx = system.nstates
     if kind == "single":
-        loop.module.integrate(np.zeros(nx), np.zeros((1, system.ninputs)),
-                              np.zeros(1), 0, 0, 1.0, False, P, 1, np.zeros(0, dtype=np.int64),
-                              np.empty((1, 0)), np.zeros(0), _NO_METRICS,
-                              _buffers(loop, nx, system.ninputs), MAX_STATE, loop.program)
-        return
-    runner = loop.module.run_cases if kind == "serial" else loop.module.run_cases_parallel
-    previous = numba.get_num_threads()
-    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS) if kind == "parallel" else 1)
-    try:
-        runner(np.zeros((1, nx)), P[None, :], np.zeros(2), 1.0, False, 0,
-               np.zeros(0, dtype=np.int64), np.empty((1, 0, 0)), np.zeros((1, 0)),
-               (_NO_METRICS[0], np.zeros((1, 1))), np.zeros(1, dtype=np.int64),
-               np.zeros(1, dtype=np.int64), np.zeros((1, nx)), MAX_STATE, loop.program)
-    finally:
-        numba.set_num_threads(previous)
+        runner = loop.module.integrate
+        args = (np.zeros(nx), np.zeros((1, system.ninputs)), np.zeros(1), 0, 0, 1.0, False, P,
+                1, np.zeros(0, dtype=np.int64), np.empty((1, 0)), np.zeros(0), _NO_METRICS,
+                _buffers(loop, nx, system.ninputs), MAX_STATE, loop.program)
+    else:
+        runner = loop.module.run_cases if kind == "serial" else loop.module.run_cases_parallel
+        args = (np.zeros((1, nx)), P[None, :], np.zeros(2), 1.0, False, 0,
+                np.zeros(0, dtype=np.int64), np.empty((1, 0, 0)), np.zeros((1, 0)),
+                (_NO_METRICS[0], np.zeros((1, 1))), np.zeros(1, dtype=np.int64),
+                np.zeros(1, dtype=np.int64), np.zeros((1, nx)), MAX_STATE, loop.program)
+    runner.compile(tuple(numba.typeof(a) for a in args))
 
 
 def run(loop, t, U, x0, method, P, recording, max_state=MAX_STATE, params_used=None):
