@@ -234,7 +234,8 @@ def test_the_first_run_compiles_its_runner_while_the_tables_compile_and_only_onc
     the run that follows uses that compile, and equals the fused tier's."""
     out, notes = run(tmp_path / "nsvctl", FIRST_RUN, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
     assert out == "1 1 True", (out, notes)
-    assert "runner (single) of linked loops" in notes and "compile cache:" not in notes
+    assert notes.count("runner (single) of linked loops") == 1    # in the parts notice
+    assert "compile cache:" not in notes
 
 
 HOLD_ENTRY = """

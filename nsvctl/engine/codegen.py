@@ -518,11 +518,13 @@ def functions_estimate(functions):
     return len(functions) * COMPILE_MODEL["base"] + COMPILE_MODEL["per_kb"] * size
 
 
-def _pending_estimate(pending):
-    """Estimated seconds to wait for the parts ``pending`` (:func:`linking.pending`): nsvctl's
-    tables as :func:`linking.compile_tables` shares them between two processes, the
-    other parts compiled here meanwhile."""
+def _pending_estimate(pending, runner=0.0):
+    """Estimated seconds to wait for the parts ``pending`` (:func:`linking.pending`) and
+    ``runner`` seconds of the interpreter's runner: nsvctl's tables as
+    :func:`linking.compile_tables` shares them between two processes, the rest compiled
+    here meanwhile."""
     keys, rest = _pending_split(pending)
+    rest += runner
     here, there = linking.table_shares(keys, rest, COMPILE_MODEL["process"])
     return max(rest + sum(t.seconds for t in here),
                sum(t.seconds for t in there) + COMPILE_MODEL["process"] if there else 0.0)
@@ -596,15 +598,17 @@ class CompiledLoop:
         return np.concatenate([leaf.param_vector(params) for leaf in self.flat.leaves]
                               or [np.zeros(0)])
 
-    def ensure_compiled(self, kind="single"):
+    def ensure_compiled(self, kind="single", announce=True):
         """Compile (or load from numba's disk cache) the runner ``kind`` (``"single"``,
-        ``"serial"`` or ``"parallel"``) with a one-point run; returns the CPU seconds it
-        took (0 when it was ready), also added to :attr:`compile_seconds`."""
+        ``"serial"`` or ``"parallel"``) for the types of the loop's runs; returns the CPU
+        seconds it took (0 when it was ready), also added to :attr:`compile_seconds`.
+        A compile over a second is announced (:func:`nsvctl.engine.notices.notice`)
+        unless ``announce`` is False (the caller announced it)."""
         runner = _runner(self.module, kind)
         if runner.signatures:
             return 0.0
         stem = Path(runner.py_func.__code__.co_filename).stem
-        if not _runner_ready(runner):
+        if announce and not _runner_ready(runner):
             estimate = compile_estimate(self.flat, self.tier, kind)
             if estimate > 1.0:
                 what = (f"the fused runner ({kind}) of loop {self.system.name!r}"
@@ -722,19 +726,20 @@ def _link(system, flat, order, observe, runner=None):
     the interpreter's ``runner`` (a kind of :data:`RUNNERS`) while nsvctl's tables compile
     in a second process."""
     pending = linking.pending(flat.leaves, fingerprint, cached_on_disk)
-    estimate = _pending_estimate(pending)
-    if estimate > 1.0:
-        names = [f"{kind} of {name}" if linking.table(key) is None else
-                 f"nsvctl's block functions {key} (once per install)"
-                 for name, kind, key, _ in pending]
-        notice(f"compiling {len(pending)} new part(s) of loop {system.name!r} "
-               f"({', '.join(names)}): about {seconds_text(estimate)} (cached in {cache_dir()})")
     keys, rest = _pending_split(pending)
     interpreter = _interpreter(observe)
     if runner is not None and keys and not _runner_ready(_runner(interpreter, runner)):
         rest += COMPILE_MODEL["interpreter"]           # it compiles meanwhile too
     else:
         runner = None
+    estimate = _pending_estimate(pending, COMPILE_MODEL["interpreter"] if runner else 0.0)
+    if estimate > 1.0:
+        names = [f"{kind} of {name}" if linking.table(key) is None else
+                 f"nsvctl's block functions {key} (once per install)"
+                 for name, kind, key, _ in pending]
+        names += [f"nsvctl's runner ({runner}) of linked loops (once per install)"] * bool(runner)
+        notice(f"compiling {len(names)} new part(s) of loop {system.name!r} "
+               f"({', '.join(names)}): about {seconds_text(estimate)} (cached in {cache_dir()})")
 
     def meanwhile():        # while a second process compiles its share of the tables
         spent = sum(linking.block_addresses(leaf, load_module, fingerprint, tables=False)[1]
@@ -743,7 +748,7 @@ def _link(system, flat, order, observe, runner=None):
             stand_in = linking.program(flat, order, [{"model": 0}] * len(flat.leaves),
                                        model_plan(flat, order))
             spent += CompiledLoop(system, flat, order, "linked", interpreter, stand_in,
-                                  "").ensure_compiled(runner)
+                                  "").ensure_compiled(runner, announce=False)
         return spent
     spent, addresses = linking.compile_tables(keys, meanwhile, rest,
                                               COMPILE_MODEL["process"]), []
@@ -813,9 +818,9 @@ def choose_tier(system, observe=OBSERVE, work=0):
     if observe != OBSERVE or fused_ready(system, observe):   # the linked tier runs OBSERVE only
         return "fused"
     flat = flatten(system)
-    linked = (_pending_estimate(linking.pending(flat.leaves, fingerprint, cached_on_disk))
-              + (0.0 if _runner_ready(_interpreter(observe).integrate)
-                 else COMPILE_MODEL["interpreter"])
+    linked = (_pending_estimate(linking.pending(flat.leaves, fingerprint, cached_on_disk),
+                                0.0 if _runner_ready(_interpreter(observe).integrate)
+                                else COMPILE_MODEL["interpreter"])
               + work * LINKED_EXTRA_PER_POINT)
     fused = compile_estimate(flat, "fused", "single")
     return "fused" if fused < linked else "linked"
