@@ -5,14 +5,15 @@ the winged cone flown by its surfaces (examples/tune_wc_{tsm,lqr,lqr_aw,st}.toml
 
     python examples/fair_comparison.py [--vehicle {paper,winged-cone}] [--out fair] [--workers 2]
                                        [--seeds 0 1 2 3] [--controllers tsm lqr lqr_aw st]
-                                       [--servo60] [--cg-aft 2.0]
+                                       [--servo60] [--cg-aft 2.0] [--statistic mean]
 
 Rerunning on the same --out continues (or just reloads) the tunings.  With --seeds,
 each controller is tuned once per sampler seed (the same training and held-out cases) and
 the controllers are compared over the seeds (mean, spread, confidence intervals).
 --servo60 flies the winged cone's 60 °/s servos (examples/tune_wc_*_servo60.toml: tsm, st,
 lqr_aw); --cg-aft moves the winged cone's centre of gravity that far behind the moment
-reference point in every tuning (the statically unstable airframe of docs/winged_cone.md).
+reference point in every tuning (the statically unstable airframe of docs/winged_cone.md);
+--statistic replaces the objective's statistic over the cases.
 """
 
 import argparse
@@ -21,8 +22,8 @@ import os
 
 import optuna
 
-from nsvctl.analysis.tune import (controller_label, heldout_table, load_tuning, parameter_table,
-                                  seed_summary, seed_table, tune, tune_seeds)
+from nsvctl.analysis.tune import (STATISTICS, controller_label, heldout_table, load_tuning,
+                                  parameter_table, seed_summary, seed_table, tune, tune_seeds)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 FILES = {"paper": "tune_{}.toml", "winged-cone": "tune_wc_{}.toml"}   # by --vehicle
@@ -36,6 +37,23 @@ def tuning_file(controller, vehicle, servo60):
         raise SystemExit(f"fair_comparison.py: error: --controllers {controller}: there is no "
                          f"{os.path.basename(path)} in {HERE}")
     return path
+
+
+def definitions(controllers, vehicle="paper", servo60=False, cg_aft=None, statistic=None):
+    """``{controller: TuningDefinition}`` of the comparison: each controller's tuning file,
+    with the c.g. moved and the objective's statistic replaced when given."""
+    out = {}
+    for controller in controllers:
+        definition = load_tuning(tuning_file(controller, vehicle, servo60))
+        if cg_aft is not None:           # the campaign checks the value (Scenario's rule)
+            campaign = definition.campaign
+            definition = replace(definition, campaign=replace(
+                campaign, scenario={**campaign.scenario, "cg_aft": cg_aft}))
+        if statistic is not None:
+            definition = replace(definition, objective=replace(definition.objective,
+                                                               statistic=statistic))
+        out[controller] = definition
+    return out
 
 
 def main():
@@ -54,17 +72,16 @@ def main():
     parser.add_argument("--cg-aft", type=float, default=None, metavar="M",
                         help="the winged cone's centre of gravity M metres behind the moment "
                              "reference point")
+    parser.add_argument("--statistic", choices=STATISTICS, default=None,
+                        help="replace the files' objective statistic (e.g. mean, where the "
+                             "quantile is flat because every trial loses a few cases)")
     args = parser.parse_args()
     if (args.servo60 or args.cg_aft is not None) and args.vehicle != "winged-cone":
         parser.error("--servo60 and --cg-aft need --vehicle winged-cone")
     optuna.logging.set_verbosity(optuna.logging.WARNING)   # one line per trial otherwise
     results = []
-    for controller in args.controllers:
-        definition = load_tuning(tuning_file(controller, args.vehicle, args.servo60))
-        if args.cg_aft is not None:      # the campaign checks the value (Scenario's rule)
-            campaign = definition.campaign
-            definition = replace(definition, campaign=replace(
-                campaign, scenario={**campaign.scenario, "cg_aft": args.cg_aft}))
+    for controller, definition in definitions(args.controllers, args.vehicle, args.servo60,
+                                              args.cg_aft, args.statistic).items():
         folder = os.path.join(args.out, controller)
         if args.seeds:
             results.append(tune_seeds(replace(definition, seeds=tuple(args.seeds)), folder,

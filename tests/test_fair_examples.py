@@ -23,3 +23,35 @@ def test_same_definition_but_the_controller(pattern, vehicle):
         data["tune"].pop("parameters")
         shared.append(data)
     assert shared[0] == shared[1] == shared[2]
+
+
+def _fair_comparison():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("fair_comparison",
+                                                  os.path.join(EXAMPLES, "fair_comparison.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_servo60_and_aft_cg_comparisons_share_everything_but_the_controller():
+    fair = _fair_comparison()
+    for options in ({"servo60": True}, {"cg_aft": 2.0, "statistic": "mean"}):
+        controllers = ("tsm", "st", "lqr_aw") if options.get("servo60") else \
+            ("tsm", "lqr", "lqr_aw")
+        shared = []
+        for definition in fair.definitions(controllers, "winged-cone", **options).values():
+            data = definition.to_dict()
+            assert data["scenario"].get("cg_aft") == options.get("cg_aft")
+            assert data["tune"]["objective"]["statistic"] == options.get("statistic",
+                                                                         "quantile")
+            for key in ("name", "controller", "gains"):
+                data.pop(key, None)
+            data["options"].pop("law", None)
+            data["tune"].pop("parameters")
+            shared.append(data)
+        assert shared[0] == shared[1] == shared[2]
+    with pytest.raises(ValueError, match="cg_aft"):
+        fair.definitions(["tsm"], "winged-cone", cg_aft=float("nan"))
+    with pytest.raises(SystemExit, match="no tune_wc_lqr_servo60.toml"):
+        fair.definitions(["lqr"], "winged-cone", servo60=True)
