@@ -44,8 +44,8 @@ from .compiled import (cache_entry_files, checked_entry, entry_lock, has_cache_e
                        numba_cache_folder, record_entry, sources_hash, verify_entry)
 from .notices import notice
 
-__all__ = ["Flat", "flatten", "evaluation_order", "compile_system", "CompiledLoop", "TIERS", "RUNNERS",
-           "choose_tier", "fused_ready", "cache_dir", "registered_functions",
+__all__ = ["Flat", "flatten", "evaluation_order", "compile_system", "CompiledLoop", "TIERS",
+           "RUNNERS", "choose_tier", "fused_ready", "cache_dir", "registered_functions",
            "why_not_compilable", "with_compiled_leaves", "fingerprint", "load_module",
            "functions_estimate"]
 
