@@ -126,7 +126,7 @@ class CaseBatch:
                              "fix it with Scenario.design_mach and design_altitude_km")
         s0 = scenarios[0]
         system = scenario_loop(nsv_cascade(gains[0], options[0], s0.vehicle), s0)
-        loop = codegen.compile_system(system)
+        loop = codegen.compile_system(system, runner="serial")      # the batch's runner
         vectors = []
         for s, g, o in zip(scenarios, gains, options):
             blocks = cascade_blocks(g, o, s.vehicle) + scenario_blocks(
