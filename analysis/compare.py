@@ -121,9 +121,9 @@ def simulate_controller(controller, scenario, options=None, *, engine=None, **re
     control.TimeResponseData
     """
     engine = "auto" if engine is None else engine
-    if isinstance(controller, CascadeGains):       # flown with its law (a gains file's)
-        options = (VEHICLE_OPTIONS[scenario.vehicle_model] if options is None
-                   else options).flying(controller)
+    if isinstance(controller, CascadeGains):
+        if controller.law is not None:             # flown with its law (a gains file's)
+            options = (CascadeOptions() if options is None else options).flying(controller)
         return simulate_cascade(scenario, controller, options, engine=engine, **recording)
     if isinstance(controller, LQRBaseline) or _controller_name(controller) != "tsm":
         return simulate_lqr(scenario, controller, options, engine=engine, **recording)

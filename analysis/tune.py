@@ -44,7 +44,8 @@ from nsvctl.extras import require
 from nsvctl.files.gains_file import write_gains
 from nsvctl.files.jsonio import to_json, write_json
 from nsvctl.studies.metrics import TRACKING_KEYS
-from nsvctl.blocks.params import GAIN_PARTS, CascadeGains, LoopGains, cascade_gains
+from nsvctl.blocks.params import (GAIN_PARTS, CascadeGains, CascadeOptions, LoopGains,
+                                 cascade_gains)
 from nsvctl.engine.progress import progress_bar
 from nsvctl.validate import (check_choice, check_finite, check_input_file, check_integer,
                              check_keys, check_odd_exponent, check_positive, check_type)
@@ -1152,9 +1153,10 @@ def controller_label(definition):
     definition : dict
         A tuning's definition as stored (:attr:`TuningResult.definition`).
     """
-    law = definition.get("options", {}).get("law", "tsm")
+    paper_law = CascadeOptions().law
+    law = definition.get("options", {}).get("law", paper_law)
     controller = definition["controller"]
-    return controller if controller != "tsm" or law == "tsm" else f"{controller} ({law})"
+    return controller if controller != "tsm" or law == paper_law else f"{controller} ({law})"
 
 
 def seed_summary(results, level=0.95):

@@ -520,11 +520,14 @@ def functions_estimate(functions):
 
 def _pending_estimate(pending, runner=0.0):
     """Estimated seconds to wait for the parts ``pending`` (:func:`linking.pending`) and
-    ``runner`` seconds of the interpreter's runner: nsvctl's tables as
-    :func:`linking.compile_tables` shares them between two processes, the rest compiled
-    here meanwhile."""
+    ``runner`` seconds of the interpreter's runner (:func:`_shared_estimate`)."""
     keys, rest = _pending_split(pending)
-    rest += runner
+    return _shared_estimate(keys, rest + runner)
+
+
+def _shared_estimate(keys, rest):
+    """Estimated seconds to wait for nsvctl's tables ``keys`` as :func:`linking.compile_tables`
+    shares them between two processes, with ``rest`` seconds compiled here meanwhile."""
     here, there = linking.table_shares(keys, rest, COMPILE_MODEL["process"])
     return max(rest + sum(t.seconds for t in here),
                sum(t.seconds for t in there) + COMPILE_MODEL["process"] if there else 0.0)
@@ -732,7 +735,7 @@ def _link(system, flat, order, observe, runner=None):
         rest += COMPILE_MODEL["interpreter"]           # it compiles meanwhile too
     else:
         runner = None
-    estimate = _pending_estimate(pending, COMPILE_MODEL["interpreter"] if runner else 0.0)
+    estimate = _shared_estimate(keys, rest)
     if estimate > 1.0:
         names = [f"{kind} of {name}" if linking.table(key) is None else
                  f"nsvctl's block functions {key} (once per install)"
