@@ -204,6 +204,21 @@ def test_disturbance_figure_shows_the_error_and_the_true_D_of_the_paper_gains(pa
     assert np.max(error) == pytest.approx(np.abs(true - filtered).max())
 
 
+def test_recycled_figures_come_out_as_new_ones_pixel_for_pixel(result, paper_result, tmp_path):
+    import matplotlib.image
+    new = figures.save_figures(result, str(tmp_path / "new"))
+    with plotting.recycled_figures():
+        # another run first: other limits, log decades, clipping notes and length
+        figures.save_figures(paper_result, str(tmp_path / "other"))
+        first = figures.attitude_figure(paper_result)
+        recycled = figures.save_figures(result, str(tmp_path / "recycled"))
+        assert figures.attitude_figure(result) is first
+    assert figures.attitude_figure(result) is not first      # outside the block: new ones
+    assert len(new) == len(recycled) == 3
+    for a, b in zip(new, recycled):
+        assert np.array_equal(matplotlib.image.imread(a), matplotlib.image.imread(b)), b
+
+
 def test_envelope_keeps_every_extreme_per_column():
     rng = np.random.default_rng(1)
     t = np.arange(100_001) * 1e-3

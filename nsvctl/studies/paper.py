@@ -13,7 +13,7 @@ from .study import run_scenario, scenario_system, check_results_memory, MEMORY_L
 from ..validate import check_choice, check_nonnegative, check_output_folder
 from ..extras import require
 from ..files.outputs import staged
-from .plotting import check_formats
+from .plotting import check_formats, recycled_figures
 from ..engine.progress import progress_bar
 from ..files.tables import write_table
 
@@ -143,24 +143,25 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
     kwargs = {} if engine is None else {"engine": engine}
     results, rows = [], []
     bar = progress_bar(len(gains) * len(deltas), progress, "paper", "run")
-    for g in gains:
-        for d in deltas:
-            opts = base.replace(delta=d, **({"phi": 0.0} if resolved[g] == "paper" else {}))
-            opts = opts.flying(resolved[g])      # a gains file's law
-            label = f"{g}-{d}"
-            try:
-                res = run_scenario(scenario, resolved[g], opts, t_skip=t_skip,
-                                   record_every=record_every, **kwargs)
-            except SimulationDiverged as exc:
-                rows.append((label, None, float("nan"), f"diverged at t = {exc.t:.3f} s"))
-                if verbose:
-                    print(f"{label}: {exc}")
-            else:
-                with staged(os.path.join(out, label)) as partial:     # whole, or not at all
-                    res.save(partial, figures=figures, csv=csv, formats=formats)
-                results.append(res)
-                rows.append((label, res.metrics, res.wall_time, ""))
-            bar.update(1)
+    with recycled_figures():     # the twelve figures are three layouts
+        for g in gains:
+            for d in deltas:
+                opts = base.replace(delta=d, **({"phi": 0.0} if resolved[g] == "paper" else {}))
+                opts = opts.flying(resolved[g])      # a gains file's law
+                label = f"{g}-{d}"
+                try:
+                    res = run_scenario(scenario, resolved[g], opts, t_skip=t_skip,
+                                       record_every=record_every, **kwargs)
+                except SimulationDiverged as exc:
+                    rows.append((label, None, float("nan"), f"diverged at t = {exc.t:.3f} s"))
+                    if verbose:
+                        print(f"{label}: {exc}")
+                else:
+                    with staged(os.path.join(out, label)) as partial:     # whole, or not at all
+                        res.save(partial, figures=figures, csv=csv, formats=formats)
+                    results.append(res)
+                    rows.append((label, res.metrics, res.wall_time, ""))
+                bar.update(1)
     bar.close()
     table = metrics_table(rows)
     with open(os.path.join(out, "metrics.md"), "w") as fh:

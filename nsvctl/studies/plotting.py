@@ -9,13 +9,22 @@ caller who wants the figure in its own layout passes ``ax``.
 Long series are drawn through :func:`envelope_indices`: per pixel column the
 samples with the smallest and largest value are kept, so a 30 001-sample run
 draws about two points per column and chattering stays visible as a band.
+
+A loop that draws and saves figures of the same layouts many times (``nsvctl
+paper``: three figures per configuration) does so inside
+:func:`recycled_figures`: each layout's figure, its axes, their tick artists
+and its renderer with the renderer's cache of text layouts are made once and
+emptied for the next figure, which comes out pixel for pixel as a new one.
 """
 
+import contextlib
+import contextvars
 import io
 import os
 
 import numpy as np
 import control
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..files.outputs import naming_path
@@ -23,7 +32,7 @@ from ..engine.signals import signals
 from .choices import FORMATS      # re-exported: the CLI reads it there
 
 __all__ = ["OKABE_ITO", "COLORS", "FORMATS", "DPI", "MARGINS", "InlineFigure", "figure_axes",
-           "label_panels", "symlog_axis", "mark_clipping", "envelope_indices", "plot_signals",
+           "recycled_figures", "label_panels", "symlog_axis", "mark_clipping", "envelope_indices", "plot_signals",
            "check_formats", "save_figure"]
 
 OKABE_ITO = {"black": "#000000", "orange": "#E69F00", "sky blue": "#56B4E9",
@@ -89,15 +98,95 @@ def figure_axes(ax=None, shape=(1, 1), figsize=None, margins=None, **subplots):
     ------
     ValueError
         If ``ax`` does not hold ``prod(shape)`` axes.
+
+    Notes
+    -----
+    Inside :func:`recycled_figures` a new figure of a layout (``shape``,
+    ``figsize``, ``margins``, ``subplots``) made there before is that figure
+    again, emptied by :func:`_empty`.
     """
     if ax is None:
+        recycled = _RECYCLED.get()
+        key = (shape, figsize, tuple(sorted({**MARGINS, **(margins or {})}.items())),
+               tuple(sorted(subplots.items())))
+        if recycled is not None and key in recycled:
+            fig, axes = recycled[key]
+            _empty(fig)
+            return fig, axes
         fig = InlineFigure(figsize=figsize)
         fig.subplots_adjust(**{**MARGINS, **(margins or {})})
-        return fig, fig.subplots(*shape, squeeze=False, **subplots)
+        axes = fig.subplots(*shape, squeeze=False, **subplots)
+        if recycled is not None:
+            FigureCanvasAgg(fig)          # kept with its renderer between savefig calls
+            recycled[key] = fig, axes
+        return fig, axes
     axes = np.asarray(ax, dtype=object).reshape(-1)
     if axes.size != int(np.prod(shape)):
         raise ValueError(f"ax: needs {int(np.prod(shape))} axes (shape {shape}), got {axes.size}")
     return axes[0].figure, axes.reshape(shape)
+
+
+_RECYCLED = contextvars.ContextVar("nsvctl_recycled_figures", default=None)
+
+
+@contextlib.contextmanager
+def recycled_figures():
+    """Draw each figure layout made inside on one figure, emptied before each reuse.
+
+    For loops that make, save and drop figures of the same layouts, such as
+    :func:`nsvctl.studies.paper.run_paper` (three figures per configuration):
+    a new figure of a layout made before in the block (:func:`figure_axes`
+    without ``ax``) is that figure again, its data, texts and legends removed
+    and its scales and limits reset.  The axes and their tick artists are not
+    made again, and the figure keeps its Agg canvas, whose renderer caches the
+    layout of every text (tick labels, mathtext) it has drawn.  A saved PNG
+    is the same pixel for pixel as that of a new figure.
+
+    A figure made inside is valid until the next figure of its layout is
+    made inside: keep none of them past that.  Nested blocks share nothing.
+
+    Examples
+    --------
+    >>> from nsvctl.studies.plotting import figure_axes, recycled_figures
+    >>> with recycled_figures():
+    ...     first, _ = figure_axes(shape=(2, 1))
+    ...     second, _ = figure_axes(shape=(2, 1))
+    >>> first is second
+    True
+    """
+    token = _RECYCLED.set({})
+    try:
+        yield
+    finally:
+        _RECYCLED.reset(token)
+
+
+def _empty(fig):
+    """Bring a figure of :func:`figure_axes` back to its state when new: its axes visible,
+    without data, texts, legends or labels, on linear scales autoscaled to nothing."""
+    for ax in fig.axes:
+        for artist in [*ax.lines, *ax.texts, *ax.collections, *ax.patches, *ax.images,
+                       *ax.artists, *ax.tables]:
+            artist.remove()
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        for loc in ("left", "center", "right"):
+            if ax.get_title(loc):
+                ax.set_title("", loc=loc)
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+        ax.set_xscale("linear")
+        ax.set_yscale("linear")
+        ax.relim()
+        ax.set_autoscale_on(True)
+        ax.set_visible(True)
+    for legend in list(fig.legends):
+        legend.remove()
+    if fig.get_suptitle():
+        fig.suptitle("")
+    # control.time_response_plot keeps its colour cycle's position on the figure
+    for name in ("_output_offset", "_input_offset"):
+        vars(fig).pop(name, None)
 
 
 def label_panels(axes):
