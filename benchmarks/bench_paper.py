@@ -1,15 +1,17 @@
 """Warm ``nsvctl paper`` (all four configurations, with figures) and the cost of saving a
 dt = 1e-4 s run: this tree against an earlier commit, in interleaved pairs.
 
-The earlier commit (default :data:`BEFORE`, the last one before results were
-saved as Parquet and figures decimated) is exported with ``git archive`` into
-a work folder and run from there (``PYTHONPATH``), this tree from its install.
-Each side runs once first to warm its numba cache (the old tree compiles in
-its own folder the first time: about a minute, kept for later runs).  Then
-the two alternate, ``--pairs`` times, and the medians of each are printed
-with their ratio.  Times are CPU seconds (user + system) of the child
-process, so the other work on a shared machine counts less than in wall time;
-the wall time is printed too.
+The earlier commit (default :data:`BEFORE`, the ``main`` branch) is exported
+with ``git archive`` into a work folder and run from there (``PYTHONPATH``),
+this tree from its install.  Each side runs once first to warm its numba
+cache (the old tree compiles in its own folder the first time: a minute or
+more, kept for later runs).  Then the two alternate, ``--pairs`` times, each
+run writing a new folder, and the medians of each are printed with their
+ratio and the command's wall time against :data:`TARGET_WALL_S`.  Times are
+CPU seconds (user + system) of the command and every process it waited for,
+so the other work on a shared machine counts less than in wall time; the wall
+time is printed too, and the load average before and after, which says how
+busy the machine was.
 
 Usage::
 
@@ -17,6 +19,7 @@ Usage::
 """
 
 import argparse
+import itertools
 import os
 import pathlib
 import resource
@@ -27,8 +30,10 @@ import tempfile
 import time
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-#: The commit measured as "before" (the start of the figure and file-format work).
-BEFORE = "e212b97"
+#: The commit measured as "before".
+BEFORE = "main"
+#: The wall time a warm ``nsvctl paper`` with figures aims at on a 2-core machine (issue 29).
+TARGET_WALL_S = 5.0
 
 # Simulates one dt = 1e-4 s run and prints the CPU seconds that save() takes
 # (the defaults of the tree it runs in: files and figures).
@@ -79,8 +84,9 @@ def compare(label, sides, pairs, measure):
         medians[name] = [statistics.median(v[k] for v in values) for k in range(len(values[0]))]
         cells = ", ".join(f"{m:.2f}" for m in medians[name])
         print(f"  {name:7s} median {cells}   (samples: {[tuple(round(x, 2) for x in v) for v in values]})")
-    ratio = medians["before"][0] / medians["after"][0]
-    print(f"  before / after: {ratio:.2f}x")
+    ratios = ", ".join(f"{b / a:.2f}x" for b, a in zip(medians["before"], medians["after"]))
+    print(f"  before / after: {ratios}")
+    return medians
 
 
 def main(argv=None):
@@ -93,18 +99,28 @@ def main(argv=None):
                                                           "nsvctl-bench-paper"),
                         help="where the earlier commit is exported (kept for later runs)")
     args = parser.parse_args(argv)
-    old = export(args.before, pathlib.Path(args.workdir) / args.before)
+    rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", args.before],
+                         check=True, capture_output=True, text=True).stdout.strip()
+    old = export(rev, pathlib.Path(args.workdir) / rev)
     base = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     sides = {"before": {**base, "PYTHONPATH": str(old)}, "after": base}
     out = tempfile.mkdtemp(prefix="bench-paper-")
-    print(f"before: {args.before} (from {old}); after: this tree ({ROOT})")
+    print(f"before: {args.before} = {rev} (from {old}); after: this tree ({ROOT})")
+    print("load average (1, 5, 15 min) at the start: "
+          + ", ".join(f"{x:.1f}" for x in os.getloadavg()) + f" on {os.cpu_count()} cores")
+    runs = itertools.count()
 
     def paper(env):
-        cpu, wall, _ = run([sys.executable, "-m", "nsvctl", "paper", "--out", out], env, out)
+        folder = os.path.join(out, f"run{next(runs)}")     # paper refuses to overwrite
+        cpu, wall, _ = run([sys.executable, "-m", "nsvctl", "paper", "--out", folder], env, out)
         return cpu, wall
 
-    compare("warm `nsvctl paper` (4 configurations, figures): CPU s, wall s", sides, args.pairs,
-            paper)
+    medians = compare("warm `nsvctl paper` (4 configurations, figures): CPU s, wall s", sides,
+                      args.pairs, paper)
+    print(f"  measured / target: {medians['after'][1]:.2f} s / {TARGET_WALL_S:g} s of wall "
+          f"({medians['after'][1] / TARGET_WALL_S:.2f}x; CPU {medians['after'][0]:.2f} s)")
+    print("load average (1, 5, 15 min) at the end: "
+          + ", ".join(f"{x:.1f}" for x in os.getloadavg()))
     if args.save_dt > 0:
         def save(env):
             return (float(run([sys.executable, "-c", _SAVE, str(args.save_dt)], env, out)[2]),)
