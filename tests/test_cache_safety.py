@@ -75,6 +75,7 @@ def test_a_damaged_entry_is_discarded_with_a_notice_and_compiled_again(cache, da
     result, notes = run(folder)
     assert result == expected
     assert "compile cache:" in notes and block.stem in notes, notes
+    assert str(folder) not in notes                  # a notice names no path of the cache
     again, notes = run(folder)                       # repaired: no notice any more
     assert again == expected and "compile cache:" not in notes
 

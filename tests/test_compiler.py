@@ -680,7 +680,7 @@ def test_a_compile_is_announced_with_an_estimate_and_can_be_silenced(tmp_path, m
         out[0, 0] = 1.0
 
     loop = tsm_loop(1, F, G, LoopGains(), SaturationLimits(1.0, -1.0), name="announced")
-    with caplog.at_level("WARNING", logger="nsvctl.notices"):
+    with caplog.at_level("INFO", logger="nsvctl.notices"):
         codegen.compile_system(loop)
     lines = [r.getMessage() for r in caplog.records if r.name == "nsvctl.notices"]
     assert len(lines) == 1 and "'announced'" in lines[0] and "about" in lines[0], lines
@@ -691,7 +691,7 @@ def test_a_compile_is_announced_with_an_estimate_and_can_be_silenced(tmp_path, m
     def F2(x, out):
         out[0] = -4.0 * x[0]
 
-    with caplog.at_level("WARNING", logger="nsvctl.notices"):
+    with caplog.at_level("INFO", logger="nsvctl.notices"):
         codegen.compile_system(tsm_loop(1, F2, G, LoopGains(), SaturationLimits(1.0, -1.0)))
     assert not [r for r in caplog.records if r.name == "nsvctl.notices"]
 
@@ -848,7 +848,7 @@ def test_a_loop_numba_cannot_cache_is_announced_as_not_cached(tmp_path, monkeypa
     loop = tsm_loop(1, namespace["F"], namespace["G"], LoopGains(), SaturationLimits(1.0, -1.0),
                     name="uncached")
     t = nsvctl.time_grid(0.01, 1e-3)
-    with caplog.at_level("WARNING", logger="nsvctl.notices"):
+    with caplog.at_level("INFO", logger="nsvctl.notices"):
         run = simulate(loop, t, np.zeros((3, t.size)), initial_state(loop, {"x[0]": 0.1}),
                        engine="fused")
     lines = [r.getMessage() for r in caplog.records if r.name == "nsvctl.notices"]

@@ -821,7 +821,9 @@ def load_module(name, source, functions=None, key=None):
         intact = False
     if not intact:
         if path.exists():
-            notice(f"compile cache: {path} was damaged; it is written again")
+            notice(f"compile cache: the generated module {path.name} was damaged; it is "
+                   "written again")
+            log.debug("compile cache: rewriting %s", path)
             for stale in _cache_files(path.stem):
                 stale.unlink(missing_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")

@@ -219,7 +219,7 @@ def verify_entry(folder, stem, manifest):
     if not damaged:
         return False
     notice(f"compile cache: discarded the damaged or unverified entry of {stem} "
-           f"({', '.join(damaged)}) in {folder}; it is compiled again")
+           f"({', '.join(damaged)}); it is compiled again")
     for path in files:
         path.unlink(missing_ok=True)
     Path(manifest).unlink(missing_ok=True)
