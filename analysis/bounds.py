@@ -537,7 +537,25 @@ def check_bounds(*loops, t0=None):
 
 
 def check_cascade(response, gains=None, options=None, vehicle=None, t0=None):
-    """:func:`check_bounds` on an NSV cascade run (see :func:`cascade_signals` for the arguments)."""
+    """:func:`check_bounds` on an NSV cascade run (see :func:`cascade_signals` for the arguments).
+
+    Parameters
+    ----------
+    response : control.TimeResponseData or ScenarioResult
+        A run of the cascade, as in :func:`cascade_signals`.
+    gains : str or CascadeGains, optional
+        The gains of the run (default ``"tuned"``).
+    options : CascadeOptions, optional
+        The options of the run.
+    vehicle : Vehicle, optional
+        The simulated vehicle (default: the §5 vehicle).
+    t0 : float, optional
+        Start of the check (s), as in :func:`check_bounds`.
+
+    Returns
+    -------
+    BoundsReport
+    """
     return check_bounds(*cascade_signals(response, gains, options, vehicle), t0=t0)
 
 
@@ -565,7 +583,7 @@ def simulate_observer_transient(scenario=None, gains="tuned", options=None, sigm
     options : CascadeOptions, optional
     sigma0_deg : sequence of 6 float
         σ_s(0) in deg, then σ_f(0) in deg/s.
-    engine : {"auto", "compiled", "blocks"}
+    engine : str
         ``"auto"``/``"compiled"``: the compiled loop; ``"blocks"``: the python-control
         interconnection with :func:`nsvctl.simulate` (same loop, same result).
     memory_limit : float

@@ -553,6 +553,15 @@ def _parse(path):
 def load_campaign(path):
     """Read a :class:`Campaign` from a ``.toml`` or ``.yaml``/``.yml`` file.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The campaign file.
+
+    Returns
+    -------
+    Campaign
+
     Raises
     ------
     ValueError
@@ -570,7 +579,18 @@ def load_campaign(path):
 
 
 def case_seed(campaign, index):
-    """The case's seed: the first word of ``SeedSequence(seed, spawn_key=(index,))``."""
+    """The case's seed: the first word of ``SeedSequence(seed, spawn_key=(index,))``.
+
+    Parameters
+    ----------
+    campaign : Campaign
+    index : int
+        The case, in [0, ``campaign.cases``).
+
+    Returns
+    -------
+    int
+    """
     if not 0 <= index < campaign.cases:
         raise ValueError(f"index={index!r}: must be in [0, {campaign.cases})")
     return int(np.random.SeedSequence(campaign.seed, spawn_key=(index,)).generate_state(1)[0])
@@ -581,6 +601,18 @@ def case_parameters(campaign, index):
 
     The draws use ``numpy.random.default_rng(SeedSequence(seed, spawn_key=(index,)))``
     in the sorted order of the parameter names.
+
+    Parameters
+    ----------
+    campaign, index
+        As in :func:`case_seed`.
+
+    Returns
+    -------
+    parameters : dict of str to float
+        The varied parameters' values.
+    seed : int
+        :func:`case_seed` of the case.
     """
     seed = case_seed(campaign, index)
     rng = np.random.default_rng(np.random.SeedSequence(campaign.seed, spawn_key=(index,)))
@@ -595,6 +627,21 @@ def configure_case(campaign, parameters, controller=None):
     and controller, e.g. for one trial of a tuning (:mod:`nsvctl.analysis.tune`).
     The gains returned are a name or a ``CascadeGains``; the controller
     ``"tsm"``, a baseline name or an ``LQRBaseline``.
+
+    Parameters
+    ----------
+    campaign : Campaign
+    parameters : dict of str to float
+        The varied parameters' values (:func:`case_parameters`).
+    controller : CascadeGains or LQRBaseline, optional
+        Fly this instead of the campaign's gains and controller.
+
+    Returns
+    -------
+    scenario : Scenario
+    options : CascadeOptions
+    gains : str or CascadeGains
+    controller : str or LQRBaseline
     """
     gains, flown = campaign.resolved_gains, campaign.controller
     if isinstance(gains, LQRBaseline):
@@ -722,7 +769,21 @@ def _raised(exc):
 
 
 def run_case(campaign, parameters, seed=None):
-    """Metrics of one case (see :func:`run_cases`)."""
+    """Metrics of one case (see :func:`run_cases`).
+
+    Parameters
+    ----------
+    campaign : Campaign
+    parameters : dict of str to float
+        The varied parameters' values.
+    seed : int, optional
+        Recorded with the result.
+
+    Returns
+    -------
+    dict
+        As one item of :func:`run_cases`.
+    """
     return run_cases(campaign, [(parameters, seed)])[0]
 
 
@@ -732,6 +793,19 @@ def evaluate_batch(campaign, indices, controller=None):
     The rows are as the journal records them: plain JSON values, a non-finite
     number as ``None`` (:func:`nsvctl.files.jsonio.json_ready`).  ``controller``:
     see :func:`run_cases`.
+
+    Parameters
+    ----------
+    campaign : Campaign
+    indices : sequence of int
+        The cases.
+    controller : CascadeGains or LQRBaseline, optional
+        Fly this instead of the campaign's gains and controller.
+
+    Returns
+    -------
+    list of dict
+        One row per case, in the order of ``indices``.
     """
     cases = [case_parameters(campaign, i) for i in indices]
     rows = run_cases(campaign, cases, controller)
@@ -740,7 +814,18 @@ def evaluate_batch(campaign, indices, controller=None):
 
 
 def evaluate_case(campaign, index):
-    """The result row of case ``index`` alone (what the campaign records for it)."""
+    """The result row of case ``index`` alone (what the campaign records for it).
+
+    Parameters
+    ----------
+    campaign : Campaign
+    index : int
+
+    Returns
+    -------
+    dict
+        The row, as in :func:`evaluate_batch`.
+    """
     return evaluate_batch(campaign, [index])[0]
 
 
@@ -774,6 +859,15 @@ def quantile_interval(values, q, level=0.95):
     (n, q) quantiles of (1 - level) / 2 and (1 + level) / 2, or ``nan`` for a side that
     falls outside the sample (too few values for that level).
 
+    Parameters
+    ----------
+    values : array_like
+        The sample.
+    q : float
+        The quantile, in (0, 1).
+    level : float
+        Confidence level of the interval.
+
     Returns
     -------
     tuple of float
@@ -789,7 +883,22 @@ def quantile_interval(values, q, level=0.95):
 
 
 def wilson_interval(passed, total, z=1.96):
-    """Wilson score interval of a pass rate (default 95 %)."""
+    """Wilson score interval of a pass rate (default 95 %).
+
+    Parameters
+    ----------
+    passed : int
+        Cases that passed.
+    total : int
+        All cases (0: the interval is ``(nan, nan)``).
+    z : float
+        Standard normal quantile of the confidence level (1.96: 95 %).
+
+    Returns
+    -------
+    tuple of float
+        (low, high), within [0, 1].
+    """
     if total == 0:
         return (math.nan, math.nan)
     p = passed / total

@@ -31,6 +31,14 @@ def _worst_error(row):
 def summarize(campaign, rows, worst=5):
     """Summary of campaign rows.
 
+    Parameters
+    ----------
+    campaign : Campaign
+    rows : list of dict
+        The result rows (:func:`nsvctl.analysis.campaign.evaluate_batch`).
+    worst : int
+        How many of the worst cases to list.
+
     Returns
     -------
     dict
@@ -61,7 +69,17 @@ def summarize(campaign, rows, worst=5):
 
 
 def format_summary(summary):
-    """The summary as Markdown text."""
+    """The summary as Markdown text.
+
+    Parameters
+    ----------
+    summary : dict
+        From :func:`summarize`.
+
+    Returns
+    -------
+    str
+    """
     lo, hi = summary["ci95"]
     lines = [f"## Campaign {summary['campaign']}", "",
              f"- cases: {summary['cases']}, passed: {summary['passed']} "
@@ -190,8 +208,23 @@ def campaign_figures(rows, out, name, formats=("png",), max_error_deg=None):
     """Write :func:`histogram_figure` and :func:`scatter_figure` into ``out`` (with the pass
     threshold ``max_error_deg`` on the tracking errors, when given).
 
-    Returns the list of paths written (``{name}_histograms.*``,
-    ``{name}_scatter.*``).
+    Parameters
+    ----------
+    rows : list of dict
+        The result rows.
+    out : str
+        The folder written into.
+    name : str
+        The campaign's name, the start of the files' names.
+    formats : sequence of str
+        Figure formats (``"png"``, ``"pdf"``, ``"svg"``).
+    max_error_deg : float, optional
+        The pass threshold drawn on the tracking errors (deg).
+
+    Returns
+    -------
+    list of str
+        The paths written (``{name}_histograms.*``, ``{name}_scatter.*``).
     """
     paths = save_figure(histogram_figure(rows, name, max_error_deg=max_error_deg),
                         os.path.join(out, f"{name}_histograms"), formats)

@@ -101,8 +101,9 @@ def simulate_controller(controller, scenario, options=None, *, engine=None, **re
         (:func:`nsvctl.analysis.lqr.simulate_lqr`).
     scenario : nsvctl.studies.scenario.Scenario
     options : nsvctl.CascadeOptions, optional
-    engine : {"auto", "compiled", "blocks"}, optional
-        Simulation engine of both controllers (default ``"auto"``: compiled).
+    engine : str, optional
+        Simulation engine of both controllers: ``"auto"`` (default: compiled),
+        ``"compiled"`` or ``"blocks"``.
     **recording
         ``record_every``, ``signals``, ``max_bytes`` of :func:`nsvctl.simulate`.
 
@@ -318,6 +319,10 @@ def format_table(comparison, markdown=True):
     comparison : Comparison
     markdown : bool
         Markdown (default) or plain text with aligned columns.
+
+    Returns
+    -------
+    str
     """
     columns = [c for c in _TABLE if any(c[1][0] in row for row in comparison.rows)]
     header = ["scenario", "controller"] + [h.format(t=comparison.t_skip, b=comparison.band_deg)

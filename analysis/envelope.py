@@ -33,10 +33,12 @@ __all__ = ["GRID_MACHS", "GRID_ALTITUDES_KM", "STABILITY_MACHS", "STABILITY_ALTI
 GRID_MACHS = (6.0, 8.0, 10.0, 12.0, 15.0)
 """The default grid: Mach 6-15, 25-35 km."""
 GRID_ALTITUDES_KM = (25.0, 30.0, 35.0)
+"""The altitudes (km) of the default grid."""
 #: The static-stability grid: the default grid refined over the tuning envelope
 #: (Mach 7-10, 28-33 km, ``examples/tune_wc_*.toml``).
 STABILITY_MACHS = (6.0, 7.0, 8.0, 8.29, 9.0, 10.0, 12.0, 15.0)
 STABILITY_ALTITUDES_KM = (25.0, 28.0, 30.0, 33.0, 35.0)
+"""The altitudes (km) of the static-stability grid."""
 
 
 @dataclass(frozen=True)

@@ -47,7 +47,18 @@ case; ``--resume`` continues once the cause is fixed)."""
 
 
 def pending_batches(campaign, done):
-    """Index batches of the cases not in ``done``, ``campaign.batch_size`` each."""
+    """Index batches of the cases not in ``done``, ``campaign.batch_size`` each.
+
+    Parameters
+    ----------
+    campaign : Campaign
+    done : set of int
+        Indices of the cases already recorded.
+
+    Returns
+    -------
+    list of list of int
+    """
     todo = [i for i in range(campaign.cases) if i not in done]
     size = campaign.batch_size
     return [todo[k:k + size] for k in range(0, len(todo), size)]
@@ -184,6 +195,12 @@ def task_executor(executor="processes", workers=None, scheduler=None):
     scheduler : str, optional
         Address of an existing Dask scheduler (refused after
         :data:`CONNECT_TIMEOUT_S` when unreachable).
+
+    Returns
+    -------
+    contextlib.AbstractContextManager
+        Its ``with`` value is ``run(function, tasks)``, a generator of
+        ``(position, result)``.
     """
     if scheduler is not None:
         executor = "dask"
@@ -250,7 +267,20 @@ def run_campaign(campaign, out, *, executor="processes", workers=None, scheduler
 
 
 def write_csv(rows, path):
-    """All rows as one CSV table (columns: the union of the rows' keys, index first)."""
+    """All rows as one CSV table (columns: the union of the rows' keys, index first).
+
+    Parameters
+    ----------
+    rows : list of dict
+        The result rows (NaN written as an empty cell).
+    path : str
+        The file written.
+
+    Returns
+    -------
+    str
+        ``path``.
+    """
     columns = []
     for row in rows:
         columns += [k for k in row if k not in columns]

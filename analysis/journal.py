@@ -40,6 +40,7 @@ __all__ = ["LOCK_NAME", "OUTPUT_SUFFIXES", "output_path", "journal_path", "defin
            "open_journal", "definition_changes", "ROW_CHECKSUM"]
 
 LOCK_NAME = ".nsvctl-campaign.lock"
+"""The lock file a campaign holds in its folder while it runs."""
 ROW_CHECKSUM = "row_sha256"
 """The key of a journal row's checksum."""
 OUTPUT_SUFFIXES = (".jsonl", ".definition.json", ".csv", "_summary.md", "_summary.json",
@@ -48,23 +49,67 @@ OUTPUT_SUFFIXES = (".jsonl", ".definition.json", ".csv", "_summary.md", "_summar
 
 
 def output_path(campaign, out, suffix):
-    """Path of the campaign's file ``<name><suffix>`` in folder ``out``."""
+    """Path of the campaign's file ``<name><suffix>`` in folder ``out``.
+
+    Parameters
+    ----------
+    campaign : Campaign
+    out : str
+        The output folder.
+    suffix : str
+        The end of the file's name (``".jsonl"``, ...).
+
+    Returns
+    -------
+    str
+    """
     return os.path.join(out, campaign.name + suffix)
 
 
 def journal_path(campaign, out):
-    """Path of the campaign's JSON Lines journal in folder ``out``."""
+    """Path of the campaign's JSON Lines journal in folder ``out``.
+
+    Parameters
+    ----------
+    campaign, out
+        As in :func:`output_path`.
+
+    Returns
+    -------
+    str
+    """
     return output_path(campaign, out, ".jsonl")
 
 
 def definition_path(campaign, out):
-    """Path of the campaign's definition file (with its fingerprint) in folder ``out``."""
+    """Path of the campaign's definition file (with its fingerprint) in folder ``out``.
+
+    Parameters
+    ----------
+    campaign, out
+        As in :func:`output_path`.
+
+    Returns
+    -------
+    str
+    """
     return output_path(campaign, out, ".definition.json")
 
 
 def fingerprint(definition):
     """SHA-256 (hex) of a definition dict, from its sorted-key JSON
-    (:func:`nsvctl.files.integrity.document_hash`)."""
+    (:func:`nsvctl.files.integrity.document_hash`).
+
+    Parameters
+    ----------
+    definition : dict
+        A campaign's or tuning's definition (plain JSON values).
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
     return document_hash(definition)
 
 
@@ -73,6 +118,16 @@ def folder_lock(out):
     """Hold the output folder's lock for the duration of the ``with`` block.
 
     The folder is created if needed (and proven writable) first.
+
+    Parameters
+    ----------
+    out : str
+        The output folder.
+
+    Yields
+    ------
+    str
+        The path of the lock file.
 
     Raises
     ------
@@ -104,14 +159,35 @@ def _flatten(value, prefix=""):
 
 
 def definition_changes(old, new):
-    """What differs between two definition dicts, as ``["seed: 11 -> 12", ...]``."""
+    """What differs between two definition dicts, as ``["seed: 11 -> 12", ...]``.
+
+    Parameters
+    ----------
+    old, new : dict
+        Two definitions.
+
+    Returns
+    -------
+    list of str
+        One line per changed entry (dotted key: old -> new), sorted by key.
+    """
     a, b = _flatten(json_ready(old)), _flatten(json_ready(new))
     return [f"{k}: {a.get(k, '(absent)')!r} -> {b.get(k, '(absent)')!r}"
             for k in sorted(set(a) | set(b)) if a.get(k, object()) != b.get(k, object())]
 
 
 def journal_line(row):
-    """A row as its journal line: standard JSON with its :data:`ROW_CHECKSUM`, and a newline."""
+    """A row as its journal line: standard JSON with its :data:`ROW_CHECKSUM`, and a newline.
+
+    Parameters
+    ----------
+    row : dict
+        A result row (plain JSON values).
+
+    Returns
+    -------
+    str
+    """
     return to_json({**row, ROW_CHECKSUM: document_hash(row)}) + "\n"
 
 
@@ -154,6 +230,11 @@ def complete_lines(path):
     """The complete lines of a journal file (those that end in a newline) with their
     numbers, from 1; a last line without its newline (torn by a crash) is left out.
 
+    Parameters
+    ----------
+    path : str
+        The journal file.
+
     Yields
     ------
     (int, bytes)
@@ -184,7 +265,18 @@ def _checked_row(where, line):
 
 
 def repair_journal(path):
-    """Truncate a torn last line (one without its newline); returns the bytes removed."""
+    """Truncate a torn last line (one without its newline); returns the bytes removed.
+
+    Parameters
+    ----------
+    path : str
+        The journal file.
+
+    Returns
+    -------
+    int
+        The bytes removed (0: the file was whole).
+    """
     with open(path, "rb+") as fh:
         data = fh.read()
         if not data or data.endswith(b"\n"):

@@ -53,6 +53,7 @@ __all__ = ["BrysonWeights", "WEIGHT_AXES", "TRACKING_AXES", "per_axis", "axis_va
            "INTEGRAL_NAMES"]
 
 INTEGRAL_NAMES = [f"e_int[{i}]" for i in range(3)]
+"""The states of the LQR controller: the integrals of the attitude errors."""
 
 
 WEIGHT_AXES = {"attitude_deg": ("alpha", "beta", "mu"), "rate_deg": ("p", "q", "r"),
@@ -66,6 +67,17 @@ TRACKING_AXES = ("l", "m", "n")
 def per_axis(name, value):
     """A positive size for every axis: a number (the same on the three axes, kept as a
     float) or three numbers (kept as a tuple).
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name, for the error.
+    value : float or sequence of 3 float
+        The size.
+
+    Returns
+    -------
+    float or tuple of 3 float
 
     Raises
     ------
@@ -81,7 +93,17 @@ def per_axis(name, value):
 
 
 def axis_values(value):
-    """The three per-axis values of a :func:`per_axis` size."""
+    """The three per-axis values of a :func:`per_axis` size.
+
+    Parameters
+    ----------
+    value : float or tuple of 3 float
+        A :func:`per_axis` size.
+
+    Returns
+    -------
+    tuple of 3 float
+    """
     return tuple(value) if isinstance(value, tuple) else (value,) * 3
 
 
@@ -211,7 +233,27 @@ def design_lqr(weights=None, model=None, options=None):
 @njit(**COMPILE, inline="always")
 def reference_kernel(command, command_rate, x_trim, u_trim, N_x, N_u, x_d, u_d, r):
     """x_d = x* + N_x [Ω_d - Ω*; Ω̇_d], u_d = u* + N_u [Ω_d - Ω*; Ω̇_d], written into
-    ``x_d`` (6,) and ``u_d`` (3,); ``r`` (6,) is scratch."""
+    ``x_d`` (6,) and ``u_d`` (3,); ``r`` (6,) is scratch.
+
+    Parameters
+    ----------
+    command, command_rate : ndarray (3,)
+        Ω_d (rad) and Ω̇_d (rad/s).
+    x_trim : ndarray (6,)
+        The trim state x*.
+    u_trim : ndarray (3,)
+        The trim moments u* (N·m).
+    N_x : ndarray (6, 6)
+        The feedforward of the states.
+    N_u : ndarray (3, 6)
+        The feedforward of the moments.
+    x_d : ndarray (6,)
+        Written: the reference state.
+    u_d : ndarray (3,)
+        Written: the reference moments.
+    r : ndarray (6,)
+        Scratch.
+    """
     for i in range(3):
         r[i], r[3 + i] = command[i] - x_trim[i], command_rate[i]
     matvec(N_x, r, x_d)
@@ -224,7 +266,21 @@ def reference_kernel(command, command_rate, x_trim, u_trim, N_x, N_u, x_d, u_d, 
 
 @njit(**COMPILE, inline="always")
 def command_kernel(K, x, x_d, u_d, e_int, v):
-    """The servo law v = u_d - K_x (x - x_d) - K_i e_int (unsaturated moments, N·m), into ``v``."""
+    """The servo law v = u_d - K_x (x - x_d) - K_i e_int (unsaturated moments, N·m), into ``v``.
+
+    Parameters
+    ----------
+    K : ndarray (3, 9)
+        The gains [K_x K_i].
+    x, x_d : ndarray (6,)
+        The state and its reference.
+    u_d : ndarray (3,)
+        The reference moments (N·m).
+    e_int : ndarray (3,)
+        The integrals of the attitude errors.
+    v : ndarray (3,)
+        Written: the moments.
+    """
     for i in range(3):
         total = u_d[i]
         for j in range(6):
@@ -237,7 +293,19 @@ def command_kernel(K, x, x_d, u_d, e_int, v):
 @njit(**COMPILE, inline="always")
 def integrator_kernel(x, x_d, deficit, aw_gain, de):
     """ė = Ω - Ω_d + aw_gain (sat(v) - v): integral action with back-calculation
-    (``aw_gain`` = -K_i⁻¹ / T_t, or zeros for no anti-windup), into ``de``."""
+    (``aw_gain`` = -K_i⁻¹ / T_t, or zeros for no anti-windup), into ``de``.
+
+    Parameters
+    ----------
+    x, x_d : ndarray (6,)
+        The state and its reference (the first three: Ω, Ω_d).
+    deficit : ndarray (3,)
+        sat(v) - v (N·m).
+    aw_gain : ndarray (3, 3)
+        The back-calculation gain.
+    de : ndarray (3,)
+        Written: ė.
+    """
     for i in range(3):
         total = x[i] - x_d[i]
         for j in range(3):
@@ -358,7 +426,23 @@ def lqr_controller(design, *, tracking_time=None, options=None, measured=False,
 def lqr_blocks(design, vehicle=None, *, tracking_time=None, options=None):
     """The blocks of :func:`lqr_loop`, not yet connected: the plant side of
     :func:`nsvctl.vehicles.effectors.plant_side` (plant and moment saturation, or allocation and
-    surfaces) and the controller."""
+    surfaces) and the controller.
+
+    Parameters
+    ----------
+    design : LQRDesign
+        The controller's design.
+    vehicle : Vehicle or WingedCone, optional
+        The simulated vehicle (default: the §5 NSV).
+    tracking_time : float or sequence of 3 float, optional
+        T_t of the anti-windup (s); none by default.
+    options : CascadeOptions, optional
+
+    Returns
+    -------
+    list of control.InputOutputSystem
+        The plant side's blocks, then the controller.
+    """
     options = resolve("options", options, CascadeOptions)
     vehicle = Vehicle() if vehicle is None else vehicle
     plant_blocks, delta = plant_side(vehicle, options)
@@ -462,8 +546,9 @@ def simulate_lqr(scenario=None, baseline="lqr", options=None, *, engine="auto", 
         A key of :data:`BASELINES` or an :class:`LQRBaseline`.
     options : nsvctl.CascadeOptions, optional
         Moment saturation levels.
-    engine : {"auto", "compiled", "blocks"}
-        As in :func:`nsvctl.simulate` (the loop is compiled by default).
+    engine : str
+        ``"auto"``, ``"compiled"`` or ``"blocks"``, as in :func:`nsvctl.simulate` (the loop
+        is compiled by default).
     progress : bool
         Show a progress bar (python-control path).
     design : LQRDesign, optional
@@ -489,7 +574,18 @@ def simulate_lqr(scenario=None, baseline="lqr", options=None, *, engine="auto", 
 def winged_cone_model(vehicle, options=None):
     """The linear model an LQR for a winged cone is designed on: its nominal vehicle at the
     design condition (:attr:`~nsvctl.WingedCone.design_vehicle`) trimmed in level flight (:func:`~nsvctl.analysis.trim.trim_winged_cone`, with the loop's
-    actuation) and linearized there (:func:`~nsvctl.analysis.linear.linearize_trim`)."""
+    actuation) and linearized there (:func:`~nsvctl.analysis.linear.linearize_trim`).
+
+    Parameters
+    ----------
+    vehicle : WingedCone
+    options : CascadeOptions, optional
+        The loop's options (its actuation).
+
+    Returns
+    -------
+    LinearModel
+    """
     options = resolve("options", options, CascadeOptions)
     point = trim_winged_cone(vehicle.design_vehicle, actuation=options.actuation, options=options)
     system = linearize_trim(point, options=options)
@@ -498,7 +594,16 @@ def winged_cone_model(vehicle, options=None):
 
 
 def baseline_of(baseline):
-    """The :class:`LQRBaseline` of a key of :data:`BASELINES` (or the baseline itself)."""
+    """The :class:`LQRBaseline` of a key of :data:`BASELINES` (or the baseline itself).
+
+    Parameters
+    ----------
+    baseline : str or LQRBaseline
+
+    Returns
+    -------
+    LQRBaseline
+    """
     if isinstance(baseline, str):
         if baseline not in BASELINES:
             raise ValueError(f"baseline={baseline!r}: must be one of {sorted(BASELINES)} "

@@ -55,6 +55,11 @@ def rank_test_floor(n_a, n_b):
     4 against 4 gives 1/70 = 0.0143 and 1/35 = 0.0286: every value of one group below every
     value of the other is the most the test can show, whatever the margin.
 
+    Parameters
+    ----------
+    n_a, n_b : int
+        The sizes of the two groups (>= 1).
+
     Returns
     -------
     (float, float)
@@ -71,6 +76,11 @@ def signed_rank_floor(n):
     """The smallest p-values of the exact Wilcoxon signed-rank test of n paired
     differences: one-sided 2⁻ⁿ, two-sided twice that (n = 4: 0.0625 and 0.125, so four
     paired seeds can never reach p < 0.05).
+
+    Parameters
+    ----------
+    n : int
+        The number of paired differences (>= 1).
 
     Returns
     -------
@@ -211,7 +221,17 @@ def seed_case_bootstrap(values_a, values_b=None, *, statistic="mean", level=0.95
 
 
 def paired_table(comparisons):
-    """:func:`paired_cases` results as a Markdown table, one row per ``(label, result)``."""
+    """:func:`paired_cases` results as a Markdown table, one row per ``(label, result)``.
+
+    Parameters
+    ----------
+    comparisons : sequence of (str, dict)
+        Labels and :func:`paired_cases` results.
+
+    Returns
+    -------
+    str
+    """
     lines = ["| comparison (a vs b) | cases | lost by a only / b only / both (McNemar p) | "
              "flown by both | mean per-case value a / b | per-case ratio a / b: median, "
              "geometric mean (interval) | a better on | Wilcoxon p (floor) |",

@@ -41,6 +41,19 @@ _DISTURBANCE_INPUTS = list(range(3, 9))  # d_s[0..2], d_f[0..2]: held at zero
 def resolve(name, value, cls):
     """``cls()`` if ``value`` is None, else ``value`` checked to be a ``cls``.
 
+    Parameters
+    ----------
+    name : str
+        The parameter's name, for the error.
+    value : object or None
+        The value given.
+    cls : type
+        The class it must be an instance of (called with no arguments for the default).
+
+    Returns
+    -------
+    cls
+
     Raises
     ------
     ValueError
@@ -207,7 +220,17 @@ GRID_TOLERANCE = 1e-8
 
 
 def plant_of(vehicle):
-    """The plant block of a vehicle: :func:`nsvctl.nsv_plant` or :func:`nsvctl.winged_cone_plant`."""
+    """The plant block of a vehicle: :func:`nsvctl.nsv_plant` or :func:`nsvctl.winged_cone_plant`.
+
+    Parameters
+    ----------
+    vehicle : Vehicle or WingedCone, optional
+        Default: the §5 NSV.
+
+    Returns
+    -------
+    CompiledSystem
+    """
     if isinstance(vehicle, WingedCone):
         return winged_cone_plant(vehicle)
     return nsv_plant(resolve("vehicle", vehicle, Vehicle))

@@ -89,6 +89,15 @@ def tunable_parameters(controller):
     ``tracking_time`` for ``lqr_aw``, each for every axis (``rate_deg``) or for one
     (``rate_deg.q``; axes :data:`~nsvctl.analysis.lqr.WEIGHT_AXES`, and l, m, n for
     ``tracking_time``).
+
+    Parameters
+    ----------
+    controller : str
+        ``"tsm"``, ``"lqr"`` or ``"lqr_aw"``.
+
+    Returns
+    -------
+    list of str
     """
     if controller == "tsm":
         return [f"{loop}.{part}.{name}" for loop in ("slow", "fast")
@@ -485,6 +494,15 @@ class TuningDefinition:
 def load_tuning(path):
     """Read a :class:`TuningDefinition` from a ``.toml`` or ``.yaml``/``.yml`` file.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The tuning file.
+
+    Returns
+    -------
+    TuningDefinition
+
     Raises
     ------
     ValueError
@@ -520,7 +538,17 @@ def _scalar(name, values):
 
 
 def start_parameters(definition):
-    """The values of the tuned parameters at the starting point (trial 0)."""
+    """The values of the tuned parameters at the starting point (trial 0).
+
+    Parameters
+    ----------
+    definition : TuningDefinition
+
+    Returns
+    -------
+    dict of str to float or str
+        Parameter name to value (an exponent as ``"p/q"``).
+    """
     start = _start_controller(definition)
     out = {}
     for name in definition.parameters:
@@ -550,6 +578,14 @@ def _lqr_sizes(baseline):
 
 def controller_of(definition, parameters, name="tuned"):
     """The controller of a trial: the start with ``parameters`` replaced.
+
+    Parameters
+    ----------
+    definition : TuningDefinition
+    parameters : dict of str to float or str
+        Values of tuned parameters (an exponent as ``"p/q"``).
+    name : str
+        The name of the gain set made.
 
     Returns
     -------
@@ -624,6 +660,12 @@ def evaluate_controller(run, campaign, controllers):
 
 def trial_score(definition, rows):
     """What a trial's rows score: the objective, the constraints and the summaries.
+
+    Parameters
+    ----------
+    definition : TuningDefinition
+    rows : list of dict
+        The result rows of the trial's cases.
 
     Returns
     -------
@@ -739,7 +781,21 @@ class TuningResult:
 def training_case_seed(campaign_seed, sampler_seed, heldout_seed):
     """The seed of the training cases of one sampler seed's tuning when the cases are
     resampled per seed (``tune.resample_cases``): drawn from
-    ``SeedSequence(campaign_seed, spawn_key=(sampler_seed,))``, never ``heldout_seed``."""
+    ``SeedSequence(campaign_seed, spawn_key=(sampler_seed,))``, never ``heldout_seed``.
+
+    Parameters
+    ----------
+    campaign_seed : int
+        The seed of the campaign's cases.
+    sampler_seed : int
+        The seed of the tuning's sampler.
+    heldout_seed : int
+        The seed of the held-out cases, never returned.
+
+    Returns
+    -------
+    int
+    """
     state = np.random.SeedSequence(campaign_seed, spawn_key=(sampler_seed,)).generate_state(2)
     value = int(state[0])
     return value if value != heldout_seed else int(state[1])
@@ -958,7 +1014,17 @@ def _history_row(trial, generation):
 
 
 def row_parameters(row):
-    """``{name: value}`` of a history row's ``param_<name>`` entries."""
+    """``{name: value}`` of a history row's ``param_<name>`` entries.
+
+    Parameters
+    ----------
+    row : dict
+        A history row.
+
+    Returns
+    -------
+    dict
+    """
     return {k[len("param_"):]: v for k, v in row.items() if k.startswith("param_")}
 
 
@@ -997,7 +1063,17 @@ def bound_hits(ranges, parameters, tolerance=None):
 
 
 def bound_notes(hits):
-    """One line per :func:`bound_hits` entry, for a report."""
+    """One line per :func:`bound_hits` entry, for a report.
+
+    Parameters
+    ----------
+    hits : list of dict
+        From :func:`bound_hits`.
+
+    Returns
+    -------
+    list of str
+    """
     return [f"best {h['parameter']} = {h['value']:.4g} sits at the {h['bound']} bound of its "
             f"range [{h['low']:.4g}, {h['high']:.4g}]: the range, not the tuning, may decide it"
             for h in hits]
@@ -1182,6 +1258,10 @@ def controller_label(definition):
     ----------
     definition : dict
         A tuning's definition as stored (:attr:`TuningResult.definition`).
+
+    Returns
+    -------
+    str
     """
     paper_law = CascadeOptions().law
     law = definition.get("options", {}).get("law", paper_law)
@@ -1226,7 +1306,17 @@ def seed_summary(results, level=0.95):
 
 def seed_table(summaries):
     """Controllers compared over tuning seeds, as a Markdown table (one row per
-    :func:`seed_summary`; the last column relative to the lowest mean)."""
+    :func:`seed_summary`; the last column relative to the lowest mean).
+
+    Parameters
+    ----------
+    summaries : list of dict
+        From :func:`seed_summary`, one per controller.
+
+    Returns
+    -------
+    str
+    """
     best = min(s["mean"] for s in summaries)
 
     def num(v):
@@ -1310,6 +1400,10 @@ def heldout_table(results):
     results : TuningResult or sequence of TuningResult
         Several tunings (of one held-out set, e.g. TSM and the LQR
         baselines) give one table, a pair of rows per controller.
+
+    Returns
+    -------
+    str
     """
     results = [results] if isinstance(results, TuningResult) else list(results)
     h0 = results[0].heldout
@@ -1335,7 +1429,16 @@ def heldout_table(results):
 
 
 def parameter_table(result):
-    """The tuned parameters at the start and at the best trial, as a Markdown table."""
+    """The tuned parameters at the start and at the best trial, as a Markdown table.
+
+    Parameters
+    ----------
+    result : TuningResult
+
+    Returns
+    -------
+    str
+    """
     start = next(r for r in result.history if r["start"])
     ranges = result.final_ranges
     at = {h["parameter"]: h["bound"] for h in result.at_bounds}

@@ -84,14 +84,34 @@ def check_finite(name, value):
 
 
 def check_positive(name, value):
-    """A finite real number > 0, returned as a float (see :func:`check_finite`)."""
+    """A finite real number > 0, returned as a float (see :func:`check_finite`).
+
+    Parameters
+    ----------
+    name, value
+        As in :func:`check_finite`.
+
+    Returns
+    -------
+    float
+    """
     if check_finite(name, value) <= 0.0:
         raise InvalidValue(name, value, "must be > 0")
     return float(value)
 
 
 def check_nonnegative(name, value):
-    """A finite real number >= 0, returned as a float (see :func:`check_finite`)."""
+    """A finite real number >= 0, returned as a float (see :func:`check_finite`).
+
+    Parameters
+    ----------
+    name, value
+        As in :func:`check_finite`.
+
+    Returns
+    -------
+    float
+    """
     if check_finite(name, value) < 0.0:
         raise InvalidValue(name, value, "must be >= 0")
     return float(value)
@@ -153,6 +173,18 @@ def check_odd_exponent(owner, p, q):
 def check_choice(name, value, choices):
     """One of ``choices`` (compared with ``==``), returned unchanged.
 
+    Parameters
+    ----------
+    name, value
+        As in :func:`check_finite`.
+    choices : iterable
+        The values allowed.
+
+    Returns
+    -------
+    object
+        ``value``.
+
     Raises
     ------
     InvalidValue
@@ -175,6 +207,11 @@ def check_type(name, value, types, what):
     what : str
         The expected kind in words, e.g. ``"a boolean (true or false)"``.
 
+    Returns
+    -------
+    object
+        ``value``.
+
     Raises
     ------
     InvalidValue
@@ -189,6 +226,20 @@ def check_type(name, value, types, what):
 
 def check_keys(name, table, known):
     """Refuse the keys of a table (dict) that are not in ``known``; returns ``table``.
+
+    Parameters
+    ----------
+    name : str
+        What the table is, for the error (``"criteria"``).
+    table : dict
+        The table given.
+    known : iterable of str
+        The keys allowed.
+
+    Returns
+    -------
+    dict
+        ``table``.
 
     Raises
     ------
@@ -214,6 +265,16 @@ def check_file_name(name, value):
     Used for names that become files inside an output folder, so that nothing
     is ever written outside it.
 
+    Parameters
+    ----------
+    name, value
+        As in :func:`check_finite`.
+
+    Returns
+    -------
+    str
+        ``value``.
+
     Examples
     --------
     >>> check_file_name("name", "paper_eps30")
@@ -234,6 +295,17 @@ def check_file_name(name, value):
 
 def check_input_file(name, path):
     """An existing, readable regular file; returns ``path`` as a string.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name for the message.
+    path : str or os.PathLike
+        The file.
+
+    Returns
+    -------
+    str
 
     Raises
     ------
@@ -258,6 +330,17 @@ def check_output_folder(name, path):
 
     Writing is proven by creating and removing a temporary file in it, so a
     run finds out before it simulates anything.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name for the message.
+    path : str or os.PathLike
+        The folder (created if it does not exist).
+
+    Returns
+    -------
+    str
 
     Raises
     ------

@@ -119,6 +119,20 @@ def state_feedback(K, *, x0=None, u0=None, inputs=None, outputs=None, params=Non
 def integrator(n, *, inputs="u", outputs="y", states=None, params=None, name=None):
     """Integrator ẏ = u per channel (states and outputs y).
 
+    Parameters
+    ----------
+    n : int
+        Number of channels (>= 1).
+    inputs, outputs : str or list of str, optional
+        Signal names: a prefix (``"u"`` gives ``u[0]``, ...) or n names.
+    states : str or list of str, optional
+        Names of the states (default: those of the outputs).
+    params : dict, optional
+        Parameter values by name, as python-control's ``params=`` (the block has none
+        of its own).
+    name : str, optional
+        The block's name.
+
     Returns
     -------
     CompiledSystem
@@ -257,6 +271,18 @@ def servo_max_step(method, wn, zeta):
 
     The step at which |R(λ dt)| < 1 for both λ, R the method's stability
     polynomial (:func:`nsvctl.engine.methods.max_stable_step`).
+
+    Parameters
+    ----------
+    method : str
+        A fixed-step method (``"euler"``, ``"heun"``, ``"rk4"``).
+    wn, zeta : float or array_like
+        Natural frequencies (rad/s) and damping ratios of the servos.
+
+    Returns
+    -------
+    float
+        The step (s).
     """
     steps = []
     for w, z in zip(np.atleast_1d(wn), np.atleast_1d(zeta)):
@@ -277,7 +303,21 @@ def _splitmix64(z):
 def gaussian_sample(seed, channel, k):
     """A standard normal number that depends only on (seed, channel, k): counter-based
     (splitmix64 hashing, Box–Muller), so every path and every RK4 stage sees the same
-    noise at the same time."""
+    noise at the same time.
+
+    Parameters
+    ----------
+    seed : int
+        The source's seed.
+    channel : int
+        The channel.
+    k : int
+        The index of the sample in time.
+
+    Returns
+    -------
+    float
+    """
     key = _splitmix64(np.uint64(seed) * np.uint64(0x100000001B3) + np.uint64(channel))
     a = _splitmix64(key ^ np.uint64(k))
     b = _splitmix64(a)

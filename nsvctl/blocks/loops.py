@@ -25,9 +25,13 @@ __all__ = ["tsm_controller_blocks", "tsm_loop", "nsv_cascade", "cascade_blocks",
            "COMMAND_NAMES", "COMMAND_RATE_NAMES", "ATTITUDE", "RATES"]
 
 ATTITUDE = list(STATE_NAMES[:3])
+"""The slow loop's states: the attitude angles alpha, beta, mu."""
 RATES = list(STATE_NAMES[3:])
+"""The fast loop's states: the angular rates p, q, r."""
 COMMAND_NAMES = ["alpha_d", "beta_d", "mu_d"]
+"""The attitude commands, inputs of a cascade."""
 COMMAND_RATE_NAMES = ["dalpha_d", "dbeta_d", "dmu_d"]
+"""The time derivatives of the attitude commands, inputs of a cascade."""
 
 
 def tsm_controller_blocks(n, F, G, gains, limits, *, phi=DEFAULT_PHI, tau_d=0.0,
@@ -177,6 +181,18 @@ def cascade_blocks(gains="tuned", options=None, vehicle=None):
 
     Their parameters carry the gains, options and vehicle; a batch of cases
     reads each case's parameter vector from them (:mod:`nsvctl.engine.batch`).
+
+    Parameters
+    ----------
+    gains : str or CascadeGains
+        ``"tuned"`` (default) or ``"paper"``.
+    options : CascadeOptions, optional
+    vehicle : Vehicle or WingedCone, optional
+        The simulated vehicle (default: the §5 NSV).
+
+    Returns
+    -------
+    list of control.InputOutputSystem
     """
     gains = cascade_gains(gains)
     options = CascadeOptions() if options is None else options
@@ -262,7 +278,17 @@ def nsv_cascade(gains="tuned", options=None, vehicle=None, name="nsv_cascade"):
 def vehicle_outputs(syslist):
     """The signals a loop shows beyond :data:`CASCADE_OUTPUTS`, by the blocks it has: a
     winged-cone plant's translational states, Mach and q̄; the surfaces' commands,
-    positions and rates when the loop flies them."""
+    positions and rates when the loop flies them.
+
+    Parameters
+    ----------
+    syslist : list of control.InputOutputSystem
+        The blocks of the loop.
+
+    Returns
+    -------
+    list of str
+    """
     names = {block.name: block for block in syslist}
     extra = []
     plant = names.get("nsv_plant")
@@ -274,7 +300,16 @@ def vehicle_outputs(syslist):
 
 
 def plant_block(loop):
-    """The block named ``nsv_plant`` in ``loop`` (nested loops searched), or None."""
+    """The block named ``nsv_plant`` in ``loop`` (nested loops searched), or None.
+
+    Parameters
+    ----------
+    loop : control.InputOutputSystem
+
+    Returns
+    -------
+    control.InputOutputSystem or None
+    """
     if isinstance(loop, control.InterconnectedSystem):
         for sub in loop.syslist:
             found = plant_block(sub)
@@ -286,7 +321,19 @@ def plant_block(loop):
 
 def plant_state_values(loop, x0):
     """``{"nsv_plant.<state>": value}`` of the plant state vector ``x0`` (SI), for
-    :func:`initial_state`: the attitude and rates, and a winged cone's V, h, γ."""
+    :func:`initial_state`: the attitude and rates, and a winged cone's V, h, γ.
+
+    Parameters
+    ----------
+    loop : control.InterconnectedSystem
+        A loop with a plant block named ``nsv_plant``.
+    x0 : array_like
+        One value per state of the plant, in its order.
+
+    Returns
+    -------
+    dict of str to float
+    """
     names = list(plant_block(loop).state_labels)
     x0 = np.asarray(x0, dtype=float)
     if x0.shape != (len(names),):

@@ -103,7 +103,23 @@ def state_names(states, names, block, outputs_are_states):
     """A block's state names: its own ``names`` unless ``states=`` gives others (a count,
     which must be their number: python-control's ``x[i]``; a base name; a list).  A
     block whose outputs are its states (y = x) takes only their count or those names:
-    it is renamed with ``outputs=``."""
+    it is renamed with ``outputs=``.
+
+    Parameters
+    ----------
+    states : int, str, list of str or None
+        The ``states=`` argument of the factory.
+    names : list of str
+        The block's own state names.
+    block : str
+        The block's name, for the error.
+    outputs_are_states : bool
+        Whether the block's outputs are its states.
+
+    Returns
+    -------
+    list of str
+    """
     if states is None:
         return list(names)
     if outputs_are_states and isinstance(states, (int, np.integer)) and states == len(names):
@@ -220,7 +236,22 @@ def _wrap_matrix(f):
 
 def model_function(name, f, shape):
     """``f`` (``F`` or ``G``) checked, in the in-place form of the blocks (see the module
-    docstring); its attribute ``jit`` is None if it cannot be compiled."""
+    docstring); its attribute ``jit`` is None if it cannot be compiled.
+
+    Parameters
+    ----------
+    name : str
+        ``"F"`` or ``"G"``.
+    f : callable
+        ``f(x, out)``, a numba function or a Python one.
+    shape : tuple of int
+        The shape of ``out``.
+
+    Returns
+    -------
+    object
+        The checked model function, with the attribute ``jit``.
+    """
     return _Model(name, f, shape)
 
 
@@ -699,5 +730,18 @@ def lag_max_step(method, tau):
     """The largest stable fixed step of ``method`` for first-order lags with time
     constants ``tau`` (s): ``reach · min(tau)``, the reach of the method's stability
     region on the negative real axis (:attr:`nsvctl.engine.methods.Method.real_axis_reach`:
-    2 for Euler and Heun, 2.785 for RK4)."""
+    2 for Euler and Heun, 2.785 for RK4).
+
+    Parameters
+    ----------
+    method : str
+        A fixed-step method (``"euler"``, ``"heun"``, ``"rk4"``).
+    tau : float or array_like
+        The time constants (s).
+
+    Returns
+    -------
+    float
+        The step (s).
+    """
     return methods.method(method).real_axis_reach * float(np.min(tau))

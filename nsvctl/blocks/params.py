@@ -328,6 +328,11 @@ the set nsvctl was tuned with."""
 def cascade_gains(name="tuned"):
     """A named gain set (``"tuned"`` or ``"paper"``), see :data:`GAIN_SETS`.
 
+    Parameters
+    ----------
+    name : str or CascadeGains
+        ``"tuned"`` (default) or ``"paper"``; a :class:`CascadeGains` is returned as it is.
+
     Returns
     -------
     CascadeGains

@@ -56,6 +56,18 @@ class BatchResponses(control.TimeResponseList):
 def case_vector(loop, blocks):
     """The parameter vector of ``loop`` with the values of ``blocks`` (matched by name).
 
+    Parameters
+    ----------
+    loop : CompiledLoop
+        The compiled loop of the batch.
+    blocks : list of CompiledSystem
+        The blocks of one case, named as the loop's.
+
+    Returns
+    -------
+    ndarray
+        The case's parameter vector.
+
     Raises
     ------
     ValueError
@@ -460,7 +472,22 @@ class BatchResult:
 
 def batch_memory(n_points, n_signals, record_every=1):
     """Bytes of one batch case: ``n_signals`` records at every ``record_every``-th of
-    ``n_points`` grid points, plus the accumulator of the per-step hook (8-byte floats)."""
+    ``n_points`` grid points, plus the accumulator of the per-step hook (8-byte floats).
+
+    Parameters
+    ----------
+    n_points : int
+        Grid points of a case.
+    n_signals : int
+        Signals recorded.
+    record_every : int
+        Record every this many grid points.
+
+    Returns
+    -------
+    int
+        Bytes.
+    """
     return 8 * (Recording(record_every).records(n_points) * n_signals
                 + registry.step_hook().size)
 

@@ -172,6 +172,19 @@ def check_block(leaf, t, x, u, vector=None):
     each block evaluates itself, calls it before the block's first evaluation.  The same
     check as :func:`check_loop`'s, once per block (``checked``).
 
+    Parameters
+    ----------
+    leaf : CompiledSystem
+        The block.
+    t : float
+        Time (s).
+    x : array_like
+        The block's state.
+    u : array_like
+        The block's inputs.
+    vector : ndarray, optional
+        Its parameter vector (default: its own).
+
     Raises
     ------
     BlockError
@@ -194,6 +207,15 @@ def check_loop(flat, order, t, x, u):
     """Check every user block of a loop at (t, x, u) (see the module docstring).
 
     Nothing is checked twice: a block that passed is marked ``checked``.
+
+    Parameters
+    ----------
+    flat : Flat
+        The loop's flattened blocks.
+    order : list
+        Their evaluation order (:func:`nsvctl.engine.codegen.evaluation_order`).
+    t, x, u : float, array_like, array_like
+        The time (s), the loop's state and its inputs.
 
     Raises
     ------
@@ -218,7 +240,17 @@ def check_loop(flat, order, t, x, u):
 
 
 def failing_block(flat, order, t, x, u):
-    """``(block name, message)`` of the first block that raises at (t, x, u), or None."""
+    """``(block name, message)`` of the first block that raises at (t, x, u), or None.
+
+    Parameters
+    ----------
+    flat, order, t, x, u
+        As in :func:`check_loop`.
+
+    Returns
+    -------
+    tuple of (str, str) or None
+    """
     def visit(leaf, role, _, t, xb, ub, out):
         f = leaf._python_update if role == "updfcn" else leaf._python_output
         out[:] = f(t, xb, ub, None)
@@ -254,7 +286,18 @@ def failing_subsystem(system, t, x, u):
     """``(block name, message)`` of the first block of a python-control system that
     raises when ``system`` is evaluated at (t, x, u), or None (python-control's path,
     any blocks).  Each block's evaluation is wrapped for this one call, to catch what
-    it raises with its name."""
+    it raises with its name.
+
+    Parameters
+    ----------
+    system : control.InputOutputSystem
+    t, x, u
+        As in :func:`check_loop` (the state and inputs of ``system``).
+
+    Returns
+    -------
+    tuple of (str, str) or None
+    """
     leaves = _leaves(system)
 
     def tagged(leaf, f):

@@ -111,6 +111,18 @@ def unowned(typingctx, value):
     evaluation's time.  A view of an array without memory owner (meminfo NULL)
     is not counted.  Only for arrays whose owners outlive the views: the
     arguments of the function that calls this.
+
+    Parameters
+    ----------
+    typingctx : object
+        numba's typing context (given by ``@intrinsic``; a caller passes ``value`` alone).
+    value : array or tuple
+        The value.
+
+    Returns
+    -------
+    array or tuple
+        ``value``, its arrays without owner.
     """
     def codegen(context, builder, signature, args):
         return _unowned_value(context, builder, value, args[0])
@@ -119,7 +131,17 @@ def unowned(typingctx, value):
 
 @njit(**COMPILE)
 def bounded(a, bound):
-    """True if every |a_i| <= bound (False for NaN)."""
+    """True if every |a_i| <= bound (False for NaN).
+
+    Parameters
+    ----------
+    a : ndarray
+    bound : float
+
+    Returns
+    -------
+    bool
+    """
     for value in a:
         if not abs(value) <= bound:
             return False
@@ -129,7 +151,19 @@ def bounded(a, bound):
 @njit(**COMPILE)
 def flush_records(chunk, out, k0, k1, every):
     """Copy the records of grid points k0 <= k < k1 from ``chunk`` (time by time, as
-    the integrator writes them) into ``out`` (signal by signal)."""
+    the integrator writes them) into ``out`` (signal by signal).
+
+    Parameters
+    ----------
+    chunk : ndarray (records, signals)
+        The records as the integrator writes them.
+    out : ndarray (signals, records)
+        The response's arrays.
+    k0, k1 : int
+        The grid points of the chunk.
+    every : int
+        Record every this many grid points.
+    """
     r0, r1 = (k0 + every - 1) // every, (k1 + every - 1) // every
     for i in range(out.shape[0]):
         for r in range(r1 - r0):
@@ -210,6 +244,23 @@ def response(system, t, sel, block, params):
     inputs | states]); outputs, inputs and states are the recorded rows of
     each kind, with the system's labels.  The arrays are taken without the
     copy the constructor makes.
+
+    Parameters
+    ----------
+    system : control.InputOutputSystem
+        The loop run.
+    t : ndarray
+        The recorded times (s).
+    sel : sequence of int
+        Positions in w of the recorded signals.
+    block : ndarray (len(sel), len(t))
+        Their values.
+    params : dict
+        The parameters of the run.
+
+    Returns
+    -------
+    control.TimeResponseData
     """
     ny, nu = system.noutputs, system.ninputs
     labels = list(system.output_labels) + list(system.input_labels) + list(system.state_labels)
@@ -270,6 +321,30 @@ def warm_up(loop, kind):
 
 def run(loop, t, U, x0, method, P, recording, max_state=MAX_STATE, params_used=None):
     """One compiled run with inputs ``U`` (ninputs, len(t)); `control.TimeResponseData`.
+
+    Parameters
+    ----------
+    loop : CompiledLoop
+    t : ndarray
+        The time grid (s).
+    U : ndarray (ninputs, len(t))
+        The inputs.
+    x0 : ndarray
+        The initial state.
+    method : str
+        The fixed-step method.
+    P : ndarray
+        The parameter vector.
+    recording : Recording
+        What is recorded.
+    max_state : float
+        A state past this magnitude is a divergence.
+    params_used : dict, optional
+        The parameters, as the response records them.
+
+    Returns
+    -------
+    control.TimeResponseData
 
     Raises
     ------

@@ -53,6 +53,7 @@ __all__ = ["compile_tables", "table_shares", "record_like", "call_block", "parts
 CALL_COLUMNS = ("kind", "address", "x", "u", "p", "work", "out", "gather_start", "gather_end",
                 "count", "nx", "nu", "np", "nw", "nout", "which")
 DIMS = CALL_COLUMNS.index("nx")
+"""Index in :data:`CALL_COLUMNS` of the first size column (``nx``)."""
 
 
 @intrinsic

@@ -167,6 +167,15 @@ MAX_STAGES = max(m.stages for m in TABLE.values())
 def method(name):
     """The :class:`Method` called ``name``.
 
+    Parameters
+    ----------
+    name : str
+        ``"euler"``, ``"heun"`` or ``"rk4"``.
+
+    Returns
+    -------
+    Method
+
     Raises
     ------
     ValueError

@@ -45,7 +45,20 @@ _TABLES = {}            # key -> FunctionTable, in the order they registered
 
 @njit(**BLOCK_JIT)
 def block_arrays(x, u, p, w, out, dims):
-    """The arrays a C-callable block function gets (see :data:`SIGNATURE`), and ``which``."""
+    """The arrays a C-callable block function gets (see :data:`SIGNATURE`), and ``which``.
+
+    Parameters
+    ----------
+    x, u, p, w, out : pointer
+        The C pointers of :data:`SIGNATURE`.
+    dims : pointer
+        The 6 sizes: of x, u, p, w, out, then ``which``.
+
+    Returns
+    -------
+    tuple
+        The five arrays and ``which``.
+    """
     d = carray(dims, (6,))
     return (carray(x, (d[0],)), carray(u, (d[1],)), carray(p, (d[2],)), carray(w, (d[3],)),
             carray(out, (d[4],)), d[5])
@@ -89,14 +102,29 @@ class FunctionTable:
 
 def tables():
     """The registered function tables, in the order they registered (every module that
-    registers one imported first, :func:`nsvctl.engine.load_registrants`)."""
+    registers one imported first, :func:`nsvctl.engine.load_registrants`).
+
+    Returns
+    -------
+    tuple of FunctionTable
+    """
     load_registrants()
     return tuple(_TABLES.values())
 
 
 def table(key):
     """The function table of key ``key`` (``<module>.<dispatcher>``), importing its module
-    if it has not registered yet; None if no table has that key."""
+    if it has not registered yet; None if no table has that key.
+
+    Parameters
+    ----------
+    key : str
+        ``<module>.<dispatcher>``.
+
+    Returns
+    -------
+    FunctionTable or None
+    """
     found = _TABLES.get(key)
     module = key.rpartition(".")[0]
     if found is None and module:
@@ -146,6 +174,10 @@ _STEP_HOOK = []
 def register_step_hook(hook):
     """Make ``hook`` (a :class:`StepHook`) the per-step hook of every compiled loop.
 
+    Parameters
+    ----------
+    hook : StepHook
+
     Raises
     ------
     ValueError
@@ -162,6 +194,10 @@ def register_step_hook(hook):
 
 def step_hook():
     """The registered :class:`StepHook`.
+
+    Returns
+    -------
+    StepHook
 
     Raises
     ------
@@ -190,13 +226,28 @@ _LEAF_CONVERSION = []
 def register_leaf_conversion(convert):
     """Make ``convert(system) -> CompiledSystem`` the conversion of a loop's blocks: it
     returns a compiled block itself, converts what it can (a python-control linear
-    system) and raises ValueError with the reason for anything else."""
+    system) and raises ValueError with the reason for anything else.
+
+    Parameters
+    ----------
+    convert : callable
+        ``convert(system) -> CompiledSystem``.
+    """
     _LEAF_CONVERSION[:] = [convert]
 
 
 def as_compiled(system):
     """``system`` as a compiled block by the registered conversion (see
-    :func:`register_leaf_conversion`), or ValueError with the reason it cannot be one."""
+    :func:`register_leaf_conversion`), or ValueError with the reason it cannot be one.
+
+    Parameters
+    ----------
+    system : control.InputOutputSystem
+
+    Returns
+    -------
+    CompiledSystem
+    """
     if not _LEAF_CONVERSION:
         load_registrants()
     if not _LEAF_CONVERSION:

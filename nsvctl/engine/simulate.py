@@ -63,6 +63,22 @@ def compiled_loop(sys, engine, observe=codegen.OBSERVE, work=0):
     cannot compile: warned).  ``work``: grid points the caller will integrate (cases
     times steps), for the choice of tier (:func:`nsvctl.engine.codegen.choose_tier`).
 
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+        The loop.
+    engine : str
+        As in :func:`nsvctl.simulate`.
+    observe : tuple of (str, str)
+        Module and name of the per-step hook the loop calls
+        (:data:`nsvctl.engine.codegen.OBSERVE`).
+    work : int
+        Grid points the caller will integrate.
+
+    Returns
+    -------
+    CompiledLoop or None
+
     Raises
     ------
     ValueError
@@ -84,6 +100,13 @@ def compiled_loop(sys, engine, observe=codegen.OBSERVE, work=0):
 
 def time_grid(T, dt):
     """Uniform grid 0, dt, ..., T (T rounded to a whole number of steps).
+
+    Parameters
+    ----------
+    T : float
+        Horizon (s, > 0).
+    dt : float
+        Step (s, > 0); the horizon holds at least one step.
 
     Returns
     -------
@@ -266,6 +289,13 @@ def system_params(sys, params=None):
       key naming a python-control block (its functions read plain names, and
       `control.input_output_response` would not give it the key: use the plain name).
 
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+        The loop.
+    params : dict, optional
+        The run's ``params=``.
+
     Returns
     -------
     dict
@@ -320,6 +350,17 @@ def check_step(sys, dt, method, params=None):
     Each compiled block that knows its stable step (``max_step``: filters,
     actuators) is asked with its parameters of this run.  ``sys`` may also be
     a list of blocks.
+
+    Parameters
+    ----------
+    sys : control.InputOutputSystem or list of them
+        The loop, or its blocks.
+    dt : float
+        The step (s).
+    method : str
+        The fixed-step method.
+    params : dict, optional
+        The run's ``params=``.
 
     Raises
     ------
@@ -390,6 +431,13 @@ def check_connected(sys, unconnected="error"):
     nor an input of the interconnection (python-control only warns "Unused input(s)" and
     holds it at zero), at every level of nesting.
 
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+        The loop.
+    unconnected : str
+        ``"error"`` (default) or ``"allow"``.
+
     Raises
     ------
     ValueError
@@ -414,7 +462,17 @@ def check_connected(sys, unconnected="error"):
 def hold_unconnected(sys):
     """Declare that the block inputs of ``sys`` now neither connected nor inputs of it
     are held at zero on purpose (python-control's ``check_unused=False``, which it does
-    not record): :func:`check_connected` lets them pass.  Returns ``sys``."""
+    not record): :func:`check_connected` lets them pass.  Returns ``sys``.
+
+    Parameters
+    ----------
+    sys : control.InterconnectedSystem
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        ``sys``.
+    """
     sys.held_inputs = tuple(sys.unused_signals()[0].values())
     return sys
 
@@ -507,8 +565,8 @@ def simulate(sys, timepts=None, inputs=0.0, initial_state=0.0, params=None,
         Explicit Euler (the default, :data:`DEFAULT_METHOD`), Heun's method or classical
         RK4 on the grid (:data:`nsvctl.engine.methods.TABLE`).  A scipy solver's name (``"RK45"``, ...) is python-control's alias of
         ``solve_ivp_method``.
-    engine : {"auto", "compiled", "linked", "fused", "blocks"}
-        ``"auto"`` (default): compiled when every block is, else python-control's
+    engine : str
+        One of ``"auto"`` (default): compiled when every block is, else python-control's
         evaluation with a :class:`SlowPathWarning` naming the block; ``"compiled"``:
         compiled (the error names a block that cannot); ``"linked"``/``"fused"``: that
         tier of the compiler (``docs/engine.md``); ``"blocks"``: python-control's
@@ -739,3 +797,5 @@ def _solver_class(name):
 #: The `scipy.integrate.OdeSolver` class of each method, by name.
 SOLVERS = {name: _solver_class(name) for name in TABLE}
 FixedStepEuler, FixedStepHeun, FixedStepRK4 = SOLVERS["euler"], SOLVERS["heun"], SOLVERS["rk4"]
+"""The fixed-step solvers of python-control's ``solve_ivp_method=`` (Euler, Heun, RK4 on the
+grid given by ``solve_ivp_kwargs={"first_step": dt}``), as :data:`SOLVERS` holds them."""

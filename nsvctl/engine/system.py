@@ -42,7 +42,16 @@ def _printable_name(value):
 
 
 def is_jitted(f):
-    """True if ``f`` is a numba dispatcher (made with ``numba.njit``)."""
+    """True if ``f`` is a numba dispatcher (made with ``numba.njit``).
+
+    Parameters
+    ----------
+    f : object
+
+    Returns
+    -------
+    bool
+    """
     return numba.extending.is_jitted(f)
 
 
@@ -93,6 +102,19 @@ def with_params(name, defaults, params):
     """A factory's ``defaults`` updated by the user's ``params=`` at construction: by
     parameter name, under the rules of a run's (a known name, finite, a scalar or the
     default's shape).
+
+    Parameters
+    ----------
+    name : str
+        The block's name, for the error.
+    defaults : dict
+        The factory's parameters.
+    params : dict or None
+        The user's ``params=``.
+
+    Returns
+    -------
+    dict
 
     Raises
     ------

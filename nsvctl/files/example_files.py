@@ -66,7 +66,13 @@ def write_examples(folder):
 
 
 def add_cli(subparsers):
-    """Add ``nsvctl examples [--out DIR]`` to the command line's subcommands."""
+    """Add ``nsvctl examples [--out DIR]`` to the command line's subcommands.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The command line's subcommands.
+    """
     p = subparsers.add_parser("examples", help="write the example scripts and campaign and "
                               "tuning files into a folder",
                               description="Write the example scripts and the campaign and "

@@ -53,9 +53,11 @@ __all__ = ["GAINS_FORMAT", "GAINS_VERSION", "GAINS_CONTROLLERS", "CONTROLLER_NAM
            "is_gains_file", "resolve_gains"]
 
 GAINS_FORMAT = "nsvctl-gains"
+"""The ``format`` entry of every gains file."""
 GAINS_VERSION = 3
 """The version written; :data:`GAINS_VERSIONS` are those read (1: without a checksum)."""
 GAINS_VERSIONS = (1, 2, 3)
+"""The versions of gains files read (1: without a checksum)."""
 GAINS_CONTROLLERS = ("tsm", "lqr", "lqr_aw")
 """The controllers a gains file can configure."""
 CONTROLLER_NAMES = {"tsm": "TSM", "lqr": "LQR", "lqr_aw": "LQR + anti-windup"}
@@ -63,7 +65,17 @@ CONTROLLER_NAMES = {"tsm": "TSM", "lqr": "LQR", "lqr_aw": "LQR + anti-windup"}
 
 
 def display_name(controller):
-    """The name of a controller id in figures (:data:`CONTROLLER_NAMES`; other ids as they are)."""
+    """The name of a controller id in figures (:data:`CONTROLLER_NAMES`; other ids as they are).
+
+    Parameters
+    ----------
+    controller : str
+        A controller id (``"tsm"``, ``"lqr"``, ...).
+
+    Returns
+    -------
+    str
+    """
     return CONTROLLER_NAMES.get(controller, controller)
 
 
@@ -99,7 +111,22 @@ def gains_document(controller, name="custom"):
 
 
 def write_gains(path, controller, name="custom"):
-    """Write :func:`gains_document` to ``path`` (standard JSON); returns ``path``."""
+    """Write :func:`gains_document` to ``path`` (standard JSON); returns ``path``.
+
+    Parameters
+    ----------
+    path : str
+        The file written.
+    controller : CascadeGains or LQRBaseline
+        The controller whose gains are written.
+    name : str
+        The name recorded in the file.
+
+    Returns
+    -------
+    str
+        ``path``.
+    """
     return write_json(path, gains_document(controller, name))
 
 
@@ -182,6 +209,15 @@ def load_gains(path):
     Files written before the LQR sizes could be set per axis (one number each) load
     unchanged.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The gains file.
+
+    Returns
+    -------
+    CascadeGains or LQRBaseline
+
     Raises
     ------
     ValueError
@@ -204,7 +240,17 @@ def load_gains(path):
 
 
 def is_gains_file(value):
-    """Whether a ``gains`` value names a file (ends in ``.json``) rather than a gain set."""
+    """Whether a ``gains`` value names a file (ends in ``.json``) rather than a gain set.
+
+    Parameters
+    ----------
+    value : object
+        A ``gains`` value.
+
+    Returns
+    -------
+    bool
+    """
     return isinstance(value, str) and value.endswith(".json")
 
 

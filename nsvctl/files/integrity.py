@@ -38,6 +38,16 @@ def document_hash(document):
     (:func:`nsvctl.files.jsonio.to_json`): equal documents give equal hashes, whatever
     their key order or indentation in a file.
 
+    Parameters
+    ----------
+    document : dict or list
+        Plain JSON values.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+
     Examples
     --------
     >>> document_hash({"b": 1, "a": [2.5]}) == document_hash({"a": [2.5], "b": 1})

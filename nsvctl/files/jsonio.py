@@ -31,6 +31,16 @@ __all__ = ["json_ready", "to_json", "write_json", "JSONError", "parse_json", "re
 def json_ready(obj):
     """``obj`` with non-finite floats as ``None`` and numpy values as plain Python.
 
+    Parameters
+    ----------
+    obj : object
+        Dicts, lists, tuples, arrays, numbers, strings, None.
+
+    Returns
+    -------
+    object
+        Plain Python values.
+
     Examples
     --------
     >>> json_ready({"a": float("nan"), "b": (1, float("inf")), "c": np.float64(2.5)})
@@ -48,7 +58,19 @@ def json_ready(obj):
 
 
 def to_json(obj, **kwargs):
-    """``json.dumps`` of :func:`json_ready` (``obj``) with ``allow_nan=False``."""
+    """``json.dumps`` of :func:`json_ready` (``obj``) with ``allow_nan=False``.
+
+    Parameters
+    ----------
+    obj : object
+        As :func:`json_ready` takes.
+    **kwargs
+        Options of :func:`json.dumps` (``indent``, ``sort_keys``).
+
+    Returns
+    -------
+    str
+    """
     return json.dumps(json_ready(obj), allow_nan=False, **kwargs)
 
 
@@ -56,6 +78,18 @@ def write_json(path, obj):
     """Write ``obj`` to ``path`` as indented JSON (see :func:`to_json`); returns ``path``.
 
     An `OSError` (a full disk) names ``path``.
+
+    Parameters
+    ----------
+    path : str
+        The file written.
+    obj : object
+        As :func:`json_ready` takes.
+
+    Returns
+    -------
+    str
+        ``path``.
     """
     text = to_json(obj, indent=2) + "\n"
     with naming_path(path), open(path, "w") as fh:
@@ -172,6 +206,18 @@ def parse_json(text, where="JSON text", what="JSON document"):
 
 def read_json(path, what="JSON document"):
     """:func:`parse_json` of the file ``path`` (the messages start with it).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    what : str
+        What the document is, for the messages.
+
+    Returns
+    -------
+    object
+        The document.
 
     Raises
     ------

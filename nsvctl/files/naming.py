@@ -12,7 +12,18 @@ __all__ = ["naming_path"]
 @contextmanager
 def naming_path(path):
     """Re-raise an `OSError` raised without a file name (a full disk at ``write``
-    or ``close``, ``No space left on device``) as one that names ``path``."""
+    or ``close``, ``No space left on device``) as one that names ``path``.
+
+    Parameters
+    ----------
+    path : str
+        The file being written.
+
+    Yields
+    ------
+    str
+        ``path``.
+    """
     try:
         yield path
     except OSError as exc:

@@ -17,7 +17,16 @@ __all__ = ["write_table", "plain"]
 
 
 def plain(value):
-    """``value`` with every non-finite float replaced by None (recursively in lists, dicts)."""
+    """``value`` with every non-finite float replaced by None (recursively in lists, dicts).
+
+    Parameters
+    ----------
+    value : object
+
+    Returns
+    -------
+    object
+    """
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):

@@ -37,6 +37,7 @@ __all__ = ["TRACKING_SIGNALS", "OBSERVER_SIGNALS", "KEYS", "TRACKING_KEYS", "NAC
            "surface_metrics", "envelope_fraction"]
 
 ANGLES = ("alpha", "beta", "mu")
+"""The attitude angles whose tracking errors the metrics measure."""
 TRACKING_SIGNALS = (ANGLES + ("alpha_d", "beta_d", "mu_d") + MOMENT_NAMES
                     + tuple(f"v_M[{i}]" for i in range(3)))
 """Signals of the tracking metrics, in the order the accumulator reads them."""
@@ -56,6 +57,8 @@ TRACKING_KEYS = tuple(
     + [f"{n}_{m}" for n in MOMENT_NAMES
        for m in ("peak_pos_Nm", "peak_neg_Nm", "sat_fraction", "rms_Nm", "chatter_Nmps")]
     + ["finite"])
+"""Keys of the tracking metrics of a run: errors of the angles (deg), moments (N·m), saturation
+fractions and chatter, and whether the run stayed finite."""
 KEYS = TRACKING_KEYS + tuple(f"{label}_{m}" for label in DISTURBANCE_NAMES
                              for m in ("rms_err", "rel_err"))
 """Keys of :func:`finalize`, in order."""
@@ -118,7 +121,22 @@ def metric_label(key, unit=True):
 
 
 def metric_settings(moment_limits, t_skip, observer=True):
-    """The settings vector of :func:`accumulate`: t_skip, moment limits, observer flag."""
+    """The settings vector of :func:`accumulate`: t_skip, moment limits, observer flag.
+
+    Parameters
+    ----------
+    moment_limits : SaturationLimits
+        The moment limits (N·m) the saturation fractions count against.
+    t_skip : float
+        Time (s) before which the tracking errors are not counted.
+    observer : bool
+        Whether the observer metrics are accumulated too.
+
+    Returns
+    -------
+    ndarray (8,)
+        t_skip, the three upper limits, the three lower limits, the observer flag (1 or 0).
+    """
     upper, lower = moment_limits.arrays(3)
     return np.concatenate([[float(t_skip)], upper, lower, [1.0 if observer else 0.0]])
 
@@ -139,6 +157,17 @@ def accumulate(acc, t, w, mp):
     :data:`TRACKING_SIGNALS` then (if the settings' observer flag is set)
     :data:`OBSERVER_SIGNALS`, and :func:`metric_settings`.  Nothing is done
     if ``acc`` is empty.
+
+    Parameters
+    ----------
+    acc : ndarray (NACC,)
+        The accumulator, updated in place (empty: nothing to do).
+    t : float
+        Time of the point (s).
+    w : ndarray
+        The loop's signals at ``t``.
+    mp : tuple (ndarray of int, ndarray)
+        The positions in ``w`` and the :func:`metric_settings`.
     """
     if acc.size == 0:
         return
@@ -189,6 +218,20 @@ def finalize(acc, failed=None, observer=True):
 
     ``failed`` (bool (N,)) marks runs that diverged: their metrics are NaN and
     ``finite`` False.
+
+    Parameters
+    ----------
+    acc : ndarray (N, NACC)
+        One accumulator per run.
+    failed : ndarray of bool (N,), optional
+        Runs that diverged (default: none).
+    observer : bool
+        Whether the observer metrics are included.
+
+    Returns
+    -------
+    dict of str to ndarray (N,)
+        :data:`KEYS` (:data:`TRACKING_KEYS` without the observer) to the values of each run.
     """
     failed = np.zeros(acc.shape[0], dtype=bool) if failed is None else failed
     late, total = acc[:, _N_LATE], acc[:, _N_ALL]
@@ -300,7 +343,18 @@ def surface_metrics(response, actuators, t_skip=5.0):
 
 def envelope_fraction(response):
     """Fraction of the grid points of a winged-cone run outside the fits' validity
-    (α outside 0-12° or Mach outside 4-24): the run is flagged when it is not 0."""
+    (α outside 0-12° or Mach outside 4-24): the run is flagged when it is not 0.
+
+    Parameters
+    ----------
+    response : control.TimeResponseData
+        A winged-cone run with the signals ``alpha`` and ``mach``.
+
+    Returns
+    -------
+    float
+        The fraction, in [0, 1].
+    """
     from ..engine.signals import signals
     from ..vehicles.winged_cone_aero import ALPHA_RANGE_DEG, MACH_RANGE
     alpha, mach = signals(response, "alpha", "mach")

@@ -43,6 +43,11 @@ def metrics_table(rows):
     ----------
     rows : list of (label, metrics dict or None, wall time s, note)
         ``None`` metrics mark a run that did not finish (the note says why).
+
+    Returns
+    -------
+    str
+        The table (Markdown), one row per run.
     """
     header = ["configuration"] + [h for h, _ in _TABLE_COLUMNS] + ["wall (s)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]

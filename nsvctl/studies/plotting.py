@@ -105,6 +105,11 @@ def label_panels(axes):
 
     (Text, not axes titles: titles make matplotlib measure every tick label
     to place them, which doubles the time to save a figure.)
+
+    Parameters
+    ----------
+    axes : matplotlib.axes.Axes or array of them
+        The panels, in reading order.
     """
     for k, ax in enumerate(np.asarray(axes, dtype=object).reshape(-1)):
         ax.text(0.0, 1.015, f"({chr(ord('a') + k)})", transform=ax.transAxes, ha="left",
@@ -252,7 +257,13 @@ _FAST_PNG = {"pil_kwargs": {"compress_level": 1}}
 
 
 def check_formats(formats):
-    """Raise `ValueError` unless ``formats`` is a non-empty sequence of :data:`FORMATS`."""
+    """Raise `ValueError` unless ``formats`` is a non-empty sequence of :data:`FORMATS`.
+
+    Parameters
+    ----------
+    formats : sequence of str
+        The formats asked for.
+    """
     if isinstance(formats, str) or not formats or any(f not in FORMATS for f in formats):
         raise ValueError(f"formats={formats!r}: must be a sequence of one or more of {FORMATS}")
 
@@ -268,6 +279,11 @@ def save_figure(fig, stem, formats=("png",), dpi=DPI):
     formats : sequence of {"png", "pdf", "svg"}
     dpi : int
         Resolution of the PNG.
+
+    Returns
+    -------
+    list of str
+        The paths written, one per format.
     """
     check_formats(formats)
     folder = os.path.dirname(stem)

@@ -334,7 +334,17 @@ class Scenario:
 def winged_cone_scenario(**changes):
     """The §5 case flown by the winged cone: ``Scenario(vehicle_model="winged-cone")``
     (command :data:`WINGED_CONE_COMMAND`; the paper's initial state, uncertainty and
-    disturbances), with ``changes`` as in :meth:`Scenario.replace`."""
+    disturbances), with ``changes`` as in :meth:`Scenario.replace`.
+
+    Parameters
+    ----------
+    **changes
+        Fields of :class:`Scenario` to change (``dt``, ``T``, ``vehicle``, ...).
+
+    Returns
+    -------
+    Scenario
+    """
     return Scenario(**{"vehicle_model": "winged-cone", **changes})
 
 
@@ -344,6 +354,16 @@ def scenario_inputs(scenario, timepts=None):
     Rows: α_d, β_d, μ_d (rad); their rates (rad/s); d_s (rad/s); d_f (N·m).
     For running a loop with external inputs; :func:`scenario_loop` makes the
     same signals with source blocks inside the loop.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    timepts : array_like, optional
+        Times (s); default: the scenario's grid.
+
+    Returns
+    -------
+    ndarray (12, len(timepts))
     """
     t = scenario.timepts if timepts is None else np.asarray(timepts, dtype=float)
     cmd, dcmd = scenario.command.evaluate(t)
@@ -369,6 +389,15 @@ def scenario_sources(scenario):
     signals of :func:`scenario_inputs`, their sinusoids as parameters
     (``"commands.amplitude"``, ...; ``scale`` carries the unit and the
     disturbance scale).
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    list of CompiledSystem
+        The blocks ``commands``, ``slow_disturbance`` and ``fast_disturbance``.
     """
     rad = np.radians(1.0)
     off, amp, freq, phase = scenario.command.arrays()
@@ -388,7 +417,20 @@ def scenario_blocks(scenario, surfaces=False):
     """:func:`scenario_sources` and the monitor of the true compound disturbance of the
     scenario's vehicle (:func:`~nsvctl.vehicles.nsv.disturbance_monitor`, or
     :func:`~nsvctl.vehicles.winged_cone.winged_cone_disturbance_monitor`; ``surfaces``: the
-    loop flies the winged cone's surfaces): what :func:`scenario_loop` adds to a loop."""
+    loop flies the winged cone's surfaces): what :func:`scenario_loop` adds to a loop.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    surfaces : bool
+        Whether the loop flies the winged cone's surfaces (the monitor then takes the
+        moments of the surfaces).
+
+    Returns
+    -------
+    list of CompiledSystem
+        The sources, then the monitor.
+    """
     vehicle = scenario.vehicle
     if isinstance(vehicle, WingedCone):
         monitor = winged_cone_disturbance_monitor(vehicle, vehicle.design_model(),
@@ -455,6 +497,13 @@ def true_disturbance(response, vehicle):
     :func:`~nsvctl.vehicles.nsv.disturbance_monitor`).  Runs of a
     :func:`scenario_loop` carry D already (``D_s[i]``, ``D_f[i]``).
 
+    Parameters
+    ----------
+    response : control.TimeResponseData
+        A cascade run with the states, the moments and the disturbances d_s, d_f.
+    vehicle : Vehicle or WingedCone
+        The simulated ("true") vehicle of the run.
+
     Returns
     -------
     D_s, D_f : ndarray
@@ -504,7 +553,20 @@ def tracking_metrics(response, moment_limits, t_skip=5.0):
 def disturbance_signals(response, vehicle):
     """The true D_s, D_f (6, len(t)) of a cascade run: the response's own ``D_s[i]``,
     ``D_f[i]`` (a :func:`scenario_loop` run computes them as it runs), else
-    :func:`true_disturbance` of its signals."""
+    :func:`true_disturbance` of its signals.
+
+    Parameters
+    ----------
+    response : control.TimeResponseData
+        A cascade run.
+    vehicle : Vehicle or WingedCone
+        The simulated vehicle (used when the response does not carry D).
+
+    Returns
+    -------
+    ndarray (6, len(t))
+        D_s then D_f.
+    """
     try:
         return signals(response, *DISTURBANCE_NAMES)
     except ValueError:
@@ -513,7 +575,23 @@ def disturbance_signals(response, vehicle):
 
 def cascade_metrics(response, scenario, options=None, t_skip=5.0):
     """All metrics of the paper study (:data:`nsvctl.studies.metrics.KEYS`): tracking, effort and
-    the observers' estimation error against the true D (:func:`disturbance_signals`)."""
+    the observers' estimation error against the true D (:func:`disturbance_signals`).
+
+    Parameters
+    ----------
+    response : control.TimeResponseData
+        A run of the scenario's cascade.
+    scenario : Scenario
+    options : CascadeOptions, optional
+        Its moment limits are those of the saturation fractions (default: the defaults).
+    t_skip : float
+        Time (s) before which the tracking errors are not counted.
+
+    Returns
+    -------
+    dict of str to float
+        :data:`nsvctl.studies.metrics.KEYS` to values (``finite`` a bool).
+    """
     options = CascadeOptions() if options is None else options
     extra = dict(zip(DISTURBANCE_NAMES, disturbance_signals(response, scenario.vehicle)))
     return response_metrics(response, options.moment_limits, t_skip, observer=True, extra=extra)

@@ -85,6 +85,11 @@ def cascade_initial_state(loop, x0, sigma0=None):
     sigma0 : array_like, optional
         σ_s(0) (rad) then σ_f(0) (rad/s), 6 values: start the TSMDOs off their
         surfaces, e.g. to see their finite-time transient.
+
+    Returns
+    -------
+    ndarray
+        The loop's state vector, in its state order.
     """
     x0 = np.asarray(x0, dtype=float)
     sigma0 = np.zeros(6) if sigma0 is None else np.asarray(sigma0, dtype=float)
@@ -102,6 +107,16 @@ def scenario_system(scenario=None, gains="tuned", options=None):
     Built once per (scenario, gains, options) and process: python-control takes
     about 10 ms to build the interconnection, a third of a 30 s compiled run.
     The system is shared by the calls that ask for the same configuration.
+
+    Parameters
+    ----------
+    scenario, gains, options
+        As in :func:`simulate_cascade`.
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        The closed loop, shared by the calls with the same arguments.
     """
     scenario = Scenario() if scenario is None else scenario
     if not isinstance(scenario, Scenario):
@@ -129,11 +144,11 @@ def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="auto
     gains : str or CascadeGains
         ``"tuned"`` (default) or ``"paper"``.
     options : CascadeOptions, optional
-    engine : {"auto", "compiled", "linked", "fused", "blocks"}
-        As in :func:`nsvctl.simulate`: compiled (the compiler picks the tier
-        unless ``"linked"`` or ``"fused"`` is asked) or python-control's
-        evaluation (``"blocks"``); every engine gives the same response
-        (``docs/engine.md``).
+    engine : str
+        ``"auto"``, ``"compiled"``, ``"linked"``, ``"fused"`` or ``"blocks"``, as in
+        :func:`nsvctl.simulate`: compiled (the compiler picks the tier unless ``"linked"``
+        or ``"fused"`` is asked) or python-control's evaluation (``"blocks"``); every
+        engine gives the same response (``docs/engine.md``).
     sigma0 : array_like, optional
         Start the observers off their surfaces, see :func:`cascade_initial_state`.
     progress : bool
@@ -141,6 +156,10 @@ def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="auto
     **recording
         ``record_every``, ``signals``, ``max_bytes``, ``max_state`` of
         :func:`nsvctl.simulate`.
+
+    Returns
+    -------
+    control.TimeResponseData
     """
     scenario = Scenario() if scenario is None else scenario
     loop = scenario_system(scenario, gains, options)
@@ -183,7 +202,18 @@ def _unit_row(name):
 
 
 def signal_unit(name):
-    """(CSV unit suffix, factor from SI) of a cascade signal, e.g. ``alpha -> ("deg", 57.3)``."""
+    """(CSV unit suffix, factor from SI) of a cascade signal, e.g. ``alpha -> ("deg", 57.3)``.
+
+    Parameters
+    ----------
+    name : str
+        A signal of the cascade (``alpha``, ``l_ctrl``, ...).
+
+    Returns
+    -------
+    tuple of (str, float)
+        The unit of the CSV column and the factor from SI to it.
+    """
     return _unit_row(name)[1:3]
 
 
@@ -193,6 +223,15 @@ def si_unit(name):
     States are named after their block (``nsv_plant_alpha``,
     ``tsm_observer_s_z_s[0]``): the unit is that of the signal they end with.
     ``""`` when the name is not a cascade signal.
+
+    Parameters
+    ----------
+    name : str
+        A signal or state name.
+
+    Returns
+    -------
+    str
     """
     for candidate in (name,) + tuple(name[i + 1:] for i, c in enumerate(name) if c == "_"):
         try:
@@ -334,8 +373,14 @@ def run_scenario(scenario=None, gains="tuned", options=None, *, engine="auto", t
     """Run the cascade on a scenario and compute its metrics.
 
     ``wall_time`` is the time of the run alone: the loop is compiled (or
-    loaded from the disk cache) before it starts.  ``**recording`` as in
-    :func:`simulate_cascade`.
+    loaded from the disk cache) before it starts.
+
+    Parameters
+    ----------
+    scenario, gains, options, engine, progress, **recording
+        As in :func:`simulate_cascade`.
+    t_skip : float
+        Time (s) before which the tracking errors are not counted in the metrics.
 
     Returns
     -------

@@ -439,7 +439,21 @@ def produced_moments(delta, alpha, mach, qbar, geometry, out, work):
 
 def surface_moment(vehicle, surfaces, alpha):
     """The moment (N·m) the surfaces at ``surfaces`` (rad) make at α (rad) and the vehicle's
-    flight condition, by the effectiveness model (:func:`produced_moments`)."""
+    flight condition, by the effectiveness model (:func:`produced_moments`).
+
+    Parameters
+    ----------
+    vehicle : WingedCone
+    surfaces : array_like (3,)
+        δ_RE, δ_LE, δ_R (rad).
+    alpha : float
+        Angle of attack (rad).
+
+    Returns
+    -------
+    ndarray (3,)
+        l, m, n (N·m).
+    """
     return produced_moments(np.asarray(surfaces, dtype=float), alpha, vehicle.mach,
                             vehicle.dynamic_pressure, _geometry(vehicle), np.empty(3),
                             np.empty(6))
@@ -486,6 +500,13 @@ def surface_moments(vehicle, *, name="effectiveness"):
     ``l_ctrl, m_ctrl, n_ctrl`` (N·m): the applied moment M_c the controller's
     observers and auxiliary system take.  Parameter ``geometry`` (S, b, c̄).
 
+    Parameters
+    ----------
+    vehicle : WingedCone
+        The vehicle whose geometry and effectiveness fits the block uses.
+    name : str, optional
+        The block's name.
+
     Returns
     -------
     CompiledSystem
@@ -505,6 +526,14 @@ def surface_actuators(vehicle, *, name="surface_actuators"):
     inputs ``delta_*_cmd``, outputs the positions ``delta_RE, delta_LE, delta_R`` and rates
     ``delta_*_rate`` (rad, rad/s), never beyond their limits.
 
+    Parameters
+    ----------
+    vehicle : WingedCone
+        The vehicle whose ``actuators`` (natural frequency, damping, position and rate
+        limits) the servos have.
+    name : str, optional
+        The block's name.
+
     Returns
     -------
     CompiledSystem
@@ -519,6 +548,15 @@ def surface_actuators(vehicle, *, name="surface_actuators"):
 def check_actuation(options, vehicle):
     """Refuse an actuation the vehicle cannot fly: ``"surfaces"`` needs a
     :class:`~nsvctl.vehicles.winged_cone.WingedCone`; returns ``options``.
+
+    Parameters
+    ----------
+    options : CascadeOptions
+    vehicle : Vehicle or WingedCone
+
+    Returns
+    -------
+    CascadeOptions
 
     Raises
     ------

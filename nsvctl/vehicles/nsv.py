@@ -68,7 +68,18 @@ class AeroConstants(NamedTuple):
 
 @njit(**COMPILE, inline="always")
 def gravity_at(h):
-    """Gravity at altitude h (m): g0 (r0 / (r0 + h))², g0 = 9.80665 m/s², r0 = 6 356 766 m."""
+    """Gravity at altitude h (m): g0 (r0 / (r0 + h))², g0 = 9.80665 m/s², r0 = 6 356 766 m.
+
+    Parameters
+    ----------
+    h : float
+        Altitude (m).
+
+    Returns
+    -------
+    float
+        g (m/s²).
+    """
     r0 = 6356766.0
     return 9.80665 * (r0 / (r0 + h)) ** 2
 
@@ -86,10 +97,24 @@ class Vehicle:
         Must be > -1.
     inertia_scale : float
         Factor on I_xx, I_yy, I_zz of this vehicle (> 0).
+    mass : float
+        Mass (kg, > 0).
+    airspeed, altitude, density : float
+        The flight condition: V (m/s, > 0), h (m) and the air density ρ (kg/m³, > 0).
+    flight_path_angle : float
+        γ (rad, |γ| < π/2).
+    S, b, cbar : float
+        Reference area (m²), span and mean aerodynamic chord (m), all > 0.
+    Ixx, Iyy, Izz : float
+        Moments of inertia (kg·m², > 0), before ``inertia_scale``.
+    CLa, CYb : float
+        Nominal force slopes C_Lα and C_Yβ (per rad).
+    Clp, Clr, Cmq, Cnp, Cnr : float
+        Nominal damping derivatives of the roll, pitch and yaw moments.
 
     Notes
     -----
-    The other fields are the physical numbers of ``docs/model.md``.
+    The default values are the physical numbers of ``docs/model.md``.
     """
     eps_F: float = 0.0
     eps_M: float = 0.0
@@ -170,6 +195,15 @@ def attitude_trig(Omega):
 
     Computed once, it can be passed (``trig=``) to :func:`slow_drift`,
     :func:`slow_gain` and :func:`plant_derivative` at the same Ω.
+
+    Parameters
+    ----------
+    Omega : ndarray (3,)
+        α, β, μ (rad).
+
+    Returns
+    -------
+    tuple of 6 float
     """
     alpha, beta, mu = Omega[0], Omega[1], Omega[2]
     return np.sin(alpha), np.cos(alpha), np.cos(beta), np.tan(beta), np.sin(mu), np.cos(mu)
@@ -179,7 +213,32 @@ def attitude_trig(Omega):
 def wind_axis_drift(Omega, L, Y, m, V, g, gamma, out, trig):
     """F_s(Ω) of eq. (1) (``docs/model.md``) for a lift L and side force Y (N),
     mass m, airspeed V, gravity g and flight-path angle γ; rad/s, into ``out`` (3,).
-    ``trig`` is :func:`attitude_trig` of Ω."""
+    ``trig`` is :func:`attitude_trig` of Ω.
+
+    Parameters
+    ----------
+    Omega : ndarray (3,)
+        α, β, μ (rad).
+    L, Y : float
+        Lift and side force (N).
+    m : float
+        Mass (kg).
+    V : float
+        Airspeed (m/s).
+    g : float
+        Gravity (m/s²).
+    gamma : float
+        Flight-path angle (rad).
+    out : ndarray (3,)
+        Where the result is written.
+    trig : tuple
+        :func:`attitude_trig` of ``Omega``.
+
+    Returns
+    -------
+    ndarray (3,)
+        ``out``.
+    """
     _, _, cb, tb, sm, cm = trig
     mV = m * V
     cg, tg = np.cos(gamma), np.tan(gamma)
@@ -194,6 +253,17 @@ def slow_drift(Omega, c, out=None, trig=None):
     """F_s(Ω) of eq. (1) with the linear lift and side force L = q̄S C_Lα α,
     Y = q̄S C_Yβ β of the constants ``c``; rad/s, written into ``out`` (3,) if
     given; ``trig``: :func:`attitude_trig` of Ω, if the caller has it.
+
+    Parameters
+    ----------
+    Omega : ndarray (3,)
+        The attitude angles α, β, μ (rad).
+    c : AeroConstants
+        The vehicle's constants.
+    out : ndarray (3,), optional
+        Where to write the result.
+    trig : tuple, optional
+        :func:`attitude_trig` of ``Omega``.
 
     Returns
     -------
@@ -213,6 +283,15 @@ def slow_gain(Omega, out=None, trig=None):
     """G_s(Ω) of eq. (1); det G_s = -1/cos β.  Written into ``out`` (3, 3) if given;
     ``trig`` as in :func:`slow_drift`.
 
+    Parameters
+    ----------
+    Omega : ndarray (3,)
+        The attitude angles α, β, μ (rad).
+    out : ndarray (3, 3), optional
+        Where to write the result.
+    trig : tuple, optional
+        :func:`attitude_trig` of ``Omega``.
+
     Returns
     -------
     ndarray (3, 3)
@@ -231,7 +310,24 @@ def slow_gain(Omega, out=None, trig=None):
 @njit(**COMPILE, inline="always")
 def rigid_body_drift(omega, la, ma, na, Ixx, Iyy, Izz, out):
     """F_f(ω) of eq. (2) for aerodynamic moments l_a, m_a, n_a (N·m): gyroscopic
-    coupling plus the moments over the principal inertias; rad/s², into ``out`` (3,)."""
+    coupling plus the moments over the principal inertias; rad/s², into ``out`` (3,).
+
+    Parameters
+    ----------
+    omega : ndarray (3,)
+        p, q, r (rad/s).
+    la, ma, na : float
+        The aerodynamic moments (N·m).
+    Ixx, Iyy, Izz : float
+        The principal moments of inertia (kg·m²).
+    out : ndarray (3,)
+        Where the result is written.
+
+    Returns
+    -------
+    ndarray (3,)
+        ``out``.
+    """
     p, q, r = omega[0], omega[1], omega[2]
     out[0] = ((Iyy - Izz) * q * r + la) / Ixx
     out[1] = ((Izz - Ixx) * p * r + ma) / Iyy
@@ -243,6 +339,15 @@ def rigid_body_drift(omega, la, ma, na, Ixx, Iyy, Izz, out):
 def fast_drift(omega, c, out=None):
     """F_f(ω) of eq. (2) with the rate-damping moments of the constants ``c``,
     rad/s²; written into ``out`` (3,) if given.
+
+    Parameters
+    ----------
+    omega : ndarray (3,)
+        The body rates p, q, r (rad/s).
+    c : AeroConstants
+        The vehicle's constants.
+    out : ndarray (3,), optional
+        Where to write the result.
 
     Returns
     -------
@@ -263,6 +368,13 @@ def fast_drift(omega, c, out=None):
 @njit(**COMPILE, inline="always")
 def fast_gain(c, out=None):
     """G_f = J⁻¹ = diag(1/I_xx, 1/I_yy, 1/I_zz) of eq. (2); written into ``out`` (3, 3) if given.
+
+    Parameters
+    ----------
+    c : AeroConstants
+        The vehicle's constants (the moments of inertia).
+    out : ndarray (3, 3), optional
+        Where to write the result.
 
     Returns
     -------
@@ -286,6 +398,30 @@ def plant_derivative(x, moments, d_s, d_f, c, out=None, work=None, trig=None):
     Each loop is the affine plant (6).  ``out`` (6,) and ``work``
     (:data:`PLANT_WORK_ROWS`, 3) let a compiled caller run it without
     allocating; ``trig`` is :func:`attitude_trig` of x[0:3], if the caller has it.
+
+    Parameters
+    ----------
+    x : ndarray (6,)
+        α, β, μ (rad), p, q, r (rad/s).
+    moments : ndarray (3,)
+        M_c (N·m).
+    d_s : ndarray (3,)
+        The slow loop's disturbance (rad/s).
+    d_f : ndarray (3,)
+        The fast loop's disturbance moment (N·m).
+    c : AeroConstants
+        The vehicle's constants.
+    out : ndarray (6,), optional
+        Where the result is written.
+    work : ndarray (PLANT_WORK_ROWS, 3), optional
+        Scratch.
+    trig : tuple, optional
+        :func:`attitude_trig` of ``x[0:3]``.
+
+    Returns
+    -------
+    ndarray (6,)
+        ẋ: ``out`` if given, else a new array.
     """
     if out is None:
         out = np.empty(6)
@@ -316,6 +452,16 @@ def constants_from_vector(p):
 
     Field by field: numba's generic array-to-tuple conversion costs about 50 ns
     per call, this about 1 ns.
+
+    Parameters
+    ----------
+    p : ndarray
+        A parameter vector whose first 17 values are the constants, in the order of the
+        fields.
+
+    Returns
+    -------
+    AeroConstants
     """
     return AeroConstants(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10],
                          p[11], p[12], p[13], p[14], p[15], p[16])
@@ -387,7 +533,30 @@ _MONITOR_WORK = MONITOR_MODEL + 9 + 3 * PLANT_WORK_ROWS
 def residuals_of_model(dx, x, moments, F_s, G_s, F_f, G_f, out, Gu):
     """D = ẋ - F(x) - G(x) u of (1)-(2) from the true ẋ ``dx`` and the model's values
     F_s, G_s (of Ω) and F_f, G_f (of ω): D_s (rad/s) in ``out[0:3]``, D_f (rad/s²) in
-    ``out[3:6]``; ``Gu`` 3 floats of scratch."""
+    ``out[3:6]``; ``Gu`` 3 floats of scratch.
+
+    Parameters
+    ----------
+    dx : ndarray (6,)
+        The true ẋ.
+    x : ndarray (6,)
+        The state.
+    moments : ndarray (3,)
+        M_c (N·m).
+    F_s, F_f : ndarray (3,)
+        The model's drifts.
+    G_s, G_f : ndarray (3, 3)
+        The model's input gains.
+    out : ndarray (6,)
+        Where D is written.
+    Gu : ndarray (3,)
+        Scratch.
+
+    Returns
+    -------
+    ndarray (6,)
+        ``out``.
+    """
     matvec(G_s, x[3:6], Gu)
     for i in range(3):
         out[i] = model_residual(dx[i], F_s[i], Gu[i])                                   # D_s
@@ -401,7 +570,26 @@ def residuals_of_model(dx, x, moments, F_s, G_s, F_f, G_f, out, Gu):
 def model_residuals(dx, x, moments, nominal_c, out, work, trig):
     """D = ẋ - F(x; nominal) - G(x; nominal) M_c of (1)-(2), given the true ẋ ``dx``:
     D_s (rad/s) in ``out[0:3]``, D_f (rad/s²) in ``out[3:6]``.  ``work`` holds
-    :data:`RESIDUAL_WORK` floats; ``trig`` is :func:`attitude_trig` of x[0:3]."""
+    :data:`RESIDUAL_WORK` floats; ``trig`` is :func:`attitude_trig` of x[0:3].
+
+    Parameters
+    ----------
+    dx, x, moments
+        As in :func:`residuals_of_model`.
+    nominal_c : AeroConstants
+        The constants of the controller's (nominal) model.
+    out : ndarray (6,)
+        Where D is written.
+    work : ndarray (RESIDUAL_WORK,)
+        Scratch.
+    trig : tuple
+        :func:`attitude_trig` of ``x[0:3]``.
+
+    Returns
+    -------
+    ndarray (6,)
+        ``out``.
+    """
     Omega, omega = x[0:3], x[3:6]
     F_s, G_s = slow_drift(Omega, nominal_c, work[0:3], trig), \
         slow_gain(Omega, matrix_view(work[3:12], 3, 3), trig)
@@ -417,6 +605,26 @@ def compound_disturbance(x, moments, d_s, d_f, true_c, nominal_c, out, work):
     D = ẋ(true vehicle) - F(x; nominal) - G(x; nominal) u (:func:`model_residuals`):
     D_s = ΔF_s + d_s (rad/s) in ``out[0:3]`` and D_f = ΔF_f + J⁻¹ d_f + ΔG_f M_c
     (rad/s²) in ``out[3:6]``.  ``work`` holds :data:`DISTURBANCE_WORK` floats.
+
+    Parameters
+    ----------
+    x : ndarray (6,)
+        The state.
+    moments : ndarray (3,)
+        M_c (N·m).
+    d_s, d_f : ndarray (3,)
+        The external disturbances (rad/s and N·m).
+    true_c, nominal_c : AeroConstants
+        The constants of the simulated vehicle and of the controller's model.
+    out : ndarray (6,)
+        Where D is written.
+    work : ndarray (DISTURBANCE_WORK,)
+        Scratch.
+
+    Returns
+    -------
+    ndarray (6,)
+        ``out``.
     """
     dx = work[0:6]
     trig = attitude_trig(x[0:3])                 # shared by the true plant and the model
@@ -466,6 +674,18 @@ def disturbance_monitor(vehicle, name="disturbance"):
     (``<field>``).  The model values come from the block's model stage, so in a
     loop whose observers evaluate the same model of the same states the
     compiler copies theirs (:func:`nsvctl.engine.codegen.model_plan`).
+
+    Parameters
+    ----------
+    vehicle : Vehicle, optional
+        The simulated vehicle (default: the §5 vehicle); the model is its nominal one.
+    name : str
+        The block's name.
+
+    Returns
+    -------
+    CompiledSystem
+        Static.
     """
     vehicle = Vehicle() if vehicle is None else vehicle
     F_s, G_s, F_f, G_f = controller_model(vehicle.nominal)
@@ -492,6 +712,11 @@ def disturbance_monitor(vehicle, name="disturbance"):
 
 def controller_model(vehicle):
     """The controller's model of the cascade in the blocks' in-place form.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle whose constants the model has.
 
     Returns
     -------

@@ -435,6 +435,15 @@ def cg_moment_transfer(cg_aft, alpha, beta, L, D, Y):
     (``docs/winged_cone.md``, "The centre of gravity", eqs. (C1)-(C3)).
     The rolling moment is unchanged.
 
+    Parameters
+    ----------
+    cg_aft : float
+        How far the c.g. is behind the moment reference point (m).
+    alpha, beta : float
+        Angles of attack and sideslip (rad).
+    L, D, Y : float
+        Lift, drag and side force (N).
+
     Returns
     -------
     (float, float)
@@ -455,6 +464,30 @@ def winged_cone_derivative(x, moments, d_s, d_f, surfaces, c, translational, out
     = [δ_RE, δ_LE, δ_R] (rad); d_s (rad/s) and d_f (N·m) as in
     :func:`nsvctl.vehicles.nsv.plant_derivative`.  ``work`` holds :data:`WC_WORK` floats.
     The moments are about the c.g. (:func:`cg_moment_transfer` of the same forces).
+
+    Parameters
+    ----------
+    x : ndarray (6,) or (9,)
+        The state.
+    moments : ndarray (3,)
+        Moments applied directly (N·m).
+    d_s, d_f : ndarray (3,)
+        The external disturbances (rad/s and N·m).
+    surfaces : ndarray (3,)
+        δ_RE, δ_LE, δ_R (rad).
+    c : tuple
+        The vehicle's constants (its parameter record).
+    translational : bool
+        Whether V, h, γ are states.
+    out : ndarray
+        Where ẋ is written (the size of ``x``).
+    work : ndarray (WC_WORK,)
+        Scratch.
+
+    Returns
+    -------
+    ndarray
+        ``out``.
     """
     V, h, gamma, rho, a = flight_condition(x, c, translational)
     g = gravity_at(h)
