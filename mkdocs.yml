@@ -34,6 +34,7 @@ nav:
       - Figures: api/results.md
       - Files, checks and extras: api/files.md
 hooks:
+  - docs/hooks/api.py
   - docs/hooks/roles.py
   - docs/hooks/tour.py
 exclude_docs: |
@@ -44,8 +45,9 @@ plugins:
       default_handler: python
       handlers:
         python:
-          paths: [.]
+          # paths: set by docs/hooks/api.py (the sources laid out as installed)
           options:
+            extensions: [docs/hooks/griffe_nsvctl.py]
             docstring_style: numpy
             show_source: false
             show_root_heading: true

@@ -2,6 +2,7 @@
 README, nor the command line's help points outside the repository."""
 
 import argparse
+import ast
 import os
 import pathlib
 import re
@@ -51,10 +52,12 @@ def test_docs_site_builds_as_documented_without_a_warning(site):
     log, site = site
     assert "WARNING" not in log, log
     api = (site / "api" / "simulation" / "index.html").read_text()
-    assert 'id="nsvctl.engine.signals.signals"' in api and "Parameters:" in api
+    assert 'id="nsvctl.signals"' in api and "Parameters:" in api    # as users import it
     assert ":func:" not in api  # the Sphinx roles are dropped
     tour = (site / "tour" / "index.html").read_text()   # executed: text and figures
     assert "fastest closed-loop pole:" in tour and tour.count("data:image/png;base64,") >= 2
+    cache = os.environ.get("NSVCTL_CACHE_DIR") or os.path.expanduser("~/.cache")
+    assert cache not in tour and "nsvctl.notices" not in tour   # notices: one line, no path
     user = (site / "python_control_user" / "index.html").read_text()
     assert "largest difference:" in user and user.count("data:image/png;base64,") == 1
 
@@ -62,9 +65,9 @@ def test_docs_site_builds_as_documented_without_a_warning(site):
 #: Modules of the command line and of the compiler's inside, left out of the API pages.
 INTERNAL = {"nsvctl.__main__", "nsvctl.cli", "nsvctl.cli_options", "nsvctl.engine.progress",
             "nsvctl.engine.compiled", "nsvctl.engine.loop_template", "nsvctl.files.example_files",
-            "analysis.campaign_cli", "analysis.tune_cli", "analysis.__init__",
-            "nsvctl.__init__", "nsvctl.studies.paper_cli", "analysis.compare_cli",
-            "analysis.bounds_cli", "nsvctl._deprecated"}
+            "nsvctl.analysis.campaign_cli", "nsvctl.analysis.tune_cli",
+            "nsvctl.analysis.__init__", "nsvctl.__init__", "nsvctl.studies.paper_cli",
+            "nsvctl.analysis.compare_cli", "nsvctl.analysis.bounds_cli", "nsvctl._deprecated"}
 
 
 def _module_files():
@@ -73,8 +76,10 @@ def _module_files():
 
 
 def _module_name(path):
-    """``nsvctl.engine.system`` of nsvctl/engine/system.py (``analysis.tune`` of analysis/)."""
-    return ".".join(path.relative_to(ROOT).with_suffix("").parts)
+    """``nsvctl.engine.system`` of nsvctl/engine/system.py (``nsvctl.analysis.tune`` of
+    analysis/tune.py, as installed)."""
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(("nsvctl",) + parts if parts[0] == "analysis" else parts)
 
 
 def test_every_public_module_has_an_api_page():
@@ -95,11 +100,61 @@ def test_the_gain_dataclasses_show_their_fields(site):
     page = html.unescape((site[1] / "api" / "core" / "index.html").read_text())
     for cls in (params.ObserverGains, params.AuxiliaryGains, params.LawGains,
                 params.LoopGains, params.CascadeGains, params.SaturationLimits):
-        start = page.index(f'id="nsvctl.blocks.params.{cls.__name__}"')
-        section = page[start:page.index('id="nsvctl.blocks.params.', start + 30)]
+        start = page.index(f'id="nsvctl.{cls.__name__}"')
+        section = page[start:page.index('class="doc doc-heading"', start + 30)]
         table = section[section.index("Parameters:"):]
         for f in dataclasses.fields(cls):
             assert f"<code>{f.name}</code>" in table, (cls.__name__, f.name)
+
+
+def _constants(path):
+    """The public UPPERCASE names a module assigns at its top level."""
+    names = []
+    for node in ast.parse(path.read_text()).body:
+        targets = node.targets if isinstance(node, ast.Assign) else (
+            [node.target] if isinstance(node, ast.AnnAssign) else [])
+        for target in targets:
+            for name in ast.walk(target):
+                if (isinstance(name, ast.Name) and name.id.isupper()
+                        and not name.id.startswith("_")):
+                    names.append(name.id)
+    return names
+
+
+def test_every_public_constant_and_name_of_nsvctl_is_shown(site):
+    """The constants (GAIN_SETS, VEHICLE_OPTIONS, STATE_NAMES, ...) have an entry, under
+    the name users import them by (``nsvctl.GAIN_SETS``) or in their module's section; every
+    name of ``nsvctl`` has one under that name (``nsvctl.simulate``)."""
+    pages = "\n".join(p.read_text() for p in (site[1] / "api").rglob("index.html"))
+    missing = []
+    for path in _module_files():
+        module = _module_name(path)
+        if module in INTERNAL or module.endswith(".__init__"):
+            continue
+        missing += [f"{module}.{name}" for name in _constants(path)
+                    if f'id="{module}.{name}"' not in pages and f'id="nsvctl.{name}"' not in pages]
+    assert not missing
+    import nsvctl
+    assert [name for name in nsvctl.__all__ if f'id="nsvctl.{name}"' not in pages] == []
+
+
+def test_an_unresolved_cross_reference_fails_the_build(tmp_path):
+    """A type no page and no inventory documents is a warning, which the strict build
+    refuses (mkdocs-autorefs alone would log it at DEBUG)."""
+    for name in ("docs", "nsvctl", "analysis"):
+        shutil.copytree(ROOT / name, tmp_path / name,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    config = (ROOT / "mkdocs.yml").read_text().replace("  - docs/hooks/tour.py\n", "")
+    (tmp_path / "mkdocs.yml").write_text(config)
+    source = tmp_path / "nsvctl" / "validate.py"
+    source.write_text(source.read_text() + '\n\ndef broken(x):\n    """A check.\n\n'
+                      '    Parameters\n    ----------\n    x : np.no_such_type\n'
+                      '        A value.\n    """\n')
+    build = subprocess.run([os.path.join(os.path.dirname(sys.executable), "mkdocs"), "build"],
+                           cwd=tmp_path, capture_output=True, text=True)
+    assert build.returncode != 0
+    assert "WARNING" in build.stderr and "'numpy.no_such_type'" in build.stderr, build.stderr
+    assert "'float'" not in build.stderr     # Python's names resolve (its inventory)
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
