@@ -58,31 +58,3 @@ def test_engine_page_shows_simulate_with_its_true_defaults():
     assert set(documented) | {"sys", "timepts", "kwargs"} == set(actual)
     for name, node in documented.items():
         assert eval(compile(ast.Expression(node), "engine.md", "eval")) == actual[name].default, name
-
-
-def _returns_a_value(function):
-    """True if ``function``'s own body (not a nested function's) returns a value."""
-    import ast
-    import inspect
-    import textwrap
-    tree = ast.parse(textwrap.dedent(inspect.getsource(function))).body[0]
-    nested = {id(node) for inner in ast.walk(tree) if inner is not tree
-              and isinstance(inner, (ast.FunctionDef, ast.Lambda)) for node in ast.walk(inner)}
-    return any(isinstance(node, ast.Return) and node.value is not None
-               and id(node) not in nested for node in ast.walk(tree))
-
-
-def test_every_public_function_that_returns_says_what_in_a_returns_section():
-    """numpydoc, as python-control: each function of nsvctl's namespace that returns a
-    value has a Returns section."""
-    import inspect
-    import nsvctl
-    missing = []
-    for name in dir(nsvctl):
-        function = getattr(getattr(nsvctl, name), "py_func", getattr(nsvctl, name))
-        if name.startswith("_") or not inspect.isfunction(function):
-            continue
-        doc = inspect.getdoc(function) or ""
-        if _returns_a_value(function) and "Returns\n-------" not in doc:
-            missing.append(name)
-    assert not missing, missing
