@@ -41,7 +41,23 @@ __all__ = ["plant_update", "saturation_output", "observer_output", "observer_upd
 
 @njit(**BLOCK_JIT)
 def plant_update(t, x, u, p, work, dx):
-    """(6): ẋ = F(x) + G(x) u + d; inputs [u | d]."""
+    """(6): ẋ = F(x) + G(x) u + d; inputs [u | d].
+
+    Parameters
+    ----------
+    t : float
+        Time (s).
+    x : ndarray (n,)
+        The block's state.
+    u : ndarray
+        The block's inputs, as the summary lays them out.
+    p : ndarray
+        The block's parameter vector.
+    work : ndarray
+        The model stage's values, then scratch (the module's table).
+    dx : ndarray (n,)
+        Written: ẋ.
+    """
     n = x.size
     Fx, Gu = work[0:n], work[n + n * n:2 * n + n * n]
     matvec(matrix_view(work[n:], n, n), u[0:n], Gu)
@@ -51,7 +67,15 @@ def plant_update(t, x, u, p, work, dx):
 
 @njit(**BLOCK_JIT)
 def saturation_output(t, x, u, p, y):
-    """(3)/(7): sat(v) per channel; parameters [upper | lower]."""
+    """(3)/(7): sat(v) per channel; parameters [upper | lower].
+
+    Parameters
+    ----------
+    t, x, u, p
+        As in :func:`plant_update` (no state).
+    y : ndarray (n,)
+        Written: the outputs.
+    """
     n = y.size
     for i in range(n):
         y[i] = saturate(u[i], p[i], p[n + i])                                       # (3)/(7)
@@ -60,7 +84,15 @@ def saturation_output(t, x, u, p, y):
 @njit(**BLOCK_JIT)
 def observer_output(t, z, u, p, work, y):
     """(9), (11): σ = z - x, the injection, D̂; outputs [D̂ | z]; inputs [x | u];
-    parameters [K | Λ | Γ | p | q | φ]."""
+    parameters [K | Λ | Γ | p | q | φ].
+
+    Parameters
+    ----------
+    t, z, u, p, work
+        As in :func:`plant_update` (z: the block's state).
+    y : ndarray
+        Written: [D̂ | z].
+    """
     n = z.size
     i_p = 3 * n
     x, Fx, injection = u[0:n], work[0:n], work[n + n * n:2 * n + n * n]
@@ -73,7 +105,15 @@ def observer_output(t, z, u, p, work, y):
 
 @njit(**BLOCK_JIT)
 def observer_update(t, z, u, p, work, dz):
-    """(10): ż from the injection :func:`observer_output` left in ``work``."""
+    """(10): ż from the injection :func:`observer_output` left in ``work``.
+
+    Parameters
+    ----------
+    t, z, u, p, work
+        As in :func:`plant_update` (z: the block's state).
+    dz : ndarray
+        Written: ż.
+    """
     n = z.size
     injection = work[n + n * n:2 * n + n * n]
     Gu = work[2 * n + n * n:3 * n + n * n]
@@ -85,7 +125,15 @@ def observer_update(t, z, u, p, work, dz):
 @njit(**BLOCK_JIT)
 def auxiliary_output(t, xi, u, p, work, y):
     """(16), (21): the damping h = M ξ + W ξ^(p1/q1) + θ ‖g_i‖ sign(ξ); outputs [ξ | h];
-    parameters [M | W | θ | p | q | φ | (upper | lower) | (measured)]."""
+    parameters [M | W | θ | p | q | φ | (upper | lower) | (measured)].
+
+    Parameters
+    ----------
+    t, xi, u, p, work
+        As in :func:`plant_update` (xi: the block's state).
+    y : ndarray
+        Written: [ξ | h].
+    """
     n = xi.size
     i_p = 3 * n
     damping, gnorm = work[n * n:n + n * n], work[n + n * n:2 * n + n * n]
@@ -100,7 +148,15 @@ def auxiliary_output(t, xi, u, p, work, y):
 def auxiliary_update(t, xi, u, p, work, dxi):
     """(16): ξ̇ = -h + G(x) Δu.  Δu = sat(v) - v from the limits in ``p`` (inputs
     [x | v]), or u - v with the measured u (inputs [x | v | u]: always, when ``p`` has
-    no limits; by the parameter ``measured`` when it has them)."""
+    no limits; by the parameter ``measured`` when it has them).
+
+    Parameters
+    ----------
+    t, xi, u, p, work
+        As in :func:`plant_update` (xi: the block's state).
+    dxi : ndarray
+        Written: ξ̇.
+    """
     n = xi.size
     i_p = 3 * n
     damping = work[n * n:n + n * n]
@@ -118,7 +174,15 @@ def auxiliary_update(t, xi, u, p, work, dxi):
 @njit(**BLOCK_JIT)
 def law_output(t, _, u, p, work, y):
     """(19), (21): s = z - y_d - ξ and v = -G⁻¹(x)(F - ẏ_d + D̂ + h + B s + L s^(p2/q2));
-    inputs [x | z | D̂ | ξ | h | y_d | ẏ_d]; outputs [v | s]; parameters [B | L | p | q]."""
+    inputs [x | z | D̂ | ξ | h | y_d | ẏ_d]; outputs [v | s]; parameters [B | L | p | q].
+
+    Parameters
+    ----------
+    t, _, u, p, work
+        As in :func:`plant_update` (no state).
+    y : ndarray (2 n,)
+        Written: [v | s].
+    """
     n = y.size // 2
     z, dhat, xi = u[n:2 * n], u[2 * n:3 * n], u[3 * n:4 * n]
     damping, yd, dyd = u[4 * n:5 * n], u[5 * n:6 * n], u[6 * n:7 * n]
@@ -136,7 +200,15 @@ def law_output(t, _, u, p, work, y):
 def super_twisting_output(t, w, u, p, work, y):
     """(19) and the super-twisting variant of (21): s = z - y_d - ξ and
     v = -G⁻¹(x)(F - ẏ_d + D̂ + h + B s + k₁ |s|^(1/2) sign(s) - w) with the state w;
-    inputs [x | z | D̂ | ξ | h | y_d | ẏ_d]; outputs [v | s]; parameters [B | k₁ | k₂ | φ]."""
+    inputs [x | z | D̂ | ξ | h | y_d | ẏ_d]; outputs [v | s]; parameters [B | k₁ | k₂ | φ].
+
+    Parameters
+    ----------
+    t, w, u, p, work
+        As in :func:`plant_update` (w: the block's state).
+    y : ndarray
+        Written: [v | s].
+    """
     n = w.size
     z, dhat, xi = u[n:2 * n], u[2 * n:3 * n], u[3 * n:4 * n]
     damping, yd, dyd = u[4 * n:5 * n], u[5 * n:6 * n], u[6 * n:7 * n]
@@ -152,7 +224,15 @@ def super_twisting_output(t, w, u, p, work, y):
 
 @njit(**BLOCK_JIT)
 def super_twisting_update(t, w, u, p, work, dw):
-    """The super-twisting law's integral state: ẇ = -k₂ sign(s), s (19) from the inputs."""
+    """The super-twisting law's integral state: ẇ = -k₂ sign(s), s (19) from the inputs.
+
+    Parameters
+    ----------
+    t, w, u, p, work
+        As in :func:`plant_update` (w: the block's state).
+    dw : ndarray
+        Written: ẇ.
+    """
     n = w.size
     z, xi, yd = u[n:2 * n], u[3 * n:4 * n], u[5 * n:6 * n]
     for i in range(n):
@@ -162,14 +242,30 @@ def super_twisting_update(t, w, u, p, work, dw):
 
 @njit(**BLOCK_JIT)
 def lag_update(t, y, u, p, dy):
-    """First-order lag ẏ = (u - y)/τ per channel; parameter [τ]."""
+    """First-order lag ẏ = (u - y)/τ per channel; parameter [τ].
+
+    Parameters
+    ----------
+    t, y, u, p
+        As in :func:`plant_update` (y: the block's state).
+    dy : ndarray
+        Written: ẏ.
+    """
     for i in range(y.size):
         dy[i] = first_order_filter_derivative(u[i], y[i], p[0])
 
 
 @njit(**BLOCK_JIT)
 def lag_output(t, y, u, p, out):
-    """The lag's outputs [y | ẏ]."""
+    """The lag's outputs [y | ẏ].
+
+    Parameters
+    ----------
+    t, y, u, p
+        As in :func:`plant_update` (y: the block's state).
+    out : ndarray
+        Written: [y | ẏ].
+    """
     n = y.size
     for i in range(n):
         out[i] = y[i]
@@ -178,7 +274,15 @@ def lag_output(t, y, u, p, out):
 
 @njit(**BLOCK_JIT)
 def passthrough_output(t, x, u, p, y):
-    """y = u."""
+    """y = u.
+
+    Parameters
+    ----------
+    t, x, u, p
+        As in :func:`plant_update` (no state).
+    y : ndarray
+        Written: u.
+    """
     for i in range(y.size):
         y[i] = u[i]
 

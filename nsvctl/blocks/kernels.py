@@ -45,7 +45,18 @@ __all__ = [
 
 @njit(**COMPILE, inline="always")
 def affine_derivative(F, Gu, D):
-    """The plant of §3, eq. (6): ẋ = F(x) + G(x) u + D(x, t), given G(x) u."""
+    """The plant of §3, eq. (6): ẋ = F(x) + G(x) u + D(x, t), given G(x) u.
+
+    Parameters
+    ----------
+    F, Gu, D : float or ndarray
+        F(x), G(x) u and D, per channel.
+
+    Returns
+    -------
+    float or ndarray
+        ẋ.
+    """
     return F + Gu + D
 
 
@@ -55,6 +66,16 @@ def model_residual(dx, F, Gu):
 
     What the TSMDO (9)-(11) estimates (its D̂ → D); with ``dx`` from the true
     plant and F, G u of the controller's model.
+
+    Parameters
+    ----------
+    dx, F, Gu : float or ndarray
+        ẋ, F(x) and G(x) u, per channel.
+
+    Returns
+    -------
+    float or ndarray
+        D.
     """
     return dx - F - Gu
 
@@ -69,6 +90,10 @@ def odd_power(x, p, q):
         Argument (any sign).
     p, q : int or float
         Odd positive integers, p < q.
+
+    Returns
+    -------
+    float or ndarray
     """
     return np.sign(x) * np.abs(x) ** (p / q)
 
@@ -79,6 +104,17 @@ def switch(x, phi):
 
     ``phi == 0`` gives the exact ``sign(x)``; ``phi > 0`` the boundary layer
     ``sat(x / phi)``, which equals sign(x) for ``|x| >= phi``.
+
+    Parameters
+    ----------
+    x : float or ndarray
+    phi : float
+        Boundary layer (>= 0; 0: the exact sign).
+
+    Returns
+    -------
+    float or ndarray
+        In [-1, 1].
 
     Notes
     -----
@@ -94,7 +130,19 @@ def switch(x, phi):
 
 @njit(**COMPILE, inline="always")
 def saturate(v, upper, lower):
-    """Nonsymmetric saturation, eqs. (3) and (7): clip each v_i to [lower_i, upper_i]."""
+    """Nonsymmetric saturation, eqs. (3) and (7): clip each v_i to [lower_i, upper_i].
+
+    Parameters
+    ----------
+    v : float or ndarray
+        The command.
+    upper, lower : float or ndarray
+        The limits.
+
+    Returns
+    -------
+    float or ndarray
+    """
     return np.minimum(np.maximum(v, lower), upper)
 
 
@@ -107,20 +155,58 @@ def observer_injection(sigma, F, k, lam, tau, p, q, phi):
     only with the exact sign (``phi = 0``) in continuous time; sampled with a
     step dt it is held to O(dt) and the raw D̂ switches by ±(Λ + |F|) every step.
     With ``phi > 0`` σ and D̂ - D converge to a band set by φ (``docs/reading.md``,
-    item 8)."""
+    item 8).
+
+    Parameters
+    ----------
+    sigma, F : float or ndarray
+        σ and F(x), per channel.
+    k, lam, tau : float or ndarray
+        The gains K, Λ, Γ.
+    p, q : int or float
+        The odd exponent p0/q0.
+    phi : float
+        Boundary layer of the sign (:func:`switch`).
+
+    Returns
+    -------
+    float or ndarray
+    """
     s = switch(sigma, phi)
     return -k * sigma - lam * s - tau * odd_power(sigma, p, q) - np.abs(F) * s
 
 
 @njit(**COMPILE, inline="always")
 def observer_state_derivative(injection, Gu):
-    """TSMDO state equation (10): ż = injection(σ) + G(x) u."""
+    """TSMDO state equation (10): ż = injection(σ) + G(x) u.
+
+    Parameters
+    ----------
+    injection, Gu : float or ndarray
+        :func:`observer_injection` and G(x) u.
+
+    Returns
+    -------
+    float or ndarray
+        ż.
+    """
     return injection + Gu
 
 
 @njit(**COMPILE, inline="always")
 def observer_estimate(injection, F):
-    """TSMDO disturbance estimate (11): D̂ = injection(σ) - F(x)."""
+    """TSMDO disturbance estimate (11): D̂ = injection(σ) - F(x).
+
+    Parameters
+    ----------
+    injection, F : float or ndarray
+        :func:`observer_injection` and F(x).
+
+    Returns
+    -------
+    float or ndarray
+        D̂.
+    """
     return injection - F
 
 
@@ -135,33 +221,98 @@ def auxiliary_damping(xi, gnorm, m, w, theta, p, q, phi):
     meet it while a loop saturates: ξ then follows the deficit, and converges
     to 0 (in finite time, with ``phi = 0``) only after the saturation ends
     (``docs/reading.md``, item 8).
+
+    Parameters
+    ----------
+    xi : float or ndarray
+        ξ.
+    gnorm : float or ndarray
+        ‖g_i(x)‖ (:func:`row_norms`).
+    m, w, theta : float or ndarray
+        The gains M, W, θ.
+    p, q : int or float
+        The odd exponent p1/q1.
+    phi : float
+        Boundary layer of the sign (:func:`switch`).
+
+    Returns
+    -------
+    float or ndarray
     """
     return m * xi + w * odd_power(xi, p, q) + theta * gnorm * switch(xi, phi)
 
 
 @njit(**COMPILE, inline="always")
 def auxiliary_derivative(damping, G_delta_u):
-    """Auxiliary system (16): ξ̇ = -(M ξ + W ξ^(p1/q1) + θ g sign(ξ)) + G(x) Δu."""
+    """Auxiliary system (16): ξ̇ = -(M ξ + W ξ^(p1/q1) + θ g sign(ξ)) + G(x) Δu.
+
+    Parameters
+    ----------
+    damping, G_delta_u : float or ndarray
+        :func:`auxiliary_damping` and G(x) Δu.
+
+    Returns
+    -------
+    float or ndarray
+        ξ̇.
+    """
     return -damping + G_delta_u
 
 
 @njit(**COMPILE, inline="always")
 def sliding_variable(z, yd, xi):
-    """Sliding variable (19): s = z - y_d - ξ."""
+    """Sliding variable (19): s = z - y_d - ξ.
+
+    Parameters
+    ----------
+    z, yd, xi : float or ndarray
+        The observer state, the command and ξ.
+
+    Returns
+    -------
+    float or ndarray
+        s.
+    """
     return z - yd - xi
 
 
 @njit(**COMPILE, inline="always")
 def equivalent_law_sum(F, dyd, dhat, damping, s, b):
     """The part of the sum in the TSM law (21) that every law of nsvctl shares:
-    F(x) - ẏ_d + D̂ + (M ξ + W ξ^(p1/q1) + θ g sign(ξ)) + B s."""
+    F(x) - ẏ_d + D̂ + (M ξ + W ξ^(p1/q1) + θ g sign(ξ)) + B s.
+
+    Parameters
+    ----------
+    F, dyd, dhat, damping, s : float or ndarray
+        F(x), ẏ_d, D̂, :func:`auxiliary_damping` and s.
+    b : float or ndarray
+        The gain B.
+
+    Returns
+    -------
+    float or ndarray
+    """
     return F - dyd + dhat + damping + b * s
 
 
 @njit(**COMPILE, inline="always")
 def tsm_law_sum(F, dyd, dhat, damping, s, b, l, p, q):
     """The sum that G⁻¹(x) multiplies in the TSM law (21):
-    :func:`equivalent_law_sum` + L s^(p2/q2)."""
+    :func:`equivalent_law_sum` + L s^(p2/q2).
+
+    Parameters
+    ----------
+    F, dyd, dhat, damping, s, b
+        As in :func:`equivalent_law_sum`.
+    l : float or ndarray
+        The gain L.
+    p, q : int or float
+        The odd exponent p2/q2.
+
+    Returns
+    -------
+    float or ndarray
+    """
     return equivalent_law_sum(F, dyd, dhat, damping, s, b) + l * odd_power(s, p, q)
 
 
@@ -184,6 +335,21 @@ def super_twisting_law_sum(F, dyd, dhat, damping, s, w, b, k1, phi):
     in ẇ, so v is continuous in s.  sign() is :func:`switch` (boundary layer ``phi``):
     s → 0 in finite time only with ``phi = 0`` and k₁, k₂ matched to the bound C of
     |ρ̇| (:class:`nsvctl.blocks.params.LawGains`, ``docs/reading.md`` item 8).
+
+    Parameters
+    ----------
+    F, dyd, dhat, damping, s, b
+        As in :func:`equivalent_law_sum`.
+    w : float or ndarray
+        The integral state.
+    k1 : float or ndarray
+        The gain k₁.
+    phi : float
+        Boundary layer of the sign (:func:`switch`).
+
+    Returns
+    -------
+    float or ndarray
     """
     return (equivalent_law_sum(F, dyd, dhat, damping, s, b)
             + k1 * np.sqrt(np.abs(s)) * switch(s, phi) - w)
@@ -192,14 +358,42 @@ def super_twisting_law_sum(F, dyd, dhat, damping, s, w, b, k1, phi):
 @njit(**COMPILE, inline="always")
 def super_twisting_integral_derivative(s, k2, phi):
     """The integral state of the super-twisting law (Levant 1993): ẇ = -k₂ sign(s),
-    sign() being :func:`switch` (boundary layer ``phi``)."""
+    sign() being :func:`switch` (boundary layer ``phi``).
+
+    Parameters
+    ----------
+    s : float or ndarray
+        The sliding variable.
+    k2 : float or ndarray
+        The gain k₂.
+    phi : float
+        Boundary layer of the sign.
+
+    Returns
+    -------
+    float or ndarray
+        ẇ.
+    """
     return -k2 * switch(s, phi)
 
 
 @njit(**COMPILE, inline="always")
 def first_order_filter_derivative(u, y, tau):
     """First-order lag ẏ = (u - y)/τ: the D̂ low-pass filter of Remark 2 and the
-    command filter for ω_d (``docs/reading.md``, item 3)."""
+    command filter for ω_d (``docs/reading.md``, item 3).
+
+    Parameters
+    ----------
+    u, y : float or ndarray
+        Input and output of the lag.
+    tau : float
+        Time constant (s).
+
+    Returns
+    -------
+    float or ndarray
+        ẏ.
+    """
     return (u - y) / tau
 
 
@@ -215,7 +409,20 @@ def _dot(a, b):
 
 @njit(**COMPILE, inline="always")
 def matvec(A, u, out=None):
-    """The product A u of a small matrix and a vector (``out`` must not be ``u``)."""
+    """The product A u of a small matrix and a vector (``out`` must not be ``u``).
+
+    Parameters
+    ----------
+    A : ndarray (m, n)
+    u : ndarray (n,)
+    out : ndarray (m,), optional
+        Where A u is written.
+
+    Returns
+    -------
+    ndarray (m,)
+        ``out`` if given, else a new array.
+    """
     if out is None:
         out = np.empty(A.shape[0])
     for i in range(A.shape[0]):
@@ -225,7 +432,19 @@ def matvec(A, u, out=None):
 
 @njit(**COMPILE, inline="always")
 def row_norms(G, out=None):
-    """Diagonal of g in (16): the Euclidean norm ‖g_i(x)‖ of each row of G(x)."""
+    """Diagonal of g in (16): the Euclidean norm ‖g_i(x)‖ of each row of G(x).
+
+    Parameters
+    ----------
+    G : ndarray (n, n)
+    out : ndarray (n,), optional
+        Where the norms are written.
+
+    Returns
+    -------
+    ndarray (n,)
+        ``out`` if given, else a new array.
+    """
     if out is None:
         out = np.empty(G.shape[0])
     for i in range(G.shape[0]):
@@ -246,6 +465,11 @@ def linear_solve(A, b, out=None, work=None):
         Written with x (may be ``b``).
     work : ndarray (n, n), optional
         Scratch for the factorization (may be ``A``, which is then destroyed).
+
+    Returns
+    -------
+    ndarray (n,)
+        x: ``out`` if given, else a new array.
 
     Raises
     ------
@@ -300,6 +524,20 @@ def tsm_control(G, law_sum, out=None, work=None):
     """TSM law (21): v = -G⁻¹(x) (:func:`tsm_law_sum`).
 
     ``out`` (n,) and ``work`` (n, n) as in :func:`linear_solve`.
+
+    Parameters
+    ----------
+    G : ndarray (n, n)
+        G(x).
+    law_sum : ndarray (n,)
+        :func:`tsm_law_sum` (or another law's sum).
+    out, work : ndarray, optional
+        As in :func:`linear_solve`.
+
+    Returns
+    -------
+    ndarray (n,)
+        v.
     """
     v = linear_solve(G, law_sum, out, work)
     for i in range(v.size):
@@ -314,6 +552,20 @@ def sinusoid_value(t, offset, amplitude, frequency, phase, out=None):
     ``amplitude``, ``frequency`` and ``phase`` are (n, m) arrays (m terms per
     channel); used for the commands and the disturbances (40)-(41) of §5.
     Terms with A_ij = 0 are skipped.  Written into ``out`` (n,) if given.
+
+    Parameters
+    ----------
+    t : float
+        Time (s).
+    offset : ndarray (n,)
+    amplitude, frequency, phase : ndarray (n, m)
+        A_ij, w_ij (rad/s), φ_ij (rad).
+    out : ndarray (n,), optional
+
+    Returns
+    -------
+    ndarray (n,)
+        ``out`` if given, else a new array.
     """
     n, m = amplitude.shape
     if out is None:
@@ -329,7 +581,18 @@ def sinusoid_value(t, offset, amplitude, frequency, phase, out=None):
 
 @njit(**COMPILE, inline="always")
 def sinusoid_rate(t, offset, amplitude, frequency, phase, out=None):
-    """Time derivative of :func:`sinusoid_value`: Σ_j A_ij w_ij cos(w_ij t + φ_ij)."""
+    """Time derivative of :func:`sinusoid_value`: Σ_j A_ij w_ij cos(w_ij t + φ_ij).
+
+    Parameters
+    ----------
+    t, offset, amplitude, frequency, phase, out
+        As in :func:`sinusoid_value`.
+
+    Returns
+    -------
+    ndarray (n,)
+        ``out`` if given, else a new array.
+    """
     n, m = amplitude.shape
     if out is None:
         out = np.empty(n)
