@@ -38,3 +38,8 @@ def test_a_level_above_info_silences_the_notices(silence):
 
 def test_the_environment_variable_silences_the_notices():
     assert stderr_of(SAY, NSVCTL_NOTICES="0") == ""
+
+
+def test_the_command_line_shows_a_notice_with_its_prefix():
+    code = ("from nsvctl.cli import _notes\n_notes('paper')\n" + SAY)
+    assert stderr_of(code) == "nsvctl paper: compiling a loop: about 2 s\n"
