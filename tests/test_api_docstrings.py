@@ -3,9 +3,8 @@ returns, in numpydoc sections (as python-control does): a ``Parameters`` section
 takes arguments, a ``Returns`` (or ``Yields``) section when it gives a value back.
 
 The functions are the names ``import nsvctl`` provides (``nsvctl.simulate``, ...: the table
-``_API`` of nsvctl/__init__.py) and those of the ``__all__`` of each module of
-``nsvctl.analysis`` and ``nsvctl.studies`` (the studies users run), read from the sources
-without importing them."""
+``_API`` of nsvctl/__init__.py) and those of the ``__all__`` of every module of nsvctl, its
+subpackages and nsvctl.analysis, read from the sources without importing them."""
 
 import ast
 import pathlib
@@ -14,8 +13,10 @@ import re
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-#: The command line's modules: their functions are the commands, documented by their help.
-COMMANDS = {"campaign_cli.py", "tune_cli.py", "paper_cli.py", "compare_cli.py", "bounds_cli.py"}
+#: The command line's modules: their functions are the commands, documented by their help
+#: (``nsvctl <command> --help``), not an API.
+COMMANDS = {"cli.py", "cli_options.py", "campaign_cli.py", "tune_cli.py", "paper_cli.py",
+            "compare_cli.py", "bounds_cli.py"}
 
 
 def _section(docstring, *titles):
@@ -58,12 +59,11 @@ def _assigned(tree, name):
 
 
 def _exported():
-    """``{module file: names}``: nsvctl's table, and the ``__all__`` of the studies."""
+    """``{module file: names}``: nsvctl's table, and every module's ``__all__``."""
     table = _assigned(ast.parse((ROOT / "nsvctl" / "__init__.py").read_text()), "_API")
     exported = {ROOT / (module.replace(".", "/") + ".py"): set(names)
                 for module, names in table.items()}
-    for path in sorted((ROOT / "analysis").glob("*.py")) + sorted(
-            (ROOT / "nsvctl" / "studies").glob("*.py")):
+    for path in sorted((ROOT / "nsvctl").rglob("*.py")) + sorted((ROOT / "analysis").glob("*.py")):
         if path.name not in COMMANDS and not path.name.startswith("_"):
             names = _assigned(ast.parse(path.read_text()), "__all__") or ()
             exported[path] = exported.get(path, set()) | set(names)
@@ -91,7 +91,7 @@ def missing_sections(function):
 
 def test_there_are_public_functions_to_check():
     functions = {f.name for _, f in public_functions()}
-    assert len(functions) > 120 and {"simulate", "run_scenario", "trim"} <= functions
+    assert len(functions) > 300 and {"simulate", "run_scenario", "trim"} <= functions
 
 
 def test_the_check_sees_a_missing_section():

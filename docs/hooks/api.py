@@ -38,7 +38,8 @@ from mkdocs.plugins import event_priority
 _SCRATCH = []          # the scratch folder of the build, removed after it
 
 STDLIB = ("typing", "pathlib", "os", "logging", "collections", "dataclasses", "warnings",
-          "json", "enum", "concurrent.futures", "contextlib", "multiprocessing", "tempfile")
+          "json", "enum", "concurrent.futures", "contextlib", "multiprocessing", "tempfile",
+          "types", "argparse")
 """The standard-library modules whose names the Python inventory holds (with the builtins)."""
 
 STDTYPES = {"str", "list", "tuple", "dict", "set", "frozenset", "bytes", "bytearray", "range",

@@ -55,7 +55,13 @@ _LOADED = {}            # structure hash -> CompiledLoop
 
 
 def cache_dir():
-    """Folder of the generated loop modules and their numba cache."""
+    """Folder of the generated loop modules and their numba cache.
+
+    Returns
+    -------
+    pathlib.Path
+        ``NSVCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/nsvctl`` or ``~/.cache/nsvctl``.
+    """
     root = os.environ.get("NSVCTL_CACHE_DIR")
     if not root:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
@@ -100,7 +106,18 @@ def prepared_cache_dir():
 
 
 def registered_functions(key):
-    """The block functions of the loop with structure hash ``key`` (for the generated module)."""
+    """The block functions of the loop with structure hash ``key`` (for the generated module).
+
+    Parameters
+    ----------
+    key : str
+        The structure hash of the loop.
+
+    Returns
+    -------
+    list
+        Its block functions, as registered by :func:`load_module`.
+    """
     return _REGISTRY[key]
 
 
@@ -167,7 +184,17 @@ def with_compiled_leaves(system):
     same sizes, names and numbers, so the
     interconnection's maps hold as they are); ``system`` itself when nothing
     changes.  Other leaves are kept.  Made once per system object and
-    :func:`stamp` (:func:`prepared`)."""
+    :func:`stamp` (:func:`prepared`).
+
+    Parameters
+    ----------
+    system
+        As in :func:`prepared`.
+
+    Returns
+    -------
+    control.InputOutputSystem
+    """
     return prepared(system).system
 
 
@@ -192,6 +219,10 @@ def stamp(system):
     connection maps of an interconnection, the matrices of a linear leaf, the
     functions, model stage, work size and parameter shapes of a compiled block.  Two
     equal stamps of one object mean the same program and the same defaults.
+
+    Parameters
+    ----------
+    system : control.InputOutputSystem
 
     Returns
     -------
@@ -296,7 +327,17 @@ def prepared(system):
     """The :class:`Preparation` of ``system`` for its current :func:`stamp`: the one made
     before when the object did not change since, else a new one (kept on the object,
     replacing the old: stale code is never served).  A :class:`Preparation` is returned
-    as it is (the functions that take a system take one just looked up)."""
+    as it is (the functions that take a system take one just looked up).
+
+    Parameters
+    ----------
+    system : control.InputOutputSystem or Preparation
+        A compiled block, an interconnection of blocks, or its :func:`prepared` form.
+
+    Returns
+    -------
+    Preparation
+    """
     if isinstance(system, Preparation):      # already looked up by the caller
         return system
     now = stamp(system)
@@ -313,7 +354,17 @@ def prepared(system):
 def why_not_compilable(system):
     """None if every leaf of ``system`` is a compiled block (or a python-control linear
     system, which the registered conversion compiles:
-    :func:`nsvctl.engine.registry.as_compiled`), else the reason, naming the block.  Found once per system object (:func:`prepared`)."""
+    :func:`nsvctl.engine.registry.as_compiled`), else the reason, naming the block.  Found once per system object (:func:`prepared`).
+
+    Parameters
+    ----------
+    system
+        As in :func:`prepared`.
+
+    Returns
+    -------
+    str or None
+    """
     return prepared(system).reason
 
 
@@ -335,7 +386,17 @@ def _why_not(system):
 
 
 def flatten(system):
-    """The :class:`Flat` form of a compiled block or a (nested) interconnection of them."""
+    """The :class:`Flat` form of a compiled block or a (nested) interconnection of them.
+
+    Parameters
+    ----------
+    system
+        As in :func:`prepared`.
+
+    Returns
+    -------
+    Flat
+    """
     system = with_compiled_leaves(system)
     if isinstance(system, CompiledSystem):
         return Flat([system], np.zeros((system.ninputs, system.noutputs)), np.eye(system.ninputs),
@@ -367,6 +428,16 @@ def flatten(system):
 
 def evaluation_order(flat):
     """Order of the leaves' output evaluations: a feedthrough block after its drivers.
+
+    Parameters
+    ----------
+    flat : Flat
+        The loop's flattened blocks.
+
+    Returns
+    -------
+    list of int
+        Indices of ``flat.leaves``.
 
     Raises
     ------
@@ -603,7 +674,18 @@ def fingerprint(functions):
     """``(text, cacheable)``: text that changes when anything the machine code of
     ``functions`` (block functions or None) depends on changes, nsvctl's own
     sources included; ``cacheable`` is False when a function's module cannot be
-    imported again (numba could not reload its machine code from disk)."""
+    imported again (numba could not reload its machine code from disk).
+
+    Parameters
+    ----------
+    functions : sequence of callable or None
+        Block functions (numba dispatchers).
+
+    Returns
+    -------
+    text : str
+    cacheable : bool
+    """
     seen = set()
     text = "|".join([_SOURCES] + [_fingerprint(f, seen) for f in functions])
     return text, "uncacheable" not in seen
@@ -639,7 +721,18 @@ def seconds_text(estimate):
 
 
 def functions_estimate(functions):
-    """Estimated CPU seconds to compile ``functions`` (None entries skipped) on their own."""
+    """Estimated CPU seconds to compile ``functions`` (None entries skipped) on their own.
+
+    Parameters
+    ----------
+    functions : sequence of callable or None
+        Block functions (numba dispatchers).
+
+    Returns
+    -------
+    float
+        Seconds.
+    """
     functions = [f for f in functions if f is not None]
     size = sum(len(fingerprint([f])[0]) - len(_SOURCES) for f in functions) / 1000
     return len(functions) * COMPILE_MODEL["base"] + COMPILE_MODEL["per_kb"] * size
@@ -811,7 +904,24 @@ def load_module(name, source, functions=None, key=None):
     A file whose text is not ``source`` (damaged) is written again, numba's cache
     files of the module are checked first (:func:`verify_cache`), and their
     checksums recorded once the module is imported (what a block module compiles
-    then is on disk already)."""
+    then is on disk already).
+
+    Parameters
+    ----------
+    name : str
+        The module's name after ``nsvctl_`` (a hash of what it holds).
+    source : str
+        Its text.
+    functions : list, optional
+        Block functions the module reads (:func:`registered_functions`).
+    key : str, optional
+        The key they are registered under.
+
+    Returns
+    -------
+    types.ModuleType
+        The imported module.
+    """
     if functions is not None:
         _REGISTRY[key] = functions
     path = prepared_cache_dir() / f"nsvctl_{name}.py"
@@ -927,7 +1037,19 @@ def _fuse(prep, observe):
 
 def fused_ready(system, observe=OBSERVE):
     """True if the fused loop of ``system`` is compiled, in this process (any of its
-    runners) or on disk (looked up once per system object)."""
+    runners) or on disk (looked up once per system object).
+
+    Parameters
+    ----------
+    system
+        As in :func:`prepared`.
+    observe : tuple of (str, str)
+        The per-step hook (:data:`OBSERVE`).
+
+    Returns
+    -------
+    bool
+    """
     return prepared(system).fused_ready(observe)
 
 
@@ -942,7 +1064,22 @@ def choose_tier(system, observe=OBSERVE, work=0):
     at hand, else whichever costs less, the fused compile or the linked tier's (the
     blocks no loop compiled before, the interpreter if it is not compiled) plus its
     extra cost per point (:data:`LINKED_EXTRA_PER_POINT`).  What the choice reads of
-    the system is found once per system object (:func:`prepared`)."""
+    the system is found once per system object (:func:`prepared`).
+
+    Parameters
+    ----------
+    system
+        As in :func:`prepared`.
+    observe : tuple of (str, str)
+        The per-step hook (:data:`OBSERVE`).
+    work : int
+        Grid points to integrate.
+
+    Returns
+    -------
+    str
+        ``"fused"`` or ``"linked"``.
+    """
     prep = prepared(system)
     if observe != OBSERVE or prep.fused_ready(observe):   # the linked tier runs OBSERVE only
         return "fused"

@@ -74,13 +74,30 @@ def content_hash(parts):
 
 
 def hash_key(*parts):
-    """A short hash of ``parts`` (their ``str`` joined): the keys of compiled parts."""
+    """A short hash of ``parts`` (their ``str`` joined): the keys of compiled parts.
+
+    Parameters
+    ----------
+    *parts
+        Anything with a ``str``.
+
+    Returns
+    -------
+    str
+        24 hexadecimal digits.
+    """
     return hashlib.sha256("|".join(map(str, parts)).encode()).hexdigest()[:24]
 
 
 def sources_hash():
     """SHA-256 of every Python source of nsvctl, its subpackages and nsvctl.analysis (names
-    with their folder, and bytes: a module moved to another subpackage changes it)."""
+    with their folder, and bytes: a module moved to another subpackage changes it).
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
     digest = hashlib.sha256()
     for folder in SOURCE_FOLDERS:
         for path in sorted(folder.glob("*.py")):
@@ -92,7 +109,17 @@ def numba_cache_folder(source_folder):
     """Where numba caches the machine code of the modules in ``source_folder``, by numba's
     own rule: ``NUMBA_CACHE_DIR`` if set, else ``__pycache__`` beside the sources when it is
     writable, else numba's user-wide cache; in the first and the last, a folder named after
-    the source folder and a hash of its path (numba's ``get_suitable_cache_subpath``)."""
+    the source folder and a hash of its path (numba's ``get_suitable_cache_subpath``).
+
+    Parameters
+    ----------
+    source_folder : str or pathlib.Path
+        A folder of Python modules.
+
+    Returns
+    -------
+    pathlib.Path
+    """
     from numba.core.caching import UserProvidedCacheLocator
     from numba.misc.appdirs import AppDirs
     source_folder = Path(source_folder).resolve()
@@ -110,7 +137,17 @@ _MARKER = "nsvctl-sources.sha256"
 
 def drop_stale_caches(current=None):
     """Delete numba's cached machine code of nsvctl's modules if nsvctl's sources changed
-    since it was written (see the module docstring); returns the folders cleaned."""
+    since it was written (see the module docstring); returns the folders cleaned.
+
+    Parameters
+    ----------
+    current : str, optional
+        The :func:`sources_hash` of the sources (computed if not given).
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
     current = sources_hash() if current is None else current
     cleaned = []
     for folder in SOURCE_FOLDERS:
@@ -135,7 +172,19 @@ def drop_stale_caches(current=None):
 
 def cache_entry_files(folder, stem):
     """numba's cache files in ``folder`` of ``stem``: a generated module's functions
-    (``<module>.<function>-…``) or one function of a module (``<module>.<function>``)."""
+    (``<module>.<function>-…``) or one function of a module (``<module>.<function>``).
+
+    Parameters
+    ----------
+    folder : str or pathlib.Path
+        numba's cache folder.
+    stem : str
+        The entry: a generated module, or ``<module>.<function>``.
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
     return sorted(Path(folder).glob(f"{stem}[.-]*.nb[ic]"))
 
 
@@ -155,7 +204,17 @@ def entry_lock(folder, stem):
     there), held while a process checks, compiles and records the entry: a second process
     that needs it waits, then finds it whole and loads it, instead of finding files whose
     checksums are not recorded yet and discarding them.  Re-entrant in a process; no
-    lock where the folder cannot be written (numba cannot cache there either)."""
+    lock where the folder cannot be written (numba cannot cache there either).
+
+    Parameters
+    ----------
+    folder, stem
+        As in :func:`cache_entry_files`.
+
+    Yields
+    ------
+    None
+    """
     path = str(Path(folder) / f"{stem}.lock")
     try:
         Path(folder).mkdir(parents=True, exist_ok=True)
@@ -177,7 +236,15 @@ def record_entry(folder, stem, manifest):
 
     Recorded again when the process exits: numba adds a file and rewrites the index when
     a function of the entry compiles for new argument types later in the run (a batch
-    after a single run)."""
+    after a single run).
+
+    Parameters
+    ----------
+    folder, stem
+        As in :func:`cache_entry_files`.
+    manifest : str or pathlib.Path
+        The JSON file of the checksums.
+    """
     _RECORDED[(str(folder), stem)] = manifest
     entries = {path.name: _digest(path) for path in cache_entry_files(folder, stem)}
     manifest = Path(manifest)
@@ -207,7 +274,17 @@ def _record_again():
 
 def verify_entry(folder, stem, manifest):
     """Discard numba's cache files of ``stem`` (with a notice) unless every one of them has
-    the checksum :func:`record_entry` wrote into ``manifest``; True if it discarded them."""
+    the checksum :func:`record_entry` wrote into ``manifest``; True if it discarded them.
+
+    Parameters
+    ----------
+    folder, stem, manifest
+        As in :func:`record_entry`.
+
+    Returns
+    -------
+    bool
+    """
     files = cache_entry_files(folder, stem)
     if not files:
         return False
@@ -235,7 +312,17 @@ def _entry(function, whole_module=False):
 
 
 def has_cache_entry(function):
-    """True if numba has machine code on disk for the module-level Python ``function``."""
+    """True if numba has machine code on disk for the module-level Python ``function``.
+
+    Parameters
+    ----------
+    function : callable
+        A module-level Python function.
+
+    Returns
+    -------
+    bool
+    """
     folder, stem = _entry(function)
     return any(folder.glob(f"{stem}-*.nbi"))
 
@@ -249,7 +336,22 @@ def checked_entry(function, load, whole_module=False):
     lock and one record, for functions that call one another: numba writes a callee's
     files when it compiles a caller (a batch runner writes the single run's
     ``integrate``), and a record of the caller's files alone would leave those
-    unrecorded, to be discarded as damaged by the next process that loads the callee."""
+    unrecorded, to be discarded as damaged by the next process that loads the callee.
+
+    Parameters
+    ----------
+    function : callable
+        A module-level function of nsvctl.
+    load : callable
+        Compiles or loads ``function``; called with no arguments.
+    whole_module : bool
+        Whether the entry is every function of the module.
+
+    Returns
+    -------
+    object
+        What ``load()`` returns.
+    """
     folder, stem = _entry(function, whole_module)
     manifest = folder / f"{stem}.sha256"
     with entry_lock(folder, stem):
@@ -266,6 +368,16 @@ def matrix_view(a, rows, cols):
     In compiled code this is a view built in place (no call into numba's
     reshape helper, about 20 ns saved per call); ``a`` must be contiguous and
     long enough, which the blocks' work layouts guarantee.
+
+    Parameters
+    ----------
+    a : ndarray
+        Contiguous, 1-D, at least ``rows * cols`` long.
+    rows, cols : int
+
+    Returns
+    -------
+    ndarray (rows, cols)
     """
     return a[:rows * cols].reshape(rows, cols)
 
@@ -343,6 +455,16 @@ def vector_view(a, start, size):
     the compiler sees through an inlined block function (no clamping against the
     length of ``a``, no reference count), so the block's loops over its channels
     unroll.  ``a`` must be long enough, which the loop's layout guarantees.
+
+    Parameters
+    ----------
+    a : ndarray
+        Contiguous, 1-D.
+    start, size : int
+
+    Returns
+    -------
+    ndarray (size,)
     """
     return a[start:start + size]
 

@@ -63,6 +63,28 @@ def call_block(typingctx, address, t, x, xo, u, uo, p, po, w, wo, out, oo, dims,
 
     The arrays are contiguous float64 arrays (``dims`` an int64 array), the offsets
     integers; the function returns an int32 status (0: it ran, 1: the block raised).
+
+    Parameters
+    ----------
+    typingctx : object
+        numba's typing context (given by ``@intrinsic``; a caller passes the rest).
+    address : int
+        The C function's address.
+    t : float
+        Time (s).
+    x, u, p, w, out : ndarray
+        The arrays.
+    xo, uo, po, wo, oo : int
+        The offsets in them.
+    dims : ndarray of int64
+        The sizes the function reads.
+    do : int
+        The offset in ``dims``.
+
+    Returns
+    -------
+    int32
+        The status.
     """
     def codegen(context, builder, signature, args):
         double_ptr = ir.DoubleType().as_pointer()
@@ -126,7 +148,18 @@ def _cfunc(role, call, cacheable):
 
 def record_like(leaf):
     """The text of an empty array of the dtype of ``leaf``'s parameter record, the last
-    argument of :func:`nsvctl.engine.compiled.param_record` in a generated module."""
+    argument of :func:`nsvctl.engine.compiled.param_record` in a generated module.
+
+    Parameters
+    ----------
+    leaf : CompiledSystem
+        A block with named parameters.
+
+    Returns
+    -------
+    str
+        Python source.
+    """
     return f"np.zeros(0, dtype=np.dtype({leaf.param_dtype.descr!r}))"
 
 
@@ -165,7 +198,16 @@ def _own_functions(leaf):
 
 def own_table(leaf):
     """The registered function table (:func:`nsvctl.engine.registry.tables`) that holds
-    ``leaf``'s functions, or None."""
+    ``leaf``'s functions, or None.
+
+    Parameters
+    ----------
+    leaf : CompiledSystem
+
+    Returns
+    -------
+    FunctionTable or None
+    """
     return next((table for table in registry.tables()
                  if all(f is None or f in table for f in _own_functions(leaf))), None)
 
@@ -174,7 +216,18 @@ def parts(leaf, fingerprint):
     """What ``leaf`` needs compiled, as ``[(kind, key, cacheable, functions)]``: ``kind``
     ``"block"`` (its own functions; for those of a registered function table, the table's
     key and no functions) or ``"model"`` (its model stage); ``key`` a hash of what their
-    machine code depends on."""
+    machine code depends on.
+
+    Parameters
+    ----------
+    leaf : CompiledSystem
+    fingerprint : callable
+        :func:`nsvctl.engine.codegen.fingerprint`.
+
+    Returns
+    -------
+    list of tuple
+    """
     out = []
     table = own_table(leaf)
     if table is not None:
@@ -195,7 +248,17 @@ def parts(leaf, fingerprint):
 
 def table(key):
     """The registered function table with the key ``key``, or None
-    (:func:`nsvctl.engine.registry.table`)."""
+    (:func:`nsvctl.engine.registry.table`).
+
+    Parameters
+    ----------
+    key
+        As in :func:`nsvctl.engine.registry.table`.
+
+    Returns
+    -------
+    FunctionTable or None
+    """
     return registry.table(key)
 
 
@@ -207,7 +270,21 @@ def _ready(kind, key, cached_on_disk):
 
 def pending(leaves, fingerprint, cached_on_disk):
     """The parts (:func:`parts`) of ``leaves`` that are neither loaded in this process
-    nor compiled on disk, each once: ``[(block name, kind, key, functions)]``."""
+    nor compiled on disk, each once: ``[(block name, kind, key, functions)]``.
+
+    Parameters
+    ----------
+    leaves : list of CompiledSystem
+    fingerprint : callable
+        :func:`nsvctl.engine.codegen.fingerprint`.
+    cached_on_disk : callable
+        ``cached_on_disk(module name)``: whether the generated module
+        ``nsvctl_<kind>_<key>`` of a part is compiled on disk.
+
+    Returns
+    -------
+    list of tuple
+    """
     seen, out = set(), []
     for leaf in leaves:
         for kind, key, _, functions in parts(leaf, fingerprint):
@@ -225,6 +302,17 @@ def table_shares(keys, here_extra=0.0, there_extra=0.0):
     starting from ``here_extra`` (what it compiles meanwhile: a loop's own blocks and
     model stages) and the other from ``there_extra`` (starting Python and importing
     nsvctl).
+
+    Parameters
+    ----------
+    keys : sequence of str
+        The tables' keys.
+    here_extra, there_extra : float
+        Seconds each process spends first.
+
+    Returns
+    -------
+    here, there : list of FunctionTable
     """
     tables = sorted((table(key) for key in keys), key=lambda t: -t.seconds)
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
@@ -447,6 +535,18 @@ def program(flat, order, addresses, plan):
 # per install, not once per loop).
 @njit(**COMPILE, inline='always')
 def sizes(prog):
+    """The sizes a linked loop's integrators allocate, from its program's head.
+
+    Parameters
+    ----------
+    prog : tuple of ndarray
+        The loop's :func:`program`.
+
+    Returns
+    -------
+    NY, NW : int
+        The number of the system's outputs and of the work array's floats.
+    """
     return prog[0][0], prog[0][3]
 
 
@@ -471,7 +571,25 @@ def _linear(row, u, W, nly, gather, sources, coefs):
 @njit(**COMPILE)
 def rhs(t, x, u, P, W, dx, y, full, prog):
     """The right-hand side of a linked loop: the calls of ``prog`` (:func:`program`) in
-    order, each after gathering its inputs; the system outputs into ``y`` if ``full``."""
+    order, each after gathering its inputs; the system outputs into ``y`` if ``full``.
+
+    Parameters
+    ----------
+    t : float
+        Time (s).
+    x, u : ndarray
+        The loop's state and inputs.
+    P, W : ndarray
+        Its parameter and work vectors.
+    dx : ndarray
+        Written: ẋ.
+    y : ndarray
+        Written: the system's outputs, if ``full``.
+    full : bool
+        Whether the outputs are computed.
+    prog : tuple of ndarray
+        The loop's :func:`program`.
+    """
     head, calls, gather, sources, coefs = prog
     nly, width = head[1], calls.shape[1]
     for c in range(calls.shape[0]):

@@ -17,7 +17,13 @@ __all__ = ["add_cli"]
 
 
 def add_cli(subparsers):
-    """``nsvctl paper``: run the §5 scenario with its figures."""
+    """``nsvctl paper``: run the §5 scenario with its figures.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The command line's subcommands.
+    """
     p = subparsers.add_parser("paper", help="run the paper's §5 scenario and write its Figures 1-3")
     p.add_argument("--out", default="nsvctl-paper", help="output folder (default: %(default)s)")
     p.add_argument("--gains", nargs="+", default=["tuned", "paper"], type=_gains_option,
