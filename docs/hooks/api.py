@@ -36,6 +36,7 @@ import zlib
 from mkdocs.plugins import event_priority
 
 _SCRATCH = []          # the scratch folder of the build, removed after it
+_SCRATCH_PREFIX = "nsvctl-docs-"
 
 STDLIB = ("typing", "pathlib", "os", "logging", "collections", "dataclasses", "warnings",
           "json", "enum", "concurrent.futures", "contextlib", "multiprocessing", "tempfile",
@@ -156,16 +157,18 @@ def _as_installed(root, scratch):
 def on_config(config):
     """Lay out the sources as installed and write the inventories, in a scratch folder."""
     root = pathlib.Path(config.config_file_path).parent
-    scratch = pathlib.Path(tempfile.mkdtemp(prefix="nsvctl-docs-"))
+    scratch = pathlib.Path(tempfile.mkdtemp(prefix=_SCRATCH_PREFIX))
     _SCRATCH.append(scratch)
     _as_installed(root, scratch)
     python = config.plugins["mkdocstrings"].config.handlers.setdefault("python", {})
     python["paths"] = [str(scratch)]
-    listed = python.setdefault("inventories", [])
+    listed = [inv for inv in python.get("inventories", [])     # not those of a build before
+              if _SCRATCH_PREFIX not in str(inv)]
     for project, (version, base, entries) in inventories().items():
         path = scratch / f"{project}.inv"
         write_inventory(path, project, version, entries)
         listed.append({"url": path.as_uri(), "base_url": base})
+    python["inventories"] = listed
     _report_unresolved(config)
     return config
 

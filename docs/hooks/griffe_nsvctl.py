@@ -14,7 +14,7 @@ them, does not see by itself.
 """
 
 import ast
-from inspect import cleandoc as inspect_cleandoc
+from inspect import cleandoc
 
 import griffe
 
@@ -81,7 +81,7 @@ class NsvctlAPI(griffe.Extension):
                 doc = text or _comment_above(attr, code)
                 if doc:
                     attr.docstring = griffe.Docstring(
-                        inspect_cleandoc(doc), lineno=statement.lineno, parent=attr,
+                        cleandoc(doc), lineno=statement.lineno, parent=attr,
                         parser=agent.docstring_parser, parser_options=agent.docstring_options)
 
     def on_attribute_instance(self, *, node, attr, agent, **kwargs):
