@@ -139,14 +139,16 @@ print(repr(float(resp.outputs[-1])))
 """
 
 
-@pytest.mark.parametrize("entry", ["library.dispatch", "loop_template.integrate"])
+@pytest.mark.parametrize("entry", ["nsvctl_table_*.dispatch", "loop_template.integrate"])
 def test_a_damaged_entry_of_nsvctls_own_code_is_discarded_and_compiled_again(tmp_path, entry):
-    """nsvctl's block functions and the runner of linked loops live in numba's cache of
-    nsvctl's modules (compiled once per install): their files are checksummed too."""
+    """nsvctl's block functions (the dispatcher generated for their table, in the compile
+    cache) and the runner of linked loops (in numba's cache of nsvctl's modules), each
+    compiled once per install: their files are checksummed too."""
     numba_cache = tmp_path / "numba"
     env = {"NUMBA_CACHE_DIR": str(numba_cache)}
     expected, _ = run(tmp_path / "nsvctl", TABLE_RUN, **env)
     data = next(numba_cache.rglob(f"{entry}-*.nbc"))
+    entry = data.name.partition("-")[0].rpartition(".")[0] if "table" in entry else entry
     raw = bytearray(data.read_bytes())
     raw[len(raw) // 2:len(raw) // 2 + 64] = bytes(64)
     data.write_bytes(bytes(raw))
@@ -240,11 +242,11 @@ def test_the_first_run_compiles_its_runner_while_the_tables_compile_and_only_onc
 
 HOLD_ENTRY = """
 import sys, time
-from nsvctl.engine import compiled
+from nsvctl.engine import codegen, compiled
 from nsvctl.blocks import library
-folder, stem = compiled._entry(library.dispatch)
+folder, stem = codegen._numba_cache_folder(), f"nsvctl_table_{library.LIBRARY_BLOCKS.hash()}"
 with compiled.entry_lock(folder, stem):
-    half = folder / f"{stem}-0.py311.nbi"   # an entry another process is still writing
+    half = folder / f"{stem}.dispatch-0.py311.nbi"   # an entry another process still writes
     half.write_bytes(b"not yet")
     print("held", flush=True)
     time.sleep(float(sys.argv[1]))

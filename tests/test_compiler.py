@@ -732,21 +732,66 @@ def test_every_function_table_is_registered_in_a_fresh_process():
 
 @pytest.mark.parametrize("table", registry.tables(), ids=lambda table: table.key)
 def test_each_dispatcher_calls_the_function_of_its_number(table):
-    """A dispatcher's branch ``which == k`` calls function k of its table (the last one in
-    the final ``else``): a mismatch would run the wrong block."""
-    tree = ast.parse(textwrap.dedent(inspect.getsource(table.dispatch)))
+    """A generated dispatcher's branch ``which == k`` calls function k of its table (the
+    last one in the final ``else``), with the work array if the function takes one: a
+    mismatch would run the wrong block."""
+    tree = ast.parse(table.source("k"))
     chain = next(node for node in ast.walk(tree) if isinstance(node, ast.If))
     called = []
     while True:
         test = chain.test
         assert isinstance(test, ast.Compare) and test.left.id == "which"
         assert test.comparators[0].value == len(called)
-        called.append(chain.body[0].value.func.id)
+        called.append(chain.body[0].value)
         if not (len(chain.orelse) == 1 and isinstance(chain.orelse[0], ast.If)):
             break
         chain = chain.orelse[0]
-    called.append(chain.orelse[0].value.func.id)
-    assert called == [f.__name__ for f in table.functions]
+    called.append(chain.orelse[0].value)
+    bound = next(node for node in tree.body if isinstance(node, ast.Assign))
+    names = [target.id for target in bound.targets[0].elts]
+    assert [call.func.id for call in called] == names
+    assert len(names) == len(table.functions)
+    for call, f in zip(called, table.functions):
+        work = ["W"] if f.py_func.__code__.co_argcount == 6 else []
+        assert [a.id for a in call.args] == ["t", "X", "U", "P", *work, "O"]
+
+
+def test_a_new_function_table_is_one_tuple_of_functions(tmp_path):
+    """A table is its tuple of functions and nothing else: its dispatcher, generated from
+    the tuple, runs function k for ``which`` = k (a gain: y = k u; a sum: y = u1 - u2),
+    and a second process finds it in numba's cache and compiles nothing."""
+    code = textwrap.dedent("""
+        import ctypes, numpy as np
+        from nsvctl.blocks import library
+        from nsvctl.engine import registry
+        table = registry.FunctionTable("test_tables", (library.sum_output,
+                                                       library.gain_output), 1.0)
+        assert registry.table("test_tables.dispatch") is table
+        ready = table.is_compiled()
+        f = ctypes.CFUNCTYPE(ctypes.c_int32, ctypes.c_double,
+                             *[ctypes.POINTER(ctypes.c_double)] * 5,
+                             ctypes.POINTER(ctypes.c_int64))(table.address())
+        def call(which, u, p, nout):
+            x, w, out = np.zeros(1), np.zeros(1), np.full(nout, np.nan)
+            u, p = np.asarray(u, float), np.asarray(p, float)
+            dims = np.array([0, u.size, p.size, 0, nout, which], dtype=np.int64)
+            ptr = lambda a: a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+            status = f(0.0, ptr(x), ptr(u), ptr(p), ptr(w), ptr(out),
+                       dims.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)))
+            return status, out.tolist()
+        print(ready, call(table.number(library.gain_output), [2.0], [3.0], 1),
+              call(table.number(library.sum_output), [5.0, 1.5], [1.0, -1.0], 1),
+              table._compiled.cache_hits)
+    """)
+    env = {**os.environ, "NSVCTL_CACHE_DIR": str(tmp_path / "nsvctl"),
+           "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           env=env) for _ in range(2)]
+    assert all(run.returncode == 0 for run in runs), [run.stderr for run in runs]
+    first, second = (run.stdout.split() for run in runs)
+    assert first[0] == "False" and second[0] == "True"
+    assert " ".join(first[1:-1]) == "(0, [6.0]) (0, [3.5])" == " ".join(second[1:-1])
+    assert (first[-1], second[-1]) == ("0", "1")
 
 
 def test_a_model_stage_must_read_what_the_block_has_at_hand():

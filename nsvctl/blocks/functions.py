@@ -7,7 +7,7 @@ model functions (F(x), G(x)) from the front of their ``work`` array, where the
 block's *model stage* (:class:`nsvctl.engine.system.ModelStage`) wrote them just
 before.  So one compiled function serves every loop of every order and every
 model: nsvctl compiles them once (their table :data:`PAPER_BLOCKS`, which registers
-with the engine, :mod:`nsvctl.engine.registry`), caches them with its own modules, and a new loop compiles only its model stages and the blocks the
+with the engine, :mod:`nsvctl.engine.registry`), caches them in its compile cache, and a new loop compiles only its model stages and the blocks the
 user wrote.
 
 Work layouts (the model values first):
@@ -26,7 +26,7 @@ super-twisting law   F (n) | G (n²) | law sum (n) | solver scratch (n²)
 from numba import njit
 
 from ..engine.compiled import BLOCK_JIT, matrix_view
-from ..engine.registry import FunctionTable, block_arrays
+from ..engine.registry import FunctionTable
 from .kernels import (observer_injection, observer_estimate, observer_state_derivative,
                       auxiliary_damping, auxiliary_derivative, sliding_variable, tsm_law_sum,
                       super_twisting_law_sum, super_twisting_integral_derivative, tsm_control,
@@ -183,44 +183,13 @@ def passthrough_output(t, x, u, p, y):
         y[i] = u[i]
 
 
-def dispatch(t, x, u, p, w, out, dims):
-    """The C-callable form of :data:`PAPER_BLOCKS`."""
-    X, U, P, W, O, which = block_arrays(x, u, p, w, out, dims)
-    try:
-        if which == 0:
-            plant_update(t, X, U, P, W, O)
-        elif which == 1:
-            saturation_output(t, X, U, P, O)
-        elif which == 2:
-            observer_output(t, X, U, P, W, O)
-        elif which == 3:
-            observer_update(t, X, U, P, W, O)
-        elif which == 4:
-            auxiliary_output(t, X, U, P, W, O)
-        elif which == 5:
-            auxiliary_update(t, X, U, P, W, O)
-        elif which == 6:
-            law_output(t, X, U, P, W, O)
-        elif which == 7:
-            lag_update(t, X, U, P, O)
-        elif which == 8:
-            lag_output(t, X, U, P, O)
-        elif which == 9:
-            passthrough_output(t, X, U, P, O)
-        elif which == 10:
-            super_twisting_output(t, X, U, P, W, O)
-        else:
-            super_twisting_update(t, X, U, P, W, O)
-    except Exception:  # noqa: BLE001 (numba matches no narrower class)
-        return 1
-    return 0
-
-
-PAPER_BLOCKS = FunctionTable((plant_update, saturation_output, observer_output,
-                              observer_update, auxiliary_output, auxiliary_update, law_output,
-                              lag_update, lag_output, passthrough_output, super_twisting_output,
-                              super_twisting_update), dispatch, 7.7)
-"""The paper's block functions above, numbered as :func:`dispatch` calls them."""
+PAPER_BLOCKS = FunctionTable(__name__, (plant_update, saturation_output, observer_output,
+                                        observer_update, auxiliary_output, auxiliary_update,
+                                        law_output, lag_update, lag_output,
+                                        passthrough_output, super_twisting_output,
+                                        super_twisting_update), 7.7)
+"""The paper's block functions above, numbered by their place in the tuple (the
+``which`` of the dispatcher generated from it, :class:`~nsvctl.engine.registry.FunctionTable`)."""
 
 
 def __getattr__(name):

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from ..engine import methods
-from ..engine.registry import FunctionTable, block_arrays
+from ..engine.registry import FunctionTable
 from .paper import _check_n, _generic, _signals, signal_names, lag_max_step
 from ..engine.compiled import BLOCK_JIT, COMPILE, matrix_view
 from .kernels import saturate, first_order_filter_derivative, sinusoid_value, sinusoid_rate
@@ -483,35 +483,9 @@ def sinusoid_output(t, x, u, p, work, y):
             y[n + i] = p[i_s] * work[i]
 
 
-def dispatch(t, x, u, p, w, out, dims):
-    """The C-callable form of :data:`LIBRARY_BLOCKS` (see
-    :class:`~nsvctl.engine.registry.FunctionTable`)."""
-    X, U, P, W, O, which = block_arrays(x, u, p, w, out, dims)
-    try:
-        if which == 0:
-            gain_output(t, X, U, P, O)
-        elif which == 1:
-            state_feedback_output(t, X, U, P, O)
-        elif which == 2:
-            integrator_update(t, X, U, P, O)
-        elif which == 3:
-            sum_output(t, X, U, P, O)
-        elif which == 4:
-            lag_actuator_update(t, X, U, P, O)
-        elif which == 5:
-            servo_update(t, X, U, P, O)
-        elif which == 6:
-            servo_output(t, X, U, P, O)
-        elif which == 7:
-            noise_output(t, X, U, P, O)
-        else:
-            sinusoid_output(t, X, U, P, W, O)
-    except Exception:  # noqa: BLE001 (numba matches no narrower class)
-        return 1
-    return 0
-
-
-LIBRARY_BLOCKS = FunctionTable((gain_output, state_feedback_output, integrator_update,
-                                sum_output, lag_actuator_update, servo_update, servo_output,
-                                noise_output, sinusoid_output), dispatch, 4.5)
-"""The library's block functions, numbered as :func:`dispatch` calls them."""
+LIBRARY_BLOCKS = FunctionTable(__name__, (gain_output, state_feedback_output,
+                                          integrator_update, sum_output,
+                                          lag_actuator_update, servo_update, servo_output,
+                                          noise_output, sinusoid_output), 4.5)
+"""The library's block functions, numbered by their place in the tuple (the
+``which`` of the dispatcher generated from it, :class:`~nsvctl.engine.registry.FunctionTable`)."""

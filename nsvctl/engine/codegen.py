@@ -838,6 +838,10 @@ def load_module(name, source, functions=None, key=None):
     return module
 
 
+# nsvctl's function tables generate their dispatchers as modules of this cache too
+registry.register_module_loader(load_module, fingerprint, cached_on_disk)
+
+
 #: The per-step hook every loop module calls: the function of the hook registered with
 #: the engine (:func:`nsvctl.engine.registry.step_hook`; nsvctl's streaming metrics, a
 #: no-op for runs that pass no accumulator).
@@ -1004,3 +1008,4 @@ def compile_system(system, observe=OBSERVE, tier="linked", runner=None):
             _fuse(prep, observe))
     prep.loops[(observe, tier)] = loop
     return loop
+

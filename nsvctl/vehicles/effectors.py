@@ -28,7 +28,7 @@ saturated surfaces at their limits.
 import numpy as np
 from numba import njit
 
-from ..engine.registry import FunctionTable, block_arrays
+from ..engine.registry import FunctionTable
 from ..blocks.paper import saturation
 from ..engine.compiled import COMPILE
 from ..blocks.kernels import linear_solve, saturate
@@ -451,32 +451,12 @@ def effectiveness_output(t, x, u, p, work, y):
     produced_moments(u[0:3], u[3], u[4], u[5], p, y, work)
 
 
-def dispatch(t, x, u, p, w, out, dims):
-    """The C-callable form of :data:`WINGED_CONE_BLOCKS` (see
-    :class:`~nsvctl.engine.registry.FunctionTable`)."""
-    X, U, P, W, O, which = block_arrays(x, u, p, w, out, dims)
-    try:
-        if which == 0:
-            winged_cone_update(t, X, U, P, W, O)
-        elif which == 1:
-            winged_cone_output(t, X, U, P, W, O)
-        elif which == 2:
-            monitor_output_direct(t, X, U, P, W, O)
-        elif which == 3:
-            monitor_output_surfaces(t, X, U, P, W, O)
-        elif which == 4:
-            allocation_output(t, X, U, P, W, O)
-        else:
-            effectiveness_output(t, X, U, P, W, O)
-    except Exception:  # noqa: BLE001 (numba matches no narrower class)
-        return 1
-    return 0
-
-
-WINGED_CONE_BLOCKS = FunctionTable((winged_cone_update, winged_cone_output,
-                                    monitor_output_direct, monitor_output_surfaces,
-                                    allocation_output, effectiveness_output), dispatch, 21.0)
-"""The winged cone's block functions, numbered as :func:`dispatch` calls them."""
+WINGED_CONE_BLOCKS = FunctionTable(__name__, (winged_cone_update, winged_cone_output,
+                                              monitor_output_direct,
+                                              monitor_output_surfaces, allocation_output,
+                                              effectiveness_output), 21.0)
+"""The winged cone's block functions, numbered by their place in the tuple (the
+``which`` of the dispatcher generated from it, :class:`~nsvctl.engine.registry.FunctionTable`)."""
 
 
 def surface_moments(vehicle, *, name="effectiveness"):

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..engine.registry import FunctionTable, block_arrays
+from ..engine.registry import FunctionTable
 from ..engine.compiled import BLOCK_JIT, COMPILE, matrix_view
 from ..blocks.kernels import affine_derivative, matvec, model_residual
 from ..engine.system import CompiledSystem, ModelStage
@@ -438,21 +438,9 @@ def disturbance_output(t, x, u, p, work, y):
                        work[12:15], matrix_view(work[15:24], 3, 3), y, work[m + 6:m + 9])
 
 
-def dispatch(t, x, u, p, w, out, dims):
-    """The C-callable form of :data:`NSV_BLOCKS` (see :class:`FunctionTable`)."""
-    X, U, P, W, O, which = block_arrays(x, u, p, w, out, dims)
-    try:
-        if which == 0:
-            nsv_plant_update(t, X, U, P, W, O)
-        else:
-            disturbance_output(t, X, U, P, W, O)
-    except Exception:  # noqa: BLE001 (numba matches no narrower class)
-        return 1
-    return 0
-
-
-NSV_BLOCKS = FunctionTable((nsv_plant_update, disturbance_output), dispatch, 4.8)
-"""The NSV's block functions, numbered as :func:`dispatch` calls them."""
+NSV_BLOCKS = FunctionTable(__name__, (nsv_plant_update, disturbance_output), 4.8)
+"""The NSV's block functions, numbered by their place in the tuple (the
+``which`` of the dispatcher generated from it, :class:`~nsvctl.engine.registry.FunctionTable`)."""
 
 
 def disturbance_monitor(vehicle, name="disturbance"):
