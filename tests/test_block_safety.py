@@ -328,3 +328,40 @@ def test_a_block_that_overflows_the_stack_in_its_check_is_named_as_the_process_d
                          text=True, timeout=600)
     assert out.returncode != 0
     assert "<block 'deep_block' outfcn>" in out.stderr, out.stderr
+
+
+@numba.njit
+def needs_the_saturated_input(t, x, u, p, y):
+    if u[0] != 1.5:
+        raise ValueError("its input is not the saturation's output")
+    y[0] = x[0]
+
+
+def test_the_check_evaluates_what_feeds_a_user_block_and_nothing_else():
+    """Before the first compiled run a user block is checked at the values nsvctl's blocks
+    give it (here the saturation of a constant 3 to its upper limit 1.5), so those are
+    evaluated; in the §3 loop on a user's F, G the checks (the model stages) read only the
+    plant's output, its state, so none of nsvctl's block functions is evaluated."""
+    limits = SaturationLimits(upper=1.5, lower=-1.0)
+    user = compiled_system(lag_update, needs_the_saturated_input, inputs=["u[0]"], outputs=["y[0]"],
+                           states=["x"], params={"tau": 0.1}, name="user_lag",
+                           feedthrough=True)
+    loop = control.interconnect([nsvctl.saturation(1, limits, inputs="v", outputs="u"), user],
+                                inplist=["v[0]"], outlist=["y[0]"], inputs=["v"],
+                                outputs=["y"])
+    resp = simulate(loop, T, 3.0, 0.0, engine="fused")
+    assert abs(resp.outputs[-1] - 1.5 * (1.0 - np.exp(-T[-1] / 0.1))) < 0.02
+    from nsvctl.engine import blockcheck, codegen
+
+    @numba.njit
+    def F(x, out):
+        out[0] = -x[0]
+
+    @numba.njit
+    def G(x, out):
+        out[0, 0] = 1.0
+
+    flat = codegen.flatten(tsm_loop(1, F, G, LoopGains(), limits))
+    names = [flat.leaves[b].name for b in blockcheck._feeding_checks(flat)]
+    assert names == ["plant"] and flat.leaves[[leaf.name for leaf in flat.leaves].index(
+        "plant")].compiled_output is None

@@ -202,19 +202,51 @@ def check_loop(flat, order, t, x, u):
     """
     if not any(_needs_check(leaf) for leaf in flat.leaves):
         return
+    feeding = {id(flat.leaves[b]) for b in _feeding_checks(flat)}
 
     def visit(leaf, role, _, t, xb, ub, out):
         if _needs_check(leaf):
             _check_model(leaf, xb, ub)
         if leaf.user_block and not leaf.checked:
             _check_function(leaf, role, t, xb, ub, out)
-        else:
-            f = leaf._python_update if role == "updfcn" else leaf._python_output
-            out[:] = f(t, xb, ub, None)
+        elif role == "outfcn" and id(leaf) in feeding:
+            out[:] = leaf._python_output(t, xb, ub, None)
 
     _walk(flat, order, t, np.asarray(x, dtype=float), np.asarray(u, dtype=float), visit)
     for leaf in flat.leaves:
         leaf.checked = True
+
+
+def _feeding_checks(flat):
+    """The leaves (indices) whose outputs :func:`check_loop` must evaluate: those a check
+    reads (a user block's inputs, a model stage's inputs), directly or through the
+    outputs of other leaves.  The others (nsvctl's own blocks, whose outputs only feed
+    blocks that are not checked, and every update of theirs) are not evaluated: calling
+    their numba functions from Python would compile each of them on its own."""
+    owner = np.repeat(np.arange(len(flat.leaves)),
+                      np.diff(flat.leaf_output).astype(int))
+    pending = []                       # (leaf, its input) that a check reads
+    for b, leaf in enumerate(flat.leaves):
+        if not _needs_check(leaf):
+            continue
+        if leaf.user_block:
+            pending += [(b, i) for i in range(leaf.ninputs)]
+        elif leaf.model is not None and leaf.model.reads == "inputs":
+            pending += [(b, i) for i in range(leaf.model.size)]
+    feeding = set()
+    while pending:
+        b, i = pending.pop()
+        for j, _ in flat.input_terms(flat.leaf_input[b] + i):
+            if j >= flat.nly or owner[j] in feeding:
+                continue
+            source = flat.leaves[owner[j]]
+            feeding.add(owner[j])
+            if source.compiled_output is not None:
+                reads = set(source.feedthrough_inputs)
+                if source.model is not None and source.model.reads == "inputs":
+                    reads |= set(range(source.model.size))
+                pending += [(owner[j], k) for k in sorted(reads)]
+    return feeding
 
 
 def failing_block(flat, order, t, x, u):
