@@ -240,8 +240,8 @@ def compile_tables(keys, meanwhile=None, here_extra=0.0, there_extra=0.0):
     """Compile the dispatchers of the function tables ``keys``, split by
     :func:`table_shares`: on two cores or more, a share compiles in a second Python
     process at the same time as the rest here, so that the first loop after an install
-    waits for about half of their compile.  numba's cache of nsvctl's modules passes
-    them on: this process then loads them (checked) as any later one would.  If the
+    waits for about half of their compile.  numba's cache of the tables' generated
+    modules passes them on: this process then loads them (checked) as any later one would.  If the
     second process fails, this one compiles its share too.
 
     Parameters

@@ -2,10 +2,10 @@
 
 * **Function tables** (:class:`FunctionTable`): block functions compiled together as one
   C-callable dispatcher of the :data:`SIGNATURE`, generated from the table's tuple of
-  functions, which the linked tier (:mod:`nsvctl.engine.linking`) calls.  A table registers itself when it is made, so the
-  blocks and vehicles that make one at import register it then; :func:`table` finds a
-  table by its key (``<module>.<dispatcher>``), importing that module if no table of
-  the key is registered yet (the second process of
+  functions, which the linked tier (:mod:`nsvctl.engine.linking`) calls.  A table
+  registers itself when it is made, so the blocks and vehicles that make one at import
+  register it then; :func:`table` finds a table by its key (``<module>.dispatch``),
+  importing that module if no table of the key is registered yet (the second process of
   :func:`nsvctl.engine.linking.compile_tables` starts from nothing).
 * **The per-step hook** (:class:`StepHook`, :func:`register_step_hook`): the compiled
   function every integrator calls at every grid point, and how a batch prepares and
