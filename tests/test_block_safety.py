@@ -352,16 +352,7 @@ def test_the_check_evaluates_what_feeds_a_user_block_and_nothing_else():
     resp = simulate(loop, T, 3.0, 0.0, engine="fused")
     assert abs(resp.outputs[-1] - 1.5 * (1.0 - np.exp(-T[-1] / 0.1))) < 0.02
     from nsvctl.engine import blockcheck, codegen
-
-    @numba.njit
-    def F(x, out):
-        out[0] = -x[0]
-
-    @numba.njit
-    def G(x, out):
-        out[0, 0] = 1.0
-
-    flat = codegen.flatten(tsm_loop(1, F, G, LoopGains(), limits))
+    flat = codegen.flatten(tsm_loop(2, F_zero, G_eye, LoopGains(), limits))
     names = [flat.leaves[b].name for b in blockcheck._feeding_checks(flat)]
     assert names == ["plant"] and flat.leaves[[leaf.name for leaf in flat.leaves].index(
         "plant")].compiled_output is None
