@@ -1,23 +1,32 @@
 """Benchmark: what a new loop costs before its first result, and what each step costs, per tier.
 
     python benchmarks/bench_compile.py [--pairs 5] [--skip-cold] [--skip-commands]
+        [--first-result-only] [--against REV]
 
 Everything is measured in this one run on this machine, as a user meets it, in CPU time
 (``time.process_time`` inside a process, ``RUSAGE_CHILDREN`` for whole subprocesses) with
 medians over interleaved pairs (the machines are shared and noisy):
 
-0. **once per install**: nsvctl's own compiled parts (the runner of linked loops, the
+0. **the first-result row of issue 30**: the README's §3 loop as a user meets it, whole
+   ``python -c`` processes (CPU of the process and its children), medians of interleaved
+   samples: right after install (every cache empty: a new ``NSVCTL_CACHE_DIR`` and
+   ``NUMBA_CACHE_DIR``) and, in the same caches once nsvctl's once-per-install compiles are
+   done (one run on the linked tier), a new structure (its F another function), each
+   against its target; with ``--against REV`` the same samples interleaved with a
+   ``git archive`` of REV, so the ratio says what the change since REV bought;
+1. **once per install**: nsvctl's own compiled parts (the runner of linked loops, the
    paper's and the NSV's block functions), each in a subprocess with empty caches;
-1. **first result of a new structure**: one subprocess per loop with an empty loop cache
-   (a new ``NSVCTL_CACHE_DIR``; nsvctl's own numba caches warm, as after any first use),
+2. **first result of a new structure**: one subprocess per loop with an empty loop cache
+   (a new ``NSVCTL_CACHE_DIR`` holding only nsvctl's tables, their generated dispatchers;
+   nsvctl's own numba caches warm, as after any first use),
    CPU seconds from after the imports to the first result, on the linked tier (the
    default for a new structure) and the fused one, with the estimate nsvctl announced;
    then the same in a second process (the cache serves).  Loops: the README's §3 loop
    (F, G written in place), the same with F, G returning arrays, the §5 scenario cascade,
    the winged cone flown by its surfaces;
-2. **whole commands** on an empty loop cache, and with every cache empty (as right after
+3. **whole commands** on an empty loop cache, and with every cache empty (as right after
    install): ``nsvctl paper`` and ``nsvctl compare``;
-3. **per Euler step**, the README's §3 loop against a minimal hand-written numba loop of
+4. **per Euler step**, the README's §3 loop against a minimal hand-written numba loop of
    the same equations written here from nsvctl's kernels (recording the three outputs,
    and recording nothing), the linked and fused tiers, F, G returning arrays; the §5
    cascade against the hand loop of ``benchmarks/hand_cascade.py`` (nsvctl's kernels, its
@@ -36,6 +45,7 @@ import json
 import os
 import pathlib
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -223,6 +233,74 @@ for line in sys.stdin:
 """
 
 
+#: The README's §3 loop, its F scaled by ``sys.argv[1]`` (a new structure per scale: the
+#: scale is a constant of F's code), on the engine ``sys.argv[2]``, the whole process.
+README_PROCESS = LOOP.replace("out[0] = -np.sin(x[0])", "out[0] = -SCALE * np.sin(x[0])") + r"""
+import time, warnings
+warnings.simplefilter("ignore", UserWarning)       # python-control's unused-signal notes
+start = time.process_time()
+readme_run(readme_loop(F, G), sys.argv[2])
+print(time.process_time() - start)
+"""
+
+#: The first-result row of issue 30: (what, target in CPU s).
+FIRST_RESULT_TARGETS = {"right after install (every cache empty)": 3.0,
+                        "after nsvctl's once-per-install compiles, a new structure": 1.0}
+
+
+def _readme_process(tree, scale, engine, env):
+    code = "import sys\nSCALE = " + repr(scale) + "\n" + README_PROCESS
+    env = {**env, "PYTHONPATH": os.pathsep.join([str(tree), env.get("PYTHONPATH", "")]),
+           "NSVCTL_NOTICES": "0"}
+    cpu, out = child_cpu([sys.executable, "-c", code, str(scale), engine], env, cwd=tree)
+    return cpu, float(out)
+
+
+def first_result_row(pairs, against, results):
+    """The issue's first-result row, measured / target; with ``against`` (a git revision)
+    the same interleaved with that revision's tree."""
+    print("== first result of the README's §3 loop, CPU s of the whole process (medians of "
+          f"{pairs} interleaved samples), measured / target ==", flush=True)
+    trees = {"this tree": ROOT}
+    with tempfile.TemporaryDirectory() as other:
+        if against:
+            archive = subprocess.run(["git", "-C", str(ROOT), "archive", against],
+                                     capture_output=True, check=True).stdout
+            subprocess.run(["tar", "-x", "-C", other], input=archive, check=True)
+            trees[against] = pathlib.Path(other)
+        samples = {(tree, what): [] for tree in trees for what in FIRST_RESULT_TARGETS}
+        imported = {key: [] for key in samples}        # CPU s from after the imports
+        for k in range(pairs):
+            for tree, folder in trees.items():
+                with tempfile.TemporaryDirectory() as cache, \
+                        tempfile.TemporaryDirectory() as numba_cache:
+                    env = {**os.environ, "NSVCTL_CACHE_DIR": cache,
+                           "NUMBA_CACHE_DIR": numba_cache}
+                    cold, after = FIRST_RESULT_TARGETS
+                    for what, scale in ((cold, 1.0 + k), (None, 2.5 + k), (after, 4.0 + k)):
+                        whole, run = _readme_process(folder, scale, "linked" if what is None
+                                                     else "auto", env)
+                        if what is not None:   # (None: the once-per-install compiles)
+                            samples[(tree, what)].append(whole)
+                            imported[(tree, what)].append(run)
+        for what, target in FIRST_RESULT_TARGETS.items():
+            here = statistics.median(samples[("this tree", what)])
+            results[f"first result, README loop, {what}"] = here
+            line = (f"{what:58s}: {here:5.2f} s / target <= {target:.0f} s "
+                    f"({'met' if here <= target else 'not met'}; samples "
+                    f"{', '.join(f'{v:.2f}' for v in samples[('this tree', what)])})")
+            if against:
+                there = statistics.median(samples[(against, what)])
+                line += f"; {against}: {there:5.2f} s, ratio {here / there:.2f}"
+            print(line, flush=True)
+            run = statistics.median(imported[("this tree", what)])
+            line = f"{'  of which after the imports':58s}: {run:5.2f} s"
+            if against:
+                there = statistics.median(imported[(against, what)])
+                line += f"; {against}: {there:5.2f} s, ratio {run / there:.2f}"
+            print(line, flush=True)
+
+
 def child_cpu(command, env, cwd=None):
     """(CPU seconds of the whole subprocess, its stdout)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -234,14 +312,31 @@ def child_cpu(command, env, cwd=None):
     return cpu, out.stdout
 
 
+_TABLES = []
+
+
+def empty_loop_cache(folder):
+    """A compile cache in ``folder`` that holds nsvctl's tables (their generated
+    dispatchers, compiled once per install into the compile cache) and no loop: a copy of
+    one made once per benchmark run."""
+    if not _TABLES:
+        _TABLES.append(tempfile.TemporaryDirectory())
+        child_cpu([sys.executable, "-c", "from nsvctl.engine import registry\n"
+                   "for table in registry.tables():\n    table.address()"],
+                  {**os.environ, "NSVCTL_CACHE_DIR": _TABLES[0].name, "NSVCTL_NOTICES": "0"})
+    cache = os.path.join(folder, "nsvctl")
+    shutil.copytree(_TABLES[0].name, cache)
+    return cache
+
+
 def first_results(results):
     print("== first result of a new structure (empty loop cache), CPU s after the imports; "
           "announced estimate; then a second process ==")
     for which in ("readme", "readme, F and G return arrays", "scenario cascade",
                   "winged cone, surfaces"):
         for engine in ("linked", "fused"):
-            with tempfile.TemporaryDirectory() as cache:
-                env = {**os.environ, "NSVCTL_CACHE_DIR": cache}
+            with tempfile.TemporaryDirectory() as folder:
+                env = {**os.environ, "NSVCTL_CACHE_DIR": empty_loop_cache(folder)}
                 runs = []
                 for _ in range(2):
                     _, out = child_cpu([sys.executable, "-c", FIRST, which, engine], env)
@@ -264,6 +359,8 @@ def whole_commands(results):
                 env = {**os.environ, "NSVCTL_CACHE_DIR": cache}
                 if caches == "every cache empty":
                     env["NUMBA_CACHE_DIR"] = numba_cache
+                else:
+                    env["NSVCTL_CACHE_DIR"] = empty_loop_cache(cache)
                 start = time.perf_counter()
                 cpu, _ = child_cpu([sys.executable, "-m", "nsvctl", *args, "--out",
                                     os.path.join(out, "o")], env)
@@ -363,6 +460,10 @@ def main():
     parser.add_argument("--pairs", type=int, default=5)
     parser.add_argument("--skip-cold", action="store_true")
     parser.add_argument("--skip-commands", action="store_true")
+    parser.add_argument("--first-result-only", action="store_true",
+                        help="only the first-result row of issue 30")
+    parser.add_argument("--against", metavar="REV",
+                        help="interleave the first-result row with the tree of git REV")
     args = parser.parse_args()
     load = os.getloadavg()[0]
     import numba
@@ -370,6 +471,9 @@ def main():
     print(f"machine: {os.cpu_count()} cores, load {load:.2f}; numpy {np.__version__}, "
           f"control {control.__version__}, numba {numba.__version__}")
     results = {}
+    first_result_row(max(args.pairs, 3), args.against, results)
+    if args.first_result_only:
+        return
     if not args.skip_cold:
         once_per_install(results)
         first_results(results)
