@@ -44,7 +44,7 @@ import math
 import numpy as np
 
 from nsvctl.blocks.paper import signal_names
-from nsvctl.blocks.loops import ATTITUDE, RATES
+from nsvctl.vehicles.cascade import ATTITUDE, RATES
 from nsvctl.blocks.params import CascadeOptions, LoopGains, cascade_gains
 from nsvctl.vehicles.nsv import MOMENT_NAMES, Vehicle, fast_gain, slow_gain
 from nsvctl.blocks.paper import model_function

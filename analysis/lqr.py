@@ -35,8 +35,9 @@ from nsvctl.blocks.paper import _block
 from nsvctl.engine.compiled import COMPILE, matrix_view
 from nsvctl.blocks.kernels import saturate, matvec
 from nsvctl.vehicles.effectors import plant_side
-from nsvctl.blocks.loops import (COMMAND_NAMES, COMMAND_RATE_NAMES, CASCADE_INPUTS, initial_state,
-                          vehicle_outputs, plant_state_values)
+from nsvctl.blocks.loops import initial_state
+from nsvctl.vehicles.cascade import (COMMAND_NAMES, COMMAND_RATE_NAMES, CASCADE_INPUTS,
+                                     vehicle_outputs, plant_state_values)
 from nsvctl.vehicles.nsv import STATE_NAMES, MOMENT_NAMES
 from nsvctl.studies.scenario import Scenario, scenario_loop, tracking_metrics
 from nsvctl.engine.simulate import simulate, SimulationDiverged

@@ -19,8 +19,8 @@ import numba
 import numpy as np
 
 import nsvctl
-from nsvctl.blocks.loops import (ATTITUDE, RATES, COMMAND_NAMES, COMMAND_RATE_NAMES,
-                          tsm_controller_blocks)
+from nsvctl.blocks.loops import tsm_controller_blocks
+from nsvctl.vehicles.cascade import ATTITUDE, RATES, COMMAND_NAMES, COMMAND_RATE_NAMES
 from nsvctl.vehicles.nsv import MOMENT_NAMES, controller_model
 from nsvctl.studies.scenario import Scenario, scenario_blocks
 from nsvctl.studies.study import cascade_initial_state, simulate_cascade

@@ -34,8 +34,8 @@ _API = {
                               "first_order_actuator", "second_order_actuator", "noise_source",
                               "sinusoid_source"),
     "nsvctl.blocks.linear": ("linear_block", "as_compiled"),
-    "nsvctl.blocks.loops": ("tsm_loop", "nsv_cascade", "tsm_controller_blocks",
-                            "initial_state"),
+    "nsvctl.blocks.loops": ("tsm_loop", "tsm_controller_blocks", "initial_state"),
+    "nsvctl.vehicles.cascade": ("nsv_cascade",),
     "nsvctl.studies.metrics": (),           # registers the compiled loops' per-step hook
     "nsvctl.engine.simulate": ("simulate", "SimulationDiverged", "SlowPathWarning",
                                "FixedStepRK4", "FixedStepEuler", "FixedStepHeun", "time_grid",

@@ -115,3 +115,15 @@ def test_the_upgrade_table_of_the_docs_is_the_code_s():
             documented[full] = new.replace("<the same name>", full.rpartition(".")[2])
     assert documented == _deprecated.MOVED
     assert isinstance(nsvctl, types.ModuleType)
+
+
+def test_the_cascade_s_names_at_blocks_loops_warn_and_are_the_vehicles_cascade_s():
+    from nsvctl.vehicles import cascade
+    for name in cascade.__all__:
+        with pytest.warns(DeprecationWarning,
+                          match=rf"nsvctl\.blocks\.loops\.{name} .* nsvctl\.vehicles\.cascade") \
+                as caught:
+            old = getattr(importlib.import_module("nsvctl.blocks.loops"), name)
+        assert old is getattr(cascade, name) and caught[0].filename == __file__
+    with pytest.raises(AttributeError, match="no_such_name"):
+        importlib.import_module("nsvctl.blocks.loops").no_such_name

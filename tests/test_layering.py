@@ -39,16 +39,14 @@ _COMMAND_LINE = {"nsvctl.cli", "nsvctl.cli_options", "nsvctl.__main__"}
 DEPRECATED_ALIASES = {
     ("nsvctl.engine.batch", "nsvctl.studies.scenario_batch"):
         "CaseBatch.from_scenarios: nsvctl.studies.scenario_batch.scenario_batch",
+    ("nsvctl.blocks.loops", "nsvctl.vehicles.cascade"):
+        "the §4 cascade's names (nsv_cascade, ...): nsvctl.vehicles.cascade",
 }
 
-#: Upward edges that remain to be removed (issue 30): the §4 cascade is assembled in
-#: blocks.loops around the vehicles' plants (a vehicle protocol moves it), and gains files
-#: read and write the LQR baselines' weights with the classes of nsvctl.analysis.lqr.
+#: Upward edges that remain to be removed (issue 30): gains files read and write the LQR
+#: baselines' weights with the classes of nsvctl.analysis.lqr.
 #: The test fails when one of them goes, so that it is taken off this list.
 REMAINING = {
-    ("nsvctl.blocks.loops", "nsvctl.vehicles.effectors"),
-    ("nsvctl.blocks.loops", "nsvctl.vehicles.nsv"),
-    ("nsvctl.blocks.loops", "nsvctl.vehicles.winged_cone"),
     ("nsvctl.files.gains_file", "nsvctl.analysis.lqr"),
 }
 

@@ -3,7 +3,7 @@
 (:mod:`~nsvctl.blocks.kernels`), the blocks' update and output functions
 (:mod:`~nsvctl.blocks.functions`), a small standard library of compiled blocks
 (:mod:`~nsvctl.blocks.library`), python-control linear systems as compiled blocks
-(:mod:`~nsvctl.blocks.linear`), the §3 loop and the §4 cascade (:mod:`~nsvctl.blocks.loops`)
+(:mod:`~nsvctl.blocks.linear`), a TSM loop's controller and the §3 loop (:mod:`~nsvctl.blocks.loops`)
 and the validated gains, limits and options (:mod:`~nsvctl.blocks.params`).
 """
 

@@ -1,34 +1,28 @@
-"""Closed loops: the generic MIMO TSM loop of §3 and the NSV attitude cascade of §4.
+"""Closed TSM loops: the controller of one loop and the generic MIMO TSM loop of §3.
 
-Both are built from the same blocks (:mod:`nsvctl.blocks.paper`) by
-:func:`tsm_controller_blocks`, joined by signal name with `control.interconnect`.
+Built from the blocks of :mod:`nsvctl.blocks.paper` by :func:`tsm_controller_blocks`, joined
+by signal name with `control.interconnect`; the §4 cascade around a vehicle's plant is
+:mod:`nsvctl.vehicles.cascade`.
 """
 
-import numpy as np
+import warnings
+
 import control
 
 from . import paper
 from .paper import signal_names, DEFAULT_PHI
-from .params import (LoopGains, CascadeOptions, SaturationLimits, DELTA_READINGS, LAWS,
-                     cascade_gains)
-from ..vehicles.effectors import plant_side
-from ..vehicles.nsv import (Vehicle, controller_model, STATE_NAMES, MOMENT_NAMES,
-                    SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)
-from ..vehicles.winged_cone import WingedCone, SURFACE_COMMAND_NAMES
+from .params import LoopGains, SaturationLimits, DELTA_READINGS, LAWS
 from ..validate import check_choice, check_nonnegative
 from ..engine.simulate import hold_unconnected
 from ..engine.signals import initial_state
 
-__all__ = ["tsm_controller_blocks", "tsm_loop", "nsv_cascade", "cascade_blocks", "initial_state",
-           "CASCADE_INPUTS", "CASCADE_OUTPUTS", "vehicle_outputs", "plant_block",
-           "plant_state_values",
-           "COMMAND_NAMES", "COMMAND_RATE_NAMES", "ATTITUDE", "RATES"]
+__all__ = ["tsm_controller_blocks", "tsm_loop", "initial_state"]
 
-ATTITUDE = list(STATE_NAMES[:3])
-RATES = list(STATE_NAMES[3:])
-COMMAND_NAMES = ["alpha_d", "beta_d", "mu_d"]
-COMMAND_RATE_NAMES = ["dalpha_d", "dbeta_d", "dmu_d"]
-
+#: The names of the §4 cascade, moved to :mod:`nsvctl.vehicles.cascade` (aliases removed in
+#: 0.5.0).
+MOVED = ("nsv_cascade", "cascade_blocks", "CASCADE_INPUTS", "CASCADE_OUTPUTS",
+         "vehicle_outputs", "plant_block", "plant_state_values", "COMMAND_NAMES",
+         "COMMAND_RATE_NAMES", "ATTITUDE", "RATES")
 
 def tsm_controller_blocks(n, F, G, gains, limits, *, phi=DEFAULT_PHI, tau_d=0.0,
                           delta="saturation", delta_parameter=False, law="tsm", x="x", u="u",
@@ -172,123 +166,13 @@ def tsm_loop(n, F, G, gains, limits, *, plant_F=None, plant_G=None, phi=DEFAULT_
         check_unused=False))
 
 
-def cascade_blocks(gains="tuned", options=None, vehicle=None):
-    """The blocks of the §4 cascade (see :func:`nsv_cascade`), not yet connected.
-
-    Their parameters carry the gains, options and vehicle; a batch of cases
-    reads each case's parameter vector from them (:mod:`nsvctl.engine.batch`).
-    """
-    gains = cascade_gains(gains)
-    options = CascadeOptions() if options is None else options
-    if not isinstance(options, CascadeOptions):
-        raise ValueError(f"options={options!r}: must be a CascadeOptions")
-    gains.check_law(options)
-    vehicle = Vehicle() if vehicle is None else vehicle
-    if not isinstance(vehicle, (Vehicle, WingedCone)):
-        raise ValueError(f"vehicle={vehicle!r}: must be a Vehicle or a WingedCone")
-    F_s, G_s, F_f, G_f = controller_model(vehicle.design_model())
-    common = dict(phi=options.phi, tau_d=options.tau_d, law=options.law)
-    rate_limits, moment_limits = options.rate_limits, options.moment_limits
-    syslist, fast_delta = plant_side(vehicle, options, command="v_M")
-    syslist += tsm_controller_blocks(
-        3, F_s, G_s, gains.slow, rate_limits, delta=options.delta, delta_parameter=True,
-        x=ATTITUDE, u=RATES,
-        v="v_omega", yd=COMMAND_NAMES, dyd=COMMAND_RATE_NAMES, tag="_s", **common)
-    syslist += [
-        paper.saturation(3, rate_limits, inputs="v_omega", outputs="omega_c",
-                         name="rate_saturation"),
-        paper.first_order_filter(3, options.tau_c, rate=True, inputs="omega_c",
-                                 outputs={"y": "omega_d", "dy": "domega_d"},
-                                 name="command_filter"),
-    ]
-    syslist += tsm_controller_blocks(
-        3, F_f, G_f, gains.fast, moment_limits, delta=fast_delta, x=RATES,
-        u=list(MOMENT_NAMES), v="v_M", yd="omega_d", dyd="domega_d", tag="_f", **common)
-    return syslist
-
-
-CASCADE_INPUTS = (COMMAND_NAMES + COMMAND_RATE_NAMES + list(SLOW_DISTURBANCE_NAMES)
-                  + list(FAST_DISTURBANCE_NAMES))
-"""Inputs of :func:`nsv_cascade` (and of every loop a scenario drives)."""
-CASCADE_OUTPUTS = (list(STATE_NAMES) + list(MOMENT_NAMES)
-                   + [s for base in ("v_omega", "omega_c", "omega_d", "domega_d", "v_M")
-                      for s in signal_names(base, 3)]
-                   + [s for tag in ("_s", "_f") for base in ("z", "Dhat", "Dhat_raw", "xi", "s")
-                      for s in signal_names(f"{base}{tag}", 3)])
-"""Outputs of :func:`nsv_cascade`."""
-
-
-def nsv_cascade(gains="tuned", options=None, vehicle=None, name="nsv_cascade"):
-    """The two-loop NSV attitude controller of §4 around the plant (1)-(2).
-
-    attitude loop (28)-(33) → rate saturation → command filter → rate loop
-    (34)-(39) → moment saturation → plant.  The controller uses the nominal
-    vehicle; the plant is ``vehicle`` (its ε_F, ε_M, inertia scale).  Every
-    block is compiled: the loop runs as one compiled right-hand side.
-
-    Parameters
-    ----------
-    gains : str or CascadeGains
-        ``"tuned"`` (default), ``"paper"``, or a :class:`CascadeGains`.
-    options : CascadeOptions, optional
-        Switching, filters, Δ reading, saturation levels.
-    vehicle : Vehicle or WingedCone, optional
-        Simulated vehicle (default nominal ``Vehicle()``).  The controller's
-        model is ``vehicle.design_model()``.
-    name : str
-        System name.
-
-    Returns
-    -------
-    control.InterconnectedSystem
-        Inputs ``alpha_d, beta_d, mu_d`` (rad), ``dalpha_d, dbeta_d, dmu_d``
-        (rad/s), ``d_s[0..2]`` (rad/s), ``d_f[0..2]`` (N·m).  Outputs the plant
-        state ``alpha .. r``, the moments ``l_ctrl, m_ctrl, n_ctrl``, the
-        commands ``v_omega[i]``, ``omega_c[i]`` (rate-saturated), ``omega_d[i]``,
-        ``domega_d[i]``, ``v_M[i]``, and per loop (tag ``_s``, ``_f``)
-        ``z, Dhat, Dhat_raw, xi, s``; then :func:`vehicle_outputs`.  Blocks (:func:`cascade_blocks`)
-        ``nsv_plant``, ``tsm_observer_s``, ``dhat_filter_s``,
-        ``auxiliary_system_s``, ``tsm_law_s`` (``super_twisting_law_s`` with
-        ``options.law="super_twisting"``), ``rate_saturation``,
-        ``command_filter``, the same with ``_f``, and ``moment_saturation``.
-    """
-    syslist = cascade_blocks(gains, options, vehicle)
-    outputs = CASCADE_OUTPUTS + vehicle_outputs(syslist)
-    return hold_unconnected(control.interconnect(
-        syslist, inplist=CASCADE_INPUTS, outlist=outputs, inputs=CASCADE_INPUTS,
-        outputs=outputs, name=name, check_unused=False))
-
-
-def vehicle_outputs(syslist):
-    """The signals a loop shows beyond :data:`CASCADE_OUTPUTS`, by the blocks it has: a
-    winged-cone plant's translational states, Mach and q̄; the surfaces' commands,
-    positions and rates when the loop flies them."""
-    names = {block.name: block for block in syslist}
-    extra = []
-    plant = names.get("nsv_plant")
-    if plant is not None:
-        extra += [s for s in plant.output_labels if s not in STATE_NAMES]
-    if "surface_actuators" in names:
-        extra += list(SURFACE_COMMAND_NAMES) + list(names["surface_actuators"].output_labels)
-    return extra
-
-
-def plant_block(loop):
-    """The block named ``nsv_plant`` in ``loop`` (nested loops searched), or None."""
-    if isinstance(loop, control.InterconnectedSystem):
-        for sub in loop.syslist:
-            found = plant_block(sub)
-            if found is not None:
-                return found
-        return None
-    return loop if loop.name == "nsv_plant" else None
-
-
-def plant_state_values(loop, x0):
-    """``{"nsv_plant.<state>": value}`` of the plant state vector ``x0`` (SI), for
-    :func:`initial_state`: the attitude and rates, and a winged cone's V, h, γ."""
-    names = list(plant_block(loop).state_labels)
-    x0 = np.asarray(x0, dtype=float)
-    if x0.shape != (len(names),):
-        raise ValueError(f"x0: {x0.size} values for the plant states {names}")
-    return {f"nsv_plant.{name}": value for name, value in zip(names, x0)}
+def __getattr__(name):
+    """The §4 cascade's names at their old path: warn, and give those of
+    :mod:`nsvctl.vehicles.cascade`."""
+    if name not in MOVED:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    warnings.warn(f"nsvctl.blocks.loops.{name} is deprecated and will be removed in 0.5.0: "
+                  f"use nsvctl.vehicles.cascade.{name}", DeprecationWarning,
+                  stacklevel=2)
+    from ..vehicles import cascade
+    return getattr(cascade, name)

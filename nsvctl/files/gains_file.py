@@ -44,7 +44,7 @@ import os
 
 from .integrity import DamagedFile, document_hash
 from .jsonio import read_json, write_json
-from ..blocks.loops import ATTITUDE
+from ..vehicles.cascade import ATTITUDE
 from ..blocks.params import CascadeGains, GAIN_SETS, LAWS, LawGains
 from ..validate import check_choice, check_input_file, check_integer, check_keys, check_type
 

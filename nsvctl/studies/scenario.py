@@ -23,7 +23,7 @@ from ..vehicles.nsv import (Vehicle, compound_disturbance, disturbance_monitor, 
 from ..engine.compiled import COMPILE
 from ..blocks.kernels import sinusoid_value, sinusoid_rate
 from ..blocks.library import sinusoid_source
-from ..blocks.loops import COMMAND_NAMES, COMMAND_RATE_NAMES, CASCADE_INPUTS, plant_block
+from ..vehicles.cascade import COMMAND_NAMES, COMMAND_RATE_NAMES, CASCADE_INPUTS, plant_block
 from .metrics import response_metrics
 from ..engine.signals import signals
 from ..engine.simulate import METHODS, DEFAULT_METHOD, time_grid, hold_unconnected

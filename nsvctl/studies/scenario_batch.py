@@ -10,7 +10,7 @@ them with the metrics of :mod:`nsvctl.studies.metrics` accumulated in the loop.
 
 import numpy as np
 
-from ..blocks.loops import cascade_blocks, nsv_cascade
+from ..vehicles.cascade import cascade_blocks, nsv_cascade
 from ..blocks.params import CascadeGains, CascadeOptions, cascade_gains
 from ..engine import codegen
 from ..engine.batch import CaseBatch, case_vector

@@ -9,7 +9,8 @@ import numpy as np
 import control
 
 from ..blocks.params import CascadeOptions, cascade_gains
-from ..blocks.loops import nsv_cascade, initial_state, plant_state_values
+from ..blocks.loops import initial_state
+from ..vehicles.cascade import nsv_cascade, plant_state_values
 from .scenario import Scenario, Sinusoids, scenario_loop, cascade_metrics
 from ..engine.signals import signals
 from ..engine.simulate import simulate, check_step, compiled_loop, ENGINES

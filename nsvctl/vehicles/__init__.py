@@ -2,6 +2,7 @@
 (:mod:`~nsvctl.vehicles.nsv`), the winged-cone vehicle over its envelope flown by its
 surfaces (:mod:`~nsvctl.vehicles.winged_cone`), its Mach >= 4 aerodynamic coefficient fits
 (:mod:`~nsvctl.vehicles.winged_cone_aero`), its effectors (control allocation, surface
-servos, the moment produced: :mod:`~nsvctl.vehicles.effectors`) and the standard atmosphere
+servos, the moment produced: :mod:`~nsvctl.vehicles.effectors`), the §4 cascade around a
+vehicle's plant (:mod:`~nsvctl.vehicles.cascade`) and the standard atmosphere
 (:mod:`~nsvctl.vehicles.atmosphere`).
 """
