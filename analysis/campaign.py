@@ -17,10 +17,10 @@ import numbers
 import numpy as np
 
 from nsvctl.files.gains_file import gains_document, is_gains_file, resolve_gains
-from nsvctl import WingedCone
 from nsvctl.files.jsonio import json_ready
-from nsvctl.blocks.params import CascadeGains, CascadeOptions, GAIN_SETS, VEHICLE_OPTIONS
-from nsvctl.studies.scenario import Scenario, VEHICLE_MODELS, tracking_metrics
+from nsvctl.blocks.params import CascadeGains, CascadeOptions, GAIN_SETS
+from nsvctl.studies.scenario import Scenario, tracking_metrics
+from nsvctl.vehicles.protocol import vehicle_model, vehicle_names
 from nsvctl.engine.simulate import SimulationDiverged
 from nsvctl.vehicles.effectors import check_actuation
 from nsvctl.validate import (InvalidValue, check_choice, check_file_name, check_finite,
@@ -374,8 +374,8 @@ def _campaign_keys():
 
 def _vehicle_base(vehicle):
     """The scenario and options fields a campaign's ``vehicle`` starts from: the vehicle
-    model and its options (:data:`nsvctl.blocks.params.VEHICLE_OPTIONS`)."""
-    preset = VEHICLE_OPTIONS[vehicle]
+    model and its options (:attr:`nsvctl.vehicles.protocol.VehicleModel.options`)."""
+    preset = vehicle_model(vehicle).options
     return ({"vehicle_model": vehicle},
             {f.name: getattr(preset, f.name) for f in fields(CascadeOptions)})
 
@@ -400,9 +400,10 @@ class Campaign:
         Master seed (>= 0); required.
     vary : dict
         ``{parameter: Distribution}``, parameters from :data:`PARAMETERS`.
-    vehicle : {"paper", "winged-cone"}
-        The vehicle model every case flies, with its options
-        (:data:`nsvctl.blocks.params.VEHICLE_OPTIONS`) as the base of ``options``.  On
+    vehicle : str
+        The vehicle model every case flies (:func:`nsvctl.vehicles.protocol.vehicle_names`),
+        with its options (:attr:`~nsvctl.vehicles.protocol.VehicleModel.options`) as the
+        base of ``options``.  On
         the winged cone the controllers are designed at the base scenario's
         flight condition (``scenario.design_mach``, ``design_altitude_km``
         default to it), so that one design flies cases that vary ``mach`` or
@@ -457,7 +458,7 @@ class Campaign:
                 raise ValueError(f"Campaign.options.law={self.options['law']!r}: the gains "
                                  f"file {self.gains} was made for law {law!r}")
             object.__setattr__(self, "options", {**self.options, "law": law})
-        check_choice("Campaign.vehicle", self.vehicle, VEHICLE_MODELS)
+        check_choice("Campaign.vehicle", self.vehicle, vehicle_names())
         if isinstance(self.scenario, dict) and "vehicle_model" in self.scenario:
             raise ValueError("scenario.vehicle_model: set the campaign's vehicle instead "
                              f"(vehicle = {self.scenario['vehicle_model']!r})")
@@ -506,7 +507,7 @@ class Campaign:
     @property
     def law(self):
         """The sliding-mode law the TSM cases fly (``options.law``, or the vehicle's)."""
-        return self.options.get("law", VEHICLE_OPTIONS[self.vehicle].law)
+        return self.options.get("law", vehicle_model(self.vehicle).options.law)
 
     def to_dict(self):
         """The definition as plain data (what a campaign file holds), e.g. for a fingerprint."""
@@ -609,10 +610,9 @@ def configure_case(campaign, parameters, controller=None):
                              "LQRBaseline")
     scenario_base, options_base = _vehicle_base(campaign.vehicle)
     scenario = {**scenario_base, **campaign.scenario}
-    if campaign.vehicle == "winged-cone":          # one design for every case
-        design = Scenario(**scenario).vehicle.design_vehicle
-        scenario.setdefault("design_mach", design.mach)
-        scenario.setdefault("design_altitude_km", design.altitude / 1e3)
+    for name, value in vehicle_model(campaign.vehicle).design_fields(
+            Scenario(**scenario)).items():             # one design for every case
+        scenario.setdefault(name, value)
     case = {"scenario": scenario, "options": {**options_base, **campaign.options},
             "gains": gains, "controller": flown}
     for name in sorted(parameters):
@@ -647,8 +647,7 @@ def _baseline_metrics(campaign, scenario, options, controller, designs):
     only by the vehicle flown share one)."""
     baseline = baseline_of(controller)
     vehicle = scenario.vehicle
-    design_point = vehicle.design_vehicle if isinstance(vehicle, WingedCone) else None
-    key = (baseline.weights, options, design_point)
+    key = (baseline.weights, options, vehicle.design_point)
     if key not in designs:
         designs[key] = baseline.design(options, vehicle)
     try:

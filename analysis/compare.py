@@ -22,8 +22,8 @@ from nsvctl.studies.plotting import (COLORS, OKABE_ITO, figure_axes, label_panel
                              plot_signals, save_figure, symlog_axis)
 from nsvctl.engine.progress import progress_bar
 from nsvctl.studies.metrics import envelope_fraction, surface_metrics
-from nsvctl.blocks.params import VEHICLE_OPTIONS
-from nsvctl.studies.scenario import Scenario, VEHICLE_MODELS, tracking_metrics
+from nsvctl.studies.scenario import Scenario, tracking_metrics
+from nsvctl.vehicles.protocol import vehicle_model, vehicle_names
 from nsvctl.engine.signals import signals
 from nsvctl.studies.study import (MEMORY_LIMIT_BYTES, check_results_memory, scenario_system,
                                   simulate_cascade)
@@ -58,7 +58,7 @@ def comparison_scenarios(T=30.0, dt=None, vehicle="paper", cg_aft=0.0):
         Horizon (s).
     dt : float, optional
         Fixed step (s); default that of :class:`nsvctl.studies.scenario.Scenario`.
-    vehicle : {"paper", "winged-cone"}
+    vehicle : str
         The vehicle model (:attr:`nsvctl.studies.scenario.Scenario.vehicle_model`): the
         winged cone's §5 case has its own α command (inside the fits'
         validity), the large-error case then starts 10° from it.
@@ -71,7 +71,7 @@ def comparison_scenarios(T=30.0, dt=None, vehicle="paper", cg_aft=0.0):
     -------
     dict of str to Scenario
     """
-    check_choice("vehicle", vehicle, VEHICLE_MODELS)
+    check_choice("vehicle", vehicle, vehicle_names())
     base = Scenario(vehicle_model=vehicle, cg_aft=cg_aft).replace(
         T=T, **({} if dt is None else {"dt": dt}))
     return {name: base.replace(**changes) for name, changes in COMPARISON_SCENARIOS.items()}
@@ -220,7 +220,7 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
     options : nsvctl.CascadeOptions, optional
         Saturation levels, actuation (and TSM options); the same for every
         controller.  Default the options of the scenarios' vehicle
-        (:data:`nsvctl.blocks.params.VEHICLE_OPTIONS`).
+        (:attr:`nsvctl.vehicles.protocol.VehicleModel.options`).
     engine : str, optional
         Simulation engine (default ``"auto"``: compiled).
     t_skip, band_deg : float
@@ -250,7 +250,7 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
         models = {s.vehicle_model for s in scenarios.values()}
         if len(models) != 1:
             raise ValueError(f"scenarios fly {sorted(models)}: pass the options for all")
-        options = VEHICLE_OPTIONS[models.pop()]
+        options = vehicle_model(models.pop()).options
     options = resolve("options", options, CascadeOptions)
     engine = "auto" if engine is None else engine
     names = [_controller_name(c) for c in controllers]

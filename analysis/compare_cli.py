@@ -9,7 +9,7 @@ from nsvctl.cli_options import (add_cg_option, add_figure_options, add_overwrite
                                 add_progress_option, existing_outputs, result_code,
                                 show_progress)
 from nsvctl.engine.choices import ENGINES
-from nsvctl.studies.choices import DEFAULT_DT, DEFAULT_T, VEHICLE_MODELS
+from nsvctl.studies.choices import DEFAULT_DT, DEFAULT_T, vehicle_names
 
 from .choices import COMPARISON_SCENARIOS, CONTROLLERS
 
@@ -28,7 +28,7 @@ def add_cli(subparsers):
                    help="scenarios to run (default: all)")
     p.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS,
                    help="controllers to run (default: all)")
-    p.add_argument("--vehicle", default="paper", choices=VEHICLE_MODELS,
+    p.add_argument("--vehicle", default="paper", choices=vehicle_names(),
                    help="vehicle model: the paper's light model, or the winged cone flown by "
                    "its surfaces (default: %(default)s)")
     add_cg_option(p)

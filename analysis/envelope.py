@@ -18,10 +18,9 @@ import math
 import numpy as np
 
 from nsvctl import SimulationDiverged
-from nsvctl.blocks.params import VEHICLE_OPTIONS
 from nsvctl.engine.progress import progress_bar
 from nsvctl.studies.scenario import Scenario, winged_cone_scenario
-from nsvctl.vehicles.winged_cone import DEFAULT_MACH
+from nsvctl.vehicles.winged_cone import DEFAULT_MACH, WINGED_CONE_MODEL
 
 from .linear import LinearModel, controllability, linearize_trim
 from .lqr import BASELINES, design_lqr
@@ -80,13 +79,13 @@ def envelope_designs(machs=GRID_MACHS, altitudes_km=GRID_ALTITUDES_KM, *, vehicl
     vehicle : nsvctl.WingedCone, optional
         Everything but the flight condition (default ``WingedCone()``).
     options : nsvctl.CascadeOptions, optional
-        Default the winged cone's (:data:`nsvctl.blocks.params.VEHICLE_OPTIONS`).
+        Default the winged cone's (:attr:`~nsvctl.vehicles.winged_cone.WingedConeModel.options`).
 
     Returns
     -------
     list of EnvelopeDesign
     """
-    options = VEHICLE_OPTIONS["winged-cone"] if options is None else options
+    options = WINGED_CONE_MODEL.options if options is None else options
     grid = trim_grid(machs, altitudes_km, vehicle=vehicle, actuation=options.actuation,
                      options=options)
     out = []
@@ -137,9 +136,11 @@ def fly_envelope(machs=GRID_MACHS, altitudes_km=GRID_ALTITUDES_KM, *, scenario=N
     from .compare import run_metrics, simulate_controller
     scenario = winged_cone_scenario() if scenario is None else resolve("scenario", scenario,
                                                                        Scenario)
-    if scenario.vehicle_model != "winged-cone":
-        raise ValueError("scenario: must fly the winged cone (vehicle_model='winged-cone')")
-    options = VEHICLE_OPTIONS["winged-cone"] if options is None else options
+    if not {"mach", "altitude_km"} <= set(scenario.model.scenario_fields):
+        raise ValueError(f"scenario: vehicle_model={scenario.vehicle_model!r} has no flight "
+                         "condition to move over an envelope (Scenario.mach, altitude_km): "
+                         "fly the winged cone (vehicle_model='winged-cone')")
+    options = scenario.model.options if options is None else options
     points = [(float(m), float(h)) for m in machs for h in altitudes_km]
     rows = []
     bar = progress_bar(len(points) * len(controllers), progress, "envelope", "run")

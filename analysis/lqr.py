@@ -30,7 +30,7 @@ import control
 
 from numba import njit
 
-from nsvctl import CascadeOptions, Vehicle, WingedCone
+from nsvctl import CascadeOptions, Vehicle
 from nsvctl.blocks.paper import _block
 from nsvctl.engine.compiled import COMPILE, matrix_view
 from nsvctl.blocks.kernels import saturate, matvec
@@ -427,9 +427,11 @@ class LQRBaseline:
 
     def design(self, options=None, vehicle=None):
         """The LQR design (:func:`design_lqr`) of this baseline's weights: on the nominal
-        paper model, or, for a winged cone, on its level trim at its design condition
-        (:func:`winged_cone_model`)."""
-        model = winged_cone_model(vehicle, options) if isinstance(vehicle, WingedCone) else None
+        paper model, or, for a vehicle with a design condition
+        (:attr:`~nsvctl.vehicles.protocol.FlownVehicle.design_point`: a winged cone), on its
+        level trim there (:func:`winged_cone_model`)."""
+        design_point = None if vehicle is None else vehicle.design_point
+        model = None if design_point is None else winged_cone_model(vehicle, options)
         return design_lqr(self.weights, model=model, options=options)
 
     def loop(self, vehicle=None, options=None, design=None):

@@ -21,7 +21,8 @@ import control
 
 from scipy.optimize import root
 
-from nsvctl import CascadeOptions, Vehicle, WingedCone, nsv_plant, winged_cone_plant
+from nsvctl import CascadeOptions, Vehicle, WingedCone
+from nsvctl.vehicles.protocol import FlownVehicle
 from nsvctl.vehicles.effectors import surface_moment
 from nsvctl.vehicles.winged_cone_aero import ALPHA_RANGE_DEG, in_envelope
 from nsvctl.vehicles.nsv import STATE_NAMES, MOMENT_NAMES
@@ -90,7 +91,7 @@ class TrimPoint:
         winged cone, the surface positions)."""
         direct = np.zeros(3) if self.actuation == "surfaces" else self.moments
         u = np.concatenate([direct, np.zeros(6)])
-        return np.concatenate([u, self.surfaces]) if isinstance(self.vehicle, WingedCone) else u
+        return np.concatenate([u, self.surfaces]) if self.vehicle.surface_names else u
 
     @property
     def plant_state(self):
@@ -103,9 +104,8 @@ class TrimPoint:
         out.update({f"{n}_degps": float(np.degrees(v))
                     for n, v in zip(STATE_NAMES[3:], self.state[3:])})
         out.update({f"{n}_Nm": float(v) for n, v in zip(MOMENT_NAMES, self.moments)})
-        if isinstance(self.vehicle, WingedCone):
-            out.update({f"{n}_deg": float(np.degrees(v))
-                        for n, v in zip(SURFACE_NAMES, self.surfaces)})
+        out.update({f"{n}_deg": float(np.degrees(v))
+                    for n, v in zip(self.vehicle.surface_names, self.surfaces)})
         out["residual"] = self.residual
         return out
 
@@ -179,7 +179,7 @@ def trim(vehicle=None, alpha=None, beta=0.0, mu=0.0, *, options=None):
                          "G_s is singular at |β| = 90°: constraint 'unreachable attitude'")
     where = (f"at alpha={'free' if alpha is None else f'{np.degrees(alpha):.4g}°'}, "
              f"beta={np.degrees(beta):.4g}°, mu={np.degrees(mu):.4g}°")
-    plant = nsv_plant(vehicle)
+    plant = vehicle.plant()
     if alpha is None:
         c = vehicle.constants()  # start from the lift balance L = m g cos μ
         x0 = np.array([c.m * c.g * np.cos(mu) / (c.qS * c.CLa), beta, mu, 0.0, 0.0, 0.0])
@@ -207,10 +207,10 @@ GRID_TOLERANCE = 1e-8
 
 
 def plant_of(vehicle):
-    """The plant block of a vehicle: :func:`nsvctl.nsv_plant` or :func:`nsvctl.winged_cone_plant`."""
-    if isinstance(vehicle, WingedCone):
-        return winged_cone_plant(vehicle)
-    return nsv_plant(resolve("vehicle", vehicle, Vehicle))
+    """The plant block of a vehicle (default ``Vehicle()``): its
+    :meth:`~nsvctl.vehicles.protocol.FlownVehicle.plant` (:func:`nsvctl.nsv_plant`,
+    :func:`nsvctl.winged_cone_plant`, ...)."""
+    return resolve("vehicle", Vehicle() if vehicle is None else vehicle, FlownVehicle).plant()
 
 
 def trim_winged_cone(vehicle=None, *, actuation="surfaces", options=None):
@@ -249,7 +249,7 @@ def trim_winged_cone(vehicle=None, *, actuation="surfaces", options=None):
     options = resolve("options", options, CascadeOptions)
     where = f"at Mach {vehicle.mach:.4g}, {vehicle.altitude / 1e3:.4g} km"
     alpha0 = vehicle.level_alpha()
-    plant = winged_cone_plant(vehicle)
+    plant = vehicle.plant()
     extra = (np.array([vehicle.airspeed, vehicle.altitude, vehicle.flight_path_angle])
              if vehicle.translational else np.zeros(0))
     inertia = vehicle.inertia_scale * np.array([vehicle.Ixx, vehicle.Iyy, vehicle.Izz])
@@ -276,7 +276,7 @@ def trim_winged_cone(vehicle=None, *, actuation="surfaces", options=None):
     if vehicle.translational:              # T = D holds V; γ̇ = 0 is the lift balance α̇ = 0
         thrust = vehicle.thrust - vehicle.mass * dx[6]
         vehicle = vehicle.replace(thrust=max(thrust, 0.0))
-        dx = winged_cone_plant(vehicle).dynamics(0.0, np.concatenate([state, extra]),
+        dx = vehicle.plant().dynamics(0.0, np.concatenate([state, extra]),
                                                  np.concatenate([direct, np.zeros(6), surfaces]))
     residual = float(np.max(np.abs(dx)))
     if not residual <= GRID_TOLERANCE:

@@ -1,12 +1,16 @@
 """The vehicles, the default horizon and step of a scenario, and the figure formats of the
-studies, in a module that imports nothing, so that the command line lists them without
+studies, in a module that imports nothing heavy, so that the command line lists them without
 loading the studies (:mod:`nsvctl.studies.scenario` and :mod:`nsvctl.studies.plotting`
 re-export them)."""
 
-__all__ = ["VEHICLE_MODELS", "DEFAULT_T", "DEFAULT_DT", "FORMATS"]
+from ..vehicles.protocol import vehicle_names
 
-VEHICLE_MODELS = ("paper", "winged-cone")
-"""The vehicles a scenario can fly (:attr:`nsvctl.studies.scenario.Scenario.vehicle_model`)."""
+__all__ = ["VEHICLE_MODELS", "DEFAULT_T", "DEFAULT_DT", "FORMATS", "vehicle_names"]
+
+VEHICLE_MODELS = vehicle_names()
+"""The built-in vehicles a scenario can fly
+(:attr:`nsvctl.studies.scenario.Scenario.vehicle_model`); :func:`vehicle_names` gives those
+registered since too."""
 DEFAULT_T = 30.0
 """Horizon (s) of a :class:`nsvctl.studies.scenario.Scenario` unless told otherwise: §5's run."""
 DEFAULT_DT = 1e-3

@@ -56,8 +56,8 @@ def _response(source):
     words = [f"{source.gains} gains", _DELTA_READINGS.get(options.delta, options.delta)]
     if options.law != CascadeOptions().law:
         words.insert(0, f"{options.law.replace('_', '-')} law")
-    if source.scenario.vehicle_model != "paper":
-        words.insert(0, source.scenario.vehicle_model.replace("-", " "))
+    if source.scenario.model.label:
+        words.insert(0, source.scenario.model.label)
     return source.response, options.moment_limits, ", ".join(words)
 
 

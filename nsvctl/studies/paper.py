@@ -6,7 +6,7 @@
 import os
 
 from ..files.gains_file import is_gains_file, resolve_gains
-from ..blocks.params import DELTA_READINGS, VEHICLE_OPTIONS
+from ..blocks.params import DELTA_READINGS
 from .scenario import Scenario
 from ..engine.simulate import SimulationDiverged
 from .study import run_scenario, scenario_system, check_results_memory, MEMORY_LIMIT_BYTES
@@ -82,7 +82,7 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
         Default: the paper's §5 case (30 s, dt = 1e-3 s, Euler).
     options : CascadeOptions, optional
         Base options (the Δ reading is overridden per run); default those of
-        the scenario's vehicle (:data:`nsvctl.blocks.params.VEHICLE_OPTIONS`).  The ``"paper"``
+        the scenario's vehicle (:attr:`nsvctl.vehicles.protocol.VehicleModel.options`).  The ``"paper"``
         gain set always runs with exact sign (phi = 0), the paper's own
         sign() (``docs/reading.md``).
     engine : str, optional
@@ -117,7 +117,7 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
         pyarrow (the "results" extra) is not installed: before any simulation.
     """
     scenario = Scenario() if scenario is None else scenario
-    base = VEHICLE_OPTIONS[scenario.vehicle_model] if options is None else options
+    base = scenario.model.options if options is None else options
     resolved = {}
     for g in gains:
         label = os.path.splitext(os.path.basename(g))[0] if is_gains_file(g) else g

@@ -11,7 +11,7 @@ from ..engine.choices import ENGINES
 from ..engine.methods import DEFAULT_METHOD, METHODS
 from ..extras import require
 from ..validate import check_integer
-from .choices import DEFAULT_DT, DEFAULT_T, VEHICLE_MODELS
+from .choices import DEFAULT_DT, DEFAULT_T, vehicle_names
 
 __all__ = ["add_cli"]
 
@@ -26,7 +26,7 @@ def add_cli(subparsers):
     p.add_argument("--delta", nargs="+", default=list(DELTA_READINGS), choices=DELTA_READINGS,
                    help="readings of Δ in the auxiliary system, docs/reading.md "
                    "(default: %(default)s)")
-    p.add_argument("--vehicle", default="paper", choices=VEHICLE_MODELS,
+    p.add_argument("--vehicle", default="paper", choices=vehicle_names(),
                    help="vehicle model: the paper's light model, or the winged cone flown by "
                    "its surfaces, docs/winged_cone.md (default: %(default)s)")
     add_cg_option(p)

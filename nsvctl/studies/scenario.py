@@ -17,7 +17,7 @@ from numba import njit
 import control
 
 from ..blocks.params import CascadeOptions
-from ..vehicles.nsv import (Vehicle, compound_disturbance, disturbance_monitor, DISTURBANCE_NAMES,
+from ..vehicles.nsv import (compound_disturbance, DISTURBANCE_NAMES,
                     STATE_NAMES, MOMENT_NAMES,
                     DISTURBANCE_WORK, SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)
 from ..engine.compiled import COMPILE
@@ -28,10 +28,8 @@ from .metrics import response_metrics
 from ..engine.signals import signals
 from ..engine.simulate import METHODS, DEFAULT_METHOD, time_grid, hold_unconnected
 from ..validate import (InvalidValue, check_choice, check_finite, check_nonnegative,
-                       check_positive, check_type)
-from ..vehicles.winged_cone import (WingedCone, SurfaceActuators, DEFAULT_MACH, DIRECT_MOMENT_NAMES,
-                                  winged_cone_disturbance_monitor)
-from ..vehicles.winged_cone_aero import ALPHA_RANGE_DEG
+                       check_positive)
+from ..vehicles.protocol import vehicle_model, vehicle_names
 from .choices import VEHICLE_MODELS, DEFAULT_T, DEFAULT_DT    # re-exported: the CLI reads them there
 
 
@@ -114,29 +112,18 @@ PAPER_FAST_DISTURBANCE = Sinusoids(offset=(1.5e4, 4e4, 4e4),
 """Eq. (41), N·m."""
 
 
-WINGED_CONE_COMMAND = Sinusoids(offset=(5.0, 2.0, 5.0), amplitude=((0.6, -3.0), (0.0, 0.0),
-                                                                 (0.0, 0.0)),
-                                frequency=((0.5, 0.2), (0.0, 0.0), (0.0, 0.0)),
-                                phase=((0.0, np.pi / 2), (0.0, 0.0), (0.0, 0.0)))
+WINGED_CONE_COMMAND = Sinusoids(*vehicle_model("winged-cone").command)
 """The §5 α command moved into the winged-cone fits' validity: α_d = 5° + 0.3 (2 sin 0.5t - 10
 cos 0.2t)°, spanning 1.4°-8.6° and starting at 2° (= α0, as in §5); β_d = 2°, μ_d = 5°. (At
 the §5 amplitudes, α_d up to 10.8° would need about 18° of the elevons' ±20° for pitch
 alone.)"""
 
 
-_VEHICLE_FIELDS = {"WingedCone.mach": ("mach", 1.0), "WingedCone.altitude": ("altitude_km", 1e3),
-                   "WingedCone.design_mach": ("design_mach", 1.0),
-                   "WingedCone.design_altitude": ("design_altitude_km", 1e3),
-                   "WingedCone.eps_F": ("eps_F", 1.0), "WingedCone.eps_M": ("eps_M", 1.0),
-                   "WingedCone.eps_S": ("eps_S", 1.0),
-                   "WingedCone.inertia_scale": ("inertia_scale", 1.0),
-                   "WingedCone.translational": ("translational", 1.0),
-                   "WingedCone.cg_aft": ("cg_aft", 1.0),
-                   "SurfaceActuators.wn": ("servo_wn", 1.0),
-                   "SurfaceActuators.zeta": ("servo_zeta", 1.0),
-                   "SurfaceActuators.elevon_rate_degps": ("servo_rate_degps", 1.0)}
-"""The winged cone's fields a :class:`Scenario` sets: vehicle field -> (Scenario field, factor
-from the Scenario's unit to the vehicle's), to name a refused value as it was given."""
+VEHICLE_FIELDS = ("mach", "altitude_km", "translational", "eps_S", "design_mach",
+                  "design_altitude_km", "cg_aft", "servo_wn", "servo_zeta", "servo_rate_degps")
+"""The fields of a :class:`Scenario` that only some vehicle models read
+(:attr:`~nsvctl.vehicles.protocol.VehicleModel.scenario_fields`); for the others they keep
+their defaults."""
 
 
 @dataclass(frozen=True)
@@ -166,9 +153,12 @@ class Scenario:
         Integrator (default :data:`nsvctl.engine.simulate.DEFAULT_METHOD`, Euler: with
         sign() switching a higher order buys no accuracy, and the tuned gains
         were chosen with it).
-    vehicle_model : {"paper", "winged-cone"}
-        The simulated vehicle: the paper's light model (:class:`nsvctl.Vehicle`)
-        or the winged cone over its envelope (:class:`nsvctl.WingedCone`).
+    vehicle_model : str
+        The simulated vehicle, a registered vehicle model
+        (:func:`~nsvctl.vehicles.protocol.vehicle_names`): ``"paper"``, the paper's light
+        model (:class:`nsvctl.Vehicle`), ``"winged-cone"``, the winged cone over its envelope
+        (:class:`nsvctl.WingedCone`), or one a user registered
+        (:func:`~nsvctl.vehicles.protocol.register_vehicle`).
     mach, altitude_km : float, optional
         Flight condition of the winged cone (default Mach 8.29 at 30 km:
         2500 m/s); the paper's model is pinned at 2500 m/s, 30 km.
@@ -229,26 +219,25 @@ class Scenario:
             raise ValueError(f"Scenario.initial_state_deg: β0={x0[1]!r}°: |β0| must be < 90° "
                              "(G_s is singular at |β| = 90°)")
         object.__setattr__(self, "initial_state_deg", x0)
+        check_choice("Scenario.vehicle_model", self.vehicle_model, vehicle_names())
+        model = self.model
         if self.command is None:
-            object.__setattr__(self, "command", WINGED_CONE_COMMAND
-                               if self.vehicle_model == "winged-cone" else PAPER_COMMAND)
+            object.__setattr__(self, "command", PAPER_COMMAND if model.command is None
+                               else Sinusoids(*model.command))
         for name in ("command", "slow_disturbance", "fast_disturbance"):
             value = getattr(self, name)
             if not isinstance(value, Sinusoids) or len(value.offset) != 3:
                 raise ValueError(f"Scenario.{name}={value!r}: must be a 3-channel Sinusoids")
-        check_choice("Scenario.vehicle_model", self.vehicle_model, VEHICLE_MODELS)
-        if self.vehicle_model == "paper":
-            defaults = {f.name: f.default for f in fields(self)}
-            for name in ("mach", "altitude_km", "translational", "eps_S", "design_mach",
-                         "design_altitude_km", "cg_aft", "servo_wn", "servo_zeta",
-                         "servo_rate_degps"):
-                if getattr(self, name) != defaults[name]:
-                    raise ValueError(f"Scenario.{name}={getattr(self, name)!r}: only for "
-                                     "vehicle_model='winged-cone' (the paper's model is pinned "
-                                     "at 2500 m/s, 30 km)")
+        defaults = {f.name: f.default for f in fields(self)}
+        for name in VEHICLE_FIELDS:
+            if name not in model.scenario_fields and getattr(self, name) != defaults[name]:
+                readers = [n for n in vehicle_names()
+                           if name in vehicle_model(n).scenario_fields]
+                raise ValueError(f"Scenario.{name}={getattr(self, name)!r}: only for "
+                                 f"vehicle_model={' or '.join(map(repr, readers))} (the "
+                                 f"{self.vehicle_model!r} model does not read it)")
+        model.check_scenario(self)
         self._check_vehicle()
-        if self.vehicle_model == "winged-cone":
-            self._check_validity()
         check_nonnegative("Scenario.disturbance_scale", self.disturbance_scale)
         check_positive("Scenario.T", self.T)
         check_positive("Scenario.dt", self.dt)
@@ -259,56 +248,29 @@ class Scenario:
 
     def _check_vehicle(self):
         """Build the vehicle (it validates its numbers); its refusals are named by the
-        Scenario field that set the value (``Scenario.design_altitude_km=100.0: ...``)."""
-        if self.vehicle_model == "winged-cone":
-            check_type("Scenario.translational", self.translational, bool,
-                       "a boolean (true or false)")
+        Scenario field that set the value (``Scenario.design_altitude_km=100.0: ...``, by the
+        model's :attr:`~nsvctl.vehicles.protocol.VehicleModel.field_names`)."""
         try:
             self.vehicle
         except InvalidValue as exc:
-            field, scale = _VEHICLE_FIELDS.get(exc.name, (None, 1.0))
+            field, scale = self.model.field_names.get(exc.name, (None, 1.0))
             if field is None:
                 raise
             value = exc.value / scale if isinstance(exc.value, float) else exc.value
             raise InvalidValue(f"Scenario.{field}", value, exc.rule) from None
 
-    def _check_validity(self):
-        """The initial α and the α command's range inside the fits' validity (0-12°)."""
-        lo, hi = ALPHA_RANGE_DEG
-        alpha0 = self.initial_state_deg[0]
-        if not lo <= alpha0 <= hi:
-            raise ValueError(f"Scenario.initial_state_deg: α0={alpha0!r}°: the winged-cone fits "
-                             f"are valid for {lo:g}° <= α <= {hi:g}°")
-        reach = float(np.sum(np.abs(self.command.amplitude[0])))
-        a_lo, a_hi = self.command.offset[0] - reach, self.command.offset[0] + reach
-        if a_lo < lo or a_hi > hi:
-            raise ValueError(f"Scenario.command: α_d spans [{a_lo:.4g}°, {a_hi:.4g}°]; the "
-                             f"winged-cone fits are valid for {lo:g}° <= α <= {hi:g}° "
-                             "(winged_cone_scenario() gives the §5 manoeuvre moved into it)")
+    @property
+    def model(self):
+        """The vehicle model (:class:`~nsvctl.vehicles.protocol.VehicleModel`) named by
+        :attr:`vehicle_model`."""
+        return vehicle_model(self.vehicle_model)
 
     @property
     def vehicle(self):
-        """The simulated ("true") vehicle: a :class:`Vehicle` or a :class:`WingedCone`."""
-        if self.vehicle_model == "paper":
-            return Vehicle(eps_F=self.eps_F, eps_M=self.eps_M, inertia_scale=self.inertia_scale)
-        return WingedCone(
-            mach=DEFAULT_MACH if self.mach is None else self.mach,
-            altitude=30000.0 if self.altitude_km is None else 1e3 * self.altitude_km,
-            eps_F=self.eps_F, eps_M=self.eps_M, eps_S=self.eps_S,
-            inertia_scale=self.inertia_scale, translational=self.translational,
-            cg_aft=self.cg_aft, design_mach=self.design_mach,
-            design_altitude=None if self.design_altitude_km is None
-            else 1e3 * self.design_altitude_km, actuators=self.actuators)
-
-    @property
-    def actuators(self):
-        """The winged cone's :class:`~nsvctl.SurfaceActuators`: the defaults with the
-        ``servo_*`` fields given."""
-        changes = {name: value for name, value in (
-            ("wn", self.servo_wn), ("zeta", self.servo_zeta),
-            ("elevon_rate_degps", self.servo_rate_degps),
-            ("rudder_rate_degps", self.servo_rate_degps)) if value is not None}
-        return SurfaceActuators(**changes)
+        """The simulated ("true") vehicle (a :class:`nsvctl.Vehicle`, a
+        :class:`nsvctl.WingedCone`, ...): :meth:`VehicleModel.vehicle
+        <nsvctl.vehicles.protocol.VehicleModel.vehicle>` of this scenario."""
+        return self.model.vehicle(self)
 
     @property
     def timepts(self):
@@ -319,12 +281,7 @@ class Scenario:
     def initial_state(self):
         """Plant initial state in SI (rad, rad/s; then V, h, γ in m/s, m, rad when the
         winged cone's translational states are integrated)."""
-        x0 = np.radians(self.initial_state_deg)
-        if self.translational:
-            vehicle = self.vehicle
-            x0 = np.concatenate([x0, [vehicle.airspeed, vehicle.altitude,
-                                      vehicle.flight_path_angle]])
-        return x0
+        return self.vehicle.initial_state(np.radians(self.initial_state_deg))
 
     def replace(self, **changes):
         """A copy with some fields changed (validated again)."""
@@ -386,15 +343,10 @@ def scenario_sources(scenario):
 
 def scenario_blocks(scenario, surfaces=False):
     """:func:`scenario_sources` and the monitor of the true compound disturbance of the
-    scenario's vehicle (:func:`~nsvctl.vehicles.nsv.disturbance_monitor`, or
-    :func:`~nsvctl.vehicles.winged_cone.winged_cone_disturbance_monitor`; ``surfaces``: the
-    loop flies the winged cone's surfaces): what :func:`scenario_loop` adds to a loop."""
-    vehicle = scenario.vehicle
-    if isinstance(vehicle, WingedCone):
-        monitor = winged_cone_disturbance_monitor(vehicle, vehicle.design_model(),
-                                                  surfaces=surfaces)
-    else:
-        monitor = disturbance_monitor(vehicle)
+    scenario's vehicle (its :meth:`~nsvctl.vehicles.protocol.FlownVehicle.disturbance_monitor`;
+    ``surfaces``: the loop flies the vehicle's surfaces): what :func:`scenario_loop` adds to
+    a loop."""
+    monitor = scenario.vehicle.disturbance_monitor("surfaces" if surfaces else "moments")
     return scenario_sources(scenario) + [monitor]
 
 
@@ -436,14 +388,16 @@ def scenario_loop(loop, scenario, name=None, flat=True):
     syslist = list(loop.syslist) if flat and isinstance(loop, control.InterconnectedSystem) \
         else [loop]
     plant = plant_block(loop) or loop         # the block named nsv_plant, if there is one
-    vehicle_model = "winged-cone" if "mach" in plant.output_labels else "paper"
-    if vehicle_model != scenario.vehicle_model:
-        raise ValueError(f"loop {loop.name!r} flies the {vehicle_model} vehicle, the scenario "
-                         f"the {scenario.vehicle_model!r} one: build the loop with "
-                         "scenario.vehicle")
-    surfaces = DIRECT_MOMENT_NAMES[0] in plant.input_labels   # the surfaces fly it
+    vehicle = scenario.vehicle
+    expected = list(vehicle.plant().output_labels)
+    if list(plant.output_labels) != expected:
+        raise ValueError(f"loop {loop.name!r} flies a plant with outputs "
+                         f"{list(plant.output_labels)}, the scenario's "
+                         f"{scenario.vehicle_model!r} vehicle has {expected}: build the loop "
+                         "with scenario.vehicle")
+    monitor = vehicle.disturbance_monitor(vehicle.actuation_of(plant))
     return hold_unconnected(control.interconnect(
-        syslist + scenario_blocks(scenario, surfaces), inplist=[], outlist=outputs,
+        syslist + scenario_sources(scenario) + [monitor], inplist=[], outlist=outputs,
         outputs=outputs, name=name or f"{loop.name}_scenario", check_unused=False))
 
 

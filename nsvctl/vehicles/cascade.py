@@ -12,7 +12,8 @@ from ..blocks.loops import tsm_controller_blocks
 from .effectors import plant_side
 from .nsv import (Vehicle, controller_model, STATE_NAMES, MOMENT_NAMES,
                   SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)
-from .winged_cone import WingedCone, SURFACE_COMMAND_NAMES
+from .protocol import FlownVehicle
+from .winged_cone import SURFACE_COMMAND_NAMES
 from ..engine.simulate import hold_unconnected
 
 __all__ = ["nsv_cascade", "cascade_blocks", "CASCADE_INPUTS", "CASCADE_OUTPUTS",
@@ -37,8 +38,9 @@ def cascade_blocks(gains="tuned", options=None, vehicle=None):
         raise ValueError(f"options={options!r}: must be a CascadeOptions")
     gains.check_law(options)
     vehicle = Vehicle() if vehicle is None else vehicle
-    if not isinstance(vehicle, (Vehicle, WingedCone)):
-        raise ValueError(f"vehicle={vehicle!r}: must be a Vehicle or a WingedCone")
+    if not isinstance(vehicle, FlownVehicle):
+        raise ValueError(f"vehicle={vehicle!r}: must be a Vehicle, a WingedCone or another "
+                         "FlownVehicle (nsvctl.vehicles.protocol)")
     F_s, G_s, F_f, G_f = controller_model(vehicle.design_model())
     common = dict(phi=options.phi, tau_d=options.tau_d, law=options.law)
     rate_limits, moment_limits = options.rate_limits, options.moment_limits
@@ -85,9 +87,9 @@ def nsv_cascade(gains="tuned", options=None, vehicle=None, name="nsv_cascade"):
         ``"tuned"`` (default), ``"paper"``, or a :class:`CascadeGains`.
     options : CascadeOptions, optional
         Switching, filters, Δ reading, saturation levels.
-    vehicle : Vehicle or WingedCone, optional
-        Simulated vehicle (default nominal ``Vehicle()``).  The controller's
-        model is ``vehicle.design_model()``.
+    vehicle : nsvctl.vehicles.protocol.FlownVehicle, optional
+        Simulated vehicle (default nominal ``Vehicle()``; a :class:`~nsvctl.WingedCone`, or
+        any vehicle of the protocol).  The controller's model is ``vehicle.design_model()``.
     name : str
         System name.
 

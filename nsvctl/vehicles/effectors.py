@@ -34,7 +34,8 @@ from ..engine.compiled import COMPILE
 from ..blocks.kernels import linear_solve, saturate
 from ..blocks.library import second_order_actuator
 from ..blocks.params import CascadeOptions
-from .nsv import Vehicle, nsv_plant, MOMENT_NAMES
+from .nsv import MOMENT_NAMES
+from .protocol import FlownVehicle
 from ..engine.system import CompiledSystem
 from ..validate import InvalidValue, check_type
 from .winged_cone import (WingedCone, winged_cone_plant, SURFACE_NAMES,
@@ -44,7 +45,7 @@ from .winged_cone import (WingedCone, winged_cone_plant, SURFACE_NAMES,
 from .winged_cone_aero import surface_increments, surface_moment_slopes
 
 __all__ = ["box_least_squares", "allocate", "control_allocation", "surface_moment",
-           "surface_moments", "surface_actuators", "plant_side", "NEWTON_STEPS",
+           "surface_moments", "surface_actuators", "plant_side", "surface_side", "NEWTON_STEPS",
            "ACTIVE_SET_FACES", "KKT_TOLERANCE", "check_actuation"]
 
 NEWTON_STEPS = 12
@@ -517,18 +518,22 @@ def surface_actuators(vehicle, *, name="surface_actuators"):
 
 
 def check_actuation(options, vehicle):
-    """Refuse an actuation the vehicle cannot fly: ``"surfaces"`` needs a
-    :class:`~nsvctl.vehicles.winged_cone.WingedCone`; returns ``options``.
+    """Refuse an actuation the vehicle cannot fly (one not in its
+    :attr:`~nsvctl.vehicles.protocol.FlownVehicle.actuations`: ``"surfaces"`` needs a
+    :class:`~nsvctl.vehicles.winged_cone.WingedCone`); returns ``options``.
 
     Raises
     ------
     nsvctl.validate.InvalidValue
         ``CascadeOptions.actuation='surfaces': needs a WingedCone vehicle ...``.
     """
-    if options.actuation == "surfaces" and not isinstance(vehicle, WingedCone):
+    check_type("vehicle", vehicle, FlownVehicle,
+               "a vehicle (an nsvctl.Vehicle, an nsvctl.WingedCone or another FlownVehicle)")
+    if options.actuation not in vehicle.actuations:
         raise InvalidValue("CascadeOptions.actuation", options.actuation, "needs a WingedCone "
-                           f"vehicle (the vehicle is {type(vehicle).__name__}, which has no "
-                           "surfaces)")
+                           f"vehicle or another that flies it (the vehicle is "
+                           f"{type(vehicle).__name__}, which flies "
+                           f"{' or '.join(map(repr, vehicle.actuations))})")
     return options
 
 
@@ -537,11 +542,12 @@ def plant_side(vehicle, options, command="v_M"):
 
     Parameters
     ----------
-    vehicle : nsvctl.Vehicle or WingedCone
+    vehicle : nsvctl.vehicles.protocol.FlownVehicle
     options : CascadeOptions
         ``actuation``: ``"moments"`` (the paper's moment saturation (7) makes
-        M_c = sat(v_M), any vehicle) or ``"surfaces"`` (winged cone only:
-        allocation, servos and the effectiveness model make M_c).
+        M_c = sat(v_M) on the vehicle's :meth:`~nsvctl.vehicles.protocol.FlownVehicle.plant`,
+        any vehicle) or ``"surfaces"`` (a vehicle that flies them, the winged cone:
+        allocation, servos and the effectiveness model make M_c, :func:`surface_side`).
     command : str
         Base name of the moment command.
 
@@ -555,15 +561,20 @@ def plant_side(vehicle, options, command="v_M"):
         (sat(v_M) - v_M) or ``"measured"`` (M_c - v_M).
     """
     check_actuation(check_type("options", options, CascadeOptions, "a CascadeOptions"), vehicle)
-    moments = list(MOMENT_NAMES)
     if options.actuation == "surfaces":
-        weights = options.allocation_weights
-        return [winged_cone_plant(vehicle, moment_inputs=DIRECT_MOMENT_NAMES),
-                saturation(3, options.moment_limits, inputs=command, outputs="M_cmd",
-                           name="moment_saturation"),
-                control_allocation(vehicle, options.moment_limits, weights, command="M_cmd"),
-                surface_actuators(vehicle), surface_moments(vehicle)], "measured"
-    plant = (winged_cone_plant(vehicle) if isinstance(vehicle, WingedCone)
-             else nsv_plant(check_type("vehicle", vehicle, Vehicle, "a Vehicle or WingedCone")))
-    return [plant, saturation(3, options.moment_limits, inputs=command, outputs=moments,
-                              name="moment_saturation")], "saturation"
+        return surface_side(vehicle, options, command)
+    return [vehicle.plant(), saturation(3, options.moment_limits, inputs=command,
+                                        outputs=list(MOMENT_NAMES),
+                                        name="moment_saturation")], "saturation"
+
+
+def surface_side(vehicle, options, command="v_M"):
+    """The winged cone flown by its surfaces: its plant (direct moments undriven), the moment
+    saturation, the allocation, the servos and the effectiveness model, which makes M_c;
+    the Δ reading ``"measured"``."""
+    weights = options.allocation_weights
+    return [winged_cone_plant(vehicle, moment_inputs=DIRECT_MOMENT_NAMES),
+            saturation(3, options.moment_limits, inputs=command, outputs="M_cmd",
+                       name="moment_saturation"),
+            control_allocation(vehicle, options.moment_limits, weights, command="M_cmd"),
+            surface_actuators(vehicle), surface_moments(vehicle)], "measured"

@@ -19,6 +19,7 @@ from ..engine.compiled import BLOCK_JIT, COMPILE, matrix_view
 from ..blocks.kernels import affine_derivative, matvec, model_residual
 from ..engine.system import CompiledSystem, ModelStage
 from ..validate import check_finite, check_positive
+from .protocol import FlownVehicle, VehicleModel
 
 __all__ = [
     "AeroConstants", "Vehicle", "gravity_at", "attitude_trig", "wind_axis_drift", "slow_drift",
@@ -74,7 +75,7 @@ def gravity_at(h):
 
 
 @dataclass(frozen=True)
-class Vehicle:
+class Vehicle(FlownVehicle):
     """Winged-cone NSV at a flight condition (defaults: ``docs/model.md``, §5).
 
     Parameters
@@ -146,6 +147,14 @@ class Vehicle:
     def design_model(self):
         """The model the controller is designed with: :attr:`nominal`."""
         return self.nominal
+
+    def plant(self, name="nsv_plant"):
+        """The plant (1)-(2) of this vehicle: :func:`nsv_plant`."""
+        return nsv_plant(self, name=name)
+
+    def disturbance_monitor(self, actuation="moments"):
+        """The true compound disturbances of this vehicle: :func:`disturbance_monitor`."""
+        return disturbance_monitor(self)
 
     @property
     def inertia(self):
@@ -519,3 +528,19 @@ def controller_model(vehicle):
         fast_gain(c, out)
 
     return F_s, G_s, F_f, G_f
+
+
+class NSVModel(VehicleModel):
+    """The paper's NSV (:class:`Vehicle`) as a scenario flies it (``vehicle_model="paper"``):
+    the §5 uncertainty of the Scenario's ``eps_F``, ``eps_M``, ``inertia_scale``, pinned at
+    2500 m/s, 30 km."""
+    name = "paper"
+    label = ""
+
+    def vehicle(self, scenario):
+        return Vehicle(eps_F=scenario.eps_F, eps_M=scenario.eps_M,
+                       inertia_scale=scenario.inertia_scale)
+
+
+NSV_MODEL = NSVModel()
+"""The paper's vehicle model, registered as ``"paper"`` (:mod:`nsvctl.vehicles.protocol`)."""

@@ -39,6 +39,7 @@ from .nsv import (Vehicle, attitude_trig, wind_axis_drift, rigid_body_drift,
                     constants_from_vector)
 from ..engine.system import CompiledSystem
 from ..validate import InvalidValue, check_finite, check_positive, check_type
+from .protocol import FlownVehicle, VehicleModel
 from .winged_cone_aero import (aero_coefficients, surface_increments, check_envelope, MACH_RANGE,
                          ALPHA_RANGE_DEG)
 
@@ -173,7 +174,7 @@ class WingedConeConstants(NamedTuple):
 
 
 @dataclass(frozen=True)
-class WingedCone:
+class WingedCone(FlownVehicle):
     """The winged-cone vehicle at a flight condition, with its control surfaces.
 
     Parameters
@@ -328,6 +329,36 @@ class WingedCone:
     def n_states(self):
         """Plant states: 6 (attitude and rates), 9 with the translational states."""
         return 9 if self.translational else 6
+
+    actuations = ("moments", "surfaces")
+    surface_names = SURFACE_NAMES
+
+    def plant(self, name="nsv_plant", *, moment_inputs=MOMENT_NAMES):
+        """The plant of this vehicle: :func:`winged_cone_plant`."""
+        return winged_cone_plant(self, moment_inputs=moment_inputs, name=name)
+
+    def disturbance_monitor(self, actuation="moments"):
+        """The true compound disturbances of this vehicle against its design model, for a
+        loop flown with ``actuation``: :func:`winged_cone_disturbance_monitor`."""
+        return winged_cone_disturbance_monitor(self, self.design_model(),
+                                               surfaces=actuation == "surfaces")
+
+    @property
+    def design_point(self):
+        """:attr:`design_vehicle`: the designs of the cases that share it are the same."""
+        return self.design_vehicle
+
+    def actuation_of(self, plant):
+        """``"surfaces"`` if the direct moment inputs of ``plant`` are the undriven
+        :data:`DIRECT_MOMENT_NAMES` (the surfaces fly it), else ``"moments"``."""
+        return "surfaces" if DIRECT_MOMENT_NAMES[0] in plant.input_labels else "moments"
+
+    def initial_state(self, attitude):
+        """The attitude and rates, then (with :attr:`translational`) V, h, γ."""
+        if not self.translational:
+            return attitude
+        return np.concatenate([attitude, [self.airspeed, self.altitude,
+                                          self.flight_path_angle]])
 
     def lift_coefficient(self, alpha):
         """C_L of the clean vehicle (surfaces at 0, no rates, β = 0) at α (rad)."""
@@ -635,3 +666,80 @@ def winged_cone_disturbance_monitor(vehicle, design_vehicle, *, surfaces=False,
         inputs=states + list(MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES)
         + (list(DIRECT_MOMENT_NAMES) if surfaces else []) + list(SURFACE_NAMES),
         outputs=list(DISTURBANCE_NAMES), params=params, work=_MONITOR_WORK)
+
+
+class WingedConeModel(VehicleModel):
+    """The winged cone (:class:`WingedCone`) as a scenario flies it
+    (``vehicle_model="winged-cone"``): at the Scenario's flight condition (default
+    :data:`DEFAULT_MACH` at 30 km), flown by its surfaces, its α inside the fits' validity."""
+    name = "winged-cone"
+    scenario_fields = ("mach", "altitude_km", "translational", "eps_S", "design_mach",
+                       "design_altitude_km", "cg_aft", "servo_wn", "servo_zeta",
+                       "servo_rate_degps")
+    field_names = {"WingedCone.mach": ("mach", 1.0), "WingedCone.altitude": ("altitude_km", 1e3),
+                   "WingedCone.design_mach": ("design_mach", 1.0),
+                   "WingedCone.design_altitude": ("design_altitude_km", 1e3),
+                   "WingedCone.eps_F": ("eps_F", 1.0), "WingedCone.eps_M": ("eps_M", 1.0),
+                   "WingedCone.eps_S": ("eps_S", 1.0),
+                   "WingedCone.inertia_scale": ("inertia_scale", 1.0),
+                   "WingedCone.translational": ("translational", 1.0),
+                   "WingedCone.cg_aft": ("cg_aft", 1.0),
+                   "SurfaceActuators.wn": ("servo_wn", 1.0),
+                   "SurfaceActuators.zeta": ("servo_zeta", 1.0),
+                   "SurfaceActuators.elevon_rate_degps": ("servo_rate_degps", 1.0)}
+    command = ((5.0, 2.0, 5.0), ((0.6, -3.0), (0.0, 0.0), (0.0, 0.0)),
+               ((0.5, 0.2), (0.0, 0.0), (0.0, 0.0)), ((0.0, np.pi / 2), (0.0, 0.0), (0.0, 0.0)))
+    """The §5 α command moved into the fits' validity (``WINGED_CONE_COMMAND`` of
+    :mod:`nsvctl.studies.scenario`)."""
+
+    def vehicle(self, scenario):
+        return WingedCone(
+            mach=DEFAULT_MACH if scenario.mach is None else scenario.mach,
+            altitude=30000.0 if scenario.altitude_km is None else 1e3 * scenario.altitude_km,
+            eps_F=scenario.eps_F, eps_M=scenario.eps_M, eps_S=scenario.eps_S,
+            inertia_scale=scenario.inertia_scale, translational=scenario.translational,
+            cg_aft=scenario.cg_aft, design_mach=scenario.design_mach,
+            design_altitude=None if scenario.design_altitude_km is None
+            else 1e3 * scenario.design_altitude_km, actuators=self.actuators(scenario))
+
+    @staticmethod
+    def actuators(scenario):
+        """The :class:`SurfaceActuators`: the defaults with the Scenario's ``servo_*`` fields
+        given."""
+        changes = {name: value for name, value in (
+            ("wn", scenario.servo_wn), ("zeta", scenario.servo_zeta),
+            ("elevon_rate_degps", scenario.servo_rate_degps),
+            ("rudder_rate_degps", scenario.servo_rate_degps)) if value is not None}
+        return SurfaceActuators(**changes)
+
+    def check_scenario(self, scenario):
+        """``translational`` a boolean; the initial α and the α command's range inside the
+        fits' validity (0-12°)."""
+        check_type("Scenario.translational", scenario.translational, bool,
+                   "a boolean (true or false)")
+        lo, hi = ALPHA_RANGE_DEG
+        alpha0 = scenario.initial_state_deg[0]
+        if not lo <= alpha0 <= hi:
+            raise ValueError(f"Scenario.initial_state_deg: α0={alpha0!r}°: the winged-cone fits "
+                             f"are valid for {lo:g}° <= α <= {hi:g}°")
+        reach = float(np.sum(np.abs(scenario.command.amplitude[0])))
+        a_lo, a_hi = scenario.command.offset[0] - reach, scenario.command.offset[0] + reach
+        if a_lo < lo or a_hi > hi:
+            raise ValueError(f"Scenario.command: α_d spans [{a_lo:.4g}°, {a_hi:.4g}°]; the "
+                             f"winged-cone fits are valid for {lo:g}° <= α <= {hi:g}° "
+                             "(winged_cone_scenario() gives the §5 manoeuvre moved into it)")
+
+    @property
+    def options(self):
+        from ..blocks.params import VEHICLE_OPTIONS
+        return VEHICLE_OPTIONS[self.name]
+
+    def design_fields(self, scenario):
+        """The design condition of ``scenario``'s vehicle: one design flies every case."""
+        design = scenario.vehicle.design_vehicle
+        return {"design_mach": design.mach, "design_altitude_km": design.altitude / 1e3}
+
+
+WINGED_CONE_MODEL = WingedConeModel()
+"""The winged cone's vehicle model, registered as ``"winged-cone"``
+(:mod:`nsvctl.vehicles.protocol`)."""
