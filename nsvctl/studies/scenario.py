@@ -30,6 +30,7 @@ from ..engine.simulate import METHODS, DEFAULT_METHOD, time_grid, hold_unconnect
 from ..validate import (InvalidValue, check_choice, check_finite, check_nonnegative,
                        check_positive)
 from ..vehicles.protocol import vehicle_model, vehicle_names
+from ..vehicles.winged_cone import WingedConeModel
 from .choices import VEHICLE_MODELS, DEFAULT_T, DEFAULT_DT    # re-exported: the CLI reads them there
 
 
@@ -271,6 +272,12 @@ class Scenario:
         :class:`nsvctl.WingedCone`, ...): :meth:`VehicleModel.vehicle
         <nsvctl.vehicles.protocol.VehicleModel.vehicle>` of this scenario."""
         return self.model.vehicle(self)
+
+    @property
+    def actuators(self):
+        """The winged cone's :class:`~nsvctl.SurfaceActuators`: the defaults with the
+        ``servo_*`` fields given (:meth:`~nsvctl.vehicles.winged_cone.WingedConeModel.actuators`)."""
+        return WingedConeModel.actuators(self)
 
     @property
     def timepts(self):
