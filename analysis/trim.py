@@ -26,7 +26,7 @@ from nsvctl.vehicles.protocol import FlownVehicle
 from nsvctl.vehicles.effectors import surface_moment
 from nsvctl.vehicles.winged_cone_aero import ALPHA_RANGE_DEG, in_envelope
 from nsvctl.vehicles.nsv import STATE_NAMES, MOMENT_NAMES
-from nsvctl.validate import check_choice, check_finite
+from nsvctl.validate import check_choice, check_finite, check_type
 from nsvctl.vehicles.winged_cone import SURFACE_NAMES
 
 __all__ = ["TrimPoint", "trim", "trim_winged_cone", "trim_grid", "plant_of", "resolve",
@@ -210,7 +210,9 @@ def plant_of(vehicle):
     """The plant block of a vehicle (default ``Vehicle()``): its
     :meth:`~nsvctl.vehicles.protocol.FlownVehicle.plant` (:func:`nsvctl.nsv_plant`,
     :func:`nsvctl.winged_cone_plant`, ...)."""
-    return resolve("vehicle", Vehicle() if vehicle is None else vehicle, FlownVehicle).plant()
+    vehicle = Vehicle() if vehicle is None else vehicle
+    return check_type("vehicle", vehicle, FlownVehicle, "a vehicle (an nsvctl.Vehicle, an "
+                      "nsvctl.WingedCone or another FlownVehicle)").plant()
 
 
 def trim_winged_cone(vehicle=None, *, actuation="surfaces", options=None):
