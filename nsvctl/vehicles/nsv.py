@@ -542,5 +542,5 @@ class NSVModel(VehicleModel):
                        inertia_scale=scenario.inertia_scale)
 
 
-NSV_MODEL = NSVModel()
+PAPER_MODEL = NSVModel()
 """The paper's vehicle model, registered as ``"paper"`` (:mod:`nsvctl.vehicles.protocol`)."""

@@ -120,7 +120,7 @@ class VehicleModel:
         return {}
 
 
-_MODELS = {"paper": "nsvctl.vehicles.nsv:NSV_MODEL",
+_MODELS = {"paper": "nsvctl.vehicles.nsv:PAPER_MODEL",
            "winged-cone": "nsvctl.vehicles.winged_cone:WINGED_CONE_MODEL"}
 """Name -> a registered :class:`VehicleModel`, or ``"module:attribute"`` of a built-in one."""
 
