@@ -9,7 +9,6 @@ grid step over which an argument of a discontinuous sign() -- Ïƒ of (10)-(11), Î
 
 import ast
 import importlib.util
-import inspect
 import os
 import pathlib
 import subprocess

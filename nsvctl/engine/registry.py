@@ -174,7 +174,20 @@ _MODULE_LOADER = []
 def register_module_loader(load, fingerprint, cached_on_disk):
     """How the tables write, key and find their generated modules (the compiler's own:
     :func:`nsvctl.engine.codegen.load_module`, :func:`~nsvctl.engine.codegen.fingerprint`
-    and :func:`~nsvctl.engine.codegen.cached_on_disk`, registered as it is imported)."""
+    and :func:`~nsvctl.engine.codegen.cached_on_disk`, registered as it is imported).
+
+    Parameters
+    ----------
+    load : callable
+        ``load(name, source, functions=None, key=None)``: writes and imports a generated
+        module, as :func:`nsvctl.engine.codegen.load_module`.
+    fingerprint : callable
+        ``fingerprint(functions)``: the key of the functions a module calls, as
+        :func:`nsvctl.engine.codegen.fingerprint`.
+    cached_on_disk : callable
+        ``cached_on_disk(stem)``: whether a generated module is compiled in the cache, as
+        :func:`nsvctl.engine.codegen.cached_on_disk`.
+    """
     _MODULE_LOADER[:] = [(load, fingerprint, cached_on_disk)]
 
 

@@ -145,6 +145,11 @@ def recycled_figures():
     A figure made inside is valid until the next figure of its layout is
     made inside: keep none of them past that.  Nested blocks share nothing.
 
+    Yields
+    ------
+    None
+        The block runs with recycling on; it is off again on leaving it.
+
     Examples
     --------
     >>> from nsvctl.studies.plotting import figure_axes, recycled_figures

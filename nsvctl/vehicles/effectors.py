@@ -589,7 +589,24 @@ def plant_side(vehicle, options, command="v_M"):
 def surface_side(vehicle, options, command="v_M"):
     """The winged cone flown by its surfaces: its plant (direct moments undriven), the moment
     saturation, the allocation, the servos and the effectiveness model, which makes M_c;
-    the Δ reading ``"measured"``."""
+    the Δ reading ``"measured"``.
+
+    Parameters
+    ----------
+    vehicle : WingedCone
+        The simulated airframe.
+    options : CascadeOptions
+        Its moment limits and allocation weights are read.
+    command : str
+        The base name of the moment command the saturation takes.
+
+    Returns
+    -------
+    blocks : list of CompiledSystem
+        The plant, moment saturation, allocation, servos and effectiveness model.
+    delta : str
+        ``"measured"``, the Δ reading of a loop flown by its surfaces.
+    """
     weights = options.allocation_weights
     return [winged_cone_plant(vehicle, moment_inputs=DIRECT_MOMENT_NAMES),
             saturation(3, options.moment_limits, inputs=command, outputs="M_cmd",

@@ -130,6 +130,16 @@ def register_vehicle(model):
 
     A name already registered is refused (ValueError), so that a model never replaces
     another silently.
+
+    Parameters
+    ----------
+    model : VehicleModel
+        The model; its ``name`` becomes a ``--vehicle`` choice.
+
+    Returns
+    -------
+    VehicleModel
+        ``model``.
     """
     if not isinstance(model, VehicleModel):
         raise TypeError(f"model={model!r}: must be a VehicleModel")
@@ -143,12 +153,27 @@ def register_vehicle(model):
 
 
 def vehicle_names():
-    """The names of the registered vehicle models, in order of registration."""
+    """The names of the registered vehicle models, in order of registration.
+
+    Returns
+    -------
+    tuple of str
+    """
     return tuple(_MODELS)
 
 
 def vehicle_model(name):
-    """The registered :class:`VehicleModel` ``name`` (ValueError naming the choices)."""
+    """The registered :class:`VehicleModel` ``name`` (ValueError naming the choices).
+
+    Parameters
+    ----------
+    name : str
+        A name of :func:`vehicle_names`.
+
+    Returns
+    -------
+    VehicleModel
+    """
     model = _MODELS.get(name) if isinstance(name, str) else None
     if model is None:
         raise ValueError(f"vehicle_model={name!r}: must be one of {vehicle_names()}")
