@@ -20,6 +20,7 @@ Usage::
 
 import argparse
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -35,13 +36,40 @@ TESTS = "tests/test_independent.py"
 
 @dataclass(frozen=True)
 class Mutation:
-    """A wrong change: replace ``old`` (which must occur once in ``path``) by ``new``, then
-    run the tests of ``TESTS`` that ``select`` (a pytest ``-k`` expression) picks."""
+    """A wrong change: replace ``old`` (which must occur once in ``path``, however the
+    formatter lays it out: :func:`layout_pattern`) by ``new``, then run the tests of
+    ``TESTS`` that ``select`` (a pytest ``-k`` expression) picks."""
     name: str
     path: str
     old: str
     new: str
     select: str
+
+
+def layout_pattern(old):
+    """A regular expression that finds the code ``old`` in any layout ``ruff format`` gives it.
+
+    Inside ``old`` (its leading and trailing whitespace, indentation, stay as written) a run
+    of whitespace matches any run, none included (``x ** 2`` is also ``x**2``), an opening
+    bracket may be followed by whitespace (a line break) and a closing one preceded by
+    whitespace and a trailing comma, so that a substitution written for one layout finds
+    its code after the formatter wraps or joins the lines.
+    """
+    body = old.strip()
+    lead, trail = old[:len(old) - len(old.lstrip())], old[len(old.rstrip()):]
+    parts = []
+    for piece in re.split(r"(\s+)", body):
+        if piece.isspace():
+            parts.append(r"\s*")
+            continue
+        for char in piece:
+            if char in ")]}":
+                parts.append(r",?\s*" + re.escape(char))
+            elif char in "([{":
+                parts.append(re.escape(char) + r"\s*")
+            else:
+                parts.append(re.escape(char))
+    return re.compile(re.escape(lead) + "".join(parts) + re.escape(trail))
 
 
 KERNELS = "nsvctl/blocks/kernels.py"
@@ -209,7 +237,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     chosen = [m for m in MUTATIONS if args.k in m.name]
     for m in chosen:                                # every substitution applies exactly once
-        count = (ROOT / m.path).read_text().count(m.old)
+        count = len(layout_pattern(m.old).findall((ROOT / m.path).read_text()))
         if count != 1:
             sys.exit(f"mutation {m.name!r}: {m.old!r} occurs {count} times in {m.path}")
     if args.list:
@@ -231,7 +259,7 @@ def main(argv=None):
         for number, m in enumerate(chosen):
             path = tree / m.path
             original = path.read_text()
-            path.write_text(original.replace(m.old, m.new, 1))
+            path.write_text(layout_pattern(m.old).sub(lambda _: m.new, original, count=1))
             try:
                 failed, count, seconds = run_tests(tree, m.select, work, f"m{number}")
             finally:
