@@ -1,5 +1,7 @@
-"""Benchmark: the loop compiler against the hand-wired engine it replaced and against
-python-control's own evaluation, on the §5 cascade and on a loop a user assembles.
+"""Benchmark: the loop compiler against a hand-wired engine and python-control's evaluation.
+
+The hand-wired engine of ``--baseline`` and python-control's own evaluation, on the §5
+cascade and on a loop a user assembles.
 
 Run from a git checkout of nsvctl (the baseline is checked out from its history)::
 

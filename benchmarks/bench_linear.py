@@ -1,4 +1,6 @@
-"""Benchmark: a loop closed through python-control linear systems, compiled by
+"""Benchmark: a loop of python-control linear systems, compiled, against python-control.
+
+The loop closed through python-control linear systems, compiled by
 :func:`nsvctl.linear_block`, against python-control's own evaluation of the same loop.
 
 The loop: a step reference, python-control's summing junction for the error, a PI

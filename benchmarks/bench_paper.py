@@ -1,10 +1,12 @@
-"""Warm ``nsvctl paper`` (all four configurations, with figures) and the cost of saving a
-dt = 1e-4 s run: this tree against an earlier commit, in interleaved pairs.
+"""Benchmark: warm ``nsvctl paper`` and saving a dt = 1e-4 s run, against another commit.
 
-The earlier commit (default :data:`BEFORE`, the last one before results were
-saved as Parquet and figures decimated) is exported with ``git archive`` into
+``nsvctl paper`` (all four configurations, with figures) and the cost of saving a
+dt = 1e-4 s run: this tree against another commit, in interleaved pairs.
+
+The other commit (default :data:`BEFORE`, a tree that saves results without
+Parquet and draws figures from every sample) is exported with ``git archive`` into
 a work folder and run from there (``PYTHONPATH``), this tree from its install.
-Each side runs once first to warm its numba cache (the old tree compiles in
+Each side runs once first to warm its numba cache (the other tree compiles in
 its own folder the first time: about a minute, kept for later runs).  Then
 the two alternate, ``--pairs`` times, and the medians of each are printed
 with their ratio.  Times are CPU seconds (user + system) of the child

@@ -1,5 +1,7 @@
-"""Assemble the NSV cascade by hand with a fin-actuator lag, sensor noise and a
-state-dependent disturbance, run it compiled, and compare it with the stock cascade.
+"""Assemble the NSV cascade by hand with actuator, noise and disturbance, and run it compiled.
+
+The cascade with a fin-actuator lag, sensor noise and a state-dependent disturbance, run
+compiled and compared with the stock cascade.
 
 The loop, wired by signal name:
 

@@ -1,7 +1,9 @@
-"""The fair comparison of docs/tuning.md: TSM, LQR and LQR with anti-windup, each tuned
-with the same objective and the same budget (examples/tune_*.toml), then compared on
-the same held-out cases, on the paper's plant (examples/tune_{tsm,lqr,lqr_aw}.toml) or on
-the winged cone flown by its surfaces (examples/tune_wc_{tsm,lqr,lqr_aw,st}.toml).
+"""The fair comparison of docs/tuning.md: each controller tuned alike, then compared alike.
+
+TSM, LQR and LQR with anti-windup, each tuned with the same objective and the same budget
+(examples/tune_*.toml), then compared on the same held-out cases, on the paper's plant
+(examples/tune_{tsm,lqr,lqr_aw}.toml) or on the winged cone flown by its surfaces
+(examples/tune_wc_{tsm,lqr,lqr_aw,st}.toml).
 
     python examples/fair_comparison.py [--vehicle {paper,winged-cone}] [--out fair] [--workers 2]
                                        [--seeds 0 1 2 3] [--controllers tsm lqr lqr_aw st]

@@ -1,4 +1,6 @@
-"""The paper's TSM law and its super-twisting variant on the winged cone flown by its
+"""TSM and super-twisting on the winged cone through its servos and through slow ones.
+
+The paper's TSM law and its super-twisting variant on the winged cone flown by its
 surfaces, through the public source's servos and through slow ones (60 °/s, ω_n = 50 rad/s,
 ζ = 0.7), with LQR-AW for reference.
 
