@@ -1,5 +1,7 @@
-"""``nsvctl bounds``: the command line of the Lemma-1 check of the §5 scenario
-(:mod:`nsvctl.analysis.bounds`); exit code 1 on a violation."""
+"""``nsvctl bounds``: the command line of the Lemma-1 check of the §5 scenario.
+
+It runs :mod:`nsvctl.analysis.bounds`; exit code 1 on a violation.
+"""
 
 import os
 

@@ -1,5 +1,8 @@
-"""Summary of a finished campaign: pass rate with its confidence interval, worst
-cases (with their seeds, for ``nsvctl replay``), metric histograms and scatters."""
+"""Summary of a finished campaign: pass rate, worst cases, metric histograms and scatters.
+
+The pass rate with its confidence interval, the worst cases with their seeds (for
+``nsvctl replay``), histograms and scatters of the metrics.
+"""
 
 import math
 import os

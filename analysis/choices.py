@@ -1,5 +1,6 @@
-"""Choices and defaults of the analyses that the command line shows, in a module that
-imports nothing, so that ``nsvctl --help`` lists them without loading the analyses
+"""Choices and defaults of the analyses that the command line shows, importing nothing.
+
+So ``nsvctl --help`` lists them without loading the analyses
 (:mod:`nsvctl.analysis.bounds`, :mod:`~nsvctl.analysis.executors`,
 :mod:`~nsvctl.analysis.lqr`, :mod:`~nsvctl.analysis.compare` and
 :mod:`~nsvctl.analysis.campaign` use or re-export them)."""

@@ -1,5 +1,7 @@
-"""``nsvctl compare``: the command line of the comparison of TSM with the LQR baselines
-(:mod:`nsvctl.analysis.compare`)."""
+"""``nsvctl compare``: the command line of the comparison of TSM with the LQR baselines.
+
+It runs :mod:`nsvctl.analysis.compare`.
+"""
 
 import argparse
 import os

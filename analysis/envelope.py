@@ -1,5 +1,4 @@
-"""The winged cone over its envelope: trim, linear models and LQR per grid point, and
-the §5 manoeuvre flown at every point.
+"""The winged cone over its envelope: trim, linear models, LQR and the §5 manoeuvre per point.
 
 :func:`envelope_designs` trims the nominal winged cone in level flight at each
 (Mach, altitude) of a grid (:func:`~nsvctl.analysis.trim.trim_grid`),

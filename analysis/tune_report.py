@@ -1,5 +1,6 @@
-"""Figures of a tuning: the convergence history and the Pareto plot (and the
-Pareto front it marks, :func:`pareto_front`).
+"""Figures of a tuning: the convergence history and the Pareto plot.
+
+The Pareto plot marks the Pareto front (:func:`pareto_front`).
 
 Both take a :class:`nsvctl.analysis.tune.TuningResult`, return a
 `matplotlib.figure.Figure` (no pyplot state, no backend change) and draw into

@@ -1,5 +1,7 @@
-"""nsvctl: disturbance-observer-based terminal sliding mode attitude control of a
-hypersonic near-space vehicle (Chen, Ren, Wu, Jiang), as python-control blocks.
+"""nsvctl: TSM attitude control of a near-space vehicle, as python-control blocks.
+
+The disturbance-observer-based terminal sliding mode attitude control of a hypersonic
+near-space vehicle of Chen, Ren, Wu and Jiang, its plants, studies and analyses.
 
 The public API (:data:`__all__`) loads on first use (PEP 562): ``import nsvctl`` alone
 imports none of numba, python-control or scipy, so that the command line's parser

@@ -1,12 +1,12 @@
-"""The module paths of nsvctl 0.2.0, kept as aliases of the modules that replaced them.
+"""The module paths of nsvctl 0.2.0, as deprecated aliases of their modules in 0.3.0.
 
-0.3.0 grouped nsvctl's flat modules into subpackages.  Each 0.2.0 path still imports and
-gives the objects of its new module, with one :class:`DeprecationWarning` naming the new
+nsvctl 0.3.0 groups its modules into subpackages.  Each 0.2.0 path imports and gives the
+objects of its 0.3.0 module, with one :class:`DeprecationWarning` naming the new
 path and the release that removes the old one, as numpy and python-control deprecate a
 path.  :data:`MOVED` is the one table of old to new paths; :func:`install` puts the
 import hook that serves them on :data:`sys.meta_path` (``nsvctl/__init__`` calls it), and
 :func:`package_getattr` serves ``from nsvctl.blocks import tsm_law``, the one 0.2.0 module
-whose path is now a package's.
+whose path is a package's in 0.3.0.
 """
 
 import importlib

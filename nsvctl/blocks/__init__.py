@@ -1,6 +1,7 @@
-"""The blocks of the controller and the loops built from them: the paper's blocks
-(:mod:`~nsvctl.blocks.paper`), the paper's equations each once as compiled functions
-(:mod:`~nsvctl.blocks.kernels`), the blocks' update and output functions
+"""The blocks of the controller and the loops built from them.
+
+The paper's blocks (:mod:`~nsvctl.blocks.paper`), the paper's equations each once as
+compiled functions (:mod:`~nsvctl.blocks.kernels`), the blocks' update and output functions
 (:mod:`~nsvctl.blocks.functions`), a small standard library of compiled blocks
 (:mod:`~nsvctl.blocks.library`), python-control linear systems as compiled blocks
 (:mod:`~nsvctl.blocks.linear`), the §3 loop and the §4 cascade (:mod:`~nsvctl.blocks.loops`)

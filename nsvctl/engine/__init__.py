@@ -1,5 +1,6 @@
-"""The engine: compiled blocks and the loop compiler that runs any interconnection of
-them. :mod:`~nsvctl.engine.system` (compiled blocks), the compiler's fused tier
+"""The engine: compiled blocks and the loop compiler that runs any interconnection of them.
+
+:mod:`~nsvctl.engine.system` (compiled blocks), the compiler's fused tier
 (:mod:`~nsvctl.engine.codegen`) and linked tier (:mod:`~nsvctl.engine.linking`, with the
 runners of ``loop_template``), the compile cache (``compiled``), the fixed-step runs
 (:mod:`~nsvctl.engine.integrate`, :mod:`~nsvctl.engine.simulate`, :mod:`~nsvctl.engine.batch`),

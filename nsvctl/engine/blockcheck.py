@@ -1,4 +1,6 @@
-"""Checks of a loop's blocks in Python: before a user's block first runs compiled, and when a run fails.
+"""Checks of a loop's blocks in Python: before a user's block runs compiled, and after a failure.
+
+The first before a user's block first runs compiled, the second when a run fails.
 
 Compiled code has no bounds checks: a block function that writes fewer
 entries than its output has would leave memory no block wrote in the results,

@@ -1,7 +1,9 @@
-"""The engines a simulation can choose, in a module that imports nothing, so that the
-command line lists them without loading the engine (:mod:`nsvctl.engine.simulate`
+"""The engines a simulation can choose, in a module that imports nothing.
+
+So the command line lists them without loading the engine (:mod:`nsvctl.engine.simulate`
 re-exports them; the integrators are :mod:`nsvctl.engine.methods`, which imports only
-numpy)."""
+numpy).
+"""
 
 __all__ = ["ENGINES"]
 

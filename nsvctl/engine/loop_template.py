@@ -1,17 +1,20 @@
-# The integrators of every compiled loop.  Imported, this module is the runner of every
-# linked loop: its integrators call the interpreter ``nsvctl.engine.linking.rhs``, and numba caches
-# them with nsvctl's own modules.  nsvctl.engine.codegen also appends the text after the import of
-# ``nsvctl.engine.integrate``'s helpers to each generated fused loop module, after that loop's own
-# right-hand side ``rhs(t, x, u, P, W, dx, y, full, prog)``, ``sizes(prog) -> (NY, NW)``
-# (system outputs, work floats), the hook ``_observe`` and the constant CHUNK.  ``prog`` is
-# what the right-hand side needs besides the parameters: an unused placeholder for a fused
-# loop, the wiring tables for a linked one.
-#
-# Semantics (those of nsvctl.simulate on the python-control path): the input u_k at
-# t_k is held over [t_k, t_k+1); the outputs y_k are computed from (x_k, u_k) at
-# every grid time; a step is one of the explicit Runge-Kutta methods of nsvctl.engine.methods,
-# passed as its ``scheme = (A, c, weights, denominator)`` and evaluated in the order that module
-# states, with u_k in every stage.
+"""The fixed-step integrators of every compiled loop, and the runner of every linked loop.
+
+Imported, this module is the runner of every linked loop: its integrators call the
+interpreter ``nsvctl.engine.linking.rhs``, and numba caches them with nsvctl's own modules.
+:mod:`nsvctl.engine.codegen` also appends the text after the import of
+``nsvctl.engine.integrate``'s helpers to each generated fused loop module, after that loop's
+own right-hand side ``rhs(t, x, u, P, W, dx, y, full, prog)``, ``sizes(prog) -> (NY, NW)``
+(system outputs, work floats), the hook ``_observe`` and the constant CHUNK.  ``prog`` is
+what the right-hand side needs besides the parameters: an unused placeholder for a fused
+loop, the wiring tables for a linked one.
+
+Semantics (those of nsvctl.simulate on the python-control path): the input u_k at t_k is
+held over [t_k, t_k+1); the outputs y_k are computed from (x_k, u_k) at every grid time; a
+step is one of the explicit Runge-Kutta methods of :mod:`nsvctl.engine.methods`, passed as
+its ``scheme = (A, c, weights, denominator)`` and evaluated in the order that module states,
+with u_k in every stage.
+"""
 
 import numpy as np
 from numba import njit, prange

@@ -25,10 +25,9 @@ file the
 :func:`nsvctl.files.integrity.document_hash` of the rest of the document: a file
 whose content no longer matches it, or a version-2 or 3 file without it, is
 refused as damaged (:class:`nsvctl.files.integrity.DamagedFile`).  Version 1 (the
-same without ``sha256``, as written before checksums, or by hand) is still
-read; it cannot be verified, only checked.  Versions 1 and 2 may leave out
-``law`` (version 2 was written before files recorded it): a TSM file without it
-is read as made for law ``"tsm"``, unless its super-twisting gains k₁, k₂ are not
+same without ``sha256``, e.g. written by hand) is read; it cannot be verified, only
+checked.  Versions 1 and 2 may leave out ``law`` (version 2 does not record it): a TSM
+file without it is read as made for law ``"tsm"``, unless its super-twisting gains k₁, k₂ are not
 their defaults: then it is refused, since it may be a super-twisting tuning
 (add ``"law"``, and make it version 1 without ``sha256``).  The file is checked whole when it
 is read: format, version, checksum, every key, type and value, the channel

@@ -1,7 +1,8 @@
-"""The vehicles, the default horizon and step of a scenario, and the figure formats of the
-studies, in a module that imports nothing, so that the command line lists them without
-loading the studies (:mod:`nsvctl.studies.scenario` and :mod:`nsvctl.studies.plotting`
-re-export them)."""
+"""The vehicles, a scenario's default horizon and step, and the figure formats of the studies.
+
+A module that imports nothing, so that the command line lists them without loading the
+studies (:mod:`nsvctl.studies.scenario` and :mod:`nsvctl.studies.plotting` re-export them).
+"""
 
 __all__ = ["VEHICLE_MODELS", "DEFAULT_T", "DEFAULT_DT", "FORMATS"]
 

@@ -1,5 +1,6 @@
-"""The paper-style figures of a §5 run: attitude (Figure 1), moments (Figure 2) and
-disturbance estimates (Figure 3).
+"""The paper-style figures of a §5 run: attitude, moments and disturbance estimates.
+
+Figure 1 (attitude), Figure 2 (moments) and Figure 3 (disturbance estimates) of the paper.
 
 Each function takes a :class:`nsvctl.studies.study.ScenarioResult` or any
 `control.TimeResponseData` carrying the signals it draws, returns a

@@ -1,5 +1,7 @@
-"""``nsvctl paper``: the command line of the paper's §5 study
-(:func:`nsvctl.studies.paper.run_paper`)."""
+"""``nsvctl paper``: the command line of the paper's §5 study.
+
+It runs :func:`nsvctl.studies.paper.run_paper`.
+"""
 
 import argparse
 

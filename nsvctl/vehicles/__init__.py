@@ -1,7 +1,9 @@
-"""The vehicles: the paper's NSV attitude plant, eqs. (1)-(2)
-(:mod:`~nsvctl.vehicles.nsv`), the winged-cone vehicle over its envelope flown by its
-surfaces (:mod:`~nsvctl.vehicles.winged_cone`), its Mach >= 4 aerodynamic coefficient fits
-(:mod:`~nsvctl.vehicles.winged_cone_aero`), its effectors (control allocation, surface
-servos, the moment produced: :mod:`~nsvctl.vehicles.effectors`) and the standard atmosphere
+"""The vehicles: the paper's NSV attitude plant and the winged cone, with what they share.
+
+The paper's NSV attitude plant, eqs. (1)-(2) (:mod:`~nsvctl.vehicles.nsv`), the winged-cone
+vehicle over its envelope flown by its surfaces (:mod:`~nsvctl.vehicles.winged_cone`), its
+Mach >= 4 aerodynamic coefficient fits (:mod:`~nsvctl.vehicles.winged_cone_aero`), its
+effectors (control allocation, surface servos, the moment produced:
+:mod:`~nsvctl.vehicles.effectors`) and the standard atmosphere
 (:mod:`~nsvctl.vehicles.atmosphere`).
 """
