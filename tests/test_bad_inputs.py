@@ -321,8 +321,8 @@ def test_replay_out_is_a_file(capsys, tmp_path, plain_file):
 @pytest.mark.parametrize("argv", [
     ["paper", "--dt", "-1e-3"],
     ["bounds", "--t0", "abc"],
-    ["campaign", "missing.toml"],
-    ["campaign", "bad.yaml"],
+    pytest.param(["campaign", "missing.toml"], marks=pytest.mark.slow),
+    pytest.param(["campaign", "bad.yaml"], marks=pytest.mark.slow),
 ])
 def test_no_traceback_from_the_command(tmp_path, argv):
     (tmp_path / "bad.yaml").write_text("a: [1, 2\n")

@@ -78,6 +78,7 @@ def test_a_batch_of_the_readme_loop_equals_each_case_simulated_to_the_last_bit()
         np.testing.assert_array_equal(r.outputs, nsvctl.simulate(loop, t, U, x0).outputs)
 
 
+@pytest.mark.slow
 def test_a_closed_loop_batch_runs_on_threads_and_matches_single_runs():
     source = nsvctl.sinusoid_source([0.0], [[1.0]], [[2.0]], outputs="r", name="ref")
     lag = nsvctl.linear_block(control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs="r[0]",

@@ -68,7 +68,8 @@ WRONG_BLOCKS = [
 ]
 
 
-@pytest.mark.parametrize("engine", ["linked", "fused", "blocks"])
+@pytest.mark.parametrize("engine", ["linked", pytest.param("fused", marks=pytest.mark.slow),
+                                    "blocks"])  # the fused tier compiles each new loop
 @pytest.mark.parametrize("block, message", WRONG_BLOCKS)
 def test_a_block_that_writes_wrongly_is_refused_before_it_runs(engine, block, message):
     with pytest.raises(BlockError, match=message):
@@ -108,7 +109,8 @@ def test_a_checked_block_runs_and_every_output_is_what_it_wrote():
     assert abs(y[-1] - (1.0 - np.exp(-5.0))) < 0.01                  # the lag's step response
 
 
-@pytest.mark.parametrize("engine", ["linked", "fused", "blocks"])
+@pytest.mark.parametrize("engine", ["linked", pytest.param("fused", marks=pytest.mark.slow),
+                                    "blocks"])  # the fused tier compiles each new loop
 def test_a_block_that_raises_in_a_run_is_named_with_its_message(engine):
     block = lag(output=raises_past_half, outputs=("y",))
     with pytest.raises(SimulationDiverged, match=r"block 'user_lag' raised ValueError: the lag "
@@ -174,6 +176,7 @@ def reads_a_missing_name(t, x, u, p, y):
     y[0] = p["tua"] * x[0]
 
 
+@pytest.mark.slow
 def test_parameters_read_by_name_are_the_vector_s_entries_on_every_path():
     """``named_params=True``: ``p["gain"]`` (an array) and ``p.tau`` read the entries that
     ``p[1:3]`` and ``p[0]`` read in the vector form, in both tiers and on python-control's
@@ -230,7 +233,8 @@ def test_a_name_that_would_reach_generated_code_must_be_printable(where, line_br
     assert ("Python identifier" if where == "params" else "printable") in message
 
 
-@pytest.mark.parametrize("engine", ["linked", "fused"])
+@pytest.mark.parametrize("engine", ["linked",
+                                    pytest.param("fused", marks=pytest.mark.slow)])
 def test_a_python_control_system_named_with_a_line_break_is_refused(engine):
     """python-control takes a name with line breaks; its linear systems compile."""
     lin = control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], name="lin" + INJECTED.replace(
@@ -240,7 +244,8 @@ def test_a_python_control_system_named_with_a_line_break_is_refused(engine):
         simulate(lin, T, 1.0, 0.0, engine=engine)
 
 
-@pytest.mark.parametrize("engine", ["linked", "fused"])
+@pytest.mark.parametrize("engine", ["linked",
+                                    pytest.param("fused", marks=pytest.mark.slow)])
 def test_a_printable_name_with_quotes_and_hashes_runs_as_any_other(engine):
     """What a name may hold (quotes, '#', brackets, spaces) cannot end a comment of the
     generated text either."""
@@ -320,6 +325,7 @@ nsvctl.simulate(block, nsvctl.time_grid(0.01, 1e-3), 0.0, engine="linked")
 """
 
 
+@pytest.mark.slow
 def test_a_block_that_overflows_the_stack_in_its_check_is_named_as_the_process_dies():
     """A recursion 10⁹ deep in compiled code the block calls overflows the C stack in the
     check before the run (Python raises nothing there: numba's code has no recursion

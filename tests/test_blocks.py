@@ -139,7 +139,8 @@ def test_wrong_shape_of_user_F_is_reported():
         obs.output(0, np.zeros(2), np.zeros(4))
 
 
-@pytest.mark.parametrize("engine", ["linked", "fused"])
+@pytest.mark.parametrize("engine", ["linked",
+                                    pytest.param("fused", marks=pytest.mark.slow)])
 def test_a_compiled_F_of_the_wrong_shape_stops_the_run_naming_the_block(engine, capfd):
     """F, G returning arrays are copied element by element into the block's work: a shape
     that turns wrong in a run (at x[0] >= 0.2) raises in compiled code, and the run stops

@@ -548,6 +548,7 @@ def test_loop_signals_validate_shapes(generic_run):
 
 # --- command line ---------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_cli_bounds_runs_and_reports(capsys, tmp_path):
     assert "nsvctl.analysis.bounds_cli" in COMMAND_MODULES
     assert main(["bounds", "--T", "0.2", "--delta", "measured", "--markdown",

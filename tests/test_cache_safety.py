@@ -49,11 +49,13 @@ def numba_files(folder, pattern):
     return sorted((folder / "__pycache__").glob(pattern))
 
 
+@pytest.mark.slow
 def test_a_new_cache_folder_is_private(cache):
     folder, _ = cache
     assert folder.stat().st_mode & 0o777 == 0o700
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["truncate module", "garbage index", "truncate data",
                                     "flip data bytes"])
 def test_a_damaged_entry_is_discarded_with_a_notice_and_compiled_again(cache, damage):
@@ -79,6 +81,7 @@ def test_a_damaged_entry_is_discarded_with_a_notice_and_compiled_again(cache, da
     assert again == expected and "compile cache:" not in notes
 
 
+@pytest.mark.slow
 def test_a_cache_folder_others_can_write_is_refused(tmp_path):
     folder = tmp_path / "shared"
     folder.mkdir()
@@ -111,6 +114,7 @@ print(repr(float(plant_derivative(x, np.zeros(3), np.zeros(3), np.zeros(3),
 """
 
 
+@pytest.mark.slow
 def test_an_edit_of_a_module_that_machine_code_calls_into_gives_new_machine_code(tmp_path):
     """plant_derivative (vehicles/nsv.py) is cached by numba and inlines the kernels of
     blocks/kernels.py: an edit of blocks/kernels.py alone must change what it computes."""
@@ -139,6 +143,7 @@ print(repr(float(resp.outputs[-1])))
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("entry", ["library.dispatch", "loop_template.integrate"])
 def test_a_damaged_entry_of_nsvctls_own_code_is_discarded_and_compiled_again(tmp_path, entry):
     """nsvctl's block functions and the runner of linked loops live in numba's cache of
@@ -157,6 +162,7 @@ def test_a_damaged_entry_of_nsvctls_own_code_is_discarded_and_compiled_again(tmp
     assert again == expected and "compile cache:" not in notes
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("numba_cache_dir", [None, "numba"])
 def test_nsvctl_looks_for_numba_cache_files_where_numba_keeps_them(tmp_path, numba_cache_dir):
     """The checksums, the staleness check and the compile estimates read numba's cache
@@ -192,6 +198,7 @@ print(len(here), len(there), all(linking.table(key).is_compiled() for key in key
 """
 
 
+@pytest.mark.slow
 def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp_path):
     """On two cores the first loop after an install compiles half of nsvctl's tables in a
     second process: it must succeed (no fallback), and this process must load its share
@@ -228,6 +235,7 @@ print(ready, len(loop_template.integrate.signatures), np.array_equal(linked.outp
 """
 
 
+@pytest.mark.slow
 def test_the_first_run_compiles_its_runner_while_the_tables_compile_and_only_once(tmp_path):
     """After an install the linked runner of the first run compiles while nsvctl's tables
     compile in a second process, without running (its addresses are placeholders then):
@@ -252,6 +260,7 @@ with compiled.entry_lock(folder, stem):
 """
 
 
+@pytest.mark.slow
 def test_a_process_waits_for_an_entry_another_is_writing_instead_of_discarding_it(tmp_path):
     """Two workers of a campaign start on empty caches together: while one writes an entry
     of nsvctl's cache (its checksums not recorded yet) the other waits on the entry's OS
@@ -290,6 +299,7 @@ else:
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rounds", [
     [["single"], ["batch"], ["single"]],                 # one after the other: deterministic
     [["single", "batch", "single"], ["single", "batch"]],    # together on an empty cache

@@ -71,6 +71,7 @@ def test_weak_saturation_cases_are_recorded_not_lost(serial_rows):
     assert all(r["error"] == "" for r in serial_rows)
 
 
+@pytest.mark.slow
 def test_processes_and_dask_give_identical_results(serial_rows, tmp_path):
     procs = run_campaign(small(), str(tmp_path / "p"), executor="processes", workers=2,
                          progress=False)
@@ -81,6 +82,7 @@ def test_processes_and_dask_give_identical_results(serial_rows, tmp_path):
     assert json.dumps(dask, sort_keys=True) == ref
 
 
+@pytest.mark.slow
 def test_dask_campaign_survives_a_killed_worker(tmp_path):
     from distributed import Client, LocalCluster
     campaign = small(cases=40, batch_size=2, name="killed", scenario={"T": 30.0, "dt": 1e-3})
@@ -114,6 +116,7 @@ def test_dask_campaign_survives_a_killed_worker(tmp_path):
     assert sorted(indices) == list(range(40))  # each case exactly once on disk
 
 
+@pytest.mark.slow
 def test_interrupted_campaign_resumes_without_loss_or_duplicates(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text(
@@ -144,6 +147,7 @@ def test_interrupted_campaign_resumes_without_loss_or_duplicates(tmp_path):
         assert rows[i] == row  # what was done before is kept as it was
 
 
+@pytest.mark.slow
 def test_summary_and_figures(serial_rows, tmp_path):
     s = summarize(small(), serial_rows)
     assert s["cases"] == 8 and s["passed"] == sum(r["passed"] for r in serial_rows)
@@ -246,6 +250,7 @@ def test_a_varied_command_that_leaves_the_fits_is_refused_at_load():
         small(vary={"cg_aft": 1.0})
 
 
+@pytest.mark.slow
 def test_campaign_shows_no_bar_in_a_redirected_log(tmp_path, capsys):
     """As every command: the bar only when stderr is a terminal (here it is captured)."""
     from nsvctl.cli import main

@@ -86,6 +86,7 @@ def reference(tmp_path_factory):
                         progress=False)
 
 
+@pytest.mark.slow
 def test_a_killed_process_worker_is_replaced_and_every_case_ends_once(reference, tmp_path):
     c = campaign(120)
     journal = journal_path(c, str(tmp_path))
@@ -107,6 +108,7 @@ def test_a_killed_process_worker_is_replaced_and_every_case_ends_once(reference,
     same_rows(rows, reference)  # identical to the serial run of the same seed
 
 
+@pytest.mark.slow
 def test_workers_that_keep_dying_stop_the_run_with_one_clear_error(tmp_path):
     c = campaign(120)
     before = set(multiprocessing.active_children())
@@ -149,6 +151,7 @@ def _gone(procs, timeout=15):
     return alive
 
 
+@pytest.mark.slow
 def test_a_killed_main_process_takes_its_workers_with_it(tmp_path):
     proc, out = start_campaign(tmp_path, 2000, "--workers", "2")
     wait_for_rows(out / "faults.jsonl", 2, proc)
@@ -159,6 +162,7 @@ def test_a_killed_main_process_takes_its_workers_with_it(tmp_path):
     assert _gone(workers) == [], "workers outlived the main process"
 
 
+@pytest.mark.slow
 def test_ctrl_c_then_resume_loses_and_duplicates_nothing(reference, tmp_path):
     # one worker and the first row: the other 119 cases take most of a second, time for the
     # signal to land mid-run even when the compiled loops are already cached
@@ -193,6 +197,7 @@ def test_a_torn_last_line_is_repaired_before_appending(tmp_path):
     same_rows(again, rows)
 
 
+@pytest.mark.slow
 def test_resume_with_a_changed_definition_is_refused(tmp_path, capsys):
     path = write_toml(tmp_path / "c.toml", cases=6)
     out = tmp_path / "out"
@@ -236,6 +241,7 @@ def test_a_users_file_with_a_campaign_output_name_is_never_overwritten(tmp_path,
     assert not os.path.exists(journal_path(campaign(2), str(tmp_path)))
 
 
+@pytest.mark.slow
 def test_a_second_run_on_a_locked_folder_is_refused_at_once(tmp_path, capsys):
     proc, out = start_campaign(tmp_path, 600, "--executor", "serial")
     path = tmp_path / "c.toml"

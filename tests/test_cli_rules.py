@@ -88,6 +88,7 @@ CONFIGURATION_FILES = {"timeseries.parquet", "metrics.json", "figure1_attitude.p
                        "figure2_moments.png", "figure3_disturbance.png"}
 
 
+@pytest.mark.slow
 def test_an_interrupted_paper_leaves_nothing_that_looks_finished_and_a_rerun_finishes(
         tmp_path):
     """Ctrl-C (a real SIGINT) once the first configuration is in place: every configuration
@@ -194,6 +195,7 @@ def test_commands_refuse_another_commands_or_campaigns_folder(campaign_folder, c
     assert sorted(os.listdir(f / "cr")) == before
 
 
+@pytest.mark.slow
 def test_a_second_replay_is_refused_unless_overwrite(campaign_folder, capsys):
     out = campaign_folder / "replayed"
     replay = ["replay", str(campaign_folder / "r.toml"), "1", "--out", str(out)]
@@ -225,6 +227,7 @@ def _limit_file_size():
     resource.setrlimit(resource.RLIMIT_FSIZE, (65536, 65536))
 
 
+@pytest.mark.slow
 def test_a_write_the_system_refuses_names_the_file_on_the_command_line(tmp_path):
     command = [sys.executable, "-m", "nsvctl", "paper", "--T", "1", "--t-skip", "0.5",
                "--gains", "tuned", "--delta", "saturation", "--no-figures", "--out"]

@@ -45,6 +45,7 @@ def test_progress_is_turned_off_the_same_way(name):
         assert "--no-progress" in options
 
 
+@pytest.mark.slow
 def test_paper_writes_its_table_as_csv_and_json(tmp_path):
     assert main(["paper", "--out", str(tmp_path), "--T", "6", "--gains", "tuned",
                  "--delta", "saturation", "--no-figures", "--no-progress"]) == 0

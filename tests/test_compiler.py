@@ -85,7 +85,8 @@ CONFIGS = {
 }
 
 
-@pytest.mark.parametrize("config", CONFIGS)
+@pytest.mark.parametrize("config", [c if c in ("euler, defaults", "rk4") else
+                                    pytest.param(c, marks=pytest.mark.slow) for c in CONFIGS])
 def test_cascade_agrees_with_boundary_layer(config):
     """phi > 0 makes every sign() continuous: the whole run agrees."""
     assert_agree(*both(*CONFIGS[config]))
@@ -100,12 +101,13 @@ def test_cascade_agrees_before_first_switch_exact_sign():
     assert_agree(compiled, blocks, upto=k)
 
 
-@pytest.mark.parametrize("baseline", ["lqr", "lqr_aw"])
+@pytest.mark.parametrize("baseline", [pytest.param("lqr", marks=pytest.mark.slow), "lqr_aw"])
 def test_lqr_baselines_agree(baseline):
     scenario = Scenario(T=0.3)
     assert_agree(*(simulate_lqr(scenario, baseline, engine=e) for e in ("compiled", "blocks")))
 
 
+@pytest.mark.slow
 def test_cascade_metrics_agree_over_exact_sign_run():
     """The compiled tier and python-control's path give the same metrics: a check of the
     wiring (both feed the same accumulator, :func:`nsvctl.studies.metrics.accumulate`), not
@@ -211,6 +213,7 @@ def test_generic_loop_agrees_with_boundary_layer(method, options):
     assert_agree(*toy_both(1.0, 1e-3, method, **options))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["euler", "rk4"])
 def test_super_twisting_loop_agrees_on_every_tier(method):
     """The super-twisting law (a block with a state, w) on python-control's evaluation and
@@ -226,6 +229,7 @@ def test_super_twisting_loop_agrees_on_every_tier(method):
     assert_agree(linked, blocks)
 
 
+@pytest.mark.slow
 def test_super_twisting_cascade_agrees_on_every_tier():
     scenario, options = Scenario(T=0.2), CascadeOptions(law="super_twisting")
     linked, fused, blocks = (simulate_cascade(scenario, "tuned", options, engine=e)
@@ -417,6 +421,7 @@ def test_batch_equals_single_runs_and_streaming_metrics_equal_post_hoc_ones():
             np.testing.assert_allclose(result.metrics[key][i], value, rtol=1e-12, err_msg=key)
 
 
+@pytest.mark.slow
 def test_batch_recording_options_and_threads():
     cases, gains, options = varied_cases()
     batch = scenario_batch(cases, gains, options)
@@ -496,6 +501,7 @@ for loop in loops:
 """
 
 
+@pytest.mark.slow
 def test_second_process_compiles_nothing_user_loops_included(tmp_path):
     """The stock cascade and a user's loop (njit F, G defined in the script), on both tiers,
     come from the disk cache in a new process: it writes no machine code."""
@@ -507,6 +513,7 @@ def test_second_process_compiles_nothing_user_loops_included(tmp_path):
     assert after == before and any(p.suffix == ".nbc" for p in before)
 
 
+@pytest.mark.slow
 def test_a_changed_user_function_gets_its_own_compiled_loop():
     @numba.njit
     def F1(x):
@@ -585,6 +592,7 @@ def test_compiled_system_refuses_bad_functions_and_names(kwargs, message):
 
 # ------------------------------------------------------------------ tiers of the compiler
 
+@pytest.mark.slow
 def test_linked_and_fused_tiers_agree_to_the_last_bit():
     """One interconnection, one set of block functions: both tiers give the same bits,
     and python-control's evaluation agrees (boundary layer: the whole run)."""
@@ -667,6 +675,7 @@ def test_a_block_that_cannot_compile_is_warned_once_naming_it():
         simulate(loop, t, 1.0, 0.0, engine="compiled")
 
 
+@pytest.mark.slow
 def test_a_compile_is_announced_with_an_estimate_and_can_be_silenced(tmp_path, monkeypatch,
                                                                        caplog):
     monkeypatch.setenv("NSVCTL_CACHE_DIR", str(tmp_path))
@@ -715,6 +724,7 @@ def test_a_loop_on_a_new_model_compiles_only_its_model_stages():
     assert own == [("plant", "model"), ("auxiliary_system", "model")], own
 
 
+@pytest.mark.slow
 def test_every_function_table_is_registered_in_a_fresh_process():
     """The second process of linking.compile_tables starts from nothing: importing the
     engine alone registers every table (nsvctl's package imports the modules that make
@@ -838,6 +848,7 @@ def test_block_functions_leave_the_model_values_unchanged():
     assert checked == 4
 
 
+@pytest.mark.slow
 def test_a_loop_numba_cannot_cache_is_announced_as_not_cached(tmp_path, monkeypatch, caplog):
     """Functions defined where numba cannot import them again (here: code run by exec, as
     some tools do) compile without the disk cache; the compile notice says so."""

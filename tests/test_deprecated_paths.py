@@ -93,6 +93,7 @@ def test_the_paper_blocks_old_module_path_warns_and_works():
         nsvctl.blocks.no_such_block
 
 
+@pytest.mark.slow
 def test_a_user_script_sees_the_warning_with_python_s_default_filters():
     """DeprecationWarning is shown by default only for code in __main__: the warning must
     name the user's line for the user to see it."""

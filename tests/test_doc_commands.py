@@ -37,7 +37,7 @@ EXTRAS = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["option
 PARSED_ONLY = {"campaign", "tune"}
 #: What the shell lines of the README's install steps are, besides nsvctl and the scripts.
 SETUP = {("python3", "-m", "venv", ".venv"), (".", ".venv/bin/activate"),
-         ("python", "-m", "pytest", "-q")}
+         ("python", "-m", "pytest", "-q"), ("python", "-m", "pytest", "-q", "-m", "not slow")}
 
 
 def documented_commands():
@@ -62,6 +62,7 @@ def test_the_docs_show_commands_of_every_kind():
                                             "tune", "examples"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("page, argv", COMMANDS, ids=lambda v: " ".join(map(str, v))
                          if isinstance(v, list) else str(v))
 def test_every_shell_command_is_one_the_tests_check(page, argv):
@@ -110,6 +111,7 @@ def _example_file(argv):
             str(ROOT / a) if a.startswith("examples/") else a for a in argv]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv", NSVCTL, ids=" ".join)
 def test_every_documented_nsvctl_command_runs(argv, tmp_path, monkeypatch, capsys):
     argv = list(argv)

@@ -22,6 +22,7 @@ def test_readme_python_blocks_run(page, tmp_path, monkeypatch):
         exec(compile(code, page, "exec"), namespace)
 
 
+@pytest.mark.slow
 def test_assemble_by_hand_example_runs():
     out = subprocess.run([sys.executable, str(ROOT / "examples" / "assemble_by_hand.py")],
                          capture_output=True, text=True, check=True).stdout

@@ -47,6 +47,7 @@ def site(tmp_path_factory):
     return log, tmp_path / "site"
 
 
+@pytest.mark.slow
 def test_docs_site_builds_as_documented_without_a_warning(site):
     log, site = site
     assert "WARNING" not in log, log
@@ -87,6 +88,7 @@ def test_every_public_module_has_an_api_page():
     assert shown <= modules
 
 
+@pytest.mark.slow
 def test_the_gain_dataclasses_show_their_fields(site):
     import dataclasses
     import html

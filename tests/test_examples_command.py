@@ -6,6 +6,8 @@ import subprocess
 import sys
 import zipfile
 
+import pytest
+
 from nsvctl.cli import main
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -13,6 +15,7 @@ EXAMPLES = sorted(p.name for p in (ROOT / "examples").iterdir()
                   if p.suffix in (".py", ".toml") and p.name != "__init__.py")
 
 
+@pytest.mark.slow
 def test_the_wheel_holds_every_example_file(tmp_path):
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
                     "-w", str(tmp_path), str(ROOT)], check=True, capture_output=True)

@@ -62,6 +62,7 @@ _EVERY_FIGURE = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["pdf", "svg"])
 def test_importing_and_plotting_leave_the_backend_and_pyplot_alone(backend):
     env = {**__import__("os").environ, "MPLBACKEND": backend}

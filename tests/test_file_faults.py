@@ -345,6 +345,7 @@ def test_a_damaged_journal_is_refused_on_resume(finished_campaign, tmp_path, cap
     assert journal.read_bytes() == damaged          # nothing appended, nothing rewritten
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("keep", [0.3, 0.7, 0.95])
 def test_a_journal_cut_by_a_crash_is_repaired_and_its_cases_run_again(finished_campaign,
                                                                       tmp_path, keep):

@@ -75,6 +75,7 @@ def test_a_cascade_refuses_options_of_another_law_than_its_gains():
     assert CascadeOptions().flying("tuned") == CascadeOptions()
 
 
+@pytest.mark.slow
 def test_paper_and_compare_fly_the_law_of_a_gains_file(tmp_path):
     scenario = Scenario(T=1.0)
     path = write_gains(tmp_path / "st.json", twisting_gains(), "st")

@@ -54,6 +54,7 @@ def _modules():
             yield info.name
 
 
+@pytest.mark.slow
 def test_every_module_imports_without_the_extras_and_without_fcntl(tmp_path):
     """On Windows there is no fcntl; without an extra, only its feature is refused."""
     modules = [m for m in _modules() if m != "nsvctl.__main__"]
@@ -69,6 +70,7 @@ def test_every_module_imports_without_the_extras_and_without_fcntl(tmp_path):
     assert len(modules) > 30
 
 
+@pytest.mark.slow
 def test_the_core_install_simulates_compares_and_runs_campaigns(tmp_path):
     """The blocks, nsvctl.simulate, `compare` and a process campaign need no extra."""
     (tmp_path / "c.toml").write_text('name = "core"\ncases = 2\nseed = 1\nbatch_size = 1\n'
@@ -85,6 +87,7 @@ def test_the_core_install_simulates_compares_and_runs_campaigns(tmp_path):
     assert len((tmp_path / "camp" / "core.jsonl").read_text().splitlines()) == 2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("hidden, argv, extra, files", [
     (["pyarrow"], ["paper", "--T", "1", "--t-skip", "0.5", "--out", "out"], "results",
      "writing timeseries.parquet needs pyarrow"),
@@ -113,6 +116,7 @@ def test_a_missing_extra_is_one_line_naming_it_before_anything_runs(tmp_path, hi
     assert written == []   # nothing simulated, nothing written
 
 
+@pytest.mark.slow
 def test_reading_a_result_without_pyarrow_names_the_extra(tmp_path):
     done = run_hidden(["pyarrow"], """
         from nsvctl.extras import MissingExtra
@@ -126,6 +130,7 @@ def test_reading_a_result_without_pyarrow_names_the_extra(tmp_path):
     assert 'pip install "nsvctl[results]"' in done.stdout and "pyarrow" in done.stdout
 
 
+@pytest.mark.slow
 def test_a_broken_optional_package_is_not_reported_as_missing(tmp_path):
     """Only the absence of the package itself is a missing extra."""
     (tmp_path / "optuna").mkdir()

@@ -211,6 +211,7 @@ def test_run_metrics_on_a_known_response():
     assert cmp.run_metrics(bad, OPTIONS.moment_limits, t_skip=1.0)["alpha_settle_s"] == np.inf
 
 
+@pytest.mark.slow
 def test_comparison_end_to_end(tmp_path, monkeypatch):
     scenarios = cmp.comparison_scenarios(T=0.3)
     result = cmp.compare(scenarios, t_skip=0.1)
@@ -241,6 +242,7 @@ def test_comparison_end_to_end(tmp_path, monkeypatch):
     assert "diverged at t = 0.125 s" in cmp.format_table(diverged)
 
 
+@pytest.mark.slow
 def test_compare_cli(tmp_path, capsys):
     from nsvctl.cli import main
     code = main(["compare", "--T", "0.2", "--t-skip", "0.1", "--scenarios", "nominal",
@@ -251,6 +253,7 @@ def test_compare_cli(tmp_path, capsys):
         assert (tmp_path / name).exists()
 
 
+@pytest.mark.slow
 def test_example_script_runs(tmp_path):
     script = pathlib.Path(__file__).resolve().parents[1] / "examples" / "compare_tsm_lqr.py"
     out = subprocess.run([sys.executable, str(script), "--T", "0.3", "--t-skip", "0.1",
@@ -261,6 +264,7 @@ def test_example_script_runs(tmp_path):
     assert (tmp_path / "comparison.md").exists()
 
 
+@pytest.mark.slow
 def test_overlay_figure_names_controllers_and_states_its_symlog_threshold():
     from matplotlib.colors import to_hex
     from nsvctl.studies.figures import ERROR_LINTHRESH

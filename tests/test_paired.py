@@ -102,6 +102,7 @@ def test_two_level_bootstrap_covers_the_mean_over_seeds_and_cases():
     assert math.isfinite(np.mean(widths))
 
 
+@pytest.mark.slow
 def test_paired_heldout_pairs_the_seeds_of_two_tunings_on_their_held_out_cases(tmp_path):
     """Two tiny two-seed tunings of the same problem (TSM, LQR-AW), paired by the example
     script from their folders alone: one row per pairing of seeds, the floors stated."""

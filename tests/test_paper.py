@@ -95,6 +95,7 @@ def test_scenario_rejects_bad_values(kwargs, match):
         Scenario(**kwargs)
 
 
+@pytest.mark.slow
 def test_paper_run_writes_figures_csv_and_reloads(tmp_path):
     results = run_paper(str(tmp_path), gains=["tuned"], deltas=["saturation"],
                         scenario=Scenario(T=6.0), verbose=False, csv=True,
@@ -134,6 +135,7 @@ def test_saved_columns_carry_si_units(tmp_path):
     assert unit["tsm_observer_s_z_s[0]"] == "rad" and unit["nsv_plant_q"] == "rad/s"
 
 
+@pytest.mark.slow
 def test_cli_paper_and_bad_input(tmp_path, capsys):
     out = tmp_path / "cli"
     assert main(["paper", "--out", str(out), "--T", "6", "--gains", "tuned", "--delta",

@@ -7,6 +7,7 @@ import sys
 
 import jupytext
 import nbclient
+import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -34,6 +35,7 @@ def _images(code, calls):
     return images, {k: int(k in drawing) for k in images}, drawing
 
 
+@pytest.mark.slow
 def test_tour_notebook_executes(tmp_path, monkeypatch):
     code = _executed("tour.md", tmp_path, monkeypatch)
     assert len(code) >= 6
@@ -48,6 +50,7 @@ def test_tour_notebook_executes(tmp_path, monkeypatch):
     assert "tsm" in table and "lqr" in table
 
 
+@pytest.mark.slow
 def test_python_control_user_notebook_executes(tmp_path, monkeypatch):
     code = _executed("python_control_user.md", tmp_path, monkeypatch)
     source = "\n".join(c.source for c in code)

@@ -49,6 +49,7 @@ def serial(tmp_path_factory):
     return tune(definition(), str(folder), executor="serial", progress=False)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("executor", ["processes", "dask"])
 def test_serial_and_parallel_executors_give_the_same_trials(serial, tmp_path, executor):
     parallel = tune(definition(), str(tmp_path), executor=executor, workers=2,
@@ -58,6 +59,7 @@ def test_serial_and_parallel_executors_give_the_same_trials(serial, tmp_path, ex
     assert len({json.dumps(p, sort_keys=True) for p, _ in params(serial.history)}) == 4
 
 
+@pytest.mark.slow
 def test_the_command_line_tunes_and_continues(capsys, tmp_path):
     path = tuning_file(tmp_path, trials=2)
     out = tmp_path / "out"
@@ -110,6 +112,7 @@ def test_outputs_are_written_and_reload(serial):
     assert serial.heldout["seed"] == 6 and serial.heldout["cases"] == 2   # seed + 1
 
 
+@pytest.mark.slow
 def test_a_larger_budget_continues_without_repeating_trials(serial, tmp_path):
     first = tune(definition(trials=2), str(tmp_path), executor="serial", progress=False,
                  figures=False)
@@ -207,6 +210,7 @@ def uninterrupted(tmp_path_factory):
                 figures=False)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("executor, moment, stored", [
     ("serial", "told:1", 1),          # between the two results of generation 0
     ("serial", "told:4", 4),          # at the end of generation 1
@@ -233,6 +237,7 @@ def test_a_run_killed_at_any_moment_resumes_as_if_never_interrupted(
     assert not list(tmp_path.glob("study.journal.*"))    # no lock file left behind
 
 
+@pytest.mark.slow
 def test_a_stale_optuna_lock_is_removed_with_a_notice(uninterrupted, tmp_path, caplog):
     tune(definition(trials=2), str(tmp_path), executor="serial", progress=False, figures=False)
     (tmp_path / "study.journal.lock").write_text("")      # what optuna's lock leaves on a kill
@@ -245,6 +250,7 @@ def test_a_stale_optuna_lock_is_removed_with_a_notice(uninterrupted, tmp_path, c
     assert trial_by_trial(resumed) == trial_by_trial(uninterrupted)
 
 
+@pytest.mark.slow
 def test_a_larger_budget_after_a_partial_generation_continues_exactly(uninterrupted, tmp_path):
     tune(definition(trials=3), str(tmp_path), executor="serial", progress=False, figures=False)
     resumed = tune(definition(trials=6), str(tmp_path), executor="serial", progress=False,
@@ -286,6 +292,7 @@ def corrupt_line(data, line):
     return b"\n".join(lines)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage, names", [
     (lambda d: flip_digit(d, 3), ["trial 2 does not match its checksum"]),
     (lambda d: flip_bytes(d, len(d) // 2), ["study.journal", "damaged"]),
@@ -315,6 +322,7 @@ def test_a_damaged_study_is_refused_naming_the_file(uninterrupted, tmp_path, cap
     assert (folder / "study.journal").read_bytes() == before     # nothing written to it
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cut, notice", [
     (lambda d: d[:-40], "cut by a crash"),                          # a torn last line
     (lambda d: b"\n".join(d.split(b"\n")[:-3]) + b"\n", "the journal was cut"),  # 2 lines
@@ -329,6 +337,7 @@ def test_a_cut_study_is_repaired_with_a_notice_and_reruns_exactly(uninterrupted,
     assert trial_by_trial(resumed) == trial_by_trial(uninterrupted)
 
 
+@pytest.mark.slow
 def test_a_folder_of_another_tuning_or_of_other_files_is_refused(serial, tmp_path):
     with pytest.raises(ValueError, match="holds another tuning.*seed: 5 -> 6"):
         tune(definition({"seed": 6}), str(serial.folder), executor="serial", progress=False)
@@ -338,6 +347,7 @@ def test_a_folder_of_another_tuning_or_of_other_files_is_refused(serial, tmp_pat
     assert (tmp_path / "history.csv").read_text() == "user data\n"
 
 
+@pytest.mark.slow
 def test_constraints_make_trials_infeasible_and_the_best_feasible(tmp_path):
     d = definition(trials=4, constraints={"m_ctrl_sat_fraction": 0.5})
     result = tune(d, str(tmp_path), executor="serial", progress=False, figures=False)
@@ -348,6 +358,7 @@ def test_constraints_make_trials_infeasible_and_the_best_feasible(tmp_path):
         assert result.best["feasible"]
 
 
+@pytest.mark.slow
 def test_lqr_weights_tune_and_reload(tmp_path):
     d = definition({"controller": "lqr_aw"}, trials=2, heldout_cases=1,
                    parameters={"integral_time": {"low": 0.01, "high": 100.0, "log": True},
@@ -407,6 +418,7 @@ def test_a_value_within_10_percent_of_a_bound_on_the_range_scale_is_at_it():
                      "high": 1000.0, "log": True}]
 
 
+@pytest.mark.slow
 def test_a_best_at_a_bound_is_reported_in_the_summary_files_and_the_report(capsys, tmp_path):
     path = tuning_file(tmp_path, trials=1, heldout_cases=1,       # the start is the best,
                        parameters={"slow.law.B": {"low": 2.0, "high": 20.0, "log": True},
@@ -424,6 +436,7 @@ def test_a_best_at_a_bound_is_reported_in_the_summary_files_and_the_report(capsy
     assert "| `slow.observer.K` | [2, 200] log | 20 | 20 |  |" in table
 
 
+@pytest.mark.slow
 def test_widen_ranges_widens_a_range_the_best_sits_at_and_continues(tmp_path, caplog):
     import optuna
     d = definition(trials=1, heldout_cases=1, widen_ranges=1, widen_trials=2,
@@ -463,6 +476,7 @@ def test_intervals_cover_the_true_mean_and_quantile():
     assert all(map(np.isnan, mean_interval([1.0])))
 
 
+@pytest.mark.slow
 def test_the_sampler_seed_defaults_to_the_seed_and_leaves_the_fingerprint(serial, tmp_path):
     assert "sampler_seed" not in definition().to_dict()["tune"]    # folders of today continue
     assert "seeds" not in definition().to_dict()["tune"]
@@ -471,6 +485,7 @@ def test_the_sampler_seed_defaults_to_the_seed_and_leaves_the_fingerprint(serial
     assert params(same.history) == params(serial.history)
 
 
+@pytest.mark.slow
 def test_tuning_seeds_run_one_tuning_each_and_report_their_spread(capsys, tmp_path):
     path = tuning_file(tmp_path, trials=3, seeds=[0, 1])
     out = tmp_path / "out"
@@ -496,6 +511,7 @@ def test_tuning_seeds_run_one_tuning_each_and_report_their_spread(capsys, tmp_pa
     assert capsys.readouterr().out.count("(0 run now)") == 2
 
 
+@pytest.mark.slow
 def test_seeds_on_the_command_line_replace_the_files_and_are_checked_alike(capsys, tmp_path):
     path = tuning_file(tmp_path, trials=2)
     out = tmp_path / "out"
@@ -724,6 +740,7 @@ def test_gains_files_round_trip(tmp_path):
     assert load_gains(tmp_path / "l.json").weights == BASELINES["lqr"].weights
 
 
+@pytest.mark.slow
 def test_paper_and_compare_and_campaigns_take_a_gains_file(capsys, tmp_path):
     write_gains(tmp_path / "mine.json", GAIN_SETS["tuned"], "mine")
     write_gains(tmp_path / "lqr.json", BASELINES["lqr_aw"], "lqr_mine")

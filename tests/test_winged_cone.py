@@ -206,6 +206,7 @@ def test_surfaces_never_exceed_their_limits(controller):
 
 # ------------------------------------------------------------- command line and campaigns
 
+@pytest.mark.slow
 def test_compare_and_paper_fly_the_winged_cone_from_the_command_line(tmp_path, capsys):
     from nsvctl.cli import main
     out = tmp_path / "cmp"
@@ -315,6 +316,7 @@ def test_the_cg_option_is_checked_and_zero_is_the_reference_point():
     assert winged_cone_scenario(cg_aft=4.4668).vehicle.cg_aft == 4.4668
 
 
+@pytest.mark.slow
 def test_compare_runs_on_the_statically_unstable_airframe_from_the_command_line(tmp_path, capsys):
     from nsvctl.cli import main
     out = tmp_path / "cmp"
