@@ -569,6 +569,7 @@ def test_cli_bounds_bad_input_is_one_clear_line(capsys, tmp_path):
     assert "argument --dt: '-1': must be > 0" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_check_cascade_takes_a_run_scenario_result():
     # run_scenario starts the observers on their surface: σ(0) = 0, so the observer bound is t0.
     options = nsvctl.CascadeOptions(phi=0.0, tau_d=0.0, delta="measured")

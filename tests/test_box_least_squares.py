@@ -120,6 +120,7 @@ _ENUMERATION_MISSES = (np.array([[0.25, -5.0, -2.5e6], [0.0, 6.25e6, 0.0], [0.0,
                        np.zeros(3), np.array([0.0, 0.0, 1.5]), np.zeros(3), np.ones(3))
 
 
+@pytest.mark.slow
 @settings(max_examples=600, deadline=None)
 @given(_box_problems())
 @example(_BVLS_COUNTEREXAMPLE)

@@ -52,6 +52,7 @@ def test_command_help_imports_no_heavy_module(command):
     assert loaded == "LOADED []"
 
 
+@pytest.mark.slow
 def test_import_nsvctl_is_light_and_its_first_name_loads_the_api():
     code = ("import sys, nsvctl\n"
             "print('numba' in sys.modules)\n"
@@ -63,6 +64,7 @@ def test_import_nsvctl_is_light_and_its_first_name_loads_the_api():
     assert out.stdout.split("\n")[:2] == ["False", "True []"]
 
 
+@pytest.mark.slow
 def test_a_process_that_imports_only_submodules_finds_the_engines_registrations():
     # the metrics' hook and the blocks' leaf conversion register in modules of a higher
     # layer than the engine, which asks the package to load them

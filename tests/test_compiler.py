@@ -271,6 +271,7 @@ def load_example(name):
     return module
 
 
+@pytest.mark.slow
 def test_user_assembled_loop_agrees_and_respects_actuator_limits():
     """Cascade + 2nd-order actuator + sensor noise + a state-dependent disturbance block."""
     example = load_example("custom_loop")
@@ -318,6 +319,7 @@ def test_noise_source_is_seeded_and_the_same_on_both_paths():
 
 # ------------------------------------------------------------------ parameters at run time
 
+@pytest.mark.slow
 def test_params_change_a_gain_identically_on_both_paths_without_recompiling():
     scenario = Scenario(T=0.2)
     loop = scenario_system(scenario)
@@ -795,6 +797,7 @@ def _F3_true(x, out):
         out[i] = -1.2 * np.sin(x[i])
 
 
+@pytest.mark.slow
 def test_each_model_value_is_computed_once_per_evaluation():
     """A model function of the same signals runs once per evaluation; the other blocks
     that read it copy it: on the §3 loop the observer's (the first to run) serves the
@@ -825,6 +828,7 @@ def test_each_model_value_is_computed_once_per_evaluation():
     np.testing.assert_allclose(fused.outputs, blocks.outputs, rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_block_functions_leave_the_model_values_unchanged():
     """The sharing above relies on it: no block function writes the front of its work
     array, where its model stage put F(x) and G(x)."""

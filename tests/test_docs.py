@@ -11,6 +11,7 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("page", ["README.md", "docs/usage.md"])
 def test_readme_python_blocks_run(page, tmp_path, monkeypatch):
     """The Python blocks of the README and of the usage page, in order, in one namespace."""

@@ -125,6 +125,7 @@ def test_disturbance_figure_needs_the_true_disturbance(result):
     assert np.max(true) == pytest.approx(np.degrees(result.signal("D_s[0]")).max())
 
 
+@pytest.mark.slow
 def test_every_figure_displays_in_jupyter_without_pyplot(result):
     # IPython's own PNG formatter, as a kernel runs it before pyplot has made a figure
     # (no printer registered for Figure): it falls back to the object's _repr_png_.

@@ -59,6 +59,7 @@ def test_saturation_is_active_and_never_exceeded(smooth_run):
     assert np.any(v[1] > up[1]) or np.any(v[1] < lo[1])  # the start saturates channel 2
 
 
+@pytest.mark.slow
 def test_exact_sign_observer_reaches_the_surface_within_the_lemma_1_time():
     # Start the TSMDO off the surface, σ(0) = ±0.5.  Per channel V = σ²/2 obeys
     # V̇ ≤ -2k V - τ 2^γ V^γ, γ = (p0 + q0)/(2 q0) (Theorem 1, re-derived), so Lemma 1 gives

@@ -32,6 +32,7 @@ SCENARIOS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_hand_loop_records_the_fused_tiers_signals(name):
     scenario = SCENARIOS[name]
@@ -47,6 +48,7 @@ def test_hand_loop_records_the_fused_tiers_signals(name):
     assert difference[worst] <= 1e-9, (labels[worst], difference[worst])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_hand_loop_accumulates_the_batchs_metrics(name):
     scenario = SCENARIOS[name]
