@@ -262,8 +262,8 @@ def assert_same_run(a, b):
         assert np.all(np.abs(x - y) <= RTOL * scale), which
 
 
-@pytest.mark.parametrize("kind", [k if k == "static gain from lqr" else  # each a new loop
-                                  pytest.param(k, marks=pytest.mark.slow) for k in LOOPS])
+@pytest.mark.slow                                   # each kind a new loop to compile
+@pytest.mark.parametrize("kind", list(LOOPS))
 def test_closed_loop_runs_compiled_as_python_control_does(kind):
     loop, r = LOOPS[kind](linear_block)
     original, _ = LOOPS[kind](lambda system: system)

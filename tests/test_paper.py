@@ -146,7 +146,7 @@ def test_cli_paper_and_bad_input(tmp_path, capsys):
     assert "argument --dt: '-1': must be > 0" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("engine", ["compiled", "blocks"])
+@pytest.mark.parametrize("engine", ["compiled", pytest.param("blocks", marks=pytest.mark.slow)])
 def test_observers_can_start_off_their_surface(engine):
     from nsvctl.studies.study import simulate_cascade
     sigma0 = np.radians([0.5, -0.5, 0.5, 2.0, -2.0, 2.0])

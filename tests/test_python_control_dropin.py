@@ -201,6 +201,7 @@ def test_factories_take_python_controls_states_and_params():
     np.testing.assert_array_equal(nsvctl.simulate(lag, T, 1.0).outputs, same.outputs)
 
 
+@pytest.mark.slow
 def test_a_parameter_name_two_blocks_share_is_warned_where_the_simulators_would_differ():
     """python-control merges every block's defaults into the interconnection: a
     control.nlsys default 'K' reaches nsvctl's gain under input_output_response (the flat
