@@ -1,5 +1,4 @@
-"""Warm ``nsvctl paper`` (all four configurations, with figures) and the cost of saving a
-dt = 1e-4 s run: this tree against an earlier commit, in interleaved pairs.
+"""Benchmark: warm ``nsvctl paper`` and saving a dt = 1e-4 s run, against another commit.
 
 The earlier commit (default :data:`BEFORE`, the ``main`` branch) is exported
 with ``git archive`` into a work folder and run from there (``PYTHONPATH``),

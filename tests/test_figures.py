@@ -62,6 +62,7 @@ _EVERY_FIGURE = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["pdf", "svg"])
 def test_importing_and_plotting_leave_the_backend_and_pyplot_alone(backend):
     env = {**__import__("os").environ, "MPLBACKEND": backend}
@@ -124,6 +125,7 @@ def test_disturbance_figure_needs_the_true_disturbance(result):
     assert np.max(true) == pytest.approx(np.degrees(result.signal("D_s[0]")).max())
 
 
+@pytest.mark.slow
 def test_every_figure_displays_in_jupyter_without_pyplot(result):
     # IPython's own PNG formatter, as a kernel runs it before pyplot has made a figure
     # (no printer registered for Figure): it falls back to the object's _repr_png_.

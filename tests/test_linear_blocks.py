@@ -262,6 +262,7 @@ def assert_same_run(a, b):
         assert np.all(np.abs(x - y) <= RTOL * scale), which
 
 
+@pytest.mark.slow                                   # each kind a new loop to compile
 @pytest.mark.parametrize("kind", list(LOOPS))
 def test_closed_loop_runs_compiled_as_python_control_does(kind):
     loop, r = LOOPS[kind](linear_block)
