@@ -1,5 +1,7 @@
-"""The NSV attitude cascade of §4: the two TSM loops of :mod:`nsvctl.blocks.loops` around a
-vehicle's plant, joined by signal name with `control.interconnect`.
+"""The NSV attitude cascade of §4: the two TSM loops around a vehicle's plant.
+
+The loops of :mod:`nsvctl.blocks.loops` around the plant a vehicle gives, joined by signal
+name with `control.interconnect`.
 """
 
 import numpy as np
