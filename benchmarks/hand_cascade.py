@@ -8,17 +8,26 @@ accumulator :func:`nsvctl.studies.metrics.accumulate`); only the wiring, the eva
 and the integrator are written here, on plain local arrays.  Its numbers come from the
 scenario, gain and option objects (:func:`cascade_numbers`).
 
-What it does once per step that the compiled loops' blocks do more often:
+It shares what a minimal loop of these equations shares, and no more:
 
-* the controller's model F_s, G_s (with their trigonometry, :func:`attitude_trig`) and
-  F_f are evaluated once per step and shared by the observers, auxiliary systems and
-  laws; G_f = J⁻¹ and its row norms, constant, once per run;
-* the true plant (1)-(2) is evaluated once: its ẋ integrates the plant and gives the
-  true compound disturbance D = ẋ - F - G u (:func:`~nsvctl.blocks.kernels.model_residual`)
-  with the controller's F, G and the products G_s ω, G_f M_c the observers use.
+* the attitude trigonometry (:func:`attitude_trig`) once per evaluation, read by the
+  controller's F_s and G_s and by the true plant's F_s;
+* the state-independent model values once per run: the controller's G_f = J⁻¹ and its
+  row norms;
+* the controller's model values F_s, G_s, F_f once per evaluation, read by the observers,
+  auxiliary systems and laws;
+* the true plant (1)-(2) once per evaluation (:func:`plant_derivative`): its ẋ integrates
+  the plant and gives the true compound disturbance D = ẋ - F - G u
+  (:func:`~nsvctl.blocks.kernels.model_residual`) against the controller's F, G.
+
+Sharing more changed nothing measurable: the true plant's G_s ω taken from the
+controller's G_s and its J⁻¹ made once per run, written out by hand, ran at 1.07 µs per
+step against 1.05 µs for this loop (interleaved medians, load 9): the true J⁻¹ is a
+constant of the run, which the compiler can hoist, and the rest is a few multiplications.
 
 ``benchmarks/bench_compile.py`` times it against the fused and linked tiers;
-``tests/test_hand_cascade.py`` checks that it agrees with the fused tier.  That agreement
+``tests/test_hand_cascade.py`` checks that it agrees with the fused tier to round-off
+(:data:`AGREEMENT`).  That agreement
 checks the wiring (which signal goes where, the evaluation order, the integrator), not the
 equations: both loops call the same kernels and the same accumulator
 (``tests/test_independent.py`` checks those against independent derivations).
@@ -35,11 +44,11 @@ from nsvctl.studies.metrics import (TRACKING_SIGNALS, OBSERVER_SIGNALS, metric_s
                             new_accumulators, finalize)
 from nsvctl.studies.metrics import accumulate
 from nsvctl.blocks.params import CascadeOptions, cascade_gains
-from nsvctl.vehicles.nsv import (PLANT_WORK_ROWS, Vehicle, attitude_trig, slow_drift, slow_gain,
-                          fast_drift, fast_gain, plant_derivative)
+from nsvctl.vehicles.nsv import (Vehicle, attitude_trig, slow_drift, slow_gain, fast_drift,
+                                 fast_gain, plant_derivative, PLANT_WORK_ROWS)
 
 __all__ = ["cascade_numbers", "hand_cascade", "run_hand_cascade", "NSTATES", "NRECORDED",
-           "METRIC_SIGNALS"]
+           "METRIC_SIGNALS", "AGREEMENT"]
 
 #: States of the cascade, in the compiled loop's order: plant (6), z_s, D̂_s, ξ_s, ω_d,
 #: z_f, D̂_f, ξ_f (3 each).
@@ -52,6 +61,13 @@ NRECORDED = 72 + NSTATES
 METRIC_SIGNALS = TRACKING_SIGNALS + OBSERVER_SIGNALS
 _NMETRIC = len(METRIC_SIGNALS)
 _NSIGNALS = 84                 # floats of a step's signals (hand_cascade's local array)
+#: How closely the hand loop agrees with the fused tier: the largest difference of a recorded
+#: signal over a run, relative to the signal's largest |value|, and of a metric, relative.
+#: Both loops evaluate the same kernels in the same order, so they agree to the last bit
+#: unless the compiler orders a sum differently in one of them; 1e-12 leaves room for such
+#: round-off (a few ulps, grown over thousands of steps) and is far below any wiring error
+#: (a signal read one step late, a wrong sign, a missing term move a signal by 1e-4 or more).
+AGREEMENT = 1e-12
 
 
 def _loop_gains(loop_gains, n=3):
@@ -164,7 +180,9 @@ def hand_cascade(T, dt, x, numbers, rec, acc, mp):
     recorded = (plant, moments, v_omega, omega_c, omega_d, domega_d, v_M, z_s, dhat_s, raw_s,
                 xi_s, s_s, z_f, dhat_f, raw_f, xi_f, s_f, cmd, dcmd, d_s, d_f, D, x)
     metric = (Omega, cmd, moments, v_M, D, dhat_s, dhat_f)
-    fast_gain(c, G_f)                              # G_f = J⁻¹ and its row norms: constant
+    # once per run: what does not depend on the state (the controller's G_f = J⁻¹, its row
+    # norms)
+    fast_gain(c, G_f)
     row_norms(G_f, gnorm_f)
     for k in range(T.size):
         t = T[k]

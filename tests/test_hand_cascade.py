@@ -18,7 +18,7 @@ from nsvctl.studies.scenario import Scenario, Sinusoids
 from nsvctl.studies.study import simulate_cascade
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks"))
-from hand_cascade import NRECORDED, run_hand_cascade  # noqa: E402
+from hand_cascade import AGREEMENT, NRECORDED, run_hand_cascade  # noqa: E402
 
 SCENARIOS = {
     "paper §5": Scenario(T=6.0),
@@ -44,7 +44,7 @@ def test_hand_loop_records_the_fused_tiers_signals(name):
     difference = np.max(np.abs(hand - reference), axis=1) / np.where(size > 0, size, 1.0)
     worst = int(np.argmax(difference))
     labels = list(fused.output_labels) + list(fused.state_labels)
-    assert difference[worst] <= 1e-9, (labels[worst], difference[worst])
+    assert difference[worst] <= AGREEMENT, (labels[worst], difference[worst])
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
@@ -56,4 +56,4 @@ def test_hand_loop_accumulates_the_batchs_metrics(name):
     assert hand.keys() == batch.metrics.keys()
     assert hand.pop("finite") and bool(batch.metrics["finite"][0])
     for key, value in hand.items():
-        assert value == pytest.approx(float(batch.metrics[key][0]), rel=1e-9, abs=0.0), key
+        assert value == pytest.approx(float(batch.metrics[key][0]), rel=AGREEMENT, abs=0.0), key
