@@ -149,3 +149,18 @@ def test_an_object_changed_in_place_is_prepared_again_never_stale():
     np.testing.assert_allclose(after.outputs, (1 - np.exp(-2 * t)) / 2, atol=1e-9)
     np.testing.assert_array_equal(nsvctl.simulate(loop, t, 1.0, method="rk4").outputs,
                                   after.outputs)
+
+
+def test_metrics_of_a_loop_without_their_signals_are_refused_naming_one():
+    """A batch that asks for the metrics of a loop that lacks the signals they read gets one
+    line naming the first missing signal, before any run."""
+    lag = nsvctl.linear_block(control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs="u",
+                                         outputs="y", states="y", name="lag"))
+    loop = control.interconnect([lag], connections=[["lag.u", "-lag.y"]], outlist=["lag.y"],
+                                outputs=["y"], name="closedlag")
+    params = codegen.compile_system(loop).param_vector()[None]
+    batch = nsvctl.CaseBatch(loop, np.ones((1, 1)), params,
+                             [nsvctl.SaturationLimits(upper=1.0, lower=-1.0)], 0.01, 1e-3, "euler")
+    with pytest.raises(ValueError, match=r"loop 'closedlag' has no signal 'alpha' that the "
+                                         r"metrics read; pass metrics=False"):
+        nsvctl.simulate_batch(batch, metrics_only=True, t_skip=0.0)

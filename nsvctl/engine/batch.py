@@ -114,10 +114,11 @@ class CaseBatch:
     def __post_init__(self):
         self.check()
 
-    def check(self):
+    def check(self, prep=None):
         """Refuse arrays of the wrong type, shape or dtype, or with non-finite entries, and
         a step or method the runner cannot take (the compiled runner reads each case's row
-        as the loop's layout, unchecked).
+        as the loop's layout, unchecked).  ``prep``: the system's
+        :func:`~nsvctl.engine.codegen.prepared`, if the caller has it.
 
         Raises
         ------
@@ -129,9 +130,9 @@ class CaseBatch:
         check_choice("CaseBatch.method", self.method, METHODS)
         n = self.initial_state.shape[0] if isinstance(self.initial_state, np.ndarray) and \
             self.initial_state.ndim == 2 else None
+        prep = codegen.prepared(self.system if prep is None else prep)
         for field, width in (("initial_state", self.system.nstates),
-                             ("params", sum(leaf.param_vector().size
-                                            for leaf in codegen.prepared(self.system).flat.leaves))):
+                             ("params", int(prep.flat.params[-1]))):
             value = getattr(self, field)
             if not isinstance(value, np.ndarray):
                 raise ValueError(f"CaseBatch.{field}: a {type(value).__name__}, must be an "
@@ -576,24 +577,30 @@ def simulate_batch(batch, timepts=None, inputs=None, initial_state=None, params=
     if metrics and batch.moment_limits is None:
         raise ValueError("metrics=True: this batch has no metrics (they are the scenario "
                          "cascade's); pass metrics=False, or take batch.responses()")
-    batch.check()                  # its arrays may have been written since it was made
+    system = batch.system
+    prep = codegen.prepared(system)          # looked up once per call
+    batch.check(prep)              # its arrays may have been written since it was made
     if metrics_only and not metrics:
         raise ValueError("metrics_only=True with metrics=False: the run would keep nothing")
     t = time_grid(batch.T, batch.dt) if batch.timepts is None else batch.timepts
     check_finite("t_skip", t_skip)
     if metrics and t_skip > t[-1]:
         raise ValueError(f"t_skip={t_skip!r}: must be <= T={t[-1]:g} s (metrics after t_skip)")
-    system = batch.system
     selected = () if metrics_only else (list(system.output_labels) if signals is None
                                          else list(signals))
     recording = Recording(record_every, selected, max_bytes)
     names, _ = recording.select(system)
     threads = _check_threads(threads)
-    loop = batch.loop
+    loop = _batch_loop(prep, len(batch), t.size, False)
     observe, hook = None, registry.step_hook()
     if metrics:
         labels = list(system.output_labels) + list(system.state_labels)
-        observe = (np.array([labels.index(s) for s in hook.signals], dtype=np.int64),
+        position = {label: i for i, label in reversed(list(enumerate(labels)))}   # the first
+        missing = [s for s in hook.signals if s not in position]
+        if missing:
+            raise ValueError(f"metrics=True: loop {system.name!r} has no signal {missing[0]!r} "
+                             "that the metrics read; pass metrics=False")
+        observe = (np.array([position[s] for s in hook.signals], dtype=np.int64),
                    np.array([hook.settings(m, t_skip) for m in batch.moment_limits]),
                    hook.new(len(batch)))
     loop.ensure_compiled("parallel" if threads > 1 else "serial")

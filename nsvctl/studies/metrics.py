@@ -188,32 +188,38 @@ def finalize(acc, failed=None, observer=True):
     """The metrics of accumulators ``acc`` (N, :data:`NACC`): dict of arrays (N,).
 
     ``failed`` (bool (N,)) marks runs that diverged: their metrics are NaN and
-    ``finite`` False.
+    ``finite`` False.  Each metric is computed for every channel at once (one array
+    operation per kind of metric, the same arithmetic per element).
     """
-    failed = np.zeros(acc.shape[0], dtype=bool) if failed is None else failed
-    late, total = acc[:, _N_LATE], acc[:, _N_ALL]
-    finite = (acc[:, _FINITE] > 0) & ~failed
-    out = {}
+    a = np.ascontiguousarray(np.asarray(acc, dtype=float).T)     # (NACC, N): rows per case
+    failed = np.zeros(a.shape[1], dtype=bool) if failed is None else failed
+    late, total = a[_N_LATE], a[_N_ALL]
+    finite = (a[_FINITE] > 0) & ~failed
     with np.errstate(invalid="ignore", divide="ignore"):
-        for i, name in enumerate(ANGLES):
-            out[f"{name}_rms_deg"] = np.degrees(np.sqrt(acc[:, _ERR2 + i] / late))
-            out[f"{name}_max_deg"] = np.degrees(acc[:, _ERRMAX + i])
-        for i, name in enumerate(MOMENT_NAMES):
-            out[f"{name}_peak_pos_Nm"] = acc[:, _PEAKPOS + i].copy()
-            out[f"{name}_peak_neg_Nm"] = acc[:, _PEAKNEG + i].copy()
-            out[f"{name}_sat_fraction"] = acc[:, _NSAT + i] / total
-            out[f"{name}_rms_Nm"] = np.sqrt(acc[:, _M2 + i] / total)
-            out[f"{name}_chatter_Nmps"] = np.sqrt(acc[:, _DM2 + i] / acc[:, _N_RATE])
-        out["finite"] = finite
+        rms_deg = np.degrees(np.sqrt(a[_ERR2:_ERR2 + 3] / late))
+        max_deg = np.degrees(a[_ERRMAX:_ERRMAX + 3])
+        peak_pos, peak_neg = a[_PEAKPOS:_PEAKPOS + 3].copy(), a[_PEAKNEG:_PEAKNEG + 3].copy()
+        sat = a[_NSAT:_NSAT + 3] / total
+        rms_Nm = np.sqrt(a[_M2:_M2 + 3] / total)
+        chatter = np.sqrt(a[_DM2:_DM2 + 3] / a[_N_RATE])
+        blocks = [rms_deg, max_deg, peak_pos, peak_neg, sat, rms_Nm, chatter]
         if observer:
-            for i, label in enumerate(DISTURBANCE_NAMES):
-                err, amp = np.sqrt(acc[:, _DERR2 + i] / late), acc[:, _DMAX + i]
-                out[f"{label}_rms_err"] = err
-                out[f"{label}_rel_err"] = np.divide(err, amp, out=np.full_like(err, np.nan),
-                                                    where=amp > 0)
-    for key, value in out.items():
-        if key != "finite":
-            value[~finite] = np.nan
+            err, amp = np.sqrt(a[_DERR2:_DERR2 + 6] / late), a[_DMAX:_DMAX + 6]
+            rel = np.divide(err, amp, out=np.full_like(err, np.nan), where=amp > 0)
+            blocks += [err, rel]
+    for block in blocks:
+        block[:, ~finite] = np.nan
+    out = {}
+    for i, name in enumerate(ANGLES):
+        out[f"{name}_rms_deg"], out[f"{name}_max_deg"] = rms_deg[i], max_deg[i]
+    for i, name in enumerate(MOMENT_NAMES):
+        out[f"{name}_peak_pos_Nm"], out[f"{name}_peak_neg_Nm"] = peak_pos[i], peak_neg[i]
+        out[f"{name}_sat_fraction"], out[f"{name}_rms_Nm"] = sat[i], rms_Nm[i]
+        out[f"{name}_chatter_Nmps"] = chatter[i]
+    out["finite"] = finite
+    if observer:
+        for i, label in enumerate(DISTURBANCE_NAMES):
+            out[f"{label}_rms_err"], out[f"{label}_rel_err"] = err[i], rel[i]
     return out
 
 
