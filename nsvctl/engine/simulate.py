@@ -170,8 +170,9 @@ def _own_params(ic):
     """The parameters an interconnection was given (``control.interconnect(params=...)``),
     without the defaults of its blocks that python-control merges into it when none are
     given (told by identity: the merged values are the blocks' own objects)."""
+    merged = [sub.params or {} for sub in ic.syslist]     # each a new dict: made once here
     return {k: v for k, v in (ic.params or {}).items()
-            if not any(k in (sub.params or {}) and sub.params[k] is v for sub in ic.syslist)}
+            if not any(k in p and p[k] is v for p in merged)}
 
 
 def _given(sys, params):
