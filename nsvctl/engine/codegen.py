@@ -353,16 +353,26 @@ def flatten(system):
     Dout = _block_diag([s.Dout for s in subs], ny, nu)
     CM, IM, OM = system.connect_map, system.input_map, system.output_map
     # u_sub = CM (Cout LY + Dout u_sub) + IM u  ->  u_sub = A LY + B u
-    lhs = np.eye(sum(nu)) - CM @ Dout
+    lhs = np.eye(sum(nu)) - _product(CM, Dout)
     try:
-        A, B = ((CM @ Cout, IM) if not Dout.any() else
-                (np.linalg.solve(lhs, CM @ Cout), np.linalg.solve(lhs, IM)))
+        A, B = ((_product(CM, Cout), IM) if not Dout.any() else
+                (np.linalg.solve(lhs, _product(CM, Cout)), np.linalg.solve(lhs, IM)))
     except np.linalg.LinAlgError:
         raise ValueError(f"{system.name}: the inputs of its subsystems are an algebraic loop "
                          "through their direct input-to-output paths") from None
     OMy, OMu = OM[:, :sum(ny)], OM[:, sum(ny):]
-    return Flat([leaf for s in subs for leaf in s.leaves], Cin + Ein @ A, Ein @ B,
-                OMy @ (Cout + Dout @ A) + OMu @ A, OMy @ Dout @ B + OMu @ B)
+    return Flat([leaf for s in subs for leaf in s.leaves], Cin + _product(Ein, A),
+                _product(Ein, B), _product(OMy, Cout + _product(Dout, A)) + _product(OMu, A),
+                _product(_product(OMy, Dout), B) + _product(OMu, B))
+
+
+def _product(a, b):
+    """The matrix product a b of two connection maps, without BLAS.
+
+    The maps are small and mostly zeros; BLAS's threads cost far more than the
+    product on a loaded machine (a §5 cascade flattened in 290 ms instead of 3 ms at
+    load 8, in every new batch of a campaign).  The sums run in index order."""
+    return np.einsum("ij,jk->ik", np.asarray(a, dtype=float), np.asarray(b, dtype=float))
 
 
 def evaluation_order(flat):
