@@ -12,6 +12,8 @@ over interleaved pairs):
    against the compiled run alone (``run_batch`` with the same arrays), and the cost of
    a call besides its steps (a call of an 11-point batch of the same structure), each as
    a fraction of the run;
+   then the paper campaign's case construction: ``scenario_batch`` of 25 of its
+   scenarios, per case (target <= 1 ms), against a case's compiled run;
 2. a sweep of the README's §3 loop (``--cases`` values of the observer gain K, 10 s at
    dt = 1e-3 s): ``nsvctl.simulate_batch(loop, t, U, X0, params=[...])`` against the
    compiled runs of its cases alone, and against ``nsvctl.simulate`` case by case;
@@ -20,6 +22,7 @@ over interleaved pairs):
 """
 
 import argparse
+import os
 import statistics
 import time
 
@@ -33,6 +36,7 @@ from nsvctl.engine.integrate import Recording, run, run_batch
 from nsvctl.studies.metrics import (TRACKING_SIGNALS, OBSERVER_SIGNALS, metric_settings,
                                     new_accumulators)
 from nsvctl.studies.scenario import Scenario, winged_cone_scenario
+from nsvctl.studies.scenario_batch import scenario_batch
 from nsvctl.studies.study import scenario_system, cascade_initial_state
 from nsvctl.engine import codegen
 
@@ -64,7 +68,7 @@ def pairs(a, b, n):
 
 
 def cascade(n):
-    batch = CaseBatch.from_scenarios([Scenario(T=30.0)])
+    batch = scenario_batch([Scenario(T=30.0)])
     loop, system = batch.loop, batch.system
     labels = list(system.output_labels) + list(system.state_labels)
     indices = np.array([labels.index(s) for s in TRACKING_SIGNALS + OBSERVER_SIGNALS])
@@ -78,16 +82,33 @@ def cascade(n):
         run_batch(loop, t, batch.initial_state.copy(), batch.params, batch.method,
                   Recording(1, ()), observe=(indices, settings, new_accumulators(1)))
     whole, alone = pairs(call, compiled, n)
-    short = CaseBatch.from_scenarios([Scenario(T=0.01)])     # the same structure, 11 points
+    short = scenario_batch([Scenario(T=0.01)])     # the same structure, 11 points
     short_call = lambda: simulate_batch(short, metrics_only=True, threads=1, t_skip=0.0)  # noqa
     short_call()
     fixed = statistics.median(cpu(lambda: [short_call() for _ in range(50)]) / 50
                               for _ in range(n))
     print(f"§5 cascade, 30 s, one case ({loop.tier} tier): simulate_batch {whole * 1e3:.1f} ms "
           f"per call, the compiled run {alone * 1e3:.1f} ms: difference "
-          f"{(whole - alone) / alone * 100:.2f} % of the run; the cost of a call besides its "
-          f"steps (a batch of 11 points) {fixed * 1e3:.2f} ms, {fixed / alone * 100:.2f} % of "
-          "the run")
+          f"{(whole - alone) / alone * 100:.2f} % of the run (target <= 1 %); the cost of a "
+          f"call besides its steps (a batch of 11 points) {fixed * 1e3:.2f} ms, "
+          f"{fixed / alone * 100:.2f} % of the run (target <= 1 %)")
+
+
+def construction(n, cases=25):
+    """The paper campaign's case construction: ``scenario_batch`` of ``cases`` scenarios of
+    its kind (ε_F, ε_M drawn in ±30 %, φ = 0.01), each batch a new loop object as a
+    campaign's batches are, per case, against the compiled run of a case."""
+    rng = np.random.default_rng(1)
+    options = nsvctl.CascadeOptions(phi=0.01)
+    scenarios = [Scenario(T=30.0, eps_F=a, eps_M=b)
+                 for a, b in rng.uniform(-0.3, 0.3, (cases, 2))]
+    batch = scenario_batch(scenarios, "tuned", options)
+    build, run_one = pairs(lambda: scenario_batch(scenarios, "tuned", options),
+                           lambda: simulate_batch(batch, metrics_only=True, threads=1), n)
+    per_case = build / cases
+    print(f"paper campaign, case construction (scenario_batch of {cases}): {per_case * 1e3:.2f} "
+          f"ms per case (target <= 1 ms), {per_case / (run_one / cases) * 100:.1f} % of a "
+          f"case's compiled run ({run_one / cases * 1e3:.1f} ms)")
 
 
 def readme_sweep(n, cases):
@@ -143,6 +164,9 @@ if __name__ == "__main__":
     parser.add_argument("--pairs", type=int, default=7)
     parser.add_argument("--cases", type=int, default=8)
     args = parser.parse_args()
+    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
     cascade(args.pairs)
+    construction(args.pairs)
     readme_sweep(args.pairs, args.cases)
     winged_cone(args.pairs)
+    print(f"load at the end: {os.getloadavg()[0]:.2f}")
