@@ -9,6 +9,7 @@ F_f, G_f are plain compiled functions of the state and of the vehicle's
 """
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -490,8 +491,11 @@ def disturbance_monitor(vehicle, name="disturbance"):
         work=_MONITOR_WORK, model=stage)
 
 
+@lru_cache(maxsize=64)
 def controller_model(vehicle):
-    """The controller's model of the cascade in the blocks' in-place form.
+    """The controller's model of the cascade in the blocks' in-place form, made once per
+    vehicle (equal vehicles share the functions: every case of a batch or campaign designs
+    with one model, and each new set is four numba dispatchers to build).
 
     Returns
     -------
