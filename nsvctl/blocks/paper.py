@@ -37,7 +37,9 @@ the library's general-purpose blocks, which a loop may hold several of, take
 python-control's unique default names ``sys[k]``.
 """
 
+from functools import lru_cache
 import inspect
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -293,10 +295,31 @@ def _stage_check(models, solves):
     return check
 
 
+class _ModelKey(NamedTuple):
+    """What a model stage reads of a :class:`_Model` (hashable: the functions by identity)."""
+    name: str
+    shape: tuple
+    py: object
+    jit: object
+    probe: object
+    own: bool
+    reason: object
+
+
 def _model_stage(n, reads, F, G, solves=False):
     """The :class:`~nsvctl.engine.system.ModelStage` writing F(a) (n floats; unless ``F`` is
     None) then G(a) (n × n) at the front of the work array; ``solves``: the block solves
-    with G(a) (checked invertible before the run)."""
+    with G(a) (checked invertible before the run).  Made once for the same functions
+    (each stage is a numba dispatcher to build; every case of a batch has the same)."""
+    def key(m):
+        return None if m is None else _ModelKey(m.name, m.shape, m.py, m.jit, m.probe, m.own,
+                                                m.reason)
+    return _stage_of(n, reads, key(F), key(G), solves)
+
+
+@lru_cache(maxsize=256)
+def _stage_of(n, reads, F, G, solves):
+    """:func:`_model_stage` of the :class:`_ModelKey` ``F`` and ``G``."""
     def make(F, G):
         if F is None:
             def stage(a, work):
