@@ -16,7 +16,13 @@ one figure per failure mode into DIR: the moment commands against their saturati
 (``wc_failure_observer.png``), each the figure of nsvctl.studies.figures for one run, the
 lost case on the left (or above), the flown one on the right (or below).
 
+With ``--scheduled`` each case's controller is designed at the case's own flight condition
+(the TSM's light model, an LQR's trim and gains: the point of a schedule on Mach and
+altitude) instead of the tuning's one design condition (Mach 8.29, 30 km); ``--controller
+lqr_aw`` flies LQR with anti-windup (its start weights) instead of TSM.
+
 Run:  python examples/high_mach_failures.py [--cases 8 14 3] [--figures docs/img]
+      python examples/high_mach_failures.py --scheduled --cases 8 14 20
 """
 
 import argparse
@@ -29,6 +35,8 @@ from nsvctl import SimulationDiverged
 from nsvctl.analysis.campaign import case_parameters, configure_case
 from nsvctl.analysis.compare import run_metrics, simulate_controller
 from nsvctl.analysis.linear import linearize_trim
+from nsvctl.analysis.lqr import BASELINES
+from nsvctl.analysis.paired import lost_cases
 from nsvctl.analysis.trim import trim_winged_cone
 from nsvctl.analysis.tune import load_tuning
 from nsvctl.studies.figures import disturbance_figure, moment_figure, surface_figure
@@ -37,38 +45,52 @@ from nsvctl.studies.plotting import InlineFigure, save_figure
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def fly(campaign, index):
-    """One held-out case flown by the `tuned` TSM gains: its parameters, scenario, options,
+def fly(campaign, index, controller="tsm", scheduled=False):
+    """One held-out case flown by ``controller`` (``"tsm"``: the `tuned` gains; or a key of
+    nsvctl.analysis.lqr.BASELINES), designed at the tuning's one design condition or, with
+    ``scheduled``, at the case's own flight condition: its parameters, scenario, options,
     the open-loop max Re λ (all modes, pitch block), the response (up to 0.3 s before the
     divergence if it diverged) and the divergence time (None if it flies)."""
     parameters, _ = case_parameters(campaign, index)
     scenario, options, _, _ = configure_case(campaign, parameters)
+    if scheduled:      # the design a schedule on Mach and altitude would give at this point
+        scenario = scenario.replace(design_mach=parameters["mach"],
+                                    design_altitude_km=parameters["altitude_km"])
     nominal = scenario.vehicle.replace(eps_F=0.0, eps_M=0.0, eps_S=0.0)
     A = linearize_trim(trim_winged_cone(nominal)).A
     poles = (np.linalg.eigvals(A).real.max(),
              np.linalg.eigvals(A[np.ix_([0, 4], [0, 4])]).real.max())
     try:
-        response, diverged = simulate_controller("tsm", scenario, options), None
+        response, diverged = simulate_controller(controller, scenario, options), None
     except SimulationDiverged as exc:       # fly again to just before the divergence
         diverged = exc.t
-        response = simulate_controller("tsm", scenario.replace(T=max(exc.t - 0.3, 1.0)),
+        response = simulate_controller(controller, scenario.replace(T=max(exc.t - 0.3, 1.0)),
                                        options)
-    return dict(index=index, parameters=parameters, scenario=scenario, options=options,
-                poles=poles, response=response, diverged=diverged)
-
-
-def table_row(run):
-    """The markdown row of one flown case."""
-    response, parameters = run["response"], run["parameters"]
     T = float(response.time[-1])
-    m = run_metrics(response, run["options"].moment_limits, t_skip=min(5.0, T / 2),
-                    actuators=run["scenario"].vehicle.actuators)
+    metrics = run_metrics(response, options.moment_limits, t_skip=min(5.0, T / 2),
+                          actuators=scenario.vehicle.actuators)
+    return dict(index=index, parameters=parameters, scenario=scenario, options=options,
+                poles=poles, response=response, diverged=diverged, metrics=metrics)
+
+
+def case_value(run, failure_value):
+    """The tuning objective's per-case value: RMS α + β + μ after 5 s (°), the failure value
+    for a diverged run."""
+    if run["diverged"] is not None:
+        return failure_value
+    return sum(run["metrics"][f"{a}_rms_deg"] for a in ("alpha", "beta", "mu"))
+
+
+def table_row(run, failure_value):
+    """The markdown row of one flown case."""
+    parameters, m = run["parameters"], run["metrics"]
     sat = " / ".join(f"{100 * m[f'{a}_sat_fraction']:.0f}" for a in ("l_ctrl", "m_ctrl", "n_ctrl"))
     diverged = run["diverged"]
+    error = "–" if diverged is not None else f"{case_value(run, failure_value):.3g}"
     return (f"| {run['index']} | {parameters['mach']:.2f} | {parameters['altitude_km']:.1f} | "
             f"{parameters['eps_F']:+.2f} / {parameters['eps_M']:+.2f} / "
             f"{parameters['eps_S']:+.2f} | {run['poles'][0]:+.2f} / {run['poles'][1]:+.2f} | "
-            f"{'flies' if diverged is None else f'{diverged:.2f} s'} | {sat} | "
+            f"{'flies' if diverged is None else f'{diverged:.2f} s'} | {error} | {sat} | "
             f"{100 * m['position_limit_fraction']:.0f} / {100 * m['rate_limit_fraction']:.0f} |")
 
 
@@ -135,6 +157,12 @@ def main():
     parser.add_argument("--cases", type=int, nargs="+", default=(8, 14, 3),
                         help="held-out case indices (default: two lost ones and a flown one)")
     parser.add_argument("--cg-aft", type=float, default=2.0, metavar="M")
+    parser.add_argument("--controller", default="tsm", choices=("tsm", *BASELINES),
+                        help="tsm (the `tuned` gains, default) or an LQR baseline's start")
+    parser.add_argument("--scheduled", action="store_true",
+                        help="design each case's controller at its own flight condition (the "
+                             "point of a schedule on Mach and altitude) instead of the "
+                             "tuning's one design condition")
     parser.add_argument("--figures", metavar="DIR",
                         help="draw the failure-mode figures of the first lost and the first "
                              "flown case into DIR")
@@ -144,13 +172,18 @@ def main():
                        scenario={**definition.campaign.scenario, "cg_aft": args.cg_aft})
     held_out = replace(definition, campaign=campaign).heldout_campaign
     print("| case | Mach | h (km) | ε_F / ε_M / ε_S | open-loop max Re λ: all / pitch (1/s) | "
-          "diverged | moment command saturated l / m / n (% of the run) | surfaces at their "
-          "position / rate limit (% of the run) |")
-    print("|---|---|---|---|---|---|---|---|")
+          "diverged | RMS α + β + μ after 5 s (°) | moment command saturated l / m / n (% of "
+          "the run) | surfaces at their position / rate limit (% of the run) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    failure = definition.objective.failure_value
     runs = []
     for index in args.cases:
-        runs.append(fly(held_out, index))
-        print(table_row(runs[-1]), flush=True)
+        runs.append(fly(held_out, index, args.controller, args.scheduled))
+        print(table_row(runs[-1], failure), flush=True)
+    values = np.array([case_value(r, failure) for r in runs])
+    lost = np.asarray(args.cases)[lost_cases(values, failure)]
+    print(f"\nlost (diverged, or RMS α + β + μ ≥ {failure:g}°): {len(lost)} of {len(runs)} "
+          f"cases: {lost.tolist()}")
     if args.figures:
         lost = [r for r in runs if r["diverged"] is not None]
         flown = [r for r in runs if r["diverged"] is None]
