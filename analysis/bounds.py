@@ -51,21 +51,36 @@ from nsvctl.blocks.paper import model_function
 from nsvctl.studies.scenario import Scenario, disturbance_signals
 from nsvctl.engine.signals import signals
 from nsvctl.studies.plotting import COLORS, DPI, figure_axes, label_panels
-from nsvctl.studies.study import (ENGINES, MEMORY_LIMIT_BYTES, ScenarioResult, check_results_memory,
-                          scenario_system, simulate_cascade)
+from nsvctl.studies.study import (
+    ENGINES,
+    MEMORY_LIMIT_BYTES,
+    ScenarioResult,
+    check_results_memory,
+    scenario_system,
+    simulate_cascade,
+)
 from nsvctl.validate import check_finite
 
-from .choices import SIGMA0_DEG       # re-exported: the CLI reads it there
+from .choices import SIGMA0_DEG  # re-exported: the CLI reads it there
 from .lemma1 import loop_constants
 
-__all__ = ["LoopSignals", "cascade_signals",
-           "tsm_loop_signals", "check_bounds", "check_cascade", "BoundsReport",
-           "simulate_observer_transient", "SIGMA0_DEG", "ENGINES"]
+__all__ = [
+    "LoopSignals",
+    "cascade_signals",
+    "tsm_loop_signals",
+    "check_bounds",
+    "check_cascade",
+    "BoundsReport",
+    "simulate_observer_transient",
+    "SIGMA0_DEG",
+    "ENGINES",
+]
 
 
 # ---------------------------------------------------------------------------
 # Signals of a run
 # ---------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class LoopSignals:
@@ -98,6 +113,7 @@ class LoopSignals:
     unit : str, optional
         Unit of σ, ξ and s (V is in its square); empty when they have none.
     """
+
     name: str
     gains: LoopGains
     time: np.ndarray
@@ -122,7 +138,9 @@ class LoopSignals:
         for name in ("sigma", "xi", "s", "D", "deficit", "s_extra"):
             value = np.asarray(getattr(self, name), dtype=float)
             if value.shape != (n, t.size):
-                raise ValueError(f"LoopSignals.{name}: shape {value.shape}, must be ({n}, {t.size})")
+                raise ValueError(
+                    f"LoopSignals.{name}: shape {value.shape}, must be ({n}, {t.size})"
+                )
             object.__setattr__(self, name, value)
         G = np.asarray(self.G, dtype=float)
         if G.shape != (t.size, n, n):
@@ -184,8 +202,7 @@ def cascade_signals(response, gains=None, options=None, vehicle=None):
     G_s = np.array([slow_gain(Omega[:, k]) for k in range(t.size)])
     G_f = np.broadcast_to(fast_gain(vehicle.nominal.constants()), (t.size, 3, 3))
     v_omega, omega_c = sig("v_omega"), sig("omega_c")
-    filt = {tag: sig(f"Dhat_raw_{tag}") - sig(f"Dhat_{tag}")
-            for tag in ("s", "f")}
+    filt = {tag: sig(f"Dhat_raw_{tag}") - sig(f"Dhat_{tag}") for tag in ("s", "f")}
     if options.delta == "measured":
         slow_deficit, slow_extra, slow_terms = omega - v_omega, filt["s"], "D̂_raw - D̂"
     else:
@@ -193,14 +210,36 @@ def cascade_signals(response, gains=None, options=None, vehicle=None):
         slow_extra = filt["s"] + np.einsum("kij,jk->ik", G_s, omega - omega_c)
         slow_terms = "D̂_raw - D̂ + G_s(ω - sat(v_ω))"
     M_c = signals(response, *MOMENT_NAMES)
-    slow = LoopSignals("slow", gains.slow, t, sig("z_s") - Omega,
-                       sig("xi_s"), sig("s_s"),
-                       D_s, slow_deficit, G_s, slow_extra, slow_terms,
-                       channels=("α", "β", "μ"), unit="rad")
-    fast = LoopSignals("fast", gains.fast, t, sig("z_f") - omega,
-                       sig("xi_f"), sig("s_f"),
-                       D_f, M_c - sig("v_M"), G_f, filt["f"], "D̂_raw - D̂",
-                       channels=("p", "q", "r"), unit="rad/s")
+    slow = LoopSignals(
+        "slow",
+        gains.slow,
+        t,
+        sig("z_s") - Omega,
+        sig("xi_s"),
+        sig("s_s"),
+        D_s,
+        slow_deficit,
+        G_s,
+        slow_extra,
+        slow_terms,
+        channels=("α", "β", "μ"),
+        unit="rad",
+    )
+    fast = LoopSignals(
+        "fast",
+        gains.fast,
+        t,
+        sig("z_f") - omega,
+        sig("xi_f"),
+        sig("s_f"),
+        D_f,
+        M_c - sig("v_M"),
+        G_f,
+        filt["f"],
+        "D̂_raw - D̂",
+        channels=("p", "q", "r"),
+        unit="rad/s",
+    )
     return slow, fast
 
 
@@ -237,9 +276,15 @@ def tsm_loop_signals(response, gains, F, G, n, *, plant_F=None, plant_G=None, na
     t = np.asarray(response.time, dtype=float)
     sig = lambda base: signals(response, *signal_names(base, n))  # noqa: E731
     x, u, v = (sig(b) for b in ("x", "u", "v"))
-    models = [model_function(label, f, shape).py for label, f, shape in
-              (("F", F, (n,)), ("G", G, (n, n)), ("plant_F", plant_F, (n,)),
-               ("plant_G", plant_G, (n, n)))]
+    models = [
+        model_function(label, f, shape).py
+        for label, f, shape in (
+            ("F", F, (n,)),
+            ("G", G, (n, n)),
+            ("plant_F", plant_F, (n,)),
+            ("plant_G", plant_G, (n, n)),
+        )
+    ]
 
     def value(f, shape, k):
         out = np.empty(shape)
@@ -247,19 +292,34 @@ def tsm_loop_signals(response, gains, F, G, n, *, plant_F=None, plant_G=None, na
         return out
 
     Gx = np.array([value(models[1], (n, n), k) for k in range(t.size)])
-    D = np.array([value(models[2], (n,), k) - value(models[0], (n,), k)
-                  + (value(models[3], (n, n), k) - Gx[k]) @ u[:, k]
-                  for k in range(t.size)]).T + sig("d")
-    return LoopSignals(name, gains, t, sig("z") - x,
-                       sig("xi"), sig("s"),
-                       D, u - v, Gx,
-                       sig("Dhat_raw") - sig("Dhat"),
-                       "D̂_raw - D̂", channels=tuple(f"x[{i}]" for i in range(n)))
+    D = np.array(
+        [
+            value(models[2], (n,), k)
+            - value(models[0], (n,), k)
+            + (value(models[3], (n, n), k) - Gx[k]) @ u[:, k]
+            for k in range(t.size)
+        ]
+    ).T + sig("d")
+    return LoopSignals(
+        name,
+        gains,
+        t,
+        sig("z") - x,
+        sig("xi"),
+        sig("s"),
+        D,
+        u - v,
+        Gx,
+        sig("Dhat_raw") - sig("Dhat"),
+        "D̂_raw - D̂",
+        channels=tuple(f"x[{i}]" for i in range(n)),
+    )
 
 
 # ---------------------------------------------------------------------------
 # The check
 # ---------------------------------------------------------------------------
+
 
 def _band(x, k0):
     """Largest one-step change of each row of x after sample k0 (the fixed-step band)."""
@@ -300,7 +360,7 @@ def _evaluate(time, x, holds, constants, t0):
     """One row: V = Σ x_i²/2 over the rows of x; start, bound, band, measured settling, lag."""
     dt = time[1] - time[0]
     k0, held = _start(holds, time, t0)
-    V = 0.5 * np.sum(x ** 2, axis=0)
+    V = 0.5 * np.sum(x**2, axis=0)
     V_band = 0.5 * float(np.sum(_band(x, k0) ** 2))
     t_start, V0 = float(time[k0]), float(V[k0])
     const = constants(V0)
@@ -321,12 +381,30 @@ def _evaluate(time, x, holds, constants, t0):
     else:
         verdict = "ok" if t_bound <= time[-1] else "ok (run ends before t_s)"
     t_bound_band = t_bound - float(const.time_to_zero(min(V_band, V0)))
-    row = dict(t0=t_start, V0=V0, V_band=V_band, band=math.sqrt(2 * V_band), alpha=const.alpha,
-               lam=const.lam, gamma=const.gamma, t_bound=t_bound, t_bound_band=t_bound_band,
-               t_settle=t_settle, lag=lag,
-               inside_bound=bool(lag <= dt), held=held, verdict=verdict)
-    series = dict(time=tail, V=V_tail, envelope=const.envelope(tail, V0, t_start),
-                  V_band=V_band, t_bound=t_bound, held=held)
+    row = dict(
+        t0=t_start,
+        V0=V0,
+        V_band=V_band,
+        band=math.sqrt(2 * V_band),
+        alpha=const.alpha,
+        lam=const.lam,
+        gamma=const.gamma,
+        t_bound=t_bound,
+        t_bound_band=t_bound_band,
+        t_settle=t_settle,
+        lag=lag,
+        inside_bound=bool(lag <= dt),
+        held=held,
+        verdict=verdict,
+    )
+    series = dict(
+        time=tail,
+        V=V_tail,
+        envelope=const.envelope(tail, V0, t_start),
+        V_band=V_band,
+        t_bound=t_bound,
+        held=held,
+    )
     return row, series, k0
 
 
@@ -341,33 +419,54 @@ def _loop_rows(sig, t0):
         x = getattr(sig, block.variable)
         holds, measure, text = _assumption(block.block, sig)
         parts = [(str(i), [i], holds[i], measure[i], c) for i, c in enumerate(block.channels)]
-        parts.append(("all", list(range(sig.n)), holds.all(axis=0), measure.max(axis=0),
-                      block.vector))
+        parts.append(
+            ("all", list(range(sig.n)), holds.all(axis=0), measure.max(axis=0), block.vector)
+        )
         for label, index, holds_i, measure_i, c in parts:
             row, ser, k0 = _evaluate(sig.time, x[index], holds_i, lambda V0, c=c: c, t0)
             key = dict(loop=sig.name, block=block.block, channel=label)
-            rows.append(dict(key, variable=_CHANNEL_NAMES[block.variable],
-                             condition=block.condition,
-                             check=f"{text} = {np.max(measure_i[k0:]):.3g}", **row))
+            rows.append(
+                dict(
+                    key,
+                    variable=_CHANNEL_NAMES[block.variable],
+                    condition=block.condition,
+                    check=f"{text} = {np.max(measure_i[k0:]):.3g}",
+                    **row,
+                )
+            )
             name = "all" if label == "all" else sig.channels[int(label)]
             series.append(dict(key, name=name, unit=sig.unit, verdict=row["verdict"], **ser))
     x_all = np.vstack([getattr(sig, b.variable) for b in const.blocks])
     holds_all = np.all([_assumption(b.block, sig)[0].all(axis=0) for b in const.blocks], axis=0)
     row, ser, _ = _evaluate(sig.time, x_all, holds_all, const.whole, t0)
     key = dict(loop=sig.name, block="whole (26)", channel="all")
-    rows.append(dict(key, variable="σ, ξ, s", condition="the three block conditions",
-                     check="all block conditions", **row))
+    rows.append(
+        dict(
+            key,
+            variable="σ, ξ, s",
+            condition="the three block conditions",
+            check="all block conditions",
+            **row,
+        )
+    )
     series.append(dict(key, name="all", unit=sig.unit, verdict=row["verdict"], **ser))
     return rows, series
 
 
 _TEXT_COLUMNS = [  # (header, row key, format)
-    ("loop", "loop", "{}"), ("block", "block", "{}"), ("ch", "channel", "{}"),
-    ("t0 [s]", "t0", "{:.3f}"), ("V(t0)", "V0", "{:.3g}"), ("band", "band", "{:.2g}"),
-    ("t_s bound [s]", "t_bound", "{:.4f}"), ("bound in band [s]", "t_bound_band", "{:.4f}"),
+    ("loop", "loop", "{}"),
+    ("block", "block", "{}"),
+    ("ch", "channel", "{}"),
+    ("t0 [s]", "t0", "{:.3f}"),
+    ("V(t0)", "V0", "{:.3g}"),
+    ("band", "band", "{:.2g}"),
+    ("t_s bound [s]", "t_bound", "{:.4f}"),
+    ("bound in band [s]", "t_bound_band", "{:.4f}"),
     ("t settle [s]", "t_settle", "{:.4f}"),
-    ("lag [s]", "lag", "{:.2g}"), ("assumption check", "check", "{}"),
-    ("held", "held", "{}"), ("verdict", "verdict", "{}"),
+    ("lag [s]", "lag", "{:.2g}"),
+    ("assumption check", "check", "{}"),
+    ("held", "held", "{}"),
+    ("verdict", "verdict", "{}"),
 ]
 
 
@@ -408,19 +507,27 @@ class BoundsReport:
         """The table as Markdown."""
         head = [h for h, _, _ in _TEXT_COLUMNS]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        lines += ["| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
-                  for cells in self._cells()]
+        lines += [
+            "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+            for cells in self._cells()
+        ]
         return "\n".join(lines)
 
     def to_text(self):
         """The table as aligned plain text."""
         table = [[h for h, _, _ in _TEXT_COLUMNS]] + self._cells()
         widths = [max(len(row[j]) for row in table) for j in range(len(table[0]))]
-        return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in table)
+        return "\n".join(
+            "  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in table
+        )
 
     def _panel(self, ax, loop, block, floor, span):
-        shown = [s for s in self.series if (s["loop"], s["block"]) == (loop, block)
-                 and (s["channel"] != "all" or block.startswith("whole"))]
+        shown = [
+            s
+            for s in self.series
+            if (s["loop"], s["block"]) == (loop, block)
+            and (s["channel"] != "all" or block.startswith("whole"))
+        ]
         zero_label = "first $V = 0$"
         for color, s in zip(COLORS, shown):
             ok = s["verdict"].startswith("ok")
@@ -431,8 +538,15 @@ class BoundsReport:
             ax.semilogy(s["time"], envelope, color=color, lw=width, ls="--")
             zero = np.flatnonzero(s["V"] <= 0)
             if zero.size:  # V = 0 has no place on a log axis: mark where it first reaches it
-                ax.plot([s["time"][zero[0]]], [floor], "v", color=color, ms=6, clip_on=False,
-                        label=zero_label)
+                ax.plot(
+                    [s["time"][zero[0]]],
+                    [floor],
+                    "v",
+                    color=color,
+                    ms=6,
+                    clip_on=False,
+                    label=zero_label,
+                )
                 zero_label = None  # one legend entry per panel
             if s["V_band"] > 0:
                 ax.axhline(s["V_band"], color=color, lw=0.8, ls=":")
@@ -441,8 +555,9 @@ class BoundsReport:
         ax.set_title(f"{loop} loop: {block}", fontsize=9)
         ax.set_xlabel("$t$ (s)")
         unit = shown[0]["unit"] if shown else ""
-        ax.set_ylabel(f"$V$ ({unit}²)" if unit and "/" not in unit
-                      else f"$V$ (({unit})²)" if unit else "$V$")
+        ax.set_ylabel(
+            f"$V$ ({unit}²)" if unit and "/" not in unit else f"$V$ (({unit})²)" if unit else "$V$"
+        )
         ax.set_xlim(*span)
         ax.set_ylim(bottom=floor)
         ax.grid(alpha=0.3, lw=0.5)
@@ -481,21 +596,27 @@ class BoundsReport:
                 blocks.append(s["block"])
         ncols = max(len(blocks) for blocks in layout.values())
         height = 3.4 * len(layout)  # margins in inches: 0.5 below, 0.65 above the panels
-        fig, axes = figure_axes(ax, (len(layout), ncols), (4.2 * ncols, height),
-                                dict(bottom=0.5 / height, top=1 - 0.65 / height, hspace=0.5,
-                                     wspace=0.3))
+        fig, axes = figure_axes(
+            ax,
+            (len(layout), ncols),
+            (4.2 * ncols, height),
+            dict(bottom=0.5 / height, top=1 - 0.65 / height, hspace=0.5, wspace=0.3),
+        )
         positive = [s["V_band"] for s in self.series if s["V_band"] > 0]
         floor = 1e-3 * min(positive) if positive else 1e-30
         span = (min(s["time"][0] for s in self.series), max(s["time"][-1] for s in self.series))
         for r, (loop, blocks) in enumerate(layout.items()):
             for j, block in enumerate(blocks):
                 self._panel(axes[r][j], loop, block, floor, span)
-            for a in axes[r][len(blocks):]:
+            for a in axes[r][len(blocks) :]:
                 a.set_visible(False)
         label_panels([a for a in axes.reshape(-1) if a.get_visible()])
         if ax is None:
-            fig.suptitle("$V(t)$ (solid), Lemma-1 envelope (dashed), fixed-step band (dotted), "
-                         "bound $t_s$ (vertical)", fontsize=9)
+            fig.suptitle(
+                "$V(t)$ (solid), Lemma-1 envelope (dashed), fixed-step band (dotted), "
+                "bound $t_s$ (vertical)",
+                fontsize=9,
+            )
         if path is not None:
             fig.savefig(path, dpi=dpi)
         return fig
@@ -527,7 +648,9 @@ def check_bounds(*loops, t0=None):
         check_finite("t0", t0)
         for sig in loops:
             if not sig.time[0] <= t0 <= sig.time[-1]:
-                raise ValueError(f"t0={t0!r}: must lie in the run [{sig.time[0]}, {sig.time[-1]}] s")
+                raise ValueError(
+                    f"t0={t0!r}: must lie in the run [{sig.time[0]}, {sig.time[-1]}] s"
+                )
     rows, series = [], []
     for sig in loops:
         r, s = _loop_rows(sig, t0)
@@ -564,9 +687,15 @@ def check_cascade(response, gains=None, options=None, vehicle=None, t0=None):
 # ---------------------------------------------------------------------------
 
 
-
-def simulate_observer_transient(scenario=None, gains="tuned", options=None, sigma0_deg=SIGMA0_DEG,
-                                *, engine="auto", memory_limit=MEMORY_LIMIT_BYTES):
+def simulate_observer_transient(
+    scenario=None,
+    gains="tuned",
+    options=None,
+    sigma0_deg=SIGMA0_DEG,
+    *,
+    engine="auto",
+    memory_limit=MEMORY_LIMIT_BYTES,
+):
     """The §4 cascade on a scenario with both TSMDOs started off their surfaces.
 
     By default :func:`nsvctl.studies.study.simulate_cascade` starts the observers at
@@ -603,7 +732,9 @@ def simulate_observer_transient(scenario=None, gains="tuned", options=None, sigm
     if offset.shape != (6,) or not np.all(np.isfinite(offset)):
         raise ValueError(f"sigma0_deg={sigma0_deg!r}: must be 6 finite values (deg, deg/s)")
     scenario = Scenario() if scenario is None else scenario
-    recording = check_results_memory(scenario_system(scenario, gains, options), scenario,
-                                     memory_limit=memory_limit)
-    return simulate_cascade(scenario, gains, options, engine=engine, sigma0=offset,
-                            max_bytes=recording.max_bytes)
+    recording = check_results_memory(
+        scenario_system(scenario, gains, options), scenario, memory_limit=memory_limit
+    )
+    return simulate_cascade(
+        scenario, gains, options, engine=engine, sigma0=offset, max_bytes=recording.max_bytes
+    )

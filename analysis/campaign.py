@@ -23,26 +23,55 @@ from nsvctl.studies.scenario import Scenario, tracking_metrics
 from nsvctl.vehicles.protocol import vehicle_model, vehicle_names
 from nsvctl.engine.simulate import SimulationDiverged
 from nsvctl.vehicles.effectors import check_actuation
-from nsvctl.validate import (InvalidValue, check_choice, check_file_name, check_finite,
-                             check_keys, check_input_file, check_integer, check_nonnegative,
-                             check_positive, check_type)
+from nsvctl.validate import (
+    InvalidValue,
+    check_choice,
+    check_file_name,
+    check_finite,
+    check_keys,
+    check_input_file,
+    check_integer,
+    check_nonnegative,
+    check_positive,
+    check_type,
+)
 
-from .choices import CONTROLLERS     # re-exported
+from .choices import CONTROLLERS  # re-exported
 from .lqr import LQRBaseline, baseline_of, simulate_lqr
 
-__all__ = ["Distribution", "Criteria", "Campaign", "load_campaign", "case_seed",
-           "case_parameters", "configure_case", "run_case", "run_cases", "evaluate_case",
-           "evaluate_batch",
-           "wilson_interval", "mean_interval", "quantile_interval", "PARAMETERS", "CONTROLLERS",
-           "DISTRIBUTIONS", "OPTIONAL_KEYS", "NORMAL_REACH_STD"]
+__all__ = [
+    "Distribution",
+    "Criteria",
+    "Campaign",
+    "load_campaign",
+    "case_seed",
+    "case_parameters",
+    "configure_case",
+    "run_case",
+    "run_cases",
+    "evaluate_case",
+    "evaluate_batch",
+    "wilson_interval",
+    "mean_interval",
+    "quantile_interval",
+    "PARAMETERS",
+    "CONTROLLERS",
+    "DISTRIBUTIONS",
+    "OPTIONAL_KEYS",
+    "NORMAL_REACH_STD",
+]
 
 """Controllers a campaign can fly. ``"tsm"`` runs on the compiled batch engine
 (:func:`nsvctl.engine.batch.simulate_batch`, metrics accumulated in the loop); the LQR
 baselines of :mod:`nsvctl.analysis.lqr` on the block path."""
 
 
-DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",),
-                 "fixed": ("value",)}
+DISTRIBUTIONS = {
+    "uniform": ("low", "high"),
+    "normal": ("mean", "std"),
+    "choice": ("values",),
+    "fixed": ("value",),
+}
 """The distributions and the keys each requires in a campaign file (besides ``dist``)."""
 OPTIONAL_KEYS = {"normal": ("low", "high")}
 """Keys a distribution may take besides those: a normal truncated to [low, high]."""
@@ -55,6 +84,7 @@ NORMAL_REACH_STD = 6.0
 class Distribution:
     """How one parameter varies: ``uniform(low, high)``, ``normal(mean, std)`` (truncated
     to ``[low, high]`` if both are given), ``choice(values)`` or ``fixed(value)``."""
+
     kind: str
     low: float = None
     high: float = None
@@ -77,10 +107,12 @@ class Distribution:
             check_finite("mean", self.mean)
             check_positive("std", self.std)
             if (self.low is None) != (self.high is None):
-                raise ValueError(f"low={self.low!r}, high={self.high!r}: a truncated normal "
-                                 "needs both")
-            if self.low is not None and not (check_finite("low", self.low)
-                                             < check_finite("high", self.high)):
+                raise ValueError(
+                    f"low={self.low!r}, high={self.high!r}: a truncated normal needs both"
+                )
+            if self.low is not None and not (
+                check_finite("low", self.low) < check_finite("high", self.high)
+            ):
                 raise ValueError(f"low={self.low!r}, high={self.high!r}: need low < high")
         if self.kind == "choice":
             check_type("values", self.values, (list, tuple), "a list")
@@ -119,8 +151,12 @@ class Distribution:
         if self.kind == "normal" and not self.truncated:
             reach = NORMAL_REACH_STD * self.std
             return (self.mean - reach, self.mean, self.mean + reach)
-        return {"uniform": (self.low, self.high), "normal": (self.low, self.high),
-                "choice": self.values, "fixed": (self.value,)}[self.kind]
+        return {
+            "uniform": (self.low, self.high),
+            "normal": (self.low, self.high),
+            "choice": self.values,
+            "fixed": (self.value,),
+        }[self.kind]
 
     def describe(self):
         """The distribution as written, e.g. ``normal(mean=8.0, std=30.0)``."""
@@ -136,8 +172,9 @@ class Distribution:
         """One sample from ``rng`` (a numpy Generator)."""
         if self.kind == "uniform":
             return float(rng.uniform(self.low, self.high))
-        if self.truncated:   # inverse CDF: one uniform draw, always inside [low, high]
+        if self.truncated:  # inverse CDF: one uniform draw, always inside [low, high]
             from scipy.special import ndtr, ndtri
+
             ends = ndtr((np.array([self.low, self.high]) - self.mean) / self.std)
             value = self.mean + self.std * float(ndtri(rng.uniform(ends[0], ends[1])))
             return min(max(value, self.low), self.high)
@@ -151,6 +188,7 @@ class Distribution:
 def _scenario_field(name):
     def apply(case, value):
         case["scenario"][name] = check_finite(name, value)
+
     return apply
 
 
@@ -159,6 +197,7 @@ def _initial_state(name, index):
         x0 = list(case["scenario"].get("initial_state_deg", Scenario().initial_state_deg))
         x0[index] = check_finite(name, value)
         case["scenario"]["initial_state_deg"] = tuple(x0)
+
     return apply
 
 
@@ -166,10 +205,12 @@ def _sources(name, transform, signals=("slow_disturbance", "fast_disturbance")):
     """Apply ``transform(Sinusoids, value)`` to the scenario's source ``signals``: their
     numbers change, their shape (channels, terms) does not, so one compiled loop flies every
     case (the sources' sinusoids are block parameters, :func:`nsvctl.studies.scenario.scenario_sources`)."""
+
     def apply(case, value):
         base = Scenario(**case["scenario"])
         for signal in signals:
             case["scenario"][signal] = transform(getattr(base, signal), check_finite(name, value))
+
     return apply
 
 
@@ -186,8 +227,9 @@ def _scaled_amplitude(sig, k):
 
 
 def _scaled(sig, k):
-    return type(sig)(np.array(sig.offset) * k, np.array(sig.amplitude) * k, sig.frequency,
-                     sig.phase)
+    return type(sig)(
+        np.array(sig.offset) * k, np.array(sig.amplitude) * k, sig.frequency, sig.phase
+    )
 
 
 def _offset(channel):
@@ -195,6 +237,7 @@ def _offset(channel):
         offset = list(sig.offset)
         offset[channel] = value
         return type(sig)(offset, sig.amplitude, sig.frequency, sig.phase)
+
     return transform
 
 
@@ -208,12 +251,14 @@ def _moment_limit_scale(case, value):
 def _option(name):
     def apply(case, value):
         case["options"][name] = value
+
     return apply
 
 
 def _top(name, choices):
     def apply(case, value):
         case[name] = check_choice(name, value, choices)
+
     return apply
 
 
@@ -222,51 +267,76 @@ PARAMETERS = {
     "eps_M": ("damping-moment uncertainty ε_M", _scenario_field("eps_M")),
     "eps_S": ("winged cone: surface-effectiveness uncertainty ε_S", _scenario_field("eps_S")),
     "mach": ("winged cone: Mach number of the flight condition", _scenario_field("mach")),
-    "altitude_km": ("winged cone: altitude (km) of the flight condition",
-                    _scenario_field("altitude_km")),
-    "inertia_scale": ("factor on I_xx, I_yy, I_zz of the true vehicle",
-                      _scenario_field("inertia_scale")),
-    "disturbance_scale": ("factor on the amplitudes of (40)-(41)",
-                          _scenario_field("disturbance_scale")),
+    "altitude_km": (
+        "winged cone: altitude (km) of the flight condition",
+        _scenario_field("altitude_km"),
+    ),
+    "inertia_scale": (
+        "factor on I_xx, I_yy, I_zz of the true vehicle",
+        _scenario_field("inertia_scale"),
+    ),
+    "disturbance_scale": (
+        "factor on the amplitudes of (40)-(41)",
+        _scenario_field("disturbance_scale"),
+    ),
     "disturbance_frequency_scale": (
         "factor on the frequencies of (40)-(41)",
-        _sources("disturbance_frequency_scale", _scaled_frequency)),
-    "disturbance_phase": ("phase (rad) added to every term of (40)-(41)",
-                          _sources("disturbance_phase", _shifted_phase)),
-    "slow_disturbance_scale": ("factor on d_s of (40) alone (offsets and amplitudes)",
-                               _sources("slow_disturbance_scale", _scaled,
-                                        ("slow_disturbance",))),
-    "fast_disturbance_scale": ("factor on d_f of (41) alone (offsets and amplitudes)",
-                               _sources("fast_disturbance_scale", _scaled,
-                                        ("fast_disturbance",))),
-    "slow_disturbance_phase": ("phase (rad) added to every term of d_s (40)",
-                               _sources("slow_disturbance_phase", _shifted_phase,
-                                        ("slow_disturbance",))),
-    "fast_disturbance_phase": ("phase (rad) added to every term of d_f (41)",
-                               _sources("fast_disturbance_phase", _shifted_phase,
-                                        ("fast_disturbance",))),
-    "command_amplitude_scale": ("factor on the amplitudes of the α, β, μ commands' sinusoids",
-                                _sources("command_amplitude_scale", _scaled_amplitude,
-                                         ("command",))),
-    "command_frequency_scale": ("factor on the frequencies of the commands",
-                                _sources("command_frequency_scale", _scaled_frequency,
-                                         ("command",))),
-    "command_phase": ("phase (rad) added to every term of the commands",
-                      _sources("command_phase", _shifted_phase, ("command",))),
-    "alpha_d_offset_deg": ("constant part of the α command (deg)",
-                           _sources("alpha_d_offset_deg", _offset(0), ("command",))),
-    "beta_d_deg": ("constant part of the β command (deg)",
-                   _sources("beta_d_deg", _offset(1), ("command",))),
-    "mu_d_deg": ("constant part of the μ command (deg)",
-                 _sources("mu_d_deg", _offset(2), ("command",))),
+        _sources("disturbance_frequency_scale", _scaled_frequency),
+    ),
+    "disturbance_phase": (
+        "phase (rad) added to every term of (40)-(41)",
+        _sources("disturbance_phase", _shifted_phase),
+    ),
+    "slow_disturbance_scale": (
+        "factor on d_s of (40) alone (offsets and amplitudes)",
+        _sources("slow_disturbance_scale", _scaled, ("slow_disturbance",)),
+    ),
+    "fast_disturbance_scale": (
+        "factor on d_f of (41) alone (offsets and amplitudes)",
+        _sources("fast_disturbance_scale", _scaled, ("fast_disturbance",)),
+    ),
+    "slow_disturbance_phase": (
+        "phase (rad) added to every term of d_s (40)",
+        _sources("slow_disturbance_phase", _shifted_phase, ("slow_disturbance",)),
+    ),
+    "fast_disturbance_phase": (
+        "phase (rad) added to every term of d_f (41)",
+        _sources("fast_disturbance_phase", _shifted_phase, ("fast_disturbance",)),
+    ),
+    "command_amplitude_scale": (
+        "factor on the amplitudes of the α, β, μ commands' sinusoids",
+        _sources("command_amplitude_scale", _scaled_amplitude, ("command",)),
+    ),
+    "command_frequency_scale": (
+        "factor on the frequencies of the commands",
+        _sources("command_frequency_scale", _scaled_frequency, ("command",)),
+    ),
+    "command_phase": (
+        "phase (rad) added to every term of the commands",
+        _sources("command_phase", _shifted_phase, ("command",)),
+    ),
+    "alpha_d_offset_deg": (
+        "constant part of the α command (deg)",
+        _sources("alpha_d_offset_deg", _offset(0), ("command",)),
+    ),
+    "beta_d_deg": (
+        "constant part of the β command (deg)",
+        _sources("beta_d_deg", _offset(1), ("command",)),
+    ),
+    "mu_d_deg": (
+        "constant part of the μ command (deg)",
+        _sources("mu_d_deg", _offset(2), ("command",)),
+    ),
     "alpha0_deg": ("initial angle of attack (deg)", _initial_state("alpha0_deg", 0)),
     "beta0_deg": ("initial sideslip (deg)", _initial_state("beta0_deg", 1)),
     "mu0_deg": ("initial bank angle (deg)", _initial_state("mu0_deg", 2)),
     "p0_degps": ("initial roll rate (deg/s)", _initial_state("p0_degps", 3)),
     "q0_degps": ("initial pitch rate (deg/s)", _initial_state("q0_degps", 4)),
     "r0_degps": ("initial yaw rate (deg/s)", _initial_state("r0_degps", 5)),
-    "cg_aft": ("winged cone: c.g. behind the aerodynamic moment reference point (m)",
-               _scenario_field("cg_aft")),
+    "cg_aft": (
+        "winged cone: c.g. behind the aerodynamic moment reference point (m)",
+        _scenario_field("cg_aft"),
+    ),
     "moment_limit_scale": ("factor on both moment saturation levels", _moment_limit_scale),
     "rate_limit_deg": ("body-rate limit (deg/s)", _option("rate_limit_deg")),
     "phi": ("boundary layer of sign()", _option("phi")),
@@ -289,6 +359,7 @@ class Criteria:
     moments_within_limits : bool
         The applied moments must stay inside the saturation levels.
     """
+
     max_error_deg: float = 0.1
     require_finite: bool = True
     moments_within_limits: bool = True
@@ -330,7 +401,7 @@ def _check_override(section, key, value, default):
     elif isinstance(default, numbers.Real):
         check_finite(name, value)
     elif isinstance(default, tuple):
-        for v in (value if isinstance(value, (list, tuple)) else [value]):
+        for v in value if isinstance(value, (list, tuple)) else [value]:
             check_finite(name, v)
 
 
@@ -361,14 +432,13 @@ def _campaign_keys():
     except InvalidValue as exc:
         for prefix, section in _SECTIONS.items():
             if exc.name.startswith(prefix):
-                raise InvalidValue(section + exc.name[len(prefix):], exc.value, exc.rule) \
-                    from None
+                raise InvalidValue(section + exc.name[len(prefix) :], exc.value, exc.rule) from None
         raise
     except ValueError as exc:
         message = str(exc)
         for prefix, section in _SECTIONS.items():
             if message.startswith(prefix):
-                raise ValueError(section + message[len(prefix):]) from None
+                raise ValueError(section + message[len(prefix) :]) from None
         raise
 
 
@@ -376,8 +446,10 @@ def _vehicle_base(vehicle):
     """The scenario and options fields a campaign's ``vehicle`` starts from: the vehicle
     model and its options (:attr:`nsvctl.vehicles.protocol.VehicleModel.options`)."""
     preset = vehicle_model(vehicle).options
-    return ({"vehicle_model": vehicle},
-            {f.name: getattr(preset, f.name) for f in fields(CascadeOptions)})
+    return (
+        {"vehicle_model": vehicle},
+        {f.name: getattr(preset, f.name) for f in fields(CascadeOptions)},
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -426,6 +498,7 @@ class Campaign:
     t_skip : float
         Metrics "after the transient" use t >= t_skip; must be < T.
     """
+
     name: str = "campaign"
     cases: int
     seed: int
@@ -452,46 +525,66 @@ class Campaign:
         else:
             resolved = check_choice("Campaign.gains", self.gains, sorted(GAIN_SETS))
         object.__setattr__(self, "resolved_gains", resolved)
-        law = getattr(resolved, "law", None)          # a TSM gains file's law is flown
+        law = getattr(resolved, "law", None)  # a TSM gains file's law is flown
         if law is not None and isinstance(self.options, dict):
             if self.options.get("law", law) != law:
-                raise ValueError(f"Campaign.options.law={self.options['law']!r}: the gains "
-                                 f"file {self.gains} was made for law {law!r}")
+                raise ValueError(
+                    f"Campaign.options.law={self.options['law']!r}: the gains "
+                    f"file {self.gains} was made for law {law!r}"
+                )
             object.__setattr__(self, "options", {**self.options, "law": law})
         check_choice("Campaign.vehicle", self.vehicle, vehicle_names())
         if isinstance(self.scenario, dict) and "vehicle_model" in self.scenario:
-            raise ValueError("scenario.vehicle_model: set the campaign's vehicle instead "
-                             f"(vehicle = {self.scenario['vehicle_model']!r})")
+            raise ValueError(
+                "scenario.vehicle_model: set the campaign's vehicle instead "
+                f"(vehicle = {self.scenario['vehicle_model']!r})"
+            )
         scenario_base, options_base = _vehicle_base(self.vehicle)
-        object.__setattr__(self, "scenario", _checked_section("scenario", self.scenario,
-                                                              Scenario, scenario_base))
-        object.__setattr__(self, "options", _checked_section("options", self.options,
-                                                             CascadeOptions, options_base))
+        object.__setattr__(
+            self, "scenario", _checked_section("scenario", self.scenario, Scenario, scenario_base)
+        )
+        object.__setattr__(
+            self, "options", _checked_section("options", self.options, CascadeOptions, options_base)
+        )
         if not isinstance(self.criteria, Criteria):
             object.__setattr__(self, "criteria", _criteria(self.criteria))
         T = Scenario(**scenario_base, **self.scenario).T
         if check_nonnegative("Campaign.t_skip", self.t_skip) >= T:
-            raise ValueError(f"Campaign.t_skip={self.t_skip!r}: must be < scenario.T={T!r} "
-                             "(the metrics use t >= t_skip)")
-        configure_case(self, {})       # the base configuration flies (e.g. its actuation)
+            raise ValueError(
+                f"Campaign.t_skip={self.t_skip!r}: must be < scenario.T={T!r} "
+                "(the metrics use t >= t_skip)"
+            )
+        configure_case(self, {})  # the base configuration flies (e.g. its actuation)
         check_type("vary", self.vary, dict, "a table of parameter = distribution")
         vary = {}
         for key, dist in self.vary.items():
             if key not in PARAMETERS:
                 raise ValueError(f"vary.{key}: unknown parameter; known: {sorted(PARAMETERS)}")
-            vary[key] = dist if isinstance(dist, Distribution) else Distribution.from_spec(key, dist)
+            vary[key] = (
+                dist if isinstance(dist, Distribution) else Distribution.from_spec(key, dist)
+            )
             for value in vary[key].support():
                 try:
                     configure_case(self, {key: value})
                 except ValueError as exc:
-                    where = (f"at mean {'-' if value < vary[key].mean else '+'} "
-                             f"{NORMAL_REACH_STD:g} std " if vary[key].kind == "normal"
-                             and not vary[key].truncated and value != vary[key].mean else "")
-                    hint = ("; give low and high to truncate it to values that run"
-                            if vary[key].kind == "normal" and not vary[key].truncated else "")
-                    raise ValueError(f"vary.{key} = {vary[key].describe()}: the value "
-                                     f"{value!r} {where}in its support cannot be run: {exc}"
-                                     f"{hint}") from None
+                    where = (
+                        f"at mean {'-' if value < vary[key].mean else '+'} "
+                        f"{NORMAL_REACH_STD:g} std "
+                        if vary[key].kind == "normal"
+                        and not vary[key].truncated
+                        and value != vary[key].mean
+                        else ""
+                    )
+                    hint = (
+                        "; give low and high to truncate it to values that run"
+                        if vary[key].kind == "normal" and not vary[key].truncated
+                        else ""
+                    )
+                    raise ValueError(
+                        f"vary.{key} = {vary[key].describe()}: the value "
+                        f"{value!r} {where}in its support cannot be run: {exc}"
+                        f"{hint}"
+                    ) from None
         object.__setattr__(self, "vary", vary)
 
     @classmethod
@@ -517,8 +610,9 @@ class Campaign:
         out["vary"] = {k: d.to_dict() for k, d in sorted(self.vary.items())}
         out["criteria"] = asdict(self.criteria)
         for section in ("scenario", "options"):
-            out[section] = {k: asdict(v) if is_dataclass(v) else v
-                            for k, v in sorted(out[section].items())}
+            out[section] = {
+                k: asdict(v) if is_dataclass(v) else v for k, v in sorted(out[section].items())
+            }
         return out
 
 
@@ -542,12 +636,12 @@ def _parse(path):
                 raise ValueError(f"{path}: not valid TOML ({exc})") from None
     if path.endswith((".yaml", ".yml")):
         import yaml
+
         with open(path, "rb") as fh:
             try:
                 return yaml.safe_load(fh)
             except yaml.YAMLError as exc:
-                raise ValueError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") \
-                    from None
+                raise ValueError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") from None
     raise ValueError(f"path={path!r}: a campaign file must end in .toml, .yaml or .yml")
 
 
@@ -646,22 +740,26 @@ def configure_case(campaign, parameters, controller=None):
     """
     gains, flown = campaign.resolved_gains, campaign.controller
     if isinstance(gains, LQRBaseline):
-        gains, flown = "tuned", gains             # an LQR file: the gains are not used
+        gains, flown = "tuned", gains  # an LQR file: the gains are not used
     if controller is not None:
         if isinstance(controller, CascadeGains):
             gains, flown = controller, "tsm"
         elif isinstance(controller, LQRBaseline):
             flown = controller
         else:
-            raise ValueError(f"controller={controller!r}: must be a CascadeGains or an "
-                             "LQRBaseline")
+            raise ValueError(f"controller={controller!r}: must be a CascadeGains or an LQRBaseline")
     scenario_base, options_base = _vehicle_base(campaign.vehicle)
     scenario = {**scenario_base, **campaign.scenario}
-    for name, value in vehicle_model(campaign.vehicle).design_fields(
-            Scenario(**scenario)).items():             # one design for every case
+    for name, value in (
+        vehicle_model(campaign.vehicle).design_fields(Scenario(**scenario)).items()
+    ):  # one design for every case
         scenario.setdefault(name, value)
-    case = {"scenario": scenario, "options": {**options_base, **campaign.options},
-            "gains": gains, "controller": flown}
+    case = {
+        "scenario": scenario,
+        "options": {**options_base, **campaign.options},
+        "gains": gains,
+        "controller": flown,
+    }
     for name in sorted(parameters):
         PARAMETERS[name][1](case, parameters[name])
     with _campaign_keys():
@@ -674,15 +772,21 @@ def _tsm_metrics(campaign, configured):
     """Metrics of TSM cases sharing their switching and filter options, in one compiled batch."""
     from nsvctl.engine.batch import simulate_batch
     from nsvctl.studies.scenario_batch import scenario_batch
+
     scenarios, options, gains = ([c[k] for c in configured] for k in range(3))
-    result = simulate_batch(scenario_batch(scenarios, gains, options),
-                            metrics_only=True, t_skip=campaign.t_skip, threads=1)
+    result = simulate_batch(
+        scenario_batch(scenarios, gains, options),
+        metrics_only=True,
+        t_skip=campaign.t_skip,
+        threads=1,
+    )
     rows = []
     for j in range(len(configured)):
         row = {k: v[j].item() for k, v in result.metrics.items()}
         row["diverged_at"] = float(result.diverged_at[j])
-        row["error"] = "" if result.completed[j] else \
-            f"SimulationDiverged at t = {row['diverged_at']:.6g} s"
+        row["error"] = (
+            "" if result.completed[j] else f"SimulationDiverged at t = {row['diverged_at']:.6g} s"
+        )
         row["status"] = "completed" if result.completed[j] else "diverged"
         rows.append(row)
     return rows
@@ -699,11 +803,19 @@ def _baseline_metrics(campaign, scenario, options, controller, designs):
         designs[key] = baseline.design(options, vehicle)
     try:
         response = simulate_lqr(scenario, baseline, options, design=designs[key])
-        return {**tracking_metrics(response, options.moment_limits, campaign.t_skip),
-                "diverged_at": float("nan"), "error": "", "status": "completed"}
+        return {
+            **tracking_metrics(response, options.moment_limits, campaign.t_skip),
+            "diverged_at": float("nan"),
+            "error": "",
+            "status": "completed",
+        }
     except SimulationDiverged as exc:
-        return {"finite": False, "diverged_at": exc.t, "status": "diverged",
-                "error": f"SimulationDiverged at t = {exc.t:.6g} s"}
+        return {
+            "finite": False,
+            "diverged_at": exc.t,
+            "status": "diverged",
+            "error": f"SimulationDiverged at t = {exc.t:.6g} s",
+        }
 
 
 def run_cases(campaign, cases, controller=None):
@@ -737,8 +849,7 @@ def run_cases(campaign, cases, controller=None):
             configured[j] = configure_case(campaign, parameters, controller)
             scenario, options, gains, flown = configured[j]
             if flown == "tsm":
-                key = (options.phi, options.tau_d, options.tau_c, options.delta,
-                       options.actuation)
+                key = (options.phi, options.tau_d, options.tau_c, options.delta, options.actuation)
                 groups.setdefault(key, []).append(j)
             else:
                 results[j] = _baseline_metrics(campaign, scenario, options, flown, designs)
@@ -763,8 +874,12 @@ def run_cases(campaign, cases, controller=None):
 
 
 def _raised(exc):
-    return {"finite": False, "error": f"{type(exc).__name__}: {exc}"[:300], "status": "raised",
-            "reason": "error"}
+    return {
+        "finite": False,
+        "error": f"{type(exc).__name__}: {exc}"[:300],
+        "status": "raised",
+        "reason": "error",
+    }
 
 
 def run_case(campaign, parameters, seed=None):
@@ -808,8 +923,10 @@ def evaluate_batch(campaign, indices, controller=None):
     """
     cases = [case_parameters(campaign, i) for i in indices]
     rows = run_cases(campaign, cases, controller)
-    return [json_ready({"index": i, **{f"param_{k}": v for k, v in params.items()}, **row})
-            for i, (params, _), row in zip(indices, cases, rows)]
+    return [
+        json_ready({"index": i, **{f"param_{k}": v for k, v in params.items()}, **row})
+        for i, (params, _), row in zip(indices, cases, rows)
+    ]
 
 
 def evaluate_case(campaign, index):
@@ -844,11 +961,13 @@ def mean_interval(values, level=0.95):
         (low, high).
     """
     from scipy import stats
+
     values = np.asarray(values, dtype=float)
     if values.size < 2:
         return (math.nan, math.nan)
-    half = stats.t.ppf(0.5 + level / 2, values.size - 1) * values.std(ddof=1) / \
-        math.sqrt(values.size)
+    half = (
+        stats.t.ppf(0.5 + level / 2, values.size - 1) * values.std(ddof=1) / math.sqrt(values.size)
+    )
     return (float(values.mean() - half), float(values.mean() + half))
 
 
@@ -873,12 +992,15 @@ def quantile_interval(values, q, level=0.95):
         (low, high).
     """
     from scipy import stats
+
     ordered = np.sort(np.asarray(values, dtype=float))
     n = ordered.size
-    j = int(stats.binom.ppf((1 - level) / 2, n, q))          # x_(j), 1-based: P(B < j) <= a/2
+    j = int(stats.binom.ppf((1 - level) / 2, n, q))  # x_(j), 1-based: P(B < j) <= a/2
     k = int(stats.binom.ppf((1 + level) / 2, n, q)) + 1
-    return (float(ordered[j - 1]) if j >= 1 else math.nan,
-            float(ordered[k - 1]) if k <= n else math.nan)
+    return (
+        float(ordered[j - 1]) if j >= 1 else math.nan,
+        float(ordered[k - 1]) if k <= n else math.nan,
+    )
 
 
 def wilson_interval(passed, total, z=1.96):

@@ -3,8 +3,13 @@
 import os
 
 from nsvctl.cli import option_type
-from nsvctl.cli_options import (add_overwrite_option, add_progress_option, existing_outputs,
-                                result_code, show_progress)
+from nsvctl.cli_options import (
+    add_overwrite_option,
+    add_progress_option,
+    existing_outputs,
+    result_code,
+    show_progress,
+)
 from nsvctl.extras import require
 from nsvctl.validate import check_integer
 
@@ -18,10 +23,17 @@ def add_cli(subparsers):
     p.add_argument("file", help="campaign definition (.toml or .yaml)")
     p.add_argument("--out", default=None, help="output folder (default: campaign-<name>)")
     p.add_argument("--executor", default="processes", choices=EXECUTORS)
-    p.add_argument("--workers", type=option_type(check_integer, int, minimum=1), default=None,
-                   help="processes/workers (default: cores)")
-    p.add_argument("--scheduler", default=None,
-                   help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument(
+        "--workers",
+        type=option_type(check_integer, int, minimum=1),
+        default=None,
+        help="processes/workers (default: cores)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address of an existing Dask scheduler, e.g. tcp://host:8786",
+    )
     p.add_argument("--resume", action="store_true", help="run only the cases not yet recorded")
     add_progress_option(p)
     p.set_defaults(func=campaign_main)
@@ -40,42 +52,61 @@ def campaign_main(args):
     from .campaign_report import summarize, format_summary, campaign_figures
     from .executors import run_campaign
     from .journal import definition_path, output_path
+
     campaign = load_campaign(args.file)
     out = args.out or f"campaign-{campaign.name}"
     # Earlier outputs of this campaign: the journal's rules (--resume) decide.
-    with output_folder(out, f"nsvctl campaign {campaign.name!r}", existing="keep",
-                       adopt=os.path.basename(definition_path(campaign, out))):
-        rows = run_campaign(campaign, out, executor=args.executor, workers=args.workers,
-                            scheduler=args.scheduler, resume=args.resume,
-                            progress=show_progress(args))
+    with output_folder(
+        out,
+        f"nsvctl campaign {campaign.name!r}",
+        existing="keep",
+        adopt=os.path.basename(definition_path(campaign, out)),
+    ):
+        rows = run_campaign(
+            campaign,
+            out,
+            executor=args.executor,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            progress=show_progress(args),
+        )
         summary = summarize(campaign, rows)
         text = format_summary(summary)
         summary_md = output_path(campaign, out, "_summary.md")
         with naming_path(summary_md), open(summary_md, "w") as fh:
             fh.write(text + "\n")
         write_json(output_path(campaign, out, "_summary.json"), summary)
-        campaign_figures(rows, out, campaign.name,
-                         max_error_deg=campaign.criteria.max_error_deg)
+        campaign_figures(rows, out, campaign.name, max_error_deg=campaign.criteria.max_error_deg)
     print(text)
     print(f"\nwrote {os.path.abspath(out)}")
-    return result_code("campaign", sum(row.get("status") == "completed" for row in rows),
-                       len(rows), "case", "diverged or raised")
+    return result_code(
+        "campaign",
+        sum(row.get("status") == "completed" for row in rows),
+        len(rows),
+        "case",
+        "diverged or raised",
+    )
 
 
 def replay_main(args):
     from nsvctl.files.outputs import output_folder
     from .campaign import load_campaign, case_parameters, run_case, configure_case
+
     campaign = load_campaign(args.file)
     parameters, seed = case_parameters(campaign, args.index)
     print(f"case {args.index} (seed {seed}): {parameters}")
     if args.out:
         from nsvctl.studies.study import run_scenario
+
         scenario, options, gains, controller = configure_case(campaign, parameters)
         if controller != "tsm":
-            raise ValueError(f"replay --out: figures are made for the TSM cascade, this case "
-                             f"flies {controller!r}")
+            raise ValueError(
+                f"replay --out: figures are made for the TSM cascade, this case "
+                f"flies {controller!r}"
+            )
         owner = f"nsvctl replay of case {args.index} of campaign {campaign.name!r}"
-        require("pyarrow.parquet", "replay --out (its timeseries.parquet)")   # before the run
+        require("pyarrow.parquet", "replay --out (its timeseries.parquet)")  # before the run
         with output_folder(args.out, owner, existing=existing_outputs(args)):
             result = run_scenario(scenario, gains, options, t_skip=campaign.t_skip)
             result.save(args.out)

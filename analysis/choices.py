@@ -21,8 +21,10 @@ EXECUTORS = ("serial", "processes", "dask")
 #: :class:`nsvctl.analysis.lqr.LQRBaseline` (:data:`nsvctl.analysis.lqr.BASELINES` is made of it).
 BASELINE_SETTINGS = {
     "lqr": {"weights": {"attitude_deg": 0.1, "rate_deg": 20.0, "integral_time": 300.0}},
-    "lqr_aw": {"weights": {"attitude_deg": 0.1, "rate_deg": 20.0, "integral_time": 0.1},
-               "tracking_time": 0.03},
+    "lqr_aw": {
+        "weights": {"attitude_deg": 0.1, "rate_deg": 20.0, "integral_time": 0.1},
+        "tracking_time": 0.03,
+    },
 }
 
 #: The controllers of a comparison or a campaign: the TSM cascade and the LQR baselines.

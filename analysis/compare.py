@@ -18,26 +18,47 @@ import control
 from nsvctl import CascadeGains, CascadeOptions, SimulationDiverged
 from nsvctl.studies.figures import ERROR_LINTHRESH
 from nsvctl.files.gains_file import display_name
-from nsvctl.studies.plotting import (COLORS, OKABE_ITO, figure_axes, label_panels, envelope_indices,
-                             plot_signals, save_figure, symlog_axis)
+from nsvctl.studies.plotting import (
+    COLORS,
+    OKABE_ITO,
+    figure_axes,
+    label_panels,
+    envelope_indices,
+    plot_signals,
+    save_figure,
+    symlog_axis,
+)
 from nsvctl.engine.progress import progress_bar
 from nsvctl.studies.metrics import envelope_fraction, surface_metrics
 from nsvctl.studies.scenario import Scenario, tracking_metrics
 from nsvctl.vehicles.protocol import vehicle_model, vehicle_names
 from nsvctl.engine.signals import signals
-from nsvctl.studies.study import (MEMORY_LIMIT_BYTES, check_results_memory, scenario_system,
-                                  simulate_cascade)
+from nsvctl.studies.study import (
+    MEMORY_LIMIT_BYTES,
+    check_results_memory,
+    scenario_system,
+    simulate_cascade,
+)
 from nsvctl.files.tables import write_table
 from nsvctl.validate import check_choice
 from nsvctl.vehicles.winged_cone import SURFACE_NAMES, SURFACE_RATE_NAMES
 
-from .choices import COMPARISON_SCENARIOS, CONTROLLERS     # CONTROLLERS re-exported
+from .choices import COMPARISON_SCENARIOS, CONTROLLERS  # CONTROLLERS re-exported
 from .lqr import LQRBaseline, simulate_lqr
 from .trim import resolve
 
-__all__ = ["CONTROLLERS", "comparison_scenarios", "simulate_controller", "run_metrics",
-           "Comparison", "compare", "format_table", "overlay_figure", "surface_overlay_figure",
-           "save_comparison"]
+__all__ = [
+    "CONTROLLERS",
+    "comparison_scenarios",
+    "simulate_controller",
+    "run_metrics",
+    "Comparison",
+    "compare",
+    "format_table",
+    "overlay_figure",
+    "surface_overlay_figure",
+    "save_comparison",
+]
 
 #: Controllers of the comparison: the TSM cascade (``tuned`` gains) and the LQR baselines.
 _ANGLES = ("alpha", "beta", "mu")
@@ -73,7 +94,8 @@ def comparison_scenarios(T=30.0, dt=None, vehicle="paper", cg_aft=0.0):
     """
     check_choice("vehicle", vehicle, vehicle_names())
     base = Scenario(vehicle_model=vehicle, cg_aft=cg_aft).replace(
-        T=T, **({} if dt is None else {"dt": dt}))
+        T=T, **({} if dt is None else {"dt": dt})
+    )
     return {name: base.replace(**changes) for name, changes in COMPARISON_SCENARIOS.items()}
 
 
@@ -83,8 +105,10 @@ def _controller_name(controller):
     if isinstance(controller, CascadeGains):
         return f"tsm_{controller.name}"
     if controller not in CONTROLLERS:
-        raise ValueError(f"controller={controller!r}: must be one of {CONTROLLERS} "
-                         "or an nsvctl.analysis.lqr.LQRBaseline")
+        raise ValueError(
+            f"controller={controller!r}: must be one of {CONTROLLERS} "
+            "or an nsvctl.analysis.lqr.LQRBaseline"
+        )
     return controller
 
 
@@ -113,7 +137,7 @@ def simulate_controller(controller, scenario, options=None, *, engine=None, **re
     """
     engine = "auto" if engine is None else engine
     if isinstance(controller, CascadeGains):
-        if controller.law is not None:             # flown with its law (a gains file's)
+        if controller.law is not None:  # flown with its law (a gains file's)
             options = (CascadeOptions() if options is None else options).flying(controller)
         return simulate_cascade(scenario, controller, options, engine=engine, **recording)
     if isinstance(controller, LQRBaseline) or _controller_name(controller) != "tsm":
@@ -162,12 +186,17 @@ def run_metrics(response, moment_limits, *, t_skip=5.0, band_deg=0.2, actuators=
         out[f"{a}_rms_all_deg"] = overall[f"{a}_rms_deg"]
         out[f"{a}_max_all_deg"] = overall[f"{a}_max_deg"]
         start = np.sign(err[i, 0])
-        out[f"{a}_overshoot_deg"] = (float(max(0.0, np.max(-start * err[i]))) if start
-                                     else overall[f"{a}_max_deg"])
+        out[f"{a}_overshoot_deg"] = (
+            float(max(0.0, np.max(-start * err[i]))) if start else overall[f"{a}_max_deg"]
+        )
         outside = np.flatnonzero(np.abs(err[i]) > band_deg)
-        out[f"{a}_settle_s"] = (0.0 if outside.size == 0 else
-                                float("inf") if outside[-1] == t.size - 1 else
-                                float(t[outside[-1] + 1]))
+        out[f"{a}_settle_s"] = (
+            0.0
+            if outside.size == 0
+            else float("inf")
+            if outside[-1] == t.size - 1
+            else float(t[outside[-1] + 1])
+        )
     for m in _MOMENTS:
         out[f"{m}_sat_time_s"] = out[f"{m}_sat_fraction"] * float(t[-1] - t[0])
     if actuators is not None:
@@ -197,6 +226,7 @@ class Comparison:
     options : nsvctl.CascadeOptions, optional
         The options every controller flew with (saturation levels).
     """
+
     rows: list
     responses: dict = field(repr=False)
     scenarios: dict
@@ -206,9 +236,18 @@ class Comparison:
     options: CascadeOptions = None
 
 
-def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=None,
-            t_skip=5.0, band_deg=0.2, verbose=False, progress=False,
-            memory_limit=MEMORY_LIMIT_BYTES):
+def compare(
+    scenarios=None,
+    controllers=CONTROLLERS,
+    options=None,
+    *,
+    engine=None,
+    t_skip=5.0,
+    band_deg=0.2,
+    verbose=False,
+    progress=False,
+    memory_limit=MEMORY_LIMIT_BYTES,
+):
     """Run each controller on each scenario and collect the metrics.
 
     Parameters
@@ -256,8 +295,12 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
     engine = "auto" if engine is None else engine
     names = [_controller_name(c) for c in controllers]
     longest = max(scenarios.values(), key=lambda s: s.T / s.dt)
-    recording = check_results_memory(scenario_system(longest, options=options), longest,
-                                     len(scenarios) * len(names), memory_limit=memory_limit)
+    recording = check_results_memory(
+        scenario_system(longest, options=options),
+        longest,
+        len(scenarios) * len(names),
+        memory_limit=memory_limit,
+    )
     rows, responses = [], {}
     bar = progress_bar(len(scenarios) * len(names), progress, "compare", "run")
     for sname, scenario in scenarios.items():
@@ -265,21 +308,27 @@ def compare(scenarios=None, controllers=CONTROLLERS, options=None, *, engine=Non
         for c, name in zip(controllers, names):
             row = {"scenario": sname, "controller": name}
             try:
-                response = simulate_controller(c, scenario, options, engine=engine,
-                                               max_bytes=recording.max_bytes)
+                response = simulate_controller(
+                    c, scenario, options, engine=engine, max_bytes=recording.max_bytes
+                )
             except SimulationDiverged as exc:
                 rows.append({**row, "finite": False, "t_diverged": exc.t})
             else:
                 responses[sname, name] = response
                 surfaces = options.actuation == "surfaces"
-                metrics = run_metrics(response, options.moment_limits, t_skip=t_skip,
-                                      band_deg=band_deg,
-                                      actuators=scenario.vehicle.actuators if surfaces else None)
+                metrics = run_metrics(
+                    response,
+                    options.moment_limits,
+                    t_skip=t_skip,
+                    band_deg=band_deg,
+                    actuators=scenario.vehicle.actuators if surfaces else None,
+                )
                 rows.append({**row, "t_diverged": float("nan"), **metrics})
             bar.update(1)
             if verbose:
-                print(f"compare: {sname} / {name}: "
-                      f"{'finite' if rows[-1]['finite'] else 'diverged'}")
+                print(
+                    f"compare: {sname} / {name}: {'finite' if rows[-1]['finite'] else 'diverged'}"
+                )
     bar.close()
     return Comparison(rows, responses, scenarios, engine, t_skip, band_deg, options)
 
@@ -295,10 +344,17 @@ _TABLE = [  # (header, metric keys, cell formatter); {t}: t_skip, {b}: band_deg
     ("settle to ±{b:g}° α/β/μ (s)", [f"{a}_settle_s" for a in _ANGLES], _triple(".2f")),
     ("RMS M l/m/n (kN·m)", [f"{m}_rms_Nm" for m in _MOMENTS], _triple(".0f", 1e-3)),
     ("sat. time l/m/n (s)", [f"{m}_sat_time_s" for m in _MOMENTS], _triple(".2f")),
-    ("chatter after {t:g} s l/m/n (MN·m/s)", [f"{m}_chatter_Nmps" for m in _MOMENTS], _triple(".3f", 1e-6)),
+    (
+        "chatter after {t:g} s l/m/n (MN·m/s)",
+        [f"{m}_chatter_Nmps" for m in _MOMENTS],
+        _triple(".3f", 1e-6),
+    ),
     ("surface max / RMS (°)", ["surface_max_deg", "surface_rms_deg"], _triple(".1f")),
-    ("at position / rate limit (%)", ["position_limit_fraction", "rate_limit_fraction"],
-     _triple(".0f", 100.0)),
+    (
+        "at position / rate limit (%)",
+        ["position_limit_fraction", "rate_limit_fraction"],
+        _triple(".0f", 100.0),
+    ),
     ("surface rate RMS after {t:g} s (°/s)", ["surface_rate_rms_degps"], _triple(".0f")),
     ("outside fits (%)", ["envelope_fraction"], _triple(".1f", 100.0)),
 ]
@@ -325,8 +381,9 @@ def format_table(comparison, markdown=True):
     str
     """
     columns = [c for c in _TABLE if any(c[1][0] in row for row in comparison.rows)]
-    header = ["scenario", "controller"] + [h.format(t=comparison.t_skip, b=comparison.band_deg)
-                                           for h, _, _ in columns]
+    header = ["scenario", "controller"] + [
+        h.format(t=comparison.t_skip, b=comparison.band_deg) for h, _, _ in columns
+    ]
     lines = []
     for row in comparison.rows:
         cells = [row["scenario"], row["controller"]]
@@ -336,11 +393,14 @@ def format_table(comparison, markdown=True):
             cells += [f"diverged at t = {row['t_diverged']:.3f} s"] + [""] * (len(columns) - 1)
         lines.append(cells)
     if markdown:
-        return "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-                         + ["| " + " | ".join(c) + " |" for c in lines])
+        return "\n".join(
+            ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+            + ["| " + " | ".join(c) + " |" for c in lines]
+        )
     widths = [max(len(r[j]) for r in [header] + lines) for j in range(len(header))]
-    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip()
-                     for r in [header] + lines)
+    return "\n".join(
+        "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in [header] + lines
+    )
 
 
 def _overlay(runs, transform, labels, columns):
@@ -349,8 +409,12 @@ def _overlay(runs, transform, labels, columns):
     data = [transform(response) for _, response in runs]
     keep = envelope_indices(time, np.vstack(data), columns)
     return control.combine_time_responses(
-        [control.TimeResponseData(time[keep], d[:, keep], output_labels=labels, issiso=False)
-         for d in data], trace_labels=[c for c, _ in runs])
+        [
+            control.TimeResponseData(time[keep], d[:, keep], output_labels=labels, issiso=False)
+            for d in data
+        ],
+        trace_labels=[c for c, _ in runs],
+    )
 
 
 def _scenario_runs(comparison, scenario):
@@ -366,12 +430,22 @@ def _plot_overlays(fig, axes, runs, panels, linewidth):
     if not runs:
         return
     columns = max(1, int(fig.get_figwidth() * fig.dpi / 3))
-    props = [{"color": COLORS[CONTROLLERS.index(c) if c in CONTROLLERS else 3 + k],
-              "linewidth": linewidth} for k, (c, _) in enumerate(runs)]
+    props = [
+        {
+            "color": COLORS[CONTROLLERS.index(c) if c in CONTROLLERS else 3 + k],
+            "linewidth": linewidth,
+        }
+        for k, (c, _) in enumerate(runs)
+    ]
     for col, (transform, labels) in enumerate(panels):
-        control.time_response_plot(_overlay(runs, transform, labels, columns),
-                                   ax=axes[:, [col]], overlay_traces=True, plot_inputs=False,
-                                   show_legend=False, trace_props=props)
+        control.time_response_plot(
+            _overlay(runs, transform, labels, columns),
+            ax=axes[:, [col]],
+            overlay_traces=True,
+            plot_inputs=False,
+            show_legend=False,
+            trace_props=props,
+        )
 
 
 def _grid_and_labels(axes):
@@ -408,17 +482,35 @@ def overlay_figure(comparison, scenario, *, ax=None):
         moment (MN·m, with the saturation levels dotted) for α/l, β/m, μ/n.
     """
     runs = _scenario_runs(comparison, scenario)
-    fig, axes = figure_axes(ax, (3, 3), (13, 8), dict(left=0.06, top=0.92, wspace=0.32),
-                            sharex=True)
+    fig, axes = figure_axes(
+        ax, (3, 3), (13, 8), dict(left=0.06, top=0.92, wspace=0.32), sharex=True
+    )
     commands = [f"{a}_d" for a in _ANGLES]
-    _plot_overlays(fig, axes, runs, [
-        (lambda r: np.degrees(signals(r, *_ANGLES)), _ANGLES),
-        (lambda r: np.degrees(signals(r, *_ANGLES) - signals(r, *commands)),
-         [f"{a}_err" for a in _ANGLES]),
-        (lambda r: signals(r, *_MOMENTS) / 1e6, _MOMENTS)], linewidth=0.9)
+    _plot_overlays(
+        fig,
+        axes,
+        runs,
+        [
+            (lambda r: np.degrees(signals(r, *_ANGLES)), _ANGLES),
+            (
+                lambda r: np.degrees(signals(r, *_ANGLES) - signals(r, *commands)),
+                [f"{a}_err" for a in _ANGLES],
+            ),
+            (lambda r: signals(r, *_MOMENTS) / 1e6, _MOMENTS),
+        ],
+        linewidth=0.9,
+    )
     if runs:
-        plot_signals(axes[:, 0], runs[0][1], commands, scale=np.degrees(1.0),
-                     color=OKABE_ITO["black"], linestyle="--", linewidth=0.8, label="command")
+        plot_signals(
+            axes[:, 0],
+            runs[0][1],
+            commands,
+            scale=np.degrees(1.0),
+            color=OKABE_ITO["black"],
+            linestyle="--",
+            linewidth=0.8,
+            label="command",
+        )
     limits = (comparison.options or CascadeOptions()).moment_limits.arrays(3)
     for i, (a, m) in enumerate(zip((r"\alpha", r"\beta", r"\mu"), ("l", "m", "n"))):
         axes[i, 0].set_ylabel(f"${a}$ (°)")
@@ -428,11 +520,12 @@ def overlay_figure(comparison, scenario, *, ax=None):
             axes[i, 2].axhline(level[i] / 1e6, color=OKABE_ITO["black"], lw=0.7, ls=":")
     _grid_and_labels(axes)
     lines = axes[0, 0].get_lines()
-    handles = list(lines[:len(runs)]) + list(lines[-1:]) if runs else []
+    handles = list(lines[: len(runs)]) + list(lines[-1:]) if runs else []
     labels = [display_name(c) for c, _ in runs] + ["command"] if runs else []
     diverged = [r for r in comparison.rows if r["scenario"] == scenario and not r["finite"]]
-    note = "; ".join(f"{display_name(r['controller'])} diverged at t = {r['t_diverged']:.2f} s"
-                     for r in diverged)
+    note = "; ".join(
+        f"{display_name(r['controller'])} diverged at t = {r['t_diverged']:.2f} s" for r in diverged
+    )
     if ax is None:
         fig.legend(handles, labels, loc="lower center", ncols=len(labels), frameon=False)
         fig.suptitle(f"scenario {scenario}" + (f" ({note})" if note else ""), fontsize=10)
@@ -456,25 +549,34 @@ def surface_overlay_figure(comparison, scenario, *, ax=None):
     matplotlib.figure.Figure
     """
     runs = _scenario_runs(comparison, scenario)
-    fig, axes = figure_axes(ax, (3, 2), (10, 6.5), dict(left=0.08, top=0.92, wspace=0.28),
-                            sharex=True)
-    _plot_overlays(fig, axes, runs, [
-        (lambda r, n=names: np.degrees(signals(r, *n)), names)
-        for names in (list(SURFACE_NAMES), list(SURFACE_RATE_NAMES))], linewidth=0.8)
+    fig, axes = figure_axes(
+        ax, (3, 2), (10, 6.5), dict(left=0.08, top=0.92, wspace=0.28), sharex=True
+    )
+    _plot_overlays(
+        fig,
+        axes,
+        runs,
+        [
+            (lambda r, n=names: np.degrees(signals(r, *n)), names)
+            for names in (list(SURFACE_NAMES), list(SURFACE_RATE_NAMES))
+        ],
+        linewidth=0.8,
+    )
     act = comparison.scenarios[scenario].vehicle.actuators
     for i, symbol in enumerate((r"\delta_{RE}", r"\delta_{LE}", r"\delta_R")):
         axes[i, 0].set_ylabel(f"${symbol}$ (°)")
         axes[i, 1].set_ylabel(f"$\\dot{symbol}$ (°/s)")
-        for col, level in ((0, np.degrees(act.position_limits[1][i])),
-                           (1, np.degrees(act.rate_limits[i]))):
+        for col, level in (
+            (0, np.degrees(act.position_limits[1][i])),
+            (1, np.degrees(act.rate_limits[i])),
+        ):
             for sign in (1, -1):
                 axes[i, col].axhline(sign * level, color=OKABE_ITO["black"], lw=0.7, ls=":")
     _grid_and_labels(axes)
-    handles = list(axes[0, 0].get_lines()[:len(runs)])
+    handles = list(axes[0, 0].get_lines()[: len(runs)])
     labels = [display_name(c) for c, _ in runs]
     if ax is None:
-        fig.legend(handles, labels, loc="lower center", ncols=max(1, len(labels)),
-                   frameon=False)
+        fig.legend(handles, labels, loc="lower center", ncols=max(1, len(labels)), frameon=False)
         fig.suptitle(f"scenario {scenario}: surfaces", fontsize=10)
     return fig
 
@@ -507,14 +609,20 @@ def save_comparison(result, folder, *, figures=True, formats=("png",)):
     paths.append(os.path.join(folder, "comparison.md"))
     first = next(iter(result.scenarios.values()))
     with open(paths[-1], "w") as fh:
-        fh.write(f"T = {first.T:g} s, dt = {first.dt:g} s ({first.method}); TSM engine "
-                 f"{result.engine}; chattering index = RMS of dM/dt.\n\n"
-                 f"{format_table(result)}\n")
+        fh.write(
+            f"T = {first.T:g} s, dt = {first.dt:g} s ({first.method}); TSM engine "
+            f"{result.engine}; chattering index = RMS of dM/dt.\n\n"
+            f"{format_table(result)}\n"
+        )
     if figures:
         for name in result.scenarios:
-            paths += save_figure(overlay_figure(result, name),
-                                 os.path.join(folder, f"compare_{name}"), formats)
+            paths += save_figure(
+                overlay_figure(result, name), os.path.join(folder, f"compare_{name}"), formats
+            )
             if result.options is not None and result.options.actuation == "surfaces":
-                paths += save_figure(surface_overlay_figure(result, name),
-                                     os.path.join(folder, f"compare_{name}_surfaces"), formats)
+                paths += save_figure(
+                    surface_overlay_figure(result, name),
+                    os.path.join(folder, f"compare_{name}_surfaces"),
+                    formats,
+                )
     return paths

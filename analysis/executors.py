@@ -33,11 +33,18 @@ from nsvctl.engine.progress import progress_bar
 from nsvctl.validate import check_choice, check_integer
 
 from .campaign import evaluate_batch
-from .choices import EXECUTORS         # re-exported: the CLI reads it there
+from .choices import EXECUTORS  # re-exported: the CLI reads it there
 from .journal import folder_lock, journal_line, open_journal, output_path
 
-__all__ = ["EXECUTORS", "CONNECT_TIMEOUT_S", "MAX_POOL_LOSSES", "run_campaign", "pending_batches",
-           "task_executor", "write_csv"]
+__all__ = [
+    "EXECUTORS",
+    "CONNECT_TIMEOUT_S",
+    "MAX_POOL_LOSSES",
+    "run_campaign",
+    "pending_batches",
+    "task_executor",
+    "write_csv",
+]
 
 CONNECT_TIMEOUT_S = 5
 """Seconds to reach an existing Dask scheduler before the run is refused."""
@@ -61,7 +68,7 @@ def pending_batches(campaign, done):
     """
     todo = [i for i in range(campaign.cases) if i not in done]
     size = campaign.batch_size
-    return [todo[k:k + size] for k in range(0, len(todo), size)]
+    return [todo[k : k + size] for k in range(0, len(todo), size)]
 
 
 def _worker_start(main_pid):
@@ -70,6 +77,7 @@ def _worker_start(main_pid):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         import ctypes
+
         PR_SET_PDEATHSIG = 1
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
     try:
@@ -86,15 +94,18 @@ class _Pool:
 
     def _fresh(self):
         from concurrent.futures import ProcessPoolExecutor
+
         if self.pool is None:
-            self.pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_start,
-                                            initargs=(os.getpid(),))
+            self.pool = ProcessPoolExecutor(
+                max_workers=self.workers, initializer=_worker_start, initargs=(os.getpid(),)
+            )
         return self.pool
 
     def run(self, function, tasks):
         """``(position, result)`` of every task, resubmitting what a dead worker took down."""
         from concurrent.futures import as_completed
         from concurrent.futures.process import BrokenProcessPool
+
         pending = list(range(len(tasks)))
         while pending:
             pool, futures, broken = self._fresh(), {}, False
@@ -122,7 +133,8 @@ class _Pool:
                 if self.losses >= MAX_POOL_LOSSES:
                     raise ChildProcessError(
                         f"process executor: workers died {self.losses} times; the journal "
-                        "keeps every finished case, --resume continues")
+                        "keeps every finished case, --resume continues"
+                    )
 
     def close(self):
         if self.pool is not None:
@@ -151,21 +163,25 @@ def _dask(workers, scheduler):
     as_completed = distributed.as_completed
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        )
         client = Client(cluster)
     else:
         try:
             client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
         except (OSError, ValueError, TypeError) as exc:
-            raise ValueError(f"--scheduler={scheduler!r}: cannot reach a Dask scheduler within "
-                             f"{CONNECT_TIMEOUT_S} s ({' '.join(str(exc).split())})") from None
+            raise ValueError(
+                f"--scheduler={scheduler!r}: cannot reach a Dask scheduler within "
+                f"{CONNECT_TIMEOUT_S} s ({' '.join(str(exc).split())})"
+            ) from None
 
     def run(function, tasks):
         futures = client.map(function, *zip(*tasks), pure=False) if tasks else []
         position = {fut.key: k for k, fut in enumerate(futures)}
         for fut, result in as_completed(futures, with_results=True):
             yield position[fut.key], result
+
     try:
         yield run
     finally:
@@ -209,8 +225,16 @@ def task_executor(executor="processes", workers=None, scheduler=None):
     return _RUNNERS[executor](workers, scheduler)
 
 
-def run_campaign(campaign, out, *, executor="processes", workers=None, scheduler=None,
-                 resume=False, progress=True):
+def run_campaign(
+    campaign,
+    out,
+    *,
+    executor="processes",
+    workers=None,
+    scheduler=None,
+    resume=False,
+    progress=True,
+):
     """Run every case of a campaign (or, with ``resume``, every missing one).
 
     The executor is made ready first (so an unreachable scheduler leaves no
@@ -288,6 +312,7 @@ def write_csv(rows, path):
         writer = csv.DictWriter(fh, fieldnames=columns, restval="")
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v)
-                             for k, v in row.items()})
+            writer.writerow(
+                {k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
+            )
     return path

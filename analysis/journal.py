@@ -34,17 +34,36 @@ from nsvctl.files.integrity import DamagedFile, document_hash
 from nsvctl.files.jsonio import JSONError, json_ready, parse_json, read_json, to_json
 from nsvctl.validate import check_output_folder
 
-__all__ = ["LOCK_NAME", "OUTPUT_SUFFIXES", "output_path", "journal_path", "definition_path",
-           "fingerprint", "folder_lock", "journal_line", "read_journal", "repair_journal",
-           "complete_lines",
-           "open_journal", "definition_changes", "ROW_CHECKSUM"]
+__all__ = [
+    "LOCK_NAME",
+    "OUTPUT_SUFFIXES",
+    "output_path",
+    "journal_path",
+    "definition_path",
+    "fingerprint",
+    "folder_lock",
+    "journal_line",
+    "read_journal",
+    "repair_journal",
+    "complete_lines",
+    "open_journal",
+    "definition_changes",
+    "ROW_CHECKSUM",
+]
 
 LOCK_NAME = ".nsvctl-campaign.lock"
 """The lock file a campaign holds in its folder while it runs."""
 ROW_CHECKSUM = "row_sha256"
 """The key of a journal row's checksum."""
-OUTPUT_SUFFIXES = (".jsonl", ".definition.json", ".csv", "_summary.md", "_summary.json",
-                   "_histograms.png", "_scatter.png")
+OUTPUT_SUFFIXES = (
+    ".jsonl",
+    ".definition.json",
+    ".csv",
+    "_summary.md",
+    "_summary.json",
+    "_histograms.png",
+    "_scatter.png",
+)
 """The files a campaign writes in its output folder: ``<name><suffix>``."""
 
 
@@ -140,9 +159,11 @@ def folder_lock(out):
     try:
         lock.acquire()
     except Timeout:
-        raise ValueError(f"out={out!r}: another run (campaign or tuning) is using this "
-                         f"folder (it holds {path}); wait for it to end or choose another "
-                         "--out") from None
+        raise ValueError(
+            f"out={out!r}: another run (campaign or tuning) is using this "
+            f"folder (it holds {path}); wait for it to end or choose another "
+            "--out"
+        ) from None
     try:
         yield path
     finally:
@@ -172,8 +193,11 @@ def definition_changes(old, new):
         One line per changed entry (dotted key: old -> new), sorted by key.
     """
     a, b = _flatten(json_ready(old)), _flatten(json_ready(new))
-    return [f"{k}: {a.get(k, '(absent)')!r} -> {b.get(k, '(absent)')!r}"
-            for k in sorted(set(a) | set(b)) if a.get(k, object()) != b.get(k, object())]
+    return [
+        f"{k}: {a.get(k, '(absent)')!r} -> {b.get(k, '(absent)')!r}"
+        for k in sorted(set(a) | set(b))
+        if a.get(k, object()) != b.get(k, object())
+    ]
 
 
 def journal_line(row):
@@ -216,7 +240,7 @@ def read_journal(path, cases=None):
     rows = {}
     if not os.path.exists(path):
         return rows
-    for number, line in complete_lines(path):       # a torn last line: the case runs again
+    for number, line in complete_lines(path):  # a torn last line: the case runs again
         index, row = _checked_row(f"{path}:{number}", line)
         if cases is not None and not 0 <= index < cases:
             raise DamagedFile(f"{path}:{number}", f"index={index}: must be in [0, {cases})")
@@ -289,8 +313,14 @@ def repair_journal(path):
 def _write_definition(path, definition):
     tmp = f"{path}.tmp"
     with open(tmp, "w") as fh:
-        fh.write(to_json({"fingerprint": fingerprint(definition), "definition": definition},
-                         indent=2, sort_keys=True) + "\n")
+        fh.write(
+            to_json(
+                {"fingerprint": fingerprint(definition), "definition": definition},
+                indent=2,
+                sort_keys=True,
+            )
+            + "\n"
+        )
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, path)
@@ -327,15 +357,19 @@ def open_journal(campaign, out, resume):
     if not resume:
         for path in (output_path(campaign, out, suffix) for suffix in OUTPUT_SUFFIXES):
             if os.path.exists(path):
-                raise ValueError(f"{path} exists: pass --resume (resume=True) to continue "
-                                 "that campaign, or choose another --out; nothing was changed")
+                raise ValueError(
+                    f"{path} exists: pass --resume (resume=True) to continue "
+                    "that campaign, or choose another --out; nothing was changed"
+                )
     existing = [p for p in (journal, sidecar) if os.path.exists(p)]
     if not existing:
         _write_definition(sidecar, definition)
         return {}, open(journal, "a")
     if not os.path.exists(sidecar):
-        raise ValueError(f"{journal}: has no definition file {os.path.basename(sidecar)}, so "
-                         "it cannot be checked to be this campaign; choose another --out")
+        raise ValueError(
+            f"{journal}: has no definition file {os.path.basename(sidecar)}, so "
+            "it cannot be checked to be this campaign; choose another --out"
+        )
     try:
         stored = read_json(sidecar)
         stored_print, stored_definition = stored["fingerprint"], stored["definition"]
@@ -344,8 +378,10 @@ def open_journal(campaign, out, resume):
         raise ValueError(f"{sidecar}: not a campaign definition file{problem}") from None
     if stored_print != fingerprint(definition):
         changes = definition_changes(stored_definition, definition) or ["the fingerprint"]
-        raise ValueError(f"{sidecar}: --resume with a different definition is refused (it "
-                         f"would mix two campaigns): {'; '.join(changes)}; choose another --out")
+        raise ValueError(
+            f"{sidecar}: --resume with a different definition is refused (it "
+            f"would mix two campaigns): {'; '.join(changes)}; choose another --out"
+        )
     if os.path.exists(journal):
         repair_journal(journal)
     return read_journal(journal, campaign.cases), open(journal, "a")

@@ -23,14 +23,24 @@ from scipy.special import exprel
 from nsvctl.blocks.params import AuxiliaryGains, LawGains, LoopGains, ObserverGains
 from nsvctl.validate import check_finite, check_nonnegative
 
-__all__ = ["settling_time", "envelope", "Lemma1Constants", "BlockConstants", "LoopConstants",
-           "observer_constants", "auxiliary_constants", "sliding_constants",
-           "loop_constants", "whole_loop_constants"]
+__all__ = [
+    "settling_time",
+    "envelope",
+    "Lemma1Constants",
+    "BlockConstants",
+    "LoopConstants",
+    "observer_constants",
+    "auxiliary_constants",
+    "sliding_constants",
+    "loop_constants",
+    "whole_loop_constants",
+]
 
 
 # ---------------------------------------------------------------------------
 # Lemma 1
 # ---------------------------------------------------------------------------
+
 
 def _check_lemma_constants(alpha, lam, gamma):
     check_nonnegative("alpha", alpha)
@@ -161,6 +171,7 @@ class Lemma1Constants:
     gamma : float
         Exponent 0 < γ < 1.
     """
+
     alpha: float
     lam: float
     gamma: float
@@ -186,6 +197,7 @@ class Lemma1Constants:
 # ---------------------------------------------------------------------------
 # Gains → (α, λ, γ)
 # ---------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class BlockConstants:
@@ -213,6 +225,7 @@ class BlockConstants:
     vector : Lemma1Constants
         For V = xᵀx/2 (min gains).
     """
+
     block: str
     variable: str
     lyapunov: str
@@ -227,9 +240,15 @@ def _quadratic_block(gains, cls, linear, power, n, block, variable, lyapunov, co
         raise ValueError(f"gains={gains!r}: must be a {cls.__name__}")
     a, b = gains.vector(linear, n), gains.vector(power, n)
     gamma = (gains.p + gains.q) / (2 * gains.q)
-    channels = tuple(Lemma1Constants(2 * ai, 2 ** gamma * bi, gamma) for ai, bi in zip(a, b))
-    return BlockConstants(block, variable, lyapunov, condition, channels,
-                          Lemma1Constants(2 * min(a), 2 ** gamma * min(b), gamma))
+    channels = tuple(Lemma1Constants(2 * ai, 2**gamma * bi, gamma) for ai, bi in zip(a, b))
+    return BlockConstants(
+        block,
+        variable,
+        lyapunov,
+        condition,
+        channels,
+        Lemma1Constants(2 * min(a), 2**gamma * min(b), gamma),
+    )
 
 
 def observer_constants(gains, n):
@@ -252,8 +271,17 @@ def observer_constants(gains, n):
     -------
     BlockConstants
     """
-    return _quadratic_block(gains, ObserverGains, "K", "Gamma", n, "observer", "sigma",
-                            "V_o = σᵀσ/2 (13)", "λ_i > |D_i| (Assumption 2)")
+    return _quadratic_block(
+        gains,
+        ObserverGains,
+        "K",
+        "Gamma",
+        n,
+        "observer",
+        "sigma",
+        "V_o = σᵀσ/2 (13)",
+        "λ_i > |D_i| (Assumption 2)",
+    )
 
 
 def auxiliary_constants(gains, n):
@@ -279,9 +307,17 @@ def auxiliary_constants(gains, n):
     -------
     BlockConstants
     """
-    return _quadratic_block(gains, AuxiliaryGains, "M", "W", n, "auxiliary", "xi",
-                            "V_a = ξᵀξ/2 (17)",
-                            "|g_i·Δu| ≤ θ_i‖g_i‖₂ (implied by ‖Δu‖₂ ≤ θ, Assumption 3)")
+    return _quadratic_block(
+        gains,
+        AuxiliaryGains,
+        "M",
+        "W",
+        n,
+        "auxiliary",
+        "xi",
+        "V_a = ξᵀξ/2 (17)",
+        "|g_i·Δu| ≤ θ_i‖g_i‖₂ (implied by ‖Δu‖₂ ≤ θ, Assumption 3)",
+    )
 
 
 def sliding_constants(gains, n):
@@ -323,8 +359,17 @@ def sliding_constants(gains, n):
     -------
     BlockConstants
     """
-    return _quadratic_block(gains, LawGains, "B", "L", n, "sliding", "s", "V_c = sᵀs/2 (24)",
-                            "(23) exact: unfiltered D̂ and Δu = u - v (22)-(23)")
+    return _quadratic_block(
+        gains,
+        LawGains,
+        "B",
+        "L",
+        n,
+        "sliding",
+        "s",
+        "V_c = sᵀs/2 (24)",
+        "(23) exact: unfiltered D̂ and Δu = u - v (22)-(23)",
+    )
 
 
 def whole_loop_constants(blocks, V0):
@@ -382,6 +427,7 @@ class LoopConstants:
         From :func:`observer_constants` (13)-(14), :func:`auxiliary_constants`
         (17)-(18) and :func:`sliding_constants` (24)-(25).
     """
+
     observer: BlockConstants
     auxiliary: BlockConstants
     sliding: BlockConstants
@@ -417,6 +463,8 @@ def loop_constants(gains, n):
     """
     if not isinstance(gains, LoopGains):
         raise ValueError(f"gains={gains!r}: must be a LoopGains")
-    return LoopConstants(observer_constants(gains.observer, n),
-                         auxiliary_constants(gains.auxiliary, n),
-                         sliding_constants(gains.law, n))
+    return LoopConstants(
+        observer_constants(gains.observer, n),
+        auxiliary_constants(gains.auxiliary, n),
+        sliding_constants(gains.law, n),
+    )

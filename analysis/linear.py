@@ -16,18 +16,23 @@ import numpy as np
 import control
 
 from nsvctl import CascadeOptions, Vehicle
-from nsvctl.vehicles.nsv import (STATE_NAMES, MOMENT_NAMES, SLOW_DISTURBANCE_NAMES,
-                          FAST_DISTURBANCE_NAMES)
+from nsvctl.vehicles.nsv import (
+    STATE_NAMES,
+    MOMENT_NAMES,
+    SLOW_DISTURBANCE_NAMES,
+    FAST_DISTURBANCE_NAMES,
+)
 from nsvctl.validate import check_positive
 
 from .trim import TrimPoint, plant_of, resolve, trim
 
-__all__ = ["LinearModel", "linearize_trim", "controllability", "linear_models",
-           "VEHICLE_CASES"]
+__all__ = ["LinearModel", "linearize_trim", "controllability", "linear_models", "VEHICLE_CASES"]
 
-VEHICLE_CASES = {"nominal": Vehicle(),
-                 "eps-10%": Vehicle(eps_F=-0.1, eps_M=-0.1),
-                 "eps+10%": Vehicle(eps_F=0.1, eps_M=0.1)}
+VEHICLE_CASES = {
+    "nominal": Vehicle(),
+    "eps-10%": Vehicle(eps_F=-0.1, eps_M=-0.1),
+    "eps+10%": Vehicle(eps_F=0.1, eps_M=0.1),
+}
 """The vehicles of the linear study: nominal and the ±10 % uncertainty of §5."""
 
 
@@ -69,7 +74,7 @@ def linearize_trim(point, *, step=1e-5, options=None, name="nsv_linear"):
     plant = plant_of(point.vehicle)
     moment = _moment_scale(options)
     input_scale = np.concatenate([moment, np.ones(3), moment])
-    held_inputs, held_states = point.inputs[9:], point.extra_states   # surfaces; V, h, γ
+    held_inputs, held_states = point.inputs[9:], point.extra_states  # surfaces; V, h, γ
 
     def scaled_rhs(t, z, w, params):
         u = np.concatenate([input_scale * np.asarray(w, dtype=float), held_inputs])
@@ -77,13 +82,21 @@ def linearize_trim(point, *, step=1e-5, options=None, name="nsv_linear"):
 
     scaled = control.nlsys(scaled_rhs, lambda t, z, w, params: z, states=6, inputs=9, outputs=6)
     w0 = point.inputs[:9] / input_scale
-    forward, backward = (control.linearize(scaled, point.state, w0, eps=eps)
-                         for eps in (step, -step))
+    forward, backward = (
+        control.linearize(scaled, point.state, w0, eps=eps) for eps in (step, -step)
+    )
     A = (forward.A + backward.A) / 2
     B = (forward.B + backward.B) / 2 / input_scale
-    return control.ss(A, B, np.eye(6), np.zeros((6, 9)), name=name, states=list(STATE_NAMES),
-                      outputs=list(STATE_NAMES),
-                      inputs=list(MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES))
+    return control.ss(
+        A,
+        B,
+        np.eye(6),
+        np.zeros((6, 9)),
+        name=name,
+        states=list(STATE_NAMES),
+        outputs=list(STATE_NAMES),
+        inputs=list(MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES),
+    )
 
 
 def controllability(system, options=None):
@@ -113,11 +126,15 @@ def controllability(system, options=None):
     matrix = control.ctrb(A, B)
     sv = np.linalg.svd(matrix, compute_uv=False)
     n = A.shape[0]
-    pbh = min(np.linalg.svd(np.hstack([A - lam * np.eye(n), B]), compute_uv=False)[-1]
-              for lam in np.linalg.eigvals(A))
-    return {"rank": int(np.linalg.matrix_rank(matrix)),
-            "condition": float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"),
-            "pbh_margin": float(pbh)}
+    pbh = min(
+        np.linalg.svd(np.hstack([A - lam * np.eye(n), B]), compute_uv=False)[-1]
+        for lam in np.linalg.eigvals(A)
+    )
+    return {
+        "rank": int(np.linalg.matrix_rank(matrix)),
+        "condition": float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"),
+        "pbh_margin": float(pbh),
+    }
 
 
 @dataclass(frozen=True)
@@ -134,14 +151,16 @@ class LinearModel:
     controllability : dict
         From :func:`controllability`.
     """
+
     point: TrimPoint
     system: control.StateSpace
     eigenvalues: np.ndarray
     controllability: dict
 
 
-def linear_models(alpha=0.0, beta=np.radians(2.0), mu=np.radians(5.0), *, vehicles=None,
-                  options=None, step=1e-5):
+def linear_models(
+    alpha=0.0, beta=np.radians(2.0), mu=np.radians(5.0), *, vehicles=None, options=None, step=1e-5
+):
     """Trim and linearize each vehicle at one attitude.
 
     Parameters
@@ -165,6 +184,7 @@ def linear_models(alpha=0.0, beta=np.radians(2.0), mu=np.radians(5.0), *, vehicl
     for label, vehicle in vehicles.items():
         point = trim(vehicle, alpha, beta, mu, options=options)
         system = linearize_trim(point, step=step, options=options, name=f"nsv_linear_{label}")
-        out[label] = LinearModel(point, system, np.linalg.eigvals(system.A),
-                                 controllability(system, options))
+        out[label] = LinearModel(
+            point, system, np.linalg.eigvals(system.A), controllability(system, options)
+        )
     return out

@@ -36,8 +36,13 @@ from nsvctl.engine.compiled import COMPILE, matrix_view
 from nsvctl.blocks.kernels import saturate, matvec
 from nsvctl.vehicles.effectors import plant_side
 from nsvctl.blocks.loops import initial_state
-from nsvctl.vehicles.cascade import (COMMAND_NAMES, COMMAND_RATE_NAMES, CASCADE_INPUTS,
-                                     vehicle_outputs, plant_state_values)
+from nsvctl.vehicles.cascade import (
+    COMMAND_NAMES,
+    COMMAND_RATE_NAMES,
+    CASCADE_INPUTS,
+    vehicle_outputs,
+    plant_state_values,
+)
 from nsvctl.vehicles.nsv import STATE_NAMES, MOMENT_NAMES
 from nsvctl.studies.scenario import Scenario, scenario_loop, tracking_metrics
 from nsvctl.engine.simulate import simulate, SimulationDiverged
@@ -47,18 +52,39 @@ from .choices import BASELINE_SETTINGS
 from .linear import LinearModel, controllability, linear_models, linearize_trim
 from .trim import resolve, trim_winged_cone
 
-__all__ = ["BrysonWeights", "WEIGHT_AXES", "TRACKING_AXES", "per_axis", "axis_values", "LQRDesign", "LQRBaseline", "BASELINES", "design_lqr",
-           "lqr_reference", "reference_kernel", "command_kernel", "integrator_kernel",
-           "lqr_controller", "lqr_blocks", "lqr_loop", "simulate_lqr", "baseline_of", "tune_lqr",
-           "winged_cone_model",
-           "INTEGRAL_NAMES"]
+__all__ = [
+    "BrysonWeights",
+    "WEIGHT_AXES",
+    "TRACKING_AXES",
+    "per_axis",
+    "axis_values",
+    "LQRDesign",
+    "LQRBaseline",
+    "BASELINES",
+    "design_lqr",
+    "lqr_reference",
+    "reference_kernel",
+    "command_kernel",
+    "integrator_kernel",
+    "lqr_controller",
+    "lqr_blocks",
+    "lqr_loop",
+    "simulate_lqr",
+    "baseline_of",
+    "tune_lqr",
+    "winged_cone_model",
+    "INTEGRAL_NAMES",
+]
 
 INTEGRAL_NAMES = [f"e_int[{i}]" for i in range(3)]
 """The states of the LQR controller: the integrals of the attitude errors."""
 
 
-WEIGHT_AXES = {"attitude_deg": ("alpha", "beta", "mu"), "rate_deg": ("p", "q", "r"),
-               "integral_time": ("alpha", "beta", "mu")}
+WEIGHT_AXES = {
+    "attitude_deg": ("alpha", "beta", "mu"),
+    "rate_deg": ("p", "q", "r"),
+    "integral_time": ("alpha", "beta", "mu"),
+}
 """The axes of each Bryson size: attitude errors and their integrals on α, β, μ, rate
 deviations on p, q, r (the names of per-axis tuned weights, ``rate_deg.q``...)."""
 TRACKING_AXES = ("l", "m", "n")
@@ -87,8 +113,7 @@ def per_axis(name, value):
     """
     if isinstance(value, (list, tuple, np.ndarray)):
         if len(value) != 3:
-            raise ValueError(f"{name}={list(value)!r}: must be one number or three (one per "
-                             "axis)")
+            raise ValueError(f"{name}={list(value)!r}: must be one number or three (one per axis)")
         return tuple(check_positive(f"{name}[{i}]", v) for i, v in enumerate(value))
     return check_positive(name, value)
 
@@ -137,22 +162,24 @@ class BrysonWeights:
     of each axis (1.4e6 N·m in §5): full authority costs as much as the
     acceptable errors.
     """
+
     attitude_deg: float = 0.1
     rate_deg: float = 20.0
     integral_time: float = 1.0
 
     def __post_init__(self):
         for name in WEIGHT_AXES:
-            object.__setattr__(self, name, per_axis(f"BrysonWeights.{name}",
-                                                    getattr(self, name)))
+            object.__setattr__(self, name, per_axis(f"BrysonWeights.{name}", getattr(self, name)))
 
     def sizes(self, moment_limits):
         """Bryson sizes in SI: (9,) for [α, β, μ, p, q, r, e_int] and (3,) for the moments."""
         att = np.radians(axis_values(self.attitude_deg))
         rate = np.radians(axis_values(self.rate_deg))
         upper, lower = moment_limits.arrays(3)
-        return (np.concatenate([att, rate, att * np.array(axis_values(self.integral_time))]),
-                np.minimum(upper, -lower))
+        return (
+            np.concatenate([att, rate, att * np.array(axis_values(self.integral_time))]),
+            np.minimum(upper, -lower),
+        )
 
     def matrices(self, moment_limits):
         """(Q, R): Q (9, 9) on [α, β, μ, p, q, r, e_int], R (3, 3) on the moments (SI)."""
@@ -179,6 +206,7 @@ class LQRDesign:
         Feedforward of :func:`lqr_reference`: x_d - x* = N_x [Ω_d - Ω*; Ω̇_d],
         u_d - u* = N_u [Ω_d - Ω*; Ω̇_d].
     """
+
     model: LinearModel
     weights: BrysonWeights
     Q: np.ndarray
@@ -210,8 +238,11 @@ def design_lqr(weights=None, model=None, options=None):
     if not isinstance(weights, BrysonWeights):
         raise ValueError(f"weights={weights!r}: must be a BrysonWeights")
     options = resolve("options", options, CascadeOptions)
-    model = linear_models(vehicles={"nominal": Vehicle()}, options=options)["nominal"] \
-        if model is None else model
+    model = (
+        linear_models(vehicles={"nominal": Vehicle()}, options=options)["nominal"]
+        if model is None
+        else model
+    )
     if not isinstance(model, LinearModel):
         raise ValueError(f"model={model!r}: must be an nsvctl.analysis.linear.LinearModel")
     # Solve the Riccati equation in Bryson units (x = S x̃, u = M ũ: Q̃ = I, R̃ = I); in
@@ -221,8 +252,9 @@ def design_lqr(weights=None, model=None, options=None):
     A_s = A * S[:6] / S[:6, None]
     B_s = B * M / S[:6, None]
     integral = np.hstack([np.eye(3), np.zeros((3, 3))]) * S[:6] / S[6:, None]
-    K_s, _, eigenvalues = control.lqr(control.ss(A_s, B_s, np.eye(6), 0), np.eye(9), np.eye(3),
-                                      integral_action=integral)
+    K_s, _, eigenvalues = control.lqr(
+        control.ss(A_s, B_s, np.eye(6), 0), np.eye(9), np.eye(3), integral_action=integral
+    )
     Q, R = weights.matrices(options.moment_limits)
     K = np.asarray(K_s) * M[:, None] / S
     G = np.linalg.inv(A[:3, 3:])  # the linearized G_s: rates from attitude rates
@@ -336,15 +368,23 @@ def lqr_reference(design, command, command_rate):
     """
     point = design.model.point
     x_d, u_d = np.empty(6), np.empty(3)
-    reference_kernel(np.asarray(command, dtype=float), np.asarray(command_rate, dtype=float),
-                     np.asarray(point.state, dtype=float), np.asarray(point.moments, dtype=float),
-                     np.ascontiguousarray(design.N_x), np.ascontiguousarray(design.N_u), x_d,
-                     u_d, np.empty(6))
+    reference_kernel(
+        np.asarray(command, dtype=float),
+        np.asarray(command_rate, dtype=float),
+        np.asarray(point.state, dtype=float),
+        np.asarray(point.moments, dtype=float),
+        np.ascontiguousarray(design.N_x),
+        np.ascontiguousarray(design.N_u),
+        x_d,
+        u_d,
+        np.empty(6),
+    )
     return x_d, u_d
 
 
-def lqr_controller(design, *, tracking_time=None, options=None, measured=False,
-                   name="lqr_controller"):
+def lqr_controller(
+    design, *, tracking_time=None, options=None, measured=False, name="lqr_controller"
+):
     """The LQR servo as a compiled `NonlinearIOSystem`.
 
     Parameters
@@ -383,10 +423,18 @@ def lqr_controller(design, *, tracking_time=None, options=None, measured=False,
         aw_gain = np.zeros((3, 3))
     else:
         times = np.array(axis_values(per_axis("tracking_time", tracking_time)))
-        aw_gain = -np.linalg.inv(design.K[:, 6:]) / times   # column j: moment j's deficit
+        aw_gain = -np.linalg.inv(design.K[:, 6:]) / times  # column j: moment j's deficit
     point = design.model.point
-    params = {"K": design.K, "N_x": design.N_x, "N_u": design.N_u, "x_trim": point.state,
-              "u_trim": point.moments, "aw_gain": aw_gain, "upper": upper, "lower": lower}
+    params = {
+        "K": design.K,
+        "N_x": design.N_x,
+        "N_u": design.N_u,
+        "x_trim": point.state,
+        "u_trim": point.moments,
+        "aw_gain": aw_gain,
+        "upper": upper,
+        "lower": lower,
+    }
     layout, offset = {}, 0
     for key, value in params.items():
         layout[key] = offset
@@ -397,9 +445,17 @@ def lqr_controller(design, *, tracking_time=None, options=None, measured=False,
         @jit
         def reference(u, p, work):
             x_d, u_d = work[0:6], work[6:9]
-            reference_kernel(u[0:3], u[3:6], p[ixt:ixt + 6], p[iut:iut + 3],
-                             matrix_view(p[iNx:], 6, 6), matrix_view(p[iNu:], 3, 6), x_d, u_d,
-                             work[9:15])
+            reference_kernel(
+                u[0:3],
+                u[3:6],
+                p[ixt : ixt + 6],
+                p[iut : iut + 3],
+                matrix_view(p[iNx:], 6, 6),
+                matrix_view(p[iNu:], 3, 6),
+                x_d,
+                u_d,
+                work[9:15],
+            )
             return x_d, u_d
 
         def output(t, e_int, u, p, work, y):
@@ -409,19 +465,29 @@ def lqr_controller(design, *, tracking_time=None, options=None, measured=False,
             for i in range(3):
                 y[i], y[3 + i] = v[i], e_int[i]
 
-        def update(t, e_int, u, p, work, de):          # after output: x_d, v in work
+        def update(t, e_int, u, p, work, de):  # after output: x_d, v in work
             x_d, v, deficit = work[0:6], work[15:18], work[18:21]
             for i in range(3):
                 applied = u[12 + i] if measured else saturate(v[i], p[iup + i], p[ilo + i])
                 deficit[i] = applied - v[i]
             integrator_kernel(u[6:12], x_d, deficit, matrix_view(p[iaw:], 3, 3), de)
+
         return update, output
 
-    return _block(make, [], name=name, states=INTEGRAL_NAMES,
-                  inputs=COMMAND_NAMES + COMMAND_RATE_NAMES + list(STATE_NAMES)
-                  + (list(MOMENT_NAMES) if measured else []),
-                  outputs=[f"v_M[{i}]" for i in range(3)] + INTEGRAL_NAMES, params=params,
-                  work=21, update_after_output=True)
+    return _block(
+        make,
+        [],
+        name=name,
+        states=INTEGRAL_NAMES,
+        inputs=COMMAND_NAMES
+        + COMMAND_RATE_NAMES
+        + list(STATE_NAMES)
+        + (list(MOMENT_NAMES) if measured else []),
+        outputs=[f"v_M[{i}]" for i in range(3)] + INTEGRAL_NAMES,
+        params=params,
+        work=21,
+        update_after_output=True,
+    )
 
 
 def lqr_blocks(design, vehicle=None, *, tracking_time=None, options=None):
@@ -447,8 +513,11 @@ def lqr_blocks(design, vehicle=None, *, tracking_time=None, options=None):
     options = resolve("options", options, CascadeOptions)
     vehicle = Vehicle() if vehicle is None else vehicle
     plant_blocks, delta = plant_side(vehicle, options)
-    return plant_blocks + [lqr_controller(design, tracking_time=tracking_time, options=options,
-                                          measured=delta == "measured")]
+    return plant_blocks + [
+        lqr_controller(
+            design, tracking_time=tracking_time, options=options, measured=delta == "measured"
+        )
+    ]
 
 
 def lqr_loop(design, vehicle=None, *, tracking_time=None, options=None, name="lqr_loop"):
@@ -475,11 +544,22 @@ def lqr_loop(design, vehicle=None, *, tracking_time=None, options=None, name="lq
         the plant's, then ``e_int``.  Every block is compiled.
     """
     syslist = lqr_blocks(design, vehicle, tracking_time=tracking_time, options=options)
-    outputs = (list(STATE_NAMES) + list(MOMENT_NAMES) + [f"v_M[{i}]" for i in range(3)]
-               + INTEGRAL_NAMES + vehicle_outputs(syslist))
-    return control.interconnect(syslist, inplist=CASCADE_INPUTS, inputs=CASCADE_INPUTS,
-                                outlist=outputs, outputs=outputs, name=name,
-                                check_unused=False)
+    outputs = (
+        list(STATE_NAMES)
+        + list(MOMENT_NAMES)
+        + [f"v_M[{i}]" for i in range(3)]
+        + INTEGRAL_NAMES
+        + vehicle_outputs(syslist)
+    )
+    return control.interconnect(
+        syslist,
+        inplist=CASCADE_INPUTS,
+        inputs=CASCADE_INPUTS,
+        outlist=outputs,
+        outputs=outputs,
+        name=name,
+        check_unused=False,
+    )
 
 
 @dataclass(frozen=True)
@@ -495,19 +575,23 @@ class LQRBaseline:
         Back-calculation time constant (s), one or one per moment l, m, n;
         ``None`` = no anti-windup.
     """
+
     name: str
     weights: BrysonWeights
     tracking_time: float = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or "." in self.name:
-            raise ValueError(f"LQRBaseline.name={self.name!r}: must be a non-empty string "
-                             "without '.' (it names a python-control system)")
+            raise ValueError(
+                f"LQRBaseline.name={self.name!r}: must be a non-empty string "
+                "without '.' (it names a python-control system)"
+            )
         if not isinstance(self.weights, BrysonWeights):
             raise ValueError(f"LQRBaseline.weights={self.weights!r}: must be a BrysonWeights")
         if self.tracking_time is not None:
-            object.__setattr__(self, "tracking_time",
-                               per_axis("LQRBaseline.tracking_time", self.tracking_time))
+            object.__setattr__(
+                self, "tracking_time", per_axis("LQRBaseline.tracking_time", self.tracking_time)
+            )
 
     def design(self, options=None, vehicle=None):
         """The LQR design (:func:`design_lqr`) of this baseline's weights: on the nominal
@@ -525,20 +609,34 @@ class LQRBaseline:
         design condition) if already made, so cases can share it.
         """
         design = self.design(options, vehicle) if design is None else design
-        return lqr_loop(design, vehicle, tracking_time=self.tracking_time, options=options,
-                        name=self.name)
+        return lqr_loop(
+            design, vehicle, tracking_time=self.tracking_time, options=options, name=self.name
+        )
 
 
-BASELINES = {name: LQRBaseline(name, BrysonWeights(**settings["weights"]),
-                               **{k: v for k, v in settings.items() if k != "weights"})
-             for name, settings in BASELINE_SETTINGS.items()}
+BASELINES = {
+    name: LQRBaseline(
+        name,
+        BrysonWeights(**settings["weights"]),
+        **{k: v for k, v in settings.items() if k != "weights"},
+    )
+    for name, settings in BASELINE_SETTINGS.items()
+}
 """The two baselines of the comparison, tuned by :func:`tune_lqr` on the §5 case and checked on
 the other comparison scenarios (``docs/comparison.md``, "Tuning"); their settings are
 :data:`nsvctl.analysis.choices.BASELINE_SETTINGS`."""
 
 
-def simulate_lqr(scenario=None, baseline="lqr", options=None, *, engine="auto", progress=False,
-                 design=None, **recording):
+def simulate_lqr(
+    scenario=None,
+    baseline="lqr",
+    options=None,
+    *,
+    engine="auto",
+    progress=False,
+    design=None,
+    **recording,
+):
     """Simulate an LQR baseline on a scenario (the scenario's sources close the loop).
 
     Parameters
@@ -570,8 +668,16 @@ def simulate_lqr(scenario=None, baseline="lqr", options=None, *, engine="auto", 
     scenario = resolve("scenario", scenario, Scenario)
     loop = scenario_loop(baseline_of(baseline).loop(scenario.vehicle, options, design), scenario)
     x0 = initial_state(loop, plant_state_values(loop, scenario.initial_state))
-    return simulate(loop, scenario.timepts, 0.0, x0, method=scenario.method, engine=engine,
-                    progress=progress, **recording)
+    return simulate(
+        loop,
+        scenario.timepts,
+        0.0,
+        x0,
+        method=scenario.method,
+        engine=engine,
+        progress=progress,
+        **recording,
+    )
 
 
 def winged_cone_model(vehicle, options=None):
@@ -592,8 +698,7 @@ def winged_cone_model(vehicle, options=None):
     options = resolve("options", options, CascadeOptions)
     point = trim_winged_cone(vehicle.design_vehicle, actuation=options.actuation, options=options)
     system = linearize_trim(point, options=options)
-    return LinearModel(point, system, np.linalg.eigvals(system.A),
-                       controllability(system, options))
+    return LinearModel(point, system, np.linalg.eigvals(system.A), controllability(system, options))
 
 
 def baseline_of(baseline):
@@ -609,17 +714,26 @@ def baseline_of(baseline):
     """
     if isinstance(baseline, str):
         if baseline not in BASELINES:
-            raise ValueError(f"baseline={baseline!r}: must be one of {sorted(BASELINES)} "
-                             "or an LQRBaseline")
+            raise ValueError(
+                f"baseline={baseline!r}: must be one of {sorted(BASELINES)} or an LQRBaseline"
+            )
         baseline = BASELINES[baseline]
     if not isinstance(baseline, LQRBaseline):
         raise ValueError(f"baseline={baseline!r}: must be an LQRBaseline")
     return baseline
 
 
-def tune_lqr(scenario=None, *, attitude_deg=(0.05, 0.1, 0.3, 1.0), rate_deg=(20.0,),
-             integral_time=(0.3, 1.0, 10.0, 100.0), tracking_time=(None,), max_pole=50.0,
-             options=None, t_skip=5.0):
+def tune_lqr(
+    scenario=None,
+    *,
+    attitude_deg=(0.05, 0.1, 0.3, 1.0),
+    rate_deg=(20.0,),
+    integral_time=(0.3, 1.0, 10.0, 100.0),
+    tracking_time=(None,),
+    max_pole=50.0,
+    options=None,
+    t_skip=5.0,
+):
     """Grid search of the Bryson sizes (and anti-windup time) on one scenario.
 
     Each combination whose fastest closed-loop linear pole is within
@@ -654,13 +768,20 @@ def tune_lqr(scenario=None, *, attitude_deg=(0.05, 0.1, 0.3, 1.0), rate_deg=(20.
     check_positive("max_pole", max_pole)
     model = linear_models(vehicles={"nominal": Vehicle()}, options=options)["nominal"]
     rows = []
-    for weights in (BrysonWeights(a, r, i) for a in attitude_deg for r in rate_deg
-                    for i in integral_time):
+    for weights in (
+        BrysonWeights(a, r, i) for a in attitude_deg for r in rate_deg for i in integral_time
+    ):
         fastest = float(np.abs(design_lqr(weights, model, options).closed_loop_eigenvalues).max())
         for tt in tracking_time:
-            row = {"attitude_deg": weights.attitude_deg, "rate_deg": weights.rate_deg,
-                   "integral_time": weights.integral_time, "tracking_time": tt,
-                   "fastest_pole": fastest, "status": "too fast", "score": float("inf")}
+            row = {
+                "attitude_deg": weights.attitude_deg,
+                "rate_deg": weights.rate_deg,
+                "integral_time": weights.integral_time,
+                "tracking_time": tt,
+                "fastest_pole": fastest,
+                "status": "too fast",
+                "score": float("inf"),
+            }
             rows.append(row)
             if fastest > max_pole:
                 continue
@@ -670,6 +791,9 @@ def tune_lqr(scenario=None, *, attitude_deg=(0.05, 0.1, 0.3, 1.0), rate_deg=(20.
                 row["status"] = "diverged"
                 continue
             metrics = tracking_metrics(response, options.moment_limits, t_skip)
-            row.update(status="ok", score=sum(metrics[f"{a}_rms_deg"] for a in ("alpha", "beta", "mu")),
-                       **metrics)
+            row.update(
+                status="ok",
+                score=sum(metrics[f"{a}_rms_deg"] for a in ("alpha", "beta", "mu")),
+                **metrics,
+            )
     return sorted(rows, key=lambda r: r["score"])

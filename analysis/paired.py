@@ -14,15 +14,22 @@ import math
 
 import numpy as np
 
-__all__ = ["lost_cases", "paired_cases", "rank_test_floor", "signed_rank_floor",
-           "seed_case_bootstrap", "paired_table"]
+__all__ = [
+    "lost_cases",
+    "paired_cases",
+    "rank_test_floor",
+    "signed_rank_floor",
+    "seed_case_bootstrap",
+    "paired_table",
+]
 
 
 def _values(name, values):
     values = np.asarray(values, dtype=float)
     if values.ndim != 1 or values.size == 0:
-        raise ValueError(f"{name}: must be a non-empty sequence of per-case values, got shape "
-                         f"{values.shape}")
+        raise ValueError(
+            f"{name}: must be a non-empty sequence of per-case values, got shape {values.shape}"
+        )
     return values
 
 
@@ -89,7 +96,7 @@ def signed_rank_floor(n):
     """
     if not (isinstance(n, int) and n >= 1):
         raise ValueError(f"n={n!r}: must be an integer >= 1")
-    return 0.5 ** n, min(1.0, 2 * 0.5 ** n)
+    return 0.5**n, min(1.0, 2 * 0.5**n)
 
 
 def paired_cases(values_a, values_b, lost_at, *, level=0.95, n_resamples=9999, seed=0):
@@ -126,47 +133,76 @@ def paired_cases(values_a, values_b, lost_at, *, level=0.95, n_resamples=9999, s
         ``wilcoxon_floor`` (the smallest two-sided p possible with that many cases).
     """
     from scipy import stats
+
     a, b = _values("values_a", values_a), _values("values_b", values_b)
     if a.size != b.size:
-        raise ValueError(f"values_a, values_b: must hold the same cases, got {a.size} and "
-                         f"{b.size} values")
+        raise ValueError(
+            f"values_a, values_b: must hold the same cases, got {a.size} and {b.size} values"
+        )
     if not 0 < level < 1:
         raise ValueError(f"level={level!r}: must be in (0, 1)")
     lost_a, lost_b = lost_cases(a, lost_at), lost_cases(b, lost_at)
     only_a, only_b = int(np.sum(lost_a & ~lost_b)), int(np.sum(lost_b & ~lost_a))
-    out = {"cases": int(a.size), "lost_a": np.flatnonzero(lost_a).tolist(),
-           "lost_b": np.flatnonzero(lost_b).tolist(), "lost_only_a": only_a,
-           "lost_only_b": only_b, "lost_both": int(np.sum(lost_a & lost_b)),
-           "loss_p": float(stats.binomtest(only_a, only_a + only_b).pvalue)
-           if only_a + only_b else 1.0, "level": level}
+    out = {
+        "cases": int(a.size),
+        "lost_a": np.flatnonzero(lost_a).tolist(),
+        "lost_b": np.flatnonzero(lost_b).tolist(),
+        "lost_only_a": only_a,
+        "lost_only_b": only_b,
+        "lost_both": int(np.sum(lost_a & lost_b)),
+        "loss_p": float(stats.binomtest(only_a, only_a + only_b).pvalue)
+        if only_a + only_b
+        else 1.0,
+        "level": level,
+    }
     shared = ~lost_a & ~lost_b
     sa, sb = a[shared], b[shared]
     out.update(shared=int(shared.sum()), shared_index=np.flatnonzero(shared).tolist())
     nan = float("nan")
-    out.update(mean_a=nan, mean_b=nan, median_a=nan, median_b=nan, median_ratio=nan,
-               geometric_ratio=nan, ratio_ci=(nan, nan), a_better=nan, wilcoxon_p=nan,
-               wilcoxon_floor=nan)
+    out.update(
+        mean_a=nan,
+        mean_b=nan,
+        median_a=nan,
+        median_b=nan,
+        median_ratio=nan,
+        geometric_ratio=nan,
+        ratio_ci=(nan, nan),
+        a_better=nan,
+        wilcoxon_p=nan,
+        wilcoxon_floor=nan,
+    )
     if not sa.size:
         return out
-    out.update(mean_a=float(sa.mean()), mean_b=float(sb.mean()), median_a=float(np.median(sa)),
-               median_b=float(np.median(sb)), a_better=float(np.mean(sa < sb)),
-               wilcoxon_floor=signed_rank_floor(int(sa.size))[1])
+    out.update(
+        mean_a=float(sa.mean()),
+        mean_b=float(sb.mean()),
+        median_a=float(np.median(sa)),
+        median_b=float(np.median(sb)),
+        a_better=float(np.mean(sa < sb)),
+        wilcoxon_floor=signed_rank_floor(int(sa.size))[1],
+    )
     if np.all(sa > 0) and np.all(sb > 0):
         log_ratio = np.log(sa / sb)
         out["median_ratio"] = float(np.exp(np.median(log_ratio)))
         out["geometric_ratio"] = float(np.exp(log_ratio.mean()))
         if log_ratio.size > 1 and np.ptp(log_ratio) > 0:
-            ci = stats.bootstrap((log_ratio,), np.mean, confidence_level=level,
-                                 n_resamples=n_resamples, method="percentile",
-                                 random_state=np.random.default_rng(seed)).confidence_interval
+            ci = stats.bootstrap(
+                (log_ratio,),
+                np.mean,
+                confidence_level=level,
+                n_resamples=n_resamples,
+                method="percentile",
+                random_state=np.random.default_rng(seed),
+            ).confidence_interval
             out["ratio_ci"] = (float(np.exp(ci.low)), float(np.exp(ci.high)))
     if np.any(sa != sb):
         out["wilcoxon_p"] = float(stats.wilcoxon(sa, sb).pvalue)
     return out
 
 
-def seed_case_bootstrap(values_a, values_b=None, *, statistic="mean", level=0.95,
-                        n_resamples=9999, seed=0):
+def seed_case_bootstrap(
+    values_a, values_b=None, *, statistic="mean", level=0.95, n_resamples=9999, seed=0
+):
     """Interval of a statistic over tuning seeds and cases: a two-level bootstrap.
 
     ``values_a`` holds one row per tuning seed and one column per case (all seeds flew
@@ -202,12 +238,14 @@ def seed_case_bootstrap(values_a, values_b=None, *, statistic="mean", level=0.95
             raise ValueError(f"{name}: must be a (seeds, cases) array, got shape {g.shape}")
     cases = groups[0].shape[1]
     if any(g.shape[1] != cases for g in groups):
-        raise ValueError(f"values_a, values_b: must hold the same cases, got "
-                         f"{[g.shape[1] for g in groups]}")
+        raise ValueError(
+            f"values_a, values_b: must hold the same cases, got {[g.shape[1] for g in groups]}"
+        )
 
     def value(rows, columns):
         parts = [reduce(g[np.ix_(r, columns)]) for g, r in zip(groups, rows)]
         return parts[0] - parts[1] if len(parts) == 2 else parts[0]
+
     rng = np.random.default_rng(seed)
     draws = np.empty(n_resamples)
     for k in range(n_resamples):
@@ -216,8 +254,13 @@ def seed_case_bootstrap(values_a, values_b=None, *, statistic="mean", level=0.95
     tail = 50 * (1 - level)
     low, high = np.percentile(draws, [tail, 100 - tail])
     estimate = value([np.arange(g.shape[0]) for g in groups], np.arange(cases))
-    return {"estimate": float(estimate), "ci": (float(low), float(high)), "level": level,
-            "seeds": [g.shape[0] for g in groups], "cases": cases}
+    return {
+        "estimate": float(estimate),
+        "ci": (float(low), float(high)),
+        "level": level,
+        "seeds": [g.shape[0] for g in groups],
+        "cases": cases,
+    }
 
 
 def paired_table(comparisons):
@@ -232,10 +275,12 @@ def paired_table(comparisons):
     -------
     str
     """
-    lines = ["| comparison (a vs b) | cases | lost by a only / b only / both (McNemar p) | "
-             "flown by both | mean per-case value a / b | per-case ratio a / b: median, "
-             "geometric mean (interval) | a better on | Wilcoxon p (floor) |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| comparison (a vs b) | cases | lost by a only / b only / both (McNemar p) | "
+        "flown by both | mean per-case value a / b | per-case ratio a / b: median, "
+        "geometric mean (interval) | a better on | Wilcoxon p (floor) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for label, r in comparisons:
         lo, hi = r["ratio_ci"]
         lines.append(
@@ -243,5 +288,6 @@ def paired_table(comparisons):
             f"{r['lost_both']} ({r['loss_p']:.2g}) | {r['shared']} | {r['mean_a']:.3g} / "
             f"{r['mean_b']:.3g} | {r['median_ratio']:.3g}, {r['geometric_ratio']:.3g} "
             f"({lo:.3g}–{hi:.3g}) | {100 * r['a_better']:.0f} % | {r['wilcoxon_p']:.2g} "
-            f"({r['wilcoxon_floor']:.2g}) |")
+            f"({r['wilcoxon_floor']:.2g}) |"
+        )
     return "\n".join(lines)

@@ -29,8 +29,16 @@ from nsvctl.vehicles.nsv import STATE_NAMES, MOMENT_NAMES
 from nsvctl.validate import check_choice, check_finite, check_type
 from nsvctl.vehicles.winged_cone import SURFACE_NAMES
 
-__all__ = ["TrimPoint", "trim", "trim_winged_cone", "trim_grid", "plant_of", "resolve",
-           "RESIDUAL_TOLERANCE", "GRID_TOLERANCE"]
+__all__ = [
+    "TrimPoint",
+    "trim",
+    "trim_winged_cone",
+    "trim_grid",
+    "plant_of",
+    "resolve",
+    "RESIDUAL_TOLERANCE",
+    "GRID_TOLERANCE",
+]
 
 RESIDUAL_TOLERANCE = 1e-9
 """Largest accepted max |ẋ| at a trim (rad/s and rad/s²)."""
@@ -90,6 +98,7 @@ class TrimPoint:
     extra_states : ndarray
         Winged cone with translational states: V, h, γ at the trim.
     """
+
     vehicle: object
     state: np.ndarray
     moments: np.ndarray
@@ -114,11 +123,16 @@ class TrimPoint:
     def summary(self):
         """The trim in engineering units: ``{alpha_deg, ..., r_degps, l_ctrl_Nm, ..., residual}``."""
         out = {f"{n}_deg": float(np.degrees(v)) for n, v in zip(STATE_NAMES[:3], self.state[:3])}
-        out.update({f"{n}_degps": float(np.degrees(v))
-                    for n, v in zip(STATE_NAMES[3:], self.state[3:])})
+        out.update(
+            {f"{n}_degps": float(np.degrees(v)) for n, v in zip(STATE_NAMES[3:], self.state[3:])}
+        )
         out.update({f"{n}_Nm": float(v) for n, v in zip(MOMENT_NAMES, self.moments)})
-        out.update({f"{n}_deg": float(np.degrees(v))
-                    for n, v in zip(self.vehicle.surface_names, self.surfaces)})
+        out.update(
+            {
+                f"{n}_deg": float(np.degrees(v))
+                for n, v in zip(self.vehicle.surface_names, self.surfaces)
+            }
+        )
         out["residual"] = self.residual
         return out
 
@@ -131,14 +145,16 @@ def _check_limits(point, options, where):
             raise ValueError(
                 f"trim {where}: needs {name} = {np.degrees(value):.4g} deg/s, beyond the rate "
                 f"limit [{np.degrees(lo):.4g}, {np.degrees(up):.4g}] deg/s "
-                "(CascadeOptions.rate_limit_deg): constraint 'rate limit'")
+                "(CascadeOptions.rate_limit_deg): constraint 'rate limit'"
+            )
     m_up, m_lo = options.moment_limits.arrays(3)
     for name, value, up, lo in zip(MOMENT_NAMES, point.moments, m_up, m_lo):
         if not lo <= value <= up:
             raise ValueError(
                 f"trim {where}: needs {name} = {value:.4g} N·m, beyond the moment saturation "
                 f"[{lo:.4g}, {up:.4g}] N·m (CascadeOptions.moment_upper/moment_lower): "
-                "constraint 'moment saturation'")
+                "constraint 'moment saturation'"
+            )
 
 
 def trim(vehicle=None, alpha=None, beta=0.0, mu=0.0, *, options=None):
@@ -188,10 +204,14 @@ def trim(vehicle=None, alpha=None, beta=0.0, mu=0.0, *, options=None):
         if value is not None:
             check_finite(name, value)
     if abs(beta) >= np.pi / 2:
-        raise ValueError(f"beta={beta!r} rad ({np.degrees(beta):.4g}°): |β| must be < 90°, "
-                         "G_s is singular at |β| = 90°: constraint 'unreachable attitude'")
-    where = (f"at alpha={'free' if alpha is None else f'{np.degrees(alpha):.4g}°'}, "
-             f"beta={np.degrees(beta):.4g}°, mu={np.degrees(mu):.4g}°")
+        raise ValueError(
+            f"beta={beta!r} rad ({np.degrees(beta):.4g}°): |β| must be < 90°, "
+            "G_s is singular at |β| = 90°: constraint 'unreachable attitude'"
+        )
+    where = (
+        f"at alpha={'free' if alpha is None else f'{np.degrees(alpha):.4g}°'}, "
+        f"beta={np.degrees(beta):.4g}°, mu={np.degrees(mu):.4g}°"
+    )
     plant = vehicle.plant()
     if alpha is None:
         c = vehicle.constants()  # start from the lift balance L = m g cos μ
@@ -201,15 +221,24 @@ def trim(vehicle=None, alpha=None, beta=0.0, mu=0.0, *, options=None):
         x0 = np.array([alpha, beta, mu, 0.0, 0.0, 0.0])
         fixed_outputs, fixed_states = [_ALPHA, _BETA, _MU], None
     op = control.find_operating_point(
-        plant, x0, np.zeros(9), y0=x0, iy=fixed_outputs, ix=fixed_states,
-        iu=_DISTURBANCE_INPUTS, return_result=True)
+        plant,
+        x0,
+        np.zeros(9),
+        y0=x0,
+        iy=fixed_outputs,
+        ix=fixed_states,
+        iu=_DISTURBANCE_INPUTS,
+        return_result=True,
+    )
     if not op.result.success:
         raise ValueError(f"trim {where}: find_operating_point failed ({op.result.message})")
     state, inputs = np.asarray(op.states, dtype=float), np.asarray(op.inputs, dtype=float)
     residual = float(np.max(np.abs(plant.dynamics(0.0, state, inputs))))
     if residual > RESIDUAL_TOLERANCE:
-        raise ValueError(f"trim {where}: residual max|ẋ| = {residual:.3g} exceeds "
-                         f"{RESIDUAL_TOLERANCE:g}: constraint 'equilibrium'")
+        raise ValueError(
+            f"trim {where}: residual max|ẋ| = {residual:.3g} exceeds "
+            f"{RESIDUAL_TOLERANCE:g}: constraint 'equilibrium'"
+        )
     point = TrimPoint(vehicle, state, inputs[:3].copy(), residual)
     _check_limits(point, options, where)
     return point
@@ -235,8 +264,12 @@ def plant_of(vehicle):
     CompiledSystem
     """
     vehicle = Vehicle() if vehicle is None else vehicle
-    return check_type("vehicle", vehicle, FlownVehicle, "a vehicle (an nsvctl.Vehicle, an "
-                      "nsvctl.WingedCone or another FlownVehicle)").plant()
+    return check_type(
+        "vehicle",
+        vehicle,
+        FlownVehicle,
+        "a vehicle (an nsvctl.Vehicle, an nsvctl.WingedCone or another FlownVehicle)",
+    ).plant()
 
 
 def trim_winged_cone(vehicle=None, *, actuation="surfaces", options=None):
@@ -276,8 +309,11 @@ def trim_winged_cone(vehicle=None, *, actuation="surfaces", options=None):
     where = f"at Mach {vehicle.mach:.4g}, {vehicle.altitude / 1e3:.4g} km"
     alpha0 = vehicle.level_alpha()
     plant = vehicle.plant()
-    extra = (np.array([vehicle.airspeed, vehicle.altitude, vehicle.flight_path_angle])
-             if vehicle.translational else np.zeros(0))
+    extra = (
+        np.array([vehicle.airspeed, vehicle.altitude, vehicle.flight_path_angle])
+        if vehicle.translational
+        else np.zeros(0)
+    )
     inertia = vehicle.inertia_scale * np.array([vehicle.Ixx, vehicle.Iyy, vehicle.Izz])
 
     def unpack(z):
@@ -293,44 +329,68 @@ def trim_winged_cone(vehicle=None, *, actuation="surfaces", options=None):
         return plant.dynamics(0.0, np.concatenate([state, extra]), u)
 
     residual_rows = [0, 3, 4, 5]
-    solution = root(lambda z: derivative(z)[residual_rows], np.array([alpha0, 0.0, 0.0, 0.0]),
-                    method="hybr", options={"xtol": 1e-13})
+    solution = root(
+        lambda z: derivative(z)[residual_rows],
+        np.array([alpha0, 0.0, 0.0, 0.0]),
+        method="hybr",
+        options={"xtol": 1e-13},
+    )
     if not np.all(np.isfinite(solution.x)):
         raise ValueError(f"trim {where}: the root finder failed ({solution.message})")
     state, direct, surfaces = unpack(solution.x)
     dx = derivative(solution.x)
-    if vehicle.translational:              # T = D holds V; γ̇ = 0 is the lift balance α̇ = 0
+    if vehicle.translational:  # T = D holds V; γ̇ = 0 is the lift balance α̇ = 0
         thrust = vehicle.thrust - vehicle.mass * dx[6]
         vehicle = vehicle.replace(thrust=max(thrust, 0.0))
-        dx = vehicle.plant().dynamics(0.0, np.concatenate([state, extra]),
-                                                 np.concatenate([direct, np.zeros(6), surfaces]))
+        dx = vehicle.plant().dynamics(
+            0.0, np.concatenate([state, extra]), np.concatenate([direct, np.zeros(6), surfaces])
+        )
     residual = float(np.max(np.abs(dx)))
     if not residual <= GRID_TOLERANCE:
-        raise ValueError(f"trim {where}: residual max|ẋ| = {residual:.3g} exceeds "
-                         f"{GRID_TOLERANCE:g} ({solution.message}): constraint 'equilibrium'")
+        raise ValueError(
+            f"trim {where}: residual max|ẋ| = {residual:.3g} exceeds "
+            f"{GRID_TOLERANCE:g} ({solution.message}): constraint 'equilibrium'"
+        )
     alpha_deg = float(np.degrees(state[0]))
     if not in_envelope(vehicle.mach, alpha_deg):
-        raise ValueError(f"trim {where}: α = {alpha_deg:.4g}° is outside the fits' validity "
-                         f"{ALPHA_RANGE_DEG[0]:g}-{ALPHA_RANGE_DEG[1]:g}°: constraint 'envelope'")
+        raise ValueError(
+            f"trim {where}: α = {alpha_deg:.4g}° is outside the fits' validity "
+            f"{ALPHA_RANGE_DEG[0]:g}-{ALPHA_RANGE_DEG[1]:g}°: constraint 'envelope'"
+        )
     if actuation == "surfaces":
         lower, upper = vehicle.actuators.position_limits
         for name, value, lo, up in zip(SURFACE_NAMES, surfaces, lower, upper):
             if not lo <= value <= up:
-                raise ValueError(f"trim {where}: needs {name} = {np.degrees(value):.4g}°, "
-                                 f"beyond its limit ±{np.degrees(up):.4g}°: constraint "
-                                 "'surface limit'")
+                raise ValueError(
+                    f"trim {where}: needs {name} = {np.degrees(value):.4g}°, "
+                    f"beyond its limit ±{np.degrees(up):.4g}°: constraint "
+                    "'surface limit'"
+                )
         moments = surface_moment(vehicle, surfaces, state[0])
     else:
         moments = direct
-    point = TrimPoint(vehicle, state, np.asarray(moments, dtype=float), residual,
-                      surfaces=surfaces, actuation=actuation, extra_states=extra)
+    point = TrimPoint(
+        vehicle,
+        state,
+        np.asarray(moments, dtype=float),
+        residual,
+        surfaces=surfaces,
+        actuation=actuation,
+        extra_states=extra,
+    )
     if actuation == "moments":
         _check_limits(point, options, where)
     return point
 
 
-def trim_grid(machs=(6.0, 8.0, 10.0, 12.0, 15.0), altitudes_km=(25.0, 30.0, 35.0), *,
-              vehicle=None, actuation="surfaces", options=None):
+def trim_grid(
+    machs=(6.0, 8.0, 10.0, 12.0, 15.0),
+    altitudes_km=(25.0, 30.0, 35.0),
+    *,
+    vehicle=None,
+    actuation="surfaces",
+    options=None,
+):
     """:func:`trim_winged_cone` at every (Mach, altitude) of a grid.
 
     Parameters
@@ -348,7 +408,12 @@ def trim_grid(machs=(6.0, 8.0, 10.0, 12.0, 15.0), altitudes_km=(25.0, 30.0, 35.0
         Keyed by (Mach, altitude in km).
     """
     vehicle = resolve("vehicle", vehicle, WingedCone)
-    return {(float(m), float(h)): trim_winged_cone(vehicle.replace(mach=float(m),
-                                                                 altitude=1e3 * float(h)),
-                                                  actuation=actuation, options=options)
-            for m in machs for h in altitudes_km}
+    return {
+        (float(m), float(h)): trim_winged_cone(
+            vehicle.replace(mach=float(m), altitude=1e3 * float(h)),
+            actuation=actuation,
+            options=options,
+        )
+        for m in machs
+        for h in altitudes_km
+    }

@@ -44,25 +44,51 @@ from nsvctl.extras import require
 from nsvctl.files.gains_file import write_gains
 from nsvctl.files.jsonio import JSONError, parse_json, read_json, to_json, write_json
 from nsvctl.studies.metrics import TRACKING_KEYS
-from nsvctl.blocks.params import (GAIN_PARTS, CascadeGains, CascadeOptions, LoopGains,
-                                 cascade_gains)
+from nsvctl.blocks.params import GAIN_PARTS, CascadeGains, CascadeOptions, LoopGains, cascade_gains
 from nsvctl.engine.progress import progress_bar
-from nsvctl.validate import (check_choice, check_finite, check_input_file, check_integer,
-                             check_keys, check_odd_exponent, check_positive, check_type)
+from nsvctl.validate import (
+    check_choice,
+    check_finite,
+    check_input_file,
+    check_integer,
+    check_keys,
+    check_odd_exponent,
+    check_positive,
+    check_type,
+)
 
 from .campaign import Campaign, _parse, evaluate_batch, mean_interval, quantile_interval
-from .journal import (complete_lines, definition_changes, fingerprint, folder_lock,
-                      repair_journal)
-from .lqr import (BASELINES, TRACKING_AXES, WEIGHT_AXES, BrysonWeights, LQRBaseline,
-                  axis_values)
+from .journal import complete_lines, definition_changes, fingerprint, folder_lock, repair_journal
+from .lqr import BASELINES, TRACKING_AXES, WEIGHT_AXES, BrysonWeights, LQRBaseline, axis_values
 
-__all__ = ["ParameterRange", "Objective", "TuningDefinition", "TuningResult", "load_tuning",
-           "tune", "controller_of", "start_parameters", "evaluate_controller", "trial_score",
-           "heldout_table", "parameter_table", "bound_hits", "bound_notes",
-           "BOUND_TOLERANCE", "row_parameters", "tune_seeds", "training_case_seed",
-           "seed_summary", "seed_table",
-           "controller_label", "OUTPUT_FILES",
-           "TUNABLE_CONTROLLERS", "STATISTICS", "CASE_METRICS", "tunable_parameters"]
+__all__ = [
+    "ParameterRange",
+    "Objective",
+    "TuningDefinition",
+    "TuningResult",
+    "load_tuning",
+    "tune",
+    "controller_of",
+    "start_parameters",
+    "evaluate_controller",
+    "trial_score",
+    "heldout_table",
+    "parameter_table",
+    "bound_hits",
+    "bound_notes",
+    "BOUND_TOLERANCE",
+    "row_parameters",
+    "tune_seeds",
+    "training_case_seed",
+    "seed_summary",
+    "seed_table",
+    "controller_label",
+    "OUTPUT_FILES",
+    "TUNABLE_CONTROLLERS",
+    "STATISTICS",
+    "CASE_METRICS",
+    "tunable_parameters",
+]
 
 _log = logging.getLogger(__name__)
 
@@ -70,8 +96,17 @@ TUNABLE_CONTROLLERS = ("tsm", "lqr", "lqr_aw")
 """Controllers a tuning can tune (the campaign's ``controller``)."""
 STATISTICS = ("mean", "quantile", "max")
 """How the per-case values are reduced to a trial's value."""
-OUTPUT_FILES = ("definition.json", "study.journal", "history.csv", "best_gains.json",
-                "convergence.png", "pareto.png", "heldout.json", "heldout.md", "summary.json")
+OUTPUT_FILES = (
+    "definition.json",
+    "study.journal",
+    "history.csv",
+    "best_gains.json",
+    "convergence.png",
+    "pareto.png",
+    "heldout.json",
+    "heldout.md",
+    "summary.json",
+)
 """The files :func:`tune` writes in its folder."""
 CASE_METRICS = tuple(k for k in TRACKING_KEYS if k != "finite")
 """Case metrics a tuning can use (objective, constraints): the tracking and effort metrics
@@ -100,12 +135,15 @@ def tunable_parameters(controller):
     list of str
     """
     if controller == "tsm":
-        return [f"{loop}.{part}.{name}" for loop in ("slow", "fast")
-                for part, cls in GAIN_PARTS.items()
-                for name in [f.name for f in fields(cls) if f.name not in ("p", "q")]
-                + ["exponent"]]
-    sizes = dict(WEIGHT_AXES, **({"tracking_time": TRACKING_AXES} if controller == "lqr_aw"
-                                 else {}))
+        return [
+            f"{loop}.{part}.{name}"
+            for loop in ("slow", "fast")
+            for part, cls in GAIN_PARTS.items()
+            for name in [f.name for f in fields(cls) if f.name not in ("p", "q")] + ["exponent"]
+        ]
+    sizes = dict(
+        WEIGHT_AXES, **({"tracking_time": TRACKING_AXES} if controller == "lqr_aw" else {})
+    )
     return [n for name, axes in sizes.items() for n in [name] + [f"{name}.{a}" for a in axes]]
 
 
@@ -139,6 +177,7 @@ class ParameterRange:
     then ``0 < low < high``), or ``ratios``: a choice among odd ratios p/q
     (``"5/9"``, both odd, p < q) for a TSM exponent.
     """
+
     low: float = None
     high: float = None
     log: bool = False
@@ -168,8 +207,9 @@ class ParameterRange:
         check_finite(f"{where}.high", self.high)
         check_type(f"{where}.log", self.log, bool, "true or false")
         if not 0 < self.low < self.high:
-            rule = "0 < low < high" + (" (log scale)" if self.log else " (gains and weights are "
-                                                                        "positive)")
+            rule = "0 < low < high" + (
+                " (log scale)" if self.log else " (gains and weights are positive)"
+            )
             raise ValueError(f"{where}: low={self.low!r}, high={self.high!r}: need {rule}")
         return self
 
@@ -197,10 +237,14 @@ class ParameterRange:
         scale, the range's width on a linear one (a low bound kept > 0: divided by 10
         where the width would reach 0)."""
         if bound == "high":
-            return replace(self, high=self.high * 10 if self.log else
-                           self.high + (self.high - self.low))
-        low = self.low / 10 if self.log or self.low - (self.high - self.low) <= 0 else \
-            self.low - (self.high - self.low)
+            return replace(
+                self, high=self.high * 10 if self.log else self.high + (self.high - self.low)
+            )
+        low = (
+            self.low / 10
+            if self.log or self.low - (self.high - self.low) <= 0
+            else self.low - (self.high - self.low)
+        )
         return replace(self, low=low)
 
     def suggest(self, trial, name):
@@ -232,6 +276,7 @@ class Objective:
     failure_value : float
         The per-case value of a case that diverged or raised (> 0).
     """
+
     metrics: tuple = ("alpha_rms_deg", "beta_rms_deg", "mu_rms_deg")
     statistic: str = "quantile"
     quantile: float = 0.95
@@ -346,6 +391,7 @@ class TuningDefinition:
         the same for every seed.  Default False: every seed trains on the same
         cases.
     """
+
     campaign: Campaign
     parameters: dict
     trials: int
@@ -368,8 +414,7 @@ class TuningDefinition:
         check_choice("controller", c.controller, TUNABLE_CONTROLLERS)
         for key in ("gains", "controller"):
             if key in c.vary:
-                raise ValueError(f"vary.{key}: a tuning flies one controller; it cannot vary "
-                                 f"{key}")
+                raise ValueError(f"vary.{key}: a tuning flies one controller; it cannot vary {key}")
         check_integer("tune.trials", self.trials, 1)
         check_integer("tune.generation", self.generation, 1)
         check_integer("tune.startup_trials", self.startup_trials, 0)
@@ -382,23 +427,30 @@ class TuningDefinition:
         if self.seeds is not None:
             check_type("tune.seeds", self.seeds, (list, tuple), "a list of integers")
             if not self.seeds or len(set(self.seeds)) != len(self.seeds):
-                raise ValueError(f"tune.seeds={list(self.seeds)!r}: must list distinct "
-                                 "sampler seeds, at least one")
+                raise ValueError(
+                    f"tune.seeds={list(self.seeds)!r}: must list distinct "
+                    "sampler seeds, at least one"
+                )
             for seed in self.seeds:
                 check_integer("tune.seeds", seed, 0)
             if self.sampler_seed is not None:
-                raise ValueError("tune.seeds: give either seeds or sampler_seed (one run's "
-                                 "seed), not both")
+                raise ValueError(
+                    "tune.seeds: give either seeds or sampler_seed (one run's seed), not both"
+                )
             object.__setattr__(self, "seeds", tuple(self.seeds))
         check_type("tune.resample_cases", self.resample_cases, bool, "true or false")
         if self.resample_cases and self.seeds is None:
-            raise ValueError("tune.resample_cases=true: needs tune.seeds (each seed draws "
-                             "its own training cases)")
+            raise ValueError(
+                "tune.resample_cases=true: needs tune.seeds (each seed draws "
+                "its own training cases)"
+            )
         heldout_seed = c.seed + 1 if self.heldout_seed is None else self.heldout_seed
         check_integer("tune.heldout_seed", heldout_seed, 0)
         if heldout_seed == c.seed:
-            raise ValueError(f"tune.heldout_seed={heldout_seed!r}: must differ from seed "
-                             "(held-out cases are other cases than the training ones)")
+            raise ValueError(
+                f"tune.heldout_seed={heldout_seed!r}: must differ from seed "
+                "(held-out cases are other cases than the training ones)"
+            )
         object.__setattr__(self, "heldout_seed", heldout_seed)
         if not isinstance(self.objective, Objective):
             object.__setattr__(self, "objective", _objective(self.objective))
@@ -406,36 +458,54 @@ class TuningDefinition:
         for key, limit in self.constraints.items():
             check_choice("tune.constraints", key, CASE_METRICS)
             check_positive(f"tune.constraints.{key}", limit)
-        check_type("tune.parameters", self.parameters, dict,
-                   "a table of parameter = { low, high, log } or { ratios }")
+        check_type(
+            "tune.parameters",
+            self.parameters,
+            dict,
+            "a table of parameter = { low, high, log } or { ratios }",
+        )
         if not self.parameters:
-            raise ValueError("tune.parameters: name at least one parameter to tune; known: "
-                             f"{tunable_parameters(c.controller)}")
+            raise ValueError(
+                "tune.parameters: name at least one parameter to tune; known: "
+                f"{tunable_parameters(c.controller)}"
+            )
         known = tunable_parameters(c.controller)
         ranges = {}
         for name, spec in self.parameters.items():
             if name not in known:
-                raise ValueError(f"tune.parameters.{name}: unknown for controller "
-                                 f"{c.controller!r}; known: {known}")
+                raise ValueError(
+                    f"tune.parameters.{name}: unknown for controller "
+                    f"{c.controller!r}; known: {known}"
+                )
             if not isinstance(spec, ParameterRange):
-                check_type(f"tune.parameters.{name}", spec, dict,
-                           "a table { low, high, log } or { ratios }")
-                check_keys(f"tune.parameters.{name}", spec, [f.name for f in fields(ParameterRange)])
+                check_type(
+                    f"tune.parameters.{name}",
+                    spec,
+                    dict,
+                    "a table { low, high, log } or { ratios }",
+                )
+                check_keys(
+                    f"tune.parameters.{name}", spec, [f.name for f in fields(ParameterRange)]
+                )
                 spec = ParameterRange(**spec)
             ranges[name] = spec.check(name)
         if c.controller != "tsm":
             for name in ranges:
                 axes = sorted(n for n in ranges if n.startswith(f"{name}."))
                 if axes:
-                    raise ValueError(f"tune.parameters.{name}: tunes every axis, and {axes} "
-                                     "tune some again; tune either the one value or per axis")
+                    raise ValueError(
+                        f"tune.parameters.{name}: tunes every axis, and {axes} "
+                        "tune some again; tune either the one value or per axis"
+                    )
         object.__setattr__(self, "parameters", dict(sorted(ranges.items())))
         start = start_parameters(self)
         for name, r in self.parameters.items():
             if not r.contains(start[name]):
-                raise ValueError(f"tune.parameters.{name}: the starting value {start[name]!r} "
-                                 f"(from gains = {c.gains!r}) is outside the range "
-                                 f"{r.to_dict()}; widen the range or start elsewhere")
+                raise ValueError(
+                    f"tune.parameters.{name}: the starting value {start[name]!r} "
+                    f"(from gains = {c.gains!r}) is outside the range "
+                    f"{r.to_dict()}; widen the range or start elsewhere"
+                )
 
     @property
     def heldout_campaign(self):
@@ -447,23 +517,31 @@ class TuningDefinition:
     def to_dict(self):
         """The definition as plain data (its campaign's :meth:`Campaign.to_dict` and
         ``tune``)."""
-        return {**self.campaign.to_dict(),
-                "tune": {"parameters": {k: r.to_dict() for k, r in self.parameters.items()},
-                         "trials": self.trials, "generation": self.generation,
-                         "startup_trials": self.startup_trials,
-                         "objective": {**{f.name: getattr(self.objective, f.name)
-                                          for f in fields(Objective)},
-                                       "metrics": list(self.objective.metrics)},
-                         "constraints": dict(sorted(self.constraints.items())),
-                         "heldout_cases": self.heldout_cases,
-                         "heldout_seed": self.heldout_seed,
-                         # only when set, so that a definition without them keeps its fingerprint
-                         **({"widen_ranges": self.widen_ranges, "widen_trials": self.widen_trials}
-                            if self.widen_ranges else {}),
-                         **({"sampler_seed": self.sampler_seed}
-                            if self.sampler_seed is not None else {}),
-                         **({"seeds": list(self.seeds)} if self.seeds is not None else {}),
-                         **({"resample_cases": True} if self.resample_cases else {})}}
+        return {
+            **self.campaign.to_dict(),
+            "tune": {
+                "parameters": {k: r.to_dict() for k, r in self.parameters.items()},
+                "trials": self.trials,
+                "generation": self.generation,
+                "startup_trials": self.startup_trials,
+                "objective": {
+                    **{f.name: getattr(self.objective, f.name) for f in fields(Objective)},
+                    "metrics": list(self.objective.metrics),
+                },
+                "constraints": dict(sorted(self.constraints.items())),
+                "heldout_cases": self.heldout_cases,
+                "heldout_seed": self.heldout_seed,
+                # only when set, so that a definition without them keeps its fingerprint
+                **(
+                    {"widen_ranges": self.widen_ranges, "widen_trials": self.widen_trials}
+                    if self.widen_ranges
+                    else {}
+                ),
+                **({"sampler_seed": self.sampler_seed} if self.sampler_seed is not None else {}),
+                **({"seeds": list(self.seeds)} if self.seeds is not None else {}),
+                **({"resample_cases": True} if self.resample_cases else {}),
+            },
+        }
 
     def for_seed(self, seed):
         """This tuning with the sampler seeded by ``seed`` (one run of :func:`tune_seeds`);
@@ -521,6 +599,7 @@ def load_tuning(path):
 
 # ------------------------------------------------------------------ parameters <-> controllers
 
+
 def _start_controller(definition):
     c = definition.campaign
     if c.controller == "tsm":
@@ -532,8 +611,10 @@ def _start_controller(definition):
 
 def _scalar(name, values):
     if len(set(values)) != 1:
-        raise ValueError(f"tune.parameters.{name}: the start has one value per channel "
-                         f"{list(values)}; tuning sets one value for every channel")
+        raise ValueError(
+            f"tune.parameters.{name}: the start has one value per channel "
+            f"{list(values)}; tuning sets one value for every channel"
+        )
     return values[0]
 
 
@@ -555,8 +636,9 @@ def start_parameters(definition):
         if isinstance(start, CascadeGains):
             loop, part, gain = name.split(".")
             obj = getattr(getattr(start, loop), part)
-            out[name] = f"{obj.p}/{obj.q}" if gain == "exponent" else \
-                _scalar(name, getattr(obj, gain))
+            out[name] = (
+                f"{obj.p}/{obj.q}" if gain == "exponent" else _scalar(name, getattr(obj, gain))
+            )
         else:
             size, _, axis = name.partition(".")
             values = _lqr_sizes(start)[size]
@@ -597,8 +679,10 @@ def controller_of(definition, parameters, name="tuned"):
         for loop in ("slow", "fast"):
             parts = {}
             for part, cls in GAIN_PARTS.items():
-                values = {f.name: getattr(getattr(getattr(start, loop), part), f.name)
-                          for f in fields(cls)}
+                values = {
+                    f.name: getattr(getattr(getattr(start, loop), part), f.name)
+                    for f in fields(cls)
+                }
                 for key, value in parameters.items():
                     lp, pt, gain = key.split(".")
                     if (lp, pt) != (loop, part):
@@ -609,8 +693,7 @@ def controller_of(definition, parameters, name="tuned"):
                         values[gain] = float(value)
                 parts[part] = cls(**values)
             loops[loop] = LoopGains(**parts)
-        return CascadeGains(loops["slow"], loops["fast"], name=name,
-                            law=definition.campaign.law)
+        return CascadeGains(loops["slow"], loops["fast"], name=name, law=definition.campaign.law)
     sizes = {k: list(v) for k, v in _lqr_sizes(start).items()}
     for key, value in parameters.items():
         size, _, axis = key.partition(".")
@@ -625,6 +708,7 @@ def controller_of(definition, parameters, name="tuned"):
 
 
 # ------------------------------------------------------------------ evaluation
+
 
 def _batches(campaign):
     size = campaign.batch_size
@@ -681,25 +765,37 @@ def trial_score(definition, rows):
     constraints = {}
     for key, limit in definition.constraints.items():
         values = objective.case_values(rows, (key,))
-        constraints[key] = objective.reduce(values) / limit - 1.0 \
-            if all(r.get("finite") for r in rows) else objective.failure_value
+        constraints[key] = (
+            objective.reduce(values) / limit - 1.0
+            if all(r.get("finite") for r in rows)
+            else objective.failure_value
+        )
     value = objective.value(rows)
     finished = [r for r in rows if r.get("finite")]
 
     def summary(keys):
         return objective.reduce(objective.case_values(finished, keys)) if finished else math.nan
-    return {"value": value, "constraints": constraints,
-            "feasible": all(v <= 0 for v in constraints.values()),
-            "violation": float(sum(max(0.0, v) for v in constraints.values())),
-            "tracking": value, "effort": summary(_EFFORT), "chatter": summary(_CHATTER),
-            "failed": len(rows) - len(finished)}
+
+    return {
+        "value": value,
+        "constraints": constraints,
+        "feasible": all(v <= 0 for v in constraints.values()),
+        "violation": float(sum(max(0.0, v) for v in constraints.values())),
+        "tracking": value,
+        "effort": summary(_EFFORT),
+        "chatter": summary(_CHATTER),
+        "failed": len(rows) - len(finished),
+    }
 
 
 def _metric_means(rows):
     """Mean over the finished cases of each campaign metric, with the counts."""
     finished = [r for r in rows if r.get("finite")]
-    out = {"cases": len(rows), "failed": len(rows) - len(finished),
-           "passed": sum(bool(r.get("passed")) for r in rows)}
+    out = {
+        "cases": len(rows),
+        "failed": len(rows) - len(finished),
+        "passed": sum(bool(r.get("passed")) for r in rows),
+    }
     for key in CASE_METRICS:
         values = [r[key] for r in finished if r.get(key) is not None]
         out[f"mean_{key}"] = float(np.mean(values)) if values else math.nan
@@ -707,6 +803,7 @@ def _metric_means(rows):
 
 
 # ------------------------------------------------------------------ study and results
+
 
 @dataclass
 class TuningResult:
@@ -736,6 +833,7 @@ class TuningResult:
         Each widening (``tune.widen_ranges``): ``after_trial``, ``parameter``,
         ``bound``, the best ``value`` there and the new ``range``.
     """
+
     definition: dict
     history: list
     best: dict
@@ -763,19 +861,33 @@ class TuningResult:
     def save(self, folder):
         """Write ``summary.json`` (definition, history, best, held-out, the best
         parameters at a range bound) into ``folder``."""
-        return write_json(os.path.join(folder, "summary.json"),
-                          {"definition": self.definition, "history": self.history,
-                           "best": self.best, "heldout": self.heldout,
-                           "ranges": self.final_ranges, "widened": self.widened,
-                           "at_bounds": self.at_bounds})
+        return write_json(
+            os.path.join(folder, "summary.json"),
+            {
+                "definition": self.definition,
+                "history": self.history,
+                "best": self.best,
+                "heldout": self.heldout,
+                "ranges": self.final_ranges,
+                "widened": self.widened,
+                "at_bounds": self.at_bounds,
+            },
+        )
 
     @classmethod
     def load(cls, folder):
         """Read a result saved by :meth:`save` (``folder/summary.json``)."""
         path = check_input_file("tuning summary", os.path.join(folder, "summary.json"))
         data = read_json(path)
-        return cls(data["definition"], data["history"], data["best"], data["heldout"],
-                   folder=folder, ranges=data.get("ranges"), widened=data.get("widened", []))
+        return cls(
+            data["definition"],
+            data["history"],
+            data["best"],
+            data["heldout"],
+            folder=folder,
+            ranges=data.get("ranges"),
+            widened=data.get("widened", []),
+        )
 
 
 def training_case_seed(campaign_seed, sampler_seed, heldout_seed):
@@ -809,11 +921,13 @@ def _sampler(definition, generation):
     """TPE with the constant liar (a generation's pending trials count as bad, so its
     trials spread out); the constraints reach it through ``Trial.set_constraint``."""
     import optuna
-    seed = definition.campaign.seed if definition.sampler_seed is None else \
-        definition.sampler_seed
-    return optuna.samplers.TPESampler(seed=_seed_of(seed, generation),
-                                      n_startup_trials=definition.startup_trials,
-                                      constant_liar=True)
+
+    seed = definition.campaign.seed if definition.sampler_seed is None else definition.sampler_seed
+    return optuna.samplers.TPESampler(
+        seed=_seed_of(seed, generation),
+        n_startup_trials=definition.startup_trials,
+        constant_liar=True,
+    )
 
 
 _DIGEST = "nsvctl_digest"
@@ -843,6 +957,7 @@ def _storage(folder):
     """The Optuna journal storage of the tuning in ``folder`` (``study.journal``)."""
     import optuna
     from optuna.storages.journal import JournalFileBackend
+
     path = os.path.join(folder, "study.journal")
     return optuna.storages.JournalStorage(JournalFileBackend(path, _FileLock(path)))
 
@@ -852,18 +967,26 @@ def _trial_digest(previous, number, trial):
     trial's number, parameters, distributions, value and attributes, so a changed, lost or
     reordered trial breaks the chain from there on."""
     from optuna.distributions import distribution_to_json
-    return fingerprint({"previous": previous, "number": number, "params": trial.params,
-                        "distributions": {k: distribution_to_json(d)
-                                          for k, d in trial.distributions.items()},
-                        "value": trial.value, "user_attrs": trial.user_attrs,
-                        "system_attrs": {k: v for k, v in trial.system_attrs.items()
-                                         if k != _DIGEST}})
+
+    return fingerprint(
+        {
+            "previous": previous,
+            "number": number,
+            "params": trial.params,
+            "distributions": {k: distribution_to_json(d) for k, d in trial.distributions.items()},
+            "value": trial.value,
+            "user_attrs": trial.user_attrs,
+            "system_attrs": {k: v for k, v in trial.system_attrs.items() if k != _DIGEST},
+        }
+    )
 
 
 def _damaged(path, what):
-    return ValueError(f"{path}: {what}; the study is damaged or was changed and is not "
-                      "loaded; move the file away (the tuning then runs every trial again) or "
-                      "restore it")
+    return ValueError(
+        f"{path}: {what}; the study is damaged or was changed and is not "
+        "loaded; move the file away (the tuning then runs every trial again) or "
+        "restore it"
+    )
 
 
 def _open_study(definition, folder):
@@ -875,18 +998,23 @@ def _open_study(definition, folder):
     Called holding the folder's lock, so no other tuning uses the study.
     """
     import optuna
+
     path = os.path.join(folder, "study.journal")
     stale = path + ".lock"
     if os.path.exists(stale):
         os.remove(stale)
-        _log.warning(f"removed {stale}, a journal lock left by a run that was killed (this "
-                     "run holds the folder's lock, so no other run uses the study)")
+        _log.warning(
+            f"removed {stale}, a journal lock left by a run that was killed (this "
+            "run holds the folder's lock, so no other run uses the study)"
+        )
     if os.path.exists(path):
         cut = repair_journal(path)
         if cut:
-            _log.warning(f"{path}: removed its last line, cut by a crash ({cut} bytes); the "
-                         "trial it held runs again")
-        for number, line in complete_lines(path):   # optuna skips a bad last line silently
+            _log.warning(
+                f"{path}: removed its last line, cut by a crash ({cut} bytes); the "
+                "trial it held runs again"
+            )
+        for number, line in complete_lines(path):  # optuna skips a bad last line silently
             try:
                 parse_json(line, f"{path}:{number}")
             except JSONError as exc:
@@ -899,8 +1027,11 @@ def _open_study(definition, folder):
             return optuna.create_study(study_name=name, storage=storage, direction="minimize")
         return optuna.load_study(study_name=name, storage=storage)
     except (ValueError, KeyError, TypeError, IndexError, AttributeError) as exc:
-        raise _damaged(path, f"not a readable Optuna journal of study {name!r} "
-                       f"({type(exc).__name__}: {' '.join(str(exc).split())})") from None
+        raise _damaged(
+            path,
+            f"not a readable Optuna journal of study {name!r} "
+            f"({type(exc).__name__}: {' '.join(str(exc).split())})",
+        ) from None
 
 
 def _stored_trials(study, path):
@@ -912,16 +1043,22 @@ def _stored_trials(study, path):
         A trial that is not complete, out of order, or whose checksum does not match.
     """
     import optuna
+
     trials = sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)
     if trials and not any(_DIGEST in t.system_attrs for t in trials):
-        raise ValueError(f"{path}: its trials carry no checksums (written by an earlier "
-                         "nsvctl, or damaged), so they cannot be checked; continue it with the "
-                         "nsvctl that wrote it, or move it away to run the tuning again")
+        raise ValueError(
+            f"{path}: its trials carry no checksums (written by an earlier "
+            "nsvctl, or damaged), so they cannot be checked; continue it with the "
+            "nsvctl that wrote it, or move it away to run the tuning again"
+        )
     previous = ""
     for n, trial in enumerate(trials):
         if trial.number != n or trial.state != optuna.trial.TrialState.COMPLETE:
-            raise _damaged(path, f"trial {trial.number} is {trial.state.name.lower()} at "
-                           f"position {n} (nsvctl stores complete trials 0, 1, ... only)")
+            raise _damaged(
+                path,
+                f"trial {trial.number} is {trial.state.name.lower()} at "
+                f"position {n} (nsvctl stores complete trials 0, 1, ... only)",
+            )
         digest = trial.system_attrs.get(_DIGEST)
         if digest != _trial_digest(previous, n, trial):
             raise _damaged(path, f"trial {n} does not match its checksum")
@@ -938,10 +1075,14 @@ def _plan(definition, earlier, generation, size, start_values, ranges):
     It depends on nothing else, so a resumed run asks what an uninterrupted one asked.
     """
     import optuna
+
     storage = optuna.storages.InMemoryStorage()
     storage.create_new_study([optuna.study.StudyDirection.MINIMIZE], definition.campaign.name)
-    study = optuna.Study(study_name=definition.campaign.name, storage=storage,
-                         sampler=_sampler(definition, generation))
+    study = optuna.Study(
+        study_name=definition.campaign.name,
+        storage=storage,
+        sampler=_sampler(definition, generation),
+    )
     study.add_trials(earlier)
     if generation == 0:
         study.enqueue_trial(start_values, user_attrs={"start": True})
@@ -956,11 +1097,16 @@ def _record(study, trial, number, previous, score, generation):
     """Store a planned trial with its score as one complete trial (one journal line, with
     its checksum) as trial ``number``."""
     import optuna
+
     user_attrs = {**trial.user_attrs, "generation": generation, **score}
-    frozen = optuna.trial.create_trial(params=trial.params, distributions=trial.distributions,
-                                       value=score["value"], user_attrs=user_attrs,
-                                       system_attrs=trial.system_attrs,
-                                       constraints=score["constraints"])
+    frozen = optuna.trial.create_trial(
+        params=trial.params,
+        distributions=trial.distributions,
+        value=score["value"],
+        user_attrs=user_attrs,
+        system_attrs=trial.system_attrs,
+        constraints=score["constraints"],
+    )
     frozen.system_attrs[_DIGEST] = _trial_digest(previous, number, frozen)
     study.add_trial(frozen)
 
@@ -976,21 +1122,32 @@ def _check_folder(definition, folder):
             stored_print, stored_definition = stored["fingerprint"], stored["definition"]
         except (JSONError, KeyError, TypeError) as exc:
             problem = f" ({exc.problem})" if isinstance(exc, JSONError) else ""
-            raise ValueError(f"{stored_path}: not a tuning definition file{problem}; choose "
-                             "another --out") from None
+            raise ValueError(
+                f"{stored_path}: not a tuning definition file{problem}; choose another --out"
+            ) from None
         if stored_print != fingerprint(current):
             changes = definition_changes(stored_definition, current) or ["the fingerprint"]
-            raise ValueError(f"{stored_path}: this folder holds another tuning ("
-                             f"{'; '.join(changes)}); only tune.trials may change to continue "
-                             "it; choose another --out")
+            raise ValueError(
+                f"{stored_path}: this folder holds another tuning ("
+                f"{'; '.join(changes)}); only tune.trials may change to continue "
+                "it; choose another --out"
+            )
         return
     present = [f for f in OUTPUT_FILES if os.path.exists(os.path.join(folder, f))]
     if present:
-        raise ValueError(f"{folder}: holds {present} but no definition.json, so they are not "
-                         "this tuning's; nothing was changed; choose another --out")
+        raise ValueError(
+            f"{folder}: holds {present} but no definition.json, so they are not "
+            "this tuning's; nothing was changed; choose another --out"
+        )
     with open(stored_path, "w") as fh:
-        fh.write(to_json({"fingerprint": fingerprint(current), "definition": current},
-                         indent=2, sort_keys=True) + "\n")
+        fh.write(
+            to_json(
+                {"fingerprint": fingerprint(current), "definition": current},
+                indent=2,
+                sort_keys=True,
+            )
+            + "\n"
+        )
 
 
 def _fingerprinted(definition):
@@ -1002,10 +1159,13 @@ def _fingerprinted(definition):
 
 def _history_row(trial, generation):
     score = trial.user_attrs
-    row = {"trial": trial.number, "generation": generation,
-           "start": bool(score.get("start", False)),
-           **{f"param_{k}": v for k, v in sorted(trial.params.items())},
-           "value": trial.value}
+    row = {
+        "trial": trial.number,
+        "generation": generation,
+        "start": bool(score.get("start", False)),
+        **{f"param_{k}": v for k, v in sorted(trial.params.items())},
+        "value": trial.value,
+    }
     for key in ("feasible", "violation", "tracking", "effort", "chatter", "failed"):
         row[key] = score[key]
     for key, v in score["constraints"].items():
@@ -1025,12 +1185,15 @@ def row_parameters(row):
     -------
     dict
     """
-    return {k[len("param_"):]: v for k, v in row.items() if k.startswith("param_")}
+    return {k[len("param_") :]: v for k, v in row.items() if k.startswith("param_")}
 
 
 def _rank(row):
-    return (0 if row["feasible"] else 1, row["violation"] if not row["feasible"] else 0.0,
-            row["value"])
+    return (
+        0 if row["feasible"] else 1,
+        row["violation"] if not row["feasible"] else 0.0,
+        row["value"],
+    )
 
 
 def bound_hits(ranges, parameters, tolerance=None):
@@ -1057,8 +1220,16 @@ def bound_hits(ranges, parameters, tolerance=None):
         r = r if isinstance(r, ParameterRange) else ParameterRange(**r)
         side = r.at_bound(parameters[name], tolerance) if name in parameters else None
         if side:
-            hits.append({"parameter": name, "value": parameters[name], "bound": side,
-                         "low": r.low, "high": r.high, "log": r.log})
+            hits.append(
+                {
+                    "parameter": name,
+                    "value": parameters[name],
+                    "bound": side,
+                    "low": r.low,
+                    "high": r.high,
+                    "log": r.log,
+                }
+            )
     return hits
 
 
@@ -1074,9 +1245,11 @@ def bound_notes(hits):
     -------
     list of str
     """
-    return [f"best {h['parameter']} = {h['value']:.4g} sits at the {h['bound']} bound of its "
-            f"range [{h['low']:.4g}, {h['high']:.4g}]: the range, not the tuning, may decide it"
-            for h in hits]
+    return [
+        f"best {h['parameter']} = {h['value']:.4g} sits at the {h['bound']} bound of its "
+        f"range [{h['low']:.4g}, {h['high']:.4g}]: the range, not the tuning, may decide it"
+        for h in hits
+    ]
 
 
 def _check_summary(folder, stored):
@@ -1088,19 +1261,31 @@ def _check_summary(folder, stored):
     except (OSError, ValueError, KeyError, TypeError):
         return
     if recorded > stored:
-        _log.warning(f"{os.path.join(folder, 'study.journal')}: holds {stored} trials where "
-                     f"{path} lists {recorded} (the journal was cut); trials {stored} to "
-                     f"{recorded - 1} run again")
+        _log.warning(
+            f"{os.path.join(folder, 'study.journal')}: holds {stored} trials where "
+            f"{path} lists {recorded} (the journal was cut); trials {stored} to "
+            f"{recorded - 1} run again"
+        )
 
 
 def _finished_trials(study):
     import optuna
-    return [t for t in study.get_trials(deepcopy=False)
-            if t.state == optuna.trial.TrialState.COMPLETE]
+
+    return [
+        t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE
+    ]
 
 
-def tune(definition, folder, *, executor="processes", workers=None, scheduler=None,
-         progress=True, figures=True):
+def tune(
+    definition,
+    folder,
+    *,
+    executor="processes",
+    workers=None,
+    scheduler=None,
+    progress=True,
+    figures=True,
+):
     """Run (or continue) a tuning and write its folder.
 
     Parameters
@@ -1134,12 +1319,16 @@ def tune(definition, folder, *, executor="processes", workers=None, scheduler=No
     """
     require("optuna", "tuning")
     from .executors import task_executor
+
     if not isinstance(definition, TuningDefinition):
-        raise ValueError(f"definition={definition!r}: must be a TuningDefinition "
-                         "(load_tuning reads a file)")
+        raise ValueError(
+            f"definition={definition!r}: must be a TuningDefinition (load_tuning reads a file)"
+        )
     if definition.seeds is not None:
-        raise ValueError(f"tune.seeds={list(definition.seeds)!r}: a tuning over several seeds "
-                         "runs with tune_seeds")
+        raise ValueError(
+            f"tune.seeds={list(definition.seeds)!r}: a tuning over several seeds "
+            "runs with tune_seeds"
+        )
     folder = os.fspath(folder)
     campaign, k = definition.campaign, definition.generation
     start_values = start_parameters(definition)
@@ -1150,33 +1339,60 @@ def tune(definition, folder, *, executor="processes", workers=None, scheduler=No
         path = os.path.join(folder, "study.journal")
         stored = _stored_trials(study, path)
         _check_summary(folder, len(stored))
-        budget = definition.trials + definition.widen_ranges * (definition.widen_trials or
-                                                                 definition.trials)
-        bar = progress_bar(max(0, budget - len(stored)), progress, f"tune {campaign.name}",
-                           "trial")
-        ranges, widened, end, generation, first = dict(definition.parameters), [], \
-            definition.trials, 0, 0
+        budget = definition.trials + definition.widen_ranges * (
+            definition.widen_trials or definition.trials
+        )
+        bar = progress_bar(max(0, budget - len(stored)), progress, f"tune {campaign.name}", "trial")
+        ranges, widened, end, generation, first = (
+            dict(definition.parameters),
+            [],
+            definition.trials,
+            0,
+            0,
+        )
         while True:
-            while first < end:                      # the generations of this round
+            while first < end:  # the generations of this round
                 size = min(k, end - first)
                 if len(stored) < first + size:
-                    stored = _run_generation(definition, study, path, run, stored, generation,
-                                             first, size, start_values, ranges, evaluated,
-                                             bar)
+                    stored = _run_generation(
+                        definition,
+                        study,
+                        path,
+                        run,
+                        stored,
+                        generation,
+                        first,
+                        size,
+                        start_values,
+                        ranges,
+                        evaluated,
+                        bar,
+                    )
                 first, generation = first + size, generation + 1
-            hits = bound_hits(ranges, _best_parameters(stored[:end])) \
-                if len(widened) < definition.widen_ranges else []
+            hits = (
+                bound_hits(ranges, _best_parameters(stored[:end]))
+                if len(widened) < definition.widen_ranges
+                else []
+            )
             if not hits:
                 break
-            for h in hits:                          # widen, then a round more
+            for h in hits:  # widen, then a round more
                 name = h["parameter"]
                 ranges[name] = ranges[name].widened(h["bound"])
-                widened.append({"after_trial": end - 1, "parameter": name,
-                                "bound": h["bound"], "value": h["value"],
-                                "range": [ranges[name].low, ranges[name].high]})
-                _log.warning(f"{name}: best {h['value']:.4g} at its {h['bound']} bound after "
-                             f"trial {end - 1}: range widened to [{ranges[name].low:.4g}, "
-                             f"{ranges[name].high:.4g}]")
+                widened.append(
+                    {
+                        "after_trial": end - 1,
+                        "parameter": name,
+                        "bound": h["bound"],
+                        "value": h["value"],
+                        "range": [ranges[name].low, ranges[name].high],
+                    }
+                )
+                _log.warning(
+                    f"{name}: best {h['value']:.4g} at its {h['bound']} bound after "
+                    f"trial {end - 1}: range widened to [{ranges[name].low:.4g}, "
+                    f"{ranges[name].high:.4g}]"
+                )
             end += definition.widen_trials or definition.trials
         bar.close()
         history = _history(study)
@@ -1186,24 +1402,39 @@ def tune(definition, folder, *, executor="processes", workers=None, scheduler=No
     return result
 
 
-def _run_generation(definition, study, path, run, stored, generation, first, size,
-                    start_values, ranges, evaluated, bar):
+def _run_generation(
+    definition,
+    study,
+    path,
+    run,
+    stored,
+    generation,
+    first,
+    size,
+    start_values,
+    ranges,
+    evaluated,
+    bar,
+):
     """Plan a generation, check it against its trials already stored, evaluate and store
     the others in trial order; returns the stored trials."""
     planned = _plan(definition, stored[:first], generation, size, start_values, ranges)
     for trial, done in zip(planned, stored[first:]):
         if trial.params != done.params:
-            raise _damaged(path, f"trial {done.number} has parameters {done.params}, where "
-                           f"this definition asks {trial.params}")
-    pending = planned[len(stored) - first:]
+            raise _damaged(
+                path,
+                f"trial {done.number} has parameters {done.params}, where "
+                f"this definition asks {trial.params}",
+            )
+    pending = planned[len(stored) - first :]
     numbers = range(len(stored), len(stored) + len(pending))
-    controllers = [controller_of(definition, t.params, f"trial{n}")
-                   for t, n in zip(pending, numbers)]
+    controllers = [
+        controller_of(definition, t.params, f"trial{n}") for t, n in zip(pending, numbers)
+    ]
     rows = evaluate_controller(run, definition.campaign, controllers)
-    for trial, number, trial_rows in zip(pending, numbers, rows):   # in trial order
+    for trial, number, trial_rows in zip(pending, numbers, rows):  # in trial order
         previous = stored[-1].system_attrs.get(_DIGEST, "") if stored else ""
-        _record(study, trial, number, previous, trial_score(definition, trial_rows),
-                generation)
+        _record(study, trial, number, previous, trial_score(definition, trial_rows), generation)
         stored = _stored_trials(study, path)
         evaluated.append(number)
         bar.update(1)
@@ -1238,11 +1469,12 @@ def tune_seeds(definition, folder, **options):
         One per seed, in the order of ``seeds``.
     """
     if not isinstance(definition, TuningDefinition) or definition.seeds is None:
-        raise ValueError(f"definition={definition!r}: must be a TuningDefinition with "
-                         "tune.seeds")
+        raise ValueError(f"definition={definition!r}: must be a TuningDefinition with tune.seeds")
     folder = os.fspath(folder)
-    results = [tune(definition.for_seed(seed), os.path.join(folder, f"seed-{seed}"), **options)
-               for seed in definition.seeds]
+    results = [
+        tune(definition.for_seed(seed), os.path.join(folder, f"seed-{seed}"), **options)
+        for seed in definition.seeds
+    ]
     summary = seed_summary(results)
     write_json(os.path.join(folder, "seeds.json"), summary)
     with open(os.path.join(folder, "seeds.md"), "w") as fh:
@@ -1291,17 +1523,18 @@ def seed_summary(results, level=0.95):
     results = list(results)
     values = np.array([r.heldout["best"]["value"] for r in results], dtype=float)
     objective = _objective(results[0].definition["tune"]["objective"])
-    return {"controller": controller_label(results[0].definition),
-            "seeds": [r.definition["tune"].get("sampler_seed", r.definition["seed"])
-                      for r in results],
-            "heldout": values.tolist(),
-            "case_ci": [objective.interval(r.heldout["best"]["case_values"], level)
-                        for r in results],
-            "feasible": [r.heldout["best"]["feasible"] for r in results],
-            "at_bounds": [[h["parameter"] for h in r.at_bounds] for r in results],
-            "mean": float(values.mean()),
-            "std": float(values.std(ddof=1)) if values.size > 1 else 0.0,
-            "ci": mean_interval(values, level), "level": level}
+    return {
+        "controller": controller_label(results[0].definition),
+        "seeds": [r.definition["tune"].get("sampler_seed", r.definition["seed"]) for r in results],
+        "heldout": values.tolist(),
+        "case_ci": [objective.interval(r.heldout["best"]["case_values"], level) for r in results],
+        "feasible": [r.heldout["best"]["feasible"] for r in results],
+        "at_bounds": [[h["parameter"] for h in r.at_bounds] for r in results],
+        "mean": float(values.mean()),
+        "std": float(values.std(ddof=1)) if values.size > 1 else 0.0,
+        "ci": mean_interval(values, level),
+        "level": level,
+    }
 
 
 def seed_table(summaries):
@@ -1322,23 +1555,34 @@ def seed_table(summaries):
     def num(v):
         return "–" if v is None or not math.isfinite(v) else f"{v:.4g}"
 
-    def interval(lo, hi):       # an end that does not exist (too few cases) is left out
+    def interval(lo, hi):  # an end that does not exist (too few cases) is left out
         ends = [v is not None and math.isfinite(v) for v in (lo, hi)]
-        return {(True, True): f"{num(lo)}–{num(hi)}", (True, False): f"≥ {num(lo)}",
-                (False, True): f"≤ {num(hi)}", (False, False): "–"}[tuple(ends)]
+        return {
+            (True, True): f"{num(lo)}–{num(hi)}",
+            (True, False): f"≥ {num(lo)}",
+            (False, True): f"≤ {num(hi)}",
+            (False, False): "–",
+        }[tuple(ends)]
+
     level = round(100 * summaries[0]["level"])
-    lines = [f"Held-out objective of the best trial per tuning seed (in parentheses its "
-             f"{level} % interval over the held-out cases; * = a constraint missed there); "
-             f"mean, standard deviation and {level} % interval of the mean over the seeds.", "",
-             "| controller | seeds | per seed | mean | std | interval over seeds | mean / best "
-             "mean |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"Held-out objective of the best trial per tuning seed (in parentheses its "
+        f"{level} % interval over the held-out cases; * = a constraint missed there); "
+        f"mean, standard deviation and {level} % interval of the mean over the seeds.",
+        "",
+        "| controller | seeds | per seed | mean | std | interval over seeds | mean / best mean |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for s in summaries:
-        per_seed = "; ".join(f"{seed}: {num(v)} ({interval(lo, hi)}){'' if ok else '*'}"
-                             for seed, v, (lo, hi), ok in zip(s["seeds"], s["heldout"],
-                                                              s["case_ci"], s["feasible"]))
-        lines.append(f"| {s['controller']} | {len(s['seeds'])} | {per_seed} | {num(s['mean'])} "
-                     f"| {num(s['std'])} | {interval(*s['ci'])} | "
-                     f"{s['mean'] / best:.2f} |")
+        per_seed = "; ".join(
+            f"{seed}: {num(v)} ({interval(lo, hi)}){'' if ok else '*'}"
+            for seed, v, (lo, hi), ok in zip(s["seeds"], s["heldout"], s["case_ci"], s["feasible"])
+        )
+        lines.append(
+            f"| {s['controller']} | {len(s['seeds'])} | {per_seed} | {num(s['mean'])} "
+            f"| {num(s['std'])} | {interval(*s['ci'])} | "
+            f"{s['mean'] / best:.2f} |"
+        )
     return "\n".join(lines)
 
 
@@ -1347,7 +1591,7 @@ def _history(study):
     best = math.nan
     for trial in sorted(_finished_trials(study), key=lambda t: t.number):
         row = _history_row(trial, trial.user_attrs.get("generation"))
-        if row["feasible"] and not row["value"] >= best:   # NaN: no feasible trial yet
+        if row["feasible"] and not row["value"] >= best:  # NaN: no feasible trial yet
             best = row["value"]
         row["best_value"] = best
         history.append(row)
@@ -1357,27 +1601,41 @@ def _history(study):
 def _finish(definition, folder, run, history, best, figures, ranges, widened):
     """Held-out evaluation of the start and the best, then every output file."""
     from .executors import write_csv
+
     start = next(r for r in history if r["start"])
     best_params, start_params = row_parameters(best), row_parameters(start)
     name = definition.campaign.name
     best_controller = controller_of(definition, best_params, f"{name}_best")
     heldout_campaign = definition.heldout_campaign
-    rows = evaluate_controller(run, heldout_campaign,
-                               [controller_of(definition, start_params, "start"),
-                                best_controller])
+    rows = evaluate_controller(
+        run, heldout_campaign, [controller_of(definition, start_params, "start"), best_controller]
+    )
     heldout = {}
     for label, trial, r in (("start", start, rows[0]), ("best", best, rows[1])):
         score = trial_score(definition, r)
         values = definition.objective.case_values(r)
-        heldout[label] = {"trial": trial["trial"], "training_value": trial["value"],
-                          "value": score["value"], "case_values": values.tolist(),
-                          "ci95": definition.objective.interval(values),
-                          "feasible": score["feasible"],
-                          "constraints": score["constraints"], "effort": score["effort"],
-                          "chatter": score["chatter"], **_metric_means(r)}
+        heldout[label] = {
+            "trial": trial["trial"],
+            "training_value": trial["value"],
+            "value": score["value"],
+            "case_values": values.tolist(),
+            "ci95": definition.objective.interval(values),
+            "feasible": score["feasible"],
+            "constraints": score["constraints"],
+            "effort": score["effort"],
+            "chatter": score["chatter"],
+            **_metric_means(r),
+        }
     heldout["cases"], heldout["seed"] = heldout_campaign.cases, heldout_campaign.seed
-    result = TuningResult(definition.to_dict(), history, best, heldout, folder=folder,
-                          ranges={k: r.to_dict() for k, r in ranges.items()}, widened=widened)
+    result = TuningResult(
+        definition.to_dict(),
+        history,
+        best,
+        heldout,
+        folder=folder,
+        ranges={k: r.to_dict() for k, r in ranges.items()},
+        widened=widened,
+    )
     write_csv(history, os.path.join(folder, "history.csv"))
     write_gains(os.path.join(folder, "best_gains.json"), best_controller, f"{name}_best")
     write_json(os.path.join(folder, "heldout.json"), heldout)
@@ -1387,6 +1645,7 @@ def _finish(definition, folder, run, history, best, figures, ranges, widened):
     if figures:
         from .tune_report import convergence_figure, pareto_figure
         from nsvctl.studies.plotting import save_figure
+
         save_figure(convergence_figure(result), os.path.join(folder, "convergence"))
         save_figure(pareto_figure(result), os.path.join(folder, "pareto"))
     return result
@@ -1407,24 +1666,31 @@ def heldout_table(results):
     """
     results = [results] if isinstance(results, TuningResult) else list(results)
     h0 = results[0].heldout
-    lines = [f"Held-out: {h0['cases']} cases, seed {h0['seed']}.", "",
-             "| controller | | trial | training objective | held-out objective | feasible | "
-             "failed | mean RMS err α/β/μ (°) | mean RMS M l/m/n (kN·m) | "
-             "mean chatter l/m/n (MN·m/s) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"Held-out: {h0['cases']} cases, seed {h0['seed']}.",
+        "",
+        "| controller | | trial | training objective | held-out objective | feasible | "
+        "failed | mean RMS err α/β/μ (°) | mean RMS M l/m/n (kN·m) | "
+        "mean chatter l/m/n (MN·m/s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for result in results:
         h = result.heldout
         for label in ("start", "best"):
             r = h[label]
             err = " / ".join(f"{r[f'mean_{a}_rms_deg']:.4f}" for a in ("alpha", "beta", "mu"))
-            eff = " / ".join(f"{r[f'mean_{m}_rms_Nm'] / 1e3:.0f}"
-                             for m in ("l_ctrl", "m_ctrl", "n_ctrl"))
-            cht = " / ".join(f"{r[f'mean_{m}_chatter_Nmps'] / 1e6:.3f}"
-                             for m in ("l_ctrl", "m_ctrl", "n_ctrl"))
-            lines.append(f"| {controller_label(result.definition)} | {label} | {r['trial']} | "
-                         f"{r['training_value']:.4g} | {r['value']:.4g} | "
-                         f"{'yes' if r['feasible'] else 'no'} | {r['failed']} | {err} | {eff} "
-                         f"| {cht} |")
+            eff = " / ".join(
+                f"{r[f'mean_{m}_rms_Nm'] / 1e3:.0f}" for m in ("l_ctrl", "m_ctrl", "n_ctrl")
+            )
+            cht = " / ".join(
+                f"{r[f'mean_{m}_chatter_Nmps'] / 1e6:.3f}" for m in ("l_ctrl", "m_ctrl", "n_ctrl")
+            )
+            lines.append(
+                f"| {controller_label(result.definition)} | {label} | {r['trial']} | "
+                f"{r['training_value']:.4g} | {r['value']:.4g} | "
+                f"{'yes' if r['feasible'] else 'no'} | {r['failed']} | {err} | {eff} "
+                f"| {cht} |"
+            )
     return "\n".join(lines)
 
 
@@ -1446,11 +1712,17 @@ def parameter_table(result):
 
     def cell(v):
         return f"{v:.4g}" if isinstance(v, float) else str(v)
+
     for key in sorted(k for k in result.best if k.startswith("param_")):
-        name = key[len("param_"):]
+        name = key[len("param_") :]
         r = ranges[name]
-        span = ", ".join(r["ratios"]) if "ratios" in r else \
-            f"[{r['low']:.4g}, {r['high']:.4g}]{' log' if r['log'] else ''}"
-        lines.append(f"| `{name}` | {span} | {cell(start[key])} | {cell(result.best[key])} | "
-                     f"{at.get(name, '')} |")
+        span = (
+            ", ".join(r["ratios"])
+            if "ratios" in r
+            else f"[{r['low']:.4g}, {r['high']:.4g}]{' log' if r['log'] else ''}"
+        )
+        lines.append(
+            f"| `{name}` | {span} | {cell(start[key])} | {cell(result.best[key])} | "
+            f"{at.get(name, '')} |"
+        )
     return "\n".join(lines)

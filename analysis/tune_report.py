@@ -62,7 +62,9 @@ def objective_label(definition):
     units = {metric_unit(m) for m in metrics}
     unit = units.pop() if len(units) == 1 else "mixed units"
     names = " + ".join(metric_label(m, unit=False) for m in metrics)
-    return "objective" + (f" ({unit})" if unit else "") + f"\n{statistic} over the cases of\n{names}"
+    return (
+        "objective" + (f" ({unit})" if unit else "") + f"\n{statistic} over the cases of\n{names}"
+    )
 
 
 def _start(history):
@@ -73,8 +75,16 @@ def _start(history):
 def _start_marker(ax, row, x, y):
     """The start as a black diamond, hollow when it does not meet a constraint."""
     feasible = bool(row["feasible"])
-    ax.plot([x], [y], "D", color=OKABE_ITO["black"], ms=7, mfc=None if feasible else "white",
-            mew=1.5, label="start" if feasible else "start (constraint not met)")
+    ax.plot(
+        [x],
+        [y],
+        "D",
+        color=OKABE_ITO["black"],
+        ms=7,
+        mfc=None if feasible else "white",
+        mew=1.5,
+        label="start" if feasible else "start (constraint not met)",
+    )
 
 
 def convergence_figure(result, ax=None):
@@ -101,13 +111,21 @@ def convergence_figure(result, ax=None):
     trial = np.array([r["trial"] for r in h])
     value = np.array([r["value"] for r in h], dtype=float)
     feasible = np.array([r["feasible"] for r in h], dtype=bool)
-    best = np.array([np.nan if r["best_value"] is None else r["best_value"] for r in h],
-                    dtype=float)
+    best = np.array(
+        [np.nan if r["best_value"] is None else r["best_value"] for r in h], dtype=float
+    )
     if feasible.any():
         ax.plot(trial[feasible], value[feasible], "o", ms=4, color=COLORS[0], label="trial")
     if (~feasible).any():
-        ax.plot(trial[~feasible], value[~feasible], "o", ms=4, mfc="none", color=COLORS[1],
-                label="trial (constraint not met)")
+        ax.plot(
+            trial[~feasible],
+            value[~feasible],
+            "o",
+            ms=4,
+            mfc="none",
+            color=COLORS[1],
+            label="trial (constraint not met)",
+        )
     if np.isfinite(best).any():
         ax.step(trial, best, where="post", color=COLORS[2], lw=1.5, label="best so far")
     start = _start(h)
@@ -116,9 +134,11 @@ def convergence_figure(result, ax=None):
     ax.set_yscale("log")
     ax.set_xlabel("trial")
     ax.set_ylabel(objective_label(result.definition), fontsize=8)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))      # trials are whole numbers
-    ax.set_title(f"Tuning “{result.definition.get('name', '')}”: each trial's objective and the "
-                 "best so far", fontsize=10)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # trials are whole numbers
+    ax.set_title(
+        f"Tuning “{result.definition.get('name', '')}”: each trial's objective and the best so far",
+        fontsize=10,
+    )
     ax.legend(fontsize=8)
     return fig
 
@@ -147,22 +167,39 @@ def pareto_figure(result, ax=None):
     h = result.history
     tracking = np.array([r["tracking"] for r in h], dtype=float)
     feasible = np.array([r["feasible"] for r in h], dtype=bool)
-    for panel, (key, scale, label, xscale) in zip(axes[0], (
+    for panel, (key, scale, label, xscale) in zip(
+        axes[0],
+        (
             ("effort", 1e-3, "control effort: RMS moments l+m+n (kN·m)", "linear"),
-            ("chatter", 1e-6, "chattering: RMS dM/dt l+m+n (MN·m/s)", "log"))):
+            ("chatter", 1e-6, "chattering: RMS dM/dt l+m+n (MN·m/s)", "log"),
+        ),
+    ):
         x = np.array([np.nan if r[key] is None else r[key] for r in h], dtype=float) * scale
         if feasible.any():
-            panel.plot(x[feasible], tracking[feasible], "o", ms=4, color=COLORS[0], alpha=0.6,
-                       label="trial")
+            panel.plot(
+                x[feasible],
+                tracking[feasible],
+                "o",
+                ms=4,
+                color=COLORS[0],
+                alpha=0.6,
+                label="trial",
+            )
         if (~feasible).any():
-            panel.plot(x[~feasible], tracking[~feasible], "o", ms=4, mfc="none",
-                       color=COLORS[1], label="trial (constraint not met)")
+            panel.plot(
+                x[~feasible],
+                tracking[~feasible],
+                "o",
+                ms=4,
+                mfc="none",
+                color=COLORS[1],
+                label="trial (constraint not met)",
+            )
         candidates = np.flatnonzero(feasible)
         front = candidates[pareto_front(np.column_stack([x, tracking])[candidates])]
         front = sorted(front, key=lambda i: x[i])
         if front:
-            panel.plot(x[front], tracking[front], "-o", ms=4, color=COLORS[2],
-                       label="Pareto front")
+            panel.plot(x[front], tracking[front], "-o", ms=4, color=COLORS[2], label="Pareto front")
         trials = [r["trial"] for r in h]
         start = _start(h)
         if start is not None:

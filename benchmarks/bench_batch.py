@@ -33,8 +33,12 @@ import numpy as np
 import nsvctl
 from nsvctl.engine.batch import CaseBatch, simulate_batch
 from nsvctl.engine.integrate import Recording, run, run_batch
-from nsvctl.studies.metrics import (TRACKING_SIGNALS, OBSERVER_SIGNALS, metric_settings,
-                                    new_accumulators)
+from nsvctl.studies.metrics import (
+    TRACKING_SIGNALS,
+    OBSERVER_SIGNALS,
+    metric_settings,
+    new_accumulators,
+)
 from nsvctl.studies.scenario import Scenario, winged_cone_scenario
 from nsvctl.studies.scenario_batch import scenario_batch
 from nsvctl.studies.study import scenario_system, cascade_initial_state
@@ -79,19 +83,28 @@ def cascade(n):
         simulate_batch(batch, metrics_only=True, threads=1)
 
     def compiled():
-        run_batch(loop, t, batch.initial_state.copy(), batch.params, batch.method,
-                  Recording(1, ()), observe=(indices, settings, new_accumulators(1)))
+        run_batch(
+            loop,
+            t,
+            batch.initial_state.copy(),
+            batch.params,
+            batch.method,
+            Recording(1, ()),
+            observe=(indices, settings, new_accumulators(1)),
+        )
+
     whole, alone = pairs(call, compiled, n)
-    short = scenario_batch([Scenario(T=0.01)])     # the same structure, 11 points
+    short = scenario_batch([Scenario(T=0.01)])  # the same structure, 11 points
     short_call = lambda: simulate_batch(short, metrics_only=True, threads=1, t_skip=0.0)  # noqa
     short_call()
-    fixed = statistics.median(cpu(lambda: [short_call() for _ in range(50)]) / 50
-                              for _ in range(n))
-    print(f"§5 cascade, 30 s, one case ({loop.tier} tier): simulate_batch {whole * 1e3:.1f} ms "
-          f"per call, the compiled run {alone * 1e3:.1f} ms: difference "
-          f"{(whole - alone) / alone * 100:.2f} % of the run (target <= 1 %); the cost of a "
-          f"call besides its steps (a batch of 11 points) {fixed * 1e3:.2f} ms, "
-          f"{fixed / alone * 100:.2f} % of the run (target <= 1 %)")
+    fixed = statistics.median(cpu(lambda: [short_call() for _ in range(50)]) / 50 for _ in range(n))
+    print(
+        f"§5 cascade, 30 s, one case ({loop.tier} tier): simulate_batch {whole * 1e3:.1f} ms "
+        f"per call, the compiled run {alone * 1e3:.1f} ms: difference "
+        f"{(whole - alone) / alone * 100:.2f} % of the run (target <= 1 %); the cost of a "
+        f"call besides its steps (a batch of 11 points) {fixed * 1e3:.2f} ms, "
+        f"{fixed / alone * 100:.2f} % of the run (target <= 1 %)"
+    )
 
 
 def construction(n, cases=25):
@@ -100,28 +113,40 @@ def construction(n, cases=25):
     campaign's batches are, per case, against the compiled run of a case."""
     rng = np.random.default_rng(1)
     options = nsvctl.CascadeOptions(phi=0.01)
-    scenarios = [Scenario(T=30.0, eps_F=a, eps_M=b)
-                 for a, b in rng.uniform(-0.3, 0.3, (cases, 2))]
+    scenarios = [Scenario(T=30.0, eps_F=a, eps_M=b) for a, b in rng.uniform(-0.3, 0.3, (cases, 2))]
     batch = scenario_batch(scenarios, "tuned", options)
-    build, run_one = pairs(lambda: scenario_batch(scenarios, "tuned", options),
-                           lambda: simulate_batch(batch, metrics_only=True, threads=1), n)
+    build, run_one = pairs(
+        lambda: scenario_batch(scenarios, "tuned", options),
+        lambda: simulate_batch(batch, metrics_only=True, threads=1),
+        n,
+    )
     per_case = build / cases
-    print(f"paper campaign, case construction (scenario_batch of {cases}): {per_case * 1e3:.2f} "
-          f"ms per case (target <= 1 ms), {per_case / (run_one / cases) * 100:.1f} % of a "
-          f"case's compiled run ({run_one / cases * 1e3:.1f} ms)")
+    print(
+        f"paper campaign, case construction (scenario_batch of {cases}): {per_case * 1e3:.2f} "
+        f"ms per case (target <= 1 ms), {per_case / (run_one / cases) * 100:.1f} % of a "
+        f"case's compiled run ({run_one / cases * 1e3:.1f} ms)"
+    )
 
 
 def readme_sweep(n, cases):
-    gains = nsvctl.LoopGains.from_values(K=20, Lambda=1.0, Gamma=0.5, M=10, W=0.5, theta=0.5,
-                                         B=3, L=0.5)
+    gains = nsvctl.LoopGains.from_values(
+        K=20, Lambda=1.0, Gamma=0.5, M=10, W=0.5, theta=0.5, B=3, L=0.5
+    )
     limits = nsvctl.SaturationLimits(upper=1.5, lower=-1.0)
-    blocks = [nsvctl.affine_plant(1, F, G), nsvctl.saturation(1, limits, inputs="v", outputs="u"),
-              nsvctl.tsm_observer(1, F, G, gains.observer),
-              nsvctl.auxiliary_system(1, G, gains.auxiliary, limits=limits),
-              nsvctl.tsm_law(1, F, G, gains.law)]
-    loop = control.interconnect(blocks, inplist=["yd[0]", "dyd[0]", "d[0]"],
-                                outlist=["x[0]", "u[0]", "Dhat[0]"],
-                                inputs=["yd", "dyd", "d"], outputs=["x", "u", "Dhat"])
+    blocks = [
+        nsvctl.affine_plant(1, F, G),
+        nsvctl.saturation(1, limits, inputs="v", outputs="u"),
+        nsvctl.tsm_observer(1, F, G, gains.observer),
+        nsvctl.auxiliary_system(1, G, gains.auxiliary, limits=limits),
+        nsvctl.tsm_law(1, F, G, gains.law),
+    ]
+    loop = control.interconnect(
+        blocks,
+        inplist=["yd[0]", "dyd[0]", "d[0]"],
+        outlist=["x[0]", "u[0]", "Dhat[0]"],
+        inputs=["yd", "dyd", "d"],
+        outputs=["x", "u", "Dhat"],
+    )
     t = nsvctl.time_grid(10.0, 1e-3)
     U = np.vstack([0.5 * np.sin(t), 0.5 * np.cos(t), 0.3 + 0.2 * np.sin(2 * t)])
     X0 = nsvctl.initial_state(loop, {"x[0]": 1.0, "z[0]": 1.0})
@@ -135,13 +160,17 @@ def readme_sweep(n, cases):
     def compiled():
         for c in range(cases):
             run(compiled_loop, t, U, X0, "euler", batch.params[c], Recording())
+
     whole, alone = pairs(sweep, compiled, n)
-    single, _ = pairs(lambda: [nsvctl.simulate(loop, t, U, X0, params=p) for p in params],
-                      lambda: None, n)
-    print(f"README §3 loop, {cases} cases × 10 s ({compiled_loop.tier} tier): simulate_batch "
-          f"{whole * 1e3:.1f} ms, the compiled runs {alone * 1e3:.1f} ms: overhead "
-          f"{(whole - alone) / alone * 100:.2f} % of the runs; nsvctl.simulate case by case "
-          f"{single * 1e3:.1f} ms ({single / whole:.2f}× the batch)")
+    single, _ = pairs(
+        lambda: [nsvctl.simulate(loop, t, U, X0, params=p) for p in params], lambda: None, n
+    )
+    print(
+        f"README §3 loop, {cases} cases × 10 s ({compiled_loop.tier} tier): simulate_batch "
+        f"{whole * 1e3:.1f} ms, the compiled runs {alone * 1e3:.1f} ms: overhead "
+        f"{(whole - alone) / alone * 100:.2f} % of the runs; nsvctl.simulate case by case "
+        f"{single * 1e3:.1f} ms ({single / whole:.2f}× the batch)"
+    )
 
 
 def winged_cone(n):
@@ -152,11 +181,16 @@ def winged_cone(n):
     nsvctl.simulate(system, t, 0.0, x0)
     loop = codegen.compile_system(system, tier=codegen.choose_tier(system, work=t.size))
     P, U = loop.param_vector(), np.zeros((0, t.size))
-    whole, alone = pairs(lambda: nsvctl.simulate(system, t, 0.0, x0),
-                         lambda: run(loop, t, U, x0, "euler", P, Recording()), n)
-    print(f"winged cone, 2 s ({loop.tier} tier): nsvctl.simulate(engine='auto') "
-          f"{whole * 1e3:.1f} ms per call, the compiled run {alone * 1e3:.1f} ms: overhead "
-          f"{(whole - alone) * 1e3:.2f} ms, {(whole - alone) / alone * 100:.1f} % of the run")
+    whole, alone = pairs(
+        lambda: nsvctl.simulate(system, t, 0.0, x0),
+        lambda: run(loop, t, U, x0, "euler", P, Recording()),
+        n,
+    )
+    print(
+        f"winged cone, 2 s ({loop.tier} tier): nsvctl.simulate(engine='auto') "
+        f"{whole * 1e3:.1f} ms per call, the compiled run {alone * 1e3:.1f} ms: overhead "
+        f"{(whole - alone) * 1e3:.2f} ms, {(whole - alone) / alone * 100:.1f} % of the run"
+    )
 
 
 if __name__ == "__main__":

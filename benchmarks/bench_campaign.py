@@ -29,18 +29,23 @@ def main():
     base = load_campaign(os.path.join(HERE, "..", "examples", "campaign_paper_eps30.toml"))
     campaign = dataclasses.replace(base, cases=args.cases)
     # warm the compiled-code cache so that no executor pays the first compilation
-    run_campaign(dataclasses.replace(campaign, cases=1, name="warm"),
-                 tempfile.mkdtemp(), executor="serial", progress=False)
+    run_campaign(
+        dataclasses.replace(campaign, cases=1, name="warm"),
+        tempfile.mkdtemp(),
+        executor="serial",
+        progress=False,
+    )
     rates, rows = {}, None
     for executor in args.executors:
         out = tempfile.mkdtemp(prefix=f"bench-{executor}-")
         start = time.perf_counter()
-        rows = run_campaign(campaign, out, executor=executor, workers=args.workers,
-                            progress=False)
+        rows = run_campaign(campaign, out, executor=executor, workers=args.workers, progress=False)
         wall = time.perf_counter() - start
         rates[executor] = args.cases / wall
-        print(f"{executor:10s} {args.cases} cases in {wall:7.1f} s: {rates[executor]:6.2f} cases/s"
-              f" ({args.workers if executor != 'serial' else 1} workers)")
+        print(
+            f"{executor:10s} {args.cases} cases in {wall:7.1f} s: {rates[executor]:6.2f} cases/s"
+            f" ({args.workers if executor != 'serial' else 1} workers)"
+        )
     if "processes" in rates:
         for executor, rate in rates.items():
             print(f"{executor:10s} / processes = {rate / rates['processes']:.2f}")

@@ -96,7 +96,9 @@ def readme_run(loop, engine, T=10.0, signals=None):
     return nsvctl.simulate(loop, t, U, X0, method="euler", engine=engine, signals=signals)
 """
 
-FIRST = LOOP + r"""
+FIRST = (
+    LOOP
+    + r"""
 import sys, time, logging, warnings
 warnings.simplefilter("ignore", UserWarning)       # python-control's unused-signal notes
 notes = []
@@ -125,8 +127,11 @@ import re
 announced = sum(float(m) for n in notes for m in re.findall(r"about (\d+(?:\.\d+)?) s", n))
 print(time.process_time() - start, announced)
 """
+)
 
-STEPS = LOOP + r"""
+STEPS = (
+    LOOP
+    + r"""
 import sys, time, json, warnings
 warnings.simplefilter("ignore", UserWarning)
 from numba import njit
@@ -231,27 +236,36 @@ for line in sys.stdin:
         best = min(best, time.process_time() - start)
     print(json.dumps(best / (t.size - 1) * 1e6), flush=True)
 """
+)
 
 
 #: The README's §3 loop, its F scaled by ``sys.argv[1]`` (a new structure per scale: the
 #: scale is a constant of F's code), on the engine ``sys.argv[2]``, the whole process.
-README_PROCESS = LOOP.replace("out[0] = -np.sin(x[0])", "out[0] = -SCALE * np.sin(x[0])") + r"""
+README_PROCESS = (
+    LOOP.replace("out[0] = -np.sin(x[0])", "out[0] = -SCALE * np.sin(x[0])")
+    + r"""
 import time, warnings
 warnings.simplefilter("ignore", UserWarning)       # python-control's unused-signal notes
 start = time.process_time()
 readme_run(readme_loop(F, G), sys.argv[2])
 print(time.process_time() - start)
 """
+)
 
 #: The first-result row of issue 30: (what, target in CPU s).
-FIRST_RESULT_TARGETS = {"right after install (every cache empty)": 3.0,
-                        "after nsvctl's once-per-install compiles, a new structure": 1.0}
+FIRST_RESULT_TARGETS = {
+    "right after install (every cache empty)": 3.0,
+    "after nsvctl's once-per-install compiles, a new structure": 1.0,
+}
 
 
 def _readme_process(tree, scale, engine, env):
     code = "import sys\nSCALE = " + repr(scale) + "\n" + README_PROCESS
-    env = {**env, "PYTHONPATH": os.pathsep.join([str(tree), env.get("PYTHONPATH", "")]),
-           "NSVCTL_NOTICES": "0"}
+    env = {
+        **env,
+        "PYTHONPATH": os.pathsep.join([str(tree), env.get("PYTHONPATH", "")]),
+        "NSVCTL_NOTICES": "0",
+    }
     cpu, out = child_cpu([sys.executable, "-c", code, str(scale), engine], env, cwd=tree)
     return cpu, float(out)
 
@@ -259,36 +273,44 @@ def _readme_process(tree, scale, engine, env):
 def first_result_row(pairs, against, results):
     """The issue's first-result row, measured / target; with ``against`` (a git revision)
     the same interleaved with that revision's tree."""
-    print("== first result of the README's §3 loop, CPU s of the whole process (medians of "
-          f"{pairs} interleaved samples), measured / target ==", flush=True)
+    print(
+        "== first result of the README's §3 loop, CPU s of the whole process (medians of "
+        f"{pairs} interleaved samples), measured / target ==",
+        flush=True,
+    )
     trees = {"this tree": ROOT}
     with tempfile.TemporaryDirectory() as other:
         if against:
-            archive = subprocess.run(["git", "-C", str(ROOT), "archive", against],
-                                     capture_output=True, check=True).stdout
+            archive = subprocess.run(
+                ["git", "-C", str(ROOT), "archive", against], capture_output=True, check=True
+            ).stdout
             subprocess.run(["tar", "-x", "-C", other], input=archive, check=True)
             trees[against] = pathlib.Path(other)
         samples = {(tree, what): [] for tree in trees for what in FIRST_RESULT_TARGETS}
-        imported = {key: [] for key in samples}        # CPU s from after the imports
+        imported = {key: [] for key in samples}  # CPU s from after the imports
         for k in range(pairs):
             for tree, folder in trees.items():
-                with tempfile.TemporaryDirectory() as cache, \
-                        tempfile.TemporaryDirectory() as numba_cache:
-                    env = {**os.environ, "NSVCTL_CACHE_DIR": cache,
-                           "NUMBA_CACHE_DIR": numba_cache}
+                with (
+                    tempfile.TemporaryDirectory() as cache,
+                    tempfile.TemporaryDirectory() as numba_cache,
+                ):
+                    env = {**os.environ, "NSVCTL_CACHE_DIR": cache, "NUMBA_CACHE_DIR": numba_cache}
                     cold, after = FIRST_RESULT_TARGETS
                     for what, scale in ((cold, 1.0 + k), (None, 2.5 + k), (after, 4.0 + k)):
-                        whole, run = _readme_process(folder, scale, "linked" if what is None
-                                                     else "auto", env)
-                        if what is not None:   # (None: the once-per-install compiles)
+                        whole, run = _readme_process(
+                            folder, scale, "linked" if what is None else "auto", env
+                        )
+                        if what is not None:  # (None: the once-per-install compiles)
                             samples[(tree, what)].append(whole)
                             imported[(tree, what)].append(run)
         for what, target in FIRST_RESULT_TARGETS.items():
             here = statistics.median(samples[("this tree", what)])
             results[f"first result, README loop, {what}"] = here
-            line = (f"{what:58s}: {here:5.2f} s / target <= {target:.0f} s "
-                    f"({'met' if here <= target else 'not met'}; samples "
-                    f"{', '.join(f'{v:.2f}' for v in samples[('this tree', what)])})")
+            line = (
+                f"{what:58s}: {here:5.2f} s / target <= {target:.0f} s "
+                f"({'met' if here <= target else 'not met'}; samples "
+                f"{', '.join(f'{v:.2f}' for v in samples[('this tree', what)])})"
+            )
             if against:
                 there = statistics.median(samples[(against, what)])
                 line += f"; {against}: {there:5.2f} s, ratio {here / there:.2f}"
@@ -321,19 +343,31 @@ def empty_loop_cache(folder):
     one made once per benchmark run."""
     if not _TABLES:
         _TABLES.append(tempfile.TemporaryDirectory())
-        child_cpu([sys.executable, "-c", "from nsvctl.engine import registry\n"
-                   "for table in registry.tables():\n    table.address()"],
-                  {**os.environ, "NSVCTL_CACHE_DIR": _TABLES[0].name, "NSVCTL_NOTICES": "0"})
+        child_cpu(
+            [
+                sys.executable,
+                "-c",
+                "from nsvctl.engine import registry\n"
+                "for table in registry.tables():\n    table.address()",
+            ],
+            {**os.environ, "NSVCTL_CACHE_DIR": _TABLES[0].name, "NSVCTL_NOTICES": "0"},
+        )
     cache = os.path.join(folder, "nsvctl")
     shutil.copytree(_TABLES[0].name, cache)
     return cache
 
 
 def first_results(results):
-    print("== first result of a new structure (empty loop cache), CPU s after the imports; "
-          "announced estimate; then a second process ==")
-    for which in ("readme", "readme, F and G return arrays", "scenario cascade",
-                  "winged cone, surfaces"):
+    print(
+        "== first result of a new structure (empty loop cache), CPU s after the imports; "
+        "announced estimate; then a second process =="
+    )
+    for which in (
+        "readme",
+        "readme, F and G return arrays",
+        "scenario cascade",
+        "winged cone, surfaces",
+    ):
         for engine in ("linked", "fused"):
             with tempfile.TemporaryDirectory() as folder:
                 env = {**os.environ, "NSVCTL_CACHE_DIR": empty_loop_cache(folder)}
@@ -343,27 +377,38 @@ def first_results(results):
                     runs.append([float(v) for v in out.split()])
             (cold, announced), (warm, _) = runs
             results[f"first result: {which}, {engine}"] = cold
-            print(f"{which:30s} {engine:6s}: {cold:6.1f} s (announced {announced:4.1f} s, "
-                  f"ratio {cold / announced if announced else float('nan'):4.2f}); "
-                  f"second process {warm:5.2f} s", flush=True)
+            print(
+                f"{which:30s} {engine:6s}: {cold:6.1f} s (announced {announced:4.1f} s, "
+                f"ratio {cold / announced if announced else float('nan'):4.2f}); "
+                f"second process {warm:5.2f} s",
+                flush=True,
+            )
 
 
 def whole_commands(results):
-    print("== whole commands, CPU s of the process (and wall): empty loop cache; every cache "
-          "empty (as right after install: numba's cache of nsvctl's modules too) ==")
-    for name, args in (("nsvctl paper", ["paper", "--no-progress"]),
-                       ("nsvctl compare", ["compare", "--no-progress"])):
+    print(
+        "== whole commands, CPU s of the process (and wall): empty loop cache; every cache "
+        "empty (as right after install: numba's cache of nsvctl's modules too) =="
+    )
+    for name, args in (
+        ("nsvctl paper", ["paper", "--no-progress"]),
+        ("nsvctl compare", ["compare", "--no-progress"]),
+    ):
         for caches in ("empty loop cache", "every cache empty"):
-            with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out, \
-                    tempfile.TemporaryDirectory() as numba_cache:
+            with (
+                tempfile.TemporaryDirectory() as cache,
+                tempfile.TemporaryDirectory() as out,
+                tempfile.TemporaryDirectory() as numba_cache,
+            ):
                 env = {**os.environ, "NSVCTL_CACHE_DIR": cache}
                 if caches == "every cache empty":
                     env["NUMBA_CACHE_DIR"] = numba_cache
                 else:
                     env["NSVCTL_CACHE_DIR"] = empty_loop_cache(cache)
                 start = time.perf_counter()
-                cpu, _ = child_cpu([sys.executable, "-m", "nsvctl", *args, "--out",
-                                    os.path.join(out, "o")], env)
+                cpu, _ = child_cpu(
+                    [sys.executable, "-m", "nsvctl", *args, "--out", os.path.join(out, "o")], env
+                )
                 wall = time.perf_counter() - start
             results[f"{name}, {caches}"] = cpu
             print(f"{name:16s} {caches:18s}: {cpu:6.1f} s CPU, {wall:6.1f} s wall", flush=True)
@@ -391,35 +436,60 @@ print(time.process_time() - start)
 
 
 def once_per_install(results):
-    print("== nsvctl's own compiled parts, once per install (empty NUMBA_CACHE_DIR), CPU s; "
-          "the estimate nsvctl uses ==")
+    print(
+        "== nsvctl's own compiled parts, once per install (empty NUMBA_CACHE_DIR), CPU s; "
+        "the estimate nsvctl uses =="
+    )
     from nsvctl.engine import codegen, registry
-    estimates = {"runner": codegen.COMPILE_MODEL["interpreter"],
-                 **{table.key: table.seconds for table in registry.tables()}}
+
+    estimates = {
+        "runner": codegen.COMPILE_MODEL["interpreter"],
+        **{table.key: table.seconds for table in registry.tables()},
+    }
     for which, estimate in estimates.items():
         with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as numba:
-            env = {**os.environ, "NSVCTL_CACHE_DIR": cache, "NUMBA_CACHE_DIR": numba,
-                   "NSVCTL_NOTICES": "0"}
+            env = {
+                **os.environ,
+                "NSVCTL_CACHE_DIR": cache,
+                "NUMBA_CACHE_DIR": numba,
+                "NSVCTL_NOTICES": "0",
+            }
             _, out = child_cpu([sys.executable, "-c", ONCE, which], env)
         results[f"once per install: {which}"] = float(out)
         print(f"{which:32s}: {float(out):5.1f} s (estimate {estimate:4.1f} s)", flush=True)
 
 
 #: The §5 cascade's rows of :func:`per_step`: the hand loop and the two tiers.
-CASCADE_ROWS = [f"cascade {who}, {what}" for who in ("hand loop", "fused", "linked")
-                for what in ("recording", "metrics only")]
+CASCADE_ROWS = [
+    f"cascade {who}, {what}"
+    for who in ("hand loop", "fused", "linked")
+    for what in ("recording", "metrics only")
+]
 
 
 def per_step(pairs, results):
-    print("== per Euler step, 30 s at dt = 1e-3 s, CPU us/step (best of 3 per sample), "
-          "medians of interleaved samples ==")
-    worker = subprocess.Popen([sys.executable, "-c", STEPS, str(ROOT / "benchmarks")],
-                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                              env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    print(
+        "== per Euler step, 30 s at dt = 1e-3 s, CPU us/step (best of 3 per sample), "
+        "medians of interleaved samples =="
+    )
+    worker = subprocess.Popen(
+        [sys.executable, "-c", STEPS, str(ROOT / "benchmarks")],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONWARNINGS": "ignore"},
+    )
     agree = json.loads(worker.stdout.readline())
-    names = ["hand loop, recording", "hand loop, nothing recorded", "linked, recording",
-             "linked, nothing recorded", "fused, recording", "fused, nothing recorded",
-             "fused, F and G return arrays", "linked, F and G return arrays"] + CASCADE_ROWS
+    names = [
+        "hand loop, recording",
+        "hand loop, nothing recorded",
+        "linked, recording",
+        "linked, nothing recorded",
+        "fused, recording",
+        "fused, nothing recorded",
+        "fused, F and G return arrays",
+        "linked, F and G return arrays",
+    ] + CASCADE_ROWS
     samples = {n: [] for n in names}
     for _ in range(pairs):
         for n in names:
@@ -431,28 +501,41 @@ def per_step(pairs, results):
     med = {n: statistics.median(v) for n, v in samples.items()}
     results.update({f"step: {n}": v for n, v in med.items()})
     print(f"README loop, hand loop vs fused outputs: largest difference {agree['agree']:.3g}")
-    print(f"§5 cascade, hand loop vs fused: largest difference of a recorded signal "
-          f"{agree['cascade signals']:.3g} (of its largest |value|), of a metric "
-          f"{agree['cascade metrics']:.3g} (relative)")
+    print(
+        f"§5 cascade, hand loop vs fused: largest difference of a recorded signal "
+        f"{agree['cascade signals']:.3g} (of its largest |value|), of a metric "
+        f"{agree['cascade metrics']:.3g} (relative)"
+    )
     if not max(agree["cascade signals"], agree["cascade metrics"]) <= 1e-9:
         raise AssertionError("the §5 hand loop and the fused tier disagree beyond 1e-9")
     for n in names:
         print(f"{n:32s} {med[n]:7.3f} us/step")
-    print(f"fused / hand loop:  recording {med['fused, recording'] / med['hand loop, recording']:.2f}, "
-          f"nothing recorded {med['fused, nothing recorded'] / med['hand loop, nothing recorded']:.2f}")
-    print(f"linked / hand loop: recording {med['linked, recording'] / med['hand loop, recording']:.2f}, "
-          f"nothing recorded {med['linked, nothing recorded'] / med['hand loop, nothing recorded']:.2f}")
-    print(f"F, G returning arrays / in place (fused): "
-          f"{med['fused, F and G return arrays'] / med['fused, recording']:.2f}")
+    print(
+        f"fused / hand loop:  recording {med['fused, recording'] / med['hand loop, recording']:.2f}, "
+        f"nothing recorded {med['fused, nothing recorded'] / med['hand loop, nothing recorded']:.2f}"
+    )
+    print(
+        f"linked / hand loop: recording {med['linked, recording'] / med['hand loop, recording']:.2f}, "
+        f"nothing recorded {med['linked, nothing recorded'] / med['hand loop, nothing recorded']:.2f}"
+    )
+    print(
+        f"F, G returning arrays / in place (fused): "
+        f"{med['fused, F and G return arrays'] / med['fused, recording']:.2f}"
+    )
     for tier in ("fused", "linked"):
-        ratios = [med[f"cascade {tier}, {what}"] / med[f"cascade hand loop, {what}"]
-                  for what in ("recording", "metrics only")]
-        print(f"cascade {tier} / hand loop: recording {ratios[0]:.2f}, metrics only "
-              f"{ratios[1]:.2f}")
-    print(f"cascade linked / fused: recording "
-          f"{med['cascade linked, recording'] / med['cascade fused, recording']:.2f}, "
-          f"metrics only "
-          f"{med['cascade linked, metrics only'] / med['cascade fused, metrics only']:.2f}")
+        ratios = [
+            med[f"cascade {tier}, {what}"] / med[f"cascade hand loop, {what}"]
+            for what in ("recording", "metrics only")
+        ]
+        print(
+            f"cascade {tier} / hand loop: recording {ratios[0]:.2f}, metrics only {ratios[1]:.2f}"
+        )
+    print(
+        f"cascade linked / fused: recording "
+        f"{med['cascade linked, recording'] / med['cascade fused, recording']:.2f}, "
+        f"metrics only "
+        f"{med['cascade linked, metrics only'] / med['cascade fused, metrics only']:.2f}"
+    )
 
 
 def main():
@@ -460,16 +543,21 @@ def main():
     parser.add_argument("--pairs", type=int, default=5)
     parser.add_argument("--skip-cold", action="store_true")
     parser.add_argument("--skip-commands", action="store_true")
-    parser.add_argument("--first-result-only", action="store_true",
-                        help="only the first-result row of issue 30")
-    parser.add_argument("--against", metavar="REV",
-                        help="interleave the first-result row with the tree of git REV")
+    parser.add_argument(
+        "--first-result-only", action="store_true", help="only the first-result row of issue 30"
+    )
+    parser.add_argument(
+        "--against", metavar="REV", help="interleave the first-result row with the tree of git REV"
+    )
     args = parser.parse_args()
     load = os.getloadavg()[0]
     import numba
     import control
-    print(f"machine: {os.cpu_count()} cores, load {load:.2f}; numpy {np.__version__}, "
-          f"control {control.__version__}, numba {numba.__version__}")
+
+    print(
+        f"machine: {os.cpu_count()} cores, load {load:.2f}; numpy {np.__version__}, "
+        f"control {control.__version__}, numba {numba.__version__}"
+    )
     results = {}
     first_result_row(max(args.pairs, 3), args.against, results)
     if args.first_result_only:

@@ -129,10 +129,14 @@ class Worker:
     """A process that measures the per-step CPU time of one nsvctl tree on request."""
 
     def __init__(self, tree, env, tier="fused"):
-        self.proc = subprocess.Popen([sys.executable, "-c", WORKER, tier],
-                                     cwd=tempfile.gettempdir(),
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                                     env={**env, "PYTHONPATH": str(tree)})
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", WORKER, tier],
+            cwd=tempfile.gettempdir(),
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env={**env, "PYTHONPATH": str(tree)},
+        )
         line = self.proc.stdout.readline()
         if line.strip() != "ready":
             raise RuntimeError(f"worker for {tree} failed to start")
@@ -150,31 +154,51 @@ class Worker:
 def compilation(skip_cold):
     print("== compilation (subprocesses; seconds, numba cache hits/misses of the integrator) ==")
     with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(cache, "numba"),
-               "NSVCTL_CACHE_DIR": os.path.join(cache, "nsvctl"), "PYTHONWARNINGS": "ignore"}
+        env = {
+            **os.environ,
+            "NUMBA_CACHE_DIR": os.path.join(cache, "numba"),
+            "NSVCTL_CACHE_DIR": os.path.join(cache, "nsvctl"),
+            "PYTHONWARNINGS": "ignore",
+        }
         if skip_cold:
             env = {**os.environ, "PYTHONWARNINGS": "ignore"}
         runs = ["cached"] if skip_cold else ["cold (empty caches)", "second process"]
         for label in runs:
-            out = subprocess.run([sys.executable, "-c", COMPILE_PROBE, str(ROOT / "examples")],
-                                 capture_output=True, text=True, check=True, env=env)
+            out = subprocess.run(
+                [sys.executable, "-c", COMPILE_PROBE, str(ROOT / "examples")],
+                capture_output=True,
+                text=True,
+                check=True,
+                env=env,
+            )
             result = json.loads(out.stdout)
             print(label + ":")
             for k, v in result.items():
-                print(f"  {k:36s} {v[0]:5.1f} s ({v[1]}/{v[2]})" if isinstance(v, list)
-                      else f"  {k:36s} {v:5.1f} s")
+                print(
+                    f"  {k:36s} {v[0]:5.1f} s ({v[1]}/{v[2]})"
+                    if isinstance(v, list)
+                    else f"  {k:36s} {v:5.1f} s"
+                )
 
 
 def per_step_against_baseline(baseline, pairs):
-    print(f"\n== per Euler step, 30 s §5 scenario, dt = 1e-3 s: baseline {baseline} (hand-wired "
-          "engine) and this tree, interleaved pairs, CPU us/step (best of 3 per sample) ==")
+    print(
+        f"\n== per Euler step, 30 s §5 scenario, dt = 1e-3 s: baseline {baseline} (hand-wired "
+        "engine) and this tree, interleaved pairs, CPU us/step (best of 3 per sample) =="
+    )
     tree = pathlib.Path(tempfile.mkdtemp(prefix="nsvctl-baseline-"))
-    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-f", str(tree),
-                    baseline], check=True, capture_output=True)
+    subprocess.run(
+        ["git", "-C", str(ROOT), "worktree", "add", "--detach", "-f", str(tree), baseline],
+        check=True,
+        capture_output=True,
+    )
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     try:
-        workers = {"baseline": Worker(tree, env), "fused": Worker(ROOT, env, "fused"),
-                   "linked": Worker(ROOT, env, "linked")}
+        workers = {
+            "baseline": Worker(tree, env),
+            "fused": Worker(ROOT, env, "fused"),
+            "linked": Worker(ROOT, env, "linked"),
+        }
         for what in ("full", "metrics"):
             samples = {k: [] for k in workers}
             for _ in range(pairs):
@@ -182,14 +206,18 @@ def per_step_against_baseline(baseline, pairs):
                     samples[name].append(worker.measure(what))
             med = {k: statistics.median(v) for k, v in samples.items()}
             label = "all signals recorded" if what == "full" else "metrics only (batch)"
-            print(f"{label:22s} baseline {med['baseline']:6.3f} us/step, fused "
-                  f"{med['fused']:6.3f} ({med['fused'] / med['baseline']:4.2f}x), linked "
-                  f"{med['linked']:6.3f} ({med['linked'] / med['baseline']:4.2f}x)")
+            print(
+                f"{label:22s} baseline {med['baseline']:6.3f} us/step, fused "
+                f"{med['fused']:6.3f} ({med['fused'] / med['baseline']:4.2f}x), linked "
+                f"{med['linked']:6.3f} ({med['linked'] / med['baseline']:4.2f}x)"
+            )
         for worker in workers.values():
             worker.close()
     finally:
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)],
-                       capture_output=True)
+        subprocess.run(
+            ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)],
+            capture_output=True,
+        )
 
 
 def _cpu(f, repeats=3):
@@ -207,19 +235,30 @@ def against_python_control(pairs):
     import nsvctl
     from nsvctl.studies.scenario import Scenario
     from nsvctl.studies.study import cascade_initial_state, scenario_system
-    print("\n== against python-control's evaluation of the same loop (engine='blocks'), "
-          "Euler, dt = 1e-3 s, CPU us/step, medians of interleaved pairs ==")
-    for label, build in (("scenario cascade", scenario_system),
-                         ("user-assembled loop", custom_loop.custom_loop)):
+
+    print(
+        "\n== against python-control's evaluation of the same loop (engine='blocks'), "
+        "Euler, dt = 1e-3 s, CPU us/step, medians of interleaved pairs =="
+    )
+    for label, build in (
+        ("scenario cascade", scenario_system),
+        ("user-assembled loop", custom_loop.custom_loop),
+    ):
         short, long_ = Scenario(T=0.1), Scenario(T=30.0)
         runs = {}
-        for name, sc, engine in (("blocks", short, "blocks"), ("fused", long_, "fused"),
-                                 ("linked", long_, "linked")):
+        for name, sc, engine in (
+            ("blocks", short, "blocks"),
+            ("fused", long_, "fused"),
+            ("linked", long_, "linked"),
+        ):
             loop = build(sc)
             x0 = cascade_initial_state(loop, sc.initial_state)
-            runs[name] = (lambda loop=loop, sc=sc, x0=x0, engine=engine: nsvctl.simulate(
-                loop, sc.timepts, 0.0, x0, method="euler", engine=engine),
-                sc.timepts.size - 1)
+            runs[name] = (
+                lambda loop=loop, sc=sc, x0=x0, engine=engine: nsvctl.simulate(
+                    loop, sc.timepts, 0.0, x0, method="euler", engine=engine
+                ),
+                sc.timepts.size - 1,
+            )
         runs["fused"][0]()
         runs["linked"][0]()
         samples = {k: [] for k in runs}
@@ -227,9 +266,11 @@ def against_python_control(pairs):
             for name, (run, steps) in runs.items():
                 samples[name].append(_cpu(run, 1) / steps * 1e6)
         med = {k: statistics.median(v) for k, v in samples.items()}
-        print(f"{label:22s} blocks {med['blocks']:9.1f} us/step, fused {med['fused']:6.3f} "
-              f"({med['blocks'] / med['fused']:5.0f}x), linked {med['linked']:6.3f} "
-              f"({med['blocks'] / med['linked']:5.0f}x)")
+        print(
+            f"{label:22s} blocks {med['blocks']:9.1f} us/step, fused {med['fused']:6.3f} "
+            f"({med['blocks'] / med['fused']:5.0f}x), linked {med['linked']:6.3f} "
+            f"({med['blocks'] / med['linked']:5.0f}x)"
+        )
 
 
 def long_runs_and_batches():
@@ -238,6 +279,7 @@ def long_runs_and_batches():
     from nsvctl.studies.scenario import Scenario
     from nsvctl.studies.scenario_batch import scenario_batch
     from nsvctl.studies.study import simulate_cascade
+
     print("\n== long runs and batches (compiled, on the tier nsvctl picks) ==")
     for dt in (1e-3, 1e-4):
         sc = Scenario(T=30.0, dt=dt)
@@ -245,31 +287,41 @@ def long_runs_and_batches():
         for label, kw in (("all signals", {}), ("alpha only", {"signals": ["alpha"]})):
             wall = time.perf_counter()
             cpu = _cpu(lambda: simulate_cascade(sc, **kw), 1)
-            print(f"30 s, dt = {dt:g} s, {label:12s}: {cpu:6.3f} s CPU "
-                  f"({time.perf_counter() - wall:6.3f} s wall)")
+            print(
+                f"30 s, dt = {dt:g} s, {label:12s}: {cpu:6.3f} s CPU "
+                f"({time.perf_counter() - wall:6.3f} s wall)"
+            )
     rng = np.random.default_rng(0)
     cases = [Scenario(T=30.0, eps_F=e, eps_M=m) for e, m in rng.uniform(-0.3, 0.3, (8, 2))]
     batch = scenario_batch(cases)
     for threads in (1, 2):
         simulate_batch(batch, metrics_only=True, threads=threads)
         result = simulate_batch(batch, metrics_only=True, threads=threads)
-        print(f"batch of 8 x 30 s, metrics only, {threads} thread(s): {result.wall_time:5.2f} s, "
-              f"{len(cases) / result.wall_time:5.1f} runs/s, all finite: "
-              f"{bool(result.metrics['finite'].all())}")
+        print(
+            f"batch of 8 x 30 s, metrics only, {threads} thread(s): {result.wall_time:5.2f} s, "
+            f"{len(cases) / result.wall_time:5.1f} runs/s, all finite: "
+            f"{bool(result.metrics['finite'].all())}"
+        )
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pairs", type=int, default=7, help="interleaved pairs per figure")
     parser.add_argument("--skip-cold", action="store_true", help="do not measure a cold compile")
-    parser.add_argument("--baseline", default="848895b",
-                        help="git revision of the hand-wired engine (default: %(default)s)")
+    parser.add_argument(
+        "--baseline",
+        default="848895b",
+        help="git revision of the hand-wired engine (default: %(default)s)",
+    )
     args = parser.parse_args()
     import numba
     import numpy
     import control
-    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; numpy "
-          f"{numpy.__version__}, control {control.__version__}, numba {numba.__version__}")
+
+    print(
+        f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; numpy "
+        f"{numpy.__version__}, control {control.__version__}, numba {numba.__version__}"
+    )
     compilation(args.skip_cold)
     per_step_against_baseline(args.baseline, args.pairs)
     against_python_control(args.pairs)

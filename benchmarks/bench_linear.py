@@ -45,42 +45,70 @@ def loop(convert):
                                 inputs="r", outputs=["y", "u"], name="pi_loop")
 """
 
-COLD = LOOP + r"""
+COLD = (
+    LOOP
+    + r"""
 import time
 start = time.process_time()
 resp = nsvctl.simulate(loop(nsvctl.linear_block), nsvctl.time_grid(10.0, 1e-3), 1.0, 0.0,
                        method="rk4", engine="compiled")
 print(time.process_time() - start)
 """
+)
 
 
 def cold_compile():
     with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(cache, "numba"),
-               "NSVCTL_CACHE_DIR": os.path.join(cache, "nsvctl")}
-        return [float(subprocess.run([sys.executable, "-c", COLD], env=env, check=True,
-                                     capture_output=True, text=True).stdout.split()[-1])
-                for _ in range(2)]
+        env = {
+            **os.environ,
+            "NUMBA_CACHE_DIR": os.path.join(cache, "numba"),
+            "NSVCTL_CACHE_DIR": os.path.join(cache, "nsvctl"),
+        }
+        return [
+            float(
+                subprocess.run(
+                    [sys.executable, "-c", COLD],
+                    env=env,
+                    check=True,
+                    capture_output=True,
+                    text=True,
+                ).stdout.split()[-1]
+            )
+            for _ in range(2)
+        ]
 
 
 def per_step(pairs):
     import control
     import nsvctl
+
     namespace = {}
     exec(LOOP, namespace)
     compiled_loop = namespace["loop"](nsvctl.linear_block)
     original = namespace["loop"](lambda system: system)
     long, short = nsvctl.time_grid(20.0, 1e-3), nsvctl.time_grid(2.0, 1e-3)
     runs = {
-        "compiled": (long, lambda t: nsvctl.simulate(compiled_loop, t, 1.0, 0.0, method="rk4",
-                                                     engine="compiled")),
-        "blocks": (short, lambda t: nsvctl.simulate(compiled_loop, t, 1.0, 0.0, method="rk4",
-                                                    engine="blocks")),
-        "input_output_response": (short, lambda t: control.input_output_response(
-            original, t, np.ones(t.size), 0.0, solve_ivp_method=nsvctl.FixedStepRK4,
-            solve_ivp_kwargs={"first_step": 1e-3})),
+        "compiled": (
+            long,
+            lambda t: nsvctl.simulate(compiled_loop, t, 1.0, 0.0, method="rk4", engine="compiled"),
+        ),
+        "blocks": (
+            short,
+            lambda t: nsvctl.simulate(compiled_loop, t, 1.0, 0.0, method="rk4", engine="blocks"),
+        ),
+        "input_output_response": (
+            short,
+            lambda t: control.input_output_response(
+                original,
+                t,
+                np.ones(t.size),
+                0.0,
+                solve_ivp_method=nsvctl.FixedStepRK4,
+                solve_ivp_kwargs={"first_step": 1e-3},
+            ),
+        ),
     }
-    results = {name: run(t) for name, (t, run) in runs.items()}    # compile, first touch
+    results = {name: run(t) for name, (t, run) in runs.items()}  # compile, first touch
     samples = {name: [] for name in runs}
     for _ in range(pairs):
         for name, (t, run) in runs.items():
@@ -89,9 +117,10 @@ def per_step(pairs):
             samples[name].append((time.process_time() - start) / (t.size - 1) * 1e6)
     n = short.size
     reference = results["compiled"].outputs[:, :n]
-    differences = {name: float(np.max(np.abs(np.atleast_2d(results[name].outputs)[:, :n]
-                                             - reference)))
-                   for name in ("blocks", "input_output_response")}
+    differences = {
+        name: float(np.max(np.abs(np.atleast_2d(results[name].outputs)[:, :n] - reference)))
+        for name in ("blocks", "input_output_response")
+    }
     return {name: statistics.median(s) for name, s in samples.items()}, differences
 
 
@@ -102,12 +131,17 @@ def main():
     args = parser.parse_args()
     import control
     import numba
-    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; numpy "
-          f"{np.__version__}, control {control.__version__}, numba {numba.__version__}")
+
+    print(
+        f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; numpy "
+        f"{np.__version__}, control {control.__version__}, numba {numba.__version__}"
+    )
     if not args.skip_cold:
         cold, warm = cold_compile()
-        print(f"== compilation (subprocesses, CPU s, first 10 s run included) ==\n"
-              f"cold (empty caches) {cold:6.1f} s, second process {warm:6.2f} s")
+        print(
+            f"== compilation (subprocesses, CPU s, first 10 s run included) ==\n"
+            f"cold (empty caches) {cold:6.1f} s, second process {warm:6.2f} s"
+        )
     medians, differences = per_step(args.pairs)
     print("== per RK4 step, dt = 1e-3 s, CPU us/step, medians of interleaved samples ==")
     for name, us in medians.items():

@@ -51,8 +51,11 @@ def export(rev, folder):
     """The nsvctl package of commit ``rev`` in ``folder`` (analysis/ as nsvctl/analysis)."""
     if not (folder / "nsvctl").exists():
         folder.mkdir(parents=True, exist_ok=True)
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "nsvctl", "analysis"],
-                                 check=True, capture_output=True).stdout
+        archive = subprocess.run(
+            ["git", "-C", str(ROOT), "archive", rev, "nsvctl", "analysis"],
+            check=True,
+            capture_output=True,
+        ).stdout
         subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
         (folder / "analysis").rename(folder / "nsvctl" / "analysis")
     return folder
@@ -82,7 +85,9 @@ def compare(label, sides, pairs, measure):
     for name, values in samples.items():
         medians[name] = [statistics.median(v[k] for v in values) for k in range(len(values[0]))]
         cells = ", ".join(f"{m:.2f}" for m in medians[name])
-        print(f"  {name:7s} median {cells}   (samples: {[tuple(round(x, 2) for x in v) for v in values]})")
+        print(
+            f"  {name:7s} median {cells}   (samples: {[tuple(round(x, 2) for x in v) for v in values]})"
+        )
     ratios = ", ".join(f"{b / a:.2f}x" for b, a in zip(medians["before"], medians["after"]))
     print(f"  before / after: {ratios}")
     return medians
@@ -92,40 +97,63 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--pairs", type=int, default=3, help="interleaved pairs (default: 3)")
     parser.add_argument("--before", default=BEFORE, help=f"earlier commit (default: {BEFORE})")
-    parser.add_argument("--save-dt", type=float, default=1e-4,
-                        help="step of the saving benchmark (s, default: 1e-4; 0 = skip it)")
-    parser.add_argument("--workdir", default=os.path.join(tempfile.gettempdir(),
-                                                          "nsvctl-bench-paper"),
-                        help="where the earlier commit is exported (kept for later runs)")
+    parser.add_argument(
+        "--save-dt",
+        type=float,
+        default=1e-4,
+        help="step of the saving benchmark (s, default: 1e-4; 0 = skip it)",
+    )
+    parser.add_argument(
+        "--workdir",
+        default=os.path.join(tempfile.gettempdir(), "nsvctl-bench-paper"),
+        help="where the earlier commit is exported (kept for later runs)",
+    )
     args = parser.parse_args(argv)
-    rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", args.before],
-                         check=True, capture_output=True, text=True).stdout.strip()
+    rev = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "--short", args.before],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
     old = export(rev, pathlib.Path(args.workdir) / rev)
     base = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     sides = {"before": {**base, "PYTHONPATH": str(old)}, "after": base}
     out = tempfile.mkdtemp(prefix="bench-paper-")
     print(f"before: {args.before} = {rev} (from {old}); after: this tree ({ROOT})")
-    print("load average (1, 5, 15 min) at the start: "
-          + ", ".join(f"{x:.1f}" for x in os.getloadavg()) + f" on {os.cpu_count()} cores")
+    print(
+        "load average (1, 5, 15 min) at the start: "
+        + ", ".join(f"{x:.1f}" for x in os.getloadavg())
+        + f" on {os.cpu_count()} cores"
+    )
     runs = itertools.count()
 
     def paper(env):
-        folder = os.path.join(out, f"run{next(runs)}")     # paper refuses to overwrite
+        folder = os.path.join(out, f"run{next(runs)}")  # paper refuses to overwrite
         cpu, wall, _ = run([sys.executable, "-m", "nsvctl", "paper", "--out", folder], env, out)
         return cpu, wall
 
-    medians = compare("warm `nsvctl paper` (4 configurations, figures): CPU s, wall s", sides,
-                      args.pairs, paper)
-    print(f"  measured / target: {medians['after'][1]:.2f} s / {TARGET_WALL_S:g} s of wall "
-          f"({medians['after'][1] / TARGET_WALL_S:.2f}x; CPU {medians['after'][0]:.2f} s)")
-    print("load average (1, 5, 15 min) at the end: "
-          + ", ".join(f"{x:.1f}" for x in os.getloadavg()))
+    medians = compare(
+        "warm `nsvctl paper` (4 configurations, figures): CPU s, wall s", sides, args.pairs, paper
+    )
+    print(
+        f"  measured / target: {medians['after'][1]:.2f} s / {TARGET_WALL_S:g} s of wall "
+        f"({medians['after'][1] / TARGET_WALL_S:.2f}x; CPU {medians['after'][0]:.2f} s)"
+    )
+    print(
+        "load average (1, 5, 15 min) at the end: " + ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    )
     if args.save_dt > 0:
+
         def save(env):
             return (float(run([sys.executable, "-c", _SAVE, str(args.save_dt)], env, out)[2]),)
 
-        compare(f"ScenarioResult.save() of one dt = {args.save_dt:g} s run (defaults of each "
-                "tree): CPU s", sides, args.pairs, save)
+        compare(
+            f"ScenarioResult.save() of one dt = {args.save_dt:g} s run (defaults of each "
+            "tree): CPU s",
+            sides,
+            args.pairs,
+            save,
+        )
 
 
 if __name__ == "__main__":

@@ -38,12 +38,14 @@ def main():
     parser.add_argument("--controllers", nargs="+", default=["tsm", "lqr_aw"])
     args = parser.parse_args()
     import optuna
+
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     for controller in args.controllers:
         base = load_tuning(os.path.join(HERE, "..", "examples", f"tune_{controller}.toml"))
         campaign = dataclasses.replace(base.campaign, cases=args.cases, batch_size=args.cases)
-        definition = dataclasses.replace(base, campaign=campaign, trials=args.trials,
-                                         heldout_cases=1)
+        definition = dataclasses.replace(
+            base, campaign=campaign, trials=args.trials, heldout_cases=1
+        )
         warm = dataclasses.replace(definition, trials=1)
         tune(warm, tempfile.mkdtemp(), executor="serial", progress=False, figures=False)
         for executor, workers in (("serial", 1), ("processes", args.workers)):
@@ -51,15 +53,23 @@ def main():
             for _ in range(args.repeats):
                 out = tempfile.mkdtemp(prefix=f"bench-tune-{executor}-")
                 cpu, start = _cpu(), time.perf_counter()
-                tune(definition, out, executor=executor, workers=workers, progress=False,
-                     figures=False)
+                tune(
+                    definition,
+                    out,
+                    executor=executor,
+                    workers=workers,
+                    progress=False,
+                    figures=False,
+                )
                 walls.append(time.perf_counter() - start)
                 cpus.append(_cpu() - cpu)
             wall, cpu = statistics.median(walls), statistics.median(cpus)
-            print(f"{controller:7s} {executor:10s} ({workers} workers) {args.trials} trials × "
-                  f"{args.cases} cases: wall {wall:6.2f} s, CPU {cpu:6.2f} s, "
-                  f"{args.trials / wall:6.2f} trials/s, {args.trials * args.cases / wall:6.1f} "
-                  "cases/s (medians of %d)" % args.repeats)
+            print(
+                f"{controller:7s} {executor:10s} ({workers} workers) {args.trials} trials × "
+                f"{args.cases} cases: wall {wall:6.2f} s, CPU {cpu:6.2f} s, "
+                f"{args.trials / wall:6.2f} trials/s, {args.trials * args.cases / wall:6.1f} "
+                "cases/s (medians of %d)" % args.repeats
+            )
 
 
 if __name__ == "__main__":

@@ -27,8 +27,13 @@ from numba import njit
 
 import nsvctl
 from nsvctl import CascadeOptions, WingedCone
-from nsvctl.vehicles.effectors import (allocate, box_least_squares, produced_moments, _certified_face,
-                              _normal_equations)
+from nsvctl.vehicles.effectors import (
+    allocate,
+    box_least_squares,
+    produced_moments,
+    _certified_face,
+    _normal_equations,
+)
 from nsvctl.blocks.params import VEHICLE_OPTIONS
 from nsvctl.studies.scenario import Scenario, winged_cone_scenario
 from nsvctl.studies.study import simulate_cascade
@@ -50,28 +55,38 @@ def cpu(f, repeat=3):
 def per_step_runs(pairs):
     runs = {
         "paper plant, moments": (Scenario(T=30.0), CascadeOptions()),
-        "winged cone, moments": (winged_cone_scenario(T=30.0),
-                                 CascadeOptions(moment_upper=5e6, moment_lower=-5e6)),
+        "winged cone, moments": (
+            winged_cone_scenario(T=30.0),
+            CascadeOptions(moment_upper=5e6, moment_lower=-5e6),
+        ),
         "winged cone, surfaces": (winged_cone_scenario(T=30.0), VEHICLE_OPTIONS["winged-cone"]),
     }
     for scenario, options in runs.values():
-        simulate_cascade(scenario, "tuned", options)          # compile or load
+        simulate_cascade(scenario, "tuned", options)  # compile or load
     samples = {name: [] for name in runs}
-    for _ in range(pairs):                                   # interleaved
+    for _ in range(pairs):  # interleaved
         for name, (scenario, options) in runs.items():
-            samples[name].append(cpu(lambda: simulate_cascade(scenario, "tuned", options))
-                                 / STEPS * 1e6)
+            samples[name].append(
+                cpu(lambda: simulate_cascade(scenario, "tuned", options)) / STEPS * 1e6
+            )
     base = statistics.median(samples["paper plant, moments"])
-    print("== per Euler step, 30 s §5 case, dt = 1e-3 s, TSM cascade, all signals recorded "
-          "(CPU us/step, medians) ==")
+    print(
+        "== per Euler step, 30 s §5 case, dt = 1e-3 s, TSM cascade, all signals recorded "
+        "(CPU us/step, medians) =="
+    )
     for name, values in samples.items():
         m = statistics.median(values)
-        print(f"{name:24s} {m:7.3f} us/step   ratio to the paper plant {m / base:5.2f}   "
-              f"(samples {[round(v, 3) for v in values]})")
-    ratios = [s / m for s, m in zip(samples["winged cone, surfaces"],
-                                    samples["winged cone, moments"])]
-    print(f"winged cone, surfaces / moments, per sample: median {statistics.median(ratios):5.2f}"
-          f"   (samples {[round(r, 2) for r in ratios]})")
+        print(
+            f"{name:24s} {m:7.3f} us/step   ratio to the paper plant {m / base:5.2f}   "
+            f"(samples {[round(v, 3) for v in values]})"
+        )
+    ratios = [
+        s / m for s, m in zip(samples["winged cone, surfaces"], samples["winged cone, moments"])
+    ]
+    print(
+        f"winged cone, surfaces / moments, per sample: median {statistics.median(ratios):5.2f}"
+        f"   (samples {[round(r, 2) for r in ratios]})"
+    )
 
 
 def pieces(pairs):
@@ -81,16 +96,18 @@ def pieces(pairs):
     lower, upper = wc.actuators.position_limits
     alpha, work, out = np.radians(5.0), np.zeros(90), np.empty(3)
     mach, qbar = wc.mach, wc.dynamic_pressure
-    feasible = produced_moments(np.radians([8.0, 4.0, -3.0]), alpha, mach, qbar, geometry,
-                                np.empty(3), np.empty(6))
+    feasible = produced_moments(
+        np.radians([8.0, 4.0, -3.0]), alpha, mach, qbar, geometry, np.empty(3), np.empty(6)
+    )
     infeasible = np.array([3e6, -8e6, 4e6])
     weights = np.ones(3)
     n = 20000
 
     def loop_allocate(command, start):
         for _ in range(n):
-            allocate(command, start, alpha, mach, qbar, geometry, weights, scale, lower, upper,
-                     out, work)
+            allocate(
+                command, start, alpha, mach, qbar, geometry, weights, scale, lower, upper, out, work
+            )
 
     near = np.radians([7.9, 4.1, -3.0])
     plant, paper = nsvctl.winged_cone_plant(wc), nsvctl.nsv_plant()
@@ -111,13 +128,15 @@ def pieces(pairs):
         "paper plant rhs": lambda: loop_rhs(paper.compiled_update, u_paper, p_paper, w_paper),
     }
     for f in cases.values():
-        f()                                                  # compile
+        f()  # compile
     samples = {name: [] for name in cases}
     for _ in range(pairs):
         for name, f in cases.items():
             samples[name].append(cpu(f) / n * 1e9)
-    print("\n== pieces (CPU ns per call, medians; called from Python through a compiled "
-          "dispatcher, so each includes ~100-200 ns of call overhead) ==")
+    print(
+        "\n== pieces (CPU ns per call, medians; called from Python through a compiled "
+        "dispatcher, so each includes ~100-200 ns of call overhead) =="
+    )
     for name, values in samples.items():
         print(f"{name:36s} {statistics.median(values):9.0f} ns")
 
@@ -154,17 +173,18 @@ def _solve_all(A, r, x0, lower, upper, out, work):
 
 def box_least_squares_cost(pairs):
     problems, out, work = box_problems(20000), np.empty(3), np.zeros(36)
-    _solve_all(*problems, out, work)                                # compile
-    samples = [cpu(lambda: _solve_all(*problems, out, work)) / 20000 * 1e9
-               for _ in range(pairs)]
+    _solve_all(*problems, out, work)  # compile
+    samples = [cpu(lambda: _solve_all(*problems, out, work)) / 20000 * 1e9 for _ in range(pairs)]
     certified = 0
     for n in range(20000):
         _normal_equations(problems[0][n], problems[1][n], work)
         certified += _certified_face(*(p[n] for p in problems), out, work) >= 0.0
-    print(f"\n== box least squares, 20000 problems of the allocation's first step ==\n"
-          f"{statistics.median(samples):9.0f} ns per call (median of {pairs}, samples "
-          f"{[round(v) for v in samples]}); certified by the active-set path: {certified}, "
-          f"the enumeration for the other {20000 - certified}")
+    print(
+        f"\n== box least squares, 20000 problems of the allocation's first step ==\n"
+        f"{statistics.median(samples):9.0f} ns per call (median of {pairs}, samples "
+        f"{[round(v) for v in samples]}); certified by the active-set path: {certified}, "
+        f"the enumeration for the other {20000 - certified}"
+    )
 
 
 def main():

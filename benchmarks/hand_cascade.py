@@ -36,19 +36,52 @@ equations: both loops call the same kernels and the same accumulator
 import numpy as np
 from numba import njit
 
-from nsvctl.blocks.kernels import (observer_injection, observer_estimate, observer_state_derivative,
-                            auxiliary_damping, auxiliary_derivative, sliding_variable,
-                            tsm_law_sum, tsm_control, saturate, first_order_filter_derivative,
-                            matvec, row_norms, model_residual, sinusoid_value, sinusoid_rate)
-from nsvctl.studies.metrics import (TRACKING_SIGNALS, OBSERVER_SIGNALS, metric_settings,
-                            new_accumulators, finalize)
+from nsvctl.blocks.kernels import (
+    observer_injection,
+    observer_estimate,
+    observer_state_derivative,
+    auxiliary_damping,
+    auxiliary_derivative,
+    sliding_variable,
+    tsm_law_sum,
+    tsm_control,
+    saturate,
+    first_order_filter_derivative,
+    matvec,
+    row_norms,
+    model_residual,
+    sinusoid_value,
+    sinusoid_rate,
+)
+from nsvctl.studies.metrics import (
+    TRACKING_SIGNALS,
+    OBSERVER_SIGNALS,
+    metric_settings,
+    new_accumulators,
+    finalize,
+)
 from nsvctl.studies.metrics import accumulate
 from nsvctl.blocks.params import CascadeOptions, cascade_gains
-from nsvctl.vehicles.nsv import (Vehicle, attitude_trig, slow_drift, slow_gain, fast_drift,
-                                 fast_gain, plant_derivative, PLANT_WORK_ROWS)
+from nsvctl.vehicles.nsv import (
+    Vehicle,
+    attitude_trig,
+    slow_drift,
+    slow_gain,
+    fast_drift,
+    fast_gain,
+    plant_derivative,
+    PLANT_WORK_ROWS,
+)
 
-__all__ = ["cascade_numbers", "hand_cascade", "run_hand_cascade", "NSTATES", "NRECORDED",
-           "METRIC_SIGNALS", "AGREEMENT"]
+__all__ = [
+    "cascade_numbers",
+    "hand_cascade",
+    "run_hand_cascade",
+    "NSTATES",
+    "NRECORDED",
+    "METRIC_SIGNALS",
+    "AGREEMENT",
+]
 
 #: States of the cascade, in the compiled loop's order: plant (6), z_s, D̂_s, ξ_s, ω_d,
 #: z_f, D̂_f, ξ_f (3 each).
@@ -60,7 +93,7 @@ NRECORDED = 72 + NSTATES
 #: metric row).
 METRIC_SIGNALS = TRACKING_SIGNALS + OBSERVER_SIGNALS
 _NMETRIC = len(METRIC_SIGNALS)
-_NSIGNALS = 84                 # floats of a step's signals (hand_cascade's local array)
+_NSIGNALS = 84  # floats of a step's signals (hand_cascade's local array)
 #: How closely the hand loop agrees with the fused tier: the largest difference of a recorded
 #: signal over a run, relative to the signal's largest |value|, and of a metric, relative.
 #: Both loops evaluate the same kernels in the same order, so they agree to the last bit
@@ -72,9 +105,22 @@ AGREEMENT = 1e-12
 
 def _loop_gains(loop_gains, n=3):
     o, a, law = loop_gains.observer, loop_gains.auxiliary, loop_gains.law
-    return (o.vector("K", n), o.vector("Lambda", n), o.vector("Gamma", n), float(o.p),
-            float(o.q), a.vector("M", n), a.vector("W", n), a.vector("theta", n), float(a.p),
-            float(a.q), law.vector("B", n), law.vector("L", n), float(law.p), float(law.q))
+    return (
+        o.vector("K", n),
+        o.vector("Lambda", n),
+        o.vector("Gamma", n),
+        float(o.p),
+        float(o.q),
+        a.vector("M", n),
+        a.vector("W", n),
+        a.vector("theta", n),
+        float(a.p),
+        float(a.q),
+        law.vector("B", n),
+        law.vector("L", n),
+        float(law.p),
+        float(law.q),
+    )
 
 
 def cascade_numbers(scenario, gains="tuned", options=None):
@@ -99,20 +145,34 @@ def cascade_numbers(scenario, gains="tuned", options=None):
     options = CascadeOptions() if options is None else options
     vehicle = scenario.vehicle
     if not isinstance(vehicle, Vehicle) or scenario.method != "euler":
-        raise ValueError(f"scenario={scenario!r}: the hand loop flies the paper's vehicle "
-                         "with forward Euler")
+        raise ValueError(
+            f"scenario={scenario!r}: the hand loop flies the paper's vehicle with forward Euler"
+        )
     if options.delta != "saturation" or options.tau_d <= 0 or options.actuation != "moments":
-        raise ValueError(f"options={options!r}: the hand loop wires delta='saturation', "
-                         "tau_d > 0 and actuation='moments'")
+        raise ValueError(
+            f"options={options!r}: the hand loop wires delta='saturation', "
+            "tau_d > 0 and actuation='moments'"
+        )
     gains = cascade_gains(gains)
-    rad = np.radians(1.0)                                   # the scenario's signals in deg
-    sources = tuple((*signal.arrays(), scale) for signal, scale in (
-        (scenario.command, rad), (scenario.slow_disturbance, rad * scenario.disturbance_scale),
-        (scenario.fast_disturbance, scenario.disturbance_scale)))
-    return (vehicle.constants(), vehicle.design_model().constants(),
-            _loop_gains(gains.slow), _loop_gains(gains.fast),
-            options.rate_limits.arrays(3), options.moment_limits.arrays(3),
-            (float(options.tau_d), float(options.tau_c), float(options.phi)), sources)
+    rad = np.radians(1.0)  # the scenario's signals in deg
+    sources = tuple(
+        (*signal.arrays(), scale)
+        for signal, scale in (
+            (scenario.command, rad),
+            (scenario.slow_disturbance, rad * scenario.disturbance_scale),
+            (scenario.fast_disturbance, scenario.disturbance_scale),
+        )
+    )
+    return (
+        vehicle.constants(),
+        vehicle.design_model().constants(),
+        _loop_gains(gains.slow),
+        _loop_gains(gains.fast),
+        options.rate_limits.arrays(3),
+        options.moment_limits.arrays(3),
+        (float(options.tau_d), float(options.tau_c), float(options.phi)),
+        sources,
+    )
 
 
 @njit(inline="always")
@@ -134,8 +194,9 @@ def _source(t, signal, value, rate):
 
 
 @njit(inline="always")
-def _tsm_controller(x, z, dhat, xi, yd, dyd, F, G, gnorm, gains, phi, injection, raw, damping,
-                    s, law_sum, v, solve):
+def _tsm_controller(
+    x, z, dhat, xi, yd, dyd, F, G, gnorm, gains, phi, injection, raw, damping, s, law_sum, v, solve
+):
     """One loop's controller at x: TSMDO (9)-(11) (its injection and raw D̂), the auxiliary
     system's damping (16), the sliding variable (19) and the law (21), v = -G⁻¹(...)."""
     K, Lam, Gam, p0, q0, M, W, theta, p1, q1, B, L, p2, q2 = gains
@@ -177,8 +238,31 @@ def hand_cascade(T, dt, x, numbers, rec, acc, mp):
     v_omega, omega_c, domega_d = v[60:63], v[63:66], v[66:69]
     v_M, moments, G_deficit, D = v[69:72], v[72:75], v[75:78], v[78:84]
     G_s, G_f, solve = matrices[0], matrices[1], matrices[2]
-    recorded = (plant, moments, v_omega, omega_c, omega_d, domega_d, v_M, z_s, dhat_s, raw_s,
-                xi_s, s_s, z_f, dhat_f, raw_f, xi_f, s_f, cmd, dcmd, d_s, d_f, D, x)
+    recorded = (
+        plant,
+        moments,
+        v_omega,
+        omega_c,
+        omega_d,
+        domega_d,
+        v_M,
+        z_s,
+        dhat_s,
+        raw_s,
+        xi_s,
+        s_s,
+        z_f,
+        dhat_f,
+        raw_f,
+        xi_f,
+        s_f,
+        cmd,
+        dcmd,
+        d_s,
+        d_f,
+        D,
+        x,
+    )
     metric = (Omega, cmd, moments, v_M, D, dhat_s, dhat_f)
     # once per run: what does not depend on the state (the controller's G_f = J⁻¹, its row
     # norms)
@@ -196,17 +280,53 @@ def hand_cascade(T, dt, x, numbers, rec, acc, mp):
         fast_drift(omega, c, F_f)
         row_norms(G_s, gnorm_s)
         # attitude loop: TSMDO (28)-(30), auxiliary system (31), law (32)-(33)
-        _tsm_controller(Omega, z_s, dhat_s, xi_s, cmd, dcmd, F_s, G_s, gnorm_s, slow, phi,
-                        inj_s, raw_s, damp_s, s_s, law_sum, v_omega, solve)
+        _tsm_controller(
+            Omega,
+            z_s,
+            dhat_s,
+            xi_s,
+            cmd,
+            dcmd,
+            F_s,
+            G_s,
+            gnorm_s,
+            slow,
+            phi,
+            inj_s,
+            raw_s,
+            damp_s,
+            s_s,
+            law_sum,
+            v_omega,
+            solve,
+        )
         # rate saturation, command filter
         for i in range(3):
             omega_c[i] = saturate(v_omega[i], rate_up[i], rate_lo[i])
             domega_d[i] = first_order_filter_derivative(omega_c[i], omega_d[i], tau_c)
         # rate loop: TSMDO (34)-(36), auxiliary system (37), law (38)-(39)
-        _tsm_controller(omega, z_f, dhat_f, xi_f, omega_d, domega_d, F_f, G_f, gnorm_f, fast,
-                        phi, inj_f, raw_f, damp_f, s_f, law_sum, v_M, solve)
+        _tsm_controller(
+            omega,
+            z_f,
+            dhat_f,
+            xi_f,
+            omega_d,
+            domega_d,
+            F_f,
+            G_f,
+            gnorm_f,
+            fast,
+            phi,
+            inj_f,
+            raw_f,
+            damp_f,
+            s_f,
+            law_sum,
+            v_M,
+            solve,
+        )
         for i in range(3):
-            moments[i] = saturate(v_M[i], moment_up[i], moment_lo[i])              # (7)
+            moments[i] = saturate(v_M[i], moment_up[i], moment_lo[i])  # (7)
         # the true plant (1)-(2), once: its derivative, and the true D against the model
         plant_derivative(plant, moments, d_s, d_f, true_c, dplant, plant_work, trig)
         matvec(G_s, omega, G_omega)
@@ -234,11 +354,11 @@ def hand_cascade(T, dt, x, numbers, rec, acc, mp):
             dx[15 + i] = domega_d[i]
             dx[18 + i] = observer_state_derivative(inj_f[i], G_M[i])
             dx[21 + i] = first_order_filter_derivative(raw_f[i], dhat_f[i], tau_d)
-            deficit[i] = omega_c[i] - v_omega[i]                    # Δω = sat(v_ω) - v_ω
+            deficit[i] = omega_c[i] - v_omega[i]  # Δω = sat(v_ω) - v_ω
         matvec(G_s, deficit, G_deficit)
         for i in range(3):
             dx[12 + i] = auxiliary_derivative(damp_s[i], G_deficit[i])
-            deficit[i] = moments[i] - v_M[i]                        # ΔM = sat(v_M) - v_M
+            deficit[i] = moments[i] - v_M[i]  # ΔM = sat(v_M) - v_M
         matvec(G_f, deficit, G_deficit)
         for i in range(3):
             dx[24 + i] = auxiliary_derivative(damp_f[i], G_deficit[i])
@@ -247,8 +367,9 @@ def hand_cascade(T, dt, x, numbers, rec, acc, mp):
     return x
 
 
-def run_hand_cascade(scenario, gains="tuned", options=None, *, record=True, metrics=False,
-                     t_skip=5.0):
+def run_hand_cascade(
+    scenario, gains="tuned", options=None, *, record=True, metrics=False, t_skip=5.0
+):
     """One run of :func:`hand_cascade` on ``scenario`` (from z(0) = x(0), everything
     else at zero, as :func:`nsvctl.studies.study.cascade_initial_state`).
 
@@ -267,8 +388,7 @@ def run_hand_cascade(scenario, gains="tuned", options=None, *, record=True, metr
     x[0:6], x[6:9], x[18:21] = x0, x0[0:3], x0[3:6]
     rec = np.empty((t.size if record else 0, NRECORDED))
     acc = new_accumulators(1)[0] if metrics else np.zeros(0)
-    mp = (np.arange(_NMETRIC, dtype=np.int64),
-          metric_settings(options.moment_limits, t_skip))
+    mp = (np.arange(_NMETRIC, dtype=np.int64), metric_settings(options.moment_limits, t_skip))
     hand_cascade(t, float(np.mean(np.diff(t))), x, numbers, rec, acc, mp)
     found = finalize(acc[None, :]) if metrics else {}
     return rec.T, {k: (bool(v[0]) if k == "finite" else float(v[0])) for k, v in found.items()}

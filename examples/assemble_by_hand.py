@@ -13,8 +13,8 @@ import nsvctl
 
 
 @numba.njit
-def F(x, out):                                     # known model: ẋ = F(x) + G(x) u + D
-    out[0] = -np.sin(x[0])                         # in place: nothing allocated per step
+def F(x, out):  # known model: ẋ = F(x) + G(x) u + D
+    out[0] = -np.sin(x[0])  # in place: nothing allocated per step
 
 
 @numba.njit
@@ -22,20 +22,25 @@ def G(x, out):
     out[0, 0] = 2.0 + np.cos(x[0])
 
 
-gains = nsvctl.LoopGains.from_values(K=20, Lambda=1.0, Gamma=0.5, M=10, W=0.5, theta=0.5,
-                                     B=3, L=0.5)
+gains = nsvctl.LoopGains.from_values(
+    K=20, Lambda=1.0, Gamma=0.5, M=10, W=0.5, theta=0.5, B=3, L=0.5
+)
 limits = nsvctl.SaturationLimits(upper=1.5, lower=-1.0)
 
 blocks = [
-    nsvctl.affine_plant(1, F, G),                              # (6): inputs u, d
-    nsvctl.saturation(1, limits, inputs="v", outputs="u"),     # (7)
-    nsvctl.tsm_observer(1, F, G, gains.observer),              # (9)-(11): Dhat, z
+    nsvctl.affine_plant(1, F, G),  # (6): inputs u, d
+    nsvctl.saturation(1, limits, inputs="v", outputs="u"),  # (7)
+    nsvctl.tsm_observer(1, F, G, gains.observer),  # (9)-(11): Dhat, z
     nsvctl.auxiliary_system(1, G, gains.auxiliary, limits=limits),  # (16): xi, damping
-    nsvctl.tsm_law(1, F, G, gains.law),                        # (21): v, s
+    nsvctl.tsm_law(1, F, G, gains.law),  # (21): v, s
 ]
-loop = control.interconnect(blocks, inplist=["yd[0]", "dyd[0]", "d[0]"],
-                            outlist=["x[0]", "u[0]", "Dhat[0]", "s[0]"],
-                            inputs=["yd", "dyd", "d"], outputs=["x", "u", "Dhat", "s"])
+loop = control.interconnect(
+    blocks,
+    inplist=["yd[0]", "dyd[0]", "d[0]"],
+    outlist=["x[0]", "u[0]", "Dhat[0]", "s[0]"],
+    inputs=["yd", "dyd", "d"],
+    outputs=["x", "u", "Dhat", "s"],
+)
 
 t = nsvctl.time_grid(10.0, 1e-3)
 U = np.vstack([0.5 * np.sin(t), 0.5 * np.cos(t), 0.3 + 0.2 * np.sin(2 * t)])

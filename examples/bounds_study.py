@@ -32,8 +32,17 @@ from nsvctl.analysis import bounds
 
 # ẋ = F(x) + G(x) u + D with D = ΔF(x) + d(t): three states, cubic and bilinear couplings.
 F = lambda x: np.array([x[1] - x[0] ** 3 / 3, x[2] - np.sin(x[0]), -0.5 * x[2] + x[0] * x[1]])  # noqa: E731
-G = lambda x: np.eye(3) + 0.2 * np.array([[0.0, np.sin(x[2]), 0.0],  # noqa: E731
-                                          [0.0, 0.0, np.cos(x[0])], [0.1, 0.0, 0.0]])
+G = lambda x: (
+    np.eye(3)
+    + 0.2
+    * np.array(
+        [
+            [0.0, np.sin(x[2]), 0.0],  # noqa: E731
+            [0.0, 0.0, np.cos(x[0])],
+            [0.1, 0.0, 0.0],
+        ]
+    )
+)
 PLANT_F = lambda x: F(x) + np.array([0.1 * x[1], -0.1 * x[0], 0.05 * x[2] ** 2])  # noqa: E731
 GAINS = nsvctl.LoopGains.from_values(K=10, Lambda=1.0, Gamma=1.0, M=5, W=1.0, theta=0.5, B=2, L=1.0)
 LIMITS = nsvctl.SaturationLimits((3.0, 2.0, 2.0), (-3.0, -2.0, -2.0))
@@ -48,8 +57,9 @@ def generic_loop_report(T, dt=1e-3):
     d = np.vstack([0.2 * np.sin(t), np.full_like(t, 0.1), 0.15 * np.cos(2 * t)])
     x0 = dict(zip(["x[0]", "x[1]", "x[2]"], (0.8, -0.4, 0.3)))
     x0.update({"z[0]": 1.1, "z[1]": -0.7, "z[2]": 0.6})
-    response = nsvctl.simulate(loop, t, np.vstack([yd, dyd, d]), nsvctl.initial_state(loop, x0),
-                               method="euler")
+    response = nsvctl.simulate(
+        loop, t, np.vstack([yd, dyd, d]), nsvctl.initial_state(loop, x0), method="euler"
+    )
     return bounds.check_bounds(bounds.tsm_loop_signals(response, GAINS, F, G, 3, plant_F=PLANT_F))
 
 
@@ -61,17 +71,22 @@ def main(argv=None):
     args = parser.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     scenario = Scenario(T=args.T)
-    cases = [("paper_measured", dict(tau_d=0.0, delta="measured")),
-             ("paper_saturation", dict(tau_d=0.0, delta="saturation")),
-             ("paper_saturation_filtered", dict(tau_d=0.02, delta="saturation"))]
+    cases = [
+        ("paper_measured", dict(tau_d=0.0, delta="measured")),
+        ("paper_saturation", dict(tau_d=0.0, delta="saturation")),
+        ("paper_saturation_filtered", dict(tau_d=0.02, delta="saturation")),
+    ]
     violations = 0
     for name, change in cases:
         options = nsvctl.CascadeOptions(phi=0.0, **change)
-        response = bounds.simulate_observer_transient(scenario, "tuned", options,
-                                                      engine=args.engine)
+        response = bounds.simulate_observer_transient(
+            scenario, "tuned", options, engine=args.engine
+        )
         report = bounds.check_cascade(response, "tuned", options, scenario.vehicle)
-        print(f"\n### §5 scenario, tuned gains, phi = 0, tau_d = {options.tau_d:g} s, "
-              f"Δ reading '{options.delta}', T = {args.T:g} s\n")
+        print(
+            f"\n### §5 scenario, tuned gains, phi = 0, tau_d = {options.tau_d:g} s, "
+            f"Δ reading '{options.delta}', T = {args.T:g} s\n"
+        )
         print(report.to_markdown())
         report.plot(os.path.join(args.out, f"bounds_{name}.png"))
         violations += len(report.violations)
@@ -80,8 +95,11 @@ def main(argv=None):
     print(report.to_markdown())
     report.plot(os.path.join(args.out, "bounds_generic.png"))
     violations += len(report.violations)
-    print(f"\nwrote the figures to {args.out}/; rows whose assumptions held but whose V "
-          f"exceeded the bound: {violations}")
+    print(
+        f"\nwrote the figures to {args.out}/; rows whose assumptions held but whose V "
+        f"exceeded the bound: {violations}"
+    )
+
 
 if __name__ == "__main__":
     main()

@@ -23,12 +23,16 @@ parser.add_argument("--no-figures", action="store_true", help="skip the PNG figu
 args = parser.parse_args()
 
 for label, model in linear_models().items():
-    print(f"{label}: eigenvalues {model.eigenvalues.round(4)}; controllability "
-          f"{model.controllability}")
+    print(
+        f"{label}: eigenvalues {model.eigenvalues.round(4)}; controllability "
+        f"{model.controllability}"
+    )
 for name, baseline in BASELINES.items():
     design = design_lqr(baseline.weights)
-    print(f"{name}: {baseline.weights}, T_t = {baseline.tracking_time} s, fastest closed-loop "
-          f"pole {abs(design.closed_loop_eigenvalues).max():.1f} rad/s")
+    print(
+        f"{name}: {baseline.weights}, T_t = {baseline.tracking_time} s, fastest closed-loop "
+        f"pole {abs(design.closed_loop_eigenvalues).max():.1f} rad/s"
+    )
 
 result = compare(comparison_scenarios(T=args.T), t_skip=args.t_skip, verbose=True)
 print(format_table(result, markdown=False))

@@ -38,8 +38,9 @@ def pitch_coupling_output(t, x, u, p, y):
     y[0], y[1], y[2] = 0.0, p["gain"] * np.sin(p["omega"] * t) * u[0], 0.0
 
 
-def custom_blocks(scenario, gains="tuned", options=None, *, noise_deg=0.01, seed=1,
-                  actuator_hz=20.0):
+def custom_blocks(
+    scenario, gains="tuned", options=None, *, noise_deg=0.01, seed=1, actuator_hz=20.0
+):
     """The blocks of the loop of the module docstring (not yet connected)."""
     options = nsvctl.CascadeOptions() if options is None else options
     gains = nsvctl.cascade_gains(gains)
@@ -49,32 +50,79 @@ def custom_blocks(scenario, gains="tuned", options=None, *, noise_deg=0.01, seed
     wn = 2 * np.pi * actuator_hz
     return [
         nsvctl.nsv_plant(scenario.vehicle),
-        nsvctl.noise_source(3, np.radians(noise_deg), scenario.dt, seed, outputs="n_att",
-                            name="attitude_noise"),
-        nsvctl.summing_junction(3, (1.0, 1.0), inputs=[ATTITUDE, "n_att"], outputs=MEASURED,
-                                name="attitude_sensor"),
-        *tsm_controller_blocks(3, F_s, G_s, gains.slow, options.rate_limits,
-                               delta=options.delta, x=MEASURED, u=RATES, v="v_omega",
-                               yd=COMMAND_NAMES, dyd=COMMAND_RATE_NAMES, tag="_s", **common),
-        nsvctl.saturation(3, options.rate_limits, inputs="v_omega", outputs="omega_c",
-                          name="rate_saturation"),
-        nsvctl.first_order_filter(3, options.tau_c, rate=True, inputs="omega_c",
-                                  outputs={"y": "omega_d", "dy": "domega_d"},
-                                  name="command_filter"),
-        *tsm_controller_blocks(3, F_f, G_f, gains.fast, limits, x=RATES,
-                               u=list(MOMENT_NAMES), v="v_M", yd="omega_d", dyd="domega_d",
-                               tag="_f", **common),
+        nsvctl.noise_source(
+            3, np.radians(noise_deg), scenario.dt, seed, outputs="n_att", name="attitude_noise"
+        ),
+        nsvctl.summing_junction(
+            3, (1.0, 1.0), inputs=[ATTITUDE, "n_att"], outputs=MEASURED, name="attitude_sensor"
+        ),
+        *tsm_controller_blocks(
+            3,
+            F_s,
+            G_s,
+            gains.slow,
+            options.rate_limits,
+            delta=options.delta,
+            x=MEASURED,
+            u=RATES,
+            v="v_omega",
+            yd=COMMAND_NAMES,
+            dyd=COMMAND_RATE_NAMES,
+            tag="_s",
+            **common,
+        ),
+        nsvctl.saturation(
+            3, options.rate_limits, inputs="v_omega", outputs="omega_c", name="rate_saturation"
+        ),
+        nsvctl.first_order_filter(
+            3,
+            options.tau_c,
+            rate=True,
+            inputs="omega_c",
+            outputs={"y": "omega_d", "dy": "domega_d"},
+            name="command_filter",
+        ),
+        *tsm_controller_blocks(
+            3,
+            F_f,
+            G_f,
+            gains.fast,
+            limits,
+            x=RATES,
+            u=list(MOMENT_NAMES),
+            v="v_M",
+            yd="omega_d",
+            dyd="domega_d",
+            tag="_f",
+            **common,
+        ),
         nsvctl.saturation(3, limits, inputs="v_M", outputs=COMMANDED, name="moment_saturation"),
-        nsvctl.second_order_actuator(3, wn, 0.7, limits, rate=4 * wn * 1.5e6,
-                                     inputs=COMMANDED,
-                                     outputs={"y": list(MOMENT_NAMES), "rate": "M_rate"},
-                                     name="fin_actuator"),
-        nsvctl.compiled_system(None, pitch_coupling_output, inputs=["alpha"],
-                               outputs=["d_f_user[0]", "d_f_user[1]", "d_f_user[2]"],
-                               params={"gain": 3e5, "omega": 2.0}, name="pitch_coupling",
-                               named_params=True),
-        nsvctl.summing_junction(3, (1.0, 1.0), inputs=["d_f_scenario", "d_f_user"],
-                                outputs="d_f", name="fast_disturbance_sum"),
+        nsvctl.second_order_actuator(
+            3,
+            wn,
+            0.7,
+            limits,
+            rate=4 * wn * 1.5e6,
+            inputs=COMMANDED,
+            outputs={"y": list(MOMENT_NAMES), "rate": "M_rate"},
+            name="fin_actuator",
+        ),
+        nsvctl.compiled_system(
+            None,
+            pitch_coupling_output,
+            inputs=["alpha"],
+            outputs=["d_f_user[0]", "d_f_user[1]", "d_f_user[2]"],
+            params={"gain": 3e5, "omega": 2.0},
+            name="pitch_coupling",
+            named_params=True,
+        ),
+        nsvctl.summing_junction(
+            3,
+            (1.0, 1.0),
+            inputs=["d_f_scenario", "d_f_user"],
+            outputs="d_f",
+            name="fast_disturbance_sum",
+        ),
     ]
 
 
@@ -87,14 +135,26 @@ def custom_loop(scenario, **kwargs):
     sources = scenario_blocks(scenario)
     fast = next(b for b in sources if b.name == "fast_disturbance")
     fast.set_outputs([f"d_f_scenario[{i}]" for i in range(3)])
-    outputs = (list(nsvctl.STATE_NAMES) + list(MOMENT_NAMES) + COMMANDED + MEASURED
-               + [f"M_rate[{i}]" for i in range(3)] + [f"v_M[{i}]" for i in range(3)]
-               + COMMAND_NAMES + [f"D_s[{i}]" for i in range(3)]
-               + [f"D_f[{i}]" for i in range(3)]
-               + [f"Dhat_{t}[{i}]" for t in "sf" for i in range(3)])
-    return control.interconnect(custom_blocks(scenario, **kwargs) + sources, inplist=[],
-                                outlist=outputs, outputs=outputs, name="custom_cascade",
-                                check_unused=False)
+    outputs = (
+        list(nsvctl.STATE_NAMES)
+        + list(MOMENT_NAMES)
+        + COMMANDED
+        + MEASURED
+        + [f"M_rate[{i}]" for i in range(3)]
+        + [f"v_M[{i}]" for i in range(3)]
+        + COMMAND_NAMES
+        + [f"D_s[{i}]" for i in range(3)]
+        + [f"D_f[{i}]" for i in range(3)]
+        + [f"Dhat_{t}[{i}]" for t in "sf" for i in range(3)]
+    )
+    return control.interconnect(
+        custom_blocks(scenario, **kwargs) + sources,
+        inplist=[],
+        outlist=outputs,
+        outputs=outputs,
+        name="custom_cascade",
+        check_unused=False,
+    )
 
 
 def main():
@@ -103,17 +163,23 @@ def main():
     x0 = cascade_initial_state(loop, scenario.initial_state)
     start = time.perf_counter()
     custom = nsvctl.simulate(loop, scenario.timepts, 0.0, x0, method=scenario.method)
-    print(f"custom loop, 30 s compiled: {time.perf_counter() - start:.2f} s "
-          "(the first run in a fresh install includes compiling it)")
+    print(
+        f"custom loop, 30 s compiled: {time.perf_counter() - start:.2f} s "
+        "(the first run in a fresh install includes compiling it)"
+    )
     stock = simulate_cascade(scenario)
     for label, resp in (("stock cascade", stock), ("with actuator, noise, D(t, x)", custom)):
         sig = dict(zip(resp.output_labels, resp.outputs))
         late = resp.time >= 5.0
         err = np.degrees(sig["alpha"] - sig["alpha_d"])[late]
-        print(f"{label:32s} alpha error after 5 s: RMS {np.sqrt(np.mean(err ** 2)):.4f} deg, "
-              f"max {np.max(np.abs(err)):.4f} deg; peak |m| {np.max(np.abs(sig['m_ctrl'])):.3g} N·m")
+        print(
+            f"{label:32s} alpha error after 5 s: RMS {np.sqrt(np.mean(err**2)):.4f} deg, "
+            f"max {np.max(np.abs(err)):.4f} deg; peak |m| {np.max(np.abs(sig['m_ctrl'])):.3g} N·m"
+        )
     rate = dict(zip(custom.output_labels, custom.outputs))["M_rate[1]"]
-    print(f"pitch fin rate: peak {np.max(np.abs(rate)):.3g} N·m/s (limit {4 * 2 * np.pi * 20 * 1.5e6:.3g})")
+    print(
+        f"pitch fin rate: peak {np.max(np.abs(rate)):.3g} N·m/s (limit {4 * 2 * np.pi * 20 * 1.5e6:.3g})"
+    )
 
 
 if __name__ == "__main__":

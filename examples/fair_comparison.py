@@ -27,11 +27,20 @@ import sys
 
 import optuna
 
-from nsvctl.analysis.tune import (STATISTICS, controller_label, heldout_table, load_tuning,
-                                  parameter_table, seed_summary, seed_table, tune, tune_seeds)
+from nsvctl.analysis.tune import (
+    STATISTICS,
+    controller_label,
+    heldout_table,
+    load_tuning,
+    parameter_table,
+    seed_summary,
+    seed_table,
+    tune,
+    tune_seeds,
+)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-FILES = {"paper": "tune_{}.toml", "winged-cone": "tune_wc_{}.toml"}   # by --vehicle
+FILES = {"paper": "tune_{}.toml", "winged-cone": "tune_wc_{}.toml"}  # by --vehicle
 SERVO60_FILES = "tune_wc_{}_servo60.toml"
 
 
@@ -39,58 +48,101 @@ def tuning_file(controller, vehicle, servo60):
     """The tuning file of ``controller`` (a file name's key: tsm, lqr, lqr_aw, st)."""
     path = os.path.join(HERE, (SERVO60_FILES if servo60 else FILES[vehicle]).format(controller))
     if not os.path.exists(path):
-        raise SystemExit(f"fair_comparison.py: error: --controllers {controller}: there is no "
-                         f"{os.path.basename(path)} in {HERE}")
+        raise SystemExit(
+            f"fair_comparison.py: error: --controllers {controller}: there is no "
+            f"{os.path.basename(path)} in {HERE}"
+        )
     return path
 
 
-def definitions(controllers, vehicle="paper", servo60=False, cg_aft=None, statistic=None,
-                trials_per_parameter=None):
+def definitions(
+    controllers,
+    vehicle="paper",
+    servo60=False,
+    cg_aft=None,
+    statistic=None,
+    trials_per_parameter=None,
+):
     """``{controller: TuningDefinition}`` of the comparison: each controller's tuning file,
     with the c.g. moved, the objective's statistic replaced and the budget scaled with the
     number of tuned parameters (``trials_per_parameter`` trials each) when given."""
     out = {}
     for controller in controllers:
         definition = load_tuning(tuning_file(controller, vehicle, servo60))
-        if cg_aft is not None:           # the campaign checks the value (Scenario's rule)
+        if cg_aft is not None:  # the campaign checks the value (Scenario's rule)
             campaign = definition.campaign
-            definition = replace(definition, campaign=replace(
-                campaign, scenario={**campaign.scenario, "cg_aft": cg_aft}))
+            definition = replace(
+                definition,
+                campaign=replace(campaign, scenario={**campaign.scenario, "cg_aft": cg_aft}),
+            )
         if statistic is not None:
-            definition = replace(definition, objective=replace(definition.objective,
-                                                               statistic=statistic))
+            definition = replace(
+                definition, objective=replace(definition.objective, statistic=statistic)
+            )
         if trials_per_parameter is not None:
-            definition = replace(definition,
-                                 trials=trials_per_parameter * len(definition.parameters))
+            definition = replace(
+                definition, trials=trials_per_parameter * len(definition.parameters)
+            )
         out[controller] = definition
     return out
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--vehicle", choices=tuple(FILES), default="paper",
-                        help="the plant the tunings fly (default: paper)")
+    parser.add_argument(
+        "--vehicle",
+        choices=tuple(FILES),
+        default="paper",
+        help="the plant the tunings fly (default: paper)",
+    )
     parser.add_argument("--out", default="fair")
     parser.add_argument("--workers", type=int, default=None)
-    parser.add_argument("--seeds", type=int, nargs="+", default=None,
-                        help="sampler seeds: one tuning per seed and controller")
-    parser.add_argument("--controllers", nargs="+", default=("tsm", "lqr", "lqr_aw"),
-                        help="the tuning files' keys (default: tsm lqr lqr_aw; st is the "
-                             "super-twisting law, winged cone only)")
-    parser.add_argument("--servo60", action="store_true",
-                        help="the winged cone's 60 °/s servos (tune_wc_*_servo60.toml)")
-    parser.add_argument("--cg-aft", type=float, default=None, metavar="M",
-                        help="the winged cone's centre of gravity M metres behind the moment "
-                             "reference point")
-    parser.add_argument("--resample-cases", action="store_true",
-                        help="with --seeds: each seed draws its own training cases "
-                             "(tune.resample_cases)")
-    parser.add_argument("--trials-per-parameter", type=int, default=None, metavar="N",
-                        help="budget N trials per tuned parameter instead of the files' "
-                             "trials (TSM's 9 parameters get 9 N, LQR-AW's 4 get 4 N)")
-    parser.add_argument("--statistic", choices=STATISTICS, default=None,
-                        help="replace the files' objective statistic (e.g. mean, where the "
-                             "quantile is flat because every trial loses a few cases)")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=None,
+        help="sampler seeds: one tuning per seed and controller",
+    )
+    parser.add_argument(
+        "--controllers",
+        nargs="+",
+        default=("tsm", "lqr", "lqr_aw"),
+        help="the tuning files' keys (default: tsm lqr lqr_aw; st is the "
+        "super-twisting law, winged cone only)",
+    )
+    parser.add_argument(
+        "--servo60",
+        action="store_true",
+        help="the winged cone's 60 °/s servos (tune_wc_*_servo60.toml)",
+    )
+    parser.add_argument(
+        "--cg-aft",
+        type=float,
+        default=None,
+        metavar="M",
+        help="the winged cone's centre of gravity M metres behind the moment reference point",
+    )
+    parser.add_argument(
+        "--resample-cases",
+        action="store_true",
+        help="with --seeds: each seed draws its own training cases (tune.resample_cases)",
+    )
+    parser.add_argument(
+        "--trials-per-parameter",
+        type=int,
+        default=None,
+        metavar="N",
+        help="budget N trials per tuned parameter instead of the files' "
+        "trials (TSM's 9 parameters get 9 N, LQR-AW's 4 get 4 N)",
+    )
+    parser.add_argument(
+        "--statistic",
+        choices=STATISTICS,
+        default=None,
+        help="replace the files' objective statistic (e.g. mean, where the "
+        "quantile is flat because every trial loses a few cases)",
+    )
     args = parser.parse_args()
     if (args.servo60 or args.cg_aft is not None) and args.vehicle != "winged-cone":
         parser.error("--servo60 and --cg-aft need --vehicle winged-cone")
@@ -98,24 +150,43 @@ def main():
         parser.error(f"--trials-per-parameter={args.trials_per_parameter}: must be >= 1")
     if args.resample_cases and not args.seeds:
         parser.error("--resample-cases needs --seeds")
-    optuna.logging.set_verbosity(optuna.logging.WARNING)   # one line per trial otherwise
-    chosen = definitions(args.controllers, args.vehicle, args.servo60, args.cg_aft,
-                         args.statistic, args.trials_per_parameter)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # one line per trial otherwise
+    chosen = definitions(
+        args.controllers,
+        args.vehicle,
+        args.servo60,
+        args.cg_aft,
+        args.statistic,
+        args.trials_per_parameter,
+    )
     seeds = len(args.seeds) if args.seeds else 1
-    print(f"{len(chosen) * seeds} tuning(s), each minutes to tens of minutes (docs/tuning.md "
-          "gives the measured times); outputs in " + args.out, file=sys.stderr)
+    print(
+        f"{len(chosen) * seeds} tuning(s), each minutes to tens of minutes (docs/tuning.md "
+        "gives the measured times); outputs in " + args.out,
+        file=sys.stderr,
+    )
     for controller, definition in chosen.items():
-        print(f"  {controller_label(definition.to_dict())}: {definition.trials} trials of "
-              f"{definition.campaign.cases} cases, {definition.heldout_cases} held out, "
-              f"x {seeds} seed(s)", file=sys.stderr)
-    progress = sys.stderr.isatty()          # a bar per tuning, not in a redirected log
+        print(
+            f"  {controller_label(definition.to_dict())}: {definition.trials} trials of "
+            f"{definition.campaign.cases} cases, {definition.heldout_cases} held out, "
+            f"x {seeds} seed(s)",
+            file=sys.stderr,
+        )
+    progress = sys.stderr.isatty()  # a bar per tuning, not in a redirected log
     results = []
     for controller, definition in chosen.items():
         folder = os.path.join(args.out, controller)
         if args.seeds:
-            results.append(tune_seeds(replace(definition, seeds=tuple(args.seeds),
-                                              resample_cases=args.resample_cases), folder,
-                                      workers=args.workers, progress=progress))
+            results.append(
+                tune_seeds(
+                    replace(
+                        definition, seeds=tuple(args.seeds), resample_cases=args.resample_cases
+                    ),
+                    folder,
+                    workers=args.workers,
+                    progress=progress,
+                )
+            )
         else:
             results.append(tune(definition, folder, workers=args.workers, progress=progress))
     if args.seeds:

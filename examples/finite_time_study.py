@@ -27,8 +27,10 @@ def loop_signals(response, base):
 
 
 def observer_accuracy():
-    print("| φ | dt (s) | max \\|s_s\\| / \\|s_f\\| after 5 s | "
-          "max \\|D̂ − D\\| / peak D, slow / fast |")
+    print(
+        "| φ | dt (s) | max \\|s_s\\| / \\|s_f\\| after 5 s | "
+        "max \\|D̂ − D\\| / peak D, slow / fast |"
+    )
     print("|---|---|---|---|")
     for phi, dt in ((0.01, 1e-3), (0.01, 5e-4), (0.005, 1e-3)):
         scenario = Scenario(dt=dt)
@@ -38,10 +40,13 @@ def observer_accuracy():
         for tag, D in zip(("_s", "_f"), true_disturbance(r, scenario.vehicle)):
             s, dhat = loop_signals(r, f"s{tag}"), loop_signals(r, f"Dhat{tag}")
             cells[0].append(np.max(np.abs(s[:, late])))
-            cells[1].append(np.max(np.abs(dhat - D)[:, late] / np.max(np.abs(D[:, late]),
-                                                                        axis=1)[:, None]))
-        print(f"| {phi} | {dt:g} | {cells[0][0]:.3g} / {cells[0][1]:.3g} | "
-              f"{100 * cells[1][0]:.2f} % / {100 * cells[1][1]:.2f} % |")
+            cells[1].append(
+                np.max(np.abs(dhat - D)[:, late] / np.max(np.abs(D[:, late]), axis=1)[:, None])
+            )
+        print(
+            f"| {phi} | {dt:g} | {cells[0][0]:.3g} / {cells[0][1]:.3g} | "
+            f"{100 * cells[1][0]:.2f} % / {100 * cells[1][1]:.2f} % |"
+        )
 
 
 def saturation_deficits():
@@ -50,10 +55,18 @@ def saturation_deficits():
     d_rate = loop_signals(r, "omega_c") - loop_signals(r, "v_omega")
     saturated = np.abs(d_moment) > 1.0
     last = [float(r.time[np.nonzero(row)[0][-1]]) if row.any() else None for row in saturated]
-    print("max |Δu| of the fast loop (MN·m):", np.round(np.max(np.abs(d_moment), axis=1) / 1e6, 1),
-          "(θ_f = 50 N·m); last saturated at t =", last, "s")
-    print("max |Δu| of the slow loop (rad/s):", np.round(np.max(np.abs(d_rate), axis=1), 2),
-          "(θ_s = 0.5 rad/s)")
+    print(
+        "max |Δu| of the fast loop (MN·m):",
+        np.round(np.max(np.abs(d_moment), axis=1) / 1e6, 1),
+        "(θ_f = 50 N·m); last saturated at t =",
+        last,
+        "s",
+    )
+    print(
+        "max |Δu| of the slow loop (rad/s):",
+        np.round(np.max(np.abs(d_rate), axis=1), 2),
+        "(θ_s = 0.5 rad/s)",
+    )
 
 
 def paper_gains_raw_estimate():
@@ -64,8 +77,12 @@ def paper_gains_raw_estimate():
         peak = np.max(np.abs(D[:, late]), axis=1)
         raw = np.max(np.abs(loop_signals(r, f"Dhat_raw{tag}") - D)[:, late], axis=1) / peak
         filtered = np.max(np.abs(loop_signals(r, f"Dhat{tag}") - D)[:, late], axis=1) / peak
-        print(f"`paper` gains, φ = 0, loop {tag[1]}: max |D̂_raw − D| / peak D =",
-              np.round(raw, 1), "; filtered D̂:", np.round(filtered, 2))
+        print(
+            f"`paper` gains, φ = 0, loop {tag[1]}: max |D̂_raw − D| / peak D =",
+            np.round(raw, 1),
+            "; filtered D̂:",
+            np.round(filtered, 2),
+        )
 
 
 def super_twisting_rate_bound():
@@ -78,8 +95,10 @@ def super_twisting_rate_bound():
             rho = loop_signals(r, f"Dhat_raw{tag}") - loop_signals(r, f"Dhat{tag}")
             rate = np.abs(np.diff(rho, axis=1)) / np.diff(r.time)
             late = rate_time >= T_SETTLED
-            print(f"| {label} | {tag[1]} | {np.max(rate[:, late]):.3g} | "
-                  f"{np.max(rate[:, ~late]):.3g} |")
+            print(
+                f"| {label} | {tag[1]} | {np.max(rate[:, late]):.3g} | "
+                f"{np.max(rate[:, ~late]):.3g} |"
+            )
 
 
 def main():

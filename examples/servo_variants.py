@@ -29,8 +29,10 @@ from nsvctl.blocks.params import VEHICLE_OPTIONS
 from nsvctl.studies.scenario import winged_cone_scenario
 
 #: The servo sets, as fields of the scenario: the public source's and the slow ones.
-SERVOS = {"source (573 °/s, ω_n 183)": {},
-          "60 °/s, ω_n 50, ζ 0.7": dict(servo_wn=50.0, servo_zeta=0.7, servo_rate_degps=60.0)}
+SERVOS = {
+    "source (573 °/s, ω_n 183)": {},
+    "60 °/s, ω_n 50, ζ 0.7": dict(servo_wn=50.0, servo_zeta=0.7, servo_rate_degps=60.0),
+}
 
 
 def _cell(row, keys, scale=1.0, digits=3):
@@ -47,25 +49,41 @@ def gains_of(path, law, parser):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--tsm", action="append", default=[],
-                        help="a gains file of the TSM law (repeatable)")
-    parser.add_argument("--st", action="append", default=[],
-                        help="a gains file of the super-twisting law (repeatable)")
-    parser.add_argument("--lqr-aw", action="append", default=[],
-                        help="a gains file of LQR-AW weights (repeatable)")
+    parser.add_argument(
+        "--tsm", action="append", default=[], help="a gains file of the TSM law (repeatable)"
+    )
+    parser.add_argument(
+        "--st",
+        action="append",
+        default=[],
+        help="a gains file of the super-twisting law (repeatable)",
+    )
+    parser.add_argument(
+        "--lqr-aw", action="append", default=[], help="a gains file of LQR-AW weights (repeatable)"
+    )
     parser.add_argument("--T", type=float, default=30.0, help="horizon (s)")
     args = parser.parse_args(argv)
-    scenarios = {name: winged_cone_scenario(T=args.T, **servos)
-                 for name, servos in SERVOS.items()}
-    runs = [("tsm", ["tsm"] + [gains_of(f, "tsm", parser) for f in args.tsm] + ["lqr_aw"]
-             + [load_gains(f) for f in args.lqr_aw]),
-            ("super_twisting", ["tsm"] + [gains_of(f, "super_twisting", parser)
-                                          for f in args.st])]
+    scenarios = {name: winged_cone_scenario(T=args.T, **servos) for name, servos in SERVOS.items()}
+    runs = [
+        (
+            "tsm",
+            ["tsm"]
+            + [gains_of(f, "tsm", parser) for f in args.tsm]
+            + ["lqr_aw"]
+            + [load_gains(f) for f in args.lqr_aw],
+        ),
+        ("super_twisting", ["tsm"] + [gains_of(f, "super_twisting", parser) for f in args.st]),
+    ]
     runs_count = len(scenarios) * sum(len(controllers) for _, controllers in runs)
-    print(f"{runs_count} runs of {args.T:g} s on the winged cone (after the compile of its "
-          "loops, on a fresh install); the table comes at the end", file=sys.stderr)
-    print("| servos | law | gains | RMS error α / β / μ (°) | at rate limit "
-          "| surface rate RMS (°/s) | chattering l / m / n (MN·m/s) |")
+    print(
+        f"{runs_count} runs of {args.T:g} s on the winged cone (after the compile of its "
+        "loops, on a fresh install); the table comes at the end",
+        file=sys.stderr,
+    )
+    print(
+        "| servos | law | gains | RMS error α / β / μ (°) | at rate limit "
+        "| surface rate RMS (°/s) | chattering l / m / n (MN·m/s) |"
+    )
     print("|---|---|---|---|---|---|---|")
     rows = []
     for law, controllers in runs:
@@ -78,14 +96,18 @@ def main(argv=None):
         label = "LQR-AW" if lqr else "TSM (21)" if law == "tsm" else "super-twisting"
         gains = {"lqr_aw": "hand-set", "tsm": "`tuned`"}.get(name, name.removeprefix("tsm_"))
         if not row["finite"]:
-            print(f"| {row['scenario']} | {label} | {gains} | diverged at "
-                  f"{row['t_diverged']:.1f} s | | | |")
+            print(
+                f"| {row['scenario']} | {label} | {gains} | diverged at "
+                f"{row['t_diverged']:.1f} s | | | |"
+            )
             continue
-        print(f"| {row['scenario']} | {label} | {gains} "
-              f"| {_cell(row, ['alpha_rms_deg', 'beta_rms_deg', 'mu_rms_deg'])} "
-              f"| {100 * row['rate_limit_fraction']:.0f} % "
-              f"| {row['surface_rate_rms_degps']:.0f} "
-              f"| {_cell(row, ['l_ctrl_chatter_Nmps', 'm_ctrl_chatter_Nmps', 'n_ctrl_chatter_Nmps'], 1e-6)} |")
+        print(
+            f"| {row['scenario']} | {label} | {gains} "
+            f"| {_cell(row, ['alpha_rms_deg', 'beta_rms_deg', 'mu_rms_deg'])} "
+            f"| {100 * row['rate_limit_fraction']:.0f} % "
+            f"| {row['surface_rate_rms_degps']:.0f} "
+            f"| {_cell(row, ['l_ctrl_chatter_Nmps', 'm_ctrl_chatter_Nmps', 'n_ctrl_chatter_Nmps'], 1e-6)} |"
+        )
 
 
 if __name__ == "__main__":

@@ -21,40 +21,54 @@ import numpy as np
 
 import nsvctl
 from nsvctl import WingedCone
-from nsvctl.analysis.envelope import (GRID_ALTITUDES_KM, GRID_MACHS, STABILITY_ALTITUDES_KM,
-                                     envelope_designs, fly_envelope, static_stability)
+from nsvctl.analysis.envelope import (
+    GRID_ALTITUDES_KM,
+    GRID_MACHS,
+    STABILITY_ALTITUDES_KM,
+    envelope_designs,
+    fly_envelope,
+    static_stability,
+)
 from nsvctl.analysis.linear import linearize_trim
 from nsvctl.analysis.trim import trim_winged_cone
 from nsvctl.studies.scenario import winged_cone_scenario
 
 
 def trim_table(designs):
-    lines = ["| Mach | h (km) | q̄ (kPa) | α (°) | δ_e (°) | trim pitch moment (MN·m) | "
-             "max \\|ẋ\\| | open-loop max Re λ (1/s) | LQR slowest / fastest \\|λ\\| (1/s) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| Mach | h (km) | q̄ (kPa) | α (°) | δ_e (°) | trim pitch moment (MN·m) | "
+        "max \\|ẋ\\| | open-loop max Re λ (1/s) | LQR slowest / fastest \\|λ\\| (1/s) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for d in designs:
         r = d.row()
-        lines.append(f"| {r['mach']:g} | {r['altitude_km']:g} | {r['qbar_kPa']:.1f} | "
-                     f"{r['alpha_deg']:.2f} | {r['elevon_deg']:.2f} | "
-                     f"{r['pitch_moment_MNm']:.3f} | {r['residual']:.1e} | "
-                     f"{r['open_loop_max_real']:+.3f} | {r['lqr_slowest_real']:.4f} / "
-                     f"{r['lqr_fastest_abs']:.1f} |")
+        lines.append(
+            f"| {r['mach']:g} | {r['altitude_km']:g} | {r['qbar_kPa']:.1f} | "
+            f"{r['alpha_deg']:.2f} | {r['elevon_deg']:.2f} | "
+            f"{r['pitch_moment_MNm']:.3f} | {r['residual']:.1e} | "
+            f"{r['open_loop_max_real']:+.3f} | {r['lqr_slowest_real']:.4f} / "
+            f"{r['lqr_fastest_abs']:.1f} |"
+        )
     return "\n".join(lines)
 
 
 def flight_table(rows):
-    lines = ["| Mach | h (km) | controller | RMS α/β/μ error after 5 s (°) | surface RMS (°) | "
-             "at rate limit (%) | surface rate RMS (°/s) | outside fits (%) |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| Mach | h (km) | controller | RMS α/β/μ error after 5 s (°) | surface RMS (°) | "
+        "at rate limit (%) | surface rate RMS (°/s) | outside fits (%) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         head = f"| {r['mach']:g} | {r['altitude_km']:g} | {r['controller']} |"
         if not r["finite"]:
             lines.append(f"{head} diverged at t = {r['t_diverged']:.2f} s | | | | |")
             continue
         errors = " / ".join(f"{r[f'{a}_rms_deg']:.3f}" for a in ("alpha", "beta", "mu"))
-        lines.append(f"{head} {errors} | {r['surface_rms_deg']:.1f} | "
-                     f"{100 * r['rate_limit_fraction']:.0f} | "
-                     f"{r['surface_rate_rms_degps']:.0f} | {100 * r['envelope_fraction']:.1f} |")
+        lines.append(
+            f"{head} {errors} | {r['surface_rms_deg']:.1f} | "
+            f"{100 * r['rate_limit_fraction']:.0f} | "
+            f"{r['surface_rate_rms_degps']:.0f} | {100 * r['envelope_fraction']:.1f} |"
+        )
     return "\n".join(lines)
 
 
@@ -62,9 +76,11 @@ def cg_trim_table(cg_aft):
     """Trim and open-loop poles over the grid, moments about the reference point / about a c.g.
     ``cg_aft`` m behind it; the pitch poles are those of the (α, q) block of the linear model
     (at β = μ = 0 the longitudinal and lateral motions decouple)."""
-    lines = ["| Mach | h (km) | transfer at the reference-point trim (MN·m) | α (°) | δ_e (°) | "
-             "δ_e change (°) | pitch poles (1/s) | max Re λ, all modes (1/s) |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| Mach | h (km) | transfer at the reference-point trim (MN·m) | α (°) | δ_e (°) | "
+        "δ_e change (°) | pitch poles (1/s) | max Re λ, all modes (1/s) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for mach in GRID_MACHS:
         for h in GRID_ALTITUDES_KM:
             stable = WingedCone(mach=mach, altitude=1e3 * h)
@@ -75,23 +91,34 @@ def cg_trim_table(cg_aft):
             try:
                 point = trim_winged_cone(unstable)
             except ValueError as exc:
-                lines.append(f"{head} {np.degrees(ref.state[0]):.2f} / – | "
-                             f"{np.degrees(ref.surfaces[0]):.2f} / – | – | no trim: "
-                             f"{str(exc).split(': ', 1)[1]} | |")
+                lines.append(
+                    f"{head} {np.degrees(ref.state[0]):.2f} / – | "
+                    f"{np.degrees(ref.surfaces[0]):.2f} / – | – | no trim: "
+                    f"{str(exc).split(': ', 1)[1]} | |"
+                )
                 continue
             poles = []
             for p in (ref, point):
                 A = linearize_trim(p).A
-                poles.append((np.linalg.eigvals(A[np.ix_([0, 4], [0, 4])]),
-                              np.max(np.linalg.eigvals(A).real)))
-            fmt = lambda v: " ".join(f"{z.real:+.2f}" + (f"±{abs(z.imag):.2f}j" if z.imag > 0
-                                                          else "") for z in v if z.imag >= 0)
-            lines.append(f"{head} {np.degrees(ref.state[0]):.2f} / "
-                         f"{np.degrees(point.state[0]):.2f} | {np.degrees(ref.surfaces[0]):.2f} / "
-                         f"{np.degrees(point.surfaces[0]):.2f} | "
-                         f"{np.degrees(point.surfaces[0] - ref.surfaces[0]):+.2f} | "
-                         f"{fmt(poles[0][0])} / {fmt(poles[1][0])} | "
-                         f"{poles[0][1]:+.2f} / {poles[1][1]:+.2f} |")
+                poles.append(
+                    (
+                        np.linalg.eigvals(A[np.ix_([0, 4], [0, 4])]),
+                        np.max(np.linalg.eigvals(A).real),
+                    )
+                )
+            fmt = lambda v: " ".join(
+                f"{z.real:+.2f}" + (f"±{abs(z.imag):.2f}j" if z.imag > 0 else "")
+                for z in v
+                if z.imag >= 0
+            )
+            lines.append(
+                f"{head} {np.degrees(ref.state[0]):.2f} / "
+                f"{np.degrees(point.state[0]):.2f} | {np.degrees(ref.surfaces[0]):.2f} / "
+                f"{np.degrees(point.surfaces[0]):.2f} | "
+                f"{np.degrees(point.surfaces[0] - ref.surfaces[0]):+.2f} | "
+                f"{fmt(poles[0][0])} / {fmt(poles[1][0])} | "
+                f"{poles[0][1]:+.2f} / {poles[1][1]:+.2f} |"
+            )
     return "\n".join(lines)
 
 
@@ -100,8 +127,10 @@ def stability_table(cg_aft):
     a cell is marked P where the airframe is pitch-unstable (C_mα > 0), D where it is
     directionally unstable (C_nβ < 0)."""
     rows = static_stability(cg_afts=(cg_aft,))
-    lines = ["| Mach | " + " | ".join(f"{h:g} km" for h in STABILITY_ALTITUDES_KM) + " |",
-             "|---|" + "---|" * len(STABILITY_ALTITUDES_KM)]
+    lines = [
+        "| Mach | " + " | ".join(f"{h:g} km" for h in STABILITY_ALTITUDES_KM) + " |",
+        "|---|" + "---|" * len(STABILITY_ALTITUDES_KM),
+    ]
     for mach in dict.fromkeys(r["mach"] for r in rows):
         cells = []
         for r in (r for r in rows if r["mach"] == mach):
@@ -109,8 +138,10 @@ def stability_table(cg_aft):
                 cells.append("no trim")
                 continue
             marks = ("" if r["pitch_stable"] else "P") + ("" if r["directionally_stable"] else "D")
-            cells.append(f"{1e3 * r['Cm_alpha']:+.1f} / {1e3 * r['Cn_beta']:+.1f}"
-                         + (f" {marks}" if marks else ""))
+            cells.append(
+                f"{1e3 * r['Cm_alpha']:+.1f} / {1e3 * r['Cn_beta']:+.1f}"
+                + (f" {marks}" if marks else "")
+            )
         lines.append(f"| {mach:g} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -118,11 +149,18 @@ def stability_table(cg_aft):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--T", type=float, default=30.0, help="horizon (s)")
-    parser.add_argument("--cg-aft", type=float, default=None, metavar="METRES",
-                        help="print the trim table with the c.g. this far aft instead")
-    parser.add_argument("--stability", action="store_true",
-                        help="print C_mα and C_nβ over the envelope (reference point and "
-                             "--cg-aft) instead")
+    parser.add_argument(
+        "--cg-aft",
+        type=float,
+        default=None,
+        metavar="METRES",
+        help="print the trim table with the c.g. this far aft instead",
+    )
+    parser.add_argument(
+        "--stability",
+        action="store_true",
+        help="print C_mα and C_nβ over the envelope (reference point and --cg-aft) instead",
+    )
     args = parser.parse_args()
     if args.stability:
         for cg_aft in dict.fromkeys((0.0, 2.0 if args.cg_aft is None else args.cg_aft)):
@@ -140,8 +178,10 @@ def main():
         mine = [r for r in finite if r["controller"] == name]
         total = sum(r["controller"] == name for r in rows)
         if mine:
-            print(f"{name}: {len(mine)}/{total} finished; median RMS α error "
-                  f"{np.median([r['alpha_rms_deg'] for r in mine]):.3f}°")
+            print(
+                f"{name}: {len(mine)}/{total} finished; median RMS α error "
+                f"{np.median([r['alpha_rms_deg'] for r in mine]):.3f}°"
+            )
 
 
 if __name__ == "__main__":

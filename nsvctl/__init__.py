@@ -21,27 +21,66 @@ __version__ = "0.3.0"
 
 #: Module -> the names of the public API it defines, in the order they import.
 _API = {
-    "nsvctl.blocks.params": ("ObserverGains", "AuxiliaryGains", "LawGains", "LoopGains",
-                             "CascadeGains", "SaturationLimits", "CascadeOptions", "GAIN_SETS",
-                             "cascade_gains"),
+    "nsvctl.blocks.params": (
+        "ObserverGains",
+        "AuxiliaryGains",
+        "LawGains",
+        "LoopGains",
+        "CascadeGains",
+        "SaturationLimits",
+        "CascadeOptions",
+        "GAIN_SETS",
+        "cascade_gains",
+    ),
     "nsvctl.engine.system": ("CompiledSystem", "compiled_system"),
-    "nsvctl.vehicles.nsv": ("Vehicle", "AeroConstants", "nsv_plant", "slow_drift", "slow_gain",
-                            "fast_drift", "fast_gain", "STATE_NAMES", "MOMENT_NAMES"),
+    "nsvctl.vehicles.nsv": (
+        "Vehicle",
+        "AeroConstants",
+        "nsv_plant",
+        "slow_drift",
+        "slow_gain",
+        "fast_drift",
+        "fast_gain",
+        "STATE_NAMES",
+        "MOMENT_NAMES",
+    ),
     "nsvctl.vehicles.winged_cone": ("WingedCone", "SurfaceActuators", "winged_cone_plant"),
     "nsvctl.vehicles.effectors": ("control_allocation", "surface_moments", "surface_actuators"),
-    "nsvctl.blocks.paper": ("affine_plant", "saturation", "tsm_observer", "auxiliary_system",
-                            "tsm_law", "super_twisting_law", "first_order_filter",
-                            "signal_names"),
-    "nsvctl.blocks.library": ("gain", "state_feedback", "integrator", "summing_junction",
-                              "first_order_actuator", "second_order_actuator", "noise_source",
-                              "sinusoid_source"),
+    "nsvctl.blocks.paper": (
+        "affine_plant",
+        "saturation",
+        "tsm_observer",
+        "auxiliary_system",
+        "tsm_law",
+        "super_twisting_law",
+        "first_order_filter",
+        "signal_names",
+    ),
+    "nsvctl.blocks.library": (
+        "gain",
+        "state_feedback",
+        "integrator",
+        "summing_junction",
+        "first_order_actuator",
+        "second_order_actuator",
+        "noise_source",
+        "sinusoid_source",
+    ),
     "nsvctl.blocks.linear": ("linear_block", "as_compiled"),
     "nsvctl.blocks.loops": ("tsm_loop", "tsm_controller_blocks", "initial_state"),
     "nsvctl.vehicles.cascade": ("nsv_cascade",),
-    "nsvctl.studies.metrics": (),           # registers the compiled loops' per-step hook
-    "nsvctl.engine.simulate": ("simulate", "SimulationDiverged", "SlowPathWarning",
-                               "FixedStepRK4", "FixedStepEuler", "FixedStepHeun", "time_grid",
-                               "InputOutputResponseWarning", "SharedParameterWarning"),
+    "nsvctl.studies.metrics": (),  # registers the compiled loops' per-step hook
+    "nsvctl.engine.simulate": (
+        "simulate",
+        "SimulationDiverged",
+        "SlowPathWarning",
+        "FixedStepRK4",
+        "FixedStepEuler",
+        "FixedStepHeun",
+        "time_grid",
+        "InputOutputResponseWarning",
+        "SharedParameterWarning",
+    ),
     "nsvctl.engine.signals": ("signals", "list_signals", "select"),
     "nsvctl.engine.batch": ("simulate_batch", "CaseBatch"),
     "nsvctl.studies.loop_figure": ("loop_figure",),
@@ -49,7 +88,7 @@ _API = {
 
 __all__ = [name for names in _API.values() for name in names]
 
-_LOADED = []            # [True] once _load_api has started (it runs once per process)
+_LOADED = []  # [True] once _load_api has started (it runs once per process)
 
 
 def _load_api():
@@ -85,4 +124,4 @@ _engine.add_registrant_loader(_load_api)
 
 from . import _deprecated
 
-_deprecated.install(_sys.modules[__name__])   # the 0.2.0 module paths, as warning aliases
+_deprecated.install(_sys.modules[__name__])  # the 0.2.0 module paths, as warning aliases

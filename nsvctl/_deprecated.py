@@ -20,23 +20,49 @@ import warnings
 #: The release whose modules moved, and the release that removes the old paths.
 SINCE, REMOVED_IN = "0.3.0", "0.5.0"
 
-_ENGINE = ("system", "codegen", "compiled", "linking", "loop_template", "integrate", "simulate",
-           "batch", "blockcheck", "signals", "notices", "progress")
-_GROUPS = {"blocks": ("kernels", "library", "linear", "loops", "params"),
-           "engine": _ENGINE,
-           "vehicles": ("atmosphere", "effectors"),
-           "studies": ("scenario", "study", "paper", "metrics", "figures", "plotting"),
-           "files": ("columnar", "jsonio", "integrity", "gains_file", "example_files", "tables",
-                     "outputs")}
+_ENGINE = (
+    "system",
+    "codegen",
+    "compiled",
+    "linking",
+    "loop_template",
+    "integrate",
+    "simulate",
+    "batch",
+    "blockcheck",
+    "signals",
+    "notices",
+    "progress",
+)
+_GROUPS = {
+    "blocks": ("kernels", "library", "linear", "loops", "params"),
+    "engine": _ENGINE,
+    "vehicles": ("atmosphere", "effectors"),
+    "studies": ("scenario", "study", "paper", "metrics", "figures", "plotting"),
+    "files": (
+        "columnar",
+        "jsonio",
+        "integrity",
+        "gains_file",
+        "example_files",
+        "tables",
+        "outputs",
+    ),
+}
 
 #: Every 0.2.0 module path -> the module that holds its contents since 0.3.0.
-MOVED = {"nsvctl.blocks": "nsvctl.blocks.paper",
-         "nsvctl.block_functions": "nsvctl.blocks.functions",
-         "nsvctl.plant": "nsvctl.vehicles.nsv",
-         "nsvctl.winged_cone_vehicle": "nsvctl.vehicles.winged_cone",
-         "nsvctl.wingedcone": "nsvctl.vehicles.winged_cone_aero",
-         **{f"nsvctl.{name}": f"nsvctl.{group}.{name}"
-            for group, names in _GROUPS.items() for name in names}}
+MOVED = {
+    "nsvctl.blocks": "nsvctl.blocks.paper",
+    "nsvctl.block_functions": "nsvctl.blocks.functions",
+    "nsvctl.plant": "nsvctl.vehicles.nsv",
+    "nsvctl.winged_cone_vehicle": "nsvctl.vehicles.winged_cone",
+    "nsvctl.wingedcone": "nsvctl.vehicles.winged_cone_aero",
+    **{
+        f"nsvctl.{name}": f"nsvctl.{group}.{name}"
+        for group, names in _GROUPS.items()
+        for name in names
+    },
+}
 
 
 def message(old, name=None):
@@ -44,8 +70,10 @@ def message(old, name=None):
     a path that is now a package's)."""
     what = old if name is None else f"{old}.{name} (the 0.2.0 module {old})"
     new = MOVED[old] if name is None else f"{name} from {MOVED[old]}"
-    return (f"{what} is deprecated since nsvctl {SINCE} and will be removed in {REMOVED_IN}; "
-            f"import {new} instead")
+    return (
+        f"{what} is deprecated since nsvctl {SINCE} and will be removed in {REMOVED_IN}; "
+        f"import {new} instead"
+    )
 
 
 def _warn(stacklevel, *old):
@@ -58,11 +86,11 @@ class AliasModule(types.ModuleType):
     """A 0.2.0 module path: every attribute is the new module's own object."""
 
     def __init__(self, name, target):
-        super().__init__(name, f"Deprecated alias of :mod:`{target.__name__}`: "
-                               f"{message(name)}.")
+        super().__init__(name, f"Deprecated alias of :mod:`{target.__name__}`: {message(name)}.")
         self.__dict__["_target"] = target
-        self.__dict__["__all__"] = list(getattr(target, "__all__", None) or
-                                        [n for n in vars(target) if not n.startswith("_")])
+        self.__dict__["__all__"] = list(
+            getattr(target, "__all__", None) or [n for n in vars(target) if not n.startswith("_")]
+        )
 
     def __getattr__(self, name):
         return getattr(self.__dict__["_target"], name)
@@ -95,7 +123,8 @@ class _Package(types.ModuleType):
     def __setattr__(self, name, value):
         # importing the alias nsvctl.simulate sets nsvctl.simulate to it; the function stays
         if isinstance(value, AliasModule) and not isinstance(
-                self.__dict__.get(name, value), types.ModuleType):
+            self.__dict__.get(name, value), types.ModuleType
+        ):
             return
         super().__setattr__(name, value)
 
@@ -120,10 +149,10 @@ def package_getattr(package_name):
         target = importlib.import_module(MOVED[package_name])
         if not hasattr(target, name):
             raise AttributeError(f"module {package_name!r} has no attribute {name!r}")
-        if name not in warned:       # `from ... import name` looks it up twice
+        if name not in warned:  # `from ... import name` looks it up twice
             warned.add(name)
             _warn(2, package_name, name)
         return getattr(target, name)
 
-    __getattr__.warned = warned          # the names warned of so far
+    __getattr__.warned = warned  # the names warned of so far
     return __getattr__

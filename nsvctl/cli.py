@@ -29,8 +29,16 @@ from . import __version__
 from .extras import MissingExtra
 from .validate import InvalidValue, check_nonnegative, check_positive
 
-__all__ = ["COMMAND_MODULES", "build_parser", "main", "option_type", "add_time_options",
-           "USAGE_ERROR", "INTERRUPTED", "RESULT_FAILED"]
+__all__ = [
+    "COMMAND_MODULES",
+    "build_parser",
+    "main",
+    "option_type",
+    "add_time_options",
+    "USAGE_ERROR",
+    "INTERRUPTED",
+    "RESULT_FAILED",
+]
 
 COMMAND_MODULES = [
     "nsvctl.studies.paper_cli",
@@ -63,7 +71,8 @@ class _Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = re.compile(
-            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE
+        )
 
     def error(self, message):
         self.exit(USAGE_ERROR, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -88,16 +97,19 @@ def option_type(check, convert=float, **rule):
         For ``parser.add_argument(..., type=...)``: a refused value gives
         ``argument --dt: '-1e-3': must be > 0``.
     """
+
     def parse(text):
         try:
             value = convert(text)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"{text!r}: must be {'an integer' if convert is int else 'a number'}") from None
+                f"{text!r}: must be {'an integer' if convert is int else 'a number'}"
+            ) from None
         try:
             return check("value", value, **rule)
         except InvalidValue as exc:
             raise argparse.ArgumentTypeError(f"{text!r}: {exc.rule}") from None
+
     return parse
 
 
@@ -113,20 +125,31 @@ def add_time_options(parser, T, dt, t_skip=None):
         Default start (s) of the window of the late metrics; the command
         checks ``t_skip < T`` before it runs.
     """
-    parser.add_argument("--T", type=option_type(check_positive), default=T,
-                        help="horizon (s, default: %(default)s)")
-    parser.add_argument("--dt", type=option_type(check_positive), default=dt,
-                        help="fixed step (s, default: %(default)s)")
+    parser.add_argument(
+        "--T", type=option_type(check_positive), default=T, help="horizon (s, default: %(default)s)"
+    )
+    parser.add_argument(
+        "--dt",
+        type=option_type(check_positive),
+        default=dt,
+        help="fixed step (s, default: %(default)s)",
+    )
     if t_skip is not None:
-        parser.add_argument("--t-skip", type=option_type(check_nonnegative), default=t_skip,
-                            help="metrics after this time (s, < T; default: %(default)s)")
+        parser.add_argument(
+            "--t-skip",
+            type=option_type(check_nonnegative),
+            default=t_skip,
+            help="metrics after this time (s, < T; default: %(default)s)",
+        )
 
 
 def build_parser():
     """The ``nsvctl`` parser with every subcommand of :data:`COMMAND_MODULES`."""
     parser = _Parser(
-        prog="nsvctl", description="TSM disturbance-observer attitude control of a near-space "
-        "vehicle (Chen, Ren, Wu, Jiang): paper scenario and analyses.")
+        prog="nsvctl",
+        description="TSM disturbance-observer attitude control of a near-space "
+        "vehicle (Chen, Ren, Wu, Jiang): paper scenario and analyses.",
+    )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for module in COMMAND_MODULES:
@@ -152,20 +175,27 @@ def main(argv=None):
     except SystemExit as exc:
         return exc.code
     if unknown:
-        print(f"nsvctl {args.command}: error: unrecognized arguments: {' '.join(unknown)} "
-              f"(see nsvctl {args.command} --help)", file=sys.stderr)
+        print(
+            f"nsvctl {args.command}: error: unrecognized arguments: {' '.join(unknown)} "
+            f"(see nsvctl {args.command} --help)",
+            file=sys.stderr,
+        )
         return USAGE_ERROR
-    from .engine.integrate import SimulationDiverged     # numba: only for a command that runs
+    from .engine.integrate import SimulationDiverged  # numba: only for a command that runs
+
     notes, level = _notes(args.command)
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print(f"nsvctl {args.command}: interrupted", file=sys.stderr)
         return INTERRUPTED
-    except SimulationDiverged as exc:         # the one run of the command: its result
+    except SimulationDiverged as exc:  # the one run of the command: its result
         where = f": {exc.offending}" if exc.offending else ""
-        print(f"nsvctl {args.command}: the run diverged at t = {exc.t:.6g} s ({exc.reason}"
-              f"{where}): exit code {RESULT_FAILED}", file=sys.stderr)
+        print(
+            f"nsvctl {args.command}: the run diverged at t = {exc.t:.6g} s ({exc.reason}"
+            f"{where}): exit code {RESULT_FAILED}",
+            file=sys.stderr,
+        )
         return RESULT_FAILED
     except (ValueError, OSError, MissingExtra) as exc:
         print(f"nsvctl {args.command}: error: {_one_line(exc)}", file=sys.stderr)

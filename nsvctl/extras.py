@@ -52,5 +52,8 @@ def require(module, feature):
     except ModuleNotFoundError as exc:
         if exc.name != top:
             raise
-        raise MissingExtra(f"{feature} needs {top}, which nsvctl's \"{extra}\" extra installs: "
-                           f"pip install \"nsvctl[{extra}]\"", name=top) from None
+        raise MissingExtra(
+            f"{feature} needs {top}, which nsvctl's \"{extra}\" extra installs: "
+            f"pip install \"nsvctl[{extra}]\"",
+            name=top,
+        ) from None

@@ -19,9 +19,20 @@ import tempfile
 
 import numpy as np
 
-__all__ = ["InvalidValue", "check_finite", "check_positive", "check_nonnegative",
-           "check_integer", "check_odd_exponent", "check_choice", "check_type", "check_keys",
-           "check_file_name", "check_input_file", "check_output_folder"]
+__all__ = [
+    "InvalidValue",
+    "check_finite",
+    "check_positive",
+    "check_nonnegative",
+    "check_integer",
+    "check_odd_exponent",
+    "check_choice",
+    "check_type",
+    "check_keys",
+    "check_file_name",
+    "check_input_file",
+    "check_output_folder",
+]
 
 
 class InvalidValue(ValueError):
@@ -286,10 +297,16 @@ def check_file_name(name, value):
     """
     check_type(name, value, str, "a string")
     separators = {"/", "\\", os.sep} | ({os.altsep} if os.altsep else set())
-    if (not value.strip() or value in (".", "..") or ".." in value
-            or any(s in value for s in separators) or "\0" in value):
-        raise InvalidValue(name, value, "must be a bare file name (not empty, no path separator, "
-                                        "no '..')")
+    if (
+        not value.strip()
+        or value in (".", "..")
+        or ".." in value
+        or any(s in value for s in separators)
+        or "\0" in value
+    ):
+        raise InvalidValue(
+            name, value, "must be a bare file name (not empty, no path separator, no '..')"
+        )
     return value
 
 
@@ -358,6 +375,7 @@ def check_output_folder(name, path):
         with tempfile.TemporaryFile(dir=path):
             pass
     except OSError as exc:
-        raise InvalidValue(name, path, f"cannot be created or written ({exc.strerror or exc})") \
-            from None
+        raise InvalidValue(
+            name, path, f"cannot be created or written ({exc.strerror or exc})"
+        ) from None
     return path

@@ -15,14 +15,22 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 #: The command line's modules: their functions are the commands, documented by their help
 #: (``nsvctl <command> --help``), not an API.
-COMMANDS = {"cli.py", "cli_options.py", "campaign_cli.py", "tune_cli.py", "paper_cli.py",
-            "compare_cli.py", "bounds_cli.py"}
+COMMANDS = {
+    "cli.py",
+    "cli_options.py",
+    "campaign_cli.py",
+    "tune_cli.py",
+    "paper_cli.py",
+    "compare_cli.py",
+    "bounds_cli.py",
+}
 
 
 def _section(docstring, *titles):
     """Whether the numpydoc ``docstring`` has a section of one of ``titles``."""
-    return any(re.search(rf"^\s*{title}\n\s*-{{{len(title)}}}\s*$", docstring, re.M)
-               for title in titles)
+    return any(
+        re.search(rf"^\s*{title}\n\s*-{{{len(title)}}}\s*$", docstring, re.M) for title in titles
+    )
 
 
 def _own_nodes(function):
@@ -31,17 +39,21 @@ def _own_nodes(function):
     while stack:
         node = stack.pop()
         yield node
-        if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef,
-                                 ast.Lambda)):
+        if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef, ast.Lambda)):
             stack.extend(ast.iter_child_nodes(node))
 
 
 def _returns_a_value(function):
     """Whether ``function`` returns something other than None (or yields)."""
-    return any(isinstance(node, (ast.Yield, ast.YieldFrom))
-               or (isinstance(node, ast.Return) and node.value is not None
-                   and not (isinstance(node.value, ast.Constant) and node.value.value is None))
-               for node in _own_nodes(function))
+    return any(
+        isinstance(node, (ast.Yield, ast.YieldFrom))
+        or (
+            isinstance(node, ast.Return)
+            and node.value is not None
+            and not (isinstance(node.value, ast.Constant) and node.value.value is None)
+        )
+        for node in _own_nodes(function)
+    )
 
 
 def _takes_arguments(function):
@@ -52,8 +64,11 @@ def _takes_arguments(function):
 def _assigned(tree, name):
     """The literal value assigned to ``name`` at the top of the module ``tree``, or None."""
     for node in tree.body:
-        if (isinstance(node, ast.Assign) and len(node.targets) == 1
-                and getattr(node.targets[0], "id", None) == name):
+        if (
+            isinstance(node, ast.Assign)
+            and len(node.targets) == 1
+            and getattr(node.targets[0], "id", None) == name
+        ):
             return ast.literal_eval(node.value)
     return None
 
@@ -61,8 +76,9 @@ def _assigned(tree, name):
 def _exported():
     """``{module file: names}``: nsvctl's table, and every module's ``__all__``."""
     table = _assigned(ast.parse((ROOT / "nsvctl" / "__init__.py").read_text()), "_API")
-    exported = {ROOT / (module.replace(".", "/") + ".py"): set(names)
-                for module, names in table.items()}
+    exported = {
+        ROOT / (module.replace(".", "/") + ".py"): set(names) for module, names in table.items()
+    }
     for path in sorted((ROOT / "nsvctl").rglob("*.py")) + sorted((ROOT / "analysis").glob("*.py")):
         if path.name not in COMMANDS and not path.name.startswith("_"):
             names = _assigned(ast.parse(path.read_text()), "__all__") or ()
@@ -96,14 +112,19 @@ def test_there_are_public_functions_to_check():
 
 def test_the_check_sees_a_missing_section():
     undocumented = ast.parse('def f(x):\n    """Twice x."""\n    return 2 * x\n').body[0]
-    documented = ast.parse('def f(x):\n    """Twice x.\n\n    Parameters\n    ----------\n'
-                           '    x : float\n\n    Returns\n    -------\n    float\n    """\n'
-                           '    return 2 * x\n').body[0]
+    documented = ast.parse(
+        'def f(x):\n    """Twice x.\n\n    Parameters\n    ----------\n'
+        '    x : float\n\n    Returns\n    -------\n    float\n    """\n'
+        '    return 2 * x\n'
+    ).body[0]
     assert missing_sections(undocumented) == ["Parameters", "Returns"]
     assert missing_sections(documented) == []
 
 
-@pytest.mark.parametrize("where, function", list(public_functions()),
-                         ids=lambda x: x.name if isinstance(x, ast.FunctionDef) else str(x))
+@pytest.mark.parametrize(
+    "where, function",
+    list(public_functions()),
+    ids=lambda x: x.name if isinstance(x, ast.FunctionDef) else str(x),
+)
 def test_a_public_function_documents_its_parameters_and_returns(where, function):
     assert not missing_sections(function), f"{where}:{function.lineno} {function.name}"

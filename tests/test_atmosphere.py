@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 from ambiance import Atmosphere
 
-from nsvctl.vehicles.atmosphere import (ALTITUDE_RANGE, TABLE_DH, TABLE_H0, TABLE_LOG_RHO,
-                               TABLE_SOUND_SPEED, atmosphere_at, standard_atmosphere)
+from nsvctl.vehicles.atmosphere import (
+    ALTITUDE_RANGE,
+    TABLE_DH,
+    TABLE_H0,
+    TABLE_LOG_RHO,
+    TABLE_SOUND_SPEED,
+    atmosphere_at,
+    standard_atmosphere,
+)
 
 TABLE = (TABLE_H0, TABLE_DH, TABLE_LOG_RHO, TABLE_SOUND_SPEED)
 
@@ -24,8 +31,14 @@ def test_table_interpolation_matches_ambiance():
     boundaries = np.array([11e3, 20e3, 32e3, 47e3, 51e3, 71e3])
     r = 6_356_766.0
     geometric = r * boundaries / (r - boundaries)
-    h = np.concatenate([np.random.default_rng(7).uniform(0.0, ALTITUDE_RANGE[1], 400),
-                        geometric - 0.5, geometric + 0.5, [0.0, ALTITUDE_RANGE[1]]])
+    h = np.concatenate(
+        [
+            np.random.default_rng(7).uniform(0.0, ALTITUDE_RANGE[1], 400),
+            geometric - 0.5,
+            geometric + 0.5,
+            [0.0, ALTITUDE_RANGE[1]],
+        ]
+    )
     table = np.array([atmosphere_at(x, *TABLE) for x in h])
     exact = Atmosphere(h)
     np.testing.assert_allclose(table[:, 0], exact.density, rtol=1e-7)

@@ -22,17 +22,25 @@ def G(x, out):
 
 def readme_loop():
     """The README's "Assembling a loop by hand" §3 loop, its grid, inputs and state."""
-    gains = nsvctl.LoopGains.from_values(K=20, Lambda=1.0, Gamma=0.5, M=10, W=0.5, theta=0.5,
-                                         B=3, L=0.5)
+    gains = nsvctl.LoopGains.from_values(
+        K=20, Lambda=1.0, Gamma=0.5, M=10, W=0.5, theta=0.5, B=3, L=0.5
+    )
     limits = nsvctl.SaturationLimits(upper=1.5, lower=-1.0)
-    blocks = [nsvctl.affine_plant(1, F, G), nsvctl.saturation(1, limits, inputs="v", outputs="u"),
-              nsvctl.tsm_observer(1, F, G, gains.observer),
-              nsvctl.auxiliary_system(1, G, gains.auxiliary, limits=limits),
-              nsvctl.tsm_law(1, F, G, gains.law)]
+    blocks = [
+        nsvctl.affine_plant(1, F, G),
+        nsvctl.saturation(1, limits, inputs="v", outputs="u"),
+        nsvctl.tsm_observer(1, F, G, gains.observer),
+        nsvctl.auxiliary_system(1, G, gains.auxiliary, limits=limits),
+        nsvctl.tsm_law(1, F, G, gains.law),
+    ]
     with pytest.warns(UserWarning, match="Unused output"):
-        loop = control.interconnect(blocks, inplist=["yd[0]", "dyd[0]", "d[0]"],
-                                    outlist=["x[0]", "u[0]", "Dhat[0]"],
-                                    inputs=["yd", "dyd", "d"], outputs=["x", "u", "Dhat"])
+        loop = control.interconnect(
+            blocks,
+            inplist=["yd[0]", "dyd[0]", "d[0]"],
+            outlist=["x[0]", "u[0]", "Dhat[0]"],
+            inputs=["yd", "dyd", "d"],
+            outputs=["x", "u", "Dhat"],
+        )
     t = nsvctl.time_grid(4.0, 1e-3)
     U = np.vstack([0.5 * np.sin(t), 0.5 * np.cos(t), 0.3 + 0.2 * np.sin(2 * t)])
     return loop, t, U, nsvctl.initial_state(loop, {"x[0]": 1.0, "z[0]": 1.0})
@@ -42,21 +50,31 @@ def lag_loop(a=1.0, compiled=True):
     """ẏ = -a y + u, y(0) = 0: a unit step gives y = (1 - exp(-a t)) / a; as an nsvctl block
     whose matrices are parameters (``lag.A``), or python-control's own (``compiled=False``),
     whose matrices are fixed for a run (python-control gives a StateSpace no parameters)."""
-    lag = control.ss([[-a]], [[1.0]], [[1.0]], [[0.0]], inputs="u", outputs="y", states="y",
-                     name="lag")
+    lag = control.ss(
+        [[-a]], [[1.0]], [[1.0]], [[0.0]], inputs="u", outputs="y", states="y", name="lag"
+    )
     block = nsvctl.linear_block(lag) if compiled else lag
     return lag, control.interconnect([block], inputs="u", outputs="y", name="lagloop")
 
 
 def test_a_batch_of_the_readme_loop_equals_each_case_simulated_to_the_last_bit():
     loop, t, U, X0 = readme_loop()
-    cases = [{"tsm_observer.K": [k], "tsm_law.B": [b]} for k, b in ((15.0, 3.0), (25.0, 2.0),
-                                                                    (35.0, 4.0))]
+    cases = [
+        {"tsm_observer.K": [k], "tsm_law.B": [b]}
+        for k, b in ((15.0, 3.0), (25.0, 2.0), (35.0, 4.0))
+    ]
     states = np.array([X0, 0.5 * X0, -X0])
     per_case_inputs = np.array([U, 0.5 * U, U[::-1]])
-    batches = [nsvctl.simulate_batch(loop, t, U, states, params=cases),
-               nsvctl.simulate_batch(loop, t, U, states, params={
-                   "tsm_observer.K": [[15.0], [25.0], [35.0]], "tsm_law.B": [[3.0], [2.0], [4.0]]})]
+    batches = [
+        nsvctl.simulate_batch(loop, t, U, states, params=cases),
+        nsvctl.simulate_batch(
+            loop,
+            t,
+            U,
+            states,
+            params={"tsm_observer.K": [[15.0], [25.0], [35.0]], "tsm_law.B": [[3.0], [2.0], [4.0]]},
+        ),
+    ]
     for responses in batches:
         assert isinstance(responses, control.TimeResponseList) and len(responses) == 3
         for case, x0, r in zip(cases, states, responses):
@@ -81,10 +99,11 @@ def test_a_batch_of_the_readme_loop_equals_each_case_simulated_to_the_last_bit()
 @pytest.mark.slow
 def test_a_closed_loop_batch_runs_on_threads_and_matches_single_runs():
     source = nsvctl.sinusoid_source([0.0], [[1.0]], [[2.0]], outputs="r", name="ref")
-    lag = nsvctl.linear_block(control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs="r[0]",
-                                         outputs="y", name="lag"))
+    lag = nsvctl.linear_block(
+        control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs="r[0]", outputs="y", name="lag")
+    )
     loop = control.interconnect([source, lag], outputs="y", name="closed")
-    assert loop.connect_map.any()                   # the source drives the lag
+    assert loop.connect_map.any()  # the source drives the lag
     t = nsvctl.time_grid(2.0, 1e-3)
     params = {"lag.A": [[[-a]] for a in (0.5, 1.0, 2.0, 4.0)]}
     responses = nsvctl.simulate_batch(loop, t, initial_state=[0.1], params=params, threads=2)
@@ -94,22 +113,25 @@ def test_a_closed_loop_batch_runs_on_threads_and_matches_single_runs():
         np.testing.assert_array_equal(r.states, single.states)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(params=[{"lag.a": 1.0}]), r"case 0: params: unknown key\(s\) \['lag.a'\]"),
-    (dict(params=[{"lag.A": [1.0, 2.0]}]), r"params\['lag.A'\].*shape \(1, 1\)"),
-    (dict(params={"lag.A": -1.0}), r"params\['lag.A'\].*one value per case"),
-    (dict(params={"lag.A": [[[-1.0]], [[-2.0]]], "lag.B": [[[1.0]]]}), "every key"),
-    (dict(params=[{"lag.A": [[np.nan]]}]), "finite"),
-    (dict(initial_state=np.zeros((2, 3))), r"initial_state: 3 values, the system has 1 state"),
-    (dict(initial_state=[{"lag.q": 1.0}]), r"initial_state: 'lag.q' matches 0 states"),
-    (dict(initial_state=[{"y": 1.0}, [1.0, 2.0]]), "every item"),
-    (dict(initial_state=np.zeros((2, 1)), params=[{}, {}, {}]), "disagree"),
-    (dict(inputs=np.zeros((2, 1, 5))), r"inputs: shape \(1, 5\)"),
-    (dict(inputs=[[1.0, np.inf]]), "inputs"),
-    (dict(params=np.zeros((1, 2))), r"params: an array of parameter vectors.*\(1, 3\)"),
-    (dict(method="midpoint"), "method"),
-    (dict(metrics_only=True), "metrics_only"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(params=[{"lag.a": 1.0}]), r"case 0: params: unknown key\(s\) \['lag.a'\]"),
+        (dict(params=[{"lag.A": [1.0, 2.0]}]), r"params\['lag.A'\].*shape \(1, 1\)"),
+        (dict(params={"lag.A": -1.0}), r"params\['lag.A'\].*one value per case"),
+        (dict(params={"lag.A": [[[-1.0]], [[-2.0]]], "lag.B": [[[1.0]]]}), "every key"),
+        (dict(params=[{"lag.A": [[np.nan]]}]), "finite"),
+        (dict(initial_state=np.zeros((2, 3))), r"initial_state: 3 values, the system has 1 state"),
+        (dict(initial_state=[{"lag.q": 1.0}]), r"initial_state: 'lag.q' matches 0 states"),
+        (dict(initial_state=[{"y": 1.0}, [1.0, 2.0]]), "every item"),
+        (dict(initial_state=np.zeros((2, 1)), params=[{}, {}, {}]), "disagree"),
+        (dict(inputs=np.zeros((2, 1, 5))), r"inputs: shape \(1, 5\)"),
+        (dict(inputs=[[1.0, np.inf]]), "inputs"),
+        (dict(params=np.zeros((1, 2))), r"params: an array of parameter vectors.*\(1, 3\)"),
+        (dict(method="midpoint"), "method"),
+        (dict(metrics_only=True), "metrics_only"),
+    ],
+)
 def test_a_wrong_key_or_shape_is_refused_in_one_line_before_running(kwargs, message):
     _, loop = lag_loop()
     with pytest.raises(ValueError, match=message) as info:
@@ -127,7 +149,7 @@ def test_repeated_batches_and_runs_of_one_object_prepare_it_once():
         nsvctl.simulate(loop, t, 1.0, params={"lag.A": [[-a]]})
         nsvctl.simulate(loop, t, 1.0, engine="auto")
     assert codegen.Preparation.made == made
-    converted = codegen.prepared(prep.system)      # its python-control lag compiled
+    converted = codegen.prepared(prep.system)  # its python-control lag compiled
     assert codegen.prepared(loop) is prep and converted.flattenings == 1
     assert len(converted.loops) == 1
 
@@ -144,24 +166,39 @@ def test_an_object_changed_in_place_is_prepared_again_never_stale():
     lag, loop = lag_loop(1.0, compiled=False)
     t = nsvctl.time_grid(3.0, 1e-4)
     (before,) = nsvctl.simulate_batch(loop, t, 1.0, method="rk4")
-    lag.A[0, 0] = -2.0                         # python-control's matrices can be written
+    lag.A[0, 0] = -2.0  # python-control's matrices can be written
     (after,) = nsvctl.simulate_batch(loop, t, 1.0, method="rk4")
     np.testing.assert_allclose(before.outputs, 1 - np.exp(-t), atol=1e-9)
     np.testing.assert_allclose(after.outputs, (1 - np.exp(-2 * t)) / 2, atol=1e-9)
-    np.testing.assert_array_equal(nsvctl.simulate(loop, t, 1.0, method="rk4").outputs,
-                                  after.outputs)
+    np.testing.assert_array_equal(
+        nsvctl.simulate(loop, t, 1.0, method="rk4").outputs, after.outputs
+    )
 
 
 def test_metrics_of_a_loop_without_their_signals_are_refused_naming_one():
     """A batch that asks for the metrics of a loop that lacks the signals they read gets one
     line naming the first missing signal, before any run."""
-    lag = nsvctl.linear_block(control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs="u",
-                                         outputs="y", states="y", name="lag"))
-    loop = control.interconnect([lag], connections=[["lag.u", "-lag.y"]], outlist=["lag.y"],
-                                outputs=["y"], name="closedlag")
+    lag = nsvctl.linear_block(
+        control.ss(
+            [[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs="u", outputs="y", states="y", name="lag"
+        )
+    )
+    loop = control.interconnect(
+        [lag], connections=[["lag.u", "-lag.y"]], outlist=["lag.y"], outputs=["y"], name="closedlag"
+    )
     params = codegen.compile_system(loop).param_vector()[None]
-    batch = nsvctl.CaseBatch(loop, np.ones((1, 1)), params,
-                             [nsvctl.SaturationLimits(upper=1.0, lower=-1.0)], 0.01, 1e-3, "euler")
-    with pytest.raises(ValueError, match=r"loop 'closedlag' has no signal 'alpha' that the "
-                                         r"metrics read; pass metrics=False"):
+    batch = nsvctl.CaseBatch(
+        loop,
+        np.ones((1, 1)),
+        params,
+        [nsvctl.SaturationLimits(upper=1.0, lower=-1.0)],
+        0.01,
+        1e-3,
+        "euler",
+    )
+    with pytest.raises(
+        ValueError,
+        match=r"loop 'closedlag' has no signal 'alpha' that the "
+        r"metrics read; pass metrics=False",
+    ):
         nsvctl.simulate_batch(batch, metrics_only=True, t_skip=0.0)

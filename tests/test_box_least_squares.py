@@ -6,8 +6,13 @@ import pytest
 from hypothesis import example, given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from nsvctl.vehicles.effectors import (ACTIVE_SET_FACES, box_least_squares, _certified_face,
-                              _enumerate_faces, _normal_equations)
+from nsvctl.vehicles.effectors import (
+    ACTIVE_SET_FACES,
+    box_least_squares,
+    _certified_face,
+    _enumerate_faces,
+    _normal_equations,
+)
 
 _ENTRY = st.floats(-3.0, 3.0, allow_subnormal=False)
 _MAGNITUDE = st.sampled_from([1e-4, 1e-3, 1.0, 1e3, 2.5e3])
@@ -34,12 +39,33 @@ def _box_problems(draw):
         A[:] = 0.0
     lower = -draw(arrays(float, 3, elements=st.floats(0.0, 2.0)))
     upper = draw(arrays(float, 3, elements=st.floats(0.0, 2.0)))
-    x0 = np.array([draw(st.sampled_from([lower[k], upper[k], lower[k] - 0.5, upper[k] + 0.5,
-                                         0.5 * (lower[k] + upper[k]), 0.3 * upper[k]]))
-                   for k in range(3)])
+    x0 = np.array(
+        [
+            draw(
+                st.sampled_from(
+                    [
+                        lower[k],
+                        upper[k],
+                        lower[k] - 0.5,
+                        upper[k] + 0.5,
+                        0.5 * (lower[k] + upper[k]),
+                        0.3 * upper[k],
+                    ]
+                )
+            )
+            for k in range(3)
+        ]
+    )
     target = lower + draw(arrays(float, 3, elements=st.floats(0.0, 1.0))) * (upper - lower)
-    r = draw(st.sampled_from([draw(arrays(float, 3, elements=_ENTRY)) * draw(_MAGNITUDE),
-                              A @ (x0 - target), np.zeros(3)]))
+    r = draw(
+        st.sampled_from(
+            [
+                draw(arrays(float, 3, elements=_ENTRY)) * draw(_MAGNITUDE),
+                A @ (x0 - target),
+                np.zeros(3),
+            ]
+        )
+    )
     return A, r, x0, lower, upper
 
 
@@ -67,7 +93,7 @@ def _solution(A, r, x0, lower, upper):
 
 def _size(A, r, x0, lower, upper):
     """The problem's cost scale: ½‖A (x - x0) + r‖² <= size anywhere in the box."""
-    return 1.0 + np.sum(r ** 2) + np.sum(A ** 2) * np.sum((np.abs(x0) + upper - lower) ** 2)
+    return 1.0 + np.sum(r**2) + np.sum(A**2) * np.sum((np.abs(x0) + upper - lower) ** 2)
 
 
 def _optimality_gap(A, r, x0, lower, upper, x):
@@ -85,29 +111,45 @@ def _optimality_gap(A, r, x0, lower, upper, x):
 # it 1.7e-13 below the bound.  The old test's KKT check counted it free there and failed, but
 # BVLS's answer was the enumeration's, bit for bit; the optimality gap used here charges the
 # 1.7e-13 times the gradient, a rounding error of the problem's scale.
-_BVLS_COUNTEREXAMPLE = (np.array([[-1.0, -3e3, -3e3], [-1.2e-4, 2.5e3, 1e3], [-1.2e-4, -3e3, 1.0]]),
-                        np.array([1e3, -3.0, -3.0]), np.array([-0.5, -1.0, -0.75]),
-                        np.array([-0.5, -0.5, -2.0]), np.array([0.0, 2.0, 0.5]))
+_BVLS_COUNTEREXAMPLE = (
+    np.array([[-1.0, -3e3, -3e3], [-1.2e-4, 2.5e3, 1e3], [-1.2e-4, -3e3, 1.0]]),
+    np.array([1e3, -3.0, -3.0]),
+    np.array([-0.5, -1.0, -0.75]),
+    np.array([-0.5, -0.5, -2.0]),
+    np.array([0.0, 2.0, 0.5]),
+)
 
 
 # Two problems that fall back although a face passes a looser test: a weak column (0.15 beside
 # 3.8e6, equal to another) whose ridge-biased face a certificate on the ridged gradient
 # (AᵀA + ρ I) d + Aᵀr accepted at 9 times the enumeration's cost; and a held variable that
 # the solve's rounding (a pivot from a row 1e15 times larger) puts outside the box.
-_WEAK_COLUMN = (np.array([[1.19209290e-04, -3.83040174e+06, 1.19209290e-04],
-                          [-1.53216069e-01, 6.06771830e+05, -1.53216069e-01],
-                          [1.94000000e-03, -9.55114677e-01, 1.94000000e-03]]),
-                np.array([1.91520087e+06, -3.03386057e+05, 4.79348675e-01]),
-                np.array([0.63022704, -1.35620628, 0.35435044]),
-                np.array([-1.26368398, -0.85620628, -0.3897895]),
-                np.array([0.13022704, 1.21016278, 1.18116812]))
-_HELD_OUTSIDE = (np.array([[1.19060459e-03, -1.90575208e+05, 4.39447260e-02],
-                           [2.77654224e-01, -4.44429764e+07, 1.02481033e+01],
-                           [0.0, 0.0, 0.0]]),
-                 np.array([113286.4632891, 26418901.27083867, 0.0]),
-                 np.array([-1.37009446, -0.23280984, 0.77191771]),
-                 np.array([-0.87009446, -0.93570057, -0.87242231]),
-                 np.array([1.0, 0.47008089, 0.77191771]))
+_WEAK_COLUMN = (
+    np.array(
+        [
+            [1.19209290e-04, -3.83040174e06, 1.19209290e-04],
+            [-1.53216069e-01, 6.06771830e05, -1.53216069e-01],
+            [1.94000000e-03, -9.55114677e-01, 1.94000000e-03],
+        ]
+    ),
+    np.array([1.91520087e06, -3.03386057e05, 4.79348675e-01]),
+    np.array([0.63022704, -1.35620628, 0.35435044]),
+    np.array([-1.26368398, -0.85620628, -0.3897895]),
+    np.array([0.13022704, 1.21016278, 1.18116812]),
+)
+_HELD_OUTSIDE = (
+    np.array(
+        [
+            [1.19060459e-03, -1.90575208e05, 4.39447260e-02],
+            [2.77654224e-01, -4.44429764e07, 1.02481033e01],
+            [0.0, 0.0, 0.0],
+        ]
+    ),
+    np.array([113286.4632891, 26418901.27083867, 0.0]),
+    np.array([-1.37009446, -0.23280984, 0.77191771]),
+    np.array([-0.87009446, -0.93570057, -0.87242231]),
+    np.array([1.0, 0.47008089, 0.77191771]),
+)
 
 
 # A problem whose minimum the enumeration misses (found by the test above): on the optimal face
@@ -116,8 +158,13 @@ _HELD_OUTSIDE = (np.array([[1.19060459e-03, -1.90575208e+05, 4.39447260e-02],
 # infeasible and the enumeration returns x1 = 0, where the gradient is -6.25e6 (the minimum
 # has x1 = 1.6e-7, a cost 0.5 lower out of 7.8e11).  No face is certified, so box_least_squares
 # returns that same answer.
-_ENUMERATION_MISSES = (np.array([[0.25, -5.0, -2.5e6], [0.0, 6.25e6, 0.0], [0.0, 0.0, 0.0]]),
-                       np.zeros(3), np.array([0.0, 0.0, 1.5]), np.zeros(3), np.ones(3))
+_ENUMERATION_MISSES = (
+    np.array([[0.25, -5.0, -2.5e6], [0.0, 6.25e6, 0.0], [0.0, 0.0, 0.0]]),
+    np.zeros(3),
+    np.array([0.0, 0.0, 1.5]),
+    np.zeros(3),
+    np.ones(3),
+)
 
 
 @pytest.mark.slow
@@ -145,8 +192,7 @@ def test_box_least_squares_is_never_worse_than_the_enumeration(problem):
     x, cost = _solution(A, r, x0, lower, upper)
     size = _size(A, r, x0, lower, upper)
     assert np.all(x >= lower) and np.all(x <= upper)
-    assert cost == pytest.approx(0.5 * np.sum((A @ (x - x0) + r) ** 2), rel=1e-9,
-                                 abs=1e-12 * size)
+    assert cost == pytest.approx(0.5 * np.sum((A @ (x - x0) + r) ** 2), rel=1e-9, abs=1e-12 * size)
     assert cost <= reference_cost + 1e-9 * size
     if _certified(A, r, x0, lower, upper)[1] >= 0.0:
         assert _optimality_gap(A, r, x0, lower, upper, x) <= 1e-9 * size
@@ -165,8 +211,9 @@ def test_the_bvls_counterexample_is_solved_by_a_certified_face():
     assert _optimality_gap(A, r, x0, lower, upper, x) <= 1e-12 * _size(A, r, x0, lower, upper)
 
 
-@pytest.mark.parametrize("problem", [_WEAK_COLUMN, _HELD_OUTSIDE],
-                         ids=["weak column", "held variable outside"])
+@pytest.mark.parametrize(
+    "problem", [_WEAK_COLUMN, _HELD_OUTSIDE], ids=["weak column", "held variable outside"]
+)
 def test_a_face_without_a_certificate_falls_back_to_the_enumeration(problem):
     """No certified face (the free gradient of the weak column is the ridge's, far above its
     tolerance; the held variable is outside by more than the feasibility test allows), so

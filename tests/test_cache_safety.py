@@ -31,8 +31,12 @@ print(repr(float(resp.outputs[-1])))
 
 
 def run(cache, code=RUN, **env):
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env={**os.environ, "NSVCTL_CACHE_DIR": str(cache), **env})
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "NSVCTL_CACHE_DIR": str(cache), **env},
+    )
     assert out.returncode == 0, out.stderr
     return out.stdout.strip(), out.stderr
 
@@ -56,8 +60,9 @@ def test_a_new_cache_folder_is_private(cache):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("damage", ["truncate module", "garbage index", "truncate data",
-                                    "flip data bytes"])
+@pytest.mark.parametrize(
+    "damage", ["truncate module", "garbage index", "truncate data", "flip data bytes"]
+)
 def test_a_damaged_entry_is_discarded_with_a_notice_and_compiled_again(cache, damage):
     folder, expected = cache
     block = next(p for p in sorted(folder.glob("nsvctl_block_*.py")))
@@ -72,13 +77,13 @@ def test_a_damaged_entry_is_discarded_with_a_notice_and_compiled_again(cache, da
             data.write_bytes(data.read_bytes()[:100])
         else:
             raw = bytearray(data.read_bytes())
-            raw[len(raw) // 2:len(raw) // 2 + 64] = bytes(64)
+            raw[len(raw) // 2 : len(raw) // 2 + 64] = bytes(64)
             data.write_bytes(bytes(raw))
     result, notes = run(folder)
     assert result == expected
     assert "compile cache:" in notes and block.stem in notes, notes
-    assert str(folder) not in notes                  # a notice names no path of the cache
-    again, notes = run(folder)                       # repaired: no notice any more
+    assert str(folder) not in notes  # a notice names no path of the cache
+    again, notes = run(folder)  # repaired: no notice any more
     assert again == expected and "compile cache:" not in notes
 
 
@@ -88,8 +93,12 @@ def test_a_cache_folder_others_can_write_is_refused(tmp_path):
     folder.mkdir()
     folder.chmod(0o777)
     code = RUN.replace("print(", "import sys; print(")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env={**os.environ, "NSVCTL_CACHE_DIR": str(folder)})
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "NSVCTL_CACHE_DIR": str(folder)},
+    )
     assert out.returncode != 0
     assert f"NSVCTL_CACHE_DIR='{folder}': is writable by group or others (mode 777)" in out.stderr
 
@@ -97,8 +106,12 @@ def test_a_cache_folder_others_can_write_is_refused(tmp_path):
 def test_a_cache_path_that_is_a_file_is_refused_naming_it(tmp_path):
     path = tmp_path / "plain"
     path.write_text("")
-    out = subprocess.run([sys.executable, "-c", RUN], capture_output=True, text=True,
-                         env={**os.environ, "NSVCTL_CACHE_DIR": str(path)})
+    out = subprocess.run(
+        [sys.executable, "-c", RUN],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "NSVCTL_CACHE_DIR": str(path)},
+    )
     assert out.returncode != 0
     assert f"NSVCTL_CACHE_DIR='{path}': is a file; must be a folder" in out.stderr
 
@@ -120,10 +133,10 @@ def test_an_edit_of_a_module_that_machine_code_calls_into_gives_new_machine_code
     """plant_derivative (vehicles/nsv.py) is cached by numba and inlines the kernels of
     blocks/kernels.py: an edit of blocks/kernels.py alone must change what it computes."""
     copy = tmp_path / "src"
-    shutil.copytree(ROOT / "nsvctl", copy / "nsvctl",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copytree(ROOT / "analysis", copy / "analysis",
-                    ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "nsvctl", copy / "nsvctl", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(
+        ROOT / "analysis", copy / "analysis", ignore=shutil.ignore_patterns("__pycache__")
+    )
     (copy / "nsvctl" / "analysis").symlink_to(copy / "analysis")
     env = {"NSVCTL_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(copy)}
     before, _ = run(tmp_path, PLANT.replace("sys.argv[1]", repr(str(copy))), **env)
@@ -156,7 +169,7 @@ def test_a_damaged_entry_of_nsvctls_own_code_is_discarded_and_compiled_again(tmp
     data = next(numba_cache.rglob(f"{entry}-*.nbc"))
     entry = data.name.partition("-")[0].rpartition(".")[0] if "table" in entry else entry
     raw = bytearray(data.read_bytes())
-    raw[len(raw) // 2:len(raw) // 2 + 64] = bytes(64)
+    raw[len(raw) // 2 : len(raw) // 2 + 64] = bytes(64)
     data.write_bytes(bytes(raw))
     result, notes = run(tmp_path / "nsvctl", TABLE_RUN, **env)
     assert result == expected
@@ -170,9 +183,11 @@ def test_a_damaged_entry_of_nsvctls_own_code_is_discarded_and_compiled_again(tmp
 def test_nsvctl_looks_for_numba_cache_files_where_numba_keeps_them(tmp_path, numba_cache_dir):
     """The checksums, the staleness check and the compile estimates read numba's cache
     folder: it must be numba's own (with NUMBA_CACHE_DIR, a hashed sub-folder)."""
-    code = ("from nsvctl.engine.compiled import numba_cache_folder; from nsvctl.blocks import kernels; "
-            "import pathlib; print(numba_cache_folder(pathlib.Path(kernels.__file__).parent) "
-            "== pathlib.Path(kernels.saturate.stats.cache_path))")
+    code = (
+        "from nsvctl.engine.compiled import numba_cache_folder; from nsvctl.blocks import kernels; "
+        "import pathlib; print(numba_cache_folder(pathlib.Path(kernels.__file__).parent) "
+        "== pathlib.Path(kernels.saturate.stats.cache_path))"
+    )
     env = {"NUMBA_CACHE_DIR": str(tmp_path / numba_cache_dir)} if numba_cache_dir else {}
     out, _ = run(tmp_path / "nsvctl", code, **env)
     assert out == "True"
@@ -206,12 +221,13 @@ def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp
     """On two cores the first loop after an install compiles half of nsvctl's tables in a
     second process: it must succeed (no fallback), and this process must load its share
     from numba's cache without a damaged-file notice; on one core it compiles both."""
-    out, notes = run(tmp_path / "nsvctl", SHARED_COMPILE,
-                     NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    out, notes = run(tmp_path / "nsvctl", SHARED_COMPILE, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
     two = len(os.sched_getaffinity(0)) >= 2
     # what this process compiles meanwhile runs after its own share, before it loads the other
-    assert out == ("1 1 True [] [[True, False]]" if two else "2 0 True [] [[True, True]]"), \
-        (out, notes)
+    assert out == ("1 1 True [] [[True, False]]" if two else "2 0 True [] [[True, True]]"), (
+        out,
+        notes,
+    )
     assert "compile cache:" not in notes
 
 
@@ -245,7 +261,7 @@ def test_the_first_run_compiles_its_runner_while_the_tables_compile_and_only_onc
     the run that follows uses that compile, and equals the fused tier's."""
     out, notes = run(tmp_path / "nsvctl", FIRST_RUN, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
     assert out == "1 1 True", (out, notes)
-    assert notes.count("runner (single) of linked loops") == 1    # in the parts notice
+    assert notes.count("runner (single) of linked loops") == 1  # in the parts notice
     assert "compile cache:" not in notes
 
 
@@ -269,17 +285,20 @@ def test_a_process_waits_for_an_entry_another_is_writing_instead_of_discarding_i
     of nsvctl's cache (its checksums not recorded yet) the other waits on the entry's OS
     lock, then compiles or loads it; it never takes the half-written files for damaged
     ones and discards them."""
-    env = {**os.environ, "NSVCTL_CACHE_DIR": str(tmp_path / "nsvctl"),
-           "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    holder = subprocess.Popen([sys.executable, "-c", HOLD_ENTRY, "20"], env=env, text=True,
-                              stdout=subprocess.PIPE)
+    env = {
+        **os.environ,
+        "NSVCTL_CACHE_DIR": str(tmp_path / "nsvctl"),
+        "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
+    }
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD_ENTRY, "20"], env=env, text=True, stdout=subprocess.PIPE
+    )
     assert holder.stdout.readline().strip() == "held"
-    out = subprocess.run([sys.executable, "-c", TABLE_RUN], env=env, text=True,
-                         capture_output=True)
+    out = subprocess.run([sys.executable, "-c", TABLE_RUN], env=env, text=True, capture_output=True)
     holder.wait()
     assert out.returncode == 0, out.stderr
     assert "compile cache:" not in out.stderr, out.stderr
-    assert abs(float(out.stdout) - (1.0 - math.exp(-4.0))) < 2e-3    # the lag's response
+    assert abs(float(out.stdout) - (1.0 - math.exp(-4.0))) < 2e-3  # the lag's response
 
 
 SINGLE_OR_BATCH = """
@@ -303,23 +322,37 @@ else:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("rounds", [
-    [["single"], ["batch"], ["single"]],                 # one after the other: deterministic
-    [["single", "batch", "single"], ["single", "batch"]],    # together on an empty cache
-], ids=["in-turn", "together"])
+@pytest.mark.parametrize(
+    "rounds",
+    [
+        [["single"], ["batch"], ["single"]],  # one after the other: deterministic
+        [["single", "batch", "single"], ["single", "batch"]],  # together on an empty cache
+    ],
+    ids=["in-turn", "together"],
+)
 def test_workers_sharing_an_empty_cache_give_no_damaged_entry_notice(tmp_path, rounds):
     """Campaign and tuning workers share nsvctl's cache, some running single runs, some
     batches, in turn or together, starting from an empty cache.  The runners of linked
     loops call one another (a batch's runner calls the single run's), and numba writes a
     callee's files when it compiles a caller: no process may find files another wrote
     unrecorded and discard them as damaged ("compile cache: discarded ...")."""
-    env = {**os.environ, "NSVCTL_CACHE_DIR": str(tmp_path / "nsvctl"),
-           "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    expected = 1.0 - (1.0 - 1e-3 / 0.25) ** 1000          # Euler on the lag, 1000 steps
+    env = {
+        **os.environ,
+        "NSVCTL_CACHE_DIR": str(tmp_path / "nsvctl"),
+        "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
+    }
+    expected = 1.0 - (1.0 - 1e-3 / 0.25) ** 1000  # Euler on the lag, 1000 steps
     for kinds in rounds:
-        workers = [subprocess.Popen([sys.executable, "-c", SINGLE_OR_BATCH, kind], env=env,
-                                    text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-                   for kind in kinds]
+        workers = [
+            subprocess.Popen(
+                [sys.executable, "-c", SINGLE_OR_BATCH, kind],
+                env=env,
+                text=True,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+            )
+            for kind in kinds
+        ]
         for kind, worker in zip(kinds, workers):
             out, err = worker.communicate()
             assert worker.returncode == 0, err

@@ -11,19 +11,38 @@ import time
 import numpy as np
 import pytest
 
-from nsvctl.analysis.campaign import (Campaign, Distribution, load_campaign, case_parameters,
-                               evaluate_case, wilson_interval, configure_case)
+from nsvctl.analysis.campaign import (
+    Campaign,
+    Distribution,
+    load_campaign,
+    case_parameters,
+    evaluate_case,
+    wilson_interval,
+    configure_case,
+)
 from nsvctl.analysis.executors import run_campaign
 from nsvctl.analysis.journal import read_journal, journal_path
-from nsvctl.analysis.campaign_report import (summarize, format_summary, campaign_figures,
-                                             scatter_figure, KEY_METRICS)
+from nsvctl.analysis.campaign_report import (
+    summarize,
+    format_summary,
+    campaign_figures,
+    scatter_figure,
+    KEY_METRICS,
+)
 
-SMALL = dict(name="small", cases=8, seed=11, batch_size=2,
-             scenario={"T": 6.0, "dt": 2e-3},
-             vary={"eps_F": {"dist": "uniform", "low": -0.3, "high": 0.3},
-                   "eps_M": {"dist": "uniform", "low": -0.3, "high": 0.3},
-                   "disturbance_phase": {"dist": "uniform", "low": 0.0, "high": 6.28},
-                   "moment_limit_scale": {"dist": "choice", "values": [0.05, 1.0]}})
+SMALL = dict(
+    name="small",
+    cases=8,
+    seed=11,
+    batch_size=2,
+    scenario={"T": 6.0, "dt": 2e-3},
+    vary={
+        "eps_F": {"dist": "uniform", "low": -0.3, "high": 0.3},
+        "eps_M": {"dist": "uniform", "low": -0.3, "high": 0.3},
+        "disturbance_phase": {"dist": "uniform", "low": 0.0, "high": 6.28},
+        "moment_limit_scale": {"dist": "choice", "values": [0.05, 1.0]},
+    },
+)
 
 
 def small(**changes):
@@ -36,8 +55,9 @@ def strip(rows):
 
 @pytest.fixture(scope="module")
 def serial_rows(tmp_path_factory):
-    return run_campaign(small(), str(tmp_path_factory.mktemp("serial")), executor="serial",
-                        progress=False)
+    return run_campaign(
+        small(), str(tmp_path_factory.mktemp("serial")), executor="serial", progress=False
+    )
 
 
 def test_every_case_once_with_its_parameters(serial_rows):
@@ -73,10 +93,10 @@ def test_weak_saturation_cases_are_recorded_not_lost(serial_rows):
 
 @pytest.mark.slow
 def test_processes_and_dask_give_identical_results(serial_rows, tmp_path):
-    procs = run_campaign(small(), str(tmp_path / "p"), executor="processes", workers=2,
-                         progress=False)
-    dask = run_campaign(small(), str(tmp_path / "d"), executor="dask", workers=2,
-                        progress=False)
+    procs = run_campaign(
+        small(), str(tmp_path / "p"), executor="processes", workers=2, progress=False
+    )
+    dask = run_campaign(small(), str(tmp_path / "d"), executor="dask", workers=2, progress=False)
     ref = json.dumps(serial_rows, sort_keys=True)
     assert json.dumps(procs, sort_keys=True) == ref
     assert json.dumps(dask, sort_keys=True) == ref
@@ -85,9 +105,11 @@ def test_processes_and_dask_give_identical_results(serial_rows, tmp_path):
 @pytest.mark.slow
 def test_dask_campaign_survives_a_killed_worker(tmp_path):
     from distributed import Client, LocalCluster
+
     campaign = small(cases=40, batch_size=2, name="killed", scenario={"T": 30.0, "dt": 1e-3})
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
         with Client(cluster) as client:
             pids = list(client.run(os.getpid).values())
         journal = journal_path(campaign, str(tmp_path))
@@ -104,8 +126,9 @@ def test_dask_campaign_survives_a_killed_worker(tmp_path):
 
         killer = threading.Thread(target=kill_when_started)
         killer.start()
-        rows = run_campaign(campaign, str(tmp_path), scheduler=cluster.scheduler_address,
-                            progress=False)
+        rows = run_campaign(
+            campaign, str(tmp_path), scheduler=cluster.scheduler_address, progress=False
+        )
         killer.join()
         assert killed and killed[0] < campaign.cases, "the worker died mid-campaign"
         with Client(cluster) as client:
@@ -122,10 +145,21 @@ def test_interrupted_campaign_resumes_without_loss_or_duplicates(tmp_path):
     path.write_text(
         'name = "interrupted"\ncases = 16\nseed = 3\nbatch_size = 1\n'
         '[scenario]\nT = 30.0\ndt = 1e-3\n'
-        '[vary]\neps_F = { dist = "uniform", low = -0.3, high = 0.3 }\n')
+        '[vary]\neps_F = { dist = "uniform", low = -0.3, high = 0.3 }\n'
+    )
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "nsvctl", "campaign", str(path), "--out", str(out),
-           "--executor", "serial", "--no-progress"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "nsvctl",
+        "campaign",
+        str(path),
+        "--out",
+        str(out),
+        "--executor",
+        "serial",
+        "--no-progress",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     journal = out / "interrupted.jsonl"
     deadline = time.time() + 120
@@ -137,8 +171,9 @@ def test_interrupted_campaign_resumes_without_loss_or_duplicates(tmp_path):
     assert 3 <= len(before) < 16
     with pytest.raises(ValueError, match="--resume"):
         run_campaign(load_campaign(str(path)), str(out), executor="serial", progress=False)
-    rows = run_campaign(load_campaign(str(path)), str(out), executor="serial", resume=True,
-                        progress=False)
+    rows = run_campaign(
+        load_campaign(str(path)), str(out), executor="serial", resume=True, progress=False
+    )
     assert [r["index"] for r in rows] == list(range(16))
     with open(journal) as fh:
         indices = [json.loads(line)["index"] for line in fh if line.endswith("\n")]
@@ -175,24 +210,27 @@ def test_wilson_interval_reference_values():
 
 def test_configured_case_applies_the_parameters():
     scenario, options, gains, controller = configure_case(
-        small(), {"eps_F": 0.2, "disturbance_phase": 1.0, "moment_limit_scale": 0.5,
-                  "eps_M": 0.0})
+        small(), {"eps_F": 0.2, "disturbance_phase": 1.0, "moment_limit_scale": 0.5, "eps_M": 0.0}
+    )
     assert scenario.eps_F == 0.2
     assert scenario.slow_disturbance.phase[0][0] == pytest.approx(1.0)
     assert options.moment_upper[0] == pytest.approx(0.7e6)
     assert (gains, controller) == ("tuned", "tsm")
 
 
-@pytest.mark.parametrize("changes, match", [
-    (dict(cases=0), "Campaign.cases=0"),
-    (dict(vary={"mass": 1.0}), "vary.mass: unknown parameter"),
-    (dict(vary={"eps_F": {"dist": "triangle"}}), "vary.eps_F.dist='triangle'"),
-    (dict(vary={"eps_F": {"dist": "uniform", "low": 1.0, "high": 0.0}}), "low <= high"),
-    (dict(scenario={"dtt": 1.0}), r"scenario: unknown keys \['dtt'\]"),
-    (dict(scenario={"dt": -1.0}), r"scenario.dt=-1.0: must be > 0"),
-    (dict(gains="best"), "Campaign.gains='best'"),
-    (dict(controller="pid"), "Campaign.controller='pid'"),
-])
+@pytest.mark.parametrize(
+    "changes, match",
+    [
+        (dict(cases=0), "Campaign.cases=0"),
+        (dict(vary={"mass": 1.0}), "vary.mass: unknown parameter"),
+        (dict(vary={"eps_F": {"dist": "triangle"}}), "vary.eps_F.dist='triangle'"),
+        (dict(vary={"eps_F": {"dist": "uniform", "low": 1.0, "high": 0.0}}), "low <= high"),
+        (dict(scenario={"dtt": 1.0}), r"scenario: unknown keys \['dtt'\]"),
+        (dict(scenario={"dt": -1.0}), r"scenario.dt=-1.0: must be > 0"),
+        (dict(gains="best"), "Campaign.gains='best'"),
+        (dict(controller="pid"), "Campaign.controller='pid'"),
+    ],
+)
 def test_bad_campaign_definitions(changes, match):
     with pytest.raises(ValueError, match=match):
         small(**changes)
@@ -209,44 +247,88 @@ def test_what_a_flight_would_vary_reaches_the_scenarios_sources():
     """Command size, frequency, phase and offsets, each disturbance's phase and size on its
     own, the initial rates and the winged cone's c.g.: each parameter changes the scenario it
     says and nothing else, and the sources keep their shape (one compiled loop for all)."""
-    from nsvctl.studies.scenario import PAPER_COMMAND, PAPER_SLOW_DISTURBANCE, PAPER_FAST_DISTURBANCE
+    from nsvctl.studies.scenario import (
+        PAPER_COMMAND,
+        PAPER_SLOW_DISTURBANCE,
+        PAPER_FAST_DISTURBANCE,
+    )
+
     base = small()
-    scenario = configure_case(base, {"command_amplitude_scale": 0.5, "command_frequency_scale": 2.0,
-                                     "command_phase": 0.3, "beta_d_deg": -1.0, "mu_d_deg": 8.0,
-                                     "alpha_d_offset_deg": 1.5})[0]
+    scenario = configure_case(
+        base,
+        {
+            "command_amplitude_scale": 0.5,
+            "command_frequency_scale": 2.0,
+            "command_phase": 0.3,
+            "beta_d_deg": -1.0,
+            "mu_d_deg": 8.0,
+            "alpha_d_offset_deg": 1.5,
+        },
+    )[0]
     c = scenario.command
     assert np.allclose(c.amplitude, 0.5 * np.array(PAPER_COMMAND.amplitude))
     assert np.allclose(c.frequency, 2.0 * np.array(PAPER_COMMAND.frequency))
     assert np.allclose(c.phase, np.array(PAPER_COMMAND.phase) + 0.3)
     assert c.offset == (1.5, -1.0, 8.0)
     assert scenario.slow_disturbance == PAPER_SLOW_DISTURBANCE
-    scenario = configure_case(base, {"slow_disturbance_phase": 1.0, "fast_disturbance_scale": 3.0,
-                                     "fast_disturbance_phase": -0.5, "slow_disturbance_scale": 0.0,
-                                     "p0_degps": 2.0, "q0_degps": -1.0, "r0_degps": 0.5})[0]
-    assert np.allclose(scenario.slow_disturbance.phase,
-                       np.array(PAPER_SLOW_DISTURBANCE.phase) + 1.0)
+    scenario = configure_case(
+        base,
+        {
+            "slow_disturbance_phase": 1.0,
+            "fast_disturbance_scale": 3.0,
+            "fast_disturbance_phase": -0.5,
+            "slow_disturbance_scale": 0.0,
+            "p0_degps": 2.0,
+            "q0_degps": -1.0,
+            "r0_degps": 0.5,
+        },
+    )[0]
+    assert np.allclose(
+        scenario.slow_disturbance.phase, np.array(PAPER_SLOW_DISTURBANCE.phase) + 1.0
+    )
     assert np.allclose(scenario.slow_disturbance.amplitude, 0.0)
-    assert np.allclose(scenario.fast_disturbance.amplitude,
-                       3.0 * np.array(PAPER_FAST_DISTURBANCE.amplitude))
-    assert np.allclose(scenario.fast_disturbance.offset,
-                       3.0 * np.array(PAPER_FAST_DISTURBANCE.offset))
-    assert np.allclose(scenario.fast_disturbance.phase,
-                       np.array(PAPER_FAST_DISTURBANCE.phase) - 0.5)
+    assert np.allclose(
+        scenario.fast_disturbance.amplitude, 3.0 * np.array(PAPER_FAST_DISTURBANCE.amplitude)
+    )
+    assert np.allclose(
+        scenario.fast_disturbance.offset, 3.0 * np.array(PAPER_FAST_DISTURBANCE.offset)
+    )
+    assert np.allclose(
+        scenario.fast_disturbance.phase, np.array(PAPER_FAST_DISTURBANCE.phase) - 0.5
+    )
     assert scenario.initial_state_deg[3:] == (2.0, -1.0, 0.5)
     assert scenario.command == PAPER_COMMAND
-    wc = Campaign(cases=1, seed=1, vehicle="winged-cone", scenario={"T": 6.0}, t_skip=2.0,
-                  vary={"cg_aft": {"dist": "uniform", "low": 0.0, "high": 4.4668}})
+    wc = Campaign(
+        cases=1,
+        seed=1,
+        vehicle="winged-cone",
+        scenario={"T": 6.0},
+        t_skip=2.0,
+        vary={"cg_aft": {"dist": "uniform", "low": 0.0, "high": 4.4668}},
+    )
     assert configure_case(wc, {"cg_aft": 3.0})[0].vehicle.cg_aft == 3.0
 
 
 def test_a_varied_command_that_leaves_the_fits_is_refused_at_load():
-    with pytest.raises(ValueError, match=r"vary.command_amplitude_scale = uniform\(low=0.5, "
-                       r"high=2.0\): the value 2.0 in its support cannot be run: .*α_d spans"):
-        Campaign(cases=1, seed=1, vehicle="winged-cone", t_skip=2.0, scenario={"T": 6.0},
-                 vary={"command_amplitude_scale": {"dist": "uniform", "low": 0.5, "high": 2.0}})
-    with pytest.raises(ValueError, match=r"vary.cg_aft = fixed\(value=1.0\): the value 1.0 in its "
-                       r"support cannot be run: scenario.cg_aft=1.0: only for "
-                       r"vehicle_model='winged-cone'"):
+    with pytest.raises(
+        ValueError,
+        match=r"vary.command_amplitude_scale = uniform\(low=0.5, "
+        r"high=2.0\): the value 2.0 in its support cannot be run: .*α_d spans",
+    ):
+        Campaign(
+            cases=1,
+            seed=1,
+            vehicle="winged-cone",
+            t_skip=2.0,
+            scenario={"T": 6.0},
+            vary={"command_amplitude_scale": {"dist": "uniform", "low": 0.5, "high": 2.0}},
+        )
+    with pytest.raises(
+        ValueError,
+        match=r"vary.cg_aft = fixed\(value=1.0\): the value 1.0 in its "
+        r"support cannot be run: scenario.cg_aft=1.0: only for "
+        r"vehicle_model='winged-cone'",
+    ):
         small(vary={"cg_aft": 1.0})
 
 
@@ -254,23 +336,28 @@ def test_a_varied_command_that_leaves_the_fits_is_refused_at_load():
 def test_campaign_shows_no_bar_in_a_redirected_log(tmp_path, capsys):
     """As every command: the bar only when stderr is a terminal (here it is captured)."""
     from nsvctl.cli import main
+
     path = tmp_path / "c.toml"
-    path.write_text('name = "quiet"\ncases = 2\nseed = 1\nt_skip = 0.5\n'
-                    '[scenario]\nT = 1.0\ndt = 2e-3\n'
-                    '[vary]\neps_F = { dist = "uniform", low = -0.1, high = 0.1 }\n')
-    assert main(["campaign", str(path), "--out", str(tmp_path / "out"),
-                 "--executor", "serial"]) == 0
+    path.write_text(
+        'name = "quiet"\ncases = 2\nseed = 1\nt_skip = 0.5\n'
+        '[scenario]\nT = 1.0\ndt = 2e-3\n'
+        '[vary]\neps_F = { dist = "uniform", low = -0.1, high = 0.1 }\n'
+    )
+    assert (
+        main(["campaign", str(path), "--out", str(tmp_path / "out"), "--executor", "serial"]) == 0
+    )
     err = capsys.readouterr().err
     assert "campaign quiet" not in err and "case/s" not in err, err
 
 
 def test_the_histograms_count_whole_cases_and_draw_the_pass_threshold(serial_rows):
     from nsvctl.analysis.campaign_report import histogram_figure
+
     worst = max(r["alpha_max_deg"] for r in serial_rows if r.get("finite"))
     fig = histogram_figure(serial_rows, "small", max_error_deg=worst)
     for ax in fig.axes:
         ticks = ax.get_yticks()
-        assert np.allclose(ticks, np.round(ticks)), ticks       # no 0.5 case
+        assert np.allclose(ticks, np.round(ticks)), ticks  # no 0.5 case
     (line,) = [ln for ln in fig.axes[0].lines if ln.get_label() == "pass threshold"]
     assert list(line.get_xdata()) == [worst, worst]
     assert not [ln for ln in fig.axes[3].lines if ln.get_label() == "pass threshold"]

@@ -17,14 +17,27 @@ import pytest
 from nsvctl.analysis.campaign import Campaign, run_cases, case_parameters
 from nsvctl.analysis.campaign_report import summarize
 from nsvctl.analysis.executors import MAX_POOL_LOSSES, run_campaign
-from nsvctl.analysis.journal import (LOCK_NAME, definition_path, folder_lock, journal_line,
-                                     journal_path, read_journal)
+from nsvctl.analysis.journal import (
+    LOCK_NAME,
+    definition_path,
+    folder_lock,
+    journal_line,
+    journal_path,
+    read_journal,
+)
 from nsvctl.cli import main
 
-DEFINITION = {"name": "faults", "seed": 7, "batch_size": 2, "t_skip": 1.0,
-              "scenario": {"T": 2.0, "dt": 1e-3},
-              "vary": {"eps_F": {"dist": "uniform", "low": -0.3, "high": 0.3},
-                       "moment_limit_scale": {"dist": "choice", "values": [0.05, 1.0]}}}
+DEFINITION = {
+    "name": "faults",
+    "seed": 7,
+    "batch_size": 2,
+    "t_skip": 1.0,
+    "scenario": {"T": 2.0, "dt": 1e-3},
+    "vary": {
+        "eps_F": {"dist": "uniform", "low": -0.3, "high": 0.3},
+        "moment_limit_scale": {"dist": "choice", "values": [0.05, 1.0]},
+    },
+}
 
 
 def campaign(cases=12, **changes):
@@ -39,7 +52,8 @@ def write_toml(path, cases, **changes):
         f'batch_size = {d["batch_size"]}\nt_skip = {d["t_skip"]}\n'
         f'[scenario]\nT = {d["scenario"]["T"]}\ndt = {d["scenario"]["dt"]}\n'
         '[vary]\neps_F = { dist = "uniform", low = -0.3, high = 0.3 }\n'
-        'moment_limit_scale = { dist = "choice", values = [0.05, 1.0] }\n')
+        'moment_limit_scale = { dist = "choice", values = [0.05, 1.0] }\n'
+    )
     return path
 
 
@@ -47,10 +61,23 @@ def start_campaign(tmp_path, cases, *options, stderr=subprocess.DEVNULL):
     """``nsvctl campaign`` of ``cases`` cases in a subprocess: (process, output folder)."""
     path = write_toml(tmp_path / "c.toml", cases=cases)
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "nsvctl", "campaign", str(path), "--out",
-                             str(out), "--no-progress", *options],
-                            stdout=subprocess.DEVNULL, stderr=stderr, text=True,
-                            preexec_fn=_default_sigint)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "nsvctl",
+            "campaign",
+            str(path),
+            "--out",
+            str(out),
+            "--no-progress",
+            *options,
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=stderr,
+        text=True,
+        preexec_fn=_default_sigint,
+    )
     return proc, out
 
 
@@ -82,8 +109,9 @@ def same_rows(a, b):
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """Serial rows of the 120-case campaign the fault tests interrupt."""
-    return run_campaign(campaign(120), str(tmp_path_factory.mktemp("ref")), executor="serial",
-                        progress=False)
+    return run_campaign(
+        campaign(120), str(tmp_path_factory.mktemp("ref")), executor="serial", progress=False
+    )
 
 
 @pytest.mark.slow
@@ -190,7 +218,7 @@ def test_a_torn_last_line_is_repaired_before_appending(tmp_path):
     last = data.rstrip(b"\n").rfind(b"\n") + 1
     torn_index = json.loads(data[last:])["index"]
     with open(journal, "wb") as fh:  # a write killed half-way through the last row
-        fh.write(data[:last + (len(data) - last) // 2])
+        fh.write(data[: last + (len(data) - last) // 2])
     assert torn_index not in read_journal(journal)
     again = run_campaign(c, str(tmp_path), executor="serial", resume=True, progress=False)
     assert sorted(journal_indices(journal)) == list(range(6))  # every line whole JSON, once
@@ -201,13 +229,18 @@ def test_a_torn_last_line_is_repaired_before_appending(tmp_path):
 def test_resume_with_a_changed_definition_is_refused(tmp_path, capsys):
     path = write_toml(tmp_path / "c.toml", cases=6)
     out = tmp_path / "out"
-    assert main(["campaign", str(path), "--out", str(out), "--executor", "serial",
-                 "--no-progress"]) == 0
+    assert (
+        main(["campaign", str(path), "--out", str(out), "--executor", "serial", "--no-progress"])
+        == 0
+    )
     journal = out / "faults.jsonl"
     stored = journal.read_bytes()
     capsys.readouterr()
-    for changes, said in [(dict(seed=8), "seed: 7 -> 8"), (dict(cases=4), "cases: 6 -> 4"),
-                          (dict(t_skip=0.5), "t_skip: 1.0 -> 0.5")]:
+    for changes, said in [
+        (dict(seed=8), "seed: 7 -> 8"),
+        (dict(cases=4), "cases: 6 -> 4"),
+        (dict(t_skip=0.5), "t_skip: 1.0 -> 0.5"),
+    ]:
         write_toml(path, **{"cases": 6, **changes})
         assert main(["campaign", str(path), "--out", str(out), "--resume"]) == 2
         err = capsys.readouterr().err
@@ -221,8 +254,10 @@ def test_resume_with_a_changed_definition_is_refused(tmp_path, capsys):
 def test_an_existing_journal_is_never_appended_to_without_resume(tmp_path, capsys):
     path = write_toml(tmp_path / "c.toml", cases=4)
     out = tmp_path / "out"
-    assert main(["campaign", str(path), "--out", str(out), "--executor", "serial",
-                 "--no-progress"]) == 0
+    assert (
+        main(["campaign", str(path), "--out", str(out), "--executor", "serial", "--no-progress"])
+        == 0
+    )
     stored = (out / "faults.jsonl").read_bytes()
     capsys.readouterr()
     assert main(["campaign", str(path), "--out", str(out), "--executor", "serial"]) == 2
@@ -247,8 +282,7 @@ def test_a_second_run_on_a_locked_folder_is_refused_at_once(tmp_path, capsys):
     path = tmp_path / "c.toml"
     wait_for_rows(out / "faults.jsonl", 1, proc)
     start = time.perf_counter()
-    assert main(["campaign", str(path), "--out", str(out), "--resume", "--executor",
-                 "serial"]) == 2
+    assert main(["campaign", str(path), "--out", str(out), "--resume", "--executor", "serial"]) == 2
     err = capsys.readouterr().err
     assert "another run (campaign or tuning) is using this folder" in err and LOCK_NAME in err
     assert time.perf_counter() - start < 5
@@ -256,8 +290,7 @@ def test_a_second_run_on_a_locked_folder_is_refused_at_once(tmp_path, capsys):
         run_campaign(campaign(600), str(out), executor="serial", progress=False)
     proc.kill()
     proc.wait()
-    rows = run_campaign(campaign(600), str(out), executor="serial", resume=True,
-                        progress=False)
+    rows = run_campaign(campaign(600), str(out), executor="serial", resume=True, progress=False)
     assert sorted(journal_indices(out / "faults.jsonl")) == list(range(600))
     assert len(rows) == 600
 
@@ -268,24 +301,28 @@ def test_the_lock_is_released_when_a_run_ends(tmp_path):
         pass
 
 
-@pytest.mark.parametrize("line, said", [
-    ({"passed": True}, ":2: damaged: row without an integer 'index'"),
-    ({"index": 12}, ":2: damaged: index=12: must be in [0, 4)"),
-    ({"index": -1}, ":2: damaged: index=-1: must be in [0, 4)"),
-    ({"index": "1"}, ":2: damaged: row without an integer 'index'"),
-    ({"index": 0}, ":2: damaged: index=0: already recorded"),
-    ('not json\n', ":2: damaged: not a JSON row"),
-    ('[1, 2]\n', ":2: damaged: a row without its 'row_sha256'"),
-])
+@pytest.mark.parametrize(
+    "line, said",
+    [
+        ({"passed": True}, ":2: damaged: row without an integer 'index'"),
+        ({"index": 12}, ":2: damaged: index=12: must be in [0, 4)"),
+        ({"index": -1}, ":2: damaged: index=-1: must be in [0, 4)"),
+        ({"index": "1"}, ":2: damaged: row without an integer 'index'"),
+        ({"index": 0}, ":2: damaged: index=0: already recorded"),
+        ('not json\n', ":2: damaged: not a JSON row"),
+        ('[1, 2]\n', ":2: damaged: a row without its 'row_sha256'"),
+    ],
+)
 def test_bad_journal_rows_are_refused_with_their_line_number(tmp_path, line, said):
     c = campaign(4)
     run_campaign(c, str(tmp_path), executor="serial", progress=False)
     journal = journal_path(c, str(tmp_path))
     with open(journal) as fh:
         lines = fh.readlines()
-    with open(journal, "w") as fh:   # a row with its checksum, or a line that is not a row
-        fh.writelines(lines[:1] + [journal_line(line) if isinstance(line, dict) else line]
-                      + lines[1:])
+    with open(journal, "w") as fh:  # a row with its checksum, or a line that is not a row
+        fh.writelines(
+            lines[:1] + [journal_line(line) if isinstance(line, dict) else line] + lines[1:]
+        )
     with pytest.raises(ValueError) as info:
         run_campaign(c, str(tmp_path), executor="serial", resume=True, progress=False)
     assert str(info.value).startswith(journal) and said in str(info.value)
@@ -322,15 +359,20 @@ def test_status_and_counts_of_a_run(tmp_path):
 def test_campaign_files_hold_standard_json_only(tmp_path, capsys):
     path = write_toml(tmp_path / "c.toml", cases=4)
     out = tmp_path / "out"
-    assert main(["campaign", str(path), "--out", str(out), "--executor", "serial",
-                 "--no-progress"]) == 0
+    assert (
+        main(["campaign", str(path), "--out", str(out), "--executor", "serial", "--no-progress"])
+        == 0
+    )
 
     def refuse(token):
         raise AssertionError(f"non-standard JSON token {token}")
 
     for name in ("faults.jsonl", "faults_summary.json", "faults.definition.json"):
-        for line in ((out / name).read_text().splitlines() if name.endswith(".jsonl")
-                     else [(out / name).read_text()]):
+        for line in (
+            (out / name).read_text().splitlines()
+            if name.endswith(".jsonl")
+            else [(out / name).read_text()]
+        ):
             json.loads(line, parse_constant=refuse)
     row = json.loads((out / "faults.jsonl").read_text().splitlines()[0])
     assert row["diverged_at"] is None  # NaN is written null

@@ -27,8 +27,9 @@ finally:
 
 
 def _loaded(*argv):
-    out = subprocess.run([sys.executable, "-c", _HELP, *argv], capture_output=True, text=True,
-                         timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", _HELP, *argv], capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 0, out.stderr
     line = [ln for ln in out.stdout.splitlines() if ln.startswith("LOADED")][-1]
     return out.stdout, line
@@ -54,12 +55,13 @@ def test_command_help_imports_no_heavy_module(command):
 
 @pytest.mark.slow
 def test_import_nsvctl_is_light_and_its_first_name_loads_the_api():
-    code = ("import sys, nsvctl\n"
-            "print('numba' in sys.modules)\n"
-            "nsvctl.simulate\n"
-            "print('numba' in sys.modules, sorted(set(nsvctl.__all__) - set(vars(nsvctl))))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120)
+    code = (
+        "import sys, nsvctl\n"
+        "print('numba' in sys.modules)\n"
+        "nsvctl.simulate\n"
+        "print('numba' in sys.modules, sorted(set(nsvctl.__all__) - set(vars(nsvctl))))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split("\n")[:2] == ["False", "True []"]
 
@@ -68,10 +70,11 @@ def test_import_nsvctl_is_light_and_its_first_name_loads_the_api():
 def test_a_process_that_imports_only_submodules_finds_the_engines_registrations():
     # the metrics' hook and the blocks' leaf conversion register in modules of a higher
     # layer than the engine, which asks the package to load them
-    code = ("from nsvctl.engine.registry import step_hook, as_compiled\n"
-            "import control\n"
-            "print(step_hook().size > 0, type(as_compiled(control.ss(-1, 1, 1, 0))).__name__)\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=300)
+    code = (
+        "from nsvctl.engine.registry import step_hook, as_compiled\n"
+        "import control\n"
+        "print(step_hook().size > 0, type(as_compiled(control.ss(-1, 1, 1, 0))).__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "True CompiledSystem"

@@ -13,8 +13,7 @@ DOCUMENTED = ("paper", "compare", "bounds")
 
 
 def _subparsers():
-    action = next(a for a in build_parser()._actions
-                  if isinstance(a, argparse._SubParsersAction))
+    action = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
     return action.choices
 
 
@@ -47,8 +46,24 @@ def test_progress_is_turned_off_the_same_way(name):
 
 @pytest.mark.slow
 def test_paper_writes_its_table_as_csv_and_json(tmp_path):
-    assert main(["paper", "--out", str(tmp_path), "--T", "6", "--gains", "tuned",
-                 "--delta", "saturation", "--no-figures", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "paper",
+                "--out",
+                str(tmp_path),
+                "--T",
+                "6",
+                "--gains",
+                "tuned",
+                "--delta",
+                "saturation",
+                "--no-figures",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     rows = json.loads((tmp_path / "metrics.json").read_text())
     assert [r["configuration"] for r in rows] == ["tuned-saturation"]
     header = (tmp_path / "metrics.csv").read_text().splitlines()[0].split(",")

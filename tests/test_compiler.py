@@ -21,15 +21,31 @@ import numpy as np
 import pytest
 
 import nsvctl
-from nsvctl import (LoopGains, ObserverGains, AuxiliaryGains, LawGains, CascadeGains,
-                    SaturationLimits, CascadeOptions, GAIN_SETS, initial_state, simulate, tsm_loop)
+from nsvctl import (
+    LoopGains,
+    ObserverGains,
+    AuxiliaryGains,
+    LawGains,
+    CascadeGains,
+    SaturationLimits,
+    CascadeOptions,
+    GAIN_SETS,
+    initial_state,
+    simulate,
+    tsm_loop,
+)
 from nsvctl.engine import codegen, linking, registry
 from nsvctl.engine.batch import CaseBatch, simulate_batch, batch_memory
 from nsvctl.studies.scenario_batch import scenario_batch
 from nsvctl.analysis.lqr import simulate_lqr
 from nsvctl.studies.scenario import Scenario, Sinusoids, cascade_metrics
 from nsvctl.engine.simulate import SimulationDiverged, MAX_STATE
-from nsvctl.studies.study import cascade_initial_state, run_scenario, scenario_system, simulate_cascade
+from nsvctl.studies.study import (
+    cascade_initial_state,
+    run_scenario,
+    scenario_system,
+    simulate_cascade,
+)
 
 RTOL = 1e-12
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -63,8 +79,10 @@ def cascade_switching_arguments(response):
 
 
 def both(scenario, gains="tuned", options=None, sigma0=None):
-    return tuple(simulate_cascade(scenario, gains, options, engine=e, sigma0=sigma0)
-                 for e in ("compiled", "blocks"))
+    return tuple(
+        simulate_cascade(scenario, gains, options, engine=e, sigma0=sigma0)
+        for e in ("compiled", "blocks")
+    )
 
 
 # ------------------------------------------------------------------ the NSV cascade
@@ -77,15 +95,24 @@ CONFIGS = {
     "paper gains": (Scenario(T=0.2), "paper", CascadeOptions()),
     "per-channel gains, inertia, limits": (
         Scenario(T=0.2, eps_F=-0.2, eps_M=0.3, inertia_scale=1.2),
-        CascadeGains(slow=LoopGains(ObserverGains(K=(20, 30, 25)), AuxiliaryGains(),
-                                    LawGains(B=(2.0, 3.0, 2.5))),
-                     fast=GAIN_SETS["tuned"].fast),
-        CascadeOptions(rate_limit_deg=(15.0, 20.0, 25.0), moment_upper=(1.2e6, 1.4e6, 1.6e6))),
+        CascadeGains(
+            slow=LoopGains(
+                ObserverGains(K=(20, 30, 25)), AuxiliaryGains(), LawGains(B=(2.0, 3.0, 2.5))
+            ),
+            fast=GAIN_SETS["tuned"].fast,
+        ),
+        CascadeOptions(rate_limit_deg=(15.0, 20.0, 25.0), moment_upper=(1.2e6, 1.4e6, 1.6e6)),
+    ),
 }
 
 
-@pytest.mark.parametrize("config", [c if c in ("euler, defaults", "rk4") else
-                                    pytest.param(c, marks=pytest.mark.slow) for c in CONFIGS])
+@pytest.mark.parametrize(
+    "config",
+    [
+        c if c in ("euler, defaults", "rk4") else pytest.param(c, marks=pytest.mark.slow)
+        for c in CONFIGS
+    ],
+)
 def test_cascade_agrees_with_boundary_layer(config):
     """phi > 0 makes every sign() continuous: the whole run agrees."""
     assert_agree(*both(*CONFIGS[config]))
@@ -93,8 +120,9 @@ def test_cascade_agrees_with_boundary_layer(config):
 
 def test_cascade_agrees_before_first_switch_exact_sign():
     """Exact sign, observers started off the state: identical until a switch."""
-    compiled, blocks = both(Scenario(T=0.02, dt=2e-4), options=CascadeOptions(phi=0.0),
-                            sigma0=[0.05] * 3 + [0.5] * 3)
+    compiled, blocks = both(
+        Scenario(T=0.02, dt=2e-4), options=CascadeOptions(phi=0.0), sigma0=[0.05] * 3 + [0.5] * 3
+    )
     k = first_switch(cascade_switching_arguments(blocks))
     assert k is not None and k >= 10, k
     assert_agree(compiled, blocks, upto=k)
@@ -121,7 +149,7 @@ def test_cascade_metrics_agree_over_exact_sign_run():
 
 
 def test_divergence_stops_with_time_state_and_offending_states():
-    scenario = Scenario(T=3.0, disturbance_scale=1000.0)     # (40)-(41) a thousand times over
+    scenario = Scenario(T=3.0, disturbance_scale=1000.0)  # (40)-(41) a thousand times over
     with pytest.raises(SimulationDiverged) as info:
         simulate_cascade(scenario)
     err = info.value
@@ -130,8 +158,11 @@ def test_divergence_stops_with_time_state_and_offending_states():
     assert err.offending and set(err.offending) <= set(err.labels)
     assert str(err.t)[:4] in str(err) or f"{err.t:.6g}" in str(err)
     # the batch reports the same case the same way, without raising
-    result = simulate_batch(scenario_batch([scenario, scenario.replace(
-        disturbance_scale=1.0)]), metrics_only=True, t_skip=0.5)
+    result = simulate_batch(
+        scenario_batch([scenario, scenario.replace(disturbance_scale=1.0)]),
+        metrics_only=True,
+        t_skip=0.5,
+    )
     np.testing.assert_array_equal(result.completed, [False, True])
     np.testing.assert_array_equal(result.metrics["finite"], [False, True])
     assert result.diverged_at[0] == err.t and np.isnan(result.diverged_at[1])
@@ -142,8 +173,9 @@ def test_divergence_stops_with_time_state_and_offending_states():
 
 @pytest.mark.parametrize("engine", ["compiled", "blocks"])
 def test_state_bound_stops_both_paths_at_the_same_step(engine):
-    grow = nsvctl.compiled_system(_grow, None, inputs=[], outputs=["x"], states=["x"],
-                                  name="grow", feedthrough=False)
+    grow = nsvctl.compiled_system(
+        _grow, None, inputs=[], outputs=["x"], states=["x"], name="grow", feedthrough=False
+    )
     t = np.arange(2001) * 1e-2
     with pytest.raises(SimulationDiverged) as info:
         simulate(grow, t, 0.0, 1.0, method="euler", engine=engine, max_state=1e3)
@@ -158,6 +190,7 @@ def _grow(t, x, u, p, dx):
 
 
 # ------------------------------------------------------------------ the generic loop of §3
+
 
 @numba.njit(cache=True)
 def toy_F(x):
@@ -187,11 +220,11 @@ def toy_inputs(t):
 
 def toy_both(T, dt, method, sigma0=0.0, engines=("compiled", "blocks"), **options):
     loop = tsm_loop(2, toy_F, toy_G, TOY["gains"], TOY["limits"], plant_F=toy_true_F, **options)
-    x0 = initial_state(loop, {"x[0]": 0.4, "x[1]": -0.3, "z[0]": 0.4 + sigma0,
-                              "z[1]": -0.3 + sigma0})
+    x0 = initial_state(
+        loop, {"x[0]": 0.4, "x[1]": -0.3, "z[0]": 0.4 + sigma0, "z[1]": -0.3 + sigma0}
+    )
     t = np.arange(int(round(T / dt)) + 1) * dt
-    return tuple(simulate(loop, t, toy_inputs(t), x0, method=method, engine=e)
-                 for e in engines)
+    return tuple(simulate(loop, t, toy_inputs(t), x0, method=method, engine=e) for e in engines)
 
 
 def test_generic_loop_agrees_before_first_switch_exact_sign():
@@ -204,10 +237,10 @@ def test_generic_loop_agrees_before_first_switch_exact_sign():
     assert_agree(compiled, blocks, upto=k)
 
 
-@pytest.mark.parametrize("method, options", [
-    ("rk4", dict(phi=0.05, tau_d=0.02)),
-    ("euler", dict(phi=0.05, tau_d=0.0, delta="measured")),
-])
+@pytest.mark.parametrize(
+    "method, options",
+    [("rk4", dict(phi=0.05, tau_d=0.02)), ("euler", dict(phi=0.05, tau_d=0.0, delta="measured"))],
+)
 def test_generic_loop_agrees_with_boundary_layer(method, options):
     assert_agree(*toy_both(1.0, 1e-3, method, **options))
 
@@ -217,12 +250,23 @@ def test_generic_loop_agrees_with_boundary_layer(method, options):
 def test_super_twisting_loop_agrees_on_every_tier(method):
     """The super-twisting law (a block with a state, w) on python-control's evaluation and
     on both compiled tiers; its switching is smooth (boundary layer), its w moves."""
-    linked, fused, blocks = toy_both(1.0, 1e-3, method, engines=("linked", "fused", "blocks"),
-                                     phi=0.05, tau_d=0.02, law="super_twisting")
+    linked, fused, blocks = toy_both(
+        1.0,
+        1e-3,
+        method,
+        engines=("linked", "fused", "blocks"),
+        phi=0.05,
+        tau_d=0.02,
+        law="super_twisting",
+    )
     assert [s for s in blocks.state_labels if "w[" in s] == [
-        "super_twisting_law_w[0]", "super_twisting_law_w[1]"]
-    assert np.max(np.abs(blocks.states[[list(blocks.state_labels).index(
-        "super_twisting_law_w[0]")]])) > 1e-3
+        "super_twisting_law_w[0]",
+        "super_twisting_law_w[1]",
+    ]
+    assert (
+        np.max(np.abs(blocks.states[[list(blocks.state_labels).index("super_twisting_law_w[0]")]]))
+        > 1e-3
+    )
     for which in ("outputs", "states"):
         np.testing.assert_array_equal(getattr(linked, which), getattr(fused, which))
     assert_agree(linked, blocks)
@@ -231,8 +275,10 @@ def test_super_twisting_loop_agrees_on_every_tier(method):
 @pytest.mark.slow
 def test_super_twisting_cascade_agrees_on_every_tier():
     scenario, options = Scenario(T=0.2), CascadeOptions(law="super_twisting")
-    linked, fused, blocks = (simulate_cascade(scenario, "tuned", options, engine=e)
-                             for e in ("linked", "fused", "blocks"))
+    linked, fused, blocks = (
+        simulate_cascade(scenario, "tuned", options, engine=e)
+        for e in ("linked", "fused", "blocks")
+    )
     assert "super_twisting_law_f_w_f[0]" in blocks.state_labels
     for which in ("outputs", "states"):
         np.testing.assert_array_equal(getattr(linked, which), getattr(fused, which))
@@ -240,32 +286,38 @@ def test_super_twisting_cascade_agrees_on_every_tier():
 
 
 def test_python_model_functions_run_on_the_python_control_path():
-    F = lambda x: np.array([-x[0]])          # noqa: E731  (plain Python)
-    G = lambda x: np.array([[2.0]])           # noqa: E731
+    F = lambda x: np.array([-x[0]])  # noqa: E731  (plain Python)
+    G = lambda x: np.array([[2.0]])  # noqa: E731
     loop = tsm_loop(1, F, G, LoopGains(), SaturationLimits(5.0, -5.0))
     t = np.arange(101) * 1e-3
     with pytest.warns(nsvctl.SlowPathWarning, match="python-control's evaluation"):
-        resp = simulate(loop, t, 0.0, 0.0)                               # auto: blocks
+        resp = simulate(loop, t, 0.0, 0.0)  # auto: blocks
     assert resp.title == f"Input/output response for {loop.name}"
-    with pytest.raises(ValueError, match=r"cannot be compiled: block 'plant' cannot compile: F .* numba"):
+    with pytest.raises(
+        ValueError, match=r"cannot be compiled: block 'plant' cannot compile: F .* numba"
+    ):
         simulate(loop, t, 0.0, 0.0, engine="compiled")
 
 
 def test_algebraic_loop_is_refused_with_the_blocks_on_it():
-    a, b = nsvctl.gain(2.0, inputs="ea", outputs="ya", name="a"), \
-        nsvctl.gain(0.5, inputs="eb", outputs="yb", name="b")
-    loop = control.interconnect([a, b], connections=[["a.ea", "b.yb"], ["b.eb", "a.ya"]],
-                                outlist=["a.ya"], outputs=1)
+    a, b = (
+        nsvctl.gain(2.0, inputs="ea", outputs="ya", name="a"),
+        nsvctl.gain(0.5, inputs="eb", outputs="yb", name="b"),
+    )
+    loop = control.interconnect(
+        [a, b], connections=[["a.ea", "b.yb"], ["b.eb", "a.ya"]], outlist=["a.ya"], outputs=1
+    )
     with pytest.raises(ValueError, match=r"algebraic loop.*\['a', 'b'\]"):
         simulate(loop, np.arange(3) * 1e-3, engine="compiled")
 
 
 # ------------------------------------------------------------------ a loop the user assembles
 
+
 def load_example(name):
     spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module              # importable by name, as numba's cache needs
+    sys.modules[name] = module  # importable by name, as numba's cache needs
     spec.loader.exec_module(module)
     return module
 
@@ -277,8 +329,10 @@ def test_user_assembled_loop_agrees_and_respects_actuator_limits():
     scenario = Scenario(T=0.25)
     loop = example.custom_loop(scenario)
     x0 = cascade_initial_state(loop, scenario.initial_state)
-    compiled, blocks = (simulate(loop, scenario.timepts, 0.0, x0, method="euler", engine=e)
-                        for e in ("compiled", "blocks"))
+    compiled, blocks = (
+        simulate(loop, scenario.timepts, 0.0, x0, method="euler", engine=e)
+        for e in ("compiled", "blocks")
+    )
     assert_agree(compiled, blocks)
     o = dict(zip(compiled.output_labels, compiled.outputs))
     limits = CascadeOptions().moment_limits
@@ -286,22 +340,24 @@ def test_user_assembled_loop_agrees_and_respects_actuator_limits():
     for i, m in enumerate(("l_ctrl", "m_ctrl", "n_ctrl")):
         assert np.all(o[m] <= upper[i]) and np.all(o[m] >= lower[i])
     noise = np.degrees(o["alpha_m"] - o["alpha"])
-    assert 0.003 < np.std(noise) < 0.03 and len(np.unique(noise)) > 100     # 0.01 deg, seeded
+    assert 0.003 < np.std(noise) < 0.03 and len(np.unique(noise)) > 100  # 0.01 deg, seeded
     assert np.any(o["D_f[1]"] != 0.0)
 
 
 def test_actuator_position_and_rate_never_exceed_their_limits():
-    act = nsvctl.second_order_actuator(1, 40.0, 0.5, (-0.3, 0.2), 1.5, inputs="u",
-                                       outputs={"y": "y", "rate": "r"})
+    act = nsvctl.second_order_actuator(
+        1, 40.0, 0.5, (-0.3, 0.2), 1.5, inputs="u", outputs={"y": "y", "rate": "r"}
+    )
     src = nsvctl.sinusoid_source([0.0], [[1.0]], [[6.0]], outputs="u", name="cmd")
-    lag = nsvctl.first_order_actuator(1, 0.05, (-0.1, 0.1), 0.5, inputs="u", outputs="y1",
-                                      name="lag")
+    lag = nsvctl.first_order_actuator(
+        1, 0.05, (-0.1, 0.1), 0.5, inputs="u", outputs="y1", name="lag"
+    )
     loop = control.interconnect([src, act, lag], inplist=[], outlist=["y[0]", "r[0]", "y1[0]"])
     t = np.arange(3001) * 1e-3
     for engine in ("compiled", "blocks"):
         y, r, y1 = simulate(loop, t, method="euler", engine=engine).outputs
         assert y.max() <= 0.2 and y.min() >= -0.3 and np.abs(r).max() <= 1.5
-        assert y.max() > 0.199 and np.abs(r).max() > 1.49               # the limits are reached
+        assert y.max() > 0.199 and np.abs(r).max() > 1.49  # the limits are reached
         assert np.abs(y1).max() <= 0.1 + 1e-12 and np.abs(np.diff(y1)).max() <= 0.5e-3 + 1e-15
 
 
@@ -318,46 +374,64 @@ def test_noise_source_is_seeded_and_the_same_on_both_paths():
 
 # ------------------------------------------------------------------ parameters at run time
 
+
 @pytest.mark.slow
 def test_params_change_a_gain_identically_on_both_paths_without_recompiling():
     scenario = Scenario(T=0.2)
     loop = scenario_system(scenario)
     x0 = cascade_initial_state(loop, scenario.initial_state)
-    run = lambda engine, params=None: simulate(loop, scenario.timepts, 0.0, x0,  # noqa: E731
-                                               method="euler", engine=engine, params=params)
+    run = lambda engine, params=None: simulate(
+        loop,
+        scenario.timepts,
+        0.0,
+        x0,  # noqa: E731
+        method="euler",
+        engine=engine,
+        params=params,
+    )
     default = run("compiled")
     compiled_loop = codegen.compile_system(loop)
     signatures = len(compiled_loop.module.integrate.signatures)
     changed = {"tsm_law_f.B": [30.0, 30.0, 30.0], "tsm_observer_s.K": [50.0, 40.0, 30.0]}
     compiled = run("compiled", changed)
-    assert len(compiled_loop.module.integrate.signatures) == signatures      # nothing compiled
+    assert len(compiled_loop.module.integrate.signatures) == signatures  # nothing compiled
     assert_agree(compiled, run("blocks", changed))
     assert not np.allclose(compiled.outputs, default.outputs)
     np.testing.assert_array_equal(compiled.params["tsm_law_f.B"], [30.0, 30.0, 30.0])
-    assert compiled.params["tsm_law_s.B"].tolist() == [2.0, 2.0, 2.0]        # defaults recorded
+    assert compiled.params["tsm_law_s.B"].tolist() == [2.0, 2.0, 2.0]  # defaults recorded
     # the same change through the factory gives the same run
     gains = GAIN_SETS["tuned"]
     by_factory = CascadeGains(
-        slow=LoopGains(ObserverGains(K=(50.0, 40.0, 30.0), Lambda=0.5), gains.slow.auxiliary,
-                       gains.slow.law),
-        fast=LoopGains(gains.fast.observer, gains.fast.auxiliary, LawGains(B=30.0, L=0.5)))
-    np.testing.assert_array_equal(simulate_cascade(scenario, by_factory).outputs,
-                                  compiled.outputs)
+        slow=LoopGains(
+            ObserverGains(K=(50.0, 40.0, 30.0), Lambda=0.5), gains.slow.auxiliary, gains.slow.law
+        ),
+        fast=LoopGains(gains.fast.observer, gains.fast.auxiliary, LawGains(B=30.0, L=0.5)),
+    )
+    np.testing.assert_array_equal(simulate_cascade(scenario, by_factory).outputs, compiled.outputs)
 
 
 @pytest.mark.parametrize("engine", ["compiled", "blocks"])
-@pytest.mark.parametrize("params, message", [
-    ({"tsm_law_f.Q": 1.0}, r"unknown key\(s\) \['tsm_law_f.Q'\]"),
-    ({"Kx": 1.0}, r"unknown key\(s\) \[.Kx.\]"),
-    ({"tsm_law_f.B": [1.0, 2.0]}, r"shape \(3,\)"),
-    ({"tsm_law_f.B": [np.nan] * 3}, "finite"),
-])
+@pytest.mark.parametrize(
+    "params, message",
+    [
+        ({"tsm_law_f.Q": 1.0}, r"unknown key\(s\) \['tsm_law_f.Q'\]"),
+        ({"Kx": 1.0}, r"unknown key\(s\) \[.Kx.\]"),
+        ({"tsm_law_f.B": [1.0, 2.0]}, r"shape \(3,\)"),
+        ({"tsm_law_f.B": [np.nan] * 3}, "finite"),
+    ],
+)
 def test_bad_params_are_refused_before_running(engine, params, message):
     scenario = Scenario(T=0.01)
     loop = scenario_system(scenario)
     with pytest.raises(ValueError, match=message):
-        simulate(loop, scenario.timepts, 0.0, cascade_initial_state(loop, scenario.initial_state),
-                 engine=engine, params=params)
+        simulate(
+            loop,
+            scenario.timepts,
+            0.0,
+            cascade_initial_state(loop, scenario.initial_state),
+            engine=engine,
+            params=params,
+        )
 
 
 def test_input_output_response_honours_params_of_compiled_blocks():
@@ -370,6 +444,7 @@ def test_input_output_response_honours_params_of_compiled_blocks():
 
 
 # ------------------------------------------------------------------ recording
+
 
 def test_recording_options_keep_what_was_asked():
     """Every 7th point of every chosen signal, across the runner's chunks of
@@ -390,20 +465,39 @@ def test_recording_options_keep_what_was_asked():
 
 # ------------------------------------------------------------------ batches
 
+
 def varied_cases():
     """Three cases that differ in everything a batch may vary."""
     base = Scenario(T=1.0)
-    slow = Sinusoids((0.1, 0.2, 0.3), ((0.5,), (1.0,), (2.0,)), ((0.3,), (0.7,), (1.1,)),
-                     ((0.1,), (0.5,), (1.0,)))
-    fast = Sinusoids((1e4, 2e4, 3e4), ((1e5,), (2e5,), (3e5,)), ((1.0,), (2.5,), (4.0,)),
-                     ((0.3,), (0.0,), (2.0,)))
-    cases = [base,
-             base.replace(eps_F=-0.2, eps_M=0.25, inertia_scale=0.9, slow_disturbance=slow,
-                          initial_state_deg=(1, -1, 2, 0, 1, 0)),
-             base.replace(disturbance_scale=1.5, fast_disturbance=fast)]
+    slow = Sinusoids(
+        (0.1, 0.2, 0.3),
+        ((0.5,), (1.0,), (2.0,)),
+        ((0.3,), (0.7,), (1.1,)),
+        ((0.1,), (0.5,), (1.0,)),
+    )
+    fast = Sinusoids(
+        (1e4, 2e4, 3e4),
+        ((1e5,), (2e5,), (3e5,)),
+        ((1.0,), (2.5,), (4.0,)),
+        ((0.3,), (0.0,), (2.0,)),
+    )
+    cases = [
+        base,
+        base.replace(
+            eps_F=-0.2,
+            eps_M=0.25,
+            inertia_scale=0.9,
+            slow_disturbance=slow,
+            initial_state_deg=(1, -1, 2, 0, 1, 0),
+        ),
+        base.replace(disturbance_scale=1.5, fast_disturbance=fast),
+    ]
     gains = ["tuned", "paper", CONFIGS["per-channel gains, inertia, limits"][1]]
-    options = [CascadeOptions(), CascadeOptions(moment_upper=1.0e6, phi=0.0),
-               CascadeOptions(rate_limit_deg=(15.0, 20.0, 25.0), tau_c=0.05)]
+    options = [
+        CascadeOptions(),
+        CascadeOptions(moment_upper=1.0e6, phi=0.0),
+        CascadeOptions(rate_limit_deg=(15.0, 20.0, 25.0), tau_c=0.05),
+    ]
     return cases, gains, options
 
 
@@ -415,8 +509,13 @@ def test_batch_equals_single_runs_and_streaming_metrics_equal_post_hoc_ones():
     for i, (scenario, g, o) in enumerate(zip(cases, gains, options)):
         single = run_scenario(scenario, g, o, t_skip=0.5)
         for name, row in zip(single.response.output_labels, single.response.outputs):
-            np.testing.assert_allclose(result.signals[name][i], row, rtol=RTOL,
-                                       atol=RTOL * np.max(np.abs(row)), err_msg=name)
+            np.testing.assert_allclose(
+                result.signals[name][i],
+                row,
+                rtol=RTOL,
+                atol=RTOL * np.max(np.abs(row)),
+                err_msg=name,
+            )
         assert list(result.metrics) == list(single.metrics)
         for key, value in single.metrics.items():
             np.testing.assert_allclose(result.metrics[key][i], value, rtol=1e-12, err_msg=key)
@@ -427,8 +526,9 @@ def test_batch_recording_options_and_threads():
     cases, gains, options = varied_cases()
     batch = scenario_batch(cases, gains, options)
     full = simulate_batch(batch, t_skip=0.5, threads=1)
-    sparse = simulate_batch(batch, t_skip=0.5, threads=2, record_every=7,
-                            signals=["alpha", "v_M[1]", "D_f[2]"])
+    sparse = simulate_batch(
+        batch, t_skip=0.5, threads=2, record_every=7, signals=["alpha", "v_M[1]", "D_f[2]"]
+    )
     bare = simulate_batch(batch, t_skip=0.5, metrics_only=True)
     np.testing.assert_array_equal(sparse.time, full.time[::7])
     for name in sparse.signals:
@@ -441,28 +541,43 @@ def test_batch_recording_options_and_threads():
     assert full.bytes_per_case == batch_memory(full.time.size, len(full.signals))
 
 
-@pytest.mark.parametrize("change, message", [
-    (dict(record_every=0), "record_every"),
-    (dict(threads=0), "threads"),
-    (dict(signals=["alpha", "nope"]), "unknown"),
-    (dict(t_skip=2.0), "t_skip"),
-    (dict(max_bytes=1000), "max_bytes"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(record_every=0), "record_every"),
+        (dict(threads=0), "threads"),
+        (dict(signals=["alpha", "nope"]), "unknown"),
+        (dict(t_skip=2.0), "t_skip"),
+        (dict(max_bytes=1000), "max_bytes"),
+    ],
+)
 def test_batch_rejects_bad_arguments(change, message):
     batch = scenario_batch([Scenario(T=1.0)])
     with pytest.raises(ValueError, match=message):
         simulate_batch(batch, **{"t_skip": 0.5, **change})
 
 
-@pytest.mark.parametrize("scenarios, kwargs, message", [
-    ([Scenario(T=1.0), Scenario(T=2.0)], {}, "T must be the same"),
-    ([Scenario(), Scenario()], dict(options=[CascadeOptions(), CascadeOptions(tau_d=0.0)]),
-     "differs in structure"),
-    ([Scenario(), Scenario()], dict(gains=["tuned"]), "sequence of 2"),
-    ([Scenario(), Scenario(command=Sinusoids((0, 0, 0), ((1,), (1,), (1,)), ((1,), (1,), (1,))))],
-     {}, "differs in structure"),
-    ([], {}, "non-empty"),
-])
+@pytest.mark.parametrize(
+    "scenarios, kwargs, message",
+    [
+        ([Scenario(T=1.0), Scenario(T=2.0)], {}, "T must be the same"),
+        (
+            [Scenario(), Scenario()],
+            dict(options=[CascadeOptions(), CascadeOptions(tau_d=0.0)]),
+            "differs in structure",
+        ),
+        ([Scenario(), Scenario()], dict(gains=["tuned"]), "sequence of 2"),
+        (
+            [
+                Scenario(),
+                Scenario(command=Sinusoids((0, 0, 0), ((1,), (1,), (1,)), ((1,), (1,), (1,)))),
+            ],
+            {},
+            "differs in structure",
+        ),
+        ([], {}, "non-empty"),
+    ],
+)
 def test_case_batch_rejects_inconsistent_cases(scenarios, kwargs, message):
     with pytest.raises(ValueError, match=message):
         scenario_batch(scenarios, **kwargs)
@@ -470,8 +585,10 @@ def test_case_batch_rejects_inconsistent_cases(scenarios, kwargs, message):
 
 def test_case_batch_from_scenarios_is_a_deprecated_alias_of_scenario_batch():
     cases = [Scenario(T=1.0, eps_F=e) for e in (-0.1, 0.1)]
-    with pytest.warns(DeprecationWarning, match="scenario_batch.*removed in 0.5.0|removed in "
-                      "0.5.0.*scenario_batch"):
+    with pytest.warns(
+        DeprecationWarning,
+        match="scenario_batch.*removed in 0.5.0|removed in 0.5.0.*scenario_batch",
+    ):
         old = CaseBatch.from_scenarios(cases)
     new = scenario_batch(cases)
     assert np.array_equal(old.params, new.params)
@@ -525,50 +642,73 @@ def test_a_changed_user_function_gets_its_own_compiled_loop():
         return -2.0 * x
 
     G = numba.njit(lambda x: np.eye(1))
-    keys = {codegen.compile_system(tsm_loop(1, F, G, LoopGains(),
-                                            SaturationLimits(1.0, -1.0))).key for F in (F1, F2)}
+    keys = {
+        codegen.compile_system(tsm_loop(1, F, G, LoopGains(), SaturationLimits(1.0, -1.0))).key
+        for F in (F1, F2)
+    }
     assert len(keys) == 2
 
 
 # ------------------------------------------------------------------ unstable explicit steps
 
-@pytest.mark.parametrize("method, dt, ok", [("euler", 0.05, False), ("euler", 0.035, True),
-                                            ("rk4", 0.05, True), ("rk4", 0.06, False)])
+
+@pytest.mark.parametrize(
+    "method, dt, ok",
+    [("euler", 0.05, False), ("euler", 0.035, True), ("rk4", 0.05, True), ("rk4", 0.06, False)],
+)
 def test_a_step_unstable_for_the_filters_is_refused_before_running(method, dt, ok):
     """The D̂ and command filters (τ = 0.02 s) bound the step: 2τ for Euler, 2.785τ for RK4."""
     scenario = Scenario(T=10 * dt, dt=dt, method=method)
     if ok:
         simulate_batch(scenario_batch([scenario]), metrics_only=True, t_skip=0.0)
         return
-    for run in (lambda: simulate_cascade(scenario), lambda: run_scenario(scenario),
-                lambda: scenario_batch([scenario])):
-        with pytest.raises(ValueError, match=rf"dt={dt:g} s: {method} is unstable for block "
-                                             r"'(dhat|command)_filter"):
+    for run in (
+        lambda: simulate_cascade(scenario),
+        lambda: run_scenario(scenario),
+        lambda: scenario_batch([scenario]),
+    ):
+        with pytest.raises(
+            ValueError,
+            match=rf"dt={dt:g} s: {method} is unstable for block "
+            r"'(dhat|command)_filter",
+        ):
             run()
 
 
 def test_the_servo_step_limit_is_where_the_linear_step_stops_being_stable():
     from nsvctl.blocks.library import servo_max_step
+
     wn, zeta = 40.0, 0.5
     assert servo_max_step("euler", [wn], [zeta]) == pytest.approx(2 * zeta / wn, rel=1e-9)
-    act = nsvctl.second_order_actuator(1, wn, zeta, (-10.0, 10.0), 1e6, inputs="u",
-                                       outputs={"y": "y", "rate": "r"}, name="actuator")
+    act = nsvctl.second_order_actuator(
+        1,
+        wn,
+        zeta,
+        (-10.0, 10.0),
+        1e6,
+        inputs="u",
+        outputs={"y": "y", "rate": "r"},
+        name="actuator",
+    )
     limit = servo_max_step("rk4", [wn], [zeta])
-    t = lambda dt: np.arange(int(2.0 / dt) + 1) * dt            # noqa: E731
+    t = lambda dt: np.arange(int(2.0 / dt) + 1) * dt  # noqa: E731
     with pytest.raises(ValueError, match="unstable for block 'actuator'"):
         simulate(act, t(limit * 1.01), 0.0, [1.0, 0.0], method="rk4")
     y = simulate(act, t(limit * 0.99), 0.0, [1.0, 0.0], method="rk4").outputs[0]
-    assert abs(y[-1]) < abs(y[0])                                  # decays: stable
+    assert abs(y[-1]) < abs(y[0])  # decays: stable
 
 
 def test_tsm_and_lqr_runs_share_the_common_outputs_python_control_overlays():
     from nsvctl.studies.scenario import COMMON_OUTPUTS
+
     scenario = Scenario(T=0.2)
-    runs = [simulate_cascade(scenario, signals=COMMON_OUTPUTS),
-            simulate_lqr(scenario, "lqr_aw", signals=COMMON_OUTPUTS)]
+    runs = [
+        simulate_cascade(scenario, signals=COMMON_OUTPUTS),
+        simulate_lqr(scenario, "lqr_aw", signals=COMMON_OUTPUTS),
+    ]
     both_runs = control.combine_time_responses(runs, trace_labels=["tsm", "lqr_aw"])
     assert list(both_runs.output_labels) == list(COMMON_OUTPUTS) and both_runs.ntraces == 2
-    np.testing.assert_array_equal(both_runs.outputs[0, 0], runs[0].outputs[0])   # alpha, tsm
+    np.testing.assert_array_equal(both_runs.outputs[0, 0], runs[0].outputs[0])  # alpha, tsm
 
 
 @numba.njit
@@ -576,30 +716,45 @@ def _four_arguments(t, x, u, dx):
     dx[0] = u[0]
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(updfcn=_four_arguments), r"updfcn=_four_arguments: takes 4 arguments, must take "
-                                   r"\(t, x, u, p, out\)"),
-    (dict(updfcn=lambda t, x, u, p, dx: None), "must be a numba.njit function"),
-    (dict(updfcn=_grow, work=3), r"takes 5 arguments, must take \(t, x, u, p, work, out\)"),
-    (dict(updfcn=_grow, params={"a.b": 1.0}), r"params key 'a.b': must be a Python identifier"),
-    (dict(updfcn=_grow, name=""), "needs a name; must be a non-empty string"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (
+            dict(updfcn=_four_arguments),
+            r"updfcn=_four_arguments: takes 4 arguments, must take "
+            r"\(t, x, u, p, out\)",
+        ),
+        (dict(updfcn=lambda t, x, u, p, dx: None), "must be a numba.njit function"),
+        (dict(updfcn=_grow, work=3), r"takes 5 arguments, must take \(t, x, u, p, work, out\)"),
+        (dict(updfcn=_grow, params={"a.b": 1.0}), r"params key 'a.b': must be a Python identifier"),
+        (dict(updfcn=_grow, name=""), "needs a name; must be a non-empty string"),
+    ],
+)
 def test_compiled_system_refuses_bad_functions_and_names(kwargs, message):
-    args = dict(updfcn=None, outfcn=None, inputs=["u"], outputs=["x"], states=["x"], name="blk",
-                feedthrough=False)
+    args = dict(
+        updfcn=None,
+        outfcn=None,
+        inputs=["u"],
+        outputs=["x"],
+        states=["x"],
+        name="blk",
+        feedthrough=False,
+    )
     with pytest.raises(ValueError, match=message):
         nsvctl.compiled_system(**{**args, **kwargs})
 
 
 # ------------------------------------------------------------------ tiers of the compiler
 
+
 @pytest.mark.slow
 def test_linked_and_fused_tiers_agree_to_the_last_bit():
     """One interconnection, one set of block functions: both tiers give the same bits,
     and python-control's evaluation agrees (boundary layer: the whole run)."""
     scenario = Scenario(T=0.3)
-    linked, fused, blocks = (simulate_cascade(scenario, engine=e)
-                             for e in ("linked", "fused", "blocks"))
+    linked, fused, blocks = (
+        simulate_cascade(scenario, engine=e) for e in ("linked", "fused", "blocks")
+    )
     for which in ("outputs", "states"):
         np.testing.assert_array_equal(getattr(linked, which), getattr(fused, which))
     assert_agree(linked, blocks)
@@ -618,12 +773,13 @@ def test_linked_and_fused_tiers_agree_to_the_last_bit():
     x0 = initial_state(loop, {"x[0]": 1.0, "z[0]": 1.0})
     runs = [simulate(loop, t, U, x0, engine=e) for e in ("linked", "fused")]
     np.testing.assert_array_equal(runs[0].outputs, runs[1].outputs)
-    assert np.max(np.abs(runs[0].outputs[0] - U[0])[t >= 2]) < 0.05      # it tracks
+    assert np.max(np.abs(runs[0].outputs[0] - U[0])[t >= 2]) < 0.05  # it tracks
 
 
 def test_a_new_structure_of_compiled_blocks_compiles_nothing():
     """The linked tier compiles blocks, not loops: a loop wired differently from blocks
     that a loop already used needs no compilation."""
+
     @numba.njit
     def F(x, out):
         out[0] = -x[0]
@@ -635,13 +791,19 @@ def test_a_new_structure_of_compiled_blocks_compiles_nothing():
     limits = SaturationLimits(1.0, -1.0)
     first = codegen.compile_system(tsm_loop(1, F, G, LoopGains(), limits, name="first"))
     first.ensure_compiled()
-    again = tsm_loop(1, F, G, LoopGains(), limits, name="again")       # same blocks
-    rewired = control.interconnect(                                   # other wiring
-        [nsvctl.affine_plant(1, F, G), nsvctl.saturation(1, limits, inputs="v", outputs="u"),
-         nsvctl.tsm_observer(1, F, G, LoopGains().observer),
-         nsvctl.auxiliary_system(1, G, LoopGains().auxiliary, limits=limits),
-         nsvctl.tsm_law(1, F, G, LoopGains().law)],
-        inplist=["yd[0]", "dyd[0]", "d[0]"], outlist=["x[0]", "u[0]"], check_unused=False)
+    again = tsm_loop(1, F, G, LoopGains(), limits, name="again")  # same blocks
+    rewired = control.interconnect(  # other wiring
+        [
+            nsvctl.affine_plant(1, F, G),
+            nsvctl.saturation(1, limits, inputs="v", outputs="u"),
+            nsvctl.tsm_observer(1, F, G, LoopGains().observer),
+            nsvctl.auxiliary_system(1, G, LoopGains().auxiliary, limits=limits),
+            nsvctl.tsm_law(1, F, G, LoopGains().law),
+        ],
+        inplist=["yd[0]", "dyd[0]", "d[0]"],
+        outlist=["x[0]", "u[0]"],
+        check_unused=False,
+    )
     for system in (again, rewired):
         compiled = codegen.compile_system(system)
         assert compiled.tier == "linked" and compiled.compile_seconds == 0.0
@@ -650,24 +812,39 @@ def test_a_new_structure_of_compiled_blocks_compiles_nothing():
 
 def test_both_delta_readings_are_one_structure():
     """The reading of Δ is a parameter: nsvctl paper compiles one loop for both."""
-    loops = [scenario_system(Scenario(T=0.01), "tuned", CascadeOptions(delta=d))
-             for d in ("saturation", "measured")]
+    loops = [
+        scenario_system(Scenario(T=0.01), "tuned", CascadeOptions(delta=d))
+        for d in ("saturation", "measured")
+    ]
     keys = {codegen.compile_system(loop).key for loop in loops}
     assert len(keys) == 1
-    runs = [simulate_cascade(Scenario(T=0.5), "tuned", CascadeOptions(delta=d))
-            for d in ("saturation", "measured")]
-    assert not np.array_equal(runs[0].outputs, runs[1].outputs)      # the readings differ
+    runs = [
+        simulate_cascade(Scenario(T=0.5), "tuned", CascadeOptions(delta=d))
+        for d in ("saturation", "measured")
+    ]
+    assert not np.array_equal(runs[0].outputs, runs[1].outputs)  # the readings differ
 
 
 def test_a_block_that_cannot_compile_is_warned_once_naming_it():
-    pid = control.nlsys(lambda t, x, u, p: u, lambda t, x, u, p: -2.0 * u - x,
-                        inputs=["e"], outputs=["u"], states=["i"], name="pid")
-    lag = nsvctl.first_order_actuator(1, 0.05, (-1.0, 1.0), 10.0, inputs="u", outputs="y",
-                                      name="lag")
-    loop = control.interconnect([pid, lag], connections=[["pid.e", "-lag.y"],
-                                                         ["lag.u[0]", "pid.u"]],
-                                inplist=["pid.e"], outlist=["lag.y"], inputs=["r"],
-                                outputs=["y"])
+    pid = control.nlsys(
+        lambda t, x, u, p: u,
+        lambda t, x, u, p: -2.0 * u - x,
+        inputs=["e"],
+        outputs=["u"],
+        states=["i"],
+        name="pid",
+    )
+    lag = nsvctl.first_order_actuator(
+        1, 0.05, (-1.0, 1.0), 10.0, inputs="u", outputs="y", name="lag"
+    )
+    loop = control.interconnect(
+        [pid, lag],
+        connections=[["pid.e", "-lag.y"], ["lag.u[0]", "pid.u"]],
+        inplist=["pid.e"],
+        outlist=["lag.y"],
+        inputs=["r"],
+        outputs=["y"],
+    )
     t = nsvctl.time_grid(0.05, 1e-3)
     with pytest.warns(nsvctl.SlowPathWarning, match="block 'pid'.*compiled_system") as record:
         simulate(loop, t, 1.0, 0.0)
@@ -677,8 +854,7 @@ def test_a_block_that_cannot_compile_is_warned_once_naming_it():
 
 
 @pytest.mark.slow
-def test_a_compile_is_announced_with_an_estimate_and_can_be_silenced(tmp_path, monkeypatch,
-                                                                       caplog):
+def test_a_compile_is_announced_with_an_estimate_and_can_be_silenced(tmp_path, monkeypatch, caplog):
     monkeypatch.setenv("NSVCTL_CACHE_DIR", str(tmp_path))
 
     @numba.njit
@@ -710,6 +886,7 @@ def test_a_loop_on_a_new_model_compiles_only_its_model_stages():
     """nsvctl's block functions bind nothing (their tables are compiled once per install):
     a §3 loop on a model no loop used before compiles two model stages, F and G (shared by
     the plant, the observer and the law) and G (the auxiliary system), and nothing else."""
+
     @numba.njit
     def F(x, out):
         out[0] = -2.5 * x[0]
@@ -732,11 +909,14 @@ def test_every_function_table_is_registered_in_a_fresh_process():
     them), and a key finds its table even before its module is imported."""
     here = sorted(table.key for table in registry.tables())
     assert len(here) == 4
-    code = ("import sys\nfrom nsvctl.engine import registry\n"
-            "print(sorted(t.key for t in registry.tables()))\n"
-            "print(all(registry.table(k) is not None for k in sys.argv[1:]))")
-    out = subprocess.run([sys.executable, "-c", code, *here], capture_output=True, text=True,
-                         check=True).stdout.split("\n")
+    code = (
+        "import sys\nfrom nsvctl.engine import registry\n"
+        "print(sorted(t.key for t in registry.tables()))\n"
+        "print(all(registry.table(k) is not None for k in sys.argv[1:]))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, *here], capture_output=True, text=True, check=True
+    ).stdout.split("\n")
     assert out[:2] == [str(here), "True"]
     assert registry.table("nsvctl.engine.nothing_here.dispatch") is None
 
@@ -794,10 +974,15 @@ def test_a_new_function_table_is_one_tuple_of_functions(tmp_path):
               call(table.number(library.sum_output), [5.0, 1.5], [1.0, -1.0], 1),
               table._compiled.cache_hits)
     """)
-    env = {**os.environ, "NSVCTL_CACHE_DIR": str(tmp_path / "nsvctl"),
-           "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           env=env) for _ in range(2)]
+    env = {
+        **os.environ,
+        "NSVCTL_CACHE_DIR": str(tmp_path / "nsvctl"),
+        "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
+    }
+    runs = [
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+        for _ in range(2)
+    ]
     assert all(run.returncode == 0 for run in runs), [run.stderr for run in runs]
     first, second = (run.stdout.split() for run in runs)
     assert first[0] == "False" and second[0] == "True"
@@ -808,18 +993,32 @@ def test_a_new_function_table_is_one_tuple_of_functions(tmp_path):
 def test_a_model_stage_must_read_what_the_block_has_at_hand():
     stage = nsvctl.engine.system.ModelStage(None, lambda a, work: None, 2, "inputs", 6)
     with pytest.raises(ValueError, match="model stage reads 2 inputs"):
-        nsvctl.CompiledSystem(None, nsvctl.blocks.functions.law_output, inputs=["a", "b"],
-                              outputs=["y"], feedthrough=["b"], work=6, model=stage)
+        nsvctl.CompiledSystem(
+            None,
+            nsvctl.blocks.functions.law_output,
+            inputs=["a", "b"],
+            outputs=["y"],
+            feedthrough=["b"],
+            work=6,
+            model=stage,
+        )
 
 
 def _model_calls(loop):
     """Per leaf with a model: 'runs' or the leaves whose values it copies."""
     flat = codegen.flatten(codegen.with_compiled_leaves(loop))
     plan = codegen.model_plan(flat, codegen.evaluation_order(flat))
-    owner = {int(flat.work[b]) + part[1]: flat.leaves[b].name
-             for b, leaf in enumerate(flat.leaves) if leaf.model for part in leaf.model.parts}
-    return {leaf.name: sorted({owner[s] for s, _, _ in plan[b]}) if b in plan else "runs"
-            for b, leaf in enumerate(flat.leaves) if leaf.model}
+    owner = {
+        int(flat.work[b]) + part[1]: flat.leaves[b].name
+        for b, leaf in enumerate(flat.leaves)
+        if leaf.model
+        for part in leaf.model.parts
+    }
+    return {
+        leaf.name: sorted({owner[s] for s, _, _ in plan[b]}) if b in plan else "runs"
+        for b, leaf in enumerate(flat.leaves)
+        if leaf.model
+    }
 
 
 @numba.njit
@@ -851,23 +1050,35 @@ def test_each_model_value_is_computed_once_per_evaluation():
     both observers' (its model of the six states is theirs)."""
     gains, limits = LoopGains(), SaturationLimits(1.5, -1.0)
     same = tsm_loop(3, _F3, _G3, gains, limits)
-    shared = {"tsm_observer": "runs", "auxiliary_system": ["tsm_observer"],
-              "tsm_law": ["tsm_observer"]}
+    shared = {
+        "tsm_observer": "runs",
+        "auxiliary_system": ["tsm_observer"],
+        "tsm_law": ["tsm_observer"],
+    }
     assert _model_calls(same) == {"plant": ["tsm_observer"], **shared}
     other = tsm_loop(3, _F3, _G3, gains, limits, plant_F=_F3_true)
     assert _model_calls(other) == {"plant": "runs", **shared}
     cascade = _model_calls(scenario_system(Scenario(T=0.1)))
     for loop in ("s", "f"):
         assert cascade[f"tsm_observer_{loop}"] == "runs"
-        assert cascade[f"auxiliary_system_{loop}"] == cascade[f"tsm_law_{loop}"] == \
-            [f"tsm_observer_{loop}"]
+        assert (
+            cascade[f"auxiliary_system_{loop}"]
+            == cascade[f"tsm_law_{loop}"]
+            == [f"tsm_observer_{loop}"]
+        )
     assert cascade["disturbance"] == ["tsm_observer_f", "tsm_observer_s"]
     t = nsvctl.time_grid(0.5, 1e-3)
-    U = np.vstack([np.tile(0.3 * np.sin(t), (3, 1)), np.tile(0.3 * np.cos(t), (3, 1)),
-                   np.tile(0.2 + 0.1 * np.sin(2 * t), (3, 1))])
+    U = np.vstack(
+        [
+            np.tile(0.3 * np.sin(t), (3, 1)),
+            np.tile(0.3 * np.cos(t), (3, 1)),
+            np.tile(0.2 + 0.1 * np.sin(2 * t), (3, 1)),
+        ]
+    )
     x0 = initial_state(other, {f"x[{i}]": 0.5 for i in range(3)})
-    linked, fused, blocks = (simulate(other, t, U, x0, engine=e)
-                             for e in ("linked", "fused", "blocks"))
+    linked, fused, blocks = (
+        simulate(other, t, U, x0, engine=e) for e in ("linked", "fused", "blocks")
+    )
     np.testing.assert_array_equal(linked.outputs, fused.outputs)
     np.testing.assert_allclose(fused.outputs, blocks.outputs, rtol=1e-9, atol=1e-9)
 
@@ -878,20 +1089,21 @@ def test_block_functions_leave_the_model_values_unchanged():
     array, where its model stage put F(x) and G(x)."""
     rng = np.random.default_rng(3)
     loop = codegen.with_compiled_leaves(
-        tsm_loop(3, _F3, _G3, LoopGains(), SaturationLimits(1.5, -1.0)))
+        tsm_loop(3, _F3, _G3, LoopGains(), SaturationLimits(1.5, -1.0))
+    )
     checked = 0
     for leaf in codegen.flatten(loop).leaves:
         if leaf.model is None:
             continue
         x, u = rng.normal(size=leaf.nstates), rng.normal(size=leaf.ninputs)
         work = rng.normal(size=leaf.work)
-        front = work[:leaf.model.writes].copy()
+        front = work[: leaf.model.writes].copy()
         p = leaf.param_vector()
         if leaf.compiled_output is not None:
             leaf.compiled_output(0.0, x, u, p, work, np.empty(leaf.noutputs))
         if leaf.compiled_update is not None:
             leaf.compiled_update(0.0, x, u, p, work, np.empty(leaf.nstates))
-        np.testing.assert_array_equal(work[:leaf.model.writes], front, err_msg=leaf.name)
+        np.testing.assert_array_equal(work[: leaf.model.writes], front, err_msg=leaf.name)
         checked += 1
     assert checked == 4
 
@@ -902,14 +1114,19 @@ def test_a_loop_numba_cannot_cache_is_announced_as_not_cached(tmp_path, monkeypa
     some tools do) compile without the disk cache; the compile notice says so."""
     monkeypatch.setenv("NSVCTL_CACHE_DIR", str(tmp_path))
     namespace = {"__name__": "not_importable", "numba": numba}
-    exec("@numba.njit\ndef F(x, out):\n    out[0] = -3.5 * x[0]\n\n"
-         "@numba.njit\ndef G(x, out):\n    out[0, 0] = 1.25\n", namespace)
-    loop = tsm_loop(1, namespace["F"], namespace["G"], LoopGains(), SaturationLimits(1.0, -1.0),
-                    name="uncached")
+    exec(
+        "@numba.njit\ndef F(x, out):\n    out[0] = -3.5 * x[0]\n\n"
+        "@numba.njit\ndef G(x, out):\n    out[0, 0] = 1.25\n",
+        namespace,
+    )
+    loop = tsm_loop(
+        1, namespace["F"], namespace["G"], LoopGains(), SaturationLimits(1.0, -1.0), name="uncached"
+    )
     t = nsvctl.time_grid(0.01, 1e-3)
     with caplog.at_level("INFO", logger="nsvctl.notices"):
-        run = simulate(loop, t, np.zeros((3, t.size)), initial_state(loop, {"x[0]": 0.1}),
-                       engine="fused")
+        run = simulate(
+            loop, t, np.zeros((3, t.size)), initial_state(loop, {"x[0]": 0.1}), engine="fused"
+        )
     lines = [r.getMessage() for r in caplog.records if r.name == "nsvctl.notices"]
     assert any("'uncached'" in line and "not cached" in line for line in lines), lines
     assert np.all(np.isfinite(run.outputs))

@@ -36,8 +36,12 @@ EXTRAS = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["option
 #: Documented commands too long to run here whatever --T: parsed and their file checked.
 PARSED_ONLY = {"campaign", "tune"}
 #: What the shell lines of the README's install steps are, besides nsvctl and the scripts.
-SETUP = {("python3", "-m", "venv", ".venv"), (".", ".venv/bin/activate"),
-         ("python", "-m", "pytest", "-q"), ("python", "-m", "pytest", "-q", "-m", "not slow")}
+SETUP = {
+    ("python3", "-m", "venv", ".venv"),
+    (".", ".venv/bin/activate"),
+    ("python", "-m", "pytest", "-q"),
+    ("python", "-m", "pytest", "-q", "-m", "not slow"),
+}
 
 
 def documented_commands():
@@ -58,13 +62,21 @@ NSVCTL = list(dict.fromkeys(tuple(argv[1:]) for _, argv in COMMANDS if argv[0] =
 def test_the_docs_show_commands_of_every_kind():
     kinds = {argv[0] for _, argv in COMMANDS}
     assert {"nsvctl", "pip", "python", "mkdocs"} <= kinds
-    assert {argv[0] for argv in NSVCTL} >= {"paper", "compare", "bounds", "campaign", "replay",
-                                            "tune", "examples"}
+    assert {argv[0] for argv in NSVCTL} >= {
+        "paper",
+        "compare",
+        "bounds",
+        "campaign",
+        "replay",
+        "tune",
+        "examples",
+    }
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("page, argv", COMMANDS, ids=lambda v: " ".join(map(str, v))
-                         if isinstance(v, list) else str(v))
+@pytest.mark.parametrize(
+    "page, argv", COMMANDS, ids=lambda v: " ".join(map(str, v)) if isinstance(v, list) else str(v)
+)
 def test_every_shell_command_is_one_the_tests_check(page, argv):
     if argv[0] == "nsvctl":
         return  # run below
@@ -74,11 +86,16 @@ def test_every_shell_command_is_one_the_tests_check(page, argv):
         extras = re.fullmatch(r"\.(?:\[([\w,]+)\])?", spec).group(1)
         assert extras is None or set(extras.split(",")) <= set(EXTRAS), argv
     elif argv[:2] == ["mkdocs", "build"]:
-        assert argv == ["mkdocs", "build", "--strict"]   # what test_docs_site builds
+        assert argv == ["mkdocs", "build", "--strict"]  # what test_docs_site builds
     elif argv[0] == "python" and argv[1].startswith("examples/"):
         # the documented options, then --help: the script imports all it uses and exits
-        done = subprocess.run([sys.executable, str(ROOT / argv[1]), *argv[2:], "--help"],
-                              capture_output=True, text=True, cwd=ROOT, timeout=600)
+        done = subprocess.run(
+            [sys.executable, str(ROOT / argv[1]), *argv[2:], "--help"],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=600,
+        )
         assert done.returncode == 0, done.stderr
     elif argv[0] == "jupytext":
         assert argv[-1] == "docs/tour.md" and (ROOT / argv[-1]).exists()
@@ -105,10 +122,13 @@ def _short(argv):
 
 def _example_file(argv):
     """A documented placeholder FILE stands for the matching example file."""
-    example = {"campaign": "examples/campaign_paper_eps30.toml",
-               "tune": "examples/tune_tsm.toml"}[argv[0]]
-    return [str(ROOT / example) if a == "FILE" else
-            str(ROOT / a) if a.startswith("examples/") else a for a in argv]
+    example = {"campaign": "examples/campaign_paper_eps30.toml", "tune": "examples/tune_tsm.toml"}[
+        argv[0]
+    ]
+    return [
+        str(ROOT / example) if a == "FILE" else str(ROOT / a) if a.startswith("examples/") else a
+        for a in argv
+    ]
 
 
 @pytest.mark.slow
@@ -118,10 +138,10 @@ def test_every_documented_nsvctl_command_runs(argv, tmp_path, monkeypatch, capsy
     monkeypatch.chdir(tmp_path)
     if argv[0] in PARSED_ONLY:
         argv = _example_file(argv)
-        args = build_parser().parse_args(argv)        # every option and value as documented
+        args = build_parser().parse_args(argv)  # every option and value as documented
         (load_tuning if argv[0] == "tune" else load_campaign)(args.file)
         return
-    for a in argv:   # the gains files that `nsvctl tune` writes, where a command reads them
+    for a in argv:  # the gains files that `nsvctl tune` writes, where a command reads them
         if a.endswith("best_gains.json"):
             pathlib.Path(a).parent.mkdir(parents=True, exist_ok=True)
             write_gains(a, BASELINES["lqr_aw"] if "lqr" in a else GAIN_SETS["tuned"])

@@ -25,8 +25,12 @@ def test_readme_python_blocks_run(page, tmp_path, monkeypatch):
 
 @pytest.mark.slow
 def test_assemble_by_hand_example_runs():
-    out = subprocess.run([sys.executable, str(ROOT / "examples" / "assemble_by_hand.py")],
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "assemble_by_hand.py")],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert "max tracking error" in out
 
 
@@ -37,6 +41,7 @@ def test_analysis_docstring_examples_run():
     import pkgutil
 
     import nsvctl.analysis
+
     failed = 0
     for info in pkgutil.iter_modules(nsvctl.analysis.__path__):
         module = importlib.import_module(f"nsvctl.analysis.{info.name}")
@@ -50,13 +55,16 @@ def test_engine_page_shows_simulate_with_its_true_defaults():
     import inspect
 
     import nsvctl
+
     page = (ROOT / "docs" / "engine.md").read_text()
     shown = re.search(r"```python\n(nsvctl\.simulate\(.*?\)) -> [\w.]+\n```", page, re.S).group(1)
     tree = ast.parse("def " + shown.removeprefix("nsvctl.") + ": pass")
     args = tree.body[0].args
-    documented = dict(zip([a.arg for a in args.args][-len(args.defaults):], args.defaults))
+    documented = dict(zip([a.arg for a in args.args][-len(args.defaults) :], args.defaults))
     documented.update({a.arg: d for a, d in zip(args.kwonlyargs, args.kw_defaults)})
     actual = inspect.signature(nsvctl.simulate).parameters
     assert set(documented) | {"sys", "timepts", "kwargs"} == set(actual)
     for name, node in documented.items():
-        assert eval(compile(ast.Expression(node), "engine.md", "eval")) == actual[name].default, name
+        assert eval(compile(ast.Expression(node), "engine.md", "eval")) == actual[name].default, (
+            name
+        )

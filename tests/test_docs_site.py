@@ -17,15 +17,18 @@ from nsvctl.cli import build_parser
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAGES = sorted((ROOT / "docs").rglob("*.md")) + [ROOT / "README.md"]
 #: Words that name material kept outside the repository.
-OUTSIDE = re.compile(r"shared/|design notes?\b|paper notes?\b|nsv_model|paper_notes|"
-                     r"python_control_notes|winged_cone_polynomials", re.I)
+OUTSIDE = re.compile(
+    r"shared/|design notes?\b|paper notes?\b|nsv_model|paper_notes|"
+    r"python_control_notes|winged_cone_polynomials",
+    re.I,
+)
 _LINK = re.compile(r"\]\(([^)\s]+)\)")
 
 
 def _documented_site_command():
     """The README's command that builds the site (after its ``pip install``), as arguments."""
     readme = (ROOT / "README.md").read_text()
-    section = readme[readme.index("## Documentation site"):]
+    section = readme[readme.index("## Documentation site") :]
     block = re.search(r"```bash\n(.*?)```", section, re.S).group(1)
     command = block.split("#")[0].split("&&")[-1].split()
     assert command[:2] == ["mkdocs", "build"], command
@@ -37,12 +40,18 @@ def site(tmp_path_factory):
     """The README's command, as it is, in a copy of what the site is built from: (log, site)."""
     tmp_path = tmp_path_factory.mktemp("site")
     for name in ("docs", "nsvctl", "analysis"):
-        shutil.copytree(ROOT / name, tmp_path / name,
-                        ignore=shutil.ignore_patterns("__pycache__"))
+        shutil.copytree(ROOT / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(ROOT / "mkdocs.yml", tmp_path)
-    build = subprocess.run(_documented_site_command(), cwd=tmp_path, capture_output=True,
-                           text=True, env={**os.environ, "PATH": os.path.dirname(sys.executable)
-                                           + os.pathsep + os.environ["PATH"]})
+    build = subprocess.run(
+        _documented_site_command(),
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env={
+            **os.environ,
+            "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ["PATH"],
+        },
+    )
     log = build.stdout + build.stderr
     assert build.returncode == 0, log
     return log, tmp_path / "site"
@@ -53,22 +62,34 @@ def test_docs_site_builds_as_documented_without_a_warning(site):
     log, site = site
     assert "WARNING" not in log, log
     api = (site / "api" / "simulation" / "index.html").read_text()
-    assert 'id="nsvctl.signals"' in api and "Parameters:" in api    # as users import it
+    assert 'id="nsvctl.signals"' in api and "Parameters:" in api  # as users import it
     assert ":func:" not in api  # the Sphinx roles are dropped
-    tour = (site / "tour" / "index.html").read_text()   # executed: text and figures
+    tour = (site / "tour" / "index.html").read_text()  # executed: text and figures
     assert "fastest closed-loop pole:" in tour and tour.count("data:image/png;base64,") >= 2
     cache = os.environ.get("NSVCTL_CACHE_DIR") or os.path.expanduser("~/.cache")
-    assert cache not in tour and "nsvctl.notices" not in tour   # notices: one line, no path
+    assert cache not in tour and "nsvctl.notices" not in tour  # notices: one line, no path
     user = (site / "python_control_user" / "index.html").read_text()
     assert "largest difference:" in user and user.count("data:image/png;base64,") == 1
 
 
 #: Modules of the command line and of the compiler's inside, left out of the API pages.
-INTERNAL = {"nsvctl.__main__", "nsvctl.cli", "nsvctl.cli_options", "nsvctl.engine.progress",
-            "nsvctl.engine.compiled", "nsvctl.engine.loop_template", "nsvctl.files.example_files",
-            "nsvctl.analysis.campaign_cli", "nsvctl.analysis.tune_cli",
-            "nsvctl.analysis.__init__", "nsvctl.__init__", "nsvctl.studies.paper_cli",
-            "nsvctl.analysis.compare_cli", "nsvctl.analysis.bounds_cli", "nsvctl._deprecated"}
+INTERNAL = {
+    "nsvctl.__main__",
+    "nsvctl.cli",
+    "nsvctl.cli_options",
+    "nsvctl.engine.progress",
+    "nsvctl.engine.compiled",
+    "nsvctl.engine.loop_template",
+    "nsvctl.files.example_files",
+    "nsvctl.analysis.campaign_cli",
+    "nsvctl.analysis.tune_cli",
+    "nsvctl.analysis.__init__",
+    "nsvctl.__init__",
+    "nsvctl.studies.paper_cli",
+    "nsvctl.analysis.compare_cli",
+    "nsvctl.analysis.bounds_cli",
+    "nsvctl._deprecated",
+}
 
 
 def _module_files():
@@ -84,10 +105,15 @@ def _module_name(path):
 
 
 def test_every_public_module_has_an_api_page():
-    shown = set(re.findall(r"^::: (\S+)$", "\n".join(
-        p.read_text() for p in (ROOT / "docs" / "api").glob("*.md")), re.M))
+    shown = set(
+        re.findall(
+            r"^::: (\S+)$",
+            "\n".join(p.read_text() for p in (ROOT / "docs" / "api").glob("*.md")),
+            re.M,
+        )
+    )
     modules = {_module_name(path) for path in _module_files()}
-    packages = {m for m in modules if m.endswith(".__init__")}   # docstrings only, no API
+    packages = {m for m in modules if m.endswith(".__init__")}  # docstrings only, no API
     assert len(modules) > 40
     assert modules - INTERNAL - packages - shown == set()
     assert shown <= modules
@@ -99,12 +125,19 @@ def test_the_gain_dataclasses_show_their_fields(site):
     import html
 
     from nsvctl.blocks import params
+
     page = html.unescape((site[1] / "api" / "core" / "index.html").read_text())
-    for cls in (params.ObserverGains, params.AuxiliaryGains, params.LawGains,
-                params.LoopGains, params.CascadeGains, params.SaturationLimits):
+    for cls in (
+        params.ObserverGains,
+        params.AuxiliaryGains,
+        params.LawGains,
+        params.LoopGains,
+        params.CascadeGains,
+        params.SaturationLimits,
+    ):
         start = page.index(f'id="nsvctl.{cls.__name__}"')
-        section = page[start:page.index('class="doc doc-heading"', start + 30)]
-        table = section[section.index("Parameters:"):]
+        section = page[start : page.index('class="doc doc-heading"', start + 30)]
+        table = section[section.index("Parameters:") :]
         for f in dataclasses.fields(cls):
             assert f"<code>{f.name}</code>" in table, (cls.__name__, f.name)
 
@@ -113,12 +146,14 @@ def _constants(path):
     """The public UPPERCASE names a module assigns at its top level."""
     names = []
     for node in ast.parse(path.read_text()).body:
-        targets = node.targets if isinstance(node, ast.Assign) else (
-            [node.target] if isinstance(node, ast.AnnAssign) else [])
+        targets = (
+            node.targets
+            if isinstance(node, ast.Assign)
+            else ([node.target] if isinstance(node, ast.AnnAssign) else [])
+        )
         for target in targets:
             for name in ast.walk(target):
-                if (isinstance(name, ast.Name) and name.id.isupper()
-                        and not name.id.startswith("_")):
+                if isinstance(name, ast.Name) and name.id.isupper() and not name.id.startswith("_"):
                     names.append(name.id)
     return names
 
@@ -133,10 +168,14 @@ def test_every_public_constant_and_name_of_nsvctl_is_shown(site):
         module = _module_name(path)
         if module in INTERNAL or module.endswith(".__init__"):
             continue
-        missing += [f"{module}.{name}" for name in _constants(path)
-                    if f'id="{module}.{name}"' not in pages and f'id="nsvctl.{name}"' not in pages]
+        missing += [
+            f"{module}.{name}"
+            for name in _constants(path)
+            if f'id="{module}.{name}"' not in pages and f'id="nsvctl.{name}"' not in pages
+        ]
     assert not missing
     import nsvctl
+
     assert [name for name in nsvctl.__all__ if f'id="nsvctl.{name}"' not in pages] == []
 
 
@@ -144,19 +183,24 @@ def test_an_unresolved_cross_reference_fails_the_build(tmp_path):
     """A type no page and no inventory documents is a warning, which the strict build
     refuses (mkdocs-autorefs alone would log it at DEBUG)."""
     for name in ("docs", "nsvctl", "analysis"):
-        shutil.copytree(ROOT / name, tmp_path / name,
-                        ignore=shutil.ignore_patterns("__pycache__"))
+        shutil.copytree(ROOT / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
     config = (ROOT / "mkdocs.yml").read_text().replace("  - docs/hooks/tour.py\n", "")
     (tmp_path / "mkdocs.yml").write_text(config)
     source = tmp_path / "nsvctl" / "validate.py"
-    source.write_text(source.read_text() + '\n\ndef broken(x):\n    """A check.\n\n'
-                      '    Parameters\n    ----------\n    x : np.no_such_type\n'
-                      '        A value.\n    """\n')
-    build = subprocess.run([os.path.join(os.path.dirname(sys.executable), "mkdocs"), "build"],
-                           cwd=tmp_path, capture_output=True, text=True)
+    source.write_text(
+        source.read_text() + '\n\ndef broken(x):\n    """A check.\n\n'
+        '    Parameters\n    ----------\n    x : np.no_such_type\n'
+        '        A value.\n    """\n'
+    )
+    build = subprocess.run(
+        [os.path.join(os.path.dirname(sys.executable), "mkdocs"), "build"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+    )
     assert build.returncode != 0
     assert "WARNING" in build.stderr and "'numpy.no_such_type'" in build.stderr, build.stderr
-    assert "'float'" not in build.stderr     # Python's names resolve (its inventory)
+    assert "'float'" not in build.stderr  # Python's names resolve (its inventory)
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
@@ -186,10 +230,12 @@ def test_cli_help_refers_only_to_the_repository():
     assert not [t for t in texts if OUTSIDE.search(t)]
 
 
-@pytest.mark.parametrize("source", _module_files(),
-                         ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize("source", _module_files(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_docstrings_refer_only_to_the_repository(source):
     """The API pages are made from the docstrings: they must stand alone too."""
-    hits = [f"{source.relative_to(ROOT)}:{i}: {line.strip()}"
-            for i, line in enumerate(source.read_text().splitlines(), 1) if OUTSIDE.search(line)]
+    hits = [
+        f"{source.relative_to(ROOT)}:{i}: {line.strip()}"
+        for i, line in enumerate(source.read_text().splitlines(), 1)
+        if OUTSIDE.search(line)
+    ]
     assert not hits

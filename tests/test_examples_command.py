@@ -11,18 +11,27 @@ import pytest
 from nsvctl.cli import main
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-EXAMPLES = sorted(p.name for p in (ROOT / "examples").iterdir()
-                  if p.suffix in (".py", ".toml") and p.name != "__init__.py")
+EXAMPLES = sorted(
+    p.name
+    for p in (ROOT / "examples").iterdir()
+    if p.suffix in (".py", ".toml") and p.name != "__init__.py"
+)
 
 
 @pytest.mark.slow
 def test_the_wheel_holds_every_example_file(tmp_path):
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
-                    "-w", str(tmp_path), str(ROOT)], check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-w", str(tmp_path), str(ROOT)],
+        check=True,
+        capture_output=True,
+    )
     (wheel,) = tmp_path.glob("nsvctl-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
-    shipped = sorted(n.split("/")[-1] for n in names if n.startswith("nsvctl/examples/")
-                     and not n.endswith("__init__.py"))
+    shipped = sorted(
+        n.split("/")[-1]
+        for n in names
+        if n.startswith("nsvctl/examples/") and not n.endswith("__init__.py")
+    )
     assert shipped == EXAMPLES
     assert len(EXAMPLES) >= 10 and "campaign_paper_eps30.toml" in shipped
     assert "nsvctl/analysis/campaign.py" in names
@@ -46,8 +55,10 @@ def test_examples_never_overwrites_a_users_file(tmp_path, capsys):
     (mine / "tune_tsm.toml").write_text("my own tuning\n")
     assert main(["examples", "--out", str(mine)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == (f"nsvctl examples: error: out={str(mine)!r}: already holds tune_tsm.toml: "
-                   "nothing was written (remove them or choose another folder)")
+    assert err == (
+        f"nsvctl examples: error: out={str(mine)!r}: already holds tune_tsm.toml: "
+        "nothing was written (remove them or choose another folder)"
+    )
     assert (mine / "tune_tsm.toml").read_text() == "my own tuning\n"
     assert [p.name for p in mine.iterdir()] == ["tune_tsm.toml"]
 

@@ -10,8 +10,9 @@ from nsvctl.analysis.tune import load_tuning
 EXAMPLES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples")
 
 
-@pytest.mark.parametrize("pattern,vehicle", [("tune_{}.toml", "paper"),
-                                             ("tune_wc_{}.toml", "winged-cone")])
+@pytest.mark.parametrize(
+    "pattern,vehicle", [("tune_{}.toml", "paper"), ("tune_wc_{}.toml", "winged-cone")]
+)
 def test_same_definition_but_the_controller(pattern, vehicle):
     shared = []
     for controller in ("tsm", "lqr", "lqr_aw"):
@@ -27,8 +28,10 @@ def test_same_definition_but_the_controller(pattern, vehicle):
 
 def _fair_comparison():
     import importlib.util
-    spec = importlib.util.spec_from_file_location("fair_comparison",
-                                                  os.path.join(EXAMPLES, "fair_comparison.py"))
+
+    spec = importlib.util.spec_from_file_location(
+        "fair_comparison", os.path.join(EXAMPLES, "fair_comparison.py")
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -37,14 +40,14 @@ def _fair_comparison():
 def test_the_servo60_and_aft_cg_comparisons_share_everything_but_the_controller():
     fair = _fair_comparison()
     for options in ({"servo60": True}, {"cg_aft": 2.0, "statistic": "mean"}):
-        controllers = ("tsm", "st", "lqr_aw") if options.get("servo60") else \
-            ("tsm", "lqr", "lqr_aw")
+        controllers = (
+            ("tsm", "st", "lqr_aw") if options.get("servo60") else ("tsm", "lqr", "lqr_aw")
+        )
         shared = []
         for definition in fair.definitions(controllers, "winged-cone", **options).values():
             data = definition.to_dict()
             assert data["scenario"].get("cg_aft") == options.get("cg_aft")
-            assert data["tune"]["objective"]["statistic"] == options.get("statistic",
-                                                                         "quantile")
+            assert data["tune"]["objective"]["statistic"] == options.get("statistic", "quantile")
             for key in ("name", "controller", "gains"):
                 data.pop(key, None)
             data["options"].pop("law", None)

@@ -66,8 +66,18 @@ _EVERY_FIGURE = textwrap.dedent("""
 @pytest.mark.parametrize("backend", ["pdf", "svg"])
 def test_importing_and_plotting_leave_the_backend_and_pyplot_alone(backend):
     env = {**__import__("os").environ, "MPLBACKEND": backend}
-    out = subprocess.run([sys.executable, "-c", _EVERY_FIGURE], capture_output=True, text=True,
-                         env=env, cwd=ROOT, check=True).stdout.strip().splitlines()[-1]
+    out = (
+        subprocess.run(
+            [sys.executable, "-c", _EVERY_FIGURE],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=ROOT,
+            check=True,
+        )
+        .stdout.strip()
+        .splitlines()[-1]
+    )
     before, after, open_figures, changed, same = out.split("|")
     assert before == after == backend
     assert open_figures == "0"  # nothing went through pyplot
@@ -81,8 +91,12 @@ def result():
 
 
 def _letters(fig):
-    return [t.get_text() for ax in fig.axes for t in ax.texts if re.fullmatch(r"\([a-z]\)",
-                                                                            t.get_text())]
+    return [
+        t.get_text()
+        for ax in fig.axes
+        for t in ax.texts
+        if re.fullmatch(r"\([a-z]\)", t.get_text())
+    ]
 
 
 def _line(ax, label):
@@ -90,13 +104,18 @@ def _line(ax, label):
     return line
 
 
-@pytest.mark.parametrize("make, shape", [(figures.attitude_figure, (4, 2)),
-                                         (figures.moment_figure, (3, 1)),
-                                         (figures.disturbance_figure, (3, 4))])
+@pytest.mark.parametrize(
+    "make, shape",
+    [
+        (figures.attitude_figure, (4, 2)),
+        (figures.moment_figure, (3, 1)),
+        (figures.disturbance_figure, (3, 4)),
+    ],
+)
 def test_figures_return_figures_and_draw_into_given_axes(result, make, shape):
     fig = make(result)
     assert isinstance(fig, Figure) and len(fig.axes) == shape[0] * shape[1]
-    assert _letters(fig) == [f"({c})" for c in "abcdefghijkl"[:len(fig.axes)]]
+    assert _letters(fig) == [f"({c})" for c in "abcdefghijkl"[: len(fig.axes)]]
     host = Figure()
     axes = host.subplots(*shape)
     assert make(result.response, ax=axes) is host
@@ -116,8 +135,9 @@ def test_moment_figure_is_in_MNm_with_the_unsaturated_command_dashed(result):
 
 
 def test_disturbance_figure_needs_the_true_disturbance(result):
-    without = nsvctl.select(result.response, *[n for n in result.response.output_labels
-                                               if not n.startswith("D_")])
+    without = nsvctl.select(
+        result.response, *[n for n in result.response.output_labels if not n.startswith("D_")]
+    )
     with pytest.raises(ValueError, match=r"no signal \['D_s\[0\]'"):
         figures.disturbance_figure(without)
     fig = figures.disturbance_figure(result.response)
@@ -130,6 +150,7 @@ def test_every_figure_displays_in_jupyter_without_pyplot(result):
     # IPython's own PNG formatter, as a kernel runs it before pyplot has made a figure
     # (no printer registered for Figure): it falls back to the object's _repr_png_.
     from IPython.core.formatters import PNGFormatter
+
     png = PNGFormatter()
     for make in (figures.attitude_figure, figures.moment_figure, figures.disturbance_figure):
         data = png(make(result))
@@ -138,6 +159,7 @@ def test_every_figure_displays_in_jupyter_without_pyplot(result):
 
 def test_written_pngs_have_the_resolution_of_a_paper(result, tmp_path):
     from PIL import Image
+
     paths = figures.save_figures(result, str(tmp_path))
     for path in paths:
         with Image.open(path) as image:
@@ -175,9 +197,12 @@ def test_moment_figure_marks_where_the_command_leaves_the_axis(result):
     assert notes == [f"$v_M$ off scale: {v_M.min():.3g} to {v_M.max():.3g} MN·m"]
     marks = [ln for ln in ax.lines if ln.get_marker() in ("^", "v")]
     assert marks and all(set(ln.get_ydata()) <= {low, high} for ln in marks)
-    inside = [a for a, i in zip(fig.axes, range(3))
-              if low <= (result.signal(f"v_M[{i}]") / 1e6).min()
-              and (result.signal(f"v_M[{i}]") / 1e6).max() <= a.get_ylim()[1]]
+    inside = [
+        a
+        for a, i in zip(fig.axes, range(3))
+        if low <= (result.signal(f"v_M[{i}]") / 1e6).min()
+        and (result.signal(f"v_M[{i}]") / 1e6).max() <= a.get_ylim()[1]
+    ]
     for a in inside:
         assert not [t for t in a.texts if "off scale" in t.get_text()]
 
@@ -196,7 +221,8 @@ def test_disturbance_figure_shows_the_error_and_the_true_D_of_the_paper_gains(pa
     assert np.ptp(raw) > 10 * np.ptp(true)  # the raw estimate of the paper's gains chatters
     assert true.min() >= low and true.max() <= high and high - low <= 1.5 * np.ptp(true)
     assert [t.get_text() for t in axes[0, 0].texts if "raw" in t.get_text()] == [
-        rf"raw $\hat D$ off scale: {raw.min():.3g} to {raw.max():.3g} °/s"]
+        rf"raw $\hat D$ off scale: {raw.min():.3g} to {raw.max():.3g} °/s"
+    ]
     for ax in axes[:, [1, 3]].reshape(-1):
         assert ax.get_yscale() == "log" and ax.get_ylabel().startswith(r"$|D - \hat D|$")
         labels = {ln.get_label() for ln in ax.lines}
@@ -208,6 +234,7 @@ def test_disturbance_figure_shows_the_error_and_the_true_D_of_the_paper_gains(pa
 
 def test_recycled_figures_come_out_as_new_ones_pixel_for_pixel(result, paper_result, tmp_path):
     import matplotlib.image
+
     new = figures.save_figures(result, str(tmp_path / "new"))
     with plotting.recycled_figures():
         # another run first: other limits, log decades, clipping notes and length
@@ -215,7 +242,7 @@ def test_recycled_figures_come_out_as_new_ones_pixel_for_pixel(result, paper_res
         first = figures.attitude_figure(paper_result)
         recycled = figures.save_figures(result, str(tmp_path / "recycled"))
         assert figures.attitude_figure(result) is first
-    assert figures.attitude_figure(result) is not first      # outside the block: new ones
+    assert figures.attitude_figure(result) is not first  # outside the block: new ones
     assert len(new) == len(recycled) == 3
     for a, b in zip(new, recycled):
         assert np.array_equal(matplotlib.image.imread(a), matplotlib.image.imread(b)), b
@@ -247,10 +274,10 @@ def test_save_figure_rejects_unknown_formats(tmp_path):
 
 
 def test_any_time_response_with_the_signals_works(result):
-    r = nsvctl.select(result.response, *[n for n in result.response.output_labels
-                                         if not n.endswith("_d")])   # no commands
-    renamed = control.TimeResponseData(r.time, r.y, output_labels=r.output_labels,
-                                       issiso=False)
+    r = nsvctl.select(
+        result.response, *[n for n in result.response.output_labels if not n.endswith("_d")]
+    )  # no commands
+    renamed = control.TimeResponseData(r.time, r.y, output_labels=r.output_labels, issiso=False)
     with pytest.raises(ValueError, match="alpha_d"):
         figures.attitude_figure(renamed)
     assert isinstance(figures.moment_figure(renamed), Figure)

@@ -23,16 +23,24 @@ from nsvctl.studies.study import run_scenario
 def twisting_gains(law="super_twisting"):
     """The ``tuned`` set with super-twisting gains k1, k2 of its own."""
     tuned = GAIN_SETS["tuned"]
-    loops = {loop: replace(getattr(tuned, loop), law=LawGains(B=getattr(tuned, loop).law.B,
-                                                              k1=0.3, k2=0.05))
-             for loop in ("slow", "fast")}
+    loops = {
+        loop: replace(
+            getattr(tuned, loop), law=LawGains(B=getattr(tuned, loop).law.B, k1=0.3, k2=0.05)
+        )
+        for loop in ("slow", "fast")
+    }
     return replace(tuned, **loops, name="st", law=law)
 
 
 def old_file(path, gains, version=2):
     """A file as written before files recorded the law (version 2, checksummed)."""
-    body = {"format": "nsvctl-gains", "version": version, "controller": "tsm",
-            "name": gains.name, "gains": gains.to_dict()}
+    body = {
+        "format": "nsvctl-gains",
+        "version": version,
+        "controller": "tsm",
+        "name": gains.name,
+        "gains": gains.to_dict(),
+    }
     if version >= 2:
         body["sha256"] = document_hash(body)
     path.write_text(json.dumps(body))
@@ -46,12 +54,14 @@ def test_a_gains_file_keeps_the_law_of_its_gains(tmp_path):
         assert load_gains(path) == twisting_gains(law)
 
 
-def test_a_file_from_before_the_law_was_recorded_is_tsm_unless_its_k1_k2_say_otherwise(
-        tmp_path):
+def test_a_file_from_before_the_law_was_recorded_is_tsm_unless_its_k1_k2_say_otherwise(tmp_path):
     assert load_gains(old_file(tmp_path / "tsm.json", GAIN_SETS["tuned"])).law == "tsm"
-    with pytest.raises(ValueError, match=r"st.json: law: not recorded \(version 2\), and "
-                                         r"slow.law.k1, slow.law.k2, fast.law.k1, fast.law.k2 "
-                                         r"are not their defaults.*'super_twisting'"):
+    with pytest.raises(
+        ValueError,
+        match=r"st.json: law: not recorded \(version 2\), and "
+        r"slow.law.k1, slow.law.k2, fast.law.k1, fast.law.k2 "
+        r"are not their defaults.*'super_twisting'",
+    ):
         load_gains(old_file(tmp_path / "st.json", twisting_gains()))
     body = json.loads(write_gains(tmp_path / "v3.json", twisting_gains(), "st").read_text())
     del body["law"]
@@ -67,10 +77,13 @@ def test_a_file_from_before_the_law_was_recorded_is_tsm_unless_its_k1_k2_say_oth
 
 
 def test_a_cascade_refuses_options_of_another_law_than_its_gains():
-    with pytest.raises(ValueError, match=r"CascadeOptions.law='tsm': the gains 'st' were made "
-                                         r"for law 'super_twisting'"):
+    with pytest.raises(
+        ValueError,
+        match=r"CascadeOptions.law='tsm': the gains 'st' were made "
+        r"for law 'super_twisting'",
+    ):
         nsv_cascade(twisting_gains(), CascadeOptions())
-    nsv_cascade(twisting_gains(None), CascadeOptions())     # gains of any law
+    nsv_cascade(twisting_gains(None), CascadeOptions())  # gains of any law
     assert CascadeOptions().flying(twisting_gains()).law == "super_twisting"
     assert CascadeOptions().flying("tuned") == CascadeOptions()
 
@@ -79,17 +92,25 @@ def test_a_cascade_refuses_options_of_another_law_than_its_gains():
 def test_paper_and_compare_fly_the_law_of_a_gains_file(tmp_path):
     scenario = Scenario(T=1.0)
     path = write_gains(tmp_path / "st.json", twisting_gains(), "st")
-    paper = run_paper(str(tmp_path / "out"), gains=[str(path)], deltas=["saturation"],
-                      scenario=scenario, figures=False, verbose=False, t_skip=0.5)
+    paper = run_paper(
+        str(tmp_path / "out"),
+        gains=[str(path)],
+        deltas=["saturation"],
+        scenario=scenario,
+        figures=False,
+        verbose=False,
+        t_skip=0.5,
+    )
     assert paper[0].options.law == "super_twisting"
-    twisting = run_scenario(scenario, twisting_gains(),
-                            CascadeOptions(law="super_twisting"), t_skip=0.5).metrics
-    paper_law = run_scenario(scenario, twisting_gains(None), CascadeOptions(),
-                             t_skip=0.5).metrics
-    assert paper[0].metrics == twisting != paper_law      # the law changes the flight
+    twisting = run_scenario(
+        scenario, twisting_gains(), CascadeOptions(law="super_twisting"), t_skip=0.5
+    ).metrics
+    paper_law = run_scenario(scenario, twisting_gains(None), CascadeOptions(), t_skip=0.5).metrics
+    assert paper[0].metrics == twisting != paper_law  # the law changes the flight
     compared = simulate_controller(load_gains(path), scenario)
-    flown = simulate_controller(twisting_gains(None), scenario,
-                                CascadeOptions(law="super_twisting"))
+    flown = simulate_controller(
+        twisting_gains(None), scenario, CascadeOptions(law="super_twisting")
+    )
     assert (compared.outputs == flown.outputs).all()
 
 
@@ -98,15 +119,22 @@ def test_a_campaign_flies_its_gains_files_law_and_a_tuning_records_its_own(tmp_p
     campaign = Campaign(name="c", cases=1, seed=0, gains=path)
     assert campaign.law == "super_twisting"
     assert configure_case(campaign, {})[1].law == "super_twisting"
-    with pytest.raises(ValueError, match=r"Campaign.options.law='tsm': the gains file .*st.json "
-                                         r"was made for law 'super_twisting'"):
+    with pytest.raises(
+        ValueError,
+        match=r"Campaign.options.law='tsm': the gains file .*st.json "
+        r"was made for law 'super_twisting'",
+    ):
         Campaign(name="c", cases=1, seed=0, gains=path, options={"law": "tsm"})
     toml = tmp_path / "t.toml"
-    toml.write_text('name = "t"\ncases = 1\nseed = 0\n[options]\nlaw = "super_twisting"\n'
-                    '[tune]\ntrials = 2\n[tune.parameters]\n'
-                    '"slow.law.k1" = { low = 0.1, high = 1.0 }\n')
+    toml.write_text(
+        'name = "t"\ncases = 1\nseed = 0\n[options]\nlaw = "super_twisting"\n'
+        '[tune]\ntrials = 2\n[tune.parameters]\n'
+        '"slow.law.k1" = { low = 0.1, high = 1.0 }\n'
+    )
     definition = load_tuning(str(toml))
     assert controller_of(definition, {"slow.law.k1": 0.5}).law == "super_twisting"
-    assert controller_label({"controller": "tsm", "options": {"law": "super_twisting"}}) == \
-        "tsm (super_twisting)"
+    assert (
+        controller_label({"controller": "tsm", "options": {"law": "super_twisting"}})
+        == "tsm (super_twisting)"
+    )
     assert controller_label({"controller": "lqr_aw", "options": {}}) == "lqr_aw"

@@ -10,8 +10,9 @@ F = lambda x: np.array([-x[0] + 0.5 * x[1] ** 2, -np.sin(x[0]) - 0.2 * x[1] ** 3
 G = lambda x: np.array([[1.0 + 0.3 * np.cos(x[1]), 0.1], [0.0, 1.5]])  # noqa: E731
 DELTA_F = lambda x: np.array([0.2 * np.sin(x[1]), 0.1 * x[0]])  # noqa: E731  model error ΔF
 PLANT_F = lambda x: F(x) + DELTA_F(x)  # noqa: E731
-GAINS = nsvctl.LoopGains.from_values(K=20, Lambda=1.0, Gamma=0.5, M=10, W=0.5, theta=0.5,
-                                     B=3, L=0.5)
+GAINS = nsvctl.LoopGains.from_values(
+    K=20, Lambda=1.0, Gamma=0.5, M=10, W=0.5, theta=0.5, B=3, L=0.5
+)
 LIMITS = nsvctl.SaturationLimits((4.0, 2.5), (-5.0, -2.5))
 DT, T = 1e-3, 12.0
 
@@ -23,10 +24,15 @@ def run(phi, tau_d, sigma0=0.0):
     dyd = np.vstack([0.5 * np.cos(0.5 * t), -0.5 * np.sin(t)])
     d = np.vstack([0.3 * np.sin(t) + 0.1, 0.2 * np.cos(2 * t)])
     x0 = {"x[0]": 1.0, "x[1]": -1.0, "z[0]": 1.0 + sigma0, "z[1]": -1.0 - sigma0}
-    resp = nsvctl.simulate(loop, t, np.vstack([yd, dyd, d]), nsvctl.initial_state(loop, x0),
-                           method="euler")
-    sig = lambda base: np.vstack([resp.outputs[list(resp.output_labels).index(f"{base}[{i}]")]  # noqa
-                                  for i in range(2)])
+    resp = nsvctl.simulate(
+        loop, t, np.vstack([yd, dyd, d]), nsvctl.initial_state(loop, x0), method="euler"
+    )
+    sig = lambda base: np.vstack(
+        [
+            resp.outputs[list(resp.output_labels).index(f"{base}[{i}]")]  # noqa
+            for i in range(2)
+        ]
+    )
     x = sig("x")
     D = np.array([DELTA_F(x[:, k]) for k in range(t.size)]).T + d
     return t, resp, sig, x, yd, D
@@ -70,7 +76,7 @@ def test_exact_sign_observer_reaches_the_surface_within_the_lemma_1_time():
     sigma = sig("z") - x
     k, tau, lam = GAINS.observer.K[0], GAINS.observer.Gamma[0], GAINS.observer.Lambda[0]
     gamma = (GAINS.observer.p + GAINS.observer.q) / (2 * GAINS.observer.q)
-    a, b, V0 = 2 * k, tau * 2 ** gamma, sigma0 ** 2 / 2
+    a, b, V0 = 2 * k, tau * 2**gamma, sigma0**2 / 2
     t_s = np.log((a * V0 ** (1 - gamma) + b) / b) / (a * (1 - gamma))
     Fx = np.abs(np.array([F(x[:, kk]) for kk in range(t.size)]).T)
     band = (lam + 2 * Fx + np.abs(D)) * DT * 1.05

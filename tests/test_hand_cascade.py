@@ -24,11 +24,19 @@ SCENARIOS = {
     "paper §5": Scenario(T=6.0),
     # other numbers everywhere the hand loop reads them: uncertainty, inertia, disturbance
     # scale, initial state (off the command), commands
-    "perturbed": Scenario(T=6.0, eps_F=-0.2, eps_M=0.3, inertia_scale=1.2,
-                          disturbance_scale=2.0, initial_state_deg=(4.0, -1.0, 3.0, 2.0, -3.0, 1.0),
-                          command=Sinusoids(offset=(1.0, 1.0, 4.0),
-                                            amplitude=((3.0,), (0.5,), (1.0,)),
-                                            frequency=((0.7,), (0.3,), (0.4,)))),
+    "perturbed": Scenario(
+        T=6.0,
+        eps_F=-0.2,
+        eps_M=0.3,
+        inertia_scale=1.2,
+        disturbance_scale=2.0,
+        initial_state_deg=(4.0, -1.0, 3.0, 2.0, -3.0, 1.0),
+        command=Sinusoids(
+            offset=(1.0, 1.0, 4.0),
+            amplitude=((3.0,), (0.5,), (1.0,)),
+            frequency=((0.7,), (0.3,), (0.4,)),
+        ),
+    ),
 }
 
 
@@ -41,7 +49,7 @@ def test_hand_loop_records_the_fused_tiers_signals(name):
     hand, _ = run_hand_cascade(scenario)
     assert hand.shape == reference.shape == (NRECORDED, scenario.timepts.size)
     size = np.max(np.abs(reference), axis=1)
-    assert np.all(np.ptp(np.asarray(fused.states)[:6], axis=1) > 0)   # the vehicle moves
+    assert np.all(np.ptp(np.asarray(fused.states)[:6], axis=1) > 0)  # the vehicle moves
     difference = np.max(np.abs(hand - reference), axis=1) / np.where(size > 0, size, 1.0)
     worst = int(np.argmax(difference))
     labels = list(fused.output_labels) + list(fused.state_labels)

@@ -41,20 +41,25 @@ def import_statements(name, path, is_package, known):
             return [alias.name for alias in node.names]
         if node.level:
             base = package.split(".")
-            base = base[:len(base) - (node.level - 1)]
+            base = base[: len(base) - (node.level - 1)]
             source = ".".join(base + ([node.module] if node.module else []))
         else:
             source = node.module
-        return [f"{source}.{alias.name}" if f"{source}.{alias.name}" in known else source
-                for alias in node.names]
+        return [
+            f"{source}.{alias.name}" if f"{source}.{alias.name}" in known else source
+            for alias in node.names
+        ]
 
     def visit(node, function):
         for child in ast.iter_child_nodes(node):
             if isinstance(child, (ast.Import, ast.ImportFrom)):
-                found.extend((m, child, function) for m in targets(child)
-                             if m in known and m != name)
-            visit(child, child if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef))
-                  else function)
+                found.extend(
+                    (m, child, function) for m in targets(child) if m in known and m != name
+                )
+            visit(
+                child,
+                child if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)) else function,
+            )
 
     visit(ast.parse(path.read_text(), str(path)), None)
     return found
@@ -65,21 +70,26 @@ def is_deprecation_alias(function):
     alias of a name that moved, whose import goes with the alias."""
     return function is not None and any(
         isinstance(node, ast.Name) and node.id == "DeprecationWarning"
-        for node in ast.walk(function))
+        for node in ast.walk(function)
+    )
 
 
 def _imported(name, path, is_package, known):
     """The nsvctl modules that module ``name`` (file ``path``) imports, apart from the
     imports of its deprecation aliases (:func:`is_deprecation_alias`)."""
-    return {m for m, _, function in import_statements(name, path, is_package, known)
-            if not is_deprecation_alias(function)}
+    return {
+        m
+        for m, _, function in import_statements(name, path, is_package, known)
+        if not is_deprecation_alias(function)
+    }
 
 
 def import_graph():
     """``{module: set of nsvctl modules it imports}``."""
     known = _modules()
-    return {name: _imported(name, path, is_package, known)
-            for name, (path, is_package) in known.items()}
+    return {
+        name: _imported(name, path, is_package, known) for name, (path, is_package) in known.items()
+    }
 
 
 def test_graph_sees_lazy_and_relative_imports():
@@ -92,6 +102,12 @@ def test_graph_sees_lazy_and_relative_imports():
 
 def test_no_two_modules_import_each_other():
     graph = import_graph()
-    pairs = sorted({tuple(sorted((a, b))) for a, targets in graph.items() for b in targets
-                    if a in graph.get(b, ())})
+    pairs = sorted(
+        {
+            tuple(sorted((a, b)))
+            for a, targets in graph.items()
+            for b in targets
+            if a in graph.get(b, ())
+        }
+    )
     assert not pairs, f"modules that import each other: {pairs}"

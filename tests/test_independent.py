@@ -29,15 +29,21 @@ import control
 
 import nsvctl
 from nsvctl.blocks import kernels
-from nsvctl.blocks.params import (AuxiliaryGains, LawGains, ObserverGains,
-                                  SaturationLimits)
+from nsvctl.blocks.params import AuxiliaryGains, LawGains, ObserverGains, SaturationLimits
 from nsvctl.studies.metrics import response_metrics, OBSERVER_SIGNALS, TRACKING_SIGNALS
 from nsvctl.validate import InvalidValue, check_odd_exponent
-from nsvctl.vehicles.nsv import Vehicle, fast_drift, fast_gain, plant_derivative, slow_drift, \
-    slow_gain
+from nsvctl.vehicles.nsv import (
+    Vehicle,
+    fast_drift,
+    fast_gain,
+    plant_derivative,
+    slow_drift,
+    slow_gain,
+)
 
 
 # ------------------------------------------------------------------ the plant (1)-(2)
+
 
 def _skew(w):
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
@@ -106,18 +112,23 @@ def _angle_rates(vehicle, Omega, omega, h=1e-5):
     return (at(h) - at(-h)) / (2 * h)
 
 
-STATES = [(0.2, -0.15, 0.4, 0.25), (np.radians(2.0), np.radians(1.0), 0.0, 0.0),
-          (-0.3, 0.5, -1.1, -0.4), (0.05, 0.02, 2.5, 0.6)]     # (α, β, μ, γ)
+STATES = [
+    (0.2, -0.15, 0.4, 0.25),
+    (np.radians(2.0), np.radians(1.0), 0.0, 0.0),
+    (-0.3, 0.5, -1.1, -0.4),
+    (0.05, 0.02, 2.5, 0.6),
+]  # (α, β, μ, γ)
 
 
 @pytest.mark.parametrize("alpha, beta, mu, gamma", STATES)
 def test_plant_G_s_entry_by_entry_from_a_rotating_body(alpha, beta, mu, gamma):
-    vehicle = Vehicle(flight_path_angle=gamma, density=1e-12)    # no force: only ω turns Ω
+    vehicle = Vehicle(flight_path_angle=gamma, density=1e-12)  # no force: only ω turns Ω
     Omega = np.array([alpha, beta, mu])
     G = slow_gain(Omega)
     for j in range(3):
-        column = _angle_rates(vehicle, Omega, np.eye(3)[j]) - _angle_rates(vehicle, Omega,
-                                                                           np.zeros(3))
+        column = _angle_rates(vehicle, Omega, np.eye(3)[j]) - _angle_rates(
+            vehicle, Omega, np.zeros(3)
+        )
         for i in range(3):
             assert G[i, j] == pytest.approx(column[i], abs=1e-7), (i, j)
 
@@ -128,7 +139,7 @@ def test_plant_F_s_entry_by_entry_from_the_forces_on_the_velocity(alpha, beta, m
     Omega = np.array([alpha, beta, mu])
     expected = _angle_rates(vehicle, Omega, np.zeros(3))
     F = slow_drift(Omega, vehicle.constants())
-    assert np.max(np.abs(expected)) > 1e-4                          # the forces turn it
+    assert np.max(np.abs(expected)) > 1e-4  # the forces turn it
     for i in range(3):
         assert F[i] == pytest.approx(expected[i], rel=1e-6, abs=1e-10), i
 
@@ -138,19 +149,28 @@ def test_plant_slow_rows_of_the_derivative_from_the_geometry():
     x = np.array([0.1, -0.2, 0.7, 0.3, -0.4, 0.25])
     d_s = np.array([0.01, -0.02, 0.03])
     dx = plant_derivative(x, np.zeros(3), d_s, np.zeros(3), vehicle.constants())
-    np.testing.assert_allclose(dx[0:3], _angle_rates(vehicle, x[0:3], x[3:6]) + d_s,
-                               rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(
+        dx[0:3], _angle_rates(vehicle, x[0:3], x[3:6]) + d_s, rtol=1e-6, atol=1e-9
+    )
 
 
 def _euler_rigid_body(vehicle, omega, moment):
     """ω̇ = J⁻¹ (M - ω × J ω), M the rate-damping moments of ``docs/model.md`` plus ``moment``."""
     J = np.diag(vehicle.inertia)
-    q_S, V, b, cbar = vehicle.dynamic_pressure * vehicle.S, vehicle.airspeed, vehicle.b, \
-        vehicle.cbar
+    q_S, V, b, cbar = (
+        vehicle.dynamic_pressure * vehicle.S,
+        vehicle.airspeed,
+        vehicle.b,
+        vehicle.cbar,
+    )
     p_hat, q_hat, r_hat = omega[0] * b / (2 * V), omega[1] * cbar / (2 * V), omega[2] * b / (2 * V)
-    aero = np.array([q_S * b * (vehicle.Clp * p_hat + vehicle.Clr * r_hat),
-                     q_S * cbar * vehicle.Cmq * q_hat,
-                     q_S * b * (vehicle.Cnp * p_hat + vehicle.Cnr * r_hat)])
+    aero = np.array(
+        [
+            q_S * b * (vehicle.Clp * p_hat + vehicle.Clr * r_hat),
+            q_S * cbar * vehicle.Cmq * q_hat,
+            q_S * b * (vehicle.Cnp * p_hat + vehicle.Cnr * r_hat),
+        ]
+    )
     return np.linalg.solve(J, aero + moment - np.cross(omega, J @ omega))
 
 
@@ -178,11 +198,13 @@ def test_plant_G_f_entry_by_entry_and_the_fast_rows_of_the_derivative():
     x = np.array([0.1, -0.2, 0.7, 0.3, -0.4, 0.25])
     moments, d_f = np.array([1.0e6, -1.2e6, 4.0e5]), np.array([2.0e4, -1.0e4, 3.0e4])
     dx = plant_derivative(x, moments, np.zeros(3), d_f, c)
-    np.testing.assert_allclose(dx[3:6], _euler_rigid_body(vehicle, x[3:6], moments + d_f),
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        dx[3:6], _euler_rigid_body(vehicle, x[3:6], moments + d_f), rtol=1e-12
+    )
 
 
 # ------------------------------------------------------------------ the kernels
+
 
 def _sign(x):
     return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
@@ -199,34 +221,59 @@ def _real_power(x, p, q):
 
 
 def test_kernel_odd_power_values_worked_by_hand():
-    for x, p, q, expected in [(-27.0, 1, 3, -3.0), (32.0, 3, 5, 8.0), (-32.0, 3, 5, -8.0),
-                              (512.0, 5, 9, 32.0), (-512.0, 5, 9, -32.0), (0.0, 5, 9, 0.0),
-                              (-1.0, 7, 9, -1.0)]:
+    for x, p, q, expected in [
+        (-27.0, 1, 3, -3.0),
+        (32.0, 3, 5, 8.0),
+        (-32.0, 3, 5, -8.0),
+        (512.0, 5, 9, 32.0),
+        (-512.0, 5, 9, -32.0),
+        (0.0, 5, 9, 0.0),
+        (-1.0, 7, 9, -1.0),
+    ]:
         assert kernels.odd_power(x, p, q) == pytest.approx(expected, rel=1e-14), (x, p, q)
 
 
 def test_kernel_switch_is_sign_or_its_boundary_layer():
-    for x, phi, expected in [(-0.5, 0.0, -1.0), (0.0, 0.0, 0.0), (1e-300, 0.0, 1.0),
-                             (0.003, 0.01, 0.3), (-0.004, 0.01, -0.4), (0.02, 0.01, 1.0),
-                             (-5.0, 0.01, -1.0), (0.0, 0.01, 0.0)]:
+    for x, phi, expected in [
+        (-0.5, 0.0, -1.0),
+        (0.0, 0.0, 0.0),
+        (1e-300, 0.0, 1.0),
+        (0.003, 0.01, 0.3),
+        (-0.004, 0.01, -0.4),
+        (0.02, 0.01, 1.0),
+        (-5.0, 0.01, -1.0),
+        (0.0, 0.01, 0.0),
+    ]:
         assert kernels.switch(x, phi) == pytest.approx(expected, rel=1e-14), (x, phi)
 
 
 def test_kernel_saturate_is_the_nonsymmetric_saturation_3_7():
     upper, lower = 1.4e6, -1.5e6
-    for v, expected in [(2.0e6, 1.4e6), (1.45e6, 1.4e6), (1.4e6, 1.4e6), (3.0, 3.0),
-                        (-1.45e6, -1.45e6), (-1.5e6, -1.5e6), (-1.6e6, -1.5e6), (-9e9, -1.5e6)]:
+    for v, expected in [
+        (2.0e6, 1.4e6),
+        (1.45e6, 1.4e6),
+        (1.4e6, 1.4e6),
+        (3.0, 3.0),
+        (-1.45e6, -1.45e6),
+        (-1.5e6, -1.5e6),
+        (-1.6e6, -1.5e6),
+        (-9e9, -1.5e6),
+    ]:
         assert kernels.saturate(v, upper, lower) == expected, v
     v = np.array([1.45e6, -1.45e6, -2.0e6])
-    np.testing.assert_array_equal(kernels.saturate(v, np.array([1.4e6, 1.5e6, 1.0e6]),
-                                                   np.array([-1.5e6, -1.4e6, -1.2e6])),
-                                  [1.4e6, -1.4e6, -1.2e6])
+    np.testing.assert_array_equal(
+        kernels.saturate(v, np.array([1.4e6, 1.5e6, 1.0e6]), np.array([-1.5e6, -1.4e6, -1.2e6])),
+        [1.4e6, -1.4e6, -1.2e6],
+    )
 
 
 # one set of observer numbers: σ, F, gains per channel, exponent p0/q0 = 5/9
 SIGMA, FX = np.array([0.2, -0.05, 0.0, 3e-3]), np.array([1.5, -0.7, 0.4, -2.0])
-K, LAM, TAU = np.array([3.0, 4.0, 1.0, 2.5]), np.array([0.5, 0.25, 0.3, 0.6]), \
-    np.array([2.0, 1.0, 0.7, 1.3])
+K, LAM, TAU = (
+    np.array([3.0, 4.0, 1.0, 2.5]),
+    np.array([0.5, 0.25, 0.3, 0.6]),
+    np.array([2.0, 1.0, 0.7, 1.3]),
+)
 
 
 def _paper_injection(i, sigma, F, phi):
@@ -238,24 +285,27 @@ def _paper_injection(i, sigma, F, phi):
 @pytest.mark.parametrize("phi", [0.0, 0.01])
 def test_kernel_observer_9_to_11_channel_by_channel(phi):
     x, Gu = np.array([1.0, -2.0, 0.5, 0.1]), np.array([0.3, 0.9, -0.2, 0.05])
-    z = x + SIGMA                                            # (9): σ = z - x
+    z = x + SIGMA  # (9): σ = z - x
     for i in range(4):
-        injection = kernels.observer_injection(z[i] - x[i], FX[i], K[i], LAM[i], TAU[i], 5, 9,
-                                               phi)
-        assert injection == pytest.approx(_paper_injection(i, SIGMA[i], FX[i], phi), rel=1e-14,
-                                          abs=1e-15), i
+        injection = kernels.observer_injection(z[i] - x[i], FX[i], K[i], LAM[i], TAU[i], 5, 9, phi)
+        assert injection == pytest.approx(
+            _paper_injection(i, SIGMA[i], FX[i], phi), rel=1e-14, abs=1e-15
+        ), i
         z_dot = kernels.observer_state_derivative(injection, Gu[i])
         D_hat = kernels.observer_estimate(injection, FX[i])
-        assert z_dot == pytest.approx(_paper_injection(i, SIGMA[i], FX[i], phi) + Gu[i],
-                                      rel=1e-14, abs=1e-15), i                      # (10)
-        assert D_hat == pytest.approx(_paper_injection(i, SIGMA[i], FX[i], phi) - FX[i],
-                                      rel=1e-14, abs=1e-15), i                      # (11)
+        assert z_dot == pytest.approx(
+            _paper_injection(i, SIGMA[i], FX[i], phi) + Gu[i], rel=1e-14, abs=1e-15
+        ), i  # (10)
+        assert D_hat == pytest.approx(
+            _paper_injection(i, SIGMA[i], FX[i], phi) - FX[i], rel=1e-14, abs=1e-15
+        ), i  # (11)
 
 
 def test_kernel_observer_estimate_error_is_minus_sigma_dot_15():
     # ẋ = F + G u + D (6); ż of (10); (15): D - D̂ = -σ̇ with σ̇ = ż - ẋ, exact for any D
-    G = np.array([[1.0, 0.2, 0.0, 0.1], [0.0, 2.0, 0.3, 0.0], [0.5, 0.0, 1.0, 0.0],
-                  [0.0, 0.0, 0.4, 3.0]])
+    G = np.array(
+        [[1.0, 0.2, 0.0, 0.1], [0.0, 2.0, 0.3, 0.0], [0.5, 0.0, 1.0, 0.0], [0.0, 0.0, 0.4, 3.0]]
+    )
     u, D = np.array([0.4, -0.1, 0.2, 0.3]), np.array([0.11, -0.37, 0.05, 0.9])
     x_dot = FX + G @ u + D
     Gu = G @ u
@@ -268,7 +318,7 @@ def test_kernel_observer_estimate_error_is_minus_sigma_dot_15():
 
 def test_kernel_auxiliary_system_16_with_the_row_norms_of_G():
     G = np.array([[3.0, 4.0, 0.0], [0.0, -2.0, 0.0], [1.0, 2.0, 2.0]])
-    g = [5.0, 2.0, 3.0]                                     # ‖g_i‖ worked by hand
+    g = [5.0, 2.0, 3.0]  # ‖g_i‖ worked by hand
     np.testing.assert_allclose(kernels.row_norms(G), g, rtol=1e-15)
     xi, du = np.array([0.5, -0.1, 0.0]), np.array([-1.0, 2.0, 0.5])
     M, W, theta = np.array([2.0, 3.0, 1.0]), np.array([1.0, 0.5, 0.2]), np.array([0.7, 0.6, 0.9])
@@ -276,11 +326,15 @@ def test_kernel_auxiliary_system_16_with_the_row_norms_of_G():
     for i in range(3):
         for phi in (0.0, 0.2):
             damping = kernels.auxiliary_damping(xi[i], g[i], M[i], W[i], theta[i], 5, 9, phi)
-            expected = (M[i] * xi[i] + W[i] * _real_power(xi[i], 5, 9)
-                        + theta[i] * g[i] * _paper_sign(xi[i], phi))
+            expected = (
+                M[i] * xi[i]
+                + W[i] * _real_power(xi[i], 5, 9)
+                + theta[i] * g[i] * _paper_sign(xi[i], phi)
+            )
             assert damping == pytest.approx(expected, rel=1e-14, abs=1e-15), (i, phi)
             assert kernels.auxiliary_derivative(damping, G_du[i]) == pytest.approx(
-                -expected + G_du[i], rel=1e-14, abs=1e-15), (i, phi)                  # (16)
+                -expected + G_du[i], rel=1e-14, abs=1e-15
+            ), (i, phi)  # (16)
 
 
 def test_kernel_sliding_variable_19():
@@ -289,42 +343,82 @@ def test_kernel_sliding_variable_19():
 
 
 # the law's numbers: F, ẏ_d, D̂, ξ, s, gains, p2/q2 = 7/9
-LAW = dict(F=np.array([0.4, -1.2, 0.3]), dyd=np.array([0.05, -0.3, 0.1]),
-           dhat=np.array([0.2, 0.1, -0.25]), xi=np.array([0.02, -0.01, 0.0]),
-           s=np.array([0.3, -0.02, 0.0]), B=np.array([2.0, 3.0, 1.5]),
-           L=np.array([0.5, 0.4, 0.8]), M=np.array([1.0, 2.0, 0.5]),
-           W=np.array([0.3, 0.2, 0.1]), theta=np.array([0.7, 0.6, 0.9]))
-G_LAW = np.array([[0.1, 2.0, 0.5], [-0.3, 1.0, 0.2], [1.5, 0.0, -0.7]])   # needs pivoting
+LAW = dict(
+    F=np.array([0.4, -1.2, 0.3]),
+    dyd=np.array([0.05, -0.3, 0.1]),
+    dhat=np.array([0.2, 0.1, -0.25]),
+    xi=np.array([0.02, -0.01, 0.0]),
+    s=np.array([0.3, -0.02, 0.0]),
+    B=np.array([2.0, 3.0, 1.5]),
+    L=np.array([0.5, 0.4, 0.8]),
+    M=np.array([1.0, 2.0, 0.5]),
+    W=np.array([0.3, 0.2, 0.1]),
+    theta=np.array([0.7, 0.6, 0.9]),
+)
+G_LAW = np.array([[0.1, 2.0, 0.5], [-0.3, 1.0, 0.2], [1.5, 0.0, -0.7]])  # needs pivoting
 
 
 def _paper_law_sum(g):
     """F - ẏ_d + D̂ + M ξ + W ξ^(p1/q1) + θ g sign(ξ) + B s + L s^(p2/q2) of (21)."""
     a = LAW
-    return np.array([a["F"][i] - a["dyd"][i] + a["dhat"][i] + a["M"][i] * a["xi"][i]
-                     + a["W"][i] * _real_power(a["xi"][i], 5, 9)
-                     + a["theta"][i] * g[i] * _sign(a["xi"][i])
-                     + a["B"][i] * a["s"][i] + a["L"][i] * _real_power(a["s"][i], 7, 9)
-                     for i in range(3)])
+    return np.array(
+        [
+            a["F"][i]
+            - a["dyd"][i]
+            + a["dhat"][i]
+            + a["M"][i] * a["xi"][i]
+            + a["W"][i] * _real_power(a["xi"][i], 5, 9)
+            + a["theta"][i] * g[i] * _sign(a["xi"][i])
+            + a["B"][i] * a["s"][i]
+            + a["L"][i] * _real_power(a["s"][i], 7, 9)
+            for i in range(3)
+        ]
+    )
 
 
 def _kernel_damping(g):
     a = LAW
-    return np.array([kernels.auxiliary_damping(a["xi"][i], g[i], a["M"][i], a["W"][i],
-                                               a["theta"][i], 5, 9, 0.0) for i in range(3)])
+    return np.array(
+        [
+            kernels.auxiliary_damping(
+                a["xi"][i], g[i], a["M"][i], a["W"][i], a["theta"][i], 5, 9, 0.0
+            )
+            for i in range(3)
+        ]
+    )
 
 
 def test_kernel_tsm_law_21_against_numpys_solve():
     a, g = LAW, np.linalg.norm(G_LAW, axis=1)
     damping = _kernel_damping(g)
-    law_sum = np.array([kernels.tsm_law_sum(a["F"][i], a["dyd"][i], a["dhat"][i], damping[i],
-                                            a["s"][i], a["B"][i], a["L"][i], 7, 9)
-                        for i in range(3)])
+    law_sum = np.array(
+        [
+            kernels.tsm_law_sum(
+                a["F"][i],
+                a["dyd"][i],
+                a["dhat"][i],
+                damping[i],
+                a["s"][i],
+                a["B"][i],
+                a["L"][i],
+                7,
+                9,
+            )
+            for i in range(3)
+        ]
+    )
     np.testing.assert_allclose(law_sum, _paper_law_sum(g), rtol=1e-14)
-    equivalent = np.array([kernels.equivalent_law_sum(a["F"][i], a["dyd"][i], a["dhat"][i],
-                                                      damping[i], a["s"][i], a["B"][i])
-                           for i in range(3)])
-    np.testing.assert_allclose(equivalent + a["L"] * [_real_power(s, 7, 9) for s in a["s"]],
-                               _paper_law_sum(g), rtol=1e-14)
+    equivalent = np.array(
+        [
+            kernels.equivalent_law_sum(
+                a["F"][i], a["dyd"][i], a["dhat"][i], damping[i], a["s"][i], a["B"][i]
+            )
+            for i in range(3)
+        ]
+    )
+    np.testing.assert_allclose(
+        equivalent + a["L"] * [_real_power(s, 7, 9) for s in a["s"]], _paper_law_sum(g), rtol=1e-14
+    )
     v = kernels.tsm_control(G_LAW, law_sum)
     np.testing.assert_allclose(v, -np.linalg.solve(G_LAW, _paper_law_sum(g)), rtol=1e-13)
 
@@ -333,14 +427,22 @@ def test_kernel_tsm_law_gives_the_sliding_dynamics_23():
     # u = v, D̂ = D, σ̇ = 0, ξ = 0: ṡ = F + G v + D - ẏ_d = -B s - L s^(p2/q2) (23)
     a = {**LAW, "xi": np.zeros(3)}
     g = np.linalg.norm(G_LAW, axis=1)
-    law_sum = np.array([kernels.tsm_law_sum(a["F"][i], a["dyd"][i], a["dhat"][i], 0.0,
-                                            a["s"][i], a["B"][i], a["L"][i], 7, 9)
-                        for i in range(3)])
+    law_sum = np.array(
+        [
+            kernels.tsm_law_sum(
+                a["F"][i], a["dyd"][i], a["dhat"][i], 0.0, a["s"][i], a["B"][i], a["L"][i], 7, 9
+            )
+            for i in range(3)
+        ]
+    )
     assert np.all(g > 0)
     s_dot = a["F"] + G_LAW @ kernels.tsm_control(G_LAW, law_sum) + a["dhat"] - a["dyd"]
-    np.testing.assert_allclose(s_dot, [-a["B"][i] * a["s"][i] - a["L"][i]
-                                       * _real_power(a["s"][i], 7, 9) for i in range(3)],
-                               rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        s_dot,
+        [-a["B"][i] * a["s"][i] - a["L"][i] * _real_power(a["s"][i], 7, 9) for i in range(3)],
+        rtol=1e-12,
+        atol=1e-15,
+    )
 
 
 @pytest.mark.parametrize("phi", [0.0, 0.05])
@@ -349,20 +451,28 @@ def test_kernel_super_twisting_law_and_its_integral(phi):
     k1, k2 = np.array([1.5, 0.7, 1.1]), np.array([1.1, 2.0, 0.4])
     damping = np.array([0.3, -0.2, 0.05])
     for i in range(3):
-        expected = (a["F"][i] - a["dyd"][i] + a["dhat"][i] + damping[i] + a["B"][i] * a["s"][i]
-                    + k1[i] * abs(a["s"][i]) ** 0.5 * _paper_sign(a["s"][i], phi) - w[i])
-        assert kernels.super_twisting_law_sum(a["F"][i], a["dyd"][i], a["dhat"][i], damping[i],
-                                              a["s"][i], w[i], a["B"][i], k1[i], phi) \
-            == pytest.approx(expected, rel=1e-14), i
-        assert kernels.super_twisting_integral_derivative(a["s"][i], k2[i], phi) \
-            == pytest.approx(-k2[i] * _paper_sign(a["s"][i], phi), rel=1e-15, abs=0.0), i
+        expected = (
+            a["F"][i]
+            - a["dyd"][i]
+            + a["dhat"][i]
+            + damping[i]
+            + a["B"][i] * a["s"][i]
+            + k1[i] * abs(a["s"][i]) ** 0.5 * _paper_sign(a["s"][i], phi)
+            - w[i]
+        )
+        assert kernels.super_twisting_law_sum(
+            a["F"][i], a["dyd"][i], a["dhat"][i], damping[i], a["s"][i], w[i], a["B"][i], k1[i], phi
+        ) == pytest.approx(expected, rel=1e-14), i
+        assert kernels.super_twisting_integral_derivative(a["s"][i], k2[i], phi) == pytest.approx(
+            -k2[i] * _paper_sign(a["s"][i], phi), rel=1e-15, abs=0.0
+        ), i
 
 
 def test_kernel_first_order_filter_and_plant_equations():
     assert kernels.first_order_filter_derivative(1.0, 0.2, 0.02) == pytest.approx(40.0)
     assert kernels.first_order_filter_derivative(-0.5, 0.5, 0.25) == pytest.approx(-4.0)
-    assert kernels.affine_derivative(1.5, -0.25, 0.125) == 1.375                  # (6)
-    assert kernels.model_residual(1.375, 1.5, -0.25) == 0.125                     # D = ẋ - F - Gu
+    assert kernels.affine_derivative(1.5, -0.25, 0.125) == 1.375  # (6)
+    assert kernels.model_residual(1.375, 1.5, -0.25) == 0.125  # D = ẋ - F - Gu
 
 
 def test_kernel_sinusoids_and_their_rates():
@@ -370,17 +480,28 @@ def test_kernel_sinusoids_and_their_rates():
     A = np.array([[2.0, -10.0], [0.0, 3.0]])
     w, phase = np.array([[0.5, 0.2], [9.0, 1.5]]), np.array([[0.0, np.pi / 2], [1.0, 0.3]])
     for t in (0.0, 0.7, 12.3):
-        value = [offset[i] + sum(A[i, j] * np.sin(w[i, j] * t + phase[i, j]) for j in range(2))
-                 for i in range(2)]
-        rate = [sum(A[i, j] * w[i, j] * np.cos(w[i, j] * t + phase[i, j]) for j in range(2))
-                for i in range(2)]
-        np.testing.assert_allclose(kernels.sinusoid_value(t, offset, A, w, phase), value,
-                                   rtol=1e-14)
-        np.testing.assert_allclose(kernels.sinusoid_rate(t, offset, A, w, phase), rate,
-                                   rtol=1e-13, atol=1e-14)
+        value = [
+            offset[i] + sum(A[i, j] * np.sin(w[i, j] * t + phase[i, j]) for j in range(2))
+            for i in range(2)
+        ]
+        rate = [
+            sum(A[i, j] * w[i, j] * np.cos(w[i, j] * t + phase[i, j]) for j in range(2))
+            for i in range(2)
+        ]
+        np.testing.assert_allclose(
+            kernels.sinusoid_value(t, offset, A, w, phase), value, rtol=1e-14
+        )
+        np.testing.assert_allclose(
+            kernels.sinusoid_rate(t, offset, A, w, phase), rate, rtol=1e-13, atol=1e-14
+        )
     # the paper's α command 2 sin 0.5t - 10 cos 0.2t (deg) at t = π: 2 - 10 cos(0.2π)
-    alpha_d = kernels.sinusoid_value(np.pi, np.zeros(1), np.array([[2.0, -10.0]]),
-                                     np.array([[0.5, 0.2]]), np.array([[0.0, np.pi / 2]]))
+    alpha_d = kernels.sinusoid_value(
+        np.pi,
+        np.zeros(1),
+        np.array([[2.0, -10.0]]),
+        np.array([[0.5, 0.2]]),
+        np.array([[0.0, np.pi / 2]]),
+    )
     assert alpha_d[0] == pytest.approx(2.0 - 10.0 * np.cos(0.2 * np.pi), rel=1e-14)
 
 
@@ -388,18 +509,20 @@ def test_kernel_matvec_row_norms_and_linear_solve_against_numpy():
     rng = np.random.default_rng(7)
     for n in (1, 3, 6):
         A = rng.normal(size=(n, n))
-        A[0, 0] = 1e-12 if n > 1 else A[0, 0]             # a pivot must be exchanged
+        A[0, 0] = 1e-12 if n > 1 else A[0, 0]  # a pivot must be exchanged
         b = rng.normal(size=n)
         np.testing.assert_allclose(kernels.matvec(A, b), A @ b, rtol=1e-14, atol=1e-15)
         np.testing.assert_allclose(kernels.row_norms(A), np.linalg.norm(A, axis=1), rtol=1e-14)
         x = kernels.linear_solve(A, b)
         np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(A @ x, b, rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(kernels.tsm_control(A, b), -np.linalg.solve(A, b),
-                                   rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            kernels.tsm_control(A, b), -np.linalg.solve(A, b), rtol=1e-9, atol=1e-12
+        )
 
 
 # ------------------------------------------------------------------ the closed loop
+
 
 def test_closed_loop_applies_the_nonsymmetric_saturation_of_v_M():
     """In the §5 cascade, the moments flown are M_c = sat(v_M) of (7), +1.4e6 / -1.5e6 N·m,
@@ -407,19 +530,20 @@ def test_closed_loop_applies_the_nonsymmetric_saturation_of_v_M():
     from nsvctl.engine.signals import signals
     from nsvctl.studies.scenario import Scenario
     from nsvctl.studies.study import simulate_cascade
+
     response = simulate_cascade(Scenario(T=1.5))
     M = signals(response, "l_ctrl", "m_ctrl", "n_ctrl")
     v = signals(response, "v_M[0]", "v_M[1]", "v_M[2]")
-    assert np.any(v > 1.4e6) and np.any(v < -1.5e6)           # both limits are reached
+    assert np.any(v > 1.4e6) and np.any(v < -1.5e6)  # both limits are reached
     assert np.any((v > 1.4e6) & (v < 1.5e6)) or np.any(v < -1.5e6)
     np.testing.assert_array_equal(M, np.where(v > 1.4e6, 1.4e6, np.where(v < -1.5e6, -1.5e6, v)))
 
 
 # ------------------------------------------------------------------ the metrics
 
-DT, T_SKIP = 0.125, 5.0                    # binary fractions: t >= t_skip is exact
-TIME = np.arange(81) * DT                  # 0 .. 10 s
-LATE = TIME >= T_SKIP                      # 41 points
+DT, T_SKIP = 0.125, 5.0  # binary fractions: t >= t_skip is exact
+TIME = np.arange(81) * DT  # 0 .. 10 s
+LATE = TIME >= T_SKIP  # 41 points
 LIMITS = SaturationLimits(1.4e6, -1.5e6)
 
 
@@ -454,8 +578,9 @@ def _known_signals():
 
 def _response(sig):
     names = TRACKING_SIGNALS + OBSERVER_SIGNALS
-    return control.TimeResponseData(TIME, np.array([sig[n] for n in names]),
-                                    output_labels=list(names), issiso=False)
+    return control.TimeResponseData(
+        TIME, np.array([sig[n] for n in names]), output_labels=list(names), issiso=False
+    )
 
 
 def test_metric_tracking_errors_over_t_skip_only():
@@ -465,8 +590,7 @@ def test_metric_tracking_errors_over_t_skip_only():
     assert m["beta_rms_deg"] == pytest.approx(np.degrees(0.02), rel=1e-12)
     assert m["beta_max_deg"] == pytest.approx(np.degrees(0.02), rel=1e-12)
     # μ error 0.003 (t - 5) on t - 5 = 0.125 j, j = 0..40: mean j² = 40·81/6 = 540
-    assert m["mu_rms_deg"] == pytest.approx(np.degrees(0.003 * 0.125 * np.sqrt(540.0)),
-                                            rel=1e-12)
+    assert m["mu_rms_deg"] == pytest.approx(np.degrees(0.003 * 0.125 * np.sqrt(540.0)), rel=1e-12)
     assert m["mu_max_deg"] == pytest.approx(np.degrees(0.003 * 5.0), rel=1e-12)
     assert m["finite"] is True
 
@@ -478,10 +602,10 @@ def test_metric_moments_peaks_saturation_effort_and_chatter():
     assert m["n_ctrl_peak_pos_Nm"] == 0.0 and m["n_ctrl_peak_neg_Nm"] == -2e4
     assert m["l_ctrl_sat_fraction"] == pytest.approx(7 / 81, rel=1e-15)
     assert m["m_ctrl_sat_fraction"] == 0.0 and m["n_ctrl_sat_fraction"] == 0.0
-    assert m["m_ctrl_rms_Nm"] == pytest.approx(2.0e5, rel=1e-14)              # whole run
+    assert m["m_ctrl_rms_Nm"] == pytest.approx(2.0e5, rel=1e-14)  # whole run
     # n = -2e3 t over 0..10 s: mean t² = 0.125² · (80·81·161/6)/81
     assert m["n_ctrl_rms_Nm"] == pytest.approx(2e3 * 0.125 * np.sqrt(80 * 161 / 6), rel=1e-12)
-    assert m["l_ctrl_chatter_Nmps"] == pytest.approx(1e4, rel=1e-9)        # steps ending late
+    assert m["l_ctrl_chatter_Nmps"] == pytest.approx(1e4, rel=1e-9)  # steps ending late
     assert m["m_ctrl_chatter_Nmps"] == 0.0
     assert m["n_ctrl_chatter_Nmps"] == pytest.approx(2e3, rel=1e-9)
 
@@ -507,6 +631,7 @@ def _surface_response():
     ±0.1 / -0.2 rad, three points at a 20° limit, two rates at the 572.96 °/s limit and
     large rates (under the limit) before t_skip."""
     from nsvctl.vehicles.winged_cone import SURFACE_NAMES, SURFACE_RATE_NAMES
+
     n, k = TIME.size, np.arange(TIME.size)
     limit, rate_limit = np.radians(20.0), np.radians(572.96)
     pos = np.zeros((3, n))
@@ -516,46 +641,62 @@ def _surface_response():
     rates[1] = np.where(LATE, 0.5 * (-1.0) ** k, 9.0)
     rates[2] = np.where(LATE, 0.2 * (-1.0) ** k, -9.0)
     rates[0, [2, 3]] = rate_limit
-    response = control.TimeResponseData(TIME, np.vstack([pos, rates]),
-                                        output_labels=list(SURFACE_NAMES + SURFACE_RATE_NAMES),
-                                        issiso=False)
+    response = control.TimeResponseData(
+        TIME,
+        np.vstack([pos, rates]),
+        output_labels=list(SURFACE_NAMES + SURFACE_RATE_NAMES),
+        issiso=False,
+    )
     return response, pos
 
 
 def test_metric_surface_usage_on_known_positions_and_rates():
     from nsvctl.studies.metrics import surface_metrics
     from nsvctl.vehicles.winged_cone import SurfaceActuators
+
     response, pos = _surface_response()
     m = surface_metrics(response, SurfaceActuators(), t_skip=T_SKIP)
     assert m["surface_max_deg"] == pytest.approx(20.0, rel=1e-14)
     n = TIME.size
-    mean_square = (n * 0.1 ** 2 + (n - 2) * 0.2 ** 2 + 3 * np.radians(20.0) ** 2) / (3 * n)
+    mean_square = (n * 0.1**2 + (n - 2) * 0.2**2 + 3 * np.radians(20.0) ** 2) / (3 * n)
     assert m["surface_rms_deg"] == pytest.approx(np.degrees(np.sqrt(mean_square)), rel=1e-12)
     assert m["position_limit_fraction"] == pytest.approx(3 / n, rel=1e-15)
     assert m["rate_limit_fraction"] == pytest.approx(2 / n, rel=1e-15)
     assert m["surface_rate_rms_degps"] == pytest.approx(
-        np.degrees(np.sqrt((0.5 ** 2 + 0.2 ** 2) / 3)), rel=1e-12)     # over t >= t_skip
+        np.degrees(np.sqrt((0.5**2 + 0.2**2) / 3)), rel=1e-12
+    )  # over t >= t_skip
 
 
 def test_metric_envelope_fraction_counts_the_points_outside_the_fits():
     from nsvctl.studies.metrics import envelope_fraction
+
     n = TIME.size
     alpha, mach = np.full(n, np.radians(5.0)), np.full(n, 8.0)
     alpha[[1, 2]], alpha[3] = np.radians(-1.0), np.radians(13.0)
-    mach[4], mach[1] = 3.5, 30.0                                 # point 1 outside twice
-    alpha[6], mach[7], mach[8] = 0.0, 24.0, 4.0                  # on the bounds: inside
-    response = control.TimeResponseData(TIME, np.vstack([alpha, mach]),
-                                        output_labels=["alpha", "mach"], issiso=False)
+    mach[4], mach[1] = 3.5, 30.0  # point 1 outside twice
+    alpha[6], mach[7], mach[8] = 0.0, 24.0, 4.0  # on the bounds: inside
+    response = control.TimeResponseData(
+        TIME, np.vstack([alpha, mach]), output_labels=["alpha", "mach"], issiso=False
+    )
     assert envelope_fraction(response) == pytest.approx(4 / n, rel=1e-15)
 
 
 # ------------------------------------------------------------------ the exponent rule
 
+
 def test_exponent_rule_accepts_odd_p_below_q_only():
     assert check_odd_exponent("X", 5, 9) == (5, 9)
     assert check_odd_exponent("X", 1, 3) == (1, 3)
-    for p, q, rule in [(9, 9, "p < q"), (7, 7, "p < q"), (1, 1, "p < q"), (9, 5, "p < q"),
-                       (4, 9, "odd"), (5, 8, "odd"), (0, 9, ">= 1"), (-1, 9, ">= 1")]:
+    for p, q, rule in [
+        (9, 9, "p < q"),
+        (7, 7, "p < q"),
+        (1, 1, "p < q"),
+        (9, 5, "p < q"),
+        (4, 9, "odd"),
+        (5, 8, "odd"),
+        (0, 9, ">= 1"),
+        (-1, 9, ">= 1"),
+    ]:
         with pytest.raises(InvalidValue, match=rule):
             check_odd_exponent("X", p, q)
 
@@ -569,11 +710,13 @@ def test_exponent_rule_in_every_gain_with_an_exponent(gains):
 
 # ------------------------------------------------------------------ the Parquet checksum
 
+
 def _rewrite_field_metadata(path, name, **changes):
     """Rewrite a Parquet file with the field metadata of column ``name`` changed, every
     value and the schema metadata (its integrity record included) kept."""
     import pyarrow as pa
     import pyarrow.parquet as pq
+
     table = pq.read_table(path)
     fields = []
     for f in table.schema:
@@ -581,16 +724,19 @@ def _rewrite_field_metadata(path, name, **changes):
         if f.name == name:
             meta.update({k.encode(): v.encode() for k, v in changes.items()})
         fields.append(f.with_metadata(meta))
-    table = pa.Table.from_arrays(table.columns, schema=pa.schema(fields,
-                                                                 metadata=table.schema.metadata))
+    table = pa.Table.from_arrays(
+        table.columns, schema=pa.schema(fields, metadata=table.schema.metadata)
+    )
     pq.write_table(table, path, write_page_checksum=True)
 
 
 def _stored(tmp_path):
     from nsvctl.files.columnar import write_response
+
     t = np.linspace(0.0, 1.0, 11)
-    resp = control.TimeResponseData(t, np.vstack([np.sin(t), np.cos(t)]),
-                                    output_labels=["alpha", "l_ctrl"], issiso=False)
+    resp = control.TimeResponseData(
+        t, np.vstack([np.sin(t), np.cos(t)]), output_labels=["alpha", "l_ctrl"], issiso=False
+    )
     path = str(tmp_path / "run.parquet")
     write_response(path, resp, units={"alpha": "rad", "l_ctrl": "N·m"}, metadata={"a": 1})
     return path
@@ -598,6 +744,7 @@ def _stored(tmp_path):
 
 def test_parquet_a_file_rewritten_unchanged_reads_back(tmp_path):
     from nsvctl.files.columnar import read_response
+
     path = _stored(tmp_path)
     _rewrite_field_metadata(path, "alpha")
     stored = read_response(path)
@@ -608,6 +755,7 @@ def test_parquet_a_file_rewritten_unchanged_reads_back(tmp_path):
 def test_parquet_a_changed_unit_or_group_is_refused_on_load(tmp_path, changes):
     from nsvctl.files.columnar import read_response
     from nsvctl.files.integrity import DamagedFile
+
     path = _stored(tmp_path)
     _rewrite_field_metadata(path, "alpha", **changes)
     with pytest.raises(DamagedFile, match="differs from the SHA-256"):
@@ -618,6 +766,7 @@ def test_parquet_a_changed_schema_metadata_is_refused_on_load(tmp_path):
     import pyarrow.parquet as pq
     from nsvctl.files.columnar import read_response
     from nsvctl.files.integrity import DamagedFile
+
     path = _stored(tmp_path)
     table = pq.read_table(path)
     meta = dict(table.schema.metadata)
@@ -629,24 +778,26 @@ def test_parquet_a_changed_schema_metadata_is_refused_on_load(tmp_path):
 
 # ------------------------------------------------------------------ the integrators
 
+
 @numba.njit
 def _quartic(t, x, u, p, dx):
-    dx[0] = 4.0 * t ** 3                    # x = t⁴
+    dx[0] = 4.0 * t**3  # x = t⁴
 
 
 @numba.njit
 def _ramp(t, x, u, p, dx):
-    dx[0] = 2.0 * t                         # x = t²
+    dx[0] = 2.0 * t  # x = t²
 
 
 @numba.njit
 def _exp_sin(t, x, u, p, dx):
-    dx[0] = x[0] * np.cos(t)                # x = exp(sin t)
+    dx[0] = x[0] * np.cos(t)  # x = exp(sin t)
 
 
 def _system(update, name):
-    return nsvctl.compiled_system(update, None, inputs=[], outputs=["x"], states=["x"],
-                                  name=name, feedthrough=False)
+    return nsvctl.compiled_system(
+        update, None, inputs=[], outputs=["x"], states=["x"], name=name, feedthrough=False
+    )
 
 
 ENGINES = ["fused", "linked", "blocks"]
@@ -658,9 +809,10 @@ def test_integrator_rk4_is_simpsons_rule_on_a_time_dependent_ode(engine):
     # t, t + dt/2, t + dt/2, t + dt
     for n in (7, 40):
         t = np.linspace(0.0, 2.0, n + 1)
-        x = nsvctl.simulate(_system(_quartic, "quartic"), t, 0.0, 0.0, method="rk4",
-                            engine=engine).states[0]
-        np.testing.assert_allclose(x, t ** 4, rtol=1e-13, atol=1e-13)
+        x = nsvctl.simulate(
+            _system(_quartic, "quartic"), t, 0.0, 0.0, method="rk4", engine=engine
+        ).states[0]
+        np.testing.assert_allclose(x, t**4, rtol=1e-13, atol=1e-13)
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -668,9 +820,10 @@ def test_integrator_euler_on_a_ramp_is_the_left_riemann_sum(engine):
     # ẋ = 2t: x_N = Σ 2 t_k dt = T² - T dt exactly
     n, T = 16, 2.0
     t = np.linspace(0.0, T, n + 1)
-    x = nsvctl.simulate(_system(_ramp, "ramp"), t, 0.0, 0.0, method="euler",
-                        engine=engine).states[0]
-    np.testing.assert_allclose(x, t ** 2 - t * (T / n), rtol=1e-14, atol=1e-14)
+    x = nsvctl.simulate(_system(_ramp, "ramp"), t, 0.0, 0.0, method="euler", engine=engine).states[
+        0
+    ]
+    np.testing.assert_allclose(x, t**2 - t * (T / n), rtol=1e-14, atol=1e-14)
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -679,8 +832,14 @@ def test_integrator_order_of_convergence_on_a_time_dependent_ode(engine, method,
     T = 3.0
     errors = []
     for n in (40, 80, 160):
-        x = nsvctl.simulate(_system(_exp_sin, "exp_sin"), np.linspace(0.0, T, n + 1), 0.0, 1.0,
-                            method=method, engine=engine).states[0, -1]
+        x = nsvctl.simulate(
+            _system(_exp_sin, "exp_sin"),
+            np.linspace(0.0, T, n + 1),
+            0.0,
+            1.0,
+            method=method,
+            engine=engine,
+        ).states[0, -1]
         errors.append(abs(x - np.exp(np.sin(T))))
     rates = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     np.testing.assert_allclose(rates, order, atol=0.1 * order)
@@ -688,19 +847,30 @@ def test_integrator_order_of_convergence_on_a_time_dependent_ode(engine, method,
 
 @pytest.mark.parametrize("solver, order", [(nsvctl.FixedStepRK4, 4), (nsvctl.FixedStepEuler, 1)])
 def test_integrator_ode_solver_classes_order_and_stage_times(solver, order):
-    sys = control.nlsys(lambda t, x, u, p: [x[0] * np.cos(t)], None, inputs=0, states=1,
-                        outputs=1)
+    sys = control.nlsys(lambda t, x, u, p: [x[0] * np.cos(t)], None, inputs=0, states=1, outputs=1)
     T, errors = 3.0, []
     for n in (40, 80, 160):
-        resp = control.input_output_response(sys, [0.0, T], 0.0, [1.0], solve_ivp_method=solver,
-                                             solve_ivp_kwargs={"first_step": T / n})
+        resp = control.input_output_response(
+            sys,
+            [0.0, T],
+            0.0,
+            [1.0],
+            solve_ivp_method=solver,
+            solve_ivp_kwargs={"first_step": T / n},
+        )
         errors.append(abs(resp.states[0, -1] - np.exp(np.sin(T))))
     rates = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     np.testing.assert_allclose(rates, order, atol=0.1 * order)
     if solver is nsvctl.FixedStepRK4:
-        quartic = control.nlsys(lambda t, x, u, p: [4.0 * t ** 3], None, inputs=0, states=1,
-                                outputs=1)
-        resp = control.input_output_response(quartic, [0.0, 2.0], 0.0, [0.0],
-                                             solve_ivp_method=solver,
-                                             solve_ivp_kwargs={"first_step": 0.25})
+        quartic = control.nlsys(
+            lambda t, x, u, p: [4.0 * t**3], None, inputs=0, states=1, outputs=1
+        )
+        resp = control.input_output_response(
+            quartic,
+            [0.0, 2.0],
+            0.0,
+            [0.0],
+            solve_ivp_method=solver,
+            solve_ivp_kwargs={"first_step": 0.25},
+        )
         assert resp.states[0, -1] == pytest.approx(16.0, rel=1e-13)

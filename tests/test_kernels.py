@@ -33,9 +33,15 @@ K, LAM, TAU = np.array([3.0, 4.0]), np.array([0.5, 0.25]), np.array([2.0, 1.0])
 
 def _hand_injection(sigma, F, phi):
     sw = np.sign(sigma) if phi == 0 else np.clip(sigma / phi, -1, 1)
-    return np.array([-K[i] * sigma[i] - LAM[i] * sw[i]
-                     - TAU[i] * np.sign(sigma[i]) * abs(sigma[i]) ** (5 / 9)
-                     - abs(F[i]) * sw[i] for i in range(2)])
+    return np.array(
+        [
+            -K[i] * sigma[i]
+            - LAM[i] * sw[i]
+            - TAU[i] * np.sign(sigma[i]) * abs(sigma[i]) ** (5 / 9)
+            - abs(F[i]) * sw[i]
+            for i in range(2)
+        ]
+    )
 
 
 @pytest.mark.parametrize("phi", [0.0, 0.1])
@@ -82,11 +88,16 @@ def test_row_norms_and_auxiliary_eq_16():
     xi = np.array([0.5, -0.1])
     du = np.array([-1.0, 2.0])
     m, w, theta = np.array([2.0, 3.0]), np.array([1.0, 0.5]), np.array([0.7, 0.7])
-    hand = (-m * xi - w * np.sign(xi) * np.abs(xi) ** (5 / 9)
-            - theta * np.array([5.0, 2.0]) * np.sign(xi) + G @ du)
+    hand = (
+        -m * xi
+        - w * np.sign(xi) * np.abs(xi) ** (5 / 9)
+        - theta * np.array([5.0, 2.0]) * np.sign(xi)
+        + G @ du
+    )
     damping = kernels.auxiliary_damping(xi, kernels.row_norms(G), m, w, theta, 5, 9, 0.0)
-    np.testing.assert_allclose(kernels.auxiliary_derivative(damping, kernels.matvec(G, du)),
-                               hand, rtol=1e-14)
+    np.testing.assert_allclose(
+        kernels.auxiliary_derivative(damping, kernels.matvec(G, du)), hand, rtol=1e-14
+    )
     # nothing saturates and ξ = 0: the auxiliary state stays at rest
     rest = kernels.auxiliary_damping(np.zeros(2), kernels.row_norms(G), m, w, theta, 5, 9, 0.0)
     np.testing.assert_array_equal(kernels.auxiliary_derivative(rest, np.zeros(2)), 0.0)
@@ -104,8 +115,10 @@ def test_tsm_law_eq_21_gives_the_closed_sliding_dynamics_eq_23():
     v = kernels.tsm_control(G, kernels.tsm_law_sum(Fx, dyd, D, damping, s, b, l, 7, 9))
     s_dot = Fx + G @ v + D - dyd  # σ̇ = 0 once the estimate is exact (15)
     np.testing.assert_allclose(s_dot, -b * s - l * np.sign(s) * np.abs(s) ** (7 / 9), rtol=1e-12)
-    np.testing.assert_allclose(kernels.sliding_variable(np.array([1.0, 2.0]), np.array([0.5, 0.5]),
-                                                        np.array([0.1, -0.1])), [0.4, 1.6])
+    np.testing.assert_allclose(
+        kernels.sliding_variable(np.array([1.0, 2.0]), np.array([0.5, 0.5]), np.array([0.1, -0.1])),
+        [0.4, 1.6],
+    )
 
 
 @pytest.mark.parametrize("phi", [0.0, 0.05])
@@ -117,17 +130,20 @@ def test_super_twisting_law_gives_the_super_twisting_sliding_dynamics(phi):
     s, w = np.array([0.3, -0.02]), np.array([-0.4, 0.25])
     b, k1, k2 = np.array([2.0, 3.0]), np.array([1.5, 0.7]), np.array([1.1, 2.0])
     sign = np.sign(s) if phi == 0 else np.clip(s / phi, -1, 1)
-    v = kernels.tsm_control(G, kernels.super_twisting_law_sum(Fx, dyd, D, np.zeros(2), s, w, b,
-                                                              k1, phi))
+    v = kernels.tsm_control(
+        G, kernels.super_twisting_law_sum(Fx, dyd, D, np.zeros(2), s, w, b, k1, phi)
+    )
     s_dot = Fx + G @ v + D - dyd
     np.testing.assert_allclose(s_dot, -b * s - k1 * np.sqrt(np.abs(s)) * sign + w, rtol=1e-12)
-    np.testing.assert_allclose(kernels.super_twisting_integral_derivative(s, k2, phi), -k2 * sign,
-                               rtol=1e-15)
+    np.testing.assert_allclose(
+        kernels.super_twisting_integral_derivative(s, k2, phi), -k2 * sign, rtol=1e-15
+    )
 
 
 def test_first_order_filter_and_sinusoids():
-    np.testing.assert_allclose(kernels.first_order_filter_derivative(
-        np.array([1.0]), np.array([0.2]), 0.02), [40.0])
+    np.testing.assert_allclose(
+        kernels.first_order_filter_derivative(np.array([1.0]), np.array([0.2]), 0.02), [40.0]
+    )
     off = np.array([0.5, 0.0])
     amp = np.array([[2.0, -10.0], [1.0, 0.0]])
     freq = np.array([[0.5, 0.2], [3.0, 0.0]])
@@ -135,11 +151,14 @@ def test_first_order_filter_and_sinusoids():
     t = 1.7
     value = kernels.sinusoid_value(t, off, amp, freq, ph)
     rate = kernels.sinusoid_rate(t, off, amp, freq, ph)
-    np.testing.assert_allclose(value, [0.5 + 2 * np.sin(0.85) - 10 * np.cos(0.34),
-                                       np.sin(5.1 + 0.1)], rtol=1e-14)
+    np.testing.assert_allclose(
+        value, [0.5 + 2 * np.sin(0.85) - 10 * np.cos(0.34), np.sin(5.1 + 0.1)], rtol=1e-14
+    )
     h = 1e-6
-    fd = (kernels.sinusoid_value(t + h, off, amp, freq, ph)
-          - kernels.sinusoid_value(t - h, off, amp, freq, ph)) / (2 * h)
+    fd = (
+        kernels.sinusoid_value(t + h, off, amp, freq, ph)
+        - kernels.sinusoid_value(t - h, off, amp, freq, ph)
+    ) / (2 * h)
     np.testing.assert_allclose(rate, fd, rtol=1e-8)
     out = np.full(2, np.nan)
     assert kernels.sinusoid_value(t, off, amp, freq, ph, out) is out
@@ -147,7 +166,8 @@ def test_first_order_filter_and_sinusoids():
     # a term of amplitude 0 adds nothing, whatever its frequency
     np.testing.assert_array_equal(
         kernels.sinusoid_value(t, off, amp * [[1, 0], [1, 1]], freq + [[0, 7], [0, 0]], ph),
-        kernels.sinusoid_value(t, off, amp * [[1, 0], [1, 1]], freq, ph))
+        kernels.sinusoid_value(t, off, amp * [[1, 0], [1, 1]], freq, ph),
+    )
 
 
 def test_channelwise_kernels_give_the_same_bits_on_floats_and_arrays():
@@ -158,27 +178,41 @@ def test_channelwise_kernels_give_the_same_bits_on_floats_and_arrays():
     calls = {
         "odd_power": (kernels.odd_power, lambda i: (a[i], 5, 9), (a, 5, 9)),
         "switch": (kernels.switch, lambda i: (a[i], 0.3), (a, 0.3)),
-        "observer_injection": (kernels.observer_injection,
-                               lambda i: (a[i], b[i], k[i], lam[i], tau[i], 5, 9, 0.01),
-                               (a, b, k, lam, tau, 5, 9, 0.01)),
-        "auxiliary_damping": (kernels.auxiliary_damping,
-                              lambda i: (a[i], abs(b[i]), k[i], lam[i], tau[i], 5, 9, 0.0),
-                              (a, np.abs(b), k, lam, tau, 5, 9, 0.0)),
-        "tsm_law_sum": (kernels.tsm_law_sum,
-                        lambda i: (a[i], b[i], c[i], d[i], e[i], k[i], lam[i], 7, 9),
-                        (a, b, c, d, e, k, lam, 7, 9)),
-        "super_twisting_law_sum": (kernels.super_twisting_law_sum,
-                                   lambda i: (a[i], b[i], c[i], d[i], e[i], tau[i], k[i],
-                                              lam[i], 0.01),
-                                   (a, b, c, d, e, tau, k, lam, 0.01)),
-        "super_twisting_integral_derivative": (kernels.super_twisting_integral_derivative,
-                                               lambda i: (e[i], k[i], 0.0), (e, k, 0.0)),
-        "saturate": (kernels.saturate, lambda i: (a[i], 0.5, -0.2), (a, np.full(4, 0.5),
-                                                                    np.full(4, -0.2))),
+        "observer_injection": (
+            kernels.observer_injection,
+            lambda i: (a[i], b[i], k[i], lam[i], tau[i], 5, 9, 0.01),
+            (a, b, k, lam, tau, 5, 9, 0.01),
+        ),
+        "auxiliary_damping": (
+            kernels.auxiliary_damping,
+            lambda i: (a[i], abs(b[i]), k[i], lam[i], tau[i], 5, 9, 0.0),
+            (a, np.abs(b), k, lam, tau, 5, 9, 0.0),
+        ),
+        "tsm_law_sum": (
+            kernels.tsm_law_sum,
+            lambda i: (a[i], b[i], c[i], d[i], e[i], k[i], lam[i], 7, 9),
+            (a, b, c, d, e, k, lam, 7, 9),
+        ),
+        "super_twisting_law_sum": (
+            kernels.super_twisting_law_sum,
+            lambda i: (a[i], b[i], c[i], d[i], e[i], tau[i], k[i], lam[i], 0.01),
+            (a, b, c, d, e, tau, k, lam, 0.01),
+        ),
+        "super_twisting_integral_derivative": (
+            kernels.super_twisting_integral_derivative,
+            lambda i: (e[i], k[i], 0.0),
+            (e, k, 0.0),
+        ),
+        "saturate": (
+            kernels.saturate,
+            lambda i: (a[i], 0.5, -0.2),
+            (a, np.full(4, 0.5), np.full(4, -0.2)),
+        ),
     }
     for name, (kernel, one, every) in calls.items():
-        np.testing.assert_array_equal([kernel(*one(i)) for i in range(4)], kernel(*every),
-                                      err_msg=name)
+        np.testing.assert_array_equal(
+            [kernel(*one(i)) for i in range(4)], kernel(*every), err_msg=name
+        )
 
 
 def test_matvec_and_linear_solve_match_numpy():
@@ -199,8 +233,7 @@ def test_matvec_and_linear_solve_match_numpy():
     np.testing.assert_array_equal(A, A0)
     # (21) with G of tiny entries, as G_f = J⁻¹
     G = np.diag([1 / 637234.0, 1 / 6101181.0, 1 / 6101181.0])
-    np.testing.assert_allclose(kernels.tsm_control(G, b), -np.diag(1 / np.diag(G)) @ b,
-                               rtol=1e-14)
+    np.testing.assert_allclose(kernels.tsm_control(G, b), -np.diag(1 / np.diag(G)) @ b, rtol=1e-14)
 
 
 def test_linear_solve_refuses_a_singular_or_non_finite_system():

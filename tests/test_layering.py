@@ -26,29 +26,44 @@ import re
 from test_import_cycles import _modules, import_statements, is_deprecation_alias
 
 #: The layers, lowest first.
-LAYERS = ("base", "engine", "blocks", "vehicles", "studies and files", "public API",
-          "analysis", "command line")
+LAYERS = (
+    "base",
+    "engine",
+    "blocks",
+    "vehicles",
+    "studies and files",
+    "public API",
+    "analysis",
+    "command line",
+)
 
-_SUBPACKAGE_LAYERS = {"engine": "engine", "blocks": "blocks", "vehicles": "vehicles",
-                      "studies": "studies and files", "files": "studies and files",
-                      "analysis": "analysis"}
+_SUBPACKAGE_LAYERS = {
+    "engine": "engine",
+    "blocks": "blocks",
+    "vehicles": "vehicles",
+    "studies": "studies and files",
+    "files": "studies and files",
+    "analysis": "analysis",
+}
 _COMMAND_LINE = {"nsvctl.cli", "nsvctl.cli_options", "nsvctl.__main__"}
 
 #: Upward edges that only a deprecation alias makes (removed in 0.5.0), and the new home
 #: of what they reach.
 DEPRECATED_ALIASES = {
-    ("nsvctl.engine.batch", "nsvctl.studies.scenario_batch"):
-        "CaseBatch.from_scenarios: nsvctl.studies.scenario_batch.scenario_batch",
-    ("nsvctl.blocks.loops", "nsvctl.vehicles.cascade"):
-        "the §4 cascade's names (nsv_cascade, ...): nsvctl.vehicles.cascade",
+    (
+        "nsvctl.engine.batch",
+        "nsvctl.studies.scenario_batch",
+    ): "CaseBatch.from_scenarios: nsvctl.studies.scenario_batch.scenario_batch",
+    (
+        "nsvctl.blocks.loops",
+        "nsvctl.vehicles.cascade",
+    ): "the §4 cascade's names (nsv_cascade, ...): nsvctl.vehicles.cascade",
 }
 
 #: Upward edges that remain to be removed (issue 30): gains files read and write the LQR
 #: baselines' weights with the classes of nsvctl.analysis.lqr.
 #: The test fails when one of them goes, so that it is taken off this list.
-REMAINING = {
-    ("nsvctl.files.gains_file", "nsvctl.analysis.lqr"),
-}
+REMAINING = {("nsvctl.files.gains_file", "nsvctl.analysis.lqr")}
 
 #: Modules whose strings name modules as data, not as generated code: the table of the 0.2.0
 #: paths (each imported only when a user imports its old path, by importlib).
@@ -90,15 +105,20 @@ def named_modules(name, path, known):
     skip = _docstrings(tree)
     found = []
     for node in ast.walk(tree):
-        if not (isinstance(node, ast.Constant) and isinstance(node.value, str)) \
-                or id(node) in skip:
+        if not (isinstance(node, ast.Constant) and isinstance(node.value, str)) or id(node) in skip:
             continue
         texts = [m.group(1) for m in [_MODULE_PATH.match(node.value)] if m]
         texts += _IMPORT_TEXT.findall(node.value)
         for text in texts:
             parts = text.split(".")
-            module = next((".".join(parts[:k]) for k in range(len(parts), 1, -1)
-                           if ".".join(parts[:k]) in known), None)
+            module = next(
+                (
+                    ".".join(parts[:k])
+                    for k in range(len(parts), 1, -1)
+                    if ".".join(parts[:k]) in known
+                ),
+                None,
+            )
             if module is not None and module != name:
                 found.append((module, node.lineno))
     return found
@@ -112,8 +132,10 @@ def upward_edges(modules=None):
     edges, aliases = {}, {}
     for name, (path, is_package) in known.items():
         rank = LAYERS.index(layer(name))
-        found = [(m, node.lineno, function)
-                 for m, node, function in import_statements(name, path, is_package, known)]
+        found = [
+            (m, node.lineno, function)
+            for m, node, function in import_statements(name, path, is_package, known)
+        ]
         if name not in PATH_TABLES:
             found += [(m, line, None) for m, line in named_modules(name, path, known)]
         for target, line, function in found:
@@ -141,7 +163,8 @@ def test_reader_sees_lazy_imports_and_generated_code(tmp_path):
         "    from ..studies import metrics\n"
         "    return metrics\n"
         'HEADER = ["from nsvctl.studies.metrics import accumulate as _observe"]\n'
-        'HOOK = ("nsvctl.studies.metrics", "accumulate")\n')
+        'HOOK = ("nsvctl.studies.metrics", "accumulate")\n'
+    )
     known = {}
     for path in sorted(folder.rglob("*.py")):
         parts = list(path.relative_to(folder).with_suffix("").parts)
@@ -154,9 +177,11 @@ def test_reader_sees_lazy_imports_and_generated_code(tmp_path):
 
 def test_no_module_imports_a_higher_layer():
     edges, _ = upward_edges()
-    listed = [f"{a} ({layer(a)}) -> {b} ({layer(b)}), line "
-              f"{', '.join(map(str, sorted(set(lines))))}"
-              for (a, b), lines in sorted(edges.items()) if (a, b) not in REMAINING]
+    listed = [
+        f"{a} ({layer(a)}) -> {b} ({layer(b)}), line {', '.join(map(str, sorted(set(lines))))}"
+        for (a, b), lines in sorted(edges.items())
+        if (a, b) not in REMAINING
+    ]
     assert not listed, "imports from a lower layer to a higher one:\n" + "\n".join(listed)
     gone = REMAINING - set(edges)
     assert not gone, f"no longer upward, take them off REMAINING: {sorted(gone)}"
@@ -170,4 +195,5 @@ def test_the_engine_imports_only_itself_and_the_base():
 def test_deprecation_aliases_are_listed_while_they_exist():
     _, aliases = upward_edges()
     assert set(aliases) == set(DEPRECATED_ALIASES), (
-        "DEPRECATED_ALIASES lists an alias that is gone: remove it from the list")
+        "DEPRECATED_ALIASES lists an alias that is gone: remove it from the list"
+    )

@@ -33,25 +33,33 @@ def close(actual, expected, terms):
 
 # ------------------------------------------------------------------ a nonlinear compiled plant
 
+
 def pendulums(n, name="plant"):
     """n damped pendulums, each coupled to the next: θ̇_i = ω_i,
     ω̇_i = -sin θ_i - c ω_i + κ sin(θ_{i+1} - θ_i) + τ_i; outputs the states."""
+
     @numba.njit
     def update(t, x, u, p, dx):
         for i in range(n):
             j = (i + 1) % n
             dx[i] = x[n + i]
-            dx[n + i] = (-np.sin(x[i]) - p[0] * x[n + i] + p[1] * np.sin(x[j] - x[i])
-                         + u[i])
+            dx[n + i] = -np.sin(x[i]) - p[0] * x[n + i] + p[1] * np.sin(x[j] - x[i]) + u[i]
 
     states = [f"theta[{i}]" for i in range(n)] + [f"omega[{i}]" for i in range(n)]
-    return nsvctl.compiled_system(update, None, inputs=[f"tau[{i}]" for i in range(n)],
-                                  outputs=states, states=states,
-                                  params={"c": 0.3, "kappa": 0.5}, name=name,
-                                  feedthrough=False)
+    return nsvctl.compiled_system(
+        update,
+        None,
+        inputs=[f"tau[{i}]" for i in range(n)],
+        outputs=states,
+        states=states,
+        params={"c": 0.3, "kappa": 0.5},
+        name=name,
+        feedthrough=False,
+    )
 
 
 # ------------------------------------------------------------------ the kinds of LTI system
+
 
 def random_ss(rng, n, m, q, direct=True, **names):
     A = rng.normal(size=(n, n)) - 3.0 * np.eye(n)
@@ -62,35 +70,47 @@ def random_ss(rng, n, m, q, direct=True, **names):
 def lti_kinds():
     """{kind: (system given to linear_block, its state-space form as python-control makes it)}."""
     rng = np.random.default_rng(21)
-    mimo = random_ss(rng, 3, 2, 2, inputs=["a", "b"], outputs=["p", "q"],
-                     states=["s0", "s1", "s2"], name="mimo")
-    proper = random_ss(rng, 2, 2, 1, direct=False, inputs=["a", "b"], outputs="y",
-                       states=["z0", "z1"], name="strict")
+    mimo = random_ss(
+        rng, 3, 2, 2, inputs=["a", "b"], outputs=["p", "q"], states=["s0", "s1", "s2"], name="mimo"
+    )
+    proper = random_ss(
+        rng,
+        2,
+        2,
+        1,
+        direct=False,
+        inputs=["a", "b"],
+        outputs="y",
+        states=["z0", "z1"],
+        name="strict",
+    )
     lead = control.tf([2.0, 3.0, 1.0], [1.0, 4.0, 5.0], inputs="e", outputs="v", name="lead")
     first = random_ss(rng, 2, 1, 1, inputs="u", outputs="y", name="first")
     second = control.tf([1.0, 2.0], [1.0, 3.0, 7.0], inputs="y", outputs="z", name="second")
     series = control.series(first, second, name="series")
     parallel = control.parallel(first, random_ss(rng, 3, 1, 1), name="parallel")
-    feedback = control.feedback(random_ss(rng, 2, 2, 2), random_ss(rng, 1, 2, 2),
-                                name="feedback")
+    feedback = control.feedback(random_ss(rng, 2, 2, 2), random_ss(rng, 1, 2, 2), name="feedback")
     joined = control.interconnect([first, second], inputs="u", outputs="z", name="joined")
     plant = pendulums(2)
     x_eq = np.array([0.2, -0.1, 0.0, 0.0])
     linearized = control.linearize(plant, x_eq, [0.0, 0.0], copy_names=True)
     K, _, _ = control.lqr(linearized, np.eye(4), np.eye(2))
-    lqr = control.ss([], [], [], -K, inputs=linearized.state_labels,
-                     outputs=linearized.input_labels, name="lqr")
+    lqr = control.ss(
+        [], [], [], -K, inputs=linearized.state_labels, outputs=linearized.input_labels, name="lqr"
+    )
     gain = rng.normal(size=(2, 3))
-    return {"MIMO state space": (mimo, mimo),
-            "strictly proper state space": (proper, proper),
-            "transfer function with a direct term": (lead, control.ss(lead)),
-            "series": (series, control.ss(series)),
-            "parallel": (parallel, control.ss(parallel)),
-            "feedback": (feedback, control.ss(feedback)),
-            "interconnect of linear systems": (joined, joined),
-            "linearize": (linearized, linearized),
-            "state feedback from lqr": (lqr, lqr),
-            "ndarray gain": (gain, control.ss([], [], [], gain))}
+    return {
+        "MIMO state space": (mimo, mimo),
+        "strictly proper state space": (proper, proper),
+        "transfer function with a direct term": (lead, control.ss(lead)),
+        "series": (series, control.ss(series)),
+        "parallel": (parallel, control.ss(parallel)),
+        "feedback": (feedback, control.ss(feedback)),
+        "interconnect of linear systems": (joined, joined),
+        "linearize": (linearized, linearized),
+        "state feedback from lqr": (lqr, lqr),
+        "ndarray gain": (gain, control.ss([], [], [], gain)),
+    }
 
 
 KINDS = lti_kinds()
@@ -114,7 +134,7 @@ def test_block_has_the_systems_dynamics_output_and_names(kind):
         y_terms = np.abs(C) @ np.abs(x) + np.abs(D) @ np.abs(u)
         close(block.output(t, x, u), reference.output(t, x, u), y_terms)
         y = np.empty(block.noutputs)
-        block.compiled_output(t, x, u, block.param_vector(), y)            # the compiled form
+        block.compiled_output(t, x, u, block.param_vector(), y)  # the compiled form
         close(y, reference.output(t, x, u), y_terms)
         if reference.nstates:
             dx_terms = np.abs(A) @ np.abs(x) + np.abs(B) @ np.abs(u)
@@ -161,6 +181,7 @@ def test_name_argument_names_the_block_and_its_parameters():
 
 # ------------------------------------------------------------------ refused systems
 
+
 def test_discrete_time_system_is_refused():
     discrete = control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=0.1, name="zoh")
     with pytest.raises(ValueError, match=r"'zoh'.*discrete-time \(dt=0\.1\).*continuous-time"):
@@ -198,10 +219,19 @@ def test_as_compiled_passes_compiled_blocks_and_converts_linear_systems():
 
 
 def test_as_compiled_names_a_block_that_cannot_compile_and_the_remedy():
-    pid = control.nlsys(lambda t, x, u, params: u, lambda t, x, u, params: x + u,
-                        inputs="e", outputs="u", states="i", name="pid")
-    with pytest.raises(ValueError, match=r"block 'pid'.*Python functions.*numba\.njit.*"
-                                         r"nsvctl\.compiled_system"):
+    pid = control.nlsys(
+        lambda t, x, u, params: u,
+        lambda t, x, u, params: x + u,
+        inputs="e",
+        outputs="u",
+        states="i",
+        name="pid",
+    )
+    with pytest.raises(
+        ValueError,
+        match=r"block 'pid'.*Python functions.*numba\.njit.*"
+        r"nsvctl\.compiled_system",
+    ):
         as_compiled(pid)
     python_model = nsvctl.affine_plant(1, lambda x: -x, lambda x: np.eye(1), name="python_F")
     with pytest.raises(ValueError, match=r"block 'python_F'.*not a numba\.njit function"):
@@ -212,29 +242,46 @@ def test_as_compiled_names_a_block_that_cannot_compile_and_the_remedy():
 
 # ------------------------------------------------------------------ closed loops
 
+
 def siso_loop(convert):
     """One pendulum held at r by a lead controller with a direct term (a transfer function)."""
-    controller = control.tf([8.0, 20.0], [0.05, 1.0], inputs="e", outputs="tau[0]",
-                            name="controller")
+    controller = control.tf(
+        [8.0, 20.0], [0.05, 1.0], inputs="e", outputs="tau[0]", name="controller"
+    )
     error = control.summing_junction(["r", "-theta[0]"], "e", name="error")
-    return control.interconnect([pendulums(1), convert(controller), convert(error)],
-                                inputs="r", outputs=["theta[0]", "tau[0]"],
-                                ignore_outputs=["omega[0]"], name="siso"), 0.5
+    return control.interconnect(
+        [pendulums(1), convert(controller), convert(error)],
+        inputs="r",
+        outputs=["theta[0]", "tau[0]"],
+        ignore_outputs=["omega[0]"],
+        name="siso",
+    ), 0.5
 
 
 def mimo_loop(convert):
     """Two pendulums, a MIMO state-space PID (integrator states, direct terms, coupling)."""
-    Ki, Kp, Kd = np.array([[4.0, 0.5], [0.0, 3.0]]), 9.0 * np.eye(2), np.array([[4.0, 0.2],
-                                                                             [0.1, 5.0]])
-    controller = control.ss(np.zeros((2, 2)), np.hstack([np.eye(2), np.zeros((2, 2))]), Ki,
-                            np.hstack([Kp, -Kd]), inputs=["e[0]", "e[1]", "omega[0]", "omega[1]"],
-                            outputs=["tau[0]", "tau[1]"], states=["ie[0]", "ie[1]"],
-                            name="controller")
+    Ki, Kp, Kd = (
+        np.array([[4.0, 0.5], [0.0, 3.0]]),
+        9.0 * np.eye(2),
+        np.array([[4.0, 0.2], [0.1, 5.0]]),
+    )
+    controller = control.ss(
+        np.zeros((2, 2)),
+        np.hstack([np.eye(2), np.zeros((2, 2))]),
+        Ki,
+        np.hstack([Kp, -Kd]),
+        inputs=["e[0]", "e[1]", "omega[0]", "omega[1]"],
+        outputs=["tau[0]", "tau[1]"],
+        states=["ie[0]", "ie[1]"],
+        name="controller",
+    )
     error = control.summing_junction(["r", "-theta"], "e", dimension=2, name="error")
-    return control.interconnect([pendulums(2), convert(controller), convert(error)],
-                                inputs=["r[0]", "r[1]"], outputs=["theta[0]", "theta[1]",
-                                                                  "tau[0]", "tau[1]"],
-                                name="mimo"), [0.4, -0.3]
+    return control.interconnect(
+        [pendulums(2), convert(controller), convert(error)],
+        inputs=["r[0]", "r[1]"],
+        outputs=["theta[0]", "theta[1]", "tau[0]", "tau[1]"],
+        name="mimo",
+    ), [0.4, -0.3]
 
 
 def lqr_loop(convert):
@@ -242,15 +289,22 @@ def lqr_loop(convert):
     plant = pendulums(2)
     lin = control.linearize(plant, np.zeros(4), np.zeros(2), copy_names=True)
     K, _, _ = control.lqr(lin, np.diag([10.0, 10.0, 1.0, 1.0]), np.eye(2))
-    feedback = control.ss([], [], [], -K, inputs=lin.state_labels, outputs=lin.input_labels,
-                          name="lqr")
-    return control.interconnect([plant, convert(feedback)], inputs=[],
-                                outputs=["theta[0]", "theta[1]", "tau[0]", "tau[1]"],
-                                name="regulated"), 0.0
+    feedback = control.ss(
+        [], [], [], -K, inputs=lin.state_labels, outputs=lin.input_labels, name="lqr"
+    )
+    return control.interconnect(
+        [plant, convert(feedback)],
+        inputs=[],
+        outputs=["theta[0]", "theta[1]", "tau[0]", "tau[1]"],
+        name="regulated",
+    ), 0.0
 
 
-LOOPS = {"transfer function with a direct term": siso_loop, "MIMO state space": mimo_loop,
-         "static gain from lqr": lqr_loop}
+LOOPS = {
+    "transfer function with a direct term": siso_loop,
+    "MIMO state space": mimo_loop,
+    "static gain from lqr": lqr_loop,
+}
 
 
 def assert_same_run(a, b):
@@ -262,7 +316,7 @@ def assert_same_run(a, b):
         assert np.all(np.abs(x - y) <= RTOL * scale), which
 
 
-@pytest.mark.slow                                   # each kind a new loop to compile
+@pytest.mark.slow  # each kind a new loop to compile
 @pytest.mark.parametrize("kind", list(LOOPS))
 def test_closed_loop_runs_compiled_as_python_control_does(kind):
     loop, r = LOOPS[kind](linear_block)
@@ -275,11 +329,16 @@ def test_closed_loop_runs_compiled_as_python_control_does(kind):
     assert_same_run(compiled, blocks)
     assert list(compiled.state_labels) == list(original.state_labels)
     U = np.broadcast_to(np.reshape(r, (-1, 1)), (original.ninputs, t.size))
-    reference = control.input_output_response(original, t, U, x0,
-                                              solve_ivp_method=nsvctl.FixedStepRK4,
-                                              solve_ivp_kwargs={"first_step": DT})
+    reference = control.input_output_response(
+        original,
+        t,
+        U,
+        x0,
+        solve_ivp_method=nsvctl.FixedStepRK4,
+        solve_ivp_kwargs={"first_step": DT},
+    )
     assert_same_run(compiled, reference)
-    theta = compiled.outputs[:loop.noutputs // 2]
+    theta = compiled.outputs[: loop.noutputs // 2]
     assert np.all(np.abs(theta[:, -1] - r) < 0.05 * (1.0 + np.abs(r)))  # the loop does regulate
 
 
@@ -289,18 +348,26 @@ def test_one_compiled_loop_serves_every_value_of_the_matrices():
     loop, r = mimo_loop(linear_block)
     controller = next(s for s in loop.syslist if s.name == "controller")
     values = controller.param_values()
-    other = control.ss(values["A"] - 0.5 * np.eye(2), values["B"], 1.5 * values["C"],
-                       0.8 * values["D"], inputs=controller.input_labels,
-                       outputs=controller.output_labels, states=controller.state_labels,
-                       name="controller")
+    other = control.ss(
+        values["A"] - 0.5 * np.eye(2),
+        values["B"],
+        1.5 * values["C"],
+        0.8 * values["D"],
+        inputs=controller.input_labels,
+        outputs=controller.output_labels,
+        states=controller.state_labels,
+        name="controller",
+    )
     error = next(s for s in loop.syslist if s.name == "error")
-    loop2 = control.interconnect([pendulums(2), linear_block(other), error],
-                                 inputs=loop.input_labels, outputs=loop.output_labels,
-                                 name="mimo")
+    loop2 = control.interconnect(
+        [pendulums(2), linear_block(other), error],
+        inputs=loop.input_labels,
+        outputs=loop.output_labels,
+        name="mimo",
+    )
     assert codegen.compile_system(loop2).key == codegen.compile_system(loop).key
     t = nsvctl.time_grid(T_END, DT)
-    params = {f"controller.{k}": v for k, v in zip("ABCD", (other.A, other.B, other.C,
-                                                           other.D))}
+    params = {f"controller.{k}": v for k, v in zip("ABCD", (other.A, other.B, other.C, other.D))}
     changed = nsvctl.simulate(loop, t, r, 0.1, method="rk4", params=params, engine="compiled")
     built = nsvctl.simulate(loop2, t, r, 0.1, method="rk4", engine="compiled")
     assert_same_run(changed, built)

@@ -15,8 +15,16 @@ from nsvctl.studies.scenario import Scenario
 from nsvctl.engine.simulate import SimulationDiverged
 
 from nsvctl.analysis import compare as cmp
-from nsvctl.analysis.lqr import (BASELINES, BrysonWeights, LQRBaseline, design_lqr, lqr_controller,
-                          lqr_loop, lqr_reference, simulate_lqr)
+from nsvctl.analysis.lqr import (
+    BASELINES,
+    BrysonWeights,
+    LQRBaseline,
+    design_lqr,
+    lqr_controller,
+    lqr_loop,
+    lqr_reference,
+    simulate_lqr,
+)
 
 OPTIONS = nsvctl.CascadeOptions()
 UPPER, LOWER = OPTIONS.moment_limits.arrays(3)
@@ -36,8 +44,9 @@ def _signal(response, name):
 
 
 def _error_deg(response):
-    return np.degrees(np.vstack([_signal(response, a) - _signal(response, f"{a}_d")
-                                 for a in ANGLES]))
+    return np.degrees(
+        np.vstack([_signal(response, a) - _signal(response, f"{a}_d") for a in ANGLES])
+    )
 
 
 @pytest.mark.parametrize("field", ["attitude_deg", "rate_deg", "integral_time"])
@@ -68,25 +77,34 @@ def test_bryson_rule_and_stabilizing_gain(design):
     np.testing.assert_allclose(Q[:3], 1 / np.radians(w.attitude_deg) ** 2)
     np.testing.assert_allclose(Q[3:6], 1 / np.radians(w.rate_deg) ** 2)
     np.testing.assert_allclose(Q[6:], 1 / (np.radians(w.attitude_deg) * w.integral_time) ** 2)
-    np.testing.assert_allclose(R, 1 / 1.4e6 ** 2)
+    np.testing.assert_allclose(R, 1 / 1.4e6**2)
     # The SI gain closes the augmented linear loop [ẋ; ė] = [[A, 0], [C, 0]] [x; e] + [B; 0] u.
     A, B = design.model.system.A, design.model.system.B[:, :3]
     A_aug = np.block([[A, np.zeros((6, 3))], [np.eye(3, 6), np.zeros((3, 3))]])
     B_aug = np.vstack([B, np.zeros((3, 3))])
     closed = np.linalg.eigvals(A_aug - B_aug @ design.K)
     assert closed.real.max() < 0.0
-    np.testing.assert_allclose(np.sort_complex(closed),
-                               np.sort_complex(design.closed_loop_eigenvalues), rtol=1e-6)
+    np.testing.assert_allclose(
+        np.sort_complex(closed), np.sort_complex(design.closed_loop_eigenvalues), rtol=1e-6
+    )
     # LQR optimality in SI: K = R⁻¹ B' P with P the stabilizing CARE solution.
     # (solved here in Bryson units, the only ones in which scipy's CARE converges)
-    S = np.r_[[np.radians(w.attitude_deg)] * 3, [np.radians(w.rate_deg)] * 3,
-              [np.radians(w.attitude_deg) * w.integral_time] * 3]
+    S = np.r_[
+        [np.radians(w.attitude_deg)] * 3,
+        [np.radians(w.rate_deg)] * 3,
+        [np.radians(w.attitude_deg) * w.integral_time] * 3,
+    ]
     Sa, Mu = np.diag(S), np.diag([1.4e6] * 3)
-    P_s = solve_continuous_are(np.linalg.solve(Sa, A_aug @ Sa), np.linalg.solve(Sa, B_aug @ Mu),
-                               np.eye(9), np.eye(3))
+    P_s = solve_continuous_are(
+        np.linalg.solve(Sa, A_aug @ Sa), np.linalg.solve(Sa, B_aug @ Mu), np.eye(9), np.eye(3)
+    )
     P = np.linalg.solve(Sa, np.linalg.solve(Sa, P_s).T)
-    np.testing.assert_allclose(design.K, np.linalg.solve(design.R, B_aug.T @ P),
-                               rtol=1e-6, atol=1e-9 * np.abs(design.K).max())
+    np.testing.assert_allclose(
+        design.K,
+        np.linalg.solve(design.R, B_aug.T @ P),
+        rtol=1e-6,
+        atol=1e-9 * np.abs(design.K).max(),
+    )
 
 
 def test_reference_is_the_linear_steady_tracking(design):
@@ -104,24 +122,34 @@ def test_reference_is_the_linear_steady_tracking(design):
 
 def test_controller_equals_python_control_servo(design):
     """Without anti-windup the controller is create_statefbk_iosystem's trajgen servo."""
-    lin = control.ss(design.model.system.A, design.model.system.B[:, :3], np.eye(6), 0,
-                     states=list(nsvctl.STATE_NAMES), outputs=list(nsvctl.STATE_NAMES),
-                     inputs=list(nsvctl.MOMENT_NAMES))
+    lin = control.ss(
+        design.model.system.A,
+        design.model.system.B[:, :3],
+        np.eye(6),
+        0,
+        states=list(nsvctl.STATE_NAMES),
+        outputs=list(nsvctl.STATE_NAMES),
+        inputs=list(nsvctl.MOMENT_NAMES),
+    )
     ref, _ = control.create_statefbk_iosystem(lin, design.K, integral_action=np.eye(3, 6))
     ours = lqr_controller(design)
     rng = np.random.default_rng(3)
     for _ in range(5):
         cmd, rate = np.radians(rng.uniform(-10, 10, 3)), np.radians(rng.uniform(-3, 3, 3))
-        x = design.model.point.state + np.r_[np.radians(rng.uniform(-5, 5, 3)),
-                                             np.radians(rng.uniform(-10, 10, 3))]
+        x = (
+            design.model.point.state
+            + np.r_[np.radians(rng.uniform(-5, 5, 3)), np.radians(rng.uniform(-10, 10, 3))]
+        )
         e = rng.uniform(-0.05, 0.05, 3)
         x_d, u_d = lqr_reference(design, cmd, rate)
         u_ref = np.r_[x_d, u_d, x]
         u_ours = np.r_[cmd, rate, x]
-        np.testing.assert_allclose(ours.output(0, e, u_ours)[:3], ref.output(0, e, u_ref),
-                                   rtol=1e-9, atol=1e-6)
-        np.testing.assert_allclose(ours.dynamics(0, e, u_ours), ref.dynamics(0, e, u_ref),
-                                   rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(
+            ours.output(0, e, u_ours)[:3], ref.output(0, e, u_ref), rtol=1e-9, atol=1e-6
+        )
+        np.testing.assert_allclose(
+            ours.dynamics(0, e, u_ours), ref.dynamics(0, e, u_ref), rtol=1e-9, atol=1e-15
+        )
 
 
 def test_anti_windup_pulls_the_command_back_to_the_limit(design):
@@ -177,30 +205,35 @@ def test_lqr_moments_never_exceed_the_saturation(baseline):
 
 def _synthetic_response(T=10.0, dt=1e-3):
     t = np.arange(int(round(T / dt)) + 1) * dt
-    err = np.vstack([np.radians(1.0) * np.exp(-t), np.radians(0.05) * np.sin(t),
-                     np.radians(np.select([t < 4.0, t < 4.5], [0.5, -0.3], 0.0))])
+    err = np.vstack(
+        [
+            np.radians(1.0) * np.exp(-t),
+            np.radians(0.05) * np.sin(t),
+            np.radians(np.select([t < 4.0, t < 4.5], [0.5, -0.3], 0.0)),
+        ]
+    )
     cmd = np.radians(np.vstack([np.full_like(t, -3.0), np.full_like(t, 2.0), np.full_like(t, 5.0)]))
     M = np.vstack([1e5 * np.sin(2 * t), np.full_like(t, 2e5), np.zeros_like(t)])
     v = M.copy()
     v[1, t < 2.5] = 2e6  # pitch command above the 1.4e6 limit for 2.5 s
     outputs = np.vstack([cmd + err, M, v])
     labels = ANGLES + list(nsvctl.MOMENT_NAMES) + [f"v_M[{i}]" for i in range(3)]
-    return control.TimeResponseData(t, outputs, None, cmd, output_labels=labels,
-                                    input_labels=["alpha_d", "beta_d", "mu_d"])
+    return control.TimeResponseData(
+        t, outputs, None, cmd, output_labels=labels, input_labels=["alpha_d", "beta_d", "mu_d"]
+    )
 
 
 def test_run_metrics_on_a_known_response():
     m = cmp.run_metrics(_synthetic_response(), OPTIONS.moment_limits, t_skip=5.0, band_deg=0.2)
     assert m["alpha_settle_s"] == pytest.approx(np.log(1.0 / 0.2), abs=2e-3)  # e^-t = 0.2
-    assert m["beta_settle_s"] == 0.0                                         # always in band
+    assert m["beta_settle_s"] == 0.0  # always in band
     assert m["mu_settle_s"] == pytest.approx(4.5, abs=2e-3)
     assert m["alpha_max_all_deg"] == pytest.approx(1.0)
-    assert m["alpha_overshoot_deg"] == 0.0                  # decays without crossing
-    assert m["mu_overshoot_deg"] == pytest.approx(0.3)      # -0.3° after +0.5°
+    assert m["alpha_overshoot_deg"] == 0.0  # decays without crossing
+    assert m["mu_overshoot_deg"] == pytest.approx(0.3)  # -0.3° after +0.5°
     assert m["beta_overshoot_deg"] == pytest.approx(0.05, rel=1e-6)  # starts on the command
     assert m["alpha_max_deg"] == pytest.approx(np.exp(-5.0), rel=1e-9)
-    assert m["beta_rms_all_deg"] == pytest.approx(0.05 * np.sqrt(0.5 - np.sin(20) / 40),
-                                                  rel=1e-3)
+    assert m["beta_rms_all_deg"] == pytest.approx(0.05 * np.sqrt(0.5 - np.sin(20) / 40), rel=1e-3)
     assert m["l_ctrl_rms_Nm"] == pytest.approx(1e5 * np.sqrt(0.5 - np.sin(40) / 80), rel=1e-3)
     assert m["l_ctrl_chatter_Nmps"] == pytest.approx(2e5 / np.sqrt(2), rel=1e-2)
     assert m["m_ctrl_chatter_Nmps"] == 0.0 and m["m_ctrl_rms_Nm"] == pytest.approx(2e5)
@@ -245,8 +278,23 @@ def test_comparison_end_to_end(tmp_path, monkeypatch):
 @pytest.mark.slow
 def test_compare_cli(tmp_path, capsys):
     from nsvctl.cli import main
-    code = main(["compare", "--T", "0.2", "--t-skip", "0.1", "--scenarios", "nominal",
-                 "--controllers", "tsm", "lqr_aw", "--out", str(tmp_path)])
+
+    code = main(
+        [
+            "compare",
+            "--T",
+            "0.2",
+            "--t-skip",
+            "0.1",
+            "--scenarios",
+            "nominal",
+            "--controllers",
+            "tsm",
+            "lqr_aw",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     assert code == 0
     assert "lqr_aw" in capsys.readouterr().out
     for name in ("comparison.csv", "comparison.json", "comparison.md", "compare_nominal.png"):
@@ -256,9 +304,22 @@ def test_compare_cli(tmp_path, capsys):
 @pytest.mark.slow
 def test_example_script_runs(tmp_path):
     script = pathlib.Path(__file__).resolve().parents[1] / "examples" / "compare_tsm_lqr.py"
-    out = subprocess.run([sys.executable, str(script), "--T", "0.3", "--t-skip", "0.1",
-                          "--no-figures", "--out", str(tmp_path)],
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [
+            sys.executable,
+            str(script),
+            "--T",
+            "0.3",
+            "--t-skip",
+            "0.1",
+            "--no-figures",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert "lqr_aw: BrysonWeights(" in out and "fastest closed-loop pole" in out
     assert "large_error" in out
     assert (tmp_path / "comparison.md").exists()
@@ -270,11 +331,16 @@ def test_overlay_figure_names_controllers_and_states_its_symlog_threshold():
     from nsvctl.studies.figures import ERROR_LINTHRESH
     from nsvctl.files.gains_file import CONTROLLER_NAMES
     from nsvctl.studies.plotting import COLORS
+
     result = cmp.compare({"nominal": cmp.comparison_scenarios(T=0.3)["nominal"]}, t_skip=0.1)
     fig = cmp.overlay_figure(result, "nominal")
     (legend,) = fig.legends
     assert [t.get_text() for t in legend.get_texts()] == [
-        "TSM", "LQR", "LQR + anti-windup", "command"]
+        "TSM",
+        "LQR",
+        "LQR + anti-windup",
+        "command",
+    ]
     assert CONTROLLER_NAMES == {"tsm": "TSM", "lqr": "LQR", "lqr_aw": "LQR + anti-windup"}
     # one colour per controller, the first of the palette, in the order of CONTROLLERS
     colours = [to_hex(h.get_color()) for h in legend.legend_handles[:3]]
@@ -284,4 +350,5 @@ def test_overlay_figure_names_controllers_and_states_its_symlog_threshold():
         assert ax.get_yscale() == "symlog"
         assert ax.yaxis.get_transform().linthresh == ERROR_LINTHRESH
         assert [t.get_text() for t in ax.texts if "symlog" in t.get_text()] == [
-            f"symlog: linear within ±{ERROR_LINTHRESH:g}"]
+            f"symlog: linear within ±{ERROR_LINTHRESH:g}"
+        ]

@@ -15,8 +15,9 @@ from nsvctl.studies.scenario import Scenario
 
 
 def _servo():
-    return nsvctl.second_order_actuator(1, 30.0, 0.4, (-0.5, 0.5), 3.0, inputs="u",
-                                        outputs={"y": "y", "rate": "r"}, name="actuator")
+    return nsvctl.second_order_actuator(
+        1, 30.0, 0.4, (-0.5, 0.5), 3.0, inputs="u", outputs={"y": "y", "rate": "r"}, name="actuator"
+    )
 
 
 def test_heun_is_one_entry_that_every_consumer_reads():
@@ -41,10 +42,12 @@ def test_every_method_agrees_to_the_last_bit_on_every_engine(name):
     python-control's evaluation of the same blocks give identical numbers."""
     t = nsvctl.time_grid(0.5, 1e-3)
     u = np.where(t < 0.25, 1.0, -1.0)
-    runs = {engine: nsvctl.simulate(_servo(), t, u, [0.0, 0.0], method=name, engine=engine)
-            for engine in ("fused", "linked", "blocks")}
+    runs = {
+        engine: nsvctl.simulate(_servo(), t, u, [0.0, 0.0], method=name, engine=engine)
+        for engine in ("fused", "linked", "blocks")
+    }
     y = runs["blocks"].outputs
-    assert np.max(y[0]) == 0.5 and np.max(np.abs(y[1])) == 3.0        # both limits reached
+    assert np.max(y[0]) == 0.5 and np.max(np.abs(y[1])) == 3.0  # both limits reached
     for engine in ("fused", "linked"):
         np.testing.assert_array_equal(runs[engine].outputs, y, err_msg=engine)
         np.testing.assert_array_equal(runs[engine].states, runs["blocks"].states, err_msg=engine)
@@ -52,7 +55,7 @@ def test_every_method_agrees_to_the_last_bit_on_every_engine(name):
 
 def test_the_table_is_the_textbook_form_of_each_method():
     """One step of dx/dt = f(t, x) by the table against the methods written out by hand."""
-    f = lambda t, x: np.array([np.cos(t) * x[1], -x[0] ** 3])     # noqa: E731
+    f = lambda t, x: np.array([np.cos(t) * x[1], -(x[0] ** 3)])  # noqa: E731
     t, x, h = 0.3, np.array([0.7, -1.1]), 0.05
     euler = x + h * f(t, x)
     k1 = f(t, x)
@@ -72,8 +75,9 @@ def test_the_stability_reach_is_where_a_decaying_mode_starts_to_grow(name):
     decay = control.nlsys(lambda t, x, u, p: -x, None, inputs=0, states=1, outputs=1)
     for factor, grows in ((0.98, False), (1.02, True)):
         dt = factor * reach
-        x = nsvctl.simulate(decay, np.arange(201) * dt, 0.0, 1.0, method=name,
-                            engine="blocks").states[0]
+        x = nsvctl.simulate(
+            decay, np.arange(201) * dt, 0.0, 1.0, method=name, engine="blocks"
+        ).states[0]
         assert (abs(x[-1]) > 1.0) == grows, (factor, x[-1])
 
 
@@ -87,7 +91,7 @@ def test_the_reach_of_euler_heun_and_rk4_is_the_known_one():
 def test_the_step_check_of_a_block_uses_the_stability_region_of_its_method():
     """The servo's eigenvalues ω_n(-ζ ± i√(1-ζ²)): at its limit step |R(λ dt)| = 1."""
     wn, zeta = 30.0, 0.4
-    lam = wn * (-zeta + 1j * np.sqrt(1 - zeta ** 2))
+    lam = wn * (-zeta + 1j * np.sqrt(1 - zeta**2))
     for name in METHODS:
         limit = max_stable_step(name, [lam, np.conj(lam)])
         assert abs(method(name).growth(lam * limit)) == pytest.approx(1.0, abs=1e-9)

@@ -19,7 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _mutation_check():
     spec = importlib.util.spec_from_file_location(
-        "mutation_check", ROOT / "benchmarks" / "mutation_check.py")
+        "mutation_check", ROOT / "benchmarks" / "mutation_check.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -30,9 +31,14 @@ MUTATION_CHECK = _mutation_check()
 
 def _formatted(path):
     """``path``'s text as ``ruff format`` with pyproject.toml's settings writes it."""
-    return subprocess.run([sys.executable, "-m", "ruff", "format", "--stdin-filename", str(path),
-                           "-"], input=path.read_text(), capture_output=True, text=True,
-                          check=True, cwd=ROOT).stdout
+    return subprocess.run(
+        [sys.executable, "-m", "ruff", "format", "--stdin-filename", str(path), "-"],
+        input=path.read_text(),
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+    ).stdout
 
 
 @pytest.mark.parametrize("layout", ["as written", "formatted"])
@@ -56,4 +62,4 @@ def test_a_pattern_finds_its_code_wrapped_or_joined():
     assert pattern.search("np.mean(\n        rates ** 2,\n    )\n    - w\n)")
     assert not pattern.search("np.mean(rates ** 2) + w)")
     indented = MUTATION_CHECK.layout_pattern("        if observer:\n            for i")
-    assert not indented.search("    if observer:\n            for i")   # indentation counts
+    assert not indented.search("    if observer:\n            for i")  # indentation counts

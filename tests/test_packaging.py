@@ -35,8 +35,11 @@ def _installed_by(extras):
 
 def _readme_install(marker):
     """The extras of the README's ``pip install -e .[...]`` on the line that has ``marker``."""
-    line = next(ln for ln in (ROOT / "README.md").read_text().splitlines()
-                if marker in ln and "pip install" in ln)
+    line = next(
+        ln
+        for ln in (ROOT / "README.md").read_text().splitlines()
+        if marker in ln and "pip install" in ln
+    )
     spec = re.search(r"pip install -e (\S+)", line).group(1).strip('"')
     extras = re.fullmatch(r"\.(?:\[([\w,]+)\])?", spec).group(1)
     return extras.split(",") if extras else []
@@ -46,13 +49,13 @@ def test_the_core_install_leaves_the_heavy_optional_packages_to_extras():
     core = _names(PROJECT["dependencies"])
     assert {"control", "numpy", "scipy", "matplotlib", "numba"} <= core
     assert not core & {"pyarrow", "pandas", "dask", "optuna", "sqlalchemy"}
-    for module, extra in EXTRAS.items():   # each error's extra installs its package
+    for module, extra in EXTRAS.items():  # each error's extra installs its package
         assert ("dask" if module == "distributed" else module) in _installed_by([extra])
 
 
 def test_the_readme_main_command_installs_what_nsvctl_paper_needs():
     extras = _readme_install("nsvctl paper")
-    assert EXTRAS["pyarrow"] in extras   # paper writes timeseries.parquet
+    assert EXTRAS["pyarrow"] in extras  # paper writes timeseries.parquet
 
 
 def test_the_test_command_and_ci_install_every_extra():
@@ -63,9 +66,10 @@ def test_the_test_command_and_ci_install_every_extra():
 
 
 def test_docs_tools_are_an_extra_and_in_the_tests():
-    assert {"mkdocs", "mkdocstrings", "jupytext", "nbclient", "ipykernel"} \
-        <= _installed_by(["docs"])
-    assert "nbconvert" in _installed_by(["docs"])   # `jupytext --execute` runs with it
+    assert {"mkdocs", "mkdocstrings", "jupytext", "nbclient", "ipykernel"} <= _installed_by(
+        ["docs"]
+    )
+    assert "nbconvert" in _installed_by(["docs"])  # `jupytext --execute` runs with it
     assert _installed_by(["docs"]) <= _installed_by(["test"])
 
 

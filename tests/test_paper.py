@@ -80,16 +80,19 @@ def test_scenario_inputs_are_the_paper_signals():
     np.testing.assert_allclose(U[9], 150000 * (np.sin(2 * t) + 0.1))  # (41), N·m
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(initial_state_deg=(2, 90, 0, 0, 0, 0)), "β0=90"),
-    (dict(initial_state_deg=(2, 1, 0)), "6 values"),
-    (dict(dt=0.0), "Scenario.dt=0.0: must be > 0"),
-    (dict(dt=-1e-3), "Scenario.dt"),
-    (dict(T=-1.0), "Scenario.T"),
-    (dict(method="rk45"), "Scenario.method"),
-    (dict(eps_F=-1.5), "eps_F"),
-    (dict(disturbance_scale=-1.0), "disturbance_scale"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(initial_state_deg=(2, 90, 0, 0, 0, 0)), "β0=90"),
+        (dict(initial_state_deg=(2, 1, 0)), "6 values"),
+        (dict(dt=0.0), "Scenario.dt=0.0: must be > 0"),
+        (dict(dt=-1e-3), "Scenario.dt"),
+        (dict(T=-1.0), "Scenario.T"),
+        (dict(method="rk45"), "Scenario.method"),
+        (dict(eps_F=-1.5), "eps_F"),
+        (dict(disturbance_scale=-1.0), "disturbance_scale"),
+    ],
+)
 def test_scenario_rejects_bad_values(kwargs, match):
     with pytest.raises(ValueError, match=match):
         Scenario(**kwargs)
@@ -97,18 +100,40 @@ def test_scenario_rejects_bad_values(kwargs, match):
 
 @pytest.mark.slow
 def test_paper_run_writes_figures_csv_and_reloads(tmp_path):
-    results = run_paper(str(tmp_path), gains=["tuned"], deltas=["saturation"],
-                        scenario=Scenario(T=6.0), verbose=False, csv=True,
-                        formats=("png", "svg"))
+    results = run_paper(
+        str(tmp_path),
+        gains=["tuned"],
+        deltas=["saturation"],
+        scenario=Scenario(T=6.0),
+        verbose=False,
+        csv=True,
+        formats=("png", "svg"),
+    )
     folder = tmp_path / "tuned-saturation"
-    for name in ("timeseries.parquet", "timeseries.csv", "metrics.json", "figure1_attitude.png",
-                 "figure2_moments.png", "figure3_disturbance.png", "figure3_disturbance.svg"):
+    for name in (
+        "timeseries.parquet",
+        "timeseries.csv",
+        "metrics.json",
+        "figure1_attitude.png",
+        "figure2_moments.png",
+        "figure3_disturbance.png",
+        "figure3_disturbance.svg",
+    ):
         assert (folder / name).stat().st_size > 1000
     assert (tmp_path / "metrics.md").read_text().count("tuned-saturation") == 1
     with open(folder / "timeseries.csv") as fh:
         header = next(csv.reader(fh))
-    for col in ("time_s", "alpha_deg", "alpha_d_deg", "p_degps", "m_ctrl_Nm", "v_M1_Nm",
-                "Dhat_f0_degps2", "D_s2_degps", "d_f0_Nm"):
+    for col in (
+        "time_s",
+        "alpha_deg",
+        "alpha_d_deg",
+        "p_degps",
+        "m_ctrl_Nm",
+        "v_M1_Nm",
+        "Dhat_f0_degps2",
+        "D_s2_degps",
+        "d_f0_Nm",
+    ):
         assert col in header
     res, back = results[0], load_result(str(folder))
     a, b = res.response, back.response
@@ -125,6 +150,7 @@ def test_paper_run_writes_figures_csv_and_reloads(tmp_path):
 
 def test_saved_columns_carry_si_units(tmp_path):
     import pyarrow.parquet as pq
+
     res = run_scenario(Scenario(T=6.0))
     res.save(str(tmp_path), figures=False)
     assert not (tmp_path / "timeseries.csv").exists()  # CSV only on request
@@ -138,8 +164,23 @@ def test_saved_columns_carry_si_units(tmp_path):
 @pytest.mark.slow
 def test_cli_paper_and_bad_input(tmp_path, capsys):
     out = tmp_path / "cli"
-    assert main(["paper", "--out", str(out), "--T", "6", "--gains", "tuned", "--delta",
-                 "saturation", "--no-figures"]) == 0
+    assert (
+        main(
+            [
+                "paper",
+                "--out",
+                str(out),
+                "--T",
+                "6",
+                "--gains",
+                "tuned",
+                "--delta",
+                "saturation",
+                "--no-figures",
+            ]
+        )
+        == 0
+    )
     assert "tuned-saturation" in capsys.readouterr().out
     assert (out / "tuned-saturation" / "timeseries.parquet").exists()
     assert main(["paper", "--out", str(out), "--dt", "-1", "--T", "6"]) == 2
@@ -149,6 +190,7 @@ def test_cli_paper_and_bad_input(tmp_path, capsys):
 @pytest.mark.parametrize("engine", ["compiled", pytest.param("blocks", marks=pytest.mark.slow)])
 def test_observers_can_start_off_their_surface(engine):
     from nsvctl.studies.study import simulate_cascade
+
     sigma0 = np.radians([0.5, -0.5, 0.5, 2.0, -2.0, 2.0])
     resp = simulate_cascade(Scenario(T=0.5), sigma0=sigma0, engine=engine)
     sig = lambda n: resp.outputs[list(resp.output_labels).index(n)]  # noqa: E731
@@ -158,7 +200,10 @@ def test_observers_can_start_off_their_surface(engine):
     # the observer forgets its start: at 0.5 s σ is where the run started on the surface has it
     base = simulate_cascade(Scenario(T=0.5), engine=engine)
     ref = lambda n: base.outputs[list(base.output_labels).index(n)]  # noqa: E731
-    np.testing.assert_allclose(sig("z_s[0]")[-1] - sig("alpha")[-1],
-                               ref("z_s[0]")[-1] - ref("alpha")[-1], atol=1e-3 * abs(sigma0[0]))
+    np.testing.assert_allclose(
+        sig("z_s[0]")[-1] - sig("alpha")[-1],
+        ref("z_s[0]")[-1] - ref("alpha")[-1],
+        atol=1e-3 * abs(sigma0[0]),
+    )
     with pytest.raises(ValueError, match="sigma0"):
         simulate_cascade(Scenario(T=0.5), sigma0=[0.1], engine=engine)

@@ -19,8 +19,9 @@ def test_lift_trim_close_to_the_paper_alpha0():
     # the linear fit does not give (docs/decisions.md).  Either way it is near α0 = 2°.
     c = nsvctl.Vehicle().constants()
     alpha = c.m * c.g / (c.qS * c.CLa)
-    assert np.degrees(alpha) == pytest.approx(63500 * 9.7147 / (57532 * 334.73 * 0.8179)
-                                              * 180 / np.pi, rel=1e-3)
+    assert np.degrees(alpha) == pytest.approx(
+        63500 * 9.7147 / (57532 * 334.73 * 0.8179) * 180 / np.pi, rel=1e-3
+    )
     assert 2.0 < np.degrees(alpha) < 2.7
     assert slow_drift(np.array([alpha, 0.0, 0.0]), c)[0] == pytest.approx(0.0, abs=1e-15)
 
@@ -29,9 +30,11 @@ def test_slow_loop_hand_values():
     c = nsvctl.Vehicle().constants()
     a, b, mu = np.radians([3.0, 2.0, 5.0])
     L, Y = c.qS * c.CLa * a, c.qS * c.CYb * b
-    expected = [(-L + c.m * c.g * np.cos(mu)) / (c.m * c.V * np.cos(b)),
-                (Y * np.cos(b) + c.m * c.g * np.sin(mu)) / (c.m * c.V),
-                L * np.tan(b) / (c.m * c.V) - c.g / c.V * np.cos(mu) * np.tan(b)]
+    expected = [
+        (-L + c.m * c.g * np.cos(mu)) / (c.m * c.V * np.cos(b)),
+        (Y * np.cos(b) + c.m * c.g * np.sin(mu)) / (c.m * c.V),
+        L * np.tan(b) / (c.m * c.V) - c.g / c.V * np.cos(mu) * np.tan(b),
+    ]
     np.testing.assert_allclose(slow_drift(np.array([a, b, mu]), c), expected, rtol=1e-12)
     G = slow_gain(np.array([a, b, mu]))
     assert np.linalg.det(G) == pytest.approx(-1 / np.cos(b), rel=1e-12)
@@ -50,8 +53,11 @@ def test_fast_loop_hand_values():
     la = c.qS * c.b * (c.Clp * ph + c.Clr * rh)
     ma = c.qS * c.cbar * c.Cmq * qh
     na = c.qS * c.b * (c.Cnp * ph + c.Cnr * rh)
-    expected = [((c.Iyy - c.Izz) * q * r + la) / c.Ixx, ((c.Izz - c.Ixx) * p * r + ma) / c.Iyy,
-                ((c.Ixx - c.Iyy) * p * q + na) / c.Izz]
+    expected = [
+        ((c.Iyy - c.Izz) * q * r + la) / c.Ixx,
+        ((c.Izz - c.Ixx) * p * r + ma) / c.Iyy,
+        ((c.Ixx - c.Iyy) * p * q + na) / c.Izz,
+    ]
     np.testing.assert_allclose(fast_drift(np.array([p, q, r]), c), expected, rtol=1e-12)
 
 
@@ -71,8 +77,17 @@ def test_uncertainty_scales_the_coefficients():
 def test_plant_block_matches_kernels_and_disturbance_units():
     veh = nsvctl.Vehicle(eps_F=0.1, eps_M=0.1)
     plant = nsvctl.nsv_plant(veh)
-    assert list(plant.input_labels) == ["l_ctrl", "m_ctrl", "n_ctrl", "d_s[0]", "d_s[1]",
-                                        "d_s[2]", "d_f[0]", "d_f[1]", "d_f[2]"]
+    assert list(plant.input_labels) == [
+        "l_ctrl",
+        "m_ctrl",
+        "n_ctrl",
+        "d_s[0]",
+        "d_s[1]",
+        "d_s[2]",
+        "d_f[0]",
+        "d_f[1]",
+        "d_f[2]",
+    ]
     x = np.radians([2.0, 1.0, 0.5, 3.0, -2.0, 1.0])
     M = np.array([1e5, -2e5, 3e5])
     d_s, d_f = np.array([0.01, 0.02, -0.01]), np.array([1.5e5, 2e5, 2e5])
@@ -80,15 +95,22 @@ def test_plant_block_matches_kernels_and_disturbance_units():
     c = veh.constants()
     np.testing.assert_allclose(dx[:3], slow_drift(x[:3], c) + slow_gain(x[:3]) @ x[3:] + d_s)
     # d_f is a moment: it enters ω̇ as J⁻¹ d_f
-    np.testing.assert_allclose(dx[3:], fast_drift(x[3:], c) + (M + d_f) / np.array(
-        [c.Ixx, c.Iyy, c.Izz]), rtol=1e-12)
+    np.testing.assert_allclose(
+        dx[3:], fast_drift(x[3:], c) + (M + d_f) / np.array([c.Ixx, c.Iyy, c.Izz]), rtol=1e-12
+    )
     np.testing.assert_allclose(dx, plant_derivative(x, M, d_s, d_f, c))
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(eps_F=-1.0), "eps_F"), (dict(mass=0.0), "mass"), (dict(Ixx=-1.0), "Ixx"),
-    (dict(eps_M=float("nan")), "eps_M"), (dict(flight_path_angle=2.0), "flight_path_angle"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(eps_F=-1.0), "eps_F"),
+        (dict(mass=0.0), "mass"),
+        (dict(Ixx=-1.0), "Ixx"),
+        (dict(eps_M=float("nan")), "eps_M"),
+        (dict(flight_path_angle=2.0), "flight_path_angle"),
+    ],
+)
 def test_vehicle_rejects_bad_values(kwargs, match):
     with pytest.raises(ValueError, match=match):
         nsvctl.Vehicle(**kwargs)
@@ -96,5 +118,6 @@ def test_vehicle_rejects_bad_values(kwargs, match):
 
 def test_constants_from_vector_reads_every_field_in_order():
     from nsvctl.vehicles.nsv import AeroConstants, constants_from_vector
+
     values = np.arange(len(AeroConstants._fields), dtype=float) + 0.5
     assert constants_from_vector(values) == AeroConstants(*values)

@@ -9,9 +9,13 @@ import nsvctl
 
 @pytest.fixture(scope="module")
 def response():
-    sys = control.nlsys(lambda t, x, u, p: np.array([x[1], -x[0] + u[0]]),
-                        lambda t, x, u, p: x[:1], inputs=["u"], states=["x0", "v"],
-                        outputs=["pos"])
+    sys = control.nlsys(
+        lambda t, x, u, p: np.array([x[1], -x[0] + u[0]]),
+        lambda t, x, u, p: x[:1],
+        inputs=["u"],
+        states=["x0", "v"],
+        outputs=["pos"],
+    )
     t = np.linspace(0, 2, 21)
     return control.input_output_response(sys, t, np.sin(t), X0=[1.0, 0.0])
 
@@ -39,8 +43,9 @@ def test_select_builds_a_response_of_the_named_signals(response):
     np.testing.assert_array_equal(sub.time, response.time[[0, 5, 20]])
     np.testing.assert_array_equal(sub.outputs[1], response.inputs[[0, 5, 20]])
     # python-control's overlay accepts two such responses
-    both = control.combine_time_responses([sub, nsvctl.select(response, "x0", "u",
-                                                              indices=[0, 5, 20])])
+    both = control.combine_time_responses(
+        [sub, nsvctl.select(response, "x0", "u", indices=[0, 5, 20])]
+    )
     assert both.ntraces == 2
 
 

@@ -9,18 +9,23 @@ from nsvctl.vehicles.nsv import plant_derivative
 from nsvctl.analysis.trim import trim, TrimPoint
 from nsvctl.analysis.linear import linearize_trim, linear_models, controllability, VEHICLE_CASES
 
-VEHICLES = [nsvctl.Vehicle(), nsvctl.Vehicle(eps_F=-0.1, eps_M=-0.1),
-            nsvctl.Vehicle(eps_F=0.1, eps_M=0.1)]
+VEHICLES = [
+    nsvctl.Vehicle(),
+    nsvctl.Vehicle(eps_F=-0.1, eps_M=-0.1),
+    nsvctl.Vehicle(eps_F=0.1, eps_M=0.1),
+]
 
 
 def _xdot(point):
-    return plant_derivative(point.state, point.moments, np.zeros(3), np.zeros(3),
-                            point.vehicle.constants())
+    return plant_derivative(
+        point.state, point.moments, np.zeros(3), np.zeros(3), point.vehicle.constants()
+    )
 
 
 @pytest.mark.parametrize("vehicle", VEHICLES)
-@pytest.mark.parametrize("attitude_deg", [(0.0, 2.0, 5.0), (-12.0, 2.0, 5.0), (12.0, -8.0, 30.0),
-                                          (5.0, 60.0, -45.0)])
+@pytest.mark.parametrize(
+    "attitude_deg", [(0.0, 2.0, 5.0), (-12.0, 2.0, 5.0), (12.0, -8.0, 30.0), (5.0, 60.0, -45.0)]
+)
 def test_trim_is_an_equilibrium_at_the_requested_attitude(vehicle, attitude_deg):
     alpha, beta, mu = np.radians(attitude_deg)
     point = trim(vehicle, alpha, beta, mu)
@@ -29,11 +34,13 @@ def test_trim_is_an_equilibrium_at_the_requested_attitude(vehicle, attitude_deg)
     np.testing.assert_allclose(point.state[:3], [alpha, beta, mu], atol=1e-12)
     # The trim is unique: ω = -G_s⁻¹ F_s and M = -J F_f(ω) (docs/model.md).
     c = vehicle.constants()
-    omega = -np.linalg.solve(nsvctl.slow_gain(point.state[:3]),
-                             nsvctl.slow_drift(point.state[:3], c))
+    omega = -np.linalg.solve(
+        nsvctl.slow_gain(point.state[:3]), nsvctl.slow_drift(point.state[:3], c)
+    )
     np.testing.assert_allclose(point.state[3:], omega, rtol=1e-8, atol=1e-13)
-    np.testing.assert_allclose(point.moments, -vehicle.inertia * nsvctl.fast_drift(omega, c),
-                               rtol=1e-7, atol=1e-6)
+    np.testing.assert_allclose(
+        point.moments, -vehicle.inertia * nsvctl.fast_drift(omega, c), rtol=1e-7, atol=1e-6
+    )
 
 
 @pytest.mark.parametrize("vehicle", VEHICLES)
@@ -79,9 +86,16 @@ def test_moment_beyond_saturation_is_named():
     assert "m_ctrl" in str(info.value)
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    (dict(alpha=float("nan")), "alpha"), (dict(beta=float("inf")), "beta"),
-    (dict(mu="x"), "mu"), (dict(vehicle="nsv"), "vehicle"), (dict(options=1), "options")])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(alpha=float("nan")), "alpha"),
+        (dict(beta=float("inf")), "beta"),
+        (dict(mu="x"), "mu"),
+        (dict(vehicle="nsv"), "vehicle"),
+        (dict(options=1), "options"),
+    ],
+)
 def test_bad_trim_arguments_are_named(kwargs, name):
     with pytest.raises(ValueError, match=name):
         trim(**kwargs)
@@ -95,11 +109,13 @@ def _central_jacobians(point, h_state=1e-6, h_moment=1.0):
     def f(x, u):
         return plant_derivative(x, u[:3], u[3:6], u[6:], c)
 
-    A = np.column_stack([(f(x0 + h_state * e, u0) - f(x0 - h_state * e, u0)) / (2 * h_state)
-                         for e in np.eye(6)])
+    A = np.column_stack(
+        [(f(x0 + h_state * e, u0) - f(x0 - h_state * e, u0)) / (2 * h_state) for e in np.eye(6)]
+    )
     steps = np.r_[[h_moment] * 3, [h_state] * 3, [h_moment] * 3]
-    B = np.column_stack([(f(x0, u0 + s * e) - f(x0, u0 - s * e)) / (2 * s)
-                         for s, e in zip(steps, np.eye(9))])
+    B = np.column_stack(
+        [(f(x0, u0 + s * e) - f(x0, u0 - s * e)) / (2 * s) for s, e in zip(steps, np.eye(9))]
+    )
     return A, B
 
 
@@ -119,8 +135,7 @@ def test_linearization_matches_central_differences(vehicle, attitude_deg):
     np.testing.assert_allclose(sys.B[3:, 6:], J_inv, rtol=1e-9, atol=1e-18)
     np.testing.assert_allclose(sys.B[:3, 3:6], np.eye(3), rtol=1e-9, atol=1e-12)
     c = vehicle.constants()  # ∂ṗ/∂p = q̄ S b² C_lp / (2 V I_xx)
-    np.testing.assert_allclose(sys.A[3, 3], c.qS * c.b ** 2 * c.Clp / (2 * c.V * c.Ixx),
-                               rtol=1e-8)
+    np.testing.assert_allclose(sys.A[3, 3], c.qS * c.b**2 * c.Clp / (2 * c.V * c.Ixx), rtol=1e-8)
 
 
 def test_linear_model_has_labels_and_is_controllable():
@@ -130,10 +145,12 @@ def test_linear_model_has_labels_and_is_controllable():
         sys = model.system
         assert list(sys.state_labels) == ["alpha", "beta", "mu", "p", "q", "r"]
         assert list(sys.input_labels)[:3] == ["l_ctrl", "m_ctrl", "n_ctrl"]
-        assert list(sys.input_labels)[3:] == [f"d_s[{i}]" for i in range(3)] + \
-            [f"d_f[{i}]" for i in range(3)]
-        np.testing.assert_allclose(np.sort_complex(model.eigenvalues),
-                                   np.sort_complex(np.linalg.eigvals(sys.A)))
+        assert list(sys.input_labels)[3:] == [f"d_s[{i}]" for i in range(3)] + [
+            f"d_f[{i}]" for i in range(3)
+        ]
+        np.testing.assert_allclose(
+            np.sort_complex(model.eigenvalues), np.sort_complex(np.linalg.eigvals(sys.A))
+        )
         info = model.controllability
         assert info["rank"] == 6
         assert 1.0 <= info["condition"] < 1e3

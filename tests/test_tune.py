@@ -15,32 +15,56 @@ from nsvctl.blocks.params import CascadeGains, GAIN_SETS
 from nsvctl.analysis.campaign import Campaign, evaluate_batch, load_campaign
 from nsvctl import CascadeOptions
 from nsvctl.analysis.lqr import BASELINES, BrysonWeights, LQRBaseline, design_lqr
-from nsvctl.analysis.tune import (OUTPUT_FILES, ParameterRange, TuningDefinition, TuningResult,
-                                  bound_hits, controller_of, load_tuning,
-                                  start_parameters, tune, _storage)
+from nsvctl.analysis.tune import (
+    OUTPUT_FILES,
+    ParameterRange,
+    TuningDefinition,
+    TuningResult,
+    bound_hits,
+    controller_of,
+    load_tuning,
+    start_parameters,
+    tune,
+    _storage,
+)
 from nsvctl.analysis.tune import seed_table
 from nsvctl.analysis.tune_report import pareto_front
 
 #: A tuning that runs in seconds: 6 s runs, 2 training cases, small budgets.
-CAMPAIGN = {"name": "t", "cases": 2, "seed": 5, "batch_size": 1, "t_skip": 5.0,
-            "scenario": {"T": 6.0, "dt": 1e-3},
-            "vary": {"eps_F": {"dist": "uniform", "low": -0.3, "high": 0.3},
-                     "eps_M": {"dist": "uniform", "low": -0.3, "high": 0.3},
-                     "disturbance_scale": 2.0}}
-TUNE = {"trials": 4, "generation": 2, "startup_trials": 2, "heldout_cases": 2,
-        "parameters": {"slow.observer.K": {"low": 2.0, "high": 200.0, "log": True},
-                       "slow.law.B": {"low": 0.5, "high": 10.0, "log": True},
-                       "slow.law.exponent": {"ratios": ["5/9", "7/9", "3/5"]}}}
+CAMPAIGN = {
+    "name": "t",
+    "cases": 2,
+    "seed": 5,
+    "batch_size": 1,
+    "t_skip": 5.0,
+    "scenario": {"T": 6.0, "dt": 1e-3},
+    "vary": {
+        "eps_F": {"dist": "uniform", "low": -0.3, "high": 0.3},
+        "eps_M": {"dist": "uniform", "low": -0.3, "high": 0.3},
+        "disturbance_scale": 2.0,
+    },
+}
+TUNE = {
+    "trials": 4,
+    "generation": 2,
+    "startup_trials": 2,
+    "heldout_cases": 2,
+    "parameters": {
+        "slow.observer.K": {"low": 2.0, "high": 200.0, "log": True},
+        "slow.law.B": {"low": 0.5, "high": 10.0, "log": True},
+        "slow.law.exponent": {"ratios": ["5/9", "7/9", "3/5"]},
+    },
+}
 
 
 def definition(campaign=None, **tune_changes):
-    return TuningDefinition.from_dict({**CAMPAIGN, **(campaign or {}),
-                                       "tune": {**TUNE, **tune_changes}})
+    return TuningDefinition.from_dict(
+        {**CAMPAIGN, **(campaign or {}), "tune": {**TUNE, **tune_changes}}
+    )
 
 
 def params(history):
-    return [({k: v for k, v in r.items() if k.startswith("param_")}, r["value"])
-            for r in history]
+    return [({k: v for k, v in r.items() if k.startswith("param_")}, r["value"]) for r in history]
 
 
 @pytest.fixture(scope="module")
@@ -52,8 +76,9 @@ def serial(tmp_path_factory):
 @pytest.mark.slow
 @pytest.mark.parametrize("executor", ["processes", "dask"])
 def test_serial_and_parallel_executors_give_the_same_trials(serial, tmp_path, executor):
-    parallel = tune(definition(), str(tmp_path), executor=executor, workers=2,
-                    progress=False, figures=False)
+    parallel = tune(
+        definition(), str(tmp_path), executor=executor, workers=2, progress=False, figures=False
+    )
     assert params(parallel.history) == params(serial.history)
     assert parallel.heldout == serial.heldout
     assert len({json.dumps(p, sort_keys=True) for p, _ in params(serial.history)}) == 4
@@ -63,11 +88,37 @@ def test_serial_and_parallel_executors_give_the_same_trials(serial, tmp_path, ex
 def test_the_command_line_tunes_and_continues(capsys, tmp_path):
     path = tuning_file(tmp_path, trials=2)
     out = tmp_path / "out"
-    assert main(["tune", str(path), "--out", str(out), "--executor", "serial",
-                 "--no-figures", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "tune",
+                str(path),
+                "--out",
+                str(out),
+                "--executor",
+                "serial",
+                "--no-figures",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert "2 trials (2 run now)" in capsys.readouterr().out
-    assert main(["tune", str(path), "--out", str(out), "--executor", "serial",
-                 "--no-figures", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "tune",
+                str(path),
+                "--out",
+                str(out),
+                "--executor",
+                "serial",
+                "--no-figures",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert "2 trials (0 run now)" in capsys.readouterr().out
     assert isinstance(load_gains(out / "best_gains.json"), CascadeGains)
 
@@ -76,14 +127,19 @@ def test_the_start_is_trial_0_and_the_best_is_never_worse(serial):
     start = serial.history[0]
     assert start["start"] and start["trial"] == 0
     start_params = start_parameters(definition())
-    assert {k[len("param_"):]: v for k, v in start.items() if k.startswith("param_")} \
-        == start_params
-    assert start_params == {"slow.observer.K": 20.0, "slow.law.B": 2.0,
-                            "slow.law.exponent": "5/9"}   # the tuned set's
+    assert {
+        k[len("param_") :]: v for k, v in start.items() if k.startswith("param_")
+    } == start_params
+    assert start_params == {
+        "slow.observer.K": 20.0,
+        "slow.law.B": 2.0,
+        "slow.law.exponent": "5/9",
+    }  # the tuned set's
     assert serial.best["value"] <= start["value"]
     assert serial.best["value"] == min(r["value"] for r in serial.history)
-    assert [r["best_value"] for r in serial.history] == \
-        list(np.minimum.accumulate([r["value"] for r in serial.history]))
+    assert [r["best_value"] for r in serial.history] == list(
+        np.minimum.accumulate([r["value"] for r in serial.history])
+    )
 
 
 def test_the_best_gains_file_reproduces_the_training_objective(serial):
@@ -109,21 +165,24 @@ def test_outputs_are_written_and_reload(serial):
     loaded = TuningResult.load(folder)
     assert loaded.best["trial"] == serial.best["trial"]
     assert loaded.heldout["best"]["value"] == serial.heldout["best"]["value"]
-    assert serial.heldout["seed"] == 6 and serial.heldout["cases"] == 2   # seed + 1
+    assert serial.heldout["seed"] == 6 and serial.heldout["cases"] == 2  # seed + 1
 
 
 @pytest.mark.slow
 def test_a_larger_budget_continues_without_repeating_trials(serial, tmp_path):
-    first = tune(definition(trials=2), str(tmp_path), executor="serial", progress=False,
-                 figures=False)
+    first = tune(
+        definition(trials=2), str(tmp_path), executor="serial", progress=False, figures=False
+    )
     assert first.evaluated == [0, 1]
-    second = tune(definition(trials=4), str(tmp_path), executor="serial", progress=False,
-                  figures=False)
-    assert second.evaluated == [2, 3]            # trials 0 and 1 were not run again
+    second = tune(
+        definition(trials=4), str(tmp_path), executor="serial", progress=False, figures=False
+    )
+    assert second.evaluated == [2, 3]  # trials 0 and 1 were not run again
     assert second.history[:2] == first.history
-    assert params(second.history) == params(serial.history)   # as if never interrupted
-    third = tune(definition(trials=4), str(tmp_path), executor="serial", progress=False,
-                 figures=False)
+    assert params(second.history) == params(serial.history)  # as if never interrupted
+    third = tune(
+        definition(trials=4), str(tmp_path), executor="serial", progress=False, figures=False
+    )
     assert third.evaluated == [] and params(third.history) == params(serial.history)
 
 
@@ -183,67 +242,89 @@ def killed_run(d, folder, executor, moment):
     import subprocess
     import sys
     from nsvctl.files.jsonio import to_json
-    proc = subprocess.Popen([sys.executable, "-c", KILLER, to_json(d.to_dict()), str(folder),
-                             executor, moment], stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+
+    proc = subprocess.Popen(
+        [sys.executable, "-c", KILLER, to_json(d.to_dict()), str(folder), executor, moment],
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     try:
         _, err = proc.communicate(timeout=600)
     finally:
         try:
-            os.killpg(proc.pid, signal.SIGKILL)   # its workers, orphaned by the kill
+            os.killpg(proc.pid, signal.SIGKILL)  # its workers, orphaned by the kill
         except ProcessLookupError:
             pass
     assert proc.returncode == -signal.SIGKILL, (moment, proc.returncode, err[-2000:])
 
 
 def trial_by_trial(result):
-    return [(r["trial"], r["generation"], r["start"],
-             {k: v for k, v in r.items() if k.startswith("param_")}, r["value"])
-            for r in result.history]
+    return [
+        (
+            r["trial"],
+            r["generation"],
+            r["start"],
+            {k: v for k, v in r.items() if k.startswith("param_")},
+            r["value"],
+        )
+        for r in result.history
+    ]
 
 
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
     """Six trials in three generations of two, never interrupted."""
     folder = tmp_path_factory.mktemp("uninterrupted")
-    return tune(definition(trials=6), str(folder), executor="serial", progress=False,
-                figures=False)
+    return tune(definition(trials=6), str(folder), executor="serial", progress=False, figures=False)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("executor, moment, stored", [
-    ("serial", "told:1", 1),          # between the two results of generation 0
-    ("serial", "told:4", 4),          # at the end of generation 1
-    ("serial", "evaluated:2", 2),     # generation 1 evaluated, nothing of it told
-    ("serial", "writing:4", 2),       # half-way through the line of trial 2
-    ("processes", "told:3", 3),       # between the two results of generation 1
-    ("processes", "evaluated:3", 4),  # generation 2 evaluated, nothing of it told
-    ("processes", "writing:2", 0),    # half-way through the line of trial 0
-])
+@pytest.mark.parametrize(
+    "executor, moment, stored",
+    [
+        ("serial", "told:1", 1),  # between the two results of generation 0
+        ("serial", "told:4", 4),  # at the end of generation 1
+        ("serial", "evaluated:2", 2),  # generation 1 evaluated, nothing of it told
+        ("serial", "writing:4", 2),  # half-way through the line of trial 2
+        ("processes", "told:3", 3),  # between the two results of generation 1
+        ("processes", "evaluated:3", 4),  # generation 2 evaluated, nothing of it told
+        ("processes", "writing:2", 0),  # half-way through the line of trial 0
+    ],
+)
 def test_a_run_killed_at_any_moment_resumes_as_if_never_interrupted(
-        uninterrupted, tmp_path, caplog, executor, moment, stored):
+    uninterrupted, tmp_path, caplog, executor, moment, stored
+):
     import optuna
+
     killed_run(definition(trials=6), tmp_path, executor, moment)
     study = optuna.load_study(study_name="t", storage=_storage(str(tmp_path)))
     assert len(study.trials) == stored
     with caplog.at_level("WARNING", logger="nsvctl"):
-        resumed = tune(definition(trials=6), str(tmp_path), executor=executor, workers=2,
-                       progress=False, figures=False)
-    assert resumed.evaluated == list(range(stored, 6))   # nothing told is run again
+        resumed = tune(
+            definition(trials=6),
+            str(tmp_path),
+            executor=executor,
+            workers=2,
+            progress=False,
+            figures=False,
+        )
+    assert resumed.evaluated == list(range(stored, 6))  # nothing told is run again
     assert trial_by_trial(resumed) == trial_by_trial(uninterrupted)
     assert resumed.heldout == uninterrupted.heldout
     torn = [r.getMessage() for r in caplog.records if "cut by a crash" in r.getMessage()]
     assert len(torn) == (moment.startswith("writing"))
-    assert not list(tmp_path.glob("study.journal.*"))    # no lock file left behind
+    assert not list(tmp_path.glob("study.journal.*"))  # no lock file left behind
 
 
 @pytest.mark.slow
 def test_a_stale_optuna_lock_is_removed_with_a_notice(uninterrupted, tmp_path, caplog):
     tune(definition(trials=2), str(tmp_path), executor="serial", progress=False, figures=False)
-    (tmp_path / "study.journal.lock").write_text("")      # what optuna's lock leaves on a kill
+    (tmp_path / "study.journal.lock").write_text("")  # what optuna's lock leaves on a kill
     with caplog.at_level("WARNING", logger="nsvctl"):
-        resumed = tune(definition(trials=6), str(tmp_path), executor="serial",
-                       progress=False, figures=False)
+        resumed = tune(
+            definition(trials=6), str(tmp_path), executor="serial", progress=False, figures=False
+        )
     notices = [r.getMessage() for r in caplog.records if "lock" in r.getMessage()]
     assert len(notices) == 1 and "study.journal.lock" in notices[0] and "killed" in notices[0]
     assert not (tmp_path / "study.journal.lock").exists()
@@ -253,16 +334,19 @@ def test_a_stale_optuna_lock_is_removed_with_a_notice(uninterrupted, tmp_path, c
 @pytest.mark.slow
 def test_a_larger_budget_after_a_partial_generation_continues_exactly(uninterrupted, tmp_path):
     tune(definition(trials=3), str(tmp_path), executor="serial", progress=False, figures=False)
-    resumed = tune(definition(trials=6), str(tmp_path), executor="serial", progress=False,
-                   figures=False)
+    resumed = tune(
+        definition(trials=6), str(tmp_path), executor="serial", progress=False, figures=False
+    )
     assert resumed.evaluated == [3, 4, 5]
     assert trial_by_trial(resumed) == trial_by_trial(uninterrupted)
 
 
 # --- a damaged study file is refused or repaired, never loaded as if whole --------------------
 
+
 def damaged_copy(uninterrupted, tmp_path, damage):
     import shutil
+
     folder = tmp_path / "copy"
     shutil.copytree(uninterrupted.folder, folder)
     journal = folder / "study.journal"
@@ -280,8 +364,9 @@ def flip_digit(data, line):
 
 
 def flip_bytes(data, start, count=64):
-    return data[:start] + bytes(b ^ 0x5A for b in data[start:start + count]) + \
-        data[start + count:]
+    return (
+        data[:start] + bytes(b ^ 0x5A for b in data[start : start + count]) + data[start + count :]
+    )
 
 
 def corrupt_line(data, line):
@@ -293,22 +378,32 @@ def corrupt_line(data, line):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("damage, names", [
-    (lambda d: flip_digit(d, 3), ["trial 2 does not match its checksum"]),
-    (lambda d: flip_bytes(d, len(d) // 2), ["study.journal", "damaged"]),
-    (lambda d: flip_bytes(d, 10), ["study.journal", "damaged"]),
-    (lambda d: b"\n".join(d.split(b"\n")[:2] + d.split(b"\n")[3:]),   # trial 1 removed
-     ["does not match its checksum"]),
-    (lambda d: b"\n".join(l for l in d.split(b"\n") if b"nsvctl_digest" not in l
-                          or l.count(b"generation\":0") == 0), ["does not match"]),
-    (lambda d: d.replace(b"nsvctl_digest", b"nsvctl_digesT"), ["carry no checksums"]),
-    # a complete line made not JSON: the last one (which optuna's reader skips silently)
-    # and one inside; named with its line number
-    (lambda d: corrupt_line(d, -2), ["study.journal:{last}: not valid JSON"]),
-    (lambda d: corrupt_line(d, 3), ["study.journal:4: not valid JSON"]),
-])
-def test_a_damaged_study_is_refused_naming_the_file(uninterrupted, tmp_path, capsys, damage,
-                                                    names):
+@pytest.mark.parametrize(
+    "damage, names",
+    [
+        (lambda d: flip_digit(d, 3), ["trial 2 does not match its checksum"]),
+        (lambda d: flip_bytes(d, len(d) // 2), ["study.journal", "damaged"]),
+        (lambda d: flip_bytes(d, 10), ["study.journal", "damaged"]),
+        (
+            lambda d: b"\n".join(d.split(b"\n")[:2] + d.split(b"\n")[3:]),  # trial 1 removed
+            ["does not match its checksum"],
+        ),
+        (
+            lambda d: b"\n".join(
+                l
+                for l in d.split(b"\n")
+                if b"nsvctl_digest" not in l or l.count(b"generation\":0") == 0
+            ),
+            ["does not match"],
+        ),
+        (lambda d: d.replace(b"nsvctl_digest", b"nsvctl_digesT"), ["carry no checksums"]),
+        # a complete line made not JSON: the last one (which optuna's reader skips silently)
+        # and one inside; named with its line number
+        (lambda d: corrupt_line(d, -2), ["study.journal:{last}: not valid JSON"]),
+        (lambda d: corrupt_line(d, 3), ["study.journal:4: not valid JSON"]),
+    ],
+)
+def test_a_damaged_study_is_refused_naming_the_file(uninterrupted, tmp_path, capsys, damage, names):
     folder = damaged_copy(uninterrupted, tmp_path, damage)
     before = (folder / "study.journal").read_bytes()
     with pytest.raises(ValueError) as exc:
@@ -319,20 +414,25 @@ def test_a_damaged_study_is_refused_naming_the_file(uninterrupted, tmp_path, cap
     for name in names:
         name = name.format(last=last)
         assert name in message, (name, message)
-    assert (folder / "study.journal").read_bytes() == before     # nothing written to it
+    assert (folder / "study.journal").read_bytes() == before  # nothing written to it
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("cut, notice", [
-    (lambda d: d[:-40], "cut by a crash"),                          # a torn last line
-    (lambda d: b"\n".join(d.split(b"\n")[:-3]) + b"\n", "the journal was cut"),  # 2 lines
-])
-def test_a_cut_study_is_repaired_with_a_notice_and_reruns_exactly(uninterrupted, tmp_path,
-                                                                  caplog, cut, notice):
+@pytest.mark.parametrize(
+    "cut, notice",
+    [
+        (lambda d: d[:-40], "cut by a crash"),  # a torn last line
+        (lambda d: b"\n".join(d.split(b"\n")[:-3]) + b"\n", "the journal was cut"),  # 2 lines
+    ],
+)
+def test_a_cut_study_is_repaired_with_a_notice_and_reruns_exactly(
+    uninterrupted, tmp_path, caplog, cut, notice
+):
     folder = damaged_copy(uninterrupted, tmp_path, cut)
     with caplog.at_level("WARNING", logger="nsvctl"):
-        resumed = tune(definition(trials=6), str(folder), executor="serial", progress=False,
-                       figures=False)
+        resumed = tune(
+            definition(trials=6), str(folder), executor="serial", progress=False, figures=False
+        )
     assert sum(notice in r.getMessage() for r in caplog.records) == 1
     assert trial_by_trial(resumed) == trial_by_trial(uninterrupted)
 
@@ -353,25 +453,34 @@ def test_constraints_make_trials_infeasible_and_the_best_feasible(tmp_path):
     result = tune(d, str(tmp_path), executor="serial", progress=False, figures=False)
     for row in result.history:
         assert row["feasible"] == (row["constraint_m_ctrl_sat_fraction"] <= 0)
-    assert not result.history[0]["feasible"]     # the start saturates m for 3.3 s of 6 s
+    assert not result.history[0]["feasible"]  # the start saturates m for 3.3 s of 6 s
     if any(r["feasible"] for r in result.history):
         assert result.best["feasible"]
 
 
 @pytest.mark.slow
 def test_lqr_weights_tune_and_reload(tmp_path):
-    d = definition({"controller": "lqr_aw"}, trials=2, heldout_cases=1,
-                   parameters={"integral_time": {"low": 0.01, "high": 100.0, "log": True},
-                               "rate_deg.q": {"low": 2.0, "high": 200.0, "log": True},
-                               "tracking_time.m": {"low": 0.003, "high": 1.0, "log": True}})
-    assert start_parameters(d) == {"integral_time": 0.1, "rate_deg.q": 20.0,
-                                   "tracking_time.m": 0.03}
+    d = definition(
+        {"controller": "lqr_aw"},
+        trials=2,
+        heldout_cases=1,
+        parameters={
+            "integral_time": {"low": 0.01, "high": 100.0, "log": True},
+            "rate_deg.q": {"low": 2.0, "high": 200.0, "log": True},
+            "tracking_time.m": {"low": 0.003, "high": 1.0, "log": True},
+        },
+    )
+    assert start_parameters(d) == {
+        "integral_time": 0.1,
+        "rate_deg.q": 20.0,
+        "tracking_time.m": 0.03,
+    }
     result = tune(d, str(tmp_path), executor="serial", progress=False, figures=False)
     assert result.best["value"] <= result.history[0]["value"]
     loaded = load_gains(f"{tmp_path}/best_gains.json")
     assert isinstance(loaded, LQRBaseline)
     best = result.best_parameters
-    if result.best["trial"] != 0:   # per-axis values where an axis was tuned
+    if result.best["trial"] != 0:  # per-axis values where an axis was tuned
         assert loaded.tracking_time == (0.03, best["tracking_time.m"], 0.03)
         assert loaded.weights.rate_deg == (20.0, best["rate_deg.q"], 20.0)
     assert loaded.weights.integral_time == best["integral_time"]
@@ -380,52 +489,97 @@ def test_lqr_weights_tune_and_reload(tmp_path):
 
 
 def test_lqr_sizes_per_axis_replace_one_axis_and_keep_the_scalar_form():
-    d = definition({"controller": "lqr_aw"}, parameters={
-        "rate_deg.q": {"low": 2.0, "high": 200.0, "log": True},
-        "tracking_time": {"low": 0.003, "high": 1.0, "log": True}})
+    d = definition(
+        {"controller": "lqr_aw"},
+        parameters={
+            "rate_deg.q": {"low": 2.0, "high": 200.0, "log": True},
+            "tracking_time": {"low": 0.003, "high": 1.0, "log": True},
+        },
+    )
     baseline = controller_of(d, {"rate_deg.q": 5.0, "tracking_time": 0.1})
     assert baseline.weights.rate_deg == (20.0, 5.0, 20.0)
     assert baseline.weights.attitude_deg == 0.1 and baseline.tracking_time == 0.1
-    assert controller_of(d, {"rate_deg.q": 20.0, "tracking_time": 0.03}) \
-        == BASELINES["lqr_aw"].__class__("tuned", BASELINES["lqr_aw"].weights, 0.03)
-    with pytest.raises(ValueError, match=r"tune.parameters.rate_deg: tunes every axis, and "
-                                         r"\['rate_deg.q'\] tune some again"):
-        definition({"controller": "lqr"}, parameters={
-            "rate_deg": {"low": 2.0, "high": 200.0}, "rate_deg.q": {"low": 2.0, "high": 200.0}})
-    with pytest.raises(ValueError, match=r"tune.parameters.tracking_time.m: unknown for "
-                                         r"controller 'lqr'"):
-        definition({"controller": "lqr"}, parameters={"tracking_time.m": {"low": 0.01,
-                                                                          "high": 1.0}})
+    assert controller_of(d, {"rate_deg.q": 20.0, "tracking_time": 0.03}) == BASELINES[
+        "lqr_aw"
+    ].__class__("tuned", BASELINES["lqr_aw"].weights, 0.03)
+    with pytest.raises(
+        ValueError,
+        match=r"tune.parameters.rate_deg: tunes every axis, and "
+        r"\['rate_deg.q'\] tune some again",
+    ):
+        definition(
+            {"controller": "lqr"},
+            parameters={
+                "rate_deg": {"low": 2.0, "high": 200.0},
+                "rate_deg.q": {"low": 2.0, "high": 200.0},
+            },
+        )
+    with pytest.raises(
+        ValueError,
+        match=r"tune.parameters.tracking_time.m: unknown for "
+        r"controller 'lqr'",
+    ):
+        definition(
+            {"controller": "lqr"}, parameters={"tracking_time.m": {"low": 0.01, "high": 1.0}}
+        )
 
 
 # --- best values at a range bound, tuning seeds ------------------------------------------------
 
+
 def test_a_value_within_10_percent_of_a_bound_on_the_range_scale_is_at_it():
-    log = ParameterRange(1.0, 1000.0, log=True).check("slow.law.B")   # 3 decades
+    log = ParameterRange(1.0, 1000.0, log=True).check("slow.law.B")  # 3 decades
     assert log.at_bound(1.0) == "low" and log.at_bound(1000.0) == "high"
-    assert log.at_bound(1.9) == "low" and log.at_bound(2.1) is None     # 10**0.3 = 1.995
-    assert log.at_bound(510.0) == "high" and log.at_bound(490.0) is None   # 1000 / 1.995
+    assert log.at_bound(1.9) == "low" and log.at_bound(2.1) is None  # 10**0.3 = 1.995
+    assert log.at_bound(510.0) == "high" and log.at_bound(490.0) is None  # 1000 / 1.995
     linear = ParameterRange(1.0, 101.0).check("slow.law.B")
     assert linear.at_bound(10.9) == "low" and linear.at_bound(11.1) is None
     assert linear.at_bound(91.5) == "high" and linear.at_bound(50.0) is None
     # the docs' tuned LQR-AW rate_deg, 150.4 in [2, 200]: 6 % of the range from its top
     assert ParameterRange(2.0, 200.0, log=True).check("rate_deg").at_bound(150.4) == "high"
-    assert ParameterRange(ratios=["5/9", "7/9"]).check("slow.law.exponent").at_bound("5/9") \
-        is None
-    hits = bound_hits({"slow.law.B": log, "slow.law.L": linear},
-                      {"slow.law.B": 990.0, "slow.law.L": 50.0})
-    assert hits == [{"parameter": "slow.law.B", "value": 990.0, "bound": "high", "low": 1.0,
-                     "high": 1000.0, "log": True}]
+    assert ParameterRange(ratios=["5/9", "7/9"]).check("slow.law.exponent").at_bound("5/9") is None
+    hits = bound_hits(
+        {"slow.law.B": log, "slow.law.L": linear}, {"slow.law.B": 990.0, "slow.law.L": 50.0}
+    )
+    assert hits == [
+        {
+            "parameter": "slow.law.B",
+            "value": 990.0,
+            "bound": "high",
+            "low": 1.0,
+            "high": 1000.0,
+            "log": True,
+        }
+    ]
 
 
 @pytest.mark.slow
 def test_a_best_at_a_bound_is_reported_in_the_summary_files_and_the_report(capsys, tmp_path):
-    path = tuning_file(tmp_path, trials=1, heldout_cases=1,       # the start is the best,
-                       parameters={"slow.law.B": {"low": 2.0, "high": 20.0, "log": True},
-                                   "slow.observer.K": {"low": 2.0, "high": 200.0, "log": True}})
-    out = tmp_path / "out"                                         # at B's lower bound
-    assert main(["tune", str(path), "--out", str(out), "--executor", "serial", "--no-figures",
-                 "--no-progress"]) == 0
+    path = tuning_file(
+        tmp_path,
+        trials=1,
+        heldout_cases=1,  # the start is the best,
+        parameters={
+            "slow.law.B": {"low": 2.0, "high": 20.0, "log": True},
+            "slow.observer.K": {"low": 2.0, "high": 200.0, "log": True},
+        },
+    )
+    out = tmp_path / "out"  # at B's lower bound
+    assert (
+        main(
+            [
+                "tune",
+                str(path),
+                "--out",
+                str(out),
+                "--executor",
+                "serial",
+                "--no-figures",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     assert "note: best slow.law.B = 2 sits at the low bound of its range [2, 20]" in printed
     assert "slow.observer.K" not in printed.split("note:")[1]
@@ -439,16 +593,34 @@ def test_a_best_at_a_bound_is_reported_in_the_summary_files_and_the_report(capsy
 @pytest.mark.slow
 def test_widen_ranges_widens_a_range_the_best_sits_at_and_continues(tmp_path, caplog):
     import optuna
-    d = definition(trials=1, heldout_cases=1, widen_ranges=1, widen_trials=2,
-                   parameters={"slow.law.B": {"low": 2.0, "high": 20.0, "log": True},
-                               "slow.observer.K": {"low": 2.0, "high": 200.0, "log": True}})
+
+    d = definition(
+        trials=1,
+        heldout_cases=1,
+        widen_ranges=1,
+        widen_trials=2,
+        parameters={
+            "slow.law.B": {"low": 2.0, "high": 20.0, "log": True},
+            "slow.observer.K": {"low": 2.0, "high": 200.0, "log": True},
+        },
+    )
     with caplog.at_level("WARNING", logger="nsvctl"):
         result = tune(d, str(tmp_path), executor="serial", progress=False, figures=False)
-    assert result.widened == [{"after_trial": 0, "parameter": "slow.law.B", "bound": "low",
-                               "value": 2.0, "range": [0.2, 20.0]}]   # the start: B at 2
+    assert result.widened == [
+        {
+            "after_trial": 0,
+            "parameter": "slow.law.B",
+            "bound": "low",
+            "value": 2.0,
+            "range": [0.2, 20.0],
+        }
+    ]  # the start: B at 2
     assert [r["trial"] for r in result.history] == [0, 1, 2]
-    assert any("slow.law.B: best 2 at its low bound after trial 0: range widened to [0.2, 20]"
-               in r.getMessage() for r in caplog.records)
+    assert any(
+        "slow.law.B: best 2 at its low bound after trial 0: range widened to [0.2, 20]"
+        in r.getMessage()
+        for r in caplog.records
+    )
     study = optuna.load_study(study_name="t", storage=_storage(str(tmp_path)))
     assert [t.distributions["slow.law.B"].low for t in study.trials] == [2.0, 0.2, 0.2]
     assert [t.distributions["slow.observer.K"].low for t in study.trials] == [2.0, 2.0, 2.0]
@@ -456,7 +628,7 @@ def test_widen_ranges_widens_a_range_the_best_sits_at_and_continues(tmp_path, ca
     assert summary["ranges"]["slow.law.B"] == {"low": 0.2, "high": 20.0, "log": True}
     assert summary["widened"] == result.widened
     again = tune(d, str(tmp_path), executor="serial", progress=False, figures=False)
-    assert again.evaluated == [] and again.widened == result.widened      # resumes exactly
+    assert again.evaluated == [] and again.widened == result.widened  # resumes exactly
     assert ParameterRange(2.0, 20.0).check("x").widened("high") == ParameterRange(2.0, 38.0)
     assert ParameterRange(2.0, 20.0).check("x").widened("low") == ParameterRange(0.2, 20.0)
     assert ParameterRange(30.0, 40.0).check("x").widened("low") == ParameterRange(20.0, 40.0)
@@ -465,23 +637,25 @@ def test_widen_ranges_widens_a_range_the_best_sits_at_and_continues(tmp_path, ca
 def test_intervals_cover_the_true_mean_and_quantile():
     from scipy import stats
     from nsvctl.analysis.campaign import mean_interval, quantile_interval
+
     rng = np.random.default_rng(1)
     true_q = stats.norm.ppf(0.95)
-    samples = rng.normal(size=(1000, 256))            # 256 held-out cases, as in the docs
+    samples = rng.normal(size=(1000, 256))  # 256 held-out cases, as in the docs
     mean_hits = [lo <= 0 <= hi for lo, hi in map(mean_interval, samples)]
     q_hits = [lo <= true_q <= hi for lo, hi in (quantile_interval(x, 0.95) for x in samples)]
     assert 0.935 <= np.mean(mean_hits) <= 0.965
-    assert 0.94 <= np.mean(q_hits) <= 0.99                     # order statistics: conservative
-    assert np.isnan(quantile_interval(samples[0][:64], 0.95)[1])   # too few cases for the top
+    assert 0.94 <= np.mean(q_hits) <= 0.99  # order statistics: conservative
+    assert np.isnan(quantile_interval(samples[0][:64], 0.95)[1])  # too few cases for the top
     assert all(map(np.isnan, mean_interval([1.0])))
 
 
 @pytest.mark.slow
 def test_the_sampler_seed_defaults_to_the_seed_and_leaves_the_fingerprint(serial, tmp_path):
-    assert "sampler_seed" not in definition().to_dict()["tune"]    # folders of today continue
+    assert "sampler_seed" not in definition().to_dict()["tune"]  # folders of today continue
     assert "seeds" not in definition().to_dict()["tune"]
-    same = tune(definition(sampler_seed=5), str(tmp_path), executor="serial", progress=False,
-                figures=False)
+    same = tune(
+        definition(sampler_seed=5), str(tmp_path), executor="serial", progress=False, figures=False
+    )
     assert params(same.history) == params(serial.history)
 
 
@@ -489,13 +663,26 @@ def test_the_sampler_seed_defaults_to_the_seed_and_leaves_the_fingerprint(serial
 def test_tuning_seeds_run_one_tuning_each_and_report_their_spread(capsys, tmp_path):
     path = tuning_file(tmp_path, trials=3, seeds=[0, 1])
     out = tmp_path / "out"
-    assert main(["tune", str(path), "--out", str(out), "--executor", "serial", "--no-figures",
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "tune",
+                str(path),
+                "--out",
+                str(out),
+                "--executor",
+                "serial",
+                "--no-figures",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     results = [TuningResult.load(out / f"seed-{seed}") for seed in (0, 1)]
     first = [{k: v for k, v in r.history[1].items() if k.startswith("param_")} for r in results]
-    assert first[0] != first[1]                                    # the seed moves the search
-    assert results[0].history[0]["value"] == results[1].history[0]["value"]   # same cases
+    assert first[0] != first[1]  # the seed moves the search
+    assert results[0].history[0]["value"] == results[1].history[0]["value"]  # same cases
     assert results[0].heldout["seed"] == results[1].heldout["seed"] == 6
     summary = json.loads((out / "seeds.json").read_text())
     values = [r.heldout["best"]["value"] for r in results]
@@ -506,8 +693,21 @@ def test_tuning_seeds_run_one_tuning_each_and_report_their_spread(capsys, tmp_pa
     assert len(summary["case_ci"]) == 2 and len(results[0].heldout["best"]["case_values"]) == 2
     table = (out / "seeds.md").read_text()
     assert table.splitlines()[-1].startswith("| tsm | 2 | 0: ") and table in printed
-    assert main(["tune", str(path), "--out", str(out), "--executor", "serial", "--no-figures",
-                 "--no-progress"]) == 0                           # continued: nothing re-run
+    assert (
+        main(
+            [
+                "tune",
+                str(path),
+                "--out",
+                str(out),
+                "--executor",
+                "serial",
+                "--no-figures",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )  # continued: nothing re-run
     assert capsys.readouterr().out.count("(0 run now)") == 2
 
 
@@ -518,7 +718,7 @@ def test_seeds_on_the_command_line_replace_the_files_and_are_checked_alike(capsy
     common = ["--executor", "serial", "--no-figures", "--no-progress"]
     assert main(["tune", str(path), "--out", str(out), "--seeds", "1", "1", *common]) == 2
     assert "tune.seeds=[1, 1]: must list distinct" in capsys.readouterr().err
-    assert not out.exists()                                      # refused before anything ran
+    assert not out.exists()  # refused before anything ran
     assert main(["tune", str(path), "--out", str(out), "--seeds", "3", "4", *common]) == 0
     assert json.loads((out / "seeds.json").read_text())["seeds"] == [3, 4]
     assert (out / "seed-3").is_dir() and (out / "seed-4").is_dir()
@@ -526,9 +726,17 @@ def test_seeds_on_the_command_line_replace_the_files_and_are_checked_alike(capsy
 
 def test_the_seed_table_leaves_out_an_interval_end_that_does_not_exist():
     """A 95th percentile over fewer than 72 cases has no upper end: the table says ≥ lower."""
-    summary = {"controller": "tsm", "level": 0.95, "seeds": [0, 1], "heldout": [1.35, 1.34],
-               "case_ci": [(0.99, float("nan")), (0.98, 1.5)], "feasible": [True, False],
-               "mean": 1.345, "std": 0.007, "ci": (1.28, 1.41)}
+    summary = {
+        "controller": "tsm",
+        "level": 0.95,
+        "seeds": [0, 1],
+        "heldout": [1.35, 1.34],
+        "case_ci": [(0.99, float("nan")), (0.98, 1.5)],
+        "feasible": [True, False],
+        "mean": 1.345,
+        "std": 0.007,
+        "ci": (1.28, 1.41),
+    }
     row = seed_table([summary]).splitlines()[-1]
     assert "0: 1.35 (≥ 0.99); 1: 1.34 (0.98–1.5)*" in row and "| 1.28–1.41 |" in row
 
@@ -548,6 +756,7 @@ def test_pareto_front():
 
 
 # --- refused at load time -------------------------------------------------------------------
+
 
 def _toml(value):
     if isinstance(value, dict):
@@ -584,36 +793,62 @@ BAD = [
     (dict(generation=0), ["tune.generation=0"]),
     (dict(heldout_seed=5), ["tune.heldout_seed=5", "must differ from seed"]),
     (dict(parameters={}), ["tune.parameters", "at least one"]),
-    (dict(parameters={"slow.observer.Q": {"low": 1.0, "high": 2.0}}),
-     ["tune.parameters.slow.observer.Q", "unknown", "slow.observer.K"]),
-    (dict(parameters={"slow.observer.K": {"low": 0.0, "high": 200.0, "log": True}}),
-     ["tune.parameters.slow.observer.K", "low=0.0", "0 < low < high (log scale)"]),
-    (dict(parameters={"slow.observer.K": {"low": 300.0, "high": 200.0}}),
-     ["tune.parameters.slow.observer.K", "low=300.0", "0 < low < high"]),
-    (dict(parameters={"slow.observer.K": {"low": "a", "high": 200.0}}),
-     ["tune.parameters.slow.observer.K.low='a'", "must be a real number"]),
-    (dict(parameters={"slow.observer.K": {"low": 1.0, "high": 200.0, "log": "yes"}}),
-     ["tune.parameters.slow.observer.K.log='yes'", "true or false"]),
-    (dict(parameters={"slow.observer.K": {"low": 1.0, "high": 200.0, "step": 1}}),
-     ["tune.parameters.slow.observer.K: unknown keys ['step']"]),
-    (dict(parameters={"slow.observer.K": {"low": 30.0, "high": 200.0}}),
-     ["tune.parameters.slow.observer.K", "starting value 20.0", "outside the range"]),
-    (dict(parameters={"slow.law.exponent": {"ratios": ["5/9", "4/9"]}}),
-     ["tune.parameters.slow.law.exponent.ratios='4/9'", "odd"]),
-    (dict(parameters={"slow.law.exponent": {"ratios": ["5/9", "9/5"]}}),
-     ["tune.parameters.slow.law.exponent.ratios='9/5'", "p < q"]),
-    (dict(parameters={"slow.law.exponent": {"ratios": ["5/9", "half"]}}),
-     ["tune.parameters.slow.law.exponent.ratios='half'", "p/q"]),
-    (dict(parameters={"slow.law.exponent": {"low": 0.3, "high": 0.9}}),
-     ["tune.parameters.slow.law.exponent", "ratios"]),
-    (dict(parameters={"slow.law.exponent": {"ratios": ["7/9"]}}),
-     ["slow.law.exponent", "starting value '5/9'", "outside the range"]),
+    (
+        dict(parameters={"slow.observer.Q": {"low": 1.0, "high": 2.0}}),
+        ["tune.parameters.slow.observer.Q", "unknown", "slow.observer.K"],
+    ),
+    (
+        dict(parameters={"slow.observer.K": {"low": 0.0, "high": 200.0, "log": True}}),
+        ["tune.parameters.slow.observer.K", "low=0.0", "0 < low < high (log scale)"],
+    ),
+    (
+        dict(parameters={"slow.observer.K": {"low": 300.0, "high": 200.0}}),
+        ["tune.parameters.slow.observer.K", "low=300.0", "0 < low < high"],
+    ),
+    (
+        dict(parameters={"slow.observer.K": {"low": "a", "high": 200.0}}),
+        ["tune.parameters.slow.observer.K.low='a'", "must be a real number"],
+    ),
+    (
+        dict(parameters={"slow.observer.K": {"low": 1.0, "high": 200.0, "log": "yes"}}),
+        ["tune.parameters.slow.observer.K.log='yes'", "true or false"],
+    ),
+    (
+        dict(parameters={"slow.observer.K": {"low": 1.0, "high": 200.0, "step": 1}}),
+        ["tune.parameters.slow.observer.K: unknown keys ['step']"],
+    ),
+    (
+        dict(parameters={"slow.observer.K": {"low": 30.0, "high": 200.0}}),
+        ["tune.parameters.slow.observer.K", "starting value 20.0", "outside the range"],
+    ),
+    (
+        dict(parameters={"slow.law.exponent": {"ratios": ["5/9", "4/9"]}}),
+        ["tune.parameters.slow.law.exponent.ratios='4/9'", "odd"],
+    ),
+    (
+        dict(parameters={"slow.law.exponent": {"ratios": ["5/9", "9/5"]}}),
+        ["tune.parameters.slow.law.exponent.ratios='9/5'", "p < q"],
+    ),
+    (
+        dict(parameters={"slow.law.exponent": {"ratios": ["5/9", "half"]}}),
+        ["tune.parameters.slow.law.exponent.ratios='half'", "p/q"],
+    ),
+    (
+        dict(parameters={"slow.law.exponent": {"low": 0.3, "high": 0.9}}),
+        ["tune.parameters.slow.law.exponent", "ratios"],
+    ),
+    (
+        dict(parameters={"slow.law.exponent": {"ratios": ["7/9"]}}),
+        ["slow.law.exponent", "starting value '5/9'", "outside the range"],
+    ),
     (dict(objective={"metrics": ["alpha_rms"]}), ["tune.objective.metrics='alpha_rms'"]),
     (dict(objective={"statistic": "median"}), ["tune.objective.statistic='median'"]),
     (dict(objective={"quantile": 1.5}), ["tune.objective.quantile=1.5", "(0, 1)"]),
     (dict(objective={"weights": 1}), ["tune.objective: unknown keys ['weights']"]),
-    (dict(constraints={"m_ctrl_sat_fraction": -0.1}),
-     ["tune.constraints.m_ctrl_sat_fraction=-0.1", "must be > 0"]),
+    (
+        dict(constraints={"m_ctrl_sat_fraction": -0.1}),
+        ["tune.constraints.m_ctrl_sat_fraction=-0.1", "must be > 0"],
+    ),
     (dict(constraints={"chatter": 1.0}), ["tune.constraints='chatter'", "must be one of"]),
     (dict(widen_ranges=-1), ["tune.widen_ranges=-1", "integer >= 0"]),
     (dict(widen_ranges=1, widen_trials=0), ["tune.widen_trials=0", "integer >= 1"]),
@@ -622,8 +857,10 @@ BAD = [
     (dict(seeds=[0, -1]), ["tune.seeds=-1", "integer >= 0"]),
     (dict(seeds=[0, 1], sampler_seed=2), ["tune.seeds", "not both"]),
     (dict(sampler_seed=1.5), ["tune.sampler_seed=1.5", "must be an integer"]),
-    (dict(parameters={"tracking_time": {"low": 0.01, "high": 1.0}}),
-     ["tune.parameters.tracking_time", "unknown for controller 'tsm'"]),
+    (
+        dict(parameters={"tracking_time": {"low": 0.01, "high": 1.0}}),
+        ["tune.parameters.tracking_time", "unknown for controller 'tsm'"],
+    ),
 ]
 
 
@@ -639,18 +876,25 @@ def test_bad_tuning_files_are_refused_at_load(capsys, tmp_path, changes, names):
     code = main(["tune", str(path), "--out", str(tmp_path / "out"), "--executor", "serial"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and names[0] in err
-    assert not (tmp_path / "out").exists()       # refused before any file
+    assert not (tmp_path / "out").exists()  # refused before any file
 
 
-@pytest.mark.parametrize("campaign, drop, names", [
-    ({"vary": {"gains": {"values": ["tuned", "paper"]}}}, (), ["vary.gains", "cannot vary"]),
-    ({"controller": "lqr"}, (), ["tune.parameters.slow.observer.K", "unknown for controller 'lqr'"]),
-    ({"seed": -1}, (), ["Campaign.seed=-1"]),
-    ({"t_skip": 7.0}, (), ["t_skip=7.0", "must be < scenario.T"]),
-    ({"cases": 0}, (), ["Campaign.cases=0"]),
-    ({}, ("trials",), ["tune: missing required keys ['trials']"]),
-    ({"gains": "missing.json"}, (), ["gains file", "missing.json", "no such file"]),
-])
+@pytest.mark.parametrize(
+    "campaign, drop, names",
+    [
+        ({"vary": {"gains": {"values": ["tuned", "paper"]}}}, (), ["vary.gains", "cannot vary"]),
+        (
+            {"controller": "lqr"},
+            (),
+            ["tune.parameters.slow.observer.K", "unknown for controller 'lqr'"],
+        ),
+        ({"seed": -1}, (), ["Campaign.seed=-1"]),
+        ({"t_skip": 7.0}, (), ["t_skip=7.0", "must be < scenario.T"]),
+        ({"cases": 0}, (), ["Campaign.cases=0"]),
+        ({}, ("trials",), ["tune: missing required keys ['trials']"]),
+        ({"gains": "missing.json"}, (), ["gains file", "missing.json", "no such file"]),
+    ],
+)
 def test_campaign_rules_apply_to_a_tuning_file(tmp_path, campaign, drop, names):
     path = tuning_file(tmp_path, campaign, drop)
     with pytest.raises(ValueError) as exc:
@@ -668,19 +912,29 @@ def test_a_file_without_a_tune_table_is_refused(tmp_path):
 
 # --- gains files ------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("content, names", [
-    ("{", ["not valid JSON"]),
-    ('{"format": "other"}', ["format='other'", "nsvctl-gains"]),
-    ('{"format": "nsvctl-gains", "version": 1, "controller": "pid"}', ["controller='pid'"]),
-    ('{"format": "nsvctl-gains", "version": 1, "controller": "tsm", "gains": {"slow": {}}}',
-     ["gains.slow", "must be a table"]),
-    ('{"format": "nsvctl-gains", "version": 1, "controller": "lqr", "weights": '
-     '{"attitude_deg": -1, "rate_deg": 20, "integral_time": 1}, "tracking_time": null}',
-     ["BrysonWeights.attitude_deg=-1", "must be > 0"]),
-    ('{"format": "nsvctl-gains", "version": 1, "controller": "lqr", "weights": '
-     '{"attitude_deg": 1, "rate_deg": 20, "integral_time": 1}, "tracking_time": 0.1}',
-     ["tracking_time=0.1", "null for controller 'lqr'"]),
-])
+
+@pytest.mark.parametrize(
+    "content, names",
+    [
+        ("{", ["not valid JSON"]),
+        ('{"format": "other"}', ["format='other'", "nsvctl-gains"]),
+        ('{"format": "nsvctl-gains", "version": 1, "controller": "pid"}', ["controller='pid'"]),
+        (
+            '{"format": "nsvctl-gains", "version": 1, "controller": "tsm", "gains": {"slow": {}}}',
+            ["gains.slow", "must be a table"],
+        ),
+        (
+            '{"format": "nsvctl-gains", "version": 1, "controller": "lqr", "weights": '
+            '{"attitude_deg": -1, "rate_deg": 20, "integral_time": 1}, "tracking_time": null}',
+            ["BrysonWeights.attitude_deg=-1", "must be > 0"],
+        ),
+        (
+            '{"format": "nsvctl-gains", "version": 1, "controller": "lqr", "weights": '
+            '{"attitude_deg": 1, "rate_deg": 20, "integral_time": 1}, "tracking_time": 0.1}',
+            ["tracking_time=0.1", "null for controller 'lqr'"],
+        ),
+    ],
+)
 def test_bad_gains_files_are_refused(tmp_path, content, names):
     path = tmp_path / "g.json"
     path.write_text(content)
@@ -696,29 +950,36 @@ def test_a_tsm_gains_file_is_refused_as_a_negative_gain(tmp_path):
     write_gains(path, GAIN_SETS["tuned"], "x")
     data = json.loads(path.read_text())
     data["gains"]["slow"]["law"]["B"] = [-1.0]
-    del data["sha256"]               # edited by hand: a version-1 file, without a checksum
+    del data["sha256"]  # edited by hand: a version-1 file, without a checksum
     path.write_text(json.dumps({**data, "version": 1}))
     with pytest.raises(ValueError, match=r"gains.slow.LawGains.B=-1.0: must be > 0"):
         load_gains(path)
 
 
 def test_per_axis_lqr_gains_files_round_trip_and_todays_files_still_load(tmp_path):
-    per_axis = LQRBaseline("axes", BrysonWeights(0.1, (20.0, 5.0, 30.0), (1.0, 2.0, 3.0)),
-                           (0.01, 0.02, 0.03))
+    per_axis = LQRBaseline(
+        "axes", BrysonWeights(0.1, (20.0, 5.0, 30.0), (1.0, 2.0, 3.0)), (0.01, 0.02, 0.03)
+    )
     write_gains(tmp_path / "axes.json", per_axis, "axes")
     assert load_gains(tmp_path / "axes.json") == per_axis
-    (tmp_path / "old.json").write_text(   # a file as nsvctl tune wrote it before per-axis sizes
+    (tmp_path / "old.json").write_text(  # a file as nsvctl tune wrote it before per-axis sizes
         '{"format": "nsvctl-gains", "version": 1, "controller": "lqr_aw", "name": "old", '
         '"weights": {"attitude_deg": 0.0452, "rate_deg": 150.4, "integral_time": 0.0715}, '
-        '"tracking_time": 0.011}')
+        '"tracking_time": 0.011}'
+    )
     assert load_gains(tmp_path / "old.json") == LQRBaseline(
-        "old", BrysonWeights(0.0452, 150.4, 0.0715), 0.011)
+        "old", BrysonWeights(0.0452, 150.4, 0.0715), 0.011
+    )
     (tmp_path / "two.json").write_text(
         '{"format": "nsvctl-gains", "version": 1, "controller": "lqr", "name": "two", '
         '"weights": {"attitude_deg": [0.1, 0.2], "rate_deg": 20, "integral_time": 1}, '
-        '"tracking_time": null}')
-    with pytest.raises(ValueError, match=r"two.json: BrysonWeights.attitude_deg=\[0.1, 0.2\]: "
-                                         r"must be one number or three"):
+        '"tracking_time": null}'
+    )
+    with pytest.raises(
+        ValueError,
+        match=r"two.json: BrysonWeights.attitude_deg=\[0.1, 0.2\]: "
+        r"must be one number or three",
+    ):
         load_gains(tmp_path / "two.json")
 
 
@@ -744,23 +1005,58 @@ def test_gains_files_round_trip(tmp_path):
 def test_paper_and_compare_and_campaigns_take_a_gains_file(capsys, tmp_path):
     write_gains(tmp_path / "mine.json", GAIN_SETS["tuned"], "mine")
     write_gains(tmp_path / "lqr.json", BASELINES["lqr_aw"], "lqr_mine")
-    assert main(["paper", "--out", str(tmp_path / "p"), "--T", "6", "--gains",
-                 str(tmp_path / "mine.json"), "--delta", "saturation", "--no-figures",
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "paper",
+                "--out",
+                str(tmp_path / "p"),
+                "--T",
+                "6",
+                "--gains",
+                str(tmp_path / "mine.json"),
+                "--delta",
+                "saturation",
+                "--no-figures",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "p" / "mine-saturation" / "metrics.json").exists()
     code = main(["paper", "--out", str(tmp_path / "q"), "--gains", str(tmp_path / "lqr.json")])
     err = capsys.readouterr().err
     assert code == 2 and "holds lqr_aw gains" in err and err.count("\n") == 1
-    assert main(["compare", "--out", str(tmp_path / "c"), "--T", "0.3", "--t-skip", "0.1",
-                 "--scenarios", "paper", "--controllers", "tsm", "--gains",
-                 str(tmp_path / "mine.json"), str(tmp_path / "lqr.json"), "--no-figures",
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "compare",
+                "--out",
+                str(tmp_path / "c"),
+                "--T",
+                "0.3",
+                "--t-skip",
+                "0.1",
+                "--scenarios",
+                "paper",
+                "--controllers",
+                "tsm",
+                "--gains",
+                str(tmp_path / "mine.json"),
+                str(tmp_path / "lqr.json"),
+                "--no-figures",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     rows = json.loads((tmp_path / "c" / "comparison.json").read_text())
     assert [r["controller"] for r in rows] == ["tsm", "tsm_mine", "lqr_mine"]
-    assert rows[0]["alpha_rms_deg"] == rows[1]["alpha_rms_deg"]   # the same gains
+    assert rows[0]["alpha_rms_deg"] == rows[1]["alpha_rms_deg"]  # the same gains
     campaign = tmp_path / "c.toml"
-    campaign.write_text(f'name = "c"\ncases = 1\nseed = 1\ncontroller = "tsm"\n'
-                        f'gains = "{tmp_path / "lqr.json"}"\n')
+    campaign.write_text(
+        f'name = "c"\ncases = 1\nseed = 1\ncontroller = "tsm"\ngains = "{tmp_path / "lqr.json"}"\n'
+    )
     with pytest.raises(ValueError, match="holds lqr_aw gains, the controller here is 'tsm'"):
         load_campaign(campaign)
 
@@ -768,14 +1064,15 @@ def test_paper_and_compare_and_campaigns_take_a_gains_file(capsys, tmp_path):
 def test_resampled_training_cases_differ_per_seed_and_keep_the_held_out_cases():
     from nsvctl.analysis.campaign import case_parameters
     from nsvctl.analysis.tune import training_case_seed
+
     plain = definition(seeds=[0, 1, 2])
-    assert "resample_cases" not in plain.to_dict()["tune"]           # fingerprints unchanged
+    assert "resample_cases" not in plain.to_dict()["tune"]  # fingerprints unchanged
     assert {plain.for_seed(s).campaign.seed for s in (0, 1, 2)} == {5}
     resampled = definition(seeds=[0, 1, 2], resample_cases=True)
     assert resampled.to_dict()["tune"]["resample_cases"] is True
     runs = [resampled.for_seed(s) for s in (0, 1, 2)]
     seeds = [r.campaign.seed for r in runs]
-    assert len(set(seeds) | {5, 6}) == 5                              # new, and not held-out
+    assert len(set(seeds) | {5, 6}) == 5  # new, and not held-out
     assert seeds == [training_case_seed(5, s, 6) for s in (0, 1, 2)]
     draws = [case_parameters(r.campaign, 0)[0]["eps_F"] for r in runs]
     assert len(set(draws)) == 3 and all(-0.3 <= v <= 0.3 for v in draws)

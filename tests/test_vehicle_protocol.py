@@ -12,8 +12,13 @@ from nsvctl.studies.scenario import Scenario
 from nsvctl.studies.study import simulate_cascade
 from nsvctl.engine.signals import signals
 from nsvctl.vehicles import protocol
-from nsvctl.vehicles.protocol import (FlownVehicle, VehicleModel, register_vehicle,
-                                      vehicle_model, vehicle_names)
+from nsvctl.vehicles.protocol import (
+    FlownVehicle,
+    VehicleModel,
+    register_vehicle,
+    vehicle_model,
+    vehicle_names,
+)
 
 HEAVY = 1.5
 """The factor on the paper's vehicle's inertias of the third vehicle."""
@@ -21,18 +26,24 @@ HEAVY = 1.5
 
 class HeavyNSV(VehicleModel):
     """The paper's NSV with 1.5 times its inertias (the controller knows them)."""
+
     name = "heavy-nsv"
 
     def vehicle(self, scenario):
         v = nsvctl.Vehicle
-        return v(eps_F=scenario.eps_F, eps_M=scenario.eps_M,
-                 inertia_scale=scenario.inertia_scale,
-                 Ixx=HEAVY * v.Ixx, Iyy=HEAVY * v.Iyy, Izz=HEAVY * v.Izz)
+        return v(
+            eps_F=scenario.eps_F,
+            eps_M=scenario.eps_M,
+            inertia_scale=scenario.inertia_scale,
+            Ixx=HEAVY * v.Ixx,
+            Iyy=HEAVY * v.Iyy,
+            Izz=HEAVY * v.Izz,
+        )
 
 
 @pytest.fixture
 def heavy(monkeypatch):
-    monkeypatch.setattr(protocol, "_MODELS", dict(protocol._MODELS))   # undone after the test
+    monkeypatch.setattr(protocol, "_MODELS", dict(protocol._MODELS))  # undone after the test
     return register_vehicle(HeavyNSV())
 
 
@@ -50,8 +61,11 @@ def test_a_registered_vehicle_is_a_scenario_s_choice(heavy):
     assert "heavy-nsv" in vehicle_names() and vehicle_model("heavy-nsv") is heavy
     with pytest.raises(ValueError, match="'heavy-nsv' is registered already"):
         register_vehicle(HeavyNSV())
-    with pytest.raises(ValueError, match=r"Scenario.mach=6.0: only for "
-                                         r"vehicle_model='winged-cone'"):
+    with pytest.raises(
+        ValueError,
+        match=r"Scenario.mach=6.0: only for "
+        r"vehicle_model='winged-cone'",
+    ):
         Scenario(vehicle_model="heavy-nsv", mach=6.0)
     with pytest.raises(ValueError, match=r"vehicle_model='light-nsv': must be one of"):
         Scenario(vehicle_model="light-nsv")
@@ -67,17 +81,17 @@ def test_a_registered_vehicle_flies_the_cascade_with_its_own_dynamics(heavy):
     scaled_run = simulate_cascade(Scenario(inertia_scale=HEAVY, **quiet))
     moments = signals(heavy_run, "l_ctrl", "m_ctrl", "n_ctrl")
     D_f = signals(heavy_run, "D_f[0]", "D_f[1]", "D_f[2]")
-    inertia = HEAVY * np.array([[nsvctl.Vehicle.Ixx], [nsvctl.Vehicle.Iyy],
-                                [nsvctl.Vehicle.Izz]])
-    assert np.max(np.abs(moments / inertia)) > 1e-3               # the controller works
+    inertia = HEAVY * np.array([[nsvctl.Vehicle.Ixx], [nsvctl.Vehicle.Iyy], [nsvctl.Vehicle.Izz]])
+    assert np.max(np.abs(moments / inertia)) > 1e-3  # the controller works
     assert np.max(np.abs(D_f)) < 1e-9 * np.max(np.abs(moments / inertia))
     scaled_D_f = signals(scaled_run, "D_f[0]", "D_f[1]", "D_f[2]")
     expected = signals(scaled_run, "l_ctrl", "m_ctrl", "n_ctrl") / inertia * (1 - HEAVY)
     assert np.max(np.abs(scaled_D_f)) > 1e-3
-    np.testing.assert_allclose(scaled_D_f[:, 1:], expected[:, 1:], rtol=0.05,
-                               atol=0.05 * np.max(np.abs(expected)))
+    np.testing.assert_allclose(
+        scaled_D_f[:, 1:], expected[:, 1:], rtol=0.05, atol=0.05 * np.max(np.abs(expected))
+    )
     alpha, alpha_d = signals(heavy_run, "alpha", "alpha_d")
-    error = np.abs(alpha - alpha_d)                  # 12° at t = 0 (α0 = 2°, α_d = -10°)
+    error = np.abs(alpha - alpha_d)  # 12° at t = 0 (α0 = 2°, α_d = -10°)
     assert error[-1] < 0.5 * error[0]
 
 
@@ -90,7 +104,7 @@ def test_a_registered_vehicle_runs_alike_compiled_and_in_python_control(heavy):
 
 def test_the_engine_page_s_example_of_a_new_vehicle_runs(monkeypatch, capsys):
     page = (pathlib.Path(__file__).resolve().parents[1] / "docs" / "engine.md").read_text()
-    section = page[page.index("## Adding a vehicle"):page.index("## Performance")]
+    section = page[page.index("## Adding a vehicle") : page.index("## Performance")]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     monkeypatch.setattr(protocol, "_MODELS", dict(protocol._MODELS))
     exec(compile(code, "docs/engine.md", "exec"), {})

@@ -12,8 +12,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from nsvctl.vehicles.winged_cone_aero import (ALPHA_RANGE_DEG, MACH_RANGE, aero_coefficients, check_envelope,
-                               in_envelope, surface_increments, surface_moment_slopes)
+from nsvctl.vehicles.winged_cone_aero import (
+    ALPHA_RANGE_DEG,
+    MACH_RANGE,
+    aero_coefficients,
+    check_envelope,
+    in_envelope,
+    surface_increments,
+    surface_moment_slopes,
+)
 
 DATA = Path(__file__).with_name("data")
 REFERENCE = pd.read_csv(DATA / "ghv_open_high_speed.csv", comment="#")
@@ -26,11 +33,18 @@ RTOL, ATOL = 1e-12, 1e-14
 def coefficients(row, d_re=None, d_le=None, d_r=None):
     """Our six coefficients at a reference row (deflections overridable)."""
     out = np.empty(6)
-    return aero_coefficients(row.mach, row.alpha_deg, row.beta,
-                             row.d_re if d_re is None else d_re,
-                             row.d_le if d_le is None else d_le,
-                             row.d_r if d_r is None else d_r,
-                             row.p_hat, row.q_hat, row.r_hat, out)
+    return aero_coefficients(
+        row.mach,
+        row.alpha_deg,
+        row.beta,
+        row.d_re if d_re is None else d_re,
+        row.d_le if d_le is None else d_le,
+        row.d_r if d_r is None else d_r,
+        row.p_hat,
+        row.q_hat,
+        row.r_hat,
+        out,
+    )
 
 
 def test_reference_points_cover_the_envelope():
@@ -45,8 +59,7 @@ def test_reference_points_cover_the_envelope():
 @pytest.mark.parametrize("i", range(len(REFERENCE)))
 def test_coefficients_match_ghv_open(i):
     row = REFERENCE.iloc[i]
-    np.testing.assert_allclose(coefficients(row), row[TOTALS].to_numpy(float),
-                               rtol=RTOL, atol=ATOL)
+    np.testing.assert_allclose(coefficients(row), row[TOTALS].to_numpy(float), rtol=RTOL, atol=ATOL)
 
 
 @pytest.mark.parametrize("i", range(len(REFERENCE)))
@@ -68,16 +81,18 @@ def test_surface_polynomials_constant_terms_stay_in_the_clean_part():
 @pytest.mark.parametrize("i", range(0, len(REFERENCE), 3))
 def test_surface_moment_slopes_match_central_differences(i):
     row = REFERENCE.iloc[i]
-    slopes = surface_moment_slopes(row.mach, row.alpha_deg, row.d_re, row.d_le, row.d_r,
-                                   np.empty((3, 3)))
+    slopes = surface_moment_slopes(
+        row.mach, row.alpha_deg, row.d_re, row.d_le, row.d_r, np.empty((3, 3))
+    )
     h = 1e-3  # deg; truncation error of the central difference ~1e-11, rounding ~1e-13
     base = np.array([row.d_re, row.d_le, row.d_r])
     for j in range(3):
         step = np.zeros(3)
         step[j] = h
         plus, minus = coefficients(row, *(base + step)), coefficients(row, *(base - step))
-        np.testing.assert_allclose(slopes[:, j], (plus[3:] - minus[3:]) / (2 * h),
-                                   rtol=1e-6, atol=1e-10)
+        np.testing.assert_allclose(
+            slopes[:, j], (plus[3:] - minus[3:]) / (2 * h), rtol=1e-6, atol=1e-10
+        )
 
 
 def test_symmetric_elevons_give_no_lateral_coefficients():
@@ -100,14 +115,25 @@ def test_check_values_at_the_operating_point():
     assert sorted(rows.alpha_deg) == [2.0, 5.0, 10.0]
     assert np.all(np.diff(rows.sort_values("alpha_deg").C_L) > 0)
     for row in rows.itertuples():
-        np.testing.assert_allclose(coefficients(row), [getattr(row, t) for t in TOTALS],
-                                   rtol=RTOL, atol=ATOL)
+        np.testing.assert_allclose(
+            coefficients(row), [getattr(row, t) for t in TOTALS], rtol=RTOL, atol=ATOL
+        )
 
 
-@pytest.mark.parametrize("mach, alpha, inside", [
-    (4.0, 0.0, True), (24.0, 12.0, True), (8.286, 5.0, True),
-    (3.999, 5.0, False), (24.001, 5.0, False), (8.0, -0.001, False), (8.0, 12.001, False),
-    (math.nan, 5.0, False), (8.0, math.nan, False)])
+@pytest.mark.parametrize(
+    "mach, alpha, inside",
+    [
+        (4.0, 0.0, True),
+        (24.0, 12.0, True),
+        (8.286, 5.0, True),
+        (3.999, 5.0, False),
+        (24.001, 5.0, False),
+        (8.0, -0.001, False),
+        (8.0, 12.001, False),
+        (math.nan, 5.0, False),
+        (8.0, math.nan, False),
+    ],
+)
 def test_envelope(mach, alpha, inside):
     assert in_envelope(mach, alpha) is inside
     if inside:
@@ -118,8 +144,11 @@ def test_envelope(mach, alpha, inside):
 
 
 def test_check_envelope_messages_name_the_value_and_the_rule():
-    with pytest.raises(ValueError, match=r"^Mach=3.2: the winged-cone fits are valid for "
-                                         r"4 <= Mach <= 24$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^Mach=3.2: the winged-cone fits are valid for "
+        r"4 <= Mach <= 24$",
+    ):
         check_envelope(3.2, 5.0)
     with pytest.raises(ValueError, match=r"^trim: alpha=13 deg: .* 0 <= alpha <= 12 deg$"):
         check_envelope(8.0, 13.0, where="trim")
@@ -127,8 +156,9 @@ def test_check_envelope_messages_name_the_value_and_the_rule():
 
 
 def _reference_script():
-    spec = importlib.util.spec_from_file_location("make_ghv_reference",
-                                                  DATA / "make_ghv_reference.py")
+    spec = importlib.util.spec_from_file_location(
+        "make_ghv_reference", DATA / "make_ghv_reference.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -149,8 +179,9 @@ function C = high_speed(LE, RE, RUD, M, ALPHA, BETA, p, q, r, v, b, c) % M > 4
 end
 """
     script = _reference_script()
-    env = script.evaluate(script.high_speed_statements(text), 2.0, 3.0, 0.0, 4.0, 0.0, 0.0,
-                          1.0, 5.0, 6.0, 10.0)
+    env = script.evaluate(
+        script.high_speed_statements(text), 2.0, 3.0, 0.0, 4.0, 0.0, 0.0, 1.0, 5.0, 6.0, 10.0
+    )
     x = -0.2 - 0.3 * 9.0 + 6.0 * 4.0
     assert env["X"] == x and env["Y"] == -(x + 1)
     assert env["C_D"] == x and env["C_L"] == 4.0 and env["C_Y"] == -(x + 1)

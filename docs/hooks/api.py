@@ -35,16 +35,40 @@ import zlib
 
 from mkdocs.plugins import event_priority
 
-_SCRATCH = []          # the scratch folder of the build, removed after it
+_SCRATCH = []  # the scratch folder of the build, removed after it
 _SCRATCH_PREFIX = "nsvctl-docs-"
 
-STDLIB = ("typing", "pathlib", "os", "logging", "collections", "dataclasses", "warnings",
-          "json", "enum", "concurrent.futures", "contextlib", "multiprocessing", "tempfile",
-          "types", "argparse")
+STDLIB = (
+    "typing",
+    "pathlib",
+    "os",
+    "logging",
+    "collections",
+    "dataclasses",
+    "warnings",
+    "json",
+    "enum",
+    "concurrent.futures",
+    "contextlib",
+    "multiprocessing",
+    "tempfile",
+    "types",
+    "argparse",
+)
 """The standard-library modules whose names the Python inventory holds (with the builtins)."""
 
-STDTYPES = {"str", "list", "tuple", "dict", "set", "frozenset", "bytes", "bytearray", "range",
-            "memoryview"}
+STDTYPES = {
+    "str",
+    "list",
+    "tuple",
+    "dict",
+    "set",
+    "frozenset",
+    "bytes",
+    "bytearray",
+    "range",
+    "memoryview",
+}
 """Builtin types documented in Python's "Built-in Types" page (the others: "Built-in
 Functions")."""
 
@@ -54,9 +78,12 @@ def _public(module):
     defined in it or in its submodules (``os.PathLike`` is not in ``os.__all__``;
     ``control.StateSpace`` is defined in ``control.statesp``)."""
     names = set(getattr(module, "__all__", ()))
-    names |= {n for n, v in vars(module).items()
-              if (inspect.isclass(v) or inspect.isfunction(v))
-              and f"{getattr(v, '__module__', None)}.".startswith(f"{module.__name__}.")}
+    names |= {
+        n
+        for n, v in vars(module).items()
+        if (inspect.isclass(v) or inspect.isfunction(v))
+        and f"{getattr(v, '__module__', None)}.".startswith(f"{module.__name__}.")
+    }
     return sorted(n for n in names if not n.startswith("_") and hasattr(module, n))
 
 
@@ -108,21 +135,39 @@ def inventories():
     import control
     import numpy
     import scipy
+
     python = f"{sys.version_info.major}.{sys.version_info.minor}"
     numpy_version = ".".join(numpy.__version__.split(".")[:2])
     return {
         "Python": (python, f"https://docs.python.org/{python}/", python_entries()),
-        "NumPy": (numpy.__version__, f"https://numpy.org/doc/{numpy_version}/",
-                  generated_entries(("numpy", "numpy.linalg", "numpy.random"),
-                                    "reference/generated/{}.html")),
-        "SciPy": (scipy.__version__, f"https://docs.scipy.org/doc/scipy-{scipy.__version__}/",
-                  generated_entries(("scipy.linalg", "scipy.optimize", "scipy.integrate",
-                                     "scipy.interpolate", "scipy.signal", "scipy.stats"),
-                                    "reference/generated/{}.html")),
+        "NumPy": (
+            numpy.__version__,
+            f"https://numpy.org/doc/{numpy_version}/",
+            generated_entries(
+                ("numpy", "numpy.linalg", "numpy.random"), "reference/generated/{}.html"
+            ),
+        ),
+        "SciPy": (
+            scipy.__version__,
+            f"https://docs.scipy.org/doc/scipy-{scipy.__version__}/",
+            generated_entries(
+                (
+                    "scipy.linalg",
+                    "scipy.optimize",
+                    "scipy.integrate",
+                    "scipy.interpolate",
+                    "scipy.signal",
+                    "scipy.stats",
+                ),
+                "reference/generated/{}.html",
+            ),
+        ),
         **_matplotlib(),
-        "python-control": (control.__version__,
-                           f"https://python-control.readthedocs.io/en/{control.__version__}/",
-                           generated_entries(("control",), "generated/{}.html")),
+        "python-control": (
+            control.__version__,
+            f"https://python-control.readthedocs.io/en/{control.__version__}/",
+            generated_entries(("control",), "generated/{}.html"),
+        ),
     }
 
 
@@ -132,16 +177,22 @@ def _matplotlib():
         import matplotlib
     except ImportError:
         return {}
-    return {"Matplotlib": (matplotlib.__version__, "https://matplotlib.org/stable/",
-                           generated_entries(("matplotlib.figure", "matplotlib.axes"),
-                                             "api/_as_gen/{}.html"))}
+    return {
+        "Matplotlib": (
+            matplotlib.__version__,
+            "https://matplotlib.org/stable/",
+            generated_entries(("matplotlib.figure", "matplotlib.axes"), "api/_as_gen/{}.html"),
+        )
+    }
 
 
 def write_inventory(path, project, version, entries):
     """Write a Sphinx ``objects.inv`` (version 2) of ``entries`` at ``path``."""
     lines = sorted({f"{name} py:{role} 1 {uri} -" for name, role, uri in entries})
-    head = (f"# Sphinx inventory version 2\n# Project: {project}\n# Version: {version}\n"
-            "# The remainder of this file is compressed using zlib.\n")
+    head = (
+        f"# Sphinx inventory version 2\n# Project: {project}\n# Version: {version}\n"
+        "# The remainder of this file is compressed using zlib.\n"
+    )
     path.write_bytes(head.encode() + zlib.compress(("\n".join(lines) + "\n").encode()))
     return len(lines)
 
@@ -153,7 +204,7 @@ def _as_installed(root, scratch):
     shutil.copytree(root / "analysis", scratch / "nsvctl" / "analysis", ignore=ignore)
 
 
-@event_priority(100)        # before mkdocstrings reads its options and fetches inventories
+@event_priority(100)  # before mkdocstrings reads its options and fetches inventories
 def on_config(config):
     """Lay out the sources as installed and write the inventories, in a scratch folder."""
     root = pathlib.Path(config.config_file_path).parent
@@ -162,8 +213,11 @@ def on_config(config):
     _as_installed(root, scratch)
     python = config.plugins["mkdocstrings"].config.handlers.setdefault("python", {})
     python["paths"] = [str(scratch)]
-    listed = [inv for inv in python.get("inventories", [])     # not those of a build before
-              if _SCRATCH_PREFIX not in str(inv)]
+    listed = [
+        inv
+        for inv in python.get("inventories", [])  # not those of a build before
+        if _SCRATCH_PREFIX not in str(inv)
+    ]
     for project, (version, base, entries) in inventories().items():
         path = scratch / f"{project}.inv"
         write_inventory(path, project, version, entries)
@@ -198,19 +252,23 @@ class _Unresolved(logging.Filter):
             if _private(identifier) or _field_row(self.config, identifier):
                 return self.shown
             record.levelno, record.levelname = logging.WARNING, "WARNING"
-            record.msg, record.args = ("API pages: no target for the cross-reference %r (not "
-                                       "documented here nor in an inventory)", (identifier,))
+            record.msg, record.args = (
+                "API pages: no target for the cross-reference %r (not "
+                "documented here nor in an inventory)",
+                (identifier,),
+            )
             return True
         return record.levelno >= logging.INFO or self.shown
 
 
 def _report_unresolved(config):
     """Install :class:`_Unresolved` on mkdocs-autorefs' loggers."""
-    loggers = [logging.getLogger(name) for name, logger in
-               list(logging.root.manager.loggerDict.items())
-               if name.startswith("mkdocs.plugins.mkdocs_autorefs")
-               and isinstance(logger, logging.Logger)]
-    shown = [logger.isEnabledFor(logging.DEBUG) for logger in loggers]   # mkdocs build -v
+    loggers = [
+        logging.getLogger(name)
+        for name, logger in list(logging.root.manager.loggerDict.items())
+        if name.startswith("mkdocs.plugins.mkdocs_autorefs") and isinstance(logger, logging.Logger)
+    ]
+    shown = [logger.isEnabledFor(logging.DEBUG) for logger in loggers]  # mkdocs build -v
     for logger, debug in zip(loggers, shown):
         logger.filters = [f for f in logger.filters if not isinstance(f, _Unresolved)]
         logger.addFilter(_Unresolved(config, debug))
@@ -226,15 +284,19 @@ def _field_row(config, identifier):
     """Whether ``identifier`` is ``<class>.<name>`` of a row of that class's Attributes or
     Parameters table."""
     handler = config.plugins["mkdocstrings"].handlers.get_handler("python")
-    parent, _, name = identifier.rpartition(".")   # a row may name several: "a, b : int"
+    parent, _, name = identifier.rpartition(".")  # a row may name several: "a, b : int"
     try:
         cls = handler._modules_collection[parent]
     except (KeyError, ValueError):
         return False
     if not (getattr(cls, "is_class", False) and cls.docstring):
         return False
-    rows = [row.name for section in cls.docstring.parsed
-            if section.kind.value in ("attributes", "parameters") for row in section.value]
+    rows = [
+        row.name
+        for section in cls.docstring.parsed
+        if section.kind.value in ("attributes", "parameters")
+        for row in section.value
+    ]
     return any(name == row or name in row.split(", ") for row in rows)
 
 
@@ -260,9 +322,12 @@ def _section(module, names):
     return "\n\n".join(
         [f"::: {module}\n    options:\n      members: false"]
         + [f"::: nsvctl.{name}\n    options:\n      heading_level: 3" for name in names]
-        + [f"::: {module}\n    options:\n      show_root_heading: false\n      heading_level: 3\n"
-           f"      show_root_toc_entry: false\n      show_docstring_description: false\n"
-           f"      filters: [\"!^_\", \"!^({others})$\"]"])
+        + [
+            f"::: {module}\n    options:\n      show_root_heading: false\n      heading_level: 3\n"
+            f"      show_root_toc_entry: false\n      show_docstring_description: false\n"
+            f"      filters: [\"!^_\", \"!^({others})$\"]"
+        ]
+    )
 
 
 def on_page_markdown(markdown, page, config, files):

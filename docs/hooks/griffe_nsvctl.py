@@ -26,7 +26,7 @@ def _comment_above(attr, code):
         return None
     lines = code.splitlines()
     text = []
-    number = attr.lineno - 2                 # the line above, 0-based
+    number = attr.lineno - 2  # the line above, 0-based
     while number >= 0 and lines[number].lstrip().startswith("#:"):
         text.insert(0, lines[number].lstrip()[2:].strip())
         number -= 1
@@ -36,24 +36,32 @@ def _comment_above(attr, code):
 def public_api(pkg):
     """``{name: path of its definition}`` of the package's ``_API`` table (read, not run)."""
     for statement in ast.parse(pkg.filepath.read_text()).body:
-        if (isinstance(statement, ast.Assign) and len(statement.targets) == 1
-                and getattr(statement.targets[0], "id", None) == "_API"):
+        if (
+            isinstance(statement, ast.Assign)
+            and len(statement.targets) == 1
+            and getattr(statement.targets[0], "id", None) == "_API"
+        ):
             table = ast.literal_eval(statement.value)
-            return {name: f"{module}.{name}" for module, names in table.items()
-                    for name in names}
+            return {name: f"{module}.{name}" for module, names in table.items() for name in names}
     return {}
 
 
 def _unpacked(statement):
     """``[(name, value source)]`` of a module-level ``a, b = x, y`` (or ``a, b = f()``)."""
     target = statement.targets[0] if len(statement.targets) == 1 else None
-    if not (isinstance(target, ast.Tuple)
-            and all(isinstance(e, ast.Name) for e in target.elts)):
+    if not (isinstance(target, ast.Tuple) and all(isinstance(e, ast.Name) for e in target.elts)):
         return []
-    values = statement.value.elts if (isinstance(statement.value, ast.Tuple) and len(
-        statement.value.elts) == len(target.elts)) else None
-    return [(e.id, ast.unparse(values[i]) if values else f"{ast.unparse(statement.value)}[{i}]")
-            for i, e in enumerate(target.elts)]
+    values = (
+        statement.value.elts
+        if (
+            isinstance(statement.value, ast.Tuple) and len(statement.value.elts) == len(target.elts)
+        )
+        else None
+    )
+    return [
+        (e.id, ast.unparse(values[i]) if values else f"{ast.unparse(statement.value)}[{i}]")
+        for i, e in enumerate(target.elts)
+    ]
 
 
 class NsvctlAPI(griffe.Extension):
@@ -68,28 +76,41 @@ class NsvctlAPI(griffe.Extension):
             if not isinstance(statement, ast.Assign):
                 continue
             following = body[position + 1] if position + 1 < len(body) else None
-            text = (following.value.value if isinstance(following, ast.Expr)
-                    and isinstance(following.value, ast.Constant)
-                    and isinstance(following.value.value, str) else None)
+            text = (
+                following.value.value
+                if isinstance(following, ast.Expr)
+                and isinstance(following.value, ast.Constant)
+                and isinstance(following.value.value, str)
+                else None
+            )
             for name, value in _unpacked(statement):
                 if name in mod.members:
                     continue
-                attr = griffe.Attribute(name, value=value, lineno=statement.lineno,
-                                        endlineno=statement.end_lineno)
+                attr = griffe.Attribute(
+                    name, value=value, lineno=statement.lineno, endlineno=statement.end_lineno
+                )
                 attr.labels.add("module-attribute")
                 mod.set_member(name, attr)
                 doc = text or _comment_above(attr, code)
                 if doc:
                     attr.docstring = griffe.Docstring(
-                        cleandoc(doc), lineno=statement.lineno, parent=attr,
-                        parser=agent.docstring_parser, parser_options=agent.docstring_options)
+                        cleandoc(doc),
+                        lineno=statement.lineno,
+                        parent=attr,
+                        parser=agent.docstring_parser,
+                        parser_options=agent.docstring_options,
+                    )
 
     def on_attribute_instance(self, *, node, attr, agent, **kwargs):
         """Give an attribute without a docstring the ``#:`` comment above it."""
         if attr.docstring is None and (text := _comment_above(attr, getattr(agent, "code", None))):
-            attr.docstring = griffe.Docstring(text, lineno=attr.lineno, parent=attr,
-                                              parser=agent.docstring_parser,
-                                              parser_options=agent.docstring_options)
+            attr.docstring = griffe.Docstring(
+                text,
+                lineno=attr.lineno,
+                parent=attr,
+                parser=agent.docstring_parser,
+                parser_options=agent.docstring_options,
+            )
 
     def on_package(self, *, pkg, loader, **kwargs):
         """Bind the public names of ``nsvctl`` as aliases of their definitions."""
@@ -98,7 +119,7 @@ class NsvctlAPI(griffe.Extension):
         for name, path in public_api(pkg).items():
             try:
                 target = loader.modules_collection[path]
-            except KeyError:      # bound at run time only (not an assignment griffe reads)
+            except KeyError:  # bound at run time only (not an assignment griffe reads)
                 continue
             if name not in pkg.members:
                 pkg.set_member(name, griffe.Alias(name, target, parent=pkg))

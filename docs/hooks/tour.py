@@ -20,9 +20,15 @@ def _kernel(folder):
     """A kernel spec of this very interpreter, in ``folder``; returns its name."""
     spec = pathlib.Path(folder, "kernels", "nsvctl-docs")
     spec.mkdir(parents=True)
-    (spec / "kernel.json").write_text(json.dumps({
-        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
-        "display_name": "nsvctl docs", "language": "python"}))
+    (spec / "kernel.json").write_text(
+        json.dumps(
+            {
+                "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+                "display_name": "nsvctl docs",
+                "language": "python",
+            }
+        )
+    )
     return "nsvctl-docs"
 
 
@@ -37,13 +43,17 @@ def executed(path):
         before = os.environ.get("JUPYTER_PATH")
         os.environ["JUPYTER_PATH"] = folder
         config = Config()
-        if os.name == "posix":   # local sockets: no network port, nothing in plain text
+        if os.name == "posix":  # local sockets: no network port, nothing in plain text
             config.KernelManager.transport = "ipc"
             config.KernelManager.ip = os.path.join(folder, "kernel-ipc")
         try:
-            nbclient.NotebookClient(notebook, timeout=600, kernel_name=_kernel(folder),
-                                    config=config,
-                                    resources={"metadata": {"path": folder}}).execute()
+            nbclient.NotebookClient(
+                notebook,
+                timeout=600,
+                kernel_name=_kernel(folder),
+                config=config,
+                resources={"metadata": {"path": folder}},
+            ).execute()
         finally:
             if before is None:
                 del os.environ["JUPYTER_PATH"]
@@ -82,4 +92,3 @@ def on_page_markdown(markdown, page, config, files):
     if page.file.src_uri not in NOTEBOOKS:
         return markdown
     return as_markdown(executed(page.file.abs_src_path))
-

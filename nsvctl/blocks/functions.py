@@ -27,16 +27,39 @@ from numba import njit
 
 from ..engine.compiled import BLOCK_JIT, matrix_view
 from ..engine.registry import FunctionTable
-from .kernels import (observer_injection, observer_estimate, observer_state_derivative,
-                      auxiliary_damping, auxiliary_derivative, sliding_variable, tsm_law_sum,
-                      super_twisting_law_sum, super_twisting_integral_derivative, tsm_control,
-                      saturate, first_order_filter_derivative, affine_derivative, matvec,
-                      row_norms)
+from .kernels import (
+    observer_injection,
+    observer_estimate,
+    observer_state_derivative,
+    auxiliary_damping,
+    auxiliary_derivative,
+    sliding_variable,
+    tsm_law_sum,
+    super_twisting_law_sum,
+    super_twisting_integral_derivative,
+    tsm_control,
+    saturate,
+    first_order_filter_derivative,
+    affine_derivative,
+    matvec,
+    row_norms,
+)
 
-__all__ = ["plant_update", "saturation_output", "observer_output", "observer_update",
-           "auxiliary_output", "auxiliary_update", "law_output", "super_twisting_output",
-           "super_twisting_update", "lag_update", "lag_output", "passthrough_output",
-           "PAPER_BLOCKS"]
+__all__ = [
+    "plant_update",
+    "saturation_output",
+    "observer_output",
+    "observer_update",
+    "auxiliary_output",
+    "auxiliary_update",
+    "law_output",
+    "super_twisting_output",
+    "super_twisting_update",
+    "lag_update",
+    "lag_output",
+    "passthrough_output",
+    "PAPER_BLOCKS",
+]
 
 
 @njit(**BLOCK_JIT)
@@ -59,10 +82,10 @@ def plant_update(t, x, u, p, work, dx):
         Written: ẋ.
     """
     n = x.size
-    Fx, Gu = work[0:n], work[n + n * n:2 * n + n * n]
+    Fx, Gu = work[0:n], work[n + n * n : 2 * n + n * n]
     matvec(matrix_view(work[n:], n, n), u[0:n], Gu)
     for i in range(n):
-        dx[i] = affine_derivative(Fx[i], Gu[i], u[n + i])                          # (6)
+        dx[i] = affine_derivative(Fx[i], Gu[i], u[n + i])  # (6)
 
 
 @njit(**BLOCK_JIT)
@@ -78,7 +101,7 @@ def saturation_output(t, x, u, p, y):
     """
     n = y.size
     for i in range(n):
-        y[i] = saturate(u[i], p[i], p[n + i])                                       # (3)/(7)
+        y[i] = saturate(u[i], p[i], p[n + i])  # (3)/(7)
 
 
 @njit(**BLOCK_JIT)
@@ -95,11 +118,12 @@ def observer_output(t, z, u, p, work, y):
     """
     n = z.size
     i_p = 3 * n
-    x, Fx, injection = u[0:n], work[0:n], work[n + n * n:2 * n + n * n]
+    x, Fx, injection = u[0:n], work[0:n], work[n + n * n : 2 * n + n * n]
     for i in range(n):
-        injection[i] = observer_injection(z[i] - x[i], Fx[i], p[i], p[n + i], p[2 * n + i],
-                                          p[i_p], p[i_p + 1], p[i_p + 2])            # (9)
-        y[i] = observer_estimate(injection[i], Fx[i])                                # (11)
+        injection[i] = observer_injection(
+            z[i] - x[i], Fx[i], p[i], p[n + i], p[2 * n + i], p[i_p], p[i_p + 1], p[i_p + 2]
+        )  # (9)
+        y[i] = observer_estimate(injection[i], Fx[i])  # (11)
         y[n + i] = z[i]
 
 
@@ -115,11 +139,11 @@ def observer_update(t, z, u, p, work, dz):
         Written: ż.
     """
     n = z.size
-    injection = work[n + n * n:2 * n + n * n]
-    Gu = work[2 * n + n * n:3 * n + n * n]
-    matvec(matrix_view(work[n:], n, n), u[n:2 * n], Gu)
+    injection = work[n + n * n : 2 * n + n * n]
+    Gu = work[2 * n + n * n : 3 * n + n * n]
+    matvec(matrix_view(work[n:], n, n), u[n : 2 * n], Gu)
     for i in range(n):
-        dz[i] = observer_state_derivative(injection[i], Gu[i])                      # (10)
+        dz[i] = observer_state_derivative(injection[i], Gu[i])  # (10)
 
 
 @njit(**BLOCK_JIT)
@@ -136,11 +160,12 @@ def auxiliary_output(t, xi, u, p, work, y):
     """
     n = xi.size
     i_p = 3 * n
-    damping, gnorm = work[n * n:n + n * n], work[n + n * n:2 * n + n * n]
+    damping, gnorm = work[n * n : n + n * n], work[n + n * n : 2 * n + n * n]
     row_norms(matrix_view(work, n, n), gnorm)
     for i in range(n):
-        damping[i] = auxiliary_damping(xi[i], gnorm[i], p[i], p[n + i], p[2 * n + i],
-                                       p[i_p], p[i_p + 1], p[i_p + 2])           # (16), (21)
+        damping[i] = auxiliary_damping(
+            xi[i], gnorm[i], p[i], p[n + i], p[2 * n + i], p[i_p], p[i_p + 1], p[i_p + 2]
+        )  # (16), (21)
         y[i], y[n + i] = xi[i], damping[i]
 
 
@@ -159,16 +184,17 @@ def auxiliary_update(t, xi, u, p, work, dxi):
     """
     n = xi.size
     i_p = 3 * n
-    damping = work[n * n:n + n * n]
-    deficit, Gd = work[2 * n + n * n:3 * n + n * n], work[3 * n + n * n:4 * n + n * n]
+    damping = work[n * n : n + n * n]
+    deficit, Gd = work[2 * n + n * n : 3 * n + n * n], work[3 * n + n * n : 4 * n + n * n]
     measured = u.size == 3 * n and (p.size == i_p + 3 or p[i_p + 3 + 2 * n] > 0.5)
     for i in range(n):
         v = u[n + i]
-        deficit[i] = (u[2 * n + i] if measured else
-                      saturate(v, p[i_p + 3 + i], p[i_p + 3 + n + i])) - v
+        deficit[i] = (
+            u[2 * n + i] if measured else saturate(v, p[i_p + 3 + i], p[i_p + 3 + n + i])
+        ) - v
     matvec(matrix_view(work, n, n), deficit, Gd)
     for i in range(n):
-        dxi[i] = auxiliary_derivative(damping[i], Gd[i])                            # (16)
+        dxi[i] = auxiliary_derivative(damping[i], Gd[i])  # (16)
 
 
 @njit(**BLOCK_JIT)
@@ -184,16 +210,18 @@ def law_output(t, _, u, p, work, y):
         Written: [v | s].
     """
     n = y.size // 2
-    z, dhat, xi = u[n:2 * n], u[2 * n:3 * n], u[3 * n:4 * n]
-    damping, yd, dyd = u[4 * n:5 * n], u[5 * n:6 * n], u[6 * n:7 * n]
-    Fx, law_sum = work[0:n], work[n + n * n:2 * n + n * n]
+    z, dhat, xi = u[n : 2 * n], u[2 * n : 3 * n], u[3 * n : 4 * n]
+    damping, yd, dyd = u[4 * n : 5 * n], u[5 * n : 6 * n], u[6 * n : 7 * n]
+    Fx, law_sum = work[0:n], work[n + n * n : 2 * n + n * n]
     for i in range(n):
-        s = sliding_variable(z[i], yd[i], xi[i])                                    # (19)
-        law_sum[i] = tsm_law_sum(Fx[i], dyd[i], dhat[i], damping[i], s, p[i], p[n + i],
-                                 p[2 * n], p[2 * n + 1])                            # (21)
+        s = sliding_variable(z[i], yd[i], xi[i])  # (19)
+        law_sum[i] = tsm_law_sum(
+            Fx[i], dyd[i], dhat[i], damping[i], s, p[i], p[n + i], p[2 * n], p[2 * n + 1]
+        )  # (21)
         y[n + i] = s
-    tsm_control(matrix_view(work[n:], n, n), law_sum, y[0:n],
-                matrix_view(work[2 * n + n * n:], n, n))                            # (21)
+    tsm_control(
+        matrix_view(work[n:], n, n), law_sum, y[0:n], matrix_view(work[2 * n + n * n :], n, n)
+    )  # (21)
 
 
 @njit(**BLOCK_JIT)
@@ -210,16 +238,18 @@ def super_twisting_output(t, w, u, p, work, y):
         Written: [v | s].
     """
     n = w.size
-    z, dhat, xi = u[n:2 * n], u[2 * n:3 * n], u[3 * n:4 * n]
-    damping, yd, dyd = u[4 * n:5 * n], u[5 * n:6 * n], u[6 * n:7 * n]
-    Fx, law_sum = work[0:n], work[n + n * n:2 * n + n * n]
+    z, dhat, xi = u[n : 2 * n], u[2 * n : 3 * n], u[3 * n : 4 * n]
+    damping, yd, dyd = u[4 * n : 5 * n], u[5 * n : 6 * n], u[6 * n : 7 * n]
+    Fx, law_sum = work[0:n], work[n + n * n : 2 * n + n * n]
     for i in range(n):
-        s = sliding_variable(z[i], yd[i], xi[i])                                    # (19)
-        law_sum[i] = super_twisting_law_sum(Fx[i], dyd[i], dhat[i], damping[i], s, w[i],
-                                            p[i], p[n + i], p[3 * n])
+        s = sliding_variable(z[i], yd[i], xi[i])  # (19)
+        law_sum[i] = super_twisting_law_sum(
+            Fx[i], dyd[i], dhat[i], damping[i], s, w[i], p[i], p[n + i], p[3 * n]
+        )
         y[n + i] = s
-    tsm_control(matrix_view(work[n:], n, n), law_sum, y[0:n],
-                matrix_view(work[2 * n + n * n:], n, n))                            # (21)
+    tsm_control(
+        matrix_view(work[n:], n, n), law_sum, y[0:n], matrix_view(work[2 * n + n * n :], n, n)
+    )  # (21)
 
 
 @njit(**BLOCK_JIT)
@@ -234,10 +264,11 @@ def super_twisting_update(t, w, u, p, work, dw):
         Written: ẇ.
     """
     n = w.size
-    z, xi, yd = u[n:2 * n], u[3 * n:4 * n], u[5 * n:6 * n]
+    z, xi, yd = u[n : 2 * n], u[3 * n : 4 * n], u[5 * n : 6 * n]
     for i in range(n):
-        dw[i] = super_twisting_integral_derivative(sliding_variable(z[i], yd[i], xi[i]),
-                                                   p[2 * n + i], p[3 * n])
+        dw[i] = super_twisting_integral_derivative(
+            sliding_variable(z[i], yd[i], xi[i]), p[2 * n + i], p[3 * n]
+        )
 
 
 @njit(**BLOCK_JIT)
@@ -287,11 +318,24 @@ def passthrough_output(t, x, u, p, y):
         y[i] = u[i]
 
 
-PAPER_BLOCKS = FunctionTable(__name__, (plant_update, saturation_output, observer_output,
-                                        observer_update, auxiliary_output, auxiliary_update,
-                                        law_output, lag_update, lag_output,
-                                        passthrough_output, super_twisting_output,
-                                        super_twisting_update), 7.7)
+PAPER_BLOCKS = FunctionTable(
+    __name__,
+    (
+        plant_update,
+        saturation_output,
+        observer_output,
+        observer_update,
+        auxiliary_output,
+        auxiliary_update,
+        law_output,
+        lag_update,
+        lag_output,
+        passthrough_output,
+        super_twisting_output,
+        super_twisting_update,
+    ),
+    7.7,
+)
 """The paper's block functions above, numbered by their place in the tuple (the
 ``which`` of the dispatcher generated from it, :class:`~nsvctl.engine.registry.FunctionTable`)."""
 
@@ -299,9 +343,14 @@ PAPER_BLOCKS = FunctionTable(__name__, (plant_update, saturation_output, observe
 def __getattr__(name):
     if name == "SIGNATURE":
         import warnings
-        warnings.warn("nsvctl.blocks.functions.SIGNATURE is deprecated and will be removed in "
-                      "0.5.0: use nsvctl.engine.registry.SIGNATURE", DeprecationWarning,
-                      stacklevel=2)
+
+        warnings.warn(
+            "nsvctl.blocks.functions.SIGNATURE is deprecated and will be removed in "
+            "0.5.0: use nsvctl.engine.registry.SIGNATURE",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         from ..engine.registry import SIGNATURE
+
         return SIGNATURE
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -31,17 +31,33 @@ from numba import njit
 from ..engine.compiled import COMPILE
 
 __all__ = [
-    "odd_power", "switch", "saturate", "observer_injection",
-    "observer_state_derivative", "observer_estimate", "matvec", "row_norms",
-    "auxiliary_damping", "auxiliary_derivative", "sliding_variable",
-    "equivalent_law_sum", "tsm_law_sum", "super_twisting_law_sum",
-    "super_twisting_integral_derivative", "linear_solve", "tsm_control",
+    "odd_power",
+    "switch",
+    "saturate",
+    "observer_injection",
+    "observer_state_derivative",
+    "observer_estimate",
+    "matvec",
+    "row_norms",
+    "auxiliary_damping",
+    "auxiliary_derivative",
+    "sliding_variable",
+    "equivalent_law_sum",
+    "tsm_law_sum",
+    "super_twisting_law_sum",
+    "super_twisting_integral_derivative",
+    "linear_solve",
+    "tsm_control",
     "first_order_filter_derivative",
-    "sinusoid_value", "sinusoid_rate", "affine_derivative", "model_residual",
+    "sinusoid_value",
+    "sinusoid_rate",
+    "affine_derivative",
+    "model_residual",
 ]
 
 
 # ---------------------------------------------------------------- channel-wise
+
 
 @njit(**COMPILE, inline="always")
 def affine_derivative(F, Gu, D):
@@ -351,8 +367,11 @@ def super_twisting_law_sum(F, dyd, dhat, damping, s, w, b, k1, phi):
     -------
     float or ndarray
     """
-    return (equivalent_law_sum(F, dyd, dhat, damping, s, b)
-            + k1 * np.sqrt(np.abs(s)) * switch(s, phi) - w)
+    return (
+        equivalent_law_sum(F, dyd, dhat, damping, s, b)
+        + k1 * np.sqrt(np.abs(s)) * switch(s, phi)
+        - w
+    )
 
 
 @njit(**COMPILE, inline="always")
@@ -398,6 +417,7 @@ def first_order_filter_derivative(u, y, tau):
 
 
 # ---------------------------------------------------------------- matrix kernels
+
 
 @njit(**COMPILE, inline="always")
 def _dot(a, b):
@@ -452,7 +472,7 @@ def row_norms(G, out=None):
     return out
 
 
-@njit(**COMPILE)             # not inlined: a compiled try/except catches what it raises
+@njit(**COMPILE)  # not inlined: a compiled try/except catches what it raises
 def linear_solve(A, b, out=None, work=None):
     """Solution x of A x = b for a small square A: Gaussian elimination with
     partial pivoting (the algorithm of LAPACK's ``gesv``), inline.
@@ -505,7 +525,7 @@ def linear_solve(A, b, out=None, work=None):
             for j in range(k, n):
                 work[k, j], work[pivot, j] = work[pivot, j], work[k, j]
             out[k], out[pivot] = out[pivot], out[k]
-        reciprocal = 1.0 / work[k, k]                 # as LAPACK's getf2 scales the column
+        reciprocal = 1.0 / work[k, k]  # as LAPACK's getf2 scales the column
         for i in range(k + 1, n):
             factor = work[i, k] * reciprocal
             for j in range(k + 1, n):

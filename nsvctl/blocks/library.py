@@ -14,7 +14,6 @@ rate=r, inputs="M_cmd", outputs={"y": moments, "rate": "M_rate"})`` (see
 ``examples/custom_loop.py``).
 """
 
-
 import numpy as np
 from numba import njit
 
@@ -26,9 +25,18 @@ from .kernels import saturate, first_order_filter_derivative, sinusoid_value, si
 from .params import SaturationLimits
 from ..validate import check_finite, check_positive
 
-__all__ = ["gain", "state_feedback", "integrator", "summing_junction",
-           "first_order_actuator", "second_order_actuator", "noise_source",
-           "sinusoid_source", "gaussian_sample", "servo_max_step"]
+__all__ = [
+    "gain",
+    "state_feedback",
+    "integrator",
+    "summing_junction",
+    "first_order_actuator",
+    "second_order_actuator",
+    "noise_source",
+    "sinusoid_source",
+    "gaussian_sample",
+    "servo_max_step",
+]
 
 
 def _limits(name, value, n):
@@ -37,11 +45,12 @@ def _limits(name, value, n):
         upper, lower = value.arrays(n)
         return lower, upper
     try:
-        lower, upper = (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
-                        for v in value)
+        lower, upper = (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() for v in value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}={value!r}: must be a (lower, upper) pair (scalars or n "
-                         "values each) or a SaturationLimits") from None
+        raise ValueError(
+            f"{name}={value!r}: must be a (lower, upper) pair (scalars or n "
+            "values each) or a SaturationLimits"
+        ) from None
     if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and np.all(lower < upper)):
         raise ValueError(f"{name}={value!r}: needs finite lower < upper on every channel")
     return lower, upper
@@ -74,17 +83,25 @@ def gain(K, *, inputs=None, outputs=None, params=None, name=None):
     if K.ndim != 2 or not np.all(np.isfinite(K)):
         raise ValueError(f"K={K!r}: must be a finite matrix")
     m, n = K.shape
-    input_names = signal_names(n if inputs is None else inputs, n, "inputs", prefix="u",
-                               single=True)
-    output_names = signal_names(m if outputs is None else outputs, m, "outputs", prefix="y",
-                                single=True)
+    input_names = signal_names(
+        n if inputs is None else inputs, n, "inputs", prefix="u", single=True
+    )
+    output_names = signal_names(
+        m if outputs is None else outputs, m, "outputs", prefix="y", single=True
+    )
 
-    return _generic(None, gain_output, inputs=input_names, outputs=output_names,
-                    params={"K": K}, name=name, user_params=params)
+    return _generic(
+        None,
+        gain_output,
+        inputs=input_names,
+        outputs=output_names,
+        params={"K": K},
+        name=name,
+        user_params=params,
+    )
 
 
-def state_feedback(K, *, x0=None, u0=None, inputs=None, outputs=None, params=None,
-                   name=None):
+def state_feedback(K, *, x0=None, u0=None, inputs=None, outputs=None, params=None, name=None):
     """State feedback u = u0 - K (x - x0) (parameters ``K``, ``x0``, ``u0``).
 
     Parameters
@@ -108,12 +125,21 @@ def state_feedback(K, *, x0=None, u0=None, inputs=None, outputs=None, params=Non
     u0 = np.zeros(m) if u0 is None else np.asarray(u0, dtype=float)
     if x0.shape != (n,) or u0.shape != (m,):
         raise ValueError(f"x0 {x0.shape}, u0 {u0.shape}: must be ({n},) and ({m},) for K {K.shape}")
-    input_names = signal_names(n if inputs is None else inputs, n, "inputs", prefix="x",
-                               single=True)
-    output_names = signal_names(m if outputs is None else outputs, m, "outputs", prefix="u",
-                                single=True)
-    return _generic(None, state_feedback_output, inputs=input_names, outputs=output_names,
-                    params={"K": K, "x0": x0, "u0": u0}, name=name, user_params=params)
+    input_names = signal_names(
+        n if inputs is None else inputs, n, "inputs", prefix="x", single=True
+    )
+    output_names = signal_names(
+        m if outputs is None else outputs, m, "outputs", prefix="u", single=True
+    )
+    return _generic(
+        None,
+        state_feedback_output,
+        inputs=input_names,
+        outputs=output_names,
+        params={"K": K, "x0": x0, "u0": u0},
+        name=name,
+        user_params=params,
+    )
 
 
 def integrator(n, *, inputs="u", outputs="y", states=None, params=None, name=None):
@@ -142,9 +168,17 @@ def integrator(n, *, inputs="u", outputs="y", states=None, params=None, name=Non
     input_names = signal_names(inputs, n, "inputs", prefix="u")
     output_names = signal_names(outputs, n, "outputs", prefix="y")
 
-    return _generic(integrator_update, None, inputs=input_names, outputs=output_names,
-                    states=output_names, name=name, user_params=params, user_states=states,
-                    feedthrough=False)
+    return _generic(
+        integrator_update,
+        None,
+        inputs=input_names,
+        outputs=output_names,
+        states=output_names,
+        name=name,
+        user_params=params,
+        user_states=states,
+        feedthrough=False,
+    )
 
 
 def summing_junction(n, signs, *, inputs=None, outputs="y", params=None, name=None):
@@ -177,12 +211,20 @@ def summing_junction(n, signs, *, inputs=None, outputs="y", params=None, name=No
     input_names = [s for j, spec in enumerate(specs) for s in signal_names(spec, n, f"inputs[{j}]")]
     output_names = signal_names(outputs, n, "outputs", prefix="y")
 
-    return _generic(None, sum_output, inputs=input_names, outputs=output_names,
-                    params={"signs": signs}, name=name, user_params=params)
+    return _generic(
+        None,
+        sum_output,
+        inputs=input_names,
+        outputs=output_names,
+        params={"signs": signs},
+        name=name,
+        user_params=params,
+    )
 
 
-def first_order_actuator(n, tau, position, rate, *, inputs="u_cmd", outputs="y",
-                         states=None, params=None, name=None):
+def first_order_actuator(
+    n, tau, position, rate, *, inputs="u_cmd", outputs="y", states=None, params=None, name=None
+):
     """First-order actuator with position and rate limits.
 
     ẏ = clip((clip(u, lower, upper) - y) / τ, -rate, rate): the command is
@@ -214,15 +256,34 @@ def first_order_actuator(n, tau, position, rate, *, inputs="u_cmd", outputs="y",
     input_names = signal_names(inputs, n, "inputs", prefix="u")
     output_names = signal_names(outputs, n, "outputs", prefix="y")
 
-    return _generic(lag_actuator_update, None, inputs=input_names, outputs=output_names,
-                    states=output_names,
-                    params={"tau": tau, "rate": rate, "lower": lower, "upper": upper},
-                    name=name, user_params=params, user_states=states, feedthrough=False,
-                    max_step=lambda method, p: lag_max_step(method, p["tau"]))
+    return _generic(
+        lag_actuator_update,
+        None,
+        inputs=input_names,
+        outputs=output_names,
+        states=output_names,
+        params={"tau": tau, "rate": rate, "lower": lower, "upper": upper},
+        name=name,
+        user_params=params,
+        user_states=states,
+        feedthrough=False,
+        max_step=lambda method, p: lag_max_step(method, p["tau"]),
+    )
 
 
-def second_order_actuator(n, wn, zeta, position, rate, *, inputs="u_cmd", outputs=None,
-                          states=None, params=None, name=None):
+def second_order_actuator(
+    n,
+    wn,
+    zeta,
+    position,
+    rate,
+    *,
+    inputs="u_cmd",
+    outputs=None,
+    states=None,
+    params=None,
+    name=None,
+):
     """Second-order actuator with position and rate limits (a fin servo).
 
     States δ (position) and δ̇ (rate):  d/dt δ̇ = ω_n² (clip(u) - δ) - 2 ζ ω_n δ̇,
@@ -258,11 +319,19 @@ def second_order_actuator(n, wn, zeta, position, rate, *, inputs="u_cmd", output
     input_names = signal_names(inputs, n, "inputs", prefix="u")
     output_names, named = _signals("outputs", outputs, [("y", "y"), ("rate", "y_rate")], n)
     own_states = named["y"] + [f"{s}_dot" for s in named["y"]]
-    return _generic(servo_update, servo_output, inputs=input_names, outputs=output_names,
-                    states=own_states,
-                    params={"wn": wn, "zeta": zeta, "rate": rate, "lower": lower, "upper": upper},
-                    name=name, user_params=params, user_states=states, feedthrough=False,
-                    max_step=lambda method, p: servo_max_step(method, p["wn"], p["zeta"]))
+    return _generic(
+        servo_update,
+        servo_output,
+        inputs=input_names,
+        outputs=output_names,
+        states=own_states,
+        params={"wn": wn, "zeta": zeta, "rate": rate, "lower": lower, "upper": upper},
+        name=name,
+        user_params=params,
+        user_states=states,
+        feedthrough=False,
+        max_step=lambda method, p: servo_max_step(method, p["wn"], p["zeta"]),
+    )
 
 
 def servo_max_step(method, wn, zeta):
@@ -293,7 +362,7 @@ def servo_max_step(method, wn, zeta):
 
 @njit(**COMPILE)
 def _splitmix64(z):
-    z = (z + np.uint64(0x9E3779B97F4A7C15))
+    z = z + np.uint64(0x9E3779B97F4A7C15)
     z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
     z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
     return z ^ (z >> np.uint64(31))
@@ -326,8 +395,7 @@ def gaussian_sample(seed, channel, k):
     return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
 
 
-def noise_source(n, std, sample_time, seed, *, outputs="noise", params=None,
-                 name=None):
+def noise_source(n, std, sample_time, seed, *, outputs="noise", params=None, name=None):
     """Seeded Gaussian noise, held over each sample: y_i(t) = σ_i N(seed, i, ⌊t / T_s⌋).
 
     Parameters
@@ -354,17 +422,33 @@ def noise_source(n, std, sample_time, seed, *, outputs="noise", params=None,
     if not np.all(np.isfinite(std)) or np.any(std < 0):
         raise ValueError(f"std={std!r}: must be >= 0 and finite")
     check_positive("sample_time", sample_time)
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= seed < 2 ** 53:
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= seed < 2**53:
         raise ValueError(f"seed={seed!r}: must be an integer in [0, 2**53)")
     output_names = signal_names(outputs, n, "outputs", prefix="y")
 
-    return _generic(None, noise_output, inputs=[], outputs=output_names,
-                    params={"std": std, "sample_time": float(sample_time), "seed": float(seed)},
-                    name=name, user_params=params)
+    return _generic(
+        None,
+        noise_output,
+        inputs=[],
+        outputs=output_names,
+        params={"std": std, "sample_time": float(sample_time), "seed": float(seed)},
+        name=name,
+        user_params=params,
+    )
 
 
-def sinusoid_source(offset, amplitude, frequency, phase=None, *, scale=1.0, outputs="y",
-                    rates=None, params=None, name=None):
+def sinusoid_source(
+    offset,
+    amplitude,
+    frequency,
+    phase=None,
+    *,
+    scale=1.0,
+    outputs="y",
+    rates=None,
+    params=None,
+    name=None,
+):
     """y_i(t) = scale (offset_i + Σ_j A_ij sin(w_ij t + φ_ij)) and, optionally, ẏ_i(t).
 
     Parameters
@@ -393,11 +477,17 @@ def sinusoid_source(offset, amplitude, frequency, phase=None, *, scale=1.0, outp
     phase = np.zeros_like(amplitude) if phase is None else np.atleast_2d(np.asarray(phase, float))
     n, m = amplitude.shape
     if offset.shape != (n,) or frequency.shape != (n, m) or phase.shape != (n, m):
-        raise ValueError(f"sinusoid_source: offset {offset.shape}, amplitude {amplitude.shape}, "
-                         f"frequency {frequency.shape}, phase {phase.shape} must be (n,) and "
-                         "(n, m)")
-    for label, a in (("offset", offset), ("amplitude", amplitude), ("frequency", frequency),
-                     ("phase", phase)):
+        raise ValueError(
+            f"sinusoid_source: offset {offset.shape}, amplitude {amplitude.shape}, "
+            f"frequency {frequency.shape}, phase {phase.shape} must be (n,) and "
+            "(n, m)"
+        )
+    for label, a in (
+        ("offset", offset),
+        ("amplitude", amplitude),
+        ("frequency", frequency),
+        ("phase", phase),
+    ):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{label}={a!r}: must be finite")
     check_finite("scale", scale)
@@ -405,10 +495,22 @@ def sinusoid_source(offset, amplitude, frequency, phase=None, *, scale=1.0, outp
     with_rate = rates is not None
     if with_rate:
         output_names += signal_names(rates, n, "rates")
-    return _generic(None, sinusoid_output, inputs=[], outputs=output_names, work=n,
-                    params={"offset": offset, "amplitude": amplitude, "frequency": frequency,
-                            "phase": phase, "scale": float(scale)}, name=name,
-                    user_params=params)
+    return _generic(
+        None,
+        sinusoid_output,
+        inputs=[],
+        outputs=output_names,
+        work=n,
+        params={
+            "offset": offset,
+            "amplitude": amplitude,
+            "frequency": frequency,
+            "phase": phase,
+            "scale": float(scale),
+        },
+        name=name,
+        user_params=params,
+    )
 
 
 # ------------------------------------------------------------------ block functions
@@ -523,9 +625,20 @@ def sinusoid_output(t, x, u, p, work, y):
             y[n + i] = p[i_s] * work[i]
 
 
-LIBRARY_BLOCKS = FunctionTable(__name__, (gain_output, state_feedback_output,
-                                          integrator_update, sum_output,
-                                          lag_actuator_update, servo_update, servo_output,
-                                          noise_output, sinusoid_output), 4.5)
+LIBRARY_BLOCKS = FunctionTable(
+    __name__,
+    (
+        gain_output,
+        state_feedback_output,
+        integrator_update,
+        sum_output,
+        lag_actuator_update,
+        servo_update,
+        servo_output,
+        noise_output,
+        sinusoid_output,
+    ),
+    4.5,
+)
 """The library's block functions, numbered by their place in the tuple (the
 ``which`` of the dispatcher generated from it, :class:`~nsvctl.engine.registry.FunctionTable`)."""

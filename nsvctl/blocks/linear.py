@@ -37,20 +37,26 @@ def _state_space(system, name):
             raise InvalidValue("system", system, "an ndarray gain must be a real matrix (m, n)")
         return control.ss([], [], [], np.atleast_2d(system).astype(float), name=name)
     if not isinstance(system, (control.StateSpace, control.TransferFunction)):
-        raise ValueError(f"linear_block: system {getattr(system, 'name', system)!r} is a "
-                         f"{type(system).__name__}: must be a continuous-time "
-                         "control.StateSpace or control.TransferFunction, or an ndarray gain")
+        raise ValueError(
+            f"linear_block: system {getattr(system, 'name', system)!r} is a "
+            f"{type(system).__name__}: must be a continuous-time "
+            "control.StateSpace or control.TransferFunction, or an ndarray gain"
+        )
     name = name or system.name
     if system.isdtime(strict=True):
-        raise ValueError(f"linear_block: system {name!r} is discrete-time (dt={system.dt}); "
-                         "only continuous-time systems (dt=0) run in nsvctl's loops")
+        raise ValueError(
+            f"linear_block: system {name!r} is discrete-time (dt={system.dt}); "
+            "only continuous-time systems (dt=0) run in nsvctl's loops"
+        )
     if isinstance(system, control.StateSpace):
         return system
     try:
         return control.ss(system, name=name)
     except (ValueError, NotImplementedError) as exc:
-        raise ValueError(f"linear_block: transfer function {name!r} cannot be converted to a "
-                         f"state space by control.ss: {exc}") from None
+        raise ValueError(
+            f"linear_block: transfer function {name!r} cannot be converted to a "
+            f"state space by control.ss: {exc}"
+        ) from None
 
 
 def _check_finite(name, label, matrix):
@@ -150,23 +156,31 @@ def linear_block(system, name=None, params=None):
 
     def make(jit):
         def update(t, x, u, p, dx):
-            matvec(matrix_view(p, n, n), x, dx)                     # A x
+            matvec(matrix_view(p, n, n), x, dx)  # A x
             B = matrix_view(p[i_b:], n, m)
             for i in range(n):
-                dx[i] += _dot(B[i], u)                              # + B u
+                dx[i] += _dot(B[i], u)  # + B u
 
         def output(t, x, u, p, y):
-            matvec(matrix_view(p[i_c:], q, n), x, y)                # C x
+            matvec(matrix_view(p[i_c:], q, n), x, y)  # C x
             if direct:
                 D = matrix_view(p[i_d:], q, m)
                 for i in range(q):
-                    y[i] += _dot(D[i], u)                           # + D u
+                    y[i] += _dot(D[i], u)  # + D u
+
         return (update if n else None), output
 
-    return _block(make, [], inputs=list(ss.input_labels), outputs=list(ss.output_labels),
-                  states=list(ss.state_labels), params=defaults, name=block_name,
-                  user_params=params,
-                  feedthrough=direct)
+    return _block(
+        make,
+        [],
+        inputs=list(ss.input_labels),
+        outputs=list(ss.output_labels),
+        states=list(ss.state_labels),
+        params=defaults,
+        name=block_name,
+        user_params=params,
+        feedthrough=direct,
+    )
 
 
 def as_compiled(system):
@@ -211,21 +225,29 @@ def as_compiled(system):
     if isinstance(system, CompiledSystem):
         if system.compiled:
             return system
-        raise ValueError(f"block {system.name!r} cannot compile: {system.why_not_compiled}; "
-                         "give it numba.njit functions (see nsvctl.compiled_system)")
+        raise ValueError(
+            f"block {system.name!r} cannot compile: {system.why_not_compiled}; "
+            "give it numba.njit functions (see nsvctl.compiled_system)"
+        )
     if isinstance(system, (control.StateSpace, control.TransferFunction)):
         return linear_block(system)
     if isinstance(system, control.InterconnectedSystem):
-        raise ValueError(f"{system.name!r} is an interconnection, not a block: convert its "
-                         "blocks (its syslist) one by one")
+        raise ValueError(
+            f"{system.name!r} is an interconnection, not a block: convert its "
+            "blocks (its syslist) one by one"
+        )
     if isinstance(system, control.NonlinearIOSystem):
-        raise ValueError(f"block {system.name!r} is a {type(system).__name__} whose update and "
-                         "output are Python functions, which numba cannot compile; to compile "
-                         "it, write them as numba.njit functions updfcn(t, x, u, p, dx) and "
-                         "outfcn(t, x, u, p, y) that write into their last argument, and build "
-                         "the block with nsvctl.compiled_system")
-    raise ValueError(f"{system!r}: not a python-control system (a control.NonlinearIOSystem, "
-                     "StateSpace or TransferFunction)")
+        raise ValueError(
+            f"block {system.name!r} is a {type(system).__name__} whose update and "
+            "output are Python functions, which numba cannot compile; to compile "
+            "it, write them as numba.njit functions updfcn(t, x, u, p, dx) and "
+            "outfcn(t, x, u, p, y) that write into their last argument, and build "
+            "the block with nsvctl.compiled_system"
+        )
+    raise ValueError(
+        f"{system!r}: not a python-control system (a control.NonlinearIOSystem, "
+        "StateSpace or TransferFunction)"
+    )
 
 
-register_leaf_conversion(as_compiled)      # how the engine compiles a loop's blocks
+register_leaf_conversion(as_compiled)  # how the engine compiles a loop's blocks

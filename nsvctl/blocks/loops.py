@@ -20,13 +20,40 @@ __all__ = ["tsm_controller_blocks", "tsm_loop", "initial_state"]
 
 #: The names of the §4 cascade, moved to :mod:`nsvctl.vehicles.cascade` (aliases removed in
 #: 0.5.0).
-MOVED = ("nsv_cascade", "cascade_blocks", "CASCADE_INPUTS", "CASCADE_OUTPUTS",
-         "vehicle_outputs", "plant_block", "plant_state_values", "COMMAND_NAMES",
-         "COMMAND_RATE_NAMES", "ATTITUDE", "RATES")
+MOVED = (
+    "nsv_cascade",
+    "cascade_blocks",
+    "CASCADE_INPUTS",
+    "CASCADE_OUTPUTS",
+    "vehicle_outputs",
+    "plant_block",
+    "plant_state_values",
+    "COMMAND_NAMES",
+    "COMMAND_RATE_NAMES",
+    "ATTITUDE",
+    "RATES",
+)
 
-def tsm_controller_blocks(n, F, G, gains, limits, *, phi=DEFAULT_PHI, tau_d=0.0,
-                          delta="saturation", delta_parameter=False, law="tsm", x="x", u="u",
-                          v="v", yd="yd", dyd="dyd", tag=""):
+
+def tsm_controller_blocks(
+    n,
+    F,
+    G,
+    gains,
+    limits,
+    *,
+    phi=DEFAULT_PHI,
+    tau_d=0.0,
+    delta="saturation",
+    delta_parameter=False,
+    law="tsm",
+    x="x",
+    u="u",
+    v="v",
+    yd="yd",
+    dyd="dyd",
+    tag="",
+):
     """The controller of one TSM loop: TSMDO (9)-(11), D̂ filter, auxiliary system (16), law (21)
     (or its super-twisting variant).
 
@@ -67,26 +94,57 @@ def tsm_controller_blocks(n, F, G, gains, limits, *, phi=DEFAULT_PHI, tau_d=0.0,
         raise ValueError(f"gains={gains!r}: must be a LoopGains")
     check_nonnegative("tau_d", tau_d)
     check_choice("law", law, LAWS)
-    law_signals = dict(inputs={"x": x, "z": f"z{tag}", "Dhat": f"Dhat{tag}", "xi": f"xi{tag}",
-                               "damping": f"damping{tag}", "yd": yd, "dyd": dyd},
-                       outputs={"v": v, "s": f"s{tag}"})
+    law_signals = dict(
+        inputs={
+            "x": x,
+            "z": f"z{tag}",
+            "Dhat": f"Dhat{tag}",
+            "xi": f"xi{tag}",
+            "damping": f"damping{tag}",
+            "yd": yd,
+            "dyd": dyd,
+        },
+        outputs={"v": v, "s": f"s{tag}"},
+    )
     if law == "tsm":
         law_block = paper.tsm_law(n, F, G, gains.law, name=f"tsm_law{tag}", **law_signals)
     else:
-        law_block = paper.super_twisting_law(n, F, G, gains.law, phi=phi, states=f"w{tag}",
-                                             name=f"super_twisting_law{tag}", **law_signals)
+        law_block = paper.super_twisting_law(
+            n,
+            F,
+            G,
+            gains.law,
+            phi=phi,
+            states=f"w{tag}",
+            name=f"super_twisting_law{tag}",
+            **law_signals,
+        )
     return [
-        paper.tsm_observer(n, F, G, gains.observer, phi=phi, inputs={"x": x, "u": u},
-                           outputs={"Dhat": f"Dhat_raw{tag}", "z": f"z{tag}"},
-                           name=f"tsm_observer{tag}"),
-        paper.first_order_filter(n, tau_d, inputs=f"Dhat_raw{tag}", outputs=f"Dhat{tag}",
-                                 name=f"dhat_filter{tag}"),
-        paper.auxiliary_system(n, G, gains.auxiliary, phi=phi, delta=delta, limits=limits,
-                               delta_parameter=delta_parameter,
-                               inputs={"x": x, "v": v, **({"u": u} if delta == "measured"
-                                                          or delta_parameter else {})},
-                               outputs={"xi": f"xi{tag}", "damping": f"damping{tag}"},
-                               name=f"auxiliary_system{tag}"),
+        paper.tsm_observer(
+            n,
+            F,
+            G,
+            gains.observer,
+            phi=phi,
+            inputs={"x": x, "u": u},
+            outputs={"Dhat": f"Dhat_raw{tag}", "z": f"z{tag}"},
+            name=f"tsm_observer{tag}",
+        ),
+        paper.first_order_filter(
+            n, tau_d, inputs=f"Dhat_raw{tag}", outputs=f"Dhat{tag}", name=f"dhat_filter{tag}"
+        ),
+        paper.auxiliary_system(
+            n,
+            G,
+            gains.auxiliary,
+            phi=phi,
+            delta=delta,
+            limits=limits,
+            delta_parameter=delta_parameter,
+            inputs={"x": x, "v": v, **({"u": u} if delta == "measured" or delta_parameter else {})},
+            outputs={"xi": f"xi{tag}", "damping": f"damping{tag}"},
+            name=f"auxiliary_system{tag}",
+        ),
         law_block,
     ]
 
@@ -98,8 +156,21 @@ def _loop_signals(n, tag, x_name):
     return names
 
 
-def tsm_loop(n, F, G, gains, limits, *, plant_F=None, plant_G=None, phi=DEFAULT_PHI, tau_d=0.0,
-             delta="saturation", law="tsm", name="tsm_loop"):
+def tsm_loop(
+    n,
+    F,
+    G,
+    gains,
+    limits,
+    *,
+    plant_F=None,
+    plant_G=None,
+    phi=DEFAULT_PHI,
+    tau_d=0.0,
+    delta="saturation",
+    law="tsm",
+    name="tsm_loop",
+):
     """The closed loop of §3 for ẋ = F(x) + G(x) u + D with input saturation (7).
 
     Plant (6) → TSMDO (9)-(11) → [D̂ filter] → TSM law (21) with the auxiliary
@@ -154,16 +225,26 @@ def tsm_loop(n, F, G, gains, limits, *, plant_F=None, plant_G=None, phi=DEFAULT_
         raise ValueError(f"delta={delta!r}: must be one of {DELTA_READINGS}")
     if not isinstance(limits, SaturationLimits):
         raise ValueError(f"limits={limits!r}: must be a SaturationLimits")
-    plant = paper.affine_plant(n, F if plant_F is None else plant_F,
-                               G if plant_G is None else plant_G, name="plant")
+    plant = paper.affine_plant(
+        n, F if plant_F is None else plant_F, G if plant_G is None else plant_G, name="plant"
+    )
     syslist = [plant, paper.saturation(n, limits, inputs="v", outputs="u")]
-    syslist += tsm_controller_blocks(n, F, G, gains, limits, phi=phi, tau_d=tau_d, delta=delta,
-                                     law=law)
+    syslist += tsm_controller_blocks(
+        n, F, G, gains, limits, phi=phi, tau_d=tau_d, delta=delta, law=law
+    )
     inputs = signal_names("yd", n) + signal_names("dyd", n) + signal_names("d", n)
     outputs = _loop_signals(n, "", "x") + signal_names("u", n) + signal_names("v", n)
-    return hold_unconnected(control.interconnect(
-        syslist, inplist=inputs, outlist=outputs, inputs=inputs, outputs=outputs, name=name,
-        check_unused=False))
+    return hold_unconnected(
+        control.interconnect(
+            syslist,
+            inplist=inputs,
+            outlist=outputs,
+            inputs=inputs,
+            outputs=outputs,
+            name=name,
+            check_unused=False,
+        )
+    )
 
 
 def __getattr__(name):
@@ -171,8 +252,12 @@ def __getattr__(name):
     :mod:`nsvctl.vehicles.cascade`."""
     if name not in MOVED:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    warnings.warn(f"nsvctl.blocks.loops.{name} is deprecated and will be removed in 0.5.0: "
-                  f"use nsvctl.vehicles.cascade.{name}", DeprecationWarning,
-                  stacklevel=2)
+    warnings.warn(
+        f"nsvctl.blocks.loops.{name} is deprecated and will be removed in 0.5.0: "
+        f"use nsvctl.vehicles.cascade.{name}",
+        DeprecationWarning,
+        stacklevel=2,
+    )
     from ..vehicles import cascade
+
     return getattr(cascade, name)

@@ -47,18 +47,34 @@ from numba import njit
 from . import functions
 from ..engine import methods
 from ..engine.compiled import BLOCK_JIT, matrix_view
-from .params import (ObserverGains, AuxiliaryGains, LawGains, SaturationLimits, CascadeOptions,
-                     DELTA_READINGS)
+from .params import (
+    ObserverGains,
+    AuxiliaryGains,
+    LawGains,
+    SaturationLimits,
+    CascadeOptions,
+    DELTA_READINGS,
+)
 from ..engine.system import CompiledSystem, ModelStage, is_jitted, with_params
 from ..validate import check_integer, check_nonnegative, check_type
 
-__all__ = ["affine_plant", "saturation", "tsm_observer", "auxiliary_system", "tsm_law",
-           "super_twisting_law", "first_order_filter", "signal_names", "state_names",
-           "DEFAULT_PHI", "model_function", "lag_max_step"]
+__all__ = [
+    "affine_plant",
+    "saturation",
+    "tsm_observer",
+    "auxiliary_system",
+    "tsm_law",
+    "super_twisting_law",
+    "first_order_filter",
+    "signal_names",
+    "state_names",
+    "DEFAULT_PHI",
+    "model_function",
+    "lag_max_step",
+]
 
 DEFAULT_PHI = CascadeOptions().phi
 """Boundary layer of sign() in every block, loop and scenario (0 = exact sign)."""
-
 
 
 def signal_names(spec, n, what="signal", prefix=None, single=False):
@@ -87,8 +103,11 @@ def signal_names(spec, n, what="signal", prefix=None, single=False):
     """
     if isinstance(spec, (int, np.integer)) and not isinstance(spec, bool):
         if spec != n or prefix is None:
-            raise ValueError(f"{what}={spec!r}: this block has {n} {what}" if spec != n else
-                             f"{what}={spec!r}: give the names (a base name or a list)")
+            raise ValueError(
+                f"{what}={spec!r}: this block has {n} {what}"
+                if spec != n
+                else f"{what}={spec!r}: give the names (a base name or a list)"
+            )
         spec = prefix
     elif isinstance(spec, str) and single and n == 1:
         return [spec]
@@ -96,8 +115,7 @@ def signal_names(spec, n, what="signal", prefix=None, single=False):
         return [f"{spec}[{i}]" for i in range(n)]
     names = list(spec)
     if len(names) != n or not all(isinstance(s, str) for s in names):
-        raise ValueError(f"{what}={spec!r}: must be a base name, a count or a list of n={n} "
-                         "names")
+        raise ValueError(f"{what}={spec!r}: must be a base name, a count or a list of n={n} names")
     return names
 
 
@@ -128,8 +146,10 @@ def state_names(states, names, block, outputs_are_states):
         return list(names)
     given = signal_names(states, len(names), "states", prefix="x")
     if outputs_are_states and given != list(names):
-        raise ValueError(f"block {block!r}: states={states!r}: its states are its outputs "
-                         f"{list(names)} (y = x): name them with outputs=")
+        raise ValueError(
+            f"block {block!r}: states={states!r}: its states are its outputs "
+            f"{list(names)} (y = x): name them with outputs="
+        )
     return given
 
 
@@ -139,28 +159,36 @@ def _signals(kind, given, groups, n):
     group its spec).  Returns (all names, {group: names})."""
     specs = dict(groups)
     if isinstance(given, (int, np.integer)) and not isinstance(given, bool):
-        if given != n * len(groups):                 # python-control's count
-            raise ValueError(f"{kind}={given!r}: this block has {n * len(groups)} {kind} "
-                             f"({', '.join(specs)})")
+        if given != n * len(groups):  # python-control's count
+            raise ValueError(
+                f"{kind}={given!r}: this block has {n * len(groups)} {kind} ({', '.join(specs)})"
+            )
         given = None
     if isinstance(given, dict):
         unknown = [g for g in given if g not in specs]
         if unknown:
-            raise ValueError(f"{kind}={given!r}: unknown group(s) {unknown}; this block's "
-                             f"{kind} are {list(specs)}")
+            raise ValueError(
+                f"{kind}={given!r}: unknown group(s) {unknown}; this block's "
+                f"{kind} are {list(specs)}"
+            )
         specs.update(given)
-    elif isinstance(given, str) or (given is not None and len(groups) == 1
-                                    and len(list(given)) == n):
+    elif isinstance(given, str) or (
+        given is not None and len(groups) == 1 and len(list(given)) == n
+    ):
         if len(groups) != 1:
-            raise ValueError(f"{kind}={given!r}: this block has the {kind} groups "
-                             f"{list(specs)}; give a dict {{group: name}} or every name")
+            raise ValueError(
+                f"{kind}={given!r}: this block has the {kind} groups "
+                f"{list(specs)}; give a dict {{group: name}} or every name"
+            )
         specs[groups[0][0]] = given
     elif given is not None:
         names = list(given)
         if len(names) != n * len(groups) or not all(isinstance(s, str) for s in names):
-            raise ValueError(f"{kind}={given!r}: must name all {n * len(groups)} signals "
-                             f"({', '.join(specs)}) or be a dict {{group: name}}")
-        specs = {g: names[i * n:(i + 1) * n] for i, (g, _) in enumerate(groups)}
+            raise ValueError(
+                f"{kind}={given!r}: must name all {n * len(groups)} signals "
+                f"({', '.join(specs)}) or be a dict {{group: name}}"
+            )
+        specs = {g: names[i * n : (i + 1) * n] for i, (g, _) in enumerate(groups)}
     named = {g: signal_names(specs[g], n, f"{kind}[{g!r}]") for g, _ in groups}
     return [s for g, _ in groups for s in named[g]], named
 
@@ -175,9 +203,13 @@ def _check_type(name, value, cls):
 
 def _positional_count(f):
     try:
-        return len([p for p in inspect.signature(f).parameters.values()
-                    if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
-                    and p.default is p.empty])
+        return len(
+            [
+                p
+                for p in inspect.signature(f).parameters.values()
+                if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) and p.default is p.empty
+            ]
+        )
     except (TypeError, ValueError):
         return 1
 
@@ -206,21 +238,28 @@ class _Model:
                 if value.shape != shape:
                     raise ValueError(f"{name}(x) returned shape {value.shape}: must be {shape}")
                 out[...] = value
+
             return checked
 
         self.py, self.probe = returning(f), returning(plain)
-        self.jit = _wrap_vector(f) if is_jitted(f) and len(shape) == 1 else \
-            _wrap_matrix(f) if is_jitted(f) else None
+        self.jit = (
+            _wrap_vector(f)
+            if is_jitted(f) and len(shape) == 1
+            else _wrap_matrix(f)
+            if is_jitted(f)
+            else None
+        )
 
 
 def _wrap_vector(f):
     @njit(**BLOCK_JIT)
-    def in_place(x, out):           # element by element: no slice-assignment machinery to
-        value = f(x)                # compile; a wrong shape raises (the Python path names it)
+    def in_place(x, out):  # element by element: no slice-assignment machinery to
+        value = f(x)  # compile; a wrong shape raises (the Python path names it)
         if value.shape != out.shape:
             raise ValueError("F(x) returned an array of the wrong shape")
         for i in range(out.shape[0]):
             out[i] = value[i]
+
     return in_place
 
 
@@ -233,6 +272,7 @@ def _wrap_matrix(f):
         for i in range(out.shape[0]):
             for j in range(out.shape[1]):
                 out[i, j] = value[i, j]
+
     return in_place
 
 
@@ -276,10 +316,12 @@ def _block(make, models, **system):
         compiled = python
     else:
         jit = njit(**BLOCK_JIT)
-        compiled = tuple(None if f is None else jit(f)
-                         for f in make(*[m.jit for m in models], jit=jit))
-    return CompiledSystem(*compiled, python=python, why_not_compiled=reasons[0] if reasons
-                          else None, **system)
+        compiled = tuple(
+            None if f is None else jit(f) for f in make(*[m.jit for m in models], jit=jit)
+        )
+    return CompiledSystem(
+        *compiled, python=python, why_not_compiled=reasons[0] if reasons else None, **system
+    )
 
 
 def _generic(update, output, **system):
@@ -295,18 +337,19 @@ def _user_arguments(system, outputs_are_states=False):
     block: ``params=`` (``user_params``, overriding defaults by name) and ``states=``
     (``user_states``)."""
     name = system.get("name")
-    system["params"] = with_params(name, system.get("params") or {},
-                                   system.pop("user_params", None))
+    system["params"] = with_params(
+        name, system.get("params") or {}, system.pop("user_params", None)
+    )
     states = system.pop("user_states", None)
     if states is not None:
-        system["states"] = state_names(states, system.get("states", ()), name,
-                                       outputs_are_states)
+        system["states"] = state_names(states, system.get("states", ()), name, outputs_are_states)
 
 
 def _stage_check(models, solves):
     """``check(a, values)`` of a model stage: each model function's value at ``a`` has its
     shape, and with ``values`` is finite and, with ``solves``, G(a) is not singular (the
     block solves with it)."""
+
     def check(a, values=True):
         for model in models:
             if model.own:
@@ -316,18 +359,23 @@ def _stage_check(models, solves):
             if not values:
                 continue
             if not np.all(np.isfinite(value)):
-                raise ValueError(f"{model.name}(x) at x={np.asarray(a).tolist()}: "
-                                 f"{value.tolist()} must be finite")
-            if solves and model.name == "G" and \
-                    np.linalg.cond(value) * np.finfo(float).eps >= 1.0:
-                raise ValueError(f"G(x) at x={np.asarray(a).tolist()}: {value.tolist()} is "
-                                 "singular; the law solves with G(x) (21), it must be "
-                                 "invertible")
+                raise ValueError(
+                    f"{model.name}(x) at x={np.asarray(a).tolist()}: "
+                    f"{value.tolist()} must be finite"
+                )
+            if solves and model.name == "G" and np.linalg.cond(value) * np.finfo(float).eps >= 1.0:
+                raise ValueError(
+                    f"G(x) at x={np.asarray(a).tolist()}: {value.tolist()} is "
+                    "singular; the law solves with G(x) (21), it must be "
+                    "invertible"
+                )
+
     return check
 
 
 class _ModelKey(NamedTuple):
     """What a model stage reads of a :class:`_Model` (hashable: the functions by identity)."""
+
     name: str
     shape: tuple
     py: object
@@ -342,23 +390,30 @@ def _model_stage(n, reads, F, G, solves=False):
     None) then G(a) (n × n) at the front of the work array; ``solves``: the block solves
     with G(a) (checked invertible before the run).  Made once for the same functions
     (each stage is a numba dispatcher to build; every case of a batch has the same)."""
+
     def key(m):
-        return None if m is None else _ModelKey(m.name, m.shape, m.py, m.jit, m.probe, m.own,
-                                                m.reason)
+        return (
+            None if m is None else _ModelKey(m.name, m.shape, m.py, m.jit, m.probe, m.own, m.reason)
+        )
+
     return _stage_of(n, reads, key(F), key(G), solves)
 
 
 @lru_cache(maxsize=256)
 def _stage_of(n, reads, F, G, solves):
     """:func:`_model_stage` of the :class:`_ModelKey` ``F`` and ``G``."""
+
     def make(F, G):
         if F is None:
+
             def stage(a, work):
                 G(a, matrix_view(work, n, n))
         else:
+
             def stage(a, work):
                 F(a, work[0:n])
                 G(a, matrix_view(work[n:], n, n))
+
         return stage
 
     models = [m for m in (F, G) if m is not None]
@@ -366,14 +421,19 @@ def _stage_of(n, reads, F, G, solves):
     python = make(F and F.py, G.py)
     compiled = None if reasons else njit(**BLOCK_JIT)(make(F and F.jit, G.jit))
     parts = ((G.jit, 0, n * n),) if F is None else ((F.jit, 0, n), (G.jit, n, n * n))
-    return ModelStage(compiled, python, n, reads, n * n + (0 if F is None else n),
-                      reasons[0] if reasons else None, () if reasons else parts,
-                      check=None if all(m.own for m in models) else
-                      _stage_check(models, solves))
+    return ModelStage(
+        compiled,
+        python,
+        n,
+        reads,
+        n * n + (0 if F is None else n),
+        reasons[0] if reasons else None,
+        () if reasons else parts,
+        check=None if all(m.own for m in models) else _stage_check(models, solves),
+    )
 
 
-def affine_plant(n, F, G, *, inputs=None, outputs=None, states=None, params=None,
-                 name="plant"):
+def affine_plant(n, F, G, *, inputs=None, outputs=None, states=None, params=None, name="plant"):
     """The uncertain MIMO system (6), ẋ = F(x) + G(x) u + d, y = x.
 
     Parameters
@@ -401,14 +461,22 @@ def affine_plant(n, F, G, *, inputs=None, outputs=None, states=None, params=None
     input_names, _ = _signals("inputs", inputs, [("u", "u"), ("d", "d")], n)
     output_names, _ = _signals("outputs", outputs, [("x", "x")], n)
 
-    return _generic(functions.plant_update, None, inputs=input_names,
-                    outputs=output_names, states=output_names, name=name, user_params=params,
-                    user_states=states, feedthrough=False,
-                    work=2 * n + n * n, model=_model_stage(n, "state", *models))
+    return _generic(
+        functions.plant_update,
+        None,
+        inputs=input_names,
+        outputs=output_names,
+        states=output_names,
+        name=name,
+        user_params=params,
+        user_states=states,
+        feedthrough=False,
+        work=2 * n + n * n,
+        model=_model_stage(n, "state", *models),
+    )
 
 
-def saturation(n, limits, *, inputs="v", outputs="u", params=None,
-               name="saturation"):
+def saturation(n, limits, *, inputs="v", outputs="u", params=None, name="saturation"):
     """Nonsymmetric saturation (3)/(7) as a static block.
 
     Parameters
@@ -440,17 +508,34 @@ def saturation(n, limits, *, inputs="v", outputs="u", params=None,
 
     input_names, _ = _signals("inputs", inputs, [("v", "v")], n)
     output_names, _ = _signals("outputs", outputs, [("u", "u")], n)
-    return _generic(None, functions.saturation_output, inputs=input_names,
-                    outputs=output_names, params={"upper": upper, "lower": lower}, name=name,
-                    user_params=params)
+    return _generic(
+        None,
+        functions.saturation_output,
+        inputs=input_names,
+        outputs=output_names,
+        params={"upper": upper, "lower": lower},
+        name=name,
+        user_params=params,
+    )
 
 
 def _gain_params(gains, names, n):
     return {name: gains.vector(name, n) for name in names}
 
 
-def tsm_observer(n, F, G, gains, *, phi=DEFAULT_PHI, inputs=None, outputs=None,
-                 states=None, params=None, name="tsm_observer"):
+def tsm_observer(
+    n,
+    F,
+    G,
+    gains,
+    *,
+    phi=DEFAULT_PHI,
+    inputs=None,
+    outputs=None,
+    states=None,
+    params=None,
+    name="tsm_observer",
+):
     """Terminal-sliding-mode disturbance observer (9)-(11) for n channels.
 
     States z (10); σ = z - x (9); output D̂ (11) and z.
@@ -497,19 +582,44 @@ def tsm_observer(n, F, G, gains, *, phi=DEFAULT_PHI, inputs=None, outputs=None,
     models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
     input_names, _ = _signals("inputs", inputs, [("x", "x"), ("u", "u")], n)
     output_names, groups = _signals("outputs", outputs, [("Dhat", "Dhat"), ("z", "z")], n)
-    defaults = {**_gain_params(gains, ("K", "Lambda", "Gamma"), n),
-              "p": gains.p, "q": gains.q, "phi": phi}
-    return _generic(functions.observer_update, functions.observer_output,
-                    inputs=input_names, outputs=output_names, states=groups["z"],
-                    params=defaults, name=name, user_params=params, user_states=states,
-                    feedthrough=input_names[:n],
-                    work=3 * n + n * n, update_after_output=True,
-                    model=_model_stage(n, "inputs", *models))
+    defaults = {
+        **_gain_params(gains, ("K", "Lambda", "Gamma"), n),
+        "p": gains.p,
+        "q": gains.q,
+        "phi": phi,
+    }
+    return _generic(
+        functions.observer_update,
+        functions.observer_output,
+        inputs=input_names,
+        outputs=output_names,
+        states=groups["z"],
+        params=defaults,
+        name=name,
+        user_params=params,
+        user_states=states,
+        feedthrough=input_names[:n],
+        work=3 * n + n * n,
+        update_after_output=True,
+        model=_model_stage(n, "inputs", *models),
+    )
 
 
-def auxiliary_system(n, G, gains, *, phi=DEFAULT_PHI, delta="saturation", limits=None,
-                     delta_parameter=False, inputs=None, outputs=None, states=None,
-                     params=None, name="auxiliary_system"):
+def auxiliary_system(
+    n,
+    G,
+    gains,
+    *,
+    phi=DEFAULT_PHI,
+    delta="saturation",
+    limits=None,
+    delta_parameter=False,
+    inputs=None,
+    outputs=None,
+    states=None,
+    params=None,
+    name="auxiliary_system",
+):
     """Auxiliary system (16) that absorbs the saturation deficit Δu.
 
     ξ̇ = -h + G(x) Δu with the damping term h = M ξ + W ξ^(p1/q1) + θ g sign(ξ),
@@ -569,25 +679,39 @@ def auxiliary_system(n, G, gains, *, phi=DEFAULT_PHI, delta="saturation", limits
     groups = [("x", "x"), ("v", "v")] + ([("u", "u")] if reads_u else [])
     input_names, _ = _signals("inputs", inputs, groups, n)
     output_names, named = _signals("outputs", outputs, [("xi", "xi"), ("damping", "damping")], n)
-    defaults = {**_gain_params(gains, ("M", "W", "theta"), n),
-              "p": gains.p, "q": gains.q, "phi": phi}
+    defaults = {
+        **_gain_params(gains, ("M", "W", "theta"), n),
+        "p": gains.p,
+        "q": gains.q,
+        "phi": phi,
+    }
     if delta == "saturation" or delta_parameter:
         if not isinstance(limits, SaturationLimits):
-            raise ValueError(f"limits={limits!r}: delta='saturation' and delta_parameter need "
-                             "the SaturationLimits")
+            raise ValueError(
+                f"limits={limits!r}: delta='saturation' and delta_parameter need "
+                "the SaturationLimits"
+            )
         defaults["upper"], defaults["lower"] = limits.arrays(n)
     if delta_parameter:
         defaults["measured"] = float(delta == "measured")
-    return _generic(functions.auxiliary_update, functions.auxiliary_output,
-                    inputs=input_names, outputs=output_names, states=named["xi"],
-                    params=defaults, name=name, user_params=params, user_states=states,
-                    feedthrough=input_names[:n],
-                    work=4 * n + n * n, update_after_output=True,
-                    model=_model_stage(n, "inputs", None, *models))
+    return _generic(
+        functions.auxiliary_update,
+        functions.auxiliary_output,
+        inputs=input_names,
+        outputs=output_names,
+        states=named["xi"],
+        params=defaults,
+        name=name,
+        user_params=params,
+        user_states=states,
+        feedthrough=input_names[:n],
+        work=4 * n + n * n,
+        update_after_output=True,
+        model=_model_stage(n, "inputs", None, *models),
+    )
 
 
-def tsm_law(n, F, G, law_gains, *, inputs=None, outputs=None, params=None,
-            name="tsm_law"):
+def tsm_law(n, F, G, law_gains, *, inputs=None, outputs=None, params=None, name="tsm_law"):
     """TSM tracking law (21) with sliding variable (19), as a static block.
 
     v = -G⁻¹(x) (F(x) - ẏ_d + D̂ + h + B s + L s^(p2/q2)), s = z - y_d - ξ, with
@@ -620,28 +744,56 @@ def tsm_law(n, F, G, law_gains, *, inputs=None, outputs=None, params=None,
     n = _check_n(n)
     _check_type("law_gains", law_gains, LawGains)
     models, input_names, output_names = _law_signals(n, F, G, inputs, outputs)
-    defaults = {**_gain_params(law_gains, ("B", "L"), n),
-              "p": law_gains.p, "q": law_gains.q}
+    defaults = {**_gain_params(law_gains, ("B", "L"), n), "p": law_gains.p, "q": law_gains.q}
 
-    return _generic(None, functions.law_output, inputs=input_names,
-                    outputs=output_names, params=defaults, name=name, user_params=params,
-                    feedthrough=True,
-                    work=2 * n + 2 * n * n, model=_model_stage(n, "inputs", *models,
-                                                                solves=True))
+    return _generic(
+        None,
+        functions.law_output,
+        inputs=input_names,
+        outputs=output_names,
+        params=defaults,
+        name=name,
+        user_params=params,
+        feedthrough=True,
+        work=2 * n + 2 * n * n,
+        model=_model_stage(n, "inputs", *models, solves=True),
+    )
 
 
 def _law_signals(n, F, G, inputs, outputs):
     """The model functions and signal names every law block has (:func:`tsm_law`)."""
     models = [model_function("F", F, (n,)), model_function("G", G, (n, n))]
-    input_names, _ = _signals("inputs", inputs, [
-        ("x", "x"), ("z", "z"), ("Dhat", "Dhat"), ("xi", "xi"), ("damping", "damping"),
-        ("yd", "yd"), ("dyd", "dyd")], n)
+    input_names, _ = _signals(
+        "inputs",
+        inputs,
+        [
+            ("x", "x"),
+            ("z", "z"),
+            ("Dhat", "Dhat"),
+            ("xi", "xi"),
+            ("damping", "damping"),
+            ("yd", "yd"),
+            ("dyd", "dyd"),
+        ],
+        n,
+    )
     output_names, _ = _signals("outputs", outputs, [("v", "v"), ("s", "s")], n)
     return models, input_names, output_names
 
 
-def super_twisting_law(n, F, G, law_gains, *, phi=DEFAULT_PHI, inputs=None, outputs=None,
-                       states="w", params=None, name="super_twisting_law"):
+def super_twisting_law(
+    n,
+    F,
+    G,
+    law_gains,
+    *,
+    phi=DEFAULT_PHI,
+    inputs=None,
+    outputs=None,
+    states="w",
+    params=None,
+    name="super_twisting_law",
+):
     """The super-twisting variant of the TSM law (21): continuous in s.
 
     v = -G⁻¹(x) (F(x) - ẏ_d + D̂ + h + B s + k₁ |s|^(1/2) sign(s) - w), ẇ = -k₂ sign(s),
@@ -695,16 +847,32 @@ def super_twisting_law(n, F, G, law_gains, *, phi=DEFAULT_PHI, inputs=None, outp
     check_nonnegative("phi", phi)
     models, input_names, output_names = _law_signals(n, F, G, inputs, outputs)
     defaults = {**_gain_params(law_gains, ("B", "k1", "k2"), n), "phi": phi}
-    return _generic(functions.super_twisting_update,
-                    functions.super_twisting_output, inputs=input_names,
-                    outputs=output_names, states=signal_names(states, n, "states", prefix="x"),
-                    params=defaults, name=name, user_params=params, feedthrough=True,
-                    work=2 * n + 2 * n * n,
-                    model=_model_stage(n, "inputs", *models, solves=True))
+    return _generic(
+        functions.super_twisting_update,
+        functions.super_twisting_output,
+        inputs=input_names,
+        outputs=output_names,
+        states=signal_names(states, n, "states", prefix="x"),
+        params=defaults,
+        name=name,
+        user_params=params,
+        feedthrough=True,
+        work=2 * n + 2 * n * n,
+        model=_model_stage(n, "inputs", *models, solves=True),
+    )
 
 
-def first_order_filter(n, tau, *, rate=False, inputs="u", outputs=None,
-                       states=None, params=None, name="first_order_filter"):
+def first_order_filter(
+    n,
+    tau,
+    *,
+    rate=False,
+    inputs="u",
+    outputs=None,
+    states=None,
+    params=None,
+    name="first_order_filter",
+):
     """First-order lag ẏ = (u - y)/τ per channel (Remark 2's D̂ filter, the ω_d command filter).
 
     Parameters
@@ -739,14 +907,28 @@ def first_order_filter(n, tau, *, rate=False, inputs="u", outputs=None,
         if rate:
             raise ValueError("tau=0 with rate=True: a pass-through has no rate output")
 
-        return _generic(None, functions.passthrough_output, inputs=input_names,
-                        outputs=output_names, name=name, user_params=params)
+        return _generic(
+            None,
+            functions.passthrough_output,
+            inputs=input_names,
+            outputs=output_names,
+            name=name,
+            user_params=params,
+        )
 
-    return _generic(functions.lag_update, functions.lag_output if rate else None,
-                    inputs=input_names, outputs=output_names, states=named["y"],
-                    params={"tau": tau}, name=name, user_params=params, user_states=states,
-                    feedthrough=rate,
-                    max_step=lambda method, p: lag_max_step(method, p["tau"]))
+    return _generic(
+        functions.lag_update,
+        functions.lag_output if rate else None,
+        inputs=input_names,
+        outputs=output_names,
+        states=named["y"],
+        params={"tau": tau},
+        name=name,
+        user_params=params,
+        user_states=states,
+        feedthrough=rate,
+        max_step=lambda method, p: lag_max_step(method, p["tau"]),
+    )
 
 
 def lag_max_step(method, tau):

@@ -9,14 +9,32 @@ from dataclasses import dataclass, field, fields, asdict
 
 import numpy as np
 
-from ..validate import (check_finite, check_positive, check_nonnegative, check_choice,
-                       check_keys, check_odd_exponent, check_type)
+from ..validate import (
+    check_finite,
+    check_positive,
+    check_nonnegative,
+    check_choice,
+    check_keys,
+    check_odd_exponent,
+    check_type,
+)
 
 __all__ = [
-    "ObserverGains", "AuxiliaryGains", "LawGains", "LoopGains", "CascadeGains",
-    "SaturationLimits", "CascadeOptions", "GAIN_SETS", "GAIN_PARTS", "OPTIONAL_GAINS",
+    "ObserverGains",
+    "AuxiliaryGains",
+    "LawGains",
+    "LoopGains",
+    "CascadeGains",
+    "SaturationLimits",
+    "CascadeOptions",
+    "GAIN_SETS",
+    "GAIN_PARTS",
+    "OPTIONAL_GAINS",
     "cascade_gains",
-    "DELTA_READINGS", "LAWS", "ACTUATIONS", "VEHICLE_OPTIONS",
+    "DELTA_READINGS",
+    "LAWS",
+    "ACTUATIONS",
+    "VEHICLE_OPTIONS",
 ]
 
 DELTA_READINGS = ("saturation", "measured")
@@ -48,8 +66,10 @@ class _Gains:
         if len(value) == 1:
             return np.full(n, value[0])
         if len(value) != n:
-            raise ValueError(f"{type(self).__name__}.{name}={value!r}: has {len(value)} "
-                             f"channels, the loop has n={n}")
+            raise ValueError(
+                f"{type(self).__name__}.{name}={value!r}: has {len(value)} "
+                f"channels, the loop has n={n}"
+            )
         return np.array(value, dtype=float)
 
 
@@ -72,6 +92,7 @@ class ObserverGains(_Gains):
     p, q : int
         Odd positive integers with p < q: the exponent p0/q0.
     """
+
     K: tuple = 20.0
     Lambda: tuple = 0.5
     Gamma: tuple = 0.5
@@ -101,6 +122,7 @@ class AuxiliaryGains(_Gains):
     p, q : int
         Odd positive integers with p < q: the exponent p1/q1.
     """
+
     M: tuple = 150.0
     W: tuple = 0.5
     theta: tuple = 0.5
@@ -148,6 +170,7 @@ class LawGains(_Gains):
     and up to 0.6-1.0 and 2-113 before, so C = 0.01 is exceeded and the finite-time
     guarantee does not hold for the defaults (``docs/reading.md``, item 8).
     """
+
     B: tuple = 2.0
     L: tuple = 0.5
     p: int = 5
@@ -174,20 +197,30 @@ class LoopGains:
     law : LawGains
         Gains of the TSM law (21).
     """
+
     observer: ObserverGains = field(default_factory=ObserverGains)
     auxiliary: AuxiliaryGains = field(default_factory=AuxiliaryGains)
     law: LawGains = field(default_factory=LawGains)
 
     def __post_init__(self):
-        for f, cls in (("observer", ObserverGains), ("auxiliary", AuxiliaryGains), ("law", LawGains)):
+        for f, cls in (
+            ("observer", ObserverGains),
+            ("auxiliary", AuxiliaryGains),
+            ("law", LawGains),
+        ):
             if not isinstance(getattr(self, f), cls):
-                raise ValueError(f"LoopGains.{f}={getattr(self, f)!r}: must be an instance of {cls.__name__}")
+                raise ValueError(
+                    f"LoopGains.{f}={getattr(self, f)!r}: must be an instance of {cls.__name__}"
+                )
 
     @classmethod
     def from_values(cls, K, Lambda, Gamma, M, W, theta, B, L, p=5, q=9):
         """Build from the paper's symbols (one exponent p/q for all three parts)."""
-        return cls(ObserverGains(K, Lambda, Gamma, p, q), AuxiliaryGains(M, W, theta, p, q),
-                   LawGains(B, L, p, q))
+        return cls(
+            ObserverGains(K, Lambda, Gamma, p, q),
+            AuxiliaryGains(M, W, theta, p, q),
+            LawGains(B, L, p, q),
+        )
 
 
 @dataclass(frozen=True)
@@ -208,6 +241,7 @@ class CascadeGains:
         (:mod:`nsvctl.files.gains_file`); a cascade refuses options of another law
         (:meth:`check_law`), and the commands that read a file fly its law.
     """
+
     slow: LoopGains
     fast: LoopGains
     name: str = "custom"
@@ -224,9 +258,11 @@ class CascadeGains:
         """Refuse ``options`` (a :class:`CascadeOptions`) of another law than the gains';
         returns ``self``."""
         if self.law is not None and options.law != self.law:
-            raise ValueError(f"CascadeOptions.law={options.law!r}: the gains {self.name!r} "
-                             f"were made for law {self.law!r} (fly them with "
-                             f"options.replace(law={self.law!r}))")
+            raise ValueError(
+                f"CascadeOptions.law={options.law!r}: the gains {self.name!r} "
+                f"were made for law {self.law!r} (fly them with "
+                f"options.replace(law={self.law!r}))"
+            )
         return self
 
     def check_channels(self, n):
@@ -252,17 +288,25 @@ class CascadeGains:
                         try:
                             gains.vector(f.name, n)
                         except ValueError as exc:
-                            raise ValueError(f"{loop}.{part}.{f.name}: {exc} (give 1 value "
-                                             f"for every channel or {n})") from None
+                            raise ValueError(
+                                f"{loop}.{part}.{f.name}: {exc} (give 1 value "
+                                f"for every channel or {n})"
+                            ) from None
         return self
 
     def to_dict(self):
         """The gains as plain data: ``{"slow": {"observer": {"K": [...], ..., "p": 5, "q": 9},
         "auxiliary": {...}, "law": {...}}, "fast": {...}}`` (lists per channel)."""
-        return {loop: {part: {k: (list(v) if isinstance(v, tuple) else v)
-                              for k, v in asdict(getattr(getattr(self, loop), part)).items()}
-                       for part in GAIN_PARTS}
-                for loop in ("slow", "fast")}
+        return {
+            loop: {
+                part: {
+                    k: (list(v) if isinstance(v, tuple) else v)
+                    for k, v in asdict(getattr(getattr(self, loop), part)).items()
+                }
+                for part in GAIN_PARTS
+            }
+            for loop in ("slow", "fast")
+        }
 
     @classmethod
     def from_dict(cls, data, name="custom"):
@@ -276,8 +320,9 @@ class CascadeGains:
         check_keys("gains", data, ("slow", "fast"))
         loops = {}
         for loop in ("slow", "fast"):
-            check_type(f"gains.{loop}", data.get(loop), dict,
-                       "a table with observer, auxiliary and law")
+            check_type(
+                f"gains.{loop}", data.get(loop), dict, "a table with observer, auxiliary and law"
+            )
             check_keys(f"gains.{loop}", data[loop], GAIN_PARTS)
             parts = {}
             for part, part_cls in GAIN_PARTS.items():
@@ -286,15 +331,16 @@ class CascadeGains:
                 check_type(where, values, dict, "a table of gain = value")
                 known = [f.name for f in fields(part_cls)]
                 check_keys(where, values, known)
-                missing = [k for k in known if k not in values
-                           and k not in OPTIONAL_GAINS.get(part, ())]
+                missing = [
+                    k for k in known if k not in values and k not in OPTIONAL_GAINS.get(part, ())
+                ]
                 if missing:
                     raise ValueError(f"{where}: missing keys {missing}")
                 for key, value in values.items():
                     if key in ("p", "q"):
                         check_type(f"{where}.{key}", value, int, "an odd integer")
                     else:
-                        for v in (value if isinstance(value, list) else [value]):
+                        for v in value if isinstance(value, list) else [value]:
                             check_finite(f"{where}.{key}", v)
                 try:
                     parts[part] = part_cls(**values)
@@ -313,11 +359,15 @@ GAIN_SETS = {
     "paper": CascadeGains(
         slow=LoopGains.from_values(K=200, Lambda=50, Gamma=0.5, M=150, W=0.5, theta=50, B=2, L=0.5),
         fast=LoopGains.from_values(K=200, Lambda=2, Gamma=0.5, M=150, W=0.5, theta=50, B=10, L=0.5),
-        name="paper"),
+        name="paper",
+    ),
     "tuned": CascadeGains(
-        slow=LoopGains.from_values(K=20, Lambda=0.5, Gamma=0.5, M=150, W=0.5, theta=0.5, B=2, L=0.5),
+        slow=LoopGains.from_values(
+            K=20, Lambda=0.5, Gamma=0.5, M=150, W=0.5, theta=0.5, B=2, L=0.5
+        ),
         fast=LoopGains.from_values(K=200, Lambda=2, Gamma=0.5, M=150, W=0.5, theta=50, B=10, L=0.5),
-        name="tuned"),
+        name="tuned",
+    ),
 }
 """The two named gain sets (all exponents 5/9; docs/reading.md). ``paper``: the
 legible §5 slow-loop values (K_s 200, Λ_s 50, Γ_s 0.5, M_s 150, W_s 0.5, θ_s 50); B_s, L_s
@@ -355,6 +405,7 @@ class SaturationLimits:
     lower : float or sequence of float
         Lower limits (< 0), in the same form.
     """
+
     upper: tuple
     lower: tuple
 
@@ -363,16 +414,22 @@ class SaturationLimits:
         lo = np.atleast_1d(np.asarray(self.lower, dtype=object))
         for nm, arr in (("upper", up), ("lower", lo)):
             if arr.ndim != 1 or arr.size == 0:
-                raise ValueError(f"SaturationLimits.{nm}={getattr(self, nm)!r}: must be a scalar "
-                                 "or a 1-D sequence")
+                raise ValueError(
+                    f"SaturationLimits.{nm}={getattr(self, nm)!r}: must be a scalar "
+                    "or a 1-D sequence"
+                )
             for v in arr:
                 check_finite(f"SaturationLimits.{nm}", v)
         for v in up:
             if float(v) <= 0:
-                raise ValueError(f"SaturationLimits.upper={self.upper!r}: every upper limit must be > 0")
+                raise ValueError(
+                    f"SaturationLimits.upper={self.upper!r}: every upper limit must be > 0"
+                )
         for v in lo:
             if float(v) >= 0:
-                raise ValueError(f"SaturationLimits.lower={self.lower!r}: every lower limit must be < 0")
+                raise ValueError(
+                    f"SaturationLimits.lower={self.lower!r}: every lower limit must be < 0"
+                )
         if up.size != lo.size and 1 not in (up.size, lo.size):
             raise ValueError(f"SaturationLimits: upper has {up.size} channels, lower {lo.size}")
         object.__setattr__(self, "upper", tuple(float(v) for v in up))
@@ -384,7 +441,9 @@ class SaturationLimits:
         for nm in ("upper", "lower"):
             v = getattr(self, nm)
             if len(v) not in (1, n):
-                raise ValueError(f"SaturationLimits.{nm}={v!r}: has {len(v)} channels, the loop has n={n}")
+                raise ValueError(
+                    f"SaturationLimits.{nm}={v!r}: has {len(v)} channels, the loop has n={n}"
+                )
             out.append(np.broadcast_to(np.array(v, dtype=float), (n,)).copy())
         return tuple(out)
 
@@ -426,6 +485,7 @@ class CascadeOptions:
         in s (:func:`nsvctl.blocks.paper.super_twisting_law`; gains ``B``, ``k1``, ``k2`` of
         :class:`LawGains`).
     """
+
     phi: float = 0.01
     tau_d: float = 0.02
     tau_c: float = 0.02
@@ -446,8 +506,10 @@ class CascadeOptions:
         check_choice("CascadeOptions.law", self.law, LAWS)
         weights = _as_gain("CascadeOptions.allocation_weights", self.allocation_weights)
         if len(weights) != 3:
-            raise ValueError(f"CascadeOptions.allocation_weights={self.allocation_weights!r}: "
-                             "must hold 3 weights (roll, pitch, yaw)")
+            raise ValueError(
+                f"CascadeOptions.allocation_weights={self.allocation_weights!r}: "
+                "must hold 3 weights (roll, pitch, yaw)"
+            )
         object.__setattr__(self, "allocation_weights", weights)
         rl = _as_gain("CascadeOptions.rate_limit_deg", self.rate_limit_deg)
         object.__setattr__(self, "rate_limit_deg", rl)
@@ -468,7 +530,9 @@ class CascadeOptions:
 
     def replace(self, **changes):
         """A copy with some fields changed (validated again)."""
-        return CascadeOptions(**{**{f.name: getattr(self, f.name) for f in fields(self)}, **changes})
+        return CascadeOptions(
+            **{**{f.name: getattr(self, f.name) for f in fields(self)}, **changes}
+        )
 
     def flying(self, gains):
         """These options with the law of ``gains`` when the gains record one
@@ -479,8 +543,9 @@ class CascadeOptions:
 
 VEHICLE_OPTIONS = {
     "paper": CascadeOptions(),
-    "winged-cone": CascadeOptions(actuation="surfaces", moment_upper=(1.5e6, 5e6, 2e6),
-                                  moment_lower=(-1.5e6, -5e6, -2e6)),
+    "winged-cone": CascadeOptions(
+        actuation="surfaces", moment_upper=(1.5e6, 5e6, 2e6), moment_lower=(-1.5e6, -5e6, -2e6)
+    ),
 }
 """The options each vehicle model is flown with (``--vehicle`` of the command line, ``vehicle``
 of campaign files): the paper's (§5), and the winged cone's, flown by its surfaces with the

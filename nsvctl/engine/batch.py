@@ -23,15 +23,28 @@ import numba
 import control
 
 from . import codegen, registry
-from .integrate import (Recording, run, run_batch, diverged, response, MAX_STATE,
-                        SimulationDiverged)
+from .integrate import Recording, run, run_batch, diverged, response, MAX_STATE, SimulationDiverged
 from .signals import initial_state as named_state
-from .simulate import (check_step, time_grid, system_params, METHODS, DEFAULT_METHOD,
-                       _uniform_step, _input_array, _initial_state)
+from .simulate import (
+    check_step,
+    time_grid,
+    system_params,
+    METHODS,
+    DEFAULT_METHOD,
+    _uniform_step,
+    _input_array,
+    _initial_state,
+)
 from ..validate import check_choice, check_finite, check_positive
 
-__all__ = ["CaseBatch", "BatchResult", "BatchResponses", "simulate_batch", "batch_memory",
-           "case_vector"]
+__all__ = [
+    "CaseBatch",
+    "BatchResult",
+    "BatchResponses",
+    "simulate_batch",
+    "batch_memory",
+    "case_vector",
+]
 
 
 class BatchResponses(control.TimeResponseList):
@@ -48,9 +61,10 @@ class BatchResponses(control.TimeResponseList):
         pandas.DataFrame
         """
         import pandas as pd
-        return pd.concat([r.to_pandas().assign(case=c) for c, r in enumerate(self)],
-                         ignore_index=True).pipe(lambda df: df[["case"] + [
-                             k for k in df.columns if k != "case"]])
+
+        return pd.concat(
+            [r.to_pandas().assign(case=c) for c, r in enumerate(self)], ignore_index=True
+        ).pipe(lambda df: df[["case"] + [k for k in df.columns if k != "case"]])
 
 
 def case_vector(loop, blocks):
@@ -77,11 +91,17 @@ def case_vector(loop, blocks):
     parts = []
     for leaf in loop.flat.leaves:
         block = by_name.get(leaf.name)
-        if block is None or block.param_layout() != leaf.param_layout() \
-                or block.ninputs != leaf.ninputs or block.nstates != leaf.nstates:
-            raise ValueError(f"case: block {leaf.name!r} differs in structure from the batch's "
-                             "first case (the switching of the D̂ filter, the Δ reading and "
-                             "the number of sinusoid terms must be the same in every case)")
+        if (
+            block is None
+            or block.param_layout() != leaf.param_layout()
+            or block.ninputs != leaf.ninputs
+            or block.nstates != leaf.nstates
+        ):
+            raise ValueError(
+                f"case: block {leaf.name!r} differs in structure from the batch's "
+                "first case (the switching of the D̂ filter, the Δ reading and "
+                "the number of sinusoid terms must be the same in every case)"
+            )
         parts.append(block.param_vector())
     return np.concatenate(parts)
 
@@ -112,6 +132,7 @@ class CaseBatch:
         Each case's parameters as :func:`nsvctl.engine.simulate.system_params` gives
         them (the ``params`` of its response).
     """
+
     system: object
     initial_state: np.ndarray
     params: np.ndarray
@@ -140,31 +161,43 @@ class CaseBatch:
         check_positive("CaseBatch.T", self.T)
         check_positive("CaseBatch.dt", self.dt)
         check_choice("CaseBatch.method", self.method, METHODS)
-        n = self.initial_state.shape[0] if isinstance(self.initial_state, np.ndarray) and \
-            self.initial_state.ndim == 2 else None
+        n = (
+            self.initial_state.shape[0]
+            if isinstance(self.initial_state, np.ndarray) and self.initial_state.ndim == 2
+            else None
+        )
         prep = codegen.prepared(self.system if prep is None else prep)
-        for field, width in (("initial_state", self.system.nstates),
-                             ("params", int(prep.flat.params[-1]))):
+        for field, width in (
+            ("initial_state", self.system.nstates),
+            ("params", int(prep.flat.params[-1])),
+        ):
             value = getattr(self, field)
             if not isinstance(value, np.ndarray):
-                raise ValueError(f"CaseBatch.{field}: a {type(value).__name__}, must be an "
-                                 f"ndarray of float64 (cases, {width})")
+                raise ValueError(
+                    f"CaseBatch.{field}: a {type(value).__name__}, must be an "
+                    f"ndarray of float64 (cases, {width})"
+                )
             if value.dtype != np.float64:
                 raise ValueError(f"CaseBatch.{field}: dtype {value.dtype}, must be float64")
             if value.shape != (n, width):
-                raise ValueError(f"CaseBatch.{field}: shape {value.shape}, must be "
-                                 f"({n}, {width}) for {n} cases of loop {self.system.name!r}"
-                                 if n is not None else
-                                 f"CaseBatch.{field}: shape {value.shape}, must be "
-                                 f"(cases, {width})")
+                raise ValueError(
+                    f"CaseBatch.{field}: shape {value.shape}, must be "
+                    f"({n}, {width}) for {n} cases of loop {self.system.name!r}"
+                    if n is not None
+                    else f"CaseBatch.{field}: shape {value.shape}, must be (cases, {width})"
+                )
             bad = np.flatnonzero(~np.isfinite(value).all(axis=1))
             if bad.size:
-                raise ValueError(f"CaseBatch.{field}: case {bad[0]} holds "
-                                 f"{value[bad[0]][~np.isfinite(value[bad[0]])][0]}: every "
-                                 "entry must be finite")
+                raise ValueError(
+                    f"CaseBatch.{field}: case {bad[0]} holds "
+                    f"{value[bad[0]][~np.isfinite(value[bad[0]])][0]}: every "
+                    "entry must be finite"
+                )
         if self.moment_limits is not None and len(self.moment_limits) != n:
-            raise ValueError(f"CaseBatch.moment_limits: {len(self.moment_limits)} limits, "
-                             f"must be one per case ({n} cases)")
+            raise ValueError(
+                f"CaseBatch.moment_limits: {len(self.moment_limits)} limits, "
+                f"must be one per case ({n} cases)"
+            )
 
     def __len__(self):
         return self.initial_state.shape[0]
@@ -173,12 +206,14 @@ class CaseBatch:
     def loop(self):
         """The :class:`~nsvctl.engine.codegen.CompiledLoop` of :attr:`system`, on the tier that
         pays for this many cases (:func:`nsvctl.engine.codegen.choose_tier`)."""
-        return _batch_loop(self.system, len(self), int(round(self.T / self.dt)) + 1,
-                           self.inputs is not None)
+        return _batch_loop(
+            self.system, len(self), int(round(self.T / self.dt)) + 1, self.inputs is not None
+        )
 
     @classmethod
-    def from_system(cls, sys, timepts, inputs=0.0, initial_state=0.0, params=None, *,
-                    method=DEFAULT_METHOD):
+    def from_system(
+        cls, sys, timepts, inputs=0.0, initial_state=0.0, params=None, *, method=DEFAULT_METHOD
+    ):
         """The cases of one loop of one's own, by named parameters and initial states.
 
         Every argument means what it means in :func:`nsvctl.simulate`, per case; the
@@ -227,9 +262,11 @@ class CaseBatch:
         sys = codegen.with_compiled_leaves(sys)
         reason = codegen.why_not_compilable(sys)
         if reason:
-            raise ValueError(f"sys: {sys.name!r} cannot be compiled: {reason} (a batch runs "
-                             "compiled; nsvctl.simulate runs such a loop on python-control's "
-                             "path)")
+            raise ValueError(
+                f"sys: {sys.name!r} cannot be compiled: {reason} (a batch runs "
+                "compiled; nsvctl.simulate runs such a loop on python-control's "
+                "path)"
+            )
         t, dt = _uniform_step(timepts)
         n = _case_count(sys, inputs, initial_state, params)
         per_case = _case_dicts(params, n)
@@ -242,25 +279,35 @@ class CaseBatch:
                 except ValueError as exc:
                     raise ValueError(f"case {c}: {exc}") from None
             used = tuple(used)
-        loop = _batch_loop(sys, n, t.size, bool(sys.ninputs))    # prepared once per object
+        loop = _batch_loop(sys, n, t.size, bool(sys.ninputs))  # prepared once per object
         nparams = int(loop.flat.params[-1])
         if per_case is None:
             vectors = _case_vectors(params, n, nparams, loop)
         else:
             vectors = np.empty((n, nparams))
             for c, case in enumerate(per_case):
-                vectors[c] = loop.param_vector(case)       # checked by system_params
+                vectors[c] = loop.param_vector(case)  # checked by system_params
         for c, case in enumerate(per_case or [None]):
             try:
                 check_step(sys, dt, method, case)
             except ValueError as exc:
                 raise ValueError(f"case {c}: {exc}") from None
-        return cls(sys, _case_states(sys, initial_state, n), vectors, None, float(t[-1]),
-                   float(dt), method, _case_inputs(sys, inputs, n, t) if sys.ninputs else None,
-                   t, used)
+        return cls(
+            sys,
+            _case_states(sys, initial_state, n),
+            vectors,
+            None,
+            float(t[-1]),
+            float(dt),
+            method,
+            _case_inputs(sys, inputs, n, t) if sys.ninputs else None,
+            t,
+            used,
+        )
 
-    def responses(self, *, record_every=1, signals=None, threads=None, max_bytes=2 ** 30,
-                  max_state=MAX_STATE):
+    def responses(
+        self, *, record_every=1, signals=None, threads=None, max_bytes=2**30, max_state=MAX_STATE
+    ):
         """Run every case: a `control.TimeResponseList` of the response
         :func:`nsvctl.simulate` gives for each case (the same numbers, to the last bit).
 
@@ -283,20 +330,45 @@ class CaseBatch:
         out = []
         if self.inputs is None:
             x = np.array(self.initial_state, dtype=float)
-            result = run_batch(loop, t, x, self.params, self.method, recording, threads=threads,
-                               max_state=max_state)
+            result = run_batch(
+                loop,
+                t,
+                x,
+                self.params,
+                self.method,
+                recording,
+                threads=threads,
+                max_state=max_state,
+            )
             for c in np.flatnonzero(result["status"]):
                 k = min(int(result["done"][c]), t.size - 1)
-                raise _in_case(c, diverged(t[k], x[c], result["last"][c], labels,
-                                           int(result["status"][c]), max_state))
-            out = [response(system, result["time"], sel, result["records"][c], used[c])
-                   for c in range(n)]
+                raise _in_case(
+                    c,
+                    diverged(
+                        t[k], x[c], result["last"][c], labels, int(result["status"][c]), max_state
+                    ),
+                )
+            out = [
+                response(system, result["time"], sel, result["records"][c], used[c])
+                for c in range(n)
+            ]
         else:
             for c in range(n):
                 U = self.inputs[c if self.inputs.shape[0] > 1 else 0]
                 try:
-                    out.append(run(loop, t, U, self.initial_state[c], self.method,
-                                   self.params[c], recording, max_state, used[c]))
+                    out.append(
+                        run(
+                            loop,
+                            t,
+                            U,
+                            self.initial_state[c],
+                            self.method,
+                            self.params[c],
+                            recording,
+                            max_state,
+                            used[c],
+                        )
+                    )
                 except SimulationDiverged as exc:
                     raise _in_case(c, exc) from None
         return BatchResponses(out)
@@ -305,10 +377,14 @@ class CaseBatch:
     def from_scenarios(cls, scenarios, gains="tuned", options=None):
         """Deprecated (removed in 0.5.0): the batch of scenarios is
         :func:`nsvctl.studies.scenario_batch.scenario_batch`."""
-        warnings.warn("CaseBatch.from_scenarios is deprecated and will be removed in 0.5.0: "
-                      "use nsvctl.studies.scenario_batch.scenario_batch", DeprecationWarning,
-                      stacklevel=2)
+        warnings.warn(
+            "CaseBatch.from_scenarios is deprecated and will be removed in 0.5.0: "
+            "use nsvctl.studies.scenario_batch.scenario_batch",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         from ..studies.scenario_batch import scenario_batch
+
         return scenario_batch(scenarios, gains, options)
 
 
@@ -317,9 +393,12 @@ def _batch_loop(system, cases, steps, has_inputs):
     ``steps`` points of ``system``, on the tier that pays for them
     (:func:`nsvctl.engine.codegen.choose_tier`): the serial runner for a closed loop, the
     single-run one for a loop with inputs."""
-    prep = codegen.prepared(system)            # once per system object
-    return codegen.compile_system(prep, tier=codegen.choose_tier(prep, work=cases * steps),
-                                  runner="single" if has_inputs else "serial")
+    prep = codegen.prepared(system)  # once per system object
+    return codegen.compile_system(
+        prep,
+        tier=codegen.choose_tier(prep, work=cases * steps),
+        runner="single" if has_inputs else "serial",
+    )
 
 
 def _in_case(c, exc):
@@ -334,37 +413,48 @@ def _cases_of(name, value, n_axis):
     try:
         ndim = np.ndim(value)
     except ValueError:
-        raise ValueError(f"{name}: must be an array of real numbers; got a ragged sequence "
-                         "(items of different lengths)") from None
+        raise ValueError(
+            f"{name}: must be an array of real numbers; got a ragged sequence "
+            "(items of different lengths)"
+        ) from None
     return int(np.shape(value)[0]) if ndim == n_axis else None
 
 
 def _case_count(sys, inputs, initial_state, params):
     """N, from the arguments given per case (ValueError if their lengths differ)."""
-    counts = {"inputs": _cases_of("inputs", inputs, 3) if sys.ninputs else None,
-              "initial_state": (len(initial_state) if isinstance(initial_state, (list, tuple))
-                                and any(isinstance(x, dict) for x in initial_state) else
-                                None if isinstance(initial_state, dict) else
-                                _cases_of("initial_state", initial_state, 2))}
+    counts = {
+        "inputs": _cases_of("inputs", inputs, 3) if sys.ninputs else None,
+        "initial_state": (
+            len(initial_state)
+            if isinstance(initial_state, (list, tuple))
+            and any(isinstance(x, dict) for x in initial_state)
+            else None
+            if isinstance(initial_state, dict)
+            else _cases_of("initial_state", initial_state, 2)
+        ),
+    }
     if isinstance(params, (list, tuple)):
         counts["params"] = len(params)
     elif isinstance(params, dict) and params:
         lengths = {k: (np.shape(v)[0] if np.ndim(v) >= 1 else None) for k, v in params.items()}
         bad = [k for k, m in lengths.items() if m is None]
         if bad:
-            raise ValueError(f"params[{bad[0]!r}]: a dict of params holds one value per case "
-                             "(the cases on the first axis); got a scalar (for one value for "
-                             "every case repeat it, or pass a list of dicts)")
+            raise ValueError(
+                f"params[{bad[0]!r}]: a dict of params holds one value per case "
+                "(the cases on the first axis); got a scalar (for one value for "
+                "every case repeat it, or pass a list of dicts)"
+            )
         if len(set(lengths.values())) > 1:
-            raise ValueError(f"params: the values have {sorted(set(lengths.values()))} cases "
-                             f"({lengths}); every key needs one value per case")
+            raise ValueError(
+                f"params: the values have {sorted(set(lengths.values()))} cases "
+                f"({lengths}); every key needs one value per case"
+            )
         counts["params"] = next(iter(lengths.values()))
     elif isinstance(params, np.ndarray) and params.ndim == 2:
         counts["params"] = params.shape[0]
     given = {k: m for k, m in counts.items() if m is not None}
     if len(set(given.values())) > 1:
-        raise ValueError(f"cases: the per-case arguments disagree on the number of cases "
-                         f"({given})")
+        raise ValueError(f"cases: the per-case arguments disagree on the number of cases ({given})")
     n = next(iter(given.values()), 1)
     if n < 1:
         raise ValueError(f"cases: {given}: a batch needs at least one case")
@@ -378,24 +468,34 @@ def _case_dicts(params, n):
     if isinstance(params, (list, tuple)):
         bad = [i for i, p in enumerate(params) if not isinstance(p, dict)]
         if bad:
-            raise ValueError(f"params[{bad[0]}]={params[bad[0]]!r}: must be a dict "
-                             "{'<block>.<param>': value}")
+            raise ValueError(
+                f"params[{bad[0]}]={params[bad[0]]!r}: must be a dict {{'<block>.<param>': value}}"
+            )
         return list(params)
     if isinstance(params, dict):
-        return [{k: np.asarray(v)[c] if not isinstance(v, (list, tuple)) else v[c]
-                 for k, v in params.items()} for c in range(n)]
+        return [
+            {
+                k: np.asarray(v)[c] if not isinstance(v, (list, tuple)) else v[c]
+                for k, v in params.items()
+            }
+            for c in range(n)
+        ]
     if isinstance(params, np.ndarray):
         return None
-    raise ValueError(f"params={params!r}: must be a list of dicts, a dict of per-case values "
-                     "or an array of parameter vectors")
+    raise ValueError(
+        f"params={params!r}: must be a list of dicts, a dict of per-case values "
+        "or an array of parameter vectors"
+    )
 
 
 def _case_vectors(params, n, nparams, loop):
     """Parameter vectors given as an array (N, nparams), checked."""
     if params.ndim != 2 or params.shape != (n, nparams) or params.dtype.kind not in "fiu":
-        raise ValueError(f"params: an array of parameter vectors must be real, of shape "
-                         f"({n}, {nparams}) for {loop.system.name!r}; got {params.dtype} "
-                         f"{params.shape}")
+        raise ValueError(
+            f"params: an array of parameter vectors must be real, of shape "
+            f"({n}, {nparams}) for {loop.system.name!r}; got {params.dtype} "
+            f"{params.shape}"
+        )
     if not np.all(np.isfinite(params)):
         raise ValueError("params: the parameter vectors must be finite (found NaN or inf)")
     return np.array(params, dtype=float)
@@ -405,19 +505,22 @@ def _case_states(sys, initial_state, n):
     """Initial states (N, nstates): one shared vector or dict, or one per case, checked."""
     if isinstance(initial_state, dict):
         initial_state = named_state(sys, initial_state)
-    elif isinstance(initial_state, (list, tuple)) and any(isinstance(x, dict)
-                                                          for x in initial_state):
-        initial_state = [named_state(sys, x) if isinstance(x, dict) else x
-                         for x in initial_state]
+    elif isinstance(initial_state, (list, tuple)) and any(
+        isinstance(x, dict) for x in initial_state
+    ):
+        initial_state = [named_state(sys, x) if isinstance(x, dict) else x for x in initial_state]
         if len({np.shape(x) for x in initial_state}) > 1:
-            raise ValueError("initial_state: per case, every item must be a dict or a vector of "
-                             f"{sys.nstates} values ({', '.join(sys.state_labels)})")
+            raise ValueError(
+                "initial_state: per case, every item must be a dict or a vector of "
+                f"{sys.nstates} values ({', '.join(sys.state_labels)})"
+            )
     if np.ndim(initial_state) == 2:
         try:
             return np.array([_initial_state(sys, x) for x in initial_state])
         except ValueError as exc:
-            raise ValueError(f"{exc} (per case: initial_state of shape (N, "
-                             f"{sys.nstates}))") from None
+            raise ValueError(
+                f"{exc} (per case: initial_state of shape (N, {sys.nstates}))"
+            ) from None
     return np.tile(_initial_state(sys, initial_state), (n, 1))
 
 
@@ -427,8 +530,9 @@ def _case_inputs(sys, inputs, n, t):
         try:
             return np.array([_input_array(sys, u, t) for u in inputs])
         except ValueError as exc:
-            raise ValueError(f"{exc} (per case: inputs of shape (N, {sys.ninputs}, "
-                             f"{t.size}))") from None
+            raise ValueError(
+                f"{exc} (per case: inputs of shape (N, {sys.ninputs}, {t.size}))"
+            ) from None
     return _input_array(sys, inputs, t)[None]
 
 
@@ -458,6 +562,7 @@ class BatchResult:
         Seconds in the compiled batch (compilation excluded).
     threads : int
     """
+
     time: np.ndarray
     signals: dict
     records: np.ndarray
@@ -489,24 +594,41 @@ def batch_memory(n_points, n_signals, record_every=1):
     int
         Bytes.
     """
-    return 8 * (Recording(record_every).records(n_points) * n_signals
-                + registry.step_hook().size)
+    return 8 * (Recording(record_every).records(n_points) * n_signals + registry.step_hook().size)
 
 
 def _check_threads(threads):
     if threads is None:
         return numba.config.NUMBA_NUM_THREADS
-    if (not isinstance(threads, (int, np.integer)) or isinstance(threads, bool)
-            or not 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
-        raise ValueError(f"threads={threads!r}: must be an integer from 1 to "
-                         f"{numba.config.NUMBA_NUM_THREADS} (numba's thread pool)")
+    if (
+        not isinstance(threads, (int, np.integer))
+        or isinstance(threads, bool)
+        or not 1 <= threads <= numba.config.NUMBA_NUM_THREADS
+    ):
+        raise ValueError(
+            f"threads={threads!r}: must be an integer from 1 to "
+            f"{numba.config.NUMBA_NUM_THREADS} (numba's thread pool)"
+        )
     return int(threads)
 
 
-def simulate_batch(batch, timepts=None, inputs=None, initial_state=None, params=None, *,
-                   method=DEFAULT_METHOD, record_every=1, signals=None, metrics_only=False,
-                   metrics=True, t_skip=5.0, threads=None, max_bytes=2 ** 30,
-                   max_state=MAX_STATE):
+def simulate_batch(
+    batch,
+    timepts=None,
+    inputs=None,
+    initial_state=None,
+    params=None,
+    *,
+    method=DEFAULT_METHOD,
+    record_every=1,
+    signals=None,
+    metrics_only=False,
+    metrics=True,
+    t_skip=5.0,
+    threads=None,
+    max_bytes=2**30,
+    max_state=MAX_STATE,
+):
     """Run every case of a :class:`CaseBatch`, or a batch of a system, in one compiled call.
 
     ``simulate_batch(sys, timepts, inputs, initial_state, params)`` with a system
@@ -585,36 +707,59 @@ def simulate_batch(batch, timepts=None, inputs=None, initial_state=None, params=
         if timepts is None:
             raise ValueError("timepts: a batch of a system needs its time grid")
         if metrics_only:
-            raise ValueError("metrics_only=True: a batch of a system has no metrics (they "
-                             "are the scenario cascade's)")
-        cases = CaseBatch.from_system(batch, timepts, 0.0 if inputs is None else inputs,
-                                      0.0 if initial_state is None else initial_state, params,
-                                      method=method)
-        return cases.responses(record_every=record_every, signals=signals, threads=threads,
-                               max_bytes=max_bytes, max_state=max_state)
-    given = [name for name, value in (("timepts", timepts), ("inputs", inputs),
-                                      ("initial_state", initial_state), ("params", params))
-             if value is not None] + ["method"] * (method != DEFAULT_METHOD)
+            raise ValueError(
+                "metrics_only=True: a batch of a system has no metrics (they "
+                "are the scenario cascade's)"
+            )
+        cases = CaseBatch.from_system(
+            batch,
+            timepts,
+            0.0 if inputs is None else inputs,
+            0.0 if initial_state is None else initial_state,
+            params,
+            method=method,
+        )
+        return cases.responses(
+            record_every=record_every,
+            signals=signals,
+            threads=threads,
+            max_bytes=max_bytes,
+            max_state=max_state,
+        )
+    given = [
+        name
+        for name, value in (
+            ("timepts", timepts),
+            ("inputs", inputs),
+            ("initial_state", initial_state),
+            ("params", params),
+        )
+        if value is not None
+    ] + ["method"] * (method != DEFAULT_METHOD)
     if given:
-        raise ValueError(f"{given[0]}: a CaseBatch has its own (give it to "
-                         "CaseBatch.from_system)")
+        raise ValueError(f"{given[0]}: a CaseBatch has its own (give it to CaseBatch.from_system)")
     if batch.inputs is not None:
-        raise ValueError("batch: a batch with inputs runs as responses (batch.responses(), or "
-                         "simulate_batch(sys, timepts, inputs, ...))")
+        raise ValueError(
+            "batch: a batch with inputs runs as responses (batch.responses(), or "
+            "simulate_batch(sys, timepts, inputs, ...))"
+        )
     if metrics and batch.moment_limits is None:
-        raise ValueError("metrics=True: this batch has no metrics (they are the scenario "
-                         "cascade's); pass metrics=False, or take batch.responses()")
+        raise ValueError(
+            "metrics=True: this batch has no metrics (they are the scenario "
+            "cascade's); pass metrics=False, or take batch.responses()"
+        )
     system = batch.system
-    prep = codegen.prepared(system)          # looked up once per call
-    batch.check(prep)              # its arrays may have been written since it was made
+    prep = codegen.prepared(system)  # looked up once per call
+    batch.check(prep)  # its arrays may have been written since it was made
     if metrics_only and not metrics:
         raise ValueError("metrics_only=True with metrics=False: the run would keep nothing")
     t = time_grid(batch.T, batch.dt) if batch.timepts is None else batch.timepts
     check_finite("t_skip", t_skip)
     if metrics and t_skip > t[-1]:
         raise ValueError(f"t_skip={t_skip!r}: must be <= T={t[-1]:g} s (metrics after t_skip)")
-    selected = () if metrics_only else (list(system.output_labels) if signals is None
-                                         else list(signals))
+    selected = (
+        () if metrics_only else (list(system.output_labels) if signals is None else list(signals))
+    )
     recording = Recording(record_every, selected, max_bytes)
     names, _ = recording.select(system)
     threads = _check_threads(threads)
@@ -622,27 +767,44 @@ def simulate_batch(batch, timepts=None, inputs=None, initial_state=None, params=
     observe, hook = None, registry.step_hook()
     if metrics:
         labels = list(system.output_labels) + list(system.state_labels)
-        position = {label: i for i, label in reversed(list(enumerate(labels)))}   # the first
+        position = {label: i for i, label in reversed(list(enumerate(labels)))}  # the first
         missing = [s for s in hook.signals if s not in position]
         if missing:
-            raise ValueError(f"metrics=True: loop {system.name!r} has no signal {missing[0]!r} "
-                             "that the metrics read; pass metrics=False")
-        observe = (np.array([position[s] for s in hook.signals], dtype=np.int64),
-                   np.array([hook.settings(m, t_skip) for m in batch.moment_limits]),
-                   hook.new(len(batch)))
+            raise ValueError(
+                f"metrics=True: loop {system.name!r} has no signal {missing[0]!r} "
+                "that the metrics read; pass metrics=False"
+            )
+        observe = (
+            np.array([position[s] for s in hook.signals], dtype=np.int64),
+            np.array([hook.settings(m, t_skip) for m in batch.moment_limits]),
+            hook.new(len(batch)),
+        )
     loop.ensure_compiled("parallel" if threads > 1 else "serial")
     x = np.array(batch.initial_state, dtype=float)
     start = time.perf_counter()
-    out = run_batch(loop, t, x, batch.params, batch.method, recording, observe=observe,
-                    threads=threads, max_state=max_state)
+    out = run_batch(
+        loop,
+        t,
+        x,
+        batch.params,
+        batch.method,
+        recording,
+        observe=observe,
+        threads=threads,
+        max_state=max_state,
+    )
     wall = time.perf_counter() - start
     failed = out["status"] != 0
     return BatchResult(
-        time=out["time"], signals={name: out["records"][:, i] for i, name in enumerate(names)},
+        time=out["time"],
+        signals={name: out["records"][:, i] for i, name in enumerate(names)},
         records=out["records"],
         metrics=hook.finalize(out["acc"], failed) if observe is not None else {},
         completed=~failed,
         diverged_at=np.where(failed, t[np.minimum(out["done"], t.size - 1)], np.nan),
-        final_state=x, state_labels=tuple(system.state_labels),
-        bytes_per_case=batch_memory(t.size, len(names), record_every), wall_time=wall,
-        threads=threads)
+        final_state=x,
+        state_labels=tuple(system.state_labels),
+        bytes_per_case=batch_memory(t.size, len(names), record_every),
+        wall_time=wall,
+        threads=threads,
+    )

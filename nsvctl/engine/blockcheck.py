@@ -71,14 +71,15 @@ def _named_if_it_crashes(leaf, role):
     block that kills the process (a stack overflow in compiled code it calls, where
     Python raises nothing) leaves ``Fatal Python error: Segmentation fault`` and a
     stack with ``in <block 'name' outfcn>`` on stderr instead of nothing."""
-    call = types.FunctionType(_run.__code__.replace(co_name=f"<block {leaf.name!r} {role}>"),
-                              globals())
+    call = types.FunctionType(
+        _run.__code__.replace(co_name=f"<block {leaf.name!r} {role}>"), globals()
+    )
     if faulthandler.is_enabled():
         yield call
         return
     try:
         faulthandler.enable(file=sys.__stderr__)
-    except (AttributeError, OSError, ValueError):     # no stderr file to write to
+    except (AttributeError, OSError, ValueError):  # no stderr file to write to
         yield call
         return
     try:
@@ -91,25 +92,34 @@ def _call(leaf, f, t, x, u, out, role, vector=None):
     """Run ``f`` (a block function) in Python into ``out`` with the parameter vector
     ``vector`` (the defaults if None); BlockError naming ``leaf``."""
     vector = leaf.param_vector() if vector is None else vector
-    args = (float(t), np.array(x, dtype=float), np.array(u, dtype=float),
-            leaf.param_argument(vector))
+    args = (
+        float(t),
+        np.array(x, dtype=float),
+        np.array(u, dtype=float),
+        leaf.param_argument(vector),
+    )
     if leaf.work:
         args += (np.zeros(leaf.work),)
     try:
         with _named_if_it_crashes(leaf, role) as call:
             call(_python(f), args, out)
     except IndexError as exc:
-        raise BlockError(f"block {leaf.name!r}: its {role} writes or reads outside its arrays "
-                         f"(x: {leaf.nstates}, u: {leaf.ninputs}, p: {vector.size}, "
-                         f"out: {out.size} entries): {exc}") from None
+        raise BlockError(
+            f"block {leaf.name!r}: its {role} writes or reads outside its arrays "
+            f"(x: {leaf.nstates}, u: {leaf.ninputs}, p: {vector.size}, "
+            f"out: {out.size} entries): {exc}"
+        ) from None
     except Exception as exc:  # noqa: BLE001 - any failure of user code is reported as its own
-        raise BlockError(f"block {leaf.name!r}: its {role} raised {type(exc).__name__}: "
-                         f"{exc}") from None
+        raise BlockError(
+            f"block {leaf.name!r}: its {role} raised {type(exc).__name__}: {exc}"
+        ) from None
     missing = _unwritten(out)
     if missing.size:
-        raise BlockError(f"block {leaf.name!r}: its {role} left entries {missing.tolist()} of "
-                         f"its {out.size} unwritten (it must write every "
-                         f"{'state derivative' if role == 'updfcn' else 'output'})")
+        raise BlockError(
+            f"block {leaf.name!r}: its {role} left entries {missing.tolist()} of "
+            f"its {out.size} unwritten (it must write every "
+            f"{'state derivative' if role == 'updfcn' else 'output'})"
+        )
 
 
 def _walk(flat, order, t, x, u, visit):
@@ -117,30 +127,38 @@ def _walk(flat, order, t, x, u, visit):
     ub, out)`` evaluates one function into ``out``."""
     LY = np.zeros(flat.nly)
     LU = np.zeros(flat.nlu)
-    source = lambda: np.concatenate([LY, u])        # noqa: E731
+    source = lambda: np.concatenate([LY, u])  # noqa: E731
     for b in order:
         leaf = flat.leaves[b]
-        xb = x[flat.state[b]:flat.state[b + 1]]
+        xb = x[flat.state[b] : flat.state[b + 1]]
         for i in range(flat.leaf_input[b], flat.leaf_input[b + 1]):
             LU[i] = sum(c * source()[j] for j, c in flat.input_terms(i))
-        ub = LU[flat.leaf_input[b]:flat.leaf_input[b + 1]]
+        ub = LU[flat.leaf_input[b] : flat.leaf_input[b + 1]]
         out = _sentinel(leaf.noutputs)
         if leaf.compiled_output is None:
             out[:] = xb
         else:
             visit(leaf, "outfcn", leaf, t, xb, ub, out)
-        LY[flat.leaf_output[b]:flat.leaf_output[b + 1]] = out
+        LY[flat.leaf_output[b] : flat.leaf_output[b + 1]] = out
     for b, leaf in enumerate(flat.leaves):
         if leaf.nstates:
             for i in range(flat.leaf_input[b], flat.leaf_input[b + 1]):
                 LU[i] = sum(c * source()[j] for j, c in flat.input_terms(i))
-            visit(leaf, "updfcn", leaf, t, x[flat.state[b]:flat.state[b + 1]],
-                  LU[flat.leaf_input[b]:flat.leaf_input[b + 1]], _sentinel(leaf.nstates))
+            visit(
+                leaf,
+                "updfcn",
+                leaf,
+                t,
+                x[flat.state[b] : flat.state[b + 1]],
+                LU[flat.leaf_input[b] : flat.leaf_input[b + 1]],
+                _sentinel(leaf.nstates),
+            )
 
 
 def _needs_check(leaf):
-    return (leaf.user_block or leaf.model is not None and leaf.model.check is not None) \
-        and not leaf.checked
+    return (
+        leaf.user_block or leaf.model is not None and leaf.model.check is not None
+    ) and not leaf.checked
 
 
 def _check_model(leaf, x, u, values=True):
@@ -150,12 +168,15 @@ def _check_model(leaf, x, u, values=True):
     if leaf.model is None or leaf.model.check is None:
         return
     try:
-        leaf.model.check(leaf.model.argument(np.asarray(x, dtype=float),
-                                             np.asarray(u, dtype=float)), values)
+        leaf.model.check(
+            leaf.model.argument(np.asarray(x, dtype=float), np.asarray(u, dtype=float)), values
+        )
     except Exception as exc:  # noqa: BLE001 - any failure of user code is reported as its own
-        raise BlockError(f"block {leaf.name!r}: {exc}" if isinstance(exc, ValueError) else
-                         f"block {leaf.name!r}: its model functions raised "
-                         f"{type(exc).__name__}: {exc}") from None
+        raise BlockError(
+            f"block {leaf.name!r}: {exc}"
+            if isinstance(exc, ValueError)
+            else f"block {leaf.name!r}: its model functions raised {type(exc).__name__}: {exc}"
+        ) from None
 
 
 def _check_function(leaf, role, t, x, u, out, vector=None):
@@ -247,9 +268,8 @@ def _feeding_checks(flat):
     outputs of other leaves.  The others (nsvctl's own blocks, whose outputs only feed
     blocks that are not checked, and every update of theirs) are not evaluated: calling
     their numba functions from Python would compile each of them on its own."""
-    owner = np.repeat(np.arange(len(flat.leaves)),
-                      np.diff(flat.leaf_output).astype(int))
-    pending = []                       # (leaf, its input) that a check reads
+    owner = np.repeat(np.arange(len(flat.leaves)), np.diff(flat.leaf_output).astype(int))
+    pending = []  # (leaf, its input) that a check reads
     for b, leaf in enumerate(flat.leaves):
         if not _needs_check(leaf):
             continue
@@ -285,13 +305,13 @@ def failing_block(flat, order, t, x, u):
     -------
     tuple of (str, str) or None
     """
+
     def visit(leaf, role, _, t, xb, ub, out):
         f = leaf._python_update if role == "updfcn" else leaf._python_output
         out[:] = f(t, xb, ub, None)
 
     try:
-        _walk(flat, order, t, np.asarray(x, dtype=float), np.asarray(u, dtype=float),
-              _named(visit))
+        _walk(flat, order, t, np.asarray(x, dtype=float), np.asarray(u, dtype=float), _named(visit))
     except _Named as failure:
         return failure.args
     return None
@@ -307,6 +327,7 @@ def _named(visit):
             visit(leaf, role, *args)
         except Exception as exc:  # noqa: BLE001 - reported with the block's name
             raise _Named(leaf.name, f"{type(exc).__name__}: {exc}") from None
+
     return named
 
 
@@ -342,6 +363,7 @@ def failing_subsystem(system, t, x, u):
                 raise
             except Exception as exc:  # noqa: BLE001 - reported with the block's name
                 raise _Named(leaf.name, f"{type(exc).__name__}: {exc}") from None
+
         return call
 
     for leaf in leaves:

@@ -39,19 +39,45 @@ import control
 
 from .system import CompiledSystem, is_jitted
 from . import integrate, linking, registry
-from .compiled import (cache_entry_files, checked_entry, entry_lock, has_cache_entry, hash_key,
-                       numba_cache_folder, record_entry, sources_hash, verify_entry)
+from .compiled import (
+    cache_entry_files,
+    checked_entry,
+    entry_lock,
+    has_cache_entry,
+    hash_key,
+    numba_cache_folder,
+    record_entry,
+    sources_hash,
+    verify_entry,
+)
 from .notices import notice
 
-__all__ = ["Flat", "flatten", "evaluation_order", "compile_system", "CompiledLoop", "TIERS",
-           "RUNNERS", "choose_tier", "fused_ready", "cache_dir", "registered_functions",
-           "why_not_compilable", "with_compiled_leaves", "fingerprint", "load_module",
-           "functions_estimate", "prepared", "Preparation", "stamp"]
+__all__ = [
+    "Flat",
+    "flatten",
+    "evaluation_order",
+    "compile_system",
+    "CompiledLoop",
+    "TIERS",
+    "RUNNERS",
+    "choose_tier",
+    "fused_ready",
+    "cache_dir",
+    "registered_functions",
+    "why_not_compilable",
+    "with_compiled_leaves",
+    "fingerprint",
+    "load_module",
+    "functions_estimate",
+    "prepared",
+    "Preparation",
+    "stamp",
+]
 
 log = logging.getLogger("nsvctl")
 
-_REGISTRY = {}          # structure hash -> block functions, read by the generated module
-_LOADED = {}            # structure hash -> CompiledLoop
+_REGISTRY = {}  # structure hash -> block functions, read by the generated module
+_LOADED = {}  # structure hash -> CompiledLoop
 
 
 def cache_dir():
@@ -85,23 +111,31 @@ def prepared_cache_dir():
     path = cache_dir()
     where = "NSVCTL_CACHE_DIR" if os.environ.get("NSVCTL_CACHE_DIR") else "the compile cache"
     if path.exists() and not path.is_dir():
-        raise ValueError(f"{where}={str(path)!r}: is a file; must be a folder (nsvctl keeps its "
-                         "compiled loops there)")
+        raise ValueError(
+            f"{where}={str(path)!r}: is a file; must be a folder (nsvctl keeps its "
+            "compiled loops there)"
+        )
     try:
         path.mkdir(mode=0o700, parents=True, exist_ok=True)
     except OSError as exc:
-        raise ValueError(f"{where}={str(path)!r}: cannot be created ({exc.strerror}); set "
-                         "NSVCTL_CACHE_DIR to a folder you can write") from None
+        raise ValueError(
+            f"{where}={str(path)!r}: cannot be created ({exc.strerror}); set "
+            "NSVCTL_CACHE_DIR to a folder you can write"
+        ) from None
     if os.name == "posix":
         info = path.stat()
         if info.st_uid != os.getuid():
-            raise ValueError(f"{where}={str(path)!r}: belongs to another user (uid "
-                             f"{info.st_uid}); the compile cache holds code nsvctl runs, so it "
-                             "must be yours")
+            raise ValueError(
+                f"{where}={str(path)!r}: belongs to another user (uid "
+                f"{info.st_uid}); the compile cache holds code nsvctl runs, so it "
+                "must be yours"
+            )
         if info.st_mode & 0o022:
-            raise ValueError(f"{where}={str(path)!r}: is writable by group or others (mode "
-                             f"{info.st_mode & 0o777:o}); the compile cache holds code nsvctl "
-                             f"runs, so only you may write it (chmod go-w {path})")
+            raise ValueError(
+                f"{where}={str(path)!r}: is writable by group or others (mode "
+                f"{info.st_mode & 0o777:o}); the compile cache holds code nsvctl "
+                f"runs, so only you may write it (chmod go-w {path})"
+            )
     return path
 
 
@@ -122,6 +156,7 @@ def registered_functions(key):
 
 
 # ------------------------------------------------------------------ flattening
+
 
 class Flat:
     """A system as leaf blocks and linear maps between their signals.
@@ -167,14 +202,15 @@ def _block_diag(mats, rows, cols):
     out = np.zeros((sum(rows), sum(cols)))
     r = c = 0
     for m, nr, nc in zip(mats, rows, cols):
-        out[r:r + nr, c:c + nc] = m
+        out[r : r + nr, c : c + nc] = m
         r, c = r + nr, c + nc
     return out
 
 
 def _is_linear_leaf(system):
-    return (isinstance(system, (control.StateSpace, control.TransferFunction))
-            and not isinstance(system, control.InterconnectedSystem))
+    return isinstance(system, (control.StateSpace, control.TransferFunction)) and not isinstance(
+        system, control.InterconnectedSystem
+    )
 
 
 def with_compiled_leaves(system):
@@ -207,7 +243,7 @@ def _converted(system):
         if all(a is b for a, b in zip(subs, system.syslist)):
             return system
         converted = copy.copy(system)
-        converted.__dict__.pop("_nsvctl_prepared", None)     # the copy is prepared on its own
+        converted.__dict__.pop("_nsvctl_prepared", None)  # the copy is prepared on its own
         converted.syslist = subs
         return converted
     return system
@@ -230,24 +266,57 @@ def stamp(system):
         Compared by :func:`prepared`; cheap (no fingerprint, no flattening).
     """
     if isinstance(system, control.InterconnectedSystem) and not _is_linear_leaf(system):
-        return ("loop", system.dt, system.name, tuple((id(s), stamp(s)) for s in system.syslist),
-                system.connect_map.tobytes(), system.input_map.tobytes(),
-                system.output_map.tobytes(), system.connect_map.shape,
-                system.input_map.shape, system.output_map.shape)
+        return (
+            "loop",
+            system.dt,
+            system.name,
+            tuple((id(s), stamp(s)) for s in system.syslist),
+            system.connect_map.tobytes(),
+            system.input_map.tobytes(),
+            system.output_map.tobytes(),
+            system.connect_map.shape,
+            system.input_map.shape,
+            system.output_map.shape,
+        )
     if isinstance(system, control.StateSpace):
-        return ("ss", system.dt, system.name, tuple(system.input_labels),
-                tuple(system.output_labels), tuple(system.state_labels),
-                *((M.shape, M.tobytes()) for M in (np.asarray(system.A), np.asarray(system.B),
-                                                   np.asarray(system.C), np.asarray(system.D))))
+        return (
+            "ss",
+            system.dt,
+            system.name,
+            tuple(system.input_labels),
+            tuple(system.output_labels),
+            tuple(system.state_labels),
+            *(
+                (M.shape, M.tobytes())
+                for M in (
+                    np.asarray(system.A),
+                    np.asarray(system.B),
+                    np.asarray(system.C),
+                    np.asarray(system.D),
+                )
+            ),
+        )
     if isinstance(system, control.TransferFunction):
-        return ("tf", system.dt, system.name, tuple(system.input_labels),
-                tuple(system.output_labels),
-                repr([[np.asarray(c).tolist() for c in row] for row in system.num]),
-                repr([[np.asarray(c).tolist() for c in row] for row in system.den]))
+        return (
+            "tf",
+            system.dt,
+            system.name,
+            tuple(system.input_labels),
+            tuple(system.output_labels),
+            repr([[np.asarray(c).tolist() for c in row] for row in system.num]),
+            repr([[np.asarray(c).tolist() for c in row] for row in system.den]),
+        )
     if isinstance(system, CompiledSystem):
-        return ("block", id(system.compiled_update), id(system.compiled_output),
-                id(system.model), system.work, system.named_params,
-                id(system.feedthrough_inputs), id(system._defaults))   # set in __init__
+        return (
+            "block",
+            id(system.compiled_update),
+            id(system.compiled_output),
+            id(system.model),
+            system.work,
+            system.named_params,
+            id(system.feedthrough_inputs),
+            id(system._defaults),
+        )  # set in __init__
     return ("other", id(system))
 
 
@@ -304,8 +373,10 @@ class Preparation:
         if observe not in self._fused:
             flat, order = self.flat, self.order
             text, cacheable = fingerprint(_loop_functions(flat))
-            self._fused[observe] = (hash_key(text, generate_source(flat, order, "", observe),
-                                             cacheable), cacheable)
+            self._fused[observe] = (
+                hash_key(text, generate_source(flat, order, "", observe), cacheable),
+                cacheable,
+            )
         return self._fused[observe]
 
     def fused_ready(self, observe):
@@ -338,7 +409,7 @@ def prepared(system):
     -------
     Preparation
     """
-    if isinstance(system, Preparation):      # already looked up by the caller
+    if isinstance(system, Preparation):  # already looked up by the caller
         return system
     now = stamp(system)
     prep = getattr(system, "_nsvctl_prepared", None)
@@ -346,7 +417,7 @@ def prepared(system):
         prep = Preparation(system, now)
         try:
             system._nsvctl_prepared = prep
-        except AttributeError:       # pragma: no cover - systems take attributes
+        except AttributeError:  # pragma: no cover - systems take attributes
             pass
     return prep
 
@@ -399,12 +470,17 @@ def flatten(system):
     """
     system = with_compiled_leaves(system)
     if isinstance(system, CompiledSystem):
-        return Flat([system], np.zeros((system.ninputs, system.noutputs)), np.eye(system.ninputs),
-                    np.eye(system.noutputs), np.zeros((system.noutputs, system.ninputs)))
+        return Flat(
+            [system],
+            np.zeros((system.ninputs, system.noutputs)),
+            np.eye(system.ninputs),
+            np.eye(system.noutputs),
+            np.zeros((system.noutputs, system.ninputs)),
+        )
     if not isinstance(system, control.InterconnectedSystem):
         raise ValueError(why_not_compilable(system))
     subs = [flatten(s) for s in system.syslist]
-    nu = [s.Ein.shape[1] for s in subs]                 # inputs of each subsystem
+    nu = [s.Ein.shape[1] for s in subs]  # inputs of each subsystem
     ny = [s.Cout.shape[0] for s in subs]
     nlu = [s.Cin.shape[0] for s in subs]
     nly = [s.Cin.shape[1] for s in subs]
@@ -416,15 +492,24 @@ def flatten(system):
     # u_sub = CM (Cout LY + Dout u_sub) + IM u  ->  u_sub = A LY + B u
     lhs = np.eye(sum(nu)) - _product(CM, Dout)
     try:
-        A, B = ((_product(CM, Cout), IM) if not Dout.any() else
-                (np.linalg.solve(lhs, _product(CM, Cout)), np.linalg.solve(lhs, IM)))
+        A, B = (
+            (_product(CM, Cout), IM)
+            if not Dout.any()
+            else (np.linalg.solve(lhs, _product(CM, Cout)), np.linalg.solve(lhs, IM))
+        )
     except np.linalg.LinAlgError:
-        raise ValueError(f"{system.name}: the inputs of its subsystems are an algebraic loop "
-                         "through their direct input-to-output paths") from None
-    OMy, OMu = OM[:, :sum(ny)], OM[:, sum(ny):]
-    return Flat([leaf for s in subs for leaf in s.leaves], Cin + _product(Ein, A),
-                _product(Ein, B), _product(OMy, Cout + _product(Dout, A)) + _product(OMu, A),
-                _product(_product(OMy, Dout), B) + _product(OMu, B))
+        raise ValueError(
+            f"{system.name}: the inputs of its subsystems are an algebraic loop "
+            "through their direct input-to-output paths"
+        ) from None
+    OMy, OMu = OM[:, : sum(ny)], OM[:, sum(ny) :]
+    return Flat(
+        [leaf for s in subs for leaf in s.leaves],
+        Cin + _product(Ein, A),
+        _product(Ein, B),
+        _product(OMy, Cout + _product(Dout, A)) + _product(OMu, A),
+        _product(_product(OMy, Dout), B) + _product(OMu, B),
+    )
 
 
 def _product(a, b):
@@ -459,22 +544,24 @@ def evaluation_order(flat):
     for b, leaf in enumerate(leaves):
         rows = flat.Cin[flat.leaf_input[b] + np.array(leaf.feedthrough_inputs, dtype=int)]
         used = np.flatnonzero(np.any(rows != 0, axis=0)) if len(rows) else []
-        drivers.append({int(np.searchsorted(flat.leaf_output, j, side="right")) - 1
-                        for j in used})
+        drivers.append({int(np.searchsorted(flat.leaf_output, j, side="right")) - 1 for j in used})
     order, done = [], set()
     while len(order) < len(leaves):
         ready = [b for b in range(len(leaves)) if b not in done and drivers[b] <= done]
         if not ready:
             stuck = [leaves[b].name for b in range(len(leaves)) if b not in done]
-            raise ValueError(f"algebraic loop: the outputs of blocks {stuck} feed through "
-                             "to each other (a block whose output does not read its input "
-                             "must say feedthrough=False)")
+            raise ValueError(
+                f"algebraic loop: the outputs of blocks {stuck} feed through "
+                "to each other (a block whose output does not read its input "
+                "must say feedthrough=False)"
+            )
         order += ready
         done.update(ready)
     return order
 
 
 # ------------------------------------------------------------------ code generation
+
 
 def _linear(flat, terms):
     """The text of a sum of terms over [LY | u] (see :meth:`Flat.input_terms`)."""
@@ -505,8 +592,11 @@ def _model_signals(flat, b):
                 terms.append(("u", j - flat.nly, c))
                 continue
             source = int(np.searchsorted(flat.leaf_output, j, side="right")) - 1
-            terms.append(("x", int(flat.state[source] + j - flat.leaf_output[source]), c)
-                         if flat.leaves[source].compiled_output is None else ("y", j, c))
+            terms.append(
+                ("x", int(flat.state[source] + j - flat.leaf_output[source]), c)
+                if flat.leaves[source].compiled_output is None
+                else ("y", j, c)
+            )
         signals.append(tuple(terms))
     return tuple(signals)
 
@@ -514,10 +604,15 @@ def _model_signals(flat, b):
 def model_sequence(flat, order):
     """The leaves whose model stage runs in one evaluation, in the order both tiers run
     them: before a block's first function (its output if it has one, else its update)."""
-    return ([b for b in order if flat.leaves[b].model is not None
-             and flat.leaves[b].compiled_output is not None]
-            + [b for b, leaf in enumerate(flat.leaves) if leaf.model is not None
-               and leaf.compiled_output is None and leaf.nstates])
+    return [
+        b
+        for b in order
+        if flat.leaves[b].model is not None and flat.leaves[b].compiled_output is not None
+    ] + [
+        b
+        for b, leaf in enumerate(flat.leaves)
+        if leaf.model is not None and leaf.compiled_output is None and leaf.nstates
+    ]
 
 
 def model_plan(flat, order):
@@ -537,11 +632,14 @@ def model_plan(flat, order):
     for b in model_sequence(flat, order):
         stage, start = flat.leaves[b].model, int(flat.work[b])
         signals = _model_signals(flat, b)
-        keys = [(text(f), count, signals[first:first + size])
-                for f, _, count, first, size in stage.parts]
+        keys = [
+            (text(f), count, signals[first : first + size])
+            for f, _, count, first, size in stage.parts
+        ]
         if stage.parts and all(key in known for key in keys):
-            plan[b] = [(known[key], start + part[1], part[2])
-                       for key, part in zip(keys, stage.parts)]
+            plan[b] = [
+                (known[key], start + part[1], part[2]) for key, part in zip(keys, stage.parts)
+            ]
             continue
         for key, part in zip(keys, stage.parts):
             known.setdefault(key, start + part[1])
@@ -552,11 +650,18 @@ def _model_call(flat, b, plan):
     """The fused loop's call of leaf ``b``'s model stage (see :class:`ModelStage`), or the
     copies of its values from an earlier stage (:func:`model_plan`)."""
     if b in plan:
-        return [f"    for i in range({count}):\n        W[{target} + i] = W[{source} + i]"
-                for source, target, count in plan[b]]
+        return [
+            f"    for i in range({count}):\n        W[{target} + i] = W[{source} + i]"
+            for source, target, count in plan[b]
+        ]
     leaf = flat.leaves[b]
-    a = (_view("x", flat.state[b], flat.state[b + 1]) if leaf.model.reads == "state" else
-         _view("W", flat.nly + flat.leaf_input[b], flat.nly + flat.leaf_input[b] + leaf.model.size))
+    a = (
+        _view("x", flat.state[b], flat.state[b + 1])
+        if leaf.model.reads == "state"
+        else _view(
+            "W", flat.nly + flat.leaf_input[b], flat.nly + flat.leaf_input[b] + leaf.model.size
+        )
+    )
     return [f"    b{b}_model({a}, {_view('W', flat.work[b], flat.work[b + 1])})"]
 
 
@@ -569,24 +674,34 @@ def _call(flat, b, role):
     leaf = flat.leaves[b]
     x = _view("x", flat.state[b], flat.state[b + 1])
     u = _view("W", flat.nly + flat.leaf_input[b], flat.nly + flat.leaf_input[b + 1])
-    p = (f"param_record(P, {int(flat.params[b])}, _R{b})" if leaf.named_params else
-         _view("P", flat.params[b], flat.params[b + 1]))
+    p = (
+        f"param_record(P, {int(flat.params[b])}, _R{b})"
+        if leaf.named_params
+        else _view("P", flat.params[b], flat.params[b + 1])
+    )
     w = _view("W", flat.work[b], flat.work[b + 1]) + ", " if leaf.work else ""
-    out = (_view("dx", flat.state[b], flat.state[b + 1]) if role == "update"
-           else _view("W", flat.leaf_output[b], flat.leaf_output[b + 1]))
+    out = (
+        _view("dx", flat.state[b], flat.state[b + 1])
+        if role == "update"
+        else _view("W", flat.leaf_output[b], flat.leaf_output[b + 1])
+    )
     return f"    b{b}_{role}(t, {x}, {u}, {p}, {w}{out})"
 
 
 def module_header(key, observe):
     """The first lines of a generated module: imports, the per-step hook, constants."""
-    return "\n".join([f"# nsvctl loop module {key}: generated by nsvctl.engine.codegen, do not edit.",
-                      "import numpy as np",
-                      "from numba import njit, prange",
-                      "from nsvctl.engine.codegen import registered_functions",
-                      "from nsvctl.engine.integrate import bounded, flush_records, unowned",
-                      "from nsvctl.engine.compiled import param_record, vector_view",
-                      f"from {observe[0]} import {observe[1]} as _observe",
-                      f"CHUNK = {integrate.CHUNK}"])
+    return "\n".join(
+        [
+            f"# nsvctl loop module {key}: generated by nsvctl.engine.codegen, do not edit.",
+            "import numpy as np",
+            "from numba import njit, prange",
+            "from nsvctl.engine.codegen import registered_functions",
+            "from nsvctl.engine.integrate import bounded, flush_records, unowned",
+            "from nsvctl.engine.compiled import param_record, vector_view",
+            f"from {observe[0]} import {observe[1]} as _observe",
+            f"CHUNK = {integrate.CHUNK}",
+        ]
+    )
 
 
 def generate_source(flat, order, key, observe):
@@ -594,18 +709,24 @@ def generate_source(flat, order, key, observe):
     leaves, plan = flat.leaves, model_plan(flat, order)
     lines = [module_header(key, observe), f"_f = registered_functions({key!r})"]
     for b, leaf in enumerate(leaves):
-        lines.append(f"b{b}_update, b{b}_output, b{b}_model = _f[{3 * b}], _f[{3 * b + 1}], "
-                     f"_f[{3 * b + 2}]   # {leaf.name!r}")
+        lines.append(
+            f"b{b}_update, b{b}_output, b{b}_model = _f[{3 * b}], _f[{3 * b + 1}], "
+            f"_f[{3 * b + 2}]   # {leaf.name!r}"
+        )
         if leaf.named_params:
             lines.append(f"_R{b} = {linking.record_like(leaf)}")
-    lines += ["", f"NY, NLY, NLU, NW = {flat.Cout.shape[0]}, {flat.nly}, {flat.nlu}, "
-              f"{int(flat.work[-1])}", "",
-              "@njit(cache=True, error_model='numpy', inline='always')",
-              "def sizes(prog):",
-              "    return NY, NW", "",
-              "@njit(cache=True, error_model='numpy')",
-              "def rhs(t, x, u, P, W, dx, y, full, prog):",
-              "    LY, LU = W[0:NLY], W[NLY:NLY + NLU]"]
+    lines += [
+        "",
+        f"NY, NLY, NLU, NW = {flat.Cout.shape[0]}, {flat.nly}, {flat.nlu}, {int(flat.work[-1])}",
+        "",
+        "@njit(cache=True, error_model='numpy', inline='always')",
+        "def sizes(prog):",
+        "    return NY, NW",
+        "",
+        "@njit(cache=True, error_model='numpy')",
+        "def rhs(t, x, u, P, W, dx, y, full, prog):",
+        "    LY, LU = W[0:NLY], W[NLY:NLY + NLU]",
+    ]
     for b in order:
         leaf = leaves[b]
         lines.append(f"    # {leaf.name!r}: output")
@@ -620,8 +741,13 @@ def generate_source(flat, order, key, observe):
     for b, leaf in enumerate(leaves):
         if leaf.nstates:
             lines.append(f"    # {leaf.name!r}: state derivative")
-            _gather(flat, b, lines, "    ", [i for i in range(leaf.ninputs)
-                                             if i not in leaf.feedthrough_inputs])
+            _gather(
+                flat,
+                b,
+                lines,
+                "    ",
+                [i for i in range(leaf.ninputs) if i not in leaf.feedthrough_inputs],
+            )
             if leaf.model is not None and leaf.compiled_output is None:
                 lines += _model_call(flat, b, plan)
             lines.append(_call(flat, b, "update"))
@@ -634,6 +760,7 @@ def generate_source(flat, order, key, observe):
 
 
 # ------------------------------------------------------------------ fingerprints
+
 
 def _fingerprint(value, seen):
     """Text that changes when anything a compiled function bakes in changes."""
@@ -672,8 +799,9 @@ def _names(code):
 
 
 def _code(code, seen):
-    consts = [(_code(c, seen) if isinstance(c, types.CodeType) else repr(c))
-              for c in code.co_consts]
+    consts = [
+        (_code(c, seen) if isinstance(c, types.CodeType) else repr(c)) for c in code.co_consts
+    ]
     return f"{code.co_code.hex()}:{consts}:{code.co_names}"
 
 
@@ -721,8 +849,13 @@ def cached_on_disk(stem):
 #: time (nsvctl's own block functions carry theirs: ``FunctionTable.seconds``); a second
 #: Python process, which compiles a share of those tables (:func:`linking.compile_tables`),
 #: ``PROCESS`` seconds to start and import nsvctl.
-COMPILE_MODEL = {"base": 0.45, "per_kb": 0.10, "fused_factor": 0.8, "interpreter": 3.5,
-                 "process": 3.0}
+COMPILE_MODEL = {
+    "base": 0.45,
+    "per_kb": 0.10,
+    "fused_factor": 0.8,
+    "interpreter": 3.5,
+    "process": 3.0,
+}
 
 
 def seconds_text(estimate):
@@ -759,16 +892,23 @@ def _shared_estimate(keys, rest):
     """Estimated seconds to wait for nsvctl's tables ``keys`` as :func:`linking.compile_tables`
     shares them between two processes, with ``rest`` seconds compiled here meanwhile."""
     here, there = linking.table_shares(keys, rest, COMPILE_MODEL["process"])
-    return max(rest + sum(t.seconds for t in here),
-               sum(t.seconds for t in there) + COMPILE_MODEL["process"] if there else 0.0)
+    return max(
+        rest + sum(t.seconds for t in here),
+        sum(t.seconds for t in there) + COMPILE_MODEL["process"] if there else 0.0,
+    )
 
 
 def _pending_split(pending):
     """The keys of nsvctl's tables among ``pending``, and the estimated seconds of the
     other parts."""
-    return ([key for _, _, key, _ in pending if linking.table(key) is not None],
-            sum(functions_estimate(functions) for _, _, key, functions in pending
-                if linking.table(key) is None))
+    return (
+        [key for _, _, key, _ in pending if linking.table(key) is not None],
+        sum(
+            functions_estimate(functions)
+            for _, _, key, functions in pending
+            if linking.table(key) is None
+        ),
+    )
 
 
 def compile_estimate(flat, tier, kind):
@@ -828,8 +968,9 @@ class CompiledLoop:
     def param_vector(self, params=None):
         """The loop's parameter vector: every leaf's defaults, updated by the keys of
         ``params`` that name it (checked by :func:`nsvctl.engine.simulate.system_params`)."""
-        return np.concatenate([leaf.param_vector(params) for leaf in self.flat.leaves]
-                              or [np.zeros(0)])
+        return np.concatenate(
+            [leaf.param_vector(params) for leaf in self.flat.leaves] or [np.zeros(0)]
+        )
 
     def ensure_compiled(self, kind="single", announce=True):
         """Compile (or load from numba's disk cache) the runner ``kind`` (``"single"``,
@@ -844,27 +985,37 @@ class CompiledLoop:
         if announce and not _runner_ready(runner):
             estimate = compile_estimate(self.flat, self.tier, kind)
             if estimate > 1.0:
-                what = (f"the fused runner ({kind}) of loop {self.system.name!r}"
-                        if self.tier == "fused" else f"nsvctl's runner ({kind}) of linked "
-                        f"loops, once per install, for loop {self.system.name!r}")
-                where = runner.stats.cache_path     # None: compiled without the disk cache
-                notice(f"compiling {what}: about {seconds_text(estimate)}" +
-                       ("" if where else " (not cached: a block function's module cannot "
-                        "be imported again)"))
+                what = (
+                    f"the fused runner ({kind}) of loop {self.system.name!r}"
+                    if self.tier == "fused"
+                    else f"nsvctl's runner ({kind}) of linked "
+                    f"loops, once per install, for loop {self.system.name!r}"
+                )
+                where = runner.stats.cache_path  # None: compiled without the disk cache
+                notice(
+                    f"compiling {what}: about {seconds_text(estimate)}"
+                    + (
+                        ""
+                        if where
+                        else " (not cached: a block function's module cannot be imported again)"
+                    )
+                )
                 log.debug("loop %r: the runner's cache: %s", self.system.name, where)
         start = time.process_time()
         if self.tier == "fused":
             with entry_lock(_numba_cache_folder(), stem):
-                verify_cache(stem)           # whole, unless another process was writing it
+                verify_cache(stem)  # whole, unless another process was writing it
                 integrate.warm_up(self, kind)
-                record_cache(stem)           # what the warm-up compiled is on disk now
-        else:                                # nsvctl's runners: numba's files checksummed,
-            checked_entry(runner.py_func, lambda: integrate.warm_up(self, kind),
-                          whole_module=True)      # one entry (they call one another)
+                record_cache(stem)  # what the warm-up compiled is on disk now
+        else:  # nsvctl's runners: numba's files checksummed,
+            checked_entry(
+                runner.py_func, lambda: integrate.warm_up(self, kind), whole_module=True
+            )  # one entry (they call one another)
         spent = time.process_time() - start
         self.compile_seconds += spent
-        log.debug("loop %r: %s runner (%s) ready in %.2f s", self.system.name, self.tier, kind,
-                  spent)
+        log.debug(
+            "loop %r: %s runner (%s) ready in %.2f s", self.system.name, self.tier, kind, spent
+        )
         return spent
 
 
@@ -882,8 +1033,10 @@ def _unique_names(flat, system):
     names = [leaf.name for leaf in flat.leaves]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
-        raise ValueError(f"{system.name}: block names {dup} appear more than once; the compiler "
-                         "and params= address blocks by name (rename them)")
+        raise ValueError(
+            f"{system.name}: block names {dup} appear more than once; the compiler "
+            "and params= address blocks by name (rename them)"
+        )
 
 
 def _cache_files(stem):
@@ -941,16 +1094,17 @@ def load_module(name, source, functions=None, key=None):
         intact = False
     if not intact:
         if path.exists():
-            notice(f"compile cache: the generated module {path.name} was damaged; it is "
-                   "written again")
+            notice(
+                f"compile cache: the generated module {path.name} was damaged; it is written again"
+            )
             log.debug("compile cache: rewriting %s", path)
             for stale in _cache_files(path.stem):
                 stale.unlink(missing_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
         with os.fdopen(fd, "w") as fh:
             fh.write(source)
-        os.replace(tmp, path)                 # atomic: concurrent processes write the same text
-    with entry_lock(_numba_cache_folder(), path.stem):     # not while another writes it
+        os.replace(tmp, path)  # atomic: concurrent processes write the same text
+    with entry_lock(_numba_cache_folder(), path.stem):  # not while another writes it
         verify_cache(path.stem)
         spec = importlib.util.spec_from_file_location(path.stem, path)
         module = importlib.util.module_from_spec(spec)
@@ -970,13 +1124,14 @@ registry.register_module_loader(load_module, fingerprint, cached_on_disk)
 OBSERVE = ("nsvctl.engine.registry", "observe")
 
 
-
 def _interpreter(observe):
     """The runners of every linked loop: ``nsvctl.engine.loop_template`` (cached by numba with
     nsvctl's own modules, compiled once per install)."""
     if observe != OBSERVE:
-        raise ValueError(f"observe={observe!r}: the linked tier runs the hook {OBSERVE} "
-                         "only; compile with tier='fused' for another hook")
+        raise ValueError(
+            f"observe={observe!r}: the linked tier runs the hook {OBSERVE} "
+            "only; compile with tier='fused' for another hook"
+        )
     return importlib.import_module("nsvctl.engine.loop_template")
 
 
@@ -988,48 +1143,62 @@ def _link(system, flat, order, observe, runner=None):
     keys, rest = _pending_split(pending)
     interpreter = _interpreter(observe)
     if runner is not None and keys and not _runner_ready(_runner(interpreter, runner)):
-        rest += COMPILE_MODEL["interpreter"]           # it compiles meanwhile too
+        rest += COMPILE_MODEL["interpreter"]  # it compiles meanwhile too
     else:
         runner = None
     estimate = _shared_estimate(keys, rest)
     if estimate > 1.0:
-        names = [f"{kind} of {name}" if linking.table(key) is None else
-                 f"nsvctl's block functions {key} (once per install)"
-                 for name, kind, key, _ in pending]
+        names = [
+            f"{kind} of {name}"
+            if linking.table(key) is None
+            else f"nsvctl's block functions {key} (once per install)"
+            for name, kind, key, _ in pending
+        ]
         names += [f"nsvctl's runner ({runner}) of linked loops (once per install)"] * bool(runner)
-        notice(f"compiling {len(names)} new part(s) of loop {system.name!r} "
-               f"({', '.join(names)}): about {seconds_text(estimate)}, once (cached)")
+        notice(
+            f"compiling {len(names)} new part(s) of loop {system.name!r} "
+            f"({', '.join(names)}): about {seconds_text(estimate)}, once (cached)"
+        )
         log.debug("loop %r: compile cache %s", system.name, cache_dir())
 
-    def meanwhile():        # while a second process compiles its share of the tables
-        spent = sum(linking.block_addresses(leaf, load_module, fingerprint, tables=False)[1]
-                    for leaf in flat.leaves)
-        if runner is not None:   # its types are every linked loop's: addresses not needed
-            stand_in = linking.program(flat, order, [{"model": 0}] * len(flat.leaves),
-                                       model_plan(flat, order))
-            spent += CompiledLoop(system, flat, order, "linked", interpreter, stand_in,
-                                  "").ensure_compiled(runner, announce=False)
+    def meanwhile():  # while a second process compiles its share of the tables
+        spent = sum(
+            linking.block_addresses(leaf, load_module, fingerprint, tables=False)[1]
+            for leaf in flat.leaves
+        )
+        if runner is not None:  # its types are every linked loop's: addresses not needed
+            stand_in = linking.program(
+                flat, order, [{"model": 0}] * len(flat.leaves), model_plan(flat, order)
+            )
+            spent += CompiledLoop(
+                system, flat, order, "linked", interpreter, stand_in, ""
+            ).ensure_compiled(runner, announce=False)
         return spent
-    spent, addresses = linking.compile_tables(keys, meanwhile, rest,
-                                              COMPILE_MODEL["process"]), []
+
+    spent, addresses = linking.compile_tables(keys, meanwhile, rest, COMPILE_MODEL["process"]), []
     for leaf in flat.leaves:
         address, seconds = linking.block_addresses(leaf, load_module, fingerprint)
         addresses.append(address)
         spent += seconds
     program = linking.program(flat, order, addresses, model_plan(flat, order))
     blocks = [[key for _, key, _, _ in linking.parts(leaf, fingerprint)] for leaf in flat.leaves]
-    wiring = ([array.tobytes().hex() for array in program[2:]]
-              + [np.delete(program[1], 1, axis=1).tobytes().hex()])     # not the addresses
-    loop = CompiledLoop(system, flat, order, "linked", interpreter, program,
-                        hash_key(blocks, wiring, observe))
+    wiring = [array.tobytes().hex() for array in program[2:]] + [
+        np.delete(program[1], 1, axis=1).tobytes().hex()
+    ]  # not the addresses
+    loop = CompiledLoop(
+        system, flat, order, "linked", interpreter, program, hash_key(blocks, wiring, observe)
+    )
     loop.compile_seconds = spent
     return loop
 
 
 def _loop_functions(flat):
     """Every function a fused loop calls: each leaf's update, output and model stage."""
-    return [f for leaf in flat.leaves for f in (leaf.compiled_update, leaf.compiled_output,
-                                                 leaf.model and leaf.model.compiled)]
+    return [
+        f
+        for leaf in flat.leaves
+        for f in (leaf.compiled_update, leaf.compiled_output, leaf.model and leaf.model.compiled)
+    ]
 
 
 def _fuse(prep, observe):
@@ -1040,13 +1209,17 @@ def _fuse(prep, observe):
     key, cacheable = prep.fused_key(observe)
     if key not in _LOADED:
         source = generate_source(flat, order, key, observe)
-        if not cacheable:      # a block function from a module numba cannot import again
+        if not cacheable:  # a block function from a module numba cannot import again
             source = source.replace("cache=True", "cache=False")
-            log.info("loop %s: a block function's module is not importable (not in "
-                     "sys.modules); compiled without the disk cache", system.name)
+            log.info(
+                "loop %s: a block function's module is not importable (not in "
+                "sys.modules); compiled without the disk cache",
+                system.name,
+            )
         _LOADED[key] = load_module(f"loop_{key}", source, functions, key)
-    return CompiledLoop(system, flat, order, "fused", _LOADED[key], np.zeros(0, dtype=np.int64),
-                        key)
+    return CompiledLoop(
+        system, flat, order, "fused", _LOADED[key], np.zeros(0, dtype=np.int64), key
+    )
 
 
 def fused_ready(system, observe=OBSERVE):
@@ -1095,16 +1268,17 @@ def choose_tier(system, observe=OBSERVE, work=0):
         ``"fused"`` or ``"linked"``.
     """
     prep = prepared(system)
-    if observe != OBSERVE or prep.fused_ready(observe):   # the linked tier runs OBSERVE only
+    if observe != OBSERVE or prep.fused_ready(observe):  # the linked tier runs OBSERVE only
         return "fused"
     flat = prep.flat
-    if "interpreter_ready" not in prep.__dict__:       # looked up once per object
+    if "interpreter_ready" not in prep.__dict__:  # looked up once per object
         prep.interpreter_ready = _runner_ready(_interpreter(observe).integrate)
     runner = 0.0 if prep.interpreter_ready else COMPILE_MODEL["interpreter"]
-    linked = ((runner if (observe, "linked") in prep.loops else
-               _pending_estimate(linking.pending(flat.leaves, fingerprint, cached_on_disk),
-                                 runner))
-              + work * LINKED_EXTRA_PER_POINT)
+    linked = (
+        runner
+        if (observe, "linked") in prep.loops
+        else _pending_estimate(linking.pending(flat.leaves, fingerprint, cached_on_disk), runner)
+    ) + work * LINKED_EXTRA_PER_POINT
     if "fused_estimate" not in prep.__dict__:
         prep.fused_estimate = compile_estimate(flat, "fused", "single")
     return "fused" if prep.fused_estimate < linked else "linked"
@@ -1153,8 +1327,6 @@ def compile_system(system, observe=OBSERVE, tier="linked", runner=None):
     flat = prep.flat
     _unique_names(flat, system)
     order = prep.order
-    loop = (_link(system, flat, order, observe, runner) if tier == "linked" else
-            _fuse(prep, observe))
+    loop = _link(system, flat, order, observe, runner) if tier == "linked" else _fuse(prep, observe)
     prep.loops[(observe, tier)] = loop
     return loop
-

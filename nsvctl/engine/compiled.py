@@ -31,10 +31,23 @@ from numba.np.arrayobj import populate_array
 
 from .notices import notice
 
-__all__ = ["COMPILE", "BLOCK_JIT", "content_hash", "sources_hash", "drop_stale_caches",
-           "numba_cache_folder", "cache_entry_files", "entry_lock", "record_entry",
-           "verify_entry", "checked_entry", "has_cache_entry", "hash_key", "matrix_view",
-           "vector_view"]
+__all__ = [
+    "COMPILE",
+    "BLOCK_JIT",
+    "content_hash",
+    "sources_hash",
+    "drop_stale_caches",
+    "numba_cache_folder",
+    "cache_entry_files",
+    "entry_lock",
+    "record_entry",
+    "verify_entry",
+    "checked_entry",
+    "has_cache_entry",
+    "hash_key",
+    "matrix_view",
+    "vector_view",
+]
 
 #: Options of every compiled function of nsvctl: machine code cached on disk, and
 #: IEEE arithmetic (``error_model="numpy"``): x/0 gives ±inf or NaN, which the
@@ -49,9 +62,15 @@ BLOCK_JIT = {**{k: v for k, v in COMPILE.items() if k != "cache"}, "inline": "al
 _PACKAGE = Path(__file__).resolve().parents[1]
 #: The folders of nsvctl's sources: the package, each of its subpackages (each has its own
 #: ``__pycache__``, so its own numba cache) and ``analysis``.
-SOURCE_FOLDERS = tuple(dict.fromkeys(
-    [_PACKAGE, *(init.parent.resolve() for init in sorted(_PACKAGE.glob("*/__init__.py"))),
-     _PACKAGE.parent / "analysis"]))
+SOURCE_FOLDERS = tuple(
+    dict.fromkeys(
+        [
+            _PACKAGE,
+            *(init.parent.resolve() for init in sorted(_PACKAGE.glob("*/__init__.py"))),
+            _PACKAGE.parent / "analysis",
+        ]
+    )
+)
 
 
 def content_hash(parts):
@@ -122,6 +141,7 @@ def numba_cache_folder(source_folder):
     """
     from numba.core.caching import UserProvidedCacheLocator
     from numba.misc.appdirs import AppDirs
+
     source_folder = Path(source_folder).resolve()
     subpath = UserProvidedCacheLocator.get_suitable_cache_subpath(str(source_folder / "m.py"))
     if config.CACHE_DIR:
@@ -164,7 +184,7 @@ def drop_stale_caches(current=None):
         try:
             cache.mkdir(parents=True, exist_ok=True)
             marker.write_text(current + "\n")
-        except OSError:          # a read-only install: numba cannot cache there either
+        except OSError:  # a read-only install: numba cannot cache there either
             continue
         cleaned.append(cache)
     return cleaned
@@ -192,7 +212,7 @@ def _digest(path):
     return content_hash([path.read_bytes()])
 
 
-_RECORDED = {}          # (folder, stem) -> manifest of every entry recorded in this process
+_RECORDED = {}  # (folder, stem) -> manifest of every entry recorded in this process
 
 
 _LOCKS = {}
@@ -255,7 +275,7 @@ def record_entry(folder, stem, manifest):
         pass
     try:
         fd, tmp = tempfile.mkstemp(dir=manifest.parent, suffix=".tmp")
-    except OSError:          # a read-only install: numba cannot cache there either
+    except OSError:  # a read-only install: numba cannot cache there either
         return
     with os.fdopen(fd, "w") as fh:
         json.dump(entries, fh)
@@ -268,7 +288,7 @@ def _record_again():
         try:
             with entry_lock(folder, stem):
                 record_entry(folder, stem, manifest)
-        except OSError:                          # a cache gone or read-only by now
+        except OSError:  # a cache gone or read-only by now
             pass
 
 
@@ -295,8 +315,10 @@ def verify_entry(folder, stem, manifest):
         damaged = ["its checksums"]
     if not damaged:
         return False
-    notice(f"compile cache: discarded the damaged or unverified entry of {stem} "
-           f"({', '.join(damaged)}); it is compiled again")
+    notice(
+        f"compile cache: discarded the damaged or unverified entry of {stem} "
+        f"({', '.join(damaged)}); it is compiled again"
+    )
     for path in files:
         path.unlink(missing_ok=True)
     Path(manifest).unlink(missing_ok=True)
@@ -307,8 +329,10 @@ def _entry(function, whole_module=False):
     """(numba's cache folder, entry stem) of the module-level Python ``function``: its own
     files, or with ``whole_module`` those of every function of its module."""
     source = Path(function.__code__.co_filename)
-    return (numba_cache_folder(source.parent),
-            source.stem if whole_module else f"{source.stem}.{function.__name__}")
+    return (
+        numba_cache_folder(source.parent),
+        source.stem if whole_module else f"{source.stem}.{function.__name__}",
+    )
 
 
 def has_cache_entry(function):
@@ -379,7 +403,7 @@ def matrix_view(a, rows, cols):
     -------
     ndarray (rows, cols)
     """
-    return a[:rows * cols].reshape(rows, cols)
+    return a[: rows * cols].reshape(rows, cols)
 
 
 def _view(context, builder, signature, args, ndim, first, dims):
@@ -397,9 +421,14 @@ def _view(context, builder, signature, args, ndim, first, dims):
     itemsize = context.get_constant(nbtypes.intp, 8)
     strides = [itemsize] if ndim == 1 else [builder.mul(shape[1], itemsize), itemsize]
     data = source.data if first is None else builder.gep(source.data, [wide(args[first])])
-    populate_array(view, data=data, shape=cgutils.pack_array(builder, shape),
-                   strides=cgutils.pack_array(builder, strides), itemsize=itemsize,
-                   meminfo=None)
+    populate_array(
+        view,
+        data=data,
+        shape=cgutils.pack_array(builder, shape),
+        strides=cgutils.pack_array(builder, strides),
+        itemsize=itemsize,
+        meminfo=None,
+    )
     return view._getvalue()
 
 
@@ -426,7 +455,7 @@ def param_record(a, start, like):
     hold the record's floats from ``start``, which the loop's layout guarantees.
     """
     size = like.dtype.itemsize // 8
-    return a[start:start + size].view(dtype=like.dtype, type=np.recarray)[0]
+    return a[start : start + size].view(dtype=like.dtype, type=np.recarray)[0]
 
 
 @intrinsic
@@ -442,8 +471,13 @@ def _param_record(typingctx, a, start, like):
 
 @overload(param_record, inline="always")
 def _param_record_overload(a, start, like):
-    if (isinstance(a, nbtypes.Array) and a.ndim == 1 and a.dtype == nbtypes.float64
-            and isinstance(like, nbtypes.Array) and isinstance(like.dtype, nbtypes.Record)):
+    if (
+        isinstance(a, nbtypes.Array)
+        and a.ndim == 1
+        and a.dtype == nbtypes.float64
+        and isinstance(like, nbtypes.Array)
+        and isinstance(like.dtype, nbtypes.Record)
+    ):
         return lambda a, start, like: _param_record(a, start, like)
 
 
@@ -466,7 +500,7 @@ def vector_view(a, start, size):
     -------
     ndarray (size,)
     """
-    return a[start:start + size]
+    return a[start : start + size]
 
 
 @intrinsic
@@ -483,4 +517,4 @@ def _vector_view_overload(a, start, size):
         return lambda a, start, size: _vector_view(a, start, size)
 
 
-drop_stale_caches()     # before any cached compiled function of nsvctl is loaded
+drop_stale_caches()  # before any cached compiled function of nsvctl is loaded

@@ -29,8 +29,18 @@ from numba.extending import intrinsic
 from . import blockcheck, methods
 from .compiled import COMPILE
 
-__all__ = ["SimulationDiverged", "MAX_STATE", "Recording", "run", "run_batch", "unowned",
-           "bounded", "flush_records", "TEMPLATE", "response"]
+__all__ = [
+    "SimulationDiverged",
+    "MAX_STATE",
+    "Recording",
+    "run",
+    "run_batch",
+    "unowned",
+    "bounded",
+    "flush_records",
+    "TEMPLATE",
+    "response",
+]
 
 #: Default bound on every state's magnitude: a state past it is a divergence.
 MAX_STATE = 1e12
@@ -39,8 +49,12 @@ MAX_STATE = 1e12
 CHUNK = 2048
 
 #: The integrators copied into every generated loop module.
-TEMPLATE = (Path(__file__).with_name("loop_template.py").read_text()
-            .split("from nsvctl.engine.integrate import bounded, flush_records, unowned\n", 1)[1])
+TEMPLATE = (
+    Path(__file__)
+    .with_name("loop_template.py")
+    .read_text()
+    .split("from nsvctl.engine.integrate import bounded, flush_records, unowned\n", 1)[1]
+)
 
 
 class SimulationDiverged(FloatingPointError):
@@ -62,15 +76,18 @@ class SimulationDiverged(FloatingPointError):
         The block that raised, when one did.
     """
 
-    def __init__(self, t, state, labels=None, offending=None, reason="non-finite state",
-                 block=None):
+    def __init__(
+        self, t, state, labels=None, offending=None, reason="non-finite state", block=None
+    ):
         self.t, self.state, self.labels = float(t), np.asarray(state), labels
         self.offending, self.reason, self.block = dict(offending or {}), reason, block
         names = labels or [f"x[{i}]" for i in range(self.state.size)]
         shown = {n: float(f"{v:.6g}") for n, v in zip(names, self.state)}
         where = f": {self.offending}" if self.offending else ""
-        super().__init__(f"simulation diverged at t = {self.t:.6g} s ({reason}{where}); "
-                         f"last state inside the bound: {shown}")
+        super().__init__(
+            f"simulation diverged at t = {self.t:.6g} s ({reason}{where}); "
+            f"last state inside the bound: {shown}"
+        )
 
 
 def diverged(t, state, candidate, labels, status, bound, failure=None):
@@ -79,15 +96,21 @@ def diverged(t, state, candidate, labels, status, bound, failure=None):
     if status == 2:
         if failure is None:
             return SimulationDiverged(t, state, labels, reason="a block raised")
-        return SimulationDiverged(t, state, labels, reason=f"block {failure[0]!r} raised "
-                                  f"{failure[1]}", block=failure[0])
-    bad = {labels[i]: float(candidate[i]) for i in range(len(candidate))
-           if not abs(candidate[i]) <= bound}
-    return SimulationDiverged(t, state, labels, bad, f"|state| > max_state = {bound:g} "
-                              "or non-finite")
+        return SimulationDiverged(
+            t, state, labels, reason=f"block {failure[0]!r} raised {failure[1]}", block=failure[0]
+        )
+    bad = {
+        labels[i]: float(candidate[i])
+        for i in range(len(candidate))
+        if not abs(candidate[i]) <= bound
+    }
+    return SimulationDiverged(
+        t, state, labels, bad, f"|state| > max_state = {bound:g} or non-finite"
+    )
 
 
 # ------------------------------------------------------------------ compiled helpers
+
 
 def _unowned_value(context, builder, typ, value):
     if isinstance(typ, nbtypes.Array):
@@ -124,8 +147,10 @@ def unowned(typingctx, value):
     array or tuple
         ``value``, its arrays without owner.
     """
+
     def codegen(context, builder, signature, args):
         return _unowned_value(context, builder, value, args[0])
+
     return value(value), codegen
 
 
@@ -172,6 +197,7 @@ def flush_records(chunk, out, k0, k1, every):
 
 # ------------------------------------------------------------------ recording
 
+
 class Recording:
     """What a run keeps: which signals, how often, and the memory cap.
 
@@ -185,9 +211,12 @@ class Recording:
         Refuse a run whose records would take more.
     """
 
-    def __init__(self, record_every=1, signals=None, max_bytes=2 ** 31):
-        if (not isinstance(record_every, (int, np.integer)) or isinstance(record_every, bool)
-                or record_every < 1):
+    def __init__(self, record_every=1, signals=None, max_bytes=2**31):
+        if (
+            not isinstance(record_every, (int, np.integer))
+            or isinstance(record_every, bool)
+            or record_every < 1
+        ):
             raise ValueError(f"record_every={record_every!r}: must be an integer >= 1")
         if not (isinstance(max_bytes, (int, float, np.number)) and max_bytes > 0):
             raise ValueError(f"max_bytes={max_bytes!r}: must be a number > 0")
@@ -198,8 +227,7 @@ class Recording:
 
     def select(self, system):
         """(names, positions in w = [outputs | inputs | states]) of the kept signals."""
-        names = (list(system.output_labels) + list(system.input_labels)
-                 + list(system.state_labels))
+        names = list(system.output_labels) + list(system.input_labels) + list(system.state_labels)
         if self.signals is None:
             return names, np.arange(len(names))
         unknown = [s for s in self.signals if s not in names]
@@ -222,7 +250,8 @@ class Recording:
                 f"the results would need {need / 2**30:.3g} GiB ({nsignals} signals × {records} "
                 f"steps × 8 bytes{runs}), above the limit max_bytes = "
                 f"{self.max_bytes / 2**30:.3g} GiB; record every n-th step (record_every), "
-                "fewer signals (signals=[...]) or raise the limit")
+                "fewer signals (signals=[...]) or raise the limit"
+            )
         return need
 
 
@@ -232,7 +261,7 @@ def _rows(block, rows, n):
     if not rows:
         return np.zeros((0, n))
     if rows == list(range(rows[0], rows[-1] + 1)):
-        return block[rows[0]:rows[-1] + 1]
+        return block[rows[0] : rows[-1] + 1]
     return block[rows]
 
 
@@ -271,14 +300,21 @@ def response(system, t, sel, block, params):
     (yr, yl), (ur, ul), (xr, xl) = kinds
     Y, U, X = (_rows(block, r, t.size) for r in (yr, ur, xr))
     resp = control.TimeResponseData(
-        t[:1], Y[:, :1], X[:, :1] if xr else None, U[:, :1] if ur else None,
-        output_labels=yl, state_labels=xl or None, input_labels=ul or None,
-        sysname=system.name, params=params,
+        t[:1],
+        Y[:, :1],
+        X[:, :1] if xr else None,
+        U[:, :1] if ur else None,
+        output_labels=yl,
+        state_labels=xl or None,
+        input_labels=ul or None,
+        sysname=system.name,
+        params=params,
         title=f"Input/output response for {system.name}",
-        issiso=system.issiso() and len(yl) == 1 and len(ul) <= 1)
+        issiso=system.issiso() and len(yl) == 1 and len(ul) <= 1,
+    )
     resp.t, resp.y = t, Y
-    resp.plot_inputs = bool(ur) or nu == 0       # python-control's rule; set here because
-    if xr:                                       # the constructor clears it without inputs
+    resp.plot_inputs = bool(ur) or nu == 0  # python-control's rule; set here because
+    if xr:  # the constructor clears it without inputs
         resp.x = X
     if ur:
         resp.u = U
@@ -287,10 +323,16 @@ def response(system, t, sel, block, params):
 
 # ------------------------------------------------------------------ runs
 
+
 def _buffers(loop, nx, nu, stages):
     ny = loop.system.noutputs
-    return (np.empty(ny + nu + nx), np.empty(ny), np.empty((stages, nx)), np.empty(nx),
-            np.zeros(loop.work_size))
+    return (
+        np.empty(ny + nu + nx),
+        np.empty(ny),
+        np.empty((stages, nx)),
+        np.empty(nx),
+        np.zeros(loop.work_size),
+    )
 
 
 _NO_METRICS = (np.zeros(0, dtype=np.int64), np.zeros(1))
@@ -304,18 +346,46 @@ def warm_up(loop, kind):
     system = loop.system
     P = loop.param_vector()
     nx = system.nstates
-    scheme = methods.TABLE[methods.DEFAULT_METHOD].scheme      # every method has these types
+    scheme = methods.TABLE[methods.DEFAULT_METHOD].scheme  # every method has these types
     if kind == "single":
         runner = loop.module.integrate
-        args = (np.zeros(nx), np.zeros((1, system.ninputs)), np.zeros(1), 0, 0, 1.0, scheme, P,
-                1, np.zeros(0, dtype=np.int64), np.empty((1, 0)), np.zeros(0), _NO_METRICS,
-                _buffers(loop, nx, system.ninputs, 1), MAX_STATE, loop.program)
+        args = (
+            np.zeros(nx),
+            np.zeros((1, system.ninputs)),
+            np.zeros(1),
+            0,
+            0,
+            1.0,
+            scheme,
+            P,
+            1,
+            np.zeros(0, dtype=np.int64),
+            np.empty((1, 0)),
+            np.zeros(0),
+            _NO_METRICS,
+            _buffers(loop, nx, system.ninputs, 1),
+            MAX_STATE,
+            loop.program,
+        )
     else:
         runner = loop.module.run_cases if kind == "serial" else loop.module.run_cases_parallel
-        args = (np.zeros((1, nx)), P[None, :], np.zeros(2), 1.0, scheme, 0,
-                np.zeros(0, dtype=np.int64), np.empty((1, 0, 0)), np.zeros((1, 0)),
-                (_NO_METRICS[0], np.zeros((1, 1))), np.zeros(1, dtype=np.int64),
-                np.zeros(1, dtype=np.int64), np.zeros((1, nx)), MAX_STATE, loop.program)
+        args = (
+            np.zeros((1, nx)),
+            P[None, :],
+            np.zeros(2),
+            1.0,
+            scheme,
+            0,
+            np.zeros(0, dtype=np.int64),
+            np.empty((1, 0, 0)),
+            np.zeros((1, 0)),
+            (_NO_METRICS[0], np.zeros((1, 1))),
+            np.zeros(1, dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
+            np.zeros((1, nx)),
+            MAX_STATE,
+            loop.program,
+        )
     runner.compile(tuple(numba.typeof(a) for a in args))
 
 
@@ -357,7 +427,7 @@ def run(loop, t, U, x0, method, P, recording, max_state=MAX_STATE, params_used=N
     loop.ensure_compiled("single")
     every, dt = recording.record_every, float(np.mean(np.diff(t)))
     times = t[::every]
-    records = np.empty((times.size, len(names)))     # time by time, as the runner writes
+    records = np.empty((times.size, len(names)))  # time by time, as the runner writes
     x = np.array(x0, dtype=float)
     rows = np.ascontiguousarray(U.T)
     scheme = methods.method(method).scheme
@@ -365,25 +435,37 @@ def run(loop, t, U, x0, method, P, recording, max_state=MAX_STATE, params_used=N
     k0, status = 0, 0
     while k0 < t.size and status == 0:
         points, status = loop.module.integrate(
-            x, rows[k0:k0 + CHUNK], t[k0:k0 + CHUNK], k0, t.size - 1, dt, scheme,
-            P, every, sel, records[(k0 + every - 1) // every:], np.zeros(0), _NO_METRICS,
-            buffers, float(max_state), loop.program)
+            x,
+            rows[k0 : k0 + CHUNK],
+            t[k0 : k0 + CHUNK],
+            k0,
+            t.size - 1,
+            dt,
+            scheme,
+            P,
+            every,
+            sel,
+            records[(k0 + every - 1) // every :],
+            np.zeros(0),
+            _NO_METRICS,
+            buffers,
+            float(max_state),
+            loop.program,
+        )
         k0 += points
-    rec = records.T                                  # signal by signal, without a copy
+    rec = records.T  # signal by signal, without a copy
     if status:
-        k, j = min(k0, t.size - 1), k0 - 1            # j: the point whose evaluation failed
+        k, j = min(k0, t.size - 1), k0 - 1  # j: the point whose evaluation failed
         failure = None
-        if status == 2:             # which block raised, and what: the loop again, in Python
-            failure = (blockcheck.failing_block(loop.flat, loop.order, t[j], x, U[:, j])
-                       or blockcheck.failing_block(loop.flat, loop.order, t[j], buffers[3],
-                                                   U[:, j]))
-        raise diverged(t[k], x, buffers[3], list(system.state_labels), status, max_state,
-                       failure)
+        if status == 2:  # which block raised, and what: the loop again, in Python
+            failure = blockcheck.failing_block(
+                loop.flat, loop.order, t[j], x, U[:, j]
+            ) or blockcheck.failing_block(loop.flat, loop.order, t[j], buffers[3], U[:, j])
+        raise diverged(t[k], x, buffers[3], list(system.state_labels), status, max_state, failure)
     return response(system, times, sel, rec, params_used)
 
 
-def run_batch(loop, t, X0, P, method, recording, *, observe=None, threads=1,
-              max_state=MAX_STATE):
+def run_batch(loop, t, X0, P, method, recording, *, observe=None, threads=1, max_state=MAX_STATE):
     """Many cases of a closed loop (no inputs) in one compiled call.
 
     Parameters
@@ -414,8 +496,10 @@ def run_batch(loop, t, X0, P, method, recording, *, observe=None, threads=1,
     """
     system = loop.system
     if system.ninputs:
-        raise ValueError(f"{system.name}: a batch runs closed loops (no inputs); it has inputs "
-                         f"{list(system.input_labels)} (drive them with source blocks)")
+        raise ValueError(
+            f"{system.name}: a batch runs closed loops (no inputs); it has inputs "
+            f"{list(system.input_labels)} (drive them with source blocks)"
+        )
     names, sel = recording.select(system)
     n = X0.shape[0]
     recording.check_memory(t.size, len(names), n)
@@ -430,10 +514,23 @@ def run_batch(loop, t, X0, P, method, recording, *, observe=None, threads=1,
         indices, settings, acc = observe
     done, status = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
     last = np.zeros_like(X0)
-    args = (X0, np.ascontiguousarray(P), t, float(np.mean(np.diff(t))),
-            methods.method(method).scheme,
-            every if len(names) else 0, sel, rec, acc, (indices, settings), done, status, last,
-            float(max_state), loop.program)
+    args = (
+        X0,
+        np.ascontiguousarray(P),
+        t,
+        float(np.mean(np.diff(t))),
+        methods.method(method).scheme,
+        every if len(names) else 0,
+        sel,
+        rec,
+        acc,
+        (indices, settings),
+        done,
+        status,
+        last,
+        float(max_state),
+        loop.program,
+    )
     if threads == 1:
         loop.module.run_cases(*args)
     else:
@@ -444,6 +541,5 @@ def run_batch(loop, t, X0, P, method, recording, *, observe=None, threads=1,
         finally:
             numba.set_num_threads(previous)
     for c in np.flatnonzero(status):
-        rec[c, :, -(-done[c] // every):] = np.nan       # the records not reached
-    return dict(names=names, time=times, records=rec, acc=acc, done=done, status=status,
-                last=last)
+        rec[c, :, -(-done[c] // every) :] = np.nan  # the records not reached
+    return dict(names=names, time=times, records=rec, acc=acc, done=done, status=status, last=last)

@@ -40,8 +40,21 @@ from .compiled import COMPILE, hash_key
 
 log = logging.getLogger("nsvctl")
 
-__all__ = ["compile_tables", "table_shares", "record_like", "call_block", "parts", "pending",
-           "own_table", "table", "block_addresses", "program", "rhs", "sizes", "CALL_COLUMNS"]
+__all__ = [
+    "compile_tables",
+    "table_shares",
+    "record_like",
+    "call_block",
+    "parts",
+    "pending",
+    "own_table",
+    "table",
+    "block_addresses",
+    "program",
+    "rhs",
+    "sizes",
+    "CALL_COLUMNS",
+]
 
 #: Columns of the call table of a linked loop: what the interpreter does, in order.
 #: ``kind`` 0: a block's output (into the links), 1: its state derivative (into dx),
@@ -50,8 +63,24 @@ __all__ = ["compile_tables", "table_shares", "record_like", "call_block", "parts
 #: floats of W from ``work`` to ``out`` (model values an earlier stage computed,
 #: :func:`nsvctl.engine.codegen.model_plan`).  The last six
 #: columns are the ``dims`` the C function gets (:data:`nsvctl.engine.registry.SIGNATURE`).
-CALL_COLUMNS = ("kind", "address", "x", "u", "p", "work", "out", "gather_start", "gather_end",
-                "count", "nx", "nu", "np", "nw", "nout", "which")
+CALL_COLUMNS = (
+    "kind",
+    "address",
+    "x",
+    "u",
+    "p",
+    "work",
+    "out",
+    "gather_start",
+    "gather_end",
+    "count",
+    "nx",
+    "nu",
+    "np",
+    "nw",
+    "nout",
+    "which",
+)
 DIMS = CALL_COLUMNS.index("nx")
 """Index in :data:`CALL_COLUMNS` of the first size column (``nx``)."""
 
@@ -86,10 +115,12 @@ def call_block(typingctx, address, t, x, xo, u, uo, p, po, w, wo, out, oo, dims,
     int32
         The status.
     """
+
     def codegen(context, builder, signature, args):
         double_ptr = ir.DoubleType().as_pointer()
-        fnty = ir.FunctionType(ir.IntType(32), [ir.DoubleType()] + [double_ptr] * 5
-                               + [ir.IntType(64).as_pointer()])
+        fnty = ir.FunctionType(
+            ir.IntType(32), [ir.DoubleType()] + [double_ptr] * 5 + [ir.IntType(64).as_pointer()]
+        )
         target = builder.inttoptr(args[0], fnty.as_pointer())
         pointers = []
         for k in range(6):
@@ -108,23 +139,30 @@ def call_block(typingctx, address, t, x, xo, u, uo, p, po, w, wo, out, oo, dims,
 
 # ------------------------------------------------------------------ blocks
 
-_ADDRESSES = {}         # key of a compiled part -> its addresses, this process
+_ADDRESSES = {}  # key of a compiled part -> its addresses, this process
 
 
 def __getattr__(name):
     if name == "TABLES":
         import warnings
-        warnings.warn("nsvctl.engine.linking.TABLES is deprecated and will be removed in "
-                      "0.5.0: use nsvctl.engine.registry.tables()", DeprecationWarning,
-                      stacklevel=2)
+
+        warnings.warn(
+            "nsvctl.engine.linking.TABLES is deprecated and will be removed in "
+            "0.5.0: use nsvctl.engine.registry.tables()",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         return registry.tables()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-_HEADER = ["import numpy as np",
-           "from numba import cfunc, carray, njit",
-           "from nsvctl.engine.registry import SIGNATURE",
-           "from nsvctl.engine.codegen import registered_functions",
-           "from nsvctl.engine.compiled import param_record"]
+
+_HEADER = [
+    "import numpy as np",
+    "from numba import cfunc, carray, njit",
+    "from nsvctl.engine.registry import SIGNATURE",
+    "from nsvctl.engine.codegen import registered_functions",
+    "from nsvctl.engine.compiled import param_record",
+]
 
 
 def _cfunc(role, call, cacheable):
@@ -133,17 +171,20 @@ def _cfunc(role, call, cacheable):
     not catch what a function inlined into it (``inline="always"``, every block
     function) raises, and the C wrapper would print "Exception ignored in" and return
     0, as if the block had run."""
-    return ["", f"@njit(cache={cacheable}, error_model='numpy')",
-            f"def _{role}_call(t, x, u, p, w, out, dims):",
-            f"    {call}",
-            "",
-            f"@cfunc(SIGNATURE, cache={cacheable}, error_model='numpy')",
-            f"def {role}(t, x, u, p, w, out, dims):",
-            "    try:",
-            f"        _{role}_call(t, x, u, p, w, out, dims)",
-            "    except Exception:  # noqa: BLE001 (numba matches no narrower class)",
-            "        return 1",
-            "    return 0"]
+    return [
+        "",
+        f"@njit(cache={cacheable}, error_model='numpy')",
+        f"def _{role}_call(t, x, u, p, w, out, dims):",
+        f"    {call}",
+        "",
+        f"@cfunc(SIGNATURE, cache={cacheable}, error_model='numpy')",
+        f"def {role}(t, x, u, p, w, out, dims):",
+        "    try:",
+        f"        _{role}_call(t, x, u, p, w, out, dims)",
+        "    except Exception:  # noqa: BLE001 (numba matches no narrower class)",
+        "        return 1",
+        "    return 0",
+    ]
 
 
 def record_like(leaf):
@@ -167,17 +208,27 @@ def _block_source(key, leaf, cacheable):
     """The text of the module that makes ``leaf``'s own functions C-callable."""
     sizes = {"x": leaf.nstates, "u": leaf.ninputs, "p": len(leaf.param_vector())}
     work = f"carray(w, ({leaf.work},)), " if leaf.work else ""
-    lines = [f"# nsvctl block module {key} ({leaf.name!r}): generated by nsvctl.engine.linking, do not "
-             "edit.", *_HEADER, f"_update, _output = registered_functions({key!r})"]
+    lines = [
+        f"# nsvctl block module {key} ({leaf.name!r}): generated by nsvctl.engine.linking, do not "
+        "edit.",
+        *_HEADER,
+        f"_update, _output = registered_functions({key!r})",
+    ]
     p = f"carray(p, ({sizes['p']},))"
     if leaf.named_params:
         lines.append(f"_R = {record_like(leaf)}")
         p = f"param_record({p}, 0, _R)"
-    for role, f, nout in (("update", leaf.compiled_update, leaf.nstates),
-                          ("output", leaf.compiled_output, leaf.noutputs)):
+    for role, f, nout in (
+        ("update", leaf.compiled_update, leaf.nstates),
+        ("output", leaf.compiled_output, leaf.noutputs),
+    ):
         if f is not None:
-            lines += _cfunc(role, f"_{role}(t, carray(x, ({sizes['x']},)), carray(u, "
-                            f"({sizes['u']},)), {p}, {work}carray(out, ({nout},)))", cacheable)
+            lines += _cfunc(
+                role,
+                f"_{role}(t, carray(x, ({sizes['x']},)), carray(u, "
+                f"({sizes['u']},)), {p}, {work}carray(out, ({nout},)))",
+                cacheable,
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -185,10 +236,17 @@ def _model_source(key, leaf, cacheable):
     """The text of the module that makes ``leaf``'s model stage C-callable: it reads
     its argument from ``x`` and writes into ``out`` (the front of the block's work).
     Blocks with the same model functions share it."""
-    lines = [f"# nsvctl model stage module {key} ({leaf.name!r}): generated by nsvctl.engine.linking, "
-             "do not edit.", *_HEADER, f"(_stage,) = registered_functions({key!r})"]
-    lines += _cfunc("model", f"_stage(carray(x, ({leaf.model.size},)), carray(out, "
-                    f"({leaf.model.writes},)))", cacheable)
+    lines = [
+        f"# nsvctl model stage module {key} ({leaf.name!r}): generated by nsvctl.engine.linking, "
+        "do not edit.",
+        *_HEADER,
+        f"(_stage,) = registered_functions({key!r})",
+    ]
+    lines += _cfunc(
+        "model",
+        f"_stage(carray(x, ({leaf.model.size},)), carray(out, ({leaf.model.writes},)))",
+        cacheable,
+    )
     return "\n".join(lines) + "\n"
 
 
@@ -208,8 +266,14 @@ def own_table(leaf):
     -------
     FunctionTable or None
     """
-    return next((table for table in registry.tables()
-                 if all(f is None or f in table for f in _own_functions(leaf))), None)
+    return next(
+        (
+            table
+            for table in registry.tables()
+            if all(f is None or f in table for f in _own_functions(leaf))
+        ),
+        None,
+    )
 
 
 def parts(leaf, fingerprint):
@@ -234,15 +298,34 @@ def parts(leaf, fingerprint):
         out.append(("block", table.key, True, []))
     else:
         text, cacheable = fingerprint(_own_functions(leaf))
-        out.append(("block", hash_key("block", text, leaf.nstates, leaf.ninputs, leaf.noutputs,
-                                   len(leaf.param_vector()), leaf.work, cacheable,
-                                   leaf.named_params and leaf.param_dtype.descr),
-                    cacheable, _own_functions(leaf)))
+        out.append(
+            (
+                "block",
+                hash_key(
+                    "block",
+                    text,
+                    leaf.nstates,
+                    leaf.ninputs,
+                    leaf.noutputs,
+                    len(leaf.param_vector()),
+                    leaf.work,
+                    cacheable,
+                    leaf.named_params and leaf.param_dtype.descr,
+                ),
+                cacheable,
+                _own_functions(leaf),
+            )
+        )
     if leaf.model is not None:
         text, cacheable = fingerprint([leaf.model.compiled])
-        out.append(("model", hash_key("model", text, leaf.model.size, leaf.model.writes,
-                                   cacheable),
-                    cacheable, [leaf.model.compiled]))
+        out.append(
+            (
+                "model",
+                hash_key("model", text, leaf.model.size, leaf.model.writes, cacheable),
+                cacheable,
+                [leaf.model.compiled],
+            )
+        )
     return out
 
 
@@ -319,9 +402,13 @@ def table_shares(keys, here_extra=0.0, there_extra=0.0):
     if len(tables) < 2 or (cores or 1) < 2:
         return tables, []
     here, there = [], []
-    for t in tables:          # each to the process that is done sooner so far
-        (there if there_extra + sum(x.seconds for x in there)
-         <= here_extra + sum(x.seconds for x in here) else here).append(t)
+    for t in tables:  # each to the process that is done sooner so far
+        (
+            there
+            if there_extra + sum(x.seconds for x in there)
+            <= here_extra + sum(x.seconds for x in here)
+            else here
+        ).append(t)
     return here, there
 
 
@@ -359,11 +446,18 @@ def compile_tables(keys, meanwhile=None, here_extra=0.0, there_extra=0.0):
         package = str(Path(__file__).resolve().parents[2])
         path = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
         child = subprocess.Popen(
-            [sys.executable, "-c", "import sys\nfrom nsvctl.engine import linking\n"
-             "for key in sys.argv[1:]:\n    linking.table(key).address()",
-             *[t.key for t in there]],
+            [
+                sys.executable,
+                "-c",
+                "import sys\nfrom nsvctl.engine import linking\n"
+                "for key in sys.argv[1:]:\n    linking.table(key).address()",
+                *[t.key for t in there],
+            ],
             env={**os.environ, "PYTHONPATH": os.pathsep.join([package] + path)},
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
     try:
         for t in here:
             t.address()
@@ -373,9 +467,11 @@ def compile_tables(keys, meanwhile=None, here_extra=0.0, there_extra=0.0):
         if child is not None:
             _, errors = child.communicate()
             if child.returncode != 0:
-                log.debug("compiling %s in a second process failed (%s): compiling "
-                          "them here", [t.key for t in there],
-                          errors.decode(errors="replace").strip()[-500:])
+                log.debug(
+                    "compiling %s in a second process failed (%s): compiling them here",
+                    [t.key for t in there],
+                    errors.decode(errors="replace").strip()[-500:],
+                )
     for t in there:
         t.address()
     return time.process_time() - start
@@ -390,10 +486,17 @@ def _compiled(leaf, load, name, source, functions, key):
         return load(name, source, functions, key)
     except TypingError as exc:
         lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
-        reason = next((line for line in lines if "not found" in line or "Unknown" in line
-                       or "has no attribute" in line), lines[-1] if lines else "")
-        raise BlockError(f"block {leaf.name!r}: its functions do not compile with numba: "
-                         f"{reason}") from None
+        reason = next(
+            (
+                line
+                for line in lines
+                if "not found" in line or "Unknown" in line or "has no attribute" in line
+            ),
+            lines[-1] if lines else "",
+        )
+        raise BlockError(
+            f"block {leaf.name!r}: its functions do not compile with numba: {reason}"
+        ) from None
 
 
 def block_addresses(leaf, load, fingerprint, tables=True):
@@ -429,13 +532,17 @@ def block_addresses(leaf, load, fingerprint, tables=True):
             if table(key) is not None:
                 _ADDRESSES[key] = (table(key).address(),) * 2
             elif kind == "block":
-                module = _compiled(leaf, load, f"block_{key}",
-                                   _block_source(key, leaf, cacheable), functions, key)
-                _ADDRESSES[key] = tuple(getattr(module, role).address if f is not None else 0
-                                        for role, f in zip(("update", "output"), functions))
+                module = _compiled(
+                    leaf, load, f"block_{key}", _block_source(key, leaf, cacheable), functions, key
+                )
+                _ADDRESSES[key] = tuple(
+                    getattr(module, role).address if f is not None else 0
+                    for role, f in zip(("update", "output"), functions)
+                )
             else:
-                module = _compiled(leaf, load, f"model_{key}",
-                                   _model_source(key, leaf, cacheable), functions, key)
+                module = _compiled(
+                    leaf, load, f"model_{key}", _model_source(key, leaf, cacheable), functions, key
+                )
                 _ADDRESSES[key] = (module.model.address,)
             spent += time.process_time() - start
         if kind == "block":
@@ -451,6 +558,7 @@ def block_addresses(leaf, load, fingerprint, tables=True):
 
 
 # ------------------------------------------------------------------ wiring
+
 
 def program(flat, order, addresses, plan):
     """The wiring tables of a linked loop (what its ``prog`` argument holds).
@@ -485,25 +593,50 @@ def program(flat, order, addresses, plan):
 
     def row(kind, b, address, out, start, nout, which):
         leaf = leaves[b]
-        calls.append((kind, address, flat.state[b], flat.leaf_input[b], flat.params[b],
-                      flat.work[b], out, start, len(gather), leaf.nstates, leaf.nstates,
-                      leaf.ninputs, flat.params[b + 1] - flat.params[b], leaf.work, nout,
-                      which))
+        calls.append(
+            (
+                kind,
+                address,
+                flat.state[b],
+                flat.leaf_input[b],
+                flat.params[b],
+                flat.work[b],
+                out,
+                start,
+                len(gather),
+                leaf.nstates,
+                leaf.nstates,
+                leaf.ninputs,
+                flat.params[b + 1] - flat.params[b],
+                leaf.work,
+                nout,
+                which,
+            )
+        )
 
     def call(kind, b, out, which_inputs, nout):
         start = len(gather)
         for i in flat.leaf_input[b] + np.asarray(which_inputs, dtype=int):
             add_row(i, flat.input_terms(i))
         leaf, found = leaves[b], addresses[b]
-        if leaf.model is not None and b not in staged:     # before the block's first call
+        if leaf.model is not None and b not in staged:  # before the block's first call
             staged.add(b)
-            if b in plan:                # copies, then the block's gather and call
+            if b in plan:  # copies, then the block's gather and call
                 for source, target, count in plan[b]:
-                    calls.append((5, 0, 0, 0, 0, source, target, start, start, count)
-                                 + (0,) * (len(CALL_COLUMNS) - DIMS))
+                    calls.append(
+                        (5, 0, 0, 0, 0, source, target, start, start, count)
+                        + (0,) * (len(CALL_COLUMNS) - DIMS)
+                    )
             else:
-                row(3 if leaf.model.reads == "state" else 4, b, found["model"], flat.work[b],
-                    start, leaf.work, -1)
+                row(
+                    3 if leaf.model.reads == "state" else 4,
+                    b,
+                    found["model"],
+                    flat.work[b],
+                    start,
+                    leaf.work,
+                    -1,
+                )
                 start = len(gather)
         role = "output" if kind == 0 else "update"
         row(kind, b, found.get(role, 0), out, start, nout, found.get(f"which_{role}", -1))
@@ -517,16 +650,23 @@ def program(flat, order, addresses, plan):
             call(0, b, flat.leaf_output[b], leaf.feedthrough_inputs, leaf.noutputs)
     for b, leaf in enumerate(leaves):
         if leaf.nstates:
-            call(1, b, flat.state[b],
-                 [i for i in range(leaf.ninputs) if i not in leaf.feedthrough_inputs],
-                 leaf.nstates)
+            call(
+                1,
+                b,
+                flat.state[b],
+                [i for i in range(leaf.ninputs) if i not in leaf.feedthrough_inputs],
+                leaf.nstates,
+            )
     for i in range(flat.Cout.shape[0]):
         add_row(-1, flat.output_terms(i))
-    head = np.array([flat.Cout.shape[0], flat.nly, flat.nlu, int(flat.work[-1])],
-                    dtype=np.int64)
-    return (head, np.array(calls, dtype=np.int64).reshape(-1, len(CALL_COLUMNS)),
-            np.array(gather, dtype=np.int64).reshape(-1, 3),
-            np.array(sources, dtype=np.int64), np.array(coefs, dtype=float))
+    head = np.array([flat.Cout.shape[0], flat.nly, flat.nlu, int(flat.work[-1])], dtype=np.int64)
+    return (
+        head,
+        np.array(calls, dtype=np.int64).reshape(-1, len(CALL_COLUMNS)),
+        np.array(gather, dtype=np.int64).reshape(-1, 3),
+        np.array(sources, dtype=np.int64),
+        np.array(coefs, dtype=float),
+    )
 
 
 # ------------------------------------------------------------------ the interpreter
@@ -605,17 +745,73 @@ def rhs(t, x, u, P, W, dx, y, full, prog):
                 W[calls[c, 6] + i] = W[calls[c, 5] + i]
             continue
         if kind == 0:
-            status = call_block(calls[c, 1], t, x, calls[c, 2], W, nly + calls[c, 3], P,
-                                calls[c, 4], W, calls[c, 5], W, calls[c, 6], calls, dims)
+            status = call_block(
+                calls[c, 1],
+                t,
+                x,
+                calls[c, 2],
+                W,
+                nly + calls[c, 3],
+                P,
+                calls[c, 4],
+                W,
+                calls[c, 5],
+                W,
+                calls[c, 6],
+                calls,
+                dims,
+            )
         elif kind == 1:
-            status = call_block(calls[c, 1], t, x, calls[c, 2], W, nly + calls[c, 3], P,
-                                calls[c, 4], W, calls[c, 5], dx, calls[c, 6], calls, dims)
-        elif kind == 3:                 # a model stage of the state, into the block's work
-            status = call_block(calls[c, 1], t, x, calls[c, 2], W, nly + calls[c, 3], P,
-                                calls[c, 4], W, calls[c, 5], W, calls[c, 5], calls, dims)
-        else:                           # a model stage of the inputs
-            status = call_block(calls[c, 1], t, W, nly + calls[c, 3], W, nly + calls[c, 3],
-                                P, calls[c, 4], W, calls[c, 5], W, calls[c, 5], calls, dims)
+            status = call_block(
+                calls[c, 1],
+                t,
+                x,
+                calls[c, 2],
+                W,
+                nly + calls[c, 3],
+                P,
+                calls[c, 4],
+                W,
+                calls[c, 5],
+                dx,
+                calls[c, 6],
+                calls,
+                dims,
+            )
+        elif kind == 3:  # a model stage of the state, into the block's work
+            status = call_block(
+                calls[c, 1],
+                t,
+                x,
+                calls[c, 2],
+                W,
+                nly + calls[c, 3],
+                P,
+                calls[c, 4],
+                W,
+                calls[c, 5],
+                W,
+                calls[c, 5],
+                calls,
+                dims,
+            )
+        else:  # a model stage of the inputs
+            status = call_block(
+                calls[c, 1],
+                t,
+                W,
+                nly + calls[c, 3],
+                W,
+                nly + calls[c, 3],
+                P,
+                calls[c, 4],
+                W,
+                calls[c, 5],
+                W,
+                calls[c, 5],
+                calls,
+                dims,
+            )
         if status != 0:
             raise FloatingPointError("a block raised")
     if full:

@@ -26,8 +26,7 @@ from nsvctl.engine.integrate import bounded, flush_records, unowned
 
 
 @njit(cache=True, error_model='numpy')
-def integrate(x, U, T, k0, k_last, dt, scheme, P, every, sel, rec, acc, mp, buffers, bound,
-              prog):
+def integrate(x, U, T, k0, k_last, dt, scheme, P, every, sel, rec, acc, mp, buffers, bound, prog):
     """Fixed steps of ``scheme`` over grid points k0 .. k0 + len(U) - 1 (times ``T``).
 
     At each point: the outputs and f(x_k, u_k) from one ``rhs`` call, the hook
@@ -45,8 +44,9 @@ def integrate(x, U, T, k0, k_last, dt, scheme, P, every, sel, rec, acc, mp, buff
         bound`` or became non-finite (``buffers[3]`` holds it, ``x`` the last
         state inside), 2 a block raised (e.g. a singular matrix).
     """
-    x, U, T, P, sel, rec, acc, mp, buffers, prog = unowned((x, U, T, P, sel, rec, acc, mp,
-                                                             buffers, prog))
+    x, U, T, P, sel, rec, acc, mp, buffers, prog = unowned(
+        (x, U, T, P, sel, rec, acc, mp, buffers, prog)
+    )
     w, scratch, K, x_new, W = buffers
     A, c, weights, denominator = scheme
     stages, scale = weights.size, dt / denominator
@@ -60,9 +60,9 @@ def integrate(x, U, T, k0, k_last, dt, scheme, P, every, sel, rec, acc, mp, buff
             w[NY + i] = u[i]
         for i in range(nx):
             w[NY + nu + i] = x[i]
-        for stage in range(stages):                # one call site of rhs
+        for stage in range(stages):  # one call site of rhs
             x_in, y, t = x, w[:NY], T[j]
-            if stage > 0:                          # x + sum of (dt a_ij) k_j over a_ij != 0
+            if stage > 0:  # x + sum of (dt a_ij) k_j over a_ij != 0
                 for i in range(nx):
                     z = x[i]
                     for m in range(stage):
@@ -84,7 +84,7 @@ def integrate(x, U, T, k0, k_last, dt, scheme, P, every, sel, rec, acc, mp, buff
                         rec[r, i] = w[sel[i]]
                 if k == k_last:
                     return j + 1, 0
-        for i in range(nx):                        # x + (dt / denominator) sum of weights_j k_j
+        for i in range(nx):  # x + (dt / denominator) sum of weights_j k_j
             z = weights[0] * K[0, i]
             for m in range(1, stages):
                 if weights[m] != 0.0:
@@ -98,8 +98,7 @@ def integrate(x, U, T, k0, k_last, dt, scheme, P, every, sel, rec, acc, mp, buff
 
 
 @njit(cache=True, error_model='numpy')
-def run_case(c, X, P, T, dt, scheme, every, sel, rec, acc, mp, done, status, last, bound,
-             prog):
+def run_case(c, X, P, T, dt, scheme, every, sel, rec, acc, mp, done, status, last, bound, prog):
     """Case ``c`` of a batch of a closed loop (no inputs) over the grid ``T``.
 
     ``mp = (positions, settings)`` of the hook, ``settings`` one row per case.
@@ -111,13 +110,34 @@ def run_case(c, X, P, T, dt, scheme, every, sel, rec, acc, mp, done, status, las
     NY, NW = sizes(prog)
     U = np.zeros((n, 0))
     records = np.empty((n, sel.size))
-    buffers = (np.empty(NY + nx), np.empty(NY), np.empty((scheme[2].size, nx)), np.empty(nx),
-               np.zeros(NW))
+    buffers = (
+        np.empty(NY + nx),
+        np.empty(NY),
+        np.empty((scheme[2].size, nx)),
+        np.empty(nx),
+        np.zeros(NW),
+    )
     k0, st, mp_c = 0, 0, (mp[0], mp[1][c])
     while k0 < T.size and st == 0:
         m = min(CHUNK, T.size - k0)
-        points, st = integrate(X[c], U[:m], T[k0:k0 + m], k0, T.size - 1, dt, scheme, P[c],
-                               every, sel, records, acc[c], mp_c, buffers, bound, prog)
+        points, st = integrate(
+            X[c],
+            U[:m],
+            T[k0 : k0 + m],
+            k0,
+            T.size - 1,
+            dt,
+            scheme,
+            P[c],
+            every,
+            sel,
+            records,
+            acc[c],
+            mp_c,
+            buffers,
+            bound,
+            prog,
+        )
         if every > 0:
             flush_records(records, rec[c], k0, k0 + points, every)
         k0 += points
@@ -130,14 +150,13 @@ def run_case(c, X, P, T, dt, scheme, every, sel, rec, acc, mp, done, status, las
 def run_cases(X, P, T, dt, scheme, every, sel, rec, acc, mp, done, status, last, bound, prog):
     """All cases of a batch one after the other (no thread pool)."""
     for c in range(X.shape[0]):
-        run_case(c, X, P, T, dt, scheme, every, sel, rec, acc, mp, done, status, last, bound,
-                 prog)
+        run_case(c, X, P, T, dt, scheme, every, sel, rec, acc, mp, done, status, last, bound, prog)
 
 
 @njit(cache=True, error_model='numpy', parallel=True)
-def run_cases_parallel(X, P, T, dt, scheme, every, sel, rec, acc, mp, done, status, last, bound,
-                       prog):
+def run_cases_parallel(
+    X, P, T, dt, scheme, every, sel, rec, acc, mp, done, status, last, bound, prog
+):
     """All cases of a batch on numba's thread pool."""
     for c in prange(X.shape[0]):
-        run_case(c, X, P, T, dt, scheme, every, sel, rec, acc, mp, done, status, last, bound,
-                 prog)
+        run_case(c, X, P, T, dt, scheme, every, sel, rec, acc, mp, done, status, last, bound, prog)

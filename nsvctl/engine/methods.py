@@ -63,8 +63,10 @@ class Method:
     def __post_init__(self):
         s = len(self.weights)
         if len(self.a) != s or len(self.c) != s or any(len(r) != i for i, r in enumerate(self.a)):
-            raise ValueError(f"method {self.name!r}: a must be strictly lower triangular "
-                             f"with {s} rows, c and weights of length {s}")
+            raise ValueError(
+                f"method {self.name!r}: a must be strictly lower triangular "
+                f"with {s} rows, c and weights of length {s}"
+            )
 
     @property
     def stages(self):
@@ -78,8 +80,12 @@ class Method:
         A = np.zeros((self.stages, self.stages))
         for i, row in enumerate(self.a):
             A[i, :i] = row
-        return (A, np.array(self.c, dtype=float), np.array(self.weights, dtype=float),
-                float(self.denominator))
+        return (
+            A,
+            np.array(self.c, dtype=float),
+            np.array(self.weights, dtype=float),
+            float(self.denominator),
+        )
 
     def step(self, f, t, x, dt):
         """One step ``x(t) -> x(t + dt)`` of ``dx/dt = f(t, x)`` on arrays, in the order of
@@ -106,7 +112,7 @@ class Method:
         z = np.asarray(z, dtype=complex)
         total, v = np.ones_like(z), np.ones(self.stages)
         for k in range(1, self.stages + 1):
-            total = total + z ** k * (b @ v)
+            total = total + z**k * (b @ v)
             v = A @ v
         return total
 
@@ -133,7 +139,7 @@ def max_stable_step(method, eigenvalues):
     """
     m = TABLE[method] if isinstance(method, str) else method
     lam = np.asarray(eigenvalues, dtype=complex).ravel()
-    growth = lambda dt: np.max(np.abs(m.growth(lam * dt)))     # noqa: E731
+    growth = lambda dt: np.max(np.abs(m.growth(lam * dt)))  # noqa: E731
     lo, hi = 0.0, 10.0 / np.max(np.abs(lam))
     for _ in range(60):
         mid = 0.5 * (lo + hi)
@@ -142,15 +148,41 @@ def max_stable_step(method, eigenvalues):
 
 
 #: The integrators, by name.
-TABLE = {m.name: m for m in (
-    Method("euler", 1, a=((),), c=(0.0,), weights=(1.0,), denominator=1.0,
-           title="explicit Euler", solver="FixedStepEuler"),
-    Method("heun", 2, a=((), (1.0,)), c=(0.0, 1.0), weights=(1.0, 1.0), denominator=2.0,
-           title="Heun's method (explicit trapezoid)", solver="FixedStepHeun"),
-    Method("rk4", 4, a=((), (0.5,), (0.0, 0.5), (0.0, 0.0, 1.0)), c=(0.0, 0.5, 0.5, 1.0),
-           weights=(1.0, 2.0, 2.0, 1.0), denominator=6.0, title="classical Runge-Kutta",
-           solver="FixedStepRK4"),
-)}
+TABLE = {
+    m.name: m
+    for m in (
+        Method(
+            "euler",
+            1,
+            a=((),),
+            c=(0.0,),
+            weights=(1.0,),
+            denominator=1.0,
+            title="explicit Euler",
+            solver="FixedStepEuler",
+        ),
+        Method(
+            "heun",
+            2,
+            a=((), (1.0,)),
+            c=(0.0, 1.0),
+            weights=(1.0, 1.0),
+            denominator=2.0,
+            title="Heun's method (explicit trapezoid)",
+            solver="FixedStepHeun",
+        ),
+        Method(
+            "rk4",
+            4,
+            a=((), (0.5,), (0.0, 0.5), (0.0, 0.0, 1.0)),
+            c=(0.0, 0.5, 0.5, 1.0),
+            weights=(1.0, 2.0, 2.0, 1.0),
+            denominator=6.0,
+            title="classical Runge-Kutta",
+            solver="FixedStepRK4",
+        ),
+    )
+}
 
 #: The names of the integrators (the choices of ``method`` everywhere).
 METHODS = tuple(TABLE)

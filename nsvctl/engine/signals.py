@@ -17,12 +17,16 @@ __all__ = ["signals", "list_signals", "select", "initial_state"]
 def _groups(response):
     """(labels, 2-D data) of the outputs, inputs and states, in that order."""
     if response.ntraces > 1:
-        raise ValueError(f"response has {response.ntraces} traces: pick one first "
-                         "(signals and select read single-trace responses)")
+        raise ValueError(
+            f"response has {response.ntraces} traces: pick one first "
+            "(signals and select read single-trace responses)"
+        )
     groups = []
-    for labels, data in ((response.output_labels, response.y),
-                         (response.input_labels, response.u),
-                         (response.state_labels, response.x)):
+    for labels, data in (
+        (response.output_labels, response.y),
+        (response.input_labels, response.u),
+        (response.state_labels, response.x),
+    ):
         if labels and data is not None:
             groups.append((list(labels), np.asarray(data, dtype=float).reshape(len(labels), -1)))
     return groups
@@ -118,9 +122,14 @@ def select(response, *names, indices=None, title=None):
     time = np.asarray(response.time, dtype=float)
     if indices is not None:
         data, time = data[:, indices], time[indices]
-    return control.TimeResponseData(time, data, output_labels=list(names),
-                                    title=response.title if title is None else title,
-                                    sysname=response.sysname, issiso=False)
+    return control.TimeResponseData(
+        time,
+        data,
+        output_labels=list(names),
+        title=response.title if title is None else title,
+        sysname=response.sysname,
+        issiso=False,
+    )
 
 
 def _state_owners(system):
@@ -155,10 +164,15 @@ def initial_state(loop, values=None, **named):
     owners = _state_owners(loop)
     x0 = np.zeros(len(labels))
     for key, value in values.items():
-        hits = [i for i, (block, state) in enumerate(owners)
-                if key in (state, f"{block}.{state}", labels[i])]
+        hits = [
+            i
+            for i, (block, state) in enumerate(owners)
+            if key in (state, f"{block}.{state}", labels[i])
+        ]
         if len(hits) != 1:
-            raise ValueError(f"initial_state: {key!r} matches {len(hits)} states of {loop.name!r} "
-                             f"(states: {labels})")
+            raise ValueError(
+                f"initial_state: {key!r} matches {len(hits)} states of {loop.name!r} "
+                f"(states: {labels})"
+            )
         x0[hits[0]] = value
     return x0

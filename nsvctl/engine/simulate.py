@@ -30,19 +30,36 @@ import control
 from control.nlsys import _process_vector_argument
 from scipy.integrate import OdeSolver, DenseOutput
 
-from .choices import ENGINES           # re-exported: the CLI reads it there
+from .choices import ENGINES  # re-exported: the CLI reads it there
 from . import blockcheck, codegen
 from .methods import METHODS, DEFAULT_METHOD, TABLE
 from .integrate import SimulationDiverged, MAX_STATE, Recording, run, diverged, response
 from .progress import progress_bar
 from .system import CompiledSystem, real_array
 
-__all__ = ["simulate", "SimulationDiverged", "FixedStepRK4", "FixedStepEuler",
-           "METHODS", "DEFAULT_METHOD", "ENGINES", "SlowPathWarning", "compiled_loop",
-           "time_grid", "check_step", "system_params", "MAX_STATE",
-           "InputOutputResponseWarning", "SharedParameterWarning", "check_connected",
-           "hold_unconnected", "SCIPY_METHODS", "UNCONNECTED", "FixedStepHeun", "SOLVERS"]
-
+__all__ = [
+    "simulate",
+    "SimulationDiverged",
+    "FixedStepRK4",
+    "FixedStepEuler",
+    "METHODS",
+    "DEFAULT_METHOD",
+    "ENGINES",
+    "SlowPathWarning",
+    "compiled_loop",
+    "time_grid",
+    "check_step",
+    "system_params",
+    "MAX_STATE",
+    "InputOutputResponseWarning",
+    "SharedParameterWarning",
+    "check_connected",
+    "hold_unconnected",
+    "SCIPY_METHODS",
+    "UNCONNECTED",
+    "FixedStepHeun",
+    "SOLVERS",
+]
 
 
 class SlowPathWarning(UserWarning):
@@ -51,10 +68,14 @@ class SlowPathWarning(UserWarning):
 
 def warn_slow_path(system, reason):
     """Warn once per block that ``system`` runs on python-control's path, and why."""
-    warnings.warn(f"{system.name!r} runs on python-control's evaluation, about 1000 times "
-                  f"slower per step than compiled, because {reason}; make that block a "
-                  "compiled block (nsvctl.compiled_system with numba.njit functions) or pass "
-                  "engine='blocks' to choose this path", SlowPathWarning, stacklevel=3)
+    warnings.warn(
+        f"{system.name!r} runs on python-control's evaluation, about 1000 times "
+        f"slower per step than compiled, because {reason}; make that block a "
+        "compiled block (nsvctl.compiled_system with numba.njit functions) or pass "
+        "engine='blocks' to choose this path",
+        SlowPathWarning,
+        stacklevel=3,
+    )
 
 
 def compiled_loop(sys, engine, observe=codegen.OBSERVE, work=0):
@@ -129,8 +150,11 @@ def _uniform_step(timepts):
         raise ValueError(f"timepts: must be a 1-D array of at least 2 times, got shape {t.shape}")
     steps = np.diff(t)
     dt = steps.mean()
-    if not np.all(np.isfinite(t)) or dt <= 0 or \
-            np.max(np.abs(steps - dt)) > 1e-9 * max(1.0, abs(t[-1])):
+    if (
+        not np.all(np.isfinite(t))
+        or dt <= 0
+        or np.max(np.abs(steps - dt)) > 1e-9 * max(1.0, abs(t[-1]))
+    ):
         raise ValueError("timepts: must be finite, uniformly spaced and increasing (a fixed step)")
     return t, dt
 
@@ -146,8 +170,10 @@ def _input_array(sys, inputs, t):
             if u.ndim == 0 or (u.ndim == 1 and u.shape[0] != nt):
                 u = np.outer(u, np.ones(nt))
             elif not (u.ndim == 1 or (u.ndim == 2 and u.shape[1] == nt)):
-                raise ValueError(f"inputs[{i}]: shape {u.shape} is neither a value, a vector "
-                                 f"nor a time series of {nt} points")
+                raise ValueError(
+                    f"inputs[{i}]: shape {u.shape} is neither a value, a vector "
+                    f"nor a time series of {nt} points"
+                )
             rows.append(u.reshape(-1, nt))
         inputs = np.vstack(rows) if rows else np.zeros((0, nt))
     U = real_array("inputs", inputs)
@@ -158,8 +184,10 @@ def _input_array(sys, inputs, t):
     elif U.ndim == 1 and U.size == sys.ninputs:
         U = np.repeat(U.reshape(-1, 1), nt, axis=1)
     elif U.shape != (sys.ninputs, nt):
-        raise ValueError(f"inputs: shape {U.shape} does not fit {sys.ninputs} inputs "
-                         f"({', '.join(sys.input_labels)}) at {nt} time points")
+        raise ValueError(
+            f"inputs: shape {U.shape} does not fit {sys.ninputs} inputs "
+            f"({', '.join(sys.input_labels)}) at {nt} time points"
+        )
     if not np.all(np.isfinite(U)):
         raise ValueError("inputs: must be finite (found NaN or inf)")
     return U
@@ -174,8 +202,10 @@ def _initial_state(sys, initial_state):
         real_array("initial_state" if len(parts) == 1 else f"initial_state[{i}]", v)
     count = sum(np.size(v) for v in parts)
     if count > max(sys.nstates, 1):
-        raise ValueError(f"initial_state: {count} values, the system has {sys.nstates} "
-                         f"states ({', '.join(sys.state_labels)})")
+        raise ValueError(
+            f"initial_state: {count} values, the system has {sys.nstates} "
+            f"states ({', '.join(sys.state_labels)})"
+        )
     x, _ = _process_vector_argument(initial_state, "X0", sys.nstates)
     x = real_array("initial_state", x).reshape(-1)
     if not np.all(np.isfinite(x)):
@@ -193,9 +223,10 @@ def _own_params(ic):
     """The parameters an interconnection was given (``control.interconnect(params=...)``),
     without the defaults of its blocks that python-control merges into it when none are
     given (told by identity: the merged values are the blocks' own objects)."""
-    merged = [sub.params or {} for sub in ic.syslist]     # each a new dict: made once here
-    return {k: v for k, v in (ic.params or {}).items()
-            if not any(k in p and p[k] is v for p in merged)}
+    merged = [sub.params or {} for sub in ic.syslist]  # each a new dict: made once here
+    return {
+        k: v for k, v in (ic.params or {}).items() if not any(k in p and p[k] is v for p in merged)
+    }
 
 
 def _given(sys, params):
@@ -213,6 +244,7 @@ def _given(sys, params):
                 walk(sub, given, where)
         else:
             out.append((node, given))
+
     sources = [("params", params)]
     walk(sys, params, sources)
     return out, sources
@@ -222,28 +254,35 @@ def _check_keys(sys, leaves, what, keys):
     """Refuse a key of ``keys`` that no block of ``sys`` takes (see :func:`system_params`)."""
     ours = {leaf.name: leaf for leaf in leaves if isinstance(leaf, CompiledSystem)}
     theirs = {leaf.name: leaf for leaf in leaves if not isinstance(leaf, CompiledSystem)}
-    plain = {k for leaf in leaves for k in
-             (leaf.param_names if isinstance(leaf, CompiledSystem) else (leaf.params or {}))}
+    plain = {
+        k
+        for leaf in leaves
+        for k in (leaf.param_names if isinstance(leaf, CompiledSystem) else (leaf.params or {}))
+    }
     dotted = sorted(f"{name}.{k}" for name, leaf in ours.items() for k in leaf.param_names)
     unknown = []
     for key in keys:
         if not isinstance(key, str) or not key:
             raise ValueError(f"{what}: key {key!r} must be a parameter name (a string)")
         block, dot, local = key.rpartition(".")
-        if dot and block in theirs and block not in ours and local in (theirs[block].params
-                                                                        or {}):
+        if dot and block in theirs and block not in ours and local in (theirs[block].params or {}):
             raise ValueError(
                 f"{what}[{key!r}]: {block!r} is a python-control block, whose functions read "
                 f"their parameters by plain name and which control.input_output_response "
                 f"would not give {key!r}: give {local!r} (it sets {local!r} of every block "
-                "that has one)")
-        if not ((dot and block in ours and local in ours[block].param_names) or
-                (not dot and key in plain)):
+                "that has one)"
+            )
+        if not (
+            (dot and block in ours and local in ours[block].param_names)
+            or (not dot and key in plain)
+        ):
             unknown.append(key)
     if unknown:
-        raise ValueError(f"{what}: unknown key(s) {unknown}; the parameters of {sys.name!r} "
-                         f"are {dotted + sorted(plain)} ('<block>.<param>' sets one block's, "
-                         "a plain name that of every block with a parameter of that name)")
+        raise ValueError(
+            f"{what}: unknown key(s) {unknown}; the parameters of {sys.name!r} "
+            f"are {dotted + sorted(plain)} ('<block>.<param>' sets one block's, "
+            "a plain name that of every block with a parameter of that name)"
+        )
 
 
 class SharedParameterWarning(UserWarning):
@@ -257,7 +296,7 @@ def _warn_shared_defaults(sys, given):
     to the defaults: python-control's interconnection gives both one value (the last
     block's), :func:`simulate` each its own."""
     if not isinstance(sys, control.InterconnectedSystem) or _own_params(sys):
-        return                      # python-control merges the defaults only without params=
+        return  # python-control merges the defaults only without params=
     names = {}
     for leaf, keys in given:
         own = leaf.param_names if isinstance(leaf, CompiledSystem) else list(leaf.params or {})
@@ -266,11 +305,14 @@ def _warn_shared_defaults(sys, given):
                 names.setdefault(k, []).append(leaf)
     for k, leaves in names.items():
         if len(leaves) > 1 and any(not isinstance(leaf, CompiledSystem) for leaf in leaves):
-            warnings.warn(f"parameter {k!r} of blocks {[leaf.name for leaf in leaves]} is left "
-                          "to each block's default here, but under "
-                          "control.input_output_response python-control gives the blocks one "
-                          f"value (the last python-control block's): pass {k!r} or rename it",
-                          SharedParameterWarning, stacklevel=4)
+            warnings.warn(
+                f"parameter {k!r} of blocks {[leaf.name for leaf in leaves]} is left "
+                "to each block's default here, but under "
+                "control.input_output_response python-control gives the blocks one "
+                f"value (the last python-control block's): pass {k!r} or rename it",
+                SharedParameterWarning,
+                stacklevel=4,
+            )
 
 
 def system_params(sys, params=None):
@@ -310,10 +352,11 @@ def system_params(sys, params=None):
     """
     params = {} if params is None else params
     if not isinstance(params, dict):
-        raise ValueError(f"params={params!r}: must be a dict {{'<block>.<param>' or "
-                         "'<param>': value}")
+        raise ValueError(
+            f"params={params!r}: must be a dict {{'<block>.<param>' or '<param>': value}}"
+        )
     for key, value in params.items():
-        real_array(f"params[{key!r}]", value)            # real numbers, for every block
+        real_array(f"params[{key!r}]", value)  # real numbers, for every block
     given, sources = _given(sys, params)
     leaves = [leaf for leaf, _ in given]
     for what, keys in sources:
@@ -322,12 +365,15 @@ def system_params(sys, params=None):
     used = {}
     for leaf, keys in given:
         if isinstance(leaf, CompiledSystem):
-            values = leaf.param_values(keys)             # shape and value checks
+            values = leaf.param_values(keys)  # shape and value checks
         else:
             values = {k: keys.get(k, v) for k, v in (leaf.params or {}).items()}
-        used.update({f"{leaf.name}.{k}": (float(v) if np.ndim(v) == 0 else
-                                          np.array(v, dtype=float))
-                     for k, v in values.items()})
+        used.update(
+            {
+                f"{leaf.name}.{k}": (float(v) if np.ndim(v) == 0 else np.array(v, dtype=float))
+                for k, v in values.items()
+            }
+        )
     return used
 
 
@@ -341,8 +387,10 @@ def _deliver_params(sys, params):
         if isinstance(leaf, CompiledSystem):
             leaf._update_params({k: v for k, v in params.items() if k.startswith(prefix)})
         else:
-            leaf._current_params = {**(leaf.params or {}), **{
-                k[len(prefix):]: v for k, v in params.items() if k.startswith(prefix)}}
+            leaf._current_params = {
+                **(leaf.params or {}),
+                **{k[len(prefix) :]: v for k, v in params.items() if k.startswith(prefix)},
+            }
 
 
 def check_step(sys, dt, method, params=None):
@@ -375,19 +423,25 @@ def check_step(sys, dt, method, params=None):
             continue
         largest = limit(method, leaf.param_values(params))
         if dt >= largest:
-            raise ValueError(f"dt={dt:g} s: {method} is unstable for block {leaf.name!r} "
-                             f"(its parameters {leaf.param_values(params)}); the step must be "
-                             f"< {largest:.4g} s")
+            raise ValueError(
+                f"dt={dt:g} s: {method} is unstable for block {leaf.name!r} "
+                f"(its parameters {leaf.param_values(params)}); the step must be "
+                f"< {largest:.4g} s"
+            )
 
 
 #: The argument names of `control.input_output_response` and their aliases (``T=``, ``U=``,
 #: ``X0=``, ``return_x=``, ``t_eval=``; legacy ``u=``, ``x0=``): python-control's own table.
 try:
     from control.timeresp import _timeresp_aliases as _ALIASES
-except ImportError:                         # python-control 0.10.1 has no table
-    _ALIASES = {"timepts": (["T"], []), "inputs": (["U"], ["u"]),
-                "initial_state": (["X0"], ["x0"]), "return_states": (["return_x"], []),
-                "evaluation_times": (["t_eval"], [])}
+except ImportError:  # python-control 0.10.1 has no table
+    _ALIASES = {
+        "timepts": (["T"], []),
+        "inputs": (["U"], ["u"]),
+        "initial_state": (["X0"], ["x0"]),
+        "return_states": (["return_x"], []),
+        "evaluation_times": (["t_eval"], []),
+    }
 #: Solvers of `scipy.integrate.solve_ivp` by name (python-control's ``method=`` alias).
 SCIPY_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 #: What :func:`simulate` does with a loop input that is neither connected nor an input of
@@ -405,16 +459,24 @@ def _aliases(kwargs, named):
     """``named`` (argument: value given by name) updated by python-control's aliases in
     ``kwargs`` (popped), with python-control's errors for two values of one argument and
     its warning for a legacy name."""
-    defaults = {"timepts": None, "inputs": 0.0, "initial_state": 0.0, "return_states": False,
-                "evaluation_times": "T"}
+    defaults = {
+        "timepts": None,
+        "inputs": 0.0,
+        "initial_state": 0.0,
+        "return_states": False,
+        "evaluation_times": "T",
+    }
     for name in defaults:
         aliases, legacy = _ALIASES[name]
         for kw in [*legacy, *aliases]:
             if kw not in kwargs:
                 continue
             if kw in legacy:
-                warnings.warn(f"alias `{kw}` is legacy name; use `{name}` instead",
-                              PendingDeprecationWarning, stacklevel=3)
+                warnings.warn(
+                    f"alias `{kw}` is legacy name; use `{name}` instead",
+                    PendingDeprecationWarning,
+                    stacklevel=3,
+                )
             value = kwargs.pop(kw)
             if named[name] is not defaults[name]:
                 raise TypeError(f"multiple values for parameter `{name}` (via {kw})")
@@ -424,7 +486,8 @@ def _aliases(kwargs, named):
 
 def _is_solver(method):
     return (isinstance(method, str) and method in SCIPY_METHODS) or (
-        isinstance(method, type) and issubclass(method, OdeSolver))
+        isinstance(method, type) and issubclass(method, OdeSolver)
+    )
 
 
 def check_connected(sys, unconnected="error"):
@@ -451,11 +514,13 @@ def check_connected(sys, unconnected="error"):
     held = getattr(sys, "held_inputs", ())
     loose = [s for s in sys.unused_signals()[0].values() if s not in held]
     if loose:
-        raise ValueError(f"{sys.name!r}: block input(s) {loose} are neither connected to an "
-                         "output nor inputs of the loop (they would be held at 0): connect "
-                         "them (signal names must match exactly: python-control names one "
-                         "signal 'e', nsvctl's n-channel blocks 'e[0]'), or pass "
-                         "unconnected='allow'")
+        raise ValueError(
+            f"{sys.name!r}: block input(s) {loose} are neither connected to an "
+            "output nor inputs of the loop (they would be held at 0): connect "
+            "them (signal names must match exactly: python-control names one "
+            "signal 'e', nsvctl's n-channel blocks 'e[0]'), or pass "
+            "unconnected='allow'"
+        )
     for sub in sys.syslist:
         check_connected(sub, unconnected)
 
@@ -487,30 +552,78 @@ def _on_grid(t, t_eval):
     return k if np.all(ok) else None
 
 
-def _delegate(sys, t, inputs, initial_state, params, ignore_errors, transpose, return_states,
-              squeeze, solve_ivp_kwargs, evaluation_times, solve_ivp_method, reason, nsvctl_only):
+def _delegate(
+    sys,
+    t,
+    inputs,
+    initial_state,
+    params,
+    ignore_errors,
+    transpose,
+    return_states,
+    squeeze,
+    solve_ivp_kwargs,
+    evaluation_times,
+    solve_ivp_method,
+    reason,
+    nsvctl_only,
+):
     """Run `control.input_output_response` itself, with a one-line warning saying why."""
     changed = [f"{k}={v!r}" for k, (v, default) in nsvctl_only.items() if v != default]
     if changed:
-        raise ValueError(f"{', '.join(changed)}: not available where nsvctl.simulate runs "
-                         f"control.input_output_response ({reason})")
-    system_params(sys, params)                          # the one rule, checked
+        raise ValueError(
+            f"{', '.join(changed)}: not available where nsvctl.simulate runs "
+            f"control.input_output_response ({reason})"
+        )
+    system_params(sys, params)  # the one rule, checked
     method = solve_ivp_method or (solve_ivp_kwargs or {}).get("method") or "RK45"
-    warnings.warn(f"nsvctl.simulate runs control.input_output_response (scipy's "
-                  f"{getattr(method, '__name__', method)}, inputs interpolated linearly) "
-                  f"because {reason}", InputOutputResponseWarning, stacklevel=4)
+    warnings.warn(
+        f"nsvctl.simulate runs control.input_output_response (scipy's "
+        f"{getattr(method, '__name__', method)}, inputs interpolated linearly) "
+        f"because {reason}",
+        InputOutputResponseWarning,
+        stacklevel=4,
+    )
     extra = {"solve_ivp_method": solve_ivp_method} if solve_ivp_method is not None else {}
     return control.input_output_response(
-        sys, t, inputs, initial_state, params, ignore_errors=ignore_errors,
-        transpose=transpose, return_states=return_states, squeeze=squeeze,
-        solve_ivp_kwargs=solve_ivp_kwargs, evaluation_times=evaluation_times, **extra)
+        sys,
+        t,
+        inputs,
+        initial_state,
+        params,
+        ignore_errors=ignore_errors,
+        transpose=transpose,
+        return_states=return_states,
+        squeeze=squeeze,
+        solve_ivp_kwargs=solve_ivp_kwargs,
+        evaluation_times=evaluation_times,
+        **extra,
+    )
 
 
-def simulate(sys, timepts=None, inputs=0.0, initial_state=0.0, params=None,
-             ignore_errors=False, transpose=False, return_states=False, squeeze=None,
-             solve_ivp_kwargs=None, evaluation_times="T", *, method=None, engine="auto",
-             record_every=1, signals=None, max_bytes=2 ** 31, max_state=MAX_STATE,
-             progress=False, unconnected="error", **kwargs):
+def simulate(
+    sys,
+    timepts=None,
+    inputs=0.0,
+    initial_state=0.0,
+    params=None,
+    ignore_errors=False,
+    transpose=False,
+    return_states=False,
+    squeeze=None,
+    solve_ivp_kwargs=None,
+    evaluation_times="T",
+    *,
+    method=None,
+    engine="auto",
+    record_every=1,
+    signals=None,
+    max_bytes=2**31,
+    max_state=MAX_STATE,
+    progress=False,
+    unconnected="error",
+    **kwargs,
+):
     """Simulate with fixed-step explicit Euler on the grid ``timepts``, inputs held over
     each step (zero-order hold): `control.input_output_response`'s arguments and result.
 
@@ -611,22 +724,41 @@ def simulate(sys, timepts=None, inputs=0.0, initial_state=0.0, params=None,
     >>> round(float(resp.outputs[-1]), 4)
     0.6321
     """
-    named = _aliases(kwargs, {"timepts": timepts, "inputs": inputs,
-                              "initial_state": initial_state, "return_states": return_states,
-                              "evaluation_times": evaluation_times})
+    named = _aliases(
+        kwargs,
+        {
+            "timepts": timepts,
+            "inputs": inputs,
+            "initial_state": initial_state,
+            "return_states": return_states,
+            "evaluation_times": evaluation_times,
+        },
+    )
     solve_ivp_method = kwargs.pop("solve_ivp_method", None)
     if kwargs:
         raise TypeError(f"simulate: unrecognized keyword(s) {sorted(kwargs)}")
     if method is not None and _is_solver(method):
         if solve_ivp_method is not None:
-            raise ValueError(f"method={method!r} and solve_ivp_method={solve_ivp_method!r}: "
-                             "give the solver once")
+            raise ValueError(
+                f"method={method!r} and solve_ivp_method={solve_ivp_method!r}: give the solver once"
+            )
         method, solve_ivp_method = None, method
-    arguments = dict(params=params, ignore_errors=ignore_errors, transpose=transpose,
-                     squeeze=squeeze, solve_ivp_kwargs=solve_ivp_kwargs, method=method,
-                     engine=engine, record_every=record_every, signals=signals,
-                     max_bytes=max_bytes, max_state=max_state, progress=progress,
-                     unconnected=unconnected, **named)
+    arguments = dict(
+        params=params,
+        ignore_errors=ignore_errors,
+        transpose=transpose,
+        squeeze=squeeze,
+        solve_ivp_kwargs=solve_ivp_kwargs,
+        method=method,
+        engine=engine,
+        record_every=record_every,
+        signals=signals,
+        max_bytes=max_bytes,
+        max_state=max_state,
+        progress=progress,
+        unconnected=unconnected,
+        **named,
+    )
     if solve_ivp_method is not None:
         arguments["solve_ivp_method"] = solve_ivp_method
     if isinstance(sys, (list, tuple)):
@@ -634,35 +766,62 @@ def simulate(sys, timepts=None, inputs=0.0, initial_state=0.0, params=None,
     return _simulate_one(sys, **arguments)
 
 
-def _simulate_one(sys, timepts, inputs, initial_state, params, ignore_errors, transpose,
-                  return_states, squeeze, solve_ivp_kwargs, evaluation_times, method, engine,
-                  record_every, signals, max_bytes, max_state, progress, unconnected,
-                  solve_ivp_method=None):
+def _simulate_one(
+    sys,
+    timepts,
+    inputs,
+    initial_state,
+    params,
+    ignore_errors,
+    transpose,
+    return_states,
+    squeeze,
+    solve_ivp_kwargs,
+    evaluation_times,
+    method,
+    engine,
+    record_every,
+    signals,
+    max_bytes,
+    max_state,
+    progress,
+    unconnected,
+    solve_ivp_method=None,
+):
     """:func:`simulate` of one system."""
     if not isinstance(sys, control.NonlinearIOSystem):
         raise ValueError(f"sys={sys!r}: must be a control.NonlinearIOSystem")
     if method is not None and method not in METHODS:
-        raise ValueError(f"method={method!r}: must be one of {METHODS} (or a scipy solver: "
-                         f"{', '.join(SCIPY_METHODS)})")
+        raise ValueError(
+            f"method={method!r}: must be one of {METHODS} (or a scipy solver: "
+            f"{', '.join(SCIPY_METHODS)})"
+        )
     if engine not in ENGINES:
         raise ValueError(f"engine={engine!r}: must be one of {ENGINES}")
     if not (isinstance(max_state, (int, float, np.number)) and max_state > 0):
         raise ValueError(f"max_state={max_state!r}: must be a number > 0")
     if ignore_errors:
-        raise ValueError(f"ignore_errors={ignore_errors!r}: nsvctl.simulate stops a diverging "
-                         "run with SimulationDiverged (time, state, the states that left "
-                         "the bound) and never returns NaN; catch it instead")
+        raise ValueError(
+            f"ignore_errors={ignore_errors!r}: nsvctl.simulate stops a diverging "
+            "run with SimulationDiverged (time, state, the states that left "
+            "the bound) and never returns NaN; catch it instead"
+        )
     if timepts is None:
         raise ValueError("timepts: required (the time points, uniformly spaced)")
     check_connected(sys, unconnected)
     t = real_array("timepts", timepts).reshape(-1)
-    grid = None if isinstance(evaluation_times, str) or evaluation_times is None else \
-        evaluation_times
-    reason = (f"solve_ivp_method={getattr(solve_ivp_method, '__name__', solve_ivp_method)!r}"
-              if solve_ivp_method is not None else
-              "solve_ivp_kwargs are scipy's" if solve_ivp_kwargs else
-              f"{sys.name!r} is discrete-time (dt={sys.dt})" if sys.isdtime(strict=True) else
-              None)
+    grid = (
+        None if isinstance(evaluation_times, str) or evaluation_times is None else evaluation_times
+    )
+    reason = (
+        f"solve_ivp_method={getattr(solve_ivp_method, '__name__', solve_ivp_method)!r}"
+        if solve_ivp_method is not None
+        else "solve_ivp_kwargs are scipy's"
+        if solve_ivp_kwargs
+        else f"{sys.name!r} is discrete-time (dt={sys.dt})"
+        if sys.isdtime(strict=True)
+        else None
+    )
     if reason is None:
         try:
             t, dt = _uniform_step(t)
@@ -678,29 +837,47 @@ def _simulate_one(sys, timepts, inputs, initial_state, params, ignore_errors, tr
         elif record_every != 1:
             raise ValueError(f"record_every={record_every!r} with evaluation_times: give one")
     if reason is not None:
-        nsvctl_only = {"method": (method, None), "record_every": (record_every, 1),
-                       "signals": (signals, None), "progress": (progress, False),
-                       "max_bytes": (max_bytes, 2 ** 31), "max_state": (max_state, MAX_STATE),
-                       "engine": (engine if engine != "blocks" else "auto", "auto")}
-        return _delegate(sys, t, inputs, initial_state, params, ignore_errors, transpose,
-                         return_states, squeeze, solve_ivp_kwargs, evaluation_times,
-                         solve_ivp_method, reason, nsvctl_only)
+        nsvctl_only = {
+            "method": (method, None),
+            "record_every": (record_every, 1),
+            "signals": (signals, None),
+            "progress": (progress, False),
+            "max_bytes": (max_bytes, 2**31),
+            "max_state": (max_state, MAX_STATE),
+            "engine": (engine if engine != "blocks" else "auto", "auto"),
+        }
+        return _delegate(
+            sys,
+            t,
+            inputs,
+            initial_state,
+            params,
+            ignore_errors,
+            transpose,
+            return_states,
+            squeeze,
+            solve_ivp_kwargs,
+            evaluation_times,
+            solve_ivp_method,
+            reason,
+            nsvctl_only,
+        )
     method = DEFAULT_METHOD if method is None else method
-    used = system_params(sys, params)                # on the user's blocks (the one rule)
-    sys = codegen.with_compiled_leaves(sys)       # python-control linear blocks, compiled
+    used = system_params(sys, params)  # on the user's blocks (the one rule)
+    sys = codegen.with_compiled_leaves(sys)  # python-control linear blocks, compiled
     U = _input_array(sys, inputs, t)
     x0 = _initial_state(sys, initial_state)
     check_step(sys, dt, method, used)
     recording = Recording(record_every, signals, max_bytes)
     loop = compiled_loop(sys, engine, work=t.size)
     if loop is not None:
-        resp = run(loop, t, U, x0, method, loop.param_vector(used), recording, max_state,
-                   used)
+        resp = run(loop, t, U, x0, method, loop.param_vector(used), recording, max_state, used)
     else:
         names, sel = recording.select(sys)
         recording.check_memory(t.size, len(names))
-        resp = _simulate_blocks(sys, t, dt, U, x0, method, used, used, recording, names, sel,
-                                max_state, progress)
+        resp = _simulate_blocks(
+            sys, t, dt, U, x0, method, used, used, recording, names, sel, max_state, progress
+        )
     if keep is not None:
         resp.t = resp.t[keep]
         for attr in ("y", "x", "u"):
@@ -710,8 +887,9 @@ def _simulate_one(sys, timepts, inputs, initial_state, params, ignore_errors, tr
     return resp
 
 
-def _simulate_blocks(sys, t, dt, U, x, method, params, used, recording, names, sel, max_state,
-                     progress):
+def _simulate_blocks(
+    sys, t, dt, U, x, method, params, used, recording, names, sel, max_state, progress
+):
     """The python-control path of :func:`simulate`."""
     nt = t.size
     f = lambda tk, xk, uk: np.asarray(sys._rhs(tk, xk, uk), dtype=float)  # noqa: E731
@@ -734,11 +912,17 @@ def _simulate_blocks(sys, t, dt, U, x, method, params, used, recording, names, s
         except blockcheck.BlockError:
             bar.close()
             raise
-        except (np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError, OverflowError,
-                ValueError):
+        except (
+            np.linalg.LinAlgError,
+            FloatingPointError,
+            ZeroDivisionError,
+            OverflowError,
+            ValueError,
+        ):
             bar.close()
-            raise diverged(t[k + 1], x, x, labels, 2, max_state,
-                           blockcheck.failing_subsystem(sys, t[k], x, uk)) from None
+            raise diverged(
+                t[k + 1], x, x, labels, 2, max_state, blockcheck.failing_subsystem(sys, t[k], x, uk)
+            ) from None
         if not np.all(np.abs(x_new) <= max_state):
             bar.close()
             raise diverged(t[k + 1], x, x_new, labels, 1, max_state)
@@ -756,8 +940,11 @@ class _LinearDenseOutput(DenseOutput):
 
     def _call_impl(self, t):
         theta = (np.asarray(t) - self.t_old) / (self.t - self.t_old)
-        return self.y_old[:, None] + np.outer(self.dy, theta) if np.ndim(t) else \
-            self.y_old + theta * self.dy
+        return (
+            self.y_old[:, None] + np.outer(self.dy, theta)
+            if np.ndim(t)
+            else self.y_old + theta * self.dy
+        )
 
 
 class _FixedStepSolver(OdeSolver):
@@ -768,8 +955,10 @@ class _FixedStepSolver(OdeSolver):
 
     def __init__(self, fun, t0, y0, t_bound, vectorized=False, first_step=None, **extraneous):
         if first_step is None or not (np.isfinite(first_step) and first_step > 0):
-            raise ValueError(f"first_step={first_step!r}: a fixed-step solver needs the step "
-                             "h > 0 as solve_ivp_kwargs={'first_step': h}")
+            raise ValueError(
+                f"first_step={first_step!r}: a fixed-step solver needs the step "
+                "h > 0 as solve_ivp_kwargs={'first_step': h}"
+            )
         super().__init__(fun, t0, y0, t_bound, vectorized, support_complex=False)
         self.h = float(first_step)
         self.y_old = None
@@ -789,10 +978,15 @@ class _FixedStepSolver(OdeSolver):
 
 def _solver_class(name):
     m = TABLE[name]
-    doc = (f"{m.title[0].upper()}{m.title[1:]} with a fixed step, as a "
-           "`scipy.integrate.OdeSolver` (``first_step`` = h).")
-    return type(m.solver, (_FixedStepSolver,), {"__doc__": doc, "__module__": __name__,
-                                                "__qualname__": m.solver, "method": m})
+    doc = (
+        f"{m.title[0].upper()}{m.title[1:]} with a fixed step, as a "
+        "`scipy.integrate.OdeSolver` (``first_step`` = h)."
+    )
+    return type(
+        m.solver,
+        (_FixedStepSolver,),
+        {"__doc__": doc, "__module__": __name__, "__qualname__": m.solver, "method": m},
+    )
 
 
 #: The `scipy.integrate.OdeSolver` class of each method, by name.

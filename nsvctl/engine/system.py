@@ -33,8 +33,10 @@ __all__ = ["CompiledSystem", "ModelStage", "compiled_system", "is_jitted", "with
 
 
 #: The rule of block and signal names: they reach generated code (as comments) and messages.
-NAME_RULE = ("must be a non-empty string of printable characters (no line breaks, tabs or "
-             "other control characters)")
+NAME_RULE = (
+    "must be a non-empty string of printable characters (no line breaks, tabs or "
+    "other control characters)"
+)
 
 
 def _printable_name(value):
@@ -59,8 +61,11 @@ def _holds_boolean(value):
     if isinstance(value, (bool, np.bool_)):
         return True
     if isinstance(value, np.ndarray):
-        return value.dtype == np.bool_ or value.dtype == object and any(
-            _holds_boolean(v) for v in value.flat)
+        return (
+            value.dtype == np.bool_
+            or value.dtype == object
+            and any(_holds_boolean(v) for v in value.flat)
+        )
     return isinstance(value, (list, tuple)) and any(_holds_boolean(v) for v in value)
 
 
@@ -68,15 +73,17 @@ def real_array(name, value):
     """``value`` as a float array; ValueError naming ``name`` if it is not real numbers
     (strings, booleans, complex numbers, ragged lists, None)."""
     if _holds_boolean(value):
-        raise ValueError(f"{name}={value!r}: must be real numbers, not booleans (a boolean "
-                         "is never a number)")
+        raise ValueError(
+            f"{name}={value!r}: must be real numbers, not booleans (a boolean is never a number)"
+        )
     if np.iscomplexobj(value):
         raise ValueError(f"{name}={value!r}: must be real numbers, not complex")
     try:
         return np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}={value!r}: must be a real number or an array of real "
-                         "numbers") from None
+        raise ValueError(
+            f"{name}={value!r}: must be a real number or an array of real numbers"
+        ) from None
 
 
 def _param_value(block, key, value):
@@ -90,11 +97,13 @@ def _param_array(block, key, local, value, shape):
     """A value given for the parameter ``local`` (of shape ``shape``) as ``key``: finite,
     a scalar (setting every entry) or of that shape."""
     array = _param_value(block, local, value)
-    if array.ndim == 0:                              # a scalar sets every entry
+    if array.ndim == 0:  # a scalar sets every entry
         array = np.full(shape, float(array))
     if array.shape != tuple(shape):
-        raise ValueError(f"params[{key!r}]={value!r}: must be a scalar or have shape "
-                         f"{tuple(shape)}, got {array.shape}")
+        raise ValueError(
+            f"params[{key!r}]={value!r}: must be a scalar or have shape "
+            f"{tuple(shape)}, got {array.shape}"
+        )
     return array
 
 
@@ -127,10 +136,13 @@ def with_params(name, defaults, params):
         raise ValueError(f"block {name!r}: params={params!r}: must be a dict {{param: value}}")
     unknown = [k for k in params if k not in defaults]
     if unknown:
-        raise ValueError(f"block {name!r}: params: unknown key(s) {unknown}; its parameters "
-                         f"are {list(defaults)}")
-    return {**defaults, **{k: _param_array(name, k, k, v, np.shape(defaults[k]))
-                           for k, v in params.items()}}
+        raise ValueError(
+            f"block {name!r}: params: unknown key(s) {unknown}; its parameters are {list(defaults)}"
+        )
+    return {
+        **defaults,
+        **{k: _param_array(name, k, k, v, np.shape(defaults[k])) for k, v in params.items()},
+    }
 
 
 def _default_value(block, key, value):
@@ -182,28 +194,36 @@ class ModelStage:
         first run (:mod:`nsvctl.engine.blockcheck`).
     """
 
-    def __init__(self, compiled, python, size, reads, writes, why_not_compiled=None,
-                 parts=(), check=None):
+    def __init__(
+        self, compiled, python, size, reads, writes, why_not_compiled=None, parts=(), check=None
+    ):
         if reads not in ("state", "inputs"):
             raise ValueError(f"reads={reads!r}: must be 'state' or 'inputs'")
         self.compiled, self.python, self.size, self.reads = compiled, python, int(size), reads
         self.writes = int(writes)
         self.why_not_compiled = why_not_compiled
         self.check = check
-        self.parts = tuple((part[0],) + tuple(int(v) for v in part[1:3])
-                           + (tuple(int(v) for v in part[3:5]) or (0, self.size))
-                           for part in parts)
+        self.parts = tuple(
+            (part[0],)
+            + tuple(int(v) for v in part[1:3])
+            + (tuple(int(v) for v in part[3:5]) or (0, self.size))
+            for part in parts
+        )
         for f, offset, count, start, size in self.parts:
             if offset < 0 or count < 1 or offset + count > self.writes:
-                raise ValueError(f"parts: {f!r} at {offset} writing {count} floats: must "
-                                 f"lie within the {self.writes} floats the stage writes")
+                raise ValueError(
+                    f"parts: {f!r} at {offset} writing {count} floats: must "
+                    f"lie within the {self.writes} floats the stage writes"
+                )
             if start < 0 or size < 1 or start + size > self.size:
-                raise ValueError(f"parts: {f!r} reading {size} values from {start}: must "
-                                 f"lie within the {self.size} values the stage reads")
+                raise ValueError(
+                    f"parts: {f!r} reading {size} values from {start}: must "
+                    f"lie within the {self.size} values the stage reads"
+                )
 
     def argument(self, x, u):
         """What the stage reads of the state ``x`` and the inputs ``u``."""
-        return x if self.reads == "state" else u[:self.size]
+        return x if self.reads == "state" else u[: self.size]
 
 
 class CompiledSystem(control.NonlinearIOSystem):
@@ -257,30 +277,54 @@ class CompiledSystem(control.NonlinearIOSystem):
         the flat vector.
     """
 
-    def __init__(self, updfcn, outfcn, *, inputs, outputs, states=(), params=None,
-                 name=None, feedthrough=True, work=0, why_not_compiled=None, python=None,
-                 update_after_output=False, max_step=None, user_block=False, model=None,
-                 named_params=False):
+    def __init__(
+        self,
+        updfcn,
+        outfcn,
+        *,
+        inputs,
+        outputs,
+        states=(),
+        params=None,
+        name=None,
+        feedthrough=True,
+        work=0,
+        why_not_compiled=None,
+        python=None,
+        update_after_output=False,
+        max_step=None,
+        user_block=False,
+        model=None,
+        named_params=False,
+    ):
         if name is not None and not _printable_name(name):
             raise ValueError(f"name={name!r}: {NAME_RULE}")
         for role, names in (("inputs", inputs), ("outputs", outputs), ("states", states)):
-            if isinstance(names, str) or names is None or not all(
-                    isinstance(s, str) and s for s in names):
-                raise ValueError(f"block {name!r}: {role}={names!r}: must be a list of "
-                                 "non-empty signal names")
+            if (
+                isinstance(names, str)
+                or names is None
+                or not all(isinstance(s, str) and s for s in names)
+            ):
+                raise ValueError(
+                    f"block {name!r}: {role}={names!r}: must be a list of non-empty signal names"
+                )
             bad = [s for s in names if not _printable_name(s)]
             if bad:
                 raise ValueError(f"block {name!r}: {role} name {bad[0]!r}: {NAME_RULE}")
             repeated = sorted({s for s in names if list(names).count(s) > 1})
             if repeated:
-                raise ValueError(f"block {name!r}: {role} {repeated} appear more than once: "
-                                 "each signal needs its own name")
+                raise ValueError(
+                    f"block {name!r}: {role} {repeated} appear more than once: "
+                    "each signal needs its own name"
+                )
         states = list(states)
         if updfcn is None and states:
             raise ValueError(f"{name}: states {states} given without an updfcn")
         if updfcn is not None and not states:
-            raise ValueError(f"block {name!r}: an updfcn with states=[] would never be called: "
-                             "give the states it integrates, or updfcn=None for a static block")
+            raise ValueError(
+                f"block {name!r}: an updfcn with states=[] would never be called: "
+                "give the states it integrates, or updfcn=None for a static block"
+            )
         if outfcn is None and list(outputs) != states:
             raise ValueError(f"{name}: outfcn=None (y = x) needs outputs equal to the states")
         if not isinstance(work, (int, np.integer)) or work < 0:
@@ -294,8 +338,9 @@ class CompiledSystem(control.NonlinearIOSystem):
             reads = list(feedthrough)
             unknown = [s for s in reads if s not in inputs]
             if unknown:
-                raise ValueError(f"feedthrough={feedthrough!r}: {unknown} are not inputs of "
-                                 f"{name!r} ({inputs})")
+                raise ValueError(
+                    f"feedthrough={feedthrough!r}: {unknown} are not inputs of {name!r} ({inputs})"
+                )
         #: Positions of the inputs the output reads.
         self.feedthrough_inputs = [i for i, s in enumerate(inputs) if s in set(reads)]
         self.feedthrough = bool(self.feedthrough_inputs)
@@ -305,13 +350,18 @@ class CompiledSystem(control.NonlinearIOSystem):
         self.model = model
         if model is not None:
             reads_state = model.reads == "state"
-            if (model.size > (len(states) if reads_state else len(inputs))
-                    or model.writes > self.work
-                    or not reads_state and outfcn is not None
-                    and not set(range(model.size)) <= set(self.feedthrough_inputs)):
-                raise ValueError(f"{name}: its model stage reads {model.size} "
-                                 f"{model.reads} the block does not have at hand (it needs "
-                                 "work, and an output function that reads those inputs)")
+            if (
+                model.size > (len(states) if reads_state else len(inputs))
+                or model.writes > self.work
+                or not reads_state
+                and outfcn is not None
+                and not set(range(model.size)) <= set(self.feedthrough_inputs)
+            ):
+                raise ValueError(
+                    f"{name}: its model stage reads {model.size} "
+                    f"{model.reads} the block does not have at hand (it needs "
+                    "work, and an output function that reads those inputs)"
+                )
             if model.compiled is None and why_not_compiled is None:
                 why_not_compiled = model.why_not_compiled
         if self.update_after_output and not (self.work and updfcn and outfcn):
@@ -327,20 +377,27 @@ class CompiledSystem(control.NonlinearIOSystem):
         self._defaults = {}
         for key, value in (params or {}).items():
             if not isinstance(key, str) or not key.isidentifier():
-                raise ValueError(f"block {name!r}: params key {key!r}: must be a Python "
-                                 "identifier (letters, digits and '_', not starting with a "
-                                 "digit), the field p.<name> of the block's parameters")
+                raise ValueError(
+                    f"block {name!r}: params key {key!r}: must be a Python "
+                    "identifier (letters, digits and '_', not starting with a "
+                    "digit), the field p.<name> of the block's parameters"
+                )
             self._defaults[key] = _default_value(name, key, value)
         if not isinstance(named_params, (bool, np.bool_)):
-            raise ValueError(f"block {name!r}: named_params={named_params!r}: must be True or "
-                             "False")
+            raise ValueError(
+                f"block {name!r}: named_params={named_params!r}: must be True or False"
+            )
         if named_params and not self._defaults:
             raise ValueError(f"block {name!r}: named_params=True needs params (it has none)")
         self.named_params = bool(named_params)
-        super().__init__(self._python_update if updfcn is not None else None,
-                         self._python_output if outfcn is not None else None,
-                         inputs=inputs, outputs=list(outputs), name=name,
-                         **({"states": states} if states else {}))
+        super().__init__(
+            self._python_update if updfcn is not None else None,
+            self._python_output if outfcn is not None else None,
+            inputs=inputs,
+            outputs=list(outputs),
+            name=name,
+            **({"states": states} if states else {}),
+        )
         self._vector = self.param_vector()
         self._p = self.param_argument(self._vector)
         self._scratch = np.zeros(self.work)
@@ -359,7 +416,7 @@ class CompiledSystem(control.NonlinearIOSystem):
         return {f"{self.name}.{k}": v for k, v in self._defaults.items()}
 
     @params.setter
-    def params(self, value):      # NonlinearIOSystem.__init__ assigns {}: defaults stay
+    def params(self, value):  # NonlinearIOSystem.__init__ assigns {}: defaults stay
         if value:
             raise ValueError(f"{self.name}: set parameters through the factory or params=")
 
@@ -406,9 +463,11 @@ class CompiledSystem(control.NonlinearIOSystem):
         params = params or {}
         prefix = f"{self.name}."
         for key in params:
-            if isinstance(key, str) and key.startswith(prefix) and key[len(prefix):] not in values:
-                raise ValueError(f"params[{key!r}]: block {self.name!r} has no parameter "
-                                 f"{key[len(prefix):]!r} (it has {self.param_names})")
+            if isinstance(key, str) and key.startswith(prefix) and key[len(prefix) :] not in values:
+                raise ValueError(
+                    f"params[{key!r}]: block {self.name!r} has no parameter "
+                    f"{key[len(prefix) :]!r} (it has {self.param_names})"
+                )
         for local, default in self._defaults.items():
             key = prefix + local
             if key in params and params[key] is not default:
@@ -427,8 +486,9 @@ class CompiledSystem(control.NonlinearIOSystem):
         vector, values = self.param_vector(params), {}
         for key, (offset, shape) in self.param_layout().items():
             size = int(np.prod(shape))
-            values[key] = vector[offset:offset + size].reshape(shape) if shape else \
-                float(vector[offset])
+            values[key] = (
+                vector[offset : offset + size].reshape(shape) if shape else float(vector[offset])
+            )
         return values
 
     def _update_params(self, params):
@@ -459,8 +519,19 @@ class CompiledSystem(control.NonlinearIOSystem):
         return self._call(self.python_output, t, x, u, np.empty(self.noutputs))
 
 
-def compiled_system(updfcn, outfcn, *, inputs, outputs, states=(), params=None, name=None,
-                    feedthrough=True, work=0, named_params=False):
+def compiled_system(
+    updfcn,
+    outfcn,
+    *,
+    inputs,
+    outputs,
+    states=(),
+    params=None,
+    name=None,
+    feedthrough=True,
+    work=0,
+    named_params=False,
+):
     """A python-control system the nsvctl compiler can fuse into a loop.
 
     Parameters
@@ -530,16 +601,29 @@ def compiled_system(updfcn, outfcn, *, inputs, outputs, states=(), params=None, 
     arguments = "t, x, u, p, work, out" if work else "t, x, u, p, out"
     for role, f in (("updfcn", updfcn), ("outfcn", outfcn)):
         if f is not None and not is_jitted(f):
-            raise ValueError(f"{role}={f!r}: must be a numba.njit function "
-                             f"{role}({arguments}) (or None)")
+            raise ValueError(
+                f"{role}={f!r}: must be a numba.njit function {role}({arguments}) (or None)"
+            )
         if f is not None and f.py_func.__code__.co_argcount != arguments.count(",") + 1:
-            raise ValueError(f"{role}={f.py_func.__name__}: takes "
-                             f"{f.py_func.__code__.co_argcount} arguments, must take "
-                             f"({arguments}) with work={work}")
+            raise ValueError(
+                f"{role}={f.py_func.__name__}: takes "
+                f"{f.py_func.__code__.co_argcount} arguments, must take "
+                f"({arguments}) with work={work}"
+            )
     if updfcn is None and outfcn is None:
         raise ValueError("updfcn and outfcn are both None: the block computes nothing")
     if not _printable_name(name):
         raise ValueError(f"name={name!r}: a compiled block needs a name; {NAME_RULE}")
-    return CompiledSystem(updfcn, outfcn, inputs=inputs, outputs=outputs, states=states,
-                          params=params, name=name, feedthrough=feedthrough, work=work,
-                          user_block=True, named_params=named_params)
+    return CompiledSystem(
+        updfcn,
+        outfcn,
+        inputs=inputs,
+        outputs=outputs,
+        states=states,
+        params=params,
+        name=name,
+        feedthrough=feedthrough,
+        work=work,
+        user_block=True,
+        named_params=named_params,
+    )

@@ -53,6 +53,7 @@ class StoredResponse:
     metadata : dict
         The caller's metadata.
     """
+
     response: control.TimeResponseData
     extra: dict = field(default_factory=dict)
     units: dict = field(default_factory=dict)
@@ -60,10 +61,11 @@ class StoredResponse:
 
 
 def _groups(response):
-    for group, labels, data in zip(_GROUPS,
-                                   (response.output_labels, response.input_labels,
-                                    response.state_labels),
-                                   (response.y, response.u, response.x)):
+    for group, labels, data in zip(
+        _GROUPS,
+        (response.output_labels, response.input_labels, response.state_labels),
+        (response.y, response.u, response.x),
+    ):
         if labels and data is not None:
             yield group, list(labels), np.asarray(data).reshape(len(labels), -1)
 
@@ -74,19 +76,22 @@ def _arrow(values):
     pa = require("pyarrow", "writing Parquet time series")
 
     values = np.ascontiguousarray(values)
-    return pa.Array.from_buffers(pa.from_numpy_dtype(values.dtype), values.size,
-                                 [None, pa.py_buffer(values)])
+    return pa.Array.from_buffers(
+        pa.from_numpy_dtype(values.dtype), values.size, [None, pa.py_buffer(values)]
+    )
 
 
 def _content_hash(schema_metadata, fields, values):
     """SHA-256 over the schema metadata (sorted by key), then per column its name,
     field metadata and values (raw bytes)."""
+
     def parts():
         for key in sorted(schema_metadata):
             yield f"{key}={schema_metadata[key]}\0".encode()
         for (name, fmeta), column in zip(fields, values):
             yield f"{name}\0{sorted(fmeta.items())}\0".encode()
             yield np.ascontiguousarray(column).view(np.uint8)
+
     return content_hash(parts())
 
 
@@ -128,20 +133,36 @@ def write_response(path, response, *, extra=None, units=None, metadata=None):
     names = [c[0] for c in columns]
     if len(set(names)) != len(names):
         raise ValueError(f"columns: names must be unique, got {names}")
-    field_meta = [(name, {"group": group, "unit": units.get(name, "")})
-                  for name, group, _ in columns]
-    schema_meta = {"title": response.title or "", "sysname": response.sysname or "",
-                   "metadata": json.dumps(metadata or {})}
-    integrity = {"rows": len(response.time), "columns": len(columns),
-                 "sha256": _content_hash(schema_meta, field_meta, [c[2] for c in columns])}
-    fields = [pa.field(name, pa.from_numpy_dtype(values.dtype), metadata=fmeta)
-              for (name, fmeta), (_, _, values) in zip(field_meta, columns)]
+    field_meta = [
+        (name, {"group": group, "unit": units.get(name, "")}) for name, group, _ in columns
+    ]
+    schema_meta = {
+        "title": response.title or "",
+        "sysname": response.sysname or "",
+        "metadata": json.dumps(metadata or {}),
+    }
+    integrity = {
+        "rows": len(response.time),
+        "columns": len(columns),
+        "sha256": _content_hash(schema_meta, field_meta, [c[2] for c in columns]),
+    }
+    fields = [
+        pa.field(name, pa.from_numpy_dtype(values.dtype), metadata=fmeta)
+        for (name, fmeta), (_, _, values) in zip(field_meta, columns)
+    ]
     schema = pa.schema(fields, metadata={**schema_meta, INTEGRITY_KEY: json.dumps(integrity)})
     table = pa.Table.from_arrays([_arrow(c[2]) for c in columns], schema=schema)
     with naming_path(path):
-        pq.write_table(table, path, compression="zstd", compression_level=1,
-                       use_dictionary=False, write_statistics=False,
-                       column_encoding="BYTE_STREAM_SPLIT", write_page_checksum=True)
+        pq.write_table(
+            table,
+            path,
+            compression="zstd",
+            compression_level=1,
+            use_dictionary=False,
+            write_statistics=False,
+            column_encoding="BYTE_STREAM_SPLIT",
+            write_page_checksum=True,
+        )
     return path
 
 
@@ -182,12 +203,21 @@ def read_response(path):
             magic = fh.read(4)
         if magic != b"PAR1":
             raise ValueError(f"{path}: not a Parquet file ({exc})") from None
-        raise DamagedFile(path, f"not readable as Parquet ({' '.join(str(exc).split())})") \
-            from None
-    meta = {k.decode(errors="replace"): v.decode(errors="replace")
-            for k, v in (table.schema.metadata or {}).items()}
-    fields = [(f.name, {k.decode(errors="replace"): v.decode(errors="replace")
-                        for k, v in (f.metadata or {}).items()}) for f in table.schema]
+        raise DamagedFile(path, f"not readable as Parquet ({' '.join(str(exc).split())})") from None
+    meta = {
+        k.decode(errors="replace"): v.decode(errors="replace")
+        for k, v in (table.schema.metadata or {}).items()
+    }
+    fields = [
+        (
+            f.name,
+            {
+                k.decode(errors="replace"): v.decode(errors="replace")
+                for k, v in (f.metadata or {}).items()
+            },
+        )
+        for f in table.schema
+    ]
     values = [column.to_numpy() for column in table.columns]
     _check_integrity(path, meta, fields, values, table.num_rows)
     groups = {g: ([], []) for g in ("time", "extra") + _GROUPS}
@@ -206,30 +236,55 @@ def read_response(path):
 
     (y, ylab), (u, ulab), (x, xlab) = (block(g) for g in _GROUPS)
     response = control.TimeResponseData(
-        groups["time"][1][0], y, x, u, output_labels=ylab, input_labels=ulab,
-        state_labels=xlab, title=meta.get("title") or None,
-        sysname=meta.get("sysname") or None, issiso=False)
-    return StoredResponse(response, dict(zip(*groups["extra"])), units,
-                          parse_json(meta.get("metadata", "{}"), f"{path} (its metadata)"))
+        groups["time"][1][0],
+        y,
+        x,
+        u,
+        output_labels=ylab,
+        input_labels=ulab,
+        state_labels=xlab,
+        title=meta.get("title") or None,
+        sysname=meta.get("sysname") or None,
+        issiso=False,
+    )
+    return StoredResponse(
+        response,
+        dict(zip(*groups["extra"])),
+        units,
+        parse_json(meta.get("metadata", "{}"), f"{path} (its metadata)"),
+    )
 
 
 def _check_integrity(path, meta, fields, values, rows):
     """Refuse (:class:`DamagedFile`) a table whose integrity record is missing or cut,
     or whose rows or content hash differ from it."""
     if INTEGRITY_KEY not in meta:
-        raise DamagedFile(path, f"no {INTEGRITY_KEY!r} record in its metadata (removed, or the "
-                          "file was rewritten by another tool): its content cannot be verified")
+        raise DamagedFile(
+            path,
+            f"no {INTEGRITY_KEY!r} record in its metadata (removed, or the "
+            "file was rewritten by another tool): its content cannot be verified",
+        )
     try:
         record = parse_json(meta[INTEGRITY_KEY], path)
         expected_rows, expected_columns, expected_hash = (
-            record["rows"], record["columns"], record["sha256"])
+            record["rows"],
+            record["columns"],
+            record["sha256"],
+        )
     except (JSONError, KeyError, TypeError) as exc:
-        raise DamagedFile(path, f"its {INTEGRITY_KEY!r} record is cut or malformed "
-                          f"({type(exc).__name__})") from None
+        raise DamagedFile(
+            path, f"its {INTEGRITY_KEY!r} record is cut or malformed ({type(exc).__name__})"
+        ) from None
     if rows != expected_rows or len(fields) != expected_columns:
-        raise DamagedFile(path, f"{expected_rows} rows x {expected_columns} columns recorded, "
-                          f"{rows} x {len(fields)} found")
+        raise DamagedFile(
+            path,
+            f"{expected_rows} rows x {expected_columns} columns recorded, "
+            f"{rows} x {len(fields)} found",
+        )
     stored = {k: v for k, v in meta.items() if k != INTEGRITY_KEY}
     if _content_hash(stored, fields, values) != expected_hash:
-        raise DamagedFile(path, "its content (values, names or metadata) differs from the "
-                          "SHA-256 recorded when it was written")
+        raise DamagedFile(
+            path,
+            "its content (values, names or metadata) differs from the "
+            "SHA-256 recorded when it was written",
+        )

@@ -27,8 +27,11 @@ def example_names():
     -------
     list of str
     """
-    return sorted(entry.name for entry in _examples().iterdir()
-                  if entry.name.endswith(EXAMPLE_SUFFIXES) and entry.name != "__init__.py")
+    return sorted(
+        entry.name
+        for entry in _examples().iterdir()
+        if entry.name.endswith(EXAMPLE_SUFFIXES) and entry.name != "__init__.py"
+    )
 
 
 def write_examples(folder):
@@ -54,12 +57,14 @@ def write_examples(folder):
     names = example_names()
     taken = [n for n in names if os.path.lexists(os.path.join(folder, n))]
     if taken:
-        raise ValueError(f"out={folder!r}: already holds {', '.join(taken)}: nothing was "
-                         "written (remove them or choose another folder)")
+        raise ValueError(
+            f"out={folder!r}: already holds {', '.join(taken)}: nothing was "
+            "written (remove them or choose another folder)"
+        )
     written = []
     for name in names:
         path = os.path.join(folder, name)
-        with open(path, "xb") as fh:   # "x": never over a file made meanwhile
+        with open(path, "xb") as fh:  # "x": never over a file made meanwhile
             fh.write(_examples().joinpath(name).read_bytes())
         written.append(path)
     return written
@@ -73,13 +78,18 @@ def add_cli(subparsers):
     subparsers : argparse._SubParsersAction
         The command line's subcommands.
     """
-    p = subparsers.add_parser("examples", help="write the example scripts and campaign and "
-                              "tuning files into a folder",
-                              description="Write the example scripts and the campaign and "
-                              "tuning files the docs use into the --out folder (created if "
-                              "needed); a file already there is never overwritten.")
-    p.add_argument("--out", default="nsvctl-examples",
-                   help="folder to write the examples into (default: %(default)s)")
+    p = subparsers.add_parser(
+        "examples",
+        help="write the example scripts and campaign and tuning files into a folder",
+        description="Write the example scripts and the campaign and "
+        "tuning files the docs use into the --out folder (created if "
+        "needed); a file already there is never overwritten.",
+    )
+    p.add_argument(
+        "--out",
+        default="nsvctl-examples",
+        help="folder to write the examples into (default: %(default)s)",
+    )
     p.set_defaults(func=_main)
 
 

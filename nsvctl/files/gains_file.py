@@ -47,9 +47,18 @@ from ..vehicles.cascade import ATTITUDE
 from ..blocks.params import CascadeGains, GAIN_SETS, LAWS, LawGains
 from ..validate import check_choice, check_input_file, check_integer, check_keys, check_type
 
-__all__ = ["GAINS_FORMAT", "GAINS_VERSION", "GAINS_CONTROLLERS", "CONTROLLER_NAMES",
-           "display_name", "gains_document", "write_gains", "load_gains",
-           "is_gains_file", "resolve_gains"]
+__all__ = [
+    "GAINS_FORMAT",
+    "GAINS_VERSION",
+    "GAINS_CONTROLLERS",
+    "CONTROLLER_NAMES",
+    "display_name",
+    "gains_document",
+    "write_gains",
+    "load_gains",
+    "is_gains_file",
+    "resolve_gains",
+]
 
 GAINS_FORMAT = "nsvctl-gains"
 """The ``format`` entry of every gains file."""
@@ -94,16 +103,29 @@ def gains_document(controller, name="custom"):
     """
     head = {"format": GAINS_FORMAT, "version": GAINS_VERSION}
     from nsvctl.analysis.lqr import LQRBaseline
+
     if isinstance(controller, CascadeGains):
-        body = {**head, "controller": "tsm", "law": controller.law, "name": name,
-                "gains": controller.to_dict()}
+        body = {
+            **head,
+            "controller": "tsm",
+            "law": controller.law,
+            "name": name,
+            "gains": controller.to_dict(),
+        }
     elif isinstance(controller, LQRBaseline):
         kind = "lqr" if controller.tracking_time is None else "lqr_aw"
         w = controller.weights
-        body = {**head, "controller": kind, "name": name,
-                "weights": {"attitude_deg": w.attitude_deg, "rate_deg": w.rate_deg,
-                            "integral_time": w.integral_time},
-                "tracking_time": controller.tracking_time}
+        body = {
+            **head,
+            "controller": kind,
+            "name": name,
+            "weights": {
+                "attitude_deg": w.attitude_deg,
+                "rate_deg": w.rate_deg,
+                "integral_time": w.integral_time,
+            },
+            "tracking_time": controller.tracking_time,
+        }
     else:
         raise ValueError(f"controller={controller!r}: must be a CascadeGains or an LQRBaseline")
     return {**body, "sha256": document_hash(body)}
@@ -133,18 +155,22 @@ def _verified(path, data):
     """The document without its checksum, after checking format, version and checksum."""
     check_type("gains file", data, dict, "a JSON object")
     if data.get("format") != GAINS_FORMAT:
-        raise ValueError(f"format={data.get('format')!r}: must be {GAINS_FORMAT!r} (a file "
-                         "written by nsvctl tune or nsvctl.files.gains_file.write_gains)")
-    version = check_choice("version", check_integer("version", data.get("version")),
-                           GAINS_VERSIONS)
+        raise ValueError(
+            f"format={data.get('format')!r}: must be {GAINS_FORMAT!r} (a file "
+            "written by nsvctl tune or nsvctl.files.gains_file.write_gains)"
+        )
+    version = check_choice("version", check_integer("version", data.get("version")), GAINS_VERSIONS)
     body = {k: v for k, v in data.items() if k != "sha256"}
     if version >= 2:
         if "sha256" not in data:
             raise DamagedFile(path, f"no 'sha256' checksum (required in version {version})")
         if data["sha256"] != document_hash(body):
-            raise DamagedFile(path, "its content differs from the 'sha256' checksum recorded "
-                              "when it was written (edited or corrupted; write it with "
-                              "nsvctl.files.gains_file.write_gains, or as version 1 without a checksum)")
+            raise DamagedFile(
+                path,
+                "its content differs from the 'sha256' checksum recorded "
+                "when it was written (edited or corrupted; write it with "
+                "nsvctl.files.gains_file.write_gains, or as version 1 without a checksum)",
+            )
     elif "sha256" in data:
         raise ValueError("sha256: version 1 has no checksum (a checksummed file is version 2 or 3)")
     return body
@@ -155,8 +181,7 @@ def _from_document(data, default_name):
     name = data.get("name", default_name)
     check_type("name", name, str, "a string")
     if kind == "tsm":
-        check_keys("gains file", data, ("format", "version", "controller", "law", "name",
-                                        "gains"))
+        check_keys("gains file", data, ("format", "version", "controller", "law", "name", "gains"))
         gains = CascadeGains.from_dict(data.get("gains"), name=name)
         try:
             gains.check_channels(len(ATTITUDE))
@@ -164,8 +189,10 @@ def _from_document(data, default_name):
             raise ValueError(f"gains.{exc}") from None
         return replace(gains, law=_law(data, gains))
     from nsvctl.analysis.lqr import BrysonWeights, LQRBaseline
-    check_keys("gains file", data, ("format", "version", "controller", "name", "weights",
-                                    "tracking_time"))
+
+    check_keys(
+        "gains file", data, ("format", "version", "controller", "name", "weights", "tracking_time")
+    )
     weights = data.get("weights")
     check_type("weights", weights, dict, "a table of Bryson sizes")
     check_keys("weights", weights, ("attitude_deg", "rate_deg", "integral_time"))
@@ -173,11 +200,16 @@ def _from_document(data, default_name):
         check_type(f"weights.{key}", value, (int, float, list), "a number or three (per axis)")
     tracking_time = data.get("tracking_time")
     if kind == "lqr" and tracking_time is not None:
-        raise ValueError(f"tracking_time={tracking_time!r}: must be null for controller 'lqr' "
-                         "(no anti-windup)")
+        raise ValueError(
+            f"tracking_time={tracking_time!r}: must be null for controller 'lqr' (no anti-windup)"
+        )
     if kind == "lqr_aw":
-        check_type("tracking_time", tracking_time, (int, float, list),
-                   "a number or three (per moment l, m, n)")
+        check_type(
+            "tracking_time",
+            tracking_time,
+            (int, float, list),
+            "a number or three (per moment l, m, n)",
+        )
     label = name.replace(".", "_") or kind
     return LQRBaseline(label, BrysonWeights(**weights), tracking_time)
 
@@ -188,16 +220,23 @@ def _law(data, gains):
         law = data["law"]
         return law if law is None else check_choice("law", law, LAWS)
     if data["version"] >= 3:
-        raise ValueError(f"law: missing (required in version {data['version']}: "
-                         f"one of {LAWS} or null)")
+        raise ValueError(
+            f"law: missing (required in version {data['version']}: one of {LAWS} or null)"
+        )
     default = LawGains()
-    changed = [f"{loop}.law.{k}" for loop in ("slow", "fast") for k in ("k1", "k2")
-               if getattr(getattr(gains, loop).law, k) != getattr(default, k)]
+    changed = [
+        f"{loop}.law.{k}"
+        for loop in ("slow", "fast")
+        for k in ("k1", "k2")
+        if getattr(getattr(gains, loop).law, k) != getattr(default, k)
+    ]
     if changed:
-        raise ValueError(f"law: not recorded (version {data['version']}), and "
-                         f"{', '.join(changed)} are not their defaults: the gains may be made "
-                         f"for law 'super_twisting'; add \"law\": one of {LAWS} (a hand-edited "
-                         "file is version 1, without sha256)")
+        raise ValueError(
+            f"law: not recorded (version {data['version']}), and "
+            f"{', '.join(changed)} are not their defaults: the gains may be made "
+            f"for law 'super_twisting'; add \"law\": one of {LAWS} (a hand-edited "
+            "file is version 1, without sha256)"
+        )
     return "tsm"
 
 
@@ -272,8 +311,11 @@ def resolve_gains(value, controller=None):
     if not is_gains_file(value):
         return check_choice("gains", value, sorted(GAIN_SETS))
     loaded = load_gains(value)
-    kind = "tsm" if isinstance(loaded, CascadeGains) else \
-        ("lqr" if loaded.tracking_time is None else "lqr_aw")
+    kind = (
+        "tsm"
+        if isinstance(loaded, CascadeGains)
+        else ("lqr" if loaded.tracking_time is None else "lqr_aw")
+    )
     if controller is not None and kind != controller:
         raise ValueError(f"{value}: holds {kind} gains, the controller here is {controller!r}")
     return loaded

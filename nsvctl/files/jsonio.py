@@ -142,15 +142,21 @@ def _checked(value, path):
         out = {}
         for key, item in value:
             if key in out:
-                raise LookupError(_key_path(path, key), "given twice in one object (the second "
-                                  "value would hide the first); keys must be unique")
+                raise LookupError(
+                    _key_path(path, key),
+                    "given twice in one object (the second "
+                    "value would hide the first); keys must be unique",
+                )
             out[key] = _checked(item, _key_path(path, key))
         return out
     if isinstance(value, list):
         return [_checked(item, f"{path}[{i}]") for i, item in enumerate(value)]
     if isinstance(value, _LongInteger):
-        raise LookupError(path, f"an integer of {value.digits} digits, more than Python's limit "
-                          f"of {sys.get_int_max_str_digits()} (no parameter needs so many)")
+        raise LookupError(
+            path,
+            f"an integer of {value.digits} digits, more than Python's limit "
+            f"of {sys.get_int_max_str_digits()} (no parameter needs so many)",
+        )
     return value
 
 
@@ -191,17 +197,20 @@ def parse_json(text, where="JSON text", what="JSON document"):
             text = text.decode("utf-8")
         return _checked(json.loads(text, object_pairs_hook=_Pairs, parse_int=_integer), "")
     except UnicodeDecodeError as exc:
-        raise JSONError(where, f"not valid JSON (not UTF-8 text: {exc.reason} at byte "
-                        f"{exc.start})") from None
+        raise JSONError(
+            where, f"not valid JSON (not UTF-8 text: {exc.reason} at byte {exc.start})"
+        ) from None
     except json.JSONDecodeError as exc:
         raise JSONError(where, f"not valid JSON ({exc})") from None
     except RecursionError:
-        raise JSONError(where, f"not a {what} (JSON nested deeper than its reader "
-                        "follows)") from None
+        raise JSONError(
+            where, f"not a {what} (JSON nested deeper than its reader follows)"
+        ) from None
     except LookupError as exc:
         path, problem = exc.args
-        raise JSONError(where, f"key {path!r}: {problem}" if path else
-                        f"the value: {problem}") from None
+        raise JSONError(
+            where, f"key {path!r}: {problem}" if path else f"the value: {problem}"
+        ) from None
 
 
 def read_json(path, what="JSON document"):

@@ -72,20 +72,27 @@ def _read_marker(folder):
             raise TypeError(incomplete)
         return marker["owner"], set(marker["written"]), running, incomplete
     except (OSError, ValueError, KeyError, TypeError):
-        raise ValueError(f"{path}: not an nsvctl outputs marker (damaged or not nsvctl's); "
-                         "choose another --out") from None
+        raise ValueError(
+            f"{path}: not an nsvctl outputs marker (damaged or not nsvctl's); choose another --out"
+        ) from None
 
 
 def _write_marker(folder, owner, written, running=None, incomplete=False):
     path = os.path.join(folder, MARKER)
     with naming_path(path):
         with open(f"{path}.tmp", "w", encoding="utf-8") as fh:
-            json.dump({"owner": owner, "written": sorted(written),
-                       **({"running": running} if running is not None else {}),
-                       **({"incomplete": True} if incomplete else {})}, fh, indent=1)
+            json.dump(
+                {
+                    "owner": owner,
+                    "written": sorted(written),
+                    **({"running": running} if running is not None else {}),
+                    **({"incomplete": True} if incomplete else {}),
+                },
+                fh,
+                indent=1,
+            )
             fh.write("\n")
         os.replace(f"{path}.tmp", path)
-
 
 
 def _entries(folder):
@@ -93,8 +100,9 @@ def _entries(folder):
 
 
 @contextmanager
-def output_folder(folder, owner, *, existing="refuse", flag="--overwrite", option="--out",
-                  adopt=None):
+def output_folder(
+    folder, owner, *, existing="refuse", flag="--overwrite", option="--out", adopt=None
+):
     """Claim ``folder`` for ``owner`` (the module's rule), and record what the block writes.
 
     Parameters
@@ -143,31 +151,41 @@ def output_folder(folder, owner, *, existing="refuse", flag="--overwrite", optio
     if os.path.exists(os.path.join(folder, MARKER)):
         previous, written, running, incomplete = _read_marker(folder)
         if running is not None and previous == owner:
-            written |= present    # a run of this owner is writing, or was killed: its files
+            written |= present  # a run of this owner is writing, or was killed: its files
     elif present and existing == "keep" and adopt in present:
-        previous, written = owner, set(present)          # checked by the owner's own rules
+        previous, written = owner, set(present)  # checked by the owner's own rules
     elif present:
-        raise ValueError(f"{option}={folder!r}: holds files nsvctl did not write "
-                         f"({_some(present)}); choose an empty or new folder")
+        raise ValueError(
+            f"{option}={folder!r}: holds files nsvctl did not write "
+            f"({_some(present)}); choose an empty or new folder"
+        )
     else:
         previous, written = owner, set()
     if previous != owner:
-        raise ValueError(f"{option}={folder!r}: holds the outputs of {previous}; {owner} "
-                         "writes only into an empty folder or its own: choose another "
-                         f"{option}")
+        raise ValueError(
+            f"{option}={folder!r}: holds the outputs of {previous}; {owner} "
+            "writes only into an empty folder or its own: choose another "
+            f"{option}"
+        )
     foreign = present - written
     if foreign:
-        raise ValueError(f"{option}={folder!r}: holds files {owner} did not write "
-                         f"({_some(foreign)}); choose an empty or new folder")
+        raise ValueError(
+            f"{option}={folder!r}: holds files {owner} did not write "
+            f"({_some(foreign)}); choose an empty or new folder"
+        )
     if incomplete and existing == "refuse":
-        _log.warning(f"{option}={folder!r}: replacing the incomplete outputs of an earlier "
-                     f"{owner} that stopped before it finished ({_some(present)})")
+        _log.warning(
+            f"{option}={folder!r}: replacing the incomplete outputs of an earlier "
+            f"{owner} that stopped before it finished ({_some(present)})"
+        )
         existing = "replace"
     if present and existing == "refuse":
         how = "" if running is None else f" that is running or was killed (process {running})"
-        raise ValueError(f"{option}={folder!r}: holds the outputs of an earlier {owner}{how} "
-                         f"({_some(present)}); pass {flag} to replace them, or choose another "
-                         f"{option}")
+        raise ValueError(
+            f"{option}={folder!r}: holds the outputs of an earlier {owner}{how} "
+            f"({_some(present)}); pass {flag} to replace them, or choose another "
+            f"{option}"
+        )
     if existing == "replace":
         for entry in present:
             target = os.path.join(folder, entry)
@@ -182,18 +200,19 @@ def output_folder(folder, owner, *, existing="refuse", flag="--overwrite", optio
         with naming_path(folder):
             yield folder
     except BaseException as exc:
-        if not written and not _entries(folder):   # refused before writing: leave no trace
+        if not written and not _entries(folder):  # refused before writing: leave no trace
             os.remove(os.path.join(folder, MARKER))
             if created:
                 os.rmdir(folder)
         else:
-            stopped = existing != "keep"           # a one-shot command: not finished
-            _write_marker(folder, owner, written | (_entries(folder) - before),
-                          incomplete=stopped)
+            stopped = existing != "keep"  # a one-shot command: not finished
+            _write_marker(folder, owner, written | (_entries(folder) - before), incomplete=stopped)
             if stopped:
                 why = "interrupted" if isinstance(exc, KeyboardInterrupt) else "it failed"
-                _log.warning(f"{option}={folder!r}: incomplete ({why}); the same command "
-                             "run again replaces its outputs")
+                _log.warning(
+                    f"{option}={folder!r}: incomplete ({why}); the same command "
+                    "run again replaces its outputs"
+                )
         raise
     _write_marker(folder, owner, written | (_entries(folder) - before))
 
@@ -218,7 +237,7 @@ def staged(path):
     """
     head, name = os.path.split(os.path.abspath(path))
     partial, old = (os.path.join(head, f".{name}{suffix}") for suffix in (PARTIAL, ".old"))
-    for left in (partial, old):                     # left by a run that was killed
+    for left in (partial, old):  # left by a run that was killed
         if os.path.lexists(left):
             shutil.rmtree(left)
     os.makedirs(partial)
@@ -232,8 +251,11 @@ def staged(path):
         named = getattr(exc, "filename", None)
         if isinstance(exc, OSError) and isinstance(named, str) and named.startswith(partial):
             # named as the file the user asked for, not its temporary name
-            raise OSError(exc.errno, exc.strerror or " ".join(str(exc).split()),
-                          os.path.join(path, os.path.relpath(named, partial))) from None
+            raise OSError(
+                exc.errno,
+                exc.strerror or " ".join(str(exc).split()),
+                os.path.join(path, os.path.relpath(named, partial)),
+            ) from None
         raise
     shutil.rmtree(old, ignore_errors=True)
 

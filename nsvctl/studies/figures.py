@@ -13,27 +13,55 @@ import numpy as np
 import control
 
 from ..blocks.params import CascadeOptions
-from .plotting import (OKABE_ITO, COLORS, figure_axes, label_panels, mark_clipping, plot_signals,
-                       save_figure, DPI)
+from .plotting import (
+    OKABE_ITO,
+    COLORS,
+    figure_axes,
+    label_panels,
+    mark_clipping,
+    plot_signals,
+    save_figure,
+    DPI,
+)
 from ..engine.signals import signals
 from ..vehicles.winged_cone import SurfaceActuators, SURFACE_RATE_NAMES
 
-__all__ = ["attitude_figure", "moment_figure", "disturbance_figure", "surface_figure", "FIGURES",
-           "ERROR_LINTHRESH", "ERROR_DECADES", "save_figures"]
+__all__ = [
+    "attitude_figure",
+    "moment_figure",
+    "disturbance_figure",
+    "surface_figure",
+    "FIGURES",
+    "ERROR_LINTHRESH",
+    "ERROR_DECADES",
+    "save_figures",
+]
 
 _DEG = float(np.degrees(1.0))
 # Per panel: (signal drawn first, signal drawn over it, axis label)
-_ANGLES = (("alpha_d", "alpha", r"$\alpha$ (°)"), ("beta_d", "beta", r"$\beta$ (°)"),
-           ("mu_d", "mu", r"$\mu$ (°)"))
-_RATES = (("omega_d[0]", "p", r"$p$ (°/s)"), ("omega_d[1]", "q", r"$q$ (°/s)"),
-          ("omega_d[2]", "r", r"$r$ (°/s)"))
-_MOMENTS = (("v_M[0]", "l_ctrl", r"$l$ (MN·m)"), ("v_M[1]", "m_ctrl", r"$m$ (MN·m)"),
-            ("v_M[2]", "n_ctrl", r"$n$ (MN·m)"))
+_ANGLES = (
+    ("alpha_d", "alpha", r"$\alpha$ (°)"),
+    ("beta_d", "beta", r"$\beta$ (°)"),
+    ("mu_d", "mu", r"$\mu$ (°)"),
+)
+_RATES = (
+    ("omega_d[0]", "p", r"$p$ (°/s)"),
+    ("omega_d[1]", "q", r"$q$ (°/s)"),
+    ("omega_d[2]", "r", r"$r$ (°/s)"),
+)
+_MOMENTS = (
+    ("v_M[0]", "l_ctrl", r"$l$ (MN·m)"),
+    ("v_M[1]", "m_ctrl", r"$m$ (MN·m)"),
+    ("v_M[2]", "n_ctrl", r"$n$ (MN·m)"),
+)
 # Per panel: (true D, filtered estimate, raw estimate, axis label)
-_SLOW_D = tuple((f"D_s[{i}]", f"Dhat_s[{i}]", f"Dhat_raw_s[{i}]", rf"$D_{{s,{i + 1}}}$ (°/s)")
-                for i in range(3))
-_FAST_D = tuple((f"D_f[{i}]", f"Dhat_f[{i}]", f"Dhat_raw_f[{i}]", rf"$D_{{f,{i + 1}}}$ (°/s²)")
-                for i in range(3))
+_SLOW_D = tuple(
+    (f"D_s[{i}]", f"Dhat_s[{i}]", f"Dhat_raw_s[{i}]", rf"$D_{{s,{i + 1}}}$ (°/s)") for i in range(3)
+)
+_FAST_D = tuple(
+    (f"D_f[{i}]", f"Dhat_f[{i}]", f"Dhat_raw_f[{i}]", rf"$D_{{f,{i + 1}}}$ (°/s²)")
+    for i in range(3)
+)
 
 
 ERROR_DECADES = 1e-5
@@ -69,8 +97,7 @@ def _title(what, configuration):
 
 def _derived(response, names, data):
     """A response of computed signals (rows of ``data``) on the time points of ``response``."""
-    return control.TimeResponseData(response.time, data, output_labels=list(names),
-                                    issiso=False)
+    return control.TimeResponseData(response.time, data, output_labels=list(names), issiso=False)
 
 
 def _pairs(axes, response, groups, scale, first, second):
@@ -98,8 +125,14 @@ def _finish(fig, axes, made, title, legend_axes=None, ncols=None):
                 handles.append(handle)
                 labels.append(label)
     if made:
-        fig.legend(handles, labels, loc="lower center", ncols=ncols or len(labels), frameon=False,
-                   fontsize=9)
+        fig.legend(
+            handles,
+            labels,
+            loc="lower center",
+            ncols=ncols or len(labels),
+            frameon=False,
+            fontsize=9,
+        )
         if title:
             fig.suptitle(title, fontsize=9, y=0.995)
     else:
@@ -115,12 +148,13 @@ def _error_panel(ax, response, pairs, symbols, unit, scale=_DEG):
     names = [f"{r[1]} error" for r in pairs]
     errors = _derived(response, names, np.abs(error) * scale)
     for k, (name, symbol) in enumerate(zip(names, symbols)):
-        plot_signals([ax], errors, [name], color=COLORS[2 + k], linewidth=0.8,
-                     label=f"|{symbol} error|")
-    ax.set_yscale("log", nonpositive="mask")       # an exact zero is left out
+        plot_signals(
+            [ax], errors, [name], color=COLORS[2 + k], linewidth=0.8, label=f"|{symbol} error|"
+        )
+    ax.set_yscale("log", nonpositive="mask")  # an exact zero is left out
     peak = float(np.nanmax(np.abs(error), initial=0.0)) * scale
-    if np.isfinite(peak) and peak > 0:             # the dips where an error crosses zero
-        ax.set_ylim(peak * ERROR_DECADES, peak * 3)    # would take most of the axis
+    if np.isfinite(peak) and peak > 0:  # the dips where an error crosses zero
+        ax.set_ylim(peak * ERROR_DECADES, peak * 3)  # would take most of the axis
     ax.set_ylabel(f"|error| ({unit})" if unit else "|error|")
     if len(pairs) > 1:
         ax.legend(fontsize=7, loc="upper right", ncols=len(pairs), framealpha=0.8)
@@ -130,8 +164,13 @@ def _limit_panel(ax, time, command, upper, lower, name, unit, color):
     """Saturation levels (dotted) of one channel, the vertical range they span (with a
     margin) and marks where the unsaturated ``command`` leaves it."""
     for level in (upper, lower):
-        ax.axhline(level, color=OKABE_ITO["black"], ls=":", lw=0.9,
-                   label="saturation" if level == upper else None)
+        ax.axhline(
+            level,
+            color=OKABE_ITO["black"],
+            ls=":",
+            lw=0.9,
+            label="saturation" if level == upper else None,
+        )
     span = upper - lower
     ax.set_ylim(lower - 0.15 * span, upper + 0.15 * span)
     if command is not None:
@@ -169,11 +208,17 @@ def attitude_figure(source, *, ax=None, title=None):
         If a signal is missing or ``ax`` does not hold 8 axes.
     """
     response, _, label = _response(source)
-    fig, axes = figure_axes(ax, (4, 2), (9, 7.8), dict(left=0.09, bottom=0.1, wspace=0.25),
-                            sharex=True)
-    _pairs(axes[:3], response, (_ANGLES, _RATES), (_DEG, _DEG),
-           dict(color=OKABE_ITO["black"], linestyle="--", linewidth=1.1, label="command"),
-           dict(color=COLORS[0], linewidth=0.9, label="response"))
+    fig, axes = figure_axes(
+        ax, (4, 2), (9, 7.8), dict(left=0.09, bottom=0.1, wspace=0.25), sharex=True
+    )
+    _pairs(
+        axes[:3],
+        response,
+        (_ANGLES, _RATES),
+        (_DEG, _DEG),
+        dict(color=OKABE_ITO["black"], linestyle="--", linewidth=1.1, label="command"),
+        dict(color=COLORS[0], linewidth=0.9, label="response"),
+    )
     _error_panel(axes[3, 0], response, _ANGLES, (r"$\alpha$", r"$\beta$", r"$\mu$"), "°")
     _error_panel(axes[3, 1], response, _RATES, ("$p$", "$q$", "$r$"), "°/s")
     what = "Attitude and rates against their commands, and the tracking errors"
@@ -210,13 +255,26 @@ def moment_figure(source, *, ax=None, moment_limits=None, title=None):
     response, limits, label = _response(source)
     upper, lower = (moment_limits or limits).arrays(3)
     fig, axes = figure_axes(ax, (3, 1), (7, 5.6), dict(bottom=0.15, top=0.94), sharex=True)
-    _pairs(axes, response, (_MOMENTS,), (1e-6,),
-           dict(color=COLORS[1], linestyle="--", linewidth=0.8, label="command $v_M$"),
-           dict(color=COLORS[0], linewidth=0.9, label="applied moment"))
+    _pairs(
+        axes,
+        response,
+        (_MOMENTS,),
+        (1e-6,),
+        dict(color=COLORS[1], linestyle="--", linewidth=0.8, label="command $v_M$"),
+        dict(color=COLORS[0], linewidth=0.9, label="applied moment"),
+    )
     command = signals(response, *[m[0] for m in _MOMENTS]) / 1e6
     for i, ax_i in enumerate(axes[:, 0]):
-        _limit_panel(ax_i, response.time, command[i], upper[i] / 1e6, lower[i] / 1e6, "$v_M$",
-                     "MN·m", COLORS[1])
+        _limit_panel(
+            ax_i,
+            response.time,
+            command[i],
+            upper[i] / 1e6,
+            lower[i] / 1e6,
+            "$v_M$",
+            "MN·m",
+            COLORS[1],
+        )
     what = "Control moments: applied, and the unsaturated command"
     return _finish(fig, axes, ax is None, title or _title(what, label))
 
@@ -252,25 +310,48 @@ def disturbance_figure(source, *, ax=None, title=None):
         If a signal is missing or ``ax`` does not hold 12 axes.
     """
     response, _, label = _response(source)
-    fig, axes = figure_axes(ax, (3, 4), (13, 6.6), dict(left=0.06, wspace=0.32),
-                            sharex=True)
+    fig, axes = figure_axes(ax, (3, 4), (13, 6.6), dict(left=0.06, wspace=0.32), sharex=True)
     for col, (rows, unit) in enumerate(((_SLOW_D, "°/s"), (_FAST_D, "°/s²"))):
         true, filtered, raw = (signals(response, *[r[k] for r in rows]) * _DEG for k in range(3))
-        estimates = [(raw, r"raw $\hat D$", COLORS[5], "-", 0.6),
-                     (filtered, r"filtered $\hat D$", COLORS[1], "--", 0.9)]
+        estimates = [
+            (raw, r"raw $\hat D$", COLORS[5], "-", 0.6),
+            (filtered, r"filtered $\hat D$", COLORS[1], "--", 0.9),
+        ]
         for i, row in enumerate(rows):
             value, error = axes[i, 2 * col], axes[i, 2 * col + 1]
             names = ["D", "raw", "filtered", "raw error", "filtered error"]
-            data = np.vstack([true[i], raw[i], filtered[i], np.abs(true[i] - raw[i]),
-                              np.abs(true[i] - filtered[i])])
+            data = np.vstack(
+                [
+                    true[i],
+                    raw[i],
+                    filtered[i],
+                    np.abs(true[i] - raw[i]),
+                    np.abs(true[i] - filtered[i]),
+                ]
+            )
             derived = _derived(response, names, data)
             for (_, name, color, style, width), key in zip(estimates, ("raw", "filtered")):
-                plot_signals([value], derived, [key], color=color, linestyle=style,
-                             linewidth=width, label=name)
-                plot_signals([error], derived, [f"{key} error"], color=color,
-                             linestyle=style, linewidth=width, label=name)
-            plot_signals([value], derived, ["D"], color=OKABE_ITO["black"], linewidth=1.1,
-                         label="true $D$")
+                plot_signals(
+                    [value],
+                    derived,
+                    [key],
+                    color=color,
+                    linestyle=style,
+                    linewidth=width,
+                    label=name,
+                )
+                plot_signals(
+                    [error],
+                    derived,
+                    [f"{key} error"],
+                    color=color,
+                    linestyle=style,
+                    linewidth=width,
+                    label=name,
+                )
+            plot_signals(
+                [value], derived, ["D"], color=OKABE_ITO["black"], linewidth=1.1, label="true $D$"
+            )
             low, high = true[i].min(), true[i].max()
             margin = 0.15 * (high - low) if high > low else max(1.0, abs(high))
             value.set_ylim(low - margin, high + margin)
@@ -283,11 +364,15 @@ def disturbance_figure(source, *, ax=None, title=None):
     return _finish(fig, axes, ax is None, title or _title(what, label), legend_axes=[axes[0, 0]])
 
 
-_SURFACES = (("delta_RE_cmd", "delta_RE", r"$\delta_{RE}$ (°)"),
-             ("delta_LE_cmd", "delta_LE", r"$\delta_{LE}$ (°)"),
-             ("delta_R_cmd", "delta_R", r"$\delta_R$ (°)"))
-_SURFACE_RATES = tuple((None, rate, label.replace("(°)", "(°/s)").replace(
-    r"$\delta", r"$\dot\delta")) for (_, _, label), rate in zip(_SURFACES, SURFACE_RATE_NAMES))
+_SURFACES = (
+    ("delta_RE_cmd", "delta_RE", r"$\delta_{RE}$ (°)"),
+    ("delta_LE_cmd", "delta_LE", r"$\delta_{LE}$ (°)"),
+    ("delta_R_cmd", "delta_R", r"$\delta_R$ (°)"),
+)
+_SURFACE_RATES = tuple(
+    (None, rate, label.replace("(°)", "(°/s)").replace(r"$\delta", r"$\dot\delta"))
+    for (_, _, label), rate in zip(_SURFACES, SURFACE_RATE_NAMES)
+)
 
 
 def surface_figure(source, *, ax=None, limits=None, title=None):
@@ -313,24 +398,47 @@ def surface_figure(source, *, ax=None, limits=None, title=None):
     fig, axes = figure_axes(ax, (3, 2), (8.5, 6.2), sharex=True)
     for col, rows in enumerate((_SURFACES, _SURFACE_RATES)):
         if col == 0:
-            plot_signals(axes[:, 0], response, [r[0] for r in rows], scale=_DEG,
-                         color=COLORS[1], linestyle="--", linewidth=0.8, label="command")
-        plot_signals(axes[:, col], response, [r[1] for r in rows], scale=_DEG,
-                     color=COLORS[0], linewidth=0.9, label="surface")
+            plot_signals(
+                axes[:, 0],
+                response,
+                [r[0] for r in rows],
+                scale=_DEG,
+                color=COLORS[1],
+                linestyle="--",
+                linewidth=0.8,
+                label="command",
+            )
+        plot_signals(
+            axes[:, col],
+            response,
+            [r[1] for r in rows],
+            scale=_DEG,
+            color=COLORS[0],
+            linewidth=0.9,
+            label="surface",
+        )
         for ax_i, row in zip(axes[:, col], rows):
             ax_i.set_ylabel(row[2])
     upper, rate = np.degrees(limits.position_limits[1]), np.degrees(limits.rate_limits)
     for i in range(3):
         for col, level in ((0, upper[i]), (1, rate[i])):
             for sign in (1, -1):
-                axes[i, col].axhline(sign * level, color=OKABE_ITO["black"], ls=":", lw=0.9,
-                                     label="limit" if (sign > 0 and col == 0) else None)
+                axes[i, col].axhline(
+                    sign * level,
+                    color=OKABE_ITO["black"],
+                    ls=":",
+                    lw=0.9,
+                    label="limit" if (sign > 0 and col == 0) else None,
+                )
     what = "Control surfaces: positions against their commands, and rates"
     return _finish(fig, axes, ax is None, title or _title(what, label))
 
 
-FIGURES = {"figure1_attitude": attitude_figure, "figure2_moments": moment_figure,
-           "figure3_disturbance": disturbance_figure}
+FIGURES = {
+    "figure1_attitude": attitude_figure,
+    "figure2_moments": moment_figure,
+    "figure3_disturbance": disturbance_figure,
+}
 """The figures :func:`save_figures` writes, by file name."""
 
 

@@ -27,9 +27,15 @@ __all__ = ["loop_figure", "ROWS", "DEFAULT_NAMES"]
 ROWS = ("states", "errors", "inputs", "sliding", "estimates")
 """The rows of :func:`loop_figure`, top to bottom (each drawn when its signals are there)."""
 
-DEFAULT_NAMES = {"states": ("x",), "references": ("yd",), "inputs": ("u",),
-                 "commands": ("v",), "sliding": ("s",), "estimates": ("Dhat",),
-                 "disturbances": ("D", "d")}
+DEFAULT_NAMES = {
+    "states": ("x",),
+    "references": ("yd",),
+    "inputs": ("u",),
+    "commands": ("v",),
+    "sliding": ("s",),
+    "estimates": ("Dhat",),
+    "disturbances": ("D", "d"),
+}
 """Signal groups :func:`loop_figure` looks for when a selection is not given, in order of
 preference (``D``, the compound disturbance, before ``d``, the additive input)."""
 
@@ -73,8 +79,9 @@ def _limits(limits, response, n):
         params = getattr(response, "params", None) or {}
         if "saturation.upper" not in params or "saturation.lower" not in params:
             return None
-        limits = SaturationLimits(np.ravel(params["saturation.upper"]),
-                                  np.ravel(params["saturation.lower"]))
+        limits = SaturationLimits(
+            np.ravel(params["saturation.upper"]), np.ravel(params["saturation.lower"])
+        )
     if not isinstance(limits, SaturationLimits):
         raise ValueError(f"limits={limits!r}: must be a SaturationLimits or None")
     return limits.arrays(n)
@@ -90,9 +97,21 @@ def _label(text, unit):
     return f"{text} ({unit})" if unit else text
 
 
-def loop_figure(response, *, states=None, references=None, inputs=None, commands=None,
-                limits=None, sliding=None, estimates=None, disturbances=None, units=None,
-                ax=None, title=None):
+def loop_figure(
+    response,
+    *,
+    states=None,
+    references=None,
+    inputs=None,
+    commands=None,
+    limits=None,
+    sliding=None,
+    estimates=None,
+    disturbances=None,
+    units=None,
+    ax=None,
+    title=None,
+):
     """The states, tracking errors, inputs, sliding variables and D̂ of a TSM loop's response.
 
     One column per channel; top to bottom (:data:`ROWS`), the rows whose
@@ -164,8 +183,10 @@ def loop_figure(response, *, states=None, references=None, inputs=None, commands
     5
     """
     if not isinstance(response, control.TimeResponseData) or response.ntraces > 1:
-        raise ValueError(f"response={type(response).__name__}: must be one "
-                         "control.TimeResponseData (pick one of a TimeResponseList: resp[k])")
+        raise ValueError(
+            f"response={type(response).__name__}: must be one "
+            "control.TimeResponseData (pick one of a TimeResponseList: resp[k])"
+        )
     units = dict(units or {})
     names = list_signals(response)
     states = _selection("states", states, names)
@@ -176,26 +197,45 @@ def loop_figure(response, *, states=None, references=None, inputs=None, commands
     sliding = _selection("sliding", sliding, names)
     estimates = _selection("estimates", estimates, names)
     disturbances = _selection("disturbances", disturbances, names, len(estimates) or None)
-    for kind, paired, first, given in (("references", references, states, given_references),
-                                       ("disturbances", disturbances, estimates,
-                                        given_disturbances)):
+    for kind, paired, first, given in (
+        ("references", references, states, given_references),
+        ("disturbances", disturbances, estimates, given_disturbances),
+    ):
         if paired and not first and given is not None:
-            raise ValueError(f"{kind}={paired!r}: there is nothing to compare them with "
-                             f"({'states' if kind == 'references' else 'estimates'} are none)")
+            raise ValueError(
+                f"{kind}={paired!r}: there is nothing to compare them with "
+                f"({'states' if kind == 'references' else 'estimates'} are none)"
+            )
     references = references if states else []
     disturbances = disturbances if estimates else []
-    rows = {"states": states, "errors": states if references else [], "inputs": inputs,
-            "sliding": sliding, "estimates": estimates}
+    rows = {
+        "states": states,
+        "errors": states if references else [],
+        "inputs": inputs,
+        "sliding": sliding,
+        "estimates": estimates,
+    }
     rows = {k: v for k, v in rows.items() if v}
     if not rows:
-        raise ValueError(f"loop_figure: nothing to draw: the response has none of the default "
-                         f"signals {DEFAULT_NAMES} (it has: {names}); name them")
+        raise ValueError(
+            f"loop_figure: nothing to draw: the response has none of the default "
+            f"signals {DEFAULT_NAMES} (it has: {names}); name them"
+        )
     width = max(len(v) for v in rows.values())
-    height = 1.75 * len(rows) + 1.25                # inches: panels, legend and title
-    fig, axes = figure_axes(ax, (len(rows), width), (max(7.0, 4.2 * width), height),
-                            dict(left=0.1 if width == 1 else 0.07, bottom=1.05 / height,
-                                 top=1 - 0.45 / height, hspace=0.35, wspace=0.28),
-                            sharex=True)
+    height = 1.75 * len(rows) + 1.25  # inches: panels, legend and title
+    fig, axes = figure_axes(
+        ax,
+        (len(rows), width),
+        (max(7.0, 4.2 * width), height),
+        dict(
+            left=0.1 if width == 1 else 0.07,
+            bottom=1.05 / height,
+            top=1 - 0.45 / height,
+            hspace=0.35,
+            wspace=0.28,
+        ),
+        sharex=True,
+    )
     time = np.asarray(response.time, dtype=float)
     line = dict(color=COLORS[0], linewidth=0.9)
     dashed = dict(linestyle="--", linewidth=1.1)
@@ -206,8 +246,14 @@ def loop_figure(response, *, states=None, references=None, inputs=None, commands
             ax_k.set_visible(False)
         if kind == "states":
             if references:
-                plot_signals(row[:count], response, references, color=OKABE_ITO["black"],
-                             label="reference", **dashed)
+                plot_signals(
+                    row[:count],
+                    response,
+                    references,
+                    color=OKABE_ITO["black"],
+                    label="reference",
+                    **dashed,
+                )
             plot_signals(row[:count], response, states, label="state", **line)
             for ax_k, name in zip(row, states):
                 ax_k.set_ylabel(_label(name, _unit(name, units)))
@@ -218,29 +264,61 @@ def loop_figure(response, *, states=None, references=None, inputs=None, commands
                 ax_k.set_ylabel(_label(f"|{state} − {ref}|", unit))
         elif kind == "inputs":
             if commands:
-                plot_signals(row[:count], response, commands, color=COLORS[1],
-                             label="unsaturated command", linestyle="--", linewidth=0.8)
+                plot_signals(
+                    row[:count],
+                    response,
+                    commands,
+                    color=COLORS[1],
+                    label="unsaturated command",
+                    linestyle="--",
+                    linewidth=0.8,
+                )
             plot_signals(row[:count], response, inputs, label="applied input", **line)
             levels = _limits(limits, response, count)
             command = signals(response, *commands) if commands else [None] * count
             for i, (ax_k, name) in enumerate(zip(row, inputs)):
                 ax_k.set_ylabel(_label(name, _unit(name, units)))
                 if levels is not None:
-                    _limit_panel(ax_k, time, command[i], levels[0][i], levels[1][i],
-                                 commands[i] if commands else "", _unit(name, units),
-                                 COLORS[1])
+                    _limit_panel(
+                        ax_k,
+                        time,
+                        command[i],
+                        levels[0][i],
+                        levels[1][i],
+                        commands[i] if commands else "",
+                        _unit(name, units),
+                        COLORS[1],
+                    )
         elif kind == "sliding":
-            plot_signals(row[:count], response, sliding, label="sliding variable",
-                         color=COLORS[3], linewidth=0.9)
+            plot_signals(
+                row[:count],
+                response,
+                sliding,
+                label="sliding variable",
+                color=COLORS[3],
+                linewidth=0.9,
+            )
             for ax_k, name in zip(row, sliding):
                 ax_k.axhline(0.0, color=OKABE_ITO["black"], lw=0.6, alpha=0.6)
                 ax_k.set_ylabel(_label(name, _unit(name, units)))
         else:
             if disturbances:
-                plot_signals(row[:count], response, disturbances, color=OKABE_ITO["black"],
-                             linewidth=1.1, label="disturbance")
-            plot_signals(row[:count], response, estimates, color=COLORS[1],
-                         label=r"estimate $\hat D$", **dashed)
+                plot_signals(
+                    row[:count],
+                    response,
+                    disturbances,
+                    color=OKABE_ITO["black"],
+                    linewidth=1.1,
+                    label="disturbance",
+                )
+            plot_signals(
+                row[:count],
+                response,
+                estimates,
+                color=COLORS[1],
+                label=r"estimate $\hat D$",
+                **dashed,
+            )
             if disturbances:
                 true, estimate = signals(response, *disturbances), signals(response, *estimates)
                 for i, ax_k in enumerate(row[:count]):
@@ -253,11 +331,21 @@ def loop_figure(response, *, states=None, references=None, inputs=None, commands
     system = response.sysname or "the loop"
     words = {**_WORDS, "states": _WORDS["states"] if references else "states"}
     what = ", ".join(words[k] for k in rows)
-    return _finish(fig, axes, ax is None, title or f"Response of {system}: {what}",
-                   legend_axes=[axes[r, 0] for r, k in enumerate(rows) if k != "errors"],
-                   ncols=4)
+    return _finish(
+        fig,
+        axes,
+        ax is None,
+        title or f"Response of {system}: {what}",
+        legend_axes=[axes[r, 0] for r, k in enumerate(rows) if k != "errors"],
+        ncols=4,
+    )
 
 
-_WORDS = {"states": "states against references", "errors": "errors", "inputs": "inputs",
-          "sliding": "sliding variables", "estimates": r"$\hat D$"}
+_WORDS = {
+    "states": "states against references",
+    "errors": "errors",
+    "inputs": "inputs",
+    "sliding": "sliding variables",
+    "estimates": r"$\hat D$",
+}
 """What each row shows, for the title."""

@@ -32,17 +32,33 @@ from ..engine.compiled import COMPILE
 from ..engine.registry import StepHook, register_step_hook
 from ..vehicles.nsv import MOMENT_NAMES, DISTURBANCE_NAMES
 
-__all__ = ["TRACKING_SIGNALS", "OBSERVER_SIGNALS", "KEYS", "TRACKING_KEYS", "NACC",
-           "accumulate", "finalize", "metric_unit", "metric_label", "metric_settings", "response_metrics",
-           "surface_metrics", "envelope_fraction"]
+__all__ = [
+    "TRACKING_SIGNALS",
+    "OBSERVER_SIGNALS",
+    "KEYS",
+    "TRACKING_KEYS",
+    "NACC",
+    "accumulate",
+    "finalize",
+    "metric_unit",
+    "metric_label",
+    "metric_settings",
+    "response_metrics",
+    "surface_metrics",
+    "envelope_fraction",
+]
 
 ANGLES = ("alpha", "beta", "mu")
 """The attitude angles whose tracking errors the metrics measure."""
-TRACKING_SIGNALS = (ANGLES + ("alpha_d", "beta_d", "mu_d") + MOMENT_NAMES
-                    + tuple(f"v_M[{i}]" for i in range(3)))
+TRACKING_SIGNALS = (
+    ANGLES + ("alpha_d", "beta_d", "mu_d") + MOMENT_NAMES + tuple(f"v_M[{i}]" for i in range(3))
+)
 """Signals of the tracking metrics, in the order the accumulator reads them."""
-OBSERVER_SIGNALS = (DISTURBANCE_NAMES + tuple(f"Dhat_s[{i}]" for i in range(3))
-                    + tuple(f"Dhat_f[{i}]" for i in range(3)))
+OBSERVER_SIGNALS = (
+    DISTURBANCE_NAMES
+    + tuple(f"Dhat_s[{i}]" for i in range(3))
+    + tuple(f"Dhat_f[{i}]" for i in range(3))
+)
 """Signals of the observer metrics: the true D, then the estimates D̂."""
 
 # Layout of one accumulator.
@@ -54,13 +70,18 @@ NACC = 41
 
 TRACKING_KEYS = tuple(
     [f"{a}_{m}" for a in ANGLES for m in ("rms_deg", "max_deg")]
-    + [f"{n}_{m}" for n in MOMENT_NAMES
-       for m in ("peak_pos_Nm", "peak_neg_Nm", "sat_fraction", "rms_Nm", "chatter_Nmps")]
-    + ["finite"])
+    + [
+        f"{n}_{m}"
+        for n in MOMENT_NAMES
+        for m in ("peak_pos_Nm", "peak_neg_Nm", "sat_fraction", "rms_Nm", "chatter_Nmps")
+    ]
+    + ["finite"]
+)
 """Keys of the tracking metrics of a run: errors of the angles (deg), moments (N·m), saturation
 fractions and chatter, and whether the run stayed finite."""
-KEYS = TRACKING_KEYS + tuple(f"{label}_{m}" for label in DISTURBANCE_NAMES
-                             for m in ("rms_err", "rel_err"))
+KEYS = TRACKING_KEYS + tuple(
+    f"{label}_{m}" for label in DISTURBANCE_NAMES for m in ("rms_err", "rel_err")
+)
 """Keys of :func:`finalize`, in order."""
 
 
@@ -83,15 +104,26 @@ def metric_unit(key):
     return next((unit for end, unit in _UNITS if key.endswith(end)), "")
 
 
-_WHAT = (("_rms_deg", "RMS {} error"), ("_max_deg", "max |{} error|"),
-         ("_peak_pos_Nm", "largest {}"), ("_peak_neg_Nm", "smallest {}"),
-         ("_sat_fraction", "{} saturated (time fraction)"), ("_rms_Nm", "RMS {}"),
-         ("_chatter_Nmps", "chattering of {} (RMS rate)"),
-         ("_rms_err", "RMS error of the estimate of {}"),
-         ("_rel_err", "relative error of the estimate of {}"))
+_WHAT = (
+    ("_rms_deg", "RMS {} error"),
+    ("_max_deg", "max |{} error|"),
+    ("_peak_pos_Nm", "largest {}"),
+    ("_peak_neg_Nm", "smallest {}"),
+    ("_sat_fraction", "{} saturated (time fraction)"),
+    ("_rms_Nm", "RMS {}"),
+    ("_chatter_Nmps", "chattering of {} (RMS rate)"),
+    ("_rms_err", "RMS error of the estimate of {}"),
+    ("_rel_err", "relative error of the estimate of {}"),
+)
 """What a metric is, by the ending of its name; ``{}`` is the signal (:func:`metric_label`)."""
-_SYMBOLS = {"alpha": "α", "beta": "β", "mu": "μ", "l_ctrl": "roll moment l",
-            "m_ctrl": "pitch moment m", "n_ctrl": "yaw moment n"}
+_SYMBOLS = {
+    "alpha": "α",
+    "beta": "β",
+    "mu": "μ",
+    "l_ctrl": "roll moment l",
+    "m_ctrl": "pitch moment m",
+    "n_ctrl": "yaw moment n",
+}
 """The signals of the metrics' names as a figure writes them."""
 
 
@@ -115,7 +147,7 @@ def metric_label(key, unit=True):
     end, what = next(((e, w) for e, w in _WHAT if key.endswith(e)), (None, None))
     if end is None:
         return key
-    signal = key[:-len(end)]
+    signal = key[: -len(end)]
     text = what.format(_SYMBOLS.get(signal, signal))
     return f"{text} ({metric_unit(key)})" if unit and metric_unit(key) else text
 
@@ -145,7 +177,7 @@ def new_accumulators(n):
     """``n`` accumulators, ready for :func:`accumulate`."""
     acc = np.zeros((n, NACC))
     acc[:, _FINITE] = 1.0
-    acc[:, _PEAKPOS:_PEAKPOS + 3], acc[:, _PEAKNEG:_PEAKNEG + 3] = -np.inf, np.inf
+    acc[:, _PEAKPOS : _PEAKPOS + 3], acc[:, _PEAKNEG : _PEAKNEG + 3] = -np.inf, np.inf
     return acc
 
 
@@ -184,7 +216,7 @@ def accumulate(acc, t, w, mp):
         if v_M > settings[1 + i] or v_M < settings[4 + i]:
             acc[_NSAT + i] += 1.0
         acc[_M2 + i] += moment * moment
-    if acc[_N_ALL] > 1.0 and t >= t_skip:          # the step that ends at t
+    if acc[_N_ALL] > 1.0 and t >= t_skip:  # the step that ends at t
         h = t - acc[_PREVT]
         acc[_N_RATE] += 1.0
         for i in range(3):
@@ -234,20 +266,20 @@ def finalize(acc, failed=None, observer=True):
     dict of str to ndarray (N,)
         :data:`KEYS` (:data:`TRACKING_KEYS` without the observer) to the values of each run.
     """
-    a = np.ascontiguousarray(np.asarray(acc, dtype=float).T)     # (NACC, N): rows per case
+    a = np.ascontiguousarray(np.asarray(acc, dtype=float).T)  # (NACC, N): rows per case
     failed = np.zeros(a.shape[1], dtype=bool) if failed is None else failed
     late, total = a[_N_LATE], a[_N_ALL]
     finite = (a[_FINITE] > 0) & ~failed
     with np.errstate(invalid="ignore", divide="ignore"):
-        rms_deg = np.degrees(np.sqrt(a[_ERR2:_ERR2 + 3] / late))
-        max_deg = np.degrees(a[_ERRMAX:_ERRMAX + 3])
-        peak_pos, peak_neg = a[_PEAKPOS:_PEAKPOS + 3].copy(), a[_PEAKNEG:_PEAKNEG + 3].copy()
-        sat = a[_NSAT:_NSAT + 3] / total
-        rms_Nm = np.sqrt(a[_M2:_M2 + 3] / total)
-        chatter = np.sqrt(a[_DM2:_DM2 + 3] / a[_N_RATE])
+        rms_deg = np.degrees(np.sqrt(a[_ERR2 : _ERR2 + 3] / late))
+        max_deg = np.degrees(a[_ERRMAX : _ERRMAX + 3])
+        peak_pos, peak_neg = a[_PEAKPOS : _PEAKPOS + 3].copy(), a[_PEAKNEG : _PEAKNEG + 3].copy()
+        sat = a[_NSAT : _NSAT + 3] / total
+        rms_Nm = np.sqrt(a[_M2 : _M2 + 3] / total)
+        chatter = np.sqrt(a[_DM2 : _DM2 + 3] / a[_N_RATE])
         blocks = [rms_deg, max_deg, peak_pos, peak_neg, sat, rms_Nm, chatter]
         if observer:
-            err, amp = np.sqrt(a[_DERR2:_DERR2 + 6] / late), a[_DMAX:_DMAX + 6]
+            err, amp = np.sqrt(a[_DERR2 : _DERR2 + 6] / late), a[_DMAX : _DMAX + 6]
             rel = np.divide(err, amp, out=np.full_like(err, np.nan), where=amp > 0)
             blocks += [err, rel]
     for block in blocks:
@@ -289,20 +321,27 @@ def response_metrics(response, moment_limits, t_skip=5.0, observer=True, extra=N
         :data:`KEYS` (or :data:`TRACKING_KEYS`) to floats (``finite`` a bool).
     """
     from ..engine.signals import signals
+
     if not response.time[-1] >= t_skip:
-        raise ValueError(f"t_skip={t_skip!r}: leaves no samples (the run ends at "
-                         f"t = {response.time[-1]:g} s)")
+        raise ValueError(
+            f"t_skip={t_skip!r}: leaves no samples (the run ends at t = {response.time[-1]:g} s)"
+        )
     names = TRACKING_SIGNALS + (OBSERVER_SIGNALS if observer else ())
     extra = extra or {}
     stored = [n for n in names if n not in extra]
     found = dict(zip(stored, signals(response, *stored)))
     W = np.ascontiguousarray(np.array([found[n] if n in found else extra[n] for n in names]).T)
     acc = new_accumulators(1)
-    _accumulate_series(acc[0], np.asarray(response.time, dtype=float), W,
-                       (np.arange(len(names), dtype=np.int64),
-                        metric_settings(moment_limits, t_skip, observer)))
-    return {k: (bool(v[0]) if k == "finite" else float(v[0]))
-            for k, v in finalize(acc, observer=observer).items()}
+    _accumulate_series(
+        acc[0],
+        np.asarray(response.time, dtype=float),
+        W,
+        (np.arange(len(names), dtype=np.int64), metric_settings(moment_limits, t_skip, observer)),
+    )
+    return {
+        k: (bool(v[0]) if k == "finite" else float(v[0]))
+        for k, v in finalize(acc, observer=observer).items()
+    }
 
 
 def surface_metrics(response, actuators, t_skip=5.0):
@@ -332,19 +371,23 @@ def surface_metrics(response, actuators, t_skip=5.0):
     """
     from ..engine.signals import signals
     from ..vehicles.winged_cone import SURFACE_NAMES, SURFACE_RATE_NAMES
+
     positions = signals(response, *SURFACE_NAMES)
     rates = signals(response, *SURFACE_RATE_NAMES)
     lower, upper = actuators.position_limits
     limit = actuators.rate_limits[:, None]
-    at_position = np.any((positions >= upper[:, None] - 1e-9)
-                         | (positions <= lower[:, None] + 1e-9), axis=0)
+    at_position = np.any(
+        (positions >= upper[:, None] - 1e-9) | (positions <= lower[:, None] + 1e-9), axis=0
+    )
     at_rate = np.any(np.abs(rates) >= limit * (1 - 1e-6), axis=0)
     late = np.asarray(response.time) >= t_skip
-    return {"surface_max_deg": float(np.degrees(np.max(np.abs(positions)))),
-            "surface_rms_deg": float(np.degrees(np.sqrt(np.mean(positions ** 2)))),
-            "position_limit_fraction": float(np.mean(at_position)),
-            "rate_limit_fraction": float(np.mean(at_rate)),
-            "surface_rate_rms_degps": float(np.degrees(np.sqrt(np.mean(rates[:, late] ** 2))))}
+    return {
+        "surface_max_deg": float(np.degrees(np.max(np.abs(positions)))),
+        "surface_rms_deg": float(np.degrees(np.sqrt(np.mean(positions**2)))),
+        "position_limit_fraction": float(np.mean(at_position)),
+        "rate_limit_fraction": float(np.mean(at_rate)),
+        "surface_rate_rms_degps": float(np.degrees(np.sqrt(np.mean(rates[:, late] ** 2)))),
+    }
 
 
 def envelope_fraction(response):
@@ -363,12 +406,25 @@ def envelope_fraction(response):
     """
     from ..engine.signals import signals
     from ..vehicles.winged_cone_aero import ALPHA_RANGE_DEG, MACH_RANGE
+
     alpha, mach = signals(response, "alpha", "mach")
     alpha = np.degrees(alpha)
-    outside = ((alpha < ALPHA_RANGE_DEG[0]) | (alpha > ALPHA_RANGE_DEG[1])
-               | (mach < MACH_RANGE[0]) | (mach > MACH_RANGE[1]))
+    outside = (
+        (alpha < ALPHA_RANGE_DEG[0])
+        | (alpha > ALPHA_RANGE_DEG[1])
+        | (mach < MACH_RANGE[0])
+        | (mach > MACH_RANGE[1])
+    )
     return float(np.mean(outside))
 
 
-register_step_hook(StepHook(accumulate, NACC, TRACKING_SIGNALS + OBSERVER_SIGNALS,
-                            metric_settings, new_accumulators, finalize))
+register_step_hook(
+    StepHook(
+        accumulate,
+        NACC,
+        TRACKING_SIGNALS + OBSERVER_SIGNALS,
+        metric_settings,
+        new_accumulators,
+        finalize,
+    )
+)

@@ -24,15 +24,27 @@ _TABLE_COLUMNS = [
     ("α rms/max (°)", lambda m: f"{m['alpha_rms_deg']:.4f} / {m['alpha_max_deg']:.4f}"),
     ("β rms/max (°)", lambda m: f"{m['beta_rms_deg']:.4f} / {m['beta_max_deg']:.4f}"),
     ("μ rms/max (°)", lambda m: f"{m['mu_rms_deg']:.4f} / {m['mu_max_deg']:.4f}"),
-    ("peak l/m/n (MN·m)", lambda m: " ".join(
-        f"{m[f'{a}_peak_pos_Nm'] / 1e6:+.2f}/{m[f'{a}_peak_neg_Nm'] / 1e6:+.2f}"
-        for a in ("l_ctrl", "m_ctrl", "n_ctrl"))),
-    ("sat. time l/m/n (%)", lambda m: "/".join(
-        f"{100 * m[f'{a}_sat_fraction']:.1f}" for a in ("l_ctrl", "m_ctrl", "n_ctrl"))),
-    ("RMS(D_s−D̂_s)/peak (%)", lambda m: "/".join(
-        f"{100 * m[f'D_s[{i}]_rel_err']:.2f}" for i in range(3))),
-    ("RMS(D_f−D̂_f)/peak (%)", lambda m: "/".join(
-        f"{100 * m[f'D_f[{i}]_rel_err']:.2f}" for i in range(3))),
+    (
+        "peak l/m/n (MN·m)",
+        lambda m: " ".join(
+            f"{m[f'{a}_peak_pos_Nm'] / 1e6:+.2f}/{m[f'{a}_peak_neg_Nm'] / 1e6:+.2f}"
+            for a in ("l_ctrl", "m_ctrl", "n_ctrl")
+        ),
+    ),
+    (
+        "sat. time l/m/n (%)",
+        lambda m: "/".join(
+            f"{100 * m[f'{a}_sat_fraction']:.1f}" for a in ("l_ctrl", "m_ctrl", "n_ctrl")
+        ),
+    ),
+    (
+        "RMS(D_s−D̂_s)/peak (%)",
+        lambda m: "/".join(f"{100 * m[f'D_s[{i}]_rel_err']:.2f}" for i in range(3)),
+    ),
+    (
+        "RMS(D_f−D̂_f)/peak (%)",
+        lambda m: "/".join(f"{100 * m[f'D_f[{i}]_rel_err']:.2f}" for i in range(3)),
+    ),
 ]
 
 
@@ -60,10 +72,23 @@ def metrics_table(rows):
     return "\n".join(lines)
 
 
-def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READINGS,
-              scenario=None, options=None, engine=None, figures=True, progress=False,
-              verbose=True, t_skip=5.0, memory_limit=MEMORY_LIMIT_BYTES, *, formats=("png",),
-              csv=False, record_every=1):
+def run_paper(
+    out="nsvctl-paper",
+    gains=("tuned", "paper"),
+    deltas=DELTA_READINGS,
+    scenario=None,
+    options=None,
+    engine=None,
+    figures=True,
+    progress=False,
+    verbose=True,
+    t_skip=5.0,
+    memory_limit=MEMORY_LIMIT_BYTES,
+    *,
+    formats=("png",),
+    csv=False,
+    record_every=1,
+):
     """Run the §5 scenario for every (gain set, Δ reading) and write its files.
 
     Each configuration gets a folder ``{out}/{gains}-{delta}/`` with what
@@ -133,36 +158,47 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
     for d in deltas:
         check_choice("delta", d, DELTA_READINGS)
     if check_nonnegative("t_skip", t_skip) >= scenario.T:
-        raise ValueError(f"t_skip={t_skip!r}: must be < T={scenario.T!r} (the metrics use "
-                         "t >= t_skip)")
-    check_results_memory(scenario_system(scenario, options=base), scenario,
-                         len(gains) * len(deltas), record_every=record_every,
-                         memory_limit=memory_limit)
-    check_output_folder("out", out)       # a configuration's folder appears when complete
+        raise ValueError(
+            f"t_skip={t_skip!r}: must be < T={scenario.T!r} (the metrics use t >= t_skip)"
+        )
+    check_results_memory(
+        scenario_system(scenario, options=base),
+        scenario,
+        len(gains) * len(deltas),
+        record_every=record_every,
+        memory_limit=memory_limit,
+    )
+    check_output_folder("out", out)  # a configuration's folder appears when complete
     for folder in [os.path.join(out, f"{g}-{d}") for g in gains for d in deltas]:
         if os.path.lexists(folder) and not os.path.isdir(folder):
             raise ValueError(f"out={folder!r}: is a file, not a folder")
     if figures:
         check_formats(formats)
-    require("pyarrow.parquet", "writing timeseries.parquet")   # before any simulation
+    require("pyarrow.parquet", "writing timeseries.parquet")  # before any simulation
     kwargs = {} if engine is None else {"engine": engine}
     results, rows = [], []
     bar = progress_bar(len(gains) * len(deltas), progress, "paper", "run")
-    with recycled_figures():     # the twelve figures are three layouts
+    with recycled_figures():  # the twelve figures are three layouts
         for g in gains:
             for d in deltas:
                 opts = base.replace(delta=d, **({"phi": 0.0} if resolved[g] == "paper" else {}))
-                opts = opts.flying(resolved[g])      # a gains file's law
+                opts = opts.flying(resolved[g])  # a gains file's law
                 label = f"{g}-{d}"
                 try:
-                    res = run_scenario(scenario, resolved[g], opts, t_skip=t_skip,
-                                       record_every=record_every, **kwargs)
+                    res = run_scenario(
+                        scenario,
+                        resolved[g],
+                        opts,
+                        t_skip=t_skip,
+                        record_every=record_every,
+                        **kwargs,
+                    )
                 except SimulationDiverged as exc:
                     rows.append((label, None, float("nan"), f"diverged at t = {exc.t:.3f} s"))
                     if verbose:
                         print(f"{label}: {exc}")
                 else:
-                    with staged(os.path.join(out, label)) as partial:     # whole, or not at all
+                    with staged(os.path.join(out, label)) as partial:  # whole, or not at all
                         res.save(partial, figures=figures, csv=csv, formats=formats)
                     results.append(res)
                     rows.append((label, res.metrics, res.wall_time, ""))
@@ -170,10 +206,17 @@ def run_paper(out="nsvctl-paper", gains=("tuned", "paper"), deltas=DELTA_READING
     bar.close()
     table = metrics_table(rows)
     with open(os.path.join(out, "metrics.md"), "w") as fh:
-        fh.write(f"Scenario: T = {scenario.T} s, dt = {scenario.dt} s, {scenario.method}; "
-                 f"metrics after {t_skip:g} s.\n\n{table}\n")
-    write_table([{"configuration": label, "wall_s": wall, "note": note, **(m or {})}
-                 for label, m, wall, note in rows], os.path.join(out, "metrics"))
+        fh.write(
+            f"Scenario: T = {scenario.T} s, dt = {scenario.dt} s, {scenario.method}; "
+            f"metrics after {t_skip:g} s.\n\n{table}\n"
+        )
+    write_table(
+        [
+            {"configuration": label, "wall_s": wall, "note": note, **(m or {})}
+            for label, m, wall, note in rows
+        ],
+        os.path.join(out, "metrics"),
+    )
     if verbose:
         print(table)
         print(f"\nwrote {os.path.abspath(out)}")

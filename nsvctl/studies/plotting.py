@@ -29,18 +29,50 @@ from matplotlib.figure import Figure
 
 from ..files.outputs import naming_path
 from ..engine.signals import signals
-from .choices import FORMATS      # re-exported: the CLI reads it there
+from .choices import FORMATS  # re-exported: the CLI reads it there
 
-__all__ = ["OKABE_ITO", "COLORS", "FORMATS", "DPI", "MARGINS", "InlineFigure", "figure_axes",
-           "recycled_figures", "label_panels", "symlog_axis", "mark_clipping", "envelope_indices", "plot_signals",
-           "check_formats", "save_figure"]
+__all__ = [
+    "OKABE_ITO",
+    "COLORS",
+    "FORMATS",
+    "DPI",
+    "MARGINS",
+    "InlineFigure",
+    "figure_axes",
+    "recycled_figures",
+    "label_panels",
+    "symlog_axis",
+    "mark_clipping",
+    "envelope_indices",
+    "plot_signals",
+    "check_formats",
+    "save_figure",
+]
 
-OKABE_ITO = {"black": "#000000", "orange": "#E69F00", "sky blue": "#56B4E9",
-             "bluish green": "#009E73", "yellow": "#F0E442", "blue": "#0072B2",
-             "vermillion": "#D55E00", "reddish purple": "#CC79A7"}
+OKABE_ITO = {
+    "black": "#000000",
+    "orange": "#E69F00",
+    "sky blue": "#56B4E9",
+    "bluish green": "#009E73",
+    "yellow": "#F0E442",
+    "blue": "#0072B2",
+    "vermillion": "#D55E00",
+    "reddish purple": "#CC79A7",
+}
 """The Okabe–Ito colour-blind-safe palette."""
-COLORS = tuple(OKABE_ITO[c] for c in ("blue", "orange", "bluish green", "reddish purple",
-                                      "vermillion", "sky blue", "black", "yellow"))
+COLORS = tuple(
+    OKABE_ITO[c]
+    for c in (
+        "blue",
+        "orange",
+        "bluish green",
+        "reddish purple",
+        "vermillion",
+        "sky blue",
+        "black",
+        "yellow",
+    )
+)
 """Line colours in order of use (Okabe–Ito, the low-contrast yellow last). The first three
 (blue, orange, bluish green) are the three controllers of a comparison: orange rather than
 vermillion, which protanopes confuse with the bluish green."""
@@ -107,8 +139,12 @@ def figure_axes(ax=None, shape=(1, 1), figsize=None, margins=None, **subplots):
     """
     if ax is None:
         recycled = _RECYCLED.get()
-        key = (shape, figsize, tuple(sorted({**MARGINS, **(margins or {})}.items())),
-               tuple(sorted(subplots.items())))
+        key = (
+            shape,
+            figsize,
+            tuple(sorted({**MARGINS, **(margins or {})}.items())),
+            tuple(sorted(subplots.items())),
+        )
         if recycled is not None and key in recycled:
             fig, axes = recycled[key]
             _empty(fig)
@@ -117,7 +153,7 @@ def figure_axes(ax=None, shape=(1, 1), figsize=None, margins=None, **subplots):
         fig.subplots_adjust(**{**MARGINS, **(margins or {})})
         axes = fig.subplots(*shape, squeeze=False, **subplots)
         if recycled is not None:
-            FigureCanvasAgg(fig)          # kept with its renderer between savefig calls
+            FigureCanvasAgg(fig)  # kept with its renderer between savefig calls
             recycled[key] = fig, axes
         return fig, axes
     axes = np.asarray(ax, dtype=object).reshape(-1)
@@ -170,8 +206,15 @@ def _empty(fig):
     """Bring a figure of :func:`figure_axes` back to its state when new: its axes visible,
     without data, texts, legends or labels, on linear scales autoscaled to nothing."""
     for ax in fig.axes:
-        for artist in [*ax.lines, *ax.texts, *ax.collections, *ax.patches, *ax.images,
-                       *ax.artists, *ax.tables]:
+        for artist in [
+            *ax.lines,
+            *ax.texts,
+            *ax.collections,
+            *ax.patches,
+            *ax.images,
+            *ax.artists,
+            *ax.tables,
+        ]:
             artist.remove()
         if ax.get_legend() is not None:
             ax.get_legend().remove()
@@ -206,8 +249,16 @@ def label_panels(axes):
         The panels, in reading order.
     """
     for k, ax in enumerate(np.asarray(axes, dtype=object).reshape(-1)):
-        ax.text(0.0, 1.015, f"({chr(ord('a') + k)})", transform=ax.transAxes, ha="left",
-                va="bottom", fontweight="bold", fontsize=9)
+        ax.text(
+            0.0,
+            1.015,
+            f"({chr(ord('a') + k)})",
+            transform=ax.transAxes,
+            ha="left",
+            va="bottom",
+            fontweight="bold",
+            fontsize=9,
+        )
 
 
 def symlog_axis(ax, linthresh, label):
@@ -224,8 +275,15 @@ def symlog_axis(ax, linthresh, label):
     """
     ax.set_yscale("symlog", linthresh=linthresh)
     ax.set_ylabel(label)
-    ax.text(1.0, 1.015, f"symlog: linear within ±{linthresh:g}", transform=ax.transAxes,
-            ha="right", va="bottom", fontsize=7)
+    ax.text(
+        1.0,
+        1.015,
+        f"symlog: linear within ±{linthresh:g}",
+        transform=ax.transAxes,
+        ha="right",
+        va="bottom",
+        fontsize=7,
+    )
 
 
 _CLIPPING_NOTE = "nsvctl-clipping-note"
@@ -262,17 +320,31 @@ def mark_clipping(ax, time, values, name, unit, color):
         if outside.any():
             bins = np.unique(np.clip(np.searchsorted(edges, time[outside]) - 1, 0, 59))
             centres = 0.5 * (edges[bins] + edges[bins + 1])
-            ax.plot(centres, np.full(centres.size, edge), marker, color=color, ms=4,
-                    linestyle="none", clip_on=False)
+            ax.plot(
+                centres,
+                np.full(centres.size, edge),
+                marker,
+                color=color,
+                ms=4,
+                linestyle="none",
+                clip_on=False,
+            )
             marked = True
     if marked:
         finite = values[np.isfinite(values)]
         notes = sum(t.get_gid() == _CLIPPING_NOTE for t in ax.texts)
-        ax.text(0.01, 0.96 - 0.11 * notes,
-                f"{name} off scale: {finite.min():.3g} to {finite.max():.3g} {unit}",
-                transform=ax.transAxes, ha="left", va="top", fontsize=7, color=color,
-                bbox=dict(facecolor="white", edgecolor="none", alpha=0.85, pad=1),
-                gid=_CLIPPING_NOTE)
+        ax.text(
+            0.01,
+            0.96 - 0.11 * notes,
+            f"{name} off scale: {finite.min():.3g} to {finite.max():.3g} {unit}",
+            transform=ax.transAxes,
+            ha="left",
+            va="top",
+            fontsize=7,
+            color=color,
+            bbox=dict(facecolor="white", edgecolor="none", alpha=0.85, pad=1),
+            gid=_CLIPPING_NOTE,
+        )
     return marked
 
 
@@ -340,10 +412,10 @@ def plot_signals(axes, response, names, *, scale=1.0, **line):
     axes = np.asarray(axes, dtype=object).reshape(-1, 1)
     data = signals(response, *names) * scale
     keep = envelope_indices(response.time, data, _columns(axes[0, 0]))
-    sub = control.TimeResponseData(np.asarray(response.time)[keep], data[:, keep],
-                                   output_labels=list(names), issiso=False)
-    return control.time_response_plot(sub, ax=axes, plot_inputs=False, show_legend=False,
-                                      **line)
+    sub = control.TimeResponseData(
+        np.asarray(response.time)[keep], data[:, keep], output_labels=list(names), issiso=False
+    )
+    return control.time_response_plot(sub, ax=axes, plot_inputs=False, show_legend=False, **line)
 
 
 # zlib level 1 instead of 6: PNGs about 5 % larger, 0.01 s less per figure (measured)

@@ -17,9 +17,15 @@ from numba import njit
 import control
 
 from ..blocks.params import CascadeOptions
-from ..vehicles.nsv import (compound_disturbance, DISTURBANCE_NAMES,
-                    STATE_NAMES, MOMENT_NAMES,
-                    DISTURBANCE_WORK, SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)
+from ..vehicles.nsv import (
+    compound_disturbance,
+    DISTURBANCE_NAMES,
+    STATE_NAMES,
+    MOMENT_NAMES,
+    DISTURBANCE_WORK,
+    SLOW_DISTURBANCE_NAMES,
+    FAST_DISTURBANCE_NAMES,
+)
 from ..engine.compiled import COMPILE
 from ..blocks.kernels import sinusoid_value, sinusoid_rate
 from ..blocks.library import sinusoid_source
@@ -27,18 +33,31 @@ from ..vehicles.cascade import COMMAND_NAMES, COMMAND_RATE_NAMES, CASCADE_INPUTS
 from .metrics import response_metrics
 from ..engine.signals import signals
 from ..engine.simulate import METHODS, DEFAULT_METHOD, time_grid, hold_unconnected
-from ..validate import (InvalidValue, check_choice, check_finite, check_nonnegative,
-                       check_positive)
+from ..validate import InvalidValue, check_choice, check_finite, check_nonnegative, check_positive
 from ..vehicles.protocol import vehicle_model, vehicle_names
 from ..vehicles.winged_cone import WingedConeModel
-from .choices import VEHICLE_MODELS, DEFAULT_T, DEFAULT_DT    # re-exported: the CLI reads them there
+from .choices import VEHICLE_MODELS, DEFAULT_T, DEFAULT_DT  # re-exported: the CLI reads them there
 
 
-__all__ = ["Sinusoids", "Scenario", "scenario_inputs", "scenario_sources", "scenario_blocks",
-           "scenario_loop", "COMMON_OUTPUTS", "true_disturbance", "disturbance_signals",
-           "cascade_metrics", "tracking_metrics",
-           "PAPER_COMMAND", "PAPER_SLOW_DISTURBANCE", "PAPER_FAST_DISTURBANCE",
-           "WINGED_CONE_COMMAND", "winged_cone_scenario", "VEHICLE_MODELS"]
+__all__ = [
+    "Sinusoids",
+    "Scenario",
+    "scenario_inputs",
+    "scenario_sources",
+    "scenario_blocks",
+    "scenario_loop",
+    "COMMON_OUTPUTS",
+    "true_disturbance",
+    "disturbance_signals",
+    "cascade_metrics",
+    "tracking_metrics",
+    "PAPER_COMMAND",
+    "PAPER_SLOW_DISTURBANCE",
+    "PAPER_FAST_DISTURBANCE",
+    "WINGED_CONE_COMMAND",
+    "winged_cone_scenario",
+    "VEHICLE_MODELS",
+]
 
 
 @dataclass(frozen=True)
@@ -52,6 +71,7 @@ class Sinusoids:
     amplitude, frequency, phase : sequence of sequences of float
         (channels, terms); frequency in rad/s, phase in rad.
     """
+
     offset: tuple
     amplitude: tuple
     frequency: tuple
@@ -64,8 +84,11 @@ class Sinusoids:
         arrays = {}
         for name in ("amplitude", "frequency", "phase"):
             raw = getattr(self, name)
-            arr = np.zeros_like(np.asarray(self.amplitude, dtype=float)) if raw is None else \
-                np.asarray(raw, dtype=float)
+            arr = (
+                np.zeros_like(np.asarray(self.amplitude, dtype=float))
+                if raw is None
+                else np.asarray(raw, dtype=float)
+            )
             if arr.ndim != 2 or arr.shape[0] != off.size:
                 raise ValueError(f"Sinusoids.{name}={raw!r}: must be (channels={off.size}, terms)")
             if not np.all(np.isfinite(arr)):
@@ -81,8 +104,12 @@ class Sinusoids:
 
     def arrays(self, scale=1.0):
         """(offset, amplitude, frequency, phase) as float arrays, offset and amplitude scaled."""
-        return (scale * np.array(self.offset), scale * np.array(self.amplitude),
-                np.array(self.frequency), np.array(self.phase))
+        return (
+            scale * np.array(self.offset),
+            scale * np.array(self.amplitude),
+            np.array(self.frequency),
+            np.array(self.phase),
+        )
 
     def evaluate(self, t, scale=1.0):
         """Value and rate at the times ``t`` (array): two arrays (channels, len(t))."""
@@ -99,17 +126,22 @@ def _sinusoid_series(t, offset, amplitude, frequency, phase):
     return value.T, rate.T
 
 
-PAPER_COMMAND = Sinusoids(offset=(0.0, 2.0, 5.0),
-                          amplitude=((2.0, -10.0), (0.0, 0.0), (0.0, 0.0)),
-                          frequency=((0.5, 0.2), (0.0, 0.0), (0.0, 0.0)),
-                          phase=((0.0, np.pi / 2), (0.0, 0.0), (0.0, 0.0)))
+PAPER_COMMAND = Sinusoids(
+    offset=(0.0, 2.0, 5.0),
+    amplitude=((2.0, -10.0), (0.0, 0.0), (0.0, 0.0)),
+    frequency=((0.5, 0.2), (0.0, 0.0), (0.0, 0.0)),
+    phase=((0.0, np.pi / 2), (0.0, 0.0), (0.0, 0.0)),
+)
 """§5 commands (deg): α_d = 2 sin 0.5t - 10 cos 0.2t, β_d = 2, μ_d = 5."""
-PAPER_SLOW_DISTURBANCE = Sinusoids(offset=(0.25, 0.4, 0.15), amplitude=((1.0,), (2.0,), (1.5,)),
-                                   frequency=((0.5,), (0.2,), (0.5,)))
+PAPER_SLOW_DISTURBANCE = Sinusoids(
+    offset=(0.25, 0.4, 0.15), amplitude=((1.0,), (2.0,), (1.5,)), frequency=((0.5,), (0.2,), (0.5,))
+)
 """Eq. (40), read in deg/s (``docs/model.md``)."""
-PAPER_FAST_DISTURBANCE = Sinusoids(offset=(1.5e4, 4e4, 4e4),
-                                   amplitude=((1.5e5,), (2e5,), (2e5,)),
-                                   frequency=((2.0,), (2.0,), (2.0,)))
+PAPER_FAST_DISTURBANCE = Sinusoids(
+    offset=(1.5e4, 4e4, 4e4),
+    amplitude=((1.5e5,), (2e5,), (2e5,)),
+    frequency=((2.0,), (2.0,), (2.0,)),
+)
 """Eq. (41), N·m."""
 
 
@@ -120,8 +152,18 @@ the §5 amplitudes, α_d up to 10.8° would need about 18° of the elevons' ±20
 alone.)"""
 
 
-VEHICLE_FIELDS = ("mach", "altitude_km", "translational", "eps_S", "design_mach",
-                  "design_altitude_km", "cg_aft", "servo_wn", "servo_zeta", "servo_rate_degps")
+VEHICLE_FIELDS = (
+    "mach",
+    "altitude_km",
+    "translational",
+    "eps_S",
+    "design_mach",
+    "design_altitude_km",
+    "cg_aft",
+    "servo_wn",
+    "servo_zeta",
+    "servo_rate_degps",
+)
 """The fields of a :class:`Scenario` that only some vehicle models read
 (:attr:`~nsvctl.vehicles.protocol.VehicleModel.scenario_fields`); for the others they keep
 their defaults."""
@@ -186,6 +228,7 @@ class Scenario:
     fits' validity, 0-12° (:func:`winged_cone_scenario` moves the §5 command
     there).
     """
+
     initial_state_deg: tuple = (2.0, 1.0, 0.0, 0.0, 0.0, 0.0)
     eps_F: float = 0.1
     eps_M: float = 0.1
@@ -212,19 +255,26 @@ class Scenario:
     def __post_init__(self):
         x0 = tuple(float(v) for v in np.asarray(self.initial_state_deg, dtype=float).ravel())
         if len(x0) != 6:
-            raise ValueError(f"Scenario.initial_state_deg={self.initial_state_deg!r}: "
-                             "must hold 6 values (α, β, μ in deg; p, q, r in deg/s)")
+            raise ValueError(
+                f"Scenario.initial_state_deg={self.initial_state_deg!r}: "
+                "must hold 6 values (α, β, μ in deg; p, q, r in deg/s)"
+            )
         for v in x0:
             check_finite("Scenario.initial_state_deg", v)
         if abs(x0[1]) >= 90.0:
-            raise ValueError(f"Scenario.initial_state_deg: β0={x0[1]!r}°: |β0| must be < 90° "
-                             "(G_s is singular at |β| = 90°)")
+            raise ValueError(
+                f"Scenario.initial_state_deg: β0={x0[1]!r}°: |β0| must be < 90° "
+                "(G_s is singular at |β| = 90°)"
+            )
         object.__setattr__(self, "initial_state_deg", x0)
         check_choice("Scenario.vehicle_model", self.vehicle_model, vehicle_names())
         model = self.model
         if self.command is None:
-            object.__setattr__(self, "command", PAPER_COMMAND if model.command is None
-                               else Sinusoids(*model.command))
+            object.__setattr__(
+                self,
+                "command",
+                PAPER_COMMAND if model.command is None else Sinusoids(*model.command),
+            )
         for name in ("command", "slow_disturbance", "fast_disturbance"):
             value = getattr(self, name)
             if not isinstance(value, Sinusoids) or len(value.offset) != 3:
@@ -232,11 +282,12 @@ class Scenario:
         defaults = {f.name: f.default for f in fields(self)}
         for name in VEHICLE_FIELDS:
             if name not in model.scenario_fields and getattr(self, name) != defaults[name]:
-                readers = [n for n in vehicle_names()
-                           if name in vehicle_model(n).scenario_fields]
-                raise ValueError(f"Scenario.{name}={getattr(self, name)!r}: only for "
-                                 f"vehicle_model={' or '.join(map(repr, readers))} (the "
-                                 f"{self.vehicle_model!r} model does not read it)")
+                readers = [n for n in vehicle_names() if name in vehicle_model(n).scenario_fields]
+                raise ValueError(
+                    f"Scenario.{name}={getattr(self, name)!r}: only for "
+                    f"vehicle_model={' or '.join(map(repr, readers))} (the "
+                    f"{self.vehicle_model!r} model does not read it)"
+                )
         model.check_scenario(self)
         self._check_vehicle()
         check_nonnegative("Scenario.disturbance_scale", self.disturbance_scale)
@@ -336,8 +387,13 @@ def scenario_inputs(scenario, timepts=None):
     return np.vstack([np.radians(cmd), np.radians(dcmd), np.radians(d_s), d_f])
 
 
-COMMON_OUTPUTS = (STATE_NAMES + MOMENT_NAMES + tuple(f"v_M[{i}]" for i in range(3))
-                  + tuple(CASCADE_INPUTS) + DISTURBANCE_NAMES)
+COMMON_OUTPUTS = (
+    STATE_NAMES
+    + MOMENT_NAMES
+    + tuple(f"v_M[{i}]" for i in range(3))
+    + tuple(CASCADE_INPUTS)
+    + DISTURBANCE_NAMES
+)
 """The outputs every controller's scenario loop has (:func:`scenario_loop` of the TSM cascade
 or of an LQR baseline), in one order: the plant state, the applied and the commanded
 moments, the commands and their rates, the disturbances and the true D. Recording these
@@ -365,15 +421,34 @@ def scenario_sources(scenario):
     """
     rad = np.radians(1.0)
     off, amp, freq, phase = scenario.command.arrays()
-    blocks = [sinusoid_source(off, amp, freq, phase, scale=rad, outputs=list(COMMAND_NAMES),
-                              rates=list(COMMAND_RATE_NAMES), name="commands")]
+    blocks = [
+        sinusoid_source(
+            off,
+            amp,
+            freq,
+            phase,
+            scale=rad,
+            outputs=list(COMMAND_NAMES),
+            rates=list(COMMAND_RATE_NAMES),
+            name="commands",
+        )
+    ]
     for name, signal, names, unit in (
-            ("slow_disturbance", scenario.slow_disturbance, SLOW_DISTURBANCE_NAMES, rad),
-            ("fast_disturbance", scenario.fast_disturbance, FAST_DISTURBANCE_NAMES, 1.0)):
+        ("slow_disturbance", scenario.slow_disturbance, SLOW_DISTURBANCE_NAMES, rad),
+        ("fast_disturbance", scenario.fast_disturbance, FAST_DISTURBANCE_NAMES, 1.0),
+    ):
         off, amp, freq, phase = signal.arrays()
-        blocks.append(sinusoid_source(off, amp, freq, phase,
-                                      scale=unit * scenario.disturbance_scale,
-                                      outputs=list(names), name=name))
+        blocks.append(
+            sinusoid_source(
+                off,
+                amp,
+                freq,
+                phase,
+                scale=unit * scenario.disturbance_scale,
+                outputs=list(names),
+                name=name,
+            )
+        )
     return blocks
 
 
@@ -431,23 +506,34 @@ def scenario_loop(loop, scenario, name=None, flat=True):
         raise ValueError(f"scenario={scenario!r}: must be an nsvctl Scenario")
     inputs = list(CASCADE_INPUTS)
     if list(loop.input_labels) != inputs:
-        raise ValueError(f"loop {loop.name!r}: inputs {list(loop.input_labels)}; a scenario "
-                         f"drives {inputs}")
+        raise ValueError(
+            f"loop {loop.name!r}: inputs {list(loop.input_labels)}; a scenario drives {inputs}"
+        )
     outputs = list(loop.output_labels) + inputs + list(DISTURBANCE_NAMES)
-    syslist = list(loop.syslist) if flat and isinstance(loop, control.InterconnectedSystem) \
-        else [loop]
-    plant = plant_block(loop) or loop         # the block named nsv_plant, if there is one
+    syslist = (
+        list(loop.syslist) if flat and isinstance(loop, control.InterconnectedSystem) else [loop]
+    )
+    plant = plant_block(loop) or loop  # the block named nsv_plant, if there is one
     vehicle = scenario.vehicle
     expected = list(vehicle.plant().output_labels)
     if list(plant.output_labels) != expected:
-        raise ValueError(f"loop {loop.name!r} flies a plant with outputs "
-                         f"{list(plant.output_labels)}, the scenario's "
-                         f"{scenario.vehicle_model!r} vehicle has {expected}: build the loop "
-                         "with scenario.vehicle")
+        raise ValueError(
+            f"loop {loop.name!r} flies a plant with outputs "
+            f"{list(plant.output_labels)}, the scenario's "
+            f"{scenario.vehicle_model!r} vehicle has {expected}: build the loop "
+            "with scenario.vehicle"
+        )
     monitor = vehicle.disturbance_monitor(vehicle.actuation_of(plant))
-    return hold_unconnected(control.interconnect(
-        syslist + scenario_sources(scenario) + [monitor], inplist=[], outlist=outputs,
-        outputs=outputs, name=name or f"{loop.name}_scenario", check_unused=False))
+    return hold_unconnected(
+        control.interconnect(
+            syslist + scenario_sources(scenario) + [monitor],
+            inplist=[],
+            outlist=outputs,
+            outputs=outputs,
+            name=name or f"{loop.name}_scenario",
+            check_unused=False,
+        )
+    )
 
 
 def true_disturbance(response, vehicle):

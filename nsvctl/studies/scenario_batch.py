@@ -54,26 +54,28 @@ def scenario_batch(scenarios, gains="tuned", options=None):
     for name in ("T", "dt", "method"):
         values = {getattr(s, name) for s in scenarios}
         if len(values) != 1:
-            raise ValueError(f"scenarios: {name} must be the same in every case, "
-                             f"got {sorted(values)}")
-    options = _per_case("options", CascadeOptions() if options is None else options, n,
-                        CascadeOptions)
+            raise ValueError(
+                f"scenarios: {name} must be the same in every case, got {sorted(values)}"
+            )
+    options = _per_case(
+        "options", CascadeOptions() if options is None else options, n, CascadeOptions
+    )
     gains = [cascade_gains(g) for g in _per_case("gains", gains, n, (str, CascadeGains))]
     designs = {s.vehicle.design_model() for s in scenarios}
     if len(designs) != 1:
-        raise ValueError("scenarios: the controller's design model (the flight condition "
-                         "it is designed at) must be the same in every case of a batch; "
-                         "fix it with Scenario.design_mach and design_altitude_km")
+        raise ValueError(
+            "scenarios: the controller's design model (the flight condition "
+            "it is designed at) must be the same in every case of a batch; "
+            "fix it with Scenario.design_mach and design_altitude_km"
+        )
     s0 = scenarios[0]
     system = scenario_loop(nsv_cascade(gains[0], options[0], s0.vehicle), s0)
-    loop = codegen.compile_system(system, runner="serial")      # the batch's runner
+    loop = codegen.compile_system(system, runner="serial")  # the batch's runner
     vectors = []
     for s, g, o in zip(scenarios, gains, options):
-        blocks = cascade_blocks(g, o, s.vehicle) + scenario_blocks(
-            s, o.actuation == "surfaces")
+        blocks = cascade_blocks(g, o, s.vehicle) + scenario_blocks(s, o.actuation == "surfaces")
         check_step(blocks, s.dt, s.method)
         vectors.append(case_vector(loop, blocks))
     params = np.array(vectors)
     x0 = np.array([cascade_initial_state(system, s.initial_state) for s in scenarios])
-    return CaseBatch(system, x0, params, [o.moment_limits for o in options], s0.T, s0.dt,
-                     s0.method)
+    return CaseBatch(system, x0, params, [o.moment_limits for o in options], s0.T, s0.dt, s0.method)

@@ -19,8 +19,19 @@ from ..validate import check_integer, check_positive
 from ..files.columnar import write_response, read_response
 from ..files.jsonio import write_json
 
-__all__ = ["ENGINES", "MEMORY_LIMIT_BYTES", "check_results_memory", "cascade_initial_state", "scenario_system", "simulate_cascade",
-           "run_scenario", "ScenarioResult", "load_result", "signal_unit", "si_unit"]
+__all__ = [
+    "ENGINES",
+    "MEMORY_LIMIT_BYTES",
+    "check_results_memory",
+    "cascade_initial_state",
+    "scenario_system",
+    "simulate_cascade",
+    "run_scenario",
+    "ScenarioResult",
+    "load_result",
+    "signal_unit",
+    "si_unit",
+]
 
 
 MEMORY_LIMIT_BYTES = 4 * 2**30
@@ -28,8 +39,9 @@ MEMORY_LIMIT_BYTES = 4 * 2**30
 ``compare`` and ``bounds`` (:func:`check_results_memory`)."""
 
 
-def check_results_memory(loop, scenario, runs=1, *, record_every=1,
-                         memory_limit=MEMORY_LIMIT_BYTES):
+def check_results_memory(
+    loop, scenario, runs=1, *, record_every=1, memory_limit=MEMORY_LIMIT_BYTES
+):
     """What ``runs`` runs of ``loop`` on ``scenario`` record, refused at once if too large.
 
     The size is that of :meth:`nsvctl.engine.integrate.Recording.check_memory`: 8
@@ -60,14 +72,19 @@ def check_results_memory(loop, scenario, runs=1, *, record_every=1,
         ``T=..., dt=...: the results would need ... GiB ...``: before
         anything is compiled or run.
     """
-    recording = Recording(check_integer("record_every", record_every, 1),
-                          max_bytes=check_positive("memory_limit", memory_limit))
+    recording = Recording(
+        check_integer("record_every", record_every, 1),
+        max_bytes=check_positive("memory_limit", memory_limit),
+    )
     try:
-        recording.check_memory(int(round(scenario.T / scenario.dt)) + 1,
-                               loop.noutputs + loop.nstates, runs)
+        recording.check_memory(
+            int(round(scenario.T / scenario.dt)) + 1, loop.noutputs + loop.nstates, runs
+        )
     except ValueError as exc:
-        raise ValueError(f"T={scenario.T!r}, dt={scenario.dt!r}: {exc} (--record-every, a "
-                         "shorter --T or a larger --dt)") from None
+        raise ValueError(
+            f"T={scenario.T!r}, dt={scenario.dt!r}: {exc} (--record-every, a "
+            "shorter --T or a larger --dt)"
+        ) from None
     return recording
 
 
@@ -130,8 +147,16 @@ def _scenario_system(scenario, gains, options):
     return scenario_loop(nsv_cascade(gains, options, scenario.vehicle), scenario)
 
 
-def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="auto",
-                     sigma0=None, progress=False, **recording):
+def simulate_cascade(
+    scenario=None,
+    gains="tuned",
+    options=None,
+    *,
+    engine="auto",
+    sigma0=None,
+    progress=False,
+    **recording,
+):
     """Simulate the §4 cascade on a scenario; returns `control.TimeResponseData`.
 
     The response's outputs are those of :func:`nsv_cascade`, then the commands,
@@ -170,20 +195,51 @@ def simulate_cascade(scenario=None, gains="tuned", options=None, *, engine="auto
 def _simulate(loop, scenario, engine, sigma0, progress, recording):
     if engine not in ENGINES:
         raise ValueError(f"engine={engine!r}: must be one of {ENGINES}")
-    return simulate(loop, scenario.timepts, 0.0,
-                    cascade_initial_state(loop, scenario.initial_state, sigma0),
-                    method=scenario.method, engine=engine, progress=progress, **recording)
+    return simulate(
+        loop,
+        scenario.timepts,
+        0.0,
+        cascade_initial_state(loop, scenario.initial_state, sigma0),
+        method=scenario.method,
+        engine=engine,
+        progress=progress,
+        **recording,
+    )
 
 
 _UNITS = [  # (signal-name prefix, CSV unit suffix, factor from SI, SI unit)
     (("alpha", "beta", "mu", "z_s", "xi_s", "s_s"), "deg", np.degrees(1.0), "rad"),
-    (("p", "q", "r", "v_omega", "omega_c", "omega_d", "z_f", "xi_f", "s_f", "Dhat_s",
-      "Dhat_raw_s", "D_s", "d_s", "dalpha_d", "dbeta_d", "dmu_d"), "degps", np.degrees(1.0),
-     "rad/s"),
+    (
+        (
+            "p",
+            "q",
+            "r",
+            "v_omega",
+            "omega_c",
+            "omega_d",
+            "z_f",
+            "xi_f",
+            "s_f",
+            "Dhat_s",
+            "Dhat_raw_s",
+            "D_s",
+            "d_s",
+            "dalpha_d",
+            "dbeta_d",
+            "dmu_d",
+        ),
+        "degps",
+        np.degrees(1.0),
+        "rad/s",
+    ),
     (("domega_d", "Dhat_f", "Dhat_raw_f", "D_f"), "degps2", np.degrees(1.0), "rad/s^2"),
     (("l_ctrl", "m_ctrl", "n_ctrl", "v_M", "d_f", "M_cmd"), "Nm", 1.0, "N*m"),
-    (("delta_RE", "delta_LE", "delta_R", "delta_RE_cmd", "delta_LE_cmd", "delta_R_cmd",
-      "gamma"), "deg", np.degrees(1.0), "rad"),
+    (
+        ("delta_RE", "delta_LE", "delta_R", "delta_RE_cmd", "delta_LE_cmd", "delta_R_cmd", "gamma"),
+        "deg",
+        np.degrees(1.0),
+        "rad",
+    ),
     (("delta_RE_rate", "delta_LE_rate", "delta_R_rate"), "degps", np.degrees(1.0), "rad/s"),
     (("mach",), "", 1.0, ""),
     (("qbar",), "Pa", 1.0, "Pa"),
@@ -234,7 +290,7 @@ def si_unit(name):
     -------
     str
     """
-    for candidate in (name,) + tuple(name[i + 1:] for i, c in enumerate(name) if c == "_"):
+    for candidate in (name,) + tuple(name[i + 1 :] for i, c in enumerate(name) if c == "_"):
         try:
             return _unit_row(candidate)[3]
         except KeyError:
@@ -250,6 +306,7 @@ def _column(name, unit):
 @dataclass
 class ScenarioResult:
     """A finished scenario run: the response, its metrics and what produced it."""
+
     response: control.TimeResponseData
     scenario: Scenario
     gains: str
@@ -280,9 +337,14 @@ class ScenarioResult:
     def metadata(self):
         """What produced the run, as JSON-ready data (gains, options, scenario, engine,
         wall time, metrics)."""
-        return {"gains": self.gains, "options": asdict(self.options),
-                "scenario": asdict(self.scenario), "engine": self.engine,
-                "wall_time_s": self.wall_time, "metrics": self.metrics}
+        return {
+            "gains": self.gains,
+            "options": asdict(self.options),
+            "scenario": asdict(self.scenario),
+            "engine": self.engine,
+            "wall_time_s": self.wall_time,
+            "metrics": self.metrics,
+        }
 
     def save(self, folder, figures=True, *, csv=False, formats=("png",)):
         """Write the run into ``folder``.
@@ -311,24 +373,26 @@ class ScenarioResult:
         """
         os.makedirs(folder, exist_ok=True)
         series = os.path.join(folder, "timeseries.parquet")
-        columns = (list(self.response.output_labels) + list(self.response.input_labels or [])
-                   + list(self.response.state_labels or []))
+        columns = (
+            list(self.response.output_labels)
+            + list(self.response.input_labels or [])
+            + list(self.response.state_labels or [])
+        )
         info = self.metadata()
-        write_response(series, self.response, units={n: si_unit(n) for n in columns},
-                       metadata=info)
+        write_response(series, self.response, units={n: si_unit(n) for n in columns}, metadata=info)
         meta = write_json(os.path.join(folder, "metrics.json"), info)
         paths = [series, meta]
         if csv:
             header, data = self.table()
             paths.append(os.path.join(folder, "timeseries.csv"))
-            np.savetxt(paths[-1], data, delimiter=",", header=",".join(header), comments="",
-                       fmt="%.9g")
+            np.savetxt(
+                paths[-1], data, delimiter=",", header=",".join(header), comments="", fmt="%.9g"
+            )
         if figures:
             from .figures import save_figures
+
             paths += save_figures(self, folder, formats)
         return paths
-
-
 
 
 def _scenario(data):
@@ -361,16 +425,31 @@ def load_result(folder):
     stored = read_response(path)
     meta = stored.metadata
     try:
-        return ScenarioResult(stored.response, _scenario(meta["scenario"]), meta["gains"],
-                              CascadeOptions(**meta["options"]), meta["metrics"],
-                              meta["wall_time_s"], meta["engine"])
+        return ScenarioResult(
+            stored.response,
+            _scenario(meta["scenario"]),
+            meta["gains"],
+            CascadeOptions(**meta["options"]),
+            meta["metrics"],
+            meta["wall_time_s"],
+            meta["engine"],
+        )
     except (KeyError, TypeError) as exc:
-        raise ValueError(f"{path}: not a saved scenario result (its metadata lacks or "
-                         f"mistypes {exc})") from None
+        raise ValueError(
+            f"{path}: not a saved scenario result (its metadata lacks or mistypes {exc})"
+        ) from None
 
 
-def run_scenario(scenario=None, gains="tuned", options=None, *, engine="auto", t_skip=5.0,
-                 progress=False, **recording):
+def run_scenario(
+    scenario=None,
+    gains="tuned",
+    options=None,
+    *,
+    engine="auto",
+    t_skip=5.0,
+    progress=False,
+    **recording,
+):
     """Run the cascade on a scenario and compute its metrics.
 
     ``wall_time`` is the time of the run alone: the loop is compiled (or
@@ -391,7 +470,7 @@ def run_scenario(scenario=None, gains="tuned", options=None, *, engine="auto", t
     options = CascadeOptions() if options is None else options
     gains_name = cascade_gains(gains).name
     loop = scenario_system(scenario, gains, options)
-    check_step(loop, scenario.dt, scenario.method)          # before anything compiles
+    check_step(loop, scenario.dt, scenario.method)  # before anything compiles
     compiled = compiled_loop(loop, engine, work=scenario.timepts.size)
     if compiled is not None:
         compiled.ensure_compiled()

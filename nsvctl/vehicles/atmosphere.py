@@ -23,8 +23,16 @@ from numba import njit
 
 from ..engine.compiled import COMPILE
 
-__all__ = ["standard_atmosphere", "atmosphere_at", "ALTITUDE_RANGE", "TABLE_H0", "TABLE_DH",
-           "TABLE_LOG_RHO", "TABLE_SOUND_SPEED", "EARTH_RADIUS"]
+__all__ = [
+    "standard_atmosphere",
+    "atmosphere_at",
+    "ALTITUDE_RANGE",
+    "TABLE_H0",
+    "TABLE_DH",
+    "TABLE_LOG_RHO",
+    "TABLE_SOUND_SPEED",
+    "EARTH_RADIUS",
+]
 
 ALTITUDE_RANGE = (-5004.0, 81020.0)
 """Geometric altitudes (m) ambiance accepts."""
@@ -77,8 +85,10 @@ def standard_atmosphere(h):
     h_arr = np.asarray(h, dtype=float)
     bad = ~((h_arr >= ALTITUDE_RANGE[0]) & (h_arr <= ALTITUDE_RANGE[1]))
     if bad.any():
-        raise ValueError(f"altitude {h_arr[bad].flat[0]!r} m: the standard atmosphere (ambiance) "
-                         f"covers {ALTITUDE_RANGE[0]:g} m <= h <= {ALTITUDE_RANGE[1]:g} m")
+        raise ValueError(
+            f"altitude {h_arr[bad].flat[0]!r} m: the standard atmosphere (ambiance) "
+            f"covers {ALTITUDE_RANGE[0]:g} m <= h <= {ALTITUDE_RANGE[1]:g} m"
+        )
     atm = Atmosphere(h_arr.ravel())
     rho, a = atm.density.reshape(h_arr.shape), atm.speed_of_sound.reshape(h_arr.shape)
     if h_arr.ndim == 0:

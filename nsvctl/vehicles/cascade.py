@@ -12,15 +12,31 @@ from ..blocks.paper import signal_names
 from ..blocks.params import CascadeOptions, cascade_gains
 from ..blocks.loops import tsm_controller_blocks
 from .effectors import plant_side
-from .nsv import (Vehicle, controller_model, STATE_NAMES, MOMENT_NAMES,
-                  SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES)
+from .nsv import (
+    Vehicle,
+    controller_model,
+    STATE_NAMES,
+    MOMENT_NAMES,
+    SLOW_DISTURBANCE_NAMES,
+    FAST_DISTURBANCE_NAMES,
+)
 from .protocol import FlownVehicle
 from .winged_cone import SURFACE_COMMAND_NAMES
 from ..engine.simulate import hold_unconnected
 
-__all__ = ["nsv_cascade", "cascade_blocks", "CASCADE_INPUTS", "CASCADE_OUTPUTS",
-           "vehicle_outputs", "plant_block", "plant_state_values",
-           "COMMAND_NAMES", "COMMAND_RATE_NAMES", "ATTITUDE", "RATES"]
+__all__ = [
+    "nsv_cascade",
+    "cascade_blocks",
+    "CASCADE_INPUTS",
+    "CASCADE_OUTPUTS",
+    "vehicle_outputs",
+    "plant_block",
+    "plant_state_values",
+    "COMMAND_NAMES",
+    "COMMAND_RATE_NAMES",
+    "ATTITUDE",
+    "RATES",
+]
 
 ATTITUDE = list(STATE_NAMES[:3])
 """The slow loop's states: the attitude angles alpha, beta, mu."""
@@ -57,37 +73,80 @@ def cascade_blocks(gains="tuned", options=None, vehicle=None):
     gains.check_law(options)
     vehicle = Vehicle() if vehicle is None else vehicle
     if not isinstance(vehicle, FlownVehicle):
-        raise ValueError(f"vehicle={vehicle!r}: must be a Vehicle, a WingedCone or another "
-                         "FlownVehicle (nsvctl.vehicles.protocol)")
+        raise ValueError(
+            f"vehicle={vehicle!r}: must be a Vehicle, a WingedCone or another "
+            "FlownVehicle (nsvctl.vehicles.protocol)"
+        )
     F_s, G_s, F_f, G_f = controller_model(vehicle.design_model())
     common = dict(phi=options.phi, tau_d=options.tau_d, law=options.law)
     rate_limits, moment_limits = options.rate_limits, options.moment_limits
     syslist, fast_delta = plant_side(vehicle, options, command="v_M")
     syslist += tsm_controller_blocks(
-        3, F_s, G_s, gains.slow, rate_limits, delta=options.delta, delta_parameter=True,
-        x=ATTITUDE, u=RATES,
-        v="v_omega", yd=COMMAND_NAMES, dyd=COMMAND_RATE_NAMES, tag="_s", **common)
+        3,
+        F_s,
+        G_s,
+        gains.slow,
+        rate_limits,
+        delta=options.delta,
+        delta_parameter=True,
+        x=ATTITUDE,
+        u=RATES,
+        v="v_omega",
+        yd=COMMAND_NAMES,
+        dyd=COMMAND_RATE_NAMES,
+        tag="_s",
+        **common,
+    )
     syslist += [
-        paper.saturation(3, rate_limits, inputs="v_omega", outputs="omega_c",
-                         name="rate_saturation"),
-        paper.first_order_filter(3, options.tau_c, rate=True, inputs="omega_c",
-                                 outputs={"y": "omega_d", "dy": "domega_d"},
-                                 name="command_filter"),
+        paper.saturation(
+            3, rate_limits, inputs="v_omega", outputs="omega_c", name="rate_saturation"
+        ),
+        paper.first_order_filter(
+            3,
+            options.tau_c,
+            rate=True,
+            inputs="omega_c",
+            outputs={"y": "omega_d", "dy": "domega_d"},
+            name="command_filter",
+        ),
     ]
     syslist += tsm_controller_blocks(
-        3, F_f, G_f, gains.fast, moment_limits, delta=fast_delta, x=RATES,
-        u=list(MOMENT_NAMES), v="v_M", yd="omega_d", dyd="domega_d", tag="_f", **common)
+        3,
+        F_f,
+        G_f,
+        gains.fast,
+        moment_limits,
+        delta=fast_delta,
+        x=RATES,
+        u=list(MOMENT_NAMES),
+        v="v_M",
+        yd="omega_d",
+        dyd="domega_d",
+        tag="_f",
+        **common,
+    )
     return syslist
 
 
-CASCADE_INPUTS = (COMMAND_NAMES + COMMAND_RATE_NAMES + list(SLOW_DISTURBANCE_NAMES)
-                  + list(FAST_DISTURBANCE_NAMES))
+CASCADE_INPUTS = (
+    COMMAND_NAMES + COMMAND_RATE_NAMES + list(SLOW_DISTURBANCE_NAMES) + list(FAST_DISTURBANCE_NAMES)
+)
 """Inputs of :func:`nsv_cascade` (and of every loop a scenario drives)."""
-CASCADE_OUTPUTS = (list(STATE_NAMES) + list(MOMENT_NAMES)
-                   + [s for base in ("v_omega", "omega_c", "omega_d", "domega_d", "v_M")
-                      for s in signal_names(base, 3)]
-                   + [s for tag in ("_s", "_f") for base in ("z", "Dhat", "Dhat_raw", "xi", "s")
-                      for s in signal_names(f"{base}{tag}", 3)])
+CASCADE_OUTPUTS = (
+    list(STATE_NAMES)
+    + list(MOMENT_NAMES)
+    + [
+        s
+        for base in ("v_omega", "omega_c", "omega_d", "domega_d", "v_M")
+        for s in signal_names(base, 3)
+    ]
+    + [
+        s
+        for tag in ("_s", "_f")
+        for base in ("z", "Dhat", "Dhat_raw", "xi", "s")
+        for s in signal_names(f"{base}{tag}", 3)
+    ]
+)
 """Outputs of :func:`nsv_cascade`."""
 
 
@@ -127,9 +186,17 @@ def nsv_cascade(gains="tuned", options=None, vehicle=None, name="nsv_cascade"):
     """
     syslist = cascade_blocks(gains, options, vehicle)
     outputs = CASCADE_OUTPUTS + vehicle_outputs(syslist)
-    return hold_unconnected(control.interconnect(
-        syslist, inplist=CASCADE_INPUTS, outlist=outputs, inputs=CASCADE_INPUTS,
-        outputs=outputs, name=name, check_unused=False))
+    return hold_unconnected(
+        control.interconnect(
+            syslist,
+            inplist=CASCADE_INPUTS,
+            outlist=outputs,
+            inputs=CASCADE_INPUTS,
+            outputs=outputs,
+            name=name,
+            check_unused=False,
+        )
+    )
 
 
 def vehicle_outputs(syslist):

@@ -38,15 +38,35 @@ from .nsv import MOMENT_NAMES
 from .protocol import FlownVehicle
 from ..engine.system import CompiledSystem
 from ..validate import InvalidValue, check_type
-from .winged_cone import (WingedCone, winged_cone_plant, SURFACE_NAMES,
-                                  SURFACE_COMMAND_NAMES, SURFACE_RATE_NAMES, CONDITION_NAMES,
-                                  DIRECT_MOMENT_NAMES, winged_cone_update, winged_cone_output,
-                                  monitor_output_direct, monitor_output_surfaces)
+from .winged_cone import (
+    WingedCone,
+    winged_cone_plant,
+    SURFACE_NAMES,
+    SURFACE_COMMAND_NAMES,
+    SURFACE_RATE_NAMES,
+    CONDITION_NAMES,
+    DIRECT_MOMENT_NAMES,
+    winged_cone_update,
+    winged_cone_output,
+    monitor_output_direct,
+    monitor_output_surfaces,
+)
 from .winged_cone_aero import surface_increments, surface_moment_slopes
 
-__all__ = ["box_least_squares", "allocate", "control_allocation", "surface_moment",
-           "surface_moments", "surface_actuators", "plant_side", "surface_side", "NEWTON_STEPS",
-           "ACTIVE_SET_FACES", "KKT_TOLERANCE", "check_actuation"]
+__all__ = [
+    "box_least_squares",
+    "allocate",
+    "control_allocation",
+    "surface_moment",
+    "surface_moments",
+    "surface_actuators",
+    "plant_side",
+    "surface_side",
+    "NEWTON_STEPS",
+    "ACTIVE_SET_FACES",
+    "KKT_TOLERANCE",
+    "check_actuation",
+]
 
 NEWTON_STEPS = 12
 """Largest number of Gauss-Newton steps of one allocation (it stops when a step moves no
@@ -84,8 +104,7 @@ def _face_minimiser(code, A, r, x0, lower, upper, work):
         s = status % 3
         status //= 3
         for j in range(3):
-            M[i, j] = (H[i, j] + (ridge if i == j else 0.0)) if s == 0 else \
-                (1.0 if i == j else 0.0)
+            M[i, j] = (H[i, j] + (ridge if i == j else 0.0)) if s == 0 else (1.0 if i == j else 0.0)
         rhs[i] = -g[i] if s == 0 else (lower[i] - x0[i] if s == 1 else upper[i] - x0[i])
     linear_solve(M, rhs, d, M)
     for i in range(3):
@@ -119,7 +138,7 @@ def _enumerate_faces(A, r, x0, lower, upper, out, work):
             best = cost
             _write_minimiser(x0, lower, upper, work[24:27], out)
             if code == 0:
-                break                      # the unconstrained minimiser is feasible
+                break  # the unconstrained minimiser is feasible
     return best
 
 
@@ -137,7 +156,7 @@ def _certified_face(A, r, x0, lower, upper, out, work):
         cost = _face_minimiser(code, A, r, x0, lower, upper, work)
         if code == 0 and cost < np.inf:
             _write_minimiser(x0, lower, upper, d, out)
-            return cost                    # as the enumeration: the unconstrained minimiser
+            return cost  # as the enumeration: the unconstrained minimiser
         size = residual_norm
         for j in range(3):
             size += norms[j] * abs(d[j])
@@ -153,14 +172,15 @@ def _certified_face(A, r, x0, lower, upper, out, work):
                 side = _outside(x0[i] + d[i], lower[i], upper[i])
                 following += place * (1 if side < 0 else (2 if side > 0 else 0))
                 certain = certain and abs(gradient) <= tolerance
-            elif not (lower[i] < upper[i] and
-                      (gradient < -tolerance if s == 1 else gradient > tolerance)):
-                following += place * s     # else its multiplier has the wrong sign: free it
+            elif not (
+                lower[i] < upper[i] and (gradient < -tolerance if s == 1 else gradient > tolerance)
+            ):
+                following += place * s  # else its multiplier has the wrong sign: free it
             place *= 3
         if following == code:
             if not certain:
-                return -1.0                # a free gradient above the tolerance, or a held
-                                           # variable the solve's rounding put outside
+                return -1.0  # a free gradient above the tolerance, or a held
+                # variable the solve's rounding put outside
             _write_minimiser(x0, lower, upper, d, out)
             return cost
         code = following
@@ -307,8 +327,7 @@ def _gauss_newton(x, mach, alpha_deg, target, W, lo, up, work):
 
 
 @njit(**COMPILE)
-def allocate(command, delta, alpha, mach, qbar, geometry, weights, scale, lower, upper, out,
-             work):
+def allocate(command, delta, alpha, mach, qbar, geometry, weights, scale, lower, upper, out, work):
     """Surface commands (rad) that produce the commanded moments, or come closest.
 
     Gauss-Newton (:func:`_gauss_newton`) from the current surface positions;
@@ -353,8 +372,8 @@ def allocate(command, delta, alpha, mach, qbar, geometry, weights, scale, lower,
     target, W, other = work[45:48], work[48:51], work[81:84]
     for i in range(3):
         arm = cbar if i == 1 else b
-        target[i] = command[i] / (qS * arm)                # moment as a coefficient
-        W[i] = weights[i] * qS * arm / scale[i]            # coefficient → relative moment
+        target[i] = command[i] / (qS * arm)  # moment as a coefficient
+        W[i] = weights[i] * qS * arm / scale[i]  # coefficient → relative moment
         lo[i], up[i] = np.degrees(lower[i]), np.degrees(upper[i])
         x[i] = saturate(np.degrees(delta[i]), up[i], lo[i])
     alpha_deg = np.degrees(alpha)
@@ -380,12 +399,12 @@ def _geometry(vehicle):
 @njit(error_model=COMPILE["error_model"])
 def allocation_output(t, x, u, p, work, y):
     """The output function of :func:`control_allocation`."""
-    allocate(u[0:3], u[3:6], u[6], u[7], u[8], p[0:3], p[3:6], p[6:9], p[9:12], p[12:15], y,
-             work)
+    allocate(u[0:3], u[3:6], u[6], u[7], u[8], p[0:3], p[3:6], p[6:9], p[9:12], p[12:15], y, work)
 
 
-def control_allocation(vehicle, limits, weights=(1.0, 1.0, 1.0), *, command="v_M",
-                       name="allocation"):
+def control_allocation(
+    vehicle, limits, weights=(1.0, 1.0, 1.0), *, command="v_M", name="allocation"
+):
     """The control allocation (:func:`allocate`) as a static compiled block.
 
     Parameters
@@ -415,22 +434,41 @@ def control_allocation(vehicle, limits, weights=(1.0, 1.0, 1.0), *, command="v_M
         raise ValueError(f"weights={weights!r}: must be 3 positive numbers (roll, pitch, yaw)")
     lower, upper = vehicle.actuators.position_limits
     m_upper, m_lower = limits.arrays(3)
-    params = {"geometry": _geometry(vehicle), "weights": w,
-              "scale": np.maximum(m_upper, -m_lower), "lower": lower, "upper": upper}
+    params = {
+        "geometry": _geometry(vehicle),
+        "weights": w,
+        "scale": np.maximum(m_upper, -m_lower),
+        "lower": lower,
+        "upper": upper,
+    }
 
-    return CompiledSystem(None, allocation_output, python=(None, allocation_output.py_func),
-                          name=name,
-                          inputs=[f"{command}[{i}]" for i in range(3)] + list(SURFACE_NAMES)
-                          + ["alpha"] + list(CONDITION_NAMES),
-                          outputs=list(SURFACE_COMMAND_NAMES), params=params, work=90)
+    return CompiledSystem(
+        None,
+        allocation_output,
+        python=(None, allocation_output.py_func),
+        name=name,
+        inputs=[f"{command}[{i}]" for i in range(3)]
+        + list(SURFACE_NAMES)
+        + ["alpha"]
+        + list(CONDITION_NAMES),
+        outputs=list(SURFACE_COMMAND_NAMES),
+        params=params,
+        work=90,
+    )
 
 
 @njit(**COMPILE, inline="always")
 def produced_moments(delta, alpha, mach, qbar, geometry, out, work):
     """The moments (N·m) the surfaces at ``delta`` (rad) produce: q̄ S (b, c̄, b) × the
     fits' moment increments (:func:`~nsvctl.vehicles.winged_cone_aero.surface_increments`)."""
-    surface_increments(mach, np.degrees(alpha), np.degrees(delta[0]), np.degrees(delta[1]),
-                       np.degrees(delta[2]), work)
+    surface_increments(
+        mach,
+        np.degrees(alpha),
+        np.degrees(delta[0]),
+        np.degrees(delta[1]),
+        np.degrees(delta[2]),
+        work,
+    )
     qS = qbar * geometry[0]
     out[0] = qS * geometry[1] * work[3]
     out[1] = qS * geometry[2] * work[4]
@@ -455,9 +493,15 @@ def surface_moment(vehicle, surfaces, alpha):
     ndarray (3,)
         l, m, n (N·m).
     """
-    return produced_moments(np.asarray(surfaces, dtype=float), alpha, vehicle.mach,
-                            vehicle.dynamic_pressure, _geometry(vehicle), np.empty(3),
-                            np.empty(6))
+    return produced_moments(
+        np.asarray(surfaces, dtype=float),
+        alpha,
+        vehicle.mach,
+        vehicle.dynamic_pressure,
+        _geometry(vehicle),
+        np.empty(3),
+        np.empty(6),
+    )
 
 
 @njit(error_model=COMPILE["error_model"])
@@ -466,10 +510,18 @@ def effectiveness_output(t, x, u, p, work, y):
     produced_moments(u[0:3], u[3], u[4], u[5], p, y, work)
 
 
-WINGED_CONE_BLOCKS = FunctionTable(__name__, (winged_cone_update, winged_cone_output,
-                                              monitor_output_direct,
-                                              monitor_output_surfaces, allocation_output,
-                                              effectiveness_output), 21.0)
+WINGED_CONE_BLOCKS = FunctionTable(
+    __name__,
+    (
+        winged_cone_update,
+        winged_cone_output,
+        monitor_output_direct,
+        monitor_output_surfaces,
+        allocation_output,
+        effectiveness_output,
+    ),
+    21.0,
+)
 """The winged cone's block functions, numbered by their place in the tuple (the
 ``which`` of the dispatcher generated from it, :class:`~nsvctl.engine.registry.FunctionTable`)."""
 
@@ -495,11 +547,16 @@ def surface_moments(vehicle, *, name="effectiveness"):
     """
     check_type("vehicle", vehicle, WingedCone, "an nsvctl.WingedCone")
 
-    return CompiledSystem(None, effectiveness_output,
-                          python=(None, effectiveness_output.py_func), name=name,
-                          inputs=list(SURFACE_NAMES) + ["alpha"] + list(CONDITION_NAMES),
-                          outputs=list(MOMENT_NAMES), params={"geometry": _geometry(vehicle)},
-                          work=6)
+    return CompiledSystem(
+        None,
+        effectiveness_output,
+        python=(None, effectiveness_output.py_func),
+        name=name,
+        inputs=list(SURFACE_NAMES) + ["alpha"] + list(CONDITION_NAMES),
+        outputs=list(MOMENT_NAMES),
+        params={"geometry": _geometry(vehicle)},
+        work=6,
+    )
 
 
 def surface_actuators(vehicle, *, name="surface_actuators"):
@@ -521,9 +578,15 @@ def surface_actuators(vehicle, *, name="surface_actuators"):
     """
     act = vehicle.actuators
     return second_order_actuator(
-        3, act.wn, act.zeta, act.position_limits, act.rate_limits,
+        3,
+        act.wn,
+        act.zeta,
+        act.position_limits,
+        act.rate_limits,
         inputs=list(SURFACE_COMMAND_NAMES),
-        outputs={"y": list(SURFACE_NAMES), "rate": list(SURFACE_RATE_NAMES)}, name=name)
+        outputs={"y": list(SURFACE_NAMES), "rate": list(SURFACE_RATE_NAMES)},
+        name=name,
+    )
 
 
 def check_actuation(options, vehicle):
@@ -545,13 +608,21 @@ def check_actuation(options, vehicle):
     nsvctl.validate.InvalidValue
         ``CascadeOptions.actuation='surfaces': needs a WingedCone vehicle ...``.
     """
-    check_type("vehicle", vehicle, FlownVehicle,
-               "a vehicle (an nsvctl.Vehicle, an nsvctl.WingedCone or another FlownVehicle)")
+    check_type(
+        "vehicle",
+        vehicle,
+        FlownVehicle,
+        "a vehicle (an nsvctl.Vehicle, an nsvctl.WingedCone or another FlownVehicle)",
+    )
     if options.actuation not in vehicle.actuations:
-        raise InvalidValue("CascadeOptions.actuation", options.actuation, "needs a WingedCone "
-                           f"vehicle or another that flies it (the vehicle is "
-                           f"{type(vehicle).__name__}, which flies "
-                           f"{' or '.join(map(repr, vehicle.actuations))})")
+        raise InvalidValue(
+            "CascadeOptions.actuation",
+            options.actuation,
+            "needs a WingedCone "
+            f"vehicle or another that flies it (the vehicle is "
+            f"{type(vehicle).__name__}, which flies "
+            f"{' or '.join(map(repr, vehicle.actuations))})",
+        )
     return options
 
 
@@ -581,9 +652,16 @@ def plant_side(vehicle, options, command="v_M"):
     check_actuation(check_type("options", options, CascadeOptions, "a CascadeOptions"), vehicle)
     if options.actuation == "surfaces":
         return surface_side(vehicle, options, command)
-    return [vehicle.plant(), saturation(3, options.moment_limits, inputs=command,
-                                        outputs=list(MOMENT_NAMES),
-                                        name="moment_saturation")], "saturation"
+    return [
+        vehicle.plant(),
+        saturation(
+            3,
+            options.moment_limits,
+            inputs=command,
+            outputs=list(MOMENT_NAMES),
+            name="moment_saturation",
+        ),
+    ], "saturation"
 
 
 def surface_side(vehicle, options, command="v_M"):
@@ -608,8 +686,12 @@ def surface_side(vehicle, options, command="v_M"):
         ``"measured"``, the Δ reading of a loop flown by its surfaces.
     """
     weights = options.allocation_weights
-    return [winged_cone_plant(vehicle, moment_inputs=DIRECT_MOMENT_NAMES),
-            saturation(3, options.moment_limits, inputs=command, outputs="M_cmd",
-                       name="moment_saturation"),
-            control_allocation(vehicle, options.moment_limits, weights, command="M_cmd"),
-            surface_actuators(vehicle), surface_moments(vehicle)], "measured"
+    return [
+        winged_cone_plant(vehicle, moment_inputs=DIRECT_MOMENT_NAMES),
+        saturation(
+            3, options.moment_limits, inputs=command, outputs="M_cmd", name="moment_saturation"
+        ),
+        control_allocation(vehicle, options.moment_limits, weights, command="M_cmd"),
+        surface_actuators(vehicle),
+        surface_moments(vehicle),
+    ], "measured"

@@ -23,13 +23,33 @@ from ..validate import check_finite, check_positive
 from .protocol import FlownVehicle, VehicleModel
 
 __all__ = [
-    "AeroConstants", "Vehicle", "gravity_at", "attitude_trig", "wind_axis_drift", "slow_drift",
-    "rigid_body_drift", "slow_gain", "fast_drift",
-    "fast_gain", "plant_derivative", "nsv_plant", "controller_model", "constants_from_vector",
-    "compound_disturbance", "model_residuals", "residuals_of_model", "disturbance_monitor",
-    "DISTURBANCE_NAMES", "DISTURBANCE_WORK", "RESIDUAL_WORK", "MONITOR_MODEL",
+    "AeroConstants",
+    "Vehicle",
+    "gravity_at",
+    "attitude_trig",
+    "wind_axis_drift",
+    "slow_drift",
+    "rigid_body_drift",
+    "slow_gain",
+    "fast_drift",
+    "fast_gain",
+    "plant_derivative",
+    "nsv_plant",
+    "controller_model",
+    "constants_from_vector",
+    "compound_disturbance",
+    "model_residuals",
+    "residuals_of_model",
+    "disturbance_monitor",
+    "DISTURBANCE_NAMES",
+    "DISTURBANCE_WORK",
+    "RESIDUAL_WORK",
+    "MONITOR_MODEL",
     "STATE_NAMES",
-    "MOMENT_NAMES", "SLOW_DISTURBANCE_NAMES", "FAST_DISTURBANCE_NAMES", "PLANT_WORK_ROWS",
+    "MOMENT_NAMES",
+    "SLOW_DISTURBANCE_NAMES",
+    "FAST_DISTURBANCE_NAMES",
+    "PLANT_WORK_ROWS",
 ]
 
 STATE_NAMES = ("alpha", "beta", "mu", "p", "q", "r")
@@ -49,18 +69,19 @@ observers' estimates."""
 
 class AeroConstants(NamedTuple):
     """Numbers the plant kernels need (SI), as a tuple numba can pass around."""
-    m: float        # mass, kg
-    V: float        # airspeed, m/s
-    g: float        # gravity at altitude, m/s^2
-    gamma: float    # flight-path angle, rad
-    qS: float       # dynamic pressure times reference area, N
-    b: float        # span, m
-    cbar: float     # mean chord, m
+
+    m: float  # mass, kg
+    V: float  # airspeed, m/s
+    g: float  # gravity at altitude, m/s^2
+    gamma: float  # flight-path angle, rad
+    qS: float  # dynamic pressure times reference area, N
+    b: float  # span, m
+    cbar: float  # mean chord, m
     Ixx: float
     Iyy: float
     Izz: float
-    CLa: float      # lift slope, 1/rad
-    CYb: float      # side-force slope, 1/rad
+    CLa: float  # lift slope, 1/rad
+    CYb: float  # side-force slope, 1/rad
     Clp: float
     Clr: float
     Cmq: float
@@ -118,6 +139,7 @@ class Vehicle(FlownVehicle):
     -----
     The default values are the physical numbers of ``docs/model.md``.
     """
+
     eps_F: float = 0.0
     eps_M: float = 0.0
     inertia_scale: float = 1.0
@@ -145,12 +167,33 @@ class Vehicle(FlownVehicle):
             value = getattr(self, name)
             check_finite(name, value)
             if value <= -1.0:
-                raise ValueError(f"{name}={value!r}: must be > -1 (a coefficient cannot change sign)")
-        for name in ("inertia_scale", "mass", "airspeed", "density", "S", "b", "cbar",
-                     "Ixx", "Iyy", "Izz"):
+                raise ValueError(
+                    f"{name}={value!r}: must be > -1 (a coefficient cannot change sign)"
+                )
+        for name in (
+            "inertia_scale",
+            "mass",
+            "airspeed",
+            "density",
+            "S",
+            "b",
+            "cbar",
+            "Ixx",
+            "Iyy",
+            "Izz",
+        ):
             check_positive(name, getattr(self, name))
-        for name in ("altitude", "flight_path_angle", "CLa", "CYb", "Clp", "Clr", "Cmq",
-                     "Cnp", "Cnr"):
+        for name in (
+            "altitude",
+            "flight_path_angle",
+            "CLa",
+            "CYb",
+            "Clp",
+            "Clr",
+            "Cmq",
+            "Cnp",
+            "Cnr",
+        ):
             check_finite(name, getattr(self, name))
         if abs(self.flight_path_angle) >= np.pi / 2:
             raise ValueError(f"flight_path_angle={self.flight_path_angle!r}: |γ| must be < π/2 rad")
@@ -163,7 +206,7 @@ class Vehicle(FlownVehicle):
     @property
     def dynamic_pressure(self):
         """q̄ = ½ ρ V² (Pa)."""
-        return 0.5 * self.density * self.airspeed ** 2
+        return 0.5 * self.density * self.airspeed**2
 
     @property
     def nominal(self):
@@ -192,11 +235,24 @@ class Vehicle(FlownVehicle):
         kF, kM = 1.0 + self.eps_F, 1.0 + self.eps_M
         Ixx, Iyy, Izz = self.inertia
         return AeroConstants(
-            m=self.mass, V=self.airspeed, g=self.gravity, gamma=self.flight_path_angle,
-            qS=self.dynamic_pressure * self.S, b=self.b, cbar=self.cbar,
-            Ixx=Ixx, Iyy=Iyy, Izz=Izz, CLa=kF * self.CLa, CYb=kF * self.CYb,
-            Clp=kM * self.Clp, Clr=kM * self.Clr, Cmq=kM * self.Cmq,
-            Cnp=kM * self.Cnp, Cnr=kM * self.Cnr)
+            m=self.mass,
+            V=self.airspeed,
+            g=self.gravity,
+            gamma=self.flight_path_angle,
+            qS=self.dynamic_pressure * self.S,
+            b=self.b,
+            cbar=self.cbar,
+            Ixx=Ixx,
+            Iyy=Iyy,
+            Izz=Izz,
+            CLa=kF * self.CLa,
+            CYb=kF * self.CYb,
+            Clp=kM * self.Clp,
+            Clr=kM * self.Clr,
+            Cmq=kM * self.Cmq,
+            Cnp=kM * self.Cnp,
+            Cnr=kM * self.Cnr,
+        )
 
 
 @njit(**COMPILE, inline="always")
@@ -284,8 +340,9 @@ def slow_drift(Omega, c, out=None, trig=None):
         trig = attitude_trig(Omega)
     if out is None:
         out = np.empty(3)
-    return wind_axis_drift(Omega, c.qS * c.CLa * Omega[0], c.qS * c.CYb * Omega[1], c.m, c.V,
-                           c.g, c.gamma, out, trig)
+    return wind_axis_drift(
+        Omega, c.qS * c.CLa * Omega[0], c.qS * c.CYb * Omega[1], c.m, c.V, c.g, c.gamma, out, trig
+    )
 
 
 @njit(**COMPILE, inline="always")
@@ -445,11 +502,11 @@ def plant_derivative(x, moments, d_s, d_f, c, out=None, work=None, trig=None):
     Gu, load = work[8], work[9]
     matvec(G_s, omega, Gu)
     for i in range(3):
-        out[i] = affine_derivative(F_s[i], Gu[i], d_s[i])                 # (1)
+        out[i] = affine_derivative(F_s[i], Gu[i], d_s[i])  # (1)
         load[i] = moments[i] + d_f[i]
     matvec(G_f, load, Gu)
     for i in range(3):
-        out[3 + i] = affine_derivative(F_f[i], Gu[i], 0.0)                # (2)
+        out[3 + i] = affine_derivative(F_f[i], Gu[i], 0.0)  # (2)
     return out
 
 
@@ -473,15 +530,39 @@ def constants_from_vector(p):
     -------
     AeroConstants
     """
-    return AeroConstants(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10],
-                         p[11], p[12], p[13], p[14], p[15], p[16])
+    return AeroConstants(
+        p[0],
+        p[1],
+        p[2],
+        p[3],
+        p[4],
+        p[5],
+        p[6],
+        p[7],
+        p[8],
+        p[9],
+        p[10],
+        p[11],
+        p[12],
+        p[13],
+        p[14],
+        p[15],
+        p[16],
+    )
 
 
 @njit(error_model=COMPILE["error_model"])
 def nsv_plant_update(t, x, u, p, work, dx):
     """The update function of :func:`nsv_plant` (its parameters the :class:`AeroConstants`)."""
-    plant_derivative(x, u[0:3], u[3:6], u[6:9], constants_from_vector(p), dx,
-                     matrix_view(work, PLANT_WORK_ROWS, 3))                           # (1)-(2)
+    plant_derivative(
+        x,
+        u[0:3],
+        u[3:6],
+        u[6:9],
+        constants_from_vector(p),
+        dx,
+        matrix_view(work, PLANT_WORK_ROWS, 3),
+    )  # (1)-(2)
 
 
 def nsv_plant(vehicle=None, name="nsv_plant"):
@@ -518,14 +599,22 @@ def nsv_plant(vehicle=None, name="nsv_plant"):
         raise ValueError(f"vehicle={vehicle!r}: must be an nsvctl.Vehicle")
 
     def python_update(t, x, u, p, work, dx):
-        plant_derivative(x, u[0:3], u[3:6], u[6:9], AeroConstants(*p), dx,
-                         matrix_view(work, PLANT_WORK_ROWS, 3))
+        plant_derivative(
+            x, u[0:3], u[3:6], u[6:9], AeroConstants(*p), dx, matrix_view(work, PLANT_WORK_ROWS, 3)
+        )
 
     return CompiledSystem(
-        nsv_plant_update, None, python=(python_update, None), name=name,
+        nsv_plant_update,
+        None,
+        python=(python_update, None),
+        name=name,
         inputs=list(MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES),
-        states=list(STATE_NAMES), outputs=list(STATE_NAMES),
-        params=vehicle.constants()._asdict(), feedthrough=False, work=3 * PLANT_WORK_ROWS)
+        states=list(STATE_NAMES),
+        outputs=list(STATE_NAMES),
+        params=vehicle.constants()._asdict(),
+        feedthrough=False,
+        work=3 * PLANT_WORK_ROWS,
+    )
 
 
 RESIDUAL_WORK = 27
@@ -569,10 +658,10 @@ def residuals_of_model(dx, x, moments, F_s, G_s, F_f, G_f, out, Gu):
     """
     matvec(G_s, x[3:6], Gu)
     for i in range(3):
-        out[i] = model_residual(dx[i], F_s[i], Gu[i])                                   # D_s
+        out[i] = model_residual(dx[i], F_s[i], Gu[i])  # D_s
     matvec(G_f, moments, Gu)
     for i in range(3):
-        out[3 + i] = model_residual(dx[3 + i], F_f[i], Gu[i])                           # D_f
+        out[3 + i] = model_residual(dx[3 + i], F_f[i], Gu[i])  # D_f
     return out
 
 
@@ -601,10 +690,14 @@ def model_residuals(dx, x, moments, nominal_c, out, work, trig):
         ``out``.
     """
     Omega, omega = x[0:3], x[3:6]
-    F_s, G_s = slow_drift(Omega, nominal_c, work[0:3], trig), \
-        slow_gain(Omega, matrix_view(work[3:12], 3, 3), trig)
-    F_f, G_f = fast_drift(omega, nominal_c, work[12:15]), \
-        fast_gain(nominal_c, matrix_view(work[15:24], 3, 3))
+    F_s, G_s = (
+        slow_drift(Omega, nominal_c, work[0:3], trig),
+        slow_gain(Omega, matrix_view(work[3:12], 3, 3), trig),
+    )
+    F_f, G_f = (
+        fast_drift(omega, nominal_c, work[12:15]),
+        fast_gain(nominal_c, matrix_view(work[15:24], 3, 3)),
+    )
     return residuals_of_model(dx, x, moments, F_s, G_s, F_f, G_f, out, work[24:27])
 
 
@@ -637,10 +730,11 @@ def compound_disturbance(x, moments, d_s, d_f, true_c, nominal_c, out, work):
         ``out``.
     """
     dx = work[0:6]
-    trig = attitude_trig(x[0:3])                 # shared by the true plant and the model
+    trig = attitude_trig(x[0:3])  # shared by the true plant and the model
     r = 6 + RESIDUAL_WORK
-    plant_derivative(x, moments, d_s, d_f, true_c, dx, matrix_view(work[r:], PLANT_WORK_ROWS, 3),
-                     trig)
+    plant_derivative(
+        x, moments, d_s, d_f, true_c, dx, matrix_view(work[r:], PLANT_WORK_ROWS, 3), trig
+    )
     return model_residuals(dx, x, moments, nominal_c, out, work[6:r], trig)
 
 
@@ -649,11 +743,27 @@ def disturbance_output(t, x, u, p, work, y):
     """The output function of :func:`disturbance_monitor`: D = ẋ(true) - F - G u with the
     true ẋ of (1)-(2) from the :class:`AeroConstants` in ``p`` and the controller's model
     F_s, G_s, F_f, G_f from the front of ``work`` (:data:`MONITOR_MODEL` floats)."""
-    m, dx = MONITOR_MODEL, work[MONITOR_MODEL:MONITOR_MODEL + 6]
-    plant_derivative(u[0:6], u[6:9], u[9:12], u[12:15], constants_from_vector(p), dx,
-                     matrix_view(work[m + 9:], PLANT_WORK_ROWS, 3))                   # (1)-(2)
-    residuals_of_model(dx, u[0:6], u[6:9], work[0:3], matrix_view(work[3:12], 3, 3),
-                       work[12:15], matrix_view(work[15:24], 3, 3), y, work[m + 6:m + 9])
+    m, dx = MONITOR_MODEL, work[MONITOR_MODEL : MONITOR_MODEL + 6]
+    plant_derivative(
+        u[0:6],
+        u[6:9],
+        u[9:12],
+        u[12:15],
+        constants_from_vector(p),
+        dx,
+        matrix_view(work[m + 9 :], PLANT_WORK_ROWS, 3),
+    )  # (1)-(2)
+    residuals_of_model(
+        dx,
+        u[0:6],
+        u[6:9],
+        work[0:3],
+        matrix_view(work[3:12], 3, 3),
+        work[12:15],
+        matrix_view(work[15:24], 3, 3),
+        y,
+        work[m + 6 : m + 9],
+    )
 
 
 NSV_BLOCKS = FunctionTable(__name__, (nsv_plant_update, disturbance_output), 4.8)
@@ -694,18 +804,28 @@ def disturbance_monitor(vehicle, name="disturbance"):
             G_s(a[0:3], matrix_view(work[3:12], 3, 3))
             F_f(a[3:6], work[12:15])
             G_f(a[3:6], matrix_view(work[15:24], 3, 3))
+
         return stage
 
-    stage = ModelStage(njit(**BLOCK_JIT)(make(F_s, G_s, F_f, G_f)),
-                       make(F_s.py_func, G_s.py_func, F_f.py_func, G_f.py_func), 6, "inputs",
-                       MONITOR_MODEL, parts=((F_s, 0, 3, 0, 3), (G_s, 3, 9, 0, 3),
-                                             (F_f, 12, 3, 3, 3), (G_f, 15, 9, 3, 3)))
+    stage = ModelStage(
+        njit(**BLOCK_JIT)(make(F_s, G_s, F_f, G_f)),
+        make(F_s.py_func, G_s.py_func, F_f.py_func, G_f.py_func),
+        6,
+        "inputs",
+        MONITOR_MODEL,
+        parts=((F_s, 0, 3, 0, 3), (G_s, 3, 9, 0, 3), (F_f, 12, 3, 3, 3), (G_f, 15, 9, 3, 3)),
+    )
 
     return CompiledSystem(
-        None, disturbance_output, name=name,
+        None,
+        disturbance_output,
+        name=name,
         inputs=list(STATE_NAMES + MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES),
-        outputs=list(DISTURBANCE_NAMES), params=vehicle.constants()._asdict(),
-        work=_MONITOR_WORK, model=stage)
+        outputs=list(DISTURBANCE_NAMES),
+        params=vehicle.constants()._asdict(),
+        work=_MONITOR_WORK,
+        model=stage,
+    )
 
 
 @lru_cache(maxsize=64)
@@ -751,12 +871,14 @@ class NSVModel(VehicleModel):
     """The paper's NSV (:class:`Vehicle`) as a scenario flies it (``vehicle_model="paper"``):
     the §5 uncertainty of the Scenario's ``eps_F``, ``eps_M``, ``inertia_scale``, pinned at
     2500 m/s, 30 km."""
+
     name = "paper"
     label = ""
 
     def vehicle(self, scenario):
-        return Vehicle(eps_F=scenario.eps_F, eps_M=scenario.eps_M,
-                       inertia_scale=scenario.inertia_scale)
+        return Vehicle(
+            eps_F=scenario.eps_F, eps_M=scenario.eps_M, inertia_scale=scenario.inertia_scale
+        )
 
 
 PAPER_MODEL = NSVModel()

@@ -17,8 +17,7 @@ the built-in models are named by module and attribute, and import when first ask
 
 import importlib
 
-__all__ = ["FlownVehicle", "VehicleModel", "register_vehicle", "vehicle_model",
-           "vehicle_names"]
+__all__ = ["FlownVehicle", "VehicleModel", "register_vehicle", "vehicle_model", "vehicle_names"]
 
 
 class FlownVehicle:
@@ -35,6 +34,7 @@ class FlownVehicle:
     surface_names : tuple of str
         The names of the plant's surface position inputs (none: the moments act directly).
     """
+
     actuations = ("moments",)
     surface_names = ()
 
@@ -92,6 +92,7 @@ class VehicleModel:
     label : str
         What a figure's title calls it ("" for none; default the name, "-" read as " ").
     """
+
     name = None
     scenario_fields = ()
     field_names = {}
@@ -112,6 +113,7 @@ class VehicleModel:
     def options(self):
         """The cascade options it is flown with by default (a CascadeOptions)."""
         from ..blocks.params import CascadeOptions
+
         return CascadeOptions()
 
     def design_fields(self, scenario):
@@ -120,8 +122,10 @@ class VehicleModel:
         return {}
 
 
-_MODELS = {"paper": "nsvctl.vehicles.nsv:PAPER_MODEL",
-           "winged-cone": "nsvctl.vehicles.winged_cone:WINGED_CONE_MODEL"}
+_MODELS = {
+    "paper": "nsvctl.vehicles.nsv:PAPER_MODEL",
+    "winged-cone": "nsvctl.vehicles.winged_cone:WINGED_CONE_MODEL",
+}
 """Name -> a registered :class:`VehicleModel`, or ``"module:attribute"`` of a built-in one."""
 
 
@@ -144,8 +148,7 @@ def register_vehicle(model):
     if not isinstance(model, VehicleModel):
         raise TypeError(f"model={model!r}: must be a VehicleModel")
     if not isinstance(model.name, str) or not model.name:
-        raise ValueError(f"{type(model).__name__}.name={model.name!r}: must be a non-empty "
-                         "string")
+        raise ValueError(f"{type(model).__name__}.name={model.name!r}: must be a non-empty string")
     if model.name in _MODELS:
         raise ValueError(f"vehicle {model.name!r} is registered already")
     _MODELS[model.name] = model

@@ -29,25 +29,63 @@ import numpy as np
 from numba import njit
 from scipy.optimize import brentq
 
-from .atmosphere import (ALTITUDE_RANGE, atmosphere_at, standard_atmosphere, TABLE_H0, TABLE_DH,
-                         TABLE_LOG_RHO, TABLE_SOUND_SPEED)
+from .atmosphere import (
+    ALTITUDE_RANGE,
+    atmosphere_at,
+    standard_atmosphere,
+    TABLE_H0,
+    TABLE_DH,
+    TABLE_LOG_RHO,
+    TABLE_SOUND_SPEED,
+)
 from ..engine.compiled import COMPILE, matrix_view
 from ..blocks.kernels import matvec
-from .nsv import (Vehicle, attitude_trig, wind_axis_drift, rigid_body_drift,
-                    slow_gain, gravity_at, model_residuals, RESIDUAL_WORK, STATE_NAMES,
-                    MOMENT_NAMES, SLOW_DISTURBANCE_NAMES, FAST_DISTURBANCE_NAMES, DISTURBANCE_NAMES,
-                    constants_from_vector)
+from .nsv import (
+    Vehicle,
+    attitude_trig,
+    wind_axis_drift,
+    rigid_body_drift,
+    slow_gain,
+    gravity_at,
+    model_residuals,
+    RESIDUAL_WORK,
+    STATE_NAMES,
+    MOMENT_NAMES,
+    SLOW_DISTURBANCE_NAMES,
+    FAST_DISTURBANCE_NAMES,
+    DISTURBANCE_NAMES,
+    constants_from_vector,
+)
 from ..engine.system import CompiledSystem
 from ..validate import InvalidValue, check_finite, check_positive, check_type
 from .protocol import FlownVehicle, VehicleModel
-from .winged_cone_aero import (aero_coefficients, surface_increments, check_envelope, MACH_RANGE,
-                         ALPHA_RANGE_DEG)
+from .winged_cone_aero import (
+    aero_coefficients,
+    surface_increments,
+    check_envelope,
+    MACH_RANGE,
+    ALPHA_RANGE_DEG,
+)
 
-__all__ = ["WingedCone", "SurfaceActuators", "WingedConeConstants", "winged_cone_derivative",
-           "winged_cone_plant", "winged_cone_disturbance_monitor", "SURFACE_NAMES",
-           "SURFACE_COMMAND_NAMES", "SURFACE_RATE_NAMES", "DIRECT_MOMENT_NAMES",
-           "TRANSLATIONAL_NAMES", "CONDITION_NAMES", "DEFAULT_MACH", "cg_moment_transfer",
-           "SOURCE_CG_AFT", "LENGTH", "check_cg_aft"]
+__all__ = [
+    "WingedCone",
+    "SurfaceActuators",
+    "WingedConeConstants",
+    "winged_cone_derivative",
+    "winged_cone_plant",
+    "winged_cone_disturbance_monitor",
+    "SURFACE_NAMES",
+    "SURFACE_COMMAND_NAMES",
+    "SURFACE_RATE_NAMES",
+    "DIRECT_MOMENT_NAMES",
+    "TRANSLATIONAL_NAMES",
+    "CONDITION_NAMES",
+    "DEFAULT_MACH",
+    "cg_moment_transfer",
+    "SOURCE_CG_AFT",
+    "LENGTH",
+    "check_cg_aft",
+]
 
 SURFACE_NAMES = ("delta_RE", "delta_LE", "delta_R")
 """Surface positions (rad): right elevon, left elevon, rudder, as the coefficient fits take
@@ -102,8 +140,12 @@ def check_cg_aft(name, value):
     nsvctl.validate.InvalidValue: cg_aft=1000000.0: must lie inside the vehicle: |cg_aft| < 60.96 m, its length (the c.g. and the moment reference point are both in it)
     """
     if abs(check_finite(name, value)) >= LENGTH:
-        raise InvalidValue(name, value, f"must lie inside the vehicle: |cg_aft| < {LENGTH:g} m, "
-                           "its length (the c.g. and the moment reference point are both in it)")
+        raise InvalidValue(
+            name,
+            value,
+            f"must lie inside the vehicle: |cg_aft| < {LENGTH:g} m, "
+            "its length (the c.g. and the moment reference point are both in it)",
+        )
     return float(value)
 
 
@@ -128,6 +170,7 @@ class SurfaceActuators:
     its servos (``docs/winged_cone.md``): ±20°, 10 rad/s, and the lag
     1/(3e-5 s² + 0.02 s + 1), i.e. ω_n = 182.57 rad/s, ζ = 1.8257.
     """
+
     wn: float = 182.57
     zeta: float = 1.8257
     elevon_limit_deg: float = 20.0
@@ -148,29 +191,29 @@ class SurfaceActuators:
     @property
     def rate_limits(self):
         """Rate limits of (δ_RE, δ_LE, δ_R), rad/s."""
-        return np.radians([self.elevon_rate_degps, self.elevon_rate_degps,
-                           self.rudder_rate_degps])
+        return np.radians([self.elevon_rate_degps, self.elevon_rate_degps, self.rudder_rate_degps])
 
 
 class WingedConeConstants(NamedTuple):
     """Numbers the winged-cone kernels need (SI), as a tuple numba passes around."""
+
     m: float
-    V: float          # airspeed, m/s (held, or the initial value)
-    h: float          # altitude, m
-    gamma: float      # flight-path angle, rad
-    rho: float        # density at h, kg/m^3 (used when V, h are held)
-    a: float          # speed of sound at h, m/s (idem)
+    V: float  # airspeed, m/s (held, or the initial value)
+    h: float  # altitude, m
+    gamma: float  # flight-path angle, rad
+    rho: float  # density at h, kg/m^3 (used when V, h are held)
+    a: float  # speed of sound at h, m/s (idem)
     S: float
     b: float
     cbar: float
     Ixx: float
     Iyy: float
     Izz: float
-    kF: float         # 1 + ε_F on C_L, C_D, C_Y
-    kM: float         # 1 + ε_M on the clean moment coefficients C_l, C_m, C_n
-    kS: float         # 1 + ε_S on the surfaces' moment increments
-    thrust: float     # N, along the velocity (translational states only)
-    cg_aft: float     # m, c.g. behind the aerodynamic moment reference point
+    kF: float  # 1 + ε_F on C_L, C_D, C_Y
+    kM: float  # 1 + ε_M on the clean moment coefficients C_l, C_m, C_n
+    kS: float  # 1 + ε_S on the surfaces' moment increments
+    thrust: float  # N, along the velocity (translational states only)
+    cg_aft: float  # m, c.g. behind the aerodynamic moment reference point
 
 
 @dataclass(frozen=True)
@@ -219,6 +262,7 @@ class WingedCone(FlownVehicle):
         Mass (kg), reference area (m²), span and mean chord (m), principal
         inertias (kg·m²): the numbers of :class:`nsvctl.Vehicle`.
     """
+
     mach: float = DEFAULT_MACH
     altitude: float = 30000.0
     flight_path_angle: float = 0.0
@@ -244,38 +288,46 @@ class WingedCone(FlownVehicle):
         check_finite("WingedCone.mach", self.mach)
         lo, hi = MACH_RANGE
         if not lo <= self.mach <= hi:
-            raise InvalidValue("WingedCone.mach", self.mach, "the winged-cone fits are valid "
-                               f"for {lo:g} <= Mach <= {hi:g}")
+            raise InvalidValue(
+                "WingedCone.mach",
+                self.mach,
+                f"the winged-cone fits are valid for {lo:g} <= Mach <= {hi:g}",
+            )
         check_finite("WingedCone.altitude", self.altitude)
         h_lo, h_hi = ALTITUDE_RANGE
         if not h_lo <= self.altitude <= h_hi:
-            raise InvalidValue("WingedCone.altitude", self.altitude, "must be within the "
-                               f"standard atmosphere, {h_lo:g} m to {h_hi:g} m")
+            raise InvalidValue(
+                "WingedCone.altitude",
+                self.altitude,
+                f"must be within the standard atmosphere, {h_lo:g} m to {h_hi:g} m",
+            )
         check_finite("WingedCone.flight_path_angle", self.flight_path_angle)
         if abs(self.flight_path_angle) >= np.pi / 2:
-            raise ValueError(f"WingedCone.flight_path_angle={self.flight_path_angle!r}: "
-                             "|γ| must be < π/2 rad")
+            raise ValueError(
+                f"WingedCone.flight_path_angle={self.flight_path_angle!r}: |γ| must be < π/2 rad"
+            )
         for name in ("eps_F", "eps_M", "eps_S"):
             value = getattr(self, name)
             check_finite(f"WingedCone.{name}", value)
             if value <= -1.0:
-                raise InvalidValue(f"WingedCone.{name}", value, "must be > -1 (a coefficient "
-                                   "cannot change sign)")
+                raise InvalidValue(
+                    f"WingedCone.{name}", value, "must be > -1 (a coefficient cannot change sign)"
+                )
         for name in ("inertia_scale", "mass", "S", "b", "cbar", "Ixx", "Iyy", "Izz"):
             check_positive(f"WingedCone.{name}", getattr(self, name))
         check_type("WingedCone.translational", self.translational, bool, "True or False")
         check_finite("WingedCone.thrust", self.thrust)
         if self.thrust < 0:
             raise ValueError(f"WingedCone.thrust={self.thrust!r}: must be >= 0 N")
-        check_type("WingedCone.actuators", self.actuators, SurfaceActuators,
-                   "a SurfaceActuators")
+        check_type("WingedCone.actuators", self.actuators, SurfaceActuators, "a SurfaceActuators")
         check_cg_aft("WingedCone.cg_aft", self.cg_aft)
         if self.design_mach is not None or self.design_altitude is not None:
             try:
-                self.design_vehicle                      # validates the design condition
-            except InvalidValue as exc:                  # named as the design condition
-                raise InvalidValue(exc.name.replace("WingedCone.", "WingedCone.design_"),
-                                   exc.value, exc.rule) from None
+                self.design_vehicle  # validates the design condition
+            except InvalidValue as exc:  # named as the design condition
+                raise InvalidValue(
+                    exc.name.replace("WingedCone.", "WingedCone.design_"), exc.value, exc.rule
+                ) from None
 
     @cached_property
     def density(self):
@@ -295,7 +347,7 @@ class WingedCone(FlownVehicle):
     @property
     def dynamic_pressure(self):
         """q̄ = ½ ρ V² (Pa)."""
-        return 0.5 * self.density * self.airspeed ** 2
+        return 0.5 * self.density * self.airspeed**2
 
     @property
     def nominal(self):
@@ -308,8 +360,16 @@ class WingedCone(FlownVehicle):
         :attr:`design_altitude`): what the controller is designed on."""
         mach = self.mach if self.design_mach is None else self.design_mach
         altitude = self.altitude if self.design_altitude is None else self.design_altitude
-        return self.replace(eps_F=0.0, eps_M=0.0, eps_S=0.0, inertia_scale=1.0, mach=mach,
-                            altitude=altitude, design_mach=None, design_altitude=None)
+        return self.replace(
+            eps_F=0.0,
+            eps_M=0.0,
+            eps_S=0.0,
+            inertia_scale=1.0,
+            mach=mach,
+            altitude=altitude,
+            design_mach=None,
+            design_altitude=None,
+        )
 
     def replace(self, **changes):
         """A copy with some fields changed (validated again)."""
@@ -320,10 +380,24 @@ class WingedCone(FlownVehicle):
         rho, a = self.density, self.speed_of_sound
         k = self.inertia_scale
         return WingedConeConstants(
-            m=self.mass, V=self.airspeed, h=self.altitude, gamma=self.flight_path_angle,
-            rho=rho, a=a, S=self.S, b=self.b, cbar=self.cbar, Ixx=k * self.Ixx,
-            Iyy=k * self.Iyy, Izz=k * self.Izz, kF=1.0 + self.eps_F, kM=1.0 + self.eps_M,
-            kS=1.0 + self.eps_S, thrust=self.thrust, cg_aft=self.cg_aft)
+            m=self.mass,
+            V=self.airspeed,
+            h=self.altitude,
+            gamma=self.flight_path_angle,
+            rho=rho,
+            a=a,
+            S=self.S,
+            b=self.b,
+            cbar=self.cbar,
+            Ixx=k * self.Ixx,
+            Iyy=k * self.Iyy,
+            Izz=k * self.Izz,
+            kF=1.0 + self.eps_F,
+            kM=1.0 + self.eps_M,
+            kS=1.0 + self.eps_S,
+            thrust=self.thrust,
+            cg_aft=self.cg_aft,
+        )
 
     @property
     def n_states(self):
@@ -340,8 +414,9 @@ class WingedCone(FlownVehicle):
     def disturbance_monitor(self, actuation="moments"):
         """The true compound disturbances of this vehicle against its design model, for a
         loop flown with ``actuation``: :func:`winged_cone_disturbance_monitor`."""
-        return winged_cone_disturbance_monitor(self, self.design_model(),
-                                               surfaces=actuation == "surfaces")
+        return winged_cone_disturbance_monitor(
+            self, self.design_model(), surfaces=actuation == "surfaces"
+        )
 
     @property
     def design_point(self):
@@ -357,14 +432,14 @@ class WingedCone(FlownVehicle):
         """The attitude and rates, then (with :attr:`translational`) V, h, γ."""
         if not self.translational:
             return attitude
-        return np.concatenate([attitude, [self.airspeed, self.altitude,
-                                          self.flight_path_angle]])
+        return np.concatenate([attitude, [self.airspeed, self.altitude, self.flight_path_angle]])
 
     def lift_coefficient(self, alpha):
         """C_L of the clean vehicle (surfaces at 0, no rates, β = 0) at α (rad)."""
         out = np.empty(6)
-        aero_coefficients(self.mach, float(np.degrees(alpha)), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                          out)
+        aero_coefficients(
+            self.mach, float(np.degrees(alpha)), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, out
+        )
         return float(out[0])
 
     def level_alpha(self):
@@ -384,7 +459,8 @@ class WingedCone(FlownVehicle):
                 f"WingedCone(mach={self.mach:.4g}, altitude={self.altitude:.6g}): no angle of "
                 f"attack within {ALPHA_RANGE_DEG[0]:g}-{ALPHA_RANGE_DEG[1]:g}° carries the "
                 f"weight (lift {qS * self.lift_coefficient(lo):.4g} to "
-                f"{qS * self.lift_coefficient(hi):.4g} N against {weight:.4g} N)")
+                f"{qS * self.lift_coefficient(hi):.4g} N against {weight:.4g} N)"
+            )
         return float(brentq(excess, lo, hi, xtol=1e-14))
 
     def design_model(self, alpha=None):
@@ -414,7 +490,7 @@ class WingedCone(FlownVehicle):
         check_envelope(self.mach, alpha_deg, where="design_model")
         if alpha <= 0:
             raise ValueError(f"alpha={alpha!r}: the secant lift slope needs α > 0")
-        small = 1e-6   # β (rad) and rates for the slopes, linear in them
+        small = 1e-6  # β (rad) and rates for the slopes, linear in them
         V = self.airspeed
         base, dbeta, dp, dq, dr = (np.empty(6) for _ in range(5))
         aero_coefficients(self.mach, alpha_deg, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, base)
@@ -423,18 +499,50 @@ class WingedCone(FlownVehicle):
         aero_coefficients(self.mach, alpha_deg, 0.0, 0.0, 0.0, 0.0, 0.0, small, 0.0, dq)
         aero_coefficients(self.mach, alpha_deg, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, small, dr)
         slope = lambda d, i: float((d[i] - base[i]) / small)
-        return Vehicle(mass=self.mass, airspeed=V, altitude=self.altitude, density=self.density,
-                       flight_path_angle=self.flight_path_angle, S=self.S, b=self.b,
-                       cbar=self.cbar, Ixx=self.Ixx, Iyy=self.Iyy, Izz=self.Izz,
-                       CLa=float(base[0] / alpha), CYb=slope(dbeta, 2), Clp=slope(dp, 3),
-                       Clr=slope(dr, 3), Cmq=slope(dq, 4), Cnp=slope(dp, 5), Cnr=slope(dr, 5))
+        return Vehicle(
+            mass=self.mass,
+            airspeed=V,
+            altitude=self.altitude,
+            density=self.density,
+            flight_path_angle=self.flight_path_angle,
+            S=self.S,
+            b=self.b,
+            cbar=self.cbar,
+            Ixx=self.Ixx,
+            Iyy=self.Iyy,
+            Izz=self.Izz,
+            CLa=float(base[0] / alpha),
+            CYb=slope(dbeta, 2),
+            Clp=slope(dp, 3),
+            Clr=slope(dr, 3),
+            Cmq=slope(dq, 4),
+            Cnp=slope(dp, 5),
+            Cnr=slope(dr, 5),
+        )
 
 
 @njit(**COMPILE, inline="always")
 def wc_constants_from_vector(p):
     """The :class:`WingedConeConstants` held in the first fields of a parameter vector."""
-    return WingedConeConstants(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9],
-                               p[10], p[11], p[12], p[13], p[14], p[15], p[16])
+    return WingedConeConstants(
+        p[0],
+        p[1],
+        p[2],
+        p[3],
+        p[4],
+        p[5],
+        p[6],
+        p[7],
+        p[8],
+        p[9],
+        p[10],
+        p[11],
+        p[12],
+        p[13],
+        p[14],
+        p[15],
+        p[16],
+    )
 
 
 WC_WORK = 27
@@ -486,7 +594,7 @@ def cg_moment_transfer(cg_aft, alpha, beta, L, D, Y):
     return -cg_aft * normal, cg_aft * side
 
 
-@njit(**COMPILE)           # not inlined: compiled once for the plant and the monitors
+@njit(**COMPILE)  # not inlined: compiled once for the plant and the monitors
 def winged_cone_derivative(x, moments, d_s, d_f, surfaces, c, translational, out, work):
     """ẋ of the winged-cone vehicle: eqs. (1)-(2) with the fits' forces and moments.
 
@@ -529,25 +637,41 @@ def winged_cone_derivative(x, moments, d_s, d_f, surfaces, c, translational, out
     clean, inc = work[0:6], work[6:12]
     F, G, Gu = work[12:15], matrix_view(work[15:24], 3, 3), work[24:27]
     alpha_deg = np.degrees(x[0])
-    aero_coefficients(mach, alpha_deg, x[1], 0.0, 0.0, 0.0, x[3] * c.b / half_V,
-                      x[4] * c.cbar / half_V, x[5] * c.b / half_V, clean)
-    surface_increments(mach, alpha_deg, np.degrees(surfaces[0]), np.degrees(surfaces[1]),
-                       np.degrees(surfaces[2]), inc)
+    aero_coefficients(
+        mach,
+        alpha_deg,
+        x[1],
+        0.0,
+        0.0,
+        0.0,
+        x[3] * c.b / half_V,
+        x[4] * c.cbar / half_V,
+        x[5] * c.b / half_V,
+        clean,
+    )
+    surface_increments(
+        mach,
+        alpha_deg,
+        np.degrees(surfaces[0]),
+        np.degrees(surfaces[1]),
+        np.degrees(surfaces[2]),
+        inc,
+    )
     L = qS * c.kF * (clean[0] + inc[0])
     D = qS * c.kF * (clean[1] + inc[1])
     Y = qS * c.kF * (clean[2] + inc[2])
     trig = attitude_trig(Omega)
-    wind_axis_drift(Omega, L, Y, c.m, V, g, gamma, F, trig)                       # (1)
+    wind_axis_drift(Omega, L, Y, c.m, V, g, gamma, F, trig)  # (1)
     matvec(slow_gain(Omega, G, trig), omega, Gu)
     for i in range(3):
         out[i] = F[i] + Gu[i] + d_s[i]
     la = qS * c.b * (c.kM * clean[3] + c.kS * inc[3])
     ma = qS * c.cbar * (c.kM * clean[4] + c.kS * inc[4])
     na = qS * c.b * (c.kM * clean[5] + c.kS * inc[5])
-    dm, dn = cg_moment_transfer(c.cg_aft, x[0], x[1], L, D, Y)                   # (C3)
+    dm, dn = cg_moment_transfer(c.cg_aft, x[0], x[1], L, D, Y)  # (C3)
     ma += dm
     na += dn
-    rigid_body_drift(omega, la, ma, na, c.Ixx, c.Iyy, c.Izz, F)                    # (2)
+    rigid_body_drift(omega, la, ma, na, c.Ixx, c.Iyy, c.Izz, F)  # (2)
     out[3] = F[0] + (moments[0] + d_f[0]) / c.Ixx
     out[4] = F[1] + (moments[1] + d_f[1]) / c.Iyy
     out[5] = F[2] + (moments[2] + d_f[2]) / c.Izz
@@ -560,15 +684,17 @@ def winged_cone_derivative(x, moments, d_s, d_f, surfaces, c, translational, out
 
 
 def _plant_inputs(moment_inputs):
-    return list(moment_inputs) + list(SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES
-                                      + SURFACE_NAMES)
+    return list(moment_inputs) + list(
+        SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES + SURFACE_NAMES
+    )
 
 
 @njit(error_model=COMPILE["error_model"])
 def winged_cone_update(t, x, u, p, work, dx):
     """The update function of :func:`winged_cone_plant` (translational: 9 states)."""
-    winged_cone_derivative(x, u[0:3], u[3:6], u[6:9], u[9:12], wc_constants_from_vector(p),
-                           x.size == 9, dx, work)
+    winged_cone_derivative(
+        x, u[0:3], u[3:6], u[6:9], u[9:12], wc_constants_from_vector(p), x.size == 9, dx, work
+    )
 
 
 @njit(error_model=COMPILE["error_model"])
@@ -614,11 +740,17 @@ def winged_cone_plant(vehicle=None, *, moment_inputs=MOMENT_NAMES, name="nsv_pla
     check_type("vehicle", vehicle, WingedCone, "an nsvctl.WingedCone")
     states = list(STATE_NAMES) + (list(TRANSLATIONAL_NAMES) if vehicle.translational else [])
     return CompiledSystem(
-        winged_cone_update, winged_cone_output, python=(winged_cone_update.py_func,
-                                                        winged_cone_output.py_func),
-        name=name, inputs=_plant_inputs(moment_inputs), states=states,
-        outputs=states + list(CONDITION_NAMES), params=vehicle.constants()._asdict(),
-        feedthrough=False, work=WC_WORK)
+        winged_cone_update,
+        winged_cone_output,
+        python=(winged_cone_update.py_func, winged_cone_output.py_func),
+        name=name,
+        inputs=_plant_inputs(moment_inputs),
+        states=states,
+        outputs=states + list(CONDITION_NAMES),
+        params=vehicle.constants()._asdict(),
+        feedthrough=False,
+        work=WC_WORK,
+    )
 
 
 _MONITOR_WORK = 9 + WC_WORK + RESIDUAL_WORK
@@ -631,18 +763,33 @@ them)."""
 _NT = len(WingedConeConstants._fields)
 
 
-@njit(**COMPILE)           # not inlined: compiled once for both monitors
+@njit(**COMPILE)  # not inlined: compiled once for both monitors
 def _monitor(u, p, work, y, ns, i_direct):
     """D of :func:`winged_cone_disturbance_monitor` for ``ns`` states, direct moments at
     ``u[i_direct:]`` and the surface positions last."""
-    state, applied = u[0:ns], u[ns:ns + 3]
+    state, applied = u[0:ns], u[ns : ns + 3]
     i_surf = u.size - 3
     dx = work[0:9]
-    winged_cone_derivative(state, u[i_direct:i_direct + 3], u[ns + 3:ns + 6], u[ns + 6:ns + 9],
-                           u[i_surf:i_surf + 3], wc_constants_from_vector(p), ns == 9, dx,
-                           work[9:9 + WC_WORK])
-    model_residuals(dx, state, applied, constants_from_vector(p[_NT:]), y,
-                    work[9 + WC_WORK:], attitude_trig(state[0:3]))
+    winged_cone_derivative(
+        state,
+        u[i_direct : i_direct + 3],
+        u[ns + 3 : ns + 6],
+        u[ns + 6 : ns + 9],
+        u[i_surf : i_surf + 3],
+        wc_constants_from_vector(p),
+        ns == 9,
+        dx,
+        work[9 : 9 + WC_WORK],
+    )
+    model_residuals(
+        dx,
+        state,
+        applied,
+        constants_from_vector(p[_NT:]),
+        y,
+        work[9 + WC_WORK :],
+        attitude_trig(state[0:3]),
+    )
 
 
 @njit(error_model=COMPILE["error_model"])
@@ -661,8 +808,7 @@ def monitor_output_surfaces(t, x, u, p, work, y):
     _monitor(u, p, work, y, ns, ns + 9)
 
 
-def winged_cone_disturbance_monitor(vehicle, design_vehicle, *, surfaces=False,
-                                    name="disturbance"):
+def winged_cone_disturbance_monitor(vehicle, design_vehicle, *, surfaces=False, name="disturbance"):
     """The true compound disturbances D_s, D_f of a winged-cone flight, as a static block.
 
     D = ẋ(true winged cone) - F(x; design model) - G(x; design model) M_c, with
@@ -691,37 +837,65 @@ def winged_cone_disturbance_monitor(vehicle, design_vehicle, *, surfaces=False,
     check_type("vehicle", vehicle, WingedCone, "an nsvctl.WingedCone")
     check_type("design_vehicle", design_vehicle, Vehicle, "an nsvctl.Vehicle")
     states = list(STATE_NAMES) + (list(TRANSLATIONAL_NAMES) if vehicle.translational else [])
-    params = {**vehicle.constants()._asdict(),
-              **{f"nominal_{k}": v for k, v in design_vehicle.constants()._asdict().items()}}
+    params = {
+        **vehicle.constants()._asdict(),
+        **{f"nominal_{k}": v for k, v in design_vehicle.constants()._asdict().items()},
+    }
     output = monitor_output_surfaces if surfaces else monitor_output_direct
     return CompiledSystem(
-        None, output, python=(None, output.py_func), name=name,
-        inputs=states + list(MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES)
-        + (list(DIRECT_MOMENT_NAMES) if surfaces else []) + list(SURFACE_NAMES),
-        outputs=list(DISTURBANCE_NAMES), params=params, work=_MONITOR_WORK)
+        None,
+        output,
+        python=(None, output.py_func),
+        name=name,
+        inputs=states
+        + list(MOMENT_NAMES + SLOW_DISTURBANCE_NAMES + FAST_DISTURBANCE_NAMES)
+        + (list(DIRECT_MOMENT_NAMES) if surfaces else [])
+        + list(SURFACE_NAMES),
+        outputs=list(DISTURBANCE_NAMES),
+        params=params,
+        work=_MONITOR_WORK,
+    )
 
 
 class WingedConeModel(VehicleModel):
     """The winged cone (:class:`WingedCone`) as a scenario flies it
     (``vehicle_model="winged-cone"``): at the Scenario's flight condition (default
     :data:`DEFAULT_MACH` at 30 km), flown by its surfaces, its α inside the fits' validity."""
+
     name = "winged-cone"
-    scenario_fields = ("mach", "altitude_km", "translational", "eps_S", "design_mach",
-                       "design_altitude_km", "cg_aft", "servo_wn", "servo_zeta",
-                       "servo_rate_degps")
-    field_names = {"WingedCone.mach": ("mach", 1.0), "WingedCone.altitude": ("altitude_km", 1e3),
-                   "WingedCone.design_mach": ("design_mach", 1.0),
-                   "WingedCone.design_altitude": ("design_altitude_km", 1e3),
-                   "WingedCone.eps_F": ("eps_F", 1.0), "WingedCone.eps_M": ("eps_M", 1.0),
-                   "WingedCone.eps_S": ("eps_S", 1.0),
-                   "WingedCone.inertia_scale": ("inertia_scale", 1.0),
-                   "WingedCone.translational": ("translational", 1.0),
-                   "WingedCone.cg_aft": ("cg_aft", 1.0),
-                   "SurfaceActuators.wn": ("servo_wn", 1.0),
-                   "SurfaceActuators.zeta": ("servo_zeta", 1.0),
-                   "SurfaceActuators.elevon_rate_degps": ("servo_rate_degps", 1.0)}
-    command = ((5.0, 2.0, 5.0), ((0.6, -3.0), (0.0, 0.0), (0.0, 0.0)),
-               ((0.5, 0.2), (0.0, 0.0), (0.0, 0.0)), ((0.0, np.pi / 2), (0.0, 0.0), (0.0, 0.0)))
+    scenario_fields = (
+        "mach",
+        "altitude_km",
+        "translational",
+        "eps_S",
+        "design_mach",
+        "design_altitude_km",
+        "cg_aft",
+        "servo_wn",
+        "servo_zeta",
+        "servo_rate_degps",
+    )
+    field_names = {
+        "WingedCone.mach": ("mach", 1.0),
+        "WingedCone.altitude": ("altitude_km", 1e3),
+        "WingedCone.design_mach": ("design_mach", 1.0),
+        "WingedCone.design_altitude": ("design_altitude_km", 1e3),
+        "WingedCone.eps_F": ("eps_F", 1.0),
+        "WingedCone.eps_M": ("eps_M", 1.0),
+        "WingedCone.eps_S": ("eps_S", 1.0),
+        "WingedCone.inertia_scale": ("inertia_scale", 1.0),
+        "WingedCone.translational": ("translational", 1.0),
+        "WingedCone.cg_aft": ("cg_aft", 1.0),
+        "SurfaceActuators.wn": ("servo_wn", 1.0),
+        "SurfaceActuators.zeta": ("servo_zeta", 1.0),
+        "SurfaceActuators.elevon_rate_degps": ("servo_rate_degps", 1.0),
+    }
+    command = (
+        (5.0, 2.0, 5.0),
+        ((0.6, -3.0), (0.0, 0.0), (0.0, 0.0)),
+        ((0.5, 0.2), (0.0, 0.0), (0.0, 0.0)),
+        ((0.0, np.pi / 2), (0.0, 0.0), (0.0, 0.0)),
+    )
     """The §5 α command moved into the fits' validity (``WINGED_CONE_COMMAND`` of
     :mod:`nsvctl.studies.scenario`)."""
 
@@ -729,42 +903,61 @@ class WingedConeModel(VehicleModel):
         return WingedCone(
             mach=DEFAULT_MACH if scenario.mach is None else scenario.mach,
             altitude=30000.0 if scenario.altitude_km is None else 1e3 * scenario.altitude_km,
-            eps_F=scenario.eps_F, eps_M=scenario.eps_M, eps_S=scenario.eps_S,
-            inertia_scale=scenario.inertia_scale, translational=scenario.translational,
-            cg_aft=scenario.cg_aft, design_mach=scenario.design_mach,
-            design_altitude=None if scenario.design_altitude_km is None
-            else 1e3 * scenario.design_altitude_km, actuators=self.actuators(scenario))
+            eps_F=scenario.eps_F,
+            eps_M=scenario.eps_M,
+            eps_S=scenario.eps_S,
+            inertia_scale=scenario.inertia_scale,
+            translational=scenario.translational,
+            cg_aft=scenario.cg_aft,
+            design_mach=scenario.design_mach,
+            design_altitude=None
+            if scenario.design_altitude_km is None
+            else 1e3 * scenario.design_altitude_km,
+            actuators=self.actuators(scenario),
+        )
 
     @staticmethod
     def actuators(scenario):
         """The :class:`SurfaceActuators`: the defaults with the Scenario's ``servo_*`` fields
         given."""
-        changes = {name: value for name, value in (
-            ("wn", scenario.servo_wn), ("zeta", scenario.servo_zeta),
-            ("elevon_rate_degps", scenario.servo_rate_degps),
-            ("rudder_rate_degps", scenario.servo_rate_degps)) if value is not None}
+        changes = {
+            name: value
+            for name, value in (
+                ("wn", scenario.servo_wn),
+                ("zeta", scenario.servo_zeta),
+                ("elevon_rate_degps", scenario.servo_rate_degps),
+                ("rudder_rate_degps", scenario.servo_rate_degps),
+            )
+            if value is not None
+        }
         return SurfaceActuators(**changes)
 
     def check_scenario(self, scenario):
         """``translational`` a boolean; the initial α and the α command's range inside the
         fits' validity (0-12°)."""
-        check_type("Scenario.translational", scenario.translational, bool,
-                   "a boolean (true or false)")
+        check_type(
+            "Scenario.translational", scenario.translational, bool, "a boolean (true or false)"
+        )
         lo, hi = ALPHA_RANGE_DEG
         alpha0 = scenario.initial_state_deg[0]
         if not lo <= alpha0 <= hi:
-            raise ValueError(f"Scenario.initial_state_deg: α0={alpha0!r}°: the winged-cone fits "
-                             f"are valid for {lo:g}° <= α <= {hi:g}°")
+            raise ValueError(
+                f"Scenario.initial_state_deg: α0={alpha0!r}°: the winged-cone fits "
+                f"are valid for {lo:g}° <= α <= {hi:g}°"
+            )
         reach = float(np.sum(np.abs(scenario.command.amplitude[0])))
         a_lo, a_hi = scenario.command.offset[0] - reach, scenario.command.offset[0] + reach
         if a_lo < lo or a_hi > hi:
-            raise ValueError(f"Scenario.command: α_d spans [{a_lo:.4g}°, {a_hi:.4g}°]; the "
-                             f"winged-cone fits are valid for {lo:g}° <= α <= {hi:g}° "
-                             "(winged_cone_scenario() gives the §5 manoeuvre moved into it)")
+            raise ValueError(
+                f"Scenario.command: α_d spans [{a_lo:.4g}°, {a_hi:.4g}°]; the "
+                f"winged-cone fits are valid for {lo:g}° <= α <= {hi:g}° "
+                "(winged_cone_scenario() gives the §5 manoeuvre moved into it)"
+            )
 
     @property
     def options(self):
         from ..blocks.params import VEHICLE_OPTIONS
+
         return VEHICLE_OPTIONS[self.name]
 
     def design_fields(self, scenario):

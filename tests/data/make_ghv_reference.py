@@ -54,8 +54,20 @@ def high_speed_statements(text):
 
 def evaluate(statements, mach, alpha_deg, beta, d_re, d_le, d_r, p, q, r, v):
     """All variables of ``high_speed`` at one point, C_L and C_D as positive coefficients."""
-    env = dict(LE=d_le, RE=d_re, RUD=d_r, M=mach, ALPHA=alpha_deg, BETA=beta,
-               p=p, q=q, r=r, v=v, b=B_REF, c=C_REF)
+    env = dict(
+        LE=d_le,
+        RE=d_re,
+        RUD=d_r,
+        M=mach,
+        ALPHA=alpha_deg,
+        BETA=beta,
+        p=p,
+        q=q,
+        r=r,
+        v=v,
+        b=B_REF,
+        c=C_REF,
+    )
     for name, code in statements:
         env[name] = eval(code, {"__builtins__": {}}, env)
     minus_cd, cy, minus_cl, cl, cm, cn = env["C"]
@@ -73,32 +85,52 @@ def points():
             rows.append((mach, alpha, 0.05, 20.0, -20.0, 20.0, 0.2, -0.1, 0.3, 3000.0))
     rng = random.Random(20261215)
     for _ in range(40):
-        rows.append((rng.uniform(4, 24), rng.uniform(0, 12), rng.uniform(-0.1, 0.1),
-                     rng.uniform(-20, 20), rng.uniform(-20, 20), rng.uniform(-20, 20),
-                     rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1),
-                     rng.uniform(1500, 7000)))
+        rows.append(
+            (
+                rng.uniform(4, 24),
+                rng.uniform(0, 12),
+                rng.uniform(-0.1, 0.1),
+                rng.uniform(-20, 20),
+                rng.uniform(-20, 20),
+                rng.uniform(-20, 20),
+                rng.uniform(-1, 1),
+                rng.uniform(-1, 1),
+                rng.uniform(-1, 1),
+                rng.uniform(1500, 7000),
+            )
+        )
     return rows
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("source", type=Path, help="local copy of " + SOURCE_PATH)
-    parser.add_argument("--commit", default="38309eb2a51709f287d1268b6166069333614ab3",
-                        help="the GHV_open commit the copy is from")
+    parser.add_argument(
+        "--commit",
+        default="38309eb2a51709f287d1268b6166069333614ab3",
+        help="the GHV_open commit the copy is from",
+    )
     args = parser.parse_args()
     statements = high_speed_statements(args.source.read_text(encoding="utf-8"))
     components = [name for name, _ in statements if name != "C"]
-    header = (INPUTS + ["p_hat", "q_hat", "r_hat"] + TOTALS + [t + "_clean" for t in TOTALS]
-              + ["src_" + name for name in components])
+    header = (
+        INPUTS
+        + ["p_hat", "q_hat", "r_hat"]
+        + TOTALS
+        + [t + "_clean" for t in TOTALS]
+        + ["src_" + name for name in components]
+    )
     with OUT.open("w", newline="") as f:
-        f.write(f"# Winged-cone Mach >= 4 aerodynamic coefficients computed from {REPOSITORY}\n"
-                f"# {SOURCE_PATH} (function high_speed) at commit {args.commit},\n"
-                "# by tests/data/make_ghv_reference.py (mechanical MATLAB-to-Python translation\n"
-                "# of high_speed, evaluated with Python floats).  Units: alpha, deflections in\n"
-                "# deg; beta in rad; p, q, r in rad/s; v in m/s; p_hat = p b/(2v), q_hat = q c/(2v),\n"
-                f"# r_hat = r b/(2v) with b = {B_REF} m, c = {C_REF} m.  C_L, C_D positive (the\n"
-                "# source returns -C_D, -C_L); *_clean: the totals at zero deflections; src_*: the\n"
-                "# variables of high_speed.\n")
+        f.write(
+            f"# Winged-cone Mach >= 4 aerodynamic coefficients computed from {REPOSITORY}\n"
+            f"# {SOURCE_PATH} (function high_speed) at commit {args.commit},\n"
+            "# by tests/data/make_ghv_reference.py (mechanical MATLAB-to-Python translation\n"
+            "# of high_speed, evaluated with Python floats).  Units: alpha, deflections in\n"
+            "# deg; beta in rad; p, q, r in rad/s; v in m/s; p_hat = p b/(2v), q_hat = q c/(2v),\n"
+            f"# r_hat = r b/(2v) with b = {B_REF} m, c = {C_REF} m.  C_L, C_D positive (the\n"
+            "# source returns -C_D, -C_L); *_clean: the totals at zero deflections; src_*: the\n"
+            "# variables of high_speed.\n"
+        )
         writer = csv.writer(f)
         writer.writerow(header)
         for point in points():
@@ -106,8 +138,13 @@ def main():
             clean = evaluate(statements, *point[:3], 0.0, 0.0, 0.0, *point[6:])
             mach, alpha, beta, d_re, d_le, d_r, p, q, r, v = point
             hats = [p * B_REF / (2 * v), q * C_REF / (2 * v), r * B_REF / (2 * v)]
-            row = (list(point) + hats + [full[t] for t in TOTALS] + [clean[t] for t in TOTALS]
-                   + [full[name] for name in components])
+            row = (
+                list(point)
+                + hats
+                + [full[t] for t in TOTALS]
+                + [clean[t] for t in TOTALS]
+                + [full[name] for name in components]
+            )
             writer.writerow([repr(float(x)) for x in row])
     print(f"wrote {OUT} ({len(points())} points, {len(components)} components)")
 
