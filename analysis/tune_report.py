@@ -163,7 +163,9 @@ def pareto_figure(result, ax=None):
     -------
     matplotlib.figure.Figure
     """
-    fig, axes = figure_axes(ax, (1, 2), figsize=(9.6, 3.8), sharey=True)
+    fig, axes = figure_axes(
+        ax, (1, 2), figsize=(9.6, 3.8), margins={"left": 0.1}, sharey=True
+    )  # three lines of y label
     h = result.history
     tracking = np.array([r["tracking"] for r in h], dtype=float)
     feasible = np.array([r["feasible"] for r in h], dtype=bool)
