@@ -947,6 +947,17 @@ def test_each_dispatcher_calls_the_function_of_its_number(table):
         assert [a.id for a in call.args] == ["t", "X", "U", "P", *work, "O"]
 
 
+@pytest.mark.parametrize("module", ["bad\rimport os", "a b", "", "x..y", 3])
+def test_a_function_table_refuses_a_module_name_that_is_not_one(module):
+    """The table's module name keys it and is written into its generated dispatcher: a
+    name with a line break would run as code when the cached module is imported."""
+    from nsvctl.blocks import library
+    from nsvctl.engine import registry
+
+    with pytest.raises(ValueError, match="must be a module name"):
+        registry.FunctionTable(module, (library.gain_output,), 1.0)
+
+
 def test_a_new_function_table_is_one_tuple_of_functions(tmp_path):
     """A table is its tuple of functions and nothing else: its dispatcher, generated from
     the tuple, runs function k for ``which`` = k (a gain: y = k u; a sum: y = u1 - u2),
