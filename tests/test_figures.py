@@ -281,3 +281,25 @@ def test_any_time_response_with_the_signals_works(result):
     with pytest.raises(ValueError, match="alpha_d"):
         figures.attitude_figure(renamed)
     assert isinstance(figures.moment_figure(renamed), Figure)
+
+
+def test_plot_signals_draws_on_a_subfigure_each_column_once():
+    """A response's signals drawn into the axes of a matplotlib subfigure (a figure composed
+    of panels): decimated to the width of those axes, as on a figure of its own."""
+    t = np.linspace(0.0, 10.0, 20001)
+    response = control.TimeResponseData(
+        t,
+        np.sin(50 * t)[None, :],
+        inputs=np.zeros((1, t.size)),
+        output_labels=["y"],
+        input_labels=["u"],
+    )
+    fig = Figure(figsize=(8, 3), dpi=100)
+    left, right = fig.subfigures(1, 2)
+    axes = np.array([[left.subplots()]])
+    plotting.plot_signals(axes, response, ["y"])
+    (line,) = axes[0, 0].get_lines()
+    columns = axes[0, 0].bbox.width
+    assert 100 < columns < 400  # half the figure's 800 pixels, less the margins
+    assert len(line.get_xdata()) <= 4 * columns + 4 < t.size
+    assert np.max(line.get_ydata()) == np.max(np.sin(50 * t))  # the extremes kept

@@ -383,8 +383,8 @@ def envelope_indices(time, data, columns):
 
 
 def _columns(ax):
-    fig = ax.figure
-    return max(1, int(fig.get_figwidth() * fig.dpi * ax.get_position().width))
+    """The pixel columns ``ax`` spans, on a figure or on a subfigure of one."""
+    return max(1, int(ax.bbox.width))
 
 
 def plot_signals(axes, response, names, *, scale=1.0, **line):
