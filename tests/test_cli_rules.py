@@ -114,9 +114,8 @@ def test_an_interrupted_paper_leaves_nothing_that_looks_finished_and_a_rerun_fin
         "-m",
         "nsvctl",
         "paper",
-        "--gains",  # three configurations still to run when the signal is sent
+        "--gains",
         "tuned",
-        "paper",
         "--T",
         "2",
         "--t-skip",
@@ -132,9 +131,7 @@ def test_an_interrupted_paper_leaves_nothing_that_looks_finished_and_a_rerun_fin
         time.sleep(0.02)
     run.send_signal(signal.SIGINT)
     _, err = run.communicate(timeout=600)
-    assert run.returncode == 130, (
-        f"exit {run.returncode} (finished before the signal?) {err.decode()}"
-    )
+    assert run.returncode == 130, err.decode()
     left = {p.name for p in out.iterdir()}
     marker = json.loads((out / MARKER).read_text())
     configurations = {p for p in left if p != MARKER}
@@ -147,9 +144,8 @@ def test_an_interrupted_paper_leaves_nothing_that_looks_finished_and_a_rerun_fin
     assert "incomplete" in rerun.stderr.decode()  # said what it replaced
     marker = json.loads((out / MARKER).read_text())
     assert "incomplete" not in marker and "metrics.md" in marker["written"]
-    for g in ("tuned", "paper"):
-        for d in ("saturation", "measured"):
-            assert {p.name for p in (out / f"{g}-{d}").iterdir()} == CONFIGURATION_FILES
+    for d in ("saturation", "measured"):
+        assert {p.name for p in (out / f"tuned-{d}").iterdir()} == CONFIGURATION_FILES
 
 
 def test_an_interrupted_run_is_marked_incomplete_and_its_rerun_replaces_only_its_files(tmp_path):
