@@ -124,7 +124,14 @@ def test_an_interrupted_paper_leaves_nothing_that_looks_finished_and_a_rerun_fin
         "--out",
         str(out),
     ]
-    run = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # The default Ctrl-C in the command: a test run started in the background of a
+    # non-interactive shell inherits SIGINT ignored, and the command would then finish.
+    run = subprocess.Popen(
+        argv,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.monotonic() + 600
     while not (out / "tuned-saturation").exists() and run.poll() is None:
         assert time.monotonic() < deadline
