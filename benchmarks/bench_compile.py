@@ -1,7 +1,7 @@
 """Benchmark: what a new loop costs before its first result, and what each step costs, per tier.
 
     python benchmarks/bench_compile.py [--pairs 5] [--skip-cold] [--skip-commands]
-        [--first-result-only] [--against REV]
+        [--first-result-only] [--per-step-only] [--against REV]
 
 Everything is measured in this one run on this machine, as a user meets it, in CPU time
 (``time.process_time`` inside a process, ``RUSAGE_CHILDREN`` for whole subprocesses) with
@@ -180,8 +180,6 @@ cases = {
 
 # The §5 cascade: the hand loop of benchmarks/hand_cascade.py, the tiers recording all
 # signals (simulate_cascade) and metrics only (the one-case batch, on the tier asked).
-from dataclasses import dataclass, fields
-from nsvctl.engine import codegen
 from nsvctl.engine.batch import CaseBatch, simulate_batch
 try:
     from nsvctl.studies.scenario_batch import scenario_batch
@@ -189,24 +187,15 @@ except ImportError:          # a tree from before the batch of scenarios moved t
     scenario_batch = CaseBatch.from_scenarios
 sys.path.insert(0, sys.argv[1])
 from hand_cascade import run_hand_cascade
-
-@dataclass(frozen=True, eq=False)
-class OnTier(CaseBatch):
-    tier: str = "fused"
-
-    @property
-    def loop(self):
-        return codegen.compile_system(self.system, tier=self.tier)
+from tiers import metrics_on_tier
 
 scenario = Scenario(T=30.0)
 one_case = scenario_batch([scenario])
-on_tier = {tier: OnTier(**{f.name: getattr(one_case, f.name) for f in fields(CaseBatch)},
-                        tier=tier) for tier in ("linked", "fused")}
 for tier in ("linked", "fused"):
     cases[f"cascade {tier}, recording"] = (
         lambda tier=tier: simulate_cascade(scenario, engine=tier))
     cases[f"cascade {tier}, metrics only"] = (
-        lambda tier=tier: simulate_batch(on_tier[tier], metrics_only=True, threads=1))
+        lambda tier=tier: metrics_on_tier(one_case, tier))
 cases["cascade hand loop, recording"] = lambda: run_hand_cascade(scenario)
 cases["cascade hand loop, metrics only"] = (
     lambda: run_hand_cascade(scenario, record=False, metrics=True))
@@ -220,7 +209,7 @@ hand_records, _ = run_hand_cascade(scenario)
 size = np.max(np.abs(reference), axis=1)
 signal_difference = np.max(np.abs(hand_records - reference), axis=1) / np.where(size > 0, size, 1)
 _, hand_metrics = run_hand_cascade(scenario, record=False, metrics=True)
-batch_metrics = simulate_batch(on_tier["fused"], metrics_only=True, threads=1).metrics
+batch_metrics = metrics_on_tier(one_case, "fused").metrics
 metric_difference = max(abs(v - float(batch_metrics[k][0])) / max(abs(float(batch_metrics[k][0])),
                                                                   1e-300)
                         for k, v in hand_metrics.items() if k != "finite")
@@ -547,6 +536,9 @@ def main():
         "--first-result-only", action="store_true", help="only the first-result row of issue 30"
     )
     parser.add_argument(
+        "--per-step-only", action="store_true", help="only the per-step rows (section 4)"
+    )
+    parser.add_argument(
         "--against", metavar="REV", help="interleave the first-result row with the tree of git REV"
     )
     args = parser.parse_args()
@@ -559,6 +551,10 @@ def main():
         f"control {control.__version__}, numba {numba.__version__}"
     )
     results = {}
+    if args.per_step_only:
+        per_step(args.pairs, results)
+        print(f"load at the end: {os.getloadavg()[0]:.2f}")
+        return
     first_result_row(max(args.pairs, 3), args.against, results)
     if args.first_result_only:
         return

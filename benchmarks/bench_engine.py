@@ -42,7 +42,6 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 WORKER = r"""
 import json, sys, time
-from dataclasses import dataclass, fields
 try:
     from nsvctl.studies.scenario import Scenario
     from nsvctl.studies.study import simulate_cascade
@@ -51,28 +50,22 @@ except ImportError:                                     # a baseline's flat modu
     from nsvctl.study import simulate_cascade
 sc = Scenario(T=30.0)
 try:
-    from nsvctl.engine import codegen
     from nsvctl.engine.batch import CaseBatch, simulate_batch
     tier = sys.argv[1]                                  # this tree: the tier asked for
-
-    @dataclass(frozen=True, eq=False)
-    class OnTier(CaseBatch):                            # a one-case batch on that tier
-        @property
-        def loop(self):
-            return codegen.compile_system(self.system, tier=tier)
-
     try:
         from nsvctl.studies.scenario_batch import scenario_batch
     except ImportError:      # a tree from before the batch of scenarios moved to the studies
         scenario_batch = CaseBatch.from_scenarios
-    one = scenario_batch([sc])
-    batch = OnTier(**{f.name: getattr(one, f.name) for f in fields(CaseBatch)})
+    batch = scenario_batch([sc])
+    sys.path.insert(0, sys.argv[2])
+    from tiers import metrics_on_tier
+    ONLY = lambda sc: metrics_on_tier(batch, tier)
     FULL = lambda sc: simulate_cascade(sc, engine=tier)
 except ImportError:                                     # the baseline's hand-wired engine
     from nsvctl.engine import CaseBatch, simulate_batch
     batch = CaseBatch.from_scenarios([sc])
     FULL = lambda sc: simulate_cascade(sc, engine="fast")
-ONLY = lambda sc: simulate_batch(batch, metrics_only=True, threads=1)
+    ONLY = lambda sc: simulate_batch(batch, metrics_only=True, threads=1)
 for f in (FULL, ONLY):
     f(sc)                                               # compile or load, first touch
 print("ready", flush=True)
@@ -130,7 +123,7 @@ class Worker:
 
     def __init__(self, tree, env, tier="fused"):
         self.proc = subprocess.Popen(
-            [sys.executable, "-c", WORKER, tier],
+            [sys.executable, "-c", WORKER, tier, str(ROOT / "benchmarks")],
             cwd=tempfile.gettempdir(),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
