@@ -9,6 +9,8 @@ Each function takes a :class:`nsvctl.studies.study.ScenarioResult` or any
 Okabe–Ito colours, panel letters).
 """
 
+from collections import namedtuple
+
 import numpy as np
 import control
 
@@ -34,6 +36,9 @@ __all__ = [
     "FIGURES",
     "ERROR_LINTHRESH",
     "ERROR_DECADES",
+    "FigureJob",
+    "figure_jobs",
+    "draw_figure",
     "save_figures",
 ]
 
@@ -76,9 +81,16 @@ _DELTA_READINGS = {"saturation": "Δ = sat(v) − v", "measured": "Δ = ω − v
 """How a title names the reading of Δ in the auxiliary system (:attr:`CascadeOptions.delta`)."""
 
 
+_Drawn = namedtuple("_Drawn", "response limits configuration")
+"""What a figure of :func:`figure_jobs` draws: the signals it needs (a response of them),
+the moment limits and the configuration its title names."""
+
+
 def _response(source):
     """(response, moment limits, configuration) of a ScenarioResult or a TimeResponseData;
     the configuration is what a title says of the run (None for a bare response)."""
+    if isinstance(source, _Drawn):
+        return source
     if isinstance(source, control.TimeResponseData):
         return source, CascadeOptions().moment_limits, None
     options = source.options
@@ -441,6 +453,64 @@ FIGURES = {
 }
 """The figures :func:`save_figures` writes, by file name."""
 
+# The signals each figure draws, from the tables of its panels (None: no such signal).
+_SIGNALS = {
+    attitude_figure: [n for rows in (_ANGLES, _RATES) for r in rows for n in r[:2]],
+    moment_figure: [n for r in _MOMENTS for n in r[:2]],
+    disturbance_figure: [n for rows in (_SLOW_D, _FAST_D) for r in rows for n in r[:3]],
+    surface_figure: [n for rows in (_SURFACES, _SURFACE_RATES) for r in rows for n in r[:2] if n],
+}
+
+FigureJob = namedtuple("FigureJob", "make source options stem formats dpi")
+"""One figure to draw and save: ``make(source, **options)`` written as ``stem.<format>``
+for each of ``formats`` (:func:`draw_figure`).  ``source`` holds only the signals the
+figure draws, so a job is small to send to another process."""
+
+
+def figure_jobs(source, folder, formats=("png",), dpi=DPI):
+    """The figures :func:`save_figures` writes, as jobs for :func:`draw_figure`.
+
+    Parameters
+    ----------
+    source, folder, formats, dpi
+        As for :func:`save_figures`.
+
+    Returns
+    -------
+    list of FigureJob
+        One per figure of :data:`FIGURES` (and ``figure4_surfaces`` for a run flown by
+        surfaces), in that order.
+    """
+    response, limits, configuration = _response(source)
+    made = dict(FIGURES)
+    options = {moment_figure: {"moment_limits": limits}}
+    if "delta_RE" in response.output_labels:
+        vehicle = getattr(getattr(source, "scenario", None), "vehicle", None)
+        made["figure4_surfaces"] = surface_figure
+        options[surface_figure] = {"limits": getattr(vehicle, "actuators", None)}
+    jobs = []
+    for name, make in made.items():
+        names = _SIGNALS[make]
+        drawn = _Drawn(_derived(response, names, signals(response, *names)), limits, configuration)
+        jobs.append(FigureJob(make, drawn, options.get(make, {}), f"{folder}/{name}", formats, dpi))
+    return jobs
+
+
+def draw_figure(job):
+    """Draw the figure of a :class:`FigureJob` and write its files; returns the paths.
+
+    Parameters
+    ----------
+    job : FigureJob
+
+    Returns
+    -------
+    list of str
+        The paths written, one per format.
+    """
+    fig = job.make(job.source, **job.options)
+    return save_figure(fig, job.stem, job.formats, job.dpi)
+
 
 def save_figures(source, folder, formats=("png",), dpi=DPI):
     """Write every figure of :data:`FIGURES` into ``folder``, in each format (and
@@ -459,14 +529,4 @@ def save_figures(source, folder, formats=("png",), dpi=DPI):
     list of str
         The paths written.
     """
-    response, limits, label = _response(source)
-    paths = []
-    for name, make in FIGURES.items():
-        extra = {"moment_limits": limits} if make is moment_figure else {}
-        fig = make(source, **extra)
-        paths += save_figure(fig, f"{folder}/{name}", formats, dpi)
-    if "delta_RE" in response.output_labels:
-        vehicle = getattr(getattr(source, "scenario", None), "vehicle", None)
-        fig = surface_figure(source, limits=getattr(vehicle, "actuators", None))
-        paths += save_figure(fig, f"{folder}/figure4_surfaces", formats, dpi)
-    return paths
+    return [path for job in figure_jobs(source, folder, formats, dpi) for path in draw_figure(job)]

@@ -3,7 +3,9 @@
 ``nsvctl paper`` on the command line (:mod:`nsvctl.studies.paper_cli`) runs :func:`run_paper`.
 """
 
+import contextlib
 import os
+import sys
 
 from ..files.gains_file import is_gains_file, resolve_gains
 from ..blocks.params import DELTA_READINGS
@@ -14,6 +16,8 @@ from ..validate import check_choice, check_nonnegative, check_output_folder
 from ..extras import require
 from ..files.outputs import staged
 from .plotting import check_formats, recycled_figures
+from .figures import figure_jobs
+from .figure_worker import FigureWorker
 from ..engine.progress import progress_bar
 from ..files.tables import write_table
 
@@ -178,7 +182,26 @@ def run_paper(
     kwargs = {} if engine is None else {"engine": engine}
     results, rows = [], []
     bar = progress_bar(len(gains) * len(deltas), progress, "paper", "run")
-    with recycled_figures():  # the twelve figures are three layouts
+    # The figures of a configuration are drawn by a second process (FigureWorker) while
+    # the next one runs; its folder is moved in place once they are written.
+    folders = {}  # configuration -> ExitStack of its staged folder, not yet complete
+    with (
+        recycled_figures(),  # the twelve figures are three layouts
+        contextlib.ExitStack() as unfinished,
+        FigureWorker(parallel=figures) as worker,
+    ):
+
+        def complete(label, exc):
+            stack = folders.pop(label)
+            if exc is None:
+                stack.close()
+            else:  # raised where the folder is staged: it is removed, a path named as asked
+                try:
+                    raise exc
+                except BaseException:
+                    if not stack.__exit__(*sys.exc_info()):
+                        raise
+
         for g in gains:
             for d in deltas:
                 opts = base.replace(delta=d, **({"phi": 0.0} if resolved[g] == "paper" else {}))
@@ -198,11 +221,26 @@ def run_paper(
                     if verbose:
                         print(f"{label}: {exc}")
                 else:
-                    with staged(os.path.join(out, label)) as partial:  # whole, or not at all
-                        res.save(partial, figures=figures, csv=csv, formats=formats)
+                    stack = contextlib.ExitStack()
+                    unfinished.push(stack)  # removed if the run stops before it is complete
+                    folders[label] = stack
+                    partial = stack.enter_context(staged(os.path.join(out, label)))
+                    try:
+                        res.save(partial, figures=False, csv=csv)
+                    except BaseException:
+                        if not stack.__exit__(*sys.exc_info()):
+                            raise
+                    if figures:
+                        worker.submit(label, figure_jobs(res, partial, formats))
+                    else:
+                        complete(label, None)
                     results.append(res)
                     rows.append((label, res.metrics, res.wall_time, ""))
+                for done in worker.finished():
+                    complete(*done)
                 bar.update(1)
+        for done in worker.finish():
+            complete(*done)
     bar.close()
     table = metrics_table(rows)
     with open(os.path.join(out, "metrics.md"), "w") as fh:

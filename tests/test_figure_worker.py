@@ -1,0 +1,82 @@
+"""Figures drawn by a second process: the same files as drawn here, its errors raised in the
+caller, and no process left behind when the caller stops or dies."""
+
+import os
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from nsvctl.studies import figures
+from nsvctl.studies.figure_worker import FigureWorker
+from nsvctl.studies.scenario import Scenario
+from nsvctl.studies.study import run_scenario
+
+pytestmark = pytest.mark.skipif(
+    not sys.platform.startswith("linux"), reason="the worker process forks (Linux)"
+)
+
+
+@pytest.fixture(scope="module")
+def result():
+    return run_scenario(Scenario(T=2.0), t_skip=0.5)
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as fh:  # a zombie has ended
+        return fh.read().split(")")[-1].split()[0] != "Z"
+
+
+def test_figures_drawn_by_the_worker_are_those_drawn_here_pixel_for_pixel(result, tmp_path):
+    import matplotlib.image
+
+    here = figures.save_figures(result, str(tmp_path / "here"))
+    with FigureWorker() as worker:
+        assert worker.pid not in (None, os.getpid())
+        worker.submit("a", figures.figure_jobs(result, str(tmp_path / "there")))
+        assert list(worker.finish()) == [("a", None)]
+    for path in here:
+        there = path.replace(f"{os.sep}here{os.sep}", f"{os.sep}there{os.sep}")
+        assert np.array_equal(matplotlib.image.imread(path), matplotlib.image.imread(there))
+
+
+def test_a_job_s_error_is_raised_in_the_caller_with_its_group(result, tmp_path):
+    blocked = tmp_path / "file"
+    blocked.write_text("not a folder")
+    with FigureWorker() as worker:
+        worker.submit("bad", figures.figure_jobs(result, str(blocked)))
+        worker.submit("good", figures.figure_jobs(result, str(tmp_path / "good")))
+        done = dict(worker.finish())
+    assert isinstance(done["bad"], FileExistsError) and done["bad"].filename == str(blocked)
+    assert done["good"] is None and len(os.listdir(tmp_path / "good")) == 3
+
+
+def test_closing_at_once_ends_the_worker(result, tmp_path):
+    worker = FigureWorker()
+    worker.submit("a", figures.figure_jobs(result, str(tmp_path)) * 4)
+    pid = worker.pid
+    worker.close(wait=False)
+    assert not _alive(pid)
+
+
+def test_a_worker_whose_parent_dies_ends_by_itself():
+    parent = textwrap.dedent("""
+        import os
+        from nsvctl.studies.figure_worker import FigureWorker
+        worker = FigureWorker()
+        print(worker.pid, flush=True)
+        os._exit(0)  # killed: no clean-up runs
+    """)
+    out = subprocess.run([sys.executable, "-c", parent], capture_output=True, text=True, check=True)
+    pid = int(out.stdout.split()[-1])
+    deadline = time.monotonic() + 30
+    while _alive(pid):
+        assert time.monotonic() < deadline, "the worker outlived its parent"
+        time.sleep(0.05)
