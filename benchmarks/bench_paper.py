@@ -10,7 +10,10 @@ ratio and the command's wall time against :data:`TARGET_WALL_S`.  Times are
 CPU seconds (user + system) of the command and every process it waited for,
 so the other work on a shared machine counts less than in wall time; the wall
 time is printed too, and the load average before and after, which says how
-busy the machine was.
+busy the machine was.  The CPU seconds of the command's own process are
+printed apart from those of the process drawing its figures: on an idle
+machine of two cores the wall time cannot be below the larger of that and
+half the total, the bound printed beside the target.
 
 Usage::
 
@@ -33,6 +36,16 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 BEFORE = "main"
 #: The wall time a warm ``nsvctl paper`` with figures aims at on a 2-core machine (issue 29).
 TARGET_WALL_S = 5.0
+
+# The command line in this process, and the CPU seconds of this process alone.
+_PAPER = """
+import resource, sys
+from nsvctl.cli import main
+code = main(sys.argv[1:])
+own = resource.getrusage(resource.RUSAGE_SELF)
+print(own.ru_utime + own.ru_stime)
+sys.exit(code)
+"""
 
 # Simulates one dt = 1e-4 s run and prints the CPU seconds that save() takes
 # (the defaults of the tree it runs in: files and figures).
@@ -129,15 +142,21 @@ def main(argv=None):
 
     def paper(env):
         folder = os.path.join(out, f"run{next(runs)}")  # paper refuses to overwrite
-        cpu, wall, _ = run([sys.executable, "-m", "nsvctl", "paper", "--out", folder], env, out)
-        return cpu, wall
+        command = [sys.executable, "-c", _PAPER, "paper", "--out", folder, "--no-progress"]
+        cpu, wall, stdout = run(command, env, out)
+        return cpu, wall, float(stdout.split()[-1])
 
     medians = compare(
-        "warm `nsvctl paper` (4 configurations, figures): CPU s, wall s", sides, args.pairs, paper
+        "warm `nsvctl paper` (4 configurations, figures): CPU s, wall s, CPU s of its own process",
+        sides,
+        args.pairs,
+        paper,
     )
+    cpu, wall, own = medians["after"]
     print(
-        f"  measured / target: {medians['after'][1]:.2f} s / {TARGET_WALL_S:g} s of wall "
-        f"({medians['after'][1] / TARGET_WALL_S:.2f}x; CPU {medians['after'][0]:.2f} s)"
+        f"  measured / target: {wall:.2f} s / {TARGET_WALL_S:g} s of wall "
+        f"({wall / TARGET_WALL_S:.2f}x; CPU {cpu:.2f} s, of which its own process "
+        f"{own:.2f} s: at least {max(own, cpu / 2):.2f} s of wall on two idle cores)"
     )
     print(
         "load average (1, 5, 15 min) at the end: " + ", ".join(f"{x:.1f}" for x in os.getloadavg())

@@ -16,7 +16,8 @@ from nsvctl.studies.scenario import Scenario
 from nsvctl.studies.study import run_scenario
 
 pytestmark = pytest.mark.skipif(
-    not sys.platform.startswith("linux"), reason="the worker process forks (Linux)"
+    not sys.platform.startswith("linux") or len(os.sched_getaffinity(0)) < 2,
+    reason="the worker process forks (Linux) and needs two cores",
 )
 
 
@@ -64,6 +65,13 @@ def test_closing_at_once_ends_the_worker(result, tmp_path):
     pid = worker.pid
     worker.close(wait=False)
     assert not _alive(pid)
+
+
+def test_without_a_second_process_the_jobs_are_drawn_as_submitted(result, tmp_path):
+    worker = FigureWorker(parallel=False)
+    assert worker.pid is None
+    worker.submit("a", figures.figure_jobs(result, str(tmp_path)))
+    assert worker.finished() == [("a", None)] and len(os.listdir(tmp_path)) == 3
 
 
 def test_a_worker_whose_parent_dies_ends_by_itself():

@@ -2,17 +2,18 @@
 
 :class:`FigureWorker` takes groups of :class:`nsvctl.studies.figures.FigureJob`
 (the figures of one configuration of ``nsvctl paper``) and says when a group is
-written.  On Linux it forks one worker process when it starts: the worker has
-matplotlib already imported, draws the jobs it is sent (the signals each figure
-draws, not figures) and answers with the paths written or the exception raised.
+written.  On Linux, given two cores, it forks one worker process when it
+starts: the worker has matplotlib already imported, draws the jobs it is sent
+(the signals each figure draws, not figures) and answers with the paths written
+or the exception raised.
 The caller keeps at most :data:`SENT` jobs at the worker; the others wait, and
 when the caller has nothing else to do (:meth:`FigureWorker.finish`) it draws
-them itself, so both cores draw.  Elsewhere (no ``fork``), or when asked, every
-job is drawn in the calling process as it is submitted.
+them itself, so both cores draw.  Elsewhere (no ``fork``, one core), or when
+asked, every job is drawn in the calling process as it is submitted.
 
-The worker ignores SIGINT: Ctrl-C reaches the caller, whose :meth:`close` ends
+The worker ignores SIGINT: Ctrl-C reaches the caller, whose :meth:`FigureWorker.close` ends
 the worker before the caller's half-written folders are removed; a worker whose
-parent has gone ends by itself within :data:`_PATIENCE_S`.
+parent has gone ends by itself within half a second.
 """
 
 import collections
@@ -72,8 +73,8 @@ class FigureWorker:
     Parameters
     ----------
     parallel : bool
-        Use a worker process (only where ``fork`` exists, Linux); otherwise each job is
-        drawn by :meth:`submit` itself.
+        Use a worker process (on Linux, where it forks, and when this process may run
+        on two cores or more); otherwise each job is drawn by :meth:`submit` itself.
 
     Notes
     -----
@@ -89,7 +90,7 @@ class FigureWorker:
         self._finished = []  # (group, exception or None), not yet reported
         self._count = 0
         self._process = None
-        if parallel and sys.platform.startswith("linux"):
+        if parallel and sys.platform.startswith("linux") and len(os.sched_getaffinity(0)) > 1:
             context = multiprocessing.get_context("fork")  # matplotlib already imported
             self._jobs, self._results = context.Queue(), context.Queue()
             self._process = context.Process(
