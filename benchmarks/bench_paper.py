@@ -11,9 +11,10 @@ CPU seconds (user + system) of the command and every process it waited for,
 so the other work on a shared machine counts less than in wall time; the wall
 time is printed too, and the load average before and after, which says how
 busy the machine was.  The CPU seconds of the command's own process are
-printed apart from those of the process drawing its figures: on an idle
-machine of two cores the wall time cannot be below the larger of that and
-half the total, the bound printed beside the target.
+printed apart from those of the process drawing its figures: two idle cores
+splitting the work as that run did would need at least the larger of that
+and half the total, printed beside the target (the split adapts: the less
+loaded the machine, the more the second process draws).
 
 Usage::
 
@@ -156,7 +157,7 @@ def main(argv=None):
     print(
         f"  measured / target: {wall:.2f} s / {TARGET_WALL_S:g} s of wall "
         f"({wall / TARGET_WALL_S:.2f}x; CPU {cpu:.2f} s, of which its own process "
-        f"{own:.2f} s: at least {max(own, cpu / 2):.2f} s of wall on two idle cores)"
+        f"{own:.2f} s: split so, at least {max(own, cpu / 2):.2f} s of wall on two idle cores)"
     )
     print(
         "load average (1, 5, 15 min) at the end: " + ", ".join(f"{x:.1f}" for x in os.getloadavg())
