@@ -31,7 +31,7 @@ from control.nlsys import _process_vector_argument
 from scipy.integrate import OdeSolver, DenseOutput
 
 from .choices import ENGINES  # re-exported: the CLI reads it there
-from . import blockcheck, codegen
+from . import blockcheck, codegen, interpreted, linking
 from .methods import METHODS, DEFAULT_METHOD, TABLE
 from .integrate import SimulationDiverged, MAX_STATE, Recording, run, diverged, response
 from .progress import progress_bar
@@ -869,10 +869,11 @@ def _simulate_one(
     x0 = _initial_state(sys, initial_state)
     check_step(sys, dt, method, used)
     recording = Recording(record_every, signals, max_bytes)
-    loop = compiled_loop(sys, engine, work=t.size)
+    resp = _interpret(sys, engine, t, dt, U, x0, method, used, recording, max_state, progress)
+    loop = None if resp is not None else compiled_loop(sys, engine, work=t.size)
     if loop is not None:
         resp = run(loop, t, U, x0, method, loop.param_vector(used), recording, max_state, used)
-    else:
+    elif resp is None:
         names, sel = recording.select(sys)
         recording.check_memory(t.size, len(names))
         resp = _simulate_blocks(
@@ -887,13 +888,95 @@ def _simulate_one(
     return resp
 
 
+def _compile_wait(sys, tier, work):
+    """Estimated CPU seconds the compiled tier ``tier`` (:func:`codegen.choose_tier`'s
+    choice for ``work`` grid points) waits for before its run of ``sys``: 0 when its
+    machine code is at hand."""
+    prep = codegen.prepared(sys)
+    if (codegen.OBSERVE, tier) in prep.loops or (
+        tier == "fused" and prep.fused_ready(codegen.OBSERVE)
+    ):
+        return 0.0
+    if tier == "fused":
+        return prep.fused_estimate
+    runner = (
+        0.0
+        if codegen._runner_ready(codegen._interpreter(codegen.OBSERVE).integrate)
+        else codegen.COMPILE_MODEL["interpreter"]
+    )
+    pending = linking.pending(prep.flat.leaves, codegen.fingerprint, codegen.cached_on_disk)
+    return codegen._pending_estimate(pending, runner) + work * codegen.LINKED_EXTRA_PER_POINT
+
+
+def _interpret(sys, engine, t, dt, U, x0, method, used, recording, max_state, progress):
+    """The response of the interpreted tier (:mod:`nsvctl.engine.interpreted`) when
+    ``engine="auto"`` has no machine code of ``sys`` at hand and interpreting the run
+    costs less than the compile it would wait for (:func:`interpreted.worth_interpreting`);
+    else None (a compiled tier or python-control's path runs)."""
+    if engine != "auto" or codegen.why_not_compilable(sys):
+        return None
+    prep = codegen.prepared(sys)
+    key = prep.fused_key(codegen.OBSERVE)[0]
+    evaluations = t.size * TABLE[method].stages  # the first reuses the recorded outputs
+    wait = _compile_wait(sys, codegen.choose_tier(sys, codegen.OBSERVE, t.size), t.size)
+    if not interpreted.worth_interpreting(key, evaluations, len(prep.flat.leaves), wait):
+        return None
+    return interpreted_run(sys, t, dt, U, x0, method, used, recording, max_state, progress, key)
+
+
+def interpreted_run(sys, t, dt, U, x0, method, used, recording, max_state, progress, key=None):
+    """The response of a compilable ``sys`` on the interpreted tier
+    (:class:`~nsvctl.engine.interpreted.InterpretedLoop`), its blocks checked first as
+    before a compiled run; None if a block function does not run as Python (a numba
+    overload): a compiled tier runs it.  Arguments as :func:`_simulate_blocks`'s;
+    ``key``: the structure its CPU time is counted against."""
+    prep = codegen.prepared(sys)
+    flat, order = prep.flat, prep.order
+    names, sel = recording.select(sys)
+    recording.check_memory(t.size, len(names))
+    blockcheck.check_loop(flat, order, t[0], x0, U[:, 0])  # as before a compiled run
+    _deliver_params(sys, used)
+    program = interpreted.InterpretedLoop(flat, order)
+    try:
+        with np.errstate(all="ignore"):
+            program.derivative(t[0], x0, U[:, 0])
+    except Exception:  # noqa: BLE001 - not Python-callable: the compiled tiers run it
+        return None
+    return program.run_timed(
+        key or prep.fused_key(codegen.OBSERVE)[0],
+        lambda: _simulate_blocks(
+            sys,
+            t,
+            dt,
+            U,
+            x0,
+            method,
+            None,
+            used,
+            recording,
+            names,
+            sel,
+            max_state,
+            progress,
+            program=program,
+        ),
+    )
+
+
 def _simulate_blocks(
-    sys, t, dt, U, x, method, params, used, recording, names, sel, max_state, progress
+    sys, t, dt, U, x, method, params, used, recording, names, sel, max_state, progress, program=None
 ):
-    """The python-control path of :func:`simulate`."""
+    """The python-control path of :func:`simulate`; with ``program`` (an
+    :class:`~nsvctl.engine.interpreted.InterpretedLoop`, its blocks' parameters
+    delivered), the loop's flat program in Python instead of python-control's
+    evaluation."""
     nt = t.size
-    f = lambda tk, xk, uk: np.asarray(sys._rhs(tk, xk, uk), dtype=float)  # noqa: E731
-    _deliver_params(sys, params or {})
+    if program is None:
+        f = lambda tk, xk, uk: np.asarray(sys._rhs(tk, xk, uk), dtype=float)  # noqa: E731
+        g = lambda tk, xk, uk: np.asarray(sys._out(tk, xk, uk), dtype=float)  # noqa: E731
+        _deliver_params(sys, params or {})
+    else:
+        f, g = program.derivative, program.outputs
     every = recording.record_every
     times = t[::every]
     rec = np.empty((len(names), times.size))
@@ -904,7 +987,7 @@ def _simulate_blocks(
         uk = U[:, k]
         try:
             if k % every == 0:
-                w = np.concatenate([np.asarray(sys._out(t[k], x, uk), dtype=float), uk, x])
+                w = np.concatenate([g(t[k], x, uk), uk, x])
                 rec[:, k // every] = w[sel]
             if k == nt - 1:
                 break
@@ -920,9 +1003,12 @@ def _simulate_blocks(
             ValueError,
         ):
             bar.close()
-            raise diverged(
-                t[k + 1], x, x, labels, 2, max_state, blockcheck.failing_subsystem(sys, t[k], x, uk)
-            ) from None
+            failure = (
+                blockcheck.failing_subsystem(sys, t[k], x, uk)
+                if program is None
+                else blockcheck.failing_block(program.flat, program.order, t[k], x, uk)
+            )
+            raise diverged(t[k + 1], x, x, labels, 2, max_state, failure) from None
         if not np.all(np.abs(x_new) <= max_state):
             bar.close()
             raise diverged(t[k + 1], x, x_new, labels, 1, max_state)
