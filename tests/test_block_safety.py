@@ -479,3 +479,20 @@ def test_the_check_evaluates_what_feeds_a_user_block_and_nothing_else():
         names == ["plant"]
         and flat.leaves[[leaf.name for leaf in flat.leaves].index("plant")].compiled_output is None
     )
+
+
+def test_the_check_of_a_loop_warns_nothing():
+    """The check walks the loop with the blocks it does not evaluate left at the sentinel
+    (a signalling NaN): gathering them into other blocks' inputs is no floating-point
+    error of the user's, and the user sees no RuntimeWarning for it."""
+    import warnings
+
+    from nsvctl.engine import blockcheck, codegen
+
+    loop = tsm_loop(2, F_zero, G_eye, LoopGains(), SaturationLimits(upper=1.5, lower=-1.0))
+    flat = codegen.flatten(loop)
+    order = codegen.evaluation_order(flat)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        blockcheck.check_loop(flat, order, 0.0, np.full(loop.nstates, 0.5), np.zeros(loop.ninputs))
+    assert all(leaf.checked for leaf in flat.leaves)

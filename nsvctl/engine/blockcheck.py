@@ -122,6 +122,15 @@ def _call(leaf, f, t, x, u, out, role, vector=None):
         )
 
 
+def _gather(flat, LU, source, b):
+    """Leaf ``b``'s inputs into ``LU`` from ``source`` = [LY | u].  The outputs of blocks a
+    walk does not evaluate stay at the sentinel, a signalling NaN: gathering them is no
+    error of the user's (no RuntimeWarning)."""
+    with np.errstate(invalid="ignore"):
+        for i in range(flat.leaf_input[b], flat.leaf_input[b + 1]):
+            LU[i] = sum(c * source[j] for j, c in flat.input_terms(i))
+
+
 def _walk(flat, order, t, x, u, visit):
     """Evaluate the loop's outputs in order, then every update; ``visit(leaf, role, f, xb,
     ub, out)`` evaluates one function into ``out``."""
@@ -131,8 +140,7 @@ def _walk(flat, order, t, x, u, visit):
     for b in order:
         leaf = flat.leaves[b]
         xb = x[flat.state[b] : flat.state[b + 1]]
-        for i in range(flat.leaf_input[b], flat.leaf_input[b + 1]):
-            LU[i] = sum(c * source()[j] for j, c in flat.input_terms(i))
+        _gather(flat, LU, source(), b)
         ub = LU[flat.leaf_input[b] : flat.leaf_input[b + 1]]
         out = _sentinel(leaf.noutputs)
         if leaf.compiled_output is None:
@@ -142,8 +150,7 @@ def _walk(flat, order, t, x, u, visit):
         LY[flat.leaf_output[b] : flat.leaf_output[b + 1]] = out
     for b, leaf in enumerate(flat.leaves):
         if leaf.nstates:
-            for i in range(flat.leaf_input[b], flat.leaf_input[b + 1]):
-                LU[i] = sum(c * source()[j] for j, c in flat.input_terms(i))
+            _gather(flat, LU, source(), b)
             visit(
                 leaf,
                 "updfcn",
