@@ -1,20 +1,4 @@
-"""The interpreted tier: a loop's flat program run in Python on its blocks' Python functions.
-
-A loop whose machine code is not at hand costs a compile (seconds) before its first
-result.  A short run can give that result sooner in Python: the flat form and the
-evaluation order of :mod:`nsvctl.engine.codegen`, each block's functions and model stage
-called as Python with every numba function they reach called as Python too
-(:func:`python_function`), the inputs gathered as the compiled tiers gather them (left
-to right, ``+v`` and ``-v`` for the coefficients 1 and -1), the step of the method table.
-The compiled tiers' code is this Python code compiled without ``fastmath``, so the
-numbers are the same bits (``tests/test_interpreted.py``).
-
-:func:`worth_interpreting` chooses by cost, as :func:`nsvctl.engine.codegen.choose_tier`
-chooses a tier: the interpreted cost per grid point times the points against the
-compile's estimate, and once this process has spent about a compile's worth of time
-interpreting one structure, it compiles (the ski-rental rule): a user who keeps
-running a loop pays at most about twice the compile.
-"""
+"""The interpreted tier: a loop's flat program run in Python on its blocks' Python functions."""
 
 import time
 import types
@@ -92,7 +76,17 @@ def python_function(f):
 
 
 def spent(key):
-    """CPU seconds this process spent interpreting the structure ``key``."""
+    """CPU seconds this process spent interpreting the structure ``key``.
+
+    Parameters
+    ----------
+    key : str
+        The structure (the fused module's key).
+
+    Returns
+    -------
+    float
+    """
     return _SPENT.get(key, 0.0)
 
 
