@@ -12,7 +12,8 @@ medians over interleaved pairs (the machines are shared and noisy):
    samples: right after install (every cache empty: a new ``NSVCTL_CACHE_DIR`` and
    ``NUMBA_CACHE_DIR``) and, in the same caches once nsvctl's once-per-install compiles are
    done (one run on the linked tier), a new structure (its F another function), each
-   against its target; with ``--against REV`` the same samples interleaved with a
+   against its target, with the tier ``engine="auto"`` ran (interpreted, linked, fused);
+   with ``--against REV`` the same samples interleaved with a
    ``git archive`` of REV, so the ratio says what the change since REV bought;
 1. **once per install**: nsvctl's own compiled parts (the runner of linked loops, the
    paper's and the NSV's block functions), each in a subprocess with empty caches;
@@ -247,8 +248,17 @@ README_PROCESS = (
 import time, warnings
 warnings.simplefilter("ignore", UserWarning)       # python-control's unused-signal notes
 start = time.process_time()
-readme_run(readme_loop(F, G), sys.argv[2])
-print(time.process_time() - start)
+loop = readme_loop(F, G)
+readme_run(loop, sys.argv[2])
+cpu = time.process_time() - start
+from nsvctl.engine import codegen
+try:
+    from nsvctl.engine import interpreted
+    ran = ["interpreted"] if interpreted._SPENT else []
+except ImportError:  # a tree from before the interpreted tier
+    ran = []
+ran += [tier for (_, tier) in codegen.prepared(codegen.with_compiled_leaves(loop)).loops]
+print(cpu, "+".join(ran))
 """
 )
 
@@ -267,7 +277,8 @@ def _readme_process(tree, scale, engine, env):
         "NSVCTL_NOTICES": "0",
     }
     cpu, out = child_cpu([sys.executable, "-c", code, str(scale), engine], env, cwd=tree)
-    return cpu, float(out)
+    after_imports, tier = out.split()
+    return cpu, float(after_imports), tier
 
 
 def first_result_row(pairs, against, results):
@@ -288,6 +299,7 @@ def first_result_row(pairs, against, results):
             trees[against] = pathlib.Path(other)
         samples = {(tree, what): [] for tree in trees for what in FIRST_RESULT_TARGETS}
         imported = {key: [] for key in samples}  # CPU s from after the imports
+        tiers = {key: set() for key in samples}  # the tiers engine="auto" ran
         for k in range(pairs):
             for tree, folder in trees.items():
                 with (
@@ -297,23 +309,28 @@ def first_result_row(pairs, against, results):
                     env = {**os.environ, "NSVCTL_CACHE_DIR": cache, "NUMBA_CACHE_DIR": numba_cache}
                     cold, after = FIRST_RESULT_TARGETS
                     for what, scale in ((cold, 1.0 + k), (None, 2.5 + k), (after, 4.0 + k)):
-                        whole, run = _readme_process(
+                        whole, run, tier = _readme_process(
                             folder, scale, "linked" if what is None else "auto", env
                         )
                         if what is not None:  # (None: the once-per-install compiles)
                             samples[(tree, what)].append(whole)
                             imported[(tree, what)].append(run)
+                            tiers[(tree, what)].add(tier)
         for what, target in FIRST_RESULT_TARGETS.items():
             here = statistics.median(samples[("this tree", what)])
             results[f"first result, README loop, {what}"] = here
             line = (
                 f"{what:58s}: {here:5.2f} s / target <= {target:.0f} s "
                 f"({'met' if here <= target else 'not met'}; samples "
-                f"{', '.join(f'{v:.2f}' for v in samples[('this tree', what)])})"
+                f"{', '.join(f'{v:.2f}' for v in samples[('this tree', what)])}; "
+                f"{'/'.join(sorted(tiers[('this tree', what)]))})"
             )
             if against:
                 there = statistics.median(samples[(against, what)])
-                line += f"; {against}: {there:5.2f} s, ratio {here / there:.2f}"
+                line += (
+                    f"; {against}: {there:5.2f} s ({'/'.join(sorted(tiers[(against, what)]))}), "
+                    f"ratio {here / there:.2f}"
+                )
             print(line, flush=True)
             run = statistics.median(imported[("this tree", what)])
             line = f"{'  of which after the imports':58s}: {run:5.2f} s"
