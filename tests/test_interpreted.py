@@ -96,3 +96,36 @@ def test_choice_by_cost_and_ski_rental():
     assert interpreted.worth_interpreting("another structure", short, blocks, compile_seconds)
     # machine code at hand (nothing to wait for): never interpret
     assert not interpreted.worth_interpreting("another structure", 10, blocks, 0.0)
+
+
+def test_a_short_run_with_nothing_compiled_is_interpreted_and_announces_no_compile(
+    tmp_path, monkeypatch, caplog
+):
+    """Right after install (an empty compile cache) a short run of a new loop runs in
+    Python: no compile, so no notice of one, and the same response as python-control's
+    evaluation of the blocks gives."""
+    monkeypatch.setenv("NSVCTL_CACHE_DIR", str(tmp_path))
+
+    @numba.njit
+    def F(x, out):  # a model no other test compiles in this process
+        out[0] = -1.7 * np.sin(x[0])
+
+    @numba.njit
+    def G(x, out):
+        out[0, 0] = 2.3 + np.cos(x[0])
+
+    limits = nsvctl.SaturationLimits(upper=1.5, lower=-1.0)
+    loop = nsvctl.tsm_loop(1, F, G, nsvctl.LoopGains(), limits, name="first_result")
+    t = nsvctl.time_grid(0.5, 1e-3)
+    U = np.vstack([0.5 * np.sin(t), 0.5 * np.cos(t), 0.3 + 0.2 * np.sin(2 * t)])
+    x0 = nsvctl.initial_state(loop, {"x[0]": 1.0, "z[0]": 1.0})
+    with caplog.at_level("INFO", logger="nsvctl.notices"):
+        resp = nsvctl.simulate(loop, t, U, x0, method="euler")
+    assert not [r for r in caplog.records if r.name == "nsvctl.notices"]
+    sys = codegen.with_compiled_leaves(loop)
+    prep = codegen.prepared(sys)
+    assert prep.loops == {}  # no compiled loop was made
+    assert interpreted.spent(prep.fused_key(codegen.OBSERVE)[0]) > 0.0
+    # python-control's evaluation of the same blocks (the same bits as the compiled tiers)
+    reference = nsvctl.simulate(loop, t, U, x0, method="euler", engine="blocks")
+    assert np.array_equal(resp.outputs, reference.outputs)
