@@ -774,11 +774,14 @@ def _tsm_metrics(campaign, configured):
     from nsvctl.studies.scenario_batch import scenario_batch
 
     scenarios, options, gains = ([c[k] for c in configured] for k in range(3))
+    batch = scenario_batch(scenarios, gains, options)
     result = simulate_batch(
-        scenario_batch(scenarios, gains, options),
+        batch,
         metrics_only=True,
         t_skip=campaign.t_skip,
         threads=1,
+        # the whole campaign runs this structure: the tier is chosen for all of it
+        expected_work=campaign.cases * int(round(batch.T / batch.dt) + 1),
     )
     rows = []
     for j in range(len(configured)):

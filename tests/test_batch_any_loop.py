@@ -202,3 +202,36 @@ def test_metrics_of_a_loop_without_their_signals_are_refused_naming_one():
         r"metrics read; pass metrics=False",
     ):
         nsvctl.simulate_batch(batch, metrics_only=True, t_skip=0.0)
+
+
+def test_repeated_batches_of_one_loop_move_to_the_fused_tier_with_the_same_bits():
+    """The ski-rental rule: batches too small to pay for the fused compile run on the linked
+    tier until the linked tier's extra cost so far reaches the compile; the batch after
+    runs fused, and both tiers give the same numbers to the last bit."""
+
+    def lag(name):
+        return nsvctl.linear_block(
+            control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs="u", outputs="y", name=name)
+        )
+
+    t = nsvctl.time_grid(2.0, 1e-3)
+    nsvctl.simulate(lag("lag"), t, 1.0, engine="linked")  # its linked parts: once per install
+    name = f"lag_{np.random.default_rng().integers(2**62):x}"  # a new fused module
+    loop = control.interconnect([lag(name)], inputs="u", outputs="y")
+    prep = codegen.prepared(loop)
+    assert codegen.choose_tier(loop, work=t.size) == "linked"
+    assert codegen.choose_tier(loop, expected_work=10**9) == "fused"  # declared: exact
+    assert prep.linked_work == 0  # a choice is not a run
+    # each batch pays 0.4 of the fused compile on the linked tier
+    cases = int(0.4 * prep.fused_estimate / codegen.LINKED_EXTRA_PER_POINT / t.size) + 1
+    gains = np.linspace(0.5, 1.5, cases)
+    fused, finals = [], []
+    for _ in range(3):
+        responses = nsvctl.simulate_batch(loop, t, 1.0, params={f"{name}.B": gains[:, None, None]})
+        fused.append((codegen.OBSERVE, "fused") in prep.loops)
+        finals.append(np.array([r.outputs[-1] for r in responses]))
+    assert fused == [False, False, True]  # rent 0.4, 0.8, then 1.2 > the compile: fused
+    assert prep.linked_work == 2 * cases * t.size
+    np.testing.assert_array_equal(finals[2], finals[0])  # the tiers agree to the bit
+    euler = gains * (1.0 - 0.999 ** (t.size - 1))  # y_{n+1} = 0.999 y_n + B dt
+    np.testing.assert_allclose(finals[0], euler, rtol=1e-12)

@@ -306,7 +306,14 @@ class CaseBatch:
         )
 
     def responses(
-        self, *, record_every=1, signals=None, threads=None, max_bytes=2**30, max_state=MAX_STATE
+        self,
+        *,
+        record_every=1,
+        signals=None,
+        threads=None,
+        max_bytes=2**30,
+        max_state=MAX_STATE,
+        expected_work=0,
     ):
         """Run every case: a `control.TimeResponseList` of the response
         :func:`nsvctl.simulate` gives for each case (the same numbers, to the last bit).
@@ -326,7 +333,10 @@ class CaseBatch:
         names, sel = recording.select(system)
         recording.check_memory(t.size, len(names), n)
         used = self.used or (None,) * n
-        loop, labels = self.loop, list(system.state_labels)
+        expected_work = _check_work(expected_work)
+        loop = _batch_loop(system, n, t.size, self.inputs is not None, expected_work)
+        labels = list(system.state_labels)
+        codegen.count_work(system, loop, n * t.size)  # run below
         out = []
         if self.inputs is None:
             x = np.array(self.initial_state, dtype=float)
@@ -388,15 +398,16 @@ class CaseBatch:
         return scenario_batch(scenarios, gains, options)
 
 
-def _batch_loop(system, cases, steps, has_inputs):
+def _batch_loop(system, cases, steps, has_inputs, expected_work=0):
     """The :class:`~nsvctl.engine.codegen.CompiledLoop` of a batch of ``cases`` runs of
-    ``steps`` points of ``system``, on the tier that pays for them
+    ``steps`` points of ``system``, on the tier that pays for them and for the work
+    ``expected_work`` declared and done before on the object
     (:func:`nsvctl.engine.codegen.choose_tier`): the serial runner for a closed loop, the
     single-run one for a loop with inputs."""
     prep = codegen.prepared(system)  # once per system object
     return codegen.compile_system(
         prep,
-        tier=codegen.choose_tier(prep, work=cases * steps),
+        tier=codegen.choose_tier(prep, work=cases * steps, expected_work=expected_work),
         runner="single" if has_inputs else "serial",
     )
 
@@ -597,6 +608,19 @@ def batch_memory(n_points, n_signals, record_every=1):
     return 8 * (Recording(record_every).records(n_points) * n_signals + registry.step_hook().size)
 
 
+def _check_work(expected_work):
+    if (
+        not isinstance(expected_work, (int, np.integer))
+        or isinstance(expected_work, bool)
+        or expected_work < 0
+    ):
+        raise ValueError(
+            f"expected_work={expected_work!r}: must be an integer >= 0 (grid points: "
+            "cases times steps)"
+        )
+    return int(expected_work)
+
+
 def _check_threads(threads):
     if threads is None:
         return numba.config.NUMBA_NUM_THREADS
@@ -628,6 +652,7 @@ def simulate_batch(
     threads=None,
     max_bytes=2**30,
     max_state=MAX_STATE,
+    expected_work=0,
 ):
     """Run every case of a :class:`CaseBatch`, or a batch of a system, in one compiled call.
 
@@ -675,6 +700,12 @@ def simulate_batch(
         Refuse, before running, records of the whole batch over this size.
     max_state : float
         A state with |x| > max_state is a divergence.
+    expected_work : int
+        Grid points (cases times steps) the caller will run on this loop's structure
+        in all, this call's included, e.g. a campaign's cases times steps: the tier is
+        chosen for that much work (:func:`nsvctl.engine.codegen.choose_tier`; without
+        it, repeated calls on one system object end on the fused tier once the linked
+        tier's extra cost so far reaches the fused compile).
 
     Returns
     -------
@@ -701,6 +732,7 @@ def simulate_batch(
     >>> [round(float(r.outputs[-1]), 4) for r in responses]     # Euler: B (1 - 0.999 ** 1000)
     [0.6323, 1.2646]
     """
+    expected_work = _check_work(expected_work)
     if not isinstance(batch, CaseBatch):
         if not isinstance(batch, control.InputOutputSystem):
             raise ValueError(f"batch={batch!r}: must be a CaseBatch  or a system")
@@ -725,6 +757,7 @@ def simulate_batch(
             threads=threads,
             max_bytes=max_bytes,
             max_state=max_state,
+            expected_work=expected_work,
         )
     given = [
         name
@@ -763,7 +796,7 @@ def simulate_batch(
     recording = Recording(record_every, selected, max_bytes)
     names, _ = recording.select(system)
     threads = _check_threads(threads)
-    loop = _batch_loop(prep, len(batch), t.size, False)
+    loop = _batch_loop(prep, len(batch), t.size, False, expected_work)
     observe, hook = None, registry.step_hook()
     if metrics:
         labels = list(system.output_labels) + list(system.state_labels)
@@ -794,6 +827,7 @@ def simulate_batch(
         max_state=max_state,
     )
     wall = time.perf_counter() - start
+    codegen.count_work(prep, loop, len(batch) * t.size)
     failed = out["status"] != 0
     return BatchResult(
         time=out["time"],

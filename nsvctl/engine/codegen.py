@@ -61,6 +61,7 @@ __all__ = [
     "TIERS",
     "RUNNERS",
     "choose_tier",
+    "count_work",
     "fused_ready",
     "cache_dir",
     "registered_functions",
@@ -335,6 +336,9 @@ class Preparation:
         ``{(observe, tier): CompiledLoop}``.
     flattenings : int
         How many times this preparation flattened the system (0 or 1: a test hook).
+    linked_work : int
+        Grid points :func:`choose_tier` sent to the linked tier for this object in this
+        process (the rent paid so far, by which repeated calls end on the fused tier).
     """
 
     #: Preparations made in this process (a test hook: repeated runs of one object make one).
@@ -344,6 +348,7 @@ class Preparation:
         Preparation.made += 1
         self.stamp, self.system, self.loops = stamp_, _converted(system), {}
         self.flattenings, self._flat, self._order, self._reason = 0, None, None, False
+        self.linked_work = 0
         self._fused, self._ready = {}, {}
 
     @property
@@ -1245,13 +1250,21 @@ def fused_ready(system, observe=OBSERVE):
 LINKED_EXTRA_PER_POINT = 1e-6
 
 
-def choose_tier(system, observe=OBSERVE, work=0):
-    """The tier that gives the result of ``work`` grid points (cases times steps) of
-    ``system`` soonest, by :data:`COMPILE_MODEL`: ``"fused"`` when its machine code is
-    at hand, else whichever costs less, the fused compile or the linked tier's (the
-    blocks no loop compiled before, the interpreter if it is not compiled) plus its
-    extra cost per point (:data:`LINKED_EXTRA_PER_POINT`).  What the choice reads of
-    the system is found once per system object (:func:`prepared`).
+def choose_tier(system, observe=OBSERVE, work=0, expected_work=0):
+    """The tier that gives the results of ``system`` soonest, by :data:`COMPILE_MODEL`:
+    ``"fused"`` when its machine code is at hand, else whichever costs less, the fused
+    compile or the linked tier's (the blocks no loop compiled before, the interpreter if
+    it is not compiled) plus its extra cost per point (:data:`LINKED_EXTRA_PER_POINT`)
+    over the work that counts.
+
+    That work is the larger of ``expected_work`` (what the caller declares it will run
+    on this structure in all) and, by the ski-rental rule, the points this object ran on
+    the linked tier in this process (:attr:`Preparation.linked_work`) plus ``work``: a
+    caller that repeats calls on one system object ends on the fused tier once the
+    linked tier's extra cost so far reaches the fused compile, which costs at most twice
+    the best choice in hindsight (the runs count themselves: :func:`count_work`).
+    What the choice reads of the system is found once per system object
+    (:func:`prepared`).
 
     Parameters
     ----------
@@ -1260,7 +1273,10 @@ def choose_tier(system, observe=OBSERVE, work=0):
     observe : tuple of (str, str)
         The per-step hook (:data:`OBSERVE`).
     work : int
-        Grid points to integrate.
+        Grid points (cases times steps) this call integrates.
+    expected_work : int
+        Grid points the caller will integrate on this structure in all, this call's
+        included (0: not known).
 
     Returns
     -------
@@ -1274,14 +1290,32 @@ def choose_tier(system, observe=OBSERVE, work=0):
     if "interpreter_ready" not in prep.__dict__:  # looked up once per object
         prep.interpreter_ready = _runner_ready(_interpreter(observe).integrate)
     runner = 0.0 if prep.interpreter_ready else COMPILE_MODEL["interpreter"]
+    counted = max(prep.linked_work + work, expected_work)
     linked = (
         runner
         if (observe, "linked") in prep.loops
         else _pending_estimate(linking.pending(flat.leaves, fingerprint, cached_on_disk), runner)
-    ) + work * LINKED_EXTRA_PER_POINT
+    ) + counted * LINKED_EXTRA_PER_POINT
     if "fused_estimate" not in prep.__dict__:
         prep.fused_estimate = compile_estimate(flat, "fused", "single")
     return "fused" if prep.fused_estimate < linked else "linked"
+
+
+def count_work(system, loop, work):
+    """Count ``work`` grid points run on ``loop``, the :class:`CompiledLoop` of ``system``:
+    on the linked tier they add to :attr:`Preparation.linked_work`, which
+    :func:`choose_tier` reads.
+
+    Parameters
+    ----------
+    system
+        As in :func:`prepared`.
+    loop : CompiledLoop
+    work : int
+        Grid points (cases times steps) run.
+    """
+    if loop.tier == "linked":
+        prepared(system).linked_work += int(work)
 
 
 def compile_system(system, observe=OBSERVE, tier="linked", runner=None):

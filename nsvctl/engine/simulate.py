@@ -116,7 +116,9 @@ def compiled_loop(sys, engine, observe=codegen.OBSERVE, work=0):
         warn_slow_path(sys, reason)
         return None
     tier = engine if engine in codegen.TIERS else codegen.choose_tier(sys, observe, work)
-    return codegen.compile_system(sys, observe, tier, runner="single")
+    loop = codegen.compile_system(sys, observe, tier, runner="single")
+    codegen.count_work(sys, loop, work)  # the caller runs it
+    return loop
 
 
 def time_grid(T, dt):
