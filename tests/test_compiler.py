@@ -35,10 +35,11 @@ from nsvctl import (
     tsm_loop,
 )
 from nsvctl.engine import codegen, linking, registry
-from nsvctl.engine.batch import CaseBatch, simulate_batch, batch_memory
+from nsvctl.engine.batch import CaseBatch, simulate_batch, batch_memory, case_vector
+from nsvctl.vehicles.cascade import cascade_blocks
 from nsvctl.studies.scenario_batch import scenario_batch
 from nsvctl.analysis.lqr import simulate_lqr
-from nsvctl.studies.scenario import Scenario, Sinusoids, cascade_metrics
+from nsvctl.studies.scenario import Scenario, Sinusoids, cascade_metrics, scenario_blocks
 from nsvctl.engine.simulate import SimulationDiverged, MAX_STATE
 from nsvctl.studies.study import (
     cascade_initial_state,
@@ -499,6 +500,57 @@ def varied_cases():
         CascadeOptions(rate_limit_deg=(15.0, 20.0, 25.0), tau_c=0.05),
     ]
     return cases, gains, options
+
+
+def _vectors_built_block_by_block(batch, scenarios, gains, options):
+    """Each case's parameter vector read from its own blocks, built as a single run builds
+    them (the cascade's and the scenario's factories)."""
+    loop = codegen.prepared(batch.system)
+    return np.array(
+        [
+            case_vector(
+                loop,
+                cascade_blocks(g, o, s.vehicle) + scenario_blocks(s, o.actuation == "surfaces"),
+            )
+            for s, g, o in zip(scenarios, gains, options)
+        ]
+    )
+
+
+@pytest.mark.parametrize("vehicle_model", ["nsv", "winged-cone", "winged-cone surfaces"])
+def test_batch_parameter_vectors_equal_those_of_each_case_built_block_by_block(vehicle_model):
+    """A batch assembles its vectors from parts built once and the parameters a vehicle
+    declares: the same bits as each case's own blocks give, on random cases."""
+    rng = np.random.default_rng(20261224)
+    wing = vehicle_model.startswith("winged-cone")
+    actuation = "surfaces" if vehicle_model.endswith("surfaces") else "moments"
+    base = Scenario(T=1.0, **({"vehicle_model": "winged-cone"} if wing else {}))
+    scenarios, gains, options = [], [], []
+    for k in range(6):
+        u = rng.uniform(size=8)
+        changes = dict(
+            eps_F=-0.3 + 0.6 * u[0],
+            eps_M=-0.3 + 0.6 * u[1],
+            inertia_scale=0.8 + 0.4 * u[2],
+            disturbance_scale=0.5 + u[3],
+            initial_state_deg=(rng.uniform(1, 5), *rng.uniform(-3, 3, size=5)),
+        )
+        if wing:
+            changes.update(eps_S=-0.2 + 0.4 * u[4], cg_aft=0.3 * u[5])
+        scenarios.append(base.replace(**changes))
+        gains.append(["tuned", "paper"][k % 2])
+        options.append(
+            CascadeOptions(
+                phi=0.005 + 0.02 * u[6], moment_upper=(1.0 + u[7]) * 1.4e6, actuation=actuation
+            )
+        )
+    batch = scenario_batch(scenarios, gains, options)
+    np.testing.assert_array_equal(
+        batch.params, _vectors_built_block_by_block(batch, scenarios, gains, options)
+    )
+    again = scenario_batch(scenarios[::-1], gains[::-1], options[::-1])
+    assert again.system is batch.system  # one system object per structure
+    np.testing.assert_array_equal(again.params, batch.params[::-1])
 
 
 def test_batch_equals_single_runs_and_streaming_metrics_equal_post_hoc_ones():

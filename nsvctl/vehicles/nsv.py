@@ -225,6 +225,13 @@ class Vehicle(FlownVehicle):
         """The true compound disturbances of this vehicle: :func:`disturbance_monitor`."""
         return disturbance_monitor(self)
 
+    def flown_params(self, actuation="moments"):
+        """The parameters of :meth:`plant` and :meth:`disturbance_monitor`: both the
+        :meth:`constants` of this vehicle (see
+        :meth:`nsvctl.vehicles.protocol.FlownVehicle.flown_params`)."""
+        constants = self.constants()._asdict()
+        return (), {"nsv_plant": constants, "disturbance": constants}
+
     @property
     def inertia(self):
         """Principal inertias (I_xx, I_yy, I_zz) of this vehicle, kg·m²."""
@@ -771,6 +778,30 @@ NSV_BLOCKS = FunctionTable(__name__, (nsv_plant_update, disturbance_output), 4.8
 ``which`` of the dispatcher generated from it, :class:`~nsvctl.engine.registry.FunctionTable`)."""
 
 
+@lru_cache(maxsize=64)
+def _monitor_stage(F_s, G_s, F_f, G_f):
+    """The model stage of :func:`disturbance_monitor` for the controller's model ``F_s .. G_f``,
+    made once per model (every monitor of that design shares its compiled function)."""
+
+    def make(F_s, G_s, F_f, G_f):
+        def stage(a, work):
+            F_s(a[0:3], work[0:3])
+            G_s(a[0:3], matrix_view(work[3:12], 3, 3))
+            F_f(a[3:6], work[12:15])
+            G_f(a[3:6], matrix_view(work[15:24], 3, 3))
+
+        return stage
+
+    return ModelStage(
+        njit(**BLOCK_JIT)(make(F_s, G_s, F_f, G_f)),
+        make(F_s.py_func, G_s.py_func, F_f.py_func, G_f.py_func),
+        6,
+        "inputs",
+        MONITOR_MODEL,
+        parts=((F_s, 0, 3, 0, 3), (G_s, 3, 9, 0, 3), (F_f, 12, 3, 3, 3), (G_f, 15, 9, 3, 3)),
+    )
+
+
 def disturbance_monitor(vehicle, name="disturbance"):
     """The true compound disturbances D_s, D_f along a run, as a static compiled block.
 
@@ -796,26 +827,7 @@ def disturbance_monitor(vehicle, name="disturbance"):
         Static.
     """
     vehicle = Vehicle() if vehicle is None else vehicle
-    F_s, G_s, F_f, G_f = controller_model(vehicle.nominal)
-
-    def make(F_s, G_s, F_f, G_f):
-        def stage(a, work):
-            F_s(a[0:3], work[0:3])
-            G_s(a[0:3], matrix_view(work[3:12], 3, 3))
-            F_f(a[3:6], work[12:15])
-            G_f(a[3:6], matrix_view(work[15:24], 3, 3))
-
-        return stage
-
-    stage = ModelStage(
-        njit(**BLOCK_JIT)(make(F_s, G_s, F_f, G_f)),
-        make(F_s.py_func, G_s.py_func, F_f.py_func, G_f.py_func),
-        6,
-        "inputs",
-        MONITOR_MODEL,
-        parts=((F_s, 0, 3, 0, 3), (G_s, 3, 9, 0, 3), (F_f, 12, 3, 3, 3), (G_f, 15, 9, 3, 3)),
-    )
-
+    stage = _monitor_stage(*controller_model(vehicle.nominal))
     return CompiledSystem(
         None,
         disturbance_output,

@@ -55,6 +55,26 @@ class FlownVehicle:
         observers estimate, for a loop flown with ``actuation``."""
         raise NotImplementedError(f"{type(self).__name__}.disturbance_monitor")
 
+    def flown_params(self, actuation="moments"):
+        """What a batch of cases reads of this vehicle without building its blocks:
+        ``(structure, {block name: {param: value}})``, the parameters of every block of a
+        loop flown with ``actuation`` whose values follow from this vehicle rather than
+        from its design model (the plant, the disturbance monitor, under their default
+        names), as its factories give them; ``structure`` is hashable and, with the
+        vehicle's type and design model, fixes those blocks' signals and states.  None
+        (the default): not declared, a batch builds the blocks of each vehicle.
+
+        Parameters
+        ----------
+        actuation : str
+            One of :attr:`actuations`.
+
+        Returns
+        -------
+        tuple or None
+        """
+        return None
+
     @property
     def design_point(self):
         """The condition a design is made at, shared by every case that has it (a hashable

@@ -418,6 +418,18 @@ class WingedCone(FlownVehicle):
             self, self.design_model(), surfaces=actuation == "surfaces"
         )
 
+    def flown_params(self, actuation="moments"):
+        """The parameters of :meth:`plant` (its :meth:`constants`) and
+        :meth:`disturbance_monitor` flown by the moments; None for the surfaces (whose
+        allocation, servos and effectiveness blocks a batch builds per vehicle).  See
+        :meth:`nsvctl.vehicles.protocol.FlownVehicle.flown_params`."""
+        if actuation != "moments":
+            return None
+        return (self.translational,), {
+            "nsv_plant": self.constants()._asdict(),
+            "disturbance": _monitor_params(self, self.design_model()),
+        }
+
     @property
     def design_point(self):
         """:attr:`design_vehicle`: the designs of the cases that share it are the same."""
@@ -808,6 +820,15 @@ def monitor_output_surfaces(t, x, u, p, work, y):
     _monitor(u, p, work, y, ns, ns + 9)
 
 
+def _monitor_params(vehicle, design_vehicle):
+    """The parameters of :func:`winged_cone_disturbance_monitor`: the true vehicle's
+    constants, then the design model's as ``nominal_<field>``."""
+    return {
+        **vehicle.constants()._asdict(),
+        **{f"nominal_{k}": v for k, v in design_vehicle.constants()._asdict().items()},
+    }
+
+
 def winged_cone_disturbance_monitor(vehicle, design_vehicle, *, surfaces=False, name="disturbance"):
     """The true compound disturbances D_s, D_f of a winged-cone flight, as a static block.
 
@@ -837,10 +858,7 @@ def winged_cone_disturbance_monitor(vehicle, design_vehicle, *, surfaces=False, 
     check_type("vehicle", vehicle, WingedCone, "an nsvctl.WingedCone")
     check_type("design_vehicle", design_vehicle, Vehicle, "an nsvctl.Vehicle")
     states = list(STATE_NAMES) + (list(TRANSLATIONAL_NAMES) if vehicle.translational else [])
-    params = {
-        **vehicle.constants()._asdict(),
-        **{f"nominal_{k}": v for k, v in design_vehicle.constants()._asdict().items()},
-    }
+    params = _monitor_params(vehicle, design_vehicle)
     output = monitor_output_surfaces if surfaces else monitor_output_direct
     return CompiledSystem(
         None,
