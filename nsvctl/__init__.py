@@ -70,6 +70,7 @@ _API = {
     "nsvctl.blocks.loops": ("tsm_loop", "tsm_controller_blocks", "initial_state"),
     "nsvctl.vehicles.cascade": ("nsv_cascade",),
     "nsvctl.studies.metrics": (),  # registers the compiled loops' per-step hook
+    "nsvctl.studies.scenario_batch": (),  # registers CaseBatch.from_scenarios's batch
     "nsvctl.engine.simulate": (
         "simulate",
         "SimulationDiverged",

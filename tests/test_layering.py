@@ -51,13 +51,9 @@ _COMMAND_LINE = {"nsvctl.cli", "nsvctl.cli_options", "nsvctl.__main__"}
 #: of what they reach.
 DEPRECATED_ALIASES = {
     (
-        "nsvctl.engine.batch",
-        "nsvctl.studies.scenario_batch",
-    ): "CaseBatch.from_scenarios: nsvctl.studies.scenario_batch.scenario_batch",
-    (
         "nsvctl.blocks.loops",
         "nsvctl.vehicles.cascade",
-    ): "the §4 cascade's names (nsv_cascade, ...): nsvctl.vehicles.cascade",
+    ): "the §4 cascade's names (nsv_cascade, ...): nsvctl.vehicles.cascade"
 }
 
 #: Upward edges that remain to be removed (issue 30): gains files read and write the LQR

@@ -22,7 +22,7 @@ import numpy as np
 import numba
 import control
 
-from . import codegen, registry
+from . import codegen, registry, load_registrants
 from .integrate import Recording, run, run_batch, diverged, response, MAX_STATE, SimulationDiverged
 from .signals import initial_state as named_state
 from .simulate import (
@@ -393,9 +393,27 @@ class CaseBatch:
             DeprecationWarning,
             stacklevel=2,
         )
-        from ..studies.scenario_batch import scenario_batch
+        if not _SCENARIO_BATCH:
+            load_registrants()  # the studies register it
+        return _SCENARIO_BATCH[0](scenarios, gains, options)
 
-        return scenario_batch(scenarios, gains, options)
+
+#: What the deprecated :meth:`CaseBatch.from_scenarios` calls, registered by the studies
+#: (:func:`register_scenario_batch`): the engine imports nothing above it.
+_SCENARIO_BATCH = []
+
+
+def register_scenario_batch(build):
+    """Register the batch of §5 scenarios that the deprecated :meth:`CaseBatch.from_scenarios`
+    (removed in 0.5.0) calls; :mod:`nsvctl.studies.scenario_batch` registers its
+    :func:`~nsvctl.studies.scenario_batch.scenario_batch` when imported.
+
+    Parameters
+    ----------
+    build : callable
+        ``build(scenarios, gains, options) -> CaseBatch``.
+    """
+    _SCENARIO_BATCH[:] = [build]
 
 
 def _batch_loop(system, cases, steps, has_inputs, expected_work=0):

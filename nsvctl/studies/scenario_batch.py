@@ -20,7 +20,7 @@ import numpy as np
 from ..vehicles.cascade import cascade_blocks, nsv_cascade
 from ..blocks.params import CascadeGains, CascadeOptions, cascade_gains
 from ..engine import codegen
-from ..engine.batch import CaseBatch
+from ..engine.batch import CaseBatch, register_scenario_batch
 from ..engine.simulate import check_step
 from .scenario import Scenario, scenario_loop, scenario_sources
 from .study import cascade_initial_state
@@ -224,3 +224,6 @@ def scenario_batch(scenarios, gains="tuned", options=None):
             states[key] = cascade_initial_state(system, plant)
         x0[c] = states[key]
     return CaseBatch(system, x0, params, [o.moment_limits for o in options], s0.T, dt, method)
+
+
+register_scenario_batch(scenario_batch)  # for the deprecated CaseBatch.from_scenarios
