@@ -109,8 +109,8 @@ def cascade(n):
 
 def construction(n, cases=25):
     """The paper campaign's case construction: ``scenario_batch`` of ``cases`` scenarios of
-    its kind (ε_F, ε_M drawn in ±30 %, φ = 0.01), each batch a new loop object as a
-    campaign's batches are, per case, against the compiled run of a case."""
+    its kind (ε_F, ε_M drawn in ±30 %, φ = 0.01), per case, against the compiled run of a
+    case (batches of one structure share one system object, as a campaign's do)."""
     rng = np.random.default_rng(1)
     options = nsvctl.CascadeOptions(phi=0.01)
     scenarios = [Scenario(T=30.0, eps_F=a, eps_M=b) for a, b in rng.uniform(-0.3, 0.3, (cases, 2))]

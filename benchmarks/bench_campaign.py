@@ -1,23 +1,54 @@
 """Campaign throughput: serial, local processes and Dask on the same cases.
 
 Runs the same campaign (the §5 scenario at dt = 1e-3 s, ε_F, ε_M ∈ [-30 %, +30 %])
-with each executor on this machine and prints cases per second and the ratios
-against the local process executor measured in the same run.
+with each executor on this machine and prints, against the targets of issue 30: cases per
+second (wall time, and CPU time of this process and its workers, ``time.process_time`` and
+``RUSAGE_CHILDREN``), the efficiency of the process executor (its rate over the workers
+times the serial rate, both measured in this run), and the case construction
+(``scenario_batch`` of one batch of the campaign's cases, ms per case).  The compiled code is
+warmed first as a user who ran the campaign before has it: one case evaluated as the
+campaign evaluates it, which declares the campaign's work and so compiles the fused loop.
 
-    python benchmarks/bench_campaign.py [--cases 1000] [--workers 2]
+    python benchmarks/bench_campaign.py [--cases 1000] [--workers 2] [--executors serial processes]
 """
 
 import argparse
 import dataclasses
 import os
+import resource
+import statistics
 import tempfile
 import time
 
-from nsvctl.analysis.campaign import load_campaign
+from nsvctl.analysis.campaign import load_campaign, evaluate_batch, case_parameters, configure_case
 from nsvctl.analysis.executors import run_campaign
 from nsvctl.analysis.campaign_report import summarize, format_summary
+from nsvctl.studies.scenario_batch import scenario_batch
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+SERIAL_TARGET, EFFICIENCY_TARGET, CONSTRUCTION_TARGET = 25.0, 0.85, 1.0
+
+
+def cpu_now():
+    """CPU seconds of this process and of its finished children."""
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + children.ru_utime + children.ru_stime
+
+
+def construction(campaign, repeats=7):
+    """Median CPU ms per case of ``scenario_batch`` of the campaign's batches of cases."""
+    size = campaign.batch_size
+    configured = [
+        configure_case(campaign, case_parameters(campaign, i)[0])
+        for i in range(size * (repeats + 1))
+    ]
+    times = []
+    for k in range(repeats + 1):
+        chunk = configured[k * size : (k + 1) * size]
+        start = time.process_time()
+        scenario_batch(*([c[j] for c in chunk] for j in (0, 2, 1)))
+        times.append((time.process_time() - start) / size * 1e3)
+    return statistics.median(times[1:])  # the first builds the structure's parts
 
 
 def main():
@@ -28,27 +59,43 @@ def main():
     args = parser.parse_args()
     base = load_campaign(os.path.join(HERE, "..", "examples", "campaign_paper_eps30.toml"))
     campaign = dataclasses.replace(base, cases=args.cases)
-    # warm the compiled-code cache so that no executor pays the first compilation
-    run_campaign(
-        dataclasses.replace(campaign, cases=1, name="warm"),
-        tempfile.mkdtemp(),
-        executor="serial",
-        progress=False,
+    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
+    evaluate_batch(campaign, [0])  # warm: the compiled code a user's second run finds
+    per_case = construction(campaign)
+    print(
+        f"case construction (scenario_batch of {campaign.batch_size}): {per_case:.3f} ms per "
+        f"case (target <= {CONSTRUCTION_TARGET:g} ms)"
     )
-    rates, rows = {}, None
+    rates, cpu_rates, rows = {}, {}, None
     for executor in args.executors:
         out = tempfile.mkdtemp(prefix=f"bench-{executor}-")
-        start = time.perf_counter()
-        rows = run_campaign(campaign, out, executor=executor, workers=args.workers, progress=False)
-        wall = time.perf_counter() - start
+        workers = 1 if executor == "serial" else args.workers
+        start, cpu_start = time.perf_counter(), cpu_now()
+        rows = run_campaign(campaign, out, executor=executor, workers=workers, progress=False)
+        wall, cpu = time.perf_counter() - start, cpu_now() - cpu_start
         rates[executor] = args.cases / wall
+        cpu_rates[executor] = args.cases / cpu  # per core
         print(
-            f"{executor:10s} {args.cases} cases in {wall:7.1f} s: {rates[executor]:6.2f} cases/s"
-            f" ({args.workers if executor != 'serial' else 1} workers)"
+            f"{executor:10s} {args.cases} cases in {wall:7.1f} s wall: {rates[executor]:6.2f} "
+            f"cases/s; {cpu:7.1f} s CPU: {cpu_rates[executor]:6.2f} cases per CPU second "
+            f"({workers} workers, load {os.getloadavg()[0]:.2f})"
+        )
+    if "serial" in rates:
+        print(
+            f"serial: {rates['serial']:.2f} cases/s wall, {cpu_rates['serial']:.2f} per CPU "
+            f"second (target >= {SERIAL_TARGET:g} cases/s)"
+        )
+    if "serial" in rates and "processes" in rates:
+        print(
+            f"efficiency of {args.workers} processes: wall "
+            f"{rates['processes'] / (args.workers * rates['serial']):.2f}, "
+            f"CPU {cpu_rates['processes'] / cpu_rates['serial']:.2f} "
+            f"(target >= {EFFICIENCY_TARGET:g}; CPU: the serial CPU per case over the processes')"
         )
     if "processes" in rates:
         for executor, rate in rates.items():
             print(f"{executor:10s} / processes = {rate / rates['processes']:.2f}")
+    print(f"load at the end: {os.getloadavg()[0]:.2f}")
     print()
     print(format_summary(summarize(campaign, rows)))
 
