@@ -61,6 +61,7 @@ __all__ = [
     "TIERS",
     "RUNNERS",
     "choose_tier",
+    "tier_costs",
     "count_work",
     "fused_ready",
     "cache_dir",
@@ -1286,6 +1287,34 @@ def choose_tier(system, observe=OBSERVE, work=0, expected_work=0):
     prep = prepared(system)
     if observe != OBSERVE or prep.fused_ready(observe):  # the linked tier runs OBSERVE only
         return "fused"
+    costs = tier_costs(system, observe, work, expected_work)
+    return "fused" if costs["fused"] < costs["linked"] else "linked"
+
+
+def tier_costs(system, observe=OBSERVE, work=0, expected_work=0):
+    """What each compiled tier costs before and beyond the fused run of ``system``, by
+    :data:`COMPILE_MODEL` (CPU s): ``"fused"`` its compile (0 when its machine code is
+    at hand), ``"linked"`` the blocks no loop compiled before, the interpreter if it is
+    not compiled, and :data:`LINKED_EXTRA_PER_POINT` over the work that counts (as in
+    :func:`choose_tier`, which compares them).
+
+    Parameters
+    ----------
+    system
+        As in :func:`prepared`.
+    observe : tuple of (str, str)
+        The per-step hook (:data:`OBSERVE`).
+    work : int
+        Grid points (cases times steps) this call integrates.
+    expected_work : int
+        Grid points the caller will integrate on this structure in all (0: not known).
+
+    Returns
+    -------
+    dict
+        ``{"fused": seconds, "linked": seconds}``.
+    """
+    prep = prepared(system)
     flat = prep.flat
     if "interpreter_ready" not in prep.__dict__:  # looked up once per object
         prep.interpreter_ready = _runner_ready(_interpreter(observe).integrate)
@@ -1298,7 +1327,12 @@ def choose_tier(system, observe=OBSERVE, work=0, expected_work=0):
     ) + counted * LINKED_EXTRA_PER_POINT
     if "fused_estimate" not in prep.__dict__:
         prep.fused_estimate = compile_estimate(flat, "fused", "single")
-    return "fused" if prep.fused_estimate < linked else "linked"
+    fused = (
+        0.0
+        if (observe, "fused") in prep.loops or prep.fused_ready(observe)
+        else prep.fused_estimate
+    )
+    return {"fused": fused, "linked": linked}
 
 
 def count_work(system, loop, work):

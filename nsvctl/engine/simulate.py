@@ -31,7 +31,7 @@ from control.nlsys import _process_vector_argument
 from scipy.integrate import OdeSolver, DenseOutput
 
 from .choices import ENGINES  # re-exported: the CLI reads it there
-from . import blockcheck, codegen, interpreted, linking
+from . import blockcheck, codegen, interpreted
 from .methods import METHODS, DEFAULT_METHOD, TABLE
 from .integrate import SimulationDiverged, MAX_STATE, Recording, run, diverged, response
 from .progress import progress_bar
@@ -890,26 +890,6 @@ def _simulate_one(
     return resp
 
 
-def _compile_wait(sys, tier, work):
-    """Estimated CPU seconds the compiled tier ``tier`` (:func:`codegen.choose_tier`'s
-    choice for ``work`` grid points) waits for before its run of ``sys``: 0 when its
-    machine code is at hand."""
-    prep = codegen.prepared(sys)
-    if (codegen.OBSERVE, tier) in prep.loops or (
-        tier == "fused" and prep.fused_ready(codegen.OBSERVE)
-    ):
-        return 0.0
-    if tier == "fused":
-        return prep.fused_estimate
-    runner = (
-        0.0
-        if codegen._runner_ready(codegen._interpreter(codegen.OBSERVE).integrate)
-        else codegen.COMPILE_MODEL["interpreter"]
-    )
-    pending = linking.pending(prep.flat.leaves, codegen.fingerprint, codegen.cached_on_disk)
-    return codegen._pending_estimate(pending, runner) + work * codegen.LINKED_EXTRA_PER_POINT
-
-
 def _interpret(sys, engine, t, dt, U, x0, method, used, recording, max_state, progress):
     """The response of the interpreted tier (:mod:`nsvctl.engine.interpreted`) when
     ``engine="auto"`` has no machine code of ``sys`` at hand and interpreting the run
@@ -920,7 +900,8 @@ def _interpret(sys, engine, t, dt, U, x0, method, used, recording, max_state, pr
     prep = codegen.prepared(sys)
     key = prep.fused_key(codegen.OBSERVE)[0]
     evaluations = t.size * TABLE[method].stages  # the first reuses the recorded outputs
-    wait = _compile_wait(sys, codegen.choose_tier(sys, codegen.OBSERVE, t.size), t.size)
+    tier = codegen.choose_tier(sys, codegen.OBSERVE, t.size)
+    wait = codegen.tier_costs(sys, codegen.OBSERVE, t.size)[tier]  # what that tier waits for
     if not interpreted.worth_interpreting(key, evaluations, len(prep.flat.leaves), wait):
         return None
     return interpreted_run(sys, t, dt, U, x0, method, used, recording, max_state, progress, key)
