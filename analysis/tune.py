@@ -366,6 +366,12 @@ class TuningDefinition:
         ``{metric: limit}``: the objective's statistic of that campaign metric
         over the cases must be <= limit (> 0), e.g. ``m_ctrl_sat_fraction =
         0.2`` or ``l_ctrl_chatter_Nmps = 5e6``.
+    constraint_margin : float
+        In (0, 1] (default 1): in training every constraint's limit is
+        multiplied by it (0.9: a trial is feasible only 10 % inside each
+        limit), so that a design that just meets a limit on the training
+        cases does not miss it on others; the held-out check uses the limits
+        themselves.
     heldout_cases, heldout_seed : int
         Cases (>= 1) and seed (!= ``seed``) of the held-out evaluation of the
         start and the best trial.
@@ -399,6 +405,7 @@ class TuningDefinition:
     startup_trials: int = 8
     objective: Objective = field(default_factory=Objective)
     constraints: dict = field(default_factory=dict)
+    constraint_margin: float = 1.0
     heldout_cases: int = 32
     heldout_seed: int = None
     widen_ranges: int = 0
@@ -458,6 +465,13 @@ class TuningDefinition:
         for key, limit in self.constraints.items():
             check_choice("tune.constraints", key, CASE_METRICS)
             check_positive(f"tune.constraints.{key}", limit)
+        margin = check_positive("tune.constraint_margin", self.constraint_margin)
+        if margin > 1.0:
+            raise ValueError(
+                f"tune.constraint_margin={self.constraint_margin!r}: must be in (0, 1] "
+                "(the training limit is each constraint's limit times the margin)"
+            )
+        object.__setattr__(self, "constraint_margin", margin)
         check_type(
             "tune.parameters",
             self.parameters,
@@ -529,6 +543,12 @@ class TuningDefinition:
                     "metrics": list(self.objective.metrics),
                 },
                 "constraints": dict(sorted(self.constraints.items())),
+                # only when set, so that a definition without it keeps its fingerprint
+                **(
+                    {"constraint_margin": self.constraint_margin}
+                    if self.constraint_margin != 1.0
+                    else {}
+                ),
                 "heldout_cases": self.heldout_cases,
                 "heldout_seed": self.heldout_seed,
                 # only when set, so that a definition without them keeps its fingerprint
@@ -742,7 +762,7 @@ def evaluate_controller(run, campaign, controllers):
     return [sorted(r, key=lambda row: row["index"]) for r in rows]
 
 
-def trial_score(definition, rows):
+def trial_score(definition, rows, heldout=False):
     """What a trial's rows score: the objective, the constraints and the summaries.
 
     Parameters
@@ -750,23 +770,28 @@ def trial_score(definition, rows):
     definition : TuningDefinition
     rows : list of dict
         The result rows of the trial's cases.
+    heldout : bool
+        False (training): each constraint's limit is multiplied by the
+        definition's ``constraint_margin``; True (the held-out check): the
+        limits themselves.
 
     Returns
     -------
     dict
         ``value`` (the objective), ``constraints`` (``{metric: statistic /
-        limit - 1}``, <= 0 when met), ``feasible``, ``violation`` (sum of the
+        limit - 1}``, <= 0 when met, the limit with the margin in training), ``feasible``, ``violation`` (sum of the
         positive constraint values), ``tracking`` (the objective's
         statistic), ``effort`` (the statistic of the summed RMS moments, N·m),
         ``chatter`` (of the summed chattering indices, N·m/s), ``failed``
         (cases that did not finish).
     """
     objective = definition.objective
+    margin = 1.0 if heldout else definition.constraint_margin
     constraints = {}
     for key, limit in definition.constraints.items():
         values = objective.case_values(rows, (key,))
         constraints[key] = (
-            objective.reduce(values) / limit - 1.0
+            objective.reduce(values) / (limit * margin) - 1.0
             if all(r.get("finite") for r in rows)
             else objective.failure_value
         )
@@ -1612,7 +1637,7 @@ def _finish(definition, folder, run, history, best, figures, ranges, widened):
     )
     heldout = {}
     for label, trial, r in (("start", start, rows[0]), ("best", best, rows[1])):
-        score = trial_score(definition, r)
+        score = trial_score(definition, r, heldout=True)
         values = definition.objective.case_values(r)
         heldout[label] = {
             "trial": trial["trial"],

@@ -9,6 +9,7 @@ TSM, LQR and LQR with anti-windup, each tuned with the same objective and the sa
                                        [--seeds 0 1 2 3] [--controllers tsm lqr lqr_aw st]
                                        [--servo60] [--cg-aft 2.0] [--statistic mean]
                                        [--resample-cases] [--trials-per-parameter 12]
+                                       [--constraint-margin 0.9]
 
 Rerunning on the same --out continues (or just reloads) the tunings.  With --seeds,
 each controller is tuned once per sampler seed (the same training and held-out cases) and
@@ -17,7 +18,9 @@ the controllers are compared over the seeds (mean, spread, confidence intervals)
 lqr_aw); --cg-aft moves the winged cone's centre of gravity that far behind the moment
 reference point in every tuning (2.0 m: unstable in yaw everywhere and in pitch over most of
 the tuning envelope, docs/winged_cone.md, "Where the airframe is statically unstable");
---statistic replaces the objective's statistic over the cases.
+--statistic replaces the objective's statistic over the cases; --constraint-margin M trains
+under every constraint's limit times M (tune.constraint_margin) and checks the held-out cases
+against the limits themselves.
 """
 
 import argparse
@@ -62,10 +65,13 @@ def definitions(
     cg_aft=None,
     statistic=None,
     trials_per_parameter=None,
+    constraint_margin=None,
 ):
     """``{controller: TuningDefinition}`` of the comparison: each controller's tuning file,
-    with the c.g. moved, the objective's statistic replaced and the budget scaled with the
-    number of tuned parameters (``trials_per_parameter`` trials each) when given."""
+    with the c.g. moved, the objective's statistic replaced, the budget scaled with the
+    number of tuned parameters (``trials_per_parameter`` trials each) and the training
+    limits multiplied by ``constraint_margin`` when given (each checked by the
+    definition's rules: a bad value raises ValueError naming it)."""
     out = {}
     for controller in controllers:
         definition = load_tuning(tuning_file(controller, vehicle, servo60))
@@ -83,6 +89,8 @@ def definitions(
             definition = replace(
                 definition, trials=trials_per_parameter * len(definition.parameters)
             )
+        if constraint_margin is not None:
+            definition = replace(definition, constraint_margin=constraint_margin)
         out[controller] = definition
     return out
 
@@ -143,6 +151,14 @@ def main():
         help="replace the files' objective statistic (e.g. mean, where the "
         "quantile is flat because every trial loses a few cases)",
     )
+    parser.add_argument(
+        "--constraint-margin",
+        type=float,
+        default=None,
+        metavar="M",
+        help="train under every constraint's limit times M, 0 < M <= 1 "
+        "(tune.constraint_margin); the held-out check uses the limits themselves",
+    )
     args = parser.parse_args()
     if (args.servo60 or args.cg_aft is not None) and args.vehicle != "winged-cone":
         parser.error("--servo60 and --cg-aft need --vehicle winged-cone")
@@ -151,14 +167,18 @@ def main():
     if args.resample_cases and not args.seeds:
         parser.error("--resample-cases needs --seeds")
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # one line per trial otherwise
-    chosen = definitions(
-        args.controllers,
-        args.vehicle,
-        args.servo60,
-        args.cg_aft,
-        args.statistic,
-        args.trials_per_parameter,
-    )
+    try:
+        chosen = definitions(
+            args.controllers,
+            args.vehicle,
+            args.servo60,
+            args.cg_aft,
+            args.statistic,
+            args.trials_per_parameter,
+            args.constraint_margin,
+        )
+    except ValueError as exc:  # the definition's one-line message, naming the value
+        parser.error(str(exc))
     seeds = len(args.seeds) if args.seeds else 1
     print(
         f"{len(chosen) * seeds} tuning(s), each minutes to tens of minutes (docs/tuning.md "

@@ -58,3 +58,36 @@ def test_the_servo60_and_aft_cg_comparisons_share_everything_but_the_controller(
         fair.definitions(["tsm"], "winged-cone", cg_aft=float("nan"))
     with pytest.raises(SystemExit, match="no tune_wc_lqr_servo60.toml"):
         fair.definitions(["lqr"], "winged-cone", servo60=True)
+
+
+def test_a_constraint_margin_scales_the_training_limits_of_every_tuning():
+    fair = _fair_comparison()
+    plain = fair.definitions(["tsm", "lqr_aw"], "winged-cone")
+    margin = fair.definitions(["tsm", "lqr_aw"], "winged-cone", constraint_margin=0.9)
+    for key in plain:
+        assert plain[key].constraint_margin == 1.0 and margin[key].constraint_margin == 0.9
+        assert margin[key].constraints == plain[key].constraints  # the held-out limits
+    for bad in (0.0, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="tune.constraint_margin"):
+            fair.definitions(["lqr_aw"], "winged-cone", constraint_margin=bad)
+
+
+@pytest.mark.parametrize("value, rule", [("1.5", "must be in (0, 1]"), ("0", "must be > 0")])
+def test_a_bad_constraint_margin_is_one_line_and_exit_2(value, rule):
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [
+            sys.executable,
+            os.path.join(EXAMPLES, "fair_comparison.py"),
+            "--constraint-margin",
+            value,
+            "--out",
+            os.devnull,
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert f"tune.constraint_margin={float(value)!r}" in done.stderr and rule in done.stderr

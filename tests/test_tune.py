@@ -24,6 +24,7 @@ from nsvctl.analysis.tune import (
     controller_of,
     load_tuning,
     start_parameters,
+    trial_score,
     tune,
     _storage,
 )
@@ -458,6 +459,48 @@ def test_constraints_make_trials_infeasible_and_the_best_feasible(tmp_path):
         assert result.best["feasible"]
 
 
+def test_a_margin_makes_a_trial_just_under_the_limit_infeasible_in_training_only():
+    # the start's 95th percentile of the pitch chattering on the two training cases,
+    # and a limit it meets by 5 %: inside the nominal limit, outside 90 % of it
+    key = "m_ctrl_chatter_Nmps"
+    nominal = definition()
+    rows = evaluate_batch(nominal.campaign, list(range(nominal.campaign.cases)))
+    chatter = float(np.quantile([r[key] for r in rows], 0.95))
+    assert chatter > 0
+    limit = chatter / 0.95
+    plain = definition(constraints={key: limit})
+    margin = definition(constraints={key: limit}, constraint_margin=0.9)
+    assert trial_score(plain, rows)["feasible"]
+    training = trial_score(margin, rows)
+    assert not training["feasible"]
+    assert training["constraints"][key] == pytest.approx(0.95 / 0.9 - 1.0)
+    heldout = trial_score(margin, rows, heldout=True)  # the nominal limit
+    assert heldout["feasible"]
+    assert heldout["constraints"][key] == pytest.approx(0.95 - 1.0)
+    assert heldout == trial_score(plain, rows, heldout=True)
+
+
+def test_no_margin_keeps_the_fingerprint_and_a_margin_changes_it():
+    assert "constraint_margin" not in definition().to_dict()["tune"]
+    assert definition(constraint_margin=1.0).to_dict() == definition().to_dict()
+    assert definition(constraint_margin=0.9).to_dict()["tune"]["constraint_margin"] == 0.9
+
+
+@pytest.mark.slow
+def test_the_held_out_check_of_a_margin_tuning_uses_the_nominal_limit(tmp_path):
+    key = "m_ctrl_chatter_Nmps"
+    d = definition(trials=1, constraints={key: 1e9}, constraint_margin=0.5)
+    result = tune(d, str(tmp_path), executor="serial", progress=False, figures=False)
+    # flown again, independently: the start on the held-out cases
+    held = d.heldout_campaign
+    rows = evaluate_batch(held, list(range(held.cases)))
+    chatter = float(np.quantile([r[key] for r in rows], 0.95))
+    assert result.heldout["start"]["constraints"][key] == pytest.approx(chatter / 1e9 - 1.0)
+    train = evaluate_batch(d.campaign, list(range(d.campaign.cases)))
+    trained = float(np.quantile([r[key] for r in train], 0.95))
+    assert result.history[0][f"constraint_{key}"] == pytest.approx(trained / 0.5e9 - 1.0)
+
+
 @pytest.mark.slow
 def test_lqr_weights_tune_and_reload(tmp_path):
     d = definition(
@@ -850,6 +893,9 @@ BAD = [
         ["tune.constraints.m_ctrl_sat_fraction=-0.1", "must be > 0"],
     ),
     (dict(constraints={"chatter": 1.0}), ["tune.constraints='chatter'", "must be one of"]),
+    (dict(constraint_margin=0), ["tune.constraint_margin=0", "must be > 0"]),
+    (dict(constraint_margin=1.1), ["tune.constraint_margin=1.1", "must be in (0, 1]"]),
+    (dict(constraint_margin="90%"), ["tune.constraint_margin='90%'"]),
     (dict(widen_ranges=-1), ["tune.widen_ranges=-1", "integer >= 0"]),
     (dict(widen_ranges=1, widen_trials=0), ["tune.widen_trials=0", "integer >= 1"]),
     (dict(seeds=[]), ["tune.seeds=[]", "at least one"]),
