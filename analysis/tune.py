@@ -76,6 +76,7 @@ __all__ = [
     "parameter_table",
     "bound_hits",
     "bound_notes",
+    "best_so_far",
     "BOUND_TOLERANCE",
     "row_parameters",
     "tune_seeds",
@@ -1219,6 +1220,52 @@ def _rank(row):
         row["violation"] if not row["feasible"] else 0.0,
         row["value"],
     )
+
+
+def best_so_far(history, tail=0.25):
+    """How a tuning's best trial moved over its budget: has it stopped improving?
+
+    The best is the tuner's (feasible first, then the least constraint violation,
+    then the lowest objective), so that a tuning whose every trial misses a
+    constraint (``best_value`` of the history stays empty) has a curve too.
+
+    Parameters
+    ----------
+    history : list of dict
+        :attr:`TuningResult.history`, in trial order.
+    tail : float
+        The last share of the budget (in (0, 1)) over which the fall is measured.
+
+    Returns
+    -------
+    dict
+        ``trials``; ``values`` (the best's objective after each trial);
+        ``feasible`` (whether that best meets the constraints);
+        ``last_improvement`` (the trial number of the final best);
+        ``tail_fall`` (the relative fall of the best's objective over the last
+        ``tail`` of the trials: 0 when it did not move, 0.1 when it fell by 10 %,
+        measured between two bests of the same feasibility, else nan).
+    """
+    check_finite("tail", tail)
+    if not 0 < tail < 1:
+        raise ValueError(f"tail={tail!r}: must be in (0, 1)")
+    if not history:
+        raise ValueError("history=[]: a tuning has at least its start")
+    best, values, feasible = None, [], []
+    for row in history:
+        if best is None or _rank(row) < _rank(best):
+            best = row
+        values.append(float(best["value"]))
+        feasible.append(bool(best["feasible"]))
+    before = max(0, int(math.ceil(len(history) * (1 - tail))) - 1)
+    fall = 1.0 - values[-1] / values[before] if feasible[before] == feasible[-1] else math.nan
+    return {
+        "trials": len(history),
+        "values": values,
+        "feasible": feasible,
+        "last_improvement": int(best["trial"]),
+        "tail_fall": fall,
+    }
 
 
 def bound_hits(ranges, parameters, tolerance=None):

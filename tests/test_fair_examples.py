@@ -91,3 +91,37 @@ def test_a_bad_constraint_margin_is_one_line_and_exit_2(value, rule):
     )
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert f"tune.constraint_margin={float(value)!r}" in done.stderr and rule in done.stderr
+
+
+def _run_example(name, *args):
+    import subprocess
+    import sys
+
+    return subprocess.run(
+        [sys.executable, os.path.join(EXAMPLES, name), *args], capture_output=True, text=True
+    )
+
+
+@pytest.mark.slow
+def test_the_best_so_far_table_ends_at_the_tuners_best(tmp_path):
+    from test_tune import definition
+
+    from nsvctl.analysis.tune import tune
+
+    result = tune(
+        definition(trials=4), str(tmp_path / "t"), executor="serial", progress=False, figures=False
+    )
+    done = _run_example("best_so_far.py", str(tmp_path / "t"))
+    assert done.returncode == 0, done.stderr
+    row = done.stdout.splitlines()[2].split(" | ")
+    assert row[2] == "4"  # trials
+    assert float(row[4].split(" / ")[-1].rstrip("*")) == pytest.approx(
+        result.best["value"], rel=1e-3
+    )
+    assert int(row[5]) == result.best["trial"]
+
+
+def test_the_best_so_far_table_refuses_a_folder_without_tunings(tmp_path):
+    done = _run_example("best_so_far.py", str(tmp_path))
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "no summary.json" in done.stderr

@@ -1129,3 +1129,37 @@ def test_resampled_training_cases_differ_per_seed_and_keep_the_held_out_cases():
         definition(resample_cases=True)
     with pytest.raises(ValueError, match=r"tune.resample_cases"):
         definition(seeds=[0, 1], resample_cases="yes")
+
+
+def _row(trial, value, feasible=True, violation=0.0):
+    return {"trial": trial, "value": value, "feasible": feasible, "violation": violation}
+
+
+def test_best_so_far_falls_with_the_tuners_best_and_measures_the_last_quarter():
+    from nsvctl.analysis.tune import best_so_far
+
+    # infeasible start, a feasible trial at 2 (worse objective, but it meets the limits),
+    # then improvements at 3 and 6 of 8 trials: over the last quarter (after trial 5) 2.0 -> 1.5
+    history = [
+        _row(0, 1.0, False, 3.0),
+        _row(1, 0.5, False, 4.0),
+        _row(2, 4.0),
+        _row(3, 2.0),
+        _row(4, 3.0),
+        _row(5, 2.5),
+        _row(6, 1.5),
+        _row(7, 1.8),
+    ]
+    out = best_so_far(history)
+    assert out["values"] == [1.0, 1.0, 4.0, 2.0, 2.0, 2.0, 1.5, 1.5]
+    assert out["feasible"] == [False, False, True, True, True, True, True, True]
+    assert out["last_improvement"] == 6
+    assert out["tail_fall"] == pytest.approx(0.25)
+    flat = best_so_far([_row(0, 1.0), *[_row(n, 2.0) for n in range(1, 8)]])
+    assert flat["tail_fall"] == 0.0 and flat["last_improvement"] == 0
+    # a best that becomes feasible in the last quarter: no ratio of unlike bests
+    late = best_so_far([_row(n, 1.0, False, 1.0) for n in range(7)] + [_row(7, 5.0)])
+    assert np.isnan(late["tail_fall"])
+    for bad in (0.0, 1.0, float("nan")):
+        with pytest.raises(ValueError, match="tail="):
+            best_so_far(history, tail=bad)
