@@ -58,3 +58,70 @@ def test_the_servo60_and_aft_cg_comparisons_share_everything_but_the_controller(
         fair.definitions(["tsm"], "winged-cone", cg_aft=float("nan"))
     with pytest.raises(SystemExit, match="no tune_wc_lqr_servo60.toml"):
         fair.definitions(["lqr"], "winged-cone", servo60=True)
+
+
+def test_a_constraint_margin_scales_the_training_limits_of_every_tuning():
+    fair = _fair_comparison()
+    plain = fair.definitions(["tsm", "lqr_aw"], "winged-cone")
+    margin = fair.definitions(["tsm", "lqr_aw"], "winged-cone", constraint_margin=0.9)
+    for key in plain:
+        assert plain[key].constraint_margin == 1.0 and margin[key].constraint_margin == 0.9
+        assert margin[key].constraints == plain[key].constraints  # the held-out limits
+    for bad in (0.0, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="tune.constraint_margin"):
+            fair.definitions(["lqr_aw"], "winged-cone", constraint_margin=bad)
+
+
+@pytest.mark.parametrize("value, rule", [("1.5", "must be in (0, 1]"), ("0", "must be > 0")])
+def test_a_bad_constraint_margin_is_one_line_and_exit_2(value, rule):
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [
+            sys.executable,
+            os.path.join(EXAMPLES, "fair_comparison.py"),
+            "--constraint-margin",
+            value,
+            "--out",
+            os.devnull,
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert f"tune.constraint_margin={float(value)!r}" in done.stderr and rule in done.stderr
+
+
+def _run_example(name, *args):
+    import subprocess
+    import sys
+
+    return subprocess.run(
+        [sys.executable, os.path.join(EXAMPLES, name), *args], capture_output=True, text=True
+    )
+
+
+@pytest.mark.slow
+def test_the_best_so_far_table_ends_at_the_tuners_best(tmp_path):
+    from test_tune import definition
+
+    from nsvctl.analysis.tune import tune
+
+    result = tune(
+        definition(trials=4), str(tmp_path / "t"), executor="serial", progress=False, figures=False
+    )
+    done = _run_example("best_so_far.py", str(tmp_path / "t"))
+    assert done.returncode == 0, done.stderr
+    row = done.stdout.splitlines()[2].split(" | ")
+    assert row[2] == "4"  # trials
+    assert float(row[4].split(" / ")[-1].rstrip("*")) == pytest.approx(
+        result.best["value"], rel=1e-3
+    )
+    assert int(row[5]) == result.best["trial"]
+
+
+def test_the_best_so_far_table_refuses_a_folder_without_tunings(tmp_path):
+    done = _run_example("best_so_far.py", str(tmp_path))
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "no summary.json" in done.stderr

@@ -24,6 +24,7 @@ from nsvctl.analysis.tune import (
     controller_of,
     load_tuning,
     start_parameters,
+    trial_score,
     tune,
     _storage,
 )
@@ -458,6 +459,48 @@ def test_constraints_make_trials_infeasible_and_the_best_feasible(tmp_path):
         assert result.best["feasible"]
 
 
+def test_a_margin_makes_a_trial_just_under_the_limit_infeasible_in_training_only():
+    # the start's 95th percentile of the pitch chattering on the two training cases,
+    # and a limit it meets by 5 %: inside the nominal limit, outside 90 % of it
+    key = "m_ctrl_chatter_Nmps"
+    nominal = definition()
+    rows = evaluate_batch(nominal.campaign, list(range(nominal.campaign.cases)))
+    chatter = float(np.quantile([r[key] for r in rows], 0.95))
+    assert chatter > 0
+    limit = chatter / 0.95
+    plain = definition(constraints={key: limit})
+    margin = definition(constraints={key: limit}, constraint_margin=0.9)
+    assert trial_score(plain, rows)["feasible"]
+    training = trial_score(margin, rows)
+    assert not training["feasible"]
+    assert training["constraints"][key] == pytest.approx(0.95 / 0.9 - 1.0)
+    heldout = trial_score(margin, rows, heldout=True)  # the nominal limit
+    assert heldout["feasible"]
+    assert heldout["constraints"][key] == pytest.approx(0.95 - 1.0)
+    assert heldout == trial_score(plain, rows, heldout=True)
+
+
+def test_no_margin_keeps_the_fingerprint_and_a_margin_changes_it():
+    assert "constraint_margin" not in definition().to_dict()["tune"]
+    assert definition(constraint_margin=1.0).to_dict() == definition().to_dict()
+    assert definition(constraint_margin=0.9).to_dict()["tune"]["constraint_margin"] == 0.9
+
+
+@pytest.mark.slow
+def test_the_held_out_check_of_a_margin_tuning_uses_the_nominal_limit(tmp_path):
+    key = "m_ctrl_chatter_Nmps"
+    d = definition(trials=1, constraints={key: 1e9}, constraint_margin=0.5)
+    result = tune(d, str(tmp_path), executor="serial", progress=False, figures=False)
+    # flown again, independently: the start on the held-out cases
+    held = d.heldout_campaign
+    rows = evaluate_batch(held, list(range(held.cases)))
+    chatter = float(np.quantile([r[key] for r in rows], 0.95))
+    assert result.heldout["start"]["constraints"][key] == pytest.approx(chatter / 1e9 - 1.0)
+    train = evaluate_batch(d.campaign, list(range(d.campaign.cases)))
+    trained = float(np.quantile([r[key] for r in train], 0.95))
+    assert result.history[0][f"constraint_{key}"] == pytest.approx(trained / 0.5e9 - 1.0)
+
+
 @pytest.mark.slow
 def test_lqr_weights_tune_and_reload(tmp_path):
     d = definition(
@@ -850,6 +893,9 @@ BAD = [
         ["tune.constraints.m_ctrl_sat_fraction=-0.1", "must be > 0"],
     ),
     (dict(constraints={"chatter": 1.0}), ["tune.constraints='chatter'", "must be one of"]),
+    (dict(constraint_margin=0), ["tune.constraint_margin=0", "must be > 0"]),
+    (dict(constraint_margin=1.1), ["tune.constraint_margin=1.1", "must be in (0, 1]"]),
+    (dict(constraint_margin="90%"), ["tune.constraint_margin='90%'"]),
     (dict(widen_ranges=-1), ["tune.widen_ranges=-1", "integer >= 0"]),
     (dict(widen_ranges=1, widen_trials=0), ["tune.widen_trials=0", "integer >= 1"]),
     (dict(seeds=[]), ["tune.seeds=[]", "at least one"]),
@@ -1083,3 +1129,37 @@ def test_resampled_training_cases_differ_per_seed_and_keep_the_held_out_cases():
         definition(resample_cases=True)
     with pytest.raises(ValueError, match=r"tune.resample_cases"):
         definition(seeds=[0, 1], resample_cases="yes")
+
+
+def _row(trial, value, feasible=True, violation=0.0):
+    return {"trial": trial, "value": value, "feasible": feasible, "violation": violation}
+
+
+def test_best_so_far_falls_with_the_tuners_best_and_measures_the_last_quarter():
+    from nsvctl.analysis.tune import best_so_far
+
+    # infeasible start, a feasible trial at 2 (worse objective, but it meets the limits),
+    # then improvements at 3 and 6 of 8 trials: over the last quarter (after trial 5) 2.0 -> 1.5
+    history = [
+        _row(0, 1.0, False, 3.0),
+        _row(1, 0.5, False, 4.0),
+        _row(2, 4.0),
+        _row(3, 2.0),
+        _row(4, 3.0),
+        _row(5, 2.5),
+        _row(6, 1.5),
+        _row(7, 1.8),
+    ]
+    out = best_so_far(history)
+    assert out["values"] == [1.0, 1.0, 4.0, 2.0, 2.0, 2.0, 1.5, 1.5]
+    assert out["feasible"] == [False, False, True, True, True, True, True, True]
+    assert out["last_improvement"] == 6
+    assert out["tail_fall"] == pytest.approx(0.25)
+    flat = best_so_far([_row(0, 1.0), *[_row(n, 2.0) for n in range(1, 8)]])
+    assert flat["tail_fall"] == 0.0 and flat["last_improvement"] == 0
+    # a best that becomes feasible in the last quarter: no ratio of unlike bests
+    late = best_so_far([_row(n, 1.0, False, 1.0) for n in range(7)] + [_row(7, 5.0)])
+    assert np.isnan(late["tail_fall"])
+    for bad in (0.0, 1.0, float("nan")):
+        with pytest.raises(ValueError, match="tail="):
+            best_so_far(history, tail=bad)
