@@ -37,7 +37,7 @@ from nsvctl.validate import (
 )
 
 from .choices import CONTROLLERS  # re-exported
-from .lqr import LQRBaseline, baseline_of, simulate_lqr
+from .lqr import LQRBaseline, baseline_of, design_baseline, simulate_lqr
 
 __all__ = [
     "Distribution",
@@ -800,7 +800,7 @@ def _baseline_metrics(campaign, scenario, options, controller, designs):
     vehicle = scenario.vehicle
     key = (baseline.weights, options, vehicle.design_point)
     if key not in designs:
-        designs[key] = baseline.design(options, vehicle)
+        designs[key] = design_baseline(baseline, options, vehicle)
     try:
         response = simulate_lqr(scenario, baseline, options, design=designs[key])
         return {

@@ -21,6 +21,11 @@ inputs as :func:`nsvctl.nsv_cascade`.  The anti-windup variant adds
 back-calculation, ė = Ω - Ω_d - K_i⁻¹ (sat(v) - v) / T_t: the integrators
 are pulled back so that v returns to the saturation level with time constant
 T_t instead of winding up.
+
+A baseline's settings (:class:`BrysonWeights`, :class:`LQRBaseline`) are data of
+:mod:`nsvctl.blocks.lqr_weights`, which gains files read and write; they are importable from
+here too.  :func:`design_baseline` designs a baseline, :func:`baseline_loop` closes it around a
+vehicle.
 """
 
 from dataclasses import dataclass
@@ -46,6 +51,14 @@ from nsvctl.vehicles.cascade import (
 from nsvctl.vehicles.nsv import STATE_NAMES, MOMENT_NAMES
 from nsvctl.studies.scenario import Scenario, scenario_loop, tracking_metrics
 from nsvctl.engine.simulate import simulate, SimulationDiverged
+from nsvctl.blocks.lqr_weights import (
+    TRACKING_AXES,
+    WEIGHT_AXES,
+    BrysonWeights,
+    LQRBaseline,
+    axis_values,
+    per_axis,
+)
 from nsvctl.validate import check_positive
 
 from .choices import BASELINE_SETTINGS
@@ -71,6 +84,8 @@ __all__ = [
     "lqr_loop",
     "simulate_lqr",
     "baseline_of",
+    "design_baseline",
+    "baseline_loop",
     "tune_lqr",
     "winged_cone_model",
     "INTEGRAL_NAMES",
@@ -78,113 +93,6 @@ __all__ = [
 
 INTEGRAL_NAMES = [f"e_int[{i}]" for i in range(3)]
 """The states of the LQR controller: the integrals of the attitude errors."""
-
-
-WEIGHT_AXES = {
-    "attitude_deg": ("alpha", "beta", "mu"),
-    "rate_deg": ("p", "q", "r"),
-    "integral_time": ("alpha", "beta", "mu"),
-}
-"""The axes of each Bryson size: attitude errors and their integrals on α, β, μ, rate
-deviations on p, q, r (the names of per-axis tuned weights, ``rate_deg.q``...)."""
-TRACKING_AXES = ("l", "m", "n")
-"""The axes of the anti-windup time constant: the moments l, m, n whose deficit it feeds back."""
-
-
-def per_axis(name, value):
-    """A positive size for every axis: a number (the same on the three axes, kept as a
-    float) or three numbers (kept as a tuple).
-
-    Parameters
-    ----------
-    name : str
-        The parameter's name, for the error.
-    value : float or sequence of 3 float
-        The size.
-
-    Returns
-    -------
-    float or tuple of 3 float
-
-    Raises
-    ------
-    ValueError
-        Not a positive number nor three of them; the message names ``name``.
-    """
-    if isinstance(value, (list, tuple, np.ndarray)):
-        if len(value) != 3:
-            raise ValueError(f"{name}={list(value)!r}: must be one number or three (one per axis)")
-        return tuple(check_positive(f"{name}[{i}]", v) for i, v in enumerate(value))
-    return check_positive(name, value)
-
-
-def axis_values(value):
-    """The three per-axis values of a :func:`per_axis` size.
-
-    Parameters
-    ----------
-    value : float or tuple of 3 float
-        A :func:`per_axis` size.
-
-    Returns
-    -------
-    tuple of 3 float
-    """
-    return tuple(value) if isinstance(value, tuple) else (value,) * 3
-
-
-@dataclass(frozen=True)
-class BrysonWeights:
-    """Q and R by Bryson's rule: each weight is 1 / (largest acceptable value)².
-
-    Each size is one number (the same on the three axes) or three (per axis,
-    :data:`WEIGHT_AXES`).
-
-    Parameters
-    ----------
-    attitude_deg : float or sequence of 3 floats
-        Acceptable attitude tracking error (deg) on α, β, μ.
-    rate_deg : float or sequence of 3 floats
-        Acceptable body-rate deviation from the reference (deg/s) on p, q, r.
-    integral_time : float or sequence of 3 floats
-        Acceptable integral of the attitude error, as a time (s): the integral
-        states are weighted by 1 / (attitude_deg · integral_time)², axis by
-        axis.  A shorter time means a stronger integral action.
-
-    Raises
-    ------
-    ValueError
-        A size that is not positive, or not one number or three.
-
-    Notes
-    -----
-    The moments are weighted by 1 / M_max², M_max the smaller saturation level
-    of each axis (1.4e6 N·m in §5): full authority costs as much as the
-    acceptable errors.
-    """
-
-    attitude_deg: float = 0.1
-    rate_deg: float = 20.0
-    integral_time: float = 1.0
-
-    def __post_init__(self):
-        for name in WEIGHT_AXES:
-            object.__setattr__(self, name, per_axis(f"BrysonWeights.{name}", getattr(self, name)))
-
-    def sizes(self, moment_limits):
-        """Bryson sizes in SI: (9,) for [α, β, μ, p, q, r, e_int] and (3,) for the moments."""
-        att = np.radians(axis_values(self.attitude_deg))
-        rate = np.radians(axis_values(self.rate_deg))
-        upper, lower = moment_limits.arrays(3)
-        return (
-            np.concatenate([att, rate, att * np.array(axis_values(self.integral_time))]),
-            np.minimum(upper, -lower),
-        )
-
-    def matrices(self, moment_limits):
-        """(Q, R): Q (9, 9) on [α, β, μ, p, q, r, e_int], R (3, 3) on the moments (SI)."""
-        state_sizes, moment_sizes = self.sizes(moment_limits)
-        return np.diag(1.0 / np.square(state_sizes)), np.diag(1.0 / np.square(moment_sizes))
 
 
 @dataclass(frozen=True)
@@ -562,56 +470,54 @@ def lqr_loop(design, vehicle=None, *, tracking_time=None, options=None, name="lq
     )
 
 
-@dataclass(frozen=True)
-class LQRBaseline:
-    """A named LQR baseline: Bryson weights and the anti-windup setting.
+def design_baseline(baseline, options=None, vehicle=None):
+    """The LQR design (:func:`design_lqr`) of a baseline's weights: on the nominal paper
+    model, or, for a vehicle with a design condition
+    (:attr:`~nsvctl.vehicles.protocol.FlownVehicle.design_point`: a winged cone), on its
+    level trim there (:func:`winged_cone_model`).
 
     Parameters
     ----------
-    name : str
-        Label, also the loop's system name (non-empty, no ``"."``).
-    weights : BrysonWeights
-    tracking_time : float, sequence of 3 floats or None
-        Back-calculation time constant (s), one or one per moment l, m, n;
-        ``None`` = no anti-windup.
+    baseline : str or LQRBaseline
+        A key of :data:`BASELINES` or an :class:`LQRBaseline`.
+    options : nsvctl.CascadeOptions, optional
+        The loop's options (saturation levels for R, actuation).
+    vehicle : FlownVehicle, optional
+        The vehicle flown (default: the paper's NSV).
+
+    Returns
+    -------
+    LQRDesign
     """
+    baseline = baseline_of(baseline)
+    design_point = None if vehicle is None else vehicle.design_point
+    model = None if design_point is None else winged_cone_model(vehicle, options)
+    return design_lqr(baseline.weights, model=model, options=options)
 
-    name: str
-    weights: BrysonWeights
-    tracking_time: float = None
 
-    def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name or "." in self.name:
-            raise ValueError(
-                f"LQRBaseline.name={self.name!r}: must be a non-empty string "
-                "without '.' (it names a python-control system)"
-            )
-        if not isinstance(self.weights, BrysonWeights):
-            raise ValueError(f"LQRBaseline.weights={self.weights!r}: must be a BrysonWeights")
-        if self.tracking_time is not None:
-            object.__setattr__(
-                self, "tracking_time", per_axis("LQRBaseline.tracking_time", self.tracking_time)
-            )
+def baseline_loop(baseline, vehicle=None, options=None, design=None):
+    """The closed loop (:func:`lqr_loop`) of a baseline around ``vehicle``.
 
-    def design(self, options=None, vehicle=None):
-        """The LQR design (:func:`design_lqr`) of this baseline's weights: on the nominal
-        paper model, or, for a vehicle with a design condition
-        (:attr:`~nsvctl.vehicles.protocol.FlownVehicle.design_point`: a winged cone), on its
-        level trim there (:func:`winged_cone_model`)."""
-        design_point = None if vehicle is None else vehicle.design_point
-        model = None if design_point is None else winged_cone_model(vehicle, options)
-        return design_lqr(self.weights, model=model, options=options)
+    Parameters
+    ----------
+    baseline : str or LQRBaseline
+        A key of :data:`BASELINES` or an :class:`LQRBaseline`; its name names the loop.
+    vehicle : FlownVehicle, optional
+        The vehicle flown (default: the paper's NSV).
+    options : nsvctl.CascadeOptions, optional
+    design : LQRDesign, optional
+        The baseline's :func:`design_baseline` for ``options`` (and the vehicle's design
+        condition) if already made, so cases can share it.
 
-    def loop(self, vehicle=None, options=None, design=None):
-        """The closed loop (:func:`lqr_loop`) of this baseline around ``vehicle``.
-
-        ``design``: this baseline's :meth:`design` for ``options`` (and the vehicle's
-        design condition) if already made, so cases can share it.
-        """
-        design = self.design(options, vehicle) if design is None else design
-        return lqr_loop(
-            design, vehicle, tracking_time=self.tracking_time, options=options, name=self.name
-        )
+    Returns
+    -------
+    control.InterconnectedSystem
+    """
+    baseline = baseline_of(baseline)
+    design = design_baseline(baseline, options, vehicle) if design is None else design
+    return lqr_loop(
+        design, vehicle, tracking_time=baseline.tracking_time, options=options, name=baseline.name
+    )
 
 
 BASELINES = {
@@ -653,7 +559,7 @@ def simulate_lqr(
     progress : bool
         Show a progress bar (python-control path).
     design : LQRDesign, optional
-        The baseline's design for ``options`` (:meth:`LQRBaseline.design`), to
+        The baseline's design for ``options`` (:func:`design_baseline`), to
         reuse one design over many cases.
     **recording
         ``record_every``, ``signals``, ``max_bytes`` of :func:`nsvctl.simulate`.
@@ -666,7 +572,7 @@ def simulate_lqr(
         state, integrators at zero.
     """
     scenario = resolve("scenario", scenario, Scenario)
-    loop = scenario_loop(baseline_of(baseline).loop(scenario.vehicle, options, design), scenario)
+    loop = scenario_loop(baseline_loop(baseline, scenario.vehicle, options, design), scenario)
     x0 = initial_state(loop, plant_state_values(loop, scenario.initial_state))
     return simulate(
         loop,

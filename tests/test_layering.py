@@ -15,9 +15,7 @@ of one (``"from nsvctl.engine.compiled import param_record"``).
 
 A deprecation alias of a name moved up a layer is excused
 (:data:`DEPRECATED_ALIASES`): its import sits in a function that warns with
-``DeprecationWarning``, and the alias goes with the release that removes it.  So are
-the edges of :data:`REMAINING`, which wait for their own change; the test fails on any
-other, and on one of those that is gone.
+``DeprecationWarning``, and the alias goes with the release that removes it.  The test fails on any other upward edge.
 """
 
 import ast
@@ -58,12 +56,11 @@ DEPRECATED_ALIASES = {
         "nsvctl.blocks.loops",
         "nsvctl.vehicles.cascade",
     ): "the §4 cascade's names (nsv_cascade, ...): nsvctl.vehicles.cascade",
+    (
+        "nsvctl.blocks.lqr_weights",
+        "nsvctl.analysis.lqr",
+    ): "LQRBaseline.design, .loop: nsvctl.analysis.lqr.design_baseline, baseline_loop",
 }
-
-#: Upward edges that remain to be removed (issue 30): gains files read and write the LQR
-#: baselines' weights with the classes of nsvctl.analysis.lqr.
-#: The test fails when one of them goes, so that it is taken off this list.
-REMAINING = {("nsvctl.files.gains_file", "nsvctl.analysis.lqr")}
 
 #: Modules whose strings name modules as data, not as generated code: the table of the 0.2.0
 #: paths (each imported only when a user imports its old path, by importlib).
@@ -180,11 +177,8 @@ def test_no_module_imports_a_higher_layer():
     listed = [
         f"{a} ({layer(a)}) -> {b} ({layer(b)}), line {', '.join(map(str, sorted(set(lines))))}"
         for (a, b), lines in sorted(edges.items())
-        if (a, b) not in REMAINING
     ]
     assert not listed, "imports from a lower layer to a higher one:\n" + "\n".join(listed)
-    gone = REMAINING - set(edges)
-    assert not gone, f"no longer upward, take them off REMAINING: {sorted(gone)}"
 
 
 def test_the_engine_imports_only_itself_and_the_base():

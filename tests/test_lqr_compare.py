@@ -13,12 +13,15 @@ from scipy.linalg import solve_continuous_are
 import nsvctl
 from nsvctl.studies.scenario import Scenario
 from nsvctl.engine.simulate import SimulationDiverged
+from nsvctl.files.gains_file import write_gains
 
 from nsvctl.analysis import compare as cmp
 from nsvctl.analysis.lqr import (
     BASELINES,
     BrysonWeights,
     LQRBaseline,
+    baseline_loop,
+    design_baseline,
     design_lqr,
     lqr_controller,
     lqr_loop,
@@ -69,6 +72,34 @@ def test_bad_baseline_arguments_are_named():
         cmp.simulate_controller("pid", Scenario(T=0.01))
     with pytest.raises(ValueError, match="band_deg"):
         cmp.run_metrics(None, OPTIONS.moment_limits, band_deg=0.0)
+
+
+def test_a_baseline_designs_with_its_weights_and_the_old_methods_warn():
+    baseline = BASELINES["lqr_aw"]
+    designed = design_baseline("lqr_aw")
+    np.testing.assert_array_equal(designed.K, design_lqr(baseline.weights).K)
+    with pytest.warns(DeprecationWarning, match="design_baseline"):
+        np.testing.assert_array_equal(baseline.design().K, designed.K)
+    with pytest.warns(DeprecationWarning, match="baseline_loop"):
+        old = baseline.loop(design=designed)
+    new = baseline_loop(baseline, design=designed)
+    assert (old.name, old.input_labels, old.state_labels) == (
+        new.name,
+        new.input_labels,
+        new.state_labels,
+    )
+
+
+def test_gains_files_read_lqr_baselines_without_the_analysis(tmp_path):
+    write_gains(tmp_path / "aw.json", BASELINES["lqr_aw"], "aw")
+    code = (
+        "import sys; from nsvctl.files.gains_file import load_gains; "
+        f"b = load_gains({str(tmp_path / 'aw.json')!r}); "
+        "print(type(b).__module__, b.controller, "
+        "any(m.startswith('nsvctl.analysis') for m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["nsvctl.blocks.lqr_weights", "lqr_aw", "False"]
 
 
 def test_bryson_rule_and_stabilizing_gain(design):

@@ -19,9 +19,9 @@ A TSM file holds every gain of :class:`nsvctl.CascadeGains`
 they were made for (:attr:`nsvctl.CascadeGains.law`: ``"tsm"``, ``"super_twisting"``,
 or ``null``: any), which ``nsvctl paper``, ``nsvctl compare`` and campaigns fly; an LQR
 file the
-:class:`nsvctl.analysis.lqr.BrysonWeights` and the anti-windup time constant
+:class:`nsvctl.blocks.lqr_weights.BrysonWeights` and the anti-windup time constant
 (``null`` for plain LQR), each one number or three (per axis, as
-:class:`~nsvctl.analysis.lqr.BrysonWeights` takes them).  ``sha256`` is the
+:class:`~nsvctl.blocks.lqr_weights.BrysonWeights` takes them).  ``sha256`` is the
 :func:`nsvctl.files.integrity.document_hash` of the rest of the document: a file
 whose content no longer matches it, or a version-2 or 3 file without it, is
 refused as damaged (:class:`nsvctl.files.integrity.DamagedFile`).  Version 1 (the
@@ -44,6 +44,7 @@ import os
 from .integrity import DamagedFile, document_hash
 from .jsonio import read_json, write_json
 from ..vehicles.cascade import ATTITUDE
+from ..blocks.lqr_weights import BrysonWeights, LQRBaseline
 from ..blocks.params import CascadeGains, GAIN_SETS, LAWS, LawGains
 from ..validate import check_choice, check_input_file, check_integer, check_keys, check_type
 
@@ -92,7 +93,7 @@ def gains_document(controller, name="custom"):
 
     Parameters
     ----------
-    controller : CascadeGains or nsvctl.analysis.lqr.LQRBaseline
+    controller : CascadeGains or nsvctl.blocks.lqr_weights.LQRBaseline
     name : str
         Label stored in the file (the gains' name when read back).
 
@@ -102,8 +103,6 @@ def gains_document(controller, name="custom"):
         The document of :data:`GAINS_VERSION`, with its ``sha256``.
     """
     head = {"format": GAINS_FORMAT, "version": GAINS_VERSION}
-    from nsvctl.analysis.lqr import LQRBaseline
-
     if isinstance(controller, CascadeGains):
         body = {
             **head,
@@ -113,11 +112,10 @@ def gains_document(controller, name="custom"):
             "gains": controller.to_dict(),
         }
     elif isinstance(controller, LQRBaseline):
-        kind = "lqr" if controller.tracking_time is None else "lqr_aw"
         w = controller.weights
         body = {
             **head,
-            "controller": kind,
+            "controller": controller.controller,
             "name": name,
             "weights": {
                 "attitude_deg": w.attitude_deg,
@@ -188,8 +186,6 @@ def _from_document(data, default_name):
         except ValueError as exc:
             raise ValueError(f"gains.{exc}") from None
         return replace(gains, law=_law(data, gains))
-    from nsvctl.analysis.lqr import BrysonWeights, LQRBaseline
-
     check_keys(
         "gains file", data, ("format", "version", "controller", "name", "weights", "tracking_time")
     )
@@ -242,7 +238,7 @@ def _law(data, gains):
 
 def load_gains(path):
     """Read a gains file: a :class:`~nsvctl.CascadeGains` (TSM) or an
-    :class:`~nsvctl.analysis.lqr.LQRBaseline` (LQR, LQR with anti-windup).
+    :class:`~nsvctl.blocks.lqr_weights.LQRBaseline` (LQR, LQR with anti-windup).
 
     Files written before the LQR sizes could be set per axis (one number each) load
     unchanged.
@@ -311,11 +307,7 @@ def resolve_gains(value, controller=None):
     if not is_gains_file(value):
         return check_choice("gains", value, sorted(GAIN_SETS))
     loaded = load_gains(value)
-    kind = (
-        "tsm"
-        if isinstance(loaded, CascadeGains)
-        else ("lqr" if loaded.tracking_time is None else "lqr_aw")
-    )
+    kind = "tsm" if isinstance(loaded, CascadeGains) else loaded.controller
     if controller is not None and kind != controller:
         raise ValueError(f"{value}: holds {kind} gains, the controller here is {controller!r}")
     return loaded
