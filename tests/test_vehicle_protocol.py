@@ -2,6 +2,7 @@
 §4 cascade through the public API without any change to nsvctl."""
 
 import pathlib
+import pickle
 import re
 
 import numpy as np
@@ -55,6 +56,32 @@ def test_the_built_in_vehicles_implement_the_protocol():
         assert list(vehicle.plant().state_labels)[:6] == list(nsvctl.STATE_NAMES)
         assert isinstance(vehicle.design_model(), nsvctl.Vehicle)
     assert vehicle_model("winged-cone").options.actuation == "surfaces"
+
+
+def test_an_incomplete_vehicle_is_refused_when_built_naming_what_it_lacks():
+    class PlantOnly(FlownVehicle):
+        def plant(self, name="nsv_plant"):
+            return nsvctl.Vehicle().plant(name)
+
+    with pytest.raises(TypeError, match="PlantOnly") as refused:
+        PlantOnly()
+    assert "design_model" in str(refused.value)
+    assert "disturbance_monitor" in str(refused.value)
+    assert "plant" not in str(refused.value).replace("PlantOnly", "")
+
+    class Nameless(VehicleModel):
+        name = "nameless"
+
+    with pytest.raises(TypeError, match="vehicle"):
+        Nameless()
+
+
+@pytest.mark.parametrize("name", ["paper", "winged-cone"])
+def test_the_built_in_vehicles_pickle_as_campaign_workers_receive_them(name):
+    vehicle = Scenario(vehicle_model=name, eps_F=0.2).vehicle
+    copy = pickle.loads(pickle.dumps(vehicle))
+    assert type(copy) is type(vehicle) and copy == vehicle
+    assert copy.design_model() == vehicle.design_model()
 
 
 def test_a_registered_vehicle_is_a_scenario_s_choice(heavy):

@@ -15,17 +15,20 @@ This module imports nothing heavy (the command line's parser reads :func:`vehicl
 the built-in models are named by module and attribute, and import when first asked for.
 """
 
+from abc import ABC, abstractmethod
 import importlib
 
 __all__ = ["FlownVehicle", "VehicleModel", "register_vehicle", "vehicle_model", "vehicle_names"]
 
 
-class FlownVehicle:
+class FlownVehicle(ABC):
     """What the cascade, scenarios, trims and LQR designs ask of a vehicle object.
 
     A vehicle subclasses this (as :class:`nsvctl.Vehicle` and :class:`nsvctl.WingedCone` do)
-    and implements :meth:`plant`, :meth:`design_model` and :meth:`disturbance_monitor`;
-    the rest has the defaults of a vehicle flown by its moments directly.
+    and implements :meth:`plant`, :meth:`design_model` and :meth:`disturbance_monitor` (an
+    abstract base class: a subclass that leaves one out cannot be built, and the `TypeError`
+    names the missing methods); the rest has the defaults of a vehicle flown by its moments
+    directly.
 
     Attributes
     ----------
@@ -38,22 +41,22 @@ class FlownVehicle:
     actuations = ("moments",)
     surface_names = ()
 
+    @abstractmethod
     def plant(self, name="nsv_plant"):
         """The plant block (named ``nsv_plant``): inputs the moments ``l_ctrl, m_ctrl,
         n_ctrl``, ``d_s[i]``, ``d_f[i]`` and :attr:`surface_names`; outputs its states (the
         attitude ``alpha .. r`` first), then any other signal."""
-        raise NotImplementedError(f"{type(self).__name__}.plant")
 
+    @abstractmethod
     def design_model(self):
         """The model the controller is designed with: an :class:`nsvctl.Vehicle` (the
         paper's model of eqs. (1)-(2), whose F and G the cascade's observers and laws
         evaluate) at the design condition, without uncertainty."""
-        raise NotImplementedError(f"{type(self).__name__}.design_model")
 
+    @abstractmethod
     def disturbance_monitor(self, actuation="moments"):
         """The static block of the true compound disturbances ``D_s[i]``, ``D_f[i]`` that the
         observers estimate, for a loop flown with ``actuation``."""
-        raise NotImplementedError(f"{type(self).__name__}.disturbance_monitor")
 
     @property
     def design_point(self):
@@ -70,11 +73,11 @@ class FlownVehicle:
         return attitude
 
 
-class VehicleModel:
+class VehicleModel(ABC):
     """A vehicle a :class:`~nsvctl.studies.scenario.Scenario` flies by name.
 
-    Subclass it, implement :meth:`vehicle`, and register an instance with
-    :func:`register_vehicle`.
+    Subclass it, implement :meth:`vehicle` (abstract: a model without it cannot be built),
+    and register an instance with :func:`register_vehicle`.
 
     Attributes
     ----------
@@ -98,9 +101,9 @@ class VehicleModel:
     field_names = {}
     command = None
 
+    @abstractmethod
     def vehicle(self, scenario):
         """The simulated ("true") vehicle (a :class:`FlownVehicle`) of ``scenario``."""
-        raise NotImplementedError(f"{type(self).__name__}.vehicle")
 
     def check_scenario(self, scenario):
         """Refuse (ValueError) a scenario this vehicle cannot fly, before it is built."""
