@@ -118,10 +118,10 @@ elif which == "scenario cascade":
     from nsvctl.studies.scenario import Scenario
     simulate_cascade(Scenario(T=1.0), engine=engine)
 elif which == "winged cone, surfaces":
-    from nsvctl.blocks.params import VEHICLE_OPTIONS
+    from nsvctl.vehicles.protocol import vehicle_model
     from nsvctl.studies.scenario import winged_cone_scenario
     from nsvctl.studies.study import simulate_cascade
-    simulate_cascade(winged_cone_scenario(T=1.0), "tuned", VEHICLE_OPTIONS["winged-cone"],
+    simulate_cascade(winged_cone_scenario(T=1.0), "tuned", vehicle_model("winged-cone").options,
                      engine=engine)
 import re
 announced = sum(float(m) for n in notes for m in re.findall(r"about (\d+(?:\.\d+)?) s", n))

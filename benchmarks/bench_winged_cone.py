@@ -34,7 +34,7 @@ from nsvctl.vehicles.effectors import (
     _certified_face,
     _normal_equations,
 )
-from nsvctl.blocks.params import VEHICLE_OPTIONS
+from nsvctl.vehicles.protocol import vehicle_model
 from nsvctl.studies.scenario import Scenario, winged_cone_scenario
 from nsvctl.studies.study import simulate_cascade
 from nsvctl.vehicles.winged_cone_aero import surface_increments, surface_moment_slopes
@@ -59,7 +59,10 @@ def per_step_runs(pairs):
             winged_cone_scenario(T=30.0),
             CascadeOptions(moment_upper=5e6, moment_lower=-5e6),
         ),
-        "winged cone, surfaces": (winged_cone_scenario(T=30.0), VEHICLE_OPTIONS["winged-cone"]),
+        "winged cone, surfaces": (
+            winged_cone_scenario(T=30.0),
+            vehicle_model("winged-cone").options,
+        ),
     }
     for scenario, options in runs.values():
         simulate_cascade(scenario, "tuned", options)  # compile or load

@@ -25,7 +25,7 @@ import sys
 
 from nsvctl.analysis.compare import compare
 from nsvctl.files.gains_file import load_gains
-from nsvctl.blocks.params import VEHICLE_OPTIONS
+from nsvctl.vehicles.protocol import vehicle_model
 from nsvctl.studies.scenario import winged_cone_scenario
 
 #: The servo sets, as fields of the scenario: the public source's and the slow ones.
@@ -87,7 +87,7 @@ def main(argv=None):
     print("|---|---|---|---|---|---|---|")
     rows = []
     for law, controllers in runs:
-        options = VEHICLE_OPTIONS["winged-cone"].replace(law=law)
+        options = vehicle_model("winged-cone").options.replace(law=law)
         for row in compare(scenarios, controllers, options, progress=sys.stderr.isatty()).rows:
             rows.append((list(SERVOS).index(row["scenario"]), law, row))
     for _, law, row in sorted(rows, key=lambda r: r[0]):

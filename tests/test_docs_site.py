@@ -159,7 +159,7 @@ def _constants(path):
 
 
 def test_every_public_constant_and_name_of_nsvctl_is_shown(site):
-    """The constants (GAIN_SETS, VEHICLE_OPTIONS, STATE_NAMES, ...) have an entry, under
+    """The constants (GAIN_SETS, LAWS, STATE_NAMES, ...) have an entry, under
     the name users import them by (``nsvctl.GAIN_SETS``) or in their module's section; every
     name of ``nsvctl`` has one under that name (``nsvctl.simulate``)."""
     pages = "\n".join(p.read_text() for p in (site[1] / "api").rglob("index.html"))

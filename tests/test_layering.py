@@ -60,6 +60,10 @@ DEPRECATED_ALIASES = {
         "nsvctl.blocks.lqr_weights",
         "nsvctl.analysis.lqr",
     ): "LQRBaseline.design, .loop: nsvctl.analysis.lqr.design_baseline, baseline_loop",
+    (
+        "nsvctl.blocks.params",
+        "nsvctl.vehicles.protocol",
+    ): "VEHICLE_OPTIONS: nsvctl.vehicles.protocol.vehicle_model(name).options",
 }
 
 #: Modules whose strings name modules as data, not as generated code: the table of the 0.2.0

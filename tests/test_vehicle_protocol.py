@@ -84,6 +84,18 @@ def test_the_built_in_vehicles_pickle_as_campaign_workers_receive_them(name):
     assert copy.design_model() == vehicle.design_model()
 
 
+def test_the_old_table_of_vehicle_options_is_a_warning_view_of_the_registry(heavy):
+    from nsvctl.blocks import params
+
+    with pytest.warns(DeprecationWarning, match=r"vehicle_model\(name\)\.options"):
+        table = params.VEHICLE_OPTIONS
+    assert table == {name: vehicle_model(name).options for name in vehicle_names()}
+    assert table["heavy-nsv"] == nsvctl.CascadeOptions()
+    assert table["winged-cone"].actuation == "surfaces"
+    with pytest.raises(AttributeError, match="VEHICLE_OPTION"):
+        params.VEHICLE_OPTION
+
+
 def test_a_registered_vehicle_is_a_scenario_s_choice(heavy):
     assert "heavy-nsv" in vehicle_names() and vehicle_model("heavy-nsv") is heavy
     with pytest.raises(ValueError, match="'heavy-nsv' is registered already"):

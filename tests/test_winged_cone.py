@@ -7,7 +7,7 @@ from scipy.optimize import least_squares, lsq_linear
 import nsvctl
 from nsvctl import CascadeOptions, WingedCone
 from nsvctl.vehicles.effectors import allocate, box_least_squares, plant_side, surface_moment
-from nsvctl.blocks.params import VEHICLE_OPTIONS
+from nsvctl.vehicles.protocol import vehicle_model
 from nsvctl.vehicles.nsv import Vehicle
 from nsvctl.studies.scenario import Scenario, winged_cone_scenario
 from nsvctl.engine.signals import signals
@@ -193,7 +193,7 @@ def test_the_moment_option_is_the_paper_chain_and_surfaces_need_a_winged_cone():
     blocks, delta = plant_side(WC, CascadeOptions())
     assert [b.name for b in blocks] == ["nsv_plant", "moment_saturation"]
     assert delta == "saturation"
-    blocks, delta = plant_side(WC, VEHICLE_OPTIONS["winged-cone"])
+    blocks, delta = plant_side(WC, vehicle_model("winged-cone").options)
     assert [b.name for b in blocks] == [
         "nsv_plant",
         "moment_saturation",
@@ -203,7 +203,7 @@ def test_the_moment_option_is_the_paper_chain_and_surfaces_need_a_winged_cone():
     ]
     assert delta == "measured"
     with pytest.raises(ValueError, match="actuation='surfaces': needs a WingedCone"):
-        plant_side(Vehicle(), VEHICLE_OPTIONS["winged-cone"])
+        plant_side(Vehicle(), vehicle_model("winged-cone").options)
 
 
 def test_design_model_matches_the_fits_at_its_angle_of_attack():
@@ -235,7 +235,7 @@ def test_surfaces_never_exceed_their_limits(controller):
     from nsvctl.analysis.compare import simulate_controller
 
     scenario = winged_cone_scenario(T=8.0)
-    response = simulate_controller(controller, scenario, VEHICLE_OPTIONS["winged-cone"])
+    response = simulate_controller(controller, scenario, vehicle_model("winged-cone").options)
     act = scenario.vehicle.actuators
     lower, upper = act.position_limits
     positions = signals(response, *SURFACE_NAMES)
@@ -329,7 +329,7 @@ def test_with_translational_states_the_flight_condition_drifts():
     from nsvctl.studies.study import simulate_cascade
 
     scenario = winged_cone_scenario(T=4.0, translational=True)
-    response = simulate_cascade(scenario, "tuned", VEHICLE_OPTIONS["winged-cone"])
+    response = simulate_cascade(scenario, "tuned", vehicle_model("winged-cone").options)
     V, h, gamma, mach, qbar = signals(response, "V", "h", "gamma", "mach", "qbar")
     vehicle = scenario.vehicle
     assert V[0] == pytest.approx(vehicle.airspeed) and h[0] == pytest.approx(vehicle.altitude)
@@ -483,13 +483,13 @@ def test_the_unstable_airframe_trims_and_its_pitch_diverges_open_loop():
     point = trim_winged_cone(unstable)
     assert point.residual <= GRID_TOLERANCE
     assert np.degrees(stable.surfaces[0] - point.surfaces[0]) > 2.0  # trailing edge down
-    model = winged_cone_model(unstable, VEHICLE_OPTIONS["winged-cone"])
+    model = winged_cone_model(unstable, vehicle_model("winged-cone").options)
     values, vectors = np.linalg.eig(model.system.A)
     k = int(np.argmax(values.real))
     pitch = np.abs(vectors[[0, 4], k])
     assert values[k].real > 1.0 and abs(values[k].imag) < 1e-9
     assert np.linalg.norm(pitch) > 0.9 * np.linalg.norm(vectors[:, k])
     design = design_lqr(
-        BASELINES["lqr"].weights, model=model, options=VEHICLE_OPTIONS["winged-cone"]
+        BASELINES["lqr"].weights, model=model, options=vehicle_model("winged-cone").options
     )
     assert np.all(design.closed_loop_eigenvalues.real < 0)

@@ -6,6 +6,7 @@ value on every channel) or as one value per channel.
 """
 
 from dataclasses import dataclass, field, fields, asdict
+import warnings
 
 import numpy as np
 
@@ -34,7 +35,6 @@ __all__ = [
     "DELTA_READINGS",
     "LAWS",
     "ACTUATIONS",
-    "VEHICLE_OPTIONS",
 ]
 
 DELTA_READINGS = ("saturation", "measured")
@@ -541,16 +541,21 @@ class CascadeOptions:
         return self if law is None or law == self.law else self.replace(law=law)
 
 
-VEHICLE_OPTIONS = {
-    "paper": CascadeOptions(),
-    "winged-cone": CascadeOptions(
-        actuation="surfaces", moment_upper=(1.5e6, 5e6, 2e6), moment_lower=(-1.5e6, -5e6, -2e6)
-    ),
-}
-"""The options each vehicle model is flown with (``--vehicle`` of the command line, ``vehicle``
-of campaign files): the paper's (§5), and the winged cone's, flown by its surfaces with the
-commanded moments limited to about 90 % of the surfaces' single-axis authority at Mach 8.3,
-30 km (``docs/winged_cone.md``)."""
+def __getattr__(name):
+    """``VEHICLE_OPTIONS``, deprecated: each vehicle model's options are its
+    :attr:`~nsvctl.vehicles.protocol.VehicleModel.options`
+    (``vehicle_model("winged-cone").options``); warn, and give them by model name."""
+    if name != "VEHICLE_OPTIONS":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    warnings.warn(
+        "nsvctl.blocks.params.VEHICLE_OPTIONS is deprecated and will be removed in 0.5.0: "
+        "use nsvctl.vehicles.protocol.vehicle_model(name).options",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    from ..vehicles.protocol import vehicle_model, vehicle_names
+
+    return {model: vehicle_model(model).options for model in vehicle_names()}
 
 
 def to_dict(obj):

@@ -40,6 +40,7 @@ from .atmosphere import (
 )
 from ..engine.compiled import COMPILE, matrix_view
 from ..blocks.kernels import matvec
+from ..blocks.params import CascadeOptions
 from .nsv import (
     Vehicle,
     attitude_trig,
@@ -954,11 +955,11 @@ class WingedConeModel(VehicleModel):
                 "(winged_cone_scenario() gives the §5 manoeuvre moved into it)"
             )
 
-    @property
-    def options(self):
-        from ..blocks.params import VEHICLE_OPTIONS
-
-        return VEHICLE_OPTIONS[self.name]
+    options = CascadeOptions(
+        actuation="surfaces", moment_upper=(1.5e6, 5e6, 2e6), moment_lower=(-1.5e6, -5e6, -2e6)
+    )
+    """Flown by its surfaces, with the commanded moments limited to about 90 % of the
+    surfaces' single-axis authority at Mach 8.3, 30 km (``docs/winged_cone.md``)."""
 
     def design_fields(self, scenario):
         """The design condition of ``scenario``'s vehicle: one design flies every case."""
