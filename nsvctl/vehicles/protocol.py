@@ -15,13 +15,13 @@ This module imports nothing heavy (the command line's parser reads :func:`vehicl
 the built-in models are named by module and attribute, and import when first asked for.
 """
 
-from abc import ABC, abstractmethod
+from abc import ABCMeta, abstractmethod
 import importlib
 
 __all__ = ["FlownVehicle", "VehicleModel", "register_vehicle", "vehicle_model", "vehicle_names"]
 
 
-class FlownVehicle(ABC):
+class FlownVehicle(metaclass=ABCMeta):
     """What the cascade, scenarios, trims and LQR designs ask of a vehicle object.
 
     A vehicle subclasses this (as :class:`nsvctl.Vehicle` and :class:`nsvctl.WingedCone` do)
@@ -73,7 +73,7 @@ class FlownVehicle(ABC):
         return attitude
 
 
-class VehicleModel(ABC):
+class VehicleModel(metaclass=ABCMeta):
     """A vehicle a :class:`~nsvctl.studies.scenario.Scenario` flies by name.
 
     Subclass it, implement :meth:`vehicle` (abstract: a model without it cannot be built),
