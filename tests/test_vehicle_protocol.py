@@ -2,6 +2,7 @@
 §4 cascade through the public API without any change to nsvctl."""
 
 import pathlib
+import pickle
 import re
 
 import numpy as np
@@ -55,6 +56,44 @@ def test_the_built_in_vehicles_implement_the_protocol():
         assert list(vehicle.plant().state_labels)[:6] == list(nsvctl.STATE_NAMES)
         assert isinstance(vehicle.design_model(), nsvctl.Vehicle)
     assert vehicle_model("winged-cone").options.actuation == "surfaces"
+
+
+def test_an_incomplete_vehicle_is_refused_when_built_naming_what_it_lacks():
+    class PlantOnly(FlownVehicle):
+        def plant(self, name="nsv_plant"):
+            return nsvctl.Vehicle().plant(name)
+
+    with pytest.raises(TypeError, match="PlantOnly") as refused:
+        PlantOnly()
+    assert "design_model" in str(refused.value)
+    assert "disturbance_monitor" in str(refused.value)
+    assert "plant" not in str(refused.value).replace("PlantOnly", "")
+
+    class Nameless(VehicleModel):
+        name = "nameless"
+
+    with pytest.raises(TypeError, match="vehicle"):
+        Nameless()
+
+
+@pytest.mark.parametrize("name", ["paper", "winged-cone"])
+def test_the_built_in_vehicles_pickle_as_campaign_workers_receive_them(name):
+    vehicle = Scenario(vehicle_model=name, eps_F=0.2).vehicle
+    copy = pickle.loads(pickle.dumps(vehicle))
+    assert type(copy) is type(vehicle) and copy == vehicle
+    assert copy.design_model() == vehicle.design_model()
+
+
+def test_the_old_table_of_vehicle_options_is_a_warning_view_of_the_registry(heavy):
+    from nsvctl.blocks import params
+
+    with pytest.warns(DeprecationWarning, match=r"vehicle_model\(name\)\.options"):
+        table = params.VEHICLE_OPTIONS
+    assert table == {name: vehicle_model(name).options for name in vehicle_names()}
+    assert table["heavy-nsv"] == nsvctl.CascadeOptions()
+    assert table["winged-cone"].actuation == "surfaces"
+    with pytest.raises(AttributeError, match="VEHICLE_OPTION"):
+        params.VEHICLE_OPTION
 
 
 def test_a_registered_vehicle_is_a_scenario_s_choice(heavy):
