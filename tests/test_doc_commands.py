@@ -41,6 +41,7 @@ SETUP = {
     (".", ".venv/bin/activate"),
     ("python", "-m", "pytest", "-q"),
     ("python", "-m", "pytest", "-q", "-m", "not slow"),
+    ("python", "-m", "pytest", "-q", "-m", "not slow", "-n", "2"),  # pytest-xdist
 }
 
 
