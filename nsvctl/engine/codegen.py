@@ -1300,14 +1300,8 @@ def tier_costs(system, observe=OBSERVE, work=0, expected_work=0):
 
     Parameters
     ----------
-    system
-        As in :func:`prepared`.
-    observe : tuple of (str, str)
-        The per-step hook (:data:`OBSERVE`).
-    work : int
-        Grid points (cases times steps) this call integrates.
-    expected_work : int
-        Grid points the caller will integrate on this structure in all (0: not known).
+    system, observe, work, expected_work
+        As in :func:`choose_tier`.
 
     Returns
     -------
