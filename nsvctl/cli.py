@@ -27,6 +27,7 @@ import sys
 
 from . import __version__
 from .extras import MissingExtra
+from .interrupts import remembered_interrupts
 from .validate import InvalidValue, check_nonnegative, check_positive
 
 __all__ = [
@@ -185,7 +186,8 @@ def main(argv=None):
 
     notes, level = _notes(args.command)
     try:
-        return int(args.func(args) or 0)
+        with remembered_interrupts():  # a Ctrl-C a finalizer swallows still ends it
+            return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print(f"nsvctl {args.command}: interrupted", file=sys.stderr)
         return INTERRUPTED

@@ -100,15 +100,20 @@ CONFIGURATION_FILES = {
 
 @pytest.mark.slow
 def test_an_interrupted_paper_leaves_nothing_that_looks_finished_and_a_rerun_finishes(tmp_path):
-    """Ctrl-C (a real SIGINT) once the first configuration is in place: every configuration
-    folder left is complete, the marker says the run is incomplete, and the same command
-    run again finishes it (not refused as 'outputs of an earlier nsvctl paper')."""
+    """Ctrl-C (a real SIGINT) while one configuration is in place and another is still
+    being written: every configuration folder left is complete, the marker says the run is
+    incomplete, and the same command run again finishes it (not refused as 'outputs of an
+    earlier nsvctl paper').
+
+    Four configurations, because the figures are drawn by two processes: a configuration's
+    folder can appear just before the last one's, and the signal must find work left."""
     import signal
     import subprocess
     import sys
     import time
 
     out = tmp_path / "out"
+    labels = [f"{g}-{d}" for g in ("tuned", "paper") for d in ("saturation", "measured")]
     argv = [
         sys.executable,
         "-m",
@@ -116,6 +121,7 @@ def test_an_interrupted_paper_leaves_nothing_that_looks_finished_and_a_rerun_fin
         "paper",
         "--gains",
         "tuned",
+        "paper",
         "--T",
         "2",
         "--t-skip",
@@ -124,6 +130,11 @@ def test_an_interrupted_paper_leaves_nothing_that_looks_finished_and_a_rerun_fin
         "--out",
         str(out),
     ]
+
+    def one_complete_one_partial():
+        names = {p.name for p in out.iterdir()} if out.exists() else set()
+        return any(n in labels for n in names) and any(n.endswith(".partial") for n in names)
+
     # The default Ctrl-C in the command: a test run started in the background of a
     # non-interactive shell inherits SIGINT ignored, and the command would then finish.
     run = subprocess.Popen(
@@ -133,16 +144,16 @@ def test_an_interrupted_paper_leaves_nothing_that_looks_finished_and_a_rerun_fin
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 600
-    while not (out / "tuned-saturation").exists() and run.poll() is None:
+    while not one_complete_one_partial() and run.poll() is None:
         assert time.monotonic() < deadline
-        time.sleep(0.02)
+        time.sleep(0.005)
     run.send_signal(signal.SIGINT)
     _, err = run.communicate(timeout=600)
     assert run.returncode == 130, err.decode()
     left = {p.name for p in out.iterdir()}
     marker = json.loads((out / MARKER).read_text())
     configurations = {p for p in left if p != MARKER}
-    assert "tuned-saturation" in configurations and "metrics.md" not in configurations
+    assert configurations and configurations < set(labels), left  # no partial, no metrics.md
     for name in configurations:  # only whole configurations
         assert {p.name for p in (out / name).iterdir()} == CONFIGURATION_FILES, name
     assert marker["incomplete"] is True and set(marker["written"]) == configurations
@@ -151,8 +162,8 @@ def test_an_interrupted_paper_leaves_nothing_that_looks_finished_and_a_rerun_fin
     assert "incomplete" in rerun.stderr.decode()  # said what it replaced
     marker = json.loads((out / MARKER).read_text())
     assert "incomplete" not in marker and "metrics.md" in marker["written"]
-    for d in ("saturation", "measured"):
-        assert {p.name for p in (out / f"tuned-{d}").iterdir()} == CONFIGURATION_FILES
+    for label in labels:
+        assert {p.name for p in (out / label).iterdir()} == CONFIGURATION_FILES
 
 
 def test_an_interrupted_run_is_marked_incomplete_and_its_rerun_replaces_only_its_files(tmp_path):

@@ -1,8 +1,8 @@
 """No module of nsvctl imports one of a higher layer.
 
 The layers, from the ground up (:data:`LAYERS`): the base (``nsvctl.validate``,
-``nsvctl.extras``), the engine, the blocks, the vehicles, the studies and the files,
-the package's public API (``nsvctl`` itself), the analyses, and the command line
+``nsvctl.extras``, ``nsvctl.interrupts``), the engine, the blocks, the vehicles, the
+studies and the files, the package's public API (``nsvctl`` itself), the analyses, and the command line
 (``nsvctl.cli``, ``nsvctl.cli_options``, ``nsvctl.__main__`` and every ``*_cli``
 module, which adds a subcommand). A module may import its own layer and those
 below it.
@@ -72,7 +72,7 @@ _IMPORT_TEXT = re.compile(r"\b(?:from|import)\s+(nsvctl(?:\.\w+)+)")
 
 def layer(module):
     """The layer (an entry of :data:`LAYERS`) of the nsvctl module ``module``."""
-    if module in ("nsvctl.validate", "nsvctl.extras", "nsvctl._deprecated"):
+    if module in ("nsvctl.validate", "nsvctl.extras", "nsvctl.interrupts", "nsvctl._deprecated"):
         return "base"
     if module in _COMMAND_LINE or module.endswith("_cli"):
         return "command line"

@@ -1,16 +1,30 @@
-"""Progress bars for long runs (tqdm), or a silent stand-in when they are off."""
+"""Progress bars for long runs (tqdm), or a silent stand-in when they are off.
+
+Each step of a bar is also a checkpoint of :func:`nsvctl.interrupts.raise_if_interrupted`:
+a Ctrl-C that a finalizer swallowed ends the run at its next step.
+"""
 
 import importlib.util
+
+from ..interrupts import raise_if_interrupted
 
 __all__ = ["progress_bar"]
 
 
-class _Silent:
+class _Steps:
+    """``update(n)`` and ``close()`` of a tqdm bar, or of none; each step a checkpoint."""
+
+    def __init__(self, bar):
+        self._bar = bar
+
     def update(self, n):
-        pass
+        raise_if_interrupted()
+        if self._bar is not None:
+            self._bar.update(n)
 
     def close(self):
-        pass
+        if self._bar is not None:
+            self._bar.close()
 
 
 def progress_bar(total, enabled, desc, unit):
@@ -36,9 +50,9 @@ def progress_bar(total, enabled, desc, unit):
         With ``update(n)`` and ``close()``.
     """
     if not enabled:
-        return _Silent()
+        return _Steps(None)
     if importlib.util.find_spec("ipywidgets") is None:
         from tqdm.std import tqdm
     else:
         from tqdm.auto import tqdm
-    return tqdm(total=total, desc=desc, unit=unit, unit_scale=True)
+    return _Steps(tqdm(total=total, desc=desc, unit=unit, unit_scale=True))

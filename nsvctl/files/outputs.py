@@ -45,6 +45,7 @@ import shutil
 
 from .jsonio import read_json
 from .naming import naming_path
+from ..interrupts import raise_if_interrupted
 from ..validate import check_choice, check_output_folder
 
 __all__ = ["MARKER", "EXISTING", "output_folder", "naming_path", "staged"]
@@ -199,6 +200,7 @@ def output_folder(
     try:
         with naming_path(folder):
             yield folder
+        raise_if_interrupted()  # a Ctrl-C lost on the way: the outputs are not finished
     except BaseException as exc:
         if not written and not _entries(folder):  # refused before writing: leave no trace
             os.remove(os.path.join(folder, MARKER))

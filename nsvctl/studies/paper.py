@@ -14,6 +14,7 @@ from ..engine.simulate import SimulationDiverged
 from .study import run_scenario, scenario_system, check_results_memory, MEMORY_LIMIT_BYTES
 from ..validate import check_choice, check_nonnegative, check_output_folder
 from ..extras import require
+from ..interrupts import raise_if_interrupted
 from ..files.outputs import staged
 from .plotting import check_formats, recycled_figures
 from .figures import figure_jobs
@@ -242,6 +243,7 @@ def run_paper(
         for done in worker.finish():
             complete(*done)
     bar.close()
+    raise_if_interrupted()  # the summary says the run finished: not after a lost Ctrl-C
     table = metrics_table(rows)
     with open(os.path.join(out, "metrics.md"), "w") as fh:
         fh.write(
