@@ -25,7 +25,8 @@ controller's G_s and its J⁻¹ made once per run, written out by hand, ran at 1
 step against 1.05 µs for this loop (interleaved medians, load 9): the true J⁻¹ is a
 constant of the run, which the compiler can hoist, and the rest is a few multiplications.
 
-``benchmarks/bench_compile.py`` times it against the fused and linked tiers;
+``benchmarks/bench_compile.py`` times it against the fused and linked tiers,
+``benchmarks/hand_levers.py`` with each of the shared values above computed again;
 ``tests/test_hand_cascade.py`` checks that it agrees with the fused tier to round-off
 (:data:`AGREEMENT`).  That agreement
 checks the wiring (which signal goes where, the evaluation order, the integrator), not the
