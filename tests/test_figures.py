@@ -266,6 +266,28 @@ def test_envelope_keeps_every_extreme_per_column():
         plotting.envelope_indices(t, data, 0)
 
 
+def test_a_saved_png_holds_the_pixels_matplotlib_draws_and_its_resolution(result, tmp_path):
+    import matplotlib.image
+    from PIL import Image
+
+    fig = figures.moment_figure(result)
+    (path,) = plotting.save_figure(fig, str(tmp_path / "ours"), ("png",), dpi=150)
+    fig.savefig(tmp_path / "matplotlib.png", dpi=150)  # Pillow's encoder
+    ours, theirs = (matplotlib.image.imread(p) for p in (path, tmp_path / "matplotlib.png"))
+    assert ours.shape == theirs.shape == (round(5.6 * 150), 7 * 150, 4)
+    assert np.array_equal(ours, theirs)
+    with Image.open(path) as image, Image.open(tmp_path / "matplotlib.png") as reference:
+        assert image.info["dpi"] == reference.info["dpi"] == pytest.approx((150, 150), rel=1e-4)
+        assert image.info["Software"] == reference.info["Software"]
+    rng = np.random.default_rng(2)  # every byte value, in every channel, and one row only
+    for rgba in (rng.integers(0, 256, (7, 5, 4), dtype=np.uint8), np.zeros((1, 3, 4), np.uint8)):
+        (tmp_path / "noise.png").write_bytes(plotting.png_bytes(rgba, 72))
+        with Image.open(tmp_path / "noise.png") as image:
+            assert image.mode == "RGBA" and np.array_equal(np.asarray(image), rgba)
+    with pytest.raises(ValueError, match="rgba"):
+        plotting.png_bytes(np.zeros((2, 2, 3), np.uint8), 72)
+
+
 def test_save_figure_rejects_unknown_formats(tmp_path):
     with pytest.raises(ValueError, match="formats"):
         plotting.save_figure(Figure(), str(tmp_path / "x"), ("png", "jpeg"))

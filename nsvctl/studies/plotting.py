@@ -21,9 +21,12 @@ import contextlib
 import contextvars
 import io
 import os
+import struct
+import zlib
 
 import numpy as np
 import control
+import matplotlib
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -47,6 +50,7 @@ __all__ = [
     "plot_signals",
     "check_formats",
     "save_figure",
+    "png_bytes",
 ]
 
 OKABE_ITO = {
@@ -418,8 +422,66 @@ def plot_signals(axes, response, names, *, scale=1.0, **line):
     return control.time_response_plot(sub, ax=axes, plot_inputs=False, show_legend=False, **line)
 
 
-# zlib level 1 instead of 6: PNGs about 5 % larger, 0.01 s less per figure (measured)
-_FAST_PNG = {"pil_kwargs": {"compress_level": 1}}
+def _chunk(kind, data):
+    """One PNG chunk: length, type, data and CRC."""
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+
+def png_bytes(rgba, dpi):
+    """A PNG file of an 8-bit RGBA image, written for speed.
+
+    Every row but the first is stored as its difference to the row above
+    (PNG's "Up" filter, one numpy subtraction) and compressed at zlib level 1;
+    Pillow, which matplotlib uses, tries all five filters on every row, and
+    takes about three times as long for files of the same size.  The file says
+    its resolution (``pHYs``) and the software, as matplotlib's PNGs do.
+
+    Parameters
+    ----------
+    rgba : array_like of uint8, shape (height, width, 4)
+        The pixels, top row first.
+    dpi : float
+        Resolution recorded in the file.
+
+    Returns
+    -------
+    bytes
+    """
+    rgba = np.ascontiguousarray(rgba, dtype=np.uint8)
+    if rgba.ndim != 3 or rgba.shape[2] != 4:
+        raise ValueError(f"rgba: must have shape (height, width, 4), got {rgba.shape}")
+    height, width = rgba.shape[:2]
+    rows = rgba.reshape(height, width * 4)
+    filtered = np.empty((height, width * 4 + 1), dtype=np.uint8)
+    filtered[:, 0] = 2  # Up
+    filtered[0, 0] = 0  # the first row: no row above
+    filtered[0, 1:] = rows[0]
+    np.subtract(rows[1:], rows[:-1], out=filtered[1:, 1:])  # modulo 256
+    per_metre = int(dpi / 0.0254 + 0.5)
+    software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
+    return b"".join(
+        [
+            b"\x89PNG\r\n\x1a\n",
+            _chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 6, 0, 0, 0)),
+            _chunk(b"tEXt", b"Software\0" + software.encode("latin-1")),
+            _chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1)),
+            _chunk(b"IDAT", zlib.compress(filtered.tobytes(), 1)),
+            _chunk(b"IEND", b""),
+        ]
+    )
+
+
+def _write_png(fig, path, dpi):
+    """Save ``fig`` as a PNG through :func:`png_bytes` (matplotlib draws the pixels)."""
+    raw = io.BytesIO()
+    fig.savefig(raw, format="rgba", dpi=dpi)
+    width, height = (int(v) for v in fig.get_size_inches() * dpi)
+    if raw.tell() != width * height * 4:  # cropped (savefig.bbox = "tight"): matplotlib's PNG
+        fig.savefig(path, dpi=dpi)
+        return
+    pixels = np.frombuffer(raw.getbuffer(), dtype=np.uint8).reshape(height, width, 4)
+    with open(path, "wb") as fh:
+        fh.write(png_bytes(pixels, dpi))
 
 
 def check_formats(formats):
@@ -459,5 +521,8 @@ def save_figure(fig, stem, formats=("png",), dpi=DPI):
     for fmt in formats:
         paths.append(f"{stem}.{fmt}")
         with naming_path(paths[-1]):
-            fig.savefig(paths[-1], dpi=dpi, **_FAST_PNG if fmt == "png" else {})
+            if fmt == "png":
+                _write_png(fig, paths[-1], dpi)
+            else:
+                fig.savefig(paths[-1], dpi=dpi)
     return paths
