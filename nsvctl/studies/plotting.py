@@ -227,8 +227,9 @@ def _empty(fig):
                 ax.set_title("", loc=loc)
         ax.set_xlabel("")
         ax.set_ylabel("")
-        ax.set_xscale("linear")
-        ax.set_yscale("linear")
+        for axis, set_scale in ((ax.xaxis, ax.set_xscale), (ax.yaxis, ax.set_yscale)):
+            if not _as_new(axis):  # a scale set on shared axes is set on each: n² calls
+                set_scale("linear")
         ax.relim()
         ax.set_autoscale_on(True)
         ax.set_visible(True)
@@ -239,6 +240,13 @@ def _empty(fig):
     # control.time_response_plot keeps its colour cycle's position on the figure
     for name in ("_output_offset", "_input_offset"):
         vars(fig).pop(name, None)
+
+
+def _as_new(axis):
+    """Whether ``axis`` is on a linear scale with its default tick locators and formats."""
+    return axis.get_scale() == "linear" and all(
+        getattr(axis, f"isDefault_{part}") for part in ("majloc", "minloc", "majfmt", "minfmt")
+    )
 
 
 def label_panels(axes):
