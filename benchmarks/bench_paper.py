@@ -19,6 +19,11 @@ loaded the machine, the more the second process draws).
 Usage::
 
     python benchmarks/bench_paper.py [--pairs 3] [--before REV] [--save-dt 1e-4]
+    python benchmarks/bench_paper.py --figures-only [--pairs 5]
+
+``--figures-only`` measures the figures apart from the rest of the command: the
+three figures of one configuration (simulated once, by this tree) drawn four times
+in one process, recycled as ``nsvctl paper`` draws them, by each tree.
 """
 
 import argparse
@@ -57,6 +62,32 @@ from nsvctl.studies.study import run_scenario
 result = run_scenario(Scenario(dt=float(sys.argv[1])))
 start = time.process_time()
 result.save(tempfile.mkdtemp())
+print(time.process_time() - start)
+"""
+
+# Pickles the figure jobs of one configuration (run here) for _FIGURES.
+_JOBS = """
+import pickle, sys
+from nsvctl.studies.figures import figure_jobs
+from nsvctl.studies.scenario import Scenario
+from nsvctl.studies.study import run_scenario
+with open(sys.argv[1], "wb") as fh:
+    pickle.dump(figure_jobs(run_scenario(Scenario()), "figures"), fh)
+"""
+
+# Draws those three figures four times (as nsvctl paper's twelve, recycled, in one
+# process) and prints the CPU seconds it took.
+_FIGURES = """
+import os, pickle, sys, time
+from nsvctl.studies.figures import draw_figure
+from nsvctl.studies.plotting import recycled_figures
+with open(sys.argv[1], "rb") as fh:
+    jobs = pickle.load(fh)
+start = time.process_time()
+with recycled_figures():
+    for k in range(4):
+        for job in jobs:
+            draw_figure(job._replace(stem=os.path.join(sys.argv[2], str(k), os.path.basename(job.stem))))
 print(time.process_time() - start)
 """
 
@@ -122,6 +153,11 @@ def main(argv=None):
         default=os.path.join(tempfile.gettempdir(), "nsvctl-bench-paper"),
         help="where the earlier commit is exported (kept for later runs)",
     )
+    parser.add_argument(
+        "--figures-only",
+        action="store_true",
+        help="measure only the twelve figures drawn in one process (CPU s), not the command",
+    )
     args = parser.parse_args(argv)
     rev = subprocess.run(
         ["git", "-C", str(ROOT), "rev-parse", "--short", args.before],
@@ -140,6 +176,20 @@ def main(argv=None):
         + f" on {os.cpu_count()} cores"
     )
     runs = itertools.count()
+    if args.figures_only:
+        jobs = os.path.join(out, "jobs.pickle")
+        subprocess.run([sys.executable, "-c", _JOBS, jobs], env=base, cwd=out, check=True)
+
+        def figures(env):
+            folder = os.path.join(out, f"figures{next(runs)}")
+            return (float(run([sys.executable, "-c", _FIGURES, jobs, folder], env, out)[2]),)
+
+        compare("the twelve figures in one process: CPU s", sides, args.pairs, figures)
+        print(
+            "load average (1, 5, 15 min) at the end: "
+            + ", ".join(f"{x:.1f}" for x in os.getloadavg())
+        )
+        return
 
     def paper(env):
         folder = os.path.join(out, f"run{next(runs)}")  # paper refuses to overwrite
