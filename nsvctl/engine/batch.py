@@ -131,6 +131,17 @@ class CaseBatch:
     used : tuple of dict or None
         Each case's parameters as :func:`nsvctl.engine.simulate.system_params` gives
         them (the ``params`` of its response).
+    case_systems : callable or None
+        ``case_systems(c)``: case ``c``'s own loop, whose defaults are that case's numbers
+        (what :meth:`case_system` returns); None for a batch that builds none.
+
+    Notes
+    -----
+    ``system`` may be shared by many batches (those of one structure made by
+    :func:`nsvctl.studies.scenario_batch.scenario_batch`, which share one preparation
+    and one compiled loop): its default parameter values are then those of whichever
+    case built it, no case of this batch in particular.  Simulating it alone does not
+    give a case; :meth:`case_system` and :meth:`case_params` do.
     """
 
     system: object
@@ -143,9 +154,77 @@ class CaseBatch:
     inputs: np.ndarray = None
     timepts: np.ndarray = None
     used: tuple = None
+    case_systems: object = None
 
     def __post_init__(self):
         self.check()
+
+    def _case_index(self, c):
+        if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or not 0 <= c < len(self):
+            raise ValueError(f"case={c!r}: must be an integer in [0, {len(self)})")
+        return int(c)
+
+    def case_params(self, c):
+        """Case ``c``'s parameters by name, read from its row of :attr:`params`:
+        ``nsvctl.simulate(batch.system, timepts, initial_state=batch.initial_state[c],
+        params=batch.case_params(c))`` is the batch's run of case ``c``, to the last bit.
+
+        Parameters
+        ----------
+        c : int
+            The case, in [0, ``len(batch)``).
+
+        Returns
+        -------
+        dict
+            ``{"<block>.<param>": value}`` for every parameter of every block (a float,
+            or an ndarray of the parameter's shape).
+
+        Raises
+        ------
+        ValueError
+            ``c`` is not a case of the batch.
+        """
+        row, flat = self.params[self._case_index(c)], codegen.prepared(self.system).flat
+        out = {}
+        for leaf, start in zip(flat.leaves, flat.params):
+            for key, (offset, shape) in leaf.param_layout().items():
+                size = int(np.prod(shape))
+                value = row[start + offset : start + offset + size]
+                out[f"{leaf.name}.{key}"] = (
+                    value.reshape(shape).copy() if shape else float(value[0])
+                )
+        return out
+
+    def case_system(self, c):
+        """Case ``c``'s own loop, built when asked: its defaults are the case's numbers, so
+        ``nsvctl.simulate(batch.case_system(c), timepts,
+        initial_state=batch.initial_state[c])`` is the batch's run of case ``c``.
+
+        Parameters
+        ----------
+        c : int
+            The case (as in :meth:`case_params`).
+
+        Returns
+        -------
+        control.InterconnectedSystem
+            Made by the batch's ``case_systems``, a new object at each call.
+
+        Raises
+        ------
+        ValueError
+            ``c`` is not a case of the batch, or the batch builds no loop per case (a
+            batch of one's own system: run it with ``params=batch.case_params(c)``).
+        """
+        c = self._case_index(c)
+        if self.case_systems is None:
+            raise ValueError(
+                f"case_system: this batch builds no loop per case; case {c} is "
+                "nsvctl.simulate(batch.system, ..., initial_state=batch.initial_state[c], "
+                "params=batch.case_params(c))"
+            )
+        return self.case_systems(c)
 
     def check(self, prep=None):
         """Refuse arrays of the wrong type, shape or dtype, or with non-finite entries, and

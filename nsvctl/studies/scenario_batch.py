@@ -143,6 +143,19 @@ def _flown_vector(leaf, params):
     return _vector(params)
 
 
+class _CaseLoops:
+    """Each case's own loop, built when asked (a batch's ``case_systems``; picklable)."""
+
+    def __init__(self, scenarios, gains, options):
+        self.scenarios, self.gains, self.options = scenarios, gains, options
+
+    def __call__(self, c):
+        scenario = self.scenarios[c]
+        return scenario_loop(
+            nsv_cascade(self.gains[c], self.options[c], scenario.vehicle), scenario
+        )
+
+
 def scenario_batch(scenarios, gains="tuned", options=None):
     """Stack validated :class:`~nsvctl.studies.scenario.Scenario` objects into one batch.
 
@@ -161,7 +174,8 @@ def scenario_batch(scenarios, gains="tuned", options=None):
     -------
     nsvctl.engine.batch.CaseBatch
         For :func:`nsvctl.engine.batch.simulate_batch`.  Its ``system`` is shared by the
-        batches of one structure made in this process.
+        batches of one structure made in this process (its defaults are no case's in
+        particular); ``case_system(c)`` builds case ``c``'s own loop when asked.
     """
     scenarios = list(scenarios)
     if not scenarios or not all(isinstance(s, Scenario) for s in scenarios):
@@ -223,7 +237,16 @@ def scenario_batch(scenarios, gains="tuned", options=None):
         if key not in states:
             states[key] = cascade_initial_state(system, plant)
         x0[c] = states[key]
-    return CaseBatch(system, x0, params, [o.moment_limits for o in options], s0.T, dt, method)
+    return CaseBatch(
+        system,
+        x0,
+        params,
+        [o.moment_limits for o in options],
+        s0.T,
+        dt,
+        method,
+        case_systems=_CaseLoops(scenarios, gains, options),
+    )
 
 
 register_scenario_batch(scenario_batch)  # for the deprecated CaseBatch.from_scenarios
