@@ -21,6 +21,9 @@ from nsvctl.analysis.campaign import (
     configure_case,
 )
 from nsvctl.analysis.executors import run_campaign
+from nsvctl.files.jsonio import json_ready
+from nsvctl.studies.scenario import cascade_metrics
+from nsvctl.studies.study import simulate_cascade
 from nsvctl.analysis.journal import read_journal, journal_path
 from nsvctl.analysis.campaign_report import (
     summarize,
@@ -361,3 +364,19 @@ def test_the_histograms_count_whole_cases_and_draw_the_pass_threshold(serial_row
     (line,) = [ln for ln in fig.axes[0].lines if ln.get_label() == "pass threshold"]
     assert list(line.get_xdata()) == [worst, worst]
     assert not [ln for ln in fig.axes[3].lines if ln.get_label() == "pass threshold"]
+
+
+def test_the_campaign_table_is_each_case_run_alone_and_measured_after(serial_rows):
+    """Every row of the table (metrics accumulated in the compiled batch, the verdict of
+    the criteria) equals its case flown alone by ``simulate_cascade``, the metrics computed
+    after the run from the recorded response, and the criteria applied to those."""
+    campaign = small()
+    for row in serial_rows:
+        scenario, options, gains, _ = configure_case(
+            campaign, case_parameters(campaign, row["index"])[0]
+        )
+        response = simulate_cascade(scenario, gains, options, engine="fused")
+        alone = cascade_metrics(response, scenario, options, campaign.t_skip)
+        passed, reason = campaign.criteria.check(alone, options)
+        expected = {**json_ready(alone), "passed": passed, "reason": reason}
+        assert {k: row[k] for k in expected} == expected, f"case {row['index']}"
