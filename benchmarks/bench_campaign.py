@@ -9,7 +9,13 @@ times the serial rate, both measured in this run), and the case construction
 warmed first as a user who ran the campaign before has it: one case evaluated as the
 campaign evaluates it, which declares the campaign's work and so compiles the fused loop.
 
+With ``--breakdown``, it first says where a serial case's CPU time goes, measured in
+interleaved rounds (medians): the campaign's task (``evaluate_batch``), the compiled batch
+it runs with the metrics accumulated and without them (the per-step hook's share), and the
+Python around it (sampling and configuring the cases).
+
     python benchmarks/bench_campaign.py [--cases 1000] [--workers 2] [--executors serial processes]
+        [--breakdown]
 """
 
 import argparse
@@ -24,6 +30,7 @@ from nsvctl.analysis.campaign import load_campaign, evaluate_batch, case_paramet
 from nsvctl.analysis.executors import run_campaign
 from nsvctl.analysis.campaign_report import summarize, format_summary
 from nsvctl.studies.scenario_batch import scenario_batch
+from nsvctl.engine.batch import simulate_batch
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SERIAL_TARGET, EFFICIENCY_TARGET, CONSTRUCTION_TARGET = 25.0, 0.85, 1.0
@@ -51,16 +58,58 @@ def construction(campaign, repeats=7):
     return statistics.median(times[1:])  # the first builds the structure's parts
 
 
+def breakdown(campaign, cases=5, rounds=9):
+    """Median CPU ms per case of what a serial case runs, part by part, in interleaved rounds."""
+    indices = list(range(cases))
+    configured = [configure_case(campaign, case_parameters(campaign, i)[0]) for i in indices]
+    work = campaign.cases * int(round(configured[0][0].T / configured[0][0].dt) + 1)
+
+    def compiled(metrics):
+        batch = scenario_batch(*([c[j] for c in configured] for j in (0, 2, 1)))
+        if metrics:
+            simulate_batch(
+                batch, metrics_only=True, t_skip=campaign.t_skip, threads=1, expected_work=work
+            )
+        else:
+            simulate_batch(batch, metrics=False, signals=(), threads=1, expected_work=work)
+
+    parts = {
+        "the campaign's task (evaluate_batch)": lambda: evaluate_batch(campaign, indices),
+        "scenario_batch + compiled run, metrics": lambda: compiled(True),
+        "scenario_batch + compiled run, no hook": lambda: compiled(False),
+        "sampling and configuring the cases": lambda: [
+            configure_case(campaign, case_parameters(campaign, i)[0]) for i in indices
+        ],
+    }
+    for part in parts.values():
+        part()  # compiles the run without the hook's accumulators
+    times = {name: [] for name in parts}
+    for _ in range(rounds):
+        for name, part in parts.items():
+            start = time.process_time()
+            part()
+            times[name].append((time.process_time() - start) / cases * 1e3)
+    steps = work / campaign.cases
+    for name, values in times.items():
+        ms = statistics.median(values)
+        print(f"  {name:42s} {ms:7.2f} ms per case ({ms / steps * 1e3:.3f} µs per step)")
+    print(f"  ({cases} cases per call, {rounds} rounds, load {os.getloadavg()[0]:.2f})")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=1000)
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--executors", nargs="+", default=["serial", "processes", "dask"])
+    parser.add_argument("--breakdown", action="store_true", help="where a case's time goes")
     args = parser.parse_args()
     base = load_campaign(os.path.join(HERE, "..", "examples", "campaign_paper_eps30.toml"))
     campaign = dataclasses.replace(base, cases=args.cases)
     print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
     evaluate_batch(campaign, [0])  # warm: the compiled code a user's second run finds
+    if args.breakdown:
+        print("where a serial case's CPU time goes:")
+        breakdown(campaign)
     per_case = construction(campaign)
     print(
         f"case construction (scenario_batch of {campaign.batch_size}): {per_case:.3f} ms per "
