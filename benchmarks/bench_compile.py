@@ -1,7 +1,7 @@
 """Benchmark: what a new loop costs before its first result, and what each step costs, per tier.
 
     python benchmarks/bench_compile.py [--pairs 5] [--skip-cold] [--skip-commands]
-        [--first-result-only] [--per-step-only] [--against REV]
+        [--first-result-only] [--cold-paper-only] [--per-step-only] [--against REV]
 
 Everything is measured in this one run on this machine, as a user meets it, in CPU time
 (``time.process_time`` inside a process, ``RUSAGE_CHILDREN`` for whole subprocesses) with
@@ -26,7 +26,10 @@ medians over interleaved pairs (the machines are shared and noisy):
    (F, G written in place), the same with F, G returning arrays, the §5 scenario cascade,
    the winged cone flown by its surfaces;
 3. **whole commands** on an empty loop cache, and with every cache empty (as right after
-   install): ``nsvctl paper`` and ``nsvctl compare``;
+   install): ``nsvctl paper`` and ``nsvctl compare``; ``nsvctl paper`` with every cache
+   empty is issue 30's cold-command row, the CPU of all its processes (the tables' second
+   process, the figure worker) against its target (alone with ``--cold-paper-only``,
+   ``--pairs`` interleaved samples, ``--against REV`` beside a ``git archive`` of REV);
 4. **per Euler step**, the README's §3 loop against a minimal hand-written numba loop of
    the same equations written here from nsvctl's kernels (recording the three outputs,
    and recording nothing), the linked and fused tiers, F, G returning arrays; the §5
@@ -42,6 +45,7 @@ compiled loops, ``benchmarks/bench_engine.py``.
 """
 
 import argparse
+import contextlib
 import json
 import os
 import pathlib
@@ -270,14 +274,10 @@ def _readme_process(tree, scale, engine, env):
     return cpu, float(after_imports), tier
 
 
-def first_result_row(pairs, against, results):
-    """The issue's first-result row, measured / target; with ``against`` (a git revision)
-    the same interleaved with that revision's tree."""
-    print(
-        "== first result of the README's §3 loop, CPU s of the whole process (medians of "
-        f"{pairs} interleaved samples), measured / target ==",
-        flush=True,
-    )
+@contextlib.contextmanager
+def _trees(against):
+    """``{name: folder}`` of the trees a row measures: this one and, with ``against`` (a
+    git revision), a ``git archive`` of that revision (removed afterwards)."""
     trees = {"this tree": ROOT}
     with tempfile.TemporaryDirectory() as other:
         if against:
@@ -286,6 +286,18 @@ def first_result_row(pairs, against, results):
             ).stdout
             subprocess.run(["tar", "-x", "-C", other], input=archive, check=True)
             trees[against] = pathlib.Path(other)
+        yield trees
+
+
+def first_result_row(pairs, against, results):
+    """The issue's first-result row, measured / target; with ``against`` (a git revision)
+    the same interleaved with that revision's tree."""
+    print(
+        "== first result of the README's §3 loop, CPU s of the whole process (medians of "
+        f"{pairs} interleaved samples), measured / target ==",
+        flush=True,
+    )
+    with _trees(against) as trees:
         samples = {(tree, what): [] for tree in trees for what in FIRST_RESULT_TARGETS}
         imported = {key: [] for key in samples}  # CPU s from after the imports
         tiers = {key: set() for key in samples}  # the tiers engine="auto" ran
@@ -327,6 +339,64 @@ def first_result_row(pairs, against, results):
                 there = statistics.median(imported[(against, what)])
                 line += f"; {against}: {there:5.2f} s, ratio {run / there:.2f}"
             print(line, flush=True)
+
+
+#: The cold-command row of issue 30: ``nsvctl paper`` with every cache empty, CPU s of all
+#: its processes (the tables' second process and the figure worker included).
+COLD_PAPER_TARGET = 30.0
+
+
+def _cold_paper(tree):
+    """(CPU s of ``nsvctl paper`` and all its processes, wall s), every cache empty, the
+    package of ``tree``."""
+    with (
+        tempfile.TemporaryDirectory() as cache,
+        tempfile.TemporaryDirectory() as numba_cache,
+        tempfile.TemporaryDirectory() as out,
+    ):
+        env = {
+            **os.environ,
+            "NSVCTL_CACHE_DIR": cache,
+            "NUMBA_CACHE_DIR": numba_cache,
+            "PYTHONPATH": os.pathsep.join([str(tree), os.environ.get("PYTHONPATH", "")]),
+        }
+        start = time.perf_counter()
+        cpu, _ = child_cpu(
+            [sys.executable, "-m", "nsvctl", "paper", "--no-progress", "--out", out + "/o"],
+            env,
+            cwd=tree,
+        )
+        return cpu, time.perf_counter() - start
+
+
+def cold_paper_row(pairs, against, results):
+    """The issue's cold ``nsvctl paper`` row, measured / target (CPU of every process;
+    the wall time and the load beside it); with ``against`` interleaved with that
+    revision's tree."""
+    print(
+        "== nsvctl paper, every cache empty, CPU s of all its processes (medians of "
+        f"{pairs} interleaved samples), measured / target ==",
+        flush=True,
+    )
+    with _trees(against) as trees:
+        samples = {tree: [] for tree in trees}
+        loads = []
+        for _ in range(pairs):
+            for tree, folder in trees.items():
+                samples[tree].append(_cold_paper(folder))
+                loads.append(os.getloadavg()[0])
+    here = statistics.median(cpu for cpu, _ in samples["this tree"])
+    results["nsvctl paper, every cache empty, CPU of all processes"] = here
+    line = (
+        f"{'nsvctl paper, every cache empty':34s}: {here:5.1f} s / target <= "
+        f"{COLD_PAPER_TARGET:.0f} s ({'met' if here <= COLD_PAPER_TARGET else 'not met'}; "
+        f"samples {', '.join(f'{c:.1f} ({w:.0f} s wall)' for c, w in samples['this tree'])})"
+    )
+    if against:
+        there = statistics.median(cpu for cpu, _ in samples[against])
+        line += f"; {against}: {there:5.1f} s, ratio {here / there:.2f}"
+    print(line, flush=True)
+    print(f"{'  load after each sample':34s}: {', '.join(f'{v:.1f}' for v in loads)}", flush=True)
 
 
 def child_cpu(command, env, cwd=None):
@@ -401,6 +471,15 @@ def whole_commands(results):
         ("nsvctl compare", ["compare", "--no-progress"]),
     ):
         for caches in ("empty loop cache", "every cache empty"):
+            if (name, caches) == ("nsvctl paper", "every cache empty"):
+                cpu, wall = _cold_paper(ROOT)  # the issue's row, against its target
+                results[f"{name}, {caches}"] = cpu
+                print(
+                    f"{name:16s} {caches:18s}: {cpu:6.1f} s CPU, {wall:6.1f} s wall "
+                    f"(target <= {COLD_PAPER_TARGET:.0f} s CPU in all processes)",
+                    flush=True,
+                )
+                continue
             with (
                 tempfile.TemporaryDirectory() as cache,
                 tempfile.TemporaryDirectory() as out,
@@ -556,7 +635,14 @@ def main():
         "--per-step-only", action="store_true", help="only the per-step rows (section 4)"
     )
     parser.add_argument(
-        "--against", metavar="REV", help="interleave the first-result row with the tree of git REV"
+        "--cold-paper-only",
+        action="store_true",
+        help="only the cold nsvctl paper row of issue 30 (every cache empty, all processes)",
+    )
+    parser.add_argument(
+        "--against",
+        metavar="REV",
+        help="interleave the first-result and cold paper rows with the tree of git REV",
     )
     args = parser.parse_args()
     load = os.getloadavg()[0]
@@ -570,6 +656,10 @@ def main():
     results = {}
     if args.per_step_only:
         per_step(args.pairs, results)
+        print(f"load at the end: {os.getloadavg()[0]:.2f}")
+        return
+    if args.cold_paper_only:
+        cold_paper_row(args.pairs, args.against, results)
         print(f"load at the end: {os.getloadavg()[0]:.2f}")
         return
     first_result_row(max(args.pairs, 3), args.against, results)
