@@ -170,10 +170,13 @@ def _cfunc(role, call, cacheable):
     made in a function of its own (``_<role>_call``, not inlined): numba's ``try`` does
     not catch what a function inlined into it (``inline="always"``, every block
     function) raises, and the C wrapper would print "Exception ignored in" and return
-    0, as if the block had run."""
+    0, as if the block had run.  Only the C function calls ``_<role>_call``, so numba
+    generates neither of its own wrappers for it (Python's, a C function's): about 0.06 s of
+    a new model stage's 0.7 s compile."""
     return [
         "",
-        f"@njit(cache={cacheable}, error_model='numpy')",
+        f"@njit(cache={cacheable}, error_model='numpy', no_cpython_wrapper=True, "
+        "no_cfunc_wrapper=True)",
         f"def _{role}_call(t, x, u, p, w, out, dims):",
         f"    {call}",
         "",
