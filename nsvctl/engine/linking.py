@@ -171,8 +171,8 @@ def _cfunc(role, call, cacheable):
     not catch what a function inlined into it (``inline="always"``, every block
     function) raises, and the C wrapper would print "Exception ignored in" and return
     0, as if the block had run.  Only the C function calls ``_<role>_call``, so numba
-    generates neither of its own wrappers for it (Python's, a C function's): about 0.06 s of
-    a new model stage's 0.7 s compile."""
+    generates neither of its own wrappers for it (Python's, a C function's): 0.03 s of a
+    new model stage's 0.65 s compile (median of 12 interleaved pairs, faster in 8)."""
     return [
         "",
         f"@njit(cache={cacheable}, error_model='numpy', no_cpython_wrapper=True, "
