@@ -3,6 +3,7 @@ README, nor the command line's help points outside the repository."""
 
 import argparse
 import ast
+import importlib.util
 import os
 import pathlib
 import re
@@ -11,6 +12,7 @@ import subprocess
 import sys
 
 import pytest
+import yaml
 
 from nsvctl.cli import build_parser
 
@@ -23,6 +25,7 @@ OUTSIDE = re.compile(
     re.I,
 )
 _LINK = re.compile(r"\]\(([^)\s]+)\)")
+_DIRECTIVE = re.compile(r"^::: (\S+)$", re.M)
 
 
 def _documented_site_command():
@@ -104,14 +107,15 @@ def _module_name(path):
     return ".".join(("nsvctl",) + parts if parts[0] == "analysis" else parts)
 
 
-def test_every_public_module_has_an_api_page():
-    shown = set(
-        re.findall(
-            r"^::: (\S+)$",
-            "\n".join(p.read_text() for p in (ROOT / "docs" / "api").glob("*.md")),
-            re.M,
-        )
+def _shown_modules():
+    """The objects the API pages' ``::: <object>`` lines name."""
+    return set(
+        _DIRECTIVE.findall("\n".join(p.read_text() for p in (ROOT / "docs" / "api").glob("*.md")))
     )
+
+
+def test_every_public_module_has_an_api_page():
+    shown = _shown_modules()
     modules = {_module_name(path) for path in _module_files()}
     packages = {m for m in modules if m.endswith(".__init__")}  # docstrings only, no API
     assert len(modules) > 40
@@ -158,6 +162,7 @@ def _constants(path):
     return names
 
 
+@pytest.mark.slow
 def test_every_public_constant_and_name_of_nsvctl_is_shown(site):
     """The constants (GAIN_SETS, LAWS, STATE_NAMES, ...) have an entry, under
     the name users import them by (``nsvctl.GAIN_SETS``) or in their module's section; every
@@ -179,13 +184,76 @@ def test_every_public_constant_and_name_of_nsvctl_is_shown(site):
     assert [name for name in nsvctl.__all__ if f'id="nsvctl.{name}"' not in pages] == []
 
 
-def test_an_unresolved_cross_reference_fails_the_build(tmp_path):
+def _hook(name):
+    """The module of ``docs/hooks/<name>.py``, as mkdocs loads it."""
+    spec = importlib.util.spec_from_file_location(
+        f"docs_hook_{name}", ROOT / "docs" / "hooks" / f"{name}.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def api_model(tmp_path_factory):
+    """The package as the API pages read it, without building them: griffe, with the pages'
+    extension, on the sources laid out as installed (``docs/hooks/api.py``)."""
+    import griffe
+
+    scratch = tmp_path_factory.mktemp("api")
+    _hook("api")._as_installed(ROOT, scratch)
+    return griffe.load(
+        "nsvctl",
+        search_paths=[str(scratch)],
+        extensions=griffe.load_extensions(str(ROOT / "docs" / "hooks" / "griffe_nsvctl.py")),
+        docstring_parser="numpy",
+        try_relative_path=False,  # not the folder nsvctl/ of the working directory
+    )
+
+
+def test_every_public_constant_and_name_of_nsvctl_has_an_entry(api_model):
+    """The fast check of the test above, on what decides an entry rather than on the built
+    pages: a public attribute of a module on an API page has an entry when it has a
+    docstring (``show_if_no_docstring: false``), and a name of ``nsvctl`` has its own
+    (``::: nsvctl.<name>``, ``docs/hooks/api.py``) when it is bound to its definition in a
+    module on a page."""
+    shown = _shown_modules()
+    public = api_model.extra["nsvctl"].get("public", {})
+    missing = []
+    for path in _module_files():
+        module = _module_name(path)
+        if module in INTERNAL or module.endswith(".__init__"):
+            continue
+        members = api_model[module.removeprefix("nsvctl.")].members
+        missing += [
+            f"{module}.{name}"
+            for name in _constants(path)
+            if public.get(name) != module and not (name in members and members[name].docstring)
+        ]
+    assert not missing
+    import nsvctl
+
+    assert [name for name in nsvctl.__all__ if public.get(name) not in shown] == []
+
+
+@pytest.mark.parametrize(
+    "whole", [pytest.param(True, marks=pytest.mark.slow), False], ids=["site", "one-page"]
+)
+def test_an_unresolved_cross_reference_fails_the_build(tmp_path, whole):
     """A type no page and no inventory documents is a warning, which the strict build
-    refuses (mkdocs-autorefs alone would log it at DEBUG)."""
+    refuses (mkdocs-autorefs alone would log it at DEBUG): in the whole site, and in a site of
+    the one API page that shows the module (the fast tier's)."""
     for name in ("docs", "nsvctl", "analysis"):
         shutil.copytree(ROOT / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
-    config = (ROOT / "mkdocs.yml").read_text().replace("  - docs/hooks/tour.py\n", "")
-    (tmp_path / "mkdocs.yml").write_text(config)
+    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text())
+    config["hooks"].remove("docs/hooks/tour.py")
+    if not whole:
+        shutil.rmtree(tmp_path / "docs")
+        shutil.copytree(ROOT / "docs" / "hooks", tmp_path / "docs" / "hooks")
+        (tmp_path / "docs" / "api").mkdir()
+        (tmp_path / "docs" / "api" / "files.md").write_text("# Checks\n\n::: nsvctl.validate\n")
+        config["nav"] = [{"Checks": "api/files.md"}]
+    (tmp_path / "mkdocs.yml").write_text(yaml.safe_dump(config, sort_keys=False))
     source = tmp_path / "nsvctl" / "validate.py"
     source.write_text(
         source.read_text() + '\n\ndef broken(x):\n    """A check.\n\n'
