@@ -40,6 +40,7 @@ SETUP = {
     ("python3", "-m", "venv", ".venv"),
     (".", ".venv/bin/activate"),
     ("python", "-m", "pytest", "-q"),
+    ("python", "-m", "pytest", "-q", "-n", "2"),  # the full suite on both cores (.ci/run)
     ("python", "-m", "pytest", "-q", "-m", "not slow"),
     ("python", "-m", "pytest", "-q", "-m", "not slow", "-n", "2"),  # pytest-xdist
 }
