@@ -900,8 +900,8 @@ def _interpret(sys, engine, t, dt, U, x0, method, used, recording, max_state, pr
     prep = codegen.prepared(sys)
     key = prep.fused_key(codegen.OBSERVE)[0]
     evaluations = t.size * TABLE[method].stages  # the first reuses the recorded outputs
-    tier = codegen.choose_tier(sys, codegen.OBSERVE, t.size)
-    wait = codegen.tier_costs(sys, codegen.OBSERVE, t.size)[tier]  # what that tier waits for
+    # what the tier choose_tier picks would wait for: the cheaper of the two
+    wait = min(codegen.tier_costs(sys, codegen.OBSERVE, t.size).values())
     if not interpreted.worth_interpreting(key, evaluations, len(prep.flat.leaves), wait):
         return None
     return interpreted_run(sys, t, dt, U, x0, method, used, recording, max_state, progress, key)
