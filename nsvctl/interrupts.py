@@ -7,7 +7,8 @@ transforms use them, so drawing a figure runs many) the exception is printed as
 :func:`remembered_interrupts`, which the command line puts around a command, installs a
 handler that raises as Python's own does and also remembers the interrupt;
 :func:`raise_if_interrupted`, called where a command commits its results (a folder's
-outputs marked finished, a progress bar's step), raises it again if it was lost.
+outputs marked finished, a progress bar's step, the next figure of ``nsvctl paper``), raises
+it again if it was lost.
 Outside :func:`remembered_interrupts` (a user's script or a notebook) nothing changes: the
 process' handlers are left alone and the checkpoints never raise.
 """

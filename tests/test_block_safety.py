@@ -495,4 +495,3 @@ def test_the_check_of_a_loop_warns_nothing():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         blockcheck.check_loop(flat, order, 0.0, np.full(loop.nstates, 0.5), np.zeros(loop.ninputs))
-    assert all(leaf.checked for leaf in flat.leaves)

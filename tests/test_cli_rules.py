@@ -131,9 +131,10 @@ def test_an_interrupted_paper_leaves_nothing_that_looks_finished_and_a_rerun_fin
         str(out),
     ]
 
-    def one_complete_one_partial():
+    def one_complete_one_partial():  # and two configurations' figures left at least
         names = {p.name for p in out.iterdir()} if out.exists() else set()
-        return any(n in labels for n in names) and any(n.endswith(".partial") for n in names)
+        complete = len(names & set(labels))
+        return 1 <= complete <= 2 and any(n.endswith(".partial") for n in names)
 
     # The default Ctrl-C in the command: a test run started in the background of a
     # non-interactive shell inherits SIGINT ignored, and the command would then finish.
@@ -153,7 +154,9 @@ def test_an_interrupted_paper_leaves_nothing_that_looks_finished_and_a_rerun_fin
     left = {p.name for p in out.iterdir()}
     marker = json.loads((out / MARKER).read_text())
     configurations = {p for p in left if p != MARKER}
-    assert configurations and configurations < set(labels), left  # no partial, no metrics.md
+    # no partial folder, no metrics.md; every configuration may be there if the Ctrl-C was
+    # lost in a finalizer and caught again only before the summary
+    assert configurations and configurations <= set(labels), left
     for name in configurations:  # only whole configurations
         assert {p.name for p in (out / name).iterdir()} == CONFIGURATION_FILES, name
     assert marker["incomplete"] is True and set(marker["written"]) == configurations

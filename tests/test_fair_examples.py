@@ -60,7 +60,7 @@ def test_the_servo60_and_aft_cg_comparisons_share_everything_but_the_controller(
         fair.definitions(["lqr"], "winged-cone", servo60=True)
 
 
-def test_a_constraint_margin_scales_the_training_limits_of_every_tuning():
+def test_every_tuning_gets_the_constraint_margin_and_keeps_its_held_out_limits():
     fair = _fair_comparison()
     plain = fair.definitions(["tsm", "lqr_aw"], "winged-cone")
     margin = fair.definitions(["tsm", "lqr_aw"], "winged-cone", constraint_margin=0.9)
@@ -74,21 +74,7 @@ def test_a_constraint_margin_scales_the_training_limits_of_every_tuning():
 
 @pytest.mark.parametrize("value, rule", [("1.5", "must be in (0, 1]"), ("0", "must be > 0")])
 def test_a_bad_constraint_margin_is_one_line_and_exit_2(value, rule):
-    import subprocess
-    import sys
-
-    done = subprocess.run(
-        [
-            sys.executable,
-            os.path.join(EXAMPLES, "fair_comparison.py"),
-            "--constraint-margin",
-            value,
-            "--out",
-            os.devnull,
-        ],
-        capture_output=True,
-        text=True,
-    )
+    done = _run_example("fair_comparison.py", "--constraint-margin", value, "--out", os.devnull)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert f"tune.constraint_margin={float(value)!r}" in done.stderr and rule in done.stderr
 

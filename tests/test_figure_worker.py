@@ -15,7 +15,7 @@ from nsvctl.studies.figure_worker import FigureWorker
 from nsvctl.studies.scenario import Scenario
 from nsvctl.studies.study import run_scenario
 
-pytestmark = pytest.mark.skipif(
+forks = pytest.mark.skipif(
     not sys.platform.startswith("linux") or len(os.sched_getaffinity(0)) < 2,
     reason="the worker process forks (Linux) and needs two cores",
 )
@@ -31,14 +31,19 @@ def _alive(pid):
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    with open(f"/proc/{pid}/stat") as fh:  # a zombie has ended
-        return fh.read().split(")")[-1].split()[0] != "Z"
+    try:
+        with open(f"/proc/{pid}/stat") as fh:  # a zombie has ended
+            return fh.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:  # reaped since
+        return False
 
 
+@forks
 def test_figures_drawn_by_the_worker_are_those_drawn_here_pixel_for_pixel(result, tmp_path):
     import matplotlib.image
 
     here = figures.save_figures(result, str(tmp_path / "here"))
+    assert len(here) == len(figures.FIGURES)
     with FigureWorker() as worker:
         assert worker.pid not in (None, os.getpid())
         worker.submit("a", figures.figure_jobs(result, str(tmp_path / "there")))
@@ -48,6 +53,7 @@ def test_figures_drawn_by_the_worker_are_those_drawn_here_pixel_for_pixel(result
         assert np.array_equal(matplotlib.image.imread(path), matplotlib.image.imread(there))
 
 
+@forks
 def test_a_job_s_error_is_raised_in_the_caller_with_its_group(result, tmp_path):
     blocked = tmp_path / "file"
     blocked.write_text("not a folder")
@@ -56,9 +62,10 @@ def test_a_job_s_error_is_raised_in_the_caller_with_its_group(result, tmp_path):
         worker.submit("good", figures.figure_jobs(result, str(tmp_path / "good")))
         done = dict(worker.finish())
     assert isinstance(done["bad"], FileExistsError) and done["bad"].filename == str(blocked)
-    assert done["good"] is None and len(os.listdir(tmp_path / "good")) == 3
+    assert done["good"] is None and len(os.listdir(tmp_path / "good")) == len(figures.FIGURES)
 
 
+@forks
 def test_closing_at_once_ends_the_worker(result, tmp_path):
     worker = FigureWorker()
     worker.submit("a", figures.figure_jobs(result, str(tmp_path)) * 4)
@@ -71,9 +78,10 @@ def test_without_a_second_process_the_jobs_are_drawn_as_submitted(result, tmp_pa
     worker = FigureWorker(parallel=False)
     assert worker.pid is None
     worker.submit("a", figures.figure_jobs(result, str(tmp_path)))
-    assert worker.finished() == [("a", None)] and len(os.listdir(tmp_path)) == 3
+    assert worker.finished() == [("a", None)] and len(os.listdir(tmp_path)) == len(figures.FIGURES)
 
 
+@forks
 def test_a_worker_whose_parent_dies_ends_by_itself():
     parent = textwrap.dedent("""
         import os

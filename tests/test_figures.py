@@ -279,8 +279,9 @@ def test_a_saved_png_holds_the_pixels_matplotlib_draws_and_its_resolution(result
     with Image.open(path) as image, Image.open(tmp_path / "matplotlib.png") as reference:
         assert image.info["dpi"] == reference.info["dpi"] == pytest.approx((150, 150), rel=1e-4)
         assert image.info["Software"] == reference.info["Software"]
-    rng = np.random.default_rng(2)  # every byte value, in every channel, and one row only
-    for rgba in (rng.integers(0, 256, (7, 5, 4), dtype=np.uint8), np.zeros((1, 3, 4), np.uint8)):
+    rng = np.random.default_rng(2)
+    every_byte = np.stack([rng.permutation(256) for _ in range(4)], -1).astype(np.uint8)
+    for rgba in (every_byte.reshape(16, 16, 4), np.zeros((1, 3, 4), np.uint8)):  # and one row
         (tmp_path / "noise.png").write_bytes(plotting.png_bytes(rgba, 72))
         with Image.open(tmp_path / "noise.png") as image:
             assert image.mode == "RGBA" and np.array_equal(np.asarray(image), rgba)

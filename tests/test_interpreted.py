@@ -80,7 +80,7 @@ def test_python_function_calls_no_dispatcher():
     assert interpreted.python_function(None) is None
 
 
-def test_choice_by_cost_and_ski_rental():
+def test_choice_by_cost_and_ski_rental(monkeypatch):
     key = "a structure of this test"
     blocks, per = 5, interpreted.PER_BLOCK_EVALUATION
     compile_seconds = 2.0
@@ -91,7 +91,7 @@ def test_choice_by_cost_and_ski_rental():
     long = int(2.0 * compile_seconds / (blocks * per))
     assert not interpreted.worth_interpreting(key, long, blocks, compile_seconds)
     # once a compile's worth was spent interpreting this structure: compile
-    interpreted._SPENT[key] = compile_seconds
+    monkeypatch.setitem(interpreted._SPENT, key, compile_seconds)
     assert not interpreted.worth_interpreting(key, short, blocks, compile_seconds)
     assert interpreted.worth_interpreting("another structure", short, blocks, compile_seconds)
     # machine code at hand (nothing to wait for): never interpret

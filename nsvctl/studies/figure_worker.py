@@ -25,6 +25,7 @@ import signal
 import sys
 import warnings
 
+from ..interrupts import raise_if_interrupted
 from .figures import draw_figure
 from .plotting import recycled_figures
 
@@ -151,6 +152,7 @@ class FigureWorker:
         """
         yield from self.finished()
         while self._left:
+            raise_if_interrupted()  # a Ctrl-C that a finalizer of a figure swallowed
             if self._waiting:
                 self._draw_here()
                 self._receive(block=False)
