@@ -17,8 +17,9 @@ EXECUTORS = ("serial", "processes", "dask")
 
 #: The LQR baselines of the comparison, tuned by :func:`nsvctl.analysis.lqr.tune_lqr` on the
 #: §5 case (``docs/comparison.md``, "Tuning"): name -> the Bryson weights of
-#: :class:`nsvctl.analysis.lqr.BrysonWeights` and the other fields of
-#: :class:`nsvctl.analysis.lqr.LQRBaseline` (:data:`nsvctl.analysis.lqr.BASELINES` is made of it).
+#: :class:`nsvctl.blocks.lqr_weights.BrysonWeights` and the other fields of
+#: :class:`nsvctl.blocks.lqr_weights.LQRBaseline` (:data:`nsvctl.analysis.lqr.BASELINES` is
+#: made of it).
 BASELINE_SETTINGS = {
     "lqr": {"weights": {"attitude_deg": 0.1, "rate_deg": 20.0, "integral_time": 300.0}},
     "lqr_aw": {

@@ -77,9 +77,11 @@ __all__ = [
     "bound_hits",
     "bound_notes",
     "best_so_far",
+    "budget_index",
     "BOUND_TOLERANCE",
     "row_parameters",
     "tune_seeds",
+    "seed_folders",
     "training_case_seed",
     "seed_summary",
     "seed_table",
@@ -472,6 +474,11 @@ class TuningDefinition:
                 f"tune.constraint_margin={self.constraint_margin!r}: must be in (0, 1] "
                 "(the training limit is each constraint's limit times the margin)"
             )
+        if margin != 1.0 and not self.constraints:
+            raise ValueError(
+                f"tune.constraint_margin={self.constraint_margin!r}: needs tune.constraints "
+                "(the margin scales their limits in training)"
+            )
         object.__setattr__(self, "constraint_margin", margin)
         check_type(
             "tune.parameters",
@@ -780,11 +787,11 @@ def trial_score(definition, rows, heldout=False):
     -------
     dict
         ``value`` (the objective), ``constraints`` (``{metric: statistic /
-        limit - 1}``, <= 0 when met, the limit with the margin in training), ``feasible``, ``violation`` (sum of the
-        positive constraint values), ``tracking`` (the objective's
-        statistic), ``effort`` (the statistic of the summed RMS moments, N·m),
-        ``chatter`` (of the summed chattering indices, N·m/s), ``failed``
-        (cases that did not finish).
+        limit - 1}``, <= 0 when met, the limit with the margin in training),
+        ``feasible``, ``violation`` (sum of the positive constraint values),
+        ``tracking`` (the objective's statistic), ``effort`` (the statistic of
+        the summed RMS moments, N·m), ``chatter`` (of the summed chattering
+        indices, N·m/s), ``failed`` (cases that did not finish).
     """
     objective = definition.objective
     margin = 1.0 if heldout else definition.constraint_margin
@@ -1222,12 +1229,30 @@ def _rank(row):
     )
 
 
+def budget_index(trials, share):
+    """The index of the last trial within the first ``share`` of a budget of ``trials``.
+
+    Parameters
+    ----------
+    trials : int
+        Trials of the tuning (>= 1).
+    share : float
+        In (0, 1].
+
+    Returns
+    -------
+    int
+        ``ceil(trials * share) - 1``, at least 0.
+    """
+    return max(0, int(math.ceil(trials * share)) - 1)
+
+
 def best_so_far(history, tail=0.25):
     """How a tuning's best trial moved over its budget: has it stopped improving?
 
     The best is the tuner's (feasible first, then the least constraint violation,
     then the lowest objective), so that a tuning whose every trial misses a
-    constraint (``best_value`` of the history stays empty) has a curve too.
+    constraint (its ``best_value`` is NaN in every row) has a curve too.
 
     Parameters
     ----------
@@ -1244,7 +1269,9 @@ def best_so_far(history, tail=0.25):
         ``last_improvement`` (the trial number of the final best);
         ``tail_fall`` (the relative fall of the best's objective over the last
         ``tail`` of the trials: 0 when it did not move, 0.1 when it fell by 10 %,
-        measured between two bests of the same feasibility, else nan).
+        measured between two bests of the same feasibility; nan when they differ
+        in feasibility, when the tail holds no trial but the last (a budget too
+        small for ``tail``) or when the best before it is 0).
     """
     check_finite("tail", tail)
     if not 0 < tail < 1:
@@ -1257,8 +1284,13 @@ def best_so_far(history, tail=0.25):
             best = row
         values.append(float(best["value"]))
         feasible.append(bool(best["feasible"]))
-    before = max(0, int(math.ceil(len(history) * (1 - tail))) - 1)
-    fall = 1.0 - values[-1] / values[before] if feasible[before] == feasible[-1] else math.nan
+    before = budget_index(len(history), 1 - tail)
+    measurable = before < len(history) - 1 and values[before] != 0.0
+    fall = (
+        1.0 - values[-1] / values[before]
+        if measurable and feasible[before] == feasible[-1]
+        else math.nan
+    )
     return {
         "trials": len(history),
         "values": values,
@@ -1516,6 +1548,41 @@ def _run_generation(
 def _best_parameters(stored):
     """The parameters of the best of the stored trials (:func:`_rank`)."""
     return row_parameters(min((_history_row(t, None) for t in stored), key=_rank))
+
+
+def seed_folders(folder):
+    """The tunings of a :func:`tune_seeds` folder by seed, or ``folder`` itself.
+
+    Parameters
+    ----------
+    folder : str
+        A folder with ``seed-<n>`` tunings, or one tuning folder.
+
+    Returns
+    -------
+    list of (int or None, str)
+        ``(seed, its folder)`` in the order of the seeds; ``[(None, folder)]`` when
+        ``folder`` holds no ``seed-<n>`` folder.
+
+    Raises
+    ------
+    ValueError
+        No ``summary.json`` in a seed's folder (a tuning not yet run or still running),
+        or in ``folder`` when it holds no seed folders.
+    """
+    folder = os.fspath(folder)
+    seeds = sorted(
+        (int(name[len("seed-") :]), os.path.join(folder, name))
+        for name in (os.listdir(folder) if os.path.isdir(folder) else [])
+        if name.startswith("seed-") and name[len("seed-") :].isdigit()
+    )
+    found = seeds or [(None, folder)]
+    for _, path in found:
+        if not os.path.isfile(os.path.join(path, "summary.json")):
+            raise ValueError(
+                f"folder={path!r}: no summary.json (a tuning not run yet, or still running)"
+            )
+    return found
 
 
 def tune_seeds(definition, folder, **options):

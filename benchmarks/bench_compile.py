@@ -59,6 +59,8 @@ import time
 
 import numpy as np
 
+from bench_paper import export
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 LOOP = r"""
@@ -277,15 +279,12 @@ def _readme_process(tree, scale, engine, env):
 @contextlib.contextmanager
 def _trees(against):
     """``{name: folder}`` of the trees a row measures: this one and, with ``against`` (a
-    git revision), a ``git archive`` of that revision (removed afterwards)."""
+    git revision), that revision's package (:func:`bench_paper.export`, removed
+    afterwards)."""
     trees = {"this tree": ROOT}
     with tempfile.TemporaryDirectory() as other:
-        if against:
-            archive = subprocess.run(
-                ["git", "-C", str(ROOT), "archive", against], capture_output=True, check=True
-            ).stdout
-            subprocess.run(["tar", "-x", "-C", other], input=archive, check=True)
-            trees[against] = pathlib.Path(other)
+        if against:  # analysis/ inside the package, so nothing comes from this tree
+            trees[against] = export(against, pathlib.Path(other))
         yield trees
 
 
@@ -628,13 +627,14 @@ def main():
     parser.add_argument("--pairs", type=int, default=5)
     parser.add_argument("--skip-cold", action="store_true")
     parser.add_argument("--skip-commands", action="store_true")
-    parser.add_argument(
+    only = parser.add_mutually_exclusive_group()
+    only.add_argument(
         "--first-result-only", action="store_true", help="only the first-result row of issue 30"
     )
-    parser.add_argument(
+    only.add_argument(
         "--per-step-only", action="store_true", help="only the per-step rows (section 4)"
     )
-    parser.add_argument(
+    only.add_argument(
         "--cold-paper-only",
         action="store_true",
         help="only the cold nsvctl paper row of issue 30 (every cache empty, all processes)",
@@ -645,6 +645,8 @@ def main():
         help="interleave the first-result and cold paper rows with the tree of git REV",
     )
     args = parser.parse_args()
+    if args.against and args.per_step_only:
+        parser.error("--against: the per-step rows are of this tree only")
     load = os.getloadavg()[0]
     import numba
     import control

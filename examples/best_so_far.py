@@ -12,19 +12,17 @@ Run:  python examples/best_so_far.py fair-wc-cg2-fair/tsm fair-wc-cg2-fair/lqr_a
 """
 
 import argparse
-import glob
 import math
-import os
 
-from nsvctl.analysis.tune import TuningResult, best_so_far, controller_label
+from nsvctl.analysis.tune import (
+    TuningResult,
+    best_so_far,
+    budget_index,
+    controller_label,
+    seed_folders,
+)
 
-
-def seed_folders(folder):
-    """``[(seed label, folder)]`` of a tune_seeds folder, or the folder itself."""
-    folders = sorted(
-        glob.glob(os.path.join(folder, "seed-*")), key=lambda p: int(p.rsplit("-", 1)[1])
-    )
-    return [(os.path.basename(f)[len("seed-") :], f) for f in folders] or [("-", folder)]
+QUARTERS = (0.25, 0.5, 0.75, 1.0)
 
 
 def table(folders, stalled=0.01):
@@ -40,16 +38,14 @@ def table(folders, stalled=0.01):
             result = TuningResult.load(path)
             curve = best_so_far(result.history)
             n = curve["trials"]
-            at = [curve["values"][max(0, math.ceil(n * q) - 1)] for q in (0.25, 0.5, 0.75, 1.0)]
-            marks = [
-                "" if curve["feasible"][max(0, math.ceil(n * q) - 1)] else "*"
-                for q in (0.25, 0.5, 0.75, 1.0)
-            ]
+            at = [budget_index(n, q) for q in QUARTERS]
             fall = curve["tail_fall"]
             lines.append(
-                f"| {controller_label(result.definition)} | {seed} | {n} | "
+                f"| {controller_label(result.definition)} | {'-' if seed is None else seed} | {n} | "
                 f"{sum(bool(r['feasible']) for r in result.history)} | "
-                + " / ".join(f"{v:.4g}{m}" for v, m in zip(at, marks))
+                + " / ".join(
+                    f"{curve['values'][i]:.4g}{'' if curve['feasible'][i] else '*'}" for i in at
+                )
                 + f" | {curve['last_improvement']} | "
                 + ("–" if math.isnan(fall) else f"{100 * fall:.1f} %")
                 + " | "
@@ -71,12 +67,13 @@ def main():
     args = parser.parse_args()
     if not 0 < args.stalled < 1:
         parser.error(f"--stalled={args.stalled}: must be in (0, 1)")
-    for folder in args.folders:
-        if not glob.glob(os.path.join(folder, "seed-*", "summary.json")) and not os.path.exists(
-            os.path.join(folder, "summary.json")
-        ):
-            parser.error(f"{folder}: no summary.json there or in its seed-* folders")
-    print(table(args.folders, args.stalled))
+    try:
+        for folder in args.folders:
+            seed_folders(folder)  # each seed's tuning is there, before any is read
+        text = table(args.folders, args.stalled)
+    except (ValueError, OSError) as exc:
+        parser.error(str(exc))
+    print(text)
     print("\n(* the best at that point misses a constraint on the training cases)")
 
 

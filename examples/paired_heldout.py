@@ -18,9 +18,7 @@ Run:  python examples/paired_heldout.py fair-wc-cg2-mean-seeds/tsm fair-wc-cg2-m
 
 import argparse
 from dataclasses import replace
-import glob
 import json
-import os
 
 import numpy as np
 
@@ -39,16 +37,14 @@ from nsvctl.analysis.tune import (
     controller_of,
     evaluate_controller,
     load_tuning,
+    seed_folders,
     start_parameters,
 )
 
 
 def seed_results(folder):
     """The TuningResults of a tune_seeds folder (or of one tuning folder), by seed."""
-    folders = sorted(
-        glob.glob(os.path.join(folder, "seed-*")), key=lambda p: int(p.rsplit("-", 1)[1])
-    ) or [folder]
-    return [TuningResult.load(f) for f in folders]
+    return [TuningResult.load(path) for _, path in seed_folders(folder)]
 
 
 def from_folders(folder_a, folder_b):

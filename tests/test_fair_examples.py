@@ -111,3 +111,7 @@ def test_the_best_so_far_table_refuses_a_folder_without_tunings(tmp_path):
     done = _run_example("best_so_far.py", str(tmp_path))
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert "no summary.json" in done.stderr
+    (tmp_path / "seed-0").mkdir()  # a seed's tuning still running
+    done = _run_example("best_so_far.py", str(tmp_path))
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "seed-0" in done.stderr and "no summary.json" in done.stderr

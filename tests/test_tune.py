@@ -481,9 +481,11 @@ def test_a_margin_makes_a_trial_just_under_the_limit_infeasible_in_training_only
 
 
 def test_no_margin_keeps_the_fingerprint_and_a_margin_changes_it():
-    assert "constraint_margin" not in definition().to_dict()["tune"]
-    assert definition(constraint_margin=1.0).to_dict() == definition().to_dict()
-    assert definition(constraint_margin=0.9).to_dict()["tune"]["constraint_margin"] == 0.9
+    limits = {"constraints": {"m_ctrl_sat_fraction": 0.5}}
+    assert "constraint_margin" not in definition(**limits).to_dict()["tune"]
+    assert definition(constraint_margin=1.0, **limits).to_dict() == definition(**limits).to_dict()
+    margin = definition(constraint_margin=0.9, **limits)
+    assert margin.to_dict()["tune"]["constraint_margin"] == 0.9
 
 
 @pytest.mark.slow
@@ -896,6 +898,7 @@ BAD = [
     (dict(constraint_margin=0), ["tune.constraint_margin=0", "must be > 0"]),
     (dict(constraint_margin=1.1), ["tune.constraint_margin=1.1", "must be in (0, 1]"]),
     (dict(constraint_margin="90%"), ["tune.constraint_margin='90%'"]),
+    (dict(constraint_margin=0.9), ["tune.constraint_margin=0.9", "needs tune.constraints"]),
     (dict(widen_ranges=-1), ["tune.widen_ranges=-1", "integer >= 0"]),
     (dict(widen_ranges=1, widen_trials=0), ["tune.widen_trials=0", "integer >= 1"]),
     (dict(seeds=[]), ["tune.seeds=[]", "at least one"]),
@@ -1131,6 +1134,27 @@ def test_resampled_training_cases_differ_per_seed_and_keep_the_held_out_cases():
         definition(seeds=[0, 1], resample_cases="yes")
 
 
+def test_seed_folders_are_the_seeds_tunings_in_seed_order(tmp_path):
+    from nsvctl.analysis.tune import seed_folders
+
+    for seed in (10, 2):
+        (tmp_path / f"seed-{seed}").mkdir()
+        (tmp_path / f"seed-{seed}" / "summary.json").write_text("{}")
+    (tmp_path / "seed-notes").mkdir()  # not a seed's tuning: not read
+    assert seed_folders(tmp_path) == [
+        (2, str(tmp_path / "seed-2")),
+        (10, str(tmp_path / "seed-10")),
+    ]
+    (tmp_path / "seed-3").mkdir()  # a tuning still running
+    with pytest.raises(ValueError, match=r"seed-3'?: no summary.json"):
+        seed_folders(tmp_path)
+    alone = tmp_path / "seed-3"
+    with pytest.raises(ValueError, match="no summary.json"):
+        seed_folders(alone)
+    (alone / "summary.json").write_text("{}")
+    assert seed_folders(alone) == [(None, str(alone))]
+
+
 def _row(trial, value, feasible=True, violation=0.0):
     return {"trial": trial, "value": value, "feasible": feasible, "violation": violation}
 
@@ -1160,6 +1184,9 @@ def test_best_so_far_falls_with_the_tuners_best_and_measures_the_last_quarter():
     # a best that becomes feasible in the last quarter: no ratio of unlike bests
     late = best_so_far([_row(n, 1.0, False, 1.0) for n in range(7)] + [_row(7, 5.0)])
     assert np.isnan(late["tail_fall"])
+    # three trials: the last quarter holds only the last one; a best of 0: no relative fall
+    assert np.isnan(best_so_far([_row(0, 2.0), _row(1, 1.0), _row(2, 0.5)])["tail_fall"])
+    assert np.isnan(best_so_far([_row(n, 0.0) for n in range(8)])["tail_fall"])
     for bad in (0.0, 1.0, float("nan")):
         with pytest.raises(ValueError, match="tail="):
             best_so_far(history, tail=bad)
