@@ -26,7 +26,13 @@ import statistics
 import tempfile
 import time
 
-from nsvctl.analysis.campaign import load_campaign, evaluate_batch, case_parameters, configure_case
+from nsvctl.analysis.campaign import (
+    _tsm_metrics,
+    case_parameters,
+    configure_case,
+    evaluate_batch,
+    load_campaign,
+)
 from nsvctl.analysis.executors import run_campaign
 from nsvctl.analysis.campaign_report import summarize, format_summary
 from nsvctl.studies.scenario_batch import scenario_batch
@@ -45,8 +51,8 @@ def cpu_now():
 def construction(campaign, repeats=7):
     """Median CPU ms per case of ``scenario_batch`` of the campaign's batches of cases."""
     size = campaign.batch_size
-    configured = [
-        configure_case(campaign, case_parameters(campaign, i)[0])
+    configured = [  # the campaign's cases again if it has fewer
+        configure_case(campaign, case_parameters(campaign, i % campaign.cases)[0])
         for i in range(size * (repeats + 1))
     ]
     times = []
@@ -64,19 +70,14 @@ def breakdown(campaign, cases=5, rounds=9):
     configured = [configure_case(campaign, case_parameters(campaign, i)[0]) for i in indices]
     work = campaign.cases * int(round(configured[0][0].T / configured[0][0].dt) + 1)
 
-    def compiled(metrics):
+    def without_hook():  # the campaign's batch call (_tsm_metrics) with the hook off
         batch = scenario_batch(*([c[j] for c in configured] for j in (0, 2, 1)))
-        if metrics:
-            simulate_batch(
-                batch, metrics_only=True, t_skip=campaign.t_skip, threads=1, expected_work=work
-            )
-        else:
-            simulate_batch(batch, metrics=False, signals=(), threads=1, expected_work=work)
+        simulate_batch(batch, metrics=False, signals=(), threads=1, expected_work=work)
 
     parts = {
         "the campaign's task (evaluate_batch)": lambda: evaluate_batch(campaign, indices),
-        "scenario_batch + compiled run, metrics": lambda: compiled(True),
-        "scenario_batch + compiled run, no hook": lambda: compiled(False),
+        "scenario_batch + compiled run, metrics": lambda: _tsm_metrics(campaign, configured),
+        "scenario_batch + compiled run, no hook": without_hook,
         "sampling and configuring the cases": lambda: [
             configure_case(campaign, case_parameters(campaign, i)[0]) for i in indices
         ],
