@@ -18,7 +18,7 @@ medians over interleaved pairs (the machines are shared and noisy):
 1. **once per install**: nsvctl's own compiled parts (the runner of linked loops, the
    paper's and the NSV's block functions), each in a subprocess with empty caches;
 2. **first result of a new structure**: one subprocess per loop with an empty loop cache
-   (a new ``NSVCTL_CACHE_DIR`` holding only nsvctl's tables, their generated dispatchers;
+   (a new ``NSVCTL_CACHE_DIR`` holding only nsvctl's table functions, each compiled;
    nsvctl's own numba caches warm, as after any first use),
    CPU seconds from after the imports to the first result, on the linked tier (the
    default for a new structure) and the fused one, with the estimate nsvctl announced;
@@ -413,9 +413,9 @@ _TABLES = []
 
 
 def empty_loop_cache(folder):
-    """A compile cache in ``folder`` that holds nsvctl's tables (their generated
-    dispatchers, compiled once per install into the compile cache) and no loop: a copy of
-    one made once per benchmark run."""
+    """A compile cache in ``folder`` that holds nsvctl's table functions (each compiled
+    once per install into the compile cache) and no loop: a copy of one made once per
+    benchmark run."""
     if not _TABLES:
         _TABLES.append(tempfile.TemporaryDirectory())
         child_cpu(
@@ -423,7 +423,8 @@ def empty_loop_cache(folder):
                 sys.executable,
                 "-c",
                 "from nsvctl.engine import registry\n"
-                "for table in registry.tables():\n    table.address()",
+                "for table in registry.tables():\n"
+                "    for unit in table.units:\n        unit.address()",
             ],
             {**os.environ, "NSVCTL_CACHE_DIR": _TABLES[0].name, "NSVCTL_NOTICES": "0"},
         )
@@ -513,9 +514,14 @@ if which == "runner":                   # a block of the user's: no table of nsv
     loop = codegen.compile_system(block)
     start = time.process_time()          # the runner alone, not the block
     loop.ensure_compiled("single")
-else:
-    linking.table(which).address()     # a table of nsvctl's block functions, by key
-print(time.process_time() - start)
+    print(time.process_time() - start)
+else:                                   # each function of a table of nsvctl's, in order
+    each = []
+    for unit in linking.registry.table(which).units:
+        begin = time.process_time()
+        unit.address()
+        each.append(time.process_time() - begin)
+    print(time.process_time() - start, *each)
 """
 
 
@@ -539,8 +545,12 @@ def once_per_install(results):
                 "NSVCTL_NOTICES": "0",
             }
             _, out = child_cpu([sys.executable, "-c", ONCE, which], env)
-        results[f"once per install: {which}"] = float(out)
-        print(f"{which:32s}: {float(out):5.1f} s (estimate {estimate:4.1f} s)", flush=True)
+        whole, *each = (float(v) for v in out.split())
+        results[f"once per install: {which}"] = whole
+        print(f"{which:32s}: {whole:5.1f} s (estimate {estimate:4.1f} s)", flush=True)
+        if each:  # each function of a table, the later ones sharing what the earlier compiled
+            for unit, seconds in zip(registry.table(which).units, each):
+                print(f"  {unit.name:30s}: {seconds:5.2f} s (estimate {unit.seconds:4.2f} s)")
 
 
 #: The §5 cascade's rows of :func:`per_step`: the hand loop and the two tiers.

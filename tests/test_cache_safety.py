@@ -158,10 +158,10 @@ print(repr(float(resp.outputs[-1])))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("entry", ["nsvctl_table_*.dispatch", "loop_template.integrate"])
+@pytest.mark.parametrize("entry", ["nsvctl_table_*.call", "loop_template.integrate"])
 def test_a_damaged_entry_of_nsvctls_own_code_is_discarded_and_compiled_again(tmp_path, entry):
-    """nsvctl's block functions (the dispatcher generated for their table, in the compile
-    cache) and the runner of linked loops (in numba's cache of nsvctl's modules), each
+    """nsvctl's block functions (the C function generated for each function of their
+    table, in the compile cache) and the runner of linked loops (in numba's cache of nsvctl's modules), each
     compiled once per install: their files are checksummed too."""
     numba_cache = tmp_path / "numba"
     env = {"NUMBA_CACHE_DIR": str(numba_cache)}
@@ -194,9 +194,13 @@ def test_nsvctl_looks_for_numba_cache_files_where_numba_keeps_them(tmp_path, num
 
 
 SHARED_COMPILE = """
-import logging
+import logging, sys, threading
 from nsvctl.blocks import functions, library
 from nsvctl.engine import linking
+done = threading.Event()
+if sys.argv[1:] == ["thread"]:  # another thread runs: a new Python process, not a fork
+    threading.Thread(target=done.wait).start()
+forks = linking.forks()
 notes = []
 class Keep(logging.Handler):
     def emit(self, record):
@@ -204,31 +208,45 @@ class Keep(logging.Handler):
 logger = logging.getLogger("nsvctl")
 logger.addHandler(Keep())
 logger.setLevel(logging.DEBUG)
-keys = [library.LIBRARY_BLOCKS.key, functions.PAPER_BLOCKS.key]
+keys = [library.LIBRARY_BLOCKS.unit(library.gain_output).key,
+        functions.PAPER_BLOCKS.unit(functions.law_output).key]
 here, there = linking.table_shares(keys)
 h2, t2 = linking.table_shares(keys, here_extra=100.0)    # this process is busy: all there
 assert (not h2 and len(t2) == 2) if there else (len(h2) == 2 and not t2)
 seen = []
-meanwhile = lambda: seen.append([linking.table(k.key).is_compiled() for k in here + there])
+meanwhile = lambda: seen.append([k.is_compiled() for k in here + there])
 linking.compile_tables(keys, meanwhile)
-print(len(here), len(there), all(linking.table(key).is_compiled() for key in keys),
-      [note for note in notes if "second process" in note], seen)
+print(len(here), len(there), all(linking.table_function(key).is_compiled() for key in keys),
+      [note for note in notes if "second process" in note], seen, forks)
+done.set()
 """
 
 
 @pytest.mark.slow
-def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp_path):
-    """On two cores the first loop after an install compiles half of nsvctl's tables in a
-    second process: it must succeed (no fallback), and this process must load its share
+@pytest.mark.parametrize("second", ["fork", "thread"])
+def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp_path, second):
+    """On two cores the first loop after an install compiles half of nsvctl's table functions in a
+    second process, forked from a process that runs one thread (on Linux) and a new Python
+    process otherwise: it must succeed (no fallback), and this process must load its share
     from numba's cache without a damaged-file notice; on one core it compiles both."""
-    out, notes = run(tmp_path / "nsvctl", SHARED_COMPILE, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
-    two = len(os.sched_getaffinity(0)) >= 2
-    # what this process compiles meanwhile runs after its own share, before it loads the other
-    assert out == ("1 1 True [] [[True, False]]" if two else "2 0 True [] [[True, True]]"), (
-        out,
-        notes,
+    argv = ["thread"] if second == "thread" else []
+    out = subprocess.run(
+        [sys.executable, "-c", SHARED_COMPILE, *argv],
+        capture_output=True,
+        text=True,
+        env={
+            **os.environ,
+            "NSVCTL_CACHE_DIR": str(tmp_path / "nsvctl"),
+            "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
+        },
     )
-    assert "compile cache:" not in notes
+    assert out.returncode == 0, out.stderr
+    two = len(os.sched_getaffinity(0)) >= 2
+    forks = second == "fork" and sys.platform.startswith("linux")
+    # what this process compiles meanwhile runs after its own share, before it loads the other
+    expected = "1 1 True [] [[True, False]]" if two else "2 0 True [] [[True, True]]"
+    assert out.stdout.strip() == f"{expected} {forks}", (out.stdout, out.stderr)
+    assert "compile cache:" not in out.stderr
 
 
 FIRST_RUN = """
@@ -269,9 +287,10 @@ HOLD_ENTRY = """
 import sys, time
 from nsvctl.engine import codegen, compiled
 from nsvctl.blocks import library
-folder, stem = codegen._numba_cache_folder(), f"nsvctl_table_{library.LIBRARY_BLOCKS.hash()}"
+unit = library.LIBRARY_BLOCKS.unit(library.lag_actuator_update)   # the one TABLE_RUN calls
+folder, stem = codegen._numba_cache_folder(), f"nsvctl_table_{unit.hash()}"
 with compiled.entry_lock(folder, stem):
-    half = folder / f"{stem}.dispatch-0.py311.nbi"   # an entry another process still writes
+    half = folder / f"{stem}.call-0.py311.nbi"   # an entry another process still writes
     half.write_bytes(b"not yet")
     print("held", flush=True)
     time.sleep(float(sys.argv[1]))

@@ -832,13 +832,7 @@ def test_a_new_structure_of_compiled_blocks_compiles_nothing():
     """The linked tier compiles blocks, not loops: a loop wired differently from blocks
     that a loop already used needs no compilation."""
 
-    @numba.njit
-    def F(x, out):
-        out[0] = -x[0]
-
-    @numba.njit
-    def G(x, out):
-        out[0, 0] = 1.0
+    F, G = _linear_model(-1.0, 1.0)
 
     limits = SaturationLimits(1.0, -1.0)
     first = codegen.compile_system(tsm_loop(1, F, G, LoopGains(), limits, name="first"))
@@ -905,17 +899,26 @@ def test_a_block_that_cannot_compile_is_warned_once_naming_it():
         simulate(loop, t, 1.0, 0.0, engine="compiled")
 
 
+def _linear_model(a, g):
+    """F(x) = a x, G(x) = g as numba functions made for the caller: a model that no loop of
+    another test used (the constants are part of the functions' fingerprint)."""
+
+    @numba.njit
+    def F(x, out):
+        out[0] = a * x[0]
+
+    @numba.njit
+    def G(x, out):
+        out[0, 0] = g
+
+    return F, G
+
+
 @pytest.mark.slow
 def test_a_compile_is_announced_with_an_estimate_and_can_be_silenced(tmp_path, monkeypatch, caplog):
     monkeypatch.setenv("NSVCTL_CACHE_DIR", str(tmp_path))
 
-    @numba.njit
-    def F(x, out):
-        out[0] = -3.0 * x[0]
-
-    @numba.njit
-    def G(x, out):
-        out[0, 0] = 1.0
+    F, G = _linear_model(-3.0, 1.0)
 
     loop = tsm_loop(1, F, G, LoopGains(), SaturationLimits(1.0, -1.0), name="announced")
     with caplog.at_level("INFO", logger="nsvctl.notices"):
@@ -936,106 +939,157 @@ def test_a_compile_is_announced_with_an_estimate_and_can_be_silenced(tmp_path, m
 
 def test_a_loop_on_a_new_model_compiles_only_its_model_stages():
     """nsvctl's block functions bind nothing (their tables are compiled once per install):
-    a §3 loop on a model no loop used before compiles two model stages, F and G (shared by
-    the plant, the observer and the law) and G (the auxiliary system), and nothing else."""
+    a §3 loop on a model no loop used before has two model stages, F and G (shared by the
+    plant, the observer and the law) and G (the auxiliary system), and nothing else; the
+    loop copies the values of every stage but the observer's, which runs first (the same
+    functions of the same state), and so compiles only that one."""
 
-    @numba.njit
-    def F(x, out):
-        out[0] = -2.5 * x[0]
-
-    @numba.njit
-    def G(x, out):
-        out[0, 0] = 1.5
+    F, G = _linear_model(-2.5, 1.5)
 
     flat = codegen.flatten(tsm_loop(1, F, G, LoopGains(), SaturationLimits(1.0, -1.0)))
     assert all(linking.own_table(leaf) is not None for leaf in flat.leaves)
     pending = linking.pending(flat.leaves, codegen.fingerprint, codegen.cached_on_disk)
-    own = [(name, kind) for name, kind, key, _ in pending if linking.table(key) is None]
+    own = [(name, kind) for name, kind, key, _ in pending if linking.table_function(key) is None]
     assert own == [("plant", "model"), ("auxiliary_system", "model")], own
+    plan = codegen.model_plan(flat, codegen.evaluation_order(flat))
+    pending = linking.pending(flat.leaves, codegen.fingerprint, codegen.cached_on_disk, plan)
+    own = [(name, kind) for name, kind, key, _ in pending if linking.table_function(key) is None]
+    assert own == [("tsm_observer", "model")], own
+
+
+def test_a_linked_loop_does_not_compile_a_model_stage_it_copies(tmp_path, monkeypatch):
+    """The linked tier compiles no model stage whose values the loop copies from an
+    earlier stage (it never calls it), and its run equals the fused tier's to the bit."""
+    monkeypatch.setenv("NSVCTL_CACHE_DIR", str(tmp_path))
+
+    F, G = _linear_model(-3.5, 1.25)
+
+    loop = tsm_loop(1, F, G, LoopGains(), SaturationLimits(1.0, -1.0))
+    flat = codegen.flatten(codegen.with_compiled_leaves(loop))
+    keys = {
+        leaf.name: key
+        for leaf in flat.leaves
+        for kind, key, _, _ in linking.parts(leaf, codegen.fingerprint)
+        if kind == "model"
+    }
+    t = nsvctl.time_grid(0.2, 1e-3)
+    U = np.vstack([np.sin(t), np.cos(t), 0.1 * np.ones_like(t)])
+    x0 = nsvctl.initial_state(loop, {"x[0]": 0.2, "z[0]": 0.2})
+    linked = nsvctl.simulate(loop, t, U, x0, method="euler", engine="linked")
+    assert keys["plant"] == keys["tsm_observer"] != keys["auxiliary_system"]
+    assert codegen.cached_on_disk(f"nsvctl_model_{keys['tsm_observer']}")
+    assert not codegen.cached_on_disk(f"nsvctl_model_{keys['auxiliary_system']}")
+    fused = nsvctl.simulate(loop, t, U, x0, method="euler", engine="fused")
+    assert np.array_equal(linked.outputs, fused.outputs)
+    assert np.array_equal(linked.states, fused.states)
 
 
 @pytest.mark.slow
 def test_every_function_table_is_registered_in_a_fresh_process():
     """The second process of linking.compile_tables starts from nothing: importing the
     engine alone registers every table (nsvctl's package imports the modules that make
-    them), and a key finds its table even before its module is imported."""
+    them), and a key finds its table, and a function's key its function, even before the
+    table's module is imported."""
     here = sorted(table.key for table in registry.tables())
     assert len(here) == 4
+    units = [unit.key for table in registry.tables() for unit in table.units]
     code = (
         "import sys\nfrom nsvctl.engine import registry\n"
         "print(sorted(t.key for t in registry.tables()))\n"
-        "print(all(registry.table(k) is not None for k in sys.argv[1:]))"
+        "print(all(registry.table(k) is not None for k in sys.argv[1:5]))\n"
+        "print([registry.table_function(k).name for k in sys.argv[5:]])"
     )
     out = subprocess.run(
-        [sys.executable, "-c", code, *here], capture_output=True, text=True, check=True
+        [sys.executable, "-c", code, *here, *units], capture_output=True, text=True, check=True
     ).stdout.split("\n")
-    assert out[:2] == [str(here), "True"]
+    names = [unit.name for table in registry.tables() for unit in table.units]
+    assert out[:3] == [str(here), "True", str(names)]
     assert registry.table("nsvctl.engine.nothing_here.dispatch") is None
+    last = registry.tables()[0]
+    for key in (
+        "nsvctl.engine.nothing_here.dispatch[0]",
+        f"{last.key}[{len(last.units)}]",
+        f"{last.key}[x]",
+        last.key,
+    ):
+        assert registry.table_function(key) is None, key
 
 
-@pytest.mark.parametrize("table", registry.tables(), ids=lambda table: table.key)
-def test_each_dispatcher_calls_the_function_of_its_number(table):
-    """A generated dispatcher's branch ``which == k`` calls function k of its table (the
-    last one in the final ``else``), with the work array if the function takes one: a
-    mismatch would run the wrong block."""
-    tree = ast.parse(table.source("k"))
-    chain = next(node for node in ast.walk(tree) if isinstance(node, ast.If))
-    called = []
-    while True:
-        test = chain.test
-        assert isinstance(test, ast.Compare) and test.left.id == "which"
-        assert test.comparators[0].value == len(called)
-        called.append(chain.body[0].value)
-        if not (len(chain.orelse) == 1 and isinstance(chain.orelse[0], ast.If)):
-            break
-        chain = chain.orelse[0]
-    called.append(chain.orelse[0].value)
+@pytest.mark.parametrize(
+    "unit",
+    [unit for table in registry.tables() for unit in table.units],
+    ids=lambda unit: f"{unit.key}-{unit.name}",
+)
+def test_each_table_function_calls_its_own_function(unit):
+    """The generated module of a table's function k calls function k of the table (the
+    only function it binds), with the work array if the function takes one: a mismatch
+    would run the wrong block."""
+    tree = ast.parse(unit.source("k"))
     bound = next(node for node in tree.body if isinstance(node, ast.Assign))
-    names = [target.id for target in bound.targets[0].elts]
-    assert [call.func.id for call in called] == names
-    assert len(names) == len(table.functions)
-    for call, f in zip(called, table.functions):
-        work = ["W"] if f.py_func.__code__.co_argcount == 6 else []
-        assert [a.id for a in call.args] == ["t", "X", "U", "P", *work, "O"]
+    assert [target.id for target in bound.targets[0].elts] == ["_f"]
+    (call,) = [
+        node
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "_f"
+    ]
+    table = registry.table(unit.key.partition("[")[0])
+    k = int(unit.key.partition("[")[2][:-1])
+    assert table.functions[k] is unit.function and table.unit(unit.function) is unit
+    work = ["W"] if unit.function.py_func.__code__.co_argcount == 6 else []
+    assert [a.id for a in call.args] == ["t", "X", "U", "P", *work, "O"]
 
 
 @pytest.mark.parametrize("module", ["bad\rimport os", "a b", "", "x..y", 3])
 def test_a_function_table_refuses_a_module_name_that_is_not_one(module):
-    """The table's module name keys it and is written into its generated dispatcher: a
+    """The table's module name keys it and is written into its generated modules: a
     name with a line break would run as code when the cached module is imported."""
     from nsvctl.blocks import library
     from nsvctl.engine import registry
 
     with pytest.raises(ValueError, match="must be a module name"):
-        registry.FunctionTable(module, (library.gain_output,), 1.0)
+        registry.FunctionTable(module, (library.gain_output,), (1.0,))
+
+
+@pytest.mark.parametrize("seconds", [1.0, (1.0, 2.0), (0.0,), (-1.0,)])
+def test_a_function_table_needs_one_positive_estimate_per_function(seconds):
+    """The estimates split the compile between two processes and give the notice's time:
+    one per function, each positive."""
+    from nsvctl.blocks import library
+    from nsvctl.engine import registry
+
+    with pytest.raises(ValueError, match="seconds="):
+        registry.FunctionTable("test_estimates", (library.gain_output,), seconds)
 
 
 def test_a_new_function_table_is_one_tuple_of_functions(tmp_path):
-    """A table is its tuple of functions and nothing else: its dispatcher, generated from
-    the tuple, runs function k for ``which`` = k (a gain: y = k u; a sum: y = u1 - u2),
-    and a second process finds it in numba's cache and compiles nothing."""
+    """A table is its tuple of functions and nothing else: function k's C function,
+    generated from it, runs function k (a gain: y = k u; a sum: y = u1 - u2); only the
+    functions called compile, and a second process finds them in numba's cache and
+    compiles nothing."""
     code = textwrap.dedent("""
         import ctypes, numpy as np
         from nsvctl.blocks import library
         from nsvctl.engine import registry
-        table = registry.FunctionTable("test_tables", (library.sum_output,
-                                                       library.gain_output), 1.0)
+        table = registry.FunctionTable(
+            "test_tables", (library.sum_output, library.gain_output, library.integrator_update),
+            (1.0, 1.0, 1.0))
         assert registry.table("test_tables.dispatch") is table
-        ready = table.is_compiled()
-        f = ctypes.CFUNCTYPE(ctypes.c_int32, ctypes.c_double,
-                             *[ctypes.POINTER(ctypes.c_double)] * 5,
-                             ctypes.POINTER(ctypes.c_int64))(table.address())
-        def call(which, u, p, nout):
+        ready = [unit.is_compiled() for unit in table.units]
+        def call(f, u, p, nout):
+            unit = table.unit(f)
+            c = ctypes.CFUNCTYPE(ctypes.c_int32, ctypes.c_double,
+                                 *[ctypes.POINTER(ctypes.c_double)] * 5,
+                                 ctypes.POINTER(ctypes.c_int64))(unit.address())
             x, w, out = np.zeros(1), np.zeros(1), np.full(nout, np.nan)
             u, p = np.asarray(u, float), np.asarray(p, float)
-            dims = np.array([0, u.size, p.size, 0, nout, which], dtype=np.int64)
+            dims = np.array([0, u.size, p.size, 0, nout], dtype=np.int64)
             ptr = lambda a: a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-            status = f(0.0, ptr(x), ptr(u), ptr(p), ptr(w), ptr(out),
+            status = c(0.0, ptr(x), ptr(u), ptr(p), ptr(w), ptr(out),
                        dims.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)))
-            return status, out.tolist()
-        print(ready, call(table.number(library.gain_output), [2.0], [3.0], 1),
-              call(table.number(library.sum_output), [5.0, 1.5], [1.0, -1.0], 1),
-              table._compiled.cache_hits)
+            return status, out.tolist(), unit._compiled.cache_hits
+        print(ready, call(library.gain_output, [2.0], [3.0], 1),
+              call(library.sum_output, [5.0, 1.5], [1.0, -1.0], 1),
+              [unit.is_compiled() for unit in table.units])
     """)
     env = {
         **os.environ,
@@ -1047,10 +1101,9 @@ def test_a_new_function_table_is_one_tuple_of_functions(tmp_path):
         for _ in range(2)
     ]
     assert all(run.returncode == 0 for run in runs), [run.stderr for run in runs]
-    first, second = (run.stdout.split() for run in runs)
-    assert first[0] == "False" and second[0] == "True"
-    assert " ".join(first[1:-1]) == "(0, [6.0]) (0, [3.5])" == " ".join(second[1:-1])
-    assert (first[-1], second[-1]) == ("0", "1")
+    first, second = (run.stdout.strip() for run in runs)
+    assert first == ("[False, False, False] (0, [6.0], 0) (0, [3.5], 0) [True, True, False]"), first
+    assert second == ("[True, True, False] (0, [6.0], 1) (0, [3.5], 1) [True, True, False]"), second
 
 
 def test_a_model_stage_must_read_what_the_block_has_at_hand():

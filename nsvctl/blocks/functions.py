@@ -334,10 +334,11 @@ PAPER_BLOCKS = FunctionTable(
         super_twisting_output,
         super_twisting_update,
     ),
-    7.7,
+    (0.7, 0.3, 0.6, 0.5, 0.8, 0.8, 1.6, 0.4, 0.3, 0.3, 0.9, 0.5),
 )
-"""The paper's block functions above, numbered by their place in the tuple (the
-``which`` of the dispatcher generated from it, :class:`~nsvctl.engine.registry.FunctionTable`)."""
+"""The paper's block functions above, each compiled on its own the first time a
+loop calls it (:class:`~nsvctl.engine.registry.FunctionTable`); the estimates are each
+function's compile CPU seconds."""
 
 
 def __getattr__(name):

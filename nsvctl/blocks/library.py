@@ -638,7 +638,8 @@ LIBRARY_BLOCKS = FunctionTable(
         noise_output,
         sinusoid_output,
     ),
-    4.5,
+    (0.7, 0.5, 0.5, 0.5, 0.6, 0.5, 0.6, 0.5, 1.3),
 )
-"""The library's block functions, numbered by their place in the tuple (the
-``which`` of the dispatcher generated from it, :class:`~nsvctl.engine.registry.FunctionTable`)."""
+"""The library's block functions, each compiled on its own the first time a
+loop calls it (:class:`~nsvctl.engine.registry.FunctionTable`); the estimates are each
+function's compile CPU seconds."""

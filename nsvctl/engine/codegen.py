@@ -349,6 +349,7 @@ class Preparation:
         Preparation.made += 1
         self.stamp, self.system, self.loops = stamp_, _converted(system), {}
         self.flattenings, self._flat, self._order, self._reason = 0, None, None, False
+        self._plan = None
         self.linked_work = 0
         self._fused, self._ready = {}, {}
 
@@ -373,6 +374,13 @@ class Preparation:
         if self._order is None:
             self._order = evaluation_order(self.flat)
         return self._order
+
+    @property
+    def plan(self):
+        """:func:`model_plan` of :attr:`flat` and :attr:`order`."""
+        if self._plan is None:
+            self._plan = model_plan(self.flat, self.order)
+        return self._plan
 
     def fused_key(self, observe):
         """``(key, cacheable)`` of the fused module of the system with the hook ``observe``."""
@@ -852,15 +860,17 @@ def cached_on_disk(stem):
 #: fingerprint, which holds the bytecode of the function, of what it closes over and of
 #: every function it calls, in kB); a fused loop costs ``FUSED_FACTOR`` × the sum over its
 #: blocks' functions; the runner of the linked loops, compiled once per install, a fixed
-#: time (nsvctl's own block functions carry theirs: ``FunctionTable.seconds``); a second
-#: Python process, which compiles a share of those tables (:func:`linking.compile_tables`),
-#: ``PROCESS`` seconds to start and import nsvctl.
+#: time (nsvctl's own block functions carry theirs: ``TableFunction.seconds``); a second
+#: Python process, which compiles a share of those functions (:func:`linking.compile_tables`),
+#: ``PROCESS`` seconds to start and import nsvctl, a forked one ``FORK`` seconds (numba's
+#: first compile in it).
 COMPILE_MODEL = {
     "base": 0.45,
     "per_kb": 0.10,
     "fused_factor": 0.8,
     "interpreter": 3.5,
     "process": 3.0,
+    "fork": 0.5,
 }
 
 
@@ -895,24 +905,30 @@ def _pending_estimate(pending, runner=0.0):
 
 
 def _shared_estimate(keys, rest):
-    """Estimated seconds to wait for nsvctl's tables ``keys`` as :func:`linking.compile_tables`
+    """Estimated seconds to wait for nsvctl's table functions ``keys`` as :func:`linking.compile_tables`
     shares them between two processes, with ``rest`` seconds compiled here meanwhile."""
-    here, there = linking.table_shares(keys, rest, COMPILE_MODEL["process"])
+    here, there = linking.table_shares(keys, rest, _start_estimate())
     return max(
         rest + sum(t.seconds for t in here),
-        sum(t.seconds for t in there) + COMPILE_MODEL["process"] if there else 0.0,
+        sum(t.seconds for t in there) + _start_estimate() if there else 0.0,
     )
 
 
+def _start_estimate():
+    """Estimated seconds before the second process of :func:`linking.compile_tables`
+    compiles: forked (:func:`linking.forks`) or a new Python process."""
+    return COMPILE_MODEL["fork" if linking.forks() else "process"]
+
+
 def _pending_split(pending):
-    """The keys of nsvctl's tables among ``pending``, and the estimated seconds of the
-    other parts."""
+    """The keys of nsvctl's table functions among ``pending``, and the estimated seconds
+    of the other parts."""
     return (
-        [key for _, _, key, _ in pending if linking.table(key) is not None],
+        [key for _, _, key, _ in pending if linking.table_function(key) is not None],
         sum(
             functions_estimate(functions)
             for _, _, key, functions in pending
-            if linking.table(key) is None
+            if linking.table_function(key) is None
         ),
     )
 
@@ -1120,7 +1136,7 @@ def load_module(name, source, functions=None, key=None):
     return module
 
 
-# nsvctl's function tables generate their dispatchers as modules of this cache too
+# nsvctl's function tables generate their functions' modules in this cache too
 registry.register_module_loader(load_module, fingerprint, cached_on_disk)
 
 
@@ -1144,8 +1160,10 @@ def _interpreter(observe):
 def _link(system, flat, order, observe, runner=None):
     """The linked :class:`CompiledLoop`: each block's functions compiled (or loaded), and
     the interpreter's ``runner`` (a kind of :data:`RUNNERS`) while nsvctl's tables compile
-    in a second process."""
-    pending = linking.pending(flat.leaves, fingerprint, cached_on_disk)
+    in a second process.  A model stage whose values the loop copies from an earlier one
+    (:func:`model_plan`) is not compiled."""
+    plan = model_plan(flat, order)
+    pending = linking.pending(flat.leaves, fingerprint, cached_on_disk, plan)
     keys, rest = _pending_split(pending)
     interpreter = _interpreter(observe)
     if runner is not None and keys and not _runner_ready(_runner(interpreter, runner)):
@@ -1154,39 +1172,39 @@ def _link(system, flat, order, observe, runner=None):
         runner = None
     estimate = _shared_estimate(keys, rest)
     if estimate > 1.0:
-        names = [
-            f"{kind} of {name}"
-            if linking.table(key) is None
-            else f"nsvctl's block functions {key} (once per install)"
-            for name, kind, key, _ in pending
-        ]
+        names = [f"{kind} of {name}" for name, kind, key, _ in pending if key not in keys] + [
+            f"nsvctl's block functions {', '.join(linking.table_function(key).name for key in keys)} "
+            "(once per install)"
+        ] * bool(keys)
         names += [f"nsvctl's runner ({runner}) of linked loops (once per install)"] * bool(runner)
         notice(
-            f"compiling {len(names)} new part(s) of loop {system.name!r} "
+            f"compiling {len(pending) + bool(runner)} new part(s) of loop {system.name!r} "
             f"({', '.join(names)}): about {seconds_text(estimate)}, once (cached)"
         )
         log.debug("loop %r: compile cache %s", system.name, cache_dir())
 
     def meanwhile():  # while a second process compiles its share of the tables
         spent = sum(
-            linking.block_addresses(leaf, load_module, fingerprint, tables=False)[1]
-            for leaf in flat.leaves
+            linking.block_addresses(
+                leaf, load_module, fingerprint, tables=False, model=b not in plan
+            )[1]
+            for b, leaf in enumerate(flat.leaves)
         )
         if runner is not None:  # its types are every linked loop's: addresses not needed
-            stand_in = linking.program(
-                flat, order, [{"model": 0}] * len(flat.leaves), model_plan(flat, order)
-            )
+            stand_in = linking.program(flat, order, [{"model": 0}] * len(flat.leaves), plan)
             spent += CompiledLoop(
                 system, flat, order, "linked", interpreter, stand_in, ""
             ).ensure_compiled(runner, announce=False)
         return spent
 
-    spent, addresses = linking.compile_tables(keys, meanwhile, rest, COMPILE_MODEL["process"]), []
-    for leaf in flat.leaves:
-        address, seconds = linking.block_addresses(leaf, load_module, fingerprint)
+    spent, addresses = linking.compile_tables(keys, meanwhile, rest, _start_estimate()), []
+    for b, leaf in enumerate(flat.leaves):
+        address, seconds = linking.block_addresses(
+            leaf, load_module, fingerprint, model=b not in plan
+        )
         addresses.append(address)
         spent += seconds
-    program = linking.program(flat, order, addresses, model_plan(flat, order))
+    program = linking.program(flat, order, addresses, plan)
     blocks = [[key for _, key, _, _ in linking.parts(leaf, fingerprint)] for leaf in flat.leaves]
     wiring = [array.tobytes().hex() for array in program[2:]] + [
         np.delete(program[1], 1, axis=1).tobytes().hex()
@@ -1317,7 +1335,9 @@ def tier_costs(system, observe=OBSERVE, work=0, expected_work=0):
     linked = (
         runner
         if (observe, "linked") in prep.loops
-        else _pending_estimate(linking.pending(flat.leaves, fingerprint, cached_on_disk), runner)
+        else _pending_estimate(
+            linking.pending(flat.leaves, fingerprint, cached_on_disk, prep.plan), runner
+        )
     ) + counted * LINKED_EXTRA_PER_POINT
     if "fused_estimate" not in prep.__dict__:
         prep.fused_estimate = compile_estimate(flat, "fused", "single")

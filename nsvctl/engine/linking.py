@@ -24,6 +24,7 @@ import logging
 import os
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -42,13 +43,14 @@ log = logging.getLogger("nsvctl")
 
 __all__ = [
     "compile_tables",
+    "forks",
     "table_shares",
     "record_like",
     "call_block",
     "parts",
     "pending",
     "own_table",
-    "table",
+    "table_function",
     "block_addresses",
     "program",
     "rhs",
@@ -61,7 +63,7 @@ __all__ = [
 #: 2: copy its state into the links (a block whose output is its state), 3 and 4: its
 #: model stage (into its work) from its state (3) or its inputs (4), 5: copy ``count``
 #: floats of W from ``work`` to ``out`` (model values an earlier stage computed,
-#: :func:`nsvctl.engine.codegen.model_plan`).  The last six
+#: :func:`nsvctl.engine.codegen.model_plan`).  The last five
 #: columns are the ``dims`` the C function gets (:data:`nsvctl.engine.registry.SIGNATURE`).
 CALL_COLUMNS = (
     "kind",
@@ -79,7 +81,6 @@ CALL_COLUMNS = (
     "np",
     "nw",
     "nout",
-    "which",
 )
 DIMS = CALL_COLUMNS.index("nx")
 """Index in :data:`CALL_COLUMNS` of the first size column (``nx``)."""
@@ -279,17 +280,21 @@ def own_table(leaf):
     )
 
 
-def parts(leaf, fingerprint):
+def parts(leaf, fingerprint, model=True):
     """What ``leaf`` needs compiled, as ``[(kind, key, cacheable, functions)]``: ``kind``
-    ``"block"`` (its own functions; for those of a registered function table, the table's
-    key and no functions) or ``"model"`` (its model stage); ``key`` a hash of what their
-    machine code depends on.
+    ``"update"`` or ``"output"`` (one function of a registered function table: its
+    :attr:`~nsvctl.engine.registry.TableFunction.key`, and the function), ``"block"``
+    (its own functions, not a table's) or ``"model"`` (its model stage); ``key`` a hash
+    of what their machine code depends on.
 
     Parameters
     ----------
     leaf : CompiledSystem
     fingerprint : callable
         :func:`nsvctl.engine.codegen.fingerprint`.
+    model : bool
+        False: leave out the model stage (a loop that copies its values from an earlier
+        stage, :func:`nsvctl.engine.codegen.model_plan`, never calls it).
 
     Returns
     -------
@@ -298,7 +303,11 @@ def parts(leaf, fingerprint):
     out = []
     table = own_table(leaf)
     if table is not None:
-        out.append(("block", table.key, True, []))
+        out += [
+            (role, table.unit(f).key, True, [f])
+            for role, f in zip(("update", "output"), _own_functions(leaf))
+            if f is not None
+        ]
     else:
         text, cacheable = fingerprint(_own_functions(leaf))
         out.append(
@@ -319,7 +328,7 @@ def parts(leaf, fingerprint):
                 _own_functions(leaf),
             )
         )
-    if leaf.model is not None:
+    if model and leaf.model is not None:
         text, cacheable = fingerprint([leaf.model.compiled])
         out.append(
             (
@@ -332,29 +341,29 @@ def parts(leaf, fingerprint):
     return out
 
 
-def table(key):
-    """The registered function table with the key ``key``, or None
-    (:func:`nsvctl.engine.registry.table`).
+def table_function(key):
+    """The function of a registered function table with the key ``key``, or None
+    (:func:`nsvctl.engine.registry.table_function`).
 
     Parameters
     ----------
     key
-        As in :func:`nsvctl.engine.registry.table`.
+        A key of :func:`parts`.
 
     Returns
     -------
-    FunctionTable or None
+    nsvctl.engine.registry.TableFunction or None
     """
-    return registry.table(key)
+    return registry.table_function(key)
 
 
 def _ready(kind, key, cached_on_disk):
-    if table(key) is not None:
-        return table(key).is_compiled()
+    if table_function(key) is not None:
+        return table_function(key).is_compiled()
     return key in _ADDRESSES or cached_on_disk(f"nsvctl_{kind}_{key}")
 
 
-def pending(leaves, fingerprint, cached_on_disk):
+def pending(leaves, fingerprint, cached_on_disk, copied=()):
     """The parts (:func:`parts`) of ``leaves`` that are neither loaded in this process
     nor compiled on disk, each once: ``[(block name, kind, key, functions)]``.
 
@@ -366,14 +375,17 @@ def pending(leaves, fingerprint, cached_on_disk):
     cached_on_disk : callable
         ``cached_on_disk(module name)``: whether the generated module
         ``nsvctl_<kind>_<key>`` of a part is compiled on disk.
+    copied : collection of int
+        The leaves (by index) whose model stage the loop replaces by copies
+        (:func:`nsvctl.engine.codegen.model_plan`): it is not compiled.
 
     Returns
     -------
     list of tuple
     """
     seen, out = set(), []
-    for leaf in leaves:
-        for kind, key, _, functions in parts(leaf, fingerprint):
+    for b, leaf in enumerate(leaves):
+        for kind, key, _, functions in parts(leaf, fingerprint, b not in copied):
             if key not in seen and not _ready(kind, key, cached_on_disk):
                 out.append((leaf.name, kind, key, functions))
             seen.add(key)
@@ -381,10 +393,10 @@ def pending(leaves, fingerprint, cached_on_disk):
 
 
 def table_shares(keys, here_extra=0.0, there_extra=0.0):
-    """How :func:`compile_tables` splits the tables ``keys``: ``(here, there)``, the
-    tables compiled in this process and in a second one (none on a single core).
+    """How :func:`compile_tables` splits the table functions ``keys``: ``(here, there)``,
+    the functions compiled in this process and in a second one (none on a single core).
 
-    The split balances the two processes' seconds (each table's ``seconds``), this one
+    The split balances the two processes' seconds (each function's ``seconds``), this one
     starting from ``here_extra`` (what it compiles meanwhile: a loop's own blocks and
     model stages) and the other from ``there_extra`` (starting Python and importing
     nsvctl).
@@ -392,20 +404,20 @@ def table_shares(keys, here_extra=0.0, there_extra=0.0):
     Parameters
     ----------
     keys : sequence of str
-        The tables' keys.
+        The functions' keys (:attr:`nsvctl.engine.registry.TableFunction.key`).
     here_extra, there_extra : float
         Seconds each process spends first.
 
     Returns
     -------
-    here, there : list of FunctionTable
+    here, there : list of nsvctl.engine.registry.TableFunction
     """
-    tables = sorted((table(key) for key in keys), key=lambda t: -t.seconds)
+    units = sorted((table_function(key) for key in keys), key=lambda t: -t.seconds)
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    if len(tables) < 2 or (cores or 1) < 2:
-        return tables, []
+    if len(units) < 2 or (cores or 1) < 2:
+        return units, []
     here, there = [], []
-    for t in tables:  # each to the process that is done sooner so far
+    for t in units:  # each to the process that is done sooner so far
         (
             there
             if there_extra + sum(x.seconds for x in there)
@@ -415,21 +427,83 @@ def table_shares(keys, here_extra=0.0, there_extra=0.0):
     return here, there
 
 
+def forks():
+    """True if :func:`compile_tables` forks its second process: on Linux, from a process
+    that runs no other thread (a thread holding a lock at the fork would leave the child
+    waiting on it forever), so the child starts with everything imported.  Otherwise it
+    starts a new Python process, which imports nsvctl first.
+
+    Returns
+    -------
+    bool
+    """
+    return sys.platform.startswith("linux") and threading.active_count() == 1
+
+
+def _forked(there):
+    """Fork a process that compiles the table functions ``there`` and exits; its pid."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # the child: compile, then leave without running the parent's exit code
+        status = 1
+        try:
+            for t in there:
+                t.address()
+            status = 0
+        finally:
+            os._exit(status)
+    return pid
+
+
+def _started(there):
+    """Start a new Python process that compiles the table functions ``there``."""
+    package = str(Path(__file__).resolve().parents[2])
+    path = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys\nfrom nsvctl.engine import linking\n"
+            "for key in sys.argv[1:]:\n    linking.table_function(key).address()",
+            *[t.key for t in there],
+        ],
+        env={**os.environ, "PYTHONPATH": os.pathsep.join([package] + path)},
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+
+
+def _finished(child):
+    """Wait for the second process (a pid or a :class:`subprocess.Popen`); why it failed,
+    or None."""
+    if isinstance(child, int):
+        _, status = os.waitpid(child, 0)
+        code = os.waitstatus_to_exitcode(status)
+        return None if code == 0 else f"exit status {code}"
+    _, errors = child.communicate()
+    if child.returncode == 0:
+        return None
+    return errors.decode(errors="replace").strip()[-500:]
+
+
 def compile_tables(keys, meanwhile=None, here_extra=0.0, there_extra=0.0):
-    """Compile the dispatchers of the function tables ``keys``, split by
-    :func:`table_shares`: on two cores or more, a share compiles in a second Python
-    process at the same time as the rest here, so that the first loop after an install
-    waits for about half of their compile.  numba's cache of the tables' generated
-    modules passes them on: this process then loads them (checked) as any later one would.  If the
-    second process fails, this one compiles its share too.
+    """Compile the table functions ``keys``, split by :func:`table_shares`: on two cores
+    or more, a share compiles in a second process (forked, :func:`forks`, or a new
+    Python process) at the same time as the rest here, so that the first loop after an
+    install waits for about half of their compile.  numba's cache of the functions'
+    generated modules passes them on: this process then loads them (checked) as any
+    later one would.  If the second process fails, this one compiles its share too.
 
     Parameters
     ----------
     keys : sequence of str
-        Keys of registered function tables (:func:`nsvctl.engine.registry.tables`).
+        Keys of functions of registered function tables
+        (:attr:`nsvctl.engine.registry.TableFunction.key`).
     meanwhile : callable, optional
         What else this process compiles (a loop's own blocks and model stages), run here
-        while the second process compiles its share, even when no table is due;
+        while the second process compiles its share, even when no table function is due;
         ``meanwhile()`` returns the CPU seconds it spent.
     here_extra, there_extra : float
         Estimated seconds of ``meanwhile`` and of starting the second process
@@ -446,21 +520,7 @@ def compile_tables(keys, meanwhile=None, here_extra=0.0, there_extra=0.0):
     here, there = table_shares(keys, here_extra, there_extra)
     child = None
     if there:
-        package = str(Path(__file__).resolve().parents[2])
-        path = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
-        child = subprocess.Popen(
-            [
-                sys.executable,
-                "-c",
-                "import sys\nfrom nsvctl.engine import linking\n"
-                "for key in sys.argv[1:]:\n    linking.table(key).address()",
-                *[t.key for t in there],
-            ],
-            env={**os.environ, "PYTHONPATH": os.pathsep.join([package] + path)},
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-        )
+        child = _forked(there) if forks() else _started(there)
     try:
         for t in here:
             t.address()
@@ -468,12 +528,12 @@ def compile_tables(keys, meanwhile=None, here_extra=0.0, there_extra=0.0):
             meanwhile()
     finally:
         if child is not None:
-            _, errors = child.communicate()
-            if child.returncode != 0:
+            failure = _finished(child)
+            if failure is not None:
                 log.debug(
                     "compiling %s in a second process failed (%s): compiling them here",
                     [t.key for t in there],
-                    errors.decode(errors="replace").strip()[-500:],
+                    failure,
                 )
     for t in there:
         t.address()
@@ -502,7 +562,7 @@ def _compiled(leaf, load, name, source, functions, key):
         ) from None
 
 
-def block_addresses(leaf, load, fingerprint, tables=True):
+def block_addresses(leaf, load, fingerprint, tables=True, model=True):
     """The addresses of ``leaf``'s functions, compiling them or loading them from the
     disk cache.
 
@@ -515,25 +575,27 @@ def block_addresses(leaf, load, fingerprint, tables=True):
     fingerprint : callable
         ``fingerprint(functions) -> (text, cacheable)`` (:func:`nsvctl.engine.codegen.fingerprint`).
     tables : bool
-        False: compile only the parts that are not nsvctl's tables (what
+        False: compile only the parts that are not functions of nsvctl's tables (what
         :func:`compile_tables` runs meanwhile); their addresses are then left out.
+    model : bool
+        False: not its model stage (the loop copies its values, :func:`parts`); its
+        address is then 0.
 
     Returns
     -------
     dict, float
-        ``{"update", "output", "model"}`` addresses (0 where it has none) and
-        ``{"which_update", "which_output"}`` (the numbers of nsvctl's own
-        functions in their table's dispatcher, -1 for others);
-        and the CPU seconds it took.
+        ``{"update", "output", "model"}`` addresses (0 where it has none), and the CPU
+        seconds it took.
     """
-    found, spent = {"model": 0}, 0.0
-    for kind, key, cacheable, functions in parts(leaf, fingerprint):
-        if not tables and table(key) is not None:
+    found, spent = {"update": 0, "output": 0, "model": 0}, 0.0
+    for kind, key, cacheable, functions in parts(leaf, fingerprint, model):
+        unit = table_function(key)
+        if not tables and unit is not None:
             continue
         if key not in _ADDRESSES:
             start = time.process_time()
-            if table(key) is not None:
-                _ADDRESSES[key] = (table(key).address(),) * 2
+            if unit is not None:
+                _ADDRESSES[key] = (unit.address(),)
             elif kind == "block":
                 module = _compiled(
                     leaf, load, f"block_{key}", _block_source(key, leaf, cacheable), functions, key
@@ -551,12 +613,7 @@ def block_addresses(leaf, load, fingerprint, tables=True):
         if kind == "block":
             found["update"], found["output"] = _ADDRESSES[key]
         else:
-            found["model"] = _ADDRESSES[key][0]
-    own = own_table(leaf)
-    for role, f in zip(("update", "output"), _own_functions(leaf)):
-        if f is None:
-            found[role] = 0
-        found[f"which_{role}"] = own.number(f) if own is not None and f is not None else -1
+            found[kind] = _ADDRESSES[key][0]
     return found, spent
 
 
@@ -594,7 +651,7 @@ def program(flat, order, addresses, plan):
         sources.extend(j for j, _ in terms)
         coefs.extend(c for _, c in terms)
 
-    def row(kind, b, address, out, start, nout, which):
+    def row(kind, b, address, out, start, nout):
         leaf = leaves[b]
         calls.append(
             (
@@ -613,7 +670,6 @@ def program(flat, order, addresses, plan):
                 flat.params[b + 1] - flat.params[b],
                 leaf.work,
                 nout,
-                which,
             )
         )
 
@@ -638,17 +694,16 @@ def program(flat, order, addresses, plan):
                     flat.work[b],
                     start,
                     leaf.work,
-                    -1,
                 )
                 start = len(gather)
         role = "output" if kind == 0 else "update"
-        row(kind, b, found.get(role, 0), out, start, nout, found.get(f"which_{role}", -1))
+        row(kind, b, found.get(role, 0), out, start, nout)
 
     for b in order:
         leaf = leaves[b]
         if leaf.compiled_output is None:
             start = len(gather)
-            row(2, b, 0, flat.leaf_output[b], start, leaf.nstates, -1)
+            row(2, b, 0, flat.leaf_output[b], start, leaf.nstates)
         else:
             call(0, b, flat.leaf_output[b], leaf.feedthrough_inputs, leaf.noutputs)
     for b, leaf in enumerate(leaves):

@@ -1,12 +1,14 @@
 """What the parts of nsvctl register with the engine, which imports none of them.
 
-* **Function tables** (:class:`FunctionTable`): block functions compiled together as one
-  C-callable dispatcher of the :data:`SIGNATURE`, generated from the table's tuple of
-  functions, which the linked tier (:mod:`nsvctl.engine.linking`) calls.  A table
-  registers itself when it is made, so the blocks and vehicles that make one at import
-  register it then; :func:`table` finds a table by its key (``<module>.dispatch``),
-  importing that module if no table of the key is registered yet (the second process of
-  :func:`nsvctl.engine.linking.compile_tables` starts from nothing).
+* **Function tables** (:class:`FunctionTable`): block functions, each compiled on its own
+  as a C-callable function of the :data:`SIGNATURE` (:class:`TableFunction`, generated
+  from the function) when a loop first needs it, which the linked tier
+  (:mod:`nsvctl.engine.linking`) calls.  A table registers itself when it is made, so the
+  blocks and vehicles that make one at import register it then; :func:`table` finds a
+  table by its key (``<module>.dispatch``) and :func:`table_function` one of its
+  functions (``<module>.dispatch[k]``), importing that module if no table of the key is
+  registered yet (the second process of :func:`nsvctl.engine.linking.compile_tables`
+  starts from nothing).
 * **The per-step hook** (:class:`StepHook`, :func:`register_step_hook`): the compiled
   function every integrator calls at every grid point, and how a batch prepares and
   reads its accumulators.  The generated loop modules and the linked tier's runners
@@ -33,8 +35,10 @@ __all__ = [
     "SIGNATURE",
     "block_arrays",
     "FunctionTable",
+    "TableFunction",
     "tables",
     "table",
+    "table_function",
     "register_module_loader",
     "StepHook",
     "register_step_hook",
@@ -46,7 +50,7 @@ __all__ = [
 # ------------------------------------------------------------------ function tables
 
 #: C signature of a block function called through its address: ``f(t, x*, u*, p*, work*,
-#: out*, dims*)`` with ``dims`` = [nx, nu, np, nwork, nout, which]; returns 0 when it ran,
+#: out*, dims*)`` with ``dims`` = [nx, nu, np, nwork, nout]; returns 0 when it ran,
 #: 1 when it raised.
 SIGNATURE = types.int32(
     types.float64, *([types.CPointer(types.float64)] * 5), types.CPointer(types.int64)
@@ -57,43 +61,42 @@ _TABLES = {}  # key -> FunctionTable, in the order they registered
 
 @njit(**BLOCK_JIT)
 def block_arrays(x, u, p, w, out, dims):
-    """The arrays a C-callable block function gets (see :data:`SIGNATURE`), and ``which``.
+    """The arrays a C-callable block function gets (see :data:`SIGNATURE`).
 
     Parameters
     ----------
     x, u, p, w, out : pointer
         The C pointers of :data:`SIGNATURE`.
     dims : pointer
-        The 6 sizes: of x, u, p, w, out, then ``which``.
+        The 5 sizes: of x, u, p, w, out.
 
     Returns
     -------
     tuple
-        The five arrays and ``which``.
+        The five arrays.
     """
-    d = carray(dims, (6,))
+    d = carray(dims, (5,))
     return (
         carray(x, (d[0],)),
         carray(u, (d[1],)),
         carray(p, (d[2],)),
         carray(w, (d[3],)),
         carray(out, (d[4],)),
-        d[5],
     )
 
 
 class FunctionTable:
-    """Block functions compiled together as one C-callable dispatcher, registered with the
-    engine as it is made.
+    """Block functions registered with the engine as a table, each compiled on its own
+    as a C-callable function (:class:`TableFunction`) the first time a loop needs it.
 
-    The tuple ``functions`` is the table's only description: function ``k`` is the one
-    the dispatcher calls when ``which`` is ``k`` (:meth:`number`), and the dispatcher's
-    source is generated from the tuple (:meth:`source`), so a new function is one more
-    entry.  The dispatcher, ``dispatch(t, x, u, p, w, out, dims)`` of the
-    :data:`SIGNATURE`, is written into nsvctl's compile cache as a module of its own
-    (named by a hash of the functions and of nsvctl's sources) and compiled once per
-    install; numba caches it there, so that loops made of these functions, in any later
-    process, compile nothing of them.
+    The tuple ``functions`` is the table's only description: function ``k`` is its
+    :class:`TableFunction` ``units[k]`` (key ``<module>.dispatch[k]``), whose source is
+    generated from the function (:meth:`TableFunction.source`), so a new function is one
+    more entry.  Each is written into nsvctl's compile cache as a module of its own
+    (named by a hash of the function, all it calls and nsvctl's sources) and compiled
+    once per install, when the first loop that calls it runs; numba caches it there, so
+    that loops made of these functions, in any later process, compile nothing of them,
+    and a loop compiles none of the functions it does not call.
 
     Parameters
     ----------
@@ -103,85 +106,120 @@ class FunctionTable:
     functions : sequence of numba functions
         Block functions ``f(t, x, u, p, y)`` or, with a work array, ``f(t, x, u, p, work,
         y)``.
-    seconds : float
-        The CPU time the dispatcher's compile takes (measured by
-        ``benchmarks/bench_compile.py``).
+    seconds : sequence of float
+        The CPU time the compile of each function takes, in the order of ``functions``
+        (measured by ``benchmarks/bench_compile.py``).
     """
 
     def __init__(self, module, functions, seconds):
         if not (isinstance(module, str) and all(part.isidentifier() for part in module.split("."))):
             raise ValueError(
                 f"module={module!r}: must be a module name (dotted identifiers), since it "
-                "keys the table and is written into its generated dispatcher"
+                "keys the table and is written into its generated functions"
             )
-        self.functions, self.seconds = tuple(functions), seconds
+        self.functions = tuple(functions)
         self.key = f"{module}.dispatch"
-        self.works = tuple(_takes_work(f, self.key) for f in self.functions)
-        self._compiled = self._hash = None
+        try:
+            estimates = tuple(float(s) for s in seconds)
+        except TypeError:
+            estimates = ()
+        if len(estimates) != len(self.functions) or not all(s > 0 for s in estimates):
+            raise ValueError(
+                f"function table {self.key}: seconds={seconds!r}: must be one positive "
+                f"estimate per function ({len(self.functions)})"
+            )
+        self.units = tuple(
+            TableFunction(f"{self.key}[{k}]", f, _takes_work(f, self.key), s)
+            for k, (f, s) in enumerate(zip(self.functions, estimates))
+        )
         _TABLES[self.key] = self
 
     def __contains__(self, f):
         return any(f is g for g in self.functions)
 
-    def number(self, f):
-        """The ``which`` of ``f``."""
-        return next(i for i, g in enumerate(self.functions) if g is f)
+    def unit(self, f):
+        """The :class:`TableFunction` of the function ``f`` of this table."""
+        return next(u for u in self.units if u.function is f)
+
+    @property
+    def seconds(self):
+        """The CPU time the compile of all its functions takes (the sum of their estimates)."""
+        return sum(u.seconds for u in self.units)
+
+
+class TableFunction:
+    """One function of a :class:`FunctionTable`, compiled on its own as a C-callable
+    function of the :data:`SIGNATURE` (``call(t, x, u, p, w, out, dims)``), or loaded from
+    the compile cache.
+
+    Parameters
+    ----------
+    key : str
+        ``<module>.dispatch[k]``: the table's key and the function's number in it.
+    function : numba function
+        The block function.
+    work : bool
+        Whether it takes a work array.
+    seconds : float
+        The CPU time its compile takes.
+    """
+
+    def __init__(self, key, function, work, seconds):
+        self.key, self.function, self.work, self.seconds = key, function, work, seconds
+        self._compiled = self._hash = None
+
+    @property
+    def name(self):
+        """The function's name."""
+        return self.function.__name__
 
     def source(self, key):
-        """The text of the module of the dispatcher, whose functions are those registered
-        under ``key`` (:func:`nsvctl.engine.codegen.registered_functions`)."""
-        names = [f"_f{k}" for k in range(len(self.functions))]
-        lines = [
-            f"# nsvctl function table {self.key!r}: generated by nsvctl.engine.registry "
-            "from the table's functions, do not edit.",
-            "from numba import cfunc",
-            "from nsvctl.engine.registry import SIGNATURE, block_arrays",
-            "from nsvctl.engine.codegen import registered_functions",
-            f"({', '.join(names)},) = registered_functions({key!r})",
-            "",
-            "",
-            "@cfunc(SIGNATURE, cache=True, error_model='numpy')",
-            "def dispatch(t, x, u, p, w, out, dims):",
-            "    X, U, P, W, O, which = block_arrays(x, u, p, w, out, dims)",
-            "    try:",
-        ]
-        last = len(names) - 1
-        for k, (name, f, work) in enumerate(zip(names, self.functions, self.works)):
-            call = f"{name}(t, X, U, P, {'W, ' if work else ''}O)  # {f.__name__!r}"
-            if last == 0:
-                lines.append(f"        {call}")
-            else:
-                lines += [
-                    f"        {'else' if k == last else ('if' if k == 0 else 'elif')}"
-                    f"{f' which == {k}' if k < last else ''}:",
-                    f"            {call}",
+        """The text of the module of the C-callable function ``call``, which calls the
+        function registered under ``key`` (:func:`nsvctl.engine.codegen.registered_functions`)."""
+        work = "W, " if self.work else ""
+        return (
+            "\n".join(
+                [
+                    f"# nsvctl table function {self.key!r} ({self.name}): generated by "
+                    "nsvctl.engine.registry from the table's function, do not edit.",
+                    "from numba import cfunc",
+                    "from nsvctl.engine.registry import SIGNATURE, block_arrays",
+                    "from nsvctl.engine.codegen import registered_functions",
+                    f"(_f,) = registered_functions({key!r})",
+                    "",
+                    "",
+                    "@cfunc(SIGNATURE, cache=True, error_model='numpy')",
+                    "def call(t, x, u, p, w, out, dims):",
+                    "    X, U, P, W, O = block_arrays(x, u, p, w, out, dims)",
+                    "    try:",
+                    f"        _f(t, X, U, P, {work}O)",
+                    "    except Exception:  # noqa: BLE001 (numba matches no narrower class)",
+                    "        return 1",
+                    "    return 0",
                 ]
-        lines += [
-            "    except Exception:  # noqa: BLE001 (numba matches no narrower class)",
-            "        return 1",
-            "    return 0",
-        ]
-        return "\n".join(lines) + "\n"
+            )
+            + "\n"
+        )
 
     def hash(self):
-        """The hash of what the dispatcher's machine code depends on (the functions, all
-        they call and nsvctl's sources): its module is ``nsvctl_table_<hash>``."""
+        """The hash of what the function's machine code depends on (the function, all it
+        calls and nsvctl's sources): its module is ``nsvctl_table_<hash>``."""
         if self._hash is None:
-            text, _ = _module_loader()[1](self.functions)
+            text, _ = _module_loader()[1]([self.function])
             self._hash = hash_key("table", self.key, text)
         return self._hash
 
     def address(self):
-        """The dispatcher's address, compiling it or loading it from numba's cache (its
+        """The C function's address, compiling it or loading it from numba's cache (its
         files checksummed, :func:`nsvctl.engine.codegen.load_module`)."""
         if self._compiled is None:
             key = self.hash()
-            module = _module_loader()[0](f"table_{key}", self.source(key), self.functions, key)
-            self._compiled = module.dispatch
+            module = _module_loader()[0](f"table_{key}", self.source(key), [self.function], key)
+            self._compiled = module.call
         return self._compiled.address
 
     def is_compiled(self):
-        """True if the dispatcher is compiled in this process or cached on disk."""
+        """True if the function is compiled in this process or cached on disk."""
         return self._compiled is not None or _module_loader()[2](f"nsvctl_table_{self.hash()}")
 
 
@@ -246,13 +284,13 @@ def tables():
 
 
 def table(key):
-    """The function table of key ``key`` (``<module>.<dispatcher>``), importing its module
+    """The function table of key ``key`` (``<module>.dispatch``), importing its module
     if it has not registered yet; None if no table has that key.
 
     Parameters
     ----------
     key : str
-        ``<module>.<dispatcher>``.
+        ``<module>.dispatch``.
 
     Returns
     -------
@@ -267,6 +305,27 @@ def table(key):
             return None
         found = _TABLES.get(key)
     return found
+
+
+def table_function(key):
+    """The function of key ``key`` (``<table key>[k]``, :attr:`TableFunction.key`) of a
+    function table, importing the table's module if it has not registered yet
+    (:func:`table`); None if no table has such a function.
+
+    Parameters
+    ----------
+    key : str
+        ``<module>.dispatch[k]``.
+
+    Returns
+    -------
+    TableFunction or None
+    """
+    head, bracket, number = key.partition("[")
+    if not (bracket and number.endswith("]") and number[:-1].isdigit()):
+        return None
+    found, k = table(head), int(number[:-1])
+    return found.units[k] if found is not None and k < len(found.units) else None
 
 
 # ------------------------------------------------------------------ the per-step hook

@@ -520,10 +520,11 @@ WINGED_CONE_BLOCKS = FunctionTable(
         allocation_output,
         effectiveness_output,
     ),
-    21.0,
+    (6.5, 1.0, 4.9, 0.8, 9.3, 0.8),
 )
-"""The winged cone's block functions, numbered by their place in the tuple (the
-``which`` of the dispatcher generated from it, :class:`~nsvctl.engine.registry.FunctionTable`)."""
+"""The winged cone's block functions, each compiled on its own the first time a
+loop calls it (:class:`~nsvctl.engine.registry.FunctionTable`); the estimates are each
+function's compile CPU seconds."""
 
 
 def surface_moments(vehicle, *, name="effectiveness"):

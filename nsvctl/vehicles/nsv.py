@@ -773,9 +773,10 @@ def disturbance_output(t, x, u, p, work, y):
     )
 
 
-NSV_BLOCKS = FunctionTable(__name__, (nsv_plant_update, disturbance_output), 4.8)
-"""The NSV's block functions, numbered by their place in the tuple (the
-``which`` of the dispatcher generated from it, :class:`~nsvctl.engine.registry.FunctionTable`)."""
+NSV_BLOCKS = FunctionTable(__name__, (nsv_plant_update, disturbance_output), (3.0, 2.8))
+"""The NSV's block functions, each compiled on its own the first time a
+loop calls it (:class:`~nsvctl.engine.registry.FunctionTable`); the estimates are each
+function's compile CPU seconds."""
 
 
 @lru_cache(maxsize=64)
