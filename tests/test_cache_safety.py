@@ -222,16 +222,11 @@ done.set()
 """
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("second", ["fork", "thread"])
-def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp_path, second):
-    """On two cores the first loop after an install compiles half of nsvctl's table functions in a
-    second process, forked from a process that runs one thread (on Linux) and a new Python
-    process otherwise: it must succeed (no fallback), and this process must load its share
-    from numba's cache without a damaged-file notice; on one core it compiles both."""
-    argv = ["thread"] if second == "thread" else []
+def _with_second_process(tmp_path, code, second):
+    """Run ``code`` on empty caches; with ``second="thread"`` it starts another thread
+    first, so its second compile process is a new Python, not a fork."""
     out = subprocess.run(
-        [sys.executable, "-c", SHARED_COMPILE, *argv],
+        [sys.executable, "-c", code, *(["thread"] if second == "thread" else [])],
         capture_output=True,
         text=True,
         env={
@@ -241,12 +236,74 @@ def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp
         },
     )
     assert out.returncode == 0, out.stderr
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("second", ["fork", "thread"])
+def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp_path, second):
+    """On two cores the first loop after an install compiles half of nsvctl's table functions in a
+    second process, forked from a process that runs one thread (on Linux) and a new Python
+    process otherwise: it must succeed (no fallback), and this process must load its share
+    from numba's cache without a damaged-file notice; on one core it compiles both."""
+    out = _with_second_process(tmp_path, SHARED_COMPILE, second)
     two = len(os.sched_getaffinity(0)) >= 2
     forks = second == "fork" and sys.platform.startswith("linux")
     # what this process compiles meanwhile runs after its own share, before it loads the other
     expected = "1 1 True [] [[True, False]]" if two else "2 0 True [] [[True, True]]"
     assert out.stdout.strip() == f"{expected} {forks}", (out.stdout, out.stderr)
     assert "compile cache:" not in out.stderr
+
+
+FAILED_SHARE = """
+import logging, sys, threading
+import numba
+from nsvctl.blocks import library
+from nsvctl.engine import linking, registry
+done = threading.Event()
+if sys.argv[1:] == ["thread"]:
+    threading.Thread(target=done.wait).start()
+notes = []
+class Keep(logging.Handler):
+    def emit(self, record):
+        notes.append(record.getMessage())
+logger = logging.getLogger("nsvctl")
+logger.addHandler(Keep())
+logger.setLevel(logging.DEBUG)
+
+@numba.njit
+def broken(t, x, u, p, y):
+    y[0] = not_defined_anywhere
+
+table = registry.FunctionTable("test_failed_share", (broken, library.gain_output), (1.0, 1.0))
+here, there = linking.table_shares([u.key for u in table.units])
+try:
+    linking.compile_tables([u.key for u in table.units])
+except Exception as exc:
+    print(type(exc).__name__, [u.name for u in here], [u.name for u in there],
+          table.units[1].is_compiled(),
+          [("not_defined_anywhere" in n) for n in notes if "second process failed" in n])
+done.set()
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("second", ["fork", "thread"])
+def test_a_second_process_that_fails_leaves_its_share_to_this_one(tmp_path, second):
+    """A share the second process (forked or new) cannot compile is compiled here: the
+    error is this process's own (as without a second process), and the second process's
+    output is in the debug log, not on the terminal."""
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one core: no second process")
+    out = _with_second_process(tmp_path, FAILED_SHARE, second)
+    # the second process's failure is logged (a forked one failed on the function itself; a
+    # new Python cannot import this script's table), and this process raises numba's error
+    said = "True" if second == "fork" and sys.platform.startswith("linux") else "False"
+    assert out.stdout.strip() == f"TypingError ['gain_output'] ['broken'] True [{said}]", (
+        out.stdout,
+        out.stderr,
+    )
+    assert "not_defined_anywhere" not in out.stderr
 
 
 FIRST_RUN = """

@@ -24,8 +24,10 @@ import logging
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+import traceback
 from pathlib import Path
 
 import numpy as np
@@ -441,19 +443,27 @@ def forks():
 
 
 def _forked(there):
-    """Fork a process that compiles the table functions ``there`` and exits; its pid."""
+    """Fork a process that compiles the table functions ``there`` and exits, its output
+    (numba's warnings, a traceback) going to a temporary file, as a new process's does to
+    a pipe; ``(pid, file)``."""
     sys.stdout.flush()
     sys.stderr.flush()
+    output = tempfile.TemporaryFile()
     pid = os.fork()
     if pid == 0:  # the child: compile, then leave without running the parent's exit code
         status = 1
         try:
+            os.dup2(output.fileno(), 1)
+            os.dup2(output.fileno(), 2)
             for t in there:
                 t.address()
             status = 0
+        except BaseException:  # noqa: BLE001 (any failure: the parent compiles them itself)
+            traceback.print_exc()
         finally:
+            sys.stderr.flush()
             os._exit(status)
-    return pid
+    return pid, output
 
 
 def _started(there):
@@ -476,16 +486,21 @@ def _started(there):
 
 
 def _finished(child):
-    """Wait for the second process (a pid or a :class:`subprocess.Popen`); why it failed,
-    or None."""
-    if isinstance(child, int):
-        _, status = os.waitpid(child, 0)
-        code = os.waitstatus_to_exitcode(status)
-        return None if code == 0 else f"exit status {code}"
-    _, errors = child.communicate()
-    if child.returncode == 0:
-        return None
-    return errors.decode(errors="replace").strip()[-500:]
+    """Wait for the second process (:func:`_forked`'s or a :class:`subprocess.Popen`); the
+    end of its output if it failed, else None."""
+    if isinstance(child, tuple):
+        pid, output = child
+        _, status = os.waitpid(pid, 0)
+        with output:
+            if os.waitstatus_to_exitcode(status) == 0:
+                return None
+            output.seek(0)
+            errors = output.read()
+    else:
+        _, errors = child.communicate()
+        if child.returncode == 0:
+            return None
+    return errors.decode(errors="replace").strip()[-2000:]
 
 
 def compile_tables(keys, meanwhile=None, here_extra=0.0, there_extra=0.0):
