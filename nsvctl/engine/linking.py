@@ -24,7 +24,6 @@ import logging
 import os
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 import traceback
@@ -439,16 +438,21 @@ def forks():
     -------
     bool
     """
-    return sys.platform.startswith("linux") and threading.active_count() == 1
+    return (
+        sys.platform.startswith("linux")
+        and hasattr(os, "memfd_create")
+        and threading.active_count() == 1
+    )
 
 
 def _forked(there):
     """Fork a process that compiles the table functions ``there`` and exits, its output
-    (numba's warnings, a traceback) going to a temporary file, as a new process's does to
-    a pipe; ``(pid, file)``."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    output = tempfile.TemporaryFile()
+    (numba's warnings, a traceback) going to an anonymous file in memory, as a new
+    process's does to a pipe; ``(pid, file)``."""
+    for stream in (sys.stdout, sys.stderr):  # what the parent has buffered, written once
+        if stream is not None:
+            stream.flush()
+    output = os.fdopen(os.memfd_create("nsvctl-compile"), "w+b")
     pid = os.fork()
     if pid == 0:  # the child: compile, then leave without running the parent's exit code
         status = 1
@@ -461,7 +465,8 @@ def _forked(there):
         except BaseException:  # noqa: BLE001 (any failure: the parent compiles them itself)
             traceback.print_exc()
         finally:
-            sys.stderr.flush()
+            if sys.stderr is not None:
+                sys.stderr.flush()
             os._exit(status)
     return pid, output
 
