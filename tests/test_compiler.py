@@ -916,24 +916,29 @@ def _linear_model(a, g):
 
 @pytest.mark.slow
 def test_a_compile_is_announced_with_an_estimate_and_can_be_silenced(tmp_path, monkeypatch, caplog):
+    """A compile estimated at over a second (here two model stages: the plant's true model
+    and the controller's) is announced once, with its estimate; NSVCTL_NOTICES=0 silences it."""
     monkeypatch.setenv("NSVCTL_CACHE_DIR", str(tmp_path))
 
     F, G = _linear_model(-3.0, 1.0)
+    true_F, _ = _linear_model(-3.3, 1.0)
 
-    loop = tsm_loop(1, F, G, LoopGains(), SaturationLimits(1.0, -1.0), name="announced")
+    loop = tsm_loop(
+        1, F, G, LoopGains(), SaturationLimits(1.0, -1.0), plant_F=true_F, name="announced"
+    )
     with caplog.at_level("INFO", logger="nsvctl.notices"):
         codegen.compile_system(loop)
     lines = [r.getMessage() for r in caplog.records if r.name == "nsvctl.notices"]
     assert len(lines) == 1 and "'announced'" in lines[0] and "about" in lines[0], lines
     caplog.clear()
     monkeypatch.setenv("NSVCTL_NOTICES", "0")
-
-    @numba.njit
-    def F2(x, out):
-        out[0] = -4.0 * x[0]
+    F2, _ = _linear_model(-4.0, 1.0)  # two new stages again, as large as the first two
+    true_F2, _ = _linear_model(-4.4, 1.0)
 
     with caplog.at_level("INFO", logger="nsvctl.notices"):
-        codegen.compile_system(tsm_loop(1, F2, G, LoopGains(), SaturationLimits(1.0, -1.0)))
+        codegen.compile_system(
+            tsm_loop(1, F2, G, LoopGains(), SaturationLimits(1.0, -1.0), plant_F=true_F2)
+        )
     assert not [r for r in caplog.records if r.name == "nsvctl.notices"]
 
 
