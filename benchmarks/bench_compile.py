@@ -501,7 +501,7 @@ def whole_commands(results):
 
 ONCE = r"""
 import sys, time, nsvctl
-from nsvctl.engine import codegen, linking
+from nsvctl.engine import codegen, registry
 which = sys.argv[1]
 start = time.process_time()
 if which == "runner":                   # a block of the user's: no table of nsvctl's
@@ -517,7 +517,7 @@ if which == "runner":                   # a block of the user's: no table of nsv
     print(time.process_time() - start)
 else:                                   # each function of a table of nsvctl's, in order
     each = []
-    for unit in linking.registry.table(which).units:
+    for unit in registry.table(which).units:
         begin = time.process_time()
         unit.address()
         each.append(time.process_time() - begin)

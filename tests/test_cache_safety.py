@@ -193,12 +193,14 @@ def test_nsvctl_looks_for_numba_cache_files_where_numba_keeps_them(tmp_path, num
     assert out == "True"
 
 
-SHARED_COMPILE = """
+#: What both second-process scripts do first: with the argument ``thread`` another thread
+#: runs (so the second process is a new Python, not a fork); nsvctl's log kept in ``notes``.
+SECOND_PROCESS = """
 import logging, sys, threading
 from nsvctl.blocks import functions, library
-from nsvctl.engine import linking
+from nsvctl.engine import linking, registry
 done = threading.Event()
-if sys.argv[1:] == ["thread"]:  # another thread runs: a new Python process, not a fork
+if sys.argv[1:] == ["thread"]:
     threading.Thread(target=done.wait).start()
 forks = linking.forks()
 notes = []
@@ -208,6 +210,11 @@ class Keep(logging.Handler):
 logger = logging.getLogger("nsvctl")
 logger.addHandler(Keep())
 logger.setLevel(logging.DEBUG)
+"""
+
+SHARED_COMPILE = (
+    SECOND_PROCESS
+    + """
 keys = [library.LIBRARY_BLOCKS.unit(library.gain_output).key,
         functions.PAPER_BLOCKS.unit(functions.law_output).key]
 here, there = linking.table_shares(keys)
@@ -216,10 +223,11 @@ assert (not h2 and len(t2) == 2) if there else (len(h2) == 2 and not t2)
 seen = []
 meanwhile = lambda: seen.append([k.is_compiled() for k in here + there])
 linking.compile_tables(keys, meanwhile)
-print(len(here), len(there), all(linking.table_function(key).is_compiled() for key in keys),
+print(len(here), len(there), all(registry.table_function(key).is_compiled() for key in keys),
       [note for note in notes if "second process" in note], seen, forks)
 done.set()
 """
+)
 
 
 def _with_second_process(tmp_path, code, second):
@@ -255,21 +263,10 @@ def test_tables_compile_in_two_processes_and_this_one_loads_the_others_share(tmp
     assert "compile cache:" not in out.stderr
 
 
-FAILED_SHARE = """
-import logging, sys, threading
+FAILED_SHARE = (
+    SECOND_PROCESS
+    + """
 import numba
-from nsvctl.blocks import library
-from nsvctl.engine import linking, registry
-done = threading.Event()
-if sys.argv[1:] == ["thread"]:
-    threading.Thread(target=done.wait).start()
-notes = []
-class Keep(logging.Handler):
-    def emit(self, record):
-        notes.append(record.getMessage())
-logger = logging.getLogger("nsvctl")
-logger.addHandler(Keep())
-logger.setLevel(logging.DEBUG)
 
 @numba.njit
 def broken(t, x, u, p, y):
@@ -285,6 +282,7 @@ except Exception as exc:
           [("not_defined_anywhere" in n) for n in notes if "second process failed" in n])
 done.set()
 """
+)
 
 
 @pytest.mark.slow
@@ -292,17 +290,18 @@ done.set()
 def test_a_second_process_that_fails_leaves_its_share_to_this_one(tmp_path, second):
     """A share the second process (forked or new) cannot compile is compiled here: the
     error is this process's own (as without a second process), and the second process's
-    output is in the debug log, not on the terminal."""
-    if len(os.sched_getaffinity(0)) < 2:
-        pytest.skip("one core: no second process")
+    output is in the debug log, not on the terminal.  On one core there is no second
+    process: this one compiles both and raises the same error."""
     out = _with_second_process(tmp_path, FAILED_SHARE, second)
     # the second process's failure is logged (a forked one failed on the function itself; a
     # new Python cannot import this script's table), and this process raises numba's error
     said = "True" if second == "fork" and sys.platform.startswith("linux") else "False"
-    assert out.stdout.strip() == f"TypingError ['gain_output'] ['broken'] True [{said}]", (
-        out.stdout,
-        out.stderr,
+    expected = (
+        f"TypingError ['gain_output'] ['broken'] True [{said}]"
+        if len(os.sched_getaffinity(0)) >= 2
+        else "TypingError ['broken', 'gain_output'] [] False []"
     )
+    assert out.stdout.strip() == expected, (out.stdout, out.stderr)
     assert "not_defined_anywhere" not in out.stderr
 
 

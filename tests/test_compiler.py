@@ -954,11 +954,11 @@ def test_a_loop_on_a_new_model_compiles_only_its_model_stages():
     flat = codegen.flatten(tsm_loop(1, F, G, LoopGains(), SaturationLimits(1.0, -1.0)))
     assert all(linking.own_table(leaf) is not None for leaf in flat.leaves)
     pending = linking.pending(flat.leaves, codegen.fingerprint, codegen.cached_on_disk)
-    own = [(name, kind) for name, kind, key, _ in pending if linking.table_function(key) is None]
+    own = [(name, kind) for name, kind, key, _ in pending if registry.table_function(key) is None]
     assert own == [("plant", "model"), ("auxiliary_system", "model")], own
     plan = codegen.model_plan(flat, codegen.evaluation_order(flat))
     pending = linking.pending(flat.leaves, codegen.fingerprint, codegen.cached_on_disk, plan)
-    own = [(name, kind) for name, kind, key, _ in pending if linking.table_function(key) is None]
+    own = [(name, kind) for name, kind, key, _ in pending if registry.table_function(key) is None]
     assert own == [("tsm_observer", "model")], own
 
 

@@ -924,11 +924,11 @@ def _pending_split(pending):
     """The keys of nsvctl's table functions among ``pending``, and the estimated seconds
     of the other parts."""
     return (
-        [key for _, _, key, _ in pending if linking.table_function(key) is not None],
+        [key for _, _, key, _ in pending if registry.table_function(key) is not None],
         sum(
             functions_estimate(functions)
             for _, _, key, functions in pending
-            if linking.table_function(key) is None
+            if registry.table_function(key) is None
         ),
     )
 
@@ -1173,7 +1173,7 @@ def _link(system, flat, order, observe, runner=None):
     estimate = _shared_estimate(keys, rest)
     if estimate > 1.0:
         names = [f"{kind} of {name}" for name, kind, key, _ in pending if key not in keys] + [
-            f"nsvctl's block functions {', '.join(linking.table_function(key).name for key in keys)} "
+            f"nsvctl's block functions {', '.join(registry.table_function(key).name for key in keys)} "
             "(once per install)"
         ] * bool(keys)
         names += [f"nsvctl's runner ({runner}) of linked loops (once per install)"] * bool(runner)

@@ -51,7 +51,6 @@ __all__ = [
     "parts",
     "pending",
     "own_table",
-    "table_function",
     "block_addresses",
     "program",
     "rhs",
@@ -342,25 +341,9 @@ def parts(leaf, fingerprint, model=True):
     return out
 
 
-def table_function(key):
-    """The function of a registered function table with the key ``key``, or None
-    (:func:`nsvctl.engine.registry.table_function`).
-
-    Parameters
-    ----------
-    key
-        A key of :func:`parts`.
-
-    Returns
-    -------
-    nsvctl.engine.registry.TableFunction or None
-    """
-    return registry.table_function(key)
-
-
 def _ready(kind, key, cached_on_disk):
-    if table_function(key) is not None:
-        return table_function(key).is_compiled()
+    if registry.table_function(key) is not None:
+        return registry.table_function(key).is_compiled()
     return key in _ADDRESSES or cached_on_disk(f"nsvctl_{kind}_{key}")
 
 
@@ -413,7 +396,7 @@ def table_shares(keys, here_extra=0.0, there_extra=0.0):
     -------
     here, there : list of nsvctl.engine.registry.TableFunction
     """
-    units = sorted((table_function(key) for key in keys), key=lambda t: -t.seconds)
+    units = sorted((registry.table_function(key) for key in keys), key=lambda t: -t.seconds)
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     if len(units) < 2 or (cores or 1) < 2:
         return units, []
@@ -479,8 +462,8 @@ def _started(there):
         [
             sys.executable,
             "-c",
-            "import sys\nfrom nsvctl.engine import linking\n"
-            "for key in sys.argv[1:]:\n    linking.table_function(key).address()",
+            "import sys\nfrom nsvctl.engine import registry\n"
+            "for key in sys.argv[1:]:\n    registry.table_function(key).address()",
             *[t.key for t in there],
         ],
         env={**os.environ, "PYTHONPATH": os.pathsep.join([package] + path)},
@@ -609,7 +592,7 @@ def block_addresses(leaf, load, fingerprint, tables=True, model=True):
     """
     found, spent = {"update": 0, "output": 0, "model": 0}, 0.0
     for kind, key, cacheable, functions in parts(leaf, fingerprint, model):
-        unit = table_function(key)
+        unit = registry.table_function(key)
         if not tables and unit is not None:
             continue
         if key not in _ADDRESSES:
