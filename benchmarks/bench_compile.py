@@ -11,8 +11,9 @@ medians over interleaved pairs (the machines are shared and noisy):
    ``python -c`` processes (CPU of the process and its children), medians of interleaved
    samples: right after install (every cache empty: a new ``NSVCTL_CACHE_DIR`` and
    ``NUMBA_CACHE_DIR``) and, in the same caches once nsvctl's once-per-install compiles are
-   done (one run on the linked tier), a new structure (its F another function), each
-   against its target, with the tier ``engine="auto"`` ran (interpreted, linked, fused);
+   done (one run on the linked tier), a new structure (its F another function), and one
+   more with numba's cache folder grown to :data:`GROWN_FILES` files (as after about a
+   thousand structures; :func:`grow_cache`), each against its target, with the tier ``engine="auto"`` ran (interpreted, linked, fused);
    with ``--against REV`` the same samples interleaved with a
    ``git archive`` of REV, so the ratio says what the change since REV bought;
 1. **once per install**: nsvctl's own compiled parts (the runner of linked loops, the
@@ -257,10 +258,28 @@ print(cpu, "+".join(ran))
 """
 )
 
+#: The files in numba's cache folder of the compile cache after a user has compiled about a
+#: thousand loop structures (each leaves an index, its machine code and a lock per module).
+GROWN_FILES = 5000
+
+
+def grow_cache(numba_cache, files=GROWN_FILES):
+    """Pad numba's cache folder under ``numba_cache`` (the one holding nsvctl's generated
+    modules) to ``files`` files named as the modules of other loops would leave them; no
+    process asks for them (their hashes are of no module), so only their number counts."""
+    folder = next(pathlib.Path(numba_cache).rglob("nsvctl_table_*.nbi")).parent
+    have = len(os.listdir(folder))
+    for k in range(max(0, files - have) // 3):
+        stem = f"nsvctl_model_{k:024x}"
+        for name in (f"{stem}.model-13.py311.nbi", f"{stem}.model-13.py311.1.nbc", f"{stem}.lock"):
+            (folder / name).touch()
+
+
 #: The first-result row of issue 30: (what, target in CPU s).
 FIRST_RESULT_TARGETS = {
     "right after install (every cache empty)": 3.0,
     "after nsvctl's once-per-install compiles, a new structure": 1.0,
+    f"the same, numba's cache folder grown to {GROWN_FILES} files": 1.0,
 }
 
 
@@ -307,8 +326,15 @@ def first_result_row(pairs, against, results):
                     tempfile.TemporaryDirectory() as numba_cache,
                 ):
                     env = {**os.environ, "NSVCTL_CACHE_DIR": cache, "NUMBA_CACHE_DIR": numba_cache}
-                    cold, after = FIRST_RESULT_TARGETS
-                    for what, scale in ((cold, 1.0 + k), (None, 2.5 + k), (after, 4.0 + k)):
+                    cold, after, grown = FIRST_RESULT_TARGETS
+                    for what, scale in (
+                        (cold, 1.0 + k),
+                        (None, 2.5 + k),
+                        (after, 4.0 + k),
+                        (grown, 5.5 + k),
+                    ):
+                        if what == grown:
+                            grow_cache(numba_cache)
                         whole, run, tier = _readme_process(
                             folder, scale, "linked" if what is None else "auto", env
                         )

@@ -88,6 +88,33 @@ def test_a_damaged_entry_is_discarded_with_a_notice_and_compiled_again(cache, da
 
 
 @pytest.mark.slow
+def test_an_entry_is_compiled_on_disk_only_while_its_recorded_files_are_there(
+    cache, tmp_path, monkeypatch
+):
+    """What a loop's preparation counts as compiled (no compile announced or estimated) is
+    an entry that loads without a compile: recorded with its checksums, its files there."""
+    from nsvctl.engine import codegen
+
+    folder = tmp_path / "nsvctl"
+    shutil.copytree(cache[0], folder)
+    monkeypatch.setenv("NSVCTL_CACHE_DIR", str(folder))
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    stem = next(p.stem for p in sorted(folder.glob("nsvctl_block_*.py")))
+    assert codegen.cached_on_disk(stem)
+    assert not codegen.cached_on_disk("nsvctl_block_" + "0" * 24)  # never compiled
+    manifest = folder / f"{stem}.sha256"
+    recorded = manifest.read_text()
+    manifest.unlink()  # unrecorded files are discarded when the module loads
+    assert numba_files(folder, f"{stem}.*.nbi") and not codegen.cached_on_disk(stem)
+    manifest.write_text(recorded)
+    assert codegen.cached_on_disk(stem)
+    numba_files(folder, f"{stem}.*.nbi")[0].unlink()  # recorded, but gone
+    assert not codegen.cached_on_disk(stem)
+    manifest.write_text("[1, 2]")  # not a record
+    assert not codegen.cached_on_disk(stem)
+
+
+@pytest.mark.slow
 def test_a_cache_folder_others_can_write_is_refused(tmp_path):
     folder = tmp_path / "shared"
     folder.mkdir()

@@ -26,6 +26,7 @@ in ``$NSVCTL_CACHE_DIR`` (default ``$XDG_CACHE_HOME/nsvctl`` or
 import copy
 import hashlib
 import importlib.util
+import json
 import logging
 import os
 from pathlib import Path
@@ -849,8 +850,23 @@ def _numba_cache_folder():
 
 
 def cached_on_disk(stem):
-    """True if numba has machine code on disk for the generated module ``stem``."""
-    return any(_numba_cache_folder().glob(f"{stem}.*.nbi"))
+    """True if numba has machine code on disk for the generated module ``stem``, recorded
+    with its checksums (:func:`record_cache`; an unrecorded entry is discarded when the
+    module loads, :func:`verify_cache`).
+
+    The files are found by the names the record holds, not by listing numba's cache
+    folder, which grows with every loop a user compiles (a preparation asks about each
+    part of a loop).
+    """
+    try:
+        recorded = json.loads(_manifest(stem).read_text())
+    except (OSError, ValueError):
+        return False
+    if not isinstance(recorded, dict):
+        return False
+    folder = _numba_cache_folder()
+    indexes = [name for name in recorded if name.endswith(".nbi")]
+    return bool(indexes) and all((folder / name).is_file() for name in indexes)
 
 
 # ------------------------------------------------------------------ compile-time estimates
@@ -1066,7 +1082,7 @@ def _cache_files(stem):
 
 
 def _manifest(stem):
-    return prepared_cache_dir() / f"{stem}.sha256"
+    return cache_dir() / f"{stem}.sha256"  # in the folder load_module prepares
 
 
 def record_cache(stem):

@@ -190,6 +190,10 @@ def drop_stale_caches(current=None):
     return cleaned
 
 
+_NUMBA_FILES = (".nbi", ".nbc")
+"""Endings of numba's cache files: an index and its machine code."""
+
+
 def cache_entry_files(folder, stem):
     """numba's cache files in ``folder`` of ``stem``: a generated module's functions
     (``<module>.<function>-…``) or one function of a module (``<module>.<function>``).
@@ -205,7 +209,18 @@ def cache_entry_files(folder, stem):
     -------
     list of pathlib.Path
     """
-    return sorted(Path(folder).glob(f"{stem}[.-]*.nb[ic]"))
+    try:
+        names = os.listdir(folder)  # about twice as fast as Path.glob in a long folder
+    except OSError:
+        return []
+    cut = len(stem)
+    return sorted(
+        Path(folder) / name
+        for name in names
+        if name.startswith(stem)
+        and name[cut : cut + 1] in (".", "-")
+        and name.endswith(_NUMBA_FILES)
+    )
 
 
 def _digest(path):
