@@ -22,8 +22,8 @@ Usage::
     python benchmarks/bench_paper.py --figures-only [--pairs 5]
 
 ``--figures-only`` measures the figures apart from the rest of the command: the
-three figures of one configuration (simulated once, by this tree) drawn four times
-in one process, recycled as ``nsvctl paper`` draws them, by each tree.
+twelve figures of ``nsvctl paper``'s four configurations (simulated once, by this tree)
+drawn in one process, recycled as the command draws them, by each tree.
 """
 
 import argparse
@@ -65,27 +65,28 @@ result.save(tempfile.mkdtemp())
 print(time.process_time() - start)
 """
 
-# Pickles the figure jobs of one configuration (run here) for _FIGURES.
+# Pickles the figure jobs of nsvctl paper's four configurations (run here) for _FIGURES.
 _JOBS = """
-import pickle, sys
+import pickle, sys, tempfile
 from nsvctl.studies.figures import figure_jobs
-from nsvctl.studies.scenario import Scenario
-from nsvctl.studies.study import run_scenario
+from nsvctl.studies.paper import run_paper
+with tempfile.TemporaryDirectory() as out:
+    results = run_paper(out + "/paper", figures=False, verbose=False)
 with open(sys.argv[1], "wb") as fh:
-    pickle.dump(figure_jobs(run_scenario(Scenario()), "figures"), fh)
+    pickle.dump([figure_jobs(r, "figures") for r in results], fh)
 """
 
-# Draws those three figures four times (as nsvctl paper's twelve, recycled, in one
-# process) and prints the CPU seconds it took.
+# Draws those twelve figures (as nsvctl paper does, recycled, in one process) and prints
+# the CPU seconds it took.
 _FIGURES = """
 import os, pickle, sys, time
 from nsvctl.studies.figures import draw_figure
 from nsvctl.studies.plotting import recycled_figures
 with open(sys.argv[1], "rb") as fh:
-    jobs = pickle.load(fh)
+    configurations = pickle.load(fh)
 start = time.process_time()
 with recycled_figures():
-    for k in range(4):
+    for k, jobs in enumerate(configurations):
         for job in jobs:
             draw_figure(job._replace(stem=os.path.join(sys.argv[2], str(k), os.path.basename(job.stem))))
 print(time.process_time() - start)
