@@ -194,7 +194,7 @@ def test_moment_figure_marks_where_the_command_leaves_the_axis(result):
     low, high = ax.get_ylim()
     assert v_M.max() > high or v_M.min() < low  # the transient saturates m
     notes = [t.get_text() for t in ax.texts if "off scale" in t.get_text()]
-    assert notes == [f"$v_M$ off scale: {v_M.min():.3g} to {v_M.max():.3g} MN·m"]
+    assert notes == [f"command off scale: {v_M.min():.3g} to {v_M.max():.3g} MN·m"]
     marks = [ln for ln in ax.lines if ln.get_marker() in ("^", "v")]
     assert marks and all(set(ln.get_ydata()) <= {low, high} for ln in marks)
     inside = [
@@ -221,7 +221,7 @@ def test_disturbance_figure_shows_the_error_and_the_true_D_of_the_paper_gains(pa
     assert np.ptp(raw) > 10 * np.ptp(true)  # the raw estimate of the paper's gains chatters
     assert true.min() >= low and true.max() <= high and high - low <= 1.5 * np.ptp(true)
     assert [t.get_text() for t in axes[0, 0].texts if "raw" in t.get_text()] == [
-        rf"raw $\hat D$ off scale: {raw.min():.3g} to {raw.max():.3g} °/s"
+        f"raw estimate off scale: {raw.min():.3g} to {raw.max():.3g} °/s"
     ]
     for ax in axes[:, [1, 3]].reshape(-1):
         assert ax.get_yscale() == "log" and ax.get_ylabel().startswith(r"$|D - \hat D|$")

@@ -283,7 +283,7 @@ def moment_figure(source, *, ax=None, moment_limits=None, title=None):
             command[i],
             upper[i] / 1e6,
             lower[i] / 1e6,
-            "$v_M$",
+            "command",
             "MN·m",
             COLORS[1],
         )
@@ -367,8 +367,8 @@ def disturbance_figure(source, *, ax=None, title=None):
             low, high = true[i].min(), true[i].max()
             margin = 0.15 * (high - low) if high > low else max(1.0, abs(high))
             value.set_ylim(low - margin, high + margin)
-            for series, name, color, _, _ in estimates:
-                mark_clipping(value, response.time, series[i], name, unit, color)
+            for (series, _, color, _, _), key in zip(estimates, ("raw", "filtered")):
+                mark_clipping(value, response.time, series[i], f"{key} estimate", unit, color)
             value.set_ylabel(row[3])
             error.set_yscale("log", nonpositive="mask")
             error.set_ylabel(f"$|D - \\hat D|$ ({unit})")

@@ -318,7 +318,9 @@ def mark_clipping(ax, time, values, name, unit, color):
     time, values : array_like, shape (N,)
         The series, in the axes' units.
     name, unit : str
-        For the note, e.g. ``"$v_M$"`` and ``"MN·m"``.
+        For the note, e.g. ``"command"`` and ``"MN·m"``: plain text, since the numbers make
+        each note a new string, which matplotlib would parse again for every figure if it
+        held mathtext (and which would push the figures' labels out of its cache).
     color : str
         Colour of the marks (that of the series).
 
