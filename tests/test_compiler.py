@@ -1055,7 +1055,7 @@ def test_a_function_table_refuses_a_module_name_that_is_not_one(module):
         registry.FunctionTable(module, (library.gain_output,), (1.0,))
 
 
-@pytest.mark.parametrize("seconds", [1.0, (1.0, 2.0), (0.0,), (-1.0,)])
+@pytest.mark.parametrize("seconds", [1.0, (1.0, 2.0), (0.0,), (-1.0,), ("fast",), (float("nan"),)])
 def test_a_function_table_needs_one_positive_estimate_per_function(seconds):
     """The estimates split the compile between two processes and give the notice's time:
     one per function, each positive."""

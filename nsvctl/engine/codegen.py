@@ -923,10 +923,10 @@ def _pending_estimate(pending, runner=0.0):
 def _shared_estimate(keys, rest):
     """Estimated seconds to wait for nsvctl's table functions ``keys`` as :func:`linking.compile_tables`
     shares them between two processes, with ``rest`` seconds compiled here meanwhile."""
-    here, there = linking.table_shares(keys, rest, _start_estimate())
+    start = _start_estimate()
+    here, there = linking.table_shares(keys, rest, start)
     return max(
-        rest + sum(t.seconds for t in here),
-        sum(t.seconds for t in there) + _start_estimate() if there else 0.0,
+        rest + sum(t.seconds for t in here), sum(t.seconds for t in there) + start if there else 0.0
     )
 
 

@@ -342,8 +342,9 @@ def parts(leaf, fingerprint, model=True):
 
 
 def _ready(kind, key, cached_on_disk):
-    if registry.table_function(key) is not None:
-        return registry.table_function(key).is_compiled()
+    unit = registry.table_function(key)
+    if unit is not None:
+        return unit.is_compiled()
     return key in _ADDRESSES or cached_on_disk(f"nsvctl_{kind}_{key}")
 
 

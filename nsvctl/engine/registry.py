@@ -121,7 +121,7 @@ class FunctionTable:
         self.key = f"{module}.dispatch"
         try:
             estimates = tuple(float(s) for s in seconds)
-        except TypeError:
+        except (TypeError, ValueError):
             estimates = ()
         if len(estimates) != len(self.functions) or not all(s > 0 for s in estimates):
             raise ValueError(
