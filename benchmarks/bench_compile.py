@@ -7,15 +7,19 @@ Everything is measured in this one run on this machine, as a user meets it, in C
 (``time.process_time`` inside a process, ``RUSAGE_CHILDREN`` for whole subprocesses) with
 medians over interleaved pairs (the machines are shared and noisy):
 
-0. **the first-result row of issue 30**: the README's §3 loop as a user meets it, whole
-   ``python -c`` processes (CPU of the process and its children), medians of interleaved
-   samples: right after install (every cache empty: a new ``NSVCTL_CACHE_DIR`` and
-   ``NUMBA_CACHE_DIR``) and, in the same caches once nsvctl's once-per-install compiles are
-   done (one run on the linked tier), a new structure (its F another function), and one
-   more with numba's cache folder grown to :data:`GROWN_FILES` files (as after about a
-   thousand structures; :func:`grow_cache`), each against its target, with the tier ``engine="auto"`` ran (interpreted, linked, fused);
-   with ``--against REV`` the same samples interleaved with a
-   ``git archive`` of REV, so the ratio says what the change since REV bought;
+0. **the first-result row of issue 30**: the README's §3 loop as a user meets it, in
+   ``python -c`` processes, medians of interleaved samples: right after install (every
+   cache empty: a new ``NSVCTL_CACHE_DIR`` and ``NUMBA_CACHE_DIR``, and a copy of the
+   package without its bytecode, which Python writes as a user's does, :func:`installed`)
+   and, in the same caches once nsvctl's once-per-install compiles are done (one run on
+   the linked tier), a new structure (its F another function), and one more with numba's
+   cache folder grown to :data:`GROWN_FILES` files (as after about a thousand structures;
+   :func:`grow_cache`).  Each is the CPU from after the imports to the first result
+   against its target (the issue's quantity: its baselines are of it), with the tier
+   ``engine="auto"`` ran (interpreted, linked, fused), and the CPU of the whole process
+   (Python's start and the imports, ``import control`` about 1.3 s, included) beside it;
+   with ``--against REV`` the same samples interleaved with a ``git archive`` of REV, so
+   the ratio says what the change since REV bought;
 1. **once per install**: nsvctl's own compiled parts (the runner of linked loops, the
    paper's and the NSV's block functions), each in a subprocess with empty caches;
 2. **first result of a new structure**: one subprocess per loop with an empty loop cache
@@ -60,7 +64,7 @@ import time
 
 import numpy as np
 
-from bench_paper import export
+from bench_paper import export, users_python
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -283,6 +287,18 @@ FIRST_RESULT_TARGETS = {
 }
 
 
+def installed(tree, folder):
+    """The package of ``tree`` copied into ``folder`` as an install leaves it: without the
+    bytecode Python writes on a first import (``__pycache__``), ``analysis/`` as
+    ``nsvctl/analysis``; returns ``folder``."""
+    tree, folder = pathlib.Path(tree), pathlib.Path(folder)
+    skip = shutil.ignore_patterns("__pycache__")
+    shutil.copytree(tree / "nsvctl", folder / "nsvctl", ignore=skip)
+    if (tree / "analysis").is_dir():  # this tree; an exported one has it inside already
+        shutil.copytree(tree / "analysis", folder / "nsvctl" / "analysis", ignore=skip)
+    return folder
+
+
 def _readme_process(tree, scale, engine, env):
     code = "import sys\nSCALE = " + repr(scale) + "\n" + README_PROCESS
     env = {
@@ -312,7 +328,8 @@ def first_result_row(pairs, against, results):
     the same interleaved with that revision's tree."""
     print(
         "== first result of the README's §3 loop, CPU s of the whole process (medians of "
-        f"{pairs} interleaved samples), measured / target ==",
+        f"{pairs} interleaved samples; a fresh copy of the package per sample, bytecode "
+        "written as by a user's Python), measured / target ==",
         flush=True,
     )
     with _trees(against) as trees:
@@ -324,8 +341,14 @@ def first_result_row(pairs, against, results):
                 with (
                     tempfile.TemporaryDirectory() as cache,
                     tempfile.TemporaryDirectory() as numba_cache,
+                    tempfile.TemporaryDirectory() as install,
                 ):
-                    env = {**os.environ, "NSVCTL_CACHE_DIR": cache, "NUMBA_CACHE_DIR": numba_cache}
+                    package = installed(folder, install)
+                    env = {
+                        **users_python(os.environ),
+                        "NSVCTL_CACHE_DIR": cache,
+                        "NUMBA_CACHE_DIR": numba_cache,
+                    }
                     cold, after, grown = FIRST_RESULT_TARGETS
                     for what, scale in (
                         (cold, 1.0 + k),
@@ -336,33 +359,41 @@ def first_result_row(pairs, against, results):
                         if what == grown:
                             grow_cache(numba_cache)
                         whole, run, tier = _readme_process(
-                            folder, scale, "linked" if what is None else "auto", env
+                            package, scale, "linked" if what is None else "auto", env
                         )
                         if what is not None:  # (None: the once-per-install compiles)
                             samples[(tree, what)].append(whole)
                             imported[(tree, what)].append(run)
                             tiers[(tree, what)].add(tier)
         for what, target in FIRST_RESULT_TARGETS.items():
-            here = statistics.median(samples[("this tree", what)])
-            results[f"first result, README loop, {what}"] = here
+            # The issue's quantity is the CPU from the call to the first result: its
+            # baselines (7.3-8.3 s, 1.0-1.1 s once cached) are of that, below the imports
+            # alone.  The whole process is printed beside it.
+            run = statistics.median(imported[("this tree", what)])
+            results[f"first result, README loop, {what}"] = run
             line = (
-                f"{what:58s}: {here:5.2f} s / target <= {target:.0f} s "
-                f"({'met' if here <= target else 'not met'}; samples "
-                f"{', '.join(f'{v:.2f}' for v in samples[('this tree', what)])}; "
+                f"{what:58s}: {run:5.2f} s after the imports / target <= {target:.0f} s "
+                f"({'met' if run <= target else 'not met'}; samples "
+                f"{', '.join(f'{v:.2f}' for v in imported[('this tree', what)])}; "
                 f"{'/'.join(sorted(tiers[('this tree', what)]))})"
             )
             if against:
-                there = statistics.median(samples[(against, what)])
+                there = statistics.median(imported[(against, what)])
                 line += (
                     f"; {against}: {there:5.2f} s ({'/'.join(sorted(tiers[(against, what)]))}), "
-                    f"ratio {here / there:.2f}"
+                    f"ratio {run / there:.2f}"
                 )
             print(line, flush=True)
-            run = statistics.median(imported[("this tree", what)])
-            line = f"{'  of which after the imports':58s}: {run:5.2f} s"
+            whole = statistics.median(samples[("this tree", what)])
+            results[f"first result, README loop, {what}, whole process"] = whole
+            line = (
+                f"{'  the whole process (Python, the imports)':58s}: {whole:5.2f} s "
+                f"({'under' if whole <= target else 'over'} {target:.0f} s; samples "
+                f"{', '.join(f'{v:.2f}' for v in samples[('this tree', what)])})"
+            )
             if against:
-                there = statistics.median(imported[(against, what)])
-                line += f"; {against}: {there:5.2f} s, ratio {run / there:.2f}"
+                there = statistics.median(samples[(against, what)])
+                line += f"; {against}: {there:5.2f} s, ratio {whole / there:.2f}"
             print(line, flush=True)
 
 
@@ -372,24 +403,26 @@ COLD_PAPER_TARGET = 30.0
 
 
 def _cold_paper(tree):
-    """(CPU s of ``nsvctl paper`` and all its processes, wall s), every cache empty, the
-    package of ``tree``."""
+    """(CPU s of ``nsvctl paper`` and all its processes, wall s), every cache empty (the
+    package of ``tree`` :func:`installed` afresh, bytecode written as by a user's Python)."""
     with (
         tempfile.TemporaryDirectory() as cache,
         tempfile.TemporaryDirectory() as numba_cache,
         tempfile.TemporaryDirectory() as out,
+        tempfile.TemporaryDirectory() as install,
     ):
+        package = installed(tree, install)
         env = {
-            **os.environ,
+            **users_python(os.environ),
             "NSVCTL_CACHE_DIR": cache,
             "NUMBA_CACHE_DIR": numba_cache,
-            "PYTHONPATH": os.pathsep.join([str(tree), os.environ.get("PYTHONPATH", "")]),
+            "PYTHONPATH": os.pathsep.join([str(package), os.environ.get("PYTHONPATH", "")]),
         }
         start = time.perf_counter()
         cpu, _ = child_cpu(
             [sys.executable, "-m", "nsvctl", "paper", "--no-progress", "--out", out + "/o"],
             env,
-            cwd=tree,
+            cwd=package,
         )
         return cpu, time.perf_counter() - start
 

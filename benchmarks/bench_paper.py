@@ -4,7 +4,8 @@ The earlier commit (default :data:`BEFORE`, the ``main`` branch) is exported
 with ``git archive`` into a work folder and run from there (``PYTHONPATH``),
 this tree from its install.  Each side runs once first to warm its numba
 cache (the old tree compiles in its own folder the first time: a minute or
-more, kept for later runs).  Then the two alternate, ``--pairs`` times, each
+more, kept for later runs) and its bytecode: both run as a user's Python does,
+writing bytecode (:func:`users_python`).  Then the two alternate, ``--pairs`` times, each
 run writing a new folder, and the medians of each are printed with their
 ratio and the command's wall time against :data:`TARGET_WALL_S`.  Times are
 CPU seconds (user + system) of the command and every process it waited for,
@@ -107,6 +108,15 @@ def export(rev, folder):
     return folder
 
 
+def users_python(env):
+    """``env`` as a user's Python sees it: one that writes bytecode (this machine's
+    shells set ``PYTHONDONTWRITEBYTECODE``, which makes every process compile nsvctl's
+    sources again, about 0.1-0.2 s of CPU)."""
+    return {
+        k: v for k, v in env.items() if k not in ("PYTHONDONTWRITEBYTECODE", "PYTHONPYCACHEPREFIX")
+    }
+
+
 def run(args, env, cwd):
     """(CPU s, wall s, stdout) of one child process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -167,7 +177,7 @@ def main(argv=None):
         text=True,
     ).stdout.strip()
     old = export(rev, pathlib.Path(args.workdir) / rev)
-    base = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    base = {k: v for k, v in users_python(os.environ).items() if k != "PYTHONPATH"}
     sides = {"before": {**base, "PYTHONPATH": str(old)}, "after": base}
     out = tempfile.mkdtemp(prefix="bench-paper-")
     print(f"before: {args.before} = {rev} (from {old}); after: this tree ({ROOT})")
