@@ -369,32 +369,22 @@ def first_result_row(pairs, against, results):
             # The issue's quantity is the CPU from the call to the first result: its
             # baselines (7.3-8.3 s, 1.0-1.1 s once cached) are of that, below the imports
             # alone.  The whole process is printed beside it.
-            run = statistics.median(imported[("this tree", what)])
-            results[f"first result, README loop, {what}"] = run
-            line = (
-                f"{what:58s}: {run:5.2f} s after the imports / target <= {target:.0f} s "
-                f"({'met' if run <= target else 'not met'}; samples "
-                f"{', '.join(f'{v:.2f}' for v in imported[('this tree', what)])}; "
-                f"{'/'.join(sorted(tiers[('this tree', what)]))})"
-            )
-            if against:
-                there = statistics.median(imported[(against, what)])
-                line += (
-                    f"; {against}: {there:5.2f} s ({'/'.join(sorted(tiers[(against, what)]))}), "
-                    f"ratio {run / there:.2f}"
+            for label, measured, verdict in (
+                (f"{what} (after the imports)", imported, ("met", "not met")),
+                ("  the whole process (Python, the imports)", samples, ("under", "over")),
+            ):
+                here = statistics.median(measured[("this tree", what)])
+                results[f"first result, README loop, {label.strip()}"] = here
+                line = (
+                    f"{label:76s}: {here:5.2f} s / target <= {target:.0f} s "
+                    f"({verdict[here > target]}; samples "
+                    f"{', '.join(f'{v:.2f}' for v in measured[('this tree', what)])}; "
+                    f"{'/'.join(sorted(tiers[('this tree', what)]))})"
                 )
-            print(line, flush=True)
-            whole = statistics.median(samples[("this tree", what)])
-            results[f"first result, README loop, {what}, whole process"] = whole
-            line = (
-                f"{'  the whole process (Python, the imports)':58s}: {whole:5.2f} s "
-                f"({'under' if whole <= target else 'over'} {target:.0f} s; samples "
-                f"{', '.join(f'{v:.2f}' for v in samples[('this tree', what)])})"
-            )
-            if against:
-                there = statistics.median(samples[(against, what)])
-                line += f"; {against}: {there:5.2f} s, ratio {whole / there:.2f}"
-            print(line, flush=True)
+                if against:
+                    there = statistics.median(measured[(against, what)])
+                    line += f"; {against}: {there:5.2f} s, ratio {here / there:.2f}"
+                print(line, flush=True)
 
 
 #: The cold-command row of issue 30: ``nsvctl paper`` with every cache empty, CPU s of all
