@@ -800,6 +800,47 @@ def test_compiled_system_refuses_bad_functions_and_names(kwargs, message):
 
 
 @pytest.mark.slow
+def test_linked_gathers_of_runs_and_of_sums_give_the_fused_bits():
+    """The linked tier gathers the inputs a block takes from consecutive outputs as one
+    run of copies and every other input as the sum of its terms: a loop with both (a run
+    of two, a difference with an external input, a negated signal, a sum as a system
+    output, an external input next to a link) gives the fused tier's bits, and agrees
+    with python-control's evaluation."""
+    plant = control.ss(
+        [[-1.0, 0.5], [0.0, -2.0]], np.eye(2), np.eye(2), 0.0,
+        inputs=["u[0]", "u[1]"], outputs=["y[0]", "y[1]"], name="plant",
+    )  # fmt: skip
+    ctrl = control.ss(
+        [[-3.0]], [[1.0, -0.5, 0.25]], [[2.0], [-1.0]], [[0.5, 0.2, 0.0], [0.1, 1.5, 1.0]],
+        inputs=["e[0]", "e[1]", "w[0]"], outputs=["v[0]", "v[1]"], name="ctrl",
+    )  # fmt: skip
+    loop = control.interconnect(
+        [plant, ctrl],
+        connections=[
+            ["ctrl.e[0]", "-plant.y[0]"],  # with the external r[0]: a difference
+            ["ctrl.e[1]", "-plant.y[1]"],  # a negated signal
+            ["plant.u[0]", "ctrl.v[0]"],  # a run of two copies
+            ["plant.u[1]", "ctrl.v[1]"],
+        ],
+        inplist=["ctrl.e[0]", "ctrl.w[0]"],
+        outlist=["plant.y[0]", "plant.y[1]", ["ctrl.v[0]", "-plant.y[0]"]],
+        inputs=["r", "w"],
+        outputs=["y0", "y1", "gap"],
+    )
+    t = nsvctl.time_grid(2.0, 1e-3)
+    U = np.vstack([np.sin(3 * t), 0.5 * np.cos(t)])
+    for method in ("euler", "rk4"):
+        linked, fused, blocks = (
+            simulate(loop, t, U, [0.2, -0.1, 0.0], method=method, engine=e)
+            for e in ("linked", "fused", "blocks")
+        )
+        np.testing.assert_array_equal(linked.outputs, fused.outputs)
+        np.testing.assert_array_equal(linked.states, fused.states)
+        assert_agree(linked, blocks)
+        gap = linked.outputs[2]
+        assert np.max(np.abs(gap)) > 0.1  # the sum output is not trivially zero
+
+
 def test_linked_and_fused_tiers_agree_to_the_last_bit():
     """One interconnection, one set of block functions: both tiers give the same bits,
     and python-control's evaluation agrees (boundary layer: the whole run)."""

@@ -641,17 +641,32 @@ def program(flat, order, addresses, plan):
     -------
     tuple of ndarray
         ``(head, calls, gather, sources, coefs)``: ``head`` = [NY, NLY, NLU,
-        NW]; ``calls`` one row per call (:data:`CALL_COLUMNS`); ``gather``
-        one row (link input, start, end) per gathered input, then one row
-        (-1, start, end) per system output, over the terms ``sources``
-        (indices into [LY | u]) and ``coefs``.
+        NW, first output row]; ``calls`` one row per call (:data:`CALL_COLUMNS`);
+        ``gather`` one row (target, start, end, run) per gathered link input (its
+        index in LU), then per system output (its index in y), over the terms
+        ``sources`` (indices into [LY | u]) and ``coefs``: ``run`` 0 is one target,
+        the sum of its terms; ``run`` 1 copies the consecutive sources of its unit
+        terms into as many consecutive targets (the inputs a block takes from
+        another block's outputs, which one row gathers for the whole run).
     """
     leaves = flat.leaves
     gather, sources, coefs, calls = [], [], [], []
     staged = set()
+    segment = [0]  # the first gather row of the call (or of the outputs) being gathered
 
     def add_row(target, terms):
-        gather.append((target, len(sources), len(sources) + len(terms)))
+        """A gather row for ``target``, or one more copy of the run the call's last row is
+        (the next target from the next link, or the next input: never from LY into u)."""
+        unit = len(terms) == 1 and terms[0][1] == 1.0
+        if unit and len(gather) > segment[0]:
+            last, first, end, run = gather[-1]
+            j = terms[0][0]
+            if run and target == last + end - first and j == sources[-1] + 1 and j != flat.nly:
+                gather[-1] = (last, first, end + 1, 1)
+                sources.append(j)
+                coefs.append(1.0)
+                return
+        gather.append((target, len(sources), len(sources) + len(terms), int(unit)))
         sources.extend(j for j, _ in terms)
         coefs.extend(c for _, c in terms)
 
@@ -678,7 +693,7 @@ def program(flat, order, addresses, plan):
         )
 
     def call(kind, b, out, which_inputs, nout):
-        start = len(gather)
+        start = segment[0] = len(gather)
         for i in flat.leaf_input[b] + np.asarray(which_inputs, dtype=int):
             add_row(i, flat.input_terms(i))
         leaf, found = leaves[b], addresses[b]
@@ -699,7 +714,7 @@ def program(flat, order, addresses, plan):
                     start,
                     leaf.work,
                 )
-                start = len(gather)
+                start = segment[0] = len(gather)
         role = "output" if kind == 0 else "update"
         row(kind, b, found.get(role, 0), out, start, nout)
 
@@ -719,13 +734,16 @@ def program(flat, order, addresses, plan):
                 [i for i in range(leaf.ninputs) if i not in leaf.feedthrough_inputs],
                 leaf.nstates,
             )
+    first_output = segment[0] = len(gather)
     for i in range(flat.Cout.shape[0]):
-        add_row(-1, flat.output_terms(i))
-    head = np.array([flat.Cout.shape[0], flat.nly, flat.nlu, int(flat.work[-1])], dtype=np.int64)
+        add_row(i, flat.output_terms(i))
+    head = np.array(
+        [flat.Cout.shape[0], flat.nly, flat.nlu, int(flat.work[-1]), first_output], dtype=np.int64
+    )
     return (
         head,
         np.array(calls, dtype=np.int64).reshape(-1, len(CALL_COLUMNS)),
-        np.array(gather, dtype=np.int64).reshape(-1, 3),
+        np.array(gather, dtype=np.int64).reshape(-1, 4),
         np.array(sources, dtype=np.int64),
         np.array(coefs, dtype=float),
     )
@@ -770,6 +788,25 @@ def _linear(row, u, W, nly, gather, sources, coefs):
     return total
 
 
+@njit(**COMPILE, inline='always')
+def _gather(first, stop, u, W, nly, gather, sources, coefs, out, offset):
+    """The gather rows ``first`` to ``stop`` (:func:`program`) into ``out``, each at its
+    target plus ``offset``: a run of copies of consecutive links or inputs, or the sum of
+    its terms (:func:`_linear`)."""
+    for row in range(first, stop):
+        s0, s1, at = gather[row, 1], gather[row, 2], offset + gather[row, 0]
+        if gather[row, 3]:
+            j = sources[s0]
+            if j < nly:
+                for k in range(s1 - s0):
+                    out[at + k] = W[j + k]
+            else:
+                for k in range(s1 - s0):
+                    out[at + k] = u[j - nly + k]
+        else:
+            out[at] = _linear(row, u, W, nly, gather, sources, coefs)
+
+
 @njit(**COMPILE)
 def rhs(t, x, u, P, W, dx, y, full, prog):
     """The right-hand side of a linked loop: the calls of ``prog`` (:func:`program`) in
@@ -795,8 +832,7 @@ def rhs(t, x, u, P, W, dx, y, full, prog):
     head, calls, gather, sources, coefs = prog
     nly, width = head[1], calls.shape[1]
     for c in range(calls.shape[0]):
-        for row in range(calls[c, 7], calls[c, 8]):
-            W[nly + gather[row, 0]] = _linear(row, u, W, nly, gather, sources, coefs)
+        _gather(calls[c, 7], calls[c, 8], u, W, nly, gather, sources, coefs, W, nly)
         kind, dims = calls[c, 0], c * width + DIMS
         if kind == 2:
             for i in range(calls[c, 9]):
@@ -877,6 +913,4 @@ def rhs(t, x, u, P, W, dx, y, full, prog):
         if status != 0:
             raise FloatingPointError("a block raised")
     if full:
-        first = gather.shape[0] - y.size
-        for i in range(y.size):
-            y[i] = _linear(first + i, u, W, nly, gather, sources, coefs)
+        _gather(head[4], gather.shape[0], u, W, nly, gather, sources, coefs, y, 0)
