@@ -323,7 +323,7 @@ def _trees(against):
         yield trees
 
 
-def first_result_row(pairs, against, results):
+def first_result_row(pairs, against):
     """The issue's first-result row, measured / target; with ``against`` (a git revision)
     the same interleaved with that revision's tree."""
     print(
@@ -374,7 +374,6 @@ def first_result_row(pairs, against, results):
                 ("  the whole process (Python, the imports)", samples, ("under", "over")),
             ):
                 here = statistics.median(measured[("this tree", what)])
-                results[f"first result, README loop, {label.strip()}"] = here
                 line = (
                     f"{label:76s}: {here:5.2f} s / target <= {target:.0f} s "
                     f"({verdict[here > target]}; samples "
@@ -417,7 +416,7 @@ def _cold_paper(tree):
         return cpu, time.perf_counter() - start
 
 
-def cold_paper_row(pairs, against, results):
+def cold_paper_row(pairs, against):
     """The issue's cold ``nsvctl paper`` row, measured / target (CPU of every process;
     the wall time and the load beside it); with ``against`` interleaved with that
     revision's tree."""
@@ -434,7 +433,6 @@ def cold_paper_row(pairs, against, results):
                 samples[tree].append(_cold_paper(folder))
                 loads.append(os.getloadavg()[0])
     here = statistics.median(cpu for cpu, _ in samples["this tree"])
-    results["nsvctl paper, every cache empty, CPU of all processes"] = here
     line = (
         f"{'nsvctl paper, every cache empty':34s}: {here:5.1f} s / target <= "
         f"{COLD_PAPER_TARGET:.0f} s ({'met' if here <= COLD_PAPER_TARGET else 'not met'}; "
@@ -482,7 +480,7 @@ def empty_loop_cache(folder):
     return cache
 
 
-def first_results(results):
+def first_results():
     print(
         "== first result of a new structure (empty loop cache), CPU s after the imports; "
         "announced estimate; then a second process =="
@@ -501,7 +499,6 @@ def first_results(results):
                     _, out = child_cpu([sys.executable, "-c", FIRST, which, engine], env)
                     runs.append([float(v) for v in out.split()])
             (cold, announced), (warm, _) = runs
-            results[f"first result: {which}, {engine}"] = cold
             print(
                 f"{which:30s} {engine:6s}: {cold:6.1f} s (announced {announced:4.1f} s, "
                 f"ratio {cold / announced if announced else float('nan'):4.2f}); "
@@ -510,7 +507,7 @@ def first_results(results):
             )
 
 
-def whole_commands(results):
+def whole_commands():
     print(
         "== whole commands, CPU s of the process (and wall): empty loop cache; every cache "
         "empty (as right after install: numba's cache of nsvctl's modules too) =="
@@ -522,7 +519,6 @@ def whole_commands(results):
         for caches in ("empty loop cache", "every cache empty"):
             if (name, caches) == ("nsvctl paper", "every cache empty"):
                 cpu, wall = _cold_paper(ROOT)  # the issue's row, against its target
-                results[f"{name}, {caches}"] = cpu
                 print(
                     f"{name:16s} {caches:18s}: {cpu:6.1f} s CPU, {wall:6.1f} s wall "
                     f"(target <= {COLD_PAPER_TARGET:.0f} s CPU in all processes)",
@@ -544,7 +540,6 @@ def whole_commands(results):
                     [sys.executable, "-m", "nsvctl", *args, "--out", os.path.join(out, "o")], env
                 )
                 wall = time.perf_counter() - start
-            results[f"{name}, {caches}"] = cpu
             print(f"{name:16s} {caches:18s}: {cpu:6.1f} s CPU, {wall:6.1f} s wall", flush=True)
 
 
@@ -574,7 +569,7 @@ else:                                   # each function of a table of nsvctl's, 
 """
 
 
-def once_per_install(results):
+def once_per_install():
     print(
         "== nsvctl's own compiled parts, once per install (empty NUMBA_CACHE_DIR), CPU s; "
         "the estimate nsvctl uses =="
@@ -595,7 +590,6 @@ def once_per_install(results):
             }
             _, out = child_cpu([sys.executable, "-c", ONCE, which], env)
         whole, *each = (float(v) for v in out.split())
-        results[f"once per install: {which}"] = whole
         print(f"{which:32s}: {whole:5.1f} s (estimate {estimate:4.1f} s)", flush=True)
         if each:  # each function of a table, the later ones sharing what the earlier compiled
             for unit, seconds in zip(registry.table(which).units, each):
@@ -610,7 +604,7 @@ CASCADE_ROWS = [
 ]
 
 
-def per_step(pairs, results):
+def per_step(pairs):
     print(
         "== per Euler step, 30 s at dt = 1e-3 s, CPU us/step (best of 3 per sample), "
         "medians of interleaved samples =="
@@ -642,7 +636,6 @@ def per_step(pairs, results):
     worker.stdin.close()
     worker.wait()
     med = {n: statistics.median(v) for n, v in samples.items()}
-    results.update({f"step: {n}": v for n, v in med.items()})
     print(f"README loop, hand loop vs fused outputs: largest difference {agree['agree']:.3g}")
     print(
         f"§5 cascade, hand loop vs fused: largest difference of a recorded signal "
@@ -714,24 +707,23 @@ def main():
         f"machine: {os.cpu_count()} cores, load {load:.2f}; numpy {np.__version__}, "
         f"control {control.__version__}, numba {numba.__version__}"
     )
-    results = {}
     if args.per_step_only:
-        per_step(args.pairs, results)
+        per_step(args.pairs)
         print(f"load at the end: {os.getloadavg()[0]:.2f}")
         return
     if args.cold_paper_only:
-        cold_paper_row(args.pairs, args.against, results)
+        cold_paper_row(args.pairs, args.against)
         print(f"load at the end: {os.getloadavg()[0]:.2f}")
         return
-    first_result_row(max(args.pairs, 3), args.against, results)
+    first_result_row(max(args.pairs, 3), args.against)
     if args.first_result_only:
         return
     if not args.skip_cold:
-        once_per_install(results)
-        first_results(results)
+        once_per_install()
+        first_results()
     if not args.skip_commands:
-        whole_commands(results)
-    per_step(args.pairs, results)
+        whole_commands()
+    per_step(args.pairs)
     print(f"load at the end: {os.getloadavg()[0]:.2f}")
 
 

@@ -804,31 +804,31 @@ def test_linked_gathers_of_runs_and_of_sums_give_the_fused_bits():
     """The linked tier gathers the inputs a block takes from consecutive outputs as one
     run of copies and every other input as the sum of its terms: a loop with both (a run
     of two, a difference with an external input, a negated signal, a sum as a system
-    output, an external input next to a link) gives the fused tier's bits, and agrees
-    with python-control's evaluation."""
+    output, and the first external input right after the last link, which no run may
+    join) gives the fused tier's bits, and agrees with python-control's evaluation."""
     plant = control.ss(
-        [[-1.0, 0.5], [0.0, -2.0]], np.eye(2), np.eye(2), 0.0,
-        inputs=["u[0]", "u[1]"], outputs=["y[0]", "y[1]"], name="plant",
+        [[-1.0, 0.5], [0.0, -2.0]], [[1.0, 0.0, 0.3], [0.0, 1.0, -0.2]], np.eye(2), 0.0,
+        inputs=["u[0]", "u[1]", "u[2]"], outputs=["y[0]", "y[1]"], name="plant",
     )  # fmt: skip
     ctrl = control.ss(
         [[-3.0]], [[1.0, -0.5, 0.25]], [[2.0], [-1.0]], [[0.5, 0.2, 0.0], [0.1, 1.5, 1.0]],
         inputs=["e[0]", "e[1]", "w[0]"], outputs=["v[0]", "v[1]"], name="ctrl",
     )  # fmt: skip
     loop = control.interconnect(
-        [plant, ctrl],
+        [plant, ctrl],  # the links: y[0], y[1], then v[0], v[1] (the last)
         connections=[
-            ["ctrl.e[0]", "-plant.y[0]"],  # with the external r[0]: a difference
+            ["ctrl.e[0]", "-plant.y[0]"],  # with the external r: a difference
             ["ctrl.e[1]", "-plant.y[1]"],  # a negated signal
-            ["plant.u[0]", "ctrl.v[0]"],  # a run of two copies
-            ["plant.u[1]", "ctrl.v[1]"],
+            ["plant.u[0]", "ctrl.v[0]"],  # a run of two copies ...
+            ["plant.u[1]", "ctrl.v[1]"],  # ... then u[2], the first external input
         ],
-        inplist=["ctrl.e[0]", "ctrl.w[0]"],
+        inplist=["plant.u[2]", "ctrl.e[0]", "ctrl.w[0]"],
         outlist=["plant.y[0]", "plant.y[1]", ["ctrl.v[0]", "-plant.y[0]"]],
-        inputs=["r", "w"],
+        inputs=["d", "r", "w"],
         outputs=["y0", "y1", "gap"],
     )
     t = nsvctl.time_grid(2.0, 1e-3)
-    U = np.vstack([np.sin(3 * t), 0.5 * np.cos(t)])
+    U = np.vstack([np.cos(5 * t), np.sin(3 * t), 0.5 * np.cos(t)])
     for method in ("euler", "rk4"):
         linked, fused, blocks = (
             simulate(loop, t, U, [0.2, -0.1, 0.0], method=method, engine=e)
