@@ -248,6 +248,32 @@ def test_recycled_figures_come_out_as_new_ones_pixel_for_pixel(result, paper_res
         assert np.array_equal(matplotlib.image.imread(a), matplotlib.image.imread(b)), b
 
 
+def _pixels(fig):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba()).copy()
+
+
+def test_ticks_placed_once_per_draw_give_matplotlib_s_pixels(paper_result):
+    from matplotlib.axis import XAxis, YAxis
+
+    fig = figures.disturbance_figure(paper_result)  # log and linear axes, shared x
+    kinds = {type(axis) for ax in fig.axes for axis in (ax.xaxis, ax.yaxis)}
+    assert kinds == {plotting._XAxis, plotting._YAxis}
+    ours = _pixels(fig)
+    for ax in fig.axes:  # the same figure on matplotlib's own axes
+        ax.xaxis.__class__, ax.yaxis.__class__ = XAxis, YAxis
+    assert np.array_equal(_pixels(fig), ours)
+    plotting._ticks_once_per_draw(fig.axes[0])  # back; then a draw after other limits
+    fig.axes[0].set_ylim(-100.0, 100.0)  # placed anew, not the last draw's ticks
+    changed = _pixels(fig)
+    fig.axes[0].xaxis.__class__, fig.axes[0].yaxis.__class__ = XAxis, YAxis
+    assert np.array_equal(_pixels(fig), changed) and not np.array_equal(changed, ours)
+    assert not hasattr(fig.axes[0].yaxis, "_nsvctl_drawing")  # nothing kept after a draw
+
+
 def test_envelope_keeps_every_extreme_per_column():
     rng = np.random.default_rng(1)
     t = np.arange(100_001) * 1e-3

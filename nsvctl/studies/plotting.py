@@ -30,6 +30,7 @@ import zlib
 import numpy as np
 import control
 import matplotlib
+from matplotlib.axis import XAxis, YAxis
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -159,6 +160,8 @@ def figure_axes(ax=None, shape=(1, 1), figsize=None, margins=None, **subplots):
         fig = InlineFigure(figsize=figsize)
         fig.subplots_adjust(**{**MARGINS, **(margins or {})})
         axes = fig.subplots(*shape, squeeze=False, **subplots)
+        for each in axes.reshape(-1):
+            _ticks_once_per_draw(each)
         if recycled is not None:
             FigureCanvasAgg(fig)  # kept with its renderer between savefig calls
             recycled[key] = fig, axes
@@ -167,6 +170,62 @@ def figure_axes(ax=None, shape=(1, 1), figsize=None, margins=None, **subplots):
     if axes.size != int(np.prod(shape)):
         raise ValueError(f"ax: needs {int(np.prod(shape))} axes (shape {shape}), got {axes.size}")
     return axes[0].figure, axes.reshape(shape)
+
+
+class _TicksOncePerDraw:
+    """Mixed into the x and y axes of nsvctl's own figures (:func:`figure_axes`): one
+    placement of the ticks and one measure of their labels per draw of an axis.
+
+    matplotlib's `matplotlib.axis.Axis.draw` places the ticks and measures their
+    labels (its ``_update_ticks`` and ``_get_ticklabel_bboxes``) for the ticks, then
+    again to place the axis label beside them; nothing they depend on changes in
+    between, so the first answers are kept until the draw ends (a third of each
+    figure's drawing).  Outside its own draw an axis computes them as before.
+    """
+
+    def draw(self, renderer, *args, **kwargs):
+        self._nsvctl_drawing = {}
+        try:
+            return super().draw(renderer, *args, **kwargs)
+        finally:
+            del self._nsvctl_drawing
+
+    def _update_ticks(self):
+        kept = getattr(self, "_nsvctl_drawing", None)
+        if kept is None:
+            return super()._update_ticks()
+        if "ticks" not in kept:
+            kept["ticks"] = super()._update_ticks()
+        return kept["ticks"]
+
+    def _get_ticklabel_bboxes(self, ticks, renderer):
+        kept = getattr(self, "_nsvctl_drawing", None)
+        if kept is None or ticks is not kept.get("ticks"):
+            return super()._get_ticklabel_bboxes(ticks, renderer)
+        if kept.get("renderer") is not renderer:
+            kept["renderer"] = renderer
+            kept["boxes"] = super()._get_ticklabel_bboxes(ticks, renderer)
+        return kept["boxes"]
+
+
+class _XAxis(_TicksOncePerDraw, XAxis):
+    """matplotlib's `matplotlib.axis.XAxis` with :class:`_TicksOncePerDraw`."""
+
+
+class _YAxis(_TicksOncePerDraw, YAxis):
+    """matplotlib's `matplotlib.axis.YAxis` with :class:`_TicksOncePerDraw`."""
+
+
+_ONCE_PER_DRAW = {XAxis: _XAxis, YAxis: _YAxis}
+
+
+def _ticks_once_per_draw(ax):
+    """Give the x and y axes of ``ax`` :class:`_TicksOncePerDraw` (those of other kinds,
+    e.g. polar, stay as they are)."""
+    for axis in (ax.xaxis, ax.yaxis):
+        kind = _ONCE_PER_DRAW.get(type(axis))
+        if kind is not None:
+            axis.__class__ = kind
 
 
 _RECYCLED = contextvars.ContextVar("nsvctl_recycled_figures", default=None)
