@@ -454,8 +454,10 @@ def envelope_indices(time, data, columns):
     padded = np.pad(data, ((0, 0), (0, run * columns - n)), mode="edge")
     blocks = np.where(np.isfinite(padded), padded, 0.0).reshape(data.shape[0], columns, run)
     start = np.arange(columns) * run
-    keep = [start + blocks.argmin(axis=2), start + blocks.argmax(axis=2), [0, n - 1]]
-    return np.unique(np.minimum(np.concatenate([np.ravel(k) for k in keep]), n - 1))
+    kept = np.zeros(n, dtype=bool)  # sorted and unique without sorting
+    for k in (start + blocks.argmin(axis=2), start + blocks.argmax(axis=2), [0, n - 1]):
+        kept[np.minimum(np.ravel(k), n - 1)] = True
+    return np.flatnonzero(kept)
 
 
 def _columns(ax):
