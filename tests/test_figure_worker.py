@@ -81,6 +81,25 @@ def test_without_a_second_process_the_jobs_are_drawn_as_submitted(result, tmp_pa
     assert worker.finished() == [("a", None)] and len(os.listdir(tmp_path)) == len(figures.FIGURES)
 
 
+def test_with_a_cost_the_dearest_waiting_figure_is_drawn_first(result, tmp_path):
+    jobs = figures.figure_jobs(result, str(tmp_path / "a")) + figures.figure_jobs(
+        result, str(tmp_path / "b")
+    )
+    costs = [figures.figure_cost(job) for job in jobs]
+    assert costs[:3] == [12, 6, 18]  # attitude, moments, disturbances: the signals drawn
+    worker = FigureWorker(parallel=False, cost=figures.figure_cost)
+    worker.submit("a", jobs[:3])
+    worker.submit("b", jobs[3:])
+    paths = sorted((str(p) for p in tmp_path.glob("*/*.png")), key=lambda p: os.stat(p).st_mtime_ns)
+    drawn = [os.path.relpath(p, tmp_path) for p in paths]
+    assert drawn == [
+        os.path.join(group, f"{name}.png")
+        for group in "ab"
+        for name in ("figure3_disturbance", "figure1_attitude", "figure2_moments")
+    ]
+    assert worker.finished() == [("a", None), ("b", None)]
+
+
 @forks
 def test_a_worker_whose_parent_dies_ends_by_itself():
     parent = textwrap.dedent("""

@@ -8,7 +8,9 @@ starts: the worker has matplotlib already imported, draws the jobs it is sent
 or the exception raised.
 The caller keeps at most :data:`SENT` jobs at the worker; the others wait, and
 when the caller has nothing else to do (:meth:`FigureWorker.finish`) it draws
-them itself, so both cores draw.  Elsewhere (no ``fork``, one core), or when
+them itself, so both cores draw.  Given each job's expected cost, both take the
+dearest waiting job first, so that the last ones are the cheapest and the two
+processes end close together.  Elsewhere (no ``fork``, one core), or when
 asked, every job is drawn in the calling process as it is submitted.
 
 The worker ignores SIGINT: Ctrl-C reaches the caller, whose :meth:`FigureWorker.close` ends
@@ -16,7 +18,7 @@ the worker before the caller's half-written folders are removed; a worker whose
 parent has gone ends by itself within half a second.
 """
 
-import collections
+import heapq
 import multiprocessing
 import os
 import pickle
@@ -76,6 +78,11 @@ class FigureWorker:
     parallel : bool
         Use a worker process (on Linux, where it forks, and when this process may run
         on two cores or more); otherwise each job is drawn by :meth:`submit` itself.
+    cost : callable, optional
+        ``cost(job)``: a job's expected drawing time, in any unit.  Waiting jobs go out
+        dearest first (ties in the order submitted), so that the last ones drawn are
+        the cheapest and the two processes end close together.  Default: in the order
+        submitted.
 
     Notes
     -----
@@ -83,8 +90,9 @@ class FigureWorker:
     with it (an error or Ctrl-C in the caller included).
     """
 
-    def __init__(self, parallel=True):
-        self._waiting = collections.deque()  # (key, job) not sent
+    def __init__(self, parallel=True, cost=None):
+        self._cost = cost
+        self._waiting = []  # heap of (-cost, order submitted, key, job), not sent
         self._sent = {}  # key -> job, at the worker
         self._left = {}  # group -> jobs not finished
         self._error = {}  # group -> first exception of one of its jobs
@@ -124,7 +132,7 @@ class FigureWorker:
         self._left[group] = self._left.get(group, 0) + len(jobs)
         for job in jobs:
             self._count += 1
-            self._waiting.append(((group, self._count), job))
+            self._wait((group, self._count), job)
         if self._process is None:
             while self._waiting:
                 self._draw_here()
@@ -180,8 +188,16 @@ class FigureWorker:
             q.cancel_join_thread()  # nothing left to deliver to a process that ended
             q.close()
 
+    def _wait(self, key, job):
+        cost = 0.0 if self._cost is None else -float(self._cost(job))
+        heapq.heappush(self._waiting, (cost, key[1], key, job))
+
+    def _next(self):
+        """The dearest waiting job (the first submitted among equals), as (key, job)."""
+        return heapq.heappop(self._waiting)[2:]
+
     def _draw_here(self):
-        key, job = self._waiting.popleft()
+        key, job = self._next()
         try:
             draw_figure(job)
         except Exception as exc:
@@ -191,7 +207,7 @@ class FigureWorker:
 
     def _send(self):
         while self._process is not None and self._waiting and len(self._sent) < SENT:
-            key, job = self._waiting.popleft()
+            key, job = self._next()
             self._sent[key] = job
             self._jobs.put((key, job))
 
@@ -208,7 +224,8 @@ class FigureWorker:
                         RuntimeWarning,
                         stacklevel=3,
                     )
-                    self._waiting.extendleft(reversed(self._sent.items()))
+                    for key, job in self._sent.items():
+                        self._wait(key, job)
                     self._sent.clear()
                     self.close(wait=False)
                     return

@@ -38,6 +38,7 @@ __all__ = [
     "ERROR_DECADES",
     "FigureJob",
     "figure_jobs",
+    "figure_cost",
     "draw_figure",
     "save_figures",
 ]
@@ -494,6 +495,22 @@ def figure_jobs(source, folder, formats=("png",), dpi=DPI):
         drawn = _Drawn(_derived(response, names, signals(response, *names)), limits, configuration)
         jobs.append(FigureJob(make, drawn, options.get(make, {}), f"{folder}/{name}", formats, dpi))
     return jobs
+
+
+def figure_cost(job):
+    """The expected drawing time of a :class:`FigureJob` of :func:`figure_jobs`, in the
+    signals it draws (each signal a line or two and a panel's share of ticks and labels:
+    Figure 3's 18 take about three times Figure 2's 6).
+
+    Parameters
+    ----------
+    job : FigureJob
+
+    Returns
+    -------
+    int
+    """
+    return len(_response(job.source)[0].output_labels)
 
 
 def draw_figure(job):

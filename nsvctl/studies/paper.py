@@ -17,7 +17,7 @@ from ..extras import require
 from ..interrupts import raise_if_interrupted
 from ..files.outputs import staged
 from .plotting import check_formats, recycled_figures
-from .figures import figure_jobs
+from .figures import figure_cost, figure_jobs
 from .figure_worker import FigureWorker
 from ..engine.progress import progress_bar
 from ..files.tables import write_table
@@ -189,7 +189,7 @@ def run_paper(
     with (
         recycled_figures(),  # the twelve figures are three layouts
         contextlib.ExitStack() as unfinished,
-        FigureWorker(parallel=figures) as worker,
+        FigureWorker(parallel=figures, cost=figure_cost) as worker,
     ):
 
         def complete(label, exc):
