@@ -20,11 +20,14 @@ loaded the machine, the more the second process draws).
 Usage::
 
     python benchmarks/bench_paper.py [--pairs 3] [--before REV] [--save-dt 1e-4]
-    python benchmarks/bench_paper.py --figures-only [--pairs 5]
+    python benchmarks/bench_paper.py --figures-only [--pairs 5] [--instructions]
 
 ``--figures-only`` measures the figures apart from the rest of the command: the
 twelve figures of ``nsvctl paper``'s four configurations (simulated once, by this tree)
-drawn in one process, recycled as the command draws them, by each tree.
+drawn in one process, recycled as the command draws them, by each tree.  With
+``--instructions`` it counts the instructions of that drawing instead, under valgrind's
+callgrind (one run per tree, about 4 min each): unlike CPU time the count does not move
+with the other work of a shared machine, so a change of a few per cent shows.
 """
 
 import argparse
@@ -80,16 +83,22 @@ with open(sys.argv[1], "wb") as fh:
 # Draws those twelve figures (as nsvctl paper does, recycled, in one process) and prints
 # the CPU seconds it took.
 _FIGURES = """
-import os, pickle, sys, time
+import os, pickle, subprocess, sys, time
 from nsvctl.studies.figures import draw_figure
 from nsvctl.studies.plotting import recycled_figures
 with open(sys.argv[1], "rb") as fh:
     configurations = pickle.load(fh)
+def callgrind(switch):  # counting on or off, when run under callgrind
+    if len(sys.argv) > 3:
+        subprocess.run(["callgrind_control", "-i", switch, str(os.getpid())], check=True,
+                       capture_output=True)
 start = time.process_time()
+callgrind("on")
 with recycled_figures():
     for k, jobs in enumerate(configurations):
         for job in jobs:
             draw_figure(job._replace(stem=os.path.join(sys.argv[2], str(k), os.path.basename(job.stem))))
+callgrind("off")
 print(time.process_time() - start)
 """
 
@@ -126,6 +135,18 @@ def run(args, env, cwd):
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return cpu, wall, out.stdout
+
+
+def instructions(env, jobs, out):
+    """Instructions of drawing the figures of ``jobs`` (:data:`_FIGURES`), counted by
+    callgrind from the first figure to the last (the imports are run, not counted)."""
+    counted = os.path.join(out, f"callgrind{os.getpid()}.{time.monotonic_ns()}")
+    folder = counted + ".figures"
+    command = ["valgrind", "--tool=callgrind", "--instr-atstart=no"]
+    command += [f"--callgrind-out-file={counted}", sys.executable, "-c", _FIGURES]
+    run(command + [jobs, folder, "count"], {**env, "PYTHONHASHSEED": "0"}, out)
+    with open(counted) as fh:
+        return next(int(line.split()[1]) for line in fh if line.startswith("totals:"))
 
 
 def compare(label, sides, pairs, measure):
@@ -169,6 +190,11 @@ def main(argv=None):
         action="store_true",
         help="measure only the twelve figures drawn in one process (CPU s), not the command",
     )
+    parser.add_argument(
+        "--instructions",
+        action="store_true",
+        help="with --figures-only: count the drawing's instructions (valgrind) instead",
+    )
     args = parser.parse_args(argv)
     rev = subprocess.run(
         ["git", "-C", str(ROOT), "rev-parse", "--short", args.before],
@@ -195,6 +221,13 @@ def main(argv=None):
             folder = os.path.join(out, f"figures{next(runs)}")
             return (float(run([sys.executable, "-c", _FIGURES, jobs, folder], env, out)[2]),)
 
+        if args.instructions:
+            counts = {name: instructions(env, jobs, out) for name, env in sides.items()}
+            print("\nthe twelve figures in one process: instructions (callgrind, G)")
+            for name, count in counts.items():
+                print(f"  {name:7s} {count / 1e9:.3f}")
+            print(f"  before / after: {counts['before'] / counts['after']:.3f}x")
+            return
         compare("the twelve figures in one process: CPU s", sides, args.pairs, figures)
         print(
             "load average (1, 5, 15 min) at the end: "
