@@ -500,7 +500,7 @@ def figure_jobs(source, folder, formats=("png",), dpi=DPI):
 def figure_cost(job):
     """The expected drawing time of a :class:`FigureJob` of :func:`figure_jobs`, in the
     signals it draws (each signal a line or two and a panel's share of ticks and labels:
-    Figure 3's 18 take about three times Figure 2's 6).
+    Figure 3's 18 take two to three times as long as Figure 2's 6).
 
     Parameters
     ----------
