@@ -35,6 +35,7 @@ import itertools
 import os
 import pathlib
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -196,6 +197,10 @@ def main(argv=None):
         help="with --figures-only: count the drawing's instructions (valgrind) instead",
     )
     args = parser.parse_args(argv)
+    if args.instructions and not args.figures_only:
+        parser.error("--instructions: counts the figures' drawing; give --figures-only too")
+    if args.instructions and not (shutil.which("valgrind") and shutil.which("callgrind_control")):
+        parser.error("--instructions: needs valgrind and callgrind_control on the PATH")
     rev = subprocess.run(
         ["git", "-C", str(ROOT), "rev-parse", "--short", args.before],
         check=True,
